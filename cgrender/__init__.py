@@ -1,0 +1,17 @@
+"""cgrender: a command-line batch renderer for the classic graphics pipeline.
+
+Python API::
+
+    scene = cgrender.load_scene(path, **overrides)      # -> Scene (validated IR)
+    film = cgrender.render(scene, backend="raster", aovs=("depth", "normal"))
+    film.rgb            # (H, W, 3) float32, linear RGB
+    film.aovs["Z"]      # (H, W) float32 camera-space depth, +inf on background
+    film.aovs["N"]      # (H, W, 3) float32 world-space unit normal, 0 on background
+    film.save("out.exr")
+"""
+from .api import load_scene, render
+from .errors import CgrenderError
+from .film.film import Film
+
+__all__ = ["load_scene", "render", "Film", "CgrenderError"]
+__version__ = "0.1.0"

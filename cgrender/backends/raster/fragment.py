@@ -1,0 +1,198 @@
+"""The fragment stage: resolve each pixel's samples from the visibility buffer.
+
+The rasterizer stores, per sample, only the depth and the id of the visible screen
+triangle (a visibility buffer).  This pass then shades each visible sample exactly once:
+it recomputes the perspective-correct barycentrics at the sample centre, maps them to the
+source triangle (clipping may have split it) and interpolates attributes there:
+
+- flat:    one colour per triangle, lit at its centroid with the face normal
+           (p1 - p0) x (p2 - p0) normalised;
+- gouraud: colours computed at the vertices (vertex normals) and interpolated;
+- phong:   position and vertex normal interpolated, the normal renormalised, lit per
+           sample.
+
+Two-sided lighting as OpenGL's gl_FrontFacing: on a back-facing triangle the normal is
+negated (and Gouraud uses the back-side vertex colours), so a surface seen from behind
+is lit on the side the viewer sees, and the N AOV faces the viewer.
+
+Film rule: colour and albedo are the box-filtered mean of the N x N samples; Z and N are
+taken from the front-most sample of the pixel (averaged depths or normals would lie on
+no surface).  Background samples contribute the background colour, Z = +inf, N = 0,
+albedo = 0.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
+from ...core.vec import normalize3
+from ...shading.shade import shade_point
+from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, perspective_weights
+
+FLAT = 0
+GOURAUD = 1
+PHONG = 2
+SHADING_CODES = {"flat": FLAT, "gouraud": GOURAUD, "phong": PHONG}
+
+
+@njit(cache=True, inline="always")
+def _view_dir(eye, forward, ortho, px, py, pz):
+    if ortho:
+        return -forward[0], -forward[1], -forward[2]
+    return normalize3(eye[0] - px, eye[1] - py, eye[2] - pz)
+
+
+@njit(cache=True, parallel=True)
+def vertex_colors(positions, normals, vertex_material, ka, kd, ks, shininess,
+                  lkind, lpos, ldir, lint, eye, forward, ortho):
+    """Gouraud: Blinn-Phong at every vertex for both sides, (2, n, 3) float32
+    (index 0 with the vertex normal, 1 with its negation)."""
+    n = positions.shape[0]
+    out = np.zeros((2, n, 3), np.float32)
+    for i in prange(n):
+        m = vertex_material[i]
+        if m < 0:
+            continue
+        vis = np.ones(lkind.shape[0])
+        px = positions[i, 0]
+        py = positions[i, 1]
+        pz = positions[i, 2]
+        vx, vy, vz = _view_dir(eye, forward, ortho, px, py, pz)
+        for side in range(2):
+            s = 1.0 if side == 0 else -1.0
+            r, g, b = shade_point(m, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
+                                  px, py, pz, s * normals[i, 0], s * normals[i, 1],
+                                  s * normals[i, 2], vx, vy, vz)
+            out[side, i, 0] = r
+            out[side, i, 1] = g
+            out[side, i, 2] = b
+    return out
+
+
+@njit(cache=True, inline="always")
+def _shade_sample(t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positions, normals,
+                  indices, material_id, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
+                  eye, forward, ortho, vcolors):
+    """Colour and shading normal of screen triangle t at sample (sx, sy)."""
+    px_fixed = np.int64(sx) * SUBPIXEL_SCALE + HALF_SAMPLE
+    py_fixed = np.int64(sy) * SUBPIXEL_SCALE + HALF_SAMPLE
+    b0, b1, b2 = perspective_weights(t, fx, fy, q, px_fixed, py_fixed)
+    c = cslot[t]
+    if c == CSLOT_SWAPPED:
+        b1, b2 = b2, b1
+    elif c >= 0:  # a piece of a clipped triangle: map to the source triangle's weights
+        m0, m1, m2 = b0, b1, b2
+        b0 = m0 * cbary[c, 0, 0] + m1 * cbary[c, 1, 0] + m2 * cbary[c, 2, 0]
+        b1 = m0 * cbary[c, 0, 1] + m1 * cbary[c, 1, 1] + m2 * cbary[c, 2, 1]
+        b2 = m0 * cbary[c, 0, 2] + m1 * cbary[c, 1, 2] + m2 * cbary[c, 2, 2]
+    o = source[t]
+    i0 = indices[o, 0]
+    i1 = indices[o, 1]
+    i2 = indices[o, 2]
+    mat = material_id[o]
+    sgn = float(face[t])
+
+    px = 0.0
+    py = 0.0
+    pz = 0.0
+    if mode == FLAT or mode == PHONG:
+        if mode == FLAT:
+            b0 = 1.0 / 3.0
+            b1 = 1.0 / 3.0
+            b2 = 1.0 / 3.0
+        px = b0 * positions[i0, 0] + b1 * positions[i1, 0] + b2 * positions[i2, 0]
+        py = b0 * positions[i0, 1] + b1 * positions[i1, 1] + b2 * positions[i2, 1]
+        pz = b0 * positions[i0, 2] + b1 * positions[i1, 2] + b2 * positions[i2, 2]
+    nx = 0.0
+    ny = 0.0
+    nz = 0.0
+    if mode != FLAT:
+        nx, ny, nz = normalize3(
+            b0 * normals[i0, 0] + b1 * normals[i1, 0] + b2 * normals[i2, 0],
+            b0 * normals[i0, 1] + b1 * normals[i1, 1] + b2 * normals[i2, 1],
+            b0 * normals[i0, 2] + b1 * normals[i1, 2] + b2 * normals[i2, 2])
+    if mode == FLAT or nx * nx + ny * ny + nz * nz < NORMAL_EPS:
+        e1x = positions[i1, 0] - positions[i0, 0]
+        e1y = positions[i1, 1] - positions[i0, 1]
+        e1z = positions[i1, 2] - positions[i0, 2]
+        e2x = positions[i2, 0] - positions[i0, 0]
+        e2y = positions[i2, 1] - positions[i0, 1]
+        e2z = positions[i2, 2] - positions[i0, 2]
+        nx, ny, nz = normalize3(e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z,
+                                e1x * e2y - e1y * e2x)
+    nx *= sgn
+    ny *= sgn
+    nz *= sgn
+
+    if mode == GOURAUD:
+        side = 0 if sgn > 0.0 else 1
+        r = b0 * vcolors[side, i0, 0] + b1 * vcolors[side, i1, 0] + b2 * vcolors[side, i2, 0]
+        g = b0 * vcolors[side, i0, 1] + b1 * vcolors[side, i1, 1] + b2 * vcolors[side, i2, 1]
+        b = b0 * vcolors[side, i0, 2] + b1 * vcolors[side, i1, 2] + b2 * vcolors[side, i2, 2]
+    else:
+        vx, vy, vz = _view_dir(eye, forward, ortho, px, py, pz)
+        r, g, b = shade_point(mat, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
+                              px, py, pz, nx, ny, nz, vx, vy, vz)
+    return r, g, b, nx, ny, nz, mat
+
+
+@njit(cache=True, parallel=True)
+def shade_rows(y_first, y_last, n, ids, zbuf, mode, fx, fy, q, cslot, cbary, face, source,
+               positions, normals, indices, material_id, ka, kd, ks, shininess,
+               lkind, lpos, ldir, lint, eye, forward, ortho, vcolors, background,
+               rgb, z_out, n_out, albedo_out):
+    """Resolve pixel rows y_first..y_last-1: rgb, albedo (box mean), Z and N (front-most)."""
+    width = rgb.shape[1]
+    inv = 1.0 / (n * n)
+    for y in prange(y_first, y_last):
+        vis = np.ones(lkind.shape[0])
+        for x in range(width):
+            ar = 0.0
+            ag = 0.0
+            ab = 0.0
+            alr = 0.0
+            alg = 0.0
+            alb = 0.0
+            zmin = math.inf
+            bnx = 0.0
+            bny = 0.0
+            bnz = 0.0
+            for j in range(n):
+                sy = y * n + j
+                for i in range(n):
+                    sx = x * n + i
+                    t = ids[sy, sx]
+                    if t < 0:
+                        ar += background[0]
+                        ag += background[1]
+                        ab += background[2]
+                        continue
+                    r, g, b, nx, ny, nz, mat = _shade_sample(
+                        t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positions, normals,
+                        indices, material_id, ka, kd, ks, shininess, lkind, lpos, ldir,
+                        lint, vis, eye, forward, ortho, vcolors)
+                    ar += r
+                    ag += g
+                    ab += b
+                    alr += kd[mat, 0]
+                    alg += kd[mat, 1]
+                    alb += kd[mat, 2]
+                    d = zbuf[sy, sx]
+                    if d < zmin:
+                        zmin = d
+                        bnx = nx
+                        bny = ny
+                        bnz = nz
+            rgb[y, x, 0] = ar * inv
+            rgb[y, x, 1] = ag * inv
+            rgb[y, x, 2] = ab * inv
+            albedo_out[y, x, 0] = alr * inv
+            albedo_out[y, x, 1] = alg * inv
+            albedo_out[y, x, 2] = alb * inv
+            z_out[y, x] = zmin
+            n_out[y, x, 0] = bnx
+            n_out[y, x, 1] = bny
+            n_out[y, x, 2] = bnz

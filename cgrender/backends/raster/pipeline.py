@@ -1,0 +1,163 @@
+"""The rasterizer driver: model -> view -> projection -> clip -> viewport -> raster -> film.
+
+Stages, each a coarse @njit kernel; this module only sequences them (and reports
+progress between batches of tiles and rows):
+
+1. vertex stage: world positions -> clip space with P @ V (meshes are already in world
+   space: the scene build applies each object's model matrix);
+2. triangle setup (rasterize.setup_triangles): back-face culling, frustum rejection,
+   homogeneous near/far/guard-band clipping (clip.py), projection to fixed-point sample
+   coordinates;
+3. visibility (visibility.py): draw order for the Z-buffer or the painter's algorithm;
+4. binning into tiles and traversal with the top-left fill rule -> per-sample depth and
+   triangle id (a visibility buffer);
+5. fragment stage (fragment.py): shade every visible sample once, resolve N x N samples
+   per pixel into the film.
+"""
+from __future__ import annotations
+
+import time
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from ...core.constants import GUARD_BAND_SAMPLES
+from ...film.film import Film
+from ...scene.arrays import PROJ_ORTHOGRAPHIC, SceneArrays
+from .fragment import SHADING_CODES, shade_rows, vertex_colors
+from .rasterize import bin_triangles, raster_tiles, setup_triangles
+from .visibility import processing_order
+
+TILE = 64          # tile edge in samples
+ROW_BATCH = 64     # pixel rows shaded per kernel call (progress granularity)
+
+
+@njit(cache=True, parallel=True)
+def vertex_stage(positions, m):
+    """clip = M @ [p, 1] for every vertex: (n, 3) float32 -> (n, 4) float64."""
+    n = positions.shape[0]
+    out = np.empty((n, 4))
+    for i in prange(n):
+        x = positions[i, 0]
+        y = positions[i, 1]
+        z = positions[i, 2]
+        for r in range(4):
+            out[i, r] = m[r, 0] * x + m[r, 1] * y + m[r, 2] * z + m[r, 3]
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _vertex_material(n_vertices, indices, material_id):
+    """Material of one face using each vertex (-1 for unused vertices), for Gouraud."""
+    out = np.full(n_vertices, -1, np.int32)
+    for f in range(indices.shape[0]):
+        for k in range(3):
+            out[indices[f, k]] = material_id[f]
+    return out
+
+
+class _StageClock:
+    """Accumulates stage wall times into a dict (no-op without one)."""
+
+    def __init__(self, stats):
+        self.stats = stats
+        self.t = time.perf_counter()
+
+    def lap(self, name):
+        if self.stats is not None:
+            now = time.perf_counter()
+            self.stats[name] = self.stats.get(name, 0.0) + now - self.t
+            self.t = now
+
+
+def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
+                  visibility: str = "zbuffer", cull: str = "none", aovs=(),
+                  progress=None, stats: dict | None = None) -> Film:
+    """Rasterize ``arrays`` into a new :class:`Film`.
+
+    shading: flat | gouraud | phong; ssaa: N for N x N samples per pixel;
+    visibility: zbuffer | painter; cull: none | back; aovs: subset of
+    ("depth", "normal", "albedo"); progress: optional callable(done, total) in work units;
+    stats: optional dict that receives the wall time of each stage in seconds.
+    """
+    clock = _StageClock(stats)
+    mesh, mats, lights, cam = arrays.mesh, arrays.materials, arrays.lights, arrays.camera
+    if shading not in SHADING_CODES:
+        raise ValueError(f"unknown shading mode {shading!r}")
+    n = int(ssaa)
+    width, height = cam.width, cam.height
+    ws, hs = width * n, height * n
+    ortho = cam.projection == PROJ_ORTHOGRAPHIC
+    eye = np.ascontiguousarray(cam.position, dtype=np.float64)
+    forward = np.ascontiguousarray(cam.forward, dtype=np.float64)
+    # Camera-space depth as an affine function of clip z and w (see transform.py):
+    # perspective w = depth; orthographic z_clip = (-2 z_cam - (f + n)) / (f - n).
+    if ortho:
+        depth_a, depth_b = (cam.far - cam.near) / 2.0, (cam.far + cam.near) / 2.0
+    else:
+        depth_a, depth_b = 0.0, 1.0
+    guard = max(1.0, GUARD_BAND_SAMPLES / (max(ws, hs) / 2.0))
+
+    ntx = (ws + TILE - 1) // TILE
+    nty = (hs + TILE - 1) // TILE
+    n_row_batches = (height + ROW_BATCH - 1) // ROW_BATCH
+    total = nty + n_row_batches
+    done = 0
+
+    clip = vertex_stage(mesh.positions, np.ascontiguousarray(cam.proj @ cam.view))
+    clock.lap("vertex")
+    fx, fy, q, dep, bbox, face, source, cslot, cbary = setup_triangles(
+        clip, mesh.positions, mesh.indices, eye, forward, ortho, cull == "back",
+        ws, hs, guard, depth_a, depth_b)
+    clock.lap("setup")
+    order = processing_order(dep, visibility)
+    nchunks = 4 * numba.get_num_threads()
+    tile_start, tile_list = bin_triangles(order, bbox, TILE, ntx, nty, nchunks)
+    clock.lap("bin")
+
+    zbuf = np.full((hs, ws), np.inf, np.float32)
+    ids = np.full((hs, ws), -1, np.int32)
+    painter = visibility == "painter"
+    with numba.parallel_chunksize(1):
+        for ty in range(nty):
+            raster_tiles(ty * ntx, (ty + 1) * ntx, TILE, ntx, tile_start, tile_list,
+                         fx, fy, q, dep, bbox, zbuf, ids, painter)
+            done += 1
+            if progress is not None:
+                progress(done, total)
+    clock.lap("raster")
+
+    mode = SHADING_CODES[shading]
+    if mode == SHADING_CODES["gouraud"]:
+        vmat = _vertex_material(mesh.positions.shape[0], mesh.indices, mesh.material_id)
+        vcolors = vertex_colors(mesh.positions, mesh.normals, vmat, mats.ka, mats.kd,
+                                mats.ks, mats.shininess, lights.kind, lights.position,
+                                lights.direction, lights.intensity, eye, forward, ortho)
+    else:
+        vcolors = np.zeros((2, 0, 3), np.float32)
+
+    film = Film(width, height, aovs)
+    z_out = np.empty((height, width), np.float32)
+    n_out = np.empty((height, width, 3), np.float32)
+    albedo_out = np.empty((height, width, 3), np.float32)
+    background = np.ascontiguousarray(arrays.background, dtype=np.float64)
+    for b in range(n_row_batches):
+        y0 = b * ROW_BATCH
+        y1 = min(height, y0 + ROW_BATCH)
+        shade_rows(y0, y1, n, ids, zbuf, mode, fx, fy, q, cslot, cbary, face, source,
+                   mesh.positions, mesh.normals, mesh.indices, mesh.material_id,
+                   mats.ka, mats.kd, mats.ks, mats.shininess, lights.kind, lights.position,
+                   lights.direction, lights.intensity, eye, forward, ortho, vcolors,
+                   background, film.rgb, z_out, n_out, albedo_out)
+        done += 1
+        if progress is not None:
+            progress(done, total)
+    clock.lap("fragment")
+    if "Z" in film.aovs:
+        film.aovs["Z"][...] = z_out
+    if "N" in film.aovs:
+        film.aovs["N"][...] = n_out
+    if "albedo" in film.aovs:
+        film.aovs["albedo"][...] = albedo_out
+    return film

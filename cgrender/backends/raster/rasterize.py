@@ -1,0 +1,424 @@
+"""Triangle setup, tile binning and traversal with exact integer edge functions.
+
+Sample space
+------------
+The rasterizer works on the supersampled grid: with ``ssaa = N`` the image of W x H
+pixels has ``Ws = N W`` by ``Hs = N H`` samples; sample (sx, sy) has its centre at
+(sx + 0.5, sy + 0.5) in sample units, i.e. pixel (x, y) holds the samples
+``x N + i, y N + j`` at pixel coordinates ``x + (i + 0.5) / N``.  Row 0 is the top.
+
+Edge functions and the fill rule
+--------------------------------
+Vertices are snapped to 1/256 of a sample (``SUBPIXEL_BITS``), so with integer
+coordinates X, Y the edge function of the directed edge a -> b at sample P::
+
+    E_ab(P) = (X_b - X_a)(P_y - Y_a) - (Y_b - Y_a)(P_x - X_a)
+
+is exact (int64).  Triangles are oriented so that the area term A = E_01(V2) > 0; then P
+is inside when all three E are > 0, and a sample exactly on an edge (E = 0) belongs to the
+triangle only when that edge is a *top* edge (horizontal, dy = 0, dx > 0: the triangle
+lies below it, y grows downwards) or a *left* edge (dy < 0).  A shared edge appears with
+opposite directions in its two triangles, so exactly one of them owns samples on it:
+meshes cover every sample once, with no gaps and no double hits.
+
+The screen barycentrics are lambda_0 : lambda_1 : lambda_2 = E_12 : E_20 : E_01.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ...core.constants import SUBPIXEL_SCALE
+from .clip import MAX_CLIP_VERTS, clip_polygon, outcodes
+
+HALF_SAMPLE = SUBPIXEL_SCALE // 2
+CSLOT_IDENTITY = -1
+CSLOT_SWAPPED = -2
+
+
+@njit(cache=True, inline="always")
+def edge_function(xa, ya, xb, yb, px, py):
+    """E_ab(P) = (x_b - x_a)(p_y - y_a) - (y_b - y_a)(p_x - x_a) (exact on integers)."""
+    return (xb - xa) * (py - ya) - (yb - ya) * (px - xa)
+
+
+@njit(cache=True, inline="always")
+def is_top_left(xa, ya, xb, yb):
+    """Top-left rule for the edge a -> b of a triangle with positive area (y down)."""
+    dy = yb - ya
+    return dy < 0 or (dy == 0 and xb - xa > 0)
+
+
+@njit(cache=True, inline="always")
+def snap(v):
+    """Sample-space coordinate -> fixed point (round to nearest 1/256 sample)."""
+    return np.int64(math.floor(v * SUBPIXEL_SCALE + 0.5))
+
+
+@njit(cache=True, inline="always")
+def first_sample(fixed_min):
+    """Smallest sample index whose centre (256 s + 128) is >= fixed_min."""
+    return -((HALF_SAMPLE - fixed_min) // SUBPIXEL_SCALE)
+
+
+@njit(cache=True, inline="always")
+def last_sample(fixed_max):
+    """Largest sample index whose centre is <= fixed_max."""
+    return (fixed_max - HALF_SAMPLE) // SUBPIXEL_SCALE
+
+
+# --------------------------------------------------------------------------- setup
+
+@njit(cache=True, inline="always")
+def _project(v, ws, hs):
+    """Clip-space (x, y, z, w) -> fixed-point sample coordinates (X, Y)."""
+    inv_w = 1.0 / v[3]
+    return snap((v[0] * inv_w + 1.0) * 0.5 * ws), snap((1.0 - v[1] * inv_w) * 0.5 * hs)
+
+
+@njit(cache=True, inline="always")
+def _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, src, slot, fx, fy, q, dep, bbox,
+          face, source):
+    """Project clip-space vertices va, vb, vc (4-tuples) into screen triangle ``slot``.
+
+    Returns 0 when the vertices kept their order, 1 when b and c were swapped to make the
+    area positive.  A triangle that covers no sample centre (degenerate after snapping,
+    or falling between sample centres) is stored with an empty bounding box
+    (sx0 > sx1), which binning skips.
+    """
+    Xa, Ya = _project(va, ws, hs)
+    Xb, Yb = _project(vb, ws, hs)
+    Xc, Yc = _project(vc, ws, hs)
+    area = edge_function(Xa, Ya, Xb, Yb, Xc, Yc)
+    swapped = 0
+    if area < 0:  # orient to positive area
+        Xb, Yb, Xc, Yc = Xc, Yc, Xb, Yb
+        vb, vc = vc, vb
+        swapped = 1
+    sx0 = max(first_sample(min(Xa, min(Xb, Xc))), 0)
+    sx1 = min(last_sample(max(Xa, max(Xb, Xc))), ws - 1)
+    sy0 = max(first_sample(min(Ya, min(Yb, Yc))), 0)
+    sy1 = min(last_sample(max(Ya, max(Yb, Yc))), hs - 1)
+    if area == 0 or sx0 > sx1 or sy0 > sy1:
+        sx0 = 1
+        sx1 = 0
+    fx[slot, 0] = Xa
+    fx[slot, 1] = Xb
+    fx[slot, 2] = Xc
+    fy[slot, 0] = Ya
+    fy[slot, 1] = Yb
+    fy[slot, 2] = Yc
+    q[slot, 0] = 1.0 / va[3]
+    q[slot, 1] = 1.0 / vb[3]
+    q[slot, 2] = 1.0 / vc[3]
+    dep[slot, 0] = depth_a * va[2] + depth_b * va[3]
+    dep[slot, 1] = depth_a * vb[2] + depth_b * vb[3]
+    dep[slot, 2] = depth_a * vc[2] + depth_b * vc[3]
+    bbox[slot, 0] = sx0
+    bbox[slot, 1] = sy0
+    bbox[slot, 2] = sx1
+    bbox[slot, 3] = sy1
+    face[slot] = facing
+    source[slot] = src
+    return swapped
+
+
+@njit(cache=True, inline="always")
+def _facing(i, positions, indices, eye, forward, ortho):
+    """+1 when triangle i's CCW side faces the eye (as gl_FrontFacing), else -1."""
+    i0 = indices[i, 0]
+    i1 = indices[i, 1]
+    i2 = indices[i, 2]
+    e1x = positions[i1, 0] - positions[i0, 0]
+    e1y = positions[i1, 1] - positions[i0, 1]
+    e1z = positions[i1, 2] - positions[i0, 2]
+    e2x = positions[i2, 0] - positions[i0, 0]
+    e2y = positions[i2, 1] - positions[i0, 1]
+    e2z = positions[i2, 2] - positions[i0, 2]
+    nx = e1y * e2z - e1z * e2y
+    ny = e1z * e2x - e1x * e2z
+    nz = e1x * e2y - e1y * e2x
+    if ortho:
+        s = -(nx * forward[0] + ny * forward[1] + nz * forward[2])
+    else:
+        s = (nx * (eye[0] - positions[i0, 0]) + ny * (eye[1] - positions[i0, 1])
+             + nz * (eye[2] - positions[i0, 2]))
+    return 1 if s > 0.0 else -1
+
+
+@njit(cache=True, inline="always")
+def _clip_vertex(clip, v):
+    return clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3]
+
+
+@njit(cache=True)
+def _clip_triangle(va, vb, vc, mask, guard):
+    """Clip one triangle against the planes in ``mask``: (vertices, weights, count)."""
+    cv = np.empty((MAX_CLIP_VERTS, 4))
+    cb = np.zeros((MAX_CLIP_VERTS, 3))
+    for c in range(4):
+        cv[0, c] = va[c]
+        cv[1, c] = vb[c]
+        cv[2, c] = vc[c]
+    cb[0, 0] = 1.0
+    cb[1, 1] = 1.0
+    cb[2, 2] = 1.0
+    n = clip_polygon(cv, cb, 3, mask, guard,
+                     np.empty((MAX_CLIP_VERTS, 4)), np.empty((MAX_CLIP_VERTS, 3)))
+    return cv, cb, n
+
+
+@njit(cache=True, inline="always")
+def _classify(i, clip, positions, indices, eye, forward, ortho, cull_back, guard):
+    """(screen triangles triangle i yields, clip-plane mask, facing).
+
+    0 when culled or wholly outside one plane of the view frustum; 1 when it needs no
+    clipping (mask 0); otherwise the size of the fan of its clipped polygon.
+    """
+    facing = _facing(i, positions, indices, eye, forward, ortho)
+    if cull_back and facing < 0:
+        return 0, 0, facing
+    va = _clip_vertex(clip, indices[i, 0])
+    vb = _clip_vertex(clip, indices[i, 1])
+    vc = _clip_vertex(clip, indices[i, 2])
+    vma, cma = outcodes(va[0], va[1], va[2], va[3], guard)
+    vmb, cmb = outcodes(vb[0], vb[1], vb[2], vb[3], guard)
+    vmc, cmc = outcodes(vc[0], vc[1], vc[2], vc[3], guard)
+    if (vma & vmb & vmc) != 0:
+        return 0, 0, facing
+    mask = cma | cmb | cmc
+    if mask == 0:
+        return 1, 0, facing
+    _cv, _cb, n = _clip_triangle(va, vb, vc, mask, guard)
+    return max(n - 2, 0), mask, facing
+
+
+@njit(cache=True, inline="always")
+def _setup_one(i, mask, facing, clip, indices, ws, hs, guard, depth_a, depth_b, base, cbase,
+               fx, fy, q, dep, bbox, face, source, cslot, cbary):
+    """Write the screen triangle(s) of triangle i from slot ``base`` on; a clipped
+    triangle's pieces also get their weights w.r.t. triangle i in cbary from ``cbase``."""
+    va = _clip_vertex(clip, indices[i, 0])
+    vb = _clip_vertex(clip, indices[i, 1])
+    vc = _clip_vertex(clip, indices[i, 2])
+    if mask == 0:  # the common case: nothing to clip, weights are the identity
+        swapped = _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, i, base,
+                        fx, fy, q, dep, bbox, face, source)
+        cslot[base] = CSLOT_SWAPPED if swapped else CSLOT_IDENTITY
+        return
+    cv, cb, n = _clip_triangle(va, vb, vc, mask, guard)
+    p0 = (cv[0, 0], cv[0, 1], cv[0, 2], cv[0, 3])
+    for k in range(1, n - 1):  # fan triangulation of the convex clipped polygon
+        slot = base + k - 1
+        cs = cbase + k - 1
+        swapped = _emit(p0, (cv[k, 0], cv[k, 1], cv[k, 2], cv[k, 3]),
+                        (cv[k + 1, 0], cv[k + 1, 1], cv[k + 1, 2], cv[k + 1, 3]),
+                        ws, hs, depth_a, depth_b, facing, i, slot,
+                        fx, fy, q, dep, bbox, face, source)
+        rb = k + 1 if swapped else k
+        rc = k if swapped else k + 1
+        for j in range(3):
+            cbary[cs, 0, j] = cb[0, j]
+            cbary[cs, 1, j] = cb[rb, j]
+            cbary[cs, 2, j] = cb[rc, j]
+        cslot[slot] = cs
+
+
+class ScreenTriangles:
+    """What :func:`setup_triangles` returns, in this order (plain arrays for kernels).
+
+    fx, fy : (T, 3) int32    fixed-point sample-space vertex coordinates, area > 0
+    q      : (T, 3) float32  1 / w_clip per vertex (for perspective-correct weights)
+    depth  : (T, 3) float32  camera-space depth per vertex
+    bbox   : (T, 4) int32    inclusive sample bounds sx0, sy0, sx1, sy1 (empty: sx0 > sx1)
+    face   : (T,) int8       +1 front-facing, -1 back-facing
+    source : (T,) int32      index of the source (unclipped) mesh triangle
+    cslot  : (T,) int32      unclipped: CSLOT_IDENTITY (weights = identity) or
+                             CSLOT_SWAPPED (vertices 1 and 2 swapped to orient the area);
+                             clipped: a row of cbary
+    cbary  : (C, 3, 3) float32  row k = weights of the source triangle's vertices at the
+                             clipped triangle's vertex k
+    Coordinates stay below 2**29 in magnitude (guard band), so int32 holds them and the
+    edge functions, evaluated in int64, are exact.
+    """
+
+
+@njit(cache=True, parallel=True)
+def setup_triangles(clip, positions, indices, eye, forward, ortho, cull_back, ws, hs, guard,
+                    depth_a, depth_b):
+    """Vertex clip coordinates -> screen triangles (see :class:`ScreenTriangles`).
+
+    Two passes over the triangles: classify (cull, reject, count the clipped fan), then
+    write at the prefix-sum offsets, so the output order is the input order (determinism
+    for any thread count).
+    ``depth = depth_a * z_clip + depth_b * w_clip`` (camera-space depth, affine in clip).
+    """
+    m = indices.shape[0]
+    counts = np.empty(m, np.int64)
+    masks = np.empty(m, np.int32)
+    facings = np.empty(m, np.int8)
+    for i in prange(m):
+        c, mk, fc = _classify(i, clip, positions, indices, eye, forward, ortho, cull_back,
+                              guard)
+        counts[i] = c
+        masks[i] = mk
+        facings[i] = fc
+    offsets = np.empty(m + 1, np.int64)
+    coffsets = np.empty(m + 1, np.int64)
+    offsets[0] = 0
+    coffsets[0] = 0
+    for i in range(m):
+        offsets[i + 1] = offsets[i] + counts[i]
+        coffsets[i + 1] = coffsets[i] + (counts[i] if masks[i] != 0 else 0)
+    t = offsets[m]
+    fx = np.empty((t, 3), np.int32)
+    fy = np.empty((t, 3), np.int32)
+    q = np.empty((t, 3), np.float32)
+    dep = np.empty((t, 3), np.float32)
+    bbox = np.empty((t, 4), np.int32)
+    face = np.empty(t, np.int8)
+    source = np.empty(t, np.int32)
+    cslot = np.empty(t, np.int32)
+    cbary = np.empty((coffsets[m], 3, 3), np.float32)
+    for i in prange(m):
+        if counts[i] > 0:
+            _setup_one(i, masks[i], facings[i], clip, indices, ws, hs, guard, depth_a,
+                       depth_b, offsets[i], coffsets[i], fx, fy, q, dep, bbox, face, source,
+                       cslot, cbary)
+    return fx, fy, q, dep, bbox, face, source, cslot, cbary
+
+
+# --------------------------------------------------------------------------- binning
+
+@njit(cache=True, parallel=True)
+def bin_triangles(order, bbox, tile, ntx, nty, nchunks):
+    """Bucket screen triangles into square tiles of ``tile`` samples.
+
+    ``order`` is the processing order (identity for the Z-buffer, far-to-near for the
+    painter's algorithm); each tile's list keeps that order.  Chunks of ``order`` are
+    counted and filled in parallel, chunk c's entries placed after those of chunks < c,
+    so the lists are the same for any number of threads.
+    Returns (tile_start (ntiles + 1,) int64, tile_list (total,) int32).
+    """
+    ntiles = ntx * nty
+    n = order.shape[0]
+    per = (n + nchunks - 1) // nchunks
+    counts = np.zeros((nchunks, ntiles), np.int64)
+    for c in prange(nchunks):
+        for j in range(c * per, min(n, (c + 1) * per)):
+            t = order[j]
+            for ty in range(bbox[t, 1] // tile, bbox[t, 3] // tile + 1):
+                for tx in range(bbox[t, 0] // tile, bbox[t, 2] // tile + 1):
+                    counts[c, ty * ntx + tx] += 1
+    tile_start = np.empty(ntiles + 1, np.int64)
+    cursor = np.empty((nchunks, ntiles), np.int64)
+    acc = 0
+    for k in range(ntiles):
+        tile_start[k] = acc
+        for c in range(nchunks):
+            cursor[c, k] = acc
+            acc += counts[c, k]
+    tile_start[ntiles] = acc
+    tile_list = np.empty(acc, np.int32)
+    for c in prange(nchunks):
+        for j in range(c * per, min(n, (c + 1) * per)):
+            t = order[j]
+            for ty in range(bbox[t, 1] // tile, bbox[t, 3] // tile + 1):
+                for tx in range(bbox[t, 0] // tile, bbox[t, 2] // tile + 1):
+                    k = ty * ntx + tx
+                    tile_list[cursor[c, k]] = t
+                    cursor[c, k] += 1
+    return tile_start, tile_list
+
+
+# --------------------------------------------------------------------------- traversal
+
+@njit(cache=True)
+def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids, painter):
+    """Traverse every triangle binned to tile k, writing depth and triangle id per sample.
+
+    Z-buffer: a sample is written when its depth is strictly less than the stored one,
+    so among equal depths the earlier triangle (lower index) wins.  Painter: no test,
+    later triangles in the (far-to-near) list overwrite earlier ones.
+    """
+    tx0 = (k % ntx) * tile
+    ty0 = (k // ntx) * tile
+    tx1 = tx0 + tile - 1
+    ty1 = ty0 + tile - 1
+    for e in range(tile_start[k], tile_start[k + 1]):
+        t = tile_list[e]
+        x0 = max(bbox[t, 0], tx0)
+        x1 = min(bbox[t, 2], tx1)
+        y0 = max(bbox[t, 1], ty0)
+        y1 = min(bbox[t, 3], ty1)
+        X0 = np.int64(fx[t, 0])
+        X1 = np.int64(fx[t, 1])
+        X2 = np.int64(fx[t, 2])
+        Y0 = np.int64(fy[t, 0])
+        Y1 = np.int64(fy[t, 1])
+        Y2 = np.int64(fy[t, 2])
+        # bias -1 turns "E > 0" into "E + bias >= 0" for edges that are not top-left
+        b12 = 0 if is_top_left(X1, Y1, X2, Y2) else -1
+        b20 = 0 if is_top_left(X2, Y2, X0, Y0) else -1
+        b01 = 0 if is_top_left(X0, Y0, X1, Y1) else -1
+        w0 = q[t, 0] * dep[t, 0]
+        w1 = q[t, 1] * dep[t, 1]
+        w2 = q[t, 2] * dep[t, 2]
+        q0 = q[t, 0]
+        q1 = q[t, 1]
+        q2 = q[t, 2]
+        step12 = -(Y2 - Y1) * SUBPIXEL_SCALE
+        step20 = -(Y0 - Y2) * SUBPIXEL_SCALE
+        step01 = -(Y1 - Y0) * SUBPIXEL_SCALE
+        px0 = np.int64(x0) * SUBPIXEL_SCALE + HALF_SAMPLE
+        for sy in range(y0, y1 + 1):
+            py = np.int64(sy) * SUBPIXEL_SCALE + HALF_SAMPLE
+            e12 = edge_function(X1, Y1, X2, Y2, px0, py)
+            e20 = edge_function(X2, Y2, X0, Y0, px0, py)
+            e01 = edge_function(X0, Y0, X1, Y1, px0, py)
+            for sx in range(x0, x1 + 1):
+                if (e12 + b12) >= 0 and (e20 + b20) >= 0 and (e01 + b01) >= 0:
+                    f12 = float(e12)
+                    f20 = float(e20)
+                    f01 = float(e01)
+                    d = (f12 * w0 + f20 * w1 + f01 * w2) / (f12 * q0 + f20 * q1 + f01 * q2)
+                    if painter or d < zbuf[sy, sx]:
+                        zbuf[sy, sx] = d
+                        ids[sy, sx] = t
+                e12 += step12
+                e20 += step20
+                e01 += step01
+
+
+@njit(cache=True, parallel=True)
+def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox,
+                 zbuf, ids, painter):
+    """raster_tile over tiles first..last-1 in parallel (tiles are disjoint: no races)."""
+    for k in prange(first, last):
+        raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids,
+                    painter)
+
+
+@njit(cache=True, inline="always")
+def perspective_weights(t, fx, fy, q, px, py):
+    """Perspective-correct weights (mu_0, mu_1, mu_2) of screen triangle t at sample P::
+
+        lambda_k = E_k / A   (screen-space barycentrics)
+        mu_k     = (lambda_k / w_k) / sum_j (lambda_j / w_j)
+
+    screen barycentrics are not preserved by the projection; mu are the barycentrics of
+    the camera-space (hence world-space) point.  P is in fixed point.
+    """
+    X0 = np.int64(fx[t, 0])
+    X1 = np.int64(fx[t, 1])
+    X2 = np.int64(fx[t, 2])
+    Y0 = np.int64(fy[t, 0])
+    Y1 = np.int64(fy[t, 1])
+    Y2 = np.int64(fy[t, 2])
+    e12 = float(edge_function(X1, Y1, X2, Y2, px, py)) * q[t, 0]
+    e20 = float(edge_function(X2, Y2, X0, Y0, px, py)) * q[t, 1]
+    e01 = float(edge_function(X0, Y0, X1, Y1, px, py)) * q[t, 2]
+    s = e12 + e20 + e01
+    return e12 / s, e20 / s, e01 / s

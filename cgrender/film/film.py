@@ -1,0 +1,216 @@
+"""The film every backend writes into: linear RGB plus optional AOVs, and resolve kernels.
+
+Conventions (docs/film.md has the full story)
+---------------------------------------------
+* Pixel ``(x, y)`` covers ``[x, x+1) x [y, y+1)`` in raster space with its centre at
+  ``(x + 0.5, y + 0.5)``; row 0 is the top row; arrays are indexed ``[y, x]``.
+* ``rgb`` is linear RGB, box-filtered over the pixel's samples.
+* ``Z`` (AOV ``depth``) is camera-space depth: the distance along the viewing axis
+  (-z in camera space), positive in front of the camera, not the distance along the ray.
+  Background = +inf.
+* ``N`` (AOV ``normal``) is the world-space unit shading normal facing the viewer side.
+  Background = (0, 0, 0).
+* ``albedo`` (AOV ``albedo``) is the linear diffuse reflectance of the visible surface,
+  box-filtered like colour.  Background = (0, 0, 0).
+* Geometric AOVs (Z, N) come from the *front-most* sample of the pixel (smallest Z),
+  not an average: averaging depths or normals across an edge yields values that lie on
+  no surface.  :func:`resolve_front` does this for supersampled buffers.
+
+Supersampled buffers
+--------------------
+With ``n x n`` samples per pixel a backend may render into an ``(H*n, W*n, ...)`` buffer
+where sample ``(i, j)`` of pixel ``(x, y)`` sits at ``[y*n + j, x*n + i]``, centred at
+``(x + (i + 0.5)/n, y + (j + 0.5)/n)``; :func:`box_resolve` and :func:`resolve_front`
+reduce it to pixels.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from cgrender.errors import CgrenderError
+from cgrender.film import image_io
+
+AOV_NAMES = ("depth", "normal", "albedo")   # user-facing names for --aov
+AOV_KEYS = {"depth": "Z", "normal": "N", "albedo": "albedo"}   # --aov name -> Film.aovs key
+
+# Film.aovs key -> EXR channel names, in the order Film.channels() lists them.
+_EXR_CHANNELS = {
+    "Z": ("Z",),
+    "N": ("N.X", "N.Y", "N.Z"),
+    "albedo": ("albedo.R", "albedo.G", "albedo.B"),
+}
+
+
+class Film:
+    """Linear RGB and the requested AOV buffers of one image.
+
+    Parameters
+    ----------
+    width, height : int > 0
+    aovs : iterable of str, a subset of :data:`AOV_NAMES`; anything else raises
+        :class:`CgrenderError`.
+
+    Attributes
+    ----------
+    rgb : (height, width, 3) float32, zeros — linear RGB.
+    aovs : dict, only the requested keys:
+        ``"Z"``      (height, width)    float32 filled with +inf,
+        ``"N"``      (height, width, 3) float32 zeros,
+        ``"albedo"`` (height, width, 3) float32 zeros.
+    """
+
+    def __init__(self, width: int, height: int, aovs=()):
+        if isinstance(aovs, str):
+            aovs = (aovs,)
+        unknown = [a for a in aovs if a not in AOV_NAMES]
+        if unknown:
+            raise CgrenderError(f"unknown AOV {unknown[0]!r}; choose from {', '.join(AOV_NAMES)}")
+        for name, value in (("width", width), ("height", height)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
+                raise CgrenderError(f"image {name} must be a positive integer, got {value!r}")
+        self.width = int(width)
+        self.height = int(height)
+        self.rgb = np.zeros((self.height, self.width, 3), np.float32)
+        self.aovs: dict[str, np.ndarray] = {}
+        requested = set(aovs)
+        for name in AOV_NAMES:                  # fixed order whatever the request order
+            if name not in requested:
+                continue
+            key = AOV_KEYS[name]
+            if key == "Z":
+                self.aovs[key] = np.full((self.height, self.width), np.inf, np.float32)
+            else:
+                self.aovs[key] = np.zeros((self.height, self.width, 3), np.float32)
+
+    def __repr__(self) -> str:
+        return f"Film({self.width}x{self.height}, aovs={list(self.aovs)})"
+
+    def channels(self) -> dict[str, np.ndarray]:
+        """The EXR channel layout: name -> (height, width) float32 view.
+
+        Order: ``R G B``, then ``Z``, ``N.X N.Y N.Z``, ``albedo.R albedo.G albedo.B`` for
+        the AOVs present.  The arrays are views into the film's buffers (not copies).
+        """
+        out = {"R": self.rgb[:, :, 0], "G": self.rgb[:, :, 1], "B": self.rgb[:, :, 2]}
+        for key, names in _EXR_CHANNELS.items():
+            if key not in self.aovs:
+                continue
+            buf = self.aovs[key]
+            if buf.ndim == 2:
+                out[names[0]] = buf
+            else:
+                for i, name in enumerate(names):
+                    out[name] = buf[:, :, i]
+        return out
+
+    def save(self, path, bit_depth: int = 8) -> None:
+        """Write the film; the format follows the suffix.
+
+        ``.png``: sRGB-encoded colour only, 8 or 16 bit.  ``.exr``: every channel of
+        :meth:`channels`, linear float32.  Written atomically (see ``image_io``).
+        """
+        extra = {k: v for k, v in self.channels().items() if k not in ("R", "G", "B")}
+        image_io.save_image(path, self.rgb, extra, bit_depth)
+
+
+# ---------------------------------------------------------------------------- resolve kernels
+
+@njit(cache=True)
+def box_resolve(samples, n):
+    """Box-filter average of each ``n x n`` block of samples.
+
+    samples : (H*n, W*n, C) float32 — a supersampled buffer (see the module docstring).
+    n : int >= 1
+    Returns (H, W, C) float32::
+
+        out[y, x, c] = (1 / n²) · Σ_{j<n, i<n} samples[y*n + j, x*n + i, c]
+
+    summed in float64.  Trailing rows/columns that do not fill a block are ignored.
+    """
+    h = samples.shape[0] // n
+    w = samples.shape[1] // n
+    nc = samples.shape[2]
+    out = np.empty((h, w, nc), np.float32)
+    inv = 1.0 / (n * n)
+    for y in range(h):
+        _box_row(samples, n, y, w, nc, inv, out)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def box_resolve_parallel(samples, n):
+    """:func:`box_resolve` with rows in parallel (``prange``); results are identical."""
+    h = samples.shape[0] // n
+    w = samples.shape[1] // n
+    nc = samples.shape[2]
+    out = np.empty((h, w, nc), np.float32)
+    inv = 1.0 / (n * n)
+    for y in prange(h):
+        _box_row(samples, n, y, w, nc, inv, out)
+    return out
+
+
+@njit(cache=True)
+def _box_row(samples, n, y, w, nc, inv, out):
+    for x in range(w):
+        for c in range(nc):
+            acc = 0.0
+            for j in range(n):
+                for i in range(n):
+                    acc += samples[y * n + j, x * n + i, c]
+            out[y, x, c] = acc * inv
+
+
+@njit(cache=True)
+def resolve_front(z_samples, n_samples, n):
+    """Front-most-sample resolve for geometric AOVs.
+
+    z_samples : (H*n, W*n) float32 — camera-space depth per sample, +inf for background.
+    n_samples : (H*n, W*n, C) float32 — e.g. normals, 0 for background.
+    n : int >= 1
+    Returns ``(z (H, W) float32, attr (H, W, C) float32)``: per pixel, the depth and
+    attribute of the sample with the smallest depth (ties: the first in row-major order
+    inside the block).  A pixel whose samples are all background gets +inf and 0.
+    NaN depths never win.
+    """
+    h = z_samples.shape[0] // n
+    w = z_samples.shape[1] // n
+    nc = n_samples.shape[2]
+    z_out = np.empty((h, w), np.float32)
+    a_out = np.zeros((h, w, nc), np.float32)
+    for y in range(h):
+        _front_row(z_samples, n_samples, n, y, w, nc, z_out, a_out)
+    return z_out, a_out
+
+
+@njit(cache=True, parallel=True)
+def resolve_front_parallel(z_samples, n_samples, n):
+    """:func:`resolve_front` with rows in parallel (``prange``); results are identical."""
+    h = z_samples.shape[0] // n
+    w = z_samples.shape[1] // n
+    nc = n_samples.shape[2]
+    z_out = np.empty((h, w), np.float32)
+    a_out = np.zeros((h, w, nc), np.float32)
+    for y in prange(h):
+        _front_row(z_samples, n_samples, n, y, w, nc, z_out, a_out)
+    return z_out, a_out
+
+
+@njit(cache=True)
+def _front_row(z_samples, n_samples, n, y, w, nc, z_out, a_out):
+    for x in range(w):
+        best = np.inf
+        by = -1
+        bx = -1
+        for j in range(n):
+            for i in range(n):
+                z = z_samples[y * n + j, x * n + i]
+                if z < best:                     # strict: first wins ties; NaN and inf never win
+                    best = z
+                    by = y * n + j
+                    bx = x * n + i
+        z_out[y, x] = best
+        if by >= 0:
+            for c in range(nc):
+                a_out[y, x, c] = n_samples[by, bx, c]

@@ -1,0 +1,469 @@
+"""Image files: PNG (sRGB-encoded, 8 or 16 bit) and OpenEXR (linear float32, any channels).
+
+This is the one module that imports Pillow and OpenEXR.
+
+Encodings
+---------
+* Inside cgrender colour is linear RGB.  PNG files hold sRGB-encoded values
+  (IEC 61966-2-1); EXR files hold linear float32 values.
+* :func:`read_image` returns values *in the file's own encoding* (PNG: code / 255 or
+  code / 65535, not linearised; EXR: the stored floats) and says which in
+  ``Image.encoding``.  :func:`read_linear` always returns linear RGB.
+
+Atomic writes
+-------------
+Every writer writes a temporary file in the target's folder and renames it into place
+with :func:`os.replace`, so a reader never sees a half-written file and a failed write
+leaves the previous file (if any) untouched and no temporary file behind.  Missing parent
+folders are created.  (Atomic against failures and concurrent readers, not against power
+loss: there is no fsync.)
+
+16-bit PNG
+----------
+Pillow cannot write 16-bit RGB PNGs and reads them as 8-bit (it drops the low byte), so
+16-bit PNGs are written and read here directly with :mod:`zlib` and :mod:`struct`
+following the PNG specification (ISO/IEC 15948, W3C PNG 2nd edition): signature, IHDR,
+one IDAT, IEND; rows use filter type 0 on write and any of the five filter types on read.
+8-bit PNGs go through Pillow.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import struct
+import tempfile
+import zlib
+from pathlib import Path
+from typing import Iterator, Mapping, NamedTuple
+
+import numpy as np
+from numba import njit
+
+from cgrender.errors import ImageError
+
+SUPPORTED_SUFFIXES = (".png", ".exr")
+PNG_BIT_DEPTHS = (8, 16)
+
+# IEC 61966-2-1 piecewise sRGB transfer function.
+_SRGB_LINEAR_THRESHOLD = 0.0031308    # linear value where the curve switches
+_SRGB_ENCODED_THRESHOLD = 0.04045     # encoded value where the inverse switches
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+# PNG colour type -> samples per pixel (3, palette, is never 16-bit).
+_PNG_SAMPLES = {0: 1, 2: 3, 4: 2, 6: 4}
+
+# Read once: NamedTemporaryFile creates files 0600; outputs get the usual 0666 & ~umask.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+class Image(NamedTuple):
+    """An image read from disk.
+
+    rgb : (H, W, 3) float32
+        Colour in the file's own encoding (see ``encoding``).  Grey images are broadcast
+        to three channels; alpha is dropped.
+    channels : dict[str, (H, W) float32]
+        Every float channel of an EXR file by its name (``R``, ``Z``, ``N.X`` ...);
+        ``{}`` for PNG.
+    encoding : str
+        ``"srgb"`` (PNG: code value / (2**bits - 1)) or ``"linear"`` (EXR).
+    path : str
+        The file read.
+    """
+
+    rgb: np.ndarray
+    channels: dict
+    encoding: str
+    path: str
+
+
+# ---------------------------------------------------------------------------- sRGB curve
+
+def srgb_encode(linear) -> np.ndarray:
+    """Linear -> sRGB-encoded values, the exact IEC 61966-2-1 curve.
+
+    ::
+
+        encoded = 12.92 * x                      if x <= 0.0031308
+                  1.055 * x ** (1 / 2.4) - 0.055  otherwise
+
+    linear : array_like, any shape.  Not clipped: negative values follow the linear
+    segment, values above 1 the power segment.  Returns float32 of the same shape
+    (computed in float64).
+    """
+    x = np.asarray(linear, dtype=np.float64)
+    return _srgb_encode64(x).astype(np.float32)
+
+
+def srgb_decode(encoded) -> np.ndarray:
+    """sRGB-encoded -> linear values, the exact inverse of :func:`srgb_encode`.
+
+    ::
+
+        linear = v / 12.92                        if v <= 0.04045
+                 ((v + 0.055) / 1.055) ** 2.4     otherwise
+
+    encoded : array_like, any shape.  Returns float32 of the same shape.
+    """
+    v = np.asarray(encoded, dtype=np.float64)
+    low = v / 12.92
+    high = ((np.maximum(v, _SRGB_ENCODED_THRESHOLD) + 0.055) / 1.055) ** 2.4
+    return np.where(v <= _SRGB_ENCODED_THRESHOLD, low, high).astype(np.float32)
+
+
+def _srgb_encode64(x: np.ndarray) -> np.ndarray:
+    low = 12.92 * x
+    # max() keeps the power away from negatives; those take the linear branch anyway.
+    high = 1.055 * np.maximum(x, _SRGB_LINEAR_THRESHOLD) ** (1.0 / 2.4) - 0.055
+    return np.where(x <= _SRGB_LINEAR_THRESHOLD, low, high)
+
+
+def quantize(linear_rgb, bit_depth: int = 8) -> np.ndarray:
+    """Linear RGB -> the integer code values a PNG of ``bit_depth`` stores.
+
+    ::
+
+        code = floor(srgb_encode(clip(x, 0, 1)) * (2**bit_depth - 1) + 0.5)
+
+    NaN becomes 0, +inf becomes full scale.  Returns uint8 (8 bit) or uint16 (16 bit).
+    """
+    _check_bit_depth(bit_depth)
+    x = np.nan_to_num(np.asarray(linear_rgb, dtype=np.float64), nan=0.0, posinf=1.0, neginf=0.0)
+    scale = float((1 << bit_depth) - 1)
+    code = np.floor(_srgb_encode64(np.clip(x, 0.0, 1.0)) * scale + 0.5)
+    return code.astype(np.uint8 if bit_depth == 8 else np.uint16)
+
+
+# ---------------------------------------------------------------------------- atomic write
+
+@contextlib.contextmanager
+def _atomic_target(path) -> Iterator[str]:
+    """Yield a temporary file name beside ``path``; rename it onto ``path`` on success.
+
+    On any exception the temporary file is removed and ``path`` is left as it was.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=target.parent, prefix=f".{target.name}.",
+                                     suffix=target.suffix + ".tmp", delete=False) as handle:
+        tmp = handle.name
+    try:
+        yield tmp
+        os.chmod(tmp, 0o666 & ~_UMASK)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _suffix(path) -> str:
+    suffix = Path(path).suffix.lower()
+    if suffix not in SUPPORTED_SUFFIXES:
+        raise ImageError(f"{os.fspath(path)}: unsupported image format {suffix or '(no suffix)'!r}; "
+                         f"supported: {', '.join(SUPPORTED_SUFFIXES)}")
+    return suffix
+
+
+def _check_bit_depth(bit_depth) -> None:
+    if bit_depth not in PNG_BIT_DEPTHS:
+        raise ImageError(f"unsupported PNG bit depth {bit_depth!r}; "
+                         f"supported: {', '.join(map(str, PNG_BIT_DEPTHS))}")
+
+
+def _check_rgb(rgb) -> np.ndarray:
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[0] == 0 or rgb.shape[1] == 0:
+        raise ValueError(f"expected an (H, W, 3) colour array, got shape {rgb.shape}")
+    return rgb
+
+
+# ---------------------------------------------------------------------------- PNG
+
+def write_png(path, rgb_linear, bit_depth: int = 8) -> None:
+    """Write linear RGB as an sRGB-encoded 8- or 16-bit RGB PNG, atomically.
+
+    rgb_linear : (H, W, 3) float
+        Linear RGB; clipped to [0, 1], encoded with :func:`srgb_encode` and rounded to
+        the nearest code value (see :func:`quantize`).  Row 0 is the top of the image.
+    bit_depth : 8 or 16
+    """
+    if Path(path).suffix.lower() != ".png":
+        raise ImageError(f"{os.fspath(path)}: write_png needs a .png file name")
+    _check_bit_depth(bit_depth)
+    code = quantize(_check_rgb(rgb_linear), bit_depth)
+    with _atomic_target(path) as tmp:
+        if bit_depth == 8:
+            _write_png8_file(tmp, code)
+        else:
+            _write_png16_file(tmp, code)
+
+
+def _write_png8_file(tmp: str, code: np.ndarray) -> None:
+    from PIL import Image as PILImage
+
+    PILImage.fromarray(np.ascontiguousarray(code), mode="RGB").save(tmp, format="PNG")
+
+
+def _png_chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+
+def _png16_bytes(code: np.ndarray) -> bytes:
+    """(H, W, 3) uint16 -> the bytes of a 16-bit RGB PNG (colour type 2, no interlace)."""
+    h, w, _ = code.shape
+    rows = np.zeros((h, 1 + w * 6), np.uint8)          # column 0: filter type 0 (None)
+    rows[:, 1:] = code.astype(">u2").reshape(h, w * 3).view(np.uint8)
+    ihdr = struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0)
+    return (_PNG_SIGNATURE + _png_chunk(b"IHDR", ihdr)
+            + _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)) + _png_chunk(b"IEND", b""))
+
+
+def _write_png16_file(tmp: str, code: np.ndarray) -> None:
+    data = _png16_bytes(code)
+    with open(tmp, "wb") as f:
+        f.write(data)
+
+
+def _png_header(data: bytes) -> tuple[int, int, int, int, int]:
+    """(width, height, bit depth, colour type, interlace) from the IHDR chunk."""
+    if data[:8] != _PNG_SIGNATURE or data[12:16] != b"IHDR":
+        raise ValueError("not a PNG file")
+    w, h, depth, ctype, _comp, _filt, interlace = struct.unpack(">IIBBBBB", data[16:29])
+    return w, h, depth, ctype, interlace
+
+
+@njit(cache=True)
+def _png_unfilter(raw, height, stride, bpp):
+    """Undo PNG row filters (spec section 9).
+
+    raw : (height * (1 + stride),) uint8, each row prefixed by its filter type byte.
+    Returns (height, stride) uint8.  Raises ValueError on an unknown filter type.
+    """
+    out = np.zeros((height, stride), np.uint8)
+    for y in range(height):
+        base = y * (stride + 1)
+        ftype = raw[base]
+        for i in range(stride):
+            x = np.int32(raw[base + 1 + i])
+            a = np.int32(out[y, i - bpp]) if i >= bpp else np.int32(0)
+            b = np.int32(out[y - 1, i]) if y > 0 else np.int32(0)
+            c = np.int32(out[y - 1, i - bpp]) if (y > 0 and i >= bpp) else np.int32(0)
+            if ftype == 0:
+                v = x
+            elif ftype == 1:
+                v = x + a
+            elif ftype == 2:
+                v = x + b
+            elif ftype == 3:
+                v = x + (a + b) // 2
+            elif ftype == 4:
+                p = a + b - c
+                pa = abs(p - a)
+                pb = abs(p - b)
+                pc = abs(p - c)
+                if pa <= pb and pa <= pc:
+                    v = x + a
+                elif pb <= pc:
+                    v = x + b
+                else:
+                    v = x + c
+            else:
+                raise ValueError("bad PNG filter type")
+            out[y, i] = np.uint8(v & 255)
+    return out
+
+
+def _decode_png16(data: bytes) -> np.ndarray:
+    """A 16-bit, non-interlaced PNG -> (H, W, samples) uint16."""
+    w, h, depth, ctype, interlace = _png_header(data)
+    if depth != 16 or ctype not in _PNG_SAMPLES:
+        raise ValueError(f"not a 16-bit grey/RGB PNG (bit depth {depth}, colour type {ctype})")
+    if interlace != 0:
+        raise ValueError("interlaced 16-bit PNGs are not supported")
+    idat = []
+    pos = 8
+    while True:
+        if pos + 12 > len(data):
+            raise ValueError("truncated PNG file (no IEND chunk)")
+        length, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + length]
+        crc = data[pos + 8 + length:pos + 12 + length]
+        if len(body) != length or len(crc) != 4:
+            raise ValueError("truncated PNG chunk")
+        if struct.unpack(">I", crc)[0] != zlib.crc32(kind + body):
+            raise ValueError(f"CRC error in PNG chunk {kind.decode('latin-1')!r}")
+        if kind == b"IDAT":
+            idat.append(body)
+        elif kind == b"IEND":
+            break
+        pos += 12 + length
+    samples = _PNG_SAMPLES[ctype]
+    stride = w * samples * 2
+    raw = np.frombuffer(zlib.decompress(b"".join(idat)), np.uint8)
+    if raw.size < h * (stride + 1):
+        raise ValueError("PNG image data is too short")
+    rows = _png_unfilter(raw[:h * (stride + 1)], h, stride, samples * 2)
+    return rows.view(">u2").reshape(h, w, samples).astype(np.uint16)
+
+
+def _read_png(path: str) -> Image:
+    with open(path, "rb") as f:
+        data = f.read()
+    _w, _h, depth, _ctype, _interlace = _png_header(data)
+    if depth == 16:
+        code = _decode_png16(data)
+        values = code.astype(np.float32) / np.float32(65535.0)
+    else:
+        from PIL import Image as PILImage
+
+        with PILImage.open(path) as im:
+            im.load()
+            if im.mode == "1":
+                im = im.convert("L")
+            elif im.mode in ("P", "PA"):
+                im = im.convert("RGBA" if im.mode == "PA" or "transparency" in im.info else "RGB")
+            elif im.mode not in ("L", "LA", "RGB", "RGBA"):
+                im = im.convert("RGB")
+            code = np.asarray(im)
+        if code.dtype != np.uint8:
+            raise ValueError(f"unexpected Pillow mode {im.mode!r}")
+        if code.ndim == 2:
+            code = code[:, :, None]
+        values = code.astype(np.float32) / np.float32(255.0)
+    # grey (1), grey+alpha (2), RGB (3), RGBA (4) -> RGB
+    if values.shape[2] in (1, 2):
+        rgb = np.repeat(values[:, :, :1], 3, axis=2)
+    else:
+        rgb = np.ascontiguousarray(values[:, :, :3])
+    return Image(rgb=rgb, channels={}, encoding="srgb", path=path)
+
+
+# ---------------------------------------------------------------------------- EXR
+
+def write_exr(path, channels: Mapping[str, np.ndarray]) -> None:
+    """Write float channels to a single-part scanline OpenEXR file, atomically.
+
+    channels : dict[str, (H, W) float]
+        Channel name -> pixels, row 0 at the top.  Stored as 32-bit float (``FLOAT``, not
+        half: depth needs the precision), ZIP compression.  Names follow the EXR layer
+        convention: ``R G B``, ``Z``, ``N.X N.Y N.Z``, ``albedo.R`` ...  (the file lists
+        channels sorted by name, as the format requires).  inf and NaN are stored as is.
+    """
+    import OpenEXR
+
+    if Path(path).suffix.lower() != ".exr":
+        raise ImageError(f"{os.fspath(path)}: write_exr needs a .exr file name")
+    if not channels:
+        raise ValueError("write_exr needs at least one channel")
+    pixels = {}
+    shape = None
+    for name, array in channels.items():
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"bad EXR channel name {name!r}")
+        array = np.asarray(array)
+        if array.ndim != 2 or 0 in array.shape:
+            raise ValueError(f"EXR channel {name!r} must be (H, W), got shape {array.shape}")
+        if shape is not None and array.shape != shape:
+            raise ValueError(f"EXR channel {name!r} has shape {array.shape}, expected {shape}")
+        shape = array.shape
+        # The binding reads the raw buffer and ignores strides: a view such as
+        # rgb[..., 0] would be written scrambled.  Always hand it a C-contiguous copy.
+        pixels[name] = np.ascontiguousarray(array, dtype=np.float32)
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with _atomic_target(path) as tmp:
+        _write_exr_file(tmp, header, pixels)
+
+
+def _write_exr_file(tmp: str, header: dict, pixels: dict) -> None:
+    import OpenEXR
+
+    with OpenEXR.File(header, pixels) as f:
+        f.write(tmp)
+
+
+def _read_exr(path: str) -> Image:
+    import OpenEXR
+
+    with OpenEXR.File(path, separate_channels=True) as f:
+        header = f.header()
+        if header.get("type", OpenEXR.scanlineimage) not in (OpenEXR.scanlineimage, OpenEXR.tiledimage):
+            raise ValueError("deep EXR images are not supported")
+        channels = {}
+        shape = None
+        for name, channel in f.channels().items():
+            if channel.xSampling != 1 or channel.ySampling != 1:
+                raise ValueError(f"subsampled channel {name!r} is not supported")
+            data = np.asarray(channel.pixels)
+            if data.dtype.kind != "f":
+                continue                       # uint channels (object ids) are not colour
+            channels[name] = np.ascontiguousarray(data, dtype=np.float32)
+            shape = data.shape
+    if shape is None:
+        raise ValueError("the EXR file has no float channels")
+    if any(c in channels for c in "RGB"):
+        # Like OpenEXR's RGBA interface: a missing colour channel reads as 0.
+        zero = np.zeros(shape, np.float32)
+        rgb = np.stack([channels.get(c, zero) for c in "RGB"], axis=2)
+    elif "Y" in channels:
+        rgb = np.repeat(channels["Y"][:, :, None], 3, axis=2)
+    else:
+        raise ValueError(f"no R, G, B or Y channel (channels: {', '.join(sorted(channels))})")
+    return Image(rgb=rgb, channels=channels, encoding="linear", path=path)
+
+
+# ---------------------------------------------------------------------------- public entry points
+
+# What a corrupt or unreadable file raises from the parsers above, Pillow and OpenEXR.
+_READ_ERRORS = (OSError, ValueError, RuntimeError, SyntaxError, EOFError, KeyError,
+                IndexError, zlib.error, struct.error)
+
+
+def read_image(path) -> Image:
+    """Read a PNG or EXR file; values stay in the file's encoding (see :class:`Image`).
+
+    PNG: 8- or 16-bit grey, grey+alpha, RGB, RGBA or palette; ``rgb`` = code / 255 or
+    code / 65535, ``encoding="srgb"``.  EXR: the first part; ``rgb`` from ``R G B`` (a
+    missing one reads as 0) or a grey ``Y`` broadcast, ``channels`` holds every float
+    channel, ``encoding="linear"``.  Raises :class:`ImageError` naming the path when the
+    file is missing, unreadable, corrupt or of an unsupported format.
+    """
+    name = os.fspath(path)
+    suffix = _suffix(name)
+    if not os.path.isfile(name):
+        raise ImageError(f"{name}: no such image file")
+    try:
+        return _read_png(name) if suffix == ".png" else _read_exr(name)
+    except ImageError:
+        raise
+    except _READ_ERRORS as err:
+        raise ImageError(f"{name}: cannot read image: {err}") from err
+
+
+def read_linear(path) -> np.ndarray:
+    """Read a PNG or EXR file as linear RGB, (H, W, 3) float32 (PNG decoded from sRGB)."""
+    image = read_image(path)
+    return srgb_decode(image.rgb) if image.encoding == "srgb" else image.rgb
+
+
+def save_image(path, rgb, channels: Mapping[str, np.ndarray] | None = None, bit_depth: int = 8) -> None:
+    """Write linear RGB (and, for EXR, extra channels) choosing the format by suffix.
+
+    rgb : (H, W, 3) float, linear.
+    ``.png`` -> :func:`write_png` of ``rgb`` at ``bit_depth``; ``channels`` are ignored
+    (PNG holds colour only).  ``.exr`` -> :func:`write_exr` of ``R G B`` from ``rgb`` plus
+    ``channels`` (which must not be named R, G or B); ``bit_depth`` is ignored.
+    Any other suffix raises :class:`ImageError` listing the supported ones.
+    """
+    suffix = _suffix(path)
+    rgb = _check_rgb(rgb)
+    if suffix == ".png":
+        write_png(path, rgb, bit_depth)
+        return
+    layers = {"R": rgb[:, :, 0], "G": rgb[:, :, 1], "B": rgb[:, :, 2]}
+    for name, array in (channels or {}).items():
+        if name in layers:
+            raise ValueError(f"extra channel {name!r} clashes with the colour channels")
+        layers[name] = array
+    write_exr(path, layers)

@@ -1,0 +1,52 @@
+"""The single shading entry both backends call.
+
+``shade_point`` evaluates Blinn-Phong (see :mod:`cgrender.shading.blinn_phong`) at a
+world-space point for one material over every light.  ``visibility[i]`` scales light i's
+contribution (1 = unoccluded): the rasterizer passes ones, the ray tracer its shadow-ray
+results, so the two backends share one lighting model and cannot drift apart.
+"""
+from __future__ import annotations
+
+from numba import njit
+
+from ..scene.arrays import LIGHT_AMBIENT
+from .blinn_phong import blinn_phong_light
+from .lights import light_incidence
+
+
+@njit(cache=True)
+def shade_point(m, ka, kd, ks, shininess, lkind, lpos, ldir, lint, visibility,
+                px, py, pz, nx, ny, nz, vx, vy, vz):
+    """Radiance (r, g, b) leaving p towards the eye.
+
+    m : material index; ka, kd, ks : (k, 3) float32; shininess : (k,) float32.
+    lkind, lpos, ldir, lint : the Lights arrays; visibility : (l,) float, per light.
+    p : world position; n : unit shading normal (already facing the viewer);
+    v : unit direction from p to the eye.
+    """
+    r = 0.0
+    g = 0.0
+    b = 0.0
+    kdr = kd[m, 0]
+    kdg = kd[m, 1]
+    kdb = kd[m, 2]
+    ksr = ks[m, 0]
+    ksg = ks[m, 1]
+    ksb = ks[m, 2]
+    p = shininess[m]
+    for i in range(lkind.shape[0]):
+        if lkind[i] == LIGHT_AMBIENT:
+            r += ka[m, 0] * lint[i, 0]
+            g += ka[m, 1] * lint[i, 1]
+            b += ka[m, 2] * lint[i, 2]
+            continue
+        w = visibility[i]
+        if w <= 0.0:
+            continue
+        lx, ly, lz, _dist, er, eg, eb = light_incidence(lkind, lpos, ldir, lint, i, px, py, pz)
+        cr, cg, cb = blinn_phong_light(kdr, kdg, kdb, ksr, ksg, ksb, p,
+                                       nx, ny, nz, vx, vy, vz, lx, ly, lz, er, eg, eb)
+        r += w * cr
+        g += w * cg
+        b += w * cb
+    return r, g, b
