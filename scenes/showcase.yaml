@@ -18,10 +18,10 @@ objects:
   - {mesh: ../assets/spot.obj, material: spot, name: spot,
      transform: {rotate: {axis: [0, 1, 0], degrees: 245}}}
   - {mesh: ../assets/checker_dark.obj, material: dark, name: floor_dark,
-     transform: {scale: 0.5, translate: [0, -0.737, 0]}}
+     transform: {scale: 0.25, translate: [0, -0.737, 0]}}
   - {mesh: ../assets/checker_light.obj, material: light, name: floor_light,
-     transform: {scale: 0.5, translate: [0, -0.737, 0]}}
+     transform: {scale: 0.25, translate: [0, -0.737, 0]}}
   - {primitive: sphere, radius: 0.35, center: [1.25, -0.387, 0.55], segments: 64, material: red}
   - {primitive: box, size: [0.5, 0.5, 0.5], center: [-1.15, -0.487, 0.2], material: blue,
      transform: {rotate: {axis: [0, 1, 0], degrees: 25}}}
-  - {primitive: cylinder, radius: 0.22, height: 0.9, center: [-0.6, -0.287, -1.2], material: green}
+  - {primitive: cylinder, radius: 0.22, height: 0.9, center: [0.95, -0.287, -0.9], material: green}

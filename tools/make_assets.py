@@ -8,7 +8,8 @@ Writes plain OBJ files (positions and faces, CCW seen from +y / +z):
 - thin_fan.obj: 48 needle-thin triangles fanning out from the origin in the xy-plane
   (an aliasing test: each is far thinner than a pixel for most of its length);
 - cyclic_a.obj, cyclic_b.obj, cyclic_c.obj: three long triangles that overlap
-  cyclically (a over b over c over a), which no per-triangle depth order can draw.
+  cyclically, which no per-triangle depth order can draw;
+- checkerboard squares are 1 x 1; scenes scale them.
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ def write_obj(name, vertices, faces, comment):
     (ASSETS / name).write_text("\n".join(lines) + "\n")
 
 
-def checkerboard(n=16):
+def checkerboard(n=48):
     for parity, name in ((0, "checker_dark.obj"), (1, "checker_light.obj")):
         verts, faces = [], []
         for i in range(n):
@@ -51,19 +52,21 @@ def thin_fan(count=48, length=1.0, half_angle_deg=0.35):
     write_obj("thin_fan.obj", verts, faces, f"{count} thin triangles fanning from the origin")
 
 
-def cyclic():
-    """Three triangles in the xy-plane region, rotated by 120 degrees about z; each is
-    tilted in depth so its tip end lies in front of the next and its base end behind
-    the previous: a over b over c over a."""
+def cyclic(d=0.3, length=1.3, width=0.32, slope=0.25):
+    """Three wedge-shaped sticks rotated by 120 degrees about z, each offset by d from
+    the centre so every pair crosses once.  Depth grows along each stick (z = slope * t
+    for the parameter t along it); by the rotational symmetry stick k crosses stick k+1
+    at t = +a on k and t = -a on k+1, so k is in front there: a over b over c over a.
+    All three have the same mean depth, so no per-triangle order is right."""
     for k, name in enumerate(("cyclic_a.obj", "cyclic_b.obj", "cyclic_c.obj")):
-        a = 2 * math.pi * k / 3
-        ca, sa = math.cos(a), math.sin(a)
+        th = 2 * math.pi * k / 3
+        ux, uy = math.cos(th), math.sin(th)
+        nx, ny = -uy, ux
 
-        def rot(x, y, z):
-            return (ca * x - sa * y, sa * x + ca * y, z)
-        # base at x = -1 (depth z = -0.3, far), tip at x = +1.2 (z = +0.3, near)
-        verts = [rot(-1.0, 0.55, -0.3), rot(-1.0, 0.25, -0.3), rot(1.2, 0.40, 0.3)]
-        write_obj(name, verts, [(0, 1, 2)], f"cyclic overlap triangle {k}")
+        def point(t, off):
+            return (d * nx + t * ux + off * nx, d * ny + t * uy + off * ny, slope * t)
+        verts = [point(-length, -width / 2), point(length, 0.0), point(-length, width / 2)]
+        write_obj(name, verts, [(0, 1, 2)], f"cyclic overlap stick {k}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,79 @@
+"""Image regression: every scene in scenes/ rendered small against a checked-in reference.
+
+References live in tests/refs/<scene>[-<variant>].png (8-bit sRGB, as `cgrender raster`
+writes them).  A mismatch writes the new render and a diff heat map to tests/_failures/
+and names them in the failure.  `pytest --update-refs` rewrites the references; look at
+each one before committing it.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cgrender
+from cgrender.film import compare, image_io
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENES = ROOT / "scenes"
+REFS = Path(__file__).resolve().parent / "refs"
+FAILURES = Path(__file__).resolve().parent / "_failures"
+
+# scene -> (size scale, {variant name: overrides}); every scene file must be listed.
+VARIANTS = {
+    "showcase": (0.5, {"": {}}),
+    "shininess_grid": (0.6, {"": {}}),
+    "shading_modes": (0.5, {"flat": {"shading": "flat"}, "gouraud": {"shading": "gouraud"},
+                            "phong": {"shading": "phong"}}),
+    "aliasing": (0.5, {"ssaa1": {"ssaa": 1}, "ssaa4": {"ssaa": 4}}),
+    "painter_vs_zbuffer": (0.5, {"zbuffer": {"visibility": "zbuffer"},
+                                 "painter": {"visibility": "painter"}}),
+    "spot": (0.5, {"": {}}),
+}
+
+# Same machine: renders are bit-identical.  Across CPUs and Numba/LLVM versions float
+# rounding may move an edge sample or a last bit of colour, hence a tolerance.
+MIN_PSNR = 40.0
+MAX_FRAC = 0.005     # share of pixels differing by more than 2/255
+
+CASES = [(scene, variant) for scene, (_, vs) in VARIANTS.items() for variant in vs]
+
+
+def test_every_scene_has_a_regression_case():
+    files = sorted(p.stem for p in SCENES.glob("*.yaml"))
+    assert files == sorted(VARIANTS), "add new scenes to VARIANTS in tests/test_scenes.py"
+
+
+def _render(scene_name, variant):
+    scale, variants = VARIANTS[scene_name]
+    path = SCENES / f"{scene_name}.yaml"
+    base = cgrender.load_scene(path)
+    overrides = dict(variants[variant])
+    overrides.setdefault("width", max(8, round(base.render.width * scale)))
+    overrides.setdefault("height", max(8, round(base.render.height * scale)))
+    scene = cgrender.load_scene(path, **overrides)
+    film = cgrender.render(scene)
+    # what the PNG stores, in [0, 1]: compare in the encoded space a viewer sees
+    return image_io.quantize(film.rgb, 8).astype(np.float32) / 255.0, film
+
+
+@pytest.mark.parametrize("scene_name,variant", CASES,
+                         ids=[f"{s}-{v}" if v else s for s, v in CASES])
+def test_scene_matches_reference(scene_name, variant, update_refs):
+    name = f"{scene_name}-{variant}" if variant else scene_name
+    ref_path = REFS / f"{name}.png"
+    new, film = _render(scene_name, variant)
+    assert np.isfinite(film.rgb).all()
+    if update_refs:
+        film.save(ref_path)
+        pytest.skip(f"updated {ref_path.relative_to(ROOT)}")
+    assert ref_path.exists(), f"missing reference {ref_path}; run pytest --update-refs"
+    ref = image_io.read_image(ref_path).rgb
+    m = compare.compare_arrays(new, ref)
+    if not compare.within_tolerance(m, min_psnr=MIN_PSNR, max_frac=MAX_FRAC):
+        FAILURES.mkdir(exist_ok=True)
+        film.save(FAILURES / f"{name}-new.png")
+        image_io.write_png(FAILURES / f"{name}-diff.png", compare.diff_image(new, ref))
+        pytest.fail(f"{name}: {m.summary()}; wrote tests/_failures/{name}-new.png and "
+                    f"{name}-diff.png")
