@@ -362,7 +362,7 @@ BROKEN = [
     ("render: {background: red}\n", "render.background", (1, 22), "expected 3 numbers >= 0, got 'red'"),
     ("render: {output: 5}\n", "render.output", (1, 18), "expected a path (a non-empty string), got 5"),
     ("render: {wdth: 3}\n", "render.wdth", (1, 10),
-     "unknown key 'wdth' for render settings (did you mean 'width'?); allowed keys: background, cull,"),
+     "unknown key 'wdth' for render settings (did you mean 'width'?); allowed keys: accel, background, cull,"),
     ("render: [1, 2]\n", "render", (1, 9), "expected a mapping (render settings), got a list of 2 items"),
     ("rendr: {}\n", "rendr", (1, 1), "unknown key 'rendr' for a scene (did you mean 'render'?)"),
     # --- camera

@@ -64,9 +64,20 @@ class Camera(NamedTuple):
     proj: np.ndarray          # (4, 4) float64 camera -> clip (OpenGL-style, w = depth for perspective)
 
 
+class Spheres(NamedTuple):
+    """Analytic spheres for the ray tracer.  The same spheres are also tessellated into
+    Mesh (for the rasterizer); the tracer drops the triangles whose object_id is here."""
+
+    center: np.ndarray        # (s, 3) float64, world space
+    radius: np.ndarray        # (s,) float64
+    material_id: np.ndarray   # (s,) int32
+    object_id: np.ndarray     # (s,) int32
+
+
 class SceneArrays(NamedTuple):
     mesh: Mesh
     materials: Materials
     lights: Lights
     camera: Camera
     background: np.ndarray    # (3,) float32 linear RGB
+    spheres: Spheres

@@ -93,6 +93,21 @@ def to_world(m: np.ndarray, positions, faces, normals):
     return p, np.ascontiguousarray(f), n
 
 
+def analytic_sphere(obj):
+    """(world centre, radius) of a sphere primitive whose model matrix is a similarity
+    (rotation, uniform scale, translation), else None: a sphere under a non-uniform scale
+    is an ellipsoid, which the tracer then intersects as triangles."""
+    if not isinstance(obj, S.PrimitiveObject) or obj.primitive != "sphere":
+        return None
+    lin = np.asarray(obj.transform, np.float64)[:3, :3]
+    gram = lin.T @ lin
+    s2 = gram[0, 0]
+    if not np.allclose(gram, s2 * np.eye(3), rtol=1e-9, atol=1e-12 * max(s2, 1e-300)):
+        return None
+    center = transform_points(obj.transform, np.asarray([obj.params["center"]], np.float64))[0]
+    return center, float(obj.params["radius"]) * float(np.sqrt(s2))
+
+
 def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = None) -> A.SceneArrays:
     """Build the kernel arrays for ``scene`` (size defaults to the render settings)."""
     width = width or scene.render.width
@@ -104,6 +119,7 @@ def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = 
     mat_list = []
     parts_p, parts_n, parts_uv, parts_f, parts_m, parts_o = [], [], [], [], [], []
     offset = 0
+    sphere_rows = []
     for oi, obj in enumerate(scene.objects):
         key = id(obj.material)
         if key not in mat_index:
@@ -124,7 +140,15 @@ def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = 
         parts_m.append(np.full(f.shape[0], mat_index[key], np.int32))
         parts_o.append(np.full(f.shape[0], oi, np.int32))
         offset += p.shape[0]
+        analytic = analytic_sphere(obj)
+        if analytic is not None:
+            sphere_rows.append((*analytic, mat_index[key], oi))
 
+    spheres = A.Spheres(
+        center=np.array([c for c, _, _, _ in sphere_rows], np.float64).reshape(-1, 3),
+        radius=np.array([r for _, r, _, _ in sphere_rows], np.float64),
+        material_id=np.array([m for _, _, m, _ in sphere_rows], np.int32),
+        object_id=np.array([o for _, _, _, o in sphere_rows], np.int32))
     mesh = A.Mesh(
         positions=np.ascontiguousarray(np.concatenate(parts_p), np.float32),
         normals=np.ascontiguousarray(np.concatenate(parts_n), np.float32),
@@ -135,4 +159,5 @@ def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = 
     )
     return A.SceneArrays(mesh=mesh, materials=make_materials(mat_list), lights=lights,
                          camera=camera,
-                         background=np.asarray(scene.render.background, np.float32))
+                         background=np.asarray(scene.render.background, np.float32),
+                         spheres=spheres)

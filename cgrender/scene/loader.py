@@ -419,6 +419,12 @@ _RENDER_FIELDS: dict[str, Callable[[_V, str, str], Any]] = {
     "cull": lambda v, k, base: _choice(v, k, schema.CULL_MODES),
     "output": lambda v, k, base: _path(v, k, base),
     "seed": lambda v, k, base: _int(v, k, 0, 2**63 - 1, "2**63 - 1"),
+    "spp": lambda v, k, base: _int(v, k, 1, 65536),
+    "mode": lambda v, k, base: _choice(v, k, schema.TRACE_MODES),
+    "max_depth": lambda v, k, base: _int(v, k, 0, 64),
+    "min_weight": lambda v, k, base: _real(v, k, _UNIT),
+    "accel": lambda v, k, base: _choice(v, k, schema.ACCEL_KINDS),
+    "shadows": lambda v, k, base: _bool(v, k),
 }
 
 
@@ -783,6 +789,12 @@ def load_scene(
     cull: str | None = None,
     output: str | os.PathLike | None = None,
     seed: int | None = None,
+    spp: int | None = None,
+    mode: str | None = None,
+    max_depth: int | None = None,
+    min_weight: float | None = None,
+    accel: str | None = None,
+    shadows: bool | None = None,
 ) -> schema.Scene:
     """Read and validate a scene file; return the scene IR.
 
@@ -812,7 +824,9 @@ def load_scene(
     objects = _objects(top.get("objects"), materials, base)
 
     overrides = {"width": width, "height": height, "ssaa": ssaa, "shading": shading,
-                 "visibility": visibility, "cull": cull, "output": output, "seed": seed}
+                 "visibility": visibility, "cull": cull, "output": output, "seed": seed,
+                 "spp": spp, "mode": mode, "max_depth": max_depth, "min_weight": min_weight,
+                 "accel": accel, "shadows": shadows}
     cwd = os.getcwd()
     changes = {name: _RENDER_FIELDS[name](_V.python(value), f"--{name}", cwd)
                for name, value in overrides.items() if value is not None}

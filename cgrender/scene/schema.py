@@ -29,6 +29,8 @@ CAMERA_TYPES = ("perspective", "orthographic")
 LIGHT_TYPES = ("ambient", "point", "directional")
 MATERIAL_TYPES = ("blinn_phong",)
 PRIMITIVES = ("sphere", "box", "plane", "cylinder")
+TRACE_MODES = ("cast", "whitted")
+ACCEL_KINDS = ("bvh", "bvh-median", "kdtree", "none")
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,13 @@ class RenderSettings:
     cull: str = "none"                  # one of CULL_MODES
     output: Path | None = None          # absolute (resolved against the scene folder)
     seed: int = 0
+    # Ray tracer settings (the rasterizer ignores them).
+    spp: int = 1                        # samples per pixel (stratified, jittered when > 1)
+    mode: str = "whitted"               # one of TRACE_MODES
+    max_depth: int = 8                  # longest ray path (primary ray = depth 0)
+    min_weight: float = 1e-3            # stop a path whose contribution falls below this
+    accel: str = "bvh"                  # one of ACCEL_KINDS
+    shadows: bool = True                # shadow rays towards point and directional lights
     location: Location | None = None
 
 

@@ -1,9 +1,11 @@
 """The single shading entry both backends call.
 
 ``shade_point`` evaluates Blinn-Phong (see :mod:`cgrender.shading.blinn_phong`) at a
-world-space point for one material over every light.  ``visibility[i]`` scales light i's
-contribution (1 = unoccluded): the rasterizer passes ones, the ray tracer its shadow-ray
-results, so the two backends share one lighting model and cannot drift apart.
+world-space point for one material over every light.  ``visibility[i]`` (an RGB
+transmittance) scales light i's contribution (1 = unoccluded, 0 = in shadow, a colour
+when the light shines through a transmissive occluder): the rasterizer passes ones, the
+ray tracer its shadow-ray results, so the two backends share one lighting model and
+cannot drift apart.
 """
 from __future__ import annotations
 
@@ -20,7 +22,7 @@ def shade_point(m, ka, kd, ks, shininess, lkind, lpos, ldir, lint, visibility,
     """Radiance (r, g, b) leaving p towards the eye.
 
     m : material index; ka, kd, ks : (k, 3) float32; shininess : (k,) float32.
-    lkind, lpos, ldir, lint : the Lights arrays; visibility : (l,) float, per light.
+    lkind, lpos, ldir, lint : the Lights arrays; visibility : (l, 3) float, per light.
     p : world position; n : unit shading normal (already facing the viewer);
     v : unit direction from p to the eye.
     """
@@ -40,13 +42,15 @@ def shade_point(m, ka, kd, ks, shininess, lkind, lpos, ldir, lint, visibility,
             g += ka[m, 1] * lint[i, 1]
             b += ka[m, 2] * lint[i, 2]
             continue
-        w = visibility[i]
-        if w <= 0.0:
+        wr = visibility[i, 0]
+        wg = visibility[i, 1]
+        wb = visibility[i, 2]
+        if wr <= 0.0 and wg <= 0.0 and wb <= 0.0:
             continue
         lx, ly, lz, _dist, er, eg, eb = light_incidence(lkind, lpos, ldir, lint, i, px, py, pz)
         cr, cg, cb = blinn_phong_light(kdr, kdg, kdb, ksr, ksg, ksb, p,
                                        nx, ny, nz, vx, vy, vz, lx, ly, lz, er, eg, eb)
-        r += w * cr
-        g += w * cg
-        b += w * cb
+        r += wr * cr
+        g += wg * cg
+        b += wb * cb
     return r, g, b

@@ -56,7 +56,7 @@ def vertex_colors(positions, normals, vertex_material, ka, kd, ks, shininess,
         m = vertex_material[i]
         if m < 0:
             continue
-        vis = np.ones(lkind.shape[0])
+        vis = np.ones((lkind.shape[0], 3))
         px = positions[i, 0]
         py = positions[i, 1]
         pz = positions[i, 2]
@@ -148,7 +148,7 @@ def shade_rows(y_first, y_last, n, ids, zbuf, mode, fx, fy, q, cslot, cbary, fac
     width = rgb.shape[1]
     inv = 1.0 / (n * n)
     for y in prange(y_first, y_last):
-        vis = np.ones(lkind.shape[0])
+        vis = np.ones((lkind.shape[0], 3))
         for x in range(width):
             ar = 0.0
             ag = 0.0

@@ -383,7 +383,11 @@ def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf,
                     f12 = float(e12)
                     f20 = float(e20)
                     f01 = float(e01)
-                    d = (f12 * w0 + f20 * w1 + f01 * w2) / (f12 * q0 + f20 * q1 + f01 * q2)
+                    # round to the buffer's float32 before the test: comparing the
+                    # float64 depth with a stored, rounded-up copy of an equal depth
+                    # would let the later triangle win the tie
+                    d = np.float32((f12 * w0 + f20 * w1 + f01 * w2)
+                                   / (f12 * q0 + f20 * q1 + f01 * q2))
                     if painter or d < zbuf[sy, sx]:
                         zbuf[sy, sx] = d
                         ids[sy, sx] = t
