@@ -151,7 +151,8 @@ def scene_arrays(positions, normals, faces, width, height, camera: CameraParams 
                            dtype=np.float32))
     return A.SceneArrays(mesh=mesh, materials=materials, lights=light_arrays,
                          camera=_camera_arrays(camera, width, height),
-                         background=np.zeros(3, dtype=np.float32))
+                         background=np.zeros(3, dtype=np.float32),
+                         spheres=A.no_spheres())
 
 
 def load_render_raster():

@@ -9,6 +9,7 @@
 """
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 from .film.film import Film
@@ -16,7 +17,7 @@ from .scene.build import build_arrays
 from .scene.loader import load_scene
 from .scene.schema import Scene
 
-BACKENDS = ("raster",)
+BACKENDS = ("raster", "trace")
 
 __all__ = ["BACKENDS", "load_scene", "render", "render_to_file", "output_path", "scene_info"]
 
@@ -31,7 +32,18 @@ def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
         raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     arrays = build_arrays(scene)
     settings = scene.render
-    from .backends.raster.pipeline import render_raster  # the kernels load on first use
+    # the kernels load on first use, so `cgrender info` never pays for them
+    if backend == "trace":
+        from .backends.trace.render import render_trace
+        if settings.shading == "gouraud":
+            warnings.warn("the ray tracer has no Gouraud shading (colours at vertices); "
+                          "tracing with Phong shading (interpolated normals)", stacklevel=2)
+        return render_trace(arrays, spp=settings.spp, mode=settings.mode,
+                            max_depth=settings.max_depth, min_weight=settings.min_weight,
+                            accel=settings.accel, shadows=settings.shadows,
+                            shading=settings.shading, seed=settings.seed, aovs=aovs,
+                            progress=progress, stats=stats)
+    from .backends.raster.pipeline import render_raster
     return render_raster(arrays, shading=settings.shading, ssaa=settings.ssaa,
                          visibility=settings.visibility, cull=settings.cull, aovs=aovs,
                          progress=progress, stats=stats)

@@ -90,46 +90,73 @@ class _Progress:
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="cgrender")
 def main():
-    """cgrender: batch rendering of YAML scene files (rasterizer; ray tracer to come)."""
+    """cgrender: batch rendering of YAML scene files with a rasterizer or a ray tracer."""
 
 
-@main.command()
-@click.argument("scene", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", type=click.Path(dir_okay=False),
-              help="Output image (.png or .exr); default render.output or SCENE.png.")
-@click.option("--width", type=int, help="Image width in pixels.")
-@click.option("--height", type=int, help="Image height in pixels.")
-@click.option("--ssaa", type=int, help="Supersampling: N x N samples per pixel.")
-@click.option("--shading", help="flat | gouraud | phong")
-@click.option("--visibility", help="zbuffer | painter")
-@click.option("--cull", help="none | back (back-face culling)")
-@click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo.")
-@click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8",
-              help="PNG bits per channel.")
-@click.option("--seed", type=int, help="Random seed (kept for reproducible runs).")
-@_guarded
-def raster(scene, output, width, height, ssaa, shading, visibility, cull, aov, bit_depth,
-           seed, quiet):
-    """Rasterize SCENE to an image."""
+def _common_options(fn):
+    """Options shared by every rendering command (outputs and image size)."""
+    opts = [
+        click.option("-o", "--output", type=click.Path(dir_okay=False),
+                     help="Output image (.png or .exr); default render.output or SCENE.png."),
+        click.option("--width", type=int, help="Image width in pixels."),
+        click.option("--height", type=int, help="Image height in pixels."),
+        click.option("--shading", help="flat | gouraud | phong"),
+        click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo."),
+        click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8",
+                     help="PNG bits per channel."),
+        click.option("--seed", type=int, help="Random seed (sample jitter)."),
+    ]
+    for opt in reversed(opts):
+        fn = opt(fn)
+    return fn
+
+
+def _render_command(backend, scene, output, aov, bit_depth, quiet, **overrides):
     from . import api
 
     if output is not None:
         output = os.path.abspath(output)
-    sc = api.load_scene(scene, output=output, width=width, height=height, ssaa=ssaa,
-                        shading=shading, visibility=visibility, cull=cull, seed=seed)
+    sc = api.load_scene(scene, output=output, **overrides)
     aovs = _parse_aovs(aov)
     path = api.output_path(sc)
     if aovs and path.suffix.lower() != ".exr":
         raise CgrenderError(f"--aov needs an .exr output, got {path.name!r}")
-    progress = _Progress(quiet, "raster")
+    progress = _Progress(quiet, backend)
     try:
-        written = api.render_to_file(sc, backend="raster", aovs=aovs,
+        written = api.render_to_file(sc, backend=backend, aovs=aovs,
                                      bit_depth=int(bit_depth), progress=progress)
     finally:
         progress.close()
     if not quiet:
         click.echo(f"wrote {written}", err=True)
     return 0
+
+
+@main.command()
+@click.argument("scene", type=click.Path(dir_okay=False))
+@_common_options
+@click.option("--ssaa", type=int, help="Supersampling: N x N samples per pixel.")
+@click.option("--visibility", help="zbuffer | painter")
+@click.option("--cull", help="none | back (back-face culling)")
+@_guarded
+def raster(scene, output, aov, bit_depth, quiet, **overrides):
+    """Rasterize SCENE to an image."""
+    return _render_command("raster", scene, output, aov, bit_depth, quiet, **overrides)
+
+
+@main.command()
+@click.argument("scene", type=click.Path(dir_okay=False))
+@_common_options
+@click.option("--spp", type=int, help="Samples per pixel (stratified, jittered).")
+@click.option("--mode", help="cast (ray casting) | whitted (recursive, default)")
+@click.option("--max-depth", type=int, help="Longest ray path (default 8).")
+@click.option("--min-weight", type=float, help="Stop paths contributing less (default 1e-3).")
+@click.option("--accel", help="bvh (SAH, default) | bvh-median | kdtree | none")
+@click.option("--shadows/--no-shadows", default=None, help="Shadow rays (default on).")
+@_guarded
+def trace(scene, output, aov, bit_depth, quiet, **overrides):
+    """Ray trace SCENE to an image."""
+    return _render_command("trace", scene, output, aov, bit_depth, quiet, **overrides)
 
 
 @main.command()

@@ -30,6 +30,12 @@ VARIANTS = {
     "painter_vs_zbuffer": (0.5, {"zbuffer": {"visibility": "zbuffer"},
                                  "painter": {"visibility": "painter"}}),
     "spot": (0.5, {"": {}}),
+    # ray traced (a "backend" entry picks the renderer; the rest are overrides)
+    "whitted": (0.4, {"": {"backend": "trace", "spp": 2}}),
+    "cornell_box": (0.5, {"": {"backend": "trace", "spp": 1}}),
+    "spot_shadows": (0.4, {"": {"backend": "trace", "spp": 2}}),
+    "raster_vs_trace": (0.5, {"raster": {"backend": "raster"},
+                              "trace": {"backend": "trace"}}),
 }
 
 # Same machine: renders are bit-identical.  Across CPUs and Numba/LLVM versions float
@@ -50,10 +56,11 @@ def _render(scene_name, variant):
     path = SCENES / f"{scene_name}.yaml"
     base = cgrender.load_scene(path)
     overrides = dict(variants[variant])
+    backend = overrides.pop("backend", "raster")
     overrides.setdefault("width", max(8, round(base.render.width * scale)))
     overrides.setdefault("height", max(8, round(base.render.height * scale)))
     scene = cgrender.load_scene(path, **overrides)
-    film = cgrender.render(scene)
+    film = cgrender.render(scene, backend=backend)
     # what the PNG stores, in [0, 1]: compare in the encoded space a viewer sees
     return image_io.quantize(film.rgb, 8).astype(np.float32) / 255.0, film
 

@@ -69,7 +69,42 @@ def cyclic(d=0.3, length=1.3, width=0.32, slope=0.25):
         write_obj(name, verts, [(0, 1, 2)], f"cyclic overlap stick {k}")
 
 
+CORNELL_JSON = ASSETS.parent.parent / "shared" / "data" / "cornell_box" / "cornell_box.json"
+
+
+def cornell_box(path=CORNELL_JSON):
+    """The measured Cornell box (mm, right-handed, y up; Cornell University Program of
+    Computer Graphics, transcribed in shared/data/cornell_box) as one OBJ per group:
+    cornell_<group>.obj.  Room quads are wound to face the inside of the room, block
+    quads to face out of their block."""
+    import json
+
+    import numpy as np
+
+    data = json.loads(Path(path).read_text())
+    for group, quads in data["polygons"].items():
+        if group == "light":
+            continue  # the tracer uses a point light; the emitter patch is not geometry
+        quads = [np.asarray(q, float) for q in quads]
+        centre = np.mean([q.mean(axis=0) for q in quads], axis=0)
+        room_centre = np.array([278.0, 274.4, 279.6])
+        verts, faces = [], []
+        for q in quads:
+            n = np.cross(q[1] - q[0], q[2] - q[0])
+            inward = "block" not in group
+            target = room_centre if inward else q.mean(axis=0) + (q.mean(axis=0) - centre)
+            if np.dot(n, target - q.mean(axis=0)) < 0:
+                q = q[::-1]
+            k = len(verts)
+            verts += [tuple(v) for v in q]
+            faces.append((k, k + 1, k + 2, k + 3))
+        write_obj(f"cornell_{group}.obj", verts, faces,
+                  f"Cornell box {group} (mm), Cornell University Program of Computer Graphics")
+
+
 if __name__ == "__main__":
+    if CORNELL_JSON.exists():
+        cornell_box()
     checkerboard()
     thin_fan()
     cyclic()

@@ -74,6 +74,12 @@ class Spheres(NamedTuple):
     object_id: np.ndarray     # (s,) int32
 
 
+def no_spheres() -> Spheres:
+    """An empty Spheres table (scenes built by hand without analytic spheres)."""
+    return Spheres(center=np.zeros((0, 3)), radius=np.zeros(0),
+                   material_id=np.zeros(0, np.int32), object_id=np.zeros(0, np.int32))
+
+
 class SceneArrays(NamedTuple):
     mesh: Mesh
     materials: Materials

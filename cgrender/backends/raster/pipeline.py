@@ -30,7 +30,9 @@ from .rasterize import bin_triangles, raster_tiles, setup_triangles
 from .visibility import processing_order
 
 TILE = 64          # tile edge in samples
-ROW_BATCH = 64     # pixel rows shaded per kernel call (progress granularity)
+# Kernel launches per stage (progress granularity): each parallel launch wakes the
+# thread pool, so a few large batches rather than one per tile row.
+BATCHES = 4
 
 
 @njit(cache=True, parallel=True)
@@ -55,6 +57,13 @@ def _vertex_material(n_vertices, indices, material_id):
         for k in range(3):
             out[indices[f, k]] = material_id[f]
     return out
+
+
+def _split(n: int, parts: int):
+    """[(start, stop), ...]: 0..n in at most ``parts`` contiguous, near-equal ranges."""
+    parts = max(1, min(parts, n))
+    edges = [round(i * n / parts) for i in range(parts + 1)]
+    return [(a, b) for a, b in zip(edges, edges[1:]) if b > a]
 
 
 class _StageClock:
@@ -101,8 +110,9 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
 
     ntx = (ws + TILE - 1) // TILE
     nty = (hs + TILE - 1) // TILE
-    n_row_batches = (height + ROW_BATCH - 1) // ROW_BATCH
-    total = nty + n_row_batches
+    tile_rows = _split(nty, BATCHES)
+    pixel_rows = _split(height, BATCHES)
+    total = len(tile_rows) + len(pixel_rows)
     done = 0
 
     clip = vertex_stage(mesh.positions, np.ascontiguousarray(cam.proj @ cam.view))
@@ -120,8 +130,8 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     ids = np.full((hs, ws), -1, np.int32)
     painter = visibility == "painter"
     with numba.parallel_chunksize(1):
-        for ty in range(nty):
-            raster_tiles(ty * ntx, (ty + 1) * ntx, TILE, ntx, tile_start, tile_list,
+        for ty0, ty1 in tile_rows:
+            raster_tiles(ty0 * ntx, ty1 * ntx, TILE, ntx, tile_start, tile_list,
                          fx, fy, q, dep, bbox, zbuf, ids, painter)
             done += 1
             if progress is not None:
@@ -142,17 +152,17 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     n_out = np.empty((height, width, 3), np.float32)
     albedo_out = np.empty((height, width, 3), np.float32)
     background = np.ascontiguousarray(arrays.background, dtype=np.float64)
-    for b in range(n_row_batches):
-        y0 = b * ROW_BATCH
-        y1 = min(height, y0 + ROW_BATCH)
-        shade_rows(y0, y1, n, ids, zbuf, mode, fx, fy, q, cslot, cbary, face, source,
-                   mesh.positions, mesh.normals, mesh.indices, mesh.material_id,
-                   mats.ka, mats.kd, mats.ks, mats.shininess, lights.kind, lights.position,
-                   lights.direction, lights.intensity, eye, forward, ortho, vcolors,
-                   background, film.rgb, z_out, n_out, albedo_out)
-        done += 1
-        if progress is not None:
-            progress(done, total)
+    # dynamic scheduling: rows differ a lot in cost (background vs. dense geometry)
+    with numba.parallel_chunksize(4):
+        for y0, y1 in pixel_rows:
+            shade_rows(y0, y1, n, ids, zbuf, mode, fx, fy, q, cslot, cbary, face, source,
+                       mesh.positions, mesh.normals, mesh.indices, mesh.material_id,
+                       mats.ka, mats.kd, mats.ks, mats.shininess, lights.kind, lights.position,
+                       lights.direction, lights.intensity, eye, forward, ortho, vcolors,
+                       background, film.rgb, z_out, n_out, albedo_out)
+            done += 1
+            if progress is not None:
+                progress(done, total)
     clock.lap("fragment")
     if "Z" in film.aovs:
         film.aovs["Z"][...] = z_out

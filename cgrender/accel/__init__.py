@@ -1,0 +1,289 @@
+"""Ray-triangle acceleration: one interface over brute force, a BVH and a KD-tree.
+
+::
+
+    accel = build_accel(positions, indices, kind="bvh")      # "none" | "bvh" | "bvh-median" | "kdtree"
+    tri, t, b1, b2 = closest_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
+    blocked = any_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
+    tri, t, b1, b2 = intersect_rays(accel, positions, indices, origins, directions, t_min, t_max)
+
+:class:`Accel` is a NamedTuple holding an integer ``kind`` tag and the arrays of every
+structure (empty arrays for the unused ones), so its Numba type is the same whatever the
+kind and one compiled kernel serves all three; :func:`closest_hit` and :func:`any_hit`
+dispatch on the tag.  ``positions`` (n, 3) float32 and ``indices`` (m, 3) int32 are the
+mesh the structure was built for (brute force and the KD-tree read triangles from them;
+the BVH keeps its own leaf-ordered copy of the vertices).
+
+Hit rule (every structure)
+--------------------------
+A ray ``o + t d`` (d need not be unit) hits triangle k when Möller–Trumbore
+(:func:`~cgrender.accel.intersect.ray_triangle`, float64) accepts it with
+``t_min < t < t_max``.  The closest hit is the smallest ``t``; among equal ``t`` the lowest
+triangle index wins.  The BVH, the KD-tree and brute force feed the same float32
+vertices to the same float64 test, and prune only on strict inequalities, so they return
+the very same ``(tri, t, b1, b2)`` for every ray, ties included, whatever the thread
+count.  On a miss ``tri = -1``, ``t = inf``, ``b1 = b2 = 0``.
+
+Hot loops
+---------
+:func:`closest_hit` and :func:`any_hit` allocate their traversal stack on every call.
+Kernels that trace many rays should allocate a :class:`Scratch` once per chunk of rays
+(:func:`new_scratch`) and call :func:`closest_hit_scratch` / :func:`any_hit_scratch`,
+which Numba inlines into the caller (no per-ray allocation and no per-call reference
+counting of the arrays, which on 2 threads contends on shared cache lines).
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from .bvh import (BVH_MAX_LEAF, BVH_SAH_BINS, BVH_TRAVERSAL_COST, build_bvh,
+                  bvh_any_hit, bvh_closest_hit, collapse_wide)
+from .intersect import ray_triangle
+from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit
+
+ACCEL_NONE = 0
+ACCEL_BVH = 1
+ACCEL_KDTREE = 2
+
+#: accepted ``kind`` strings of :func:`build_accel` -> (tag, BVH build method)
+ACCEL_KINDS = {
+    "none": (ACCEL_NONE, None),
+    "bvh": (ACCEL_BVH, "sah"),
+    "bvh-median": (ACCEL_BVH, "median"),
+    "kdtree": (ACCEL_KDTREE, None),
+}
+
+# rays per work item of intersect_rays (one scratch allocation each)
+_CHUNK = 64
+
+
+class Accel(NamedTuple):
+    """The arrays of every structure; the unused ones are empty (same type for every kind).
+
+    kind        : ACCEL_NONE | ACCEL_BVH | ACCEL_KDTREE
+    stack_size  : traversal stack entries needed (see :func:`new_scratch`)
+    bvh_wide    : (W, 32) float32, 4-wide BVH nodes (layout in :mod:`.bvh`)
+    bvh_wide_i  : (W, 32) int32, the same memory viewed as int32 (child / count lanes)
+    bvh_tris    : (m, 9) float32, vertices P0 P1 P2 of bvh_prims[k], in leaf order
+    bvh_prims   : (m,) int32, triangle index of each leaf slot
+    kd_bounds   : (2, 3) float64, padded scene box (lo, hi)
+    kd_split    : (K,) float32, split position of interior nodes
+    kd_node     : (K, 2) int32, (second child | leaf offset, -1 - axis | leaf count)
+    kd_prims    : (R,) int32, triangle references of the leaves
+    """
+
+    kind: int
+    stack_size: int
+    bvh_wide: np.ndarray
+    bvh_wide_i: np.ndarray
+    bvh_tris: np.ndarray
+    bvh_prims: np.ndarray
+    kd_bounds: np.ndarray
+    kd_split: np.ndarray
+    kd_node: np.ndarray
+    kd_prims: np.ndarray
+
+
+class Scratch(NamedTuple):
+    """Per-thread traversal scratch: stack_n (S,) int32, stack_t (2 S,) float64, te (4,) f8."""
+
+    stack_n: np.ndarray
+    stack_t: np.ndarray
+    te: np.ndarray
+
+
+def _empty_bvh():
+    w = np.zeros((0, 32), np.float32)
+    return w, w.view(np.int32), np.zeros((0, 9), np.float32), np.zeros(0, np.int32)
+
+
+def _empty_kd():
+    return (np.zeros((2, 3), np.float64), np.zeros(0, np.float32), np.zeros((0, 2), np.int32),
+            np.zeros(0, np.int32))
+
+
+def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *,
+                max_leaf: int = BVH_MAX_LEAF, n_bins: int = BVH_SAH_BINS,
+                traversal_cost: float = BVH_TRAVERSAL_COST) -> Accel:
+    """Build the acceleration structure ``kind`` over a triangle mesh.
+
+    positions : (n, 3) float32 (converted if not);  indices : (m, 3) int32
+    kind      : "none" (brute force), "bvh" (binned SAH), "bvh-median" (median split),
+                "kdtree" (binned-SAH KD-tree)
+    max_leaf, n_bins, traversal_cost : BVH build parameters (see :mod:`.bvh`)
+    """
+    if kind not in ACCEL_KINDS:
+        raise ValueError(f"unknown accel kind {kind!r}; expected one of {sorted(ACCEL_KINDS)}")
+    tag, method = ACCEL_KINDS[kind]
+    positions = np.ascontiguousarray(positions, dtype=np.float32)
+    indices = np.ascontiguousarray(indices, dtype=np.int32)
+    bvh = _empty_bvh()
+    kd = _empty_kd()
+    stack = 4
+    if tag == ACCEL_BVH:
+        nodes, nodes_i, tris, prims, _ = build_bvh(positions, indices, method, max_leaf=max_leaf,
+                                                   n_bins=n_bins, traversal_cost=traversal_cost)
+        wide, wide_i, depth = collapse_wide(nodes, nodes_i)
+        bvh = (wide, wide_i, tris, prims)
+        stack = 3 * depth + 4          # each level pushes at most 3 siblings
+    elif tag == ACCEL_KDTREE:
+        bounds, split, node, kprims, depth = build_kdtree(positions, indices)
+        kd = (bounds, split, node, kprims)
+        stack = depth + 2
+    return Accel(tag, int(stack), *bvh, *kd)
+
+
+# =============================================================================== kernels
+
+@njit(cache=True)
+def new_scratch(accel):
+    """Traversal scratch for one thread (allocate once per chunk of rays)."""
+    s = accel.stack_size
+    return Scratch(np.empty(s, np.int32), np.empty(2 * s, np.float64), np.empty(4, np.float64))
+
+
+@njit(cache=True, _nrt=False)
+def brute_closest_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
+    """Every triangle in index order -> (tri, t, b1, b2); the reference for the others."""
+    best = -1
+    best_t = t_max
+    bb1 = 0.0
+    bb2 = 0.0
+    for k in range(indices.shape[0]):
+        i0 = indices[k, 0]
+        i1 = indices[k, 1]
+        i2 = indices[k, 2]
+        h, t, u, v = ray_triangle(ox, oy, oz, dx, dy, dz,
+                                  positions[i0, 0], positions[i0, 1], positions[i0, 2],
+                                  positions[i1, 0], positions[i1, 1], positions[i1, 2],
+                                  positions[i2, 0], positions[i2, 1], positions[i2, 2],
+                                  t_min, t_max)
+        if h and t < best_t:      # index order: an equal t never replaces a lower index
+            best = k
+            best_t = t
+            bb1 = u
+            bb2 = v
+    if best < 0:
+        return -1, math.inf, 0.0, 0.0
+    return best, best_t, bb1, bb2
+
+
+@njit(cache=True, _nrt=False)
+def brute_any_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
+    for k in range(indices.shape[0]):
+        i0 = indices[k, 0]
+        i1 = indices[k, 1]
+        i2 = indices[k, 2]
+        h, t, u, v = ray_triangle(ox, oy, oz, dx, dy, dz,
+                                  positions[i0, 0], positions[i0, 1], positions[i0, 2],
+                                  positions[i1, 0], positions[i1, 1], positions[i1, 2],
+                                  positions[i2, 0], positions[i2, 1], positions[i2, 2],
+                                  t_min, t_max)
+        if h:
+            return True
+    return False
+
+
+@njit(cache=True, _nrt=False)
+def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                        scratch):
+    """:func:`closest_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
+    if accel.kind == ACCEL_BVH:
+        return bvh_closest_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris,
+                               accel.bvh_prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                               scratch.stack_n, scratch.stack_t, scratch.te)
+    if accel.kind == ACCEL_KDTREE:
+        return kd_closest_hit(accel.kd_bounds, accel.kd_split, accel.kd_node, accel.kd_prims,
+                              positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                              scratch.stack_n, scratch.stack_t)
+    return brute_closest_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
+
+
+@njit(cache=True, _nrt=False)
+def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                    scratch):
+    """:func:`any_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
+    if accel.kind == ACCEL_BVH:
+        return bvh_any_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris,
+                           ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.te)
+    if accel.kind == ACCEL_KDTREE:
+        return kd_any_hit(accel.kd_bounds, accel.kd_split, accel.kd_node, accel.kd_prims,
+                          positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                          scratch.stack_n, scratch.stack_t)
+    return brute_any_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
+
+
+@njit(cache=True)
+def closest_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
+    """Closest triangle hit with t_min < t < t_max -> (tri, t, b1, b2).
+
+    tri : int, -1 on a miss;  t : float64 ray parameter (inf on a miss);  b1, b2 : float64
+    barycentrics of P1 and P2 (hit point = (1 - b1 - b2) P0 + b1 P1 + b2 P2).  Equal t:
+    the lowest triangle index.  Allocates its stack: see :func:`closest_hit_scratch`.
+    """
+    return closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz,
+                               t_min, t_max, new_scratch(accel))
+
+
+@njit(cache=True)
+def any_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
+    """True iff any triangle is hit with t_min < t < t_max (shadow rays: exits early)."""
+    return any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz,
+                           t_min, t_max, new_scratch(accel))
+
+
+@njit(cache=True, parallel=True)
+def intersect_rays(accel, positions, indices, origins, directions, t_min, t_max):
+    """Closest hits of a batch of rays (prange over chunks of 64 rays).
+
+    origins, directions : (r, 3) float32 or float64 (used as float64)
+    returns tri (r,) int32 (-1: miss), t (r,) float64 (inf: miss), b1 (r,) f8, b2 (r,) f8.
+    Each ray is independent, so the result does not depend on the thread count.
+    """
+    r = origins.shape[0]
+    tri = np.empty(r, np.int32)
+    tt = np.empty(r, np.float64)
+    b1 = np.empty(r, np.float64)
+    b2 = np.empty(r, np.float64)
+    n_chunks = (r + _CHUNK - 1) // _CHUNK
+    for c in prange(n_chunks):
+        sc = new_scratch(accel)
+        for i in range(c * _CHUNK, min(r, (c + 1) * _CHUNK)):
+            k, t, u, v = closest_hit_scratch(
+                accel, positions, indices,
+                np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
+                np.float64(directions[i, 0]), np.float64(directions[i, 1]),
+                np.float64(directions[i, 2]), t_min, t_max, sc)
+            tri[i] = k
+            tt[i] = t
+            b1[i] = u
+            b2[i] = v
+    return tri, tt, b1, b2
+
+
+@njit(cache=True, parallel=True)
+def any_hit_rays(accel, positions, indices, origins, directions, t_min, t_max):
+    """any_hit for a batch of rays -> (r,) bool."""
+    r = origins.shape[0]
+    out = np.empty(r, np.bool_)
+    n_chunks = (r + _CHUNK - 1) // _CHUNK
+    for c in prange(n_chunks):
+        sc = new_scratch(accel)
+        for i in range(c * _CHUNK, min(r, (c + 1) * _CHUNK)):
+            out[i] = any_hit_scratch(
+                accel, positions, indices,
+                np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
+                np.float64(directions[i, 0]), np.float64(directions[i, 1]),
+                np.float64(directions[i, 2]), t_min, t_max, sc)
+    return out
+
+
+__all__ = [
+    "ACCEL_NONE", "ACCEL_BVH", "ACCEL_KDTREE", "ACCEL_KINDS", "Accel", "Scratch",
+    "build_accel", "new_scratch", "closest_hit", "any_hit", "closest_hit_scratch",
+    "any_hit_scratch", "intersect_rays", "any_hit_rays", "brute_closest_hit",
+]

@@ -1,0 +1,1063 @@
+"""Bounding volume hierarchy: binned-SAH or median build, flattened nodes, stack traversal.
+
+Build
+-----
+Every triangle is reduced to its bounding box (computed vectorised); its centroid is the
+box centre.  The builder (``@njit``, explicit work stack, no recursion) splits a node's
+triangles into two parts:
+
+- ``"sah"`` (default): binned surface-area heuristic (Wald 2007, pbrt-v3 4.3.2).  The
+  centroid bounds of the node are cut into ``n_bins`` equal bins on each axis; every
+  boundary between bins is a candidate, scored as::
+
+      cost = C_trav + C_isect * (A_L N_L + A_R N_R) / A          (A: half surface areas)
+
+  against the leaf cost ``C_isect N``.  A node with ``N <= max_leaf`` triangles becomes a
+  leaf when that is no dearer than the best split; bigger nodes always split.  Triangles
+  whose centroids coincide (no candidate) are halved by position in the array.
+- ``"median"``: the textbook split (Shirley, *Fundamentals of Computer Graphics*): along
+  the longest axis of the node's box, at the median triangle by centroid (quickselect), so
+  both children get half; leaves at ``N <= max_leaf``.
+
+The first two levels are split serially; the resulting subtrees (up to 4) are built in
+parallel (``prange``), each into its own reserved slice of the node array, and the slices
+are compacted afterwards.  The result does not depend on the thread count.
+
+Layout (depth-first, 32-byte nodes)
+-----------------------------------
+``nodes`` (N, 8) float32 and ``nodes_i``, an int32 view of the same memory::
+
+    nodes[k, 0:3] = lo xyz, nodes[k, 3:6] = hi xyz     (float32, padded outwards)
+    interior: nodes_i[k, 6] = index of the second child  (first child = k + 1)
+              nodes_i[k, 7] = -1 - split axis            (< 0 marks an interior node)
+    leaf:     nodes_i[k, 6] = offset into prims / tris,  nodes_i[k, 7] = count (> 0)
+
+``prims`` (m,) int32 lists the triangle indices in leaf order and ``tris`` (m, 9) float32
+holds the three vertices of ``prims[k]`` (P0, P1, P2), so leaves read contiguous memory
+instead of gathering through ``indices``.  The float32 vertices are the very values of
+``positions``, so :func:`~cgrender.accel.intersect.ray_triangle` gives bit-identical
+results to brute force.  Boxes are padded by ``ACCEL_BOX_PAD_REL`` of their largest
+extent plus one float32 ulp, which keeps the slab test conservative.
+
+Traversal
+---------
+Closest hit: at an interior node both children's boxes are slab-tested against
+``[t_min, t_best]``; the nearer (by entry distance) is visited first and the farther is
+pushed with its entry distance, and skipped on pop when that exceeds the best hit so far.
+Any hit returns at the first accepted triangle.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ..core.constants import ACCEL_BOX_PAD_REL
+from .intersect import inv_dir, ray_triangle, slab_inv
+
+#: default maximum triangles per leaf
+BVH_MAX_LEAF = 4
+#: default number of SAH bins per axis
+BVH_SAH_BINS = 16
+#: SAH cost of one traversal step relative to one triangle test (C_trav / C_isect)
+BVH_TRAVERSAL_COST = 1.0
+
+METHOD_SAH = 0
+METHOD_MEDIAN = 1
+
+# how many levels the serial top of the build splits before the subtrees go parallel
+_PARALLEL_LEVELS = 2
+_PARALLEL_MIN = 200_000
+
+
+# =============================================================================== build
+#
+# A node's ``bounds`` are 12 float32: [0:3] box lo, [3:6] box hi, [6:9] centroid lo,
+# [9:12] centroid hi.  The work arrays are ``box`` (m, 6) float32 (triangle box lo, hi)
+# and ``prim`` (m,) int32, permuted in place so that every node owns a contiguous range
+# of rows (sequential memory access at every level).  The centroid is the box centre.
+
+_SMALL = 16     # nodes up to this size evaluate SAH exactly (sorted sweep) instead of bins
+
+
+@njit(cache=True, inline="always")
+def _half_area(lx, ly, lz, hx, hy, hz):
+    ex = hx - lx
+    ey = hy - ly
+    ez = hz - lz
+    return ex * ey + ey * ez + ez * ex
+
+
+@njit(cache=True, inline="always")
+def _swap(box, prim, i, j):
+    for a in range(6):
+        tmp = box[i, a]
+        box[i, a] = box[j, a]
+        box[j, a] = tmp
+    tp = prim[i]
+    prim[i] = prim[j]
+    prim[j] = tp
+
+
+@njit(cache=True)
+def triangle_boxes_kernel(positions, indices, box):
+    """box[k] = (lo xyz, hi xyz) of triangle k.  positions (n, 3) f4, indices (m, 3) i4."""
+    for k in range(indices.shape[0]):
+        i0 = indices[k, 0]
+        i1 = indices[k, 1]
+        i2 = indices[k, 2]
+        for a in range(3):
+            x0 = positions[i0, a]
+            x1 = positions[i1, a]
+            x2 = positions[i2, a]
+            box[k, a] = min(x0, min(x1, x2))
+            box[k, 3 + a] = max(x0, max(x1, x2))
+
+
+@njit(cache=True)
+def _range_bounds(box, start, end, out):
+    """out[0:12] = node bounds (box lo, hi, centroid lo, hi) of rows start..end."""
+    for a in range(3):
+        out[a] = np.inf
+        out[3 + a] = -np.inf
+        out[6 + a] = np.inf
+        out[9 + a] = -np.inf
+    for i in range(start, end):
+        for a in range(3):
+            lo = box[i, a]
+            hi = box[i, 3 + a]
+            c = (lo + hi) * np.float32(0.5)
+            out[a] = min(out[a], lo)
+            out[3 + a] = max(out[3 + a], hi)
+            out[6 + a] = min(out[6 + a], c)
+            out[9 + a] = max(out[9 + a], c)
+
+
+@njit(cache=True)
+def _scratch(n_bins):
+    nb = max(n_bins, 2)
+    return (np.empty((2, 3 * nb, 6), np.float32),     # 2 interleaved bin sets: lo, hi
+            np.empty((2, 3 * nb), np.int64),          # their counts
+            np.empty(nb), np.empty(nb, np.int64),     # right-sweep areas and counts
+            np.empty((3, _SMALL), np.int64),          # small nodes: sorted order per axis
+            np.empty(_SMALL), np.empty((_SMALL, 6), np.float32), np.empty(_SMALL, np.int32))
+
+
+@njit(cache=True)
+def _small_split(box, prim, s, e, bounds, max_leaf, c_trav, scr, child):
+    """Exact SAH over all n - 1 splits of the centroid-sorted order (n <= _SMALL).
+
+    Returns (mid, axis); mid = 0 means "make a leaf".  child[0], child[1] get the bounds.
+    """
+    bins, cnt, rarea, rcount, order, key, tbox, tprim = scr
+    n = e - s
+    area = _half_area(bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5])
+    if n == 2:
+        # the only split is one triangle per child
+        a0 = _half_area(box[s, 0], box[s, 1], box[s, 2], box[s, 3], box[s, 4], box[s, 5])
+        a1 = _half_area(box[e - 1, 0], box[e - 1, 1], box[e - 1, 2],
+                        box[e - 1, 3], box[e - 1, 4], box[e - 1, 5])
+        if n <= max_leaf:
+            split_cost = c_trav + ((a0 + a1) / area if area > 0.0 else 2.0)
+            if 2.0 <= split_cost:
+                return 0, 0
+        axis = 0
+        gap = -1.0
+        for side in range(2):
+            r = s + side
+            for c in range(3):
+                child[side, c] = box[r, c]
+                child[side, 3 + c] = box[r, 3 + c]
+                cc = (box[r, c] + box[r, 3 + c]) * np.float32(0.5)
+                child[side, 6 + c] = cc
+                child[side, 9 + c] = cc
+        for c in range(3):
+            g = abs(child[1, 6 + c] - child[0, 6 + c])
+            if g > gap:
+                gap = g
+                axis = c
+        return s + 1, axis
+    best_cost = np.inf
+    best_axis = 0
+    best_k = 0
+    for a in range(3):
+        # insertion sort by (centroid, row): deterministic
+        for k in range(n):
+            key[k] = box[s + k, a] + box[s + k, 3 + a]
+            order[a, k] = k
+        for k in range(1, n):
+            o = order[a, k]
+            kv = key[o]
+            q = k - 1
+            while q >= 0 and key[order[a, q]] > kv:
+                order[a, q + 1] = order[a, q]
+                q -= 1
+            order[a, q + 1] = o
+        # right sweep
+        x0 = np.inf
+        y0 = np.inf
+        z0 = np.inf
+        x1 = -np.inf
+        y1 = -np.inf
+        z1 = -np.inf
+        for k in range(n - 1, 0, -1):
+            r = s + order[a, k]
+            x0 = min(x0, box[r, 0])
+            y0 = min(y0, box[r, 1])
+            z0 = min(z0, box[r, 2])
+            x1 = max(x1, box[r, 3])
+            y1 = max(y1, box[r, 4])
+            z1 = max(z1, box[r, 5])
+            rarea[k] = _half_area(x0, y0, z0, x1, y1, z1)
+        x0 = np.inf
+        y0 = np.inf
+        z0 = np.inf
+        x1 = -np.inf
+        y1 = -np.inf
+        z1 = -np.inf
+        for k in range(n - 1):      # left = sorted 0..k
+            r = s + order[a, k]
+            x0 = min(x0, box[r, 0])
+            y0 = min(y0, box[r, 1])
+            z0 = min(z0, box[r, 2])
+            x1 = max(x1, box[r, 3])
+            y1 = max(y1, box[r, 4])
+            z1 = max(z1, box[r, 5])
+            cost = _half_area(x0, y0, z0, x1, y1, z1) * (k + 1) + rarea[k + 1] * (n - 1 - k)
+            if cost < best_cost:
+                best_cost = cost
+                best_axis = a
+                best_k = k
+    if n <= max_leaf:
+        split_cost = c_trav + (best_cost / area if area > 0.0 else float(n))
+        if float(n) <= split_cost:
+            return 0, 0
+    for k in range(n):
+        r = s + order[best_axis, k]
+        for c in range(6):
+            tbox[k, c] = box[r, c]
+        tprim[k] = prim[r]
+    for k in range(n):
+        for c in range(6):
+            box[s + k, c] = tbox[k, c]
+        prim[s + k] = tprim[k]
+    mid = s + best_k + 1
+    _range_bounds(box, s, mid, child[0])
+    _range_bounds(box, mid, e, child[1])
+    return mid, best_axis
+
+
+@njit(cache=True)
+def _binned_split(box, prim, s, e, bounds, n_bins, max_leaf, c_trav, scr, child):
+    """Binned SAH (n_bins per axis over the centroid bounds) and in-place partition.
+
+    Big nodes bin into two interleaved bin sets (even and odd rows) that are merged
+    afterwards: consecutive triangles of a mesh often fall into the same bin, and one set
+    would serialise on the load-min-store chain of that bin.
+
+    Returns (mid, axis); mid = 0 means "make a leaf".  child[0], child[1] get the bounds:
+    the boxes from the bins, the centroid bounds tracked during the partition.
+    """
+    bins, cnt, rarea, rcount, order, key, tbox, tprim = scr
+    n = e - s
+    nb = n_bins
+    nq = 2 if n >= 1024 else 1
+    for q in range(nq):
+        for r in range(3 * nb):
+            cnt[q, r] = 0
+            for c in range(3):
+                bins[q, r, c] = np.inf
+                bins[q, r, 3 + c] = -np.inf
+    m0 = bounds[6]
+    m1 = bounds[7]
+    m2 = bounds[8]
+    e0 = bounds[9] - m0
+    e1 = bounds[10] - m1
+    e2 = bounds[11] - m2
+    f = np.float32(nb * (1.0 - 1e-6))
+    s0 = f / e0 if e0 > 0 else np.float32(0.0)
+    s1 = f / e1 if e1 > 0 else np.float32(0.0)
+    s2 = f / e2 if e2 > 0 else np.float32(0.0)
+    top = nb - 1
+    # ---- binning (two bin sets, alternating rows, to break store-load chains)
+    qmask = nq - 1
+    for i in range(s, e):
+        q = i & qmask
+        l0 = box[i, 0]
+        l1 = box[i, 1]
+        l2 = box[i, 2]
+        h0 = box[i, 3]
+        h1 = box[i, 4]
+        h2 = box[i, 5]
+        for a in range(3):
+            if a == 0:
+                b = int(((l0 + h0) * np.float32(0.5) - m0) * s0)
+            elif a == 1:
+                b = int(((l1 + h1) * np.float32(0.5) - m1) * s1)
+            else:
+                b = int(((l2 + h2) * np.float32(0.5) - m2) * s2)
+            b = min(max(b, 0), top)
+            r = a * nb + b
+            cnt[q, r] += 1
+            bins[q, r, 0] = min(bins[q, r, 0], l0)
+            bins[q, r, 1] = min(bins[q, r, 1], l1)
+            bins[q, r, 2] = min(bins[q, r, 2], l2)
+            bins[q, r, 3] = max(bins[q, r, 3], h0)
+            bins[q, r, 4] = max(bins[q, r, 4], h1)
+            bins[q, r, 5] = max(bins[q, r, 5], h2)
+    if nq == 2:
+        for r in range(3 * nb):
+            cnt[0, r] += cnt[1, r]
+            for c in range(3):
+                bins[0, r, c] = min(bins[0, r, c], bins[1, r, c])
+                bins[0, r, 3 + c] = max(bins[0, r, 3 + c], bins[1, r, 3 + c])
+    # ---- SAH sweep
+    area = _half_area(bounds[0], bounds[1], bounds[2], bounds[3], bounds[4], bounds[5])
+    best_cost = np.inf
+    best_axis = -1
+    best_bin = -1
+    for a in range(3):
+        if (a == 0 and s0 == 0) or (a == 1 and s1 == 0) or (a == 2 and s2 == 0):
+            continue
+        x0 = np.inf
+        y0 = np.inf
+        z0 = np.inf
+        x1 = -np.inf
+        y1 = -np.inf
+        z1 = -np.inf
+        c = 0
+        for k in range(nb - 1, 0, -1):
+            r = a * nb + k
+            if cnt[0, r] > 0:
+                c += cnt[0, r]
+                x0 = min(x0, bins[0, r, 0])
+                y0 = min(y0, bins[0, r, 1])
+                z0 = min(z0, bins[0, r, 2])
+                x1 = max(x1, bins[0, r, 3])
+                y1 = max(y1, bins[0, r, 4])
+                z1 = max(z1, bins[0, r, 5])
+            rcount[k] = c
+            rarea[k] = _half_area(x0, y0, z0, x1, y1, z1) if c > 0 else 0.0
+        x0 = np.inf
+        y0 = np.inf
+        z0 = np.inf
+        x1 = -np.inf
+        y1 = -np.inf
+        z1 = -np.inf
+        c = 0
+        for k in range(nb - 1):      # split between bin k and k + 1
+            r = a * nb + k
+            if cnt[0, r] > 0:
+                c += cnt[0, r]
+                x0 = min(x0, bins[0, r, 0])
+                y0 = min(y0, bins[0, r, 1])
+                z0 = min(z0, bins[0, r, 2])
+                x1 = max(x1, bins[0, r, 3])
+                y1 = max(y1, bins[0, r, 4])
+                z1 = max(z1, bins[0, r, 5])
+            if c == 0 or rcount[k + 1] == 0:
+                continue
+            cost = _half_area(x0, y0, z0, x1, y1, z1) * c + rarea[k + 1] * rcount[k + 1]
+            if cost < best_cost:
+                best_cost = cost
+                best_axis = a
+                best_bin = k
+    if best_axis < 0:
+        # all centroids coincide: no candidate; halve by position
+        if n <= max_leaf:
+            return 0, 0
+        mid = s + n // 2
+        _range_bounds(box, s, mid, child[0])
+        _range_bounds(box, mid, e, child[1])
+        return mid, 0
+    if n <= max_leaf:
+        split_cost = c_trav + (best_cost / area if area > 0.0 else float(n))
+        if float(n) <= split_cost:
+            return 0, 0
+    # ---- children boxes from the bins
+    a = best_axis
+    for side in range(2):
+        for c in range(3):
+            child[side, c] = np.inf
+            child[side, 3 + c] = -np.inf
+            child[side, 6 + c] = np.inf
+            child[side, 9 + c] = -np.inf
+    for k in range(nb):
+        r = a * nb + k
+        if cnt[0, r] == 0:
+            continue
+        side = 0 if k <= best_bin else 1
+        for c in range(3):
+            child[side, c] = min(child[side, c], bins[0, r, c])
+            child[side, 3 + c] = max(child[side, 3 + c], bins[0, r, 3 + c])
+    # ---- partition: rows whose centroid bin <= best_bin first; track centroid bounds
+    if a == 0:
+        ma = m0
+        sa = s0
+    elif a == 1:
+        ma = m1
+        sa = s1
+    else:
+        ma = m2
+        sa = s2
+    i = s
+    j = e - 1
+    while True:
+        while i <= j:
+            b = min(max(int(((box[i, a] + box[i, 3 + a]) * np.float32(0.5) - ma) * sa), 0), top)
+            if b > best_bin:
+                break
+            for c in range(3):
+                cc = (box[i, c] + box[i, 3 + c]) * np.float32(0.5)
+                child[0, 6 + c] = min(child[0, 6 + c], cc)
+                child[0, 9 + c] = max(child[0, 9 + c], cc)
+            i += 1
+        while i <= j:
+            b = min(max(int(((box[j, a] + box[j, 3 + a]) * np.float32(0.5) - ma) * sa), 0), top)
+            if b <= best_bin:
+                break
+            for c in range(3):
+                cc = (box[j, c] + box[j, 3 + c]) * np.float32(0.5)
+                child[1, 6 + c] = min(child[1, 6 + c], cc)
+                child[1, 9 + c] = max(child[1, 9 + c], cc)
+            j -= 1
+        if i >= j:
+            break
+        _swap(box, prim, i, j)
+    if i == s or i == e:     # cannot happen (bins and partition agree); stay safe
+        mid = s + n // 2
+        _range_bounds(box, s, mid, child[0])
+        _range_bounds(box, mid, e, child[1])
+        return mid, a
+    return i, a
+
+
+@njit(cache=True)
+def _median_split(box, prim, s, e, bounds, max_leaf, child):
+    """Quickselect rows s..e so that the median by centroid on the longest axis of the
+    node box splits them in halves -> (mid, axis); mid = 0 means "make a leaf"."""
+    n = e - s
+    if n <= max_leaf:
+        return 0, 0
+    a = 0
+    ext = bounds[3] - bounds[0]
+    for k in range(1, 3):
+        ek = bounds[3 + k] - bounds[k]
+        if ek > ext:
+            ext = ek
+            a = k
+    mid = s + n // 2
+    lo = s
+    hi = e - 1
+    while hi > lo:
+        # median-of-three pivot value (deterministic); Hoare partition (Wirth's select)
+        m = (lo + hi) // 2
+        ca = box[lo, a] + box[lo, 3 + a]
+        cb = box[m, a] + box[m, 3 + a]
+        cc = box[hi, a] + box[hi, 3 + a]
+        if ca < cb:
+            if cb < cc:
+                piv = cb
+            elif ca < cc:
+                piv = cc
+            else:
+                piv = ca
+        else:
+            if ca < cc:
+                piv = ca
+            elif cb < cc:
+                piv = cc
+            else:
+                piv = cb
+        i = lo
+        j = hi
+        while i <= j:
+            while box[i, a] + box[i, 3 + a] < piv:
+                i += 1
+            while box[j, a] + box[j, 3 + a] > piv:
+                j -= 1
+            if i <= j:
+                _swap(box, prim, i, j)
+                i += 1
+                j -= 1
+        if mid <= j:
+            hi = j
+        elif mid >= i:
+            lo = i
+        else:
+            break
+    _range_bounds(box, s, mid, child[0])
+    _range_bounds(box, mid, e, child[1])
+    return mid, a
+
+
+@njit(cache=True)
+def _split(box, prim, s, e, bounds, method, n_bins, max_leaf, c_trav, scr, child):
+    n = e - s
+    if n <= 1:
+        return 0, 0
+    if method == METHOD_MEDIAN:
+        return _median_split(box, prim, s, e, bounds, max_leaf, child)
+    if n <= _SMALL:
+        return _small_split(box, prim, s, e, bounds, max_leaf, c_trav, scr, child)
+    return _binned_split(box, prim, s, e, bounds, n_bins, max_leaf, c_trav, scr, child)
+
+
+@njit(cache=True)
+def _build_range(box, prim, start, end, bounds0, first_node, node_box, node_a, node_b,
+                 method, n_bins, max_leaf, c_trav, depth0):
+    """Build the subtree over rows start..end into nodes first_node, first_node + 1, ...
+
+    Returns (number of nodes written, maximum depth).  Depth-first pre-order: a node's
+    first child is the next node written; the second child's index is filled in when its
+    work item is popped.
+    """
+    cap = 64
+    st_i = np.empty((cap, 4), np.int64)       # start, end, parent, depth
+    st_f = np.empty((cap, 12), np.float32)    # bounds
+    st_i[0, 0] = start
+    st_i[0, 1] = end
+    st_i[0, 2] = -1
+    st_i[0, 3] = depth0
+    for c in range(12):
+        st_f[0, c] = bounds0[c]
+    sp = 1
+    nn = first_node
+    max_depth = depth0
+    bounds = np.empty(12, np.float32)
+    child = np.empty((2, 12), np.float32)
+    scr = _scratch(n_bins)
+    while sp > 0:
+        sp -= 1
+        s = st_i[sp, 0]
+        e = st_i[sp, 1]
+        parent = st_i[sp, 2]
+        d = st_i[sp, 3]
+        for c in range(12):
+            bounds[c] = st_f[sp, c]
+        while True:
+            k = nn
+            nn += 1
+            if parent >= 0:
+                node_a[parent] = k
+            for c in range(6):
+                node_box[k, c] = bounds[c]
+            mid, axis = _split(box, prim, s, e, bounds, method, n_bins, max_leaf, c_trav,
+                               scr, child)
+            if mid == 0:
+                node_a[k] = s
+                node_b[k] = e - s
+                max_depth = max(max_depth, d)
+                break
+            node_b[k] = -1 - axis
+            if sp == cap:
+                cap *= 2
+                st_i = _grow2(st_i, cap)
+                st_f = _grow2(st_f, cap)
+            st_i[sp, 0] = mid
+            st_i[sp, 1] = e
+            st_i[sp, 2] = k
+            st_i[sp, 3] = d + 1
+            for c in range(12):
+                st_f[sp, c] = child[1, c]
+                bounds[c] = child[0, c]
+            sp += 1
+            e = mid
+            parent = -1
+            d += 1
+    return nn - first_node, max_depth
+
+
+@njit(cache=True)
+def _grow2(a, cap):
+    """A copy of the 2-d array a with cap rows (explicit loops: slice assignment is slow
+    to compile in Numba)."""
+    b = np.empty((cap, a.shape[1]), a.dtype)
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            b[i, j] = a[i, j]
+    return b
+
+
+@njit(cache=True)
+def _split_top(box, prim, method, n_bins, max_leaf, c_trav, levels):
+    """Split all rows for ``levels`` levels -> the top nodes in depth-first order.
+
+    Returns (bounds (t, 12), a, b, kind, depth) where kind 0 is an interior node (a = top
+    index of the second child, b = -1 - axis), 1 a leaf (a = offset, b = count) and 2 a
+    pending subtree over rows a..b.
+    """
+    m = box.shape[0]
+    cap = 2 ** (levels + 2)
+    tb = np.empty((cap, 12), np.float32)
+    ta = np.zeros(cap, np.int64)
+    tc = np.zeros(cap, np.int64)
+    tk = np.zeros(cap, np.int64)
+    td = np.zeros(cap, np.int64)
+    st_i = np.empty((cap, 4), np.int64)
+    st_f = np.empty((cap, 12), np.float32)
+    bounds = np.empty(12, np.float32)
+    child = np.empty((2, 12), np.float32)
+    scr = _scratch(n_bins)
+    _range_bounds(box, 0, m, bounds)
+    st_i[0, 0] = 0
+    st_i[0, 1] = m
+    st_i[0, 2] = -1
+    st_i[0, 3] = 0
+    for c in range(12):
+        st_f[0, c] = bounds[c]
+    sp = 1
+    nn = 0
+    while sp > 0:
+        sp -= 1
+        s = st_i[sp, 0]
+        e = st_i[sp, 1]
+        parent = st_i[sp, 2]
+        d = st_i[sp, 3]
+        for c in range(12):
+            bounds[c] = st_f[sp, c]
+        while True:
+            k = nn
+            nn += 1
+            if parent >= 0:
+                ta[parent] = k
+            td[k] = d
+            for c in range(12):
+                tb[k, c] = bounds[c]
+            if d >= levels:
+                tk[k] = 2
+                ta[k] = s
+                tc[k] = e
+                break
+            mid, axis = _split(box, prim, s, e, bounds, method, n_bins, max_leaf, c_trav,
+                               scr, child)
+            if mid == 0:
+                tk[k] = 1
+                ta[k] = s
+                tc[k] = e - s
+                break
+            tk[k] = 0
+            tc[k] = -1 - axis
+            st_i[sp, 0] = mid
+            st_i[sp, 1] = e
+            st_i[sp, 2] = k
+            st_i[sp, 3] = d + 1
+            for c in range(12):
+                st_f[sp, c] = child[1, c]
+                bounds[c] = child[0, c]
+            sp += 1
+            e = mid
+            parent = -1
+            d += 1
+    return tb[:nn], ta[:nn], tc[:nn], tk[:nn], td[:nn]
+
+
+@njit(cache=True, parallel=True)
+def _build_parallel(box, prim, method, n_bins, max_leaf, c_trav, levels):
+    """The whole build, the subtrees below the top ``levels`` built in parallel.
+
+    Each pending subtree of n rows gets a reserved slice of 2 n - 1 nodes in depth-first
+    order; the unused tails are squeezed out afterwards and child links remapped, so the
+    result is exactly the serial layout whatever the thread count.
+    """
+    tbnd, ta, tc, tk, td = _split_top(box, prim, method, n_bins, max_leaf, c_trav, levels)
+    t = tk.shape[0]
+    first = np.zeros(t, np.int64)
+    pos = 0
+    for k in range(t):
+        first[k] = pos
+        pos += 2 * (tc[k] - ta[k]) - 1 if tk[k] == 2 else 1
+    total = pos
+    node_box = np.empty((total, 6), np.float32)
+    node_a = np.zeros(total, np.int32)
+    node_b = np.zeros(total, np.int32)
+    used = np.ones(t, np.int64)
+    depth = td.copy()
+    pend = np.nonzero(tk == 2)[0]
+    for q in prange(pend.shape[0]):
+        k = pend[q]
+        u, dmax = _build_range(box, prim, ta[k], tc[k], tbnd[k], first[k], node_box,
+                               node_a, node_b, method, n_bins, max_leaf, c_trav, td[k])
+        used[k] = u
+        depth[k] = dmax
+    for k in range(t):
+        if tk[k] != 2:
+            p = first[k]
+            for c in range(6):
+                node_box[p, c] = tbnd[k, c]
+            node_a[p] = first[ta[k]] if tk[k] == 0 else ta[k]
+            node_b[p] = tc[k]
+    remap = np.full(total, -1, np.int64)
+    nn = 0
+    for k in range(t):
+        for j in range(used[k]):
+            remap[first[k] + j] = nn
+            nn += 1
+    out_box = np.empty((nn, 6), np.float32)
+    out_a = np.empty(nn, np.int32)
+    out_b = np.empty(nn, np.int32)
+    for k in range(t):
+        for j in range(used[k]):
+            src = first[k] + j
+            dst = remap[src]
+            for c in range(6):
+                out_box[dst, c] = node_box[src, c]
+            out_b[dst] = node_b[src]
+            out_a[dst] = remap[node_a[src]] if node_b[src] < 0 else node_a[src]
+    return out_box, out_a, out_b, depth.max()
+
+
+@njit(cache=True)
+def _finish(node_box, node_a, node_b, positions, indices, prim, pad_rel, nodes, nodes_i, tris):
+    """Fill the 32-byte nodes (boxes padded outwards) and the leaf-ordered vertex array."""
+    for k in range(node_box.shape[0]):
+        ext = 0.0
+        for c in range(3):
+            ext = max(ext, np.float64(node_box[k, 3 + c]) - np.float64(node_box[k, c]))
+        pad = pad_rel * ext
+        for c in range(3):
+            lo = np.float32(np.float64(node_box[k, c]) - pad)
+            hi = np.float32(np.float64(node_box[k, 3 + c]) + pad)
+            nodes[k, c] = np.nextafter(lo, np.float32(-np.inf))
+            nodes[k, 3 + c] = np.nextafter(hi, np.float32(np.inf))
+        nodes_i[k, 6] = node_a[k]
+        nodes_i[k, 7] = node_b[k]
+    for k in range(prim.shape[0]):
+        p = prim[k]
+        for v in range(3):
+            i = indices[p, v]
+            for c in range(3):
+                tris[k, 3 * v + c] = positions[i, c]
+
+
+def triangle_boxes(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """Per-triangle bounding boxes -> (m, 6) float32 (lo xyz, hi xyz)."""
+    box = np.empty((indices.shape[0], 6), np.float32)
+    triangle_boxes_kernel(positions, indices, box)
+    return box
+
+
+def build_bvh(positions: np.ndarray, indices: np.ndarray, method: str = "sah",
+              max_leaf: int = BVH_MAX_LEAF, n_bins: int = BVH_SAH_BINS,
+              traversal_cost: float = BVH_TRAVERSAL_COST):
+    """Build a BVH -> (nodes (N, 8) f4, nodes_i (N, 8) i4 view, tris (m, 9) f4, prims (m,) i4, depth).
+
+    positions : (n, 3) float32;  indices : (m, 3) int32;  method : "sah" | "median".
+    See the module docstring for the layout.  ``depth`` is the maximum node depth (the
+    root has depth 0), which bounds the traversal stack.
+    """
+    positions = np.ascontiguousarray(positions, dtype=np.float32)
+    indices = np.ascontiguousarray(indices, dtype=np.int32)
+    m = indices.shape[0]
+    if m == 0:
+        nodes = np.zeros((0, 8), np.float32)
+        return (nodes, nodes.view(np.int32), np.zeros((0, 9), np.float32),
+                np.zeros(0, np.int32), 0)
+    if method not in ("sah", "median"):
+        raise ValueError(f"unknown BVH method {method!r} (expected 'sah' or 'median')")
+    if max_leaf < 1 or n_bins < 2:
+        raise ValueError("max_leaf must be >= 1 and n_bins >= 2")
+    meth = METHOD_SAH if method == "sah" else METHOD_MEDIAN
+    box = triangle_boxes(positions, indices)
+    prim = np.arange(m, dtype=np.int32)
+    args = (meth, int(n_bins), int(max_leaf), float(traversal_cost))
+    if m >= _PARALLEL_MIN:
+        node_box, node_a, node_b, depth = _build_parallel(box, prim, *args, _PARALLEL_LEVELS)
+    else:
+        # one thread: build straight into arrays sized for the worst case (2 m - 1 nodes)
+        node_box = np.empty((2 * m - 1, 6), np.float32)
+        node_a = np.empty(2 * m - 1, np.int32)
+        node_b = np.empty(2 * m - 1, np.int32)
+        bounds = np.empty(12, np.float32)
+        _range_bounds(box, 0, m, bounds)
+        nn, depth = _build_range(box, prim, 0, m, bounds, 0, node_box, node_a, node_b,
+                                 *args, 0)
+        node_box, node_a, node_b = node_box[:nn], node_a[:nn], node_b[:nn]
+    nn = node_box.shape[0]
+    nodes = np.empty((nn, 8), np.float32)
+    nodes_i = nodes.view(np.int32)
+    tris = np.empty((m, 9), np.float32)
+    _finish(node_box, node_a, node_b, positions, indices, prim, ACCEL_BOX_PAD_REL,
+            nodes, nodes_i, tris)
+    return nodes, nodes_i, tris, prim, int(depth)
+
+
+# =============================================================================== 4-wide layout
+#
+# The traversal runs on a 4-wide BVH collapsed from the binary one: each wide node holds
+# up to four children, found by repeatedly opening the interior child with the largest
+# surface area (Wald et al. 2008, "Getting rid of packets"; Embree's BVH4).  One wide node
+# is one 128-byte record (two cache lines), float32 and an int32 view of the same memory:
+#
+#     w[k, 0:4]   lo x of the 4 children     w[k, 12:16] hi x
+#     w[k, 4:8]   lo y                       w[k, 16:20] hi y
+#     w[k, 8:12]  lo z                       w[k, 20:24] hi z
+#     wi[k, 24:28] child: interior -> wide node index (> 0); leaf -> offset into tris/prims
+#                  (wide node indices stay below 2**29: the traversal stack codes leaf
+#                  lanes as -1 - (4 node + lane) in int32)
+#     wi[k, 28:32] count: leaf -> number of triangles (> 0); interior or empty lane -> 0
+#
+# Empty lanes have lo = +inf, hi = -inf, which every slab test misses (no NaN: inf - o
+# is never 0).  Nodes are in depth-first pre-order; the root is node 0.  The boxes are
+# the padded float32 boxes of the binary tree.
+
+WIDE = 4
+_W_CHILD = 24
+_W_COUNT = 28
+
+
+@njit(cache=True)
+def _collapse_kernel(nodes, nodes_i, wide, wide_i):
+    """Binary (N, 8) nodes -> wide records; returns (number of wide nodes, wide depth)."""
+    stack = np.empty((64, 3), np.int64)        # binary node, wide parent, lane
+    stack[0, 0] = 0
+    stack[0, 1] = -1
+    stack[0, 2] = 0
+    sp = 1
+    nn = 0
+    lst = np.empty(WIDE, np.int64)
+    depth = np.zeros(wide.shape[0], np.int64)
+    max_depth = 0
+    while sp > 0:
+        sp -= 1
+        b = stack[sp, 0]
+        par = stack[sp, 1]
+        lane = stack[sp, 2]
+        k = nn
+        nn += 1
+        if par >= 0:
+            wide_i[par, _W_CHILD + lane] = k
+            depth[k] = depth[par] + 1
+            max_depth = max(max_depth, depth[k])
+        if nodes_i[b, 7] > 0:       # the whole tree is one leaf
+            nl = 1
+            lst[0] = b
+        else:
+            nl = 2
+            lst[0] = b + 1
+            lst[1] = nodes_i[b, 6]
+            while nl < WIDE:
+                best = -1
+                best_area = -1.0
+                for q in range(nl):
+                    c = lst[q]
+                    if nodes_i[c, 7] <= 0:
+                        area = _half_area(nodes[c, 0], nodes[c, 1], nodes[c, 2],
+                                          nodes[c, 3], nodes[c, 4], nodes[c, 5])
+                        if area > best_area:
+                            best_area = area
+                            best = q
+                if best < 0:
+                    break
+                c = lst[best]
+                lst[best] = c + 1           # first child replaces it, in place
+                lst[nl] = nodes_i[c, 6]
+                nl += 1
+        for q in range(WIDE):
+            if q < nl:
+                c = lst[q]
+                for a in range(3):
+                    wide[k, 4 * a + q] = nodes[c, a]
+                    wide[k, 12 + 4 * a + q] = nodes[c, 3 + a]
+                if nodes_i[c, 7] > 0:
+                    wide_i[k, _W_CHILD + q] = nodes_i[c, 6]
+                    wide_i[k, _W_COUNT + q] = nodes_i[c, 7]
+                else:
+                    wide_i[k, _W_CHILD + q] = -1      # filled in when popped
+                    wide_i[k, _W_COUNT + q] = 0
+            else:
+                for a in range(3):
+                    wide[k, 4 * a + q] = np.inf
+                    wide[k, 12 + 4 * a + q] = -np.inf
+                wide_i[k, _W_CHILD + q] = 0
+                wide_i[k, _W_COUNT + q] = 0
+        # push interior children, the last first: the first one becomes node k + 1
+        for q in range(nl - 1, -1, -1):
+            c = lst[q]
+            if nodes_i[c, 7] <= 0:
+                if sp == stack.shape[0]:
+                    stack = _grow2(stack, 2 * sp)
+                stack[sp, 0] = c
+                stack[sp, 1] = k
+                stack[sp, 2] = q
+                sp += 1
+    return nn, max_depth
+
+
+def _aligned_empty(shape, dtype, align=64):
+    """An uninitialised C-contiguous array whose data starts on an ``align``-byte boundary."""
+    dtype = np.dtype(dtype)
+    nbytes = int(np.prod(shape)) * dtype.itemsize
+    raw = np.empty(nbytes + align, np.uint8)
+    off = (-raw.ctypes.data) % align
+    return raw[off:off + nbytes].view(dtype).reshape(shape)
+
+
+def collapse_wide(nodes: np.ndarray, nodes_i: np.ndarray):
+    """Binary BVH -> 4-wide records (see the layout above) -> (wide (W, 32) f4, wide_i view, depth)."""
+    n = nodes.shape[0]
+    if n == 0:
+        wide = np.zeros((0, 32), np.float32)
+        return wide, wide.view(np.int32), 0
+    wide = _aligned_empty((n, 32), np.float32)
+    wide_i = wide.view(np.int32)
+    nn, depth = _collapse_kernel(nodes, nodes_i, wide, wide_i)
+    out = _aligned_empty((nn, 32), np.float32)
+    out[...] = wide[:nn]
+    return out, out.view(np.int32), int(depth)
+
+
+# =============================================================================== traversal
+
+@njit(cache=True, _nrt=False, inline="always")
+def _wide_boxes(wide, k, nlanes, nx, ny, nz, ox, oy, oz, ix, iy, iz, t_min, t_max, te):
+    """Slab-test the child boxes of wide node k: te[c] = entry distance, NaN on a miss.
+
+    The slab test of :func:`~cgrender.accel.intersect.slab_inv`, written so that LLVM
+    vectorises it over the lanes (4 doubles per AVX register): the near and far plane
+    of each axis are chosen once per ray by the sign of the inverse direction (``nx`` is
+    the record offset of the near x plane, 0 for lo or 12 for hi; ``ny`` 4 or 16, ``nz``
+    8 or 20; far = the other), and ``nlanes`` (= 4) is passed in at run time because a
+    constant trip count gets unrolled before the vectoriser sees the loop.  The NaN of a
+    zero direction component with the origin on a plane is ignored by the
+    ``t if t > e else e`` updates, as in slab_inv.  NaN (not inf) marks a miss because
+    ``t_max`` may itself be inf; callers test ``not (te[c] <= t)``.
+    """
+    fx = 12 - nx
+    fy = 20 - ny
+    fz = 28 - nz
+    for c in range(nlanes):
+        tnx = (np.float64(wide[k, nx + c]) - ox) * ix
+        tfx = (np.float64(wide[k, fx + c]) - ox) * ix
+        tny = (np.float64(wide[k, ny + c]) - oy) * iy
+        tfy = (np.float64(wide[k, fy + c]) - oy) * iy
+        tnz = (np.float64(wide[k, nz + c]) - oz) * iz
+        tfz = (np.float64(wide[k, fz + c]) - oz) * iz
+        e = t_min
+        x = t_max
+        e = tnx if tnx > e else e
+        x = tfx if tfx < x else x
+        e = tny if tny > e else e
+        x = tfy if tfy < x else x
+        e = tnz if tnz > e else e
+        x = tfz if tfz < x else x
+        te[c] = e if e <= x else np.nan
+
+
+@njit(cache=True, inline="always")
+def _near_offsets(ix, iy, iz):
+    """Record offsets of the near planes (see _wide_boxes): lo when inv >= 0 (d = 0 gives
+    +inf, see inv_dir), else hi."""
+    return (0 if ix >= 0.0 else 12), (4 if iy >= 0.0 else 16), (8 if iz >= 0.0 else 20)
+
+
+@njit(cache=True, _nrt=False)
+def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                    stack_n, stack_t, te):
+    """Closest hit on the wide BVH -> (tri, t, b1, b2); tri = -1, t = inf on a miss.
+
+    Scratch: ``stack_n`` int32 and ``stack_t`` float64 of at least 3 * depth + 4 entries,
+    ``te`` float64 of 4.  The children of a node that the ray hits (interior nodes and
+    leaves alike) are pushed sorted by entry distance, nearest on top; a popped entry
+    beyond the best hit so far is skipped (an entry equal to it is still visited, so ties
+    are found).  A leaf lane is pushed as ``-1 - (4 node + lane)``.  Ties (equal t) go to
+    the lower triangle index.
+    """
+    best = -1
+    best_t = t_max
+    bb1 = 0.0
+    bb2 = 0.0
+    if wide.shape[0] == 0:
+        return -1, math.inf, 0.0, 0.0
+    ix = inv_dir(dx)
+    iy = inv_dir(dy)
+    iz = inv_dir(dz)
+    nx, ny, nz = _near_offsets(ix, iy, iz)
+    nlanes = wide.shape[1] >> 3
+    stack_n[0] = 0
+    stack_t[0] = t_min
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        if stack_t[sp] > best_t:
+            continue
+        ref = stack_n[sp]
+        if ref < 0:
+            lane = -1 - ref
+            node = lane >> 2
+            lane &= 3
+            off = wide_i[node, _W_CHILD + lane]
+            for k in range(off, off + wide_i[node, _W_COUNT + lane]):
+                h, t, u, v = ray_triangle(ox, oy, oz, dx, dy, dz,
+                                          tris[k, 0], tris[k, 1], tris[k, 2],
+                                          tris[k, 3], tris[k, 4], tris[k, 5],
+                                          tris[k, 6], tris[k, 7], tris[k, 8],
+                                          t_min, t_max)
+                if h:
+                    p = prims[k]
+                    if t < best_t or (t == best_t and p < best):
+                        best_t = t
+                        best = p
+                        bb1 = u
+                        bb2 = v
+            continue
+        _wide_boxes(wide, ref, nlanes, nx, ny, nz, ox, oy, oz, ix, iy, iz, t_min, best_t, te)
+        base = sp
+        for c in range(WIDE):
+            tc = te[c]
+            if not (tc <= best_t):     # a miss (NaN)
+                continue
+            if wide_i[ref, _W_COUNT + c] > 0:
+                code = -1 - (4 * ref + c)
+            else:
+                code = wide_i[ref, _W_CHILD + c]
+            # insert, keeping stack_t[base:sp] descending (nearest on top)
+            q = sp
+            while q > base and stack_t[q - 1] < tc:
+                stack_t[q] = stack_t[q - 1]
+                stack_n[q] = stack_n[q - 1]
+                q -= 1
+            stack_t[q] = tc
+            stack_n[q] = code
+            sp += 1
+    if best < 0:
+        return -1, math.inf, 0.0, 0.0
+    return best, best_t, bb1, bb2
+
+
+@njit(cache=True, _nrt=False)
+def bvh_any_hit(wide, wide_i, tris, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, te):
+    """True iff some triangle is hit with t_min < t < t_max; returns at the first one."""
+    if wide.shape[0] == 0:
+        return False
+    ix = inv_dir(dx)
+    iy = inv_dir(dy)
+    iz = inv_dir(dz)
+    nx, ny, nz = _near_offsets(ix, iy, iz)
+    nlanes = wide.shape[1] >> 3
+    node = 0
+    sp = 0
+    while True:
+        _wide_boxes(wide, node, nlanes, nx, ny, nz, ox, oy, oz, ix, iy, iz, t_min, t_max, te)
+        for c in range(WIDE):
+            if not (te[c] <= t_max):      # a miss (NaN)
+                continue
+            cnt = wide_i[node, _W_COUNT + c]
+            ch = wide_i[node, _W_CHILD + c]
+            if cnt > 0:
+                for k in range(ch, ch + cnt):
+                    h, t, u, v = ray_triangle(ox, oy, oz, dx, dy, dz,
+                                              tris[k, 0], tris[k, 1], tris[k, 2],
+                                              tris[k, 3], tris[k, 4], tris[k, 5],
+                                              tris[k, 6], tris[k, 7], tris[k, 8],
+                                              t_min, t_max)
+                    if h:
+                        return True
+            else:
+                stack_n[sp] = ch
+                sp += 1
+        if sp == 0:
+            return False
+        sp -= 1
+        node = stack_n[sp]

@@ -1,0 +1,87 @@
+"""Camera rays and pixel sampling for the ray tracer.
+
+The camera model is the rasterizer's (see core/transform.py): pixel (x, y) has its centre
+at (x + 0.5, y + 0.5), row 0 is the top; a film point (px, py) maps to
+NDC ``sx = 2 px / W - 1``, ``sy = 1 - 2 py / H`` and
+
+    perspective:   o = eye,  d = normalize(forward + sx tan(fov/2) aspect right + sy tan(fov/2) up)
+    orthographic:  o = eye + sx (h/2) aspect right + sy (h/2) up,  d = forward
+
+Primary rays are limited to the view volume between the near and far planes
+(``t`` from near / (d . forward) to far / (d . forward)), like the rasterizer's clipping.
+
+Sampling (``spp`` = N samples per pixel): N = 1 takes the pixel centre, the rasterizer's
+sample position.  N > 1 is stratified and jittered: the pixel is divided into
+``k = ceil(sqrt(N))`` columns by ``ceil(N / k)`` rows of strata, sample s takes stratum
+``(s mod k, s div k)`` and a uniform random point inside it.  Random numbers are a hash of
+(seed, pixel, sample, dimension) (splitmix64), so images do not depend on the number of
+threads or the order pixels are rendered in.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ...scene.arrays import PROJ_ORTHOGRAPHIC
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+@njit(cache=True, inline="always")
+def _mix64(z):
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True)
+def random01(seed, pixel, sample, dim):
+    """Uniform float64 in [0, 1) from (seed, pixel, sample, dim): splitmix64 finaliser
+    applied to a chained hash of the four counters (53 random mantissa bits)."""
+    h = _mix64(np.uint64(seed) + _GOLDEN)
+    h = _mix64(h ^ (np.uint64(pixel) + _GOLDEN))
+    h = _mix64(h ^ (np.uint64(sample) + _GOLDEN))
+    h = _mix64(h ^ (np.uint64(dim) + _GOLDEN))
+    return float(h >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def sample_position(x, y, s, spp, seed, width):
+    """Film position (px, py) of sample s of pixel (x, y) (see the module docstring)."""
+    if spp == 1:
+        return x + 0.5, y + 0.5
+    cols = int(math.ceil(math.sqrt(spp)))
+    rows = (spp + cols - 1) // cols
+    pixel = y * width + x
+    u = random01(seed, pixel, s, 0)
+    v = random01(seed, pixel, s, 1)
+    return x + (s % cols + u) / cols, y + (s // cols + v) / rows
+
+
+@njit(cache=True)
+def camera_ray(projection, eye, right, up, forward, tan_half, aspect, half_height,
+               near, far, width, height, px, py):
+    """Primary ray through film point (px, py): (ox, oy, oz, dx, dy, dz, t_min, t_max)."""
+    sx = 2.0 * px / width - 1.0
+    sy = 1.0 - 2.0 * py / height
+    if projection == PROJ_ORTHOGRAPHIC:
+        a = sx * half_height * aspect
+        b = sy * half_height
+        return (eye[0] + a * right[0] + b * up[0], eye[1] + a * right[1] + b * up[1],
+                eye[2] + a * right[2] + b * up[2], forward[0], forward[1], forward[2],
+                near, far)
+    a = sx * tan_half * aspect
+    b = sy * tan_half
+    dx = forward[0] + a * right[0] + b * up[0]
+    dy = forward[1] + a * right[1] + b * up[1]
+    dz = forward[2] + a * right[2] + b * up[2]
+    inv = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
+    dx *= inv
+    dy *= inv
+    dz *= inv
+    cos_f = dx * forward[0] + dy * forward[1] + dz * forward[2]
+    return eye[0], eye[1], eye[2], dx, dy, dz, near / cos_f, far / cos_f

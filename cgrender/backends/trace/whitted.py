@@ -1,0 +1,337 @@
+"""Ray casting and Whitted-style ray tracing (the integrators).
+
+Both follow one ray tree per camera sample with an explicit stack (no recursion in
+Numba); every node adds ``weight * local`` to the pixel, so the tree needs no return
+values.
+
+Local shading (both modes): Blinn-Phong (shading/shade.py, the rasterizer's model) at
+the hit, each point / directional light scaled by its shadow-ray transmittance:
+``shadows`` off -> 1; an opaque occluder -> 0; transmissive occluders multiply the
+transmittance by their ``transmission`` colour (no refraction of the shadow ray: a tinted
+shadow, not a caustic).
+
+Whitted recursion (mode "whitted") spawns at a hit on material (kr = reflectance,
+kt = transmission, ior):
+
+- a mirror ray r = d - 2 (d.n) n with weight ``kr + kt F``;
+- a refracted ray by Snell's law with weight ``kt (1 - F)``;
+
+F is the exact dielectric Fresnel reflectance (shading/fresnel.py); under total internal
+reflection F = 1.  A ray entering a surface (d . n_geometric < 0) goes from air (n = 1)
+into the material (n = ior), one leaving it goes back to air (no nested media).
+
+Termination, each an explicit rule (counted per render in ``TERMINATION`` order):
+
+0. MISS      the ray leaves the scene: it returns the background colour (there are no
+             emitting surfaces to hit; point and directional lights are not geometry);
+1. DIFFUSE   it reaches a purely diffuse surface (kr = kt = 0): local shading only;
+2. WEIGHT    a child's accumulated weight (max over RGB) falls below ``min_weight``;
+3. DEPTH     a child would exceed ``max_depth`` (the primary ray has depth 0).
+
+Ray casting (mode "cast") is the same with no children: every primary ray stops at the
+nearest surface.
+
+Self-intersection: secondary and shadow rays start at p + eps n_g on the side they leave
+towards (n_g the geometric normal, eps = SELF_INTERSECTION_REL * scene size), and
+accept hits with t > eps.
+
+Two-sided surfaces: at a hit the geometric and shading normals are flipped to the side
+the ray came from, as the rasterizer does for back faces; the N AOV faces the viewer.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ...accel import closest_hit_scratch
+from ...accel.intersect import ray_sphere
+from ...core.vec import normalize3
+from ...scene.arrays import LIGHT_AMBIENT, LIGHT_POINT
+from ...shading.fresnel import fresnel_dielectric, reflect, refract
+from ...shading.lights import light_incidence
+from ...shading.shade import shade_point
+
+MODE_CAST = 0
+MODE_WHITTED = 1
+MODES = {"cast": MODE_CAST, "whitted": MODE_WHITTED}
+
+MISS = 0
+DIFFUSE = 1
+WEIGHT = 2
+DEPTH = 3
+TERMINATION = ("miss", "diffuse", "weight", "depth")
+
+HIT_NONE = 0
+HIT_TRIANGLE = 1
+HIT_SPHERE = 2
+
+MAX_SHADOW_LAYERS = 32   # transmissive surfaces a shadow ray passes before giving up
+
+
+@njit(cache=True)
+def intersect_scene(accel, positions, indices, sph_center, sph_radius,
+                    ox, oy, oz, dx, dy, dz, t_min, t_max, scratch):
+    """Nearest hit of triangles (through the acceleration structure) and analytic
+    spheres: (kind HIT_*, index, t, b1, b2).  ``scratch``: accel.new_scratch(accel)."""
+    tri, t, b1, b2 = closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz,
+                                         t_min, t_max, scratch)
+    kind = HIT_NONE
+    index = -1
+    best = t_max
+    if tri >= 0:
+        kind = HIT_TRIANGLE
+        index = tri
+        best = t
+    for s in range(sph_radius.shape[0]):
+        hit, ts = ray_sphere(ox, oy, oz, dx, dy, dz, sph_center[s, 0], sph_center[s, 1],
+                             sph_center[s, 2], sph_radius[s], t_min, best)
+        if hit and ts < best:
+            kind = HIT_SPHERE
+            index = s
+            best = ts
+            b1 = 0.0
+            b2 = 0.0
+    return kind, index, best, b1, b2
+
+
+@njit(cache=True)
+def surface(kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz, positions, normals, indices,
+            tri_material, sph_center, sph_radius, sph_material, flat):
+    """Hit point, geometric and shading normals (unit, not yet flipped), material."""
+    px = ox + t * dx
+    py = oy + t * dy
+    pz = oz + t * dz
+    if kind == HIT_SPHERE:
+        inv = 1.0 / sph_radius[index]
+        gx = (px - sph_center[index, 0]) * inv
+        gy = (py - sph_center[index, 1]) * inv
+        gz = (pz - sph_center[index, 2]) * inv
+        gx, gy, gz = normalize3(gx, gy, gz)
+        return px, py, pz, gx, gy, gz, gx, gy, gz, sph_material[index]
+    i0 = indices[index, 0]
+    i1 = indices[index, 1]
+    i2 = indices[index, 2]
+    e1x = float(positions[i1, 0]) - positions[i0, 0]
+    e1y = float(positions[i1, 1]) - positions[i0, 1]
+    e1z = float(positions[i1, 2]) - positions[i0, 2]
+    e2x = float(positions[i2, 0]) - positions[i0, 0]
+    e2y = float(positions[i2, 1]) - positions[i0, 1]
+    e2z = float(positions[i2, 2]) - positions[i0, 2]
+    gx, gy, gz = normalize3(e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z,
+                            e1x * e2y - e1y * e2x)
+    if flat:
+        return px, py, pz, gx, gy, gz, gx, gy, gz, tri_material[index]
+    b0 = 1.0 - b1 - b2
+    nx, ny, nz = normalize3(b0 * normals[i0, 0] + b1 * normals[i1, 0] + b2 * normals[i2, 0],
+                            b0 * normals[i0, 1] + b1 * normals[i1, 1] + b2 * normals[i2, 1],
+                            b0 * normals[i0, 2] + b1 * normals[i1, 2] + b2 * normals[i2, 2])
+    if nx == 0.0 and ny == 0.0 and nz == 0.0:
+        nx, ny, nz = gx, gy, gz
+    return px, py, pz, gx, gy, gz, nx, ny, nz, tri_material[index]
+
+
+@njit(cache=True)
+def shadow_transmittance(accel, positions, indices, tri_material, sph_center, sph_radius,
+                         sph_material, transmission, ox, oy, oz, lx, ly, lz, dist, eps,
+                         scratch):
+    """RGB transmittance from p (already offset) towards a light at distance ``dist``:
+    1 when nothing is in between, 0 behind an opaque surface, the product of the
+    ``transmission`` colours of the transmissive surfaces crossed otherwise."""
+    tr = 1.0
+    tg = 1.0
+    tb = 1.0
+    t0 = eps
+    for _ in range(MAX_SHADOW_LAYERS):
+        kind, index, t, _b1, _b2 = intersect_scene(accel, positions, indices, sph_center,
+                                                   sph_radius, ox, oy, oz, lx, ly, lz,
+                                                   t0, dist, scratch)
+        if kind == HIT_NONE:
+            return tr, tg, tb
+        m = sph_material[index] if kind == HIT_SPHERE else tri_material[index]
+        tr *= transmission[m, 0]
+        tg *= transmission[m, 1]
+        tb *= transmission[m, 2]
+        if tr <= 0.0 and tg <= 0.0 and tb <= 0.0:
+            return 0.0, 0.0, 0.0
+        t0 = t + eps
+    return 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weight,
+                 shadows, flat, eps, accel, positions, normals, indices, tri_material,
+                 sph_center, sph_radius, sph_material, mats, lights, background, vis,
+                 stack, counts, scratch):
+    """Radiance of one camera ray plus its primary-hit AOVs.
+
+    Returns (r, g, b, depth_t, nx, ny, nz, material); depth_t = +inf and material = -1
+    on a miss.  ``stack`` is (2 max_depth + 4, 10) float64 scratch, ``vis`` (l, 3)
+    scratch, ``counts`` (4,) int64 termination counters (incremented), ``scratch`` the
+    acceleration structure's traversal scratch.
+    """
+    ka, kd, ks, shininess, reflectance, transmission, ior = mats
+    lkind, lpos, ldir, lint = lights
+    r = 0.0
+    g = 0.0
+    b = 0.0
+    aov_t = math.inf
+    anx = 0.0
+    any_ = 0.0
+    anz = 0.0
+    amat = -1
+    # stack rows: o(3), d(3), weight(3), depth
+    sp = 0
+    stack[0, 0] = ox
+    stack[0, 1] = oy
+    stack[0, 2] = oz
+    stack[0, 3] = dx
+    stack[0, 4] = dy
+    stack[0, 5] = dz
+    stack[0, 6] = 1.0
+    stack[0, 7] = 1.0
+    stack[0, 8] = 1.0
+    stack[0, 9] = 0.0
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        ox = stack[sp, 0]
+        oy = stack[sp, 1]
+        oz = stack[sp, 2]
+        dx = stack[sp, 3]
+        dy = stack[sp, 4]
+        dz = stack[sp, 5]
+        wr = stack[sp, 6]
+        wg = stack[sp, 7]
+        wb = stack[sp, 8]
+        depth = int(stack[sp, 9])
+        lo = t_min if depth == 0 else eps
+        hi = t_max if depth == 0 else math.inf
+        kind, index, t, b1, b2 = intersect_scene(accel, positions, indices, sph_center,
+                                                 sph_radius, ox, oy, oz, dx, dy, dz, lo, hi,
+                                                 scratch)
+        if kind == HIT_NONE:
+            counts[MISS] += 1
+            r += wr * background[0]
+            g += wg * background[1]
+            b += wb * background[2]
+            continue
+        px, py, pz, gx, gy, gz, nx, ny, nz, m = surface(
+            kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz, positions, normals, indices,
+            tri_material, sph_center, sph_radius, sph_material, flat)
+        entering = dx * gx + dy * gy + dz * gz < 0.0
+        if not entering:  # two-sided: face the side the ray came from
+            gx, gy, gz = -gx, -gy, -gz
+            nx, ny, nz = -nx, -ny, -nz
+        if depth == 0:
+            aov_t = t
+            anx = nx
+            any_ = ny
+            anz = nz
+            amat = m
+        # ---- local Blinn-Phong with shadow rays
+        sx = px + eps * gx
+        sy = py + eps * gy
+        sz = pz + eps * gz
+        for i in range(lkind.shape[0]):
+            vis[i, 0] = 1.0
+            vis[i, 1] = 1.0
+            vis[i, 2] = 1.0
+            if not shadows or lkind[i] == LIGHT_AMBIENT:
+                continue
+            lx, ly, lz, dist, _er, _eg, _eb = light_incidence(lkind, lpos, ldir, lint, i,
+                                                              px, py, pz)
+            if lx * gx + ly * gy + lz * gz <= 0.0:
+                continue  # the light is behind the surface: Blinn-Phong gives 0 anyway
+            if lkind[i] == LIGHT_POINT:
+                dist = dist - eps
+            tr, tg, tb = shadow_transmittance(accel, positions, indices, tri_material,
+                                              sph_center, sph_radius, sph_material,
+                                              transmission, sx, sy, sz, lx, ly, lz, dist,
+                                              eps, scratch)
+            vis[i, 0] = tr
+            vis[i, 1] = tg
+            vis[i, 2] = tb
+        lr, lg, lb = shade_point(m, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
+                                 px, py, pz, nx, ny, nz, -dx, -dy, -dz)
+        r += wr * lr
+        g += wg * lg
+        b += wb * lb
+        if mode == MODE_CAST:
+            continue
+        # ---- Whitted children
+        krr = reflectance[m, 0]
+        krg = reflectance[m, 1]
+        krb = reflectance[m, 2]
+        ktr = transmission[m, 0]
+        ktg = transmission[m, 1]
+        ktb = transmission[m, 2]
+        has_t = ktr > 0.0 or ktg > 0.0 or ktb > 0.0
+        if not has_t and krr <= 0.0 and krg <= 0.0 and krb <= 0.0:
+            counts[DIFFUSE] += 1
+            continue
+        n1 = 1.0
+        n2 = float(ior[m])
+        if not entering:
+            n1, n2 = n2, n1
+        cos_i = -(dx * nx + dy * ny + dz * nz)
+        fres = 0.0
+        ok = False
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        if has_t:
+            ok, tx, ty, tz = refract(dx, dy, dz, nx, ny, nz, n1 / n2)
+            if ok and tx * gx + ty * gy + tz * gz >= 0.0:
+                ok = False  # bent to the wrong side by the shading normal: treat as TIR
+            fres = fresnel_dielectric(cos_i, n1, n2) if ok else 1.0
+        # refracted child
+        if ok:
+            cr = wr * ktr * (1.0 - fres)
+            cg = wg * ktg * (1.0 - fres)
+            cb = wb * ktb * (1.0 - fres)
+            if max(cr, max(cg, cb)) < min_weight:
+                counts[WEIGHT] += 1
+            elif depth + 1 > max_depth:
+                counts[DEPTH] += 1
+            else:
+                tx, ty, tz = normalize3(tx, ty, tz)
+                stack[sp, 0] = px - eps * gx
+                stack[sp, 1] = py - eps * gy
+                stack[sp, 2] = pz - eps * gz
+                stack[sp, 3] = tx
+                stack[sp, 4] = ty
+                stack[sp, 5] = tz
+                stack[sp, 6] = cr
+                stack[sp, 7] = cg
+                stack[sp, 8] = cb
+                stack[sp, 9] = depth + 1
+                sp += 1
+        # mirror child
+        cr = wr * (krr + ktr * fres)
+        cg = wg * (krg + ktg * fres)
+        cb = wb * (krb + ktb * fres)
+        if cr > 0.0 or cg > 0.0 or cb > 0.0:
+            if max(cr, max(cg, cb)) < min_weight:
+                counts[WEIGHT] += 1
+            elif depth + 1 > max_depth:
+                counts[DEPTH] += 1
+            else:
+                rx, ry, rz = reflect(dx, dy, dz, nx, ny, nz)
+                if rx * gx + ry * gy + rz * gz <= 0.0:
+                    # the shading normal sent it below the surface: mirror by n_g
+                    rx, ry, rz = reflect(dx, dy, dz, gx, gy, gz)
+                rx, ry, rz = normalize3(rx, ry, rz)
+                stack[sp, 0] = sx
+                stack[sp, 1] = sy
+                stack[sp, 2] = sz
+                stack[sp, 3] = rx
+                stack[sp, 4] = ry
+                stack[sp, 5] = rz
+                stack[sp, 6] = cr
+                stack[sp, 7] = cg
+                stack[sp, 8] = cb
+                stack[sp, 9] = depth + 1
+                sp += 1
+    return r, g, b, aov_t, anx, any_, anz, amat
