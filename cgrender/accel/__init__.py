@@ -188,7 +188,7 @@ def brute_any_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
     return False
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
                         scratch):
     """:func:`closest_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
@@ -203,7 +203,7 @@ def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min
     return brute_closest_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
                     scratch):
     """:func:`any_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""

@@ -137,9 +137,10 @@ def _range_bounds(box, start, end, out):
 @njit(cache=True)
 def _scratch(n_bins):
     nb = max(n_bins, 2)
+    ns = max(nb, _SMALL)
     return (np.empty((2, 3 * nb, 6), np.float32),     # 2 interleaved bin sets: lo, hi
             np.empty((2, 3 * nb), np.int64),          # their counts
-            np.empty(nb), np.empty(nb, np.int64),     # right-sweep areas and counts
+            np.empty(ns), np.empty(ns, np.int64),     # right-sweep areas and counts
             np.empty((3, _SMALL), np.int64),          # small nodes: sorted order per axis
             np.empty(_SMALL), np.empty((_SMALL, 6), np.float32), np.empty(_SMALL, np.int32))
 
@@ -952,17 +953,26 @@ def _near_offsets(ix, iy, iz):
     return (0 if ix >= 0.0 else 12), (4 if iy >= 0.0 else 16), (8 if iz >= 0.0 else 20)
 
 
+@njit(cache=True, inline="always")
+def _lane_code(wide_i, node, c):
+    """Stack code of lane c of a wide node: the child node index, or -1 - (4 node + c)
+    for a leaf lane."""
+    if wide_i[node, _W_COUNT + c] > 0:
+        return -1 - (4 * node + c)
+    return wide_i[node, _W_CHILD + c]
+
+
 @njit(cache=True, _nrt=False)
 def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
                     stack_n, stack_t, te):
     """Closest hit on the wide BVH -> (tri, t, b1, b2); tri = -1, t = inf on a miss.
 
     Scratch: ``stack_n`` int32 and ``stack_t`` float64 of at least 3 * depth + 4 entries,
-    ``te`` float64 of 4.  The children of a node that the ray hits (interior nodes and
-    leaves alike) are pushed sorted by entry distance, nearest on top; a popped entry
-    beyond the best hit so far is skipped (an entry equal to it is still visited, so ties
-    are found).  A leaf lane is pushed as ``-1 - (4 node + lane)``.  Ties (equal t) go to
-    the lower triangle index.
+    ``te`` float64 of 4.  At each node the children the ray hits (interior nodes and
+    leaves alike) are ordered by entry distance: the nearest is visited next, the others
+    are pushed, farthest first; a popped entry beyond the best hit so far is skipped (an
+    entry equal to it is still visited, so ties are found).  A leaf lane is coded as
+    ``-1 - (4 node + lane)``.  Ties (equal t) go to the lower triangle index.
     """
     best = -1
     best_t = t_max
@@ -975,15 +985,43 @@ def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_
     iz = inv_dir(dz)
     nx, ny, nz = _near_offsets(ix, iy, iz)
     nlanes = wide.shape[1] >> 3
-    stack_n[0] = 0
-    stack_t[0] = t_min
-    sp = 1
-    while sp > 0:
-        sp -= 1
-        if stack_t[sp] > best_t:
-            continue
-        ref = stack_n[sp]
-        if ref < 0:
+    ref = 0
+    sp = 0
+    while True:
+        if ref >= 0:
+            # ---- interior node: order the children that the ray hits
+            _wide_boxes(wide, ref, nlanes, nx, ny, nz, ox, oy, oz, ix, iy, iz, t_min, best_t,
+                        te)
+            n_hit = 0
+            c_near = 0
+            t_near = 0.0
+            for c in range(WIDE):
+                tc = te[c]
+                if not (tc <= best_t):     # a miss (NaN)
+                    continue
+                code = _lane_code(wide_i, ref, c)
+                if n_hit == 0:
+                    c_near = code
+                    t_near = tc
+                else:
+                    if tc < t_near:
+                        code, c_near = c_near, code
+                        tc, t_near = t_near, tc
+                    q = sp
+                    base = sp - (n_hit - 1)
+                    while q > base and stack_t[q - 1] < tc:
+                        stack_t[q] = stack_t[q - 1]
+                        stack_n[q] = stack_n[q - 1]
+                        q -= 1
+                    stack_t[q] = tc
+                    stack_n[q] = code
+                    sp += 1
+                n_hit += 1
+            if n_hit > 0:
+                ref = c_near
+                continue
+        else:
+            # ---- leaf
             lane = -1 - ref
             node = lane >> 2
             lane &= 3
@@ -1001,26 +1039,16 @@ def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_
                         best = p
                         bb1 = u
                         bb2 = v
-            continue
-        _wide_boxes(wide, ref, nlanes, nx, ny, nz, ox, oy, oz, ix, iy, iz, t_min, best_t, te)
-        base = sp
-        for c in range(WIDE):
-            tc = te[c]
-            if not (tc <= best_t):     # a miss (NaN)
-                continue
-            if wide_i[ref, _W_COUNT + c] > 0:
-                code = -1 - (4 * ref + c)
-            else:
-                code = wide_i[ref, _W_CHILD + c]
-            # insert, keeping stack_t[base:sp] descending (nearest on top)
-            q = sp
-            while q > base and stack_t[q - 1] < tc:
-                stack_t[q] = stack_t[q - 1]
-                stack_n[q] = stack_n[q - 1]
-                q -= 1
-            stack_t[q] = tc
-            stack_n[q] = code
-            sp += 1
+        # ---- pop the nearest pending entry that is not beyond the best hit
+        found = False
+        while sp > 0:
+            sp -= 1
+            if stack_t[sp] <= best_t:
+                ref = stack_n[sp]
+                found = True
+                break
+        if not found:
+            break
     if best < 0:
         return -1, math.inf, 0.0, 0.0
     return best, best_t, bb1, bb2

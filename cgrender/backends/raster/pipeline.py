@@ -49,7 +49,7 @@ def vertex_stage(positions, m):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _vertex_material(n_vertices, indices, material_id):
     """Material of one face using each vertex (-1 for unused vertices), for Gouraud."""
     out = np.full(n_vertices, -1, np.int32)
