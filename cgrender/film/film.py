@@ -104,6 +104,13 @@ class Film:
                     out[name] = buf[:, :, i]
         return out
 
+    def set_aovs(self, z, n, albedo) -> None:
+        """Copy full-size Z (H, W), N (H, W, 3) and albedo (H, W, 3) buffers into the
+        AOVs that were requested (the others are dropped)."""
+        for key, buf in (("Z", z), ("N", n), ("albedo", albedo)):
+            if key in self.aovs:
+                self.aovs[key][...] = buf
+
     def save(self, path, bit_depth: int = 8) -> None:
         """Write the film; the format follows the suffix.
 
@@ -115,6 +122,23 @@ class Film:
 
 
 # ---------------------------------------------------------------------------- resolve kernels
+
+@njit(cache=True, inline="always")
+def store_pixel(y, x, inv_n, r, g, b, alr, alg, alb, z, nx, ny, nz,
+                rgb, z_out, n_out, albedo_out):
+    """Write one resolved pixel: colour and albedo are sums over its samples, scaled by
+    ``inv_n`` = 1 / samples (the box filter); Z and N are the front-most sample's."""
+    rgb[y, x, 0] = r * inv_n
+    rgb[y, x, 1] = g * inv_n
+    rgb[y, x, 2] = b * inv_n
+    albedo_out[y, x, 0] = alr * inv_n
+    albedo_out[y, x, 1] = alg * inv_n
+    albedo_out[y, x, 2] = alb * inv_n
+    z_out[y, x] = z
+    n_out[y, x, 0] = nx
+    n_out[y, x, 1] = ny
+    n_out[y, x, 2] = nz
+
 
 @njit(cache=True)
 def box_resolve(samples, n):

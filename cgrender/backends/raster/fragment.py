@@ -29,6 +29,7 @@ from numba import njit, prange
 
 from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
 from ...core.vec import normalize3
+from ...film.film import store_pixel
 from ...shading.shade import shade_point
 from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, perspective_weights
 
@@ -186,13 +187,5 @@ def shade_rows(y_first, y_last, n, ids, zbuf, mode, fx, fy, q, cslot, cbary, fac
                         bnx = nx
                         bny = ny
                         bnz = nz
-            rgb[y, x, 0] = ar * inv
-            rgb[y, x, 1] = ag * inv
-            rgb[y, x, 2] = ab * inv
-            albedo_out[y, x, 0] = alr * inv
-            albedo_out[y, x, 1] = alg * inv
-            albedo_out[y, x, 2] = alb * inv
-            z_out[y, x] = zmin
-            n_out[y, x, 0] = bnx
-            n_out[y, x, 1] = bny
-            n_out[y, x, 2] = bnz
+            store_pixel(y, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz,
+                        rgb, z_out, n_out, albedo_out)

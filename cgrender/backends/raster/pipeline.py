@@ -164,10 +164,5 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
             if progress is not None:
                 progress(done, total)
     clock.lap("fragment")
-    if "Z" in film.aovs:
-        film.aovs["Z"][...] = z_out
-    if "N" in film.aovs:
-        film.aovs["N"][...] = n_out
-    if "albedo" in film.aovs:
-        film.aovs["albedo"][...] = albedo_out
+    film.set_aovs(z_out, n_out, albedo_out)
     return film

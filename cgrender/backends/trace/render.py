@@ -18,7 +18,7 @@ from numba import njit, prange
 
 from ...accel import build_accel, new_scratch
 from ...core.constants import SELF_INTERSECTION_REL
-from ...film.film import Film
+from ...film.film import Film, store_pixel
 from ...scene.arrays import SceneArrays
 from .rays import camera_ray, sample_position
 from .whitted import MODES, TERMINATION, trace_sample
@@ -74,16 +74,8 @@ def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right
                         bnx = nx
                         bny = ny
                         bnz = nz
-            rgb[y, x, 0] = ar * inv
-            rgb[y, x, 1] = ag * inv
-            rgb[y, x, 2] = ab * inv
-            albedo_out[y, x, 0] = alr * inv
-            albedo_out[y, x, 1] = alg * inv
-            albedo_out[y, x, 2] = alb * inv
-            z_out[y, x] = zmin
-            n_out[y, x, 0] = bnx
-            n_out[y, x, 1] = bny
-            n_out[y, x, 2] = bnz
+            store_pixel(y, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz,
+                        rgb, z_out, n_out, albedo_out)
         for k in range(len(TERMINATION)):
             counts[y, k] = row_counts[k]
 
@@ -153,12 +145,7 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
                        albedo_out, counts)
             if progress is not None:
                 progress(bi + 1, n_batches)
-    if "Z" in film.aovs:
-        film.aovs["Z"][...] = z_out
-    if "N" in film.aovs:
-        film.aovs["N"][...] = n_out
-    if "albedo" in film.aovs:
-        film.aovs["albedo"][...] = albedo_out
+    film.set_aovs(z_out, n_out, albedo_out)
     if stats is not None:
         t_end = time.perf_counter()
         stats.update(build=t_built - t_start, trace=t_end - t_built,
