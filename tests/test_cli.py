@@ -120,3 +120,17 @@ def test_console_script_internal_error_is_one_line(tmp_path, monkeypatch):
     assert r.returncode == 1
     assert "internal error: RuntimeError: boom" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_trace_command_and_its_options(scene, tmp_path):
+    out = tmp_path / "t.exr"
+    r = run("trace", scene, "-o", out, "--spp", 2, "--mode", "cast", "--accel", "kdtree",
+            "--no-shadows", "--aov", "depth", "-q")
+    assert r.exit_code == 0, r.output
+    im = image_io.read_image(out)
+    assert 2.1 < im.channels["Z"][12, 16] < 2.3 and np.isinf(im.channels["Z"][0, 0])
+    r = run("trace", scene, "--mode", "whited", "-o", tmp_path / "x.png")
+    assert r.exit_code == 2 and "whitted" in r.output
+    r = run("trace", scene, "--max-depth", -1, "-o", tmp_path / "x.png")
+    assert r.exit_code == 2 and "--max-depth: expected an integer in [0, 64]" in r.output
+    assert not (tmp_path / "x.png").exists()

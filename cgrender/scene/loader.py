@@ -828,7 +828,7 @@ def load_scene(
                  "spp": spp, "mode": mode, "max_depth": max_depth, "min_weight": min_weight,
                  "accel": accel, "shadows": shadows}
     cwd = os.getcwd()
-    changes = {name: _RENDER_FIELDS[name](_V.python(value), f"--{name}", cwd)
+    changes = {name: _RENDER_FIELDS[name](_V.python(value), "--" + name.replace("_", "-"), cwd)
                for name, value in overrides.items() if value is not None}
     if changes:
         render = replace(render, **changes)
