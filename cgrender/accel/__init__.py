@@ -236,6 +236,27 @@ def any_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
                            t_min, t_max, new_scratch(accel))
 
 
+@njit(cache=True)
+def _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max, start, end,
+                 tri, tt, b1, b2):
+    """Closest hits of rays start..end into the output arrays (one thread).
+
+    Kept out of the prange body of intersect_rays: Numba's parallel lowering is slow on
+    big loop bodies, and this way the traversal is compiled once, as a plain function.
+    """
+    sc = new_scratch(accel)
+    for i in range(start, end):
+        k, t, u, v = closest_hit_scratch(
+            accel, positions, indices,
+            np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
+            np.float64(directions[i, 0]), np.float64(directions[i, 1]),
+            np.float64(directions[i, 2]), t_min, t_max, sc)
+        tri[i] = k
+        tt[i] = t
+        b1[i] = u
+        b2[i] = v
+
+
 @njit(cache=True, parallel=True)
 def intersect_rays(accel, positions, indices, origins, directions, t_min, t_max):
     """Closest hits of a batch of rays (prange over chunks of 64 rays).
@@ -251,34 +272,24 @@ def intersect_rays(accel, positions, indices, origins, directions, t_min, t_max)
     b2 = np.empty(r, np.float64)
     n_chunks = (r + _CHUNK - 1) // _CHUNK
     for c in prange(n_chunks):
-        sc = new_scratch(accel)
-        for i in range(c * _CHUNK, min(r, (c + 1) * _CHUNK)):
-            k, t, u, v = closest_hit_scratch(
-                accel, positions, indices,
-                np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
-                np.float64(directions[i, 0]), np.float64(directions[i, 1]),
-                np.float64(directions[i, 2]), t_min, t_max, sc)
-            tri[i] = k
-            tt[i] = t
-            b1[i] = u
-            b2[i] = v
+        _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max,
+                     c * _CHUNK, min(r, (c + 1) * _CHUNK), tri, tt, b1, b2)
     return tri, tt, b1, b2
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def any_hit_rays(accel, positions, indices, origins, directions, t_min, t_max):
-    """any_hit for a batch of rays -> (r,) bool."""
+    """any_hit for a batch of rays -> (r,) bool (one thread: for tests and checks; a
+    renderer calls any_hit_scratch from its own prange loop)."""
     r = origins.shape[0]
     out = np.empty(r, np.bool_)
-    n_chunks = (r + _CHUNK - 1) // _CHUNK
-    for c in prange(n_chunks):
-        sc = new_scratch(accel)
-        for i in range(c * _CHUNK, min(r, (c + 1) * _CHUNK)):
-            out[i] = any_hit_scratch(
-                accel, positions, indices,
-                np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
-                np.float64(directions[i, 0]), np.float64(directions[i, 1]),
-                np.float64(directions[i, 2]), t_min, t_max, sc)
+    sc = new_scratch(accel)
+    for i in range(r):
+        out[i] = any_hit_scratch(
+            accel, positions, indices,
+            np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
+            np.float64(directions[i, 0]), np.float64(directions[i, 1]),
+            np.float64(directions[i, 2]), t_min, t_max, sc)
     return out
 
 

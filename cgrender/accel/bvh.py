@@ -1,30 +1,34 @@
-"""Bounding volume hierarchy: binned-SAH or median build, flattened nodes, stack traversal.
+"""Bounding volume hierarchy: binned-SAH or median build, 4-wide traversal layout.
 
 Build
 -----
-Every triangle is reduced to its bounding box (computed vectorised); its centroid is the
+Every triangle is reduced to its bounding box (an ``@njit`` pass); its centroid is the
 box centre.  The builder (``@njit``, explicit work stack, no recursion) splits a node's
 triangles into two parts:
 
 - ``"sah"`` (default): binned surface-area heuristic (Wald 2007, pbrt-v3 4.3.2).  The
-  centroid bounds of the node are cut into ``n_bins`` equal bins on each axis; every
+  centroid bounds of the node are cut into ``n_bins`` (16) equal bins on each axis; every
   boundary between bins is a candidate, scored as::
 
       cost = C_trav + C_isect * (A_L N_L + A_R N_R) / A          (A: half surface areas)
 
-  against the leaf cost ``C_isect N``.  A node with ``N <= max_leaf`` triangles becomes a
-  leaf when that is no dearer than the best split; bigger nodes always split.  Triangles
-  whose centroids coincide (no candidate) are halved by position in the array.
+  against the leaf cost ``C_isect N`` (``C_isect = 1``, ``C_trav = traversal_cost``).
+  A node with ``N <= max_leaf`` triangles becomes a leaf when that is no dearer than the
+  best split; bigger nodes always split.  Nodes of up to 16 triangles score all N - 1
+  splits of the centroid order on each axis exactly instead of binning; nodes of 32,768
+  or more bin an evenly strided sample of ~16k triangles (the partition still classifies
+  every triangle).  Triangles whose centroids coincide (no candidate) are halved.
 - ``"median"``: the textbook split (Shirley, *Fundamentals of Computer Graphics*): along
   the longest axis of the node's box, at the median triangle by centroid (quickselect), so
   both children get half; leaves at ``N <= max_leaf``.
 
-The first two levels are split serially; the resulting subtrees (up to 4) are built in
-parallel (``prange``), each into its own reserved slice of the node array, and the slices
-are compacted afterwards.  The result does not depend on the thread count.
+Meshes of 200k triangles or more split the first three levels serially; the resulting
+subtrees (up to 8) are built in parallel (``prange``), each into its own reserved slice of
+the node array, and the slices are compacted afterwards, so the tree does not depend on
+the thread count.
 
-Layout (depth-first, 32-byte nodes)
------------------------------------
+Binary layout (depth-first, 32-byte nodes: what :func:`build_bvh` returns)
+-------------------------------------------------------------------------
 ``nodes`` (N, 8) float32 and ``nodes_i``, an int32 view of the same memory::
 
     nodes[k, 0:3] = lo xyz, nodes[k, 3:6] = hi xyz     (float32, padded outwards)
@@ -39,12 +43,15 @@ instead of gathering through ``indices``.  The float32 vertices are the very val
 results to brute force.  Boxes are padded by ``ACCEL_BOX_PAD_REL`` of their largest
 extent plus one float32 ulp, which keeps the slab test conservative.
 
-Traversal
----------
-Closest hit: at an interior node both children's boxes are slab-tested against
-``[t_min, t_best]``; the nearer (by entry distance) is visited first and the farther is
-pushed with its entry distance, and skipped on pop when that exceeds the best hit so far.
-Any hit returns at the first accepted triangle.
+Traversal (on the 4-wide collapse, see below)
+---------------------------------------------
+The binary tree is collapsed into 4-wide nodes of 128 bytes (:func:`collapse_wide`); a
+visit slab-tests the four child boxes at once (LLVM vectorises the lanes into one AVX
+register of doubles), which halves the node visits and the cache lines per ray compared
+with the binary tree (measured 2x faster on 1.3M triangles).  Closest hit: the hit
+children are ordered by entry distance, the nearest is visited next and the others are
+pushed; a popped entry beyond the best hit is skipped, so a hit ends the search only when
+nothing pending can be nearer.  Any hit returns at the first accepted triangle.
 """
 from __future__ import annotations
 
@@ -54,7 +61,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..core.constants import ACCEL_BOX_PAD_REL
-from .intersect import inv_dir, ray_triangle, slab_inv
+from .intersect import inv_dir, ray_triangle
 
 #: default maximum triangles per leaf
 BVH_MAX_LEAF = 4
@@ -67,7 +74,7 @@ METHOD_SAH = 0
 METHOD_MEDIAN = 1
 
 # how many levels the serial top of the build splits before the subtrees go parallel
-_PARALLEL_LEVELS = 2
+_PARALLEL_LEVELS = 3
 _PARALLEL_MIN = 200_000
 
 
@@ -78,7 +85,8 @@ _PARALLEL_MIN = 200_000
 # and ``prim`` (m,) int32, permuted in place so that every node owns a contiguous range
 # of rows (sequential memory access at every level).  The centroid is the box centre.
 
-_SMALL = 16     # nodes up to this size evaluate SAH exactly (sorted sweep) instead of bins
+_SMALL = 16         # nodes up to this size evaluate SAH exactly (sorted sweep), not by bins
+_SAMPLE_N = 16384   # nodes of 2 _SAMPLE_N triangles or more bin a sample of about this size
 
 
 @njit(cache=True, inline="always")
@@ -183,18 +191,17 @@ def _small_split(box, prim, s, e, bounds, max_leaf, c_trav, scr, child):
     best_axis = 0
     best_k = 0
     for a in range(3):
-        # insertion sort by (centroid, row): deterministic
+        # sort by (centroid, row), deterministic, by counting ranks: branch-free, which
+        # beats an insertion sort on these tiny random inputs (its compares mispredict)
         for k in range(n):
             key[k] = box[s + k, a] + box[s + k, 3 + a]
-            order[a, k] = k
-        for k in range(1, n):
-            o = order[a, k]
-            kv = key[o]
-            q = k - 1
-            while q >= 0 and key[order[a, q]] > kv:
-                order[a, q + 1] = order[a, q]
-                q -= 1
-            order[a, q + 1] = o
+        for i in range(n):
+            ki = key[i]
+            rank = 0
+            for j in range(n):
+                kj = key[j]
+                rank += (kj < ki) | ((kj == ki) & (j < i))
+            order[a, rank] = i
         # right sweep
         x0 = np.inf
         y0 = np.inf
@@ -283,8 +290,11 @@ def _binned_split(box, prim, s, e, bounds, n_bins, max_leaf, c_trav, scr, child)
     top = nb - 1
     # ---- binning (two bin sets, alternating rows, to break store-load chains)
     qmask = nq - 1
-    for i in range(s, e):
-        q = i & qmask
+    # big nodes: bin an evenly strided sample of about _SAMPLE_N triangles (the SAH
+    # estimate barely changes; the partition below still classifies every row)
+    step = n // _SAMPLE_N if n >= 2 * _SAMPLE_N else 1
+    for i in range(s, e, step):
+        q = i & qmask if step == 1 else (i // step) & qmask
         l0 = box[i, 0]
         l1 = box[i, 1]
         l2 = box[i, 2]
@@ -431,6 +441,9 @@ def _binned_split(box, prim, s, e, bounds, n_bins, max_leaf, c_trav, scr, child)
         _range_bounds(box, s, mid, child[0])
         _range_bounds(box, mid, e, child[1])
         return mid, a
+    if step > 1:             # the bins saw a sample: exact child bounds by a pass
+        _range_bounds(box, s, i, child[0])
+        _range_bounds(box, i, e, child[1])
     return i, a
 
 
@@ -757,8 +770,10 @@ def build_bvh(positions: np.ndarray, indices: np.ndarray, method: str = "sah",
                 np.zeros(0, np.int32), 0)
     if method not in ("sah", "median"):
         raise ValueError(f"unknown BVH method {method!r} (expected 'sah' or 'median')")
-    if max_leaf < 1 or n_bins < 2:
-        raise ValueError("max_leaf must be >= 1 and n_bins >= 2")
+    if not 1 <= max_leaf <= LEAF_MAX or n_bins < 2:
+        raise ValueError(f"max_leaf must be in 1..{LEAF_MAX} and n_bins >= 2")
+    if m >= 2 ** 27:
+        raise ValueError("the BVH holds at most 2**27 triangles")
     meth = METHOD_SAH if method == "sah" else METHOD_MEDIAN
     box = triangle_boxes(positions, indices)
     prim = np.arange(m, dtype=np.int32)
@@ -794,18 +809,35 @@ def build_bvh(positions: np.ndarray, indices: np.ndarray, method: str = "sah",
 #     w[k, 0:4]   lo x of the 4 children     w[k, 12:16] hi x
 #     w[k, 4:8]   lo y                       w[k, 16:20] hi y
 #     w[k, 8:12]  lo z                       w[k, 20:24] hi z
-#     wi[k, 24:28] child: interior -> wide node index (> 0); leaf -> offset into tris/prims
-#                  (wide node indices stay below 2**29: the traversal stack codes leaf
-#                  lanes as -1 - (4 node + lane) in int32)
-#     wi[k, 28:32] count: leaf -> number of triangles (> 0); interior or empty lane -> 0
+#     wi[k, 24:28] code: interior child -> its wide node index (> 0);
+#                  leaf -> -1 - (16 offset + count - 1), offset into tris / prims
+#     wi[k, 28:32] count: leaf -> number of triangles (1..16); interior or empty lane -> 0
+#
+# The code is what the traversal pushes, so a lane needs no test to tell a leaf from a
+# node, and a popped leaf needs no second look at its parent.  Hence leaves hold at most
+# LEAF_MAX = 16 triangles and at most 2**27 triangles in all (the int32 code).
 #
 # Empty lanes have lo = +inf, hi = -inf, which every slab test misses (no NaN: inf - o
 # is never 0).  Nodes are in depth-first pre-order; the root is node 0.  The boxes are
 # the padded float32 boxes of the binary tree.
 
 WIDE = 4
+LEAF_MAX = 16
 _W_CHILD = 24
 _W_COUNT = 28
+
+
+@njit(cache=True, inline="always")
+def leaf_code(offset, count):
+    """Traversal code of a leaf: -1 - (16 offset + count - 1) (count 1..16)."""
+    return -1 - (offset * LEAF_MAX + count - 1)
+
+
+@njit(cache=True, inline="always")
+def leaf_range(code):
+    """Inverse of leaf_code -> (offset, count)."""
+    v = -1 - code
+    return v >> 4, (v & (LEAF_MAX - 1)) + 1
 
 
 @njit(cache=True)
@@ -862,7 +894,7 @@ def _collapse_kernel(nodes, nodes_i, wide, wide_i):
                     wide[k, 4 * a + q] = nodes[c, a]
                     wide[k, 12 + 4 * a + q] = nodes[c, 3 + a]
                 if nodes_i[c, 7] > 0:
-                    wide_i[k, _W_CHILD + q] = nodes_i[c, 6]
+                    wide_i[k, _W_CHILD + q] = leaf_code(nodes_i[c, 6], nodes_i[c, 7])
                     wide_i[k, _W_COUNT + q] = nodes_i[c, 7]
                 else:
                     wide_i[k, _W_CHILD + q] = -1      # filled in when popped
@@ -943,7 +975,7 @@ def _wide_boxes(wide, k, nlanes, nx, ny, nz, ox, oy, oz, ix, iy, iz, t_min, t_ma
         x = tfy if tfy < x else x
         e = tnz if tnz > e else e
         x = tfz if tfz < x else x
-        te[c] = e if e <= x else np.nan
+        te[c] = e if (e <= x and e < np.inf) else np.nan
 
 
 @njit(cache=True, inline="always")
@@ -951,15 +983,6 @@ def _near_offsets(ix, iy, iz):
     """Record offsets of the near planes (see _wide_boxes): lo when inv >= 0 (d = 0 gives
     +inf, see inv_dir), else hi."""
     return (0 if ix >= 0.0 else 12), (4 if iy >= 0.0 else 16), (8 if iz >= 0.0 else 20)
-
-
-@njit(cache=True, inline="always")
-def _lane_code(wide_i, node, c):
-    """Stack code of lane c of a wide node: the child node index, or -1 - (4 node + c)
-    for a leaf lane."""
-    if wide_i[node, _W_COUNT + c] > 0:
-        return -1 - (4 * node + c)
-    return wide_i[node, _W_CHILD + c]
 
 
 @njit(cache=True, _nrt=False)
@@ -971,8 +994,8 @@ def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_
     ``te`` float64 of 4.  At each node the children the ray hits (interior nodes and
     leaves alike) are ordered by entry distance: the nearest is visited next, the others
     are pushed, farthest first; a popped entry beyond the best hit so far is skipped (an
-    entry equal to it is still visited, so ties are found).  A leaf lane is coded as
-    ``-1 - (4 node + lane)``.  Ties (equal t) go to the lower triangle index.
+    entry equal to it is still visited, so ties are found).  Ties (equal t) go to the
+    lower triangle index.
     """
     best = -1
     best_t = t_max
@@ -999,7 +1022,7 @@ def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_
                 tc = te[c]
                 if not (tc <= best_t):     # a miss (NaN)
                     continue
-                code = _lane_code(wide_i, ref, c)
+                code = wide_i[ref, _W_CHILD + c]
                 if n_hit == 0:
                     c_near = code
                     t_near = tc
@@ -1022,11 +1045,8 @@ def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_
                 continue
         else:
             # ---- leaf
-            lane = -1 - ref
-            node = lane >> 2
-            lane &= 3
-            off = wide_i[node, _W_CHILD + lane]
-            for k in range(off, off + wide_i[node, _W_COUNT + lane]):
+            off, cnt = leaf_range(ref)
+            for k in range(off, off + cnt):
                 h, t, u, v = ray_triangle(ox, oy, oz, dx, dy, dz,
                                           tris[k, 0], tris[k, 1], tris[k, 2],
                                           tris[k, 3], tris[k, 4], tris[k, 5],
@@ -1071,10 +1091,10 @@ def bvh_any_hit(wide, wide_i, tris, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_
         for c in range(WIDE):
             if not (te[c] <= t_max):      # a miss (NaN)
                 continue
-            cnt = wide_i[node, _W_COUNT + c]
             ch = wide_i[node, _W_CHILD + c]
-            if cnt > 0:
-                for k in range(ch, ch + cnt):
+            if ch < 0:
+                off, cnt = leaf_range(ch)
+                for k in range(off, off + cnt):
                     h, t, u, v = ray_triangle(ox, oy, oz, dx, dy, dz,
                                               tris[k, 0], tris[k, 1], tris[k, 2],
                                               tris[k, 3], tris[k, 4], tris[k, 5],

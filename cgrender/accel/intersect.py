@@ -109,7 +109,8 @@ def slab_inv(ox, oy, oz, ix, iy, iz, lox, loy, loz, hix, hiy, hiz, t_min, t_max)
 
     ``<=`` (not ``<``) so that a flat box (lo = hi on an axis: a leaf holding one
     axis-aligned triangle) is hit: there ``t_near = t_far`` bit for bit.  ``t_exit >= 0``
-    follows from ``t_min >= 0``.
+    follows from ``t_min >= 0``.  ``t_enter = +inf`` (an axis never entered) is a miss
+    even when ``t_max = inf``.
 
     Zero direction components, handled explicitly: ``inv = +inf``, so an origin outside
     the slab gives ``t_near = +inf`` (o < lo) or ``t_far = -inf`` (o > hi), a miss, and an
@@ -154,7 +155,9 @@ def slab_inv(ox, oy, oz, ix, iy, iz, lox, loy, loz, hix, hiy, hiz, t_min, t_max)
         te = tn
     if tf < tx:
         tx = tf
-    return te <= tx, te, tx
+    # te = +inf only when some axis is never entered (d = 0, origin outside its slab):
+    # a miss even if t_max = inf
+    return te <= tx and te < math.inf, te, tx
 
 
 @njit(cache=True)

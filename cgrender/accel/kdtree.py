@@ -39,7 +39,12 @@ cell, while a nearer hit sits in the next cell.  Here a hit found anywhere is on
 candidate that shrinks ``t_best``; the traversal goes on until no pending cell starts
 before ``t_best`` (entries equal to it are still visited, so ties resolve like brute
 force).  A ray that meets a plane within ``KD_T_EPS_REL`` of a cell's t range visits both
-children, so rounding in ``t_split`` never skips a cell.
+children, so rounding in ``t_split`` never skips a cell; a ray starting on a plane (or
+running in it, ``d = 0`` on that axis) visits both children over its whole range.
+
+The KD-tree reads its triangles through ``positions`` / ``indices`` (no leaf-ordered
+copy: references are duplicated), which with its deeper traversal makes it several times
+slower than the BVH; it is here as the spatial-subdivision alternative and cross-check.
 """
 from __future__ import annotations
 
@@ -405,9 +410,16 @@ def kd_closest_hit(bounds, split, node, kprims, positions, indices,
             ts = (s - o) * inv
             tol = KD_T_EPS_REL * max(abs(ts), abs(tb))
             if ts > tb + tol or ts < -tol:
+                k = near          # the plane lies beyond the cell's range or behind
+            elif ts <= tol:
+                # the ray starts on the plane (within rounding): both cells, whole range
+                stack_n[sp] = far
+                stack_t[2 * sp] = ta
+                stack_t[2 * sp + 1] = tb
+                sp += 1
                 k = near
             elif ts < ta - tol:
-                k = far
+                k = far           # crossed before the range
             else:
                 stack_n[sp] = far
                 stack_t[2 * sp] = max(ta, ts - tol)
@@ -485,9 +497,16 @@ def kd_any_hit(bounds, split, node, kprims, positions, indices,
             ts = (s - o) * inv
             tol = KD_T_EPS_REL * max(abs(ts), abs(tb))
             if ts > tb + tol or ts < -tol:
+                k = near          # the plane lies beyond the cell's range or behind
+            elif ts <= tol:
+                # the ray starts on the plane (within rounding): both cells, whole range
+                stack_n[sp] = far
+                stack_t[2 * sp] = ta
+                stack_t[2 * sp + 1] = tb
+                sp += 1
                 k = near
             elif ts < ta - tol:
-                k = far
+                k = far           # crossed before the range
             else:
                 stack_n[sp] = far
                 stack_t[2 * sp] = max(ta, ts - tol)

@@ -1,0 +1,306 @@
+"""BVH build invariants and the accel interface: every structure against brute force.
+
+The cross-checks are parametrised over all kinds ("none", "bvh", "bvh-median", "kdtree"):
+the same triangle index and t as brute force for every ray (the hit rule of
+cgrender.accel makes them bit-identical), any_hit agreeing with closest_hit, and rays
+through the edges and vertices of a closed mesh never slipping through.  test_kdtree.py
+imports the helpers from here.
+"""
+import os
+
+import numba
+import numpy as np
+import pytest
+
+from cgrender.accel import (ACCEL_BVH, ACCEL_KDTREE, ACCEL_NONE, Accel, any_hit, any_hit_rays,
+                            build_accel, closest_hit, intersect_rays)
+from cgrender.accel.bvh import LEAF_MAX, build_bvh, collapse_wide
+from cgrender.geometry.primitives import icosphere
+
+KINDS = ["none", "bvh", "bvh-median", "kdtree"]
+BUNNY = "/work/shared/data/meshes/stanford_bunny_full.obj"
+INF = np.inf
+
+
+# --------------------------------------------------------------------------- helpers
+
+def ico(k=3):
+    m = icosphere(k)
+    return m.positions.astype(np.float32), m.faces.astype(np.int32)
+
+
+def soup(n=400, seed=0, scale=0.3):
+    """n random triangles in [-1, 1]^3 (sizes ~scale), some long and thin."""
+    rng = np.random.default_rng(seed)
+    c = rng.uniform(-1, 1, (n, 1, 3))
+    e = rng.normal(size=(n, 3, 3)) * scale * rng.choice([0.2, 1.0, 3.0], (n, 1, 1))
+    pos = (c + e).reshape(-1, 3).astype(np.float32)
+    return pos, np.arange(3 * n, dtype=np.int32).reshape(n, 3)
+
+
+def random_rays(n, seed=1, inside=0.5, spread=1.0):
+    """Origins inside the [-1, 1] box (fraction ``inside``) or on a sphere of radius 4
+    around it, random directions (not unit)."""
+    rng = np.random.default_rng(seed)
+    o = rng.uniform(-1, 1, (n, 3)) * spread
+    out = rng.random(n) >= inside
+    v = rng.normal(size=(n, 3))
+    o[out] = 4 * v[out] / np.linalg.norm(v[out], axis=1, keepdims=True)
+    d = rng.normal(size=(n, 3))
+    aim = out & (rng.random(n) < 0.7)                 # most outside rays aim at the mesh
+    d[aim] = rng.uniform(-0.8, 0.8, (aim.sum(), 3)) - o[aim]
+    d *= rng.uniform(0.5, 2.0, (n, 1))
+    return o, d
+
+
+def assert_same_hits(a, b, what=""):
+    """Same triangle for every ray and the same t to 1e-6 relative (in fact bit-identical)."""
+    tri_a, t_a = a[0], a[1]
+    tri_b, t_b = b[0], b[1]
+    bad = np.nonzero(tri_a != tri_b)[0]
+    assert bad.size == 0, f"{what}: {bad.size} rays differ, first {bad[:5]}: {tri_a[bad[:5]]} vs {tri_b[bad[:5]]}"
+    hit = tri_a >= 0
+    np.testing.assert_allclose(t_a[hit], t_b[hit], rtol=1e-6)
+    assert np.all(np.isinf(t_a[~hit])) and np.all(np.isinf(t_b[~hit]))
+
+
+def check_against_brute(pos, idx, o, d, kinds, t_min=0.0, t_max=INF):
+    ref = intersect_rays(build_accel(pos, idx, "none"), pos, idx, o, d, t_min, t_max)
+    for kind in kinds:
+        acc = build_accel(pos, idx, kind)
+        got = intersect_rays(acc, pos, idx, o, d, t_min, t_max)
+        assert_same_hits(got, ref, kind)
+        np.testing.assert_array_equal(got[2], ref[2])
+        np.testing.assert_array_equal(got[3], ref[3])
+    return ref
+
+
+def edge_vertex_rays(pos, idx, n, seed=2):
+    """Rays aimed exactly (in float64) at edge midpoints, other points on edges and
+    vertices of a convex closed mesh around the origin, from outside: the origin is
+    the aim point plus 3 u, u within ~15 degrees of the outward direction, so the aim
+    point is the first hit.  The direction ends at the aim point (hit at t = 1)."""
+    rng = np.random.default_rng(seed)
+    p = pos.astype(np.float64)
+    f = idx[rng.integers(0, len(idx), n)]
+    k = rng.integers(0, 3, n)
+    a = p[f[np.arange(n), k]]
+    b = p[f[np.arange(n), (k + 1) % 3]]
+    w = rng.choice([0.0, 0.5, 0.25, 1 / 3, 0.9], n)[:, None]     # 0: the vertex a
+    target = (1 - w) * a + w * b
+    u = target / np.linalg.norm(target, axis=1, keepdims=True) + rng.normal(size=(n, 3)) * 0.15
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    o = target + 3 * u
+    return o, target - o
+
+
+# --------------------------------------------------------------------------- BVH build
+
+@pytest.mark.parametrize("method", ["sah", "median"])
+@pytest.mark.parametrize("mesh", ["ico", "soup"])
+def test_binary_bvh_invariants(method, mesh):
+    pos, idx = ico(3) if mesh == "ico" else soup(300)
+    nodes, nodes_i, tris, prims, depth = build_bvh(pos, idx, method, max_leaf=4)
+    m = len(idx)
+    np.testing.assert_array_equal(np.sort(prims), np.arange(m))      # each triangle once
+    np.testing.assert_array_equal(tris, pos[idx[prims]].reshape(m, 9))
+    lo, hi = nodes[:, :3], nodes[:, 3:6]
+    leaf = nodes_i[:, 7] > 0
+    assert nodes_i[leaf, 7].max() <= 4
+    assert np.all(nodes_i[~leaf, 7] >= -3)                           # -1 - axis
+    covered = np.zeros(m, int)
+    depth_of = np.zeros(len(nodes), int)
+    for k in range(len(nodes)):
+        if leaf[k]:
+            off, cnt = nodes_i[k, 6], nodes_i[k, 7]
+            covered[off:off + cnt] += 1
+            v = tris[off:off + cnt].reshape(-1, 3)
+            assert np.all(v >= lo[k]) and np.all(v <= hi[k])          # boxes contain tris
+        else:
+            for c in (k + 1, nodes_i[k, 6]):                          # first child = k + 1
+                assert c > k
+                assert np.all(lo[c] >= lo[k]) and np.all(hi[c] <= hi[k])
+                depth_of[c] = depth_of[k] + 1
+    np.testing.assert_array_equal(covered, 1)                        # leaves tile prims
+    assert depth_of.max() == depth
+    if method == "median":
+        # the textbook median split: the two halves differ by at most one triangle
+        count = np.zeros(len(nodes), int)
+        for k in range(len(nodes) - 1, -1, -1):
+            count[k] = nodes_i[k, 7] if leaf[k] else count[k + 1] + count[nodes_i[k, 6]]
+        for k in np.nonzero(~leaf)[0]:
+            assert abs(count[k + 1] - count[nodes_i[k, 6]]) <= 1
+
+
+def test_sah_is_not_worse_than_median():
+    """The SAH cost of the SAH tree (sum of leaf areas * counts + node areas) is lower."""
+    pos, idx = soup(2000, seed=4)
+
+    def cost(nodes, nodes_i):
+        e = nodes[:, 3:6] - nodes[:, :3]
+        area = e[:, 0] * e[:, 1] + e[:, 1] * e[:, 2] + e[:, 2] * e[:, 0]
+        leaf = nodes_i[:, 7] > 0
+        return (area[~leaf].sum() + (area[leaf] * nodes_i[leaf, 7]).sum()) / area[0]
+
+    assert cost(*build_bvh(pos, idx, "sah")[:2]) < cost(*build_bvh(pos, idx, "median")[:2])
+
+
+def test_wide_layout_covers_every_leaf():
+    pos, idx = ico(3)
+    nodes, nodes_i, tris, prims, _ = build_bvh(pos, idx)
+    wide, wide_i, depth = collapse_wide(nodes, nodes_i)
+    assert wide.ctypes.data % 64 == 0 and wide.shape[1] == 32
+    seen = np.zeros(len(idx), int)
+    for k in range(len(wide)):
+        for c in range(4):
+            code, cnt = wide_i[k, 24 + c], wide_i[k, 28 + c]
+            if cnt > 0:
+                v = -1 - code
+                off, n = v >> 4, (v & 15) + 1
+                assert n == cnt <= LEAF_MAX
+                seen[off:off + n] += 1
+                pts = tris[off:off + n].reshape(-1, 3)
+                assert np.all(pts >= wide[k, [c, 4 + c, 8 + c]])
+                assert np.all(pts <= wide[k, [12 + c, 16 + c, 20 + c]])
+            elif code > 0:
+                assert code > k                                      # depth-first
+            else:
+                assert wide[k, c] == np.inf and wide[k, 12 + c] == -np.inf   # empty lane
+    np.testing.assert_array_equal(seen, 1)
+
+
+def test_build_accel_rejects_unknown_kind():
+    pos, idx = ico(1)
+    with pytest.raises(ValueError, match="unknown accel kind"):
+        build_accel(pos, idx, "octree")
+
+
+def test_accel_type_is_the_same_for_every_kind():
+    pos, idx = ico(1)
+    accs = [build_accel(pos, idx, k) for k in KINDS]
+    assert [a.kind for a in accs] == [ACCEL_NONE, ACCEL_BVH, ACCEL_BVH, ACCEL_KDTREE]
+    types = {numba.typeof(a) for a in accs}
+    assert len(types) == 1, types
+    assert all(isinstance(a, Accel) for a in accs)
+
+
+# --------------------------------------------------------------------------- vs brute force
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_random_soup_against_brute_force(seed):
+    pos, idx = soup(500, seed=seed)
+    o, d = random_rays(3000, seed=seed + 10)
+    ref = check_against_brute(pos, idx, o, d, KINDS[1:])
+    assert 0.2 < np.mean(ref[0] >= 0) < 0.95
+
+
+def test_icosphere_against_brute_force():
+    pos, idx = ico(3)
+    o, d = random_rays(3000, seed=7)
+    check_against_brute(pos, idx, o, d, KINDS[1:])
+    # the same with a finite t range (shadow-ray style) and t_min > 0
+    check_against_brute(pos, idx, o, d, KINDS[1:], t_min=0.3, t_max=1.1)
+
+
+@pytest.mark.skipif(not os.path.exists(BUNNY), reason="stanford_bunny_full.obj not in shared/data")
+def test_bunny_against_brute_force():
+    from cgrender.geometry.mesh_io import load_mesh
+    md = load_mesh(BUNNY)
+    pos = md.positions.astype(np.float32)
+    idx = md.faces.astype(np.int32)
+    c = 0.5 * (pos.min(0) + pos.max(0))
+    r = float(np.max(np.linalg.norm(pos - c, axis=1)))
+    o, d = random_rays(600, seed=3)
+    o = c + o * r
+    check_against_brute(pos, idx, o, d, ["bvh", "kdtree"])
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_edge_and_vertex_rays_never_slip_through(kind):
+    pos, idx = ico(3)
+    o, d = edge_vertex_rays(pos, idx, 3000)
+    acc = build_accel(pos, idx, kind)
+    tri, t, b1, b2 = intersect_rays(acc, pos, idx, o, d, 0.0, INF)
+    assert np.all(tri >= 0), f"{np.sum(tri < 0)} edge/vertex rays missed"
+    np.testing.assert_allclose(t, 1.0, rtol=1e-6)      # d ends at the aimed point
+    if kind != "none":
+        ref = intersect_rays(build_accel(pos, idx, "none"), pos, idx, o, d, 0.0, INF)
+        np.testing.assert_array_equal(tri, ref[0])     # the same of the tied triangles
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_any_hit_agrees_with_closest_hit(kind):
+    pos, idx = soup(400, seed=5)
+    o, d = random_rays(2000, seed=6)
+    t_max = np.random.default_rng(0).uniform(0.2, 3.0)
+    acc = build_accel(pos, idx, kind)
+    tri = intersect_rays(acc, pos, idx, o, d, 0.0, t_max)[0]
+    blocked = any_hit_rays(acc, pos, idx, o, d, 0.0, t_max)
+    np.testing.assert_array_equal(blocked, tri >= 0)
+    assert 0.05 < blocked.mean() < 0.95
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_scalar_api_matches_batch(kind):
+    pos, idx = ico(2)
+    o, d = random_rays(50, seed=9)
+    acc = build_accel(pos, idx, kind)
+    tri, t, b1, b2 = intersect_rays(acc, pos, idx, o, d, 0.0, INF)
+    for i in range(len(o)):
+        r = closest_hit(acc, pos, idx, *o[i], *d[i], 0.0, INF)
+        assert r == (tri[i], t[i], b1[i], b2[i])
+        assert any_hit(acc, pos, idx, *o[i], *d[i], 0.0, INF) == (tri[i] >= 0)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_ties_go_to_the_lowest_index(kind):
+    # the same triangle three times (indices 1, 2, 4) among others: equal t everywhere
+    base = np.array([[5, 5, 3], [6, 5, 3], [5, 6, 3]], np.float32)     # away from the soup
+    pos, idx = soup(60, seed=11)
+    pos = np.concatenate([pos, base])
+    n0 = len(pos) - 3
+    dup = np.array([n0, n0 + 1, n0 + 2], np.int32)
+    idx = np.concatenate([idx[:1], [dup, dup], idx[1:2], [dup], idx[2:]]).astype(np.int32)
+    acc = build_accel(pos, idx, kind)
+    o = np.array([[5.2, 5.3, 10.0], [5.25, 5.25, -10.0]])
+    d = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])
+    tri = intersect_rays(acc, pos, idx, o, d, 0.0, INF)[0]
+    np.testing.assert_array_equal(tri, [1, 1])
+
+
+def test_results_do_not_depend_on_thread_count():
+    pos, idx = soup(500, seed=12)
+    o, d = random_rays(4000, seed=13)
+    acc = build_accel(pos, idx, "bvh")
+    n = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = intersect_rays(acc, pos, idx, o, d, 0.0, INF)
+    finally:
+        numba.set_num_threads(n)
+    many = intersect_rays(acc, pos, idx, o, d, 0.0, INF)
+    for a, b in zip(one, many):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_axis_aligned_flat_leaf_is_hit():
+    # one triangle in the plane z = 0.5: its leaf box has zero thickness in z
+    pos = np.array([[0, 0, 0.5], [1, 0, 0.5], [0, 1, 0.5]], np.float32)
+    idx = np.array([[0, 1, 2]], np.int32)
+    o = np.array([[0.2, 0.2, 2.0], [0.2, 0.2, -1.0], [0.1, 0.1, 0.5]])
+    d = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    for kind in KINDS:
+        tri, t, _, _ = intersect_rays(build_accel(pos, idx, kind), pos, idx, o, d, 0.0, INF)
+        np.testing.assert_array_equal(tri, [0, 0, -1])     # the in-plane ray is parallel
+        np.testing.assert_allclose(t[:2], [1.5, 1.5])
+
+
+def test_empty_mesh_misses():
+    pos = np.zeros((0, 3), np.float32)
+    idx = np.zeros((0, 3), np.int32)
+    o, d = random_rays(10)
+    for kind in KINDS:
+        acc = build_accel(pos, idx, kind)
+        tri, t, _, _ = intersect_rays(acc, pos, idx, o, d, 0.0, INF)
+        assert np.all(tri == -1) and np.all(np.isinf(t))
+        assert not any_hit_rays(acc, pos, idx, o, d, 0.0, INF).any()
