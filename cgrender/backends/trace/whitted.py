@@ -159,6 +159,30 @@ def shadow_transmittance(accel, positions, indices, tri_material, sph_center, sp
     return 0.0, 0.0, 0.0
 
 
+@njit(cache=True, inline="always")
+def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, dz,
+           wr, wg, wb):
+    """Push a child ray unless a termination rule stops it (counted); returns the new
+    stack size.  Rule WEIGHT: max(weight) < min_weight; rule DEPTH: depth + 1 > max_depth."""
+    if max(wr, max(wg, wb)) < min_weight:
+        counts[WEIGHT] += 1
+        return sp
+    if depth + 1 > max_depth:
+        counts[DEPTH] += 1
+        return sp
+    stack[sp, 0] = ox
+    stack[sp, 1] = oy
+    stack[sp, 2] = oz
+    stack[sp, 3] = dx
+    stack[sp, 4] = dy
+    stack[sp, 5] = dz
+    stack[sp, 6] = wr
+    stack[sp, 7] = wg
+    stack[sp, 8] = wb
+    stack[sp, 9] = depth + 1
+    return sp + 1
+
+
 @njit(cache=True)
 def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weight,
                  shadows, flat, eps, accel, positions, normals, indices, tri_material,
@@ -291,47 +315,19 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
             cr = wr * ktr * (1.0 - fres)
             cg = wg * ktg * (1.0 - fres)
             cb = wb * ktb * (1.0 - fres)
-            if max(cr, max(cg, cb)) < min_weight:
-                counts[WEIGHT] += 1
-            elif depth + 1 > max_depth:
-                counts[DEPTH] += 1
-            else:
-                tx, ty, tz = normalize3(tx, ty, tz)
-                stack[sp, 0] = px - eps * gx
-                stack[sp, 1] = py - eps * gy
-                stack[sp, 2] = pz - eps * gz
-                stack[sp, 3] = tx
-                stack[sp, 4] = ty
-                stack[sp, 5] = tz
-                stack[sp, 6] = cr
-                stack[sp, 7] = cg
-                stack[sp, 8] = cb
-                stack[sp, 9] = depth + 1
-                sp += 1
+            tx, ty, tz = normalize3(tx, ty, tz)
+            sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
+                        px - eps * gx, py - eps * gy, pz - eps * gz, tx, ty, tz, cr, cg, cb)
         # mirror child
         cr = wr * (krr + ktr * fres)
         cg = wg * (krg + ktg * fres)
         cb = wb * (krb + ktb * fres)
         if cr > 0.0 or cg > 0.0 or cb > 0.0:
-            if max(cr, max(cg, cb)) < min_weight:
-                counts[WEIGHT] += 1
-            elif depth + 1 > max_depth:
-                counts[DEPTH] += 1
-            else:
-                rx, ry, rz = reflect(dx, dy, dz, nx, ny, nz)
-                if rx * gx + ry * gy + rz * gz <= 0.0:
-                    # the shading normal sent it below the surface: mirror by n_g
-                    rx, ry, rz = reflect(dx, dy, dz, gx, gy, gz)
-                rx, ry, rz = normalize3(rx, ry, rz)
-                stack[sp, 0] = sx
-                stack[sp, 1] = sy
-                stack[sp, 2] = sz
-                stack[sp, 3] = rx
-                stack[sp, 4] = ry
-                stack[sp, 5] = rz
-                stack[sp, 6] = cr
-                stack[sp, 7] = cg
-                stack[sp, 8] = cb
-                stack[sp, 9] = depth + 1
-                sp += 1
+            rx, ry, rz = reflect(dx, dy, dz, nx, ny, nz)
+            if rx * gx + ry * gy + rz * gz <= 0.0:
+                # the shading normal sent it below the surface: mirror by n_g
+                rx, ry, rz = reflect(dx, dy, dz, gx, gy, gz)
+            rx, ry, rz = normalize3(rx, ry, rz)
+            sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
+                        sx, sy, sz, rx, ry, rz, cr, cg, cb)
     return r, g, b, aov_t, anx, any_, anz, amat
