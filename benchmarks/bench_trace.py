@@ -169,6 +169,8 @@ def main(argv=None):
     ap.add_argument("--trimesh-rays", type=int, default=20000)
     ap.add_argument("--skip-embree", action="store_true")
     ap.add_argument("--skip-trimesh", action="store_true")
+    ap.add_argument("--skip-whitted", action="store_true",
+                    help="skip the whole-render figure (scenes/whitted.yaml)")
     args = ap.parse_args(argv)
     sizes = [args.only] if args.only else args.sizes
 
@@ -232,6 +234,35 @@ def main(argv=None):
                     same = np.mean(res[0][sel] == ttri)
                     print(f"  {kind:11s} vs trimesh numpy: same triangle {same:.4f}, "
                           f"throughput x{(r / ot) / rate:.0f}")
+    if not args.skip_whitted:
+        bench_whitted(args.repeats)
+
+
+def bench_whitted(repeats, width=640, height=480, spp=4):
+    """Mrays/s of a whole Whitted render of scenes/whitted.yaml: every ray intersected
+    (camera, mirror, refracted, shadow) over the tracing time (the BVH build excluded)."""
+    from pathlib import Path
+
+    import cgrender
+    from cgrender.backends.trace.render import render_trace
+    from cgrender.scene.build import build_arrays
+
+    path = Path(__file__).resolve().parent.parent / "scenes" / "whitted.yaml"
+    scene = cgrender.load_scene(path, width=width, height=height, spp=spp)
+    arrays = build_arrays(scene)
+    kw = dict(spp=spp, mode="whitted", max_depth=scene.render.max_depth,
+              min_weight=scene.render.min_weight, accel="bvh")
+    render_trace(arrays, **kw)                        # warm-up (JIT / cache load)
+    best = None
+    for _ in range(repeats):
+        st = {}
+        render_trace(arrays, stats=st, **kw)
+        if best is None or st["trace"] < best["trace"]:
+            best = st
+    print(f"\n== whole Whitted render: scenes/whitted.yaml {width}x{height} spp {spp}, "
+          f"{best['triangles']:,} triangles + {best['spheres']} spheres")
+    print(f"rays {best['rays']:,} (primary {best['rays_primary']:,}) in {best['trace']:.3f} s: "
+          f"{best['rays'] / best['trace'] / 1e6:.2f} Mrays/s; terminations {best['termination']}")
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from ...core.constants import SELF_INTERSECTION_REL
 from ...film.film import Film, store_pixel
 from ...scene.arrays import SceneArrays
 from .rays import camera_ray, sample_position
-from .whitted import MODES, TERMINATION, trace_sample
+from .whitted import MODES, N_COUNTS, RAYS, TERMINATION, trace_sample
 
 ROW_BATCH = 16
 
@@ -38,7 +38,7 @@ def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right
     for y in prange(y_first, y_last):
         vis = np.ones((lights[0].shape[0], 3))
         stack = np.empty((2 * max_depth + 4, 10))
-        row_counts = np.zeros(len(TERMINATION), np.int64)
+        row_counts = np.zeros(N_COUNTS, np.int64)
         scratch = new_scratch(accel)
         for x in range(width):
             ar = 0.0
@@ -76,7 +76,7 @@ def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right
                         bnz = nz
             store_pixel(y, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz,
                         rgb, z_out, n_out, albedo_out)
-        for k in range(len(TERMINATION)):
+        for k in range(N_COUNTS):
             counts[y, k] = row_counts[k]
 
 
@@ -110,7 +110,9 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
 
     mode: cast | whitted; shading: phong (interpolated vertex normals) or flat (face
     normals; gouraud is traced as phong); stats receives stage times, the number of
-    triangles and spheres, and the termination counts per rule.
+    triangles and spheres, the termination counts per rule and the number of rays
+    intersected (camera rays, reflected and refracted rays, one per shadow test; a
+    shadow ray through transmissive surfaces counts once).
     """
     if mode not in MODES:
         raise ValueError(f"unknown trace mode {mode!r}")
@@ -126,7 +128,7 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     z_out = np.empty((height, width), np.float32)
     n_out = np.empty((height, width, 3), np.float32)
     albedo_out = np.empty((height, width, 3), np.float32)
-    counts = np.zeros((height, len(TERMINATION)), np.int64)
+    counts = np.zeros((height, N_COUNTS), np.int64)
     eps = SELF_INTERSECTION_REL * scene_scale(arrays)
     sp = arrays.spheres
     n_batches = (height + ROW_BATCH - 1) // ROW_BATCH
@@ -151,5 +153,6 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
         stats.update(build=t_built - t_start, trace=t_end - t_built,
                      triangles=int(indices.shape[0]), spheres=int(sp.radius.size),
                      rays_primary=width * height * int(spp),
+                     rays=int(counts[:, RAYS].sum()),
                      termination=dict(zip(TERMINATION, counts.sum(axis=0).tolist())))
     return film

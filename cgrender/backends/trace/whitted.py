@@ -62,6 +62,8 @@ DIFFUSE = 1
 WEIGHT = 2
 DEPTH = 3
 TERMINATION = ("miss", "diffuse", "weight", "depth")
+RAYS = 4                 # counts[RAYS]: rays intersected (camera, secondary and shadow)
+N_COUNTS = 5
 
 HIT_NONE = 0
 HIT_TRIANGLE = 1
@@ -192,7 +194,8 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
 
     Returns (r, g, b, depth_t, nx, ny, nz, material); depth_t = +inf and material = -1
     on a miss.  ``stack`` is (2 max_depth + 4, 10) float64 scratch, ``vis`` (l, 3)
-    scratch, ``counts`` (4,) int64 termination counters (incremented), ``scratch`` the
+    scratch, ``counts`` (N_COUNTS,) int64 termination counters and the ray count
+    (incremented), ``scratch`` the
     acceleration structure's traversal scratch.
     """
     ka, kd, ks, shininess, reflectance, transmission, ior = mats
@@ -235,6 +238,7 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
         kind, index, t, b1, b2 = intersect_scene(accel, positions, indices, sph_center,
                                                  sph_radius, ox, oy, oz, dx, dy, dz, lo, hi,
                                                  scratch)
+        counts[RAYS] += 1
         if kind == HIT_NONE:
             counts[MISS] += 1
             r += wr * background[0]
@@ -270,6 +274,7 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
                 continue  # the light is behind the surface: Blinn-Phong gives 0 anyway
             if lkind[i] == LIGHT_POINT:
                 dist = dist - eps
+            counts[RAYS] += 1
             tr, tg, tb = shadow_transmittance(accel, positions, indices, tri_material,
                                               sph_center, sph_radius, sph_material,
                                               transmission, sx, sy, sz, lx, ly, lz, dist,
