@@ -72,13 +72,9 @@ def mesh(positions, indices, normals=None, material_id=None) -> A.Mesh:
 def scene(mesh_, cam, mats=None, lts=None, background=(0.0, 0.0, 0.0)) -> A.SceneArrays:
     mats = materials({}) if mats is None else mats
     lts = lights() if lts is None else lts
-    extra = {}
-    if "spheres" in A.SceneArrays._fields:          # analytic spheres (ray tracer only)
-        extra["spheres"] = A.Spheres(center=np.zeros((0, 3)), radius=np.zeros(0),
-                                     material_id=np.zeros(0, np.int32),
-                                     object_id=np.zeros(0, np.int32))
     return A.SceneArrays(mesh=mesh_, materials=mats, lights=lts, camera=cam,
-                         background=np.asarray(background, np.float32), **extra)
+                         background=np.asarray(background, np.float32),
+                         spheres=A.no_spheres())
 
 
 def quad(p0, p1, p2, p3):
