@@ -714,37 +714,54 @@ def _object_material(v: _V | None, key: str, i: int, named: dict[str, schema.Mat
     _fail(v, key, f"expected a material name or a material mapping, got {_got(v)}")
 
 
+def _mesh_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
+    """``mesh: path`` objects: (fields, IR keyword arguments)."""
+    f = _fields(v, key, ("mesh", *_OBJECT_COMMON), "a mesh object", _param_owners(None))
+    path = _path(f["mesh"], _join(key, "mesh"), base)
+    try:
+        found = path.is_file()
+    except OSError:
+        found = False
+    if not found:
+        what = "is not a file" if path.exists() else "not found"
+        _fail(f["mesh"], _join(key, "mesh"), f"mesh file {what}: {path}")
+    return f, {"kind": schema.MeshObject, "path": path}
+
+
+def _primitive_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
+    """``primitive: sphere|box|plane|cylinder`` objects with their parameters."""
+    prim = _choice(raw["primitive"], _join(key, "primitive"), schema.PRIMITIVES)
+    params = _PRIMITIVE_PARAMS[prim]
+    f = _fields(v, key, ("primitive", *_OBJECT_COMMON, *params), f"{_a(prim)} primitive",
+                _param_owners(prim))
+    values = {p: check(f[p], _join(key, p)) if p in f else default
+              for p, (check, default) in params.items()}
+    return f, {"kind": schema.PrimitiveObject, "primitive": prim, "params": values}
+
+
+# Object kinds: the key that names the kind -> parser(v, key, raw fields, scene folder)
+# returning (validated fields, IR keyword arguments incl. "kind": the IR class).  The
+# common keys (_OBJECT_COMMON) are parsed once in _object for every kind.
+_OBJECT_KINDS: dict[str, Callable[[_V, str, dict, str], tuple[dict, dict]]] = {
+    "mesh": _mesh_object,
+    "primitive": _primitive_object,
+}
+
+
 def _object(v: _V, i: int, named: dict[str, schema.Material], base: str) -> schema.SceneObject:
     key = f"objects[{i}]"
     raw = _expect_map(v, key, "an object")
-    if ("mesh" in raw) == ("primitive" in raw):
-        _fail(v, key, "an object needs exactly one of 'mesh' or 'primitive', got "
-                      + ("both" if "mesh" in raw else "neither"))
-    if "mesh" in raw:
-        f = _fields(v, key, ("mesh", *_OBJECT_COMMON), "a mesh object", _param_owners(None))
-    else:
-        prim = _choice(raw["primitive"], _join(key, "primitive"), schema.PRIMITIVES)
-        params = _PRIMITIVE_PARAMS[prim]
-        f = _fields(v, key, ("primitive", *_OBJECT_COMMON, *params), f"{_a(prim)} primitive",
-                    _param_owners(prim))
+    kinds = [k for k in _OBJECT_KINDS if k in raw]
+    if len(kinds) != 1:
+        names = ", ".join(repr(k) for k in _OBJECT_KINDS)
+        got = "none of them" if not kinds else "several: " + ", ".join(kinds)
+        _fail(v, key, f"an object needs exactly one kind key, got {got} (kinds: {names})")
+    f, kw = _OBJECT_KINDS[kinds[0]](v, key, raw, base)
+    cls = kw.pop("kind")
     name = _string(f["name"], _join(key, "name")) if "name" in f else ""
     material = _object_material(f.get("material"), _join(key, "material"), i, named)
     transform = _transform(f.get("transform"), _join(key, "transform"))
-    if "mesh" in f:
-        path = _path(f["mesh"], _join(key, "mesh"), base)
-        try:
-            found = path.is_file()
-        except OSError:
-            found = False
-        if not found:
-            what = "is not a file" if path.exists() else "not found"
-            _fail(f["mesh"], _join(key, "mesh"), f"mesh file {what}: {path}")
-        return schema.MeshObject(path=path, material=material, transform=transform, name=name,
-                                 location=v.loc)
-    values = {p: check(f[p], _join(key, p)) if p in f else default
-              for p, (check, default) in params.items()}
-    return schema.PrimitiveObject(primitive=prim, params=values, material=material,
-                                  transform=transform, name=name, location=v.loc)
+    return cls(**kw, material=material, transform=transform, name=name, location=v.loc)
 
 
 def _objects(v: _V | None, materials: dict[str, schema.Material], base: str):
