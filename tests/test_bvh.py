@@ -14,7 +14,7 @@ import pytest
 
 from cgrender.accel import (ACCEL_BVH, ACCEL_KDTREE, ACCEL_NONE, Accel, any_hit, any_hit_rays,
                             build_accel, closest_hit, intersect_rays)
-from cgrender.accel.bvh import LEAF_MAX, build_bvh, collapse_wide
+from cgrender.accel.bvh import LEAF_MAX, WIDE, build_bvh, collapse_wide
 from cgrender.geometry.primitives import icosphere
 
 KINDS = ["none", "bvh", "bvh-median", "kdtree"]
@@ -146,26 +146,28 @@ def test_sah_is_not_worse_than_median():
 
 
 def test_wide_layout_covers_every_leaf():
+    W = WIDE
     pos, idx = ico(3)
     nodes, nodes_i, tris, prims, _ = build_bvh(pos, idx)
     wide, wide_i, depth = collapse_wide(nodes, nodes_i)
-    assert wide.ctypes.data % 64 == 0 and wide.shape[1] == 32
+    assert wide.ctypes.data % 64 == 0 and wide.shape[1] == 8 * W
     seen = np.zeros(len(idx), int)
     for k in range(len(wide)):
-        for c in range(4):
-            code, cnt = wide_i[k, 24 + c], wide_i[k, 28 + c]
+        for c in range(W):
+            code, cnt = wide_i[k, 6 * W + c], wide_i[k, 7 * W + c]
+            lo = wide[k, [c, W + c, 2 * W + c]]
+            hi = wide[k, [3 * W + c, 4 * W + c, 5 * W + c]]
             if cnt > 0:
                 v = -1 - code
                 off, n = v >> 4, (v & 15) + 1
                 assert n == cnt <= LEAF_MAX
                 seen[off:off + n] += 1
                 pts = tris[off:off + n].reshape(-1, 3)
-                assert np.all(pts >= wide[k, [c, 4 + c, 8 + c]])
-                assert np.all(pts <= wide[k, [12 + c, 16 + c, 20 + c]])
+                assert np.all(pts >= lo) and np.all(pts <= hi)
             elif code > 0:
                 assert code > k                                      # depth-first
             else:
-                assert wide[k, c] == np.inf and wide[k, 12 + c] == -np.inf   # empty lane
+                assert np.all(lo == np.inf) and np.all(hi == -np.inf)   # empty lane
     np.testing.assert_array_equal(seen, 1)
 
 

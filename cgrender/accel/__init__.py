@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit, prange
 
 from .bvh import (BVH_MAX_LEAF, BVH_SAH_BINS, BVH_TRAVERSAL_COST, build_bvh,
-                  bvh_any_hit, bvh_closest_hit, collapse_wide)
+                  WIDE, bvh_any_hit, bvh_closest_hit, collapse_wide)
 from .intersect import ray_triangle
 from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit
 
@@ -66,8 +66,8 @@ class Accel(NamedTuple):
 
     kind        : ACCEL_NONE | ACCEL_BVH | ACCEL_KDTREE
     stack_size  : traversal stack entries needed (see :func:`new_scratch`)
-    bvh_wide    : (W, 32) float32, 4-wide BVH nodes (layout in :mod:`.bvh`)
-    bvh_wide_i  : (W, 32) int32, the same memory viewed as int32 (child / count lanes)
+    bvh_wide    : (N, 8 WIDE) float32, WIDE-wide BVH nodes (layout in :mod:`.bvh`)
+    bvh_wide_i  : (N, 8 WIDE) int32, the same memory viewed as int32 (child / count lanes)
     bvh_tris    : (m, 9) float32, vertices P0 P1 P2 of bvh_prims[k], in leaf order
     bvh_prims   : (m,) int32, triangle index of each leaf slot
     kd_bounds   : (2, 3) float64, padded scene box (lo, hi)
@@ -89,7 +89,7 @@ class Accel(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """Per-thread traversal scratch: stack_n (S,) int32, stack_t (2 S,) float64, te (4,) f8."""
+    """Per-thread traversal scratch: stack_n (S,) int32, stack_t (2 S,) float64, te (WIDE,) f4."""
 
     stack_n: np.ndarray
     stack_t: np.ndarray
@@ -129,7 +129,7 @@ def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *
                                                    n_bins=n_bins, traversal_cost=traversal_cost)
         wide, wide_i, depth = collapse_wide(nodes, nodes_i)
         bvh = (wide, wide_i, tris, prims)
-        stack = 3 * depth + 4          # each level pushes at most 3 siblings
+        stack = (WIDE - 1) * depth + 4  # each level pushes at most WIDE - 1 siblings
     elif tag == ACCEL_KDTREE:
         bounds, split, node, kprims, depth = build_kdtree(positions, indices)
         kd = (bounds, split, node, kprims)
@@ -143,7 +143,7 @@ def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *
 def new_scratch(accel):
     """Traversal scratch for one thread (allocate once per chunk of rays)."""
     s = accel.stack_size
-    return Scratch(np.empty(s, np.int32), np.empty(2 * s, np.float64), np.empty(4, np.float64))
+    return Scratch(np.empty(s, np.int32), np.empty(2 * s, np.float64), np.empty(WIDE, np.float32))
 
 
 @njit(cache=True, _nrt=False)
@@ -236,6 +236,24 @@ def any_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
                            t_min, t_max, new_scratch(accel))
 
 
+@njit(cache=True, _nrt=False)
+def _bvh_chunk(wide, wide_i, tris, prims, stack_n, stack_t, te, origins, directions,
+               t_min, t_max, start, end, tri, tt, b1, b2):
+    """The BVH case of _trace_chunk, with the arrays passed unpacked: taking them out of
+    the Accel tuple inside the ray loop would cost a reference-count update per array
+    and ray, on counters the threads share."""
+    for i in range(start, end):
+        k, t, u, v = bvh_closest_hit(
+            wide, wide_i, tris, prims,
+            np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
+            np.float64(directions[i, 0]), np.float64(directions[i, 1]),
+            np.float64(directions[i, 2]), t_min, t_max, stack_n, stack_t, te)
+        tri[i] = k
+        tt[i] = t
+        b1[i] = u
+        b2[i] = v
+
+
 @njit(cache=True)
 def _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max, start, end,
                  tri, tt, b1, b2):
@@ -245,6 +263,11 @@ def _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max, s
     big loop bodies, and this way the traversal is compiled once, as a plain function.
     """
     sc = new_scratch(accel)
+    if accel.kind == ACCEL_BVH:
+        _bvh_chunk(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris, accel.bvh_prims,
+                   sc.stack_n, sc.stack_t, sc.te, origins, directions, t_min, t_max,
+                   start, end, tri, tt, b1, b2)
+        return
     for i in range(start, end):
         k, t, u, v = closest_hit_scratch(
             accel, positions, indices,

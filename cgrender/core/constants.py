@@ -28,6 +28,10 @@ TRI_BARY_EPS = 1e-9
 # one float32 ulp) so that the slab test stays conservative for hits inside the
 # TRI_BARY_EPS margin, for float32 rounding of the boxes and for flat boxes.
 ACCEL_BOX_PAD_REL = 1e-6
+# The BVH's float32 slab test widens each box's entry / exit distances by this fraction
+# (2**-20): more than the relative error of its three float32 roundings (1/d, p - o and
+# the product, each 2**-24), so a box the exact test enters is never missed.
+BOX_T_REL = 2.0 ** -20
 
 # KD-tree traversal visits both children when the ray meets the split plane within this
 # relative distance (in t) of the cell's t range, so rounding in t_split never skips a cell.
