@@ -1,0 +1,103 @@
+"""Texture filtering cost in the rasterizer: ms per frame with nearest, bilinear,
+trilinear and anisotropic kd textures vs the same scene untextured.
+
+    python benchmarks/bench_textures.py                     # 1920x1080, 5 timed frames each
+    python benchmarks/bench_textures.py --repeats 3 --width 1280 --height 720
+
+The scene fills the whole frame: a 1024 x 1024 random-colour texture (8-bit sRGB, so
+every lookup reads fresh texels), once on each of 8 x 8 planes of 16 x 16 (a 128 x 128
+floor) seen from 3 above, looking 33 degrees down, so the frame spans magnification at
+the bottom and strong minification (up to the top mip levels) at the top.  One point light, per-pixel
+Phong, no supersampling.  Prints per variant the median frame time, the fragment stage
+(where the lookups happen) and the difference to the untextured frame.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+if importlib.util.find_spec("cgrender") is None:
+    sys.path.insert(0, os.path.dirname(HERE))
+
+SCENE = """
+render: {{width: {w}, height: {h}, ssaa: 1, shading: phong, background: [0.5, 0.6, 0.8]}}
+camera: {{position: [0, 3, 4], look_at: [0, 0, -0.6], fov: 60, far: 500}}
+lights:
+  - {{type: ambient, intensity: [0.2, 0.2, 0.2]}}
+  - {{type: point, position: [2, 6, 2], intensity: [60, 60, 60]}}
+materials:
+  m: {{ka: [0.2, 0.2, 0.2], kd: {kd}, ks: [0.2, 0.2, 0.2], shininess: 32}}
+objects:
+{objects}
+"""
+
+
+def _objects():
+    rows = []
+    for i in range(8):
+        for j in range(8):
+            rows.append(f"  - {{primitive: plane, size: [16, 16], center: [{-56 + 16 * i}, 0, "
+                        f"{-112 + 16 * j}], material: m}}")
+    return "\n".join(rows)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--width", type=int, default=1920)
+    ap.add_argument("--height", type=int, default=1080)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--warmup", type=int, default=1)
+    args = ap.parse_args(argv)
+
+    import numba
+
+    import cgrender
+    from cgrender.backends.raster.pipeline import render_raster
+    from cgrender.film import image_io
+    from cgrender.scene.build import build_arrays
+
+    tmp = tempfile.mkdtemp(prefix="bench_textures_")
+    rng = np.random.default_rng(0)
+    image_io.write_png(os.path.join(tmp, "noise.png"),
+                       image_io.srgb_decode(rng.integers(0, 256, (1024, 1024, 3)) / 255.0))
+    variants = [("untextured", "[0.6, 0.6, 0.6]", None)] + [
+        (f, "{texture: noise.png}", f) for f in ("nearest", "bilinear", "trilinear",
+                                                 "anisotropic")]
+    print(f"# {args.width}x{args.height}, {numba.get_num_threads()} threads, "
+          f"{platform.processor() or platform.machine()}, numba {numba.__version__}")
+    print(f"{'variant':<12} {'frame ms':>9} {'fragment ms':>12} {'vs untextured':>14}")
+    base = None
+    for name, kd, filt in variants:
+        path = os.path.join(tmp, f"{name}.yaml")
+        with open(path, "w") as f:
+            f.write(SCENE.format(w=args.width, h=args.height, kd=kd, objects=_objects()))
+        arrays = build_arrays(cgrender.load_scene(path, texture_filter=filt))
+        frames, frags = [], []
+        for k in range(args.warmup + args.repeats):
+            stats: dict = {}
+            t0 = time.perf_counter()
+            render_raster(arrays, shading="phong", stats=stats)
+            dt = time.perf_counter() - t0
+            if k >= args.warmup:
+                frames.append(dt)
+                frags.append(stats["fragment"])
+        ms = statistics.median(frames) * 1e3
+        fr = statistics.median(frags) * 1e3
+        if base is None:
+            base = ms
+        extra = "" if name == "untextured" else f"{ms - base:+9.1f} ms ({100 * (ms - base) / ms:4.1f} %)"
+        print(f"{name:<12} {ms:9.1f} {fr:12.1f} {extra:>14}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,300 @@
+"""Texture lookups: nearest, bilinear, trilinear (mipmapped) and anisotropic filtering.
+
+One module for both backends: every kernel takes the scene's
+:class:`~cgrender.scene.arrays.Textures` atlas, a texture index, a uv and the uv
+footprint of one sample (the derivatives of u and v across one pixel, or one sample, in
+x and y); the backends differ only in how they compute the footprint.
+
+Coordinates (the OBJ / OpenGL convention)
+-----------------------------------------
+u runs left to right and v *bottom to top* of the image: (0, 0) is the bottom-left
+corner, (1, 1) the top-right.  Image rows are stored top first, so in a level of
+w x h texels texel (i, j) (column i, row j from the top) has its centre at::
+
+    u = (i + 0.5) / w,      v = 1 - (j + 0.5) / h
+
+and a uv lies at the continuous texel position x = u w - 1/2, y = (1 - v) h - 1/2.
+
+Wrap modes (applied to integer texel indices, so they also hold for the bilinear
+neighbours of an edge texel)::
+
+    repeat   i mod w                    (the texture tiles the plane)
+    clamp    min(max(i, 0), w - 1)      (edge texels extend outwards)
+    mirror   k = i mod 2w;  k if k < w else 2w - 1 - k   (tiles alternate mirrored)
+
+Filters
+-------
+- nearest: the texel whose cell contains uv, ``(floor(u w), floor((1 - v) h))``, level 0.
+- bilinear: two linear interpolations over the 4 texel centres around uv, level 0::
+
+      Lerp(x, a, b) = a + x (b - a)
+      x0 = floor(x), fx = x - x0   (and y0, fy)
+      c = Lerp(fy, Lerp(fx, t[x0, y0], t[x0+1, y0]), Lerp(fx, t[x0, y0+1], t[x0+1, y0+1]))
+
+- trilinear: the level of detail from the footprint, measured in level-0 texels::
+
+      Lx = |(du/dx w0, dv/dx h0)|,  Ly = |(du/dy w0, dv/dy h0)|,  lod = log2(max(Lx, Ly))
+
+  clamped to [0, L - 1]; D = floor(lod); bilinear in levels D and D + 1, blended by
+  Lerp(lod - D, ...).  At an integer lod this is exactly bilinear in that level.
+- anisotropic: the footprint is an ellipse with axes (du/dx, dv/dx) and (du/dy, dv/dy);
+  N = min(ceil(major / minor), MAX_ANISOTROPY) trilinear probes are spaced evenly along
+  the major axis (at offsets ((k + 1/2) / N - 1/2) * major axis, k = 0 .. N - 1), each
+  at lod = log2(max(major / N, minor)), and averaged.  This follows the probe scheme of
+  hardware anisotropic filtering (EXT_texture_filter_anisotropic): at grazing angles the
+  minor axis, not the major one, sets the blur, so the image stays sharp and the N
+  probes still cover the whole footprint (no moire).
+
+Procedural checkerboard (kind TEX_CHECKER, params su, sv, colour 0, colour 1)
+------------------------------------------------------------------------------
+``s(x) = +1 if floor(x) is even else -1``; the board is ``s(u su) s(v sv)``: colour 0 where
+it is +1 (so the cell at the uv origin has colour 0), colour 1 where it is -1.  The board is
+infinite, so wrap modes do not apply.  nearest and bilinear point-sample it; trilinear
+and anisotropic integrate it analytically over a box (no pyramid needed): the box
+average of a product of separable square waves is the product of their box averages::
+
+    T(x) = 1 - |(x mod 2) - 1|                 (integral of s from 0 to x, a triangle wave)
+    F(x, w) = (T(x + w/2) - T(x - w/2)) / w    (mean of s over [x - w/2, x + w/2])
+    value   = F(u su, W) F(v sv, W),  colour = c0 (1 + value) / 2 + c1 (1 - value) / 2
+
+with the box width W (in checker cells) the footprint length the trilinear level would
+use (trilinear) or that of each probe (anisotropic).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..scene.arrays import (FILTER_ANISOTROPIC, FILTER_BILINEAR, FILTER_NEAREST,
+                            FILTER_TRILINEAR, TEX_CHECKER, WRAP_CLAMP, WRAP_MIRROR)
+
+MAX_ANISOTROPY = 16
+FILTER_CODES = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR,
+                "trilinear": FILTER_TRILINEAR, "anisotropic": FILTER_ANISOTROPIC}
+_TINY = 1e-12
+
+
+@njit(cache=True)
+def wrap_index(i, n, mode):
+    """Texel index i of an axis of n texels under wrap ``mode`` (module docstring)."""
+    if mode == WRAP_CLAMP:
+        return min(max(i, 0), n - 1)
+    if mode == WRAP_MIRROR:
+        k = i % (2 * n)
+        return k if k < n else 2 * n - 1 - k
+    return i % n
+
+
+# The kernels below take the atlas arrays one by one (texels, level_offset, level_width,
+# level_height), not the Textures tuple, and the entry points (sample, sample_filtered,
+# sample_arrays) are inlined into their callers: a call that passes arrays costs Numba
+# reference counting of each of them (measured ~15 ns per array, ~300 ns per call with
+# the whole tuple), far more than a lookup itself.
+
+@njit(cache=True)
+def _texel(texels, loff, lw, level, i, j):
+    o = loff[level] + j * lw[level] + i
+    return (float(texels[o, 0]), float(texels[o, 1]), float(texels[o, 2]))
+
+
+@njit(cache=True)
+def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
+    """The texel of ``level`` whose cell contains (u, v)."""
+    w = lw[level]
+    h = lh[level]
+    i = wrap_index(int(math.floor(u * w)), w, wrap)
+    j = wrap_index(int(math.floor((1.0 - v) * h)), h, wrap)
+    return _texel(texels, loff, lw, level, i, j)
+
+
+@njit(cache=True)
+def lerp(x, a, b):
+    return a + x * (b - a)
+
+
+@njit(cache=True)
+def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
+    """Bilinear interpolation of the 4 texel centres of ``level`` around (u, v)."""
+    w = lw[level]
+    h = lh[level]
+    x = u * w - 0.5
+    y = (1.0 - v) * h - 0.5
+    xf = math.floor(x)
+    yf = math.floor(y)
+    fx = x - xf
+    fy = y - yf
+    i0 = wrap_index(int(xf), w, wrap)
+    i1 = wrap_index(int(xf) + 1, w, wrap)
+    j0 = wrap_index(int(yf), h, wrap)
+    j1 = wrap_index(int(yf) + 1, h, wrap)
+    a0, a1, a2 = _texel(texels, loff, lw, level, i0, j0)
+    b0, b1, b2 = _texel(texels, loff, lw, level, i1, j0)
+    c0, c1, c2 = _texel(texels, loff, lw, level, i0, j1)
+    d0, d1, d2 = _texel(texels, loff, lw, level, i1, j1)
+    return (lerp(fy, lerp(fx, a0, b0), lerp(fx, c0, d0)),
+            lerp(fy, lerp(fx, a1, b1), lerp(fx, c1, d1)),
+            lerp(fy, lerp(fx, a2, b2), lerp(fx, c2, d2)))
+
+
+@njit(cache=True)
+def trilinear(texels, loff, lw, lh, first, n_levels, wrap, u, v, lod):
+    """Bilinear in levels floor(lod) and floor(lod) + 1 of a texture whose levels are
+    first .. first + n_levels - 1, blended by the fraction (lod clamped to
+    [0, n_levels - 1])."""
+    top = n_levels - 1
+    if not lod > 0.0:       # also NaN
+        lod = 0.0
+    if lod >= top:
+        return bilinear_level(texels, loff, lw, lh, first + top, wrap, u, v)
+    d = int(math.floor(lod))
+    f = lod - d
+    a0, a1, a2 = bilinear_level(texels, loff, lw, lh, first + d, wrap, u, v)
+    if f == 0.0:
+        return a0, a1, a2
+    b0, b1, b2 = bilinear_level(texels, loff, lw, lh, first + d + 1, wrap, u, v)
+    return lerp(f, a0, b0), lerp(f, a1, b1), lerp(f, a2, b2)
+
+
+@njit(cache=True)
+def _tri_integral(x):
+    m = x - 2.0 * math.floor(x * 0.5)
+    return 1.0 - abs(m - 1.0)
+
+
+@njit(cache=True)
+def _square(x):
+    return 1.0 if int(math.floor(x)) % 2 == 0 else -1.0
+
+
+@njit(cache=True)
+def box_square(x, w):
+    """F(x, w): the mean of the +-1 square wave s over [x - w/2, x + w/2]."""
+    if w < 1e-6:
+        return _square(x)
+    return (_tri_integral(x + 0.5 * w) - _tri_integral(x - 0.5 * w)) / w
+
+
+@njit(cache=True)
+def checker(params, t, u, v, width):
+    """The checkerboard of texture t (``params`` = Textures.params) at (u, v),
+    box-filtered over ``width`` cells (0 = point sample)."""
+    p = params
+    val = box_square(u * p[t, 0], width) * box_square(v * p[t, 1], width)
+    a = 0.5 * (1.0 + val)
+    b = 0.5 * (1.0 - val)
+    return (a * p[t, 2] + b * p[t, 5], a * p[t, 3] + b * p[t, 6], a * p[t, 4] + b * p[t, 7])
+
+
+@njit(cache=True)
+def texel_scales(tex, t):
+    """Texels (or checker cells) per unit of u and of v of texture t."""
+    if tex.kind[t] == TEX_CHECKER:
+        return float(tex.params[t, 0]), float(tex.params[t, 1])
+    lv = tex.first_level[t]
+    return float(tex.level_width[lv]), float(tex.level_height[lv])
+
+
+@njit(cache=True)
+def footprint_lod(tex, t, dudx, dvdx, dudy, dvdy):
+    """log2 of the longer footprint axis in level-0 texels (-inf for a point)."""
+    sw, sh = texel_scales(tex, t)
+    lx = math.hypot(dudx * sw, dvdx * sh)
+    ly = math.hypot(dudy * sw, dvdy * sh)
+    m = max(lx, ly)
+    return math.log2(m) if m > _TINY else -math.inf
+
+
+@njit(cache=True)
+def _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels, wrap, u, v,
+           width_texels):
+    """One isotropic filtered probe whose footprint is ``width_texels`` level-0 texels."""
+    if is_checker:
+        return checker(params, t, u, v, width_texels)
+    lod = math.log2(width_texels) if width_texels > _TINY else 0.0
+    return trilinear(texels, loff, lw, lh, first, n_levels, wrap, u, v, lod)
+
+
+@njit(cache=True, inline="always")
+def sample_filtered(tex, t, filt, u, v, dudx, dvdx, dudy, dvdy):
+    """Texture t at (u, v) with filter ``filt`` (FILTER_*) and the given footprint:
+    linear (r, g, b) as float64 (convenience form of :func:`sample_arrays`)."""
+    return sample_arrays(tex.texels, tex.level_offset, tex.level_width, tex.level_height,
+                         tex.first_level, tex.n_levels, tex.kind, tex.wrap, tex.params,
+                         t, filt, u, v, dudx, dvdx, dudy, dvdy)
+
+
+@njit(cache=True, inline="always")
+def sample_arrays(texels, loff, lw, lh, first_level, n_levels_, kind, wraps, params, t, filt,
+                  u, v, dudx, dvdx, dudy, dvdy):
+    """:func:`sample_filtered` on the Textures arrays passed one by one (the form the
+    backends call: see the note above :func:`_texel`)."""
+    is_checker = kind[t] == TEX_CHECKER
+    first = first_level[t]
+    wrap = wraps[t]
+    if filt == FILTER_NEAREST or filt == FILTER_BILINEAR:
+        if is_checker:
+            return checker(params, t, u, v, 0.0)
+        if filt == FILTER_NEAREST:
+            return nearest_level(texels, loff, lw, lh, first, wrap, u, v)
+        return bilinear_level(texels, loff, lw, lh, first, wrap, u, v)
+    n_levels = n_levels_[t]
+    if is_checker:
+        sw = float(params[t, 0])
+        sh = float(params[t, 1])
+    else:
+        sw = float(lw[first])
+        sh = float(lh[first])
+    ax = dudx * sw
+    ay = dvdx * sh
+    bx = dudy * sw
+    by = dvdy * sh
+    la = math.hypot(ax, ay)
+    lb = math.hypot(bx, by)
+    if filt == FILTER_TRILINEAR or max(la, lb) <= 1.0:
+        # isotropic, and anisotropic magnification (nothing to gain from probes)
+        return _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels, wrap,
+                      u, v, max(la, lb))
+    if lb > la:   # make a the major axis
+        ax, ay, bx, by = bx, by, ax, ay
+        la, lb = lb, la
+    ratio = la / max(lb, _TINY)
+    n = int(min(math.ceil(ratio - 1e-9), MAX_ANISOTROPY))
+    n = max(n, 1)
+    width = max(la / n, lb)
+    # the major axis in uv units
+    mu = ax / sw
+    mv = ay / sh
+    r = 0.0
+    g = 0.0
+    b = 0.0
+    for k in range(n):
+        s = (k + 0.5) / n - 0.5
+        pr, pg, pb = _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels,
+                            wrap, u + s * mu, v + s * mv, width)
+        r += pr
+        g += pg
+        b += pb
+    inv = 1.0 / n
+    return r * inv, g * inv, b * inv
+
+
+@njit(cache=True, inline="always")
+def sample(tex, t, u, v, dudx, dvdx, dudy, dvdy):
+    """Texture t at (u, v) with its own filter (the scene build has already applied a
+    global ``texture_filter`` override to ``tex.filter``)."""
+    return sample_filtered(tex, t, tex.filter[t], u, v, dudx, dvdx, dudy, dvdy)
+
+
+@njit(cache=True)
+def sample_points(tex, t, filt, uvs):
+    """Texture t point-sampled with ``filt`` (no footprint) at each row of uvs (k, 2):
+    (k, 3) float64.  Used at build time (displacement heights)."""
+    out = np.empty((uvs.shape[0], 3))
+    for k in range(uvs.shape[0]):
+        r, g, b = sample_filtered(tex, t, filt, uvs[k, 0], uvs[k, 1], 0.0, 0.0, 0.0, 0.0)
+        out[k, 0] = r
+        out[k, 1] = g
+        out[k, 2] = b
+    return out

@@ -1,0 +1,152 @@
+"""Textured surface attributes: the one place both backends turn (material, uv, footprint,
+tangent frame) into the kd, ks and shading normal handed to shading/shade.py.
+
+Per material (``Textures.mat_*`` slots, -1 = none):
+
+- kd, ks: the texture's linear RGB (lookup.sample) replaces the constant;
+- normal map, then bump map, perturb the (outward, not yet viewer-facing) shading
+  normal (bump.py); a material with both gets the normal map first and the bump on top.
+
+Footprints: the rasterizer passes analytic uv derivatives across one sample; the tracer
+builds one from a ray cone (:func:`cone_footprint`).
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from ..core.vec import cross3, normalize3
+from .bump import (bump_normal, dual_basis, fallback_tangents, height_gradient,
+                   normal_map_normal, uv_tangents)
+from .lookup import sample
+
+# A footprint is stretched by 1 / cos(angle of incidence); limit the stretch so a ray
+# grazing a surface exactly does not ask for an infinite footprint.
+MIN_FOOTPRINT_COS = 1e-3
+
+
+@njit(cache=True, inline="always")
+def needs_uv(tex, m):
+    """True when material m reads any texture (so uvs and footprints are needed)."""
+    return (tex.mat_kd[m] >= 0 or tex.mat_ks[m] >= 0 or tex.mat_bump[m] >= 0
+            or tex.mat_normal[m] >= 0)
+
+
+@njit(cache=True, inline="always")
+def needs_frame(tex, m):
+    """True when material m perturbs the normal (so dp/du, dp/dv are needed)."""
+    return tex.mat_bump[m] >= 0 or tex.mat_normal[m] >= 0
+
+
+@njit(cache=True, inline="always")
+def surface_colors(tex, m, kd, ks, u, v, dudx, dvdx, dudy, dvdy):
+    """(kd rgb, ks rgb) of material m at (u, v): textured where it has a texture."""
+    kdr = float(kd[m, 0])
+    kdg = float(kd[m, 1])
+    kdb = float(kd[m, 2])
+    ksr = float(ks[m, 0])
+    ksg = float(ks[m, 1])
+    ksb = float(ks[m, 2])
+    t = tex.mat_kd[m]
+    if t >= 0:
+        kdr, kdg, kdb = sample(tex, t, u, v, dudx, dvdx, dudy, dvdy)
+    t = tex.mat_ks[m]
+    if t >= 0:
+        ksr, ksg, ksb = sample(tex, t, u, v, dudx, dvdx, dudy, dvdy)
+    return kdr, kdg, kdb, ksr, ksg, ksb
+
+
+@njit(cache=True)
+def surface_normal(tex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
+                   dudx, dvdx, dudy, dvdy):
+    """The perturbed unit shading normal of material m (normal map, then bump)."""
+    t = tex.mat_normal[m]
+    if t >= 0:
+        r, g, b = sample(tex, t, u, v, dudx, dvdx, dudy, dvdy)
+        nx, ny, nz = normal_map_normal(nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, r, g, b)
+    t = tex.mat_bump[m]
+    if t >= 0:
+        dhdu, dhdv = height_gradient(tex, t, u, v, dudx, dvdx, dudy, dvdy)
+        gux, guy, guz, gvx, gvy, gvz = dual_basis(dux, duy, duz, dvx, dvy, dvz)
+        nx, ny, nz = bump_normal(nx, ny, nz, gux, guy, guz, gvx, gvy, gvz, dhdu, dhdv,
+                                 float(tex.mat_bump_strength[m]))
+    return nx, ny, nz
+
+
+@njit(cache=True)
+def cone_footprint(dx, dy, dz, gx, gy, gz, width, dux, duy, duz, dvx, dvy, dvz):
+    """uv footprint (du/dx, dv/dx, du/dy, dv/dy) of a ray cone of diameter ``width``
+    (world units at the hit) arriving along unit d on a surface with unit normal g.
+
+    The cone's circular cross-section projects onto the tangent plane as an ellipse:
+    one axis of length ``width`` perpendicular to d, the other of length
+    ``width / |cos theta|`` along d's projection (cos theta = d . g).  Each axis vector e
+    maps to uv by the surface gradients of u and v: (du, dv) = (g_u . e, g_v . e).
+    """
+    c = abs(dx * gx + dy * gy + dz * gz)
+    cx, cy, cz = cross3(dx, dy, dz, gx, gy, gz)
+    ax, ay, az = normalize3(cx, cy, cz)
+    if ax == 0.0 and ay == 0.0 and az == 0.0:
+        ax, ay, az, _bx, _by, _bz = fallback_tangents(gx, gy, gz)
+    bx, by, bz = cross3(gx, gy, gz, ax, ay, az)
+    la = width
+    lb = width / max(c, MIN_FOOTPRINT_COS)
+    gux, guy, guz, gvx, gvy, gvz = dual_basis(dux, duy, duz, dvx, dvy, dvz)
+    dudx = la * (gux * ax + guy * ay + guz * az)
+    dvdx = la * (gvx * ax + gvy * ay + gvz * az)
+    dudy = lb * (gux * bx + guy * by + guz * bz)
+    dvdy = lb * (gvx * bx + gvy * by + gvz * bz)
+    return dudx, dvdx, dudy, dvdy
+
+
+@njit(cache=True)
+def tangents_or_fallback(dux, duy, duz, dvx, dvy, dvz, ok, nx, ny, nz):
+    """The triangle's (dp/du, dp/dv), or an orthonormal frame around n without uvs."""
+    if ok:
+        return dux, duy, duz, dvx, dvy, dvz
+    return fallback_tangents(nx, ny, nz)
+
+
+@njit(cache=True)
+def finite_or_zero(x):
+    return x if math.isfinite(x) else 0.0
+
+
+@njit(cache=True)
+def triangle_uv_frame(positions, uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz):
+    """(u, v, dp/du (3), dp/dv (3)) at barycentrics (b0, b1, b2) of triangle (i0, i1, i2);
+    a frame around n when the triangle's uvs are degenerate."""
+    u = b0 * uvs[i0, 0] + b1 * uvs[i1, 0] + b2 * uvs[i2, 0]
+    v = b0 * uvs[i0, 1] + b1 * uvs[i1, 1] + b2 * uvs[i2, 1]
+    dux, duy, duz, dvx, dvy, dvz, ok = uv_tangents(
+        float(positions[i0, 0]), float(positions[i0, 1]), float(positions[i0, 2]),
+        float(positions[i1, 0]), float(positions[i1, 1]), float(positions[i1, 2]),
+        float(positions[i2, 0]), float(positions[i2, 1]), float(positions[i2, 2]),
+        float(uvs[i0, 0]), float(uvs[i0, 1]), float(uvs[i1, 0]), float(uvs[i1, 1]),
+        float(uvs[i2, 0]), float(uvs[i2, 1]))
+    dux, duy, duz, dvx, dvy, dvz = tangents_or_fallback(dux, duy, duz, dvx, dvy, dvz, ok,
+                                                        nx, ny, nz)
+    return float(u), float(v), dux, duy, duz, dvx, dvy, dvz
+
+
+@njit(cache=True)
+def traced_triangle_surface(tex, uvs, positions, indices, index, b1, b2, m, kd, ks,
+                            dx, dy, dz, gx, gy, gz, nx, ny, nz, width):
+    """The tracer's textured attributes at a hit on triangle ``index`` (barycentrics
+    b1, b2) of material m by a ray along d whose cone is ``width`` wide there:
+    (kd rgb, ks rgb, perturbed shading normal).  g, n: geometric and shading normals
+    (unit, not yet flipped to the viewer)."""
+    i0 = indices[index, 0]
+    i1 = indices[index, 1]
+    i2 = indices[index, 2]
+    u, v, dux, duy, duz, dvx, dvy, dvz = triangle_uv_frame(
+        positions, uvs, i0, i1, i2, 1.0 - b1 - b2, b1, b2, nx, ny, nz)
+    dudx, dvdx, dudy, dvdy = cone_footprint(dx, dy, dz, gx, gy, gz, width,
+                                            dux, duy, duz, dvx, dvy, dvz)
+    kdr, kdg, kdb, ksr, ksg, ksb = surface_colors(tex, m, kd, ks, u, v, dudx, dvdx,
+                                                  dudy, dvdy)
+    if needs_frame(tex, m):
+        nx, ny, nz = surface_normal(tex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
+                                    dudx, dvdx, dudy, dvdy)
+    return kdr, kdg, kdb, ksr, ksg, ksb, nx, ny, nz
