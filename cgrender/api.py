@@ -19,18 +19,25 @@ from .scene.schema import Scene
 
 BACKENDS = ("raster", "trace")
 
-__all__ = ["BACKENDS", "load_scene", "render", "render_to_file", "output_path", "scene_info"]
+__all__ = ["BACKENDS", "load_scene", "render", "render_to_file", "animate", "output_path", "scene_info"]
 
 
 def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
-           stats: dict | None = None) -> Film:
+           stats: dict | None = None, arrays=None, rows=None, samples=None) -> Film:
     """Render ``scene`` with ``backend`` and return the film (nothing is written).
 
     aovs: subset of ("depth", "normal", "albedo"); progress: optional callable(done, total).
+    arrays: the scene's arrays when already built (``build_arrays(scene)``; a distributed
+    worker builds them once per scene); rows: ``(y0, y1)``, trace only: render just that
+    band of rows into a film of its height (see ``render_trace``); samples: ``(s0, s1)``,
+    trace only: just those samples of each pixel's spp (a motion-blur pass).
     """
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
-    arrays = build_arrays(scene)
+    if rows is not None and backend != "trace":
+        raise ValueError("only the trace backend renders bands of rows")
+    if arrays is None:
+        arrays = build_arrays(scene)
     settings = scene.render
     # the kernels load on first use, so `cgrender info` never pays for them
     if backend == "trace":
@@ -42,11 +49,31 @@ def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
                             max_depth=settings.max_depth, min_weight=settings.min_weight,
                             accel=settings.accel, shadows=settings.shadows,
                             shading=settings.shading, seed=settings.seed, aovs=aovs,
-                            progress=progress, stats=stats)
+                            progress=progress, stats=stats, rows=rows, samples=samples)
     from .backends.raster.pipeline import render_raster
     return render_raster(arrays, shading=settings.shading, ssaa=settings.ssaa,
                          visibility=settings.visibility, cull=settings.cull, aovs=aovs,
                          progress=progress, stats=stats)
+
+
+def animate(scene_path, output, frames: str | None = None, *, backend: str = "raster",
+            shutter: float = 0.0, aovs=(), bit_depth: int = 8, resume: bool = False,
+            video=None, progress=None, render_one=None, **overrides):
+    """Render frames of an animated scene to the %d pattern ``output`` (and a video).
+
+    frames: ``"A:B[:step]"`` (None: the scene's range); overrides: load_scene keywords
+    (width, height, spp, seed, ...).  See :mod:`cgrender.animate` for time, motion blur,
+    IK warm starts and resume.  Returns an :class:`cgrender.animate.AnimateResult`.
+    render_one: replaces ``animate.render_frame`` (``cgrender.distributed`` renders the
+    frames on a Dask cluster through it).
+    """
+    from . import animate as anim
+
+    fr = anim.parse_frames(frames) if frames is not None else None
+    opts = anim.AnimateOptions(backend=backend, shutter=float(shutter), aovs=tuple(aovs),
+                               bit_depth=int(bit_depth), overrides=overrides)
+    return anim.animate(scene_path, output, fr, opts, resume=resume, video=video,
+                        progress=progress, render_one=render_one)
 
 
 def output_path(scene: Scene) -> Path:
@@ -76,9 +103,30 @@ def scene_info(scene: Scene) -> dict:
     objects = []
     counts = np.bincount(mesh.object_id, minlength=len(scene.objects))
     for i, obj in enumerate(scene.objects):
-        kind = getattr(obj, "primitive", None) or str(obj.path)
+        kind = getattr(obj, "primitive", None) or str(getattr(obj, "path", None) or "")
+        if hasattr(obj, "segments") and hasattr(obj, "tolerance"):      # a Bezier curve
+            kind = f"curve, {len(obj.segments)} segment(s)"
+        elif hasattr(obj, "grids"):                                     # Bezier patches
+            kind = str(obj.path) if obj.path is not None else f"{len(obj.grids)} inline patch(es)"
+        elif hasattr(obj, "joints"):                                    # a skeleton (issue 6)
+            kind = f"skeleton, {obj.motion}" if obj.motion else f"skeleton, {len(obj.joints)} joints"
+        elif hasattr(obj, "skeleton"):                                  # a skinned mesh
+            kind = f"{obj.method} skin of {obj.path or obj.primitive}"
+        elif hasattr(obj, "tree"):                                      # implicit (issue 5)
+            kind = f"implicit {type(obj.tree).__name__.lower()}, marching cubes {obj.resolution}"
+        elif hasattr(obj, "count") and hasattr(obj, "radius"):          # point cloud
+            kind = (f"points {obj.path}" if obj.path is not None
+                    else f"points: {obj.count} sampled from {obj.mesh}")
+        if getattr(obj, "subdivide", None) is not None:
+            kind += f", {obj.subdivide.scheme} x {obj.subdivide.levels}"
         objects.append({"name": obj.name or f"objects[{i}]", "source": kind,
                         "material": obj.material.name, "triangles": int(counts[i])})
+        if hasattr(obj, "segments") and hasattr(obj, "tolerance"):
+            from .geometry.bezier import chain_continuity
+            objects[-1]["joints"] = [
+                {"joint": j.index, "between": (j.index, j.index + 1), "continuity": j.continuity,
+                 "position": j.position.tolist(), "gap": j.gap, "angle_degrees": float(np.degrees(j.angle))}
+                for j in chain_continuity(obj.segments, obj.tolerance)]
     lo = mesh.positions.min(axis=0)
     hi = mesh.positions.max(axis=0)
     samples = r.width * r.height * r.ssaa * r.ssaa
@@ -90,3 +138,43 @@ def scene_info(scene: Scene) -> dict:
             "vertices": int(mesh.positions.shape[0]), "lights": [l.type for l in scene.lights],
             "bbox": (lo.tolist(), hi.tolist()), "scene_bytes": int(scene_bytes),
             "render_bytes": int(render_bytes)}
+
+
+def subdivide_file(source, target, scheme: str = "loop", levels: int = 1) -> dict:
+    """Subdivide the mesh file ``source`` and write ``target`` (.obj or .ply, atomically).
+
+    OBJ input keeps its polygons and vertex sharing; other formats are welded (see
+    :mod:`cgrender.geometry.subdivision`).  Loop writes triangles, Catmull-Clark quads
+    (levels 0: the control mesh as read, Loop's fan-triangulated); texture coordinates
+    are carried through (face-varying, linearly refined).  Returns counts:
+    ``{"vertices_in", "faces_in", "vertices", "faces", "face_sizes", "warnings"}``.
+    Raises CgrenderError (MeshError) for a bad scheme, level, format or mesh.
+    """
+    import numpy as np
+
+    from .errors import MeshError
+    from .geometry import polygon_io
+    from .geometry import subdivision as sd
+
+    if scheme not in sd.SCHEMES:
+        raise MeshError(f"unknown subdivision scheme {scheme!r}; choose from {', '.join(sd.SCHEMES)}")
+    if isinstance(levels, bool) or not isinstance(levels, int) or not 0 <= levels <= sd.MAX_LEVELS:
+        raise MeshError(f"--levels: expected an integer in [0, {sd.MAX_LEVELS}], got {levels!r}")
+    if Path(target).suffix.lower() not in polygon_io.WRITE_SUFFIXES:
+        raise MeshError(f"cannot write {target}: the output must be "
+                        f"{' or '.join(polygon_io.WRITE_SUFFIXES)}")
+    try:
+        mesh = sd.read_control_mesh(source)
+        out = sd.subdivide_mesh(mesh, scheme, levels)
+    except MeshError as e:
+        if e.message.startswith("mesh file "):
+            raise
+        raise MeshError(f"mesh file {Path(source).resolve()}: {e.message}") from None
+    polygon_io.write_mesh(target, out.positions, out.polygons, out.uvs, out.uv_polygons,
+                          comment=f"cgrender subdivide --scheme {scheme} --levels {levels} "
+                                  f"{Path(source).name}")
+    sizes = out.polygons.sizes
+    return {"vertices_in": len(mesh.positions), "faces_in": mesh.polygons.n_faces,
+            "vertices": len(out.positions), "faces": out.polygons.n_faces,
+            "face_sizes": {int(k): int(c) for k, c in zip(*np.unique(sizes, return_counts=True))},
+            "warnings": list(out.warnings)}

@@ -105,13 +105,33 @@ def _common_options(fn):
         click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8",
                      help="PNG bits per channel."),
         click.option("--seed", type=int, help="Random seed (sample jitter)."),
+        click.option("--texture-filter",
+                     help="nearest | bilinear | trilinear | anisotropic (every texture)."),
     ]
     for opt in reversed(opts):
         fn = opt(fn)
     return fn
 
 
-def _render_command(backend, scene, output, aov, bit_depth, quiet, **overrides):
+def _distributed_options(fn):
+    """--workers / --scheduler / --ship: run the command's tasks on a Dask cluster
+    (cgrender.distributed); without them everything runs in this process."""
+    opts = [
+        click.option("--workers", type=int,
+                     help="Start a local Dask cluster of N worker processes for the tasks."),
+        click.option("--scheduler", metavar="tcp://HOST:PORT",
+                     help="Run the tasks on the existing Dask cluster at this address."),
+        click.option("--ship", type=click.Choice(["path", "data"]), default="path",
+                     show_default=True, help="Workers read the scene file (shared "
+                     "filesystem) or receive the built scene data."),
+    ]
+    for opt in reversed(opts):
+        fn = opt(fn)
+    return fn
+
+
+def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
+                    scheduler=None, ship="path", tile_rows=None, **overrides):
     from . import api
 
     if output is not None:
@@ -123,8 +143,18 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, **overrides):
         raise CgrenderError(f"--aov needs an .exr output, got {path.name!r}")
     progress = _Progress(quiet, backend)
     try:
-        written = api.render_to_file(sc, backend=backend, aovs=aovs,
-                                     bit_depth=int(bit_depth), progress=progress)
+        if workers is None and scheduler is None:
+            written = api.render_to_file(sc, backend=backend, aovs=aovs,
+                                         bit_depth=int(bit_depth), progress=progress)
+        else:
+            from . import distributed
+
+            with distributed.executor(workers, scheduler) as runner:
+                progress.label = f"{backend} tiles" if backend == "trace" else backend
+                film = distributed.render_frame(runner, sc, backend, aovs, overrides, ship,
+                                                tile_rows, progress)
+            film.save(path, bit_depth=int(bit_depth))
+            written = path
     finally:
         progress.close()
     if not quiet:
@@ -138,6 +168,7 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, **overrides):
 @click.option("--ssaa", type=int, help="Supersampling: N x N samples per pixel.")
 @click.option("--visibility", help="zbuffer | painter")
 @click.option("--cull", help="none | back (back-face culling)")
+@_distributed_options
 @_guarded
 def raster(scene, output, aov, bit_depth, quiet, **overrides):
     """Rasterize SCENE to an image."""
@@ -153,6 +184,9 @@ def raster(scene, output, aov, bit_depth, quiet, **overrides):
 @click.option("--min-weight", type=float, help="Stop paths contributing less (default 1e-3).")
 @click.option("--accel", help="bvh (SAH, default) | bvh-median | kdtree | none")
 @click.option("--shadows/--no-shadows", default=None, help="Shadow rays (default on).")
+@_distributed_options
+@click.option("--tile-rows", type=int,
+              help="With --workers/--scheduler: rows per tile (default: about 4 tiles per worker).")
 @_guarded
 def trace(scene, output, aov, bit_depth, quiet, **overrides):
     """Ray trace SCENE to an image."""
@@ -178,6 +212,11 @@ def info(scene, quiet):
     for o in d["objects"]:
         click.echo(f"  {o['name']:<20} {o['triangles']:>10} triangles  material {o['material']}"
                    f"  ({o['source']})")
+        for j in o.get("joints", ()):     # piecewise Bezier curves: continuity per joint
+            a, b = j["between"]
+            click.echo(f"    joint {j['joint']} (segments {a}-{b})  {j['continuity']:<4}  at ["
+                       + ", ".join(f"{c:.4g}" for c in j["position"]) + f"]  tangent angle "
+                       f"{j['angle_degrees']:.3g} deg" + (f"  gap {j['gap']:.4g}" if j['continuity'] == 'none' else ""))
     click.echo(f"triangles  {d['triangles']}   vertices {d['vertices']}")
     click.echo(f"lights     {len(d['lights'])}  ({', '.join(d['lights']) or 'none'})")
     lo, hi = d["bbox"]
@@ -225,6 +264,172 @@ def compare(a, b, min_psnr, max_abs, max_frac, threshold, diff_path, quiet):
         if not quiet:
             click.echo(f"diff       {diff_path}")
     return 0 if ok else EXIT_FAILURE
+
+
+def _frame_list(frames) -> str:
+    """[3, 4, 5, 9] -> '3-5, 9'."""
+    runs, start, prev = [], None, None
+    for k in frames:
+        if start is not None and k == prev + 1:
+            prev = k
+            continue
+        if start is not None:
+            runs.append(f"{start}-{prev}" if prev > start else f"{start}")
+        start = prev = k
+    if start is not None:
+        runs.append(f"{start}-{prev}" if prev > start else f"{start}")
+    return ", ".join(runs)
+
+
+@main.command()
+@click.argument("scene", type=click.Path(dir_okay=False))
+@click.option("--frames", help="A:B[:step], inclusive frame numbers (frame k is at t = k / fps); "
+                               "default: the scene's animation range.")
+@click.option("--backend", type=click.Choice(["raster", "trace"]), default="raster",
+              show_default=True, help="Renderer for every frame.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False),
+              help="Frame file pattern with a frame-number field, .png or .exr "
+                   "(default SCENE_%04d.png).")
+@click.option("--video", type=click.Path(dir_okay=False),
+              help="Also assemble the frames into this .gif or .mp4 (at the scene's fps).")
+@click.option("--resume", is_flag=True, help="Skip frames whose file already exists "
+                                             "(files are written atomically, so they are whole).")
+@click.option("--spp", type=int, help="Samples per pixel (trace), and shutter times per frame.")
+@click.option("--shutter", type=float, default=0.0,
+              help="Motion blur: shutter open for this fraction of a frame (0..1; 0 = off).")
+@click.option("--width", type=int, help="Image width in pixels.")
+@click.option("--height", type=int, help="Image height in pixels.")
+@click.option("--seed", type=int, help="Random seed (sample jitter, shutter times).")
+@click.option("--shading", help="flat | gouraud | phong")
+@click.option("--ssaa", type=int, help="Raster supersampling: N x N samples per pixel.")
+@click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo.")
+@click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8", help="PNG bits per channel.")
+@click.option("--workers", type=int,
+              help="Render the frames on a local Dask cluster of N worker processes.")
+@click.option("--scheduler", metavar="tcp://HOST:PORT",
+              help="Render the frames on the existing Dask cluster at this address.")
+@_guarded
+def animate(scene, frames, backend, output, video, resume, aov, bit_depth, quiet, **overrides):
+    """Render the frames of an animated SCENE (and optionally a GIF/MP4)."""
+    from . import api
+    from .errors import CgrenderError as _Err
+
+    if output is None:
+        output = os.path.splitext(os.path.basename(scene))[0] + "_%04d.png"
+    aovs = _parse_aovs(aov)
+    if aovs and not output.lower().endswith(".exr"):
+        raise _Err(f"--aov needs .exr frames, got {os.path.basename(output)!r}")
+    shutter = overrides.pop("shutter")
+    workers, scheduler = overrides.pop("workers"), overrides.pop("scheduler")
+    progress = _Progress(quiet, "frames")
+    try:
+        if workers is None and scheduler is None:
+            result = api.animate(scene, output, frames, backend=backend, shutter=shutter,
+                                 aovs=aovs, bit_depth=int(bit_depth), resume=resume,
+                                 video=video, progress=progress, **overrides)
+        else:
+            from . import distributed
+
+            with distributed.executor(workers, scheduler) as runner:
+                result = distributed.animate(runner, scene, output, frames, backend=backend,
+                                             shutter=shutter, aovs=aovs,
+                                             bit_depth=int(bit_depth), resume=resume,
+                                             video=video, progress=progress, **overrides)
+    finally:
+        progress.close()
+    for name, missed in result.unreachable.items():
+        click.echo(f"cgrender: warning: IK target of {name} out of reach at frames "
+                   f"{_frame_list(missed)} (the chain stretches towards it)", err=True)
+    if not quiet:
+        if result.skipped:
+            click.echo(f"skipped {len(result.skipped)} frames already written", err=True)
+        n = len(result.written)
+        per = f" ({result.seconds / n:.2f} s/frame)" if n else ""
+        click.echo(f"wrote {n} frames{per}" + (f", video {result.video}" if result.video else ""),
+                   err=True)
+    return 0
+
+
+@main.command()
+@click.argument("suite", type=click.Path(exists=False))
+@click.option("--junit", "junit", type=click.Path(dir_okay=False),
+              help="Write a JUnit XML report here.")
+@click.option("--html", "html_dir", type=click.Path(file_okay=False),
+              help="Write an HTML report (index.html and images/) into this folder.")
+@click.option("--update", is_flag=True,
+              help="Rewrite the references of failing scenes with their new renders.")
+@click.option("--only", multiple=True, metavar="PATTERN",
+              help="Only scenes whose name matches this glob (repeatable).")
+@click.option("--backend", type=click.Choice(["raster", "trace"]), default="raster",
+              show_default=True, help="Renderer for a folder of scenes (suite files name "
+                                      "their own).")
+@_distributed_options
+@_guarded
+def regress(suite, junit, html_dir, update, only, backend, workers, scheduler, ship, quiet):
+    """Render the scenes of SUITE (a suite file, or a folder of scenes with refs/) and
+    compare them with their references: exit 0 all pass, 1 any fails, 2 bad input."""
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from . import distributed, regress as rg, report
+    from .scene.suite import load_suite
+
+    s = load_suite(suite, backend=backend)
+    rg.select(s, only)                        # a bad --only is bad input before any work
+    t0 = time.perf_counter()
+    progress = _Progress(quiet, "scenes")
+    with tempfile.TemporaryDirectory(prefix="cgrender-regress-") as tmp:
+        outdir = Path(html_dir) / "images" if html_dir else Path(tmp)
+        try:
+            with distributed.executor(workers, scheduler) as runner:
+                results = rg.run_suite(s, outdir, runner, only=only, update=update,
+                                       ship=ship, progress=progress)
+        finally:
+            progress.close()
+        seconds = time.perf_counter() - t0
+        for r in results:
+            word = "PASS" if r.passed else ("MISSING" if r.status == rg.MISSING else "FAIL")
+            if r.updated:
+                word = "UPDATED"
+            line = f"{word:<8} {r.case.name}  {rg.format_metrics(r.metrics, r.case.tolerance)}"
+            shown = r.reason and not (r.updated and r.status == rg.MISSING)
+            click.echo(line + (f"\n         {r.reason}" if shown else ""))
+        if junit:
+            report.write_junit(junit, s.name, results, seconds)
+        if html_dir:
+            page = report.write_html(html_dir, s.name, results, seconds)
+            if not quiet:
+                click.echo(f"report     {page}", err=True)
+    failed = [r for r in results if not r.passed and not r.updated]
+    updated = sum(r.updated for r in results)
+    click.echo(f"{sum(r.passed for r in results)} passed, {len(failed)} failed"
+               + (f", {updated} references updated" if updated else "")
+               + f" ({seconds:.1f} s)")
+    return EXIT_FAILURE if failed else 0
+
+
+@main.command()
+@click.argument("source", type=click.Path(dir_okay=False))
+@click.argument("target", type=click.Path(dir_okay=False))
+@click.option("--scheme", type=click.Choice(["loop", "catmull-clark"]), default="loop",
+              show_default=True, help="Loop (triangles) or Catmull-Clark (any polygons -> quads).")
+@click.option("--levels", type=int, default=1, show_default=True,
+              help="Subdivision steps, 0..6 (each multiplies the faces by 4).")
+@_guarded
+def subdivide(source, target, scheme, levels, quiet):
+    """Subdivide the mesh file SOURCE and write TARGET (.obj or .ply)."""
+    from . import api
+
+    d = api.subdivide_file(source, target, scheme=scheme, levels=levels)
+    for w in d["warnings"]:
+        warnings.warn(f"{source}: {w}", stacklevel=1)
+    if not quiet:
+        sizes = ", ".join(f"{c} {'triangles' if k == 3 else 'quads' if k == 4 else f'{k}-gons'}"
+                          for k, c in d["face_sizes"].items())
+        click.echo(f"wrote {target}: {d['vertices']} vertices, {d['faces']} faces ({sizes}) "
+                   f"from {d['vertices_in']} vertices, {d['faces_in']} faces", err=True)
+    return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -59,3 +59,8 @@ class MeshError(CgrenderError):
 
 class ImageError(CgrenderError):
     """An image file is missing, unreadable, or of an unsupported format."""
+
+
+class MocapError(CgrenderError):
+    """A motion-capture (BVH) file is missing, unreadable or malformed; the message names
+    the file and the 1-based line."""

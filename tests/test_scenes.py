@@ -36,6 +36,36 @@ VARIANTS = {
     "spot_shadows": (0.4, {"": {"backend": "trace", "spp": 2}}),
     "raster_vs_trace": (0.5, {"raster": {"backend": "raster"},
                               "trace": {"backend": "trace"}}),
+    "subdivision": (0.4, {"raster": {"backend": "raster"},
+                          "trace": {"backend": "trace", "spp": 1}}),
+    "bezier_curves": (0.5, {"raster": {"backend": "raster"},
+                            "trace": {"backend": "trace", "spp": 1}}),
+    "teapot": (0.4, {"raster": {"backend": "raster"},
+                     "trace": {"backend": "trace", "spp": 1}}),
+    # implicit surfaces and point clouds (issue 5)
+    "csg": (0.4, {"raster": {"backend": "raster", "ssaa": 1},
+                  "trace": {"backend": "trace", "spp": 1}}),
+    "point_cloud": (0.4, {"raster": {"backend": "raster", "ssaa": 1},
+                          "trace": {"backend": "trace", "spp": 1}}),
+    # textures (issue 4)
+    "texture_filtering": (0.75, {"nearest": {"texture_filter": "nearest"},
+                                 "bilinear": {"texture_filter": "bilinear"},
+                                 "trilinear": {"texture_filter": "trilinear"},
+                                 "anisotropic": {"texture_filter": "anisotropic"},
+                                 "trace-anisotropic": {"backend": "trace",
+                                                       "texture_filter": "anisotropic"}}),
+    "textured_mesh": (0.5, {"raster": {"backend": "raster"},
+                            "trace": {"backend": "trace", "spp": 1}}),
+    "bump_vs_displacement": (0.6, {"raster": {"backend": "raster"},
+                                   "trace": {"backend": "trace", "spp": 1}}),
+    # animation (issue 6): one representative frame ("time" in seconds); "shutter" renders
+    # that frame with motion blur through cgrender.animate (frame = time * fps)
+    "robot_arm_ik": (0.5, {"": {"time": 0.5}}),
+    "mocap_walk": (0.5, {"": {"time": 1.0}}),
+    "skinned_bend": (0.5, {"": {"time": 1.0}}),
+    "wheel": (0.4, {"raster": {"time": 2 / 24},
+                    "trace-blur": {"backend": "trace", "time": 2 / 24, "spp": 8,
+                                   "shutter": 0.5}}),
 }
 
 # Same machine: renders are bit-identical.  Across CPUs and Numba/LLVM versions float
@@ -59,8 +89,16 @@ def _render(scene_name, variant):
     backend = overrides.pop("backend", "raster")
     overrides.setdefault("width", max(8, round(base.render.width * scale)))
     overrides.setdefault("height", max(8, round(base.render.height * scale)))
-    scene = cgrender.load_scene(path, **overrides)
-    film = cgrender.render(scene, backend=backend)
+    shutter = overrides.pop("shutter", 0.0)
+    if shutter:
+        from cgrender.animate import AnimateOptions, render_frame
+        t = overrides.pop("time")
+        frame = round(t * base.animation.fps)
+        film = render_frame(path, frame, AnimateOptions(backend=backend, shutter=shutter,
+                                                        overrides=overrides))
+    else:
+        scene = cgrender.load_scene(path, **overrides)
+        film = cgrender.render(scene, backend=backend)
     # what the PNG stores, in [0, 1]: compare in the encoded space a viewer sees
     return image_io.quantize(film.rgb, 8).astype(np.float32) / 255.0, film
 

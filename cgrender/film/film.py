@@ -111,6 +111,23 @@ class Film:
             if key in self.aovs:
                 self.aovs[key][...] = buf
 
+    def paste(self, tile: "Film", y0: int, x0: int = 0) -> None:
+        """Copy ``tile`` (a film of a sub-rectangle of this image, e.g. a band of rows
+        rendered by a worker) into rows ``y0 .. y0 + tile.height - 1`` and columns
+        ``x0 .. x0 + tile.width - 1``: colour and every AOV both films hold.  Values are
+        copied bit for bit, so tiles assembled here equal a whole-frame render.  A tile
+        that does not fit, or lacks an AOV this film has, raises ValueError."""
+        y1, x1 = y0 + tile.height, x0 + tile.width
+        if y0 < 0 or x0 < 0 or y1 > self.height or x1 > self.width:
+            raise ValueError(f"tile {tile.width}x{tile.height} at ({x0}, {y0}) does not fit "
+                             f"a {self.width}x{self.height} film")
+        missing = set(self.aovs) - set(tile.aovs)
+        if missing:
+            raise ValueError(f"tile lacks the AOVs {sorted(missing)}")
+        self.rgb[y0:y1, x0:x1] = tile.rgb
+        for key, buf in self.aovs.items():
+            buf[y0:y1, x0:x1] = tile.aovs[key]
+
     def save(self, path, bit_depth: int = 8) -> None:
         """Write the film; the format follows the suffix.
 

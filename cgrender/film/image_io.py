@@ -447,6 +447,47 @@ def read_linear(path) -> np.ndarray:
     return srgb_decode(image.rgb) if image.encoding == "srgb" else image.rgb
 
 
+TEXTURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr")
+
+
+def read_texture(path, colorspace: str = "srgb") -> np.ndarray:
+    """Read a texture image as linear values, (H, W, 3) float32, row 0 at the top.
+
+    PNG (8 or 16 bit) and JPEG hold encoded code values v = code / (2**bits - 1):
+    ``colorspace="srgb"`` decodes them with :func:`srgb_decode` (colour maps),
+    ``"linear"`` keeps v as is (data maps: heights, normals).  EXR files hold linear
+    floats and are returned unchanged whatever ``colorspace`` says.  Grey images are
+    broadcast to three channels, alpha is dropped.  Raises :class:`ImageError` naming
+    the path for a missing, unreadable or unsupported file.
+    """
+    name = os.fspath(path)
+    suffix = Path(name).suffix.lower()
+    if suffix not in TEXTURE_SUFFIXES:
+        raise ImageError(f"{name}: unsupported texture format {suffix or '(no suffix)'!r}; "
+                         f"supported: {', '.join(TEXTURE_SUFFIXES)}")
+    if colorspace not in ("srgb", "linear"):
+        raise ValueError(f"colorspace must be 'srgb' or 'linear', got {colorspace!r}")
+    if not os.path.isfile(name):
+        raise ImageError(f"{name}: no such image file")
+    try:
+        if suffix == ".exr":
+            return _read_exr(name).rgb
+        if suffix == ".png":
+            values = _read_png(name).rgb
+        else:
+            from PIL import Image as PILImage
+
+            with PILImage.open(name) as im:
+                im.load()
+                code = np.asarray(im.convert("RGB"))
+            values = code.astype(np.float32) / np.float32(255.0)
+    except ImageError:
+        raise
+    except _READ_ERRORS as err:
+        raise ImageError(f"{name}: cannot read image: {err}") from err
+    return srgb_decode(values) if colorspace == "srgb" else np.ascontiguousarray(values, np.float32)
+
+
 def save_image(path, rgb, channels: Mapping[str, np.ndarray] | None = None, bit_depth: int = 8) -> None:
     """Write linear RGB (and, for EXR, extra channels) choosing the format by suffix.
 
@@ -467,3 +508,70 @@ def save_image(path, rgb, channels: Mapping[str, np.ndarray] | None = None, bit_
             raise ValueError(f"extra channel {name!r} clashes with the colour channels")
         layers[name] = array
     write_exr(path, layers)
+
+
+# ---------------------------------------------------------------------------- video
+
+VIDEO_SUFFIXES = (".gif", ".mp4")
+
+
+def write_video(path, frames, fps: float) -> None:
+    """Assemble 8-bit sRGB frames into an animated GIF or an MP4 file, atomically.
+
+    frames : sequence of (H, W, 3) uint8 arrays, all the same size (e.g. :func:`quantize`
+        of linear frames), shown in order at ``fps`` frames per second.
+    ``.gif``: Pillow, looping forever, each frame's duration rounded to whole milliseconds
+    (GIF stores hundredths of a second, so viewers may round further), adaptive palette
+    per frame.  ``.mp4``: H.264 (yuv420p) through imageio with imageio-ffmpeg (the optional
+    ``video`` extra); a missing package raises :class:`ImageError`.  H.264 needs even
+    sizes, so odd widths or heights are padded by one edge-replicated column or row.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise ImageError(f"{os.fspath(path)}: unsupported video format {suffix or '(no suffix)'!r}; "
+                         f"supported: {', '.join(VIDEO_SUFFIXES)}")
+    frames = [np.ascontiguousarray(f, np.uint8) for f in frames]
+    if not frames:
+        raise ValueError("a video needs at least one frame")
+    if any(f.shape != frames[0].shape or f.ndim != 3 or f.shape[2] != 3 for f in frames):
+        raise ValueError("video frames must all be (H, W, 3) arrays of one size")
+    if suffix == ".gif":
+        from PIL import Image as PILImage
+
+        images = [PILImage.fromarray(f, mode="RGB") for f in frames]
+        with _atomic_target(path) as tmp:
+            images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                           duration=max(1, round(1000.0 / fps)), loop=0, optimize=False,
+                           disposal=1)
+        return
+    try:
+        import imageio.v2 as imageio
+        import imageio_ffmpeg  # noqa: F401  (imageio needs it for .mp4)
+    except ImportError:
+        raise ImageError("writing .mp4 needs imageio and imageio-ffmpeg: "
+                         "pip install 'cgrender[video]'") from None
+    h, w = frames[0].shape[:2]
+    pad = ((0, h % 2), (0, w % 2), (0, 0))
+    with _atomic_target(path) as tmp:
+        tmp_mp4 = tmp + ".mp4"          # ffmpeg picks the container from the suffix
+        try:
+            writer = imageio.get_writer(tmp_mp4, format="FFMPEG", mode="I", fps=fps,
+                                        codec="libx264", pixelformat="yuv420p",
+                                        macro_block_size=1)
+            try:
+                for f in frames:
+                    writer.append_data(np.pad(f, pad, mode="edge") if any(p[1] for p in pad) else f)
+            finally:
+                writer.close()
+            os.replace(tmp_mp4, tmp)
+        finally:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp_mp4)
+
+
+def read_video_frame_count(path) -> int:
+    """Number of frames in a GIF (Pillow) -- used by tests and `animate` reports."""
+    from PIL import Image as PILImage
+
+    with PILImage.open(os.fspath(path)) as im:
+        return int(getattr(im, "n_frames", 1))

@@ -430,3 +430,249 @@ def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
         uvs=None if uvs is None else np.ascontiguousarray(uvs, dtype=np.float64),
         warnings=warnings,
     )
+
+
+def load_ply_points(path, *, location: Location | None = None):
+    """The vertices of a PLY file as a point cloud (faces, if any, are ignored).
+
+    Returns (positions (n, 3) float64, normals (n, 3) float64 unit or None, colors
+    (n, 3) float64 or None, colors_are_8bit: bool).  Normals come from the vertex
+    properties ``nx ny nz``, colours from ``red green blue`` (``uchar``: 8-bit sRGB
+    values 0..255, reported as such; float: taken as linear 0..1).  Errors are
+    :class:`MeshError` naming the file.
+    """
+    p = Path(os.path.abspath(os.path.expanduser(os.fspath(path))))
+
+    def fail(reason: str) -> MeshError:
+        return MeshError(f"point file {p}: {_one_line(reason)}", location=location)
+
+    if not p.is_file():
+        raise fail("file not found" if not p.exists() else "is not a file")
+    try:
+        import trimesh
+        loaded = trimesh.load(str(p), file_type="ply", process=False)
+    except MemoryError:
+        raise fail("out of memory while reading the file") from None
+    except Exception as exc:
+        raise fail(f"cannot parse PLY file ({type(exc).__name__}: {exc})") from exc
+    raw = getattr(loaded, "metadata", {}).get("_ply_raw", {}).get("vertex", {}).get("data")
+    if raw is None or getattr(raw, "dtype", None) is None or raw.dtype.names is None:
+        raise fail("has no vertex element")
+    names = raw.dtype.names
+    if not all(c in names for c in "xyz"):
+        raise fail("vertices need x, y and z properties")
+    pos = np.stack([np.asarray(raw[c], np.float64).reshape(-1) for c in "xyz"], axis=1)
+    normals = None
+    if all(c in names for c in ("nx", "ny", "nz")):
+        normals = np.stack([np.asarray(raw[c], np.float64).reshape(-1)
+                            for c in ("nx", "ny", "nz")], axis=1)
+    colors = None
+    eight_bit = False
+    if all(c in names for c in ("red", "green", "blue")):
+        cols = [np.asarray(raw[c]).reshape(-1) for c in ("red", "green", "blue")]
+        eight_bit = all(np.issubdtype(c.dtype, np.integer) for c in cols)
+        colors = np.stack([c.astype(np.float64) for c in cols], axis=1)
+    return pos, normals, colors, eight_bit
+
+
+# --------------------------------------------------------------------------- glTF skins
+
+
+class SkinData(NamedTuple):
+    """The first skinned mesh of a glTF 2.0 file (:func:`load_gltf_skin`).
+
+    positions (V, 3) float64 and normals (V, 3) float64 or None: bind-pose vertices in the
+    mesh's own space, all triangle primitives of the mesh concatenated in file order;
+    faces (M, 3) int32 (counter-clockwise); joints (V, k) int32 indices into
+    ``joint_names`` and weights (V, k) float64 (JOINTS_n / WEIGHTS_n, k = 4 per set,
+    normalised integer weights decoded); joint_names (J) node names (``node<i>`` when
+    unnamed); joint_parents (J,) int64, the parent's position in this list or -1;
+    rest_local (J, 4, 4) float64 each joint node's local matrix (TRS or ``matrix``);
+    inverse_bind (J, 4, 4) float64 (``inverseBindMatrices``, identity when absent).
+    """
+
+    positions: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray | None
+    joints: np.ndarray
+    weights: np.ndarray
+    joint_names: list
+    joint_parents: np.ndarray
+    rest_local: np.ndarray
+    inverse_bind: np.ndarray
+
+
+_GLTF_COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
+                    5125: np.uint32, 5126: np.float32}
+_GLTF_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+
+
+def load_gltf_skin(path, *, location: Location | None = None) -> SkinData:
+    """Read the skin data glTF keeps and trimesh drops: JOINTS_n / WEIGHTS_n, the skin's
+    joints, their hierarchy, rest transforms and inverse bind matrices.
+
+    Reads ``.glb`` (binary chunk) and ``.gltf`` (external or base64 ``data:`` buffers)
+    itself with the json module (trimesh's loader keeps only ``_``-prefixed custom
+    attributes).  Matrices are column-major in the file and returned as ordinary (row,
+    column) arrays acting on column vectors.  Raises MeshError for a missing or malformed
+    file, a file without a skinned mesh, sparse accessors or non-triangle primitives.
+    """
+    import base64
+    import json
+    import struct
+
+    p = Path(path).absolute()
+
+    def fail(reason: str) -> MeshError:
+        return MeshError(f"glTF skin {p}: {_one_line(reason)}", location=location)
+
+    if not p.is_file():
+        raise fail("file not found" if not p.exists() else "is not a file")
+    raw = p.read_bytes()
+    bin_chunk = None
+    try:
+        if raw[:4] == b"glTF":
+            _, version, length = struct.unpack_from("<III", raw, 0)
+            if version != 2:
+                raise fail(f"glTF version {version}, only 2 is supported")
+            off, doc = 12, None
+            while off + 8 <= min(length, len(raw)):
+                clen, ctype = struct.unpack_from("<II", raw, off)
+                chunk = raw[off + 8: off + 8 + clen]
+                if ctype == 0x4E4F534A:
+                    doc = json.loads(chunk.decode("utf-8"))
+                elif ctype == 0x004E4942 and bin_chunk is None:
+                    bin_chunk = chunk
+                off += 8 + clen
+            if doc is None:
+                raise fail("GLB has no JSON chunk")
+        else:
+            doc = json.loads(raw.decode("utf-8"))
+    except MeshError:
+        raise
+    except (ValueError, struct.error, UnicodeDecodeError) as exc:
+        raise fail(f"cannot parse ({type(exc).__name__}: {exc})") from None
+
+    buffers = []
+    for i, b in enumerate(doc.get("buffers", [])):
+        uri = b.get("uri")
+        if uri is None:
+            if bin_chunk is None:
+                raise fail(f"buffer {i} has no uri and there is no GLB binary chunk")
+            buffers.append(bin_chunk)
+        elif uri.startswith("data:"):
+            buffers.append(base64.b64decode(uri.split(",", 1)[1]))
+        else:
+            try:
+                buffers.append((p.parent / uri).read_bytes())
+            except OSError as exc:
+                raise fail(f"cannot read buffer {uri!r}: {exc.strerror}") from None
+
+    def accessor(i):
+        try:
+            acc = doc["accessors"][i]
+            if "sparse" in acc:
+                raise fail(f"accessor {i} is sparse (not supported)")
+            dtype = np.dtype(_GLTF_COMPONENTS[acc["componentType"]]).newbyteorder("<")
+            width, count = _GLTF_WIDTH[acc["type"]], int(acc["count"])
+            if "bufferView" not in acc:
+                out = np.zeros((count, width))
+            else:
+                view = doc["bufferViews"][acc["bufferView"]]
+                data = buffers[view["buffer"]]
+                start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+                item = dtype.itemsize * width
+                stride = view.get("byteStride", item)
+                rows = [np.frombuffer(data, dtype, width, start + r * stride) for r in range(count)] \
+                    if stride != item else [np.frombuffer(data, dtype, width * count, start)]
+                out = np.concatenate(rows).reshape(count, width)
+        except MeshError:
+            raise
+        except (KeyError, IndexError, ValueError, TypeError) as exc:
+            raise fail(f"bad accessor {i} ({type(exc).__name__}: {exc})") from None
+        if acc.get("normalized") and np.issubdtype(dtype, np.integer):
+            return out.astype(np.float64) / np.iinfo(dtype).max
+        return out
+
+    nodes = doc.get("nodes", [])
+    skinned = [n for n in nodes if "mesh" in n and "skin" in n]
+    if not skinned:
+        raise fail("has no skinned mesh (a node with both 'mesh' and 'skin')")
+    node = skinned[0]
+    try:
+        skin = doc["skins"][node["skin"]]
+        prims = doc["meshes"][node["mesh"]]["primitives"]
+    except (KeyError, IndexError) as exc:
+        raise fail(f"bad skin or mesh reference ({exc})") from None
+
+    pos, nrm, fcs, jnt, wgt = [], [], [], [], []
+    base = 0
+    for k, prim in enumerate(prims):
+        if prim.get("mode", 4) != 4:
+            raise fail(f"primitive {k} is not a triangle list (mode {prim.get('mode')})")
+        attr = prim.get("attributes", {})
+        if "POSITION" not in attr or "JOINTS_0" not in attr or "WEIGHTS_0" not in attr:
+            raise fail(f"primitive {k} lacks POSITION, JOINTS_0 or WEIGHTS_0")
+        v = accessor(attr["POSITION"]).astype(np.float64)
+        pos.append(v)
+        nrm.append(accessor(attr["NORMAL"]).astype(np.float64) if "NORMAL" in attr else None)
+        sets = sorted(int(a.split("_")[1]) for a in attr if a.startswith("JOINTS_"))
+        jnt.append(np.concatenate([accessor(attr[f"JOINTS_{s}"]) for s in sets], axis=1))
+        wgt.append(np.concatenate([accessor(attr[f"WEIGHTS_{s}"]) for s in sets], axis=1))
+        f = accessor(prim["indices"]).reshape(-1) if "indices" in prim else np.arange(len(v))
+        if len(f) % 3:
+            raise fail(f"primitive {k} has {len(f)} indices, not a multiple of 3")
+        fcs.append(f.reshape(-1, 3).astype(np.int64) + base)
+        base += len(v)
+    k_max = max(j.shape[1] for j in jnt)
+    pad = lambda a: np.pad(a, ((0, 0), (0, k_max - a.shape[1])))    # noqa: E731
+    joints = np.concatenate([pad(j) for j in jnt]).astype(np.int64)
+    weights = np.concatenate([pad(w) for w in wgt]).astype(np.float64)
+    names_idx = [int(j) for j in skin.get("joints", [])]
+    if not names_idx:
+        raise fail("skin has no joints")
+    if joints.size and (joints.min() < 0 or joints.max() >= len(names_idx)):
+        raise fail(f"JOINTS values outside 0..{len(names_idx) - 1}")
+
+    parent_of = {}
+    for i, n in enumerate(nodes):
+        for c in n.get("children", []):
+            parent_of[int(c)] = i
+    pos_in_skin = {n: i for i, n in enumerate(names_idx)}
+    parents = []
+    for n in names_idx:
+        a = parent_of.get(n)
+        while a is not None and a not in pos_in_skin:
+            a = parent_of.get(a)
+        parents.append(-1 if a is None else pos_in_skin[a])
+
+    def local_matrix(n):
+        if "matrix" in n:
+            return np.asarray(n["matrix"], dtype=np.float64).reshape(4, 4).T
+        t = np.asarray(n.get("translation", [0, 0, 0]), dtype=np.float64)
+        x, y, z, w = np.asarray(n.get("rotation", [0, 0, 0, 1]), dtype=np.float64)
+        s = np.asarray(n.get("scale", [1, 1, 1]), dtype=np.float64)
+        r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+        m = np.eye(4)
+        m[:3, :3] = r * s
+        m[:3, 3] = t
+        return m
+
+    rest = np.stack([local_matrix(nodes[n]) for n in names_idx])
+    if "inverseBindMatrices" in skin:
+        ibm = accessor(skin["inverseBindMatrices"]).astype(np.float64).reshape(-1, 4, 4).transpose(0, 2, 1)
+        if len(ibm) != len(names_idx):
+            raise fail(f"{len(ibm)} inverse bind matrices for {len(names_idx)} joints")
+    else:
+        ibm = np.tile(np.eye(4), (len(names_idx), 1, 1))
+    normals = None
+    if all(n is not None for n in nrm):
+        normals = np.concatenate(nrm)
+        ln = np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.where(ln > 0, normals / np.where(ln > 0, ln, 1.0), normals)
+    names = [str(nodes[n].get("name", f"node{n}")) for n in names_idx]
+    return SkinData(np.ascontiguousarray(np.concatenate(pos)), np.ascontiguousarray(np.concatenate(fcs), dtype=np.int32),
+                    normals, np.ascontiguousarray(joints, dtype=np.int32), np.ascontiguousarray(weights),
+                    names, np.asarray(parents, dtype=np.int64), rest, np.ascontiguousarray(ibm))

@@ -80,6 +80,104 @@ def no_spheres() -> Spheres:
                    material_id=np.zeros(0, np.int32), object_id=np.zeros(0, np.int32))
 
 
+# Texture kinds (Textures.kind), wrap modes (Textures.wrap) and filters (Textures.filter);
+# the meaning of each is documented in cgrender/textures/lookup.py.
+TEX_IMAGE = 0
+TEX_CHECKER = 1
+WRAP_REPEAT = 0
+WRAP_CLAMP = 1
+WRAP_MIRROR = 2
+FILTER_NEAREST = 0
+FILTER_BILINEAR = 1
+FILTER_TRILINEAR = 2
+FILTER_ANISOTROPIC = 3
+
+
+class Textures(NamedTuple):
+    """Every texture of the scene in one texel atlas, plus each material's texture slots.
+
+    Texture i owns levels first_level[i] .. first_level[i] + n_levels[i] - 1 of the level
+    table; level l is the row-major (level_height[l], level_width[l]) block of ``texels``
+    starting at level_offset[l] (row 0 = the top of the image).  Procedural textures
+    (kind TEX_CHECKER) own no levels and read ``params``.  Slots are texture indices,
+    -1 for "use the material's constant".  See cgrender/textures/ for the conventions.
+    """
+
+    texels: np.ndarray        # (T, 3) float32 linear values of all levels of all textures
+    level_offset: np.ndarray  # (L,) int64 first texel of each level
+    level_width: np.ndarray   # (L,) int32
+    level_height: np.ndarray  # (L,) int32
+    first_level: np.ndarray   # (t,) int32 per texture
+    n_levels: np.ndarray      # (t,) int32 per texture (0 for procedural textures)
+    kind: np.ndarray          # (t,) int8: TEX_IMAGE | TEX_CHECKER
+    wrap: np.ndarray          # (t,) int8: WRAP_*
+    filter: np.ndarray        # (t,) int8: FILTER_*
+    params: np.ndarray        # (t, 8) float32 checker: su, sv, colour 0 (3), colour 1 (3)
+    mat_kd: np.ndarray        # (k,) int32 texture of kd per material, -1 = constant
+    mat_ks: np.ndarray        # (k,) int32 texture of ks per material, -1 = constant
+    mat_bump: np.ndarray      # (k,) int32 height texture for bump mapping, -1 = none
+    mat_bump_strength: np.ndarray  # (k,) float32 bump strength c (world units per unit h)
+    mat_normal: np.ndarray    # (k,) int32 tangent-space normal map, -1 = none
+
+
+def no_textures(n_materials: int) -> Textures:
+    """No textures: every material slot -1 (constant kd / ks, no bump or normal map)."""
+    none = np.full(n_materials, -1, np.int32)
+    return Textures(texels=np.zeros((0, 3), np.float32), level_offset=np.zeros(0, np.int64),
+                    level_width=np.zeros(0, np.int32), level_height=np.zeros(0, np.int32),
+                    first_level=np.zeros(0, np.int32), n_levels=np.zeros(0, np.int32),
+                    kind=np.zeros(0, np.int8), wrap=np.zeros(0, np.int8),
+                    filter=np.zeros(0, np.int8), params=np.zeros((0, 8), np.float32),
+                    mat_kd=none, mat_ks=none.copy(), mat_bump=none.copy(),
+                    mat_bump_strength=np.zeros(n_materials, np.float32),
+                    mat_normal=none.copy())
+
+
+class Implicits(NamedTuple):
+    """Implicit surfaces for the ray tracer (geometry/implicit.py), world space: compiled
+    postfix programs concatenated (implicit.concat_programs), one row per object.  They
+    are also polygonised into Mesh (marching cubes, for the rasterizer); the tracer drops
+    the triangles whose object_id is here and sphere-traces the fields instead."""
+
+    op: np.ndarray            # (n,) int32 opcodes of all programs
+    arg: np.ndarray           # (n,) int32 parameter index (OP_EXPR: resume op index)
+    param: np.ndarray         # (p,) float64 parameters
+    start: np.ndarray         # (k,) int32 first op of object k's program
+    end: np.ndarray           # (k,) int32 one past its last op
+    lipschitz: np.ndarray     # (k,) float64 step divisor L (step = f / L)
+    lo: np.ndarray            # (k, 3) float64 world bounds the marching is clipped to
+    hi: np.ndarray            # (k, 3) float64
+    material_id: np.ndarray   # (k,) int32
+    object_id: np.ndarray     # (k,) int32
+    depth: int                # value-stack entries the largest program needs
+    xdepth: int               # point-stack entries the largest program needs
+
+
+def no_implicits() -> Implicits:
+    """An empty Implicits table."""
+    z = np.zeros(0, np.int32)
+    return Implicits(op=z, arg=z, param=np.zeros(1), start=z, end=z, lipschitz=np.zeros(0),
+                     lo=np.zeros((0, 3)), hi=np.zeros((0, 3)), material_id=z, object_id=z,
+                     depth=1, xdepth=1)
+
+
+class Points(NamedTuple):
+    """Point clouds (geometry/pointcloud.py), world space: splats in the rasterizer,
+    small spheres through a point BVH (accel/points.py) in the tracer."""
+
+    center: np.ndarray        # (q, 3) float64
+    radius: np.ndarray        # (q,) float64, world units
+    normal: np.ndarray        # (q, 3) float64 unit shading normal, zeros where absent
+    material_id: np.ndarray   # (q,) int32 (per-point colours are materials of their own)
+    object_id: np.ndarray     # (q,) int32
+
+
+def no_points() -> Points:
+    """An empty Points table."""
+    return Points(center=np.zeros((0, 3)), radius=np.zeros(0), normal=np.zeros((0, 3)),
+                  material_id=np.zeros(0, np.int32), object_id=np.zeros(0, np.int32))
+
+
 class SceneArrays(NamedTuple):
     mesh: Mesh
     materials: Materials
@@ -87,3 +185,6 @@ class SceneArrays(NamedTuple):
     camera: Camera
     background: np.ndarray    # (3,) float32 linear RGB
     spheres: Spheres
+    textures: Textures | None = None   # None = no_textures(number of materials)
+    implicits: Implicits = no_implicits()
+    points: Points = no_points()

@@ -9,7 +9,22 @@ The build order, written out in one place:
    is moved to world space by its model matrix M (positions by M, normals by the inverse
    transpose of its linear part; a mirroring M, det < 0, reverses the winding so CCW
    stays the front), given area-weighted vertex normals where the file had none and
-   zero uvs where it had no texture coordinates, and appended to one world-space mesh.
+   zero uvs where it had no texture coordinates, and appended to one world-space mesh;
+   a material with a displacement map first tessellates and displaces the object
+   (geometry/displacement.py, in world space, so ``scale`` is in world units);
+   a Bezier curve is a tube (geometry.bezier.curve_mesh) whose control polygon and joint
+   markers add materials of their own (per-face groups), Bezier patches one welded
+   mesh (geometry.bezier_surface.tessellate_patches);
+5. textures: every texture the materials use, read once (film.image_io.read_texture)
+   and packed with its mipmap pyramid into one atlas (textures/atlas.py), with each
+   material's kd / ks / bump / normal-map slot; ``render.texture_filter`` replaces every
+   texture's filter.  An object whose material reads textures must have uvs.
+   Spheres with a textured material are traced as their triangles (which carry the
+   uvs), not as analytic spheres.
+6. implicit surfaces and point clouds (scene/shapes.py): an implicit object is compiled
+   to a world-space program for the tracer (arrays.Implicits) and polygonised by
+   marching cubes into the mesh for the rasterizer; a point object becomes rows of
+   arrays.Points (no triangles), with a material per distinct point colour.
 """
 from __future__ import annotations
 
@@ -21,11 +36,19 @@ import numpy as np
 from ..core.transform import (look_at, orthographic, perspective, transform_normals,
                               transform_points)
 from ..errors import MeshError
+from ..film.image_io import read_texture
+from ..geometry.displacement import displace
+from ..geometry.bezier import curve_mesh
+from ..geometry.bezier_surface import read_patches, tessellate_patches
 from ..geometry.mesh_io import load_mesh
 from ..geometry.normals import vertex_normals
 from ..geometry.primitives import triangle_mesh_from_params
+from ..geometry.subdivision import subdivide_mesh_file, subdivide_primitive
+from ..textures.atlas import TextureAtlas
+from ..textures.lookup import sample_points
 from . import arrays as A
 from . import schema as S
+from .shapes import implicits_table, object_points, points_table, world_program
 
 
 def make_camera(cam: S.Camera, width: int, height: int) -> A.Camera:
@@ -72,15 +95,91 @@ def make_materials(materials) -> A.Materials:
                        ior=f1("ior"))
 
 
+class _TextureBuilder:
+    """Reads each texture file once and packs the scene's textures (build step 5)."""
+
+    def __init__(self, texture_filter: str | None):
+        self.atlas = TextureAtlas(texture_filter)
+        self.images: dict = {}
+
+    def image(self, tex: S.Texture):
+        key = (str(tex.path), tex.colorspace)
+        if key not in self.images:
+            self.images[key] = read_texture(tex.path, tex.colorspace)
+        return self.images[key]
+
+    def add(self, tex: S.Texture | None, atlas: TextureAtlas | None = None) -> int:
+        atlas = atlas or self.atlas
+        if tex is None:
+            return -1
+        if tex.kind == "checker":
+            return atlas.add_checker(tex.scale, tex.colors, tex.filter)
+        return atlas.add_image((str(tex.path), tex.colorspace), self.image(tex), tex.wrap,
+                               tex.filter)
+
+    def heights(self, tex: S.Texture):
+        """uvs (k, 2) -> red channel of ``tex``, bilinear at level 0 (displacement)."""
+        one = TextureAtlas()
+        t = self.add(tex, one)
+        packed = one.finish([-1], [-1], [-1], [0.0], [-1])
+        return lambda uvs: sample_points(packed, t, A.FILTER_BILINEAR,
+                                         np.ascontiguousarray(uvs, np.float64))[:, 0]
+
+    def finish(self, materials) -> A.Textures:
+        slots = [(self.add(m.kd_texture), self.add(m.ks_texture), self.add(m.bump),
+                  float(m.bump_strength), self.add(m.normal_map)) for m in materials]
+        cols = list(zip(*slots)) if slots else [[], [], [], [], []]
+        return self.atlas.finish(*cols)
+
+
 def object_geometry(obj):
     """Object-space (positions, faces, normals|None, uvs|None) of one scene object."""
+    sub = getattr(obj, "subdivide", None)     # geometry/subdivision.py: welded, normals recomputed
     if isinstance(obj, S.MeshObject):
-        data = load_mesh(obj.path)
+        data = (load_mesh(obj.path) if sub is None else
+                subdivide_mesh_file(obj.path, sub.scheme, sub.levels, location=sub.location))
         for w in data.warnings:
             warnings.warn(f"{obj.location or obj.path}: {w}", stacklevel=2)
+    elif isinstance(obj, S.ImplicitObject):
+        from ..geometry.implicit import object_mesh     # marching cubes (skimage)
+        return object_mesh(obj.tree, obj.bounds, obj.resolution)
+    elif isinstance(obj, S.CurveObject):
+        return _curve_geometry(obj)
+    elif isinstance(obj, S.PatchObject):
+        return _patch_geometry(obj)
+    elif isinstance(obj, (S.SkeletonObject, S.SkinnedObject)):
+        from ..animation import rig     # posed at the scene's time (issue 6)
+        return rig.object_geometry(obj)
     else:
         data = triangle_mesh_from_params(obj.primitive, obj.params)
+        if sub is not None:
+            data = subdivide_primitive(data, sub.scheme, sub.levels, location=sub.location)
     return data.positions, data.faces, data.normals, data.uvs
+
+
+def _curve_geometry(obj: S.CurveObject):
+    """A curve's tube (+ control polygon, joint markers) with a 5th item: the face groups
+    of geometry.bezier.curve_mesh, which index (obj.material, *obj.part_materials)."""
+    return curve_mesh(obj.segments, obj.radius, obj.sides, obj.samples, obj.caps,
+                      obj.control_radius, obj.joint_radius, obj.tolerance)
+
+
+def _patch_geometry(obj: S.PatchObject):
+    """Welded, outward-oriented tessellation of a patch file or of inline grids."""
+    grids = read_patches(obj.path) if obj.path is not None else obj.grids
+    v, f, n, uv, _ = tessellate_patches(grids, obj.resolution)
+    return v, f, n, uv
+
+
+def _group_material_ids(obj, groups, mat_index: dict, mat_list: list) -> np.ndarray:
+    """Per-face material rows for an object whose faces are split into material groups."""
+    rows = []
+    for m in (obj.material, *obj.part_materials):
+        if id(m) not in mat_index:
+            mat_index[id(m)] = len(mat_list)
+            mat_list.append(m)
+        rows.append(mat_index[id(m)])
+    return np.asarray(rows, np.int32)[np.asarray(groups)]
 
 
 def to_world(m: np.ndarray, positions, faces, normals):
@@ -98,6 +197,8 @@ def analytic_sphere(obj):
     (rotation, uniform scale, translation), else None: a sphere under a non-uniform scale
     is an ellipsoid, which the tracer then intersects as triangles."""
     if not isinstance(obj, S.PrimitiveObject) or obj.primitive != "sphere":
+        return None
+    if getattr(obj, "subdivide", None) is not None:   # the subdivided mesh is what is seen
         return None
     lin = np.asarray(obj.transform, np.float64)[:3, :3]
     gram = lin.T @ lin
@@ -117,18 +218,35 @@ def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = 
 
     mat_index: dict[int, int] = {}
     mat_list = []
+    textures = _TextureBuilder(getattr(scene.render, "texture_filter", None))
     parts_p, parts_n, parts_uv, parts_f, parts_m, parts_o = [], [], [], [], [], []
     offset = 0
     sphere_rows = []
+    implicit_rows, point_parts = [], []
     for oi, obj in enumerate(scene.objects):
         key = id(obj.material)
         if key not in mat_index:
             mat_index[key] = len(mat_list)
             mat_list.append(obj.material)
-        positions, faces, normals, uvs = object_geometry(obj)
+        if isinstance(obj, S.PointsObject):       # splatted / traced as points, no triangles
+            point_parts.append(object_points(obj, oi, mat_index, mat_list))
+            continue
+        if isinstance(obj, S.ImplicitObject):     # traced as the field, rasterised as its mesh
+            implicit_rows.append((world_program(obj.tree, obj.transform, obj.bounds),
+                                  mat_index[key], oi))
+        positions, faces, normals, uvs, *face_groups = object_geometry(obj)
         p, f, n = to_world(obj.transform, positions, faces, normals)
         if n is None:
             n = vertex_normals(p, f)
+        material = obj.material
+        if uvs is None and getattr(material, "textures", ()):
+            raise MeshError(f"object {obj.name or f'objects[{oi}]'}: material "
+                            f"{material.name!r} uses textures but the object has no texture "
+                            "coordinates (uvs)", location=obj.location)
+        if getattr(material, "displacement", None) is not None and f.shape[0] > 0:
+            p, f, n, uvs = displace(p, f, n, uvs, textures.heights(material.displacement),
+                                    material.displacement_scale,
+                                    material.displacement_tessellate)
         if uvs is None:
             uvs = np.zeros((p.shape[0], 2))
         if f.shape[0] == 0:
@@ -137,10 +255,13 @@ def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = 
         parts_n.append(n)
         parts_uv.append(np.asarray(uvs))
         parts_f.append(f + offset)
-        parts_m.append(np.full(f.shape[0], mat_index[key], np.int32))
+        if face_groups and len(face_groups[0]) == f.shape[0]:    # several materials
+            parts_m.append(_group_material_ids(obj, face_groups[0], mat_index, mat_list))
+        else:
+            parts_m.append(np.full(f.shape[0], mat_index[key], np.int32))
         parts_o.append(np.full(f.shape[0], oi, np.int32))
         offset += p.shape[0]
-        analytic = analytic_sphere(obj)
+        analytic = None if getattr(obj.material, "textures", ()) else analytic_sphere(obj)
         if analytic is not None:
             sphere_rows.append((*analytic, mat_index[key], oi))
 
@@ -149,6 +270,9 @@ def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = 
         radius=np.array([r for _, r, _, _ in sphere_rows], np.float64),
         material_id=np.array([m for _, _, m, _ in sphere_rows], np.int32),
         object_id=np.array([o for _, _, _, o in sphere_rows], np.int32))
+    if not parts_p:     # only point clouds: an empty mesh
+        parts_p, parts_n, parts_uv = [np.zeros((0, 3))], [np.zeros((0, 3))], [np.zeros((0, 2))]
+        parts_f, parts_m, parts_o = [np.zeros((0, 3), np.int32)], [np.zeros(0, np.int32)], [np.zeros(0, np.int32)]
     mesh = A.Mesh(
         positions=np.ascontiguousarray(np.concatenate(parts_p), np.float32),
         normals=np.ascontiguousarray(np.concatenate(parts_n), np.float32),
@@ -160,4 +284,6 @@ def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = 
     return A.SceneArrays(mesh=mesh, materials=make_materials(mat_list), lights=lights,
                          camera=camera,
                          background=np.asarray(scene.render.background, np.float32),
-                         spheres=spheres)
+                         spheres=spheres, textures=textures.finish(mat_list),
+                         implicits=implicits_table(implicit_rows),
+                         points=points_table(point_parts))

@@ -16,6 +16,7 @@ did-you-mean from :func:`difflib.get_close_matches`.
 """
 from __future__ import annotations
 
+import contextvars
 import difflib
 import math
 import numbers
@@ -28,6 +29,7 @@ from typing import Any, Callable, NoReturn
 import numpy as np
 import yaml
 
+from ..animation import keyframes as kf
 from ..core import transform as tf
 from ..errors import Location, SceneError
 from . import schema
@@ -315,6 +317,8 @@ def _num(v: _V) -> float | None:
 
 
 def _real(v: _V, key: str, rng: _Range = _ANY) -> float:
+    if _is_track(v):
+        return _track_value(v, key, lambda e, k: _real(e, k, rng), rng, scalar=True)
     want = f"a number {rng}".rstrip()
     x = _num(v)
     if x is None:
@@ -327,6 +331,8 @@ def _real(v: _V, key: str, rng: _Range = _ANY) -> float:
 
 
 def _vec(v: _V, key: str, n: int = 3, rng: _Range = _ANY) -> tuple[float, ...]:
+    if _is_track(v):
+        return tuple(_track_value(v, key, lambda e, k: _vec(e, k, n, rng), rng))
     if v.kind != "seq" or len(v.value) != n:
         _fail(v, key, f"expected {n} numbers {rng}".rstrip() + f", got {_got(v)}{_bool_hint(v)}")
     return tuple(_real(e, _join(key, i), rng) for i, e in enumerate(v.value))
@@ -407,6 +413,89 @@ def _present(v: _V | None) -> bool:
     return v is not None and not (v.kind == "scalar" and v.value is None)
 
 
+# ---------------------------------------------------------------- keyframe tracks
+
+@dataclass
+class _Clock:
+    """The time a scene is evaluated at (seconds) and the span of every key seen."""
+
+    time: float = 0.0
+    first: float | None = None
+    last: float | None = None
+
+    def saw(self, t0: float, t1: float) -> None:
+        self.first = t0 if self.first is None else min(self.first, t0)
+        self.last = t1 if self.last is None else max(self.last, t1)
+
+
+# Set by load_scene for the duration of one load (a context variable, so concurrent
+# loads in threads do not share it).
+_CLOCK: contextvars.ContextVar[_Clock] = contextvars.ContextVar("cgrender_scene_clock")
+_TRACK_KEYS = ("keys", "interpolation")
+
+
+def _clock() -> _Clock:
+    c = _CLOCK.get(None)
+    return c if c is not None else _Clock()
+
+
+def _is_track(v: _V | None) -> bool:
+    """A keyframe track is a mapping with a 'keys' entry where a value is expected."""
+    return v is not None and v.kind == "map" and "keys" in v.value
+
+
+def _track_keys(v: _V, key: str, parse: Callable[[_V, str], Any]) -> tuple[np.ndarray, list, str]:
+    """Validate a track: (times (n,), parsed key values, interpolation); records its span."""
+    f = _fields(v, key, _TRACK_KEYS, "a keyframe track")
+    interp = (_choice(f["interpolation"], _join(key, "interpolation"), kf.INTERPOLATIONS)
+              if "interpolation" in f else "linear")
+    kv = f["keys"]
+    kkey = _join(key, "keys")
+    if kv.kind != "seq" or not kv.value:
+        _fail(kv, kkey, f"expected a non-empty list of [time, value] keys, got {_got(kv)}")
+    times: list[float] = []
+    values = []
+    for i, pair in enumerate(kv.value):
+        pk = _join(kkey, i)
+        if pair.kind != "seq" or len(pair.value) != 2:
+            _fail(pair, pk, f"expected a key [time, value], got {_got(pair)}")
+        tv, val = pair.value
+        if _is_track(tv) or _is_track(val):
+            _fail(pair, pk, "a key cannot hold a keyframe track")
+        t = _real(tv, _join(pk, 0))
+        if times and t <= times[-1]:
+            _fail(tv, _join(pk, 0), f"key times must be strictly increasing, got {_fmt(t)} "
+                                    f"after {_fmt(times[-1])}")
+        times.append(t)
+        values.append(parse(val, _join(pk, 1)))
+    _clock().saw(times[0], times[-1])
+    return np.array(times), values, interp
+
+
+def _in_range(x: np.ndarray, rng: _Range, v: _V, key: str) -> np.ndarray:
+    """Cubic tracks may overshoot their keys: clamp onto a closed bound, fail on an open one."""
+    out = x.copy()
+    for i, c in enumerate(x):
+        if rng.ok(c):
+            continue
+        if rng.lo is not None and c < rng.lo and not rng.lo_open:
+            out[i] = rng.lo
+        elif rng.hi is not None and c > rng.hi and not rng.hi_open:
+            out[i] = rng.hi
+        else:
+            _fail(v, key, f"at time {_fmt(_clock().time)} the cubic track overshoots to "
+                          f"{c:g}, outside {rng}; use linear interpolation or more keys")
+    return out
+
+
+def _track_value(v: _V, key: str, parse, rng: _Range = _ANY, scalar: bool = False):
+    """A scalar or vector track (each key checked by ``parse``) evaluated at the clock's time."""
+    times, values, interp = _track_keys(v, key, parse)
+    track = kf.Track(times, np.array(values, np.float64).reshape(len(values), -1), interp)
+    x = _in_range(track(_clock().time), rng, v, key)
+    return float(x[0]) if scalar else x
+
+
 # ---------------------------------------------------------------- render settings
 
 _RENDER_FIELDS: dict[str, Callable[[_V, str, str], Any]] = {
@@ -425,6 +514,7 @@ _RENDER_FIELDS: dict[str, Callable[[_V, str, str], Any]] = {
     "min_weight": lambda v, k, base: _real(v, k, _UNIT),
     "accel": lambda v, k, base: _choice(v, k, schema.ACCEL_KINDS),
     "shadows": lambda v, k, base: _bool(v, k),
+    "texture_filter": lambda v, k, base: _choice(v, k, schema.TEXTURE_FILTERS),
 }
 
 
@@ -535,7 +625,8 @@ def _lights(v: _V | None) -> tuple[schema.Light, ...]:
 # ---------------------------------------------------------------- materials
 
 _MATERIAL_KEYS = {
-    "blinn_phong": ("type", "ka", "kd", "ks", "shininess", "reflectance", "transmission", "ior"),
+    "blinn_phong": ("type", "ka", "kd", "ks", "shininess", "reflectance", "transmission", "ior",
+                    "bump", "normal_map", "displacement"),
 }
 _MATERIAL_FIELDS: dict[str, Callable[[_V, str], Any]] = {
     "ka": lambda v, k: _vec(v, k, 3, _NONNEG),
@@ -548,15 +639,108 @@ _MATERIAL_FIELDS: dict[str, Callable[[_V, str], Any]] = {
 }
 
 
-def _material(v: _V, key: str, name: str) -> schema.Material:
+# Texture slots (issue 4): slot -> (its own extra keys, default colorspace).  kd and ks
+# take a texture mapping in place of the constant; see docs/scene-format.md.
+_TEXTURE_SLOTS = {
+    "kd": ((), "srgb"),
+    "ks": ((), "srgb"),
+    "bump": (("strength",), "linear"),
+    "normal_map": ((), "linear"),
+    "displacement": (("scale", "tessellate"), "linear"),
+}
+_TEXTURE_KINDS = ("image", "checker")
+_CHECKER_KEYS = ("type", "scale", "colors", "filter")
+_IMAGE_KEYS = ("type", "texture", "filter", "wrap", "colorspace")
+_MAX_TESSELLATE = 6
+
+
+def _texture_source(v: _V, key: str, base: str | None, colorspace: str,
+                    extra=()) -> tuple[schema.Texture, dict[str, _V]]:
+    """An image ``{texture: path, filter, wrap, colorspace}`` or a checker
+    ``{type: checker, scale, colors, filter}`` (``texture`` may also hold the checker
+    mapping); returns the texture and the fields of the slot's ``extra`` keys."""
+    raw = _expect_map(v, key, "a texture")
+    typ = _choice(raw["type"], _join(key, "type"), _TEXTURE_KINDS) if "type" in raw else "image"
+    if typ == "checker":
+        if "scale" in extra:
+            _fail(v, key, "in a displacement the key 'scale' is the displacement scale: "
+                          "write the checkerboard as texture: {type: checker, ...}")
+        f = _fields(v, key, (*_CHECKER_KEYS, *extra), "a checker texture",
+                    {"texture": "image textures", "wrap": "image textures",
+                     "colorspace": "image textures"})
+        values: dict[str, Any] = {"kind": "checker"}
+        if "scale" in f:
+            values["scale"] = _vec(f["scale"], _join(key, "scale"), 2, _POS)
+        if "colors" in f:
+            cv = f["colors"]
+            if cv.kind != "seq" or len(cv.value) != 2:
+                _fail(cv, _join(key, "colors"), f"expected 2 colours, got {_got(cv)}")
+            values["colors"] = tuple(_vec(c, _join(_join(key, "colors"), i), 3, _NONNEG)
+                                     for i, c in enumerate(cv.value))
+    else:
+        f = _fields(v, key, (*_IMAGE_KEYS, *extra), "an image texture",
+                    {"scale": "checker textures", "colors": "checker textures"})
+        _require(f, ("texture",), v, key, "an image texture")
+        tv = f["texture"]
+        if tv.kind == "map":
+            inner, _ = _texture_source(tv, _join(key, "texture"), base, colorspace)
+            for k in ("filter", "wrap", "colorspace"):
+                if k in f:
+                    _fail(f[k], _join(key, k), f"{k!r} goes inside the texture mapping")
+            return inner, {k: f[k] for k in extra if k in f}
+        path = _path(tv, _join(key, "texture"), base or os.getcwd())
+        try:
+            found = path.is_file()
+        except OSError:
+            found = False
+        if not found:
+            what = "is not a file" if path.exists() else "not found"
+            _fail(tv, _join(key, "texture"), f"texture file {what}: {path}")
+        values = {"kind": "image", "path": path, "colorspace": colorspace}
+        if "wrap" in f:
+            values["wrap"] = _choice(f["wrap"], _join(key, "wrap"), schema.TEXTURE_WRAPS)
+        if "colorspace" in f:
+            values["colorspace"] = _choice(f["colorspace"], _join(key, "colorspace"),
+                                           schema.TEXTURE_COLORSPACES)
+    if "filter" in f:
+        values["filter"] = _choice(f["filter"], _join(key, "filter"), schema.TEXTURE_FILTERS)
+    return schema.Texture(**values, location=v.loc), {k: f[k] for k in extra if k in f}
+
+
+def _texture_slot(slot: str, v: _V, key: str, base: str | None) -> dict[str, Any]:
+    """Material fields of one texture slot (kd, ks, bump, normal_map, displacement)."""
+    extra, colorspace = _TEXTURE_SLOTS[slot]
+    tex, f = _texture_source(v, key, base, colorspace, extra)
+    if slot in ("kd", "ks"):
+        return {slot + "_texture": tex}
+    out: dict[str, Any] = {slot: tex}
+    if "strength" in f:
+        out["bump_strength"] = _real(f["strength"], _join(key, "strength"))
+    if "scale" in f:
+        out["displacement_scale"] = _real(f["scale"], _join(key, "scale"))
+    if "tessellate" in f:
+        out["displacement_tessellate"] = _int(f["tessellate"], _join(key, "tessellate"),
+                                              0, _MAX_TESSELLATE)
+    return out
+
+
+def _material(v: _V, key: str, name: str, base: str | None = None) -> schema.Material:
     raw = _expect_map(v, key, "a material")
     typ = _choice(raw["type"], _join(key, "type"), schema.MATERIAL_TYPES) if "type" in raw else "blinn_phong"
     f = _fields(v, key, _MATERIAL_KEYS[typ], "a material")
-    values = {k: _MATERIAL_FIELDS[k](val, _join(key, k)) for k, val in f.items() if k != "type"}
+    values = {}
+    for k, val in f.items():
+        if k == "type":
+            continue
+        if k in _TEXTURE_SLOTS and (k not in _MATERIAL_FIELDS
+                                    or (val.kind == "map" and not _is_track(val))):
+            values.update(_texture_slot(k, val, _join(key, k), base))
+        else:
+            values[k] = _MATERIAL_FIELDS[k](val, _join(key, k))
     return schema.Material(name=name, type=typ, **values, location=v.loc)
 
 
-def _materials(v: _V | None) -> dict[str, schema.Material]:
+def _materials(v: _V | None, base: str | None = None) -> dict[str, schema.Material]:
     if not _present(v):
         return {}
     if v.kind != "map":
@@ -566,18 +750,28 @@ def _materials(v: _V | None) -> dict[str, schema.Material]:
         key = _join("materials", name)
         if not name:
             raise SceneError("a material name cannot be empty", location=kloc, key="materials")
-        out[name] = _material(val, key, name)
+        out[name] = _material(val, key, name, base)
     return out
 
 
 # ---------------------------------------------------------------- transforms
 
 _TRANSFORM_KEYS = ("translate", "rotate", "scale", "matrix")
-_ROTATE_KEYS = ("axis", "degrees", "euler", "order")
+_ROTATE_KEYS = ("axis", "degrees", "euler", "order", "quaternion")
 _EULER_ORDERS = ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")
 
 
 def _scale(v: _V, key: str):
+    if _is_track(v):
+        times, values, interp = _track_keys(v, key, _scale)
+        shapes = [isinstance(x, tuple) for x in values]
+        if len(set(shapes)) > 1:
+            i = shapes.index(not shapes[0])
+            _fail(v.value["keys"][1].value[i], _join(key, f"keys[{i}]"),
+                  "every key of a scale track must have the same shape (a number or 3 numbers)")
+        x = kf.Track(times, np.array(values, np.float64).reshape(len(values), -1), interp)(_clock().time)
+        x = _in_range(x, _POS, v, key)
+        return tuple(float(c) for c in x) if shapes[0] else float(x[0])
     if v.kind == "seq":
         return _vec(v, key, 3, _POS)
     x = _num(v)
@@ -587,7 +781,31 @@ def _scale(v: _V, key: str):
 
 
 def _rotation(v: _V, key: str) -> np.ndarray:
+    if _is_track(v):
+        # a whole rotation keyframed: interpolated as quaternions (slerp), see keyframes.py
+        times, values, interp = _track_keys(v, key, _rotation)
+        return kf.RotationTrack.from_matrices(times, values, interp).matrix(_clock().time)
     f = _fields(v, key, _ROTATE_KEYS, "a rotation")
+    for name in ("axis", "euler"):
+        val = f.get(name)
+        if _is_track(val) or (val is not None and val.kind == "seq"
+                              and any(_is_track(e) for e in val.value)):
+            _fail(val, _join(key, name), f"{name!r} cannot be keyframed (that would interpolate "
+                  "per component); keyframe the whole rotation, which is interpolated by slerp, "
+                  "or keyframe 'degrees' about a fixed axis")
+    if "quaternion" in f:
+        if len(f) > 1:
+            _fail(v, key, "a 'quaternion' rotation takes no other keys")
+        q = np.array(_vec(f["quaternion"], _join(key, "quaternion"), 4))
+        n = float(np.linalg.norm(q))
+        if n == 0.0 or not math.isfinite(n):
+            _fail(f["quaternion"], _join(key, "quaternion"), "the quaternion must be nonzero")
+        w, x, y, z = q / n
+        m = np.eye(4)
+        m[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+        return m
     if "axis" in f or "degrees" in f:
         if "euler" in f or "order" in f:
             _fail(v, key, "a rotation is either {axis, degrees} or {euler, order}, not both")
@@ -604,7 +822,8 @@ def _rotation(v: _V, key: str) -> np.ndarray:
         return tf.rotation_euler(angles, order)
     if "order" in f:
         _fail(v, _join(key, "euler"), "missing required key 'euler' for a rotation with 'order'")
-    _fail(v, key, "a rotation needs 'axis' and 'degrees', or 'euler' (and optionally 'order')")
+    _fail(v, key, "a rotation needs 'axis' and 'degrees', or 'euler' (and optionally 'order'), "
+                  "or 'quaternion' [w, x, y, z]")
 
 
 def _matrix(v: _V, key: str) -> np.ndarray:
@@ -701,11 +920,12 @@ def _param_owners(exclude: str | None) -> dict[str, str]:
     return {p: ", ".join(prims) + " primitives" for p, prims in owners.items()}
 
 
-def _object_material(v: _V | None, key: str, i: int, named: dict[str, schema.Material]) -> schema.Material:
+def _object_material(v: _V | None, key: str, i: int, named: dict[str, schema.Material],
+                     base: str | None = None) -> schema.Material:
     if v is None:
         return named["default"]
     if v.kind == "map":
-        return _material(v, key, f"objects[{i}].material")
+        return _material(v, key, f"objects[{i}].material", base)
     if v.kind == "scalar" and isinstance(v.value, str):
         if v.value in named:
             return named[v.value]
@@ -714,9 +934,26 @@ def _object_material(v: _V | None, key: str, i: int, named: dict[str, schema.Mat
     _fail(v, key, f"expected a material name or a material mapping, got {_got(v)}")
 
 
+_SUBDIVIDE_KEYS = ("scheme", "levels")
+
+
+def _subdivision(v: _V, key: str) -> schema.Subdivision:
+    """``subdivide: {scheme: loop|catmull-clark, levels: 0..6}`` (levels default 1)."""
+    f = _fields(v, key, _SUBDIVIDE_KEYS, "a subdivision")
+    _require(f, ("scheme",), v, key, "a subdivision")
+    scheme = _choice(f["scheme"], _join(key, "scheme"), schema.SUBDIVISION_SCHEMES)
+    levels = (_int(f["levels"], _join(key, "levels"), 0, schema.SUBDIVISION_MAX_LEVELS)
+              if "levels" in f else 1)
+    return schema.Subdivision(scheme=scheme, levels=levels, location=v.loc)
+
+
+def _subdivide_kw(f: dict, key: str) -> dict:
+    return {"subdivide": _subdivision(f["subdivide"], _join(key, "subdivide"))} if "subdivide" in f else {}
+
+
 def _mesh_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     """``mesh: path`` objects: (fields, IR keyword arguments)."""
-    f = _fields(v, key, ("mesh", *_OBJECT_COMMON), "a mesh object", _param_owners(None))
+    f = _fields(v, key, ("mesh", "subdivide", *_OBJECT_COMMON), "a mesh object", _param_owners(None))
     path = _path(f["mesh"], _join(key, "mesh"), base)
     try:
         found = path.is_file()
@@ -725,18 +962,527 @@ def _mesh_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     if not found:
         what = "is not a file" if path.exists() else "not found"
         _fail(f["mesh"], _join(key, "mesh"), f"mesh file {what}: {path}")
-    return f, {"kind": schema.MeshObject, "path": path}
+    return f, {"kind": schema.MeshObject, "path": path, **_subdivide_kw(f, key)}
 
 
 def _primitive_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     """``primitive: sphere|box|plane|cylinder`` objects with their parameters."""
     prim = _choice(raw["primitive"], _join(key, "primitive"), schema.PRIMITIVES)
     params = _PRIMITIVE_PARAMS[prim]
-    f = _fields(v, key, ("primitive", *_OBJECT_COMMON, *params), f"{_a(prim)} primitive",
-                _param_owners(prim))
+    f = _fields(v, key, ("primitive", "subdivide", *_OBJECT_COMMON, *params),
+                f"{_a(prim)} primitive", _param_owners(prim))
     values = {p: check(f[p], _join(key, p)) if p in f else default
               for p, (check, default) in params.items()}
-    return f, {"kind": schema.PrimitiveObject, "primitive": prim, "params": values}
+    return f, {"kind": schema.PrimitiveObject, "primitive": prim, "params": values,
+               **_subdivide_kw(f, key)}
+
+
+_MAX_CONTROL_POINTS = 64      # per segment / per grid side (degree 63)
+_CURVE_KEYS = ("curve", "radius", "segments", "samples", "caps", "show_control_polygon",
+               "control_radius", "control_color", "show_joints", "joint_radius",
+               "continuity_tolerance")
+
+
+def _control_points(v: _V, key: str, dims: tuple[int, ...], what: str) -> np.ndarray:
+    """A list of 2..64 points of len(dims[0]) numbers each; dims = (d,) once known."""
+    if v.kind != "seq" or not 2 <= len(v.value) <= _MAX_CONTROL_POINTS:
+        _fail(v, key, f"expected {what}: a list of 2 to {_MAX_CONTROL_POINTS} control points, "
+                      f"got {_got(v)}")
+    pts = []
+    for i, p in enumerate(v.value):
+        pk = _join(key, i)
+        if p.kind != "seq" or len(p.value) not in dims:
+            want = " or ".join(str(d) for d in dims)
+            _fail(p, pk, f"expected a control point of {want} numbers, got {_got(p)}")
+        pts.append(_vec(p, pk, len(p.value)))
+        dims = (len(p.value),)
+    return np.array(pts, dtype=np.float64)
+
+
+def _curve_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
+    """``curve:`` objects: one Bezier segment (a list of points) or a chain (a list of them)."""
+    f = _fields(v, key, (*_CURVE_KEYS, *_OBJECT_COMMON), "a curve object")
+    cv, ck = f["curve"], _join(key, "curve")
+    if cv.kind != "seq" or not cv.value:
+        _fail(cv, ck, f"expected a list of control points or a list of segments, got {_got(cv)}")
+    chain = all(e.kind == "seq" and e.value and e.value[0].kind == "seq" for e in cv.value)
+    dims: tuple[int, ...] = (2, 3)
+    segs = []
+    for i, sv in enumerate(cv.value if chain else [cv]):
+        pts = _control_points(sv, _join(ck, i) if chain else ck, dims,
+                              "a segment" if chain else "a curve")
+        dims = (pts.shape[1],)
+        if pts.shape[1] == 2:
+            pts = np.concatenate([pts, np.zeros((pts.shape[0], 1))], axis=1)
+        pts.flags.writeable = False
+        segs.append(pts)
+    if len(segs) > 4096:
+        _fail(cv, ck, f"at most 4096 segments, got {len(segs)}")
+    g = lambda name, check, default: check(f[name], _join(key, name)) if name in f else default
+    radius = g("radius", lambda x, k: _real(x, k, _POS), 0.05)
+    show_cp = g("show_control_polygon", _bool, False)
+    show_j = g("show_joints", _bool, False)
+    control_radius = g("control_radius", lambda x, k: _real(x, k, _POS), radius / 3.0)
+    joint_radius = g("joint_radius", lambda x, k: _real(x, k, _POS), 2.5 * radius)
+    color = g("control_color", lambda x, k: _vec(x, k, 3, _NONNEG), schema.CURVE_CONTROL_COLOR)
+
+    def mat(name, c):
+        return schema.Material(name=name, ka=tuple(c), kd=tuple(c), ks=(0.25, 0.25, 0.25),
+                               shininess=48.0)
+
+    parts = (mat(f"{key}.control_polygon", color),
+             *(mat(f"{key}.joint:{c}", schema.CURVE_JOINT_COLORS[c]) for c in ("C1", "G1", "C0", "none")))
+    return f, {"kind": schema.CurveObject, "segments": tuple(segs), "radius": radius,
+               "sides": g("segments", lambda x, k: _int(x, k, 3, 1024), 16),
+               "samples": g("samples", lambda x, k: _int(x, k, 1, 4096), 32),
+               "caps": g("caps", _bool, True),
+               "control_radius": control_radius if show_cp else None,
+               "joint_radius": joint_radius if show_j else None,
+               "tolerance": g("continuity_tolerance", lambda x, k: _real(x, k, _Range(0.0, 1.0, True)), 1e-6),
+               "part_materials": parts}
+
+
+def _patches_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
+    """``patches:`` objects: a patch file path, or a list of inline control grids."""
+    f = _fields(v, key, ("patches", "resolution", *_OBJECT_COMMON), "a patches object")
+    pv, pk = f["patches"], _join(key, "patches")
+    path, grids = None, []
+    if pv.kind == "scalar":
+        path = _path(pv, pk, base)
+        try:
+            found = path.is_file()
+        except OSError:
+            found = False
+        if not found:
+            _fail(pv, pk, f"patch file {'is not a file' if path.exists() else 'not found'}: {path}")
+    elif pv.kind == "seq" and pv.value:
+        for i, gv in enumerate(pv.value):
+            gk = _join(pk, i)
+            if gv.kind != "seq" or not 2 <= len(gv.value) <= _MAX_CONTROL_POINTS:
+                _fail(gv, gk, f"expected a control grid: a list of 2 to {_MAX_CONTROL_POINTS} rows "
+                              f"of control points, got {_got(gv)}")
+            rows = [_control_points(r, _join(gk, j), (3,), "a row of a control grid")
+                    for j, r in enumerate(gv.value)]
+            for j, r in enumerate(rows):
+                if r.shape[0] != rows[0].shape[0]:
+                    _fail(gv.value[j], _join(gk, j), f"every row of a control grid needs the same "
+                                                     f"number of points: row 0 has {rows[0].shape[0]}, "
+                                                     f"this row {r.shape[0]}")
+            grid = np.stack(rows)
+            grid.flags.writeable = False
+            grids.append(grid)
+    else:
+        _fail(pv, pk, f"expected a patch file path or a list of control grids, got {_got(pv)}")
+    res = _int(f["resolution"], _join(key, "resolution"), 1, 256) if "resolution" in f else 16
+    return f, {"kind": schema.PatchObject, "path": path, "grids": tuple(grids), "resolution": res}
+
+
+# ---------------------------------------------------------------- skeletons (issue 6)
+
+_SKELETON_KEYS = ("motion", "scale", "root_motion", "loop", "joints", "poses", "pose", "ik",
+                  "aim", "bone_radius", "joint_radius")
+_JOINT_KEYS = ("name", "parent", "offset", "rotation", "order", "limits")
+_IK_KEYS = ("name", "end", "chain", "target", "solver")
+_AIM_KEYS = ("joint", "target", "axis")
+_SKIN_KEYS = ("skeleton", "mesh", "primitive", "method", "weights", "influences", "bind")
+_SKIN_METHODS = ("lbs", "dqs")
+
+
+def _list_of_maps(v: _V, key: str, what: str) -> list[_V]:
+    if v.kind == "map":           # a single entry may be written without the list
+        return [v]
+    if v.kind != "seq":
+        _fail(v, key, f"expected a list of {what}, got {_got(v)}")
+    return list(v.value)
+
+
+def _limits(v: _V, key: str) -> tuple:
+    if v.kind != "seq" or len(v.value) != 3:
+        _fail(v, key, f"expected 3 [lo, hi] ranges in degrees (one per Euler angle), got {_got(v)}")
+    out = []
+    for i, r in enumerate(v.value):
+        lo, hi = _vec(r, _join(key, i), 2)
+        if hi < lo:
+            _fail(r, _join(key, i), f"the upper limit ({_fmt(hi)}) is below the lower ({_fmt(lo)})")
+        out.append((lo, hi))
+    return tuple(out)
+
+
+def _motion_joints(path: Path, v: _V, key: str) -> list[str]:
+    """Joint names of a BVH file (read now so joint names in the scene can be checked);
+    also records the motion's span in the scene's time range."""
+    from ..animation import rig
+    from ..errors import CgrenderError
+
+    try:
+        m = rig.motion(path)
+    except CgrenderError as e:       # MocapError: the BVH file's own line and message
+        _fail(v, key, f"cannot read motion file: {e}")
+    _clock().saw(0.0, float(m.duration))
+    return list(m.joint_names)
+
+
+def _skeleton_spec(v: _V, key: str, base: str) -> dict:
+    """The skeleton mapping -> SkeletonObject keyword arguments (without the common keys)."""
+    f = _fields(v, key, _SKELETON_KEYS, "a skeleton")
+    kw: dict[str, Any] = {"time": _clock().time}
+    if ("motion" in f) == ("joints" in f):
+        _fail(v, key, "a skeleton needs exactly one of 'motion' (a BVH file) or 'joints'")
+    if "motion" in f:
+        path = _path(f["motion"], _join(key, "motion"), base)
+        if not path.is_file():
+            _fail(f["motion"], _join(key, "motion"), f"motion file not found: {path}")
+        names = _motion_joints(path, f["motion"], _join(key, "motion"))
+        kw["motion"] = path
+        if "scale" in f:
+            kw["motion_scale"] = _real(f["scale"], _join(key, "scale"), _POS)
+        if "root_motion" in f:
+            kw["root_motion"] = _choice(f["root_motion"], _join(key, "root_motion"),
+                                        ("keep", "remove_horizontal", "remove"))
+        if "loop" in f:
+            kw["loop"] = _bool(f["loop"], _join(key, "loop"))
+    else:
+        for k in ("scale", "root_motion", "loop"):
+            if k in f:
+                _fail(f[k], _join(key, k), f"{k!r} is only for skeletons with a 'motion' file")
+        joints = []
+        names = []
+        jkey = _join(key, "joints")
+        items = _list_of_maps(f["joints"], jkey, "joints")
+        if not items:
+            _fail(f["joints"], jkey, "a skeleton needs at least one joint")
+        for i, jv in enumerate(items):
+            k = _join(jkey, i)
+            jf = _fields(jv, k, _JOINT_KEYS, "a joint")
+            _require(jf, ("name",), jv, k, "a joint")
+            name = _string(jf["name"], _join(k, "name"))
+            if name in names:
+                _fail(jf["name"], _join(k, "name"), f"duplicate joint name {name!r}")
+            parent = None
+            if "parent" in jf:
+                parent = _string(jf["parent"], _join(k, "parent"))
+                if parent not in names:
+                    _fail(jf["parent"], _join(k, "parent"), f"unknown parent {parent!r}"
+                          f"{_suggest(parent, names)}; a parent must be listed before its children")
+            elif i > 0:
+                _fail(jv, _join(k, "parent"), "missing required key 'parent' (only the first "
+                                              "joint is a root)")
+            joints.append(schema.Joint(
+                name=name, parent=parent,
+                offset=_vec(jf["offset"], _join(k, "offset")) if "offset" in jf else (0.0, 0.0, 0.0),
+                rotation=_rotation(jf["rotation"], _join(k, "rotation")) if "rotation" in jf else np.eye(4),
+                order=_choice(jf["order"], _join(k, "order"), _EULER_ORDERS) if "order" in jf else "xyz",
+                limits=_limits(jf["limits"], _join(k, "limits")) if "limits" in jf else None,
+                location=jv.loc))
+            names.append(name)
+        kw["joints"] = tuple(joints)
+
+    def joint_name(jv: _V, k: str) -> str:
+        n = _string(jv, k)
+        if n not in names:
+            _fail(jv, k, f"unknown joint {n!r}{_suggest(n, names)}")
+        return n
+
+    library: dict[str, dict] = {}
+    if "poses" in f:
+        pkey = _join(key, "poses")
+        if f["poses"].kind != "map":
+            _fail(f["poses"], pkey, f"expected a mapping of pose names to poses, got {_got(f['poses'])}")
+        for pname, (_, pv) in f["poses"].value.items():
+            k = _join(pkey, pname)
+            entries = _expect_map(pv, k, "a pose (joint name -> rotation)")
+            for jn, (jloc, _) in pv.value.items():
+                if jn not in names:
+                    raise SceneError(f"unknown joint {jn!r}{_suggest(jn, names)}", location=jloc,
+                                     key=_join(k, jn))
+            library[pname] = {jn: _rotation(rv, _join(k, jn)) for jn, rv in entries.items()}
+    if "pose" in f:
+        pk = _join(key, "pose")
+        pname = _string(f["pose"], pk)
+        if pname not in library:
+            _fail(f["pose"], pk, f"unknown pose {pname!r}{_suggest(pname, library)}; "
+                                 f"poses: {', '.join(library) or '(none defined)'}")
+        kw["pose"] = library[pname]
+    depth = {}
+    if "joints" in kw:
+        for jt in kw["joints"]:
+            depth[jt.name] = 0 if jt.parent is None else depth[jt.parent] + 1
+    if "ik" in f:
+        handles = []
+        ikey = _join(key, "ik")
+        for i, hv in enumerate(_list_of_maps(f["ik"], ikey, "IK handles")):
+            k = _join(ikey, i)
+            hf = _fields(hv, k, _IK_KEYS, "an IK handle")
+            _require(hf, ("end", "target"), hv, k, "an IK handle")
+            end = joint_name(hf["end"], _join(k, "end"))
+            chain = _int(hf["chain"], _join(k, "chain"), 1, 1000) if "chain" in hf else 2
+            if depth and chain > depth[end]:
+                _fail(hf.get("chain", hv), _join(k, "chain"), f"joint {end!r} has only "
+                      f"{depth[end]} ancestors, so the chain cannot be {chain} joints long")
+            solver = _choice(hf["solver"], _join(k, "solver"), ("ccd", "dls", "fabrik")) \
+                if "solver" in hf else "dls"
+            name = _string(hf["name"], _join(k, "name")) if "name" in hf else end
+            handles.append(schema.IKHandle(name=name, end=end, chain=chain,
+                                           target=_vec(hf["target"], _join(k, "target")),
+                                           solver=solver, location=hv.loc))
+        kw["ik"] = tuple(handles)
+    if "aim" in f:
+        aims = []
+        akey = _join(key, "aim")
+        for i, av in enumerate(_list_of_maps(f["aim"], akey, "aim constraints")):
+            k = _join(akey, i)
+            af = _fields(av, k, _AIM_KEYS, "an aim constraint")
+            _require(af, ("joint", "target"), av, k, "an aim constraint")
+            axis = _vec(af["axis"], _join(k, "axis")) if "axis" in af else (0.0, 0.0, 1.0)
+            if not any(axis):
+                _fail(af["axis"], _join(k, "axis"), "the aim axis must be nonzero")
+            aims.append(schema.AimConstraint(joint=joint_name(af["joint"], _join(k, "joint")),
+                                             target=_vec(af["target"], _join(k, "target")),
+                                             axis=axis, location=av.loc))
+        kw["aim"] = tuple(aims)
+    if "bone_radius" in f:
+        kw["bone_radius"] = _real(f["bone_radius"], _join(key, "bone_radius"), _POS)
+    if "joint_radius" in f:
+        kw["joint_radius"] = _real(f["joint_radius"], _join(key, "joint_radius"), _POS)
+    else:
+        kw["joint_radius"] = 1.6 * kw.get("bone_radius", 0.05)
+    return kw
+
+
+def _skeleton_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
+    """``skeleton: {...}`` objects: a stick figure of a posed skeleton."""
+    f = _fields(v, key, ("skeleton", *_OBJECT_COMMON), "a skeleton object")
+    return f, {"kind": schema.SkeletonObject,
+               **_skeleton_spec(f["skeleton"], _join(key, "skeleton"), base)}
+
+
+def _skin_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
+    """``skin: {skeleton: {...}, mesh|primitive: ..., method, weights}`` objects."""
+    f = _fields(v, key, ("skin", *_OBJECT_COMMON), "a skinned object")
+    skey = _join(key, "skin")
+    sraw = _expect_map(f["skin"], skey, "a skin")
+    prim = _choice(sraw["primitive"], _join(skey, "primitive"), schema.PRIMITIVES) \
+        if "primitive" in sraw else None
+    params = _PRIMITIVE_PARAMS.get(prim, {})
+    sf = _fields(f["skin"], skey, (*_SKIN_KEYS, *params), "a skin", _param_owners(prim))
+    _require(sf, ("skeleton",), f["skin"], skey, "a skin")
+    if ("mesh" in sf) == (prim is not None):
+        _fail(f["skin"], skey, "a skin needs exactly one of 'mesh' (a file) or 'primitive'")
+    kw: dict[str, Any] = {"kind": schema.SkinnedObject}
+    spec = _skeleton_spec(sf["skeleton"], _join(skey, "skeleton"), base)
+    kw["skeleton"] = schema.SkeletonObject(material=schema.Material(name="skeleton"),
+                                           transform=np.eye(4), **spec,
+                                           location=sf["skeleton"].loc)
+    if "mesh" in sf:
+        path = _path(sf["mesh"], _join(skey, "mesh"), base)
+        if not path.is_file():
+            _fail(sf["mesh"], _join(skey, "mesh"), f"mesh file not found: {path}")
+        kw["path"] = path
+    else:
+        kw["primitive"] = prim
+        kw["params"] = {p: check(sf[p], _join(skey, p)) if p in sf else default
+                        for p, (check, default) in params.items()}
+    if "method" in sf:
+        kw["method"] = _choice(sf["method"], _join(skey, "method"), _SKIN_METHODS)
+    if "influences" in sf:
+        kw["influences"] = _int(sf["influences"], _join(skey, "influences"), 1, 8)
+    if "bind" in sf:
+        kw["bind"] = _transform(sf["bind"], _join(skey, "bind"))
+    if "weights" in sf:
+        wv = sf["weights"]
+        wk = _join(skey, "weights")
+        if wv.kind == "scalar" and wv.value == "auto":
+            pass
+        elif wv.kind == "map":
+            names = ([j.name for j in spec["joints"]] if "joints" in spec
+                     else _motion_joints(spec["motion"], sf["skeleton"], skey))
+            weights = {}
+            for jn, (jloc, wl) in wv.value.items():
+                if jn not in names:
+                    raise SceneError(f"unknown joint {jn!r}{_suggest(jn, names)}",
+                                     location=jloc, key=_join(wk, jn))
+                if wl.kind != "seq" or not wl.value:
+                    _fail(wl, _join(wk, jn), f"expected a list of per-vertex weights, got {_got(wl)}")
+                weights[jn] = tuple(_real(e, _join(_join(wk, jn), i), _NONNEG)
+                                    for i, e in enumerate(wl.value))
+            kw["weights"] = weights
+        else:
+            _fail(wv, wk, f"expected 'auto' or a mapping of joint names to per-vertex "
+                          f"weights, got {_got(wv)}")
+    return f, kw
+
+
+# ---------------------------------------------------------------- implicit surfaces, point clouds
+
+# SDF parameters: name -> (check(value, key), default); defaults in docs/scene-format.md.
+_SDF_PARAMS: dict[str, dict[str, _Param]] = {
+    "sphere": {"radius": (lambda v, k: _real(v, k, _POS), 1.0)},
+    "box": {"size": (lambda v, k: _vec(v, k, 3, _POS), (1.0, 1.0, 1.0))},
+    "rounded_box": {"size": (lambda v, k: _vec(v, k, 3, _POS), (1.0, 1.0, 1.0)),
+                    "radius": (lambda v, k: _real(v, k, _POS), 0.1)},
+    "torus": {"major": (lambda v, k: _real(v, k, _POS), 1.0),
+              "minor": (lambda v, k: _real(v, k, _POS), 0.25)},
+    "plane": {"normal": (lambda v, k: _vec(v, k), (0.0, 1.0, 0.0)),
+              "offset": (lambda v, k: _real(v, k), 0.0)},
+    "capsule": {"a": (lambda v, k: _vec(v, k), (0.0, -0.5, 0.0)),
+                "b": (lambda v, k: _vec(v, k), (0.0, 0.5, 0.0)),
+                "radius": (lambda v, k: _real(v, k, _POS), 0.25)},
+    "cylinder": {"radius": (lambda v, k: _real(v, k, _POS), 0.5),
+                 "height": (lambda v, k: _real(v, k, _POS), 1.0)},
+}
+_CSG_KINDS = ("union", "intersection", "difference", "smooth_union")
+_IMPLICIT_NODE_KINDS = (*_SDF_PARAMS, *_CSG_KINDS, "expression", "grid")
+_IMPLICIT_NODE_EXTRA = {"smooth_union": ("k",), "expression": ("lipschitz",), "grid": ("bounds",)}
+_MAX_IMPLICIT_DEPTH = 64
+
+
+def _box_bounds(v: _V, key: str) -> tuple:
+    """``[[lo x, y, z], [hi x, y, z]]`` with lo < hi on every axis."""
+    if v.kind != "seq" or len(v.value) != 2:
+        _fail(v, key, f"expected [[lo x, y, z], [hi x, y, z]], got {_got(v)}")
+    lo = _vec(v.value[0], _join(key, 0))
+    hi = _vec(v.value[1], _join(key, 1))
+    if not all(h > l for l, h in zip(lo, hi)):
+        _fail(v, key, "bounds need lo < hi on every axis")
+    return lo, hi
+
+
+def _expression_node(v: _V, key: str, lipschitz: float):
+    from ..geometry import implicit as imp
+    text = _string(v, key, "an expression string")
+    try:
+        return imp.Expression(text, lipschitz)
+    except imp.ImplicitError as e:
+        loc = v.loc
+        if loc is not None and e.column is not None and "\n" not in v.text:
+            loc = Location(loc.file, loc.line, loc.col + (0 if v.plain else 1) + e.column - 1)
+        raise SceneError(f"invalid expression: {e.message}", location=loc, key=key) from None
+
+
+def _implicit_node(v: _V, key: str, base: str, depth: int = 0):
+    """One node of an implicit tree (kinds: _IMPLICIT_NODE_KINDS) -> geometry.implicit node."""
+    from ..geometry import implicit as imp
+    if depth > _MAX_IMPLICIT_DEPTH:
+        _fail(v, key, f"implicit tree nested deeper than {_MAX_IMPLICIT_DEPTH} levels")
+    if v.kind == "scalar" and isinstance(v.value, str):
+        return _expression_node(v, key, 2.0)          # shorthand for {expression: ...}
+    raw = _expect_map(v, key, "an implicit node")
+    kinds = [k for k in _IMPLICIT_NODE_KINDS if k in raw]
+    if len(kinds) != 1:
+        got = "none of them" if not kinds else "several: " + ", ".join(kinds)
+        _fail(v, key, f"an implicit node needs exactly one kind key, got {got} "
+                      f"(kinds: {', '.join(_IMPLICIT_NODE_KINDS)})")
+    kind = kinds[0]
+    f = _fields(v, key, (kind, "transform", *_IMPLICIT_NODE_EXTRA.get(kind, ())),
+                f"{_a(kind)} node")
+    kkey = _join(key, kind)
+    val = f[kind]
+    if kind in _SDF_PARAMS:
+        spec = _SDF_PARAMS[kind]
+        pf = {} if (val.kind == "scalar" and val.value is None) else _fields(
+            val, kkey, spec, f"{_a(kind)} node's parameters")
+        p = {n: check(pf[n], _join(kkey, n)) if n in pf else default
+             for n, (check, default) in spec.items()}
+        if kind == "sphere":
+            node = imp.Sphere(p["radius"])
+        elif kind == "box":
+            node = imp.Box(p["size"])
+        elif kind == "rounded_box":
+            if p["radius"] > 0.5 * min(p["size"]):
+                _fail(pf.get("radius", val), _join(kkey, "radius"),
+                      f"the edge radius must be <= half the smallest size "
+                      f"({_fmt(0.5 * min(p['size']))})")
+            node = imp.RoundBox(p["size"], p["radius"])
+        elif kind == "torus":
+            node = imp.Torus(p["major"], p["minor"])
+        elif kind == "plane":
+            if math.hypot(*p["normal"]) == 0.0:
+                _fail(pf.get("normal", val), _join(kkey, "normal"), "the plane normal must be nonzero")
+            node = imp.Plane(p["normal"], p["offset"])
+        elif kind == "capsule":
+            node = imp.Capsule(p["a"], p["b"], p["radius"])
+        else:
+            node = imp.Cylinder(p["radius"], p["height"])
+    elif kind in _CSG_KINDS:
+        need = 2 if kind == "difference" else 1
+        if val.kind != "seq" or len(val.value) < need:
+            _fail(val, kkey, f"expected a list of {need} or more implicit nodes, got {_got(val)}")
+        children = tuple(_implicit_node(c, _join(kkey, i), base, depth + 1)
+                         for i, c in enumerate(val.value))
+        if kind == "union":
+            node = imp.Union(children)
+        elif kind == "intersection":
+            node = imp.Intersection(children)
+        elif kind == "difference":
+            node = imp.Difference(children)
+        else:
+            k = _real(f["k"], _join(key, "k"), _POS) if "k" in f else 0.1
+            node = imp.SmoothUnion(children, k)
+    elif kind == "expression":
+        lip = _real(f["lipschitz"], _join(key, "lipschitz"), _Range(lo=1.0)) if "lipschitz" in f else 2.0
+        node = _expression_node(val, kkey, lip)
+    else:
+        path = _path(val, kkey, base)
+        if path.suffix.lower() != ".npy":
+            _fail(val, kkey, f"expected a .npy voxel grid file, got {path.name!r}")
+        if "bounds" not in f:
+            _fail(v, _join(key, "bounds"), "missing required key 'bounds' for a grid node")
+        lo, hi = _box_bounds(f["bounds"], _join(key, "bounds"))
+        try:
+            node = imp.Grid(imp.load_grid(path), lo, hi)
+        except imp.ImplicitError as e:
+            _fail(val, kkey, e.message)
+    if "transform" in f:
+        node = imp.Transformed(node, np.array(_transform(f["transform"], _join(key, "transform"))))
+    return node
+
+
+def _implicit_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
+    """``implicit: <node>`` objects with optional ``bounds`` and ``resolution``."""
+    from ..geometry import implicit as imp
+    f = _fields(v, key, ("implicit", "bounds", "resolution", *_OBJECT_COMMON),
+                "an implicit object")
+    tree = _implicit_node(f["implicit"], _join(key, "implicit"), base)
+    box = _box_bounds(f["bounds"], _join(key, "bounds")) if "bounds" in f else None
+    if box is None and imp.bounds(tree) is None:
+        _fail(f["implicit"], _join(key, "bounds"), "the surface is unbounded (it has a plane "
+              "or an expression outside an intersection with a bounded shape): give 'bounds'")
+    res = _int(f["resolution"], _join(key, "resolution"), 4, 1024) if "resolution" in f else 64
+    return f, {"kind": schema.ImplicitObject, "tree": tree, "bounds": box, "resolution": res}
+
+
+def _existing_file(v: _V, key: str, base: str, what: str) -> Path:
+    path = _path(v, key, base)
+    try:
+        found = path.is_file()
+    except OSError:
+        found = False
+    if not found:
+        _fail(v, key, f"{what} {'is not a file' if path.exists() else 'not found'}: {path}")
+    return path
+
+
+def _points_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
+    """``points: file.ply|file.xyz`` or ``points: {mesh: file, count, seed}`` objects."""
+    from ..geometry.pointcloud import POINT_EXTENSIONS
+    f = _fields(v, key, ("points", "radius", *_OBJECT_COMMON), "a point-cloud object")
+    pv = f["points"]
+    pkey = _join(key, "points")
+    kw: dict = {"kind": schema.PointsObject}
+    if pv.kind == "map":
+        pf = _fields(pv, pkey, ("mesh", "count", "seed"), "a mesh surface sampling")
+        _require(pf, ("mesh",), pv, pkey, "a mesh surface sampling")
+        kw["mesh"] = _existing_file(pf["mesh"], _join(pkey, "mesh"), base, "mesh file")
+        kw["count"] = _int(pf["count"], _join(pkey, "count"), 1, 10_000_000) if "count" in pf else 10000
+        kw["seed"] = _int(pf["seed"], _join(pkey, "seed"), 0, 2 ** 63 - 1) if "seed" in pf else 0
+    else:
+        path = _existing_file(pv, pkey, base, "point file")
+        if path.suffix.lower() not in POINT_EXTENSIONS:
+            _fail(pv, pkey, f"unsupported point file format {path.suffix or '(none)'!r}; "
+                            f"supported: {', '.join(POINT_EXTENSIONS)}")
+        kw["path"] = path
+    kw["radius"] = _real(f["radius"], _join(key, "radius"), _POS) if "radius" in f else 0.01
+    return f, kw
 
 
 # Object kinds: the key that names the kind -> parser(v, key, raw fields, scene folder)
@@ -745,6 +1491,12 @@ def _primitive_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict
 _OBJECT_KINDS: dict[str, Callable[[_V, str, dict, str], tuple[dict, dict]]] = {
     "mesh": _mesh_object,
     "primitive": _primitive_object,
+    "curve": _curve_object,
+    "patches": _patches_object,
+    "skeleton": _skeleton_object,
+    "skin": _skin_object,
+    "implicit": _implicit_object,
+    "points": _points_object,
 }
 
 
@@ -759,7 +1511,7 @@ def _object(v: _V, i: int, named: dict[str, schema.Material], base: str) -> sche
     f, kw = _OBJECT_KINDS[kinds[0]](v, key, raw, base)
     cls = kw.pop("kind")
     name = _string(f["name"], _join(key, "name")) if "name" in f else ""
-    material = _object_material(f.get("material"), _join(key, "material"), i, named)
+    material = _object_material(f.get("material"), _join(key, "material"), i, named, base)
     transform = _transform(f.get("transform"), _join(key, "transform"))
     return cls(**kw, material=material, transform=transform, name=name, location=v.loc)
 
@@ -776,7 +1528,29 @@ def _objects(v: _V | None, materials: dict[str, schema.Material], base: str):
 
 # ---------------------------------------------------------------- entry point
 
-_TOP_KEYS = ("render", "camera", "lights", "materials", "objects")
+_TOP_KEYS = ("render", "camera", "lights", "materials", "objects", "animation")
+_ANIMATION_KEYS = ("fps", "frames")
+
+
+def _animation(v: _V | None, time: float, clock: _Clock) -> schema.AnimationSettings:
+    """The ``animation`` section (fps, frames) plus the time evaluated and the key span."""
+    values: dict[str, Any] = {"time": time}
+    if clock.first is not None:
+        values["time_range"] = (clock.first, clock.last)
+    if not _present(v):
+        return schema.AnimationSettings(**values)
+    f = _fields(v, "animation", _ANIMATION_KEYS, "animation settings")
+    if "fps" in f:
+        values["fps"] = _real(f["fps"], "animation.fps", _Range(lo=0.0, hi=1000.0, lo_open=True))
+    if "frames" in f:
+        fv = f["frames"]
+        if fv.kind != "seq" or len(fv.value) != 2:
+            _fail(fv, "animation.frames", f"expected [first, last] frame numbers, got {_got(fv)}")
+        a, b = (_int(e, f"animation.frames[{i}]", 0, 10**9) for i, e in enumerate(fv.value))
+        if b < a:
+            _fail(fv, "animation.frames", f"the last frame ({b}) is before the first ({a})")
+        values["frames"] = (a, b)
+    return schema.AnimationSettings(**values, location=v.loc)
 
 
 def _read_text(path: Path, shown: str) -> str:
@@ -812,6 +1586,8 @@ def load_scene(
     min_weight: float | None = None,
     accel: str | None = None,
     shadows: bool | None = None,
+    texture_filter: str | None = None,
+    time: float | None = None,
 ) -> schema.Scene:
     """Read and validate a scene file; return the scene IR.
 
@@ -820,6 +1596,9 @@ def load_scene(
     arguments come from the command line and replace render settings after the file has
     been validated; they are validated the same way (errors name ``--<option>``), and
     ``output`` resolves against the current working directory.  None means "not given".
+
+    ``time`` (seconds, default 0) is when every keyframe track is evaluated: the IR is
+    static, with ``scene.animation`` holding the time, fps and the span of the keys.
 
     Raises SceneError for anything wrong with the file or an override; messages read
     ``file:line:col: key.path: message`` with ``file`` the path as given.
@@ -834,20 +1613,28 @@ def load_scene(
                           f"{', '.join(_TOP_KEYS)}; got {_got(root)}")
     top = _fields(root, "", _TOP_KEYS, "a scene")
     base = str(abs_path.parent)
-    render = _render(top.get("render"), base)
-    camera = _camera(top.get("camera"))
-    lights = _lights(top.get("lights"))
-    materials = _materials(top.get("materials"))
-    objects = _objects(top.get("objects"), materials, base)
+    t = 0.0 if time is None else _real(_V.python(time), "--time")
+    clock = _Clock(time=t)
+    token = _CLOCK.set(clock)
+    try:
+        render = _render(top.get("render"), base)
+        camera = _camera(top.get("camera"))
+        lights = _lights(top.get("lights"))
+        materials = _materials(top.get("materials"), base)
+        objects = _objects(top.get("objects"), materials, base)
+        animation = _animation(top.get("animation"), t, clock)
+    finally:
+        _CLOCK.reset(token)
 
     overrides = {"width": width, "height": height, "ssaa": ssaa, "shading": shading,
                  "visibility": visibility, "cull": cull, "output": output, "seed": seed,
                  "spp": spp, "mode": mode, "max_depth": max_depth, "min_weight": min_weight,
-                 "accel": accel, "shadows": shadows}
+                 "accel": accel, "shadows": shadows,
+                 "texture_filter": texture_filter}
     cwd = os.getcwd()
     changes = {name: _RENDER_FIELDS[name](_V.python(value), "--" + name.replace("_", "-"), cwd)
                for name, value in overrides.items() if value is not None}
     if changes:
         render = replace(render, **changes)
     return schema.Scene(path=abs_path, render=render, camera=camera, lights=lights,
-                        materials=materials, objects=objects, extras={})
+                        materials=materials, objects=objects, extras={}, animation=animation)

@@ -31,6 +31,9 @@ MATERIAL_TYPES = ("blinn_phong",)
 PRIMITIVES = ("sphere", "box", "plane", "cylinder")
 TRACE_MODES = ("cast", "whitted")
 ACCEL_KINDS = ("bvh", "bvh-median", "kdtree", "none")
+TEXTURE_FILTERS = ("nearest", "bilinear", "trilinear", "anisotropic")
+TEXTURE_WRAPS = ("repeat", "clamp", "mirror")
+TEXTURE_COLORSPACES = ("srgb", "linear")
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,7 @@ class RenderSettings:
     min_weight: float = 1e-3            # stop a path whose contribution falls below this
     accel: str = "bvh"                  # one of ACCEL_KINDS
     shadows: bool = True                # shadow rays towards point and directional lights
+    texture_filter: str | None = None   # one of TEXTURE_FILTERS: overrides each texture's filter
     location: Location | None = None
 
 
@@ -77,6 +81,25 @@ class Light:
 
 
 @dataclass(frozen=True)
+class Texture:
+    """A texture used by a material slot (see cgrender/textures/ for the conventions).
+
+    kind "image": ``path`` (absolute) read through film.image_io.read_texture, 8-bit
+    colour decoded from sRGB when ``colorspace`` is "srgb"; kind "checker": the
+    procedural checkerboard with ``scale`` (su, sv) cells per unit uv and two colours.
+    """
+
+    kind: str = "image"                 # "image" | "checker"
+    path: Path | None = None
+    filter: str = "trilinear"           # one of TEXTURE_FILTERS
+    wrap: str = "repeat"                # one of TEXTURE_WRAPS
+    colorspace: str = "srgb"            # one of TEXTURE_COLORSPACES
+    scale: tuple[float, float] = (8.0, 8.0)
+    colors: tuple[Vec3, Vec3] = ((1.0, 1.0, 1.0), (0.0, 0.0, 0.0))
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
 class Material:
     name: str
     type: str = "blinn_phong"
@@ -88,7 +111,35 @@ class Material:
     reflectance: Vec3 = (0.0, 0.0, 0.0)
     transmission: Vec3 = (0.0, 0.0, 0.0)
     ior: float = 1.5
+    # Textures (issue 4); None = the constant above / no perturbation.
+    kd_texture: Texture | None = None
+    ks_texture: Texture | None = None
+    bump: Texture | None = None         # height map (red channel)
+    bump_strength: float = 1.0          # c, world units per unit of height
+    normal_map: Texture | None = None   # tangent space, OpenGL convention
+    displacement: Texture | None = None
+    displacement_scale: float = 1.0     # world units per unit of height
+    displacement_tessellate: int = 2    # midpoint subdivision levels before displacing
     location: Location | None = None
+
+    @property
+    def textures(self) -> tuple[Texture, ...]:
+        """Every texture this material reads."""
+        return tuple(t for t in (self.kd_texture, self.ks_texture, self.bump, self.normal_map,
+                                 self.displacement) if t is not None)
+
+
+@dataclass(frozen=True)
+class Subdivision:
+    """``subdivide: {scheme, levels}`` of a mesh or primitive object (geometry/subdivision.py)."""
+
+    scheme: str                         # one of SUBDIVISION_SCHEMES
+    levels: int = 1                     # 0 .. geometry.subdivision.MAX_LEVELS
+    location: Location | None = None
+
+
+SUBDIVISION_SCHEMES = ("loop", "catmull-clark")
+SUBDIVISION_MAX_LEVELS = 6              # = geometry.subdivision.MAX_LEVELS (tested)
 
 
 @dataclass(frozen=True)
@@ -100,6 +151,7 @@ class MeshObject:
     transform: np.ndarray               # (4, 4) float64 object -> world
     name: str = ""
     location: Location | None = None
+    subdivide: Subdivision | None = None    # applied in object space, before the transform
 
 
 @dataclass(frozen=True)
@@ -118,9 +170,204 @@ class PrimitiveObject:
     transform: np.ndarray               # (4, 4) float64 object -> world
     name: str = ""
     location: Location | None = None
+    subdivide: Subdivision | None = None    # applied in object space, before the transform
+
+
+# Colours of a curve's joint markers by continuity class (the legend in docs/scene-format.md)
+# and of its control polygon.
+CURVE_JOINT_COLORS = {"C1": (0.1, 0.7, 0.15), "G1": (0.95, 0.7, 0.05),
+                      "C0": (0.85, 0.1, 0.08), "none": (0.7, 0.15, 0.8)}
+CURVE_CONTROL_COLOR = (0.45, 0.45, 0.5)
+
+
+@dataclass(frozen=True)
+class CurveObject:
+    """A chain of Bezier segments drawn as a tube (geometry.bezier.curve_mesh).
+
+    ``segments``: control points per segment, each (n_k+1, 3) float64 in object space
+    (2D points get z = 0).  ``part_materials`` are the materials of the face groups of
+    curve_mesh after the first: group 0 (the tube) uses ``material``; then the control
+    polygon and the joint markers of classes C1, G1, C0, none.
+    """
+
+    segments: tuple[np.ndarray, ...]
+    radius: float
+    sides: int                          # the `segments` key: vertices around the tube
+    samples: int                        # intervals along each Bezier segment
+    caps: bool
+    control_radius: float | None        # None: control polygon not drawn
+    joint_radius: float | None          # None: joint markers not drawn
+    tolerance: float                    # continuity tolerance (geometry.bezier.joint_continuity)
+    part_materials: tuple[Material, ...]
+    material: Material
+    transform: np.ndarray               # (4, 4) float64 object -> world
+    name: str = ""
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class PatchObject:
+    """Bezier patches joined in one object (geometry.bezier_surface.tessellate_patches).
+
+    Either ``path`` (a patch file, absolute; read at build time) or ``grids`` (inline
+    control grids, each (n+1, m+1, 3) float64).  ``resolution`` cells per patch side.
+    """
+
+    path: Path | None
+    grids: tuple[np.ndarray, ...]
+    resolution: int
+    material: Material
+    transform: np.ndarray               # (4, 4) float64 object -> world
+    name: str = ""
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint of a scene-defined skeleton, evaluated at the scene's time.
+
+    offset: rest position in the parent's frame (a root: in the skeleton's space);
+    rotation: (4, 4) local rotation at the scene time (keyframed as a whole rotation, so
+    interpolated by slerp); order / limits: Euler joint limits in degrees, intrinsic
+    order (cgrender.animation.skeleton), used by the IK solvers.
+    """
+
+    name: str
+    parent: str | None
+    offset: Vec3
+    rotation: np.ndarray
+    order: str = "xyz"
+    limits: tuple | None = None
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class IKHandle:
+    """Move ``end``'s origin to ``target`` (world space, at the scene time) by rotating its
+    ``chain`` nearest ancestors; solver one of cgrender.animation.ik.METHODS."""
+
+    name: str
+    end: str
+    chain: int
+    target: Vec3
+    solver: str = "dls"
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class AimConstraint:
+    """Turn ``joint`` by the shortest rotation so its local ``axis`` points at ``target``
+    (world space)."""
+
+    joint: str
+    target: Vec3
+    axis: Vec3 = (0.0, 0.0, 1.0)
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class SkeletonObject:
+    """A posed skeleton drawn as a stick figure (bones as cylinders, joints as spheres).
+
+    Joints come from a BVH ``motion`` file (sampled at ``time`` seconds, slerp between its
+    frames; ``motion_scale``, ``root_motion``, ``loop``) or from ``joints``.  Posing order:
+    motion / joint keyframes -> pose library entry ``pose`` (joint -> (4, 4) rotation) ->
+    IK handles in order (each starting from ``warm_start`` (J, 4) quaternions when set,
+    else from the pose so far) -> aim constraints.  ``transform`` places the skeleton's
+    space in the world.
+    """
+
+    material: Material
+    transform: np.ndarray
+    motion: Path | None = None
+    motion_scale: float = 1.0
+    root_motion: str = "keep"
+    loop: bool = False
+    time: float = 0.0
+    joints: tuple = ()
+    pose: dict = field(default_factory=dict)
+    ik: tuple = ()
+    aim: tuple = ()
+    bone_radius: float = 0.05
+    joint_radius: float = 0.08
+    warm_start: np.ndarray | None = None
+    name: str = ""
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class SkinnedObject:
+    """A mesh bound to ``skeleton`` (a SkeletonObject, not drawn itself) in its rest pose
+    and deformed by ``method`` (lbs | dqs).  Geometry: ``path`` (a mesh file) or
+    ``primitive`` + ``params``, placed in the skeleton's space by ``bind`` (4, 4).
+    ``weights``: "auto" (``influences`` nearest bones) or joint name -> per-vertex weights.
+    """
+
+    skeleton: SkeletonObject
+    material: Material
+    transform: np.ndarray
+    path: Path | None = None
+    primitive: str | None = None
+    params: dict = field(default_factory=dict)
+    bind: np.ndarray | None = None
+    method: str = "lbs"
+    weights: object = "auto"
+    influences: int = 4
+    name: str = ""
+    location: Location | None = None
+
+
+
+@dataclass(frozen=True)
+class ImplicitObject:
+    """An implicit surface: ``tree`` is a geometry.implicit node in object space (SDF
+    primitives, CSG, expressions, grids, per-node transforms).  ``bounds`` (lo, hi) is the
+    object-space box for marching cubes and for clipping the sphere tracer (None: the
+    tree's conservative bounds); ``resolution``: marching-cubes samples along the box's
+    longest side."""
+
+    tree: object
+    material: Material
+    transform: np.ndarray
+    bounds: tuple | None = None
+    resolution: int = 64
+    name: str = ""
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class PointsObject:
+    """A point cloud from a PLY / XYZ file (``path``) or ``count`` points sampled from the
+    surface of the mesh file ``mesh`` with ``seed``; ``radius`` in world units."""
+
+    material: Material
+    transform: np.ndarray
+    path: Path | None = None
+    mesh: Path | None = None
+    count: int = 0
+    seed: int = 0
+    radius: float = 0.01
+    name: str = ""
+    location: Location | None = None
 
 
 SceneObject = MeshObject | PrimitiveObject
+
+
+@dataclass(frozen=True)
+class AnimationSettings:
+    """Time of a scene (issue 6): keyframe times are seconds; frame k is at t = k / fps.
+
+    ``time`` is the time this IR was evaluated at; ``time_range`` the first and last key
+    time of all tracks and motions in the file (None for a static scene); ``frames`` the
+    file's ``animation.frames`` [first, last] (None: derived from time_range).
+    """
+
+    fps: float = 24.0
+    time: float = 0.0
+    time_range: tuple[float, float] | None = None
+    frames: tuple[int, int] | None = None
+    location: Location | None = None
 
 
 @dataclass(frozen=True)
@@ -132,3 +379,4 @@ class Scene:
     materials: dict[str, Material]
     objects: tuple[SceneObject, ...]
     extras: dict = field(default_factory=dict)
+    animation: AnimationSettings = field(default_factory=AnimationSettings)

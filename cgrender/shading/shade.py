@@ -26,15 +26,20 @@ def shade_point(m, ka, kd, ks, shininess, lkind, lpos, ldir, lint, visibility,
     p : world position; n : unit shading normal (already facing the viewer);
     v : unit direction from p to the eye.
     """
+    return shade_point_colors(m, ka, float(kd[m, 0]), float(kd[m, 1]), float(kd[m, 2]),
+                              float(ks[m, 0]), float(ks[m, 1]), float(ks[m, 2]), shininess,
+                              lkind, lpos, ldir, lint, visibility, px, py, pz, nx, ny, nz,
+                              vx, vy, vz)
+
+
+@njit(cache=True)
+def shade_point_colors(m, ka, kdr, kdg, kdb, ksr, ksg, ksb, shininess, lkind, lpos, ldir,
+                       lint, visibility, px, py, pz, nx, ny, nz, vx, vy, vz):
+    """:func:`shade_point` with material m's kd and ks given as values (textured by
+    textures/surface.py); ka and shininess still come from the material arrays."""
     r = 0.0
     g = 0.0
     b = 0.0
-    kdr = kd[m, 0]
-    kdg = kd[m, 1]
-    kdb = kd[m, 2]
-    ksr = ks[m, 0]
-    ksg = ks[m, 1]
-    ksb = ks[m, 2]
     p = shininess[m]
     for i in range(lkind.shape[0]):
         if lkind[i] == LIGHT_AMBIENT:

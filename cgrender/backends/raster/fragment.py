@@ -11,6 +11,15 @@ source triangle (clipping may have split it) and interpolates attributes there:
 - phong:   position and vertex normal interpolated, the normal renormalised, lit per
            sample.
 
+Textures (textures/surface.py) in flat and phong modes: uvs are interpolated with the
+perspective-correct weights, and the footprint is the analytic derivative of the
+perspective-correct uv across one sample: the same screen triangle's weights evaluated
+at the next sample to the right and below, (du/dx, dv/dx) = uv(x + 1, y) - uv(x, y) and
+(du/dy, dv/dy) = uv(x, y + 1) - uv(x, y) (the plane equations extend past the triangle's
+edges, so this holds at edge samples too).  Phong mode also applies bump and normal maps
+with the source triangle's dp/du, dp/dv.  Gouraud lights the vertices, where no texture
+is read: it shows the materials' constant colours.
+
 Two-sided lighting as OpenGL's gl_FrontFacing: on a back-facing triangle the normal is
 negated (and Gouraud uses the back-side vertex colours), so a surface seen from behind
 is lit on the side the viewer sees, and the N AOV faces the viewer.
@@ -30,7 +39,9 @@ from numba import njit, prange
 from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
 from ...core.vec import normalize3
 from ...film.film import store_pixel
-from ...shading.shade import shade_point
+from ...shading.shade import shade_point, shade_point_colors
+from ...textures.surface import (needs_frame, needs_uv, surface_colors, surface_normal,
+                                 triangle_uv_frame)
 from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, perspective_weights
 
 FLAT = 0
@@ -74,12 +85,9 @@ def vertex_colors(positions, normals, vertex_material, ka, kd, ks, shininess,
 
 
 @njit(cache=True, inline="always")
-def _shade_sample(t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positions, normals,
-                  indices, material_id, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
-                  eye, forward, ortho, vcolors):
-    """Colour and shading normal of screen triangle t at sample (sx, sy)."""
-    px_fixed = np.int64(sx) * SUBPIXEL_SCALE + HALF_SAMPLE
-    py_fixed = np.int64(sy) * SUBPIXEL_SCALE + HALF_SAMPLE
+def _source_weights(t, fx, fy, q, cslot, cbary, px_fixed, py_fixed):
+    """Perspective-correct weights of the *source* triangle of screen triangle t at a
+    fixed-point sample position."""
     b0, b1, b2 = perspective_weights(t, fx, fy, q, px_fixed, py_fixed)
     c = cslot[t]
     if c == CSLOT_SWAPPED:
@@ -89,12 +97,49 @@ def _shade_sample(t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positi
         b0 = m0 * cbary[c, 0, 0] + m1 * cbary[c, 1, 0] + m2 * cbary[c, 2, 0]
         b1 = m0 * cbary[c, 0, 1] + m1 * cbary[c, 1, 1] + m2 * cbary[c, 2, 1]
         b2 = m0 * cbary[c, 0, 2] + m1 * cbary[c, 1, 2] + m2 * cbary[c, 2, 2]
+    return b0, b1, b2
+
+
+@njit(cache=True, inline="always")
+def _uv_at(uvs, i0, i1, i2, b0, b1, b2):
+    return (b0 * uvs[i0, 0] + b1 * uvs[i1, 0] + b2 * uvs[i2, 0],
+            b0 * uvs[i0, 1] + b1 * uvs[i1, 1] + b2 * uvs[i2, 1])
+
+
+@njit(cache=True, inline="always")
+def _shade_sample(t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positions, normals,
+                  indices, material_id, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
+                  eye, forward, ortho, vcolors, uvs, tex):
+    """Colour, shading normal, material and albedo (kd) of screen triangle t at sample
+    (sx, sy)."""
+    px_fixed = np.int64(sx) * SUBPIXEL_SCALE + HALF_SAMPLE
+    py_fixed = np.int64(sy) * SUBPIXEL_SCALE + HALF_SAMPLE
+    b0, b1, b2 = _source_weights(t, fx, fy, q, cslot, cbary, px_fixed, py_fixed)
     o = source[t]
     i0 = indices[o, 0]
     i1 = indices[o, 1]
     i2 = indices[o, 2]
     mat = material_id[o]
     sgn = float(face[t])
+    textured = mode != GOURAUD and needs_uv(tex, mat)
+    u = 0.0
+    v = 0.0
+    dudx = 0.0
+    dvdx = 0.0
+    dudy = 0.0
+    dvdy = 0.0
+    if textured:
+        u, v = _uv_at(uvs, i0, i1, i2, b0, b1, b2)
+        w0, w1, w2 = _source_weights(t, fx, fy, q, cslot, cbary,
+                                     px_fixed + SUBPIXEL_SCALE, py_fixed)
+        ux, vx_ = _uv_at(uvs, i0, i1, i2, w0, w1, w2)
+        w0, w1, w2 = _source_weights(t, fx, fy, q, cslot, cbary,
+                                     px_fixed, py_fixed + SUBPIXEL_SCALE)
+        uy, vy_ = _uv_at(uvs, i0, i1, i2, w0, w1, w2)
+        dudx = ux - u
+        dvdx = vx_ - v
+        dudy = uy - u
+        dvdy = vy_ - v
 
     px = 0.0
     py = 0.0
@@ -124,10 +169,18 @@ def _shade_sample(t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positi
         e2z = positions[i2, 2] - positions[i0, 2]
         nx, ny, nz = normalize3(e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z,
                                 e1x * e2y - e1y * e2x)
+    if textured and mode == PHONG and needs_frame(tex, mat):
+        u, v, dux, duy, duz, dvx, dvy, dvz = triangle_uv_frame(
+            positions, uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz)
+        nx, ny, nz = surface_normal(tex, mat, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz,
+                                    u, v, dudx, dvdx, dudy, dvdy)
     nx *= sgn
     ny *= sgn
     nz *= sgn
 
+    alr = float(kd[mat, 0])
+    alg = float(kd[mat, 1])
+    alb = float(kd[mat, 2])
     if mode == GOURAUD:
         side = 0 if sgn > 0.0 else 1
         r = b0 * vcolors[side, i0, 0] + b1 * vcolors[side, i1, 0] + b2 * vcolors[side, i2, 0]
@@ -135,16 +188,23 @@ def _shade_sample(t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positi
         b = b0 * vcolors[side, i0, 2] + b1 * vcolors[side, i1, 2] + b2 * vcolors[side, i2, 2]
     else:
         vx, vy, vz = _view_dir(eye, forward, ortho, px, py, pz)
-        r, g, b = shade_point(mat, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
-                              px, py, pz, nx, ny, nz, vx, vy, vz)
-    return r, g, b, nx, ny, nz, mat
+        if textured:
+            alr, alg, alb, ksr, ksg, ksb = surface_colors(tex, mat, kd, ks, u, v,
+                                                          dudx, dvdx, dudy, dvdy)
+            r, g, b = shade_point_colors(mat, ka, alr, alg, alb, ksr, ksg, ksb, shininess,
+                                         lkind, lpos, ldir, lint, vis,
+                                         px, py, pz, nx, ny, nz, vx, vy, vz)
+        else:
+            r, g, b = shade_point(mat, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
+                                  px, py, pz, nx, ny, nz, vx, vy, vz)
+    return r, g, b, nx, ny, nz, mat, alr, alg, alb
 
 
 @njit(cache=True, parallel=True)
 def shade_rows(y_first, y_last, n, ids, zbuf, mode, fx, fy, q, cslot, cbary, face, source,
                positions, normals, indices, material_id, ka, kd, ks, shininess,
                lkind, lpos, ldir, lint, eye, forward, ortho, vcolors, background,
-               rgb, z_out, n_out, albedo_out):
+               rgb, z_out, n_out, albedo_out, uvs, tex):
     """Resolve pixel rows y_first..y_last-1: rgb, albedo (box mean), Z and N (front-most)."""
     width = rgb.shape[1]
     inv = 1.0 / (n * n)
@@ -171,16 +231,16 @@ def shade_rows(y_first, y_last, n, ids, zbuf, mode, fx, fy, q, cslot, cbary, fac
                         ag += background[1]
                         ab += background[2]
                         continue
-                    r, g, b, nx, ny, nz, mat = _shade_sample(
+                    r, g, b, nx, ny, nz, mat, sr, sg, sb = _shade_sample(
                         t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positions, normals,
                         indices, material_id, ka, kd, ks, shininess, lkind, lpos, ldir,
-                        lint, vis, eye, forward, ortho, vcolors)
+                        lint, vis, eye, forward, ortho, vcolors, uvs, tex)
                     ar += r
                     ag += g
                     ab += b
-                    alr += kd[mat, 0]
-                    alg += kd[mat, 1]
-                    alb += kd[mat, 2]
+                    alr += sr
+                    alg += sg
+                    alb += sb
                     d = zbuf[sy, sx]
                     if d < zmin:
                         zmin = d

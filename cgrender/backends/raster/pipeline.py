@@ -11,6 +11,7 @@ progress between batches of tiles and rows):
 3. visibility (visibility.py): draw order for the Z-buffer or the painter's algorithm;
 4. binning into tiles and traversal with the top-left fill rule -> per-sample depth and
    triangle id (a visibility buffer);
+   point clouds are then splatted into the same depth / id buffers (splat.py);
 5. fragment stage (fragment.py): shade every visible sample once, resolve N x N samples
    per pixel into the film.
 """
@@ -24,9 +25,10 @@ from numba import njit, prange
 
 from ...core.constants import GUARD_BAND_SAMPLES
 from ...film.film import Film
-from ...scene.arrays import PROJ_ORTHOGRAPHIC, SceneArrays
+from ...scene.arrays import PROJ_ORTHOGRAPHIC, SceneArrays, no_textures
 from .fragment import SHADING_CODES, shade_rows, vertex_colors
 from .rasterize import bin_triangles, raster_tiles, setup_triangles
+from .splat import resolve_splats, splat_points
 from .visibility import processing_order
 
 TILE = 64          # tile edge in samples
@@ -137,6 +139,16 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
             if progress is not None:
                 progress(done, total)
     clock.lap("raster")
+    pts = arrays.points
+    if pts.radius.size:     # point clouds: disk splats into the same buffers (splat.py)
+        pid = np.full((hs, ws), -1, np.int32)
+        off_x = np.zeros((hs, ws), np.float32)
+        off_y = np.zeros((hs, ws), np.float32)
+        splat_points(pts.center, pts.radius, pts.normal,
+                     np.ascontiguousarray(cam.proj @ cam.view),
+                     np.ascontiguousarray(cam.view, np.float64), float(cam.proj[1, 1]),
+                     eye, forward, ortho, ws, hs, float(cam.near), float(cam.far), zbuf, ids, pid, off_x, off_y)
+        clock.lap("splat")
 
     mode = SHADING_CODES[shading]
     if mode == SHADING_CODES["gouraud"]:
@@ -152,6 +164,7 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     n_out = np.empty((height, width, 3), np.float32)
     albedo_out = np.empty((height, width, 3), np.float32)
     background = np.ascontiguousarray(arrays.background, dtype=np.float64)
+    textures = arrays.textures or no_textures(mats.kd.shape[0])
     # dynamic scheduling: rows differ a lot in cost (background vs. dense geometry)
     with numba.parallel_chunksize(4):
         for y0, y1 in pixel_rows:
@@ -159,10 +172,17 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
                        mesh.positions, mesh.normals, mesh.indices, mesh.material_id,
                        mats.ka, mats.kd, mats.ks, mats.shininess, lights.kind, lights.position,
                        lights.direction, lights.intensity, eye, forward, ortho, vcolors,
-                       background, film.rgb, z_out, n_out, albedo_out)
+                       background, film.rgb, z_out, n_out, albedo_out, mesh.uvs, textures)
             done += 1
             if progress is not None:
                 progress(done, total)
+    if pts.radius.size:
+        resolve_splats(n, pid, zbuf, off_x, off_y, pts.center, pts.radius, pts.normal,
+                       pts.material_id, mats.ka, mats.kd, mats.ks, mats.shininess,
+                       lights.kind, lights.position, lights.direction, lights.intensity,
+                       eye, np.ascontiguousarray(cam.right, np.float64),
+                       np.ascontiguousarray(cam.up, np.float64), forward, ortho, background,
+                       film.rgb, z_out, n_out, albedo_out)
     clock.lap("fragment")
     film.set_aovs(z_out, n_out, albedo_out)
     return film

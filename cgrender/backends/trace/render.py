@@ -19,8 +19,9 @@ from numba import njit, prange
 from ...accel import build_accel, new_scratch
 from ...core.constants import SELF_INTERSECTION_REL
 from ...film.film import Film, store_pixel
-from ...scene.arrays import SceneArrays
+from ...scene.arrays import PROJ_ORTHOGRAPHIC, SceneArrays, no_textures
 from .rays import camera_ray, sample_position
+from .shapes import make_shapes, new_shape_scratch
 from .whitted import MODES, N_COUNTS, RAYS, TERMINATION, trace_sample
 
 ROW_BATCH = 16
@@ -30,16 +31,33 @@ ROW_BATCH = 16
 def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right, up,
                forward, tan_half, aspect, half_height, near, far, mode, max_depth,
                min_weight, shadows, flat, eps, accel, positions, normals, indices,
-               tri_material, sph_center, sph_radius, sph_material, mats, lights,
-               background, rgb, z_out, n_out, albedo_out, counts):
-    """Trace rows y_first..y_last-1 (each row independent: any thread count, same image)."""
+               tri_material, sph_center, sph_radius, sph_material, mats, lights, tex, uvs,
+               background, rgb, z_out, n_out, albedo_out, counts, shapes, row0=0,
+               s_first=0, s_last=-1):
+    """Trace rows y_first..y_last-1 (each row independent: any thread count, same image).
+
+    Only samples s_first..s_last-1 of each pixel are traced (s_last < 0: up to spp), still
+    weighted 1/spp, so passes over disjoint sample ranges sum to the full render.
+
+    Row y is stored at index ``y - row0`` of the outputs, so a band of rows (a tile) can
+    be rendered into buffers of its own height; pixel y keeps its seed and camera ray.
+    """
     inv = 1.0 / spp
     kd = mats[1]
+    # texture footprint: a ray cone one sample wide (pixel / sqrt(spp)) at distance 1
+    # (perspective) or at the eye (orthographic); see whitted.trace_sample
+    if projection == PROJ_ORTHOGRAPHIC:
+        cone0 = 2.0 * half_height / height / math.sqrt(spp)
+        spread = 0.0
+    else:
+        cone0 = 0.0
+        spread = 2.0 * tan_half / height / math.sqrt(spp)
     for y in prange(y_first, y_last):
         vis = np.ones((lights[0].shape[0], 3))
-        stack = np.empty((2 * max_depth + 4, 10))
+        stack = np.empty((2 * max_depth + 4, 11))
         row_counts = np.zeros(N_COUNTS, np.int64)
         scratch = new_scratch(accel)
+        xg = (shapes, new_shape_scratch(shapes))
         for x in range(width):
             ar = 0.0
             ag = 0.0
@@ -51,7 +69,7 @@ def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right
             bnx = 0.0
             bny = 0.0
             bnz = 0.0
-            for s in range(spp):
+            for s in range(s_first, spp if s_last < 0 else s_last):
                 px, py = sample_position(x, y, s, spp, seed, width)
                 ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(
                     projection, eye, right, up, forward, tan_half, aspect, half_height,
@@ -59,8 +77,8 @@ def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right
                 r, g, b, t, nx, ny, nz, m = trace_sample(
                     ox, oy, oz, dx, dy, dz, t0, t1, mode, max_depth, min_weight, shadows,
                     flat, eps, accel, positions, normals, indices, tri_material,
-                    sph_center, sph_radius, sph_material, mats, lights, background, vis,
-                    stack, row_counts, scratch)
+                    sph_center, sph_radius, sph_material, mats, lights, tex, uvs, cone0,
+                    spread, background, vis, stack, row_counts, scratch, xg)
                 ar += r
                 ag += g
                 ab += b
@@ -74,18 +92,20 @@ def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right
                         bnx = nx
                         bny = ny
                         bnz = nz
-            store_pixel(y, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz,
+            store_pixel(y - row0, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz,
                         rgb, z_out, n_out, albedo_out)
         for k in range(N_COUNTS):
-            counts[y, k] = row_counts[k]
+            counts[y - row0, k] = row_counts[k]
 
 
 def traceable_triangles(arrays: SceneArrays):
-    """Mesh triangles minus those of analytically traced spheres: (indices, material)."""
+    """Mesh triangles minus those of analytically traced spheres and of sphere-traced
+    implicit surfaces (their marching-cubes meshes): (indices, material)."""
     mesh = arrays.mesh
-    if arrays.spheres.object_id.size == 0:
+    drop = np.concatenate([arrays.spheres.object_id, arrays.implicits.object_id])
+    if drop.size == 0:
         return mesh.indices, mesh.material_id
-    keep = ~np.isin(mesh.object_id, arrays.spheres.object_id)
+    keep = ~np.isin(mesh.object_id, drop)
     return (np.ascontiguousarray(mesh.indices[keep]),
             np.ascontiguousarray(mesh.material_id[keep]))
 
@@ -93,8 +113,17 @@ def traceable_triangles(arrays: SceneArrays):
 def scene_scale(arrays: SceneArrays) -> float:
     """Size of the scene: the diagonal of the bounds of all geometry (at least 1e-3)."""
     p = arrays.mesh.positions
-    lo = p.min(axis=0).astype(np.float64)
-    hi = p.max(axis=0).astype(np.float64)
+    lo = p.min(axis=0).astype(np.float64) if p.size else np.full(3, np.inf)
+    hi = p.max(axis=0).astype(np.float64) if p.size else np.full(3, -np.inf)
+    im, pt = arrays.implicits, arrays.points
+    if im.lo.size:
+        lo = np.minimum(lo, np.where(np.isfinite(im.lo), im.lo, np.inf).min(axis=0))
+        hi = np.maximum(hi, np.where(np.isfinite(im.hi), im.hi, -np.inf).max(axis=0))
+    if pt.radius.size:
+        lo = np.minimum(lo, (pt.center - pt.radius[:, None]).min(axis=0))
+        hi = np.maximum(hi, (pt.center + pt.radius[:, None]).max(axis=0))
+    if not np.all(np.isfinite(lo) & np.isfinite(hi)):
+        lo = hi = np.zeros(3)
     sp = arrays.spheres
     if sp.radius.size:
         lo = np.minimum(lo, (sp.center - sp.radius[:, None]).min(axis=0))
@@ -105,8 +134,19 @@ def scene_scale(arrays: SceneArrays) -> float:
 def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
                  max_depth: int = 8, min_weight: float = 1e-3, accel: str = "bvh",
                  shadows: bool = True, shading: str = "phong", seed: int = 0, aovs=(),
-                 progress=None, stats: dict | None = None) -> Film:
+                 progress=None, stats: dict | None = None, rows=None,
+                 samples=None) -> Film:
     """Ray trace ``arrays`` into a new :class:`Film`.
+
+    samples: optional ``(s0, s1)``, trace only samples s0..s1-1 of the spp of every pixel
+    (each keeps its stratum and jitter, weighted 1/spp): colour and albedo of passes over
+    disjoint ranges add up to the full render, Z and N come from the pass whose front-most
+    sample is nearest.  Motion blur renders each shutter time's scene with its own samples.
+
+    rows: optional ``(y0, y1)``, a band of image rows (a tile for distributed rendering):
+    the film returned is ``width x (y1 - y0)`` and holds rows y0..y1-1 of the image,
+    bit-identical to the same rows of a whole-frame render (every pixel is seeded by
+    its own (x, y), and rows are independent); :meth:`Film.paste` puts it back.
 
     mode: cast | whitted; shading: phong (interpolated vertex normals) or flat (face
     normals; gouraud is traced as phong); stats receives stage times, the number of
@@ -124,27 +164,37 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     t_built = time.perf_counter()
 
     width, height = cam.width, cam.height
-    film = Film(width, height, aovs)
-    z_out = np.empty((height, width), np.float32)
-    n_out = np.empty((height, width, 3), np.float32)
-    albedo_out = np.empty((height, width, 3), np.float32)
-    counts = np.zeros((height, N_COUNTS), np.int64)
-    eps = SELF_INTERSECTION_REL * scene_scale(arrays)
+    band0, band1 = (0, height) if rows is None else (int(rows[0]), int(rows[1]))
+    if not 0 <= band0 < band1 <= height:
+        raise ValueError(f"rows {rows!r} outside the image's 0..{height}")
+    band = band1 - band0
+    s_first, s_last = (0, -1) if samples is None else (int(samples[0]), int(samples[1]))
+    if samples is not None and not 0 <= s_first < s_last <= spp:
+        raise ValueError(f"samples {samples!r} outside 0..{spp}")
+    film = Film(width, band, aovs)
+    z_out = np.empty((band, width), np.float32)
+    n_out = np.empty((band, width, 3), np.float32)
+    albedo_out = np.empty((band, width, 3), np.float32)
+    counts = np.zeros((band, N_COUNTS), np.int64)
+    scale = scene_scale(arrays)
+    eps = SELF_INTERSECTION_REL * scale
+    shapes = make_shapes(arrays.implicits, arrays.points, scale)
     sp = arrays.spheres
-    n_batches = (height + ROW_BATCH - 1) // ROW_BATCH
+    textures = arrays.textures or no_textures(arrays.materials.kd.shape[0])
+    n_batches = (band + ROW_BATCH - 1) // ROW_BATCH
     with numba.parallel_chunksize(1):
         for bi in range(n_batches):
-            y0 = bi * ROW_BATCH
-            y1 = min(height, y0 + ROW_BATCH)
+            y0 = band0 + bi * ROW_BATCH
+            y1 = min(band1, y0 + ROW_BATCH)
             trace_rows(y0, y1, width, height, int(spp), int(seed), int(cam.projection),
                        cam.position, cam.right, cam.up, cam.forward,
                        math.tan(cam.fov_y / 2.0), width / height, cam.ortho_height / 2.0,
                        cam.near, cam.far, MODES[mode], int(max_depth), float(min_weight),
                        bool(shadows), shading == "flat", eps, structure, mesh.positions,
                        mesh.normals, indices, tri_material, sp.center, sp.radius,
-                       sp.material_id, arrays.materials, arrays.lights,
+                       sp.material_id, arrays.materials, arrays.lights, textures, mesh.uvs,
                        arrays.background.astype(np.float64), film.rgb, z_out, n_out,
-                       albedo_out, counts)
+                       albedo_out, counts, shapes, band0, s_first, s_last)
             if progress is not None:
                 progress(bi + 1, n_batches)
     film.set_aovs(z_out, n_out, albedo_out)
@@ -152,7 +202,8 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
         t_end = time.perf_counter()
         stats.update(build=t_built - t_start, trace=t_end - t_built,
                      triangles=int(indices.shape[0]), spheres=int(sp.radius.size),
-                     rays_primary=width * height * int(spp),
+                     rays_primary=width * band * (int(spp) if samples is None
+                                                  else s_last - s_first),
                      rays=int(counts[:, RAYS].sum()),
                      termination=dict(zip(TERMINATION, counts.sum(axis=0).tolist())))
     return film

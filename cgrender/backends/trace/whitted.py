@@ -37,6 +37,15 @@ accept hits with t > eps.
 
 Two-sided surfaces: at a hit the geometric and shading normals are flipped to the side
 the ray came from, as the rasterizer does for back faces; the N AOV faces the viewer.
+
+Textures (triangle hits on a textured material; textures/surface.py, shared with the
+rasterizer): kd, ks and the bump / normal-mapped shading normal at the hit's uv.  The
+filter footprint is a ray cone: ``cone0 + spread * L`` wide, L the path length from the
+camera (render.py: one sample, pixel / sqrt(spp), wide at unit distance, or a constant
+for orthographic cameras), projected onto the surface (stretched by 1 / cos theta along
+the ray).  Reflected and refracted rays keep growing the same cone over the total path
+length, as if every surface were flat (no curvature term); the albedo AOV stays the
+material constant.
 """
 from __future__ import annotations
 
@@ -51,7 +60,10 @@ from ...core.vec import normalize3
 from ...scene.arrays import LIGHT_AMBIENT, LIGHT_POINT
 from ...shading.fresnel import fresnel_dielectric, reflect, refract
 from ...shading.lights import light_incidence
-from ...shading.shade import shade_point
+from ...shading.shade import shade_point_colors
+from ...textures.surface import needs_uv, traced_triangle_surface
+from .shapes import (SHAPE_IMPLICIT, SHAPE_NONE, SHAPE_POINT, shape_material, shape_surface,
+                     shapes_closest_hit)
 
 MODE_CAST = 0
 MODE_WHITTED = 1
@@ -68,15 +80,18 @@ N_COUNTS = 5
 HIT_NONE = 0
 HIT_TRIANGLE = 1
 HIT_SPHERE = 2
+HIT_IMPLICIT = 3         # implicit surface (shapes.py, sphere tracing)
+HIT_POINT = 4            # point-cloud point (shapes.py)
 
 MAX_SHADOW_LAYERS = 32   # transmissive surfaces a shadow ray passes before giving up
 
 
 @njit(cache=True)
 def intersect_scene(accel, positions, indices, sph_center, sph_radius,
-                    ox, oy, oz, dx, dy, dz, t_min, t_max, scratch):
-    """Nearest hit of triangles (through the acceleration structure) and analytic
-    spheres: (kind HIT_*, index, t, b1, b2).  ``scratch``: accel.new_scratch(accel)."""
+                    ox, oy, oz, dx, dy, dz, t_min, t_max, scratch, xg):
+    """Nearest hit of triangles (through the acceleration structure), analytic
+    spheres and the shapes of ``xg`` (implicits, points: shapes.py): (kind HIT_*, index,
+    t, b1, b2).  ``scratch``: accel.new_scratch(accel); ``xg``: (Shapes, ShapeScratch)."""
     tri, t, b1, b2 = closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz,
                                          t_min, t_max, scratch)
     kind = HIT_NONE
@@ -95,16 +110,27 @@ def intersect_scene(accel, positions, indices, sph_center, sph_radius,
             best = ts
             b1 = 0.0
             b2 = 0.0
+    xk, xi, xt = shapes_closest_hit(xg, ox, oy, oz, dx, dy, dz, t_min, best)
+    if xk != SHAPE_NONE:
+        kind = HIT_IMPLICIT if xk == SHAPE_IMPLICIT else HIT_POINT
+        index = xi
+        best = xt
+        b1 = 0.0
+        b2 = 0.0
     return kind, index, best, b1, b2
 
 
 @njit(cache=True)
 def surface(kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz, positions, normals, indices,
-            tri_material, sph_center, sph_radius, sph_material, flat):
+            tri_material, sph_center, sph_radius, sph_material, flat, xg):
     """Hit point, geometric and shading normals (unit, not yet flipped), material."""
     px = ox + t * dx
     py = oy + t * dy
     pz = oz + t * dz
+    if kind == HIT_IMPLICIT or kind == HIT_POINT:
+        gx, gy, gz, nx, ny, nz, m = shape_surface(
+            xg, SHAPE_IMPLICIT if kind == HIT_IMPLICIT else SHAPE_POINT, index, px, py, pz)
+        return px, py, pz, gx, gy, gz, nx, ny, nz, m
     if kind == HIT_SPHERE:
         inv = 1.0 / sph_radius[index]
         gx = (px - sph_center[index, 0]) * inv
@@ -137,7 +163,7 @@ def surface(kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz, positions, normals, 
 @njit(cache=True)
 def shadow_transmittance(accel, positions, indices, tri_material, sph_center, sph_radius,
                          sph_material, transmission, ox, oy, oz, lx, ly, lz, dist, eps,
-                         scratch):
+                         scratch, xg):
     """RGB transmittance from p (already offset) towards a light at distance ``dist``:
     1 when nothing is in between, 0 behind an opaque surface, the product of the
     ``transmission`` colours of the transmissive surfaces crossed otherwise."""
@@ -148,10 +174,16 @@ def shadow_transmittance(accel, positions, indices, tri_material, sph_center, sp
     for _ in range(MAX_SHADOW_LAYERS):
         kind, index, t, _b1, _b2 = intersect_scene(accel, positions, indices, sph_center,
                                                    sph_radius, ox, oy, oz, lx, ly, lz,
-                                                   t0, dist, scratch)
+                                                   t0, dist, scratch, xg)
         if kind == HIT_NONE:
             return tr, tg, tb
-        m = sph_material[index] if kind == HIT_SPHERE else tri_material[index]
+        if kind == HIT_SPHERE:
+            m = sph_material[index]
+        elif kind == HIT_TRIANGLE:
+            m = tri_material[index]
+        else:
+            m = shape_material(xg, SHAPE_IMPLICIT if kind == HIT_IMPLICIT else SHAPE_POINT,
+                               index)
         tr *= transmission[m, 0]
         tg *= transmission[m, 1]
         tb *= transmission[m, 2]
@@ -163,7 +195,7 @@ def shadow_transmittance(accel, positions, indices, tri_material, sph_center, sp
 
 @njit(cache=True, inline="always")
 def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, dz,
-           wr, wg, wb):
+           wr, wg, wb, plen):
     """Push a child ray unless a termination rule stops it (counted); returns the new
     stack size.  Rule WEIGHT: max(weight) < min_weight; rule DEPTH: depth + 1 > max_depth."""
     if max(wr, max(wg, wb)) < min_weight:
@@ -182,21 +214,24 @@ def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, 
     stack[sp, 7] = wg
     stack[sp, 8] = wb
     stack[sp, 9] = depth + 1
+    stack[sp, 10] = plen
     return sp + 1
 
 
 @njit(cache=True)
 def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weight,
                  shadows, flat, eps, accel, positions, normals, indices, tri_material,
-                 sph_center, sph_radius, sph_material, mats, lights, background, vis,
-                 stack, counts, scratch):
+                 sph_center, sph_radius, sph_material, mats, lights, tex, uvs, cone0,
+                 spread, background, vis, stack, counts, scratch, xg):
     """Radiance of one camera ray plus its primary-hit AOVs.
 
     Returns (r, g, b, depth_t, nx, ny, nz, material); depth_t = +inf and material = -1
-    on a miss.  ``stack`` is (2 max_depth + 4, 10) float64 scratch, ``vis`` (l, 3)
+    on a miss.  ``stack`` is (2 max_depth + 4, 11) float64 scratch, ``vis`` (l, 3)
     scratch, ``counts`` (N_COUNTS,) int64 termination counters and the ray count
-    (incremented), ``scratch`` the
-    acceleration structure's traversal scratch.
+    (incremented), ``tex`` the Textures arrays, ``uvs`` (n, 2) the mesh uvs,
+    ``cone0`` / ``spread`` the texture footprint's ray cone (module docstring), ``scratch`` the
+    acceleration structure's traversal scratch, ``xg`` (Shapes, ShapeScratch) the
+    implicit surfaces and points (shapes.py).
     """
     ka, kd, ks, shininess, reflectance, transmission, ior = mats
     lkind, lpos, ldir, lint = lights
@@ -220,6 +255,7 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
     stack[0, 7] = 1.0
     stack[0, 8] = 1.0
     stack[0, 9] = 0.0
+    stack[0, 10] = 0.0
     sp = 1
     while sp > 0:
         sp -= 1
@@ -233,11 +269,12 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
         wg = stack[sp, 7]
         wb = stack[sp, 8]
         depth = int(stack[sp, 9])
+        plen = stack[sp, 10]    # path length from the camera to this ray's origin
         lo = t_min if depth == 0 else eps
         hi = t_max if depth == 0 else math.inf
         kind, index, t, b1, b2 = intersect_scene(accel, positions, indices, sph_center,
                                                  sph_radius, ox, oy, oz, dx, dy, dz, lo, hi,
-                                                 scratch)
+                                                 scratch, xg)
         counts[RAYS] += 1
         if kind == HIT_NONE:
             counts[MISS] += 1
@@ -247,7 +284,20 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
             continue
         px, py, pz, gx, gy, gz, nx, ny, nz, m = surface(
             kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz, positions, normals, indices,
-            tri_material, sph_center, sph_radius, sph_material, flat)
+            tri_material, sph_center, sph_radius, sph_material, flat, xg)
+        # ---- textures (textures/surface.py): footprint of a ray cone cone0 + spread *
+        # path length wide, grown along reflected and refracted paths as if every surface
+        # were flat (no curvature term)
+        kdr = float(kd[m, 0])
+        kdg = float(kd[m, 1])
+        kdb = float(kd[m, 2])
+        ksr = float(ks[m, 0])
+        ksg = float(ks[m, 1])
+        ksb = float(ks[m, 2])
+        if kind == HIT_TRIANGLE and needs_uv(tex, m):
+            kdr, kdg, kdb, ksr, ksg, ksb, nx, ny, nz = traced_triangle_surface(
+                tex, uvs, positions, indices, index, b1, b2, m, kd, ks, dx, dy, dz,
+                gx, gy, gz, nx, ny, nz, cone0 + spread * (plen + t))
         entering = dx * gx + dy * gy + dz * gz < 0.0
         if not entering:  # two-sided: face the side the ray came from
             gx, gy, gz = -gx, -gy, -gz
@@ -278,12 +328,13 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
             tr, tg, tb = shadow_transmittance(accel, positions, indices, tri_material,
                                               sph_center, sph_radius, sph_material,
                                               transmission, sx, sy, sz, lx, ly, lz, dist,
-                                              eps, scratch)
+                                              eps, scratch, xg)
             vis[i, 0] = tr
             vis[i, 1] = tg
             vis[i, 2] = tb
-        lr, lg, lb = shade_point(m, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
-                                 px, py, pz, nx, ny, nz, -dx, -dy, -dz)
+        lr, lg, lb = shade_point_colors(m, ka, kdr, kdg, kdb, ksr, ksg, ksb, shininess,
+                                        lkind, lpos, ldir, lint, vis,
+                                        px, py, pz, nx, ny, nz, -dx, -dy, -dz)
         r += wr * lr
         g += wg * lg
         b += wb * lb
@@ -322,7 +373,8 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
             cb = wb * ktb * (1.0 - fres)
             tx, ty, tz = normalize3(tx, ty, tz)
             sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
-                        px - eps * gx, py - eps * gy, pz - eps * gz, tx, ty, tz, cr, cg, cb)
+                        px - eps * gx, py - eps * gy, pz - eps * gz, tx, ty, tz, cr, cg, cb,
+                        plen + t)
         # mirror child
         cr = wr * (krr + ktr * fres)
         cg = wg * (krg + ktg * fres)
@@ -334,5 +386,5 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
                 rx, ry, rz = reflect(dx, dy, dz, gx, gy, gz)
             rx, ry, rz = normalize3(rx, ry, rz)
             sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
-                        sx, sy, sz, rx, ry, rz, cr, cg, cb)
+                        sx, sy, sz, rx, ry, rz, cr, cg, cb, plen + t)
     return r, g, b, aov_t, anx, any_, anz, amat

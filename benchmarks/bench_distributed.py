@@ -1,0 +1,235 @@
+#!/usr/bin/env python3
+"""Scaling of distributed rendering on a Dask LocalCluster vs in-process.
+
+    python benchmarks/bench_distributed.py                        # defaults below
+    python benchmarks/bench_distributed.py --width 960 --height 720 --spp 8 --frames 60
+
+Two workloads:
+
+* tiled ``trace``: one frame of scenes/whitted.yaml (default 640x480, 4 spp), split into
+  row bands (``--tiles`` per run, default 16) with :func:`cgrender.distributed.render_frame`;
+* ``animate``: ``--frames`` (default 60) frames of scenes/wheel.yaml with the rasterizer
+  (one task per frame) through :func:`cgrender.distributed.animate`.
+
+Each workload runs in-process (``InProcess``: today's code path, all cores through
+Numba's threads) and on LocalClusters of 1 and 2 worker processes of one thread each
+(``cores // workers`` Numba threads per task).  Every run is repeated ``--repeats`` times
+after one untimed warm-up (worker start, kernel loading from the Numba cache); the best
+time is reported.  The per-task overhead is measured with empty tasks (submit, schedule,
+run, gather) and, for tiles, as ``(T_1worker - T_inprocess_serial_equivalent) / tasks``.
+
+Model for the estimate at 8, 64 and 512 workers (Amdahl with a per-task cost), each
+worker a machine like this one (its cores used by that worker's Numba threads)::
+
+    T(W) = T_in / min(W, n) + o_w * ceil(n / W) + o_sched * n,   S(W) = T_in / T(W)
+
+    T_in     = the in-process time (all the work; the client's serial part, pasting
+               tiles or writing frames, is inside o_sched and measured to be small);
+    o        = the whole overhead per task with 1 worker: small tasks (one-row tiles,
+               single frames) run one at a time on the cluster minus the same run here
+               (less sensitive to CPU noise than (T_1 - T_in) / n, printed beside it;
+               the table's "overhead/task" column is (T_W - T_in) / n for each W: on
+               this machine W workers share the same 2 cores as the in-process run);
+    o_sched  = the serial cost per task on the scheduler and client, measured with empty
+               tasks (submit, schedule, run, gather), paid for every task whatever W;
+    o_w      = o - o_sched, the part paid on the workers, in waves of W tasks (worker-side
+               scene cache lookup, result serialisation, one BVH build per tile);
+    n        = tasks (tiles or frames).
+
+With n fixed, tasks run out before workers do: beyond W = n the speed-up is flat, so the
+estimate also gives n = W tasks of the same total work (the ``--tiles`` a user would pick
+for that cluster), where each task is n/W times smaller and ``o`` still applies.  On this
+shared 2-core VM other processes compete for the CPU: the numbers are noisy (run it on
+a quiet machine and compare runs, not single timings).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def _noop(i):
+    return i
+
+
+def best_of(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), statistics.median(times)
+
+
+def bench_trace(runner, scene, tiles, repeats):
+    from cgrender import distributed as D
+
+    rows = -(-scene.render.height // tiles)
+    D.render_frame(runner, scene, "trace", (), tile_rows=rows)          # warm-up
+    return best_of(lambda: D.render_frame(runner, scene, "trace", (), tile_rows=rows), repeats)
+
+
+def bench_animate(runner, scene_path, frames, size, repeats):
+    from cgrender import distributed as D
+
+    out = Path(tempfile.mkdtemp(prefix="cgrender-bench-anim-"))
+
+    def once():
+        D.animate(runner, scene_path, str(out / "f_%04d.png"), f"0:{frames - 1}",
+                  backend="raster", width=size[0], height=size[1])
+
+    try:
+        D.animate(runner, scene_path, str(out / "f_%04d.png"), "0:1", backend="raster",
+                  width=size[0], height=size[1])                       # warm-up
+        return best_of(once, repeats)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+def round_trip_overhead(runner, fn, args_list):
+    """Seconds per task of running ``fn(*args)`` one at a time on the cluster minus
+    running it here: the full per-task overhead (serialisation both ways, scheduling,
+    worker-side scene cache lookup), measured on small tasks so that CPU noise from other
+    processes matters less than in the whole-run difference."""
+    for args in args_list[:2]:                                       # warm both sides
+        fn(*args)
+        runner.client.submit(fn, *args, pure=False).result()
+    t0 = time.perf_counter()
+    for args in args_list:
+        fn(*args)
+    local = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for args in args_list:
+        runner.client.submit(fn, *args, pure=False).result()
+    remote = time.perf_counter() - t0
+    return max(remote - local, 0.0) / len(args_list)
+
+
+def task_overhead(client, n=200):
+    """Seconds per empty task (submit -> result), serial cost on scheduler and client."""
+    futs = client.map(_noop, range(20), pure=False)
+    client.gather(futs)
+    t0 = time.perf_counter()
+    futs = client.map(_noop, range(n), pure=False)
+    client.gather(futs)
+    return (time.perf_counter() - t0) / n
+
+
+def model(t_in, o_w, o_sched, n, workers):
+    """S(W) of the docstring's model."""
+    t = t_in / min(workers, n) + o_w * math.ceil(n / workers) + o_sched * n
+    return t_in / t
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--width", type=int, default=640)
+    ap.add_argument("--height", type=int, default=480)
+    ap.add_argument("--spp", type=int, default=4)
+    ap.add_argument("--tiles", type=int, default=16)
+    ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--frame-size", type=int, nargs=2, default=(160, 120))
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--skip-animate", action="store_true")
+    args = ap.parse_args(argv)
+
+    import distributed  # noqa: F401  (fail early without the dask extra)
+
+    import cgrender
+    from cgrender import api
+    from cgrender import distributed as D
+
+    os.environ.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
+    scene = cgrender.load_scene(ROOT / "scenes" / "whitted.yaml", width=args.width,
+                                height=args.height, spp=args.spp)
+    wheel = ROOT / "scenes" / "wheel.yaml"
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} "
+          "(other processes share the CPU: noisy)")
+    print(f"tiled trace: whitted.yaml {args.width}x{args.height}, {args.spp} spp, "
+          f"{args.tiles} tiles;  animate: wheel.yaml {args.frames} frames "
+          f"{args.frame_size[0]}x{args.frame_size[1]} raster")
+
+    results = {}
+    api.render(scene, backend="trace")                                  # JIT warm-up
+    t_whole = best_of(lambda: api.render(scene, backend="trace"), args.repeats)[0]
+    results[("trace", 0)] = bench_trace(D.InProcess(), scene, args.tiles, args.repeats)
+    if not args.skip_animate:
+        results[("animate", 0)] = bench_animate(D.InProcess(), wheel, args.frames,
+                                                args.frame_size, args.repeats)
+    overhead = {}
+    for w in args.workers:
+        t0 = time.perf_counter()
+        with D.executor(workers=w) as runner:
+            runner.client.wait_for_workers(w)
+            start = time.perf_counter() - t0
+            overhead[w] = task_overhead(runner.client)
+            results[("trace", w)] = bench_trace(runner, scene, args.tiles, args.repeats)
+            src = D.scene_source(scene)
+            rows = -(-scene.render.height // args.tiles)
+            small = [(src, "trace", (), (y, y + 1)) for y in range(0, rows * 20, rows)
+                     if y + 1 <= scene.render.height][:20]
+            overhead[("trace", w)] = round_trip_overhead(runner, D.render_task, small)
+            if not args.skip_animate:
+                from cgrender import animate as anim
+                opts = anim.AnimateOptions(backend="raster", overrides={
+                    "width": args.frame_size[0], "height": args.frame_size[1]})
+                fps = cgrender.load_scene(wheel).animation.fps
+                frames = [(wheel, k, opts, None, fps) for k in range(10)]
+                overhead[("animate", w)] = round_trip_overhead(
+                    runner, D._animate_frame_task, frames)
+            if not args.skip_animate:
+                results[("animate", w)] = bench_animate(runner, wheel, args.frames,
+                                                        args.frame_size, args.repeats)
+        print(f"  LocalCluster({w} workers) start {start:.2f} s, empty task "
+              f"{1e3 * overhead[w]:.2f} ms")
+
+    print(f"\nwhole-frame trace in-process (no tiles): {t_whole:.3f} s")
+    print(f"{'workload':<10} {'workers':>8} {'best s':>8} {'median s':>9} {'speed-up':>9} "
+          f"{'overhead/task ms':>17}")
+    for kind, n in (("trace", args.tiles), ("animate", args.frames)):
+        if (kind, 0) not in results:
+            continue
+        t_in = results[(kind, 0)][0]
+        for w in [0] + args.workers:
+            best, med = results[(kind, w)]
+            label = "in-proc" if w == 0 else str(w)
+            ovh = "" if w == 0 else f"{1e3 * (best - t_in) / n:17.2f}"
+            print(f"{kind:<10} {label:>8} {best:8.3f} {med:9.3f} {t_in / best:9.2f} {ovh}")
+
+    print("\nestimate, T(W) = T_in/min(W, n) + o_w*ceil(n/W) + o_sched*n (see the docstring):")
+    o_sched = overhead[max(args.workers)]
+    for kind, n in (("trace", args.tiles), ("animate", args.frames)):
+        if (kind, 0) not in results or (kind, 1) not in results:
+            continue
+        t_in = results[(kind, 0)][0]
+        # with 1 worker process the work is the same as in-process but with one
+        # Numba thread per core // 1 = all cores: the difference is the task overhead
+        whole = max((results[(kind, 1)][0] - t_in) / n, 0.0)
+        o_task = overhead[(kind, 1)]
+        o_w = max(o_task - o_sched, 0.0)
+        print(f"  {kind}: T_in {t_in:.3f} s, n {n}, o {1e3 * o_task:.2f} ms/task from "
+              f"one-at-a-time small tasks (o_w {1e3 * o_w:.2f}, o_sched {1e3 * o_sched:.2f}); "
+              f"(T_1 - T_in)/n = {1e3 * whole:.2f} ms")
+        for w in (8, 64, 512):
+            fixed = model(t_in, o_w, o_sched, n, w)
+            # n = W tasks of the same total work
+            scaled = model(t_in, o_w, o_sched, max(n, w), w)
+            print(f"    W={w:<4} speed-up {fixed:7.2f} with n={n} tasks; "
+                  f"{scaled:7.2f} with n={max(n, w)} tasks")
+    print("  (speed-ups are relative to the in-process run on this machine's "
+          f"{os.cpu_count()} cores: W workers with the same cores each)")
+
+
+if __name__ == "__main__":
+    main()

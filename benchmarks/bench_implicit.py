@@ -1,0 +1,116 @@
+"""Sphere tracing cost per ray versus the same shape as triangles through the BVH.
+
+    python benchmarks/bench_implicit.py                    # 512 x 512 rays, three shapes
+    python benchmarks/bench_implicit.py --size 256 --resolution 96 --repeats 3
+
+For each shape (an SDF sphere, a torus, the CSG object of scenes/csg.yaml) a pinhole at
+distance 4 shoots one ray per pixel of a size x size image over the shape's box (about
+half the rays hit).  Timed, after a warm-up run (Numba compilation excluded):
+
+- sphere tracing of the compiled program (backends/trace/sphere_tracing.py,
+  intersect_program_rays, prange over chunks of 64 rays; tolerance 1e-7 x the shape size);
+- the marching-cubes tessellation of the same field at ``--resolution`` through the
+  binned-SAH BVH (accel.intersect_rays, prange over chunks of 64 rays); the BVH build is
+  timed separately and not included in the per-ray figure.
+
+Prints ns/ray and Mrays/s for both (best of ``--repeats``), the triangle count and how
+many rays agree on hit / miss, and the median |t_sdf - t_mesh| (the tessellation error).
+Report the machine state with the numbers (2 shared cores here).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+if importlib.util.find_spec("cgrender") is None:
+    sys.path.insert(0, os.path.dirname(HERE))
+
+
+def shapes():
+    from cgrender.geometry import implicit as I
+    return {
+        "sphere": I.Sphere(1.0),
+        "torus": I.Transformed(I.Torus(1.0, 0.35), np.array(
+            [[1, 0, 0, 0], [0, 0.6, -0.8, 0], [0, 0.8, 0.6, 0], [0, 0, 0, 1.0]])),
+        "csg": I.Intersection((I.Difference((I.Box((1.6, 1.6, 1.6)), I.Sphere(1.0))),
+                               I.Sphere(1.12))),
+    }
+
+
+def rays(size, lo, hi):
+    eye = np.array([0.3, 0.5, 4.0])
+    ctr = 0.5 * (lo + hi)
+    ext = float(np.max(hi - lo))
+    xs = (np.arange(size) + 0.5) / size - 0.5
+    gx, gy = np.meshgrid(xs * ext * 1.05, -xs * ext * 1.05)
+    target = np.stack([ctr[0] + gx.ravel(), ctr[1] + gy.ravel(), np.full(size * size, ctr[2])], 1)
+    d = target - eye
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return np.ascontiguousarray(np.broadcast_to(eye, d.shape)), np.ascontiguousarray(d)
+
+
+def best_time(fn, repeats):
+    best = math.inf
+    out = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--size", type=int, default=512)
+    ap.add_argument("--resolution", type=int, default=128)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+
+    import numba
+    from cgrender.accel import build_accel, intersect_rays
+    from cgrender.backends.trace.sphere_tracing import (IMPLICIT_HIT_REL, IMPLICIT_MAX_STEPS,
+                                                        intersect_program_rays)
+    from cgrender.geometry import implicit as I
+
+    print(f"threads: {numba.get_num_threads()}, rays per shape: {args.size ** 2}, "
+          f"marching-cubes resolution {args.resolution}")
+    print(f"{'shape':8s} {'method':14s} {'ns/ray':>9s} {'Mrays/s':>8s}  notes")
+    for name, tree in shapes().items():
+        prog = I.compile_tree(tree)
+        lo, hi = prog.lo, prog.hi
+        o, d = rays(args.size, lo, hi)
+        tol = IMPLICIT_HIT_REL * float(np.linalg.norm(hi - lo))
+        run_sdf = lambda: intersect_program_rays(prog.op, prog.arg, prog.param, prog.lipschitz,
+                                                 lo, hi, prog.depth, prog.xdepth, o, d, 0.0,
+                                                 math.inf, tol, IMPLICIT_MAX_STEPS)
+        run_sdf()
+        t_sdf, ts = best_time(run_sdf, args.repeats)
+        v, f, _n = I.polygonize(tree, lo, hi, args.resolution)
+        t0 = time.perf_counter()
+        accel = build_accel(v.astype(np.float32), f, "bvh")
+        t_build = time.perf_counter() - t0
+        pos = v.astype(np.float32)
+        run_mesh = lambda: intersect_rays(accel, pos, f, o, d, 0.0, math.inf)
+        run_mesh()
+        t_mesh, (tri, tm, _b1, _b2) = best_time(run_mesh, args.repeats)
+        n = o.shape[0]
+        hit_s = np.isfinite(ts)
+        hit_m = tri >= 0
+        both = hit_s & hit_m
+        err = float(np.median(np.abs(ts[both] - tm[both]))) if both.any() else float("nan")
+        print(f"{name:8s} {'sphere tracing':14s} {1e9 * t_sdf / n:9.1f} {n / t_sdf / 1e6:8.2f}  "
+              f"{len(prog.op)} ops, {hit_s.mean():.0%} hit")
+        print(f"{'':8s} {'mesh + BVH':14s} {1e9 * t_mesh / n:9.1f} {n / t_mesh / 1e6:8.2f}  "
+              f"{f.shape[0]} triangles (BVH build {t_build * 1e3:.0f} ms), "
+              f"hit/miss agree {np.mean(hit_s == hit_m):.2%}, median |dt| {err:.1e}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,407 @@
+"""Rendering spread over a Dask cluster (the one importer of dask / distributed).
+
+Without ``workers`` or ``scheduler`` nothing here starts a cluster: :func:`executor`
+yields an :class:`InProcess` runner and every task runs in this process, in order.
+
+Tasks
+-----
+* ``trace``: one frame is cut into bands of whole rows (tiles); each worker renders its
+  bands with :func:`cgrender.api.render` (``rows=``) and the client pastes them into one
+  :class:`~cgrender.film.film.Film`.  Every pixel's samples are seeded by ``(seed, x, y)``
+  and rows are traced independently, so the assembled film is bit-identical to a
+  whole-frame render in one process.
+* ``raster``: the frame is one task (the rasterizer works on the whole frame).
+* ``regress``: one task per scene of the suite (:mod:`cgrender.regress`).
+
+How the scene reaches a worker (``ship``)
+-----------------------------------------
+* ``"path"`` (default): the task carries the scene file's absolute path and the
+  command-line overrides; the worker loads and builds the scene itself, so the scene
+  file and its meshes must be at the same path on every worker (a shared filesystem —
+  always true for the local cluster).  Task messages stay a few hundred bytes.
+* ``"data"``: the client builds the scene arrays once and scatters them (with the scene
+  IR) to every worker; no files are needed on the workers.  The payload is limited to
+  :data:`SHIP_LIMIT_BYTES` (512 MiB); beyond that ship by path.
+
+Either way a worker keeps the last :data:`_CACHE_SIZE` built scenes, so all tiles of a
+frame that land on one worker load and build the scene once.
+
+Workers
+-------
+``workers=N`` starts ``distributed.LocalCluster`` on 127.0.0.1 with N worker processes of
+one thread each (one task at a time per process); each task runs its kernels on
+``cores // N`` Numba threads (``numba.set_num_threads`` from the worker's
+``CGRENDER_NUMBA_THREADS``, not ``NUMBA_NUM_THREADS``: Numba refuses a change of that
+variable once its thread pool is up, and the worker environment is applied too late), so
+the workers' ``prange`` threads do not oversubscribe the CPU.  Worker processes inherit
+``NUMBA_CACHE_DIR``, so each compiles (or loads from the cache) the kernels once and
+reuses them for every task.  Results do not depend on the thread count.
+Workers of an existing cluster (``scheduler="tcp://host:port"``) may run several tasks in
+threads: a per-process lock runs one render at a time, because the kernels already use
+every core and Numba's workqueue threading layer is not thread-safe.
+
+A worker that dies loses its running tasks and stored results; the scheduler reruns them
+on the others (up to ``distributed.scheduler.allowed-failures`` times per task, 3 by
+default), so the result is still complete and, by the determinism above, identical.
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import os
+import threading
+import uuid
+from collections import OrderedDict
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CgrenderError
+
+SHIP_MODES = ("path", "data")
+SHIP_LIMIT_BYTES = 512 * 2**20
+_CACHE_SIZE = 2
+_RENDER_LOCK = threading.Lock()
+_SCENES: OrderedDict = OrderedDict()     # worker-side cache: key -> (scene IR, arrays)
+_CACHE_LOCK = threading.Lock()
+
+
+class DistributedError(CgrenderError):
+    """Dask is missing, a scheduler cannot be reached, or a distributed option is wrong."""
+
+
+# ---------------------------------------------------------------- scene sources
+
+@dataclass(frozen=True)
+class SceneSource:
+    """What a task needs to get a built scene on a worker (see the module docstring).
+
+    ``path`` mode: ``path``, ``overrides`` (keyword arguments of load_scene) and
+    ``render``, the client's render settings, which replace those the worker loads (so
+    the worker renders exactly what the client validated, command-line overrides
+    included); ``data`` mode: ``scene`` (the IR) and ``arrays`` (its SceneArrays), built
+    once.  ``key`` names the scene in the workers' caches.
+    """
+
+    key: str
+    path: str | None = None
+    overrides: dict = field(default_factory=dict)
+    render: object = None
+    scene: object = None
+    arrays: object = None
+
+
+def _nbytes(x) -> int:
+    if isinstance(x, np.ndarray):
+        return x.nbytes
+    if isinstance(x, tuple):
+        return sum(_nbytes(e) for e in x)
+    return 0
+
+
+def scene_source(scene, overrides: dict | None = None, ship: str = "path") -> SceneSource:
+    """A source for ``scene`` (an already loaded and validated IR): by path, or with its
+    arrays built here.  ``overrides`` are the load_scene keywords the worker repeats."""
+    if ship not in SHIP_MODES:
+        raise DistributedError(f"unknown ship mode {ship!r}; choose from {', '.join(SHIP_MODES)}")
+    overrides = {k: v for k, v in (overrides or {}).items() if v is not None and k != "output"}
+    path = str(Path(scene.path).resolve())
+    if ship == "path":
+        st = os.stat(path)
+        key = (f"{path}:{st.st_mtime_ns}:{st.st_size}:{sorted(overrides.items())!r}:"
+               f"{scene.render!r}")
+        return SceneSource(key=key, path=path, overrides=overrides, render=scene.render)
+    from .scene.build import build_arrays
+
+    arrays = build_arrays(scene)
+    size = _nbytes(tuple(arrays))
+    if size > SHIP_LIMIT_BYTES:
+        raise DistributedError(
+            f"the scene's arrays are {size / 2**20:.0f} MiB, over the {SHIP_LIMIT_BYTES // 2**20} "
+            "MiB limit for shipping scene data; ship by path (a shared filesystem) instead")
+    return SceneSource(key="data:" + uuid.uuid4().hex, scene=scene, arrays=arrays)
+
+
+def _built(source: SceneSource):
+    """(scene IR, arrays) for ``source``, from this process's cache when possible."""
+    with _CACHE_LOCK:
+        if source.key in _SCENES:
+            _SCENES.move_to_end(source.key)
+            return _SCENES[source.key]
+    if source.path is None:
+        built = (source.scene, source.arrays)
+    else:
+        from .scene.build import build_arrays
+        from .scene.loader import load_scene
+
+        scene = dataclasses.replace(load_scene(source.path, **source.overrides),
+                                    render=source.render)
+        built = (scene, build_arrays(scene))
+    with _CACHE_LOCK:
+        _SCENES[source.key] = built
+        while len(_SCENES) > _CACHE_SIZE:
+            _SCENES.popitem(last=False)
+    return built
+
+
+# ---------------------------------------------------------------- task functions (run on workers)
+
+def _task_threads() -> None:
+    """Limit this task's Numba threads to the worker's share of the cores."""
+    n = os.environ.get("CGRENDER_NUMBA_THREADS")
+    if n:
+        import numba
+
+        numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+
+
+def render_task(source: SceneSource, backend: str, aovs=(), rows=None):
+    """Render ``source`` (or the band ``rows`` of it) and return the Film."""
+    from . import api
+
+    scene, arrays = _built(source)
+    with _RENDER_LOCK:
+        _task_threads()
+        return api.render(scene, backend=backend, aovs=tuple(aovs), arrays=arrays, rows=rows)
+
+
+def worker_pid() -> int:
+    """The worker's process id (tests kill workers by it)."""
+    return os.getpid()
+
+
+# ---------------------------------------------------------------- executors
+
+class InProcess:
+    """Runs tasks here, one after another: exactly today's behaviour."""
+
+    workers = 1
+
+    def map(self, fn, items, progress=None, scatter=None):
+        out = []
+        for i, args in enumerate(items):
+            out.append(fn(*args))
+            if progress is not None:
+                progress(i + 1, len(items))
+        return out
+
+
+class DaskRunner:
+    """Submits tasks to a ``distributed.Client`` and gathers them in order."""
+
+    def __init__(self, client):
+        self.client = client
+
+    @property
+    def workers(self) -> int:
+        return max(1, len(self.client.nthreads()))
+
+    def scatter(self, obj):
+        """Send ``obj`` to every worker once; tasks take the returned future in its place."""
+        return self.client.scatter(obj, broadcast=True, hash=False)
+
+    def map(self, fn, items, progress=None, scatter=None):
+        """Run ``fn(*args)`` for each args tuple on the cluster; results in input order.
+
+        ``scatter``: an object many tasks share (a scene source); it is sent to every
+        worker once and replaces any argument that ``is`` it.
+        """
+        from distributed import as_completed
+
+        shared = None
+        if scatter is not None:
+            shared = self.scatter(scatter)
+            items = [tuple(shared if a is scatter else a for a in args) for args in items]
+        token = uuid.uuid4().hex[:8]
+        futures = [self.client.submit(fn, *args, key=f"cgrender-{fn.__name__}-{token}-{i}",
+                                      pure=False)
+                   for i, args in enumerate(items)]
+        index = {f.key: i for i, f in enumerate(futures)}
+        out = [None] * len(futures)
+        done = 0
+        try:
+            for fut in as_completed(futures, loop=self.client.loop):
+                out[index[fut.key]] = fut.result()
+                fut.release()
+                done += 1
+                if progress is not None:
+                    progress(done, len(futures))
+        finally:
+            for f in futures:
+                f.cancel()
+            if shared is not None:
+                shared.release()
+        return out
+
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise DistributedError(
+            "--workers and --scheduler need Dask: pip install 'cgrender[dask]' "
+            "(dask and distributed)") from None
+    return distributed
+
+
+def local_cluster_kwargs(workers: int) -> dict:
+    """The LocalCluster settings of ``workers=N`` (see the module docstring)."""
+    cores = os.cpu_count() or 1
+    env = {"CGRENDER_NUMBA_THREADS": str(max(1, cores // workers))}
+    if "NUMBA_CACHE_DIR" in os.environ:
+        env["NUMBA_CACHE_DIR"] = os.environ["NUMBA_CACHE_DIR"]
+    return dict(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                dashboard_address=None, silence_logs=logging.ERROR, env=env)
+
+
+@contextmanager
+def executor(workers: int | None = None, scheduler: str | None = None):
+    """Yield the runner for the options given: InProcess without either, a DaskRunner on
+    a new LocalCluster of ``workers`` processes, or on the cluster at ``scheduler``."""
+    if workers is None and scheduler is None:
+        yield InProcess()
+        return
+    if workers is not None and scheduler is not None:
+        raise DistributedError("give --workers (a local cluster) or --scheduler (an existing "
+                               "one), not both")
+    if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
+        raise DistributedError(f"--workers must be a positive integer, got {workers!r}")
+    distributed = _import_distributed()
+    if scheduler is not None:
+        if "://" not in scheduler:
+            raise DistributedError(f"--scheduler needs an address like tcp://HOST:PORT, "
+                                   f"got {scheduler!r}")
+        try:
+            client = distributed.Client(scheduler, timeout=10, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as err:
+            raise DistributedError(f"cannot reach the Dask scheduler at {scheduler}: {err}") from None
+        try:
+            yield DaskRunner(client)
+        finally:
+            client.close()
+        return
+    cluster = distributed.LocalCluster(**local_cluster_kwargs(int(workers)))
+    try:
+        client = distributed.Client(cluster, set_as_default=False)
+        try:
+            yield DaskRunner(client)
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+# ---------------------------------------------------------------- frames and tiles
+
+def tile_bands(height: int, tile_rows: int | None, workers: int) -> list[tuple[int, int]]:
+    """Bands of rows ``[(y0, y1), ...]`` covering ``0..height``.
+
+    ``tile_rows`` given: bands of that many rows (the last may be shorter).  Otherwise
+    about four bands per worker (so a slow or lost worker delays little), rounded up to a
+    multiple of the tracer's 16-row batch.
+    """
+    from .backends.trace.render import ROW_BATCH
+
+    if tile_rows is None:
+        per = -(-height // (4 * max(1, workers)))
+        tile_rows = max(ROW_BATCH, -(-per // ROW_BATCH) * ROW_BATCH)
+    if tile_rows < 1:
+        raise DistributedError(f"--tile-rows must be >= 1, got {tile_rows}")
+    return [(y0, min(height, y0 + tile_rows)) for y0 in range(0, height, tile_rows)]
+
+
+def render_frame(runner, scene, backend: str, aovs=(), overrides: dict | None = None,
+                 ship: str = "path", tile_rows: int | None = None, progress=None):
+    """Render one frame of ``scene`` on ``runner`` and return the assembled Film.
+
+    trace: bands of rows (:func:`tile_bands`) rendered as separate tasks and pasted into
+    the film, bit-identical to ``api.render``; raster: one task.
+    """
+    from .film.film import Film
+
+    source = scene_source(scene, overrides, ship)
+    share = source if ship == "data" else None
+    if backend != "trace":
+        (film,) = runner.map(render_task, [(source, backend, tuple(aovs), None)], progress,
+                             scatter=share)
+        return film
+    width, height = scene.render.width, scene.render.height
+    bands = tile_bands(height, tile_rows, runner.workers)
+    tiles = runner.map(render_task, [(source, backend, tuple(aovs), b) for b in bands],
+                       progress, scatter=share)
+    film = Film(width, height, aovs)
+    for (y0, _), tile in zip(bands, tiles):
+        film.paste(tile, y0)
+    return film
+
+
+# ---------------------------------------------------------------- animation frames
+
+def _animate_frame_task(scene_path, frame, options, warm_start, fps):
+    """Worker task: one frame of an animation (cgrender.animate.render_frame)."""
+    from .animate import render_frame as animate_frame
+
+    with _RENDER_LOCK:
+        _task_threads()
+        return animate_frame(scene_path, frame, options, warm_start, fps)
+
+
+class FramePrefetch:
+    """``render_one`` for :func:`cgrender.animate.animate` on a cluster.
+
+    On its first call it submits every frame still to render (``frames``, with the IK
+    warm starts ``warm`` of the animation's pre-pass) as one task each, with the options
+    and fps of that call; each call then waits for its own frame, so frames render in
+    parallel while animate() writes them in order.  Frames reach the workers by path
+    (the scene is loaded at the frame's time on the worker).
+    """
+
+    def __init__(self, runner: "DaskRunner", frames, warm):
+        self.runner = runner
+        self.frames = list(frames)
+        self.warm = warm
+        self.futures = None
+
+    def _submit(self, scene_path, k, options, fps):
+        return self.runner.client.submit(
+            _animate_frame_task, scene_path, k, options, self.warm.get(k), fps,
+            key=f"cgrender-frame-{uuid.uuid4().hex[:8]}-{k}", pure=False)
+
+    def __call__(self, scene_path, frame, options, warm_start, fps):
+        if self.futures is None:
+            self.futures = {k: self._submit(scene_path, k, options, fps) for k in self.frames}
+        fut = self.futures.pop(frame, None) or self._submit(scene_path, frame, options, fps)
+        film = fut.result()
+        fut.release()
+        return film
+
+    def cancel(self):
+        for fut in (self.futures or {}).values():
+            fut.cancel()
+
+
+def animate(runner, scene_path, output, frames=None, *, resume: bool = False, **kwargs):
+    """:func:`cgrender.api.animate` with one task per frame on ``runner`` (a DaskRunner;
+    an InProcess runner renders in this process as usual).  ``kwargs``: those of
+    api.animate (backend, shutter, aovs, bit_depth, video, progress, overrides)."""
+    from . import animate as anim
+    from . import api
+
+    if isinstance(runner, InProcess):
+        return api.animate(scene_path, output, frames, resume=resume, **kwargs)
+    overrides = {k: v for k, v in kwargs.items()
+                 if k not in ("backend", "shutter", "aovs", "bit_depth", "video", "progress")
+                 and v is not None}
+    scene0 = api.load_scene(scene_path, **overrides)
+    fr = anim.parse_frames(frames) if frames is not None else anim.default_frames(scene0)
+    pattern = anim.check_pattern(os.path.abspath(os.fspath(output)))
+    todo = [k for k in fr.frames if not (resume and anim.frame_path(pattern, k).is_file())]
+    warm, _ = anim.ik_warm_starts(scene_path, fr.frames, overrides)
+    prefetch = FramePrefetch(runner, todo, warm)
+    try:
+        return api.animate(scene_path, output, frames, resume=resume, render_one=prefetch,
+                           **kwargs)
+    finally:
+        prefetch.cancel()

@@ -1,0 +1,203 @@
+"""Distributed rendering: tiles assembled bit-identically, suites and frames on a Dask
+LocalCluster (2 worker processes on 127.0.0.1), a worker killed mid-run."""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import cgrender
+from cgrender import api
+from cgrender import distributed as D
+from cgrender.cli import main
+from cgrender.film.film import Film
+from cgrender.film import image_io
+
+SCENE = """
+render: {width: 48, height: 40, background: [0.2, 0.3, 0.5], spp: 4, seed: 11}
+camera: {position: [0, 1, 4], look_at: [0, 0.4, 0], fov: 45}
+lights:
+  - {type: ambient, intensity: [0.1, 0.1, 0.1]}
+  - {type: point, position: [-2, 4, 3], intensity: [30, 30, 30]}
+materials:
+  floor: {ka: [0.5, 0.5, 0.5], kd: [0.5, 0.5, 0.5], ks: [0, 0, 0], shininess: 1}
+  mirror: {ka: [0, 0, 0], kd: [0.1, 0.1, 0.1], ks: [0.8, 0.8, 0.8], shininess: 100,
+           reflectance: [0.8, 0.8, 0.8]}
+  red: {ka: [0.7, 0.1, 0.1], kd: [0.7, 0.1, 0.1], ks: [0.3, 0.3, 0.3], shininess: 40}
+objects:
+  - {primitive: plane, size: [6, 6], material: floor}
+  - {primitive: sphere, radius: 0.5, center: [-0.6, 0.5, 0], material: mirror}
+  - {primitive: sphere, radius: 0.4, center: [0.6, 0.4, 0.4], material: red, segments: 24}
+"""
+AOVS = ("depth", "normal", "albedo")
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def scene_file(tmp_path_factory):
+    p = tmp_path_factory.mktemp("dist") / "scene.yaml"
+    p.write_text(SCENE)
+    return p
+
+
+@pytest.fixture(scope="module")
+def whole(scene_file):
+    """The in-process whole-frame render every distributed result must equal."""
+    return api.render(cgrender.load_scene(scene_file), backend="trace", aovs=AOVS)
+
+
+def assert_same_film(a: Film, b: Film):
+    assert a.rgb.shape == b.rgb.shape
+    assert np.array_equal(a.rgb, b.rgb)
+    assert set(a.aovs) == set(b.aovs)
+    for k in a.aovs:
+        assert np.array_equal(a.aovs[k], b.aovs[k]), k      # inf == inf for background Z
+
+
+# ---------------------------------------------------------------- no cluster needed
+
+def test_tile_bands_cover_the_image_in_row_batches():
+    bands = D.tile_bands(100, None, 2)                      # ~4 per worker, multiples of 16
+    assert bands == [(0, 16), (16, 32), (32, 48), (48, 64), (64, 80), (80, 96), (96, 100)]
+    assert D.tile_bands(10, 3, 8) == [(0, 3), (3, 6), (6, 9), (9, 10)]
+    with pytest.raises(D.DistributedError):
+        D.tile_bands(10, 0, 1)
+
+
+def test_tiles_assembled_in_the_film_are_bit_identical(scene_file, whole):
+    sc = cgrender.load_scene(scene_file)
+    with D.executor() as runner:                           # in-process: no dask involved
+        assert isinstance(runner, D.InProcess)
+        film = D.render_frame(runner, sc, "trace", AOVS, tile_rows=7)
+    assert_same_film(film, whole)
+    # the whole frame is not trivially uniform: both spheres and the floor show
+    assert np.unique(film.rgb.reshape(-1, 3), axis=0).shape[0] > 200
+    assert np.isinf(film.aovs["Z"]).any() and np.isfinite(film.aovs["Z"]).any()
+
+
+def test_paste_rejects_a_tile_that_does_not_fit():
+    f = Film(4, 4, ("depth",))
+    with pytest.raises(ValueError):
+        f.paste(Film(4, 2, ("depth",)), 3)
+    with pytest.raises(ValueError):
+        f.paste(Film(4, 2), 0)                              # lacks the depth AOV
+
+
+def test_without_dask_workers_is_a_clear_user_error(scene_file, monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "distributed", None)   # import distributed fails
+    with pytest.raises(D.DistributedError, match=r"pip install 'cgrender\[dask\]'"):
+        with D.executor(workers=2):
+            pass
+    r = run("trace", scene_file, "-o", tmp_path / "x.png", "--workers", "2", "-q")
+    assert r.exit_code == 2 and "need Dask" in r.output
+    assert not (tmp_path / "x.png").exists()
+
+
+# ---------------------------------------------------------------- on a LocalCluster
+
+distributed = pytest.importorskip("distributed")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """2 worker processes of one thread, loopback only (the settings of --workers 2)."""
+    c = distributed.LocalCluster(**D.local_cluster_kwargs(2))
+    client = distributed.Client(c, set_as_default=False)
+    client.wait_for_workers(2)
+    yield c, client
+    client.close()
+    c.close()
+
+
+@pytest.mark.parametrize("ship", D.SHIP_MODES)
+def test_tiles_on_two_workers_equal_the_in_process_render(cluster, scene_file, whole, ship):
+    _, client = cluster
+    assert all(addr.startswith("tcp://127.0.0.1:") for addr in client.nthreads())
+    seen = []
+    film = D.render_frame(D.DaskRunner(client), cgrender.load_scene(scene_file), "trace",
+                          AOVS, ship=ship, tile_rows=8,
+                          progress=lambda done, total: seen.append((done, total)))
+    assert_same_film(film, whole)
+    assert seen == [(k, 5) for k in range(1, 6)]           # progress over completed tiles
+
+
+def test_cli_trace_and_regress_with_scheduler_address(cluster, scene_file, tmp_path):
+    c, _ = cluster
+    local = tmp_path / "local.png"
+    remote = tmp_path / "remote.png"
+    assert run("trace", scene_file, "-o", local, "-q").exit_code == 0
+    r = run("trace", scene_file, "-o", remote, "--scheduler", c.scheduler_address,
+            "--tile-rows", "16", "-q")
+    assert r.exit_code == 0, r.output
+    assert local.read_bytes() == remote.read_bytes()
+    # a suite of 3 scenes, one task per scene on the 2 workers, against references
+    # made in this process
+    suite = tmp_path / "suite.yaml"
+    suite.write_text(f"defaults: {{backend: trace, tolerance: {{max_abs: 0}}}}\nscenes:\n"
+                     f"  - {{scene: {scene_file}, name: a}}\n"
+                     f"  - {{scene: {scene_file}, name: b, options: {{seed: 5}}}}\n"
+                     f"  - {{scene: {scene_file}, name: c, backend: raster}}\n")
+    assert run("regress", suite, "--update", "-q").exit_code == 0
+    r = run("regress", suite, "--scheduler", c.scheduler_address, "--ship", "data", "-q")
+    assert r.exit_code == 0, r.output
+    assert r.output.count("PSNR inf dB") == 3
+    # seeds matter: b differs from a
+    a = image_io.read_image(tmp_path / "refs" / "a.png").rgb
+    b = image_io.read_image(tmp_path / "refs" / "b.png").rgb
+    assert not np.array_equal(a, b)
+    r = run("trace", scene_file, "--scheduler", "tcp://127.0.0.1:1", "-q",
+            "-o", tmp_path / "never.png")
+    assert r.exit_code == 2 and "cannot reach the Dask scheduler" in r.output
+
+
+def test_cli_workers_starts_a_local_cluster(scene_file, tmp_path):
+    local = tmp_path / "local.png"
+    dist = tmp_path / "dist.png"
+    assert run("trace", scene_file, "-o", local, "-q").exit_code == 0
+    r = run("trace", scene_file, "-o", dist, "--workers", "2", "-q")
+    assert r.exit_code == 0, r.output
+    assert local.read_bytes() == dist.read_bytes()
+
+
+def test_a_killed_worker_has_its_tiles_rerun(cluster, scene_file, whole):
+    _, client = cluster
+    killed = []
+
+    def kill_a_busy_worker(done, total):
+        if killed:
+            return
+        busy = [w for w, keys in client.processing().items() if keys]
+        if not busy:
+            return
+        pid = client.run(D.worker_pid, workers=[busy[0]])[busy[0]]
+        killed.append((busy[0], client.processing()[busy[0]]))
+        os.kill(pid, signal.SIGKILL)
+
+    sc = cgrender.load_scene(scene_file, spp=16)
+    film = D.render_frame(D.DaskRunner(client), sc, "trace", AOVS, tile_rows=4,
+                          progress=kill_a_busy_worker)
+    assert killed and killed[0][1], "no worker was busy when the first tile finished"
+    expected = api.render(sc, backend="trace", aovs=AOVS)
+    assert_same_film(film, expected)
+    client.wait_for_workers(2, timeout=60)                  # the nanny restarted it
+
+
+def test_animate_frames_on_the_cluster_equal_in_process(cluster, tmp_path):
+    c, _ = cluster
+    scene = Path(__file__).resolve().parent.parent / "scenes" / "wheel.yaml"
+    common = ["--frames", "0:3", "--width", "32", "--height", "24", "-q"]
+    assert run("animate", scene, "-o", tmp_path / "a_%02d.png", *common).exit_code == 0
+    r = run("animate", scene, "-o", tmp_path / "b_%02d.png", "--scheduler",
+            c.scheduler_address, *common)
+    assert r.exit_code == 0, r.output
+    frames = [(tmp_path / f"a_{k:02d}.png", tmp_path / f"b_{k:02d}.png") for k in range(4)]
+    assert all(a.read_bytes() == b.read_bytes() for a, b in frames)
+    assert frames[0][0].read_bytes() != frames[3][0].read_bytes()     # the wheel turns

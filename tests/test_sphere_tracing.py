@@ -1,0 +1,221 @@
+"""Sphere tracing: hits against closed forms, and implicit objects in the Whitted tracer
+(shadows onto and from them, reflections) against their analytic twins."""
+from __future__ import annotations
+
+import math
+import textwrap
+
+import numpy as np
+import pytest
+
+from cgrender.accel.intersect import ray_sphere
+from cgrender.backends.trace.render import render_trace
+from cgrender.backends.trace.sphere_tracing import field_normal, sphere_trace
+from cgrender.geometry import implicit as I
+from cgrender.scene.build import build_arrays
+from cgrender.scene.loader import load_scene
+
+RNG = np.random.default_rng(3)
+
+
+def _trace_all(prog, o, d, tol=1e-9, max_steps=4096):
+    vs = np.empty(prog.depth)
+    xs = np.empty((prog.xdepth, 3))
+    ds = np.empty((prog.depth, 4))
+    lo = np.where(np.isfinite(prog.lo), prog.lo, -1e3)
+    hi = np.where(np.isfinite(prog.hi), prog.hi, 1e3)
+    n = len(prog.op)
+    out = []
+    for (ox, oy, oz), (dx, dy, dz) in zip(o, d):
+        out.append(sphere_trace(prog.op, prog.arg, prog.param, 0, n, prog.lipschitz, lo, hi,
+                                ox, oy, oz, dx, dy, dz, 0.0, math.inf, tol, max_steps,
+                                vs, xs, ds))
+    return out
+
+
+def _rays(n, c, r):
+    """Origins on a shell around the sphere, aimed at jittered points near it."""
+    u = RNG.normal(size=(n, 3))
+    o = c + 3.0 * r * u / np.linalg.norm(u, axis=1, keepdims=True)
+    target = c + RNG.uniform(-1.3 * r, 1.3 * r, (n, 3))
+    d = target - o
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return o, d
+
+
+def _closest_approach(o, d, c):
+    f = o - c
+    return np.linalg.norm(f - (f * d).sum(1, keepdims=True) * d, axis=1)
+
+
+@pytest.mark.parametrize("field", ["sdf", "expression", "grid"])
+def test_sphere_tracing_matches_the_analytic_sphere(field):
+    c = np.array([0.2, -0.1, 0.3])
+    r = 0.7
+    m = np.eye(4)
+    m[:3, 3] = c
+    if field == "sdf":
+        tree, tol_t = I.Transformed(I.Sphere(r), m), 1e-4
+    elif field == "expression":   # a quadric: not a distance, Lipschitz factor 2
+        tree = I.Transformed(I.Expression(f"x^2 + y^2 + z^2 - {r}^2"), m)
+        tol_t = 1e-4
+    else:   # a sampled SDF: trilinear between samples, so only close to the sphere
+        ax = np.linspace(-1, 1, 41)
+        g = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1)
+        tree = I.Transformed(I.Grid(np.linalg.norm(g, axis=-1) - r, (-1, -1, -1), (1, 1, 1)), m)
+        tol_t = 1e-2     # trilinear error of |p| - r at spacing 0.05 (the hit itself is
+        # checked against the interpolated field below)
+    prog = I.compile_tree(tree)
+    if field == "expression":
+        prog = prog._replace(lo=c - 1.0, hi=c + 1.0)
+    o, d = _rays(1500, c, r)
+    hits = _trace_all(prog, o, d)
+    near_tangent = np.abs(_closest_approach(o, d, c) - r) < (1e-6 if field != "grid" else 3e-3)
+    t_all = np.array([t if h else np.nan for h, t in hits])
+    ok = np.isfinite(t_all)
+    f_hit = I.evaluate(prog, o[ok] + t_all[ok, None] * d[ok])
+    assert np.abs(f_hit).max() < 1e-6       # converged on the field actually traced
+    n_hit = 0
+    for k, ((h, t), (ox, oy, oz), (dx, dy, dz)) in enumerate(zip(hits, o, d)):
+        ah, at = ray_sphere(ox, oy, oz, dx, dy, dz, c[0], c[1], c[2], r, 0.0, math.inf)
+        if near_tangent[k]:
+            continue
+        assert h == ah, (k, h, ah)
+        if h:
+            n_hit += 1
+            assert abs(t - at) < tol_t, (k, t, at)
+    assert n_hit > 400
+
+
+def test_field_normals_are_the_sphere_normals():
+    prog = I.compile_tree(I.Sphere(1.0))
+    u = RNG.normal(size=(200, 3))
+    p = u / np.linalg.norm(u, axis=1, keepdims=True)
+    vs, xs, ds = np.empty(prog.depth), np.empty((prog.xdepth, 3)), np.empty((prog.depth, 4))
+    for q in p:
+        n = field_normal(prog.op, prog.arg, prog.param, 0, len(prog.op), *q, 1e-6, vs, xs, ds)
+        np.testing.assert_allclose(n, q, atol=1e-8)
+
+
+def test_csg_ray_through_the_hole_hits_the_inner_sphere_wall():
+    """Box minus a bigger-than-half sphere: a face centre is a hole.  A ray entering
+    through the hole at (0.5, 0, 0) towards P = 0.62 (1, 1, 1) / sqrt 3 runs inside the
+    carved sphere and first meets solid at P, on the sphere wall, from inside."""
+    tree = I.Difference((I.Box((1.0, 1.0, 1.0)), I.Sphere(0.62)))
+    prog = I.compile_tree(tree)
+    hole = np.array([0.5, 0.0, 0.0])
+    p = 0.62 * np.ones(3) / math.sqrt(3.0)
+    d = (p - hole) / np.linalg.norm(p - hole)
+    o = hole - 2.0 * d
+    (h, t), = _trace_all(prog, o[None], d[None])
+    assert h and t == pytest.approx(2.0 + np.linalg.norm(p - hole), abs=1e-6)
+    # straight down the x axis everything inside the box is carved: a miss
+    (h, _t), = _trace_all(prog, np.array([[3.0, 0.0, 0.0]]), np.array([[-1.0, 0.0, 0.0]]))
+    assert not h
+
+
+_SCENE = """\
+render: {{width: 64, height: 48, background: [0.3, 0.4, 0.6], spp: 1, mode: whitted,
+         max_depth: 3}}
+camera: {{position: [0, 1.6, 4.2], look_at: [0, 0.5, 0], fov: 45}}
+lights:
+  - {{type: ambient, intensity: [0.05, 0.05, 0.05]}}
+  - {{type: point, position: [0.5, 5, 1], intensity: [30, 30, 30]}}
+materials:
+  floor: {{kd: [0.6, 0.6, 0.6], ka: [0.6, 0.6, 0.6]}}
+  red: {{kd: [0.8, 0.2, 0.1], ka: [0.8, 0.2, 0.1], ks: [0.3, 0.3, 0.3], shininess: 30}}
+  mirror: {{kd: [0.05, 0.05, 0.05], ks: [0.5, 0.5, 0.5], reflectance: [0.8, 0.8, 0.8]}}
+objects:
+  - {{primitive: plane, size: [8, 8], material: floor}}
+  {box}
+  - {{primitive: sphere, radius: 0.3, center: [-0.9, 1.2, 0], material: red}}
+  {ball}
+"""
+_IMPLICIT = dict(
+    box="- {implicit: {box: {size: [0.8, 0.8, 0.8]}}, transform: {translate: [-0.9, 0.4, 0]}, material: red}",
+    ball="- {implicit: {sphere: {radius: 0.5}}, transform: {translate: [0.8, 0.5, 0.2]}, material: mirror}")
+_TWINS = dict(
+    box="- {primitive: box, size: [0.8, 0.8, 0.8], center: [-0.9, 0.4, 0], material: red}",
+    ball="- {primitive: sphere, radius: 0.5, center: [0.8, 0.5, 0.2], material: mirror, segments: 8}")
+
+
+def _render(tmp_path, name, parts):
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(_SCENE.format(**parts))
+    arrays = build_arrays(load_scene(p))
+    return arrays, render_trace(arrays, mode="whitted", max_depth=3, aovs=("depth", "normal"))
+
+
+def test_implicit_objects_shadow_and_reflect_like_their_analytic_twins(tmp_path):
+    """An implicit box under an analytic sphere (shadow onto the implicit), an implicit
+    mirror sphere over the floor (shadow from it, reflections in it) against the same
+    scene built from a triangle box and an analytic sphere."""
+    arrays, imp = _render(tmp_path, "imp", _IMPLICIT)
+    assert arrays.implicits.start.shape[0] == 2
+    _, ref = _render(tmp_path, "ref", _TWINS)
+    z_i, z_r = imp.aovs["Z"], ref.aovs["Z"]
+    both = np.isfinite(z_i) & np.isfinite(z_r)
+    assert np.array_equal(np.isfinite(z_i), np.isfinite(z_r))
+    with np.errstate(invalid="ignore"):     # inf - inf on background pixels
+        close = np.abs(z_i - z_r) < 1e-4
+    # silhouette pixels may differ by the edge rule; everywhere else depths agree
+    assert close[both].mean() > 0.97
+    rgb_diff = np.abs(imp.rgb - ref.rgb).max(axis=2)
+    assert np.mean(rgb_diff < 2e-3) > 0.95
+    # shadows, checked against closed forms: every visible floor / box-top point is
+    # classified by whether its segment to the light passes through the implicit ball
+    # (shadow FROM an implicit) or the analytic red sphere (shadow ONTO the implicit
+    # box); shadowed points must be dark compared with a render without shadows, clear
+    # points unchanged.
+    _, off = _render_off(tmp_path, arrays)
+    cam = arrays.camera
+    light = np.array([0.5, 5.0, 1.0])
+    pts = _world_points(imp, cam)
+    n = imp.aovs["N"]
+    lum_on = imp.rgb.sum(axis=2)
+    lum_off = off.rgb.sum(axis=2)
+
+    def blocked(p, c, r, margin):
+        with np.errstate(invalid="ignore"):     # NaN points of background pixels
+            return _blocked(p, c, r, margin)
+
+    def _blocked(p, c, r, margin):
+        d = light - p
+        L = np.linalg.norm(d, axis=-1, keepdims=True)
+        d = d / L
+        s_ = np.clip(((c - p) * d).sum(-1), 0, L[..., 0])
+        dist = np.linalg.norm(p + s_[..., None] * d - c, axis=-1)
+        return dist < r - margin, dist > r + margin
+
+    floor = np.isfinite(pts[..., 1]) & (np.abs(pts[..., 1]) < 1e-4) & (n[..., 1] > 0.99)
+    top = (np.abs(pts[..., 1] - 0.8) < 1e-4) & (np.abs(pts[..., 0] + 0.9) < 0.38) \
+        & (np.abs(pts[..., 2]) < 0.38) & (n[..., 1] > 0.99)
+    ball_in, ball_out = blocked(pts, np.array([0.8, 0.5, 0.2]), 0.5, 0.02)
+    red_in, red_out = blocked(pts, np.array([-0.9, 1.2, 0.0]), 0.3, 0.02)
+    for region, shadow_in, others_out, name in ((floor, ball_in, red_out, "floor"),
+                                                 (top, red_in, ball_out, "box top")):
+        dark = region & shadow_in
+        assert dark.sum() >= 3, name
+        assert np.all(lum_on[dark] < 0.4 * lum_off[dark]), name
+    clear = floor & ball_out & red_out & (pts[..., 0] > 0.2)   # right of the box's shadow
+    assert clear.sum() > 50
+    np.testing.assert_allclose(lum_on[clear], lum_off[clear], rtol=1e-5)
+
+
+def _render_off(tmp_path, arrays):
+    return arrays, render_trace(arrays, mode="whitted", max_depth=3, shadows=False,
+                                aovs=("depth", "normal"))
+
+
+def _world_points(film, cam):
+    """World position of each pixel's primary hit from the Z AOV (pixel-centre rays)."""
+    h, w = film.aovs["Z"].shape
+    ys, xs = np.mgrid[0:h, 0:w] + 0.5
+    sx = 2 * xs / w - 1
+    sy = 1 - 2 * ys / h
+    th = math.tan(cam.fov_y / 2)
+    d = (cam.forward + (sx * th * w / h)[..., None] * cam.right
+         + (sy * th)[..., None] * cam.up)
+    z = film.aovs["Z"].astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        return cam.position + d * z[..., None]     # d . forward = 1
