@@ -57,7 +57,7 @@ def surface_colors(tex, m, kd, ks, u, v, dudx, dvdx, dudy, dvdy):
     return kdr, kdg, kdb, ksr, ksg, ksb
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def surface_normal(tex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
                    dudx, dvdx, dudy, dvdy):
     """The perturbed unit shading normal of material m (normal map, then bump)."""
@@ -74,7 +74,7 @@ def surface_normal(tex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
     return nx, ny, nz
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def cone_footprint(dx, dy, dz, gx, gy, gz, width, dux, duy, duz, dvx, dvy, dvz):
     """uv footprint (du/dx, dv/dx, du/dy, dv/dy) of a ray cone of diameter ``width``
     (world units at the hit) arriving along unit d on a surface with unit normal g.
@@ -100,7 +100,7 @@ def cone_footprint(dx, dy, dz, gx, gy, gz, width, dux, duy, duz, dvx, dvy, dvz):
     return dudx, dvdx, dudy, dvdy
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def tangents_or_fallback(dux, duy, duz, dvx, dvy, dvz, ok, nx, ny, nz):
     """The triangle's (dp/du, dp/dv), or an orthonormal frame around n without uvs."""
     if ok:
@@ -108,12 +108,12 @@ def tangents_or_fallback(dux, duy, duz, dvx, dvy, dvz, ok, nx, ny, nz):
     return fallback_tangents(nx, ny, nz)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def finite_or_zero(x):
     return x if math.isfinite(x) else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def triangle_uv_frame(positions, uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz):
     """(u, v, dp/du (3), dp/dv (3)) at barycentrics (b0, b1, b2) of triangle (i0, i1, i2);
     a frame around n when the triangle's uvs are degenerate."""
@@ -130,7 +130,7 @@ def triangle_uv_frame(positions, uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz):
     return float(u), float(v), dux, duy, duz, dvx, dvy, dvz
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def traced_triangle_surface(tex, uvs, positions, indices, index, b1, b2, m, kd, ks,
                             dx, dy, dz, gx, gy, gz, nx, ny, nz, width):
     """The tracer's textured attributes at a hit on triangle ``index`` (barycentrics

@@ -89,7 +89,7 @@ def new_shape_scratch(shapes):
                         np.empty(s, np.int32), np.empty(s))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def shapes_closest_hit(xg, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """Nearest implicit or point hit in (t_min, t_max) -> (SHAPE_*, index, t)."""
     shapes, sc = xg
@@ -116,7 +116,7 @@ def shapes_closest_hit(xg, ox, oy, oz, dx, dy, dz, t_min, t_max):
     return kind, index, best
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def shape_material(xg, kind, index):
     shapes = xg[0]
     if kind == SHAPE_IMPLICIT:
@@ -124,7 +124,7 @@ def shape_material(xg, kind, index):
     return shapes.pt_material[index]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def shape_surface(xg, kind, index, px, py, pz):
     """Geometric and shading normals (unit, not flipped) and material at hit point p."""
     shapes, sc = xg
