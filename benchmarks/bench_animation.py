@@ -22,7 +22,6 @@ running; report the machine state with the numbers.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import math
 import os
 import statistics
@@ -32,8 +31,8 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-if importlib.util.find_spec("cgrender") is None:
-    sys.path.insert(0, os.path.dirname(HERE))
+# measure the checkout this script sits in, even where another cgrender is installed
+sys.path.insert(0, os.path.dirname(HERE))
 
 ROOT = os.path.dirname(HERE)
 

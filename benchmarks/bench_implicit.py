@@ -20,7 +20,6 @@ Report the machine state with the numbers (2 shared cores here).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import math
 import os
 import sys
@@ -29,8 +28,8 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-if importlib.util.find_spec("cgrender") is None:
-    sys.path.insert(0, os.path.dirname(HERE))
+# measure the checkout this script sits in, even where another cgrender is installed
+sys.path.insert(0, os.path.dirname(HERE))
 
 
 def shapes():

@@ -12,7 +12,6 @@ a small scene with the Numba compile cache warm.  See benchmarks/README.md.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import math
 import os
@@ -28,8 +27,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 if HERE not in sys.path:
     sys.path.insert(0, HERE)
 # Run from a checkout without `pip install -e .`: use the repository's package.
-if importlib.util.find_spec("cgrender") is None:
-    sys.path.insert(1, os.path.dirname(HERE))
+# measure the checkout this script sits in, even where another cgrender is installed
+sys.path.insert(0, os.path.dirname(HERE))
 
 from llvmpipe import CameraParams, LightParams, MaterialParams  # noqa: E402
 

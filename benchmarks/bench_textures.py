@@ -14,7 +14,6 @@ Phong, no supersampling.  Prints per variant the median frame time, the fragment
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import platform
 import statistics
@@ -25,8 +24,8 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-if importlib.util.find_spec("cgrender") is None:
-    sys.path.insert(0, os.path.dirname(HERE))
+# measure the checkout this script sits in, even where another cgrender is installed
+sys.path.insert(0, os.path.dirname(HERE))
 
 SCENE = """
 render: {{width: {w}, height: {h}, ssaa: 1, shading: phong, background: [0.5, 0.6, 0.8]}}

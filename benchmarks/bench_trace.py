@@ -18,7 +18,6 @@ ratios ours / theirs.  See benchmarks/README.md.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import platform
 import sys
@@ -28,8 +27,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-if importlib.util.find_spec("cgrender") is None:
-    sys.path.insert(0, os.path.dirname(HERE))
+# measure the checkout this script sits in, even where another cgrender is installed
+sys.path.insert(0, os.path.dirname(HERE))
 
 BUNNY = os.path.join(os.path.dirname(HERE), "..", "shared", "data", "meshes",
                      "stanford_bunny_full.obj")

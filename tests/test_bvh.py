@@ -306,3 +306,108 @@ def test_empty_mesh_misses():
         tri, t, _, _ = intersect_rays(acc, pos, idx, o, d, 0.0, INF)
         assert np.all(tri == -1) and np.all(np.isinf(t))
         assert not any_hit_rays(acc, pos, idx, o, d, 0.0, INF).any()
+
+
+# --------------------------------------------------------------------------- float32 node test
+
+def test_round_toward_brackets_and_stays_within_two_ulps():
+    from cgrender.accel.bvh import _round_toward
+    rng = np.random.default_rng(7)
+    xs = np.concatenate([rng.normal(size=2000) * 10.0 ** rng.integers(-40, 39, 2000),
+                         [0.0, -0.0, 1.0, -1.0, 1e-45, -1e-45, 1e-40, 3.5e38, -3.5e38,
+                          np.inf, -np.inf, 1.0 + 2.0 ** -30, 2.0 ** -126]])
+    f32max = np.finfo(np.float32).max
+    for x in xs:
+        up, down = _round_toward(x, True), _round_toward(x, False)
+        assert np.float64(up) >= x and np.float64(down) <= x, x
+        if np.isfinite(x) and abs(x) <= f32max:              # within two ulps
+            lo = np.nextafter(np.nextafter(np.float32(x), np.float32(-np.inf)), np.float32(-np.inf))
+            hi = np.nextafter(np.nextafter(np.float32(x), np.float32(np.inf)), np.float32(np.inf))
+            assert lo <= down and up <= hi, x
+        with np.errstate(over="ignore"):
+            exact = np.float64(np.float32(x)) == x
+        if exact:                                            # representable: unchanged
+            assert up == down == np.float32(x)
+
+
+def test_simd_node_test_is_conservative_against_float64_slabs():
+    """Every child box the exact float64 slab test enters is in the float32 lane mask,
+    and boxes clearly missed are not (random boxes, origins, zero direction components,
+    origins on planes and inside boxes)."""
+    from numba import njit
+
+    from cgrender.accel.bvh import (_W_HI, _near_offsets, _ray32, _round_toward, _wide_slab)
+    from cgrender.accel.intersect import inv_dir, slab_inv
+    from cgrender.core.constants import BOX_T_REL
+
+    @njit
+    def masks(wide, o, d, t_max):
+        n = o.shape[0]
+        got = np.empty(n, np.int64)
+        want = np.empty(n, np.int64)
+        far = np.empty(n, np.int64)
+        te = np.empty(WIDE, np.float32)
+        for r in range(n):
+            ix, iy, iz = inv_dir(d[r, 0]), inv_dir(d[r, 1]), inv_dir(d[r, 2])
+            nx, ny, nz = _near_offsets(ix, iy, iz)
+            onx, ofx, ix3 = _ray32(o[r, 0], ix)
+            ony, ofy, iy3 = _ray32(o[r, 1], iy)
+            onz, ofz, iz3 = _ray32(o[r, 2], iz)
+            got[r] = _wide_slab(wide, r, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix3, iy3,
+                                iz3, np.float32(0.0), _round_toward(t_max, True),
+                                np.float32(1.0 - BOX_T_REL), np.float32(1.0 + BOX_T_REL), te)
+            w = 0
+            f = 0
+            for c in range(WIDE):
+                h, a, b = slab_inv(o[r, 0], o[r, 1], o[r, 2], ix, iy, iz,
+                                   np.float64(wide[r, c]), np.float64(wide[r, WIDE + c]),
+                                   np.float64(wide[r, 2 * WIDE + c]),
+                                   np.float64(wide[r, _W_HI + c]),
+                                   np.float64(wide[r, _W_HI + WIDE + c]),
+                                   np.float64(wide[r, _W_HI + 2 * WIDE + c]), 0.0, t_max)
+                if h:
+                    w |= 1 << c
+                    # the lane's entry distance is at most the exact one
+                    if not te[c] <= a * (1 + 1e-6) + 1e-30:
+                        f |= 1 << c
+                else:
+                    # clearly outside (grown by 1e-3 still missed): the lane must miss too
+                    ext = 1e-3 * (1.0 + abs(o[r, 0]) + abs(o[r, 1]) + abs(o[r, 2]))
+                    h2, _, _ = slab_inv(o[r, 0], o[r, 1], o[r, 2], ix, iy, iz,
+                                        wide[r, c] - ext, wide[r, WIDE + c] - ext,
+                                        wide[r, 2 * WIDE + c] - ext, wide[r, _W_HI + c] + ext,
+                                        wide[r, _W_HI + WIDE + c] + ext,
+                                        wide[r, _W_HI + 2 * WIDE + c] + ext, 0.0, t_max)
+                    if not h2 and (got[r] >> c) & 1:
+                        f |= 1 << c
+            want[r] = w
+            far[r] = f
+        return got, want, far
+
+    rng = np.random.default_rng(3)
+    n = 20000
+    c = rng.uniform(-5, 5, (n, WIDE, 3))
+    half = rng.exponential(0.5, (n, WIDE, 3)) * rng.choice([0.0, 1e-6, 1.0], (n, WIDE, 3))
+    wide = np.zeros((n, 8 * WIDE), np.float32)
+    for a in range(3):
+        wide[:, a * WIDE:(a + 1) * WIDE] = c[:, :, a] - half[:, :, a]
+        wide[:, _hi(a):_hi(a) + WIDE] = c[:, :, a] + half[:, :, a]
+    o = rng.uniform(-8, 8, (n, 3))
+    # a third of the origins sit exactly on a box plane, a third of the rays are axis-aligned
+    on = rng.random(n) < 0.33
+    o[on, 0] = wide[on, 0]
+    # half the rays aim at a point inside the box of a random lane, the others are random
+    lane = rng.integers(0, WIDE, n)
+    target = c[np.arange(n), lane] + half[np.arange(n), lane] * rng.uniform(-1, 1, (n, 3))
+    d = np.where(rng.random((n, 1)) < 0.5, target - o, rng.normal(size=(n, 3)))
+    d[rng.random((n, 3)) < 0.15] = 0.0
+    d[np.all(d == 0, axis=1), 2] = -1.0
+    got, want, bad = masks(wide, o, d, np.inf)
+    assert np.all(got & want == want), "a box the float64 test enters was culled"
+    assert not bad.any()
+    assert (want != 0).mean() > 0.15                        # the test has teeth
+
+
+def _hi(a):
+    from cgrender.accel.bvh import _W_HI
+    return _W_HI + a * WIDE

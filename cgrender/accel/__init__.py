@@ -12,7 +12,7 @@ structure (empty arrays for the unused ones), so its Numba type is the same what
 kind and one compiled kernel serves all three; :func:`closest_hit` and :func:`any_hit`
 dispatch on the tag.  ``positions`` (n, 3) float32 and ``indices`` (m, 3) int32 are the
 mesh the structure was built for (brute force and the KD-tree read triangles from them;
-the BVH keeps its own leaf-ordered copy of the vertices).
+the BVH keeps its own leaf-ordered copy of the vertices and edges).
 
 Hit rule (every structure)
 --------------------------
@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit, prange
 
 from .bvh import (BVH_MAX_LEAF, BVH_SAH_BINS, BVH_TRAVERSAL_COST, build_bvh,
-                  WIDE, bvh_any_hit, bvh_closest_hit, collapse_wide)
+                  WIDE, bvh_any_hit, bvh_closest_hit, collapse_wide, leaf_edges)
 from .intersect import ray_triangle
 from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit
 
@@ -68,7 +68,8 @@ class Accel(NamedTuple):
     stack_size  : traversal stack entries needed (see :func:`new_scratch`)
     bvh_wide    : (N, 8 WIDE) float32, WIDE-wide BVH nodes (layout in :mod:`.bvh`)
     bvh_wide_i  : (N, 8 WIDE) int32, the same memory viewed as int32 (child / count lanes)
-    bvh_tris    : (m, 9) float32, vertices P0 P1 P2 of bvh_prims[k], in leaf order
+    bvh_edges   : (m, 9) float64, P0, E1 = P1 - P0, E2 = P2 - P0 of bvh_prims[k], in leaf
+                  order (see :func:`.bvh.leaf_edges`)
     bvh_prims   : (m,) int32, triangle index of each leaf slot
     kd_bounds   : (2, 3) float64, padded scene box (lo, hi)
     kd_split    : (K,) float32, split position of interior nodes
@@ -80,7 +81,7 @@ class Accel(NamedTuple):
     stack_size: int
     bvh_wide: np.ndarray
     bvh_wide_i: np.ndarray
-    bvh_tris: np.ndarray
+    bvh_edges: np.ndarray
     bvh_prims: np.ndarray
     kd_bounds: np.ndarray
     kd_split: np.ndarray
@@ -98,7 +99,7 @@ class Scratch(NamedTuple):
 
 def _empty_bvh():
     w = np.zeros((0, 32), np.float32)
-    return w, w.view(np.int32), np.zeros((0, 9), np.float32), np.zeros(0, np.int32)
+    return w, w.view(np.int32), np.zeros((0, 9), np.float64), np.zeros(0, np.int32)
 
 
 def _empty_kd():
@@ -128,7 +129,7 @@ def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *
         nodes, nodes_i, tris, prims, _ = build_bvh(positions, indices, method, max_leaf=max_leaf,
                                                    n_bins=n_bins, traversal_cost=traversal_cost)
         wide, wide_i, depth = collapse_wide(nodes, nodes_i)
-        bvh = (wide, wide_i, tris, prims)
+        bvh = (wide, wide_i, leaf_edges(tris), prims)
         stack = (WIDE - 1) * depth + 4  # each level pushes at most WIDE - 1 siblings
     elif tag == ACCEL_KDTREE:
         bounds, split, node, kprims, depth = build_kdtree(positions, indices)
@@ -193,7 +194,7 @@ def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min
                         scratch):
     """:func:`closest_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
     if accel.kind == ACCEL_BVH:
-        return bvh_closest_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris,
+        return bvh_closest_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges,
                                accel.bvh_prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
                                scratch.stack_n, scratch.stack_t, scratch.te)
     if accel.kind == ACCEL_KDTREE:
@@ -208,7 +209,7 @@ def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_
                     scratch):
     """:func:`any_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
     if accel.kind == ACCEL_BVH:
-        return bvh_any_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris,
+        return bvh_any_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges,
                            ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.te)
     if accel.kind == ACCEL_KDTREE:
         return kd_any_hit(accel.kd_bounds, accel.kd_split, accel.kd_node, accel.kd_prims,
@@ -264,7 +265,7 @@ def _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max, s
     """
     sc = new_scratch(accel)
     if accel.kind == ACCEL_BVH:
-        _bvh_chunk(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris, accel.bvh_prims,
+        _bvh_chunk(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges, accel.bvh_prims,
                    sc.stack_n, sc.stack_t, sc.te, origins, directions, t_min, t_max,
                    start, end, tri, tt, b1, b2)
         return

@@ -46,14 +46,15 @@ extent plus one float32 ulp, which keeps the slab test conservative.
 Traversal (on the 8-wide collapse, see below)
 ---------------------------------------------
 The binary tree is collapsed into 8-wide nodes of 256 bytes (:func:`collapse_wide`); a
-visit slab-tests the eight child boxes at once in float32 (LLVM vectorises the lanes
-into one AVX register), with directed rounding that keeps the test conservative (see
-:func:`_wide_boxes`).  On the 1.3M-triangle icosphere a primary ray visits 10.3 wide
-nodes, against 14.9 with 4-wide nodes and about 2.3x as many binary ones.  Closest hit:
-the hit children are ordered by entry distance, the nearest is visited next and the
-others are pushed; a popped entry beyond the best hit is skipped, so a hit ends the
-search only when nothing pending can be nearer.  Any hit returns at the first accepted
-triangle.
+visit slab-tests the eight child boxes at once in float32 with explicit 8-lane vector
+instructions (:mod:`.simd_slab`, which returns the hit lanes as a bit mask), with
+directed rounding that keeps the test conservative (see :func:`_ray32`).  On the
+1.3M-triangle icosphere a primary ray visits 10.3 wide nodes and 3.9 triangles, against
+14.9 nodes with 4-wide nodes and about 2.3x as many binary ones.  Closest hit: one hit
+child is visited next directly; of several, the nearest by entry distance is visited
+next and the others are pushed in order; a popped entry beyond the best hit is skipped,
+so a hit ends the search only when nothing pending can be nearer.  Any hit returns at
+the first accepted triangle.  Leaves read P0, E1, E2 in float64 (:func:`leaf_edges`).
 """
 from __future__ import annotations
 
@@ -63,7 +64,10 @@ import numpy as np
 from numba import njit, prange
 
 from ..core.constants import ACCEL_BOX_PAD_REL, BOX_T_REL
-from .intersect import inv_dir, ray_triangle
+from numba.cpython.unsafe.numbers import trailing_zeros
+
+from .intersect import inv_dir, ray_triangle_edges
+from .simd_slab import make_wide_slab
 
 #: default maximum triangles per leaf
 BVH_MAX_LEAF = 4
@@ -830,8 +834,6 @@ _W_HI = 3 * WIDE
 _W_CHILD = 6 * WIDE
 _W_COUNT = 7 * WIDE
 _W_RECORD = 8 * WIDE
-# index of the lowest set bit of a lane mask (entry 0 unused)
-_LOWEST_BIT = np.array([(m & -m).bit_length() - 1 if m else 0 for m in range(1 << WIDE)], np.int64)
 
 
 @njit(cache=True, inline="always")
@@ -950,88 +952,87 @@ def collapse_wide(nodes: np.ndarray, nodes_i: np.ndarray):
 
 # =============================================================================== traversal
 
-@njit(cache=True, _nrt=False, inline="always")
-def _wide_boxes(wide, k, nlanes, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix, iy, iz,
-                t_min, t_max, te):
-    """Slab-test the child boxes of wide node k in float32: te[c] = entry distance, NaN
-    on a miss.  All scalar arguments are float32 (see :func:`_ray32`).
+# The W-lane slab test of one node (explicit SIMD, see :mod:`.simd_slab`).
+_wide_slab = make_wide_slab(WIDE, _W_HI)
 
-    The slab test of :func:`~cgrender.accel.intersect.slab_inv`, written so that LLVM
-    vectorises it over the lanes (8 floats per AVX register): the near and far plane of
-    each axis are chosen once per ray by the sign of the inverse direction (``nx`` is the
-    record offset of the near x plane, lo or hi; far = the other), and ``nlanes`` is
-    passed in at run time because a constant trip count gets unrolled before the
-    vectoriser sees the loop.  The test is conservative despite float32: the near planes
-    use the origin rounded so that every near distance is an underestimate (``onx``) and
-    the far planes the origin rounded the other way (``ofx``), and the final interval is
-    widened by BOX_T_REL of its ends, more than the three roundings (1/d, p - o, times
-    1/d) can lose.  The NaN of a zero direction component with the origin on a plane is
-    ignored by the ``t if t > e else e`` updates, as in slab_inv.  NaN (not inf) marks a
-    miss because ``t_max`` may itself be inf; callers test ``not (te[c] <= t)``.
-    """
-    fx = nx + _W_HI if nx < _W_HI else nx - _W_HI
-    fy = ny + _W_HI if ny < _W_HI else ny - _W_HI
-    fz = nz + _W_HI if nz < _W_HI else nz - _W_HI
-    lo_k = np.float32(1.0 - BOX_T_REL)
-    hi_k = np.float32(1.0 + BOX_T_REL)
-    for c in range(nlanes):
-        tnx = (wide[k, nx + c] - onx) * ix
-        tfx = (wide[k, fx + c] - ofx) * ix
-        tny = (wide[k, ny + c] - ony) * iy
-        tfy = (wide[k, fy + c] - ofy) * iy
-        tnz = (wide[k, nz + c] - onz) * iz
-        tfz = (wide[k, fz + c] - ofz) * iz
-        e = t_min
-        x = t_max
-        e = tnx if tnx > e else e
-        x = tfx if tfx < x else x
-        e = tny if tny > e else e
-        x = tfy if tfy < x else x
-        e = tnz if tnz > e else e
-        x = tfz if tfz < x else x
-        e = e * lo_k if e > 0 else e * hi_k
-        x = x * hi_k if x > 0 else x * lo_k
-        te[c] = e if (e <= x and e < np.inf) else np.nan
+_F32_STEP = np.float32(2.0 ** -23)      # >= 1 ulp of a normal float32, relative
+_F32_TINY = np.float32(2.0 ** -149)     # 1 ulp of a subnormal float32
+_F32_MAX = np.float32(np.finfo(np.float32).max)
 
 
 @njit(cache=True, inline="always")
 def _round_toward(x, up):
-    """float64 x -> the nearest float32 on the side of x given by ``up`` (>= x if up)."""
+    """float64 x -> a float32 on the side of x given by ``up`` (>= x if up, else <= x),
+    one or two float32 ulps from x (x itself when representable).
+
+    ``f +- max(|f| 2**-23, 2**-149)`` with f = float32(x): the step is one to two ulps of
+    f (normal f: an ulp is between |f| 2**-24 and |f| 2**-23; subnormal: 2**-149), so the
+    rounded sum is at least the next float32 on that side.  This replaces ``nextafter``,
+    a libm call that cost about 10 ns each time (eight per ray).  Finite values beyond
+    the float32 range become +-FLT_MAX when that is on the safe side.
+    """
     f = np.float32(x)
     if up:
         if np.float64(f) < x:
-            f = np.nextafter(f, np.float32(np.inf))
+            if f == -np.inf:
+                return -_F32_MAX
+            f = f + max(abs(f) * _F32_STEP, _F32_TINY)
     elif np.float64(f) > x:
-        f = np.nextafter(f, np.float32(-np.inf))
+        if f == np.inf:
+            return _F32_MAX
+        f = f - max(abs(f) * _F32_STEP, _F32_TINY)
     return f
 
 
 @njit(cache=True, inline="always")
 def _ray32(o, i):
     """float64 origin and inverse direction of one axis -> (near origin, far origin,
-    inverse direction) in float32 for _wide_boxes: the near origin rounded toward the
-    side of +sign(i) infinity (near distances only shrink), the far origin the other way."""
+    inverse direction) in float32 for the slab test of :mod:`.simd_slab`.
+
+    Why it is conservative: the near planes use the origin rounded toward the side of
+    +sign(i) infinity, so every near distance ``(p - o) i`` only shrinks, the far planes
+    the origin rounded the other way, so far distances only grow; what remains (1/d
+    rounded to float32, the subtraction and the product, each within 2**-24 relative)
+    is covered by widening the interval's ends by BOX_T_REL = 2**-20 of their value.
+    """
     return _round_toward(o, i >= 0.0), _round_toward(o, i < 0.0), np.float32(i)
 
 
 @njit(cache=True, inline="always")
 def _near_offsets(ix, iy, iz):
-    """Record offsets of the near planes (see _wide_boxes): lo when inv >= 0 (d = 0 gives
-    +inf, see inv_dir), else hi."""
+    """Record offsets of the near planes: lo when inv >= 0 (d = 0 gives +inf, see
+    inv_dir), else hi."""
     return ((0 if ix >= 0.0 else _W_HI), (WIDE if iy >= 0.0 else _W_HI + WIDE),
             (2 * WIDE if iz >= 0.0 else _W_HI + 2 * WIDE))
 
 
+def leaf_edges(tris: np.ndarray) -> np.ndarray:
+    """Leaf-ordered vertices (m, 9) float32 P0 P1 P2 -> (m, 9) float64 P0, E1 = P1 - P0,
+    E2 = P2 - P0, the layout the traversal reads.
+
+    The edges are the float64 differences of the float32 vertices, computed exactly as
+    :func:`~cgrender.accel.intersect.ray_triangle` computes them, so the leaf test
+    (:func:`~cgrender.accel.intersect.ray_triangle_edges`) stays bit-identical to brute
+    force while saving nine conversions and six subtractions per triangle test.
+    """
+    out = tris.astype(np.float64)
+    out[:, 3:6] -= out[:, 0:3]
+    out[:, 6:9] -= out[:, 0:3]
+    return out
+
+
 @njit(cache=True, _nrt=False)
-def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
+def bvh_closest_hit(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
                     stack_n, stack_t, te):
     """Closest hit on the wide BVH -> (tri, t, b1, b2); tri = -1, t = inf on a miss.
 
-    Scratch: ``stack_n`` int32 and ``stack_t`` float64 of at least 3 * depth + 4 entries,
-    ``te`` float64 of 4.  At each node the children the ray hits (interior nodes and
-    leaves alike) are ordered by entry distance: the nearest is visited next, the others
-    are pushed, farthest first; a popped entry beyond the best hit so far is skipped (an
-    entry equal to it is still visited, so ties are found).  Ties (equal t) go to the
+    ``edges`` is the :func:`leaf_edges` layout.  Scratch: ``stack_n`` int32 and
+    ``stack_t`` float64 of at least (WIDE - 1) depth + 4 entries, ``te`` float32 of WIDE.
+    At each node the children the ray hits (interior nodes and leaves alike) come as a
+    lane mask: one hit child is visited next without touching the stack; of several, the
+    nearest by entry distance is visited next and the others are pushed, farthest first.
+    A popped entry beyond the best hit so far (rounded up to float32) is skipped; an
+    entry equal to it is still visited, so ties are found.  Ties (equal t) go to the
     lower triangle index.
     """
     best = -1
@@ -1049,34 +1050,34 @@ def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_
     onz, ofz, iz32 = _ray32(oz, iz)
     tmin32 = _round_toward(t_min, False)
     best32 = _round_toward(best_t, True)       # best_t rounded up, for the box test
-    nlanes = wide.shape[1] >> 3
+    lo_k = np.float32(1.0 - BOX_T_REL)
+    hi_k = np.float32(1.0 + BOX_T_REL)
     ref = 0
     sp = 0
     while True:
         if ref >= 0:
-            # ---- interior node: order the children that the ray hits
-            _wide_boxes(wide, ref, nlanes, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
-                        ix32, iy32, iz32, tmin32, best32, te)
-            mask = 0
-            for c in range(nlanes):
-                mask |= (1 if te[c] <= best_t else 0) << c     # NaN (a miss) -> 0
-            n_hit = 0
-            c_near = 0
-            t_near = 0.0
-            while mask != 0:
-                c = _LOWEST_BIT[mask]
+            # ---- interior node
+            mask = _wide_slab(wide, ref, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
+                              ix32, iy32, iz32, tmin32, best32, lo_k, hi_k, te)
+            if mask != 0:
+                c = trailing_zeros(mask)
                 mask &= mask - 1
-                tc = te[c]
-                code = wide_i[ref, _W_CHILD + c]
-                if n_hit == 0:
-                    c_near = code
-                    t_near = tc
-                else:
+                c_near = wide_i[ref, _W_CHILD + c]
+                if mask == 0:              # one child hit: the common case deep down
+                    ref = c_near
+                    continue
+                t_near = te[c]
+                base = sp
+                while mask != 0:
+                    c = trailing_zeros(mask)
+                    mask &= mask - 1
+                    tc = te[c]
+                    code = wide_i[ref, _W_CHILD + c]
                     if tc < t_near:
                         code, c_near = c_near, code
                         tc, t_near = t_near, tc
+                    # insertion into this node's run of the stack, farthest at the bottom
                     q = sp
-                    base = sp - (n_hit - 1)
                     while q > base and stack_t[q - 1] < tc:
                         stack_t[q] = stack_t[q - 1]
                         stack_n[q] = stack_n[q - 1]
@@ -1084,19 +1085,17 @@ def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_
                     stack_t[q] = tc
                     stack_n[q] = code
                     sp += 1
-                n_hit += 1
-            if n_hit > 0:
                 ref = c_near
                 continue
         else:
             # ---- leaf
             off, cnt = leaf_range(ref)
             for k in range(off, off + cnt):
-                h, t, u, v = ray_triangle(ox, oy, oz, dx, dy, dz,
-                                          tris[k, 0], tris[k, 1], tris[k, 2],
-                                          tris[k, 3], tris[k, 4], tris[k, 5],
-                                          tris[k, 6], tris[k, 7], tris[k, 8],
-                                          t_min, t_max)
+                h, t, u, v = ray_triangle_edges(ox, oy, oz, dx, dy, dz,
+                                                edges[k, 0], edges[k, 1], edges[k, 2],
+                                                edges[k, 3], edges[k, 4], edges[k, 5],
+                                                edges[k, 6], edges[k, 7], edges[k, 8],
+                                                t_min, t_max)
                 if h:
                     p = prims[k]
                     if t < best_t or (t == best_t and p < best):
@@ -1109,7 +1108,7 @@ def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_
         found = False
         while sp > 0:
             sp -= 1
-            if stack_t[sp] <= best_t:
+            if stack_t[sp] <= best32:
                 ref = stack_n[sp]
                 found = True
                 break
@@ -1121,8 +1120,9 @@ def bvh_closest_hit(wide, wide_i, tris, prims, ox, oy, oz, dx, dy, dz, t_min, t_
 
 
 @njit(cache=True, _nrt=False)
-def bvh_any_hit(wide, wide_i, tris, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, te):
-    """True iff some triangle is hit with t_min < t < t_max; returns at the first one."""
+def bvh_any_hit(wide, wide_i, edges, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, te):
+    """True iff some triangle is hit with t_min < t < t_max; returns at the first one.
+    Children are taken in lane order (no sorting: any hit ends the search)."""
     if wide.shape[0] == 0:
         return False
     ix = inv_dir(dx)
@@ -1134,24 +1134,25 @@ def bvh_any_hit(wide, wide_i, tris, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_
     onz, ofz, iz32 = _ray32(oz, iz)
     tmin32 = _round_toward(t_min, False)
     tmax32 = _round_toward(t_max, True)
-    nlanes = wide.shape[1] >> 3
+    lo_k = np.float32(1.0 - BOX_T_REL)
+    hi_k = np.float32(1.0 + BOX_T_REL)
     node = 0
     sp = 0
     while True:
-        _wide_boxes(wide, node, nlanes, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32,
-                    tmin32, tmax32, te)
-        for c in range(WIDE):
-            if not (te[c] <= t_max):      # a miss (NaN)
-                continue
+        mask = _wide_slab(wide, node, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
+                          ix32, iy32, iz32, tmin32, tmax32, lo_k, hi_k, te)
+        while mask != 0:
+            c = trailing_zeros(mask)
+            mask &= mask - 1
             ch = wide_i[node, _W_CHILD + c]
             if ch < 0:
                 off, cnt = leaf_range(ch)
                 for k in range(off, off + cnt):
-                    h, t, u, v = ray_triangle(ox, oy, oz, dx, dy, dz,
-                                              tris[k, 0], tris[k, 1], tris[k, 2],
-                                              tris[k, 3], tris[k, 4], tris[k, 5],
-                                              tris[k, 6], tris[k, 7], tris[k, 8],
-                                              t_min, t_max)
+                    h, t, u, v = ray_triangle_edges(ox, oy, oz, dx, dy, dz,
+                                                    edges[k, 0], edges[k, 1], edges[k, 2],
+                                                    edges[k, 3], edges[k, 4], edges[k, 5],
+                                                    edges[k, 6], edges[k, 7], edges[k, 8],
+                                                    t_min, t_max)
                     if h:
                         return True
             else:

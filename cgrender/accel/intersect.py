@@ -48,12 +48,21 @@ def ray_triangle(ox, oy, oz, dx, dy, dz,
     ax = np.float64(p0x)
     ay = np.float64(p0y)
     az = np.float64(p0z)
-    e1x = np.float64(p1x) - ax
-    e1y = np.float64(p1y) - ay
-    e1z = np.float64(p1z) - az
-    e2x = np.float64(p2x) - ax
-    e2y = np.float64(p2y) - ay
-    e2z = np.float64(p2z) - az
+    return ray_triangle_edges(ox, oy, oz, dx, dy, dz, ax, ay, az,
+                              np.float64(p1x) - ax, np.float64(p1y) - ay, np.float64(p1z) - az,
+                              np.float64(p2x) - ax, np.float64(p2y) - ay, np.float64(p2z) - az,
+                              t_min, t_max)
+
+
+@njit(cache=True, inline="always")
+def ray_triangle_edges(ox, oy, oz, dx, dy, dz, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z,
+                       t_min, t_max):
+    """:func:`ray_triangle` given P0 and the edges E1 = P1 - P0, E2 = P2 - P0 (float64).
+
+    :func:`ray_triangle` computes the edges in float64 from the float32 vertices and calls
+    this, so a structure that stores those very float64 edges (the BVH's leaf layout)
+    gets bit-identical ``t, b1, b2``.
+    """
     # S1 = D x E2
     s1x = dy * e2z - dz * e2y
     s1y = dz * e2x - dx * e2z
