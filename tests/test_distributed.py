@@ -174,14 +174,16 @@ def test_a_killed_worker_has_its_tiles_rerun(cluster, scene_file, whole):
     def kill_a_busy_worker(done, total):
         if killed:
             return
-        busy = [w for w, keys in client.processing().items() if keys]
+        # one snapshot: asking the scheduler twice races with the tiles it hands out
+        processing = client.processing()
+        busy = [w for w, keys in processing.items() if keys]
         if not busy:
             return
         pid = client.run(D.worker_pid, workers=[busy[0]])[busy[0]]
-        killed.append((busy[0], client.processing()[busy[0]]))
+        killed.append((busy[0], processing[busy[0]]))
         os.kill(pid, signal.SIGKILL)
 
-    sc = cgrender.load_scene(scene_file, spp=16)
+    sc = cgrender.load_scene(scene_file, spp=64)       # tiles slow enough to be caught
     film = D.render_frame(D.DaskRunner(client), sc, "trace", AOVS, tile_rows=4,
                           progress=kill_a_busy_worker)
     assert killed and killed[0][1], "no worker was busy when the first tile finished"
