@@ -26,7 +26,6 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 if HERE not in sys.path:
     sys.path.insert(0, HERE)
-# Run from a checkout without `pip install -e .`: use the repository's package.
 # measure the checkout this script sits in, even where another cgrender is installed
 sys.path.insert(0, os.path.dirname(HERE))
 

@@ -27,6 +27,61 @@ from .whitted import MODES, N_COUNTS, RAYS, TERMINATION, trace_sample
 ROW_BATCH = 16
 
 
+@njit(cache=True, _nrt=False)
+def _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread, projection,
+               eye, right, up, forward, tan_half, aspect, half_height, near, far, height,
+               mode, max_depth, min_weight, shadows, flat, eps, accel, positions, normals,
+               indices, tri_material, sph_center, sph_radius, sph_material, mats, lights,
+               tex, uvs, background, rgb, z_out, n_out, albedo_out, counts, vis, stack,
+               row_counts, scratch, xg):
+    """Row y of trace_rows, with the row's scratch arrays allocated by the caller.
+
+    Compiled without reference counting (``_nrt=False``): in a loop body that may
+    allocate, Numba increfs and decrefs every array of the scene bundles (Accel,
+    Textures, Shapes: over a hundred) around each per-sample call, atomic operations
+    on counters both threads share, which took an eighth of a Whitted render's time.
+    """
+    kd = mats[1]
+    for x in range(width):
+        ar = 0.0
+        ag = 0.0
+        ab = 0.0
+        alr = 0.0
+        alg = 0.0
+        alb = 0.0
+        zmin = math.inf
+        bnx = 0.0
+        bny = 0.0
+        bnz = 0.0
+        for s in range(s_first, spp if s_last < 0 else s_last):
+            px, py = sample_position(x, y, s, spp, seed, width)
+            ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(
+                projection, eye, right, up, forward, tan_half, aspect, half_height,
+                near, far, width, height, px, py)
+            r, g, b, t, nx, ny, nz, m = trace_sample(
+                ox, oy, oz, dx, dy, dz, t0, t1, mode, max_depth, min_weight, shadows,
+                flat, eps, accel, positions, normals, indices, tri_material,
+                sph_center, sph_radius, sph_material, mats, lights, tex, uvs, cone0,
+                spread, background, vis, stack, row_counts, scratch, xg)
+            ar += r
+            ag += g
+            ab += b
+            if m >= 0:
+                alr += kd[m, 0]
+                alg += kd[m, 1]
+                alb += kd[m, 2]
+                z = t * (dx * forward[0] + dy * forward[1] + dz * forward[2])
+                if z < zmin:
+                    zmin = z
+                    bnx = nx
+                    bny = ny
+                    bnz = nz
+        store_pixel(y - row0, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz,
+                    rgb, z_out, n_out, albedo_out)
+    for k in range(N_COUNTS):
+        counts[y - row0, k] = row_counts[k]
+
+
 @njit(cache=True, parallel=True)
 def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right, up,
                forward, tan_half, aspect, half_height, near, far, mode, max_depth,
@@ -43,7 +98,6 @@ def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right
     be rendered into buffers of its own height; pixel y keeps its seed and camera ray.
     """
     inv = 1.0 / spp
-    kd = mats[1]
     # texture footprint: a ray cone one sample wide (pixel / sqrt(spp)) at distance 1
     # (perspective) or at the eye (orthographic); see whitted.trace_sample
     if projection == PROJ_ORTHOGRAPHIC:
@@ -58,44 +112,12 @@ def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right
         row_counts = np.zeros(N_COUNTS, np.int64)
         scratch = new_scratch(accel)
         xg = (shapes, new_shape_scratch(shapes))
-        for x in range(width):
-            ar = 0.0
-            ag = 0.0
-            ab = 0.0
-            alr = 0.0
-            alg = 0.0
-            alb = 0.0
-            zmin = math.inf
-            bnx = 0.0
-            bny = 0.0
-            bnz = 0.0
-            for s in range(s_first, spp if s_last < 0 else s_last):
-                px, py = sample_position(x, y, s, spp, seed, width)
-                ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(
-                    projection, eye, right, up, forward, tan_half, aspect, half_height,
-                    near, far, width, height, px, py)
-                r, g, b, t, nx, ny, nz, m = trace_sample(
-                    ox, oy, oz, dx, dy, dz, t0, t1, mode, max_depth, min_weight, shadows,
-                    flat, eps, accel, positions, normals, indices, tri_material,
-                    sph_center, sph_radius, sph_material, mats, lights, tex, uvs, cone0,
-                    spread, background, vis, stack, row_counts, scratch, xg)
-                ar += r
-                ag += g
-                ab += b
-                if m >= 0:
-                    alr += kd[m, 0]
-                    alg += kd[m, 1]
-                    alb += kd[m, 2]
-                    z = t * (dx * forward[0] + dy * forward[1] + dz * forward[2])
-                    if z < zmin:
-                        zmin = z
-                        bnx = nx
-                        bny = ny
-                        bnz = nz
-            store_pixel(y - row0, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz,
-                        rgb, z_out, n_out, albedo_out)
-        for k in range(N_COUNTS):
-            counts[y - row0, k] = row_counts[k]
+        _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread,
+                   projection, eye, right, up, forward, tan_half, aspect, half_height, near,
+                   far, height, mode, max_depth, min_weight, shadows, flat, eps, accel,
+                   positions, normals, indices, tri_material, sph_center, sph_radius,
+                   sph_material, mats, lights, tex, uvs, background, rgb, z_out, n_out,
+                   albedo_out, counts, vis, stack, row_counts, scratch, xg)
 
 
 def traceable_triangles(arrays: SceneArrays):
