@@ -7,8 +7,8 @@
 
 For every mesh: build time of each structure, then closest-hit throughput of primary rays
 (a pinhole camera at 1024x1024 looking at the mesh, about 85 % of the rays hit) with
-``cgrender.accel.intersect_rays`` on ``--threads`` Numba threads, Embree 4 through
-``embreex`` (direct ``EmbreeScene.run``, 1 thread and ``--threads`` Python threads over
+``cgrender.RayScene.intersect`` (the public ray API) on ``--threads`` Numba threads,
+Embree 4 through ``embreex`` (direct ``EmbreeScene.run``, 1 thread and ``--threads`` Python threads over
 slices of the rays: embreex releases the GIL) and through trimesh's
 ``trimesh.ray.ray_pyembree.RayMeshIntersector.intersects_first``, and trimesh's pure numpy
 ``trimesh.ray.ray_triangle.RayMeshIntersector`` on a subsample (``--trimesh-rays``),
@@ -89,12 +89,13 @@ def best_of(fn, repeats):
 # --------------------------------------------------------------------------- tracers
 
 def bench_ours(kind, positions, faces, o, d, repeats, build_repeats):
-    from cgrender.accel import build_accel, intersect_rays
-    build_accel(positions[:3], faces[:1] * 0, kind)                 # compile / load cache
-    tb, acc = best_of(lambda: build_accel(positions, faces, kind), build_repeats)
-    intersect_rays(acc, positions, faces, o[:64], d[:64], 0.0, np.inf)
-    tt, res = best_of(lambda: intersect_rays(acc, positions, faces, o, d, 0.0, np.inf), repeats)
-    return tb, tt, res
+    """Through the public API, cgrender.RayScene (build, then intersect)."""
+    from cgrender import RayScene
+    RayScene(positions[:3], faces[:1] * 0, kind).intersect(o[:64], d[:64])  # compile / cache
+    tb, scene = best_of(lambda: RayScene(positions, faces, kind), build_repeats)
+    scene.intersect(o[:64], d[:64])
+    tt, hits = best_of(lambda: scene.intersect(o, d), repeats)
+    return tb, tt, (hits.triangle, hits.t)
 
 
 def bench_embree(positions, faces, o, d, repeats, build_repeats, threads):

@@ -238,17 +238,19 @@ def any_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
 
 
 @njit(cache=True, _nrt=False)
-def _bvh_chunk(wide, wide_i, tris, prims, stack_n, stack_t, te, origins, directions,
-               t_min, t_max, start, end, tri, tt, b1, b2):
-    """The BVH case of _trace_chunk, with the arrays passed unpacked: taking them out of
-    the Accel tuple inside the ray loop would cost a reference-count update per array
-    and ray, on counters the threads share."""
+def _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
+                  tri, tt, b1, b2, sc):
+    """Closest hits of rays start..end into the output arrays, with the caller's scratch.
+
+    Compiled without reference counting: in a function that may allocate, Numba would
+    incref and decref every array taken out of the Accel tuple on each ray, atomic
+    updates on counters the threads share (140 ns per ray measured)."""
     for i in range(start, end):
-        k, t, u, v = bvh_closest_hit(
-            wide, wide_i, tris, prims,
+        k, t, u, v = closest_hit_scratch(
+            accel, positions, indices,
             np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
             np.float64(directions[i, 0]), np.float64(directions[i, 1]),
-            np.float64(directions[i, 2]), t_min, t_max, stack_n, stack_t, te)
+            np.float64(directions[i, 2]), t_min, t_max, sc)
         tri[i] = k
         tt[i] = t
         b1[i] = u
@@ -263,41 +265,38 @@ def _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max, s
     Kept out of the prange body of intersect_rays: Numba's parallel lowering is slow on
     big loop bodies, and this way the traversal is compiled once, as a plain function.
     """
-    sc = new_scratch(accel)
-    if accel.kind == ACCEL_BVH:
-        _bvh_chunk(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges, accel.bvh_prims,
-                   sc.stack_n, sc.stack_t, sc.te, origins, directions, t_min, t_max,
-                   start, end, tri, tt, b1, b2)
-        return
-    for i in range(start, end):
-        k, t, u, v = closest_hit_scratch(
-            accel, positions, indices,
-            np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
-            np.float64(directions[i, 0]), np.float64(directions[i, 1]),
-            np.float64(directions[i, 2]), t_min, t_max, sc)
-        tri[i] = k
-        tt[i] = t
-        b1[i] = u
-        b2[i] = v
+    _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
+                  tri, tt, b1, b2, new_scratch(accel))
 
 
 @njit(cache=True, parallel=True)
+def intersect_rays_into(accel, positions, indices, origins, directions, t_min, t_max,
+                        tri, tt, b1, b2):
+    """Closest hits of a batch of rays into caller-owned (r,) arrays ``tri`` (any integer
+    type), ``tt``, ``b1``, ``b2`` (may be strided views, e.g. the columns of an (r, 2)
+    array); prange over chunks of 64 rays.  Each ray is independent, so the result does
+    not depend on the thread count."""
+    r = origins.shape[0]
+    n_chunks = (r + _CHUNK - 1) // _CHUNK
+    for c in prange(n_chunks):
+        _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max,
+                     c * _CHUNK, min(r, (c + 1) * _CHUNK), tri, tt, b1, b2)
+
+
+@njit(cache=True)
 def intersect_rays(accel, positions, indices, origins, directions, t_min, t_max):
-    """Closest hits of a batch of rays (prange over chunks of 64 rays).
+    """Closest hits of a batch of rays (see :func:`intersect_rays_into`).
 
     origins, directions : (r, 3) float32 or float64 (used as float64)
     returns tri (r,) int32 (-1: miss), t (r,) float64 (inf: miss), b1 (r,) f8, b2 (r,) f8.
-    Each ray is independent, so the result does not depend on the thread count.
     """
     r = origins.shape[0]
     tri = np.empty(r, np.int32)
     tt = np.empty(r, np.float64)
     b1 = np.empty(r, np.float64)
     b2 = np.empty(r, np.float64)
-    n_chunks = (r + _CHUNK - 1) // _CHUNK
-    for c in prange(n_chunks):
-        _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max,
-                     c * _CHUNK, min(r, (c + 1) * _CHUNK), tri, tt, b1, b2)
+    intersect_rays_into(accel, positions, indices, origins, directions, t_min, t_max,
+                        tri, tt, b1, b2)
     return tri, tt, b1, b2
 
 
@@ -317,8 +316,41 @@ def any_hit_rays(accel, positions, indices, origins, directions, t_min, t_max):
     return out
 
 
+@njit(cache=True, _nrt=False)
+def _occluded_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
+                   out, sc):
+    """any_hit of rays start..end into ``out``, t_max per ray (no reference counting:
+    see _closest_loop)."""
+    for i in range(start, end):
+        out[i] = any_hit_scratch(
+            accel, positions, indices,
+            np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
+            np.float64(directions[i, 0]), np.float64(directions[i, 1]),
+            np.float64(directions[i, 2]), t_min, np.float64(t_max[i]), sc)
+
+
+@njit(cache=True)
+def _occluded_chunk(accel, positions, indices, origins, directions, t_min, t_max, start, end,
+                    out):
+    _occluded_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
+                   out, new_scratch(accel))
+
+
+@njit(cache=True, parallel=True)
+def occluded_rays(accel, positions, indices, origins, directions, t_min, t_max):
+    """Any hit of a batch of rays with ``t_min < t < t_max[i]`` -> (r,) bool (prange over
+    chunks of 64 rays; the result does not depend on the thread count)."""
+    r = origins.shape[0]
+    out = np.empty(r, np.bool_)
+    n_chunks = (r + _CHUNK - 1) // _CHUNK
+    for c in prange(n_chunks):
+        _occluded_chunk(accel, positions, indices, origins, directions, t_min, t_max,
+                        c * _CHUNK, min(r, (c + 1) * _CHUNK), out)
+    return out
+
+
 __all__ = [
     "ACCEL_NONE", "ACCEL_BVH", "ACCEL_KDTREE", "ACCEL_KINDS", "Accel", "Scratch",
     "build_accel", "new_scratch", "closest_hit", "any_hit", "closest_hit_scratch",
-    "any_hit_scratch", "intersect_rays", "any_hit_rays", "brute_closest_hit",
+    "any_hit_scratch", "intersect_rays", "intersect_rays_into", "any_hit_rays", "occluded_rays", "brute_closest_hit",
 ]
