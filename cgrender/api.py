@@ -19,7 +19,8 @@ from .scene.schema import Scene
 
 BACKENDS = ("raster", "trace")
 
-__all__ = ["BACKENDS", "load_scene", "render", "render_to_file", "animate", "output_path", "scene_info"]
+__all__ = ["BACKENDS", "load_scene", "render", "render_to_file", "animate", "output_path",
+           "scene_info", "accel_info"]
 
 
 def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
@@ -93,11 +94,14 @@ def render_to_file(scene: Scene, backend: str = "raster", aovs=(), bit_depth: in
     return path
 
 
-def scene_info(scene: Scene) -> dict:
-    """Objects, triangle counts, lights, bounding box and a memory estimate of a render."""
+def scene_info(scene: Scene, arrays=None) -> dict:
+    """Objects, triangle counts, lights, bounding box and a memory estimate of a render.
+
+    arrays: the scene's arrays when already built (``build_arrays(scene)``)."""
     import numpy as np
 
-    arrays = build_arrays(scene)
+    if arrays is None:
+        arrays = build_arrays(scene)
     mesh = arrays.mesh
     r = scene.render
     objects = []
@@ -138,6 +142,40 @@ def scene_info(scene: Scene) -> dict:
             "vertices": int(mesh.positions.shape[0]), "lights": [l.type for l in scene.lights],
             "bbox": (lo.tolist(), hi.tolist()), "scene_bytes": int(scene_bytes),
             "render_bytes": int(render_bytes)}
+
+
+def accel_info(scene: Scene, kind: str | None = None, arrays=None) -> dict:
+    """Build the ray tracer's acceleration structure ``kind`` (None: the scene's
+    ``render.accel``) and describe it: build time, nodes, depth, leaf sizes, SAH cost,
+    memory (keys and formulas: :mod:`cgrender.accel.stats`).
+
+    The structure is built over the triangles ``cgrender trace`` intersects (the mesh
+    minus analytic spheres and sphere-traced implicits).  ``build_seconds`` is the wall
+    clock of ``build_accel`` alone: a build over one triangle first loads (or compiles)
+    its kernels.  arrays: the scene's arrays when already built.
+    """
+    import time
+
+    import numpy as np
+
+    from .accel import build_accel
+    from .accel.stats import accel_stats
+    from .backends.trace.render import traceable_triangles
+    from .errors import CgrenderError
+    from .scene.schema import ACCEL_KINDS
+
+    kind = scene.render.accel if kind is None else kind
+    if kind not in ACCEL_KINDS:
+        raise CgrenderError(f"accel: expected one of {', '.join(ACCEL_KINDS)}, got {kind!r}")
+    if arrays is None:
+        arrays = build_arrays(scene)
+    indices, _ = traceable_triangles(arrays)
+    positions = arrays.mesh.positions
+    build_accel(np.eye(3, dtype=np.float32), np.array([[0, 1, 2]], np.int32), kind)
+    t0 = time.perf_counter()
+    accel = build_accel(positions, indices, kind)
+    seconds = time.perf_counter() - t0
+    return accel_stats(accel, seconds, kind, triangles=int(indices.shape[0]))
 
 
 def subdivide_file(source, target, scheme: str = "loop", levels: int = 1) -> dict:

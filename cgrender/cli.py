@@ -195,13 +195,21 @@ def trace(scene, output, aov, bit_depth, quiet, **overrides):
 
 @main.command()
 @click.argument("scene", type=click.Path(dir_okay=False))
+@click.option("--accel", help="also build this acceleration structure and report it: "
+                              "bvh | bvh-median | kdtree | none")
 @_guarded
-def info(scene, quiet):
-    """Describe SCENE: objects, triangles, lights, bounding box, memory estimate."""
+def info(scene, quiet, accel):
+    """Describe SCENE: objects, triangles, lights, bounding box, memory estimate.
+
+    With --accel KIND, also build the ray tracer's acceleration structure over the
+    triangles it traces and report it: build time, node and leaf counts, depth, leaf
+    size histogram, SAH cost and memory (formulas in cgrender/accel/stats.py).
+    """
     from . import api
 
-    sc = api.load_scene(scene)
-    d = api.scene_info(sc)
+    sc = api.load_scene(scene, accel=accel)      # validates --accel like `trace` does
+    arrays = api.build_arrays(sc)
+    d = api.scene_info(sc, arrays=arrays)
     r = sc.render
     click.echo(f"scene      {sc.path}")
     click.echo(f"render     {r.width}x{r.height}  ssaa {r.ssaa}  shading {r.shading}  "
@@ -224,7 +232,48 @@ def info(scene, quiet):
                + ", ".join(f"{v:.4g}" for v in hi) + "]")
     click.echo(f"memory     scene {d['scene_bytes'] / 2**20:.1f} MiB, "
                f"render about {d['render_bytes'] / 2**20:.1f} MiB")
+    if accel is not None:
+        _echo_accel(api.accel_info(sc, accel, arrays=arrays))
     return 0
+
+
+_ACCEL_ARRAY_LABELS = {"bvh_wide": "wide nodes", "bvh_edges": "leaf edges", "bvh_prims": "prims",
+                       "kd_node": "nodes", "kd_split": "splits", "kd_prims": "prims",
+                       "kd_bounds": "bounds"}
+
+
+def _bytes(n: int) -> str:
+    if n < 2**10:
+        return f"{n} B"
+    return f"{n / 2**20:.2f} MiB" if n >= 2**20 else f"{n / 2**10:.1f} KiB"
+
+
+def _echo_accel(a: dict) -> None:
+    """The ``accel`` block of ``cgrender info`` (see cgrender.accel.stats for the keys)."""
+    click.echo(f"accel      {a['kind']}  built in {a['build_seconds']:.3f} s  "
+               f"over {a['triangles']} triangles")
+    if a["kind"] == "none":
+        click.echo("  brute force: every ray tests every triangle; no structure, 0 bytes")
+        return
+    leaves = (f"leaves at depth {a['leaf_depth_min']}..{a['leaf_depth_max']}, "
+              f"mean {a['leaf_depth_mean']:.2f}")
+    if "width" in a:
+        click.echo(f"  nodes    {a['nodes']} ({a['width']}-wide, {a['lanes_per_node']:.2f} lanes "
+                   f"used per node), {a['leaves']} leaves, depth {a['depth']} ({leaves})")
+    else:
+        click.echo(f"  nodes    {a['nodes']} ({a['interior']} interior, {a['leaves']} leaves, "
+                   f"{a['empty_leaves']} empty), depth {a['depth']} ({leaves})")
+        click.echo(f"  refs     {a['references']} "
+                   f"({a['references_per_triangle']:.2f} per triangle)")
+    h = a["leaf_histogram"]
+    bins = [f"{n}: {c}" for n, c in enumerate(h[:17]) if c]
+    if len(h) > 17:             # KD-tree leaves at the depth limit can be big
+        bins.append(f"17..{len(h) - 1}: {sum(h[17:])}")
+    click.echo("  leaves   " + "  ".join(bins))
+    click.echo(f"  SAH cost {a['sah_cost']:.4g} (C_trav {a['c_trav']:g}, C_isect {a['c_isect']:g})")
+    parts = ", ".join(f"{_ACCEL_ARRAY_LABELS.get(k, k)} {_bytes(v)}"
+                      for k, v in a["memory_arrays"].items())
+    click.echo(f"  memory   {_bytes(a['memory_bytes'])} ({parts})")
 
 
 @main.command()
