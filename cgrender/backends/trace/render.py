@@ -2,19 +2,26 @@
 
 1. drop the triangles of spheres that are intersected analytically (arrays.Spheres);
 2. build the acceleration structure over the remaining triangles (accel/);
-3. for each batch of pixel rows, a parallel kernel traces every sample of every pixel
-   (rays.py for camera rays and sampling, whitted.py for the integrators) and resolves
-   them into the film: colour and albedo box-filtered, Z and N from the front-most sample
+3. bands of ROW_BATCH pixel rows are traced by a kernel that releases the GIL, on a pool
+   of ``numba.get_num_threads()`` Python threads taking the next band as they finish
+   (rays.py for camera rays and sampling, whitted.py for the integrators), and resolved
+   into the film: colour and albedo box-filtered, Z and N from the front-most sample
    (the rasterizer's rule).  Z is camera-space depth, t (d . forward).
+
+Why threads and not ``prange``: rows are independent, so nothing needs Numba's parallel
+lowering, which on this kernel's hundred-odd bundled arrays took 18 s of the first
+(uncached) compile; the pool also balances bands dynamically.  Every row is computed the
+same way whatever thread runs it, so the image does not depend on the thread count.
 """
 from __future__ import annotations
 
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ...accel import build_accel, new_scratch
 from ...core.constants import SELF_INTERSECTION_REL
@@ -82,14 +89,15 @@ def _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread, p
         counts[y - row0, k] = row_counts[k]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True)
 def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right, up,
                forward, tan_half, aspect, half_height, near, far, mode, max_depth,
                min_weight, shadows, flat, eps, accel, positions, normals, indices,
                tri_material, sph_center, sph_radius, sph_material, mats, lights, tex, uvs,
                background, rgb, z_out, n_out, albedo_out, counts, shapes, row0=0,
                s_first=0, s_last=-1):
-    """Trace rows y_first..y_last-1 (each row independent: any thread count, same image).
+    """Trace rows y_first..y_last-1 on the calling thread, without the GIL (each row
+    independent: render_trace runs bands of rows on several threads).
 
     Only samples s_first..s_last-1 of each pixel are traced (s_last < 0: up to spp), still
     weighted 1/spp, so passes over disjoint sample ranges sum to the full render.
@@ -106,12 +114,13 @@ def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right
     else:
         cone0 = 0.0
         spread = 2.0 * tan_half / height / math.sqrt(spp)
-    for y in prange(y_first, y_last):
-        vis = np.ones((lights[0].shape[0], 3))
-        stack = np.empty((2 * max_depth + 4, 11))
-        row_counts = np.zeros(N_COUNTS, np.int64)
-        scratch = new_scratch(accel)
-        xg = (shapes, new_shape_scratch(shapes))
+    vis = np.ones((lights[0].shape[0], 3))
+    stack = np.empty((2 * max_depth + 4, 11))
+    row_counts = np.zeros(N_COUNTS, np.int64)
+    scratch = new_scratch(accel)
+    xg = (shapes, new_shape_scratch(shapes))
+    for y in range(y_first, y_last):
+        row_counts[:] = 0
         _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread,
                    projection, eye, right, up, forward, tan_half, aspect, half_height, near,
                    far, height, mode, max_depth, min_weight, shadows, flat, eps, accel,
@@ -203,22 +212,34 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     shapes = make_shapes(arrays.implicits, arrays.points, scale)
     sp = arrays.spheres
     textures = arrays.textures or no_textures(arrays.materials.kd.shape[0])
-    n_batches = (band + ROW_BATCH - 1) // ROW_BATCH
-    with numba.parallel_chunksize(1):
-        for bi in range(n_batches):
-            y0 = band0 + bi * ROW_BATCH
-            y1 = min(band1, y0 + ROW_BATCH)
-            trace_rows(y0, y1, width, height, int(spp), int(seed), int(cam.projection),
-                       cam.position, cam.right, cam.up, cam.forward,
-                       math.tan(cam.fov_y / 2.0), width / height, cam.ortho_height / 2.0,
-                       cam.near, cam.far, MODES[mode], int(max_depth), float(min_weight),
-                       bool(shadows), shading == "flat", eps, structure, mesh.positions,
-                       mesh.normals, indices, tri_material, sp.center, sp.radius,
-                       sp.material_id, arrays.materials, arrays.lights, textures, mesh.uvs,
-                       arrays.background.astype(np.float64), film.rgb, z_out, n_out,
-                       albedo_out, counts, shapes, band0, s_first, s_last)
+    bands = [(y0, min(band1, y0 + ROW_BATCH)) for y0 in range(band0, band1, ROW_BATCH)]
+    args = (width, height, int(spp), int(seed), int(cam.projection),
+            cam.position, cam.right, cam.up, cam.forward,
+            math.tan(cam.fov_y / 2.0), width / height, cam.ortho_height / 2.0,
+            cam.near, cam.far, MODES[mode], int(max_depth), float(min_weight),
+            bool(shadows), shading == "flat", eps, structure, mesh.positions,
+            mesh.normals, indices, tri_material, sp.center, sp.radius,
+            sp.material_id, arrays.materials, arrays.lights, textures, mesh.uvs,
+            arrays.background.astype(np.float64), film.rgb, z_out, n_out,
+            albedo_out, counts, shapes, band0, s_first, s_last)
+    threads = min(numba.get_num_threads(), len(bands))
+    if threads <= 1:
+        for i, (y0, y1) in enumerate(bands):
+            trace_rows(y0, y1, *args)
             if progress is not None:
-                progress(bi + 1, n_batches)
+                progress(i + 1, len(bands))
+    else:
+        with ThreadPoolExecutor(threads, thread_name_prefix="cgrender-trace") as pool:
+            futures = [pool.submit(trace_rows, y0, y1, *args) for y0, y1 in bands]
+            try:
+                for i, f in enumerate(as_completed(futures)):
+                    f.result()
+                    if progress is not None:
+                        progress(i + 1, len(bands))
+            except BaseException:
+                for f in futures:        # a failed band or Ctrl-C: start no more bands
+                    f.cancel()
+                raise
     film.set_aovs(z_out, n_out, albedo_out)
     if stats is not None:
         t_end = time.perf_counter()
