@@ -78,6 +78,7 @@ def test_matches_numpy_brute_force(kind):
 
 def test_agrees_with_trimesh():
     trimesh = pytest.importorskip("trimesh")
+    pytest.importorskip("rtree")              # trimesh's numpy tracer needs it (test extra)
     from trimesh.ray.ray_triangle import RayMeshIntersector
     m = icosphere(3)
     mesh = trimesh.Trimesh(m.positions, m.faces, process=False)
