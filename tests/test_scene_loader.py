@@ -390,7 +390,7 @@ BROKEN = [
     ("lights: [{type: point, position: [0, 1, 0], direction: [1, 1, 1]}]\n", "lights[0].direction", (1, 45),
      "unknown key 'direction' for a point light ('direction' is only for directional lights)"),
     ("lights: [{type: spot}]\n", "lights[0].type", (1, 17),
-     "expected one of ambient, point, directional, got 'spot' (did you mean 'point'?)"),
+     "expected one of ambient, point, directional, area, got 'spot' (did you mean 'point'?)"),
     ("lights: [{intensity: [1, 1, 1]}]\n", "lights[0].type", (1, 10), "missing required key 'type'"),
     ("lights: [{type: point}]\n", "lights[0].position", (1, 10),
      "missing required key 'position' for a point light"),

@@ -34,6 +34,8 @@ VARIANTS = {
     "whitted": (0.4, {"": {"backend": "trace", "spp": 2}}),
     "cornell_box": (0.5, {"": {"backend": "trace", "spp": 1}}),
     "spot_shadows": (0.4, {"": {"backend": "trace", "spp": 2}}),
+    "soft_shadows": (0.4, {"trace": {"backend": "trace", "spp": 16},
+                           "raster": {"backend": "raster"}}),
     "raster_vs_trace": (0.5, {"raster": {"backend": "raster"},
                               "trace": {"backend": "trace"}}),
     "subdivision": (0.4, {"raster": {"backend": "raster"},

@@ -16,6 +16,7 @@ import numpy as np
 LIGHT_AMBIENT = 0
 LIGHT_POINT = 1
 LIGHT_DIRECTIONAL = 2
+LIGHT_AREA = 3        # a one-sided emitting rectangle (shading/lights.py)
 
 # Camera projections (Camera.projection)
 PROJ_PERSPECTIVE = 0
@@ -42,10 +43,13 @@ class Materials(NamedTuple):
 
 
 class Lights(NamedTuple):
-    kind: np.ndarray          # (l,) int8: LIGHT_AMBIENT | LIGHT_POINT | LIGHT_DIRECTIONAL
-    position: np.ndarray      # (l, 3) float32 (point lights; zeros otherwise)
-    direction: np.ndarray     # (l, 3) float32 unit, direction the light travels (directional)
+    kind: np.ndarray          # (l,) int8: LIGHT_AMBIENT | LIGHT_POINT | LIGHT_DIRECTIONAL | LIGHT_AREA
+    position: np.ndarray      # (l, 3) float32 (point lights, area light centres; zeros otherwise)
+    direction: np.ndarray     # (l, 3) float32 unit, direction the light travels (directional;
+                              # area lights: the emitting side's normal, u x v normalised)
     intensity: np.ndarray     # (l, 3) float32 linear RGB
+    u: np.ndarray             # (l, 3) float32 area lights: edge vectors (zeros otherwise)
+    v: np.ndarray             # (l, 3) float32
 
 
 class Camera(NamedTuple):

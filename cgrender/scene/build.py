@@ -74,8 +74,10 @@ def make_lights(lights) -> A.Lights:
     pos = np.zeros((k, 3), np.float32)
     direction = np.zeros((k, 3), np.float32)
     inten = np.zeros((k, 3), np.float32)
+    eu = np.zeros((k, 3), np.float32)
+    ev = np.zeros((k, 3), np.float32)
     codes = {"ambient": A.LIGHT_AMBIENT, "point": A.LIGHT_POINT,
-             "directional": A.LIGHT_DIRECTIONAL}
+             "directional": A.LIGHT_DIRECTIONAL, "area": A.LIGHT_AREA}
     for i, light in enumerate(lights):
         kind[i] = codes[light.type]
         inten[i] = light.intensity
@@ -84,7 +86,14 @@ def make_lights(lights) -> A.Lights:
         if light.direction is not None:
             d = np.asarray(light.direction, np.float64)
             direction[i] = d / np.linalg.norm(d)
-    return A.Lights(kind=kind, position=pos, direction=direction, intensity=inten)
+        if light.type == "area":
+            u = np.asarray(light.u, np.float64)
+            v = np.asarray(light.v, np.float64)
+            n = np.cross(u, v)
+            direction[i] = n / np.linalg.norm(n)
+            eu[i] = u
+            ev[i] = v
+    return A.Lights(kind=kind, position=pos, direction=direction, intensity=inten, u=eu, v=ev)
 
 
 def make_materials(materials) -> A.Materials:

@@ -585,9 +585,12 @@ _LIGHT_KEYS = {
     "ambient": ("type", "intensity"),
     "point": ("type", "position", "intensity"),
     "directional": ("type", "direction", "intensity"),
+    "area": ("type", "position", "u", "v", "intensity"),
 }
-_LIGHT_REQUIRED = {"ambient": (), "point": ("position",), "directional": ("direction",)}
-_LIGHT_OWNERS = {"position": "point lights", "direction": "directional lights"}
+_LIGHT_REQUIRED = {"ambient": (), "point": ("position",), "directional": ("direction",),
+                   "area": ("position", "u", "v")}
+_LIGHT_OWNERS = {"position": "point and area lights", "direction": "directional lights",
+                 "u": "area lights", "v": "area lights"}
 
 
 def _light(v: _V, key: str) -> schema.Light:
@@ -611,6 +614,16 @@ def _light(v: _V, key: str) -> schema.Light:
         if n == 0.0:
             _fail(f["direction"], _join(key, "direction"), "the direction must be nonzero")
         values["direction"] = tuple(c / n for c in d)
+    if typ == "area":
+        eu = _vec(f["u"], _join(key, "u"))
+        ev = _vec(f["v"], _join(key, "v"))
+        cx = (eu[1] * ev[2] - eu[2] * ev[1], eu[2] * ev[0] - eu[0] * ev[2],
+              eu[0] * ev[1] - eu[1] * ev[0])
+        if math.hypot(*cx) <= 1e-12 * max(math.hypot(*eu) * math.hypot(*ev), 1e-300):
+            _fail(f["v"], _join(key, "v"), "u and v must be nonzero and not parallel "
+                  "(they are the rectangle's edges)")
+        values["u"] = eu
+        values["v"] = ev
     return schema.Light(**values, location=v.loc)
 
 

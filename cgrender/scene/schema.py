@@ -26,7 +26,7 @@ SHADING_MODES = ("flat", "gouraud", "phong")
 VISIBILITY_MODES = ("zbuffer", "painter")
 CULL_MODES = ("none", "back")
 CAMERA_TYPES = ("perspective", "orthographic")
-LIGHT_TYPES = ("ambient", "point", "directional")
+LIGHT_TYPES = ("ambient", "point", "directional", "area")
 MATERIAL_TYPES = ("blinn_phong",)
 PRIMITIVES = ("sphere", "box", "plane", "cylinder")
 TRACE_MODES = ("cast", "whitted")
@@ -77,6 +77,8 @@ class Light:
     intensity: Vec3                     # ambient I_a, point I (W/sr-like, falls off as I/r^2), directional E
     position: Vec3 | None = None        # point lights
     direction: Vec3 | None = None       # directional lights: the direction light travels, unit length
+    u: Vec3 | None = None               # area lights: the rectangle's edge vectors (full lengths);
+    v: Vec3 | None = None               #   it spans position +- u/2 +- v/2 and emits towards u x v
     location: Location | None = None
 
 

@@ -5,6 +5,14 @@ Lights are arrays (see :class:`cgrender.scene.arrays.Lights`), dispatched on ``k
 - ambient:      contributes ``ka * I_a`` only (no direction);
 - point:        l = (x_light - p) / r,  E = I / r^2  (inverse-square falloff, r = |x_light - p|);
 - directional:  l = -direction,         E = I       (no falloff; ``direction`` is where light travels).
+- area:         a one-sided rectangle (centre ``position``, edges u, v, emitting towards
+                n = ``direction`` = u x v / |u x v|), the uniform average over its surface of
+                points x that shine like point lights with a Lambertian (cosine) emitter:
+                l = (x - p) / r,  E = I max(0, n . (p - x) / r) / r^2.
+                Here x = ``position[i]``: the rasterizer passes the centre (a point light
+                with that cosine), the ray tracer a stratified point of the rectangle for
+                each camera sample (backends/trace/rays.py), so spp samples average the
+                rectangle into soft shadows.
 """
 from __future__ import annotations
 
@@ -12,7 +20,7 @@ import math
 
 from numba import njit
 
-from ..scene.arrays import LIGHT_DIRECTIONAL, LIGHT_POINT
+from ..scene.arrays import LIGHT_AREA, LIGHT_DIRECTIONAL, LIGHT_POINT
 
 
 @njit(cache=True)
@@ -23,7 +31,7 @@ def light_incidence(kind, position, direction, intensity, i, px, py, pz):
     E is zero for ambient lights (they carry no direction).
     """
     k = kind[i]
-    if k == LIGHT_POINT:
+    if k == LIGHT_POINT or k == LIGHT_AREA:
         dx = position[i, 0] - px
         dy = position[i, 1] - py
         dz = position[i, 2] - pz
@@ -31,9 +39,14 @@ def light_incidence(kind, position, direction, intensity, i, px, py, pz):
         if r2 <= 0.0:
             return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         r = math.sqrt(r2)
-        inv_r2 = 1.0 / r2
-        return (dx / r, dy / r, dz / r, r,
-                intensity[i, 0] * inv_r2, intensity[i, 1] * inv_r2, intensity[i, 2] * inv_r2)
+        lx = dx / r
+        ly = dy / r
+        lz = dz / r
+        f = 1.0 / r2
+        if k == LIGHT_AREA:
+            # Lambertian emitter: cos of the angle at the light, 0 behind its back
+            f *= max(0.0, -(lx * direction[i, 0] + ly * direction[i, 1] + lz * direction[i, 2]))
+        return lx, ly, lz, r, intensity[i, 0] * f, intensity[i, 1] * f, intensity[i, 2] * f
     if k == LIGHT_DIRECTIONAL:
         return (-direction[i, 0], -direction[i, 1], -direction[i, 2], math.inf,
                 intensity[i, 0], intensity[i, 1], intensity[i, 2])

@@ -16,6 +16,13 @@ sample position.  N > 1 is stratified and jittered: the pixel is divided into
 ``(s mod k, s div k)`` and a uniform random point inside it.  Random numbers are a hash of
 (seed, pixel, sample, dimension) (splitmix64), so images do not depend on the number of
 threads or the order pixels are rendered in.
+
+Area lights (shading/lights.py) are sampled the same way: for camera sample s of a pixel,
+light i takes stratum ``permute(s)`` of the same grid laid over its rectangle (a
+pseudo-random permutation per pixel and light, so each pixel sees every light stratum
+once and the pixel and light strata are not correlated: a cyclic shift keeps them
+correlated and darkens pixels on edges between faces lit from different parts of the
+light) and a uniform point inside it; spp = 1 takes the light's centre.
 """
 from __future__ import annotations
 
@@ -60,6 +67,49 @@ def sample_position(x, y, s, spp, seed, width):
     u = random01(seed, pixel, s, 0)
     v = random01(seed, pixel, s, 1)
     return x + (s % cols + u) / cols, y + (s // cols + v) / rows
+
+
+@njit(cache=True)
+def permute(i, n, key):
+    """Element i of a pseudo-random permutation of 0..n-1 chosen by ``key`` (uint64).
+
+    Cycle-walking over a bijection of [0, 2^w), 2^w >= n: XOR with key bits, multiply by
+    an odd number, xorshift right, each invertible modulo 2^w; values >= n are mapped
+    again until one lands in [0, n) (the walk stays on i's cycle, so it ends)."""
+    if n <= 1:
+        return np.int64(0)
+    w = 1
+    while (1 << w) < n:
+        w += 1
+    mask = np.uint64((1 << w) - 1)
+    half = np.uint64(max(1, w // 2))
+    k1 = key & mask
+    k2 = (_mix64(key) | np.uint64(1)) & mask
+    x = np.uint64(i)
+    while True:
+        x = (x ^ k1) & mask
+        x = (x * k2) & mask
+        x ^= x >> half
+        x = (x * np.uint64(0x2C1B3C6D) + np.uint64(0x297A2D39)) & mask
+        x ^= x >> half
+        if x < np.uint64(n):
+            return np.int64(x)
+
+
+@njit(cache=True)
+def light_sample(x, y, s, spp, seed, width, light):
+    """Point (a, b) in [0, 1)^2 of area light ``light`` for sample s of pixel (x, y); the
+    light's point is centre + (a - 1/2) u + (b - 1/2) v (module docstring)."""
+    if spp == 1:
+        return 0.5, 0.5
+    cols = int(math.ceil(math.sqrt(spp)))
+    rows = (spp + cols - 1) // cols
+    pixel = y * width + x
+    dim = 2 + 3 * light           # dims 0, 1 are the pixel jitter
+    key = _mix64(np.uint64(seed) * _GOLDEN + np.uint64(pixel) * _M1 + np.uint64(dim))
+    j = permute(s, spp, key)
+    return ((j % cols + random01(seed, pixel, s, dim + 1)) / cols,
+            (j // cols + random01(seed, pixel, s, dim + 2)) / rows)
 
 
 @njit(cache=True)

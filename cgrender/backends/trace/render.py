@@ -26,8 +26,8 @@ from numba import njit
 from ...accel import build_accel, new_scratch
 from ...core.constants import SELF_INTERSECTION_REL
 from ...film.film import Film, store_pixel
-from ...scene.arrays import PROJ_ORTHOGRAPHIC, SceneArrays, no_textures
-from .rays import camera_ray, sample_position
+from ...scene.arrays import LIGHT_AREA, PROJ_ORTHOGRAPHIC, SceneArrays, no_textures
+from .rays import camera_ray, light_sample, sample_position
 from .shapes import make_shapes, new_shape_scratch
 from .whitted import MODES, N_COUNTS, RAYS, TERMINATION, trace_sample
 
@@ -40,8 +40,12 @@ def _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread, p
                mode, max_depth, min_weight, shadows, flat, eps, accel, positions, normals,
                indices, tri_material, sph_center, sph_radius, sph_material, mats, lights,
                tex, uvs, background, rgb, z_out, n_out, albedo_out, counts, vis, stack,
-               row_counts, scratch, xg):
+               row_counts, scratch, xg, lpos):
     """Row y of trace_rows, with the row's scratch arrays allocated by the caller.
+
+    ``lpos`` (l, 3) float64 holds the light positions a camera sample sees: a copy of
+    the point lights' and, for area lights, the sample's point of the rectangle
+    (rays.light_sample), set before each camera sample and used by its whole ray tree.
 
     Compiled without reference counting (``_nrt=False``): in a loop body that may
     allocate, Numba increfs and decrefs every array of the scene bundles (Accel,
@@ -49,6 +53,14 @@ def _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread, p
     on counters both threads share, which took an eighth of a Whitted render's time.
     """
     kd = mats[1]
+    lkind = lights.kind
+    lcen = lights.position
+    lu = lights.u
+    lv = lights.v
+    has_area = False
+    for i in range(lkind.shape[0]):
+        has_area = has_area or lkind[i] == LIGHT_AREA
+    sample_lights = (lkind, lpos, lights.direction, lights.intensity)
     for x in range(width):
         ar = 0.0
         ag = 0.0
@@ -62,13 +74,20 @@ def _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread, p
         bnz = 0.0
         for s in range(s_first, spp if s_last < 0 else s_last):
             px, py = sample_position(x, y, s, spp, seed, width)
+            if has_area:
+                for i in range(lkind.shape[0]):
+                    if lkind[i] == LIGHT_AREA:
+                        a, b = light_sample(x, y, s, spp, seed, width, i)
+                        for c in range(3):
+                            lpos[i, c] = (lcen[i, c] + (a - 0.5) * np.float64(lu[i, c])
+                                          + (b - 0.5) * np.float64(lv[i, c]))
             ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(
                 projection, eye, right, up, forward, tan_half, aspect, half_height,
                 near, far, width, height, px, py)
             r, g, b, t, nx, ny, nz, m = trace_sample(
                 ox, oy, oz, dx, dy, dz, t0, t1, mode, max_depth, min_weight, shadows,
                 flat, eps, accel, positions, normals, indices, tri_material,
-                sph_center, sph_radius, sph_material, mats, lights, tex, uvs, cone0,
+                sph_center, sph_radius, sph_material, mats, sample_lights, tex, uvs, cone0,
                 spread, background, vis, stack, row_counts, scratch, xg)
             ar += r
             ag += g
@@ -119,6 +138,7 @@ def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right
     row_counts = np.zeros(N_COUNTS, np.int64)
     scratch = new_scratch(accel)
     xg = (shapes, new_shape_scratch(shapes))
+    lpos = lights.position.astype(np.float64)
     for y in range(y_first, y_last):
         row_counts[:] = 0
         _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread,
@@ -126,7 +146,7 @@ def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right
                    far, height, mode, max_depth, min_weight, shadows, flat, eps, accel,
                    positions, normals, indices, tri_material, sph_center, sph_radius,
                    sph_material, mats, lights, tex, uvs, background, rgb, z_out, n_out,
-                   albedo_out, counts, vis, stack, row_counts, scratch, xg)
+                   albedo_out, counts, vis, stack, row_counts, scratch, xg, lpos)
 
 
 def traceable_triangles(arrays: SceneArrays):

@@ -5,7 +5,9 @@ Numba); every node adds ``weight * local`` to the pixel, so the tree needs no re
 values.
 
 Local shading (both modes): Blinn-Phong (shading/shade.py, the rasterizer's model) at
-the hit, each point / directional light scaled by its shadow-ray transmittance:
+the hit, each point / directional / area light scaled by its shadow-ray transmittance
+(an area light is the point of its rectangle that render.py picked for this camera
+sample, rays.light_sample; the whole ray tree of the sample uses that point):
 ``shadows`` off -> 1; an opaque occluder -> 0; transmissive occluders multiply the
 transmittance by their ``transmission`` colour (no refraction of the shadow ray: a tinted
 shadow, not a caustic).
@@ -23,7 +25,8 @@ into the material (n = ior), one leaving it goes back to air (no nested media).
 Termination, each an explicit rule (counted per render in ``TERMINATION`` order):
 
 0. MISS      the ray leaves the scene: it returns the background colour (there are no
-             emitting surfaces to hit; point and directional lights are not geometry);
+             emitting surfaces to hit; point, directional and area lights are not
+             geometry);
 1. DIFFUSE   it reaches a purely diffuse surface (kr = kt = 0): local shading only;
 2. WEIGHT    a child's accumulated weight (max over RGB) falls below ``min_weight``;
 3. DEPTH     a child would exceed ``max_depth`` (the primary ray has depth 0).
@@ -57,7 +60,7 @@ from numba import njit
 from ...accel import closest_hit_scratch
 from ...accel.intersect import ray_sphere
 from ...core.vec import normalize3
-from ...scene.arrays import LIGHT_AMBIENT, LIGHT_POINT
+from ...scene.arrays import LIGHT_AMBIENT, LIGHT_AREA, LIGHT_POINT
 from ...shading.fresnel import fresnel_dielectric, reflect, refract
 from ...shading.lights import light_incidence
 from ...shading.shade import shade_point_colors
@@ -322,7 +325,7 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
                                                               px, py, pz)
             if lx * gx + ly * gy + lz * gz <= 0.0:
                 continue  # the light is behind the surface: Blinn-Phong gives 0 anyway
-            if lkind[i] == LIGHT_POINT:
+            if lkind[i] == LIGHT_POINT or lkind[i] == LIGHT_AREA:
                 dist = dist - eps
             counts[RAYS] += 1
             tr, tg, tb = shadow_transmittance(accel, positions, indices, tri_material,
