@@ -57,7 +57,10 @@ from ..core.constants import ACCEL_BOX_PAD_REL, KD_T_EPS_REL
 from .bvh import triangle_boxes
 from .intersect import inv_dir, ray_triangle, slab_inv
 
-#: SAH costs (relative) and the empty-side bonus, as in pbrt-v3's KdTreeAccel
+#: SAH costs (relative) and the empty-side bonus.  The traversal cost and bonus are
+#: pbrt-v3's KdTreeAccel defaults; pbrt's intersection cost is 80, but on the icosphere
+#: k=6 the depth limit decides the tree: 4, 20 and 80 give the same 175k nodes and the
+#: same throughput within noise (session 3)
 KD_TRAVERSAL_COST = 1.0
 KD_ISECT_COST = 4.0
 KD_EMPTY_BONUS = 0.5
