@@ -1006,6 +1006,32 @@ def _near_offsets(ix, iy, iz):
             (2 * WIDE if iz >= 0.0 else _W_HI + 2 * WIDE))
 
 
+_LO_K = np.float32(1.0 - BOX_T_REL)    # the slab interval's widening factors
+_HI_K = np.float32(1.0 + BOX_T_REL)
+
+
+@njit(cache=True, inline="always")
+def _ray_setup(ox, oy, oz, dx, dy, dz):
+    """Per-ray inputs of the node test: near-plane offsets, then the near and far
+    float32 origins and the float32 inverse direction of each axis (see _ray32)."""
+    ix = inv_dir(dx)
+    iy = inv_dir(dy)
+    iz = inv_dir(dz)
+    nx, ny, nz = _near_offsets(ix, iy, iz)
+    onx, ofx, ix32 = _ray32(ox, ix)
+    ony, ofy, iy32 = _ray32(oy, iy)
+    onz, ofz, iz32 = _ray32(oz, iz)
+    return nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32
+
+
+@njit(cache=True, inline="always")
+def _leaf_triangle(edges, k, ox, oy, oz, dx, dy, dz, t_min, t_max):
+    """Möller–Trumbore against leaf slot k of the :func:`leaf_edges` layout."""
+    return ray_triangle_edges(ox, oy, oz, dx, dy, dz, edges[k, 0], edges[k, 1], edges[k, 2],
+                              edges[k, 3], edges[k, 4], edges[k, 5], edges[k, 6],
+                              edges[k, 7], edges[k, 8], t_min, t_max)
+
+
 def leaf_edges(tris: np.ndarray) -> np.ndarray:
     """Leaf-ordered vertices (m, 9) float32 P0 P1 P2 -> (m, 9) float64 P0, E1 = P1 - P0,
     E2 = P2 - P0, the layout the traversal reads.
@@ -1041,24 +1067,17 @@ def bvh_closest_hit(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t
     bb2 = 0.0
     if wide.shape[0] == 0:
         return -1, math.inf, 0.0, 0.0
-    ix = inv_dir(dx)
-    iy = inv_dir(dy)
-    iz = inv_dir(dz)
-    nx, ny, nz = _near_offsets(ix, iy, iz)
-    onx, ofx, ix32 = _ray32(ox, ix)
-    ony, ofy, iy32 = _ray32(oy, iy)
-    onz, ofz, iz32 = _ray32(oz, iz)
+    nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32 = _ray_setup(
+        ox, oy, oz, dx, dy, dz)
     tmin32 = _round_toward(t_min, False)
     best32 = _round_toward(best_t, True)       # best_t rounded up, for the box test
-    lo_k = np.float32(1.0 - BOX_T_REL)
-    hi_k = np.float32(1.0 + BOX_T_REL)
     ref = 0
     sp = 0
     while True:
         if ref >= 0:
             # ---- interior node
             mask = _wide_slab(wide, ref, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
-                              ix32, iy32, iz32, tmin32, best32, lo_k, hi_k, te)
+                              ix32, iy32, iz32, tmin32, best32, _LO_K, _HI_K, te)
             if mask != 0:
                 c = trailing_zeros(mask)
                 mask &= mask - 1
@@ -1091,11 +1110,7 @@ def bvh_closest_hit(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t
             # ---- leaf
             off, cnt = leaf_range(ref)
             for k in range(off, off + cnt):
-                h, t, u, v = ray_triangle_edges(ox, oy, oz, dx, dy, dz,
-                                                edges[k, 0], edges[k, 1], edges[k, 2],
-                                                edges[k, 3], edges[k, 4], edges[k, 5],
-                                                edges[k, 6], edges[k, 7], edges[k, 8],
-                                                t_min, t_max)
+                h, t, u, v = _leaf_triangle(edges, k, ox, oy, oz, dx, dy, dz, t_min, t_max)
                 if h:
                     p = prims[k]
                     if t < best_t or (t == best_t and p < best):
@@ -1125,22 +1140,15 @@ def bvh_any_hit(wide, wide_i, edges, ox, oy, oz, dx, dy, dz, t_min, t_max, stack
     Children are taken in lane order (no sorting: any hit ends the search)."""
     if wide.shape[0] == 0:
         return False
-    ix = inv_dir(dx)
-    iy = inv_dir(dy)
-    iz = inv_dir(dz)
-    nx, ny, nz = _near_offsets(ix, iy, iz)
-    onx, ofx, ix32 = _ray32(ox, ix)
-    ony, ofy, iy32 = _ray32(oy, iy)
-    onz, ofz, iz32 = _ray32(oz, iz)
+    nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32 = _ray_setup(
+        ox, oy, oz, dx, dy, dz)
     tmin32 = _round_toward(t_min, False)
     tmax32 = _round_toward(t_max, True)
-    lo_k = np.float32(1.0 - BOX_T_REL)
-    hi_k = np.float32(1.0 + BOX_T_REL)
     node = 0
     sp = 0
     while True:
         mask = _wide_slab(wide, node, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
-                          ix32, iy32, iz32, tmin32, tmax32, lo_k, hi_k, te)
+                          ix32, iy32, iz32, tmin32, tmax32, _LO_K, _HI_K, te)
         while mask != 0:
             c = trailing_zeros(mask)
             mask &= mask - 1
@@ -1148,11 +1156,8 @@ def bvh_any_hit(wide, wide_i, edges, ox, oy, oz, dx, dy, dz, t_min, t_max, stack
             if ch < 0:
                 off, cnt = leaf_range(ch)
                 for k in range(off, off + cnt):
-                    h, t, u, v = ray_triangle_edges(ox, oy, oz, dx, dy, dz,
-                                                    edges[k, 0], edges[k, 1], edges[k, 2],
-                                                    edges[k, 3], edges[k, 4], edges[k, 5],
-                                                    edges[k, 6], edges[k, 7], edges[k, 8],
-                                                    t_min, t_max)
+                    h, t, u, v = _leaf_triangle(edges, k, ox, oy, oz, dx, dy, dz,
+                                                t_min, t_max)
                     if h:
                         return True
             else:
