@@ -7,7 +7,6 @@ import pytest
 
 import cgrender
 from cgrender.backends.trace.rays import light_sample, permute
-from cgrender.backends.trace.render import render_trace
 from cgrender.errors import SceneError
 from cgrender.scene.arrays import LIGHT_AREA
 from cgrender.scene.build import build_arrays

@@ -306,13 +306,8 @@ def any_hit_rays(accel, positions, indices, origins, directions, t_min, t_max):
     renderer calls any_hit_scratch from its own prange loop)."""
     r = origins.shape[0]
     out = np.empty(r, np.bool_)
-    sc = new_scratch(accel)
-    for i in range(r):
-        out[i] = any_hit_scratch(
-            accel, positions, indices,
-            np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
-            np.float64(directions[i, 0]), np.float64(directions[i, 1]),
-            np.float64(directions[i, 2]), t_min, t_max, sc)
+    _occluded_loop(accel, positions, indices, origins, directions, t_min,
+                   np.full(r, np.float64(t_max)), 0, r, out, new_scratch(accel))
     return out
 
 
