@@ -38,8 +38,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from ..core.jit import hot, jit, parallel
 from .bvh import (BVH_MAX_LEAF, BVH_SAH_BINS, BVH_TRAVERSAL_COST, build_bvh,
                   WIDE, bvh_any_hit, bvh_closest_hit, collapse_wide, leaf_edges)
 from .intersect import ray_triangle
@@ -140,14 +141,14 @@ def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *
 
 # =============================================================================== kernels
 
-@njit(cache=True)
+@jit
 def new_scratch(accel):
     """Traversal scratch for one thread (allocate once per chunk of rays)."""
     s = accel.stack_size
     return Scratch(np.empty(s, np.int32), np.empty(2 * s, np.float64), np.empty(WIDE, np.float32))
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def brute_closest_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """Every triangle in index order -> (tri, t, b1, b2); the reference for the others."""
     best = -1
@@ -173,7 +174,7 @@ def brute_closest_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
     return best, best_t, bb1, bb2
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def brute_any_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
     for k in range(indices.shape[0]):
         i0 = indices[k, 0]
@@ -189,7 +190,7 @@ def brute_any_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
     return False
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@hot
 def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
                         scratch):
     """:func:`closest_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
@@ -204,7 +205,7 @@ def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min
     return brute_closest_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@hot
 def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
                     scratch):
     """:func:`any_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
@@ -218,7 +219,7 @@ def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_
     return brute_any_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
 
 
-@njit(cache=True)
+@jit
 def closest_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """Closest triangle hit with t_min < t < t_max -> (tri, t, b1, b2).
 
@@ -230,14 +231,14 @@ def closest_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
                                t_min, t_max, new_scratch(accel))
 
 
-@njit(cache=True)
+@jit
 def any_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """True iff any triangle is hit with t_min < t < t_max (shadow rays: exits early)."""
     return any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz,
                            t_min, t_max, new_scratch(accel))
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
                   tri, tt, b1, b2, sc):
     """Closest hits of rays start..end into the output arrays, with the caller's scratch.
@@ -257,7 +258,7 @@ def _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, 
         b2[i] = v
 
 
-@njit(cache=True)
+@jit
 def _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max, start, end,
                  tri, tt, b1, b2):
     """Closest hits of rays start..end into the output arrays (one thread).
@@ -269,7 +270,7 @@ def _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max, s
                   tri, tt, b1, b2, new_scratch(accel))
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def intersect_rays_into(accel, positions, indices, origins, directions, t_min, t_max,
                         tri, tt, b1, b2):
     """Closest hits of a batch of rays into caller-owned (r,) arrays ``tri`` (any integer
@@ -283,7 +284,7 @@ def intersect_rays_into(accel, positions, indices, origins, directions, t_min, t
                      c * _CHUNK, min(r, (c + 1) * _CHUNK), tri, tt, b1, b2)
 
 
-@njit(cache=True)
+@jit
 def intersect_rays(accel, positions, indices, origins, directions, t_min, t_max):
     """Closest hits of a batch of rays (see :func:`intersect_rays_into`).
 
@@ -300,7 +301,7 @@ def intersect_rays(accel, positions, indices, origins, directions, t_min, t_max)
     return tri, tt, b1, b2
 
 
-@njit(cache=True)
+@jit
 def any_hit_rays(accel, positions, indices, origins, directions, t_min, t_max):
     """any_hit for a batch of rays -> (r,) bool (one thread: for tests and checks; a
     renderer calls any_hit_scratch from its own prange loop)."""
@@ -311,7 +312,7 @@ def any_hit_rays(accel, positions, indices, origins, directions, t_min, t_max):
     return out
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def _occluded_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
                    out, sc):
     """any_hit of rays start..end into ``out``, t_max per ray (no reference counting:
@@ -324,14 +325,14 @@ def _occluded_loop(accel, positions, indices, origins, directions, t_min, t_max,
             np.float64(directions[i, 2]), t_min, np.float64(t_max[i]), sc)
 
 
-@njit(cache=True)
+@jit
 def _occluded_chunk(accel, positions, indices, origins, directions, t_min, t_max, start, end,
                     out):
     _occluded_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
                    out, new_scratch(accel))
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def occluded_rays(accel, positions, indices, origins, directions, t_min, t_max):
     """Any hit of a batch of rays with ``t_min < t < t_max[i]`` -> (r,) bool (prange over
     chunks of 64 rays; the result does not depend on the thread count)."""

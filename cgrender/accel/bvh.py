@@ -61,8 +61,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from ..core.jit import hot, jit, parallel
 from ..core.constants import ACCEL_BOX_PAD_REL, BOX_T_REL
 from numba.cpython.unsafe.numbers import trailing_zeros
 
@@ -95,7 +96,7 @@ _SMALL = 16         # nodes up to this size evaluate SAH exactly (sorted sweep),
 _SAMPLE_N = 16384   # nodes of 2 _SAMPLE_N triangles or more bin a sample of about this size
 
 
-@njit(cache=True, inline="always")
+@jit
 def _half_area(lx, ly, lz, hx, hy, hz):
     ex = hx - lx
     ey = hy - ly
@@ -103,7 +104,7 @@ def _half_area(lx, ly, lz, hx, hy, hz):
     return ex * ey + ey * ez + ez * ex
 
 
-@njit(cache=True, inline="always")
+@jit
 def _swap(box, prim, i, j):
     for a in range(6):
         tmp = box[i, a]
@@ -114,7 +115,7 @@ def _swap(box, prim, i, j):
     prim[j] = tp
 
 
-@njit(cache=True)
+@jit
 def triangle_boxes_kernel(positions, indices, box):
     """box[k] = (lo xyz, hi xyz) of triangle k.  positions (n, 3) f4, indices (m, 3) i4."""
     for k in range(indices.shape[0]):
@@ -129,7 +130,7 @@ def triangle_boxes_kernel(positions, indices, box):
             box[k, 3 + a] = max(x0, max(x1, x2))
 
 
-@njit(cache=True)
+@jit
 def _range_bounds(box, start, end, out):
     """out[0:12] = node bounds (box lo, hi, centroid lo, hi) of rows start..end."""
     for a in range(3):
@@ -148,7 +149,7 @@ def _range_bounds(box, start, end, out):
             out[9 + a] = max(out[9 + a], c)
 
 
-@njit(cache=True)
+@jit
 def _scratch(n_bins):
     nb = max(n_bins, 2)
     ns = max(nb, _SMALL)
@@ -159,7 +160,7 @@ def _scratch(n_bins):
             np.empty(_SMALL), np.empty((_SMALL, 6), np.float32), np.empty(_SMALL, np.int32))
 
 
-@njit(cache=True)
+@jit
 def _small_split(box, prim, s, e, bounds, max_leaf, c_trav, scr, child):
     """Exact SAH over all n - 1 splits of the centroid-sorted order (n <= _SMALL).
 
@@ -262,7 +263,7 @@ def _small_split(box, prim, s, e, bounds, max_leaf, c_trav, scr, child):
     return mid, best_axis
 
 
-@njit(cache=True)
+@jit
 def _binned_split(box, prim, s, e, bounds, n_bins, max_leaf, c_trav, scr, child):
     """Binned SAH (n_bins per axis over the centroid bounds) and in-place partition.
 
@@ -453,7 +454,7 @@ def _binned_split(box, prim, s, e, bounds, n_bins, max_leaf, c_trav, scr, child)
     return i, a
 
 
-@njit(cache=True)
+@jit
 def _median_split(box, prim, s, e, bounds, max_leaf, child):
     """Quickselect rows s..e so that the median by centroid on the longest axis of the
     node box splits them in halves -> (mid, axis); mid = 0 means "make a leaf"."""
@@ -512,7 +513,7 @@ def _median_split(box, prim, s, e, bounds, max_leaf, child):
     return mid, a
 
 
-@njit(cache=True)
+@jit
 def _split(box, prim, s, e, bounds, method, n_bins, max_leaf, c_trav, scr, child):
     n = e - s
     if n <= 1:
@@ -524,7 +525,7 @@ def _split(box, prim, s, e, bounds, method, n_bins, max_leaf, c_trav, scr, child
     return _binned_split(box, prim, s, e, bounds, n_bins, max_leaf, c_trav, scr, child)
 
 
-@njit(cache=True)
+@jit
 def _build_range(box, prim, start, end, bounds0, first_node, node_box, node_a, node_b,
                  method, n_bins, max_leaf, c_trav, depth0):
     """Build the subtree over rows start..end into nodes first_node, first_node + 1, ...
@@ -589,7 +590,7 @@ def _build_range(box, prim, start, end, bounds0, first_node, node_box, node_a, n
     return nn - first_node, max_depth
 
 
-@njit(cache=True)
+@jit
 def _grow2(a, cap):
     """A copy of the 2-d array a with cap rows (explicit loops: slice assignment is slow
     to compile in Numba)."""
@@ -600,7 +601,7 @@ def _grow2(a, cap):
     return b
 
 
-@njit(cache=True)
+@jit
 def _split_top(box, prim, method, n_bins, max_leaf, c_trav, levels):
     """Split all rows for ``levels`` levels -> the top nodes in depth-first order.
 
@@ -673,7 +674,7 @@ def _split_top(box, prim, method, n_bins, max_leaf, c_trav, levels):
     return tb[:nn], ta[:nn], tc[:nn], tk[:nn], td[:nn]
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def _build_parallel(box, prim, method, n_bins, max_leaf, c_trav, levels):
     """The whole build, the subtrees below the top ``levels`` built in parallel.
 
@@ -728,7 +729,7 @@ def _build_parallel(box, prim, method, n_bins, max_leaf, c_trav, levels):
     return out_box, out_a, out_b, depth.max()
 
 
-@njit(cache=True)
+@jit
 def _finish(node_box, node_a, node_b, positions, indices, prim, pad_rel, nodes, nodes_i, tris):
     """Fill the 32-byte nodes (boxes padded outwards) and the leaf-ordered vertex array."""
     for k in range(node_box.shape[0]):
@@ -836,20 +837,20 @@ _W_COUNT = 7 * WIDE
 _W_RECORD = 8 * WIDE
 
 
-@njit(cache=True, inline="always")
+@jit
 def leaf_code(offset, count):
     """Traversal code of a leaf: -1 - (16 offset + count - 1) (count 1..16)."""
     return -1 - (offset * LEAF_MAX + count - 1)
 
 
-@njit(cache=True, inline="always")
+@jit
 def leaf_range(code):
     """Inverse of leaf_code -> (offset, count)."""
     v = -1 - code
     return v >> 4, (v & (LEAF_MAX - 1)) + 1
 
 
-@njit(cache=True)
+@jit
 def _collapse_kernel(nodes, nodes_i, wide, wide_i):
     """Binary (N, 8) nodes -> wide records; returns (number of wide nodes, wide depth)."""
     stack = np.empty((64, 3), np.int64)        # binary node, wide parent, lane
@@ -960,7 +961,7 @@ _F32_TINY = np.float32(2.0 ** -149)     # 1 ulp of a subnormal float32
 _F32_MAX = np.float32(np.finfo(np.float32).max)
 
 
-@njit(cache=True, inline="always")
+@jit
 def _round_toward(x, up):
     """float64 x -> a float32 on the side of x given by ``up`` (>= x if up, else <= x),
     one or two float32 ulps from x (x itself when representable).
@@ -984,7 +985,7 @@ def _round_toward(x, up):
     return f
 
 
-@njit(cache=True, inline="always")
+@jit
 def _ray32(o, i):
     """float64 origin and inverse direction of one axis -> (near origin, far origin,
     inverse direction) in float32 for the slab test of :mod:`.simd_slab`.
@@ -998,7 +999,7 @@ def _ray32(o, i):
     return _round_toward(o, i >= 0.0), _round_toward(o, i < 0.0), np.float32(i)
 
 
-@njit(cache=True, inline="always")
+@jit
 def _near_offsets(ix, iy, iz):
     """Record offsets of the near planes: lo when inv >= 0 (d = 0 gives +inf, see
     inv_dir), else hi."""
@@ -1010,7 +1011,7 @@ _LO_K = np.float32(1.0 - BOX_T_REL)    # the slab interval's widening factors
 _HI_K = np.float32(1.0 + BOX_T_REL)
 
 
-@njit(cache=True, inline="always")
+@jit
 def _ray_setup(ox, oy, oz, dx, dy, dz):
     """Per-ray inputs of the node test: near-plane offsets, then the near and far
     float32 origins and the float32 inverse direction of each axis (see _ray32)."""
@@ -1024,7 +1025,7 @@ def _ray_setup(ox, oy, oz, dx, dy, dz):
     return nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32
 
 
-@njit(cache=True, inline="always")
+@jit
 def _leaf_triangle(edges, k, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """Möller–Trumbore against leaf slot k of the :func:`leaf_edges` layout."""
     return ray_triangle_edges(ox, oy, oz, dx, dy, dz, edges[k, 0], edges[k, 1], edges[k, 2],
@@ -1047,7 +1048,7 @@ def leaf_edges(tris: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def bvh_closest_hit(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
                     stack_n, stack_t, te):
     """Closest hit on the wide BVH -> (tri, t, b1, b2); tri = -1, t = inf on a miss.
@@ -1134,7 +1135,7 @@ def bvh_closest_hit(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t
     return best, best_t, bb1, bb2
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def bvh_any_hit(wide, wide_i, edges, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, te):
     """True iff some triangle is hit with t_min < t < t_max; returns at the first one.
     Children are taken in lane order (no sorting: any hit ends the search)."""

@@ -18,14 +18,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+
+from ..core.jit import jit
 from ..core.constants import TRI_BARY_EPS
 
 
 # --------------------------------------------------------------------------- triangle
 
-@njit(cache=True, inline="always")
+@jit
 def ray_triangle(ox, oy, oz, dx, dy, dz,
                  p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z, t_min, t_max):
     """Möller–Trumbore ray-triangle test -> (hit: bool, t, b1, b2), all float64.
@@ -54,7 +55,7 @@ def ray_triangle(ox, oy, oz, dx, dy, dz,
                               t_min, t_max)
 
 
-@njit(cache=True, inline="always")
+@jit
 def ray_triangle_edges(ox, oy, oz, dx, dy, dz, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z,
                        t_min, t_max):
     """:func:`ray_triangle` given P0 and the edges E1 = P1 - P0, E2 = P2 - P0 (float64).
@@ -92,7 +93,7 @@ def ray_triangle_edges(ox, oy, oz, dx, dy, dz, ax, ay, az, e1x, e1y, e1z, e2x, e
 
 # --------------------------------------------------------------------------- boxes
 
-@njit(cache=True, inline="always")
+@jit
 def inv_dir(d):
     """1 / d for the slab test, with both signed zeros mapped to +inf.
 
@@ -104,7 +105,7 @@ def inv_dir(d):
     return 1.0 / d
 
 
-@njit(cache=True, inline="always")
+@jit
 def slab_inv(ox, oy, oz, ix, iy, iz, lox, loy, loz, hix, hiy, hiz, t_min, t_max):
     """Slab test with a precomputed inverse direction -> (hit: bool, t_enter, t_exit).
 
@@ -169,7 +170,7 @@ def slab_inv(ox, oy, oz, ix, iy, iz, lox, loy, loz, hix, hiy, hiz, t_min, t_max)
     return te <= tx and te < math.inf, te, tx
 
 
-@njit(cache=True)
+@jit
 def ray_aabb(ox, oy, oz, dx, dy, dz, lox, loy, loz, hix, hiy, hiz, t_min, t_max):
     """Reference slab test by division, every special case spelled out -> (hit, t_enter, t_exit).
 
@@ -204,7 +205,7 @@ def ray_aabb(ox, oy, oz, dx, dy, dz, lox, loy, loz, hix, hiy, hiz, t_min, t_max)
 
 # --------------------------------------------------------------------------- analytic
 
-@njit(cache=True)
+@jit
 def ray_sphere(ox, oy, oz, dx, dy, dz, cx, cy, cz, radius, t_min, t_max):
     """Ray-sphere -> (hit: bool, t), the nearest root in (t_min, t_max).
 
@@ -253,7 +254,7 @@ def ray_sphere(ox, oy, oz, dx, dy, dz, cx, cy, cz, radius, t_min, t_max):
     return False, 0.0
 
 
-@njit(cache=True)
+@jit
 def ray_plane(ox, oy, oz, dx, dy, dz, px, py, pz, nx, ny, nz, t_min, t_max):
     """Ray-plane through point p with normal n (any length) -> (hit: bool, t)::
 

@@ -51,8 +51,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+
+from ..core.jit import hot, jit
 from ..core.constants import ACCEL_BOX_PAD_REL, KD_T_EPS_REL
 from .bvh import triangle_boxes
 from .intersect import inv_dir, ray_triangle, slab_inv
@@ -76,7 +77,7 @@ def kd_max_depth(m: int) -> int:
 
 # =============================================================================== build
 
-@njit(cache=True, inline="always")
+@jit
 def _cell_area(b, axis, s, side):
     """Half surface area of the cell b (6 floats) cut at s on axis, side 0 = below."""
     ex = b[3] - b[0]
@@ -91,14 +92,14 @@ def _cell_area(b, axis, s, side):
     return ex * ey + ey * ez + ez * ex
 
 
-@njit(cache=True, inline="always")
+@jit
 def _sides(lo, hi, s):
     """(goes left, goes right) for a triangle box [lo, hi] and the plane s."""
     planar = lo == s and hi == s
     return (lo < s) or planar, (hi > s) or planar
 
 
-@njit(cache=True)
+@jit
 def _best_plane(box, buf, s0, n, cell, c_trav, c_isect, bonus, hist_lo, hist_hi):
     """SAH plane for the n references buf[s0:s0+n] in cell -> (cost, axis, position)."""
     area = (cell[3] - cell[0]) * (cell[4] - cell[1]) + (cell[4] - cell[1]) * (cell[5] - cell[2]) \
@@ -167,7 +168,7 @@ def _best_plane(box, buf, s0, n, cell, c_trav, c_isect, bonus, hist_lo, hist_hi)
     return best_cost, best_axis, best_s
 
 
-@njit(cache=True)
+@jit
 def _grow_i32(a, need):
     cap = a.shape[0]
     while cap < need:
@@ -178,7 +179,7 @@ def _grow_i32(a, need):
     return b
 
 
-@njit(cache=True)
+@jit
 def _kd_build(box, root, max_depth, c_trav, c_isect, bonus):
     """-> (split, node, prims, K nodes used, R references used, depth reached)."""
     m = box.shape[0]
@@ -287,7 +288,7 @@ def _kd_build(box, root, max_depth, c_trav, c_isect, bonus):
     return split, node, prims, nn, nref, depth_reached
 
 
-@njit(cache=True)
+@jit
 def _grow_f32(a, cap):
     b = np.zeros(cap, np.float32)
     for i in range(a.shape[0]):
@@ -295,7 +296,7 @@ def _grow_f32(a, cap):
     return b
 
 
-@njit(cache=True)
+@jit
 def _grow_node(a, cap):
     b = np.zeros((cap, 2), np.int32)
     for i in range(a.shape[0]):
@@ -335,7 +336,7 @@ def build_kdtree(positions: np.ndarray, indices: np.ndarray, max_depth: int | No
 
 # =============================================================================== traversal
 
-@njit(cache=True, _nrt=False, inline="always")
+@hot
 def _kd_leaf(kprims, positions, indices, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max,
              best, best_t, bb1, bb2):
     for j in range(off, off + cnt):
@@ -356,7 +357,7 @@ def _kd_leaf(kprims, positions, indices, off, cnt, ox, oy, oz, dx, dy, dz, t_min
     return best, best_t, bb1, bb2
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def kd_closest_hit(bounds, split, node, kprims, positions, indices,
                    ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t):
     """Closest hit -> (tri, t, b1, b2); tri = -1, t = inf on a miss.
@@ -451,7 +452,7 @@ def kd_closest_hit(bounds, split, node, kprims, positions, indices,
     return best, best_t, bb1, bb2
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def kd_any_hit(bounds, split, node, kprims, positions, indices,
                ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t):
     """True iff some triangle is hit with t_min < t < t_max (returns at the first)."""

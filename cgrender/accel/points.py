@@ -20,8 +20,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+
+from ..core.jit import jit
 from .bvh import build_bvh
 from .intersect import inv_dir, ray_sphere, slab_inv
 
@@ -51,7 +52,7 @@ def build_point_bvh(center: np.ndarray, radius: np.ndarray, max_leaf: int = 4) -
     return PointBVH(nodes, nodes_i, prims, int(depth) + 2)
 
 
-@njit(cache=True)
+@jit
 def point_closest_hit(nodes, nodes_i, prims, center, radius, normal, ox, oy, oz, dx, dy, dz,
                       t_min, t_max, stack_n, stack_t):
     """Closest sphere hit with t_min < t < t_max -> (index or -1, t).
@@ -118,7 +119,7 @@ def point_closest_hit(nodes, nodes_i, prims, center, radius, normal, ox, oy, oz,
     return best, best_t
 
 
-@njit(cache=True)
+@jit
 def brute_point_hit(center, radius, normal, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """Every sphere in index order -> (index or -1, t): the reference for the BVH."""
     best = -1
@@ -137,7 +138,7 @@ def brute_point_hit(center, radius, normal, ox, oy, oz, dx, dy, dz, t_min, t_max
     return best, best_t
 
 
-@njit(cache=True)
+@jit
 def point_hits(bvh_nodes, bvh_nodes_i, prims, stack_size, center, radius, normal, origins,
                directions, t_min, t_max):
     """Closest sphere hits of a batch of rays -> (index (r,) int32, t (r,) float64)."""

@@ -73,8 +73,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+
+from ..core.jit import jit
 from . import ACCEL_BVH, ACCEL_KDTREE, ACCEL_NONE, Accel
 from .bvh import BVH_TRAVERSAL_COST, LEAF_MAX, WIDE, leaf_range
 from .kdtree import KD_ISECT_COST, KD_TRAVERSAL_COST
@@ -90,7 +91,7 @@ _KIND_TAGS = {"none": ACCEL_NONE, "bvh": ACCEL_BVH, "bvh-median": ACCEL_BVH,
               "kdtree": ACCEL_KDTREE}
 
 
-@njit(cache=True, inline="always")
+@jit
 def _area(lx, ly, lz, hx, hy, hz):
     ex = hx - lx
     ey = hy - ly
@@ -98,7 +99,7 @@ def _area(lx, ly, lz, hx, hy, hz):
     return 2.0 * (ex * ey + ey * ez + ez * ex)
 
 
-@njit(cache=True)
+@jit
 def _bvh_walk(wide, wide_i):
     """One pass over the wide records (pre-order: a child's index exceeds its parent's).
 
@@ -163,7 +164,7 @@ def _bvh_walk(wide, wide_i):
     return node_sum, leaf_sum, root_area, depth, leaves, lanes, ld_min, ld_sum, ld_max, hist
 
 
-@njit(cache=True)
+@jit
 def _kd_walk(bounds, split, node):
     """Depth-first walk carrying each node's cell (left child = k + 1, right = node[k, 0]).
 

@@ -53,7 +53,7 @@ on a one-sided limit (an elbow straight at its 0-degree stop with the target nea
 the arm's reach: their greedy per-joint or positional steps keep straightening it); DLS,
 whose joint steps are coupled, reaches those targets.  ``'dls'`` is the default.
 
-Kernels are ``@njit(cache=True)`` over plain arrays; :func:`solve` is the driver.
+Kernels are ``@jit`` over plain arrays; :func:`solve` is the driver.
 """
 from __future__ import annotations
 
@@ -61,8 +61,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+
+from ..core.jit import jit
 from . import quaternion as Q
 
 METHODS = ("ccd", "dls", "fabrik")
@@ -83,7 +84,7 @@ class IKResult(NamedTuple):
 # --------------------------------------------------------------------------- njit helpers
 
 
-@njit(cache=True)
+@jit
 def _qmul(a, b):
     out = np.empty(4)
     out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
@@ -93,7 +94,7 @@ def _qmul(a, b):
     return out
 
 
-@njit(cache=True)
+@jit
 def _qconj(a):
     out = np.empty(4)
     out[0] = a[0]
@@ -103,7 +104,7 @@ def _qconj(a):
     return out
 
 
-@njit(cache=True)
+@jit
 def _qnorm(a):
     n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2] + a[3] * a[3])
     out = np.empty(4)
@@ -112,7 +113,7 @@ def _qnorm(a):
     return out
 
 
-@njit(cache=True)
+@jit
 def _qrot(q, v):
     # v + 2w (u x v) + 2 u x (u x v)
     tx = 2.0 * (q[2] * v[2] - q[3] * v[1])
@@ -125,12 +126,12 @@ def _qrot(q, v):
     return out
 
 
-@njit(cache=True)
+@jit
 def _norm3(v):
     return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
 
-@njit(cache=True)
+@jit
 def _cross(a, b):
     out = np.empty(3)
     out[0] = a[1] * b[2] - a[2] * b[1]
@@ -139,7 +140,7 @@ def _cross(a, b):
     return out
 
 
-@njit(cache=True)
+@jit
 def _from_two(a, b):
     """Shortest rotation taking direction a to direction b (identity if either is ~0)."""
     q = np.zeros(4)
@@ -167,7 +168,7 @@ def _from_two(a, b):
     return _qnorm(q)
 
 
-@njit(cache=True)
+@jit
 def _axis_quat(axis, angle):
     q = np.zeros(4)
     q[0] = math.cos(0.5 * angle)
@@ -175,14 +176,14 @@ def _axis_quat(axis, angle):
     return q
 
 
-@njit(cache=True)
+@jit
 def _from_euler(ang, axes):
     q = _axis_quat(axes[0], ang[0])
     q = _qmul(q, _axis_quat(axes[1], ang[1]))
     return _qmul(q, _axis_quat(axes[2], ang[2]))
 
 
-@njit(cache=True)
+@jit
 def _to_euler(q, axes):
     """Intrinsic Tait-Bryan angles, the same formulas as quaternion.to_euler."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -210,7 +211,7 @@ def _to_euler(q, axes):
     return out
 
 
-@njit(cache=True)
+@jit
 def _clamp(q, axes, lim, limited):
     """q clamped into its Euler box lim (3, 2) radians (unchanged if inside or unlimited)."""
     if not limited:
@@ -227,7 +228,7 @@ def _clamp(q, axes, lim, limited):
     return _from_euler(ang, axes)
 
 
-@njit(cache=True)
+@jit
 def _fk(base_q, base_p, trans, local, wq, wp):
     """World rotations wq (n, 4) of the chain joints and positions wp (n+1, 3): the n
     joints' origins and, last, the effector."""
@@ -242,24 +243,24 @@ def _fk(base_q, base_p, trans, local, wq, wp):
     wp[n] = pp + _qrot(pq, trans[n])
 
 
-@njit(cache=True)
+@jit
 def _parent_q(base_q, wq, i):
     return base_q if i == 0 else wq[i - 1]
 
 
-@njit(cache=True)
+@jit
 def _turn(local, i, pq, delta):
     """Apply a world-frame rotation delta at joint i: local_i <- pq* delta pq local_i."""
     local[i] = _qnorm(_qmul(_qmul(_qmul(_qconj(pq), delta), pq), local[i]))
 
 
-@njit(cache=True)
+@jit
 def _error(wp, target):
     n = wp.shape[0] - 1
     return _norm3(target - wp[n])
 
 
-@njit(cache=True)
+@jit
 def _apply_positions(base_q, base_p, trans, local, axes, lim, limited, goal, wq, wp):
     """Turn each joint (root first) by the shortest rotation pointing its bone at the next
     goal point, clamped to its limits; wq/wp are left at the final pose."""
@@ -282,7 +283,7 @@ _UNFOLD_ANGLE = 0.1
 _MAX_UNFOLDS = 4
 
 
-@njit(cache=True)
+@jit
 def _track(err, new, local, best, stall):
     """Keep the best pose seen: returns (best error, stall count)."""
     if new < err * (1.0 - 1e-12):
@@ -294,7 +295,7 @@ def _track(err, new, local, best, stall):
     return err, stall + 1
 
 
-@njit(cache=True)
+@jit
 def _ccd(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter, reach, wq, wp):
     n = local.shape[0]
     unfolds = 0
@@ -323,7 +324,7 @@ def _ccd(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter
     return it, _error(wp, target)
 
 
-@njit(cache=True)
+@jit
 def _dls(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter, lam, reach, wq, wp):
     n = local.shape[0]
     max_step = 0.25 * reach
@@ -400,7 +401,7 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter
     return it, _error(wp, target)
 
 
-@njit(cache=True)
+@jit
 def _fabrik(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter, wq, wp):
     n = local.shape[0]
     length = np.empty(n)
@@ -439,7 +440,7 @@ def _fabrik(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_i
     return it, _error(wp, target)
 
 
-@njit(cache=True)
+@jit
 def _unfold(base_q, base_p, trans, local, axes, lim, limited, target, reach, wq, wp):
     """Break a singular configuration; returns True if the pose was changed.
 
@@ -491,7 +492,7 @@ def _unfold(base_q, base_p, trans, local, axes, lim, limited, target, reach, wq,
     return changed
 
 
-@njit(cache=True)
+@jit
 def _solve_kernel(method, base_q, base_p, trans, local, axes, lim, limited, target, tol,
                   max_iter, lam, any_limited):
     n = local.shape[0]

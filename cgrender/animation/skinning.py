@@ -27,7 +27,7 @@ cross-section (LBS's "candy wrapper" collapse).  Only the rotation and translati
 ``S_i`` are used (a scale in ``S_i`` is ignored by DQS).  Normals are rotated by the
 blended rotation.
 
-Kernels are serial ``@njit(cache=True)`` loops over vertices (a 20k-vertex mesh with 4
+Kernels are serial ``@jit`` loops over vertices (a 20k-vertex mesh with 4
 weights per vertex skins in about a millisecond).
 """
 from __future__ import annotations
@@ -36,8 +36,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+
+from ..core.jit import jit, jit_numpy_errors
 from . import quaternion as Q
 from .skeleton import bones
 
@@ -83,7 +84,7 @@ def normalize_weights(indices, weights, joint_count: int | None = None):
 # --------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True, error_model="numpy")
+@jit_numpy_errors
 def _lbs_kernel(pos, nrm, idx, w, mats, out_p, out_n, has_n):
     v_count, k = idx.shape
     a = np.empty((3, 4))
@@ -128,7 +129,7 @@ def _lbs_kernel(pos, nrm, idx, w, mats, out_p, out_n, has_n):
                 out_n[v, 2] = nz
 
 
-@njit(cache=True, error_model="numpy")
+@jit_numpy_errors
 def _dqs_kernel(pos, nrm, idx, w, dq, out_p, out_n, has_n):
     v_count, k = idx.shape
     for v in range(v_count):

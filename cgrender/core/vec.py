@@ -2,21 +2,20 @@
 from __future__ import annotations
 
 import math
+from .jit import jit
 
-from numba import njit
 
-
-@njit(cache=True, inline="always")
+@jit
 def dot3(ax, ay, az, bx, by, bz):
     return ax * bx + ay * by + az * bz
 
 
-@njit(cache=True, inline="always")
+@jit
 def cross3(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True, inline="always")
+@jit
 def normalize3(x, y, z):
     """(x, y, z) / |(x, y, z)|; the zero vector stays zero."""
     n = math.sqrt(x * x + y * y + z * z)

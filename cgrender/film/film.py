@@ -26,10 +26,11 @@ reduce it to pixels.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from cgrender.errors import CgrenderError
 from cgrender.film import image_io
+from ..core.jit import jit, parallel
 
 AOV_NAMES = ("depth", "normal", "albedo")   # user-facing names for --aov
 AOV_KEYS = {"depth": "Z", "normal": "N", "albedo": "albedo"}   # --aov name -> Film.aovs key
@@ -140,7 +141,7 @@ class Film:
 
 # ---------------------------------------------------------------------------- resolve kernels
 
-@njit(cache=True, inline="always")
+@jit
 def store_pixel(y, x, inv_n, r, g, b, alr, alg, alb, z, nx, ny, nz,
                 rgb, z_out, n_out, albedo_out):
     """Write one resolved pixel: colour and albedo are sums over its samples, scaled by
@@ -157,7 +158,7 @@ def store_pixel(y, x, inv_n, r, g, b, alr, alg, alb, z, nx, ny, nz,
     n_out[y, x, 2] = nz
 
 
-@njit(cache=True)
+@jit
 def box_resolve(samples, n):
     """Box-filter average of each ``n x n`` block of samples.
 
@@ -179,7 +180,7 @@ def box_resolve(samples, n):
     return out
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def box_resolve_parallel(samples, n):
     """:func:`box_resolve` with rows in parallel (``prange``); results are identical."""
     h = samples.shape[0] // n
@@ -192,7 +193,7 @@ def box_resolve_parallel(samples, n):
     return out
 
 
-@njit(cache=True)
+@jit
 def _box_row(samples, n, y, w, nc, inv, out):
     for x in range(w):
         for c in range(nc):
@@ -203,7 +204,7 @@ def _box_row(samples, n, y, w, nc, inv, out):
             out[y, x, c] = acc * inv
 
 
-@njit(cache=True)
+@jit
 def resolve_front(z_samples, n_samples, n):
     """Front-most-sample resolve for geometric AOVs.
 
@@ -225,7 +226,7 @@ def resolve_front(z_samples, n_samples, n):
     return z_out, a_out
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def resolve_front_parallel(z_samples, n_samples, n):
     """:func:`resolve_front` with rows in parallel (``prange``); results are identical."""
     h = z_samples.shape[0] // n
@@ -238,7 +239,7 @@ def resolve_front_parallel(z_samples, n_samples, n):
     return z_out, a_out
 
 
-@njit(cache=True)
+@jit
 def _front_row(z_samples, n_samples, n, y, w, nc, z_out, a_out):
     for x in range(w):
         best = np.inf

@@ -37,9 +37,10 @@ from pathlib import Path
 from typing import Iterator, Mapping, NamedTuple
 
 import numpy as np
-from numba import njit
+
 
 from cgrender.errors import ImageError
+from ..core.jit import jit
 
 SUPPORTED_SUFFIXES = (".png", ".exr")
 PNG_BIT_DEPTHS = (8, 16)
@@ -234,7 +235,7 @@ def _png_header(data: bytes) -> tuple[int, int, int, int, int]:
     return w, h, depth, ctype, interlace
 
 
-@njit(cache=True)
+@jit
 def _png_unfilter(raw, height, stride, bpp):
     """Undo PNG row filters (spec section 9).
 

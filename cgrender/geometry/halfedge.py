@@ -44,8 +44,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+
+from ..core.jit import jit
 from ..errors import MeshError
 
 
@@ -300,7 +301,7 @@ def is_oriented(top: Topology) -> bool:
     return bool(np.all(idx[h] != idx[top.twin[h]]))
 
 
-@njit(cache=True)
+@jit
 def _scatter_add(index, rows, n):
     out = np.zeros((n, rows.shape[1]))
     for i in range(index.shape[0]):
@@ -322,7 +323,7 @@ def scatter_add(index, rows, n: int) -> np.ndarray:
     return _scatter_add(np.ascontiguousarray(index, dtype=np.int64), rows, int(n))
 
 
-@njit(cache=True)
+@jit
 def _union_find_labels(n, link_a, link_b):
     """Connected components of n nodes under the given links: a root label per node."""
     parent = np.arange(n)

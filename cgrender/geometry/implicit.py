@@ -70,8 +70,9 @@ from dataclasses import dataclass, field
 from typing import NamedTuple, Sequence
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from ..core.jit import jit, parallel
 from ..errors import CgrenderError
 
 # ----------------------------------------------------------------------------- opcodes
@@ -632,12 +633,12 @@ def bounds(node):
 
 # ============================================================================ interpreter
 
-@njit(cache=True, inline="always")
+@jit
 def _len2(a, b):
     return math.sqrt(a * a + b * b)
 
 
-@njit(cache=True, inline="always")
+@jit
 def _grid_axis(v, lo, hi, n):
     """Clamp one coordinate to [lo, hi] -> (cell index, fraction in it, squared overshoot)."""
     out2 = 0.0
@@ -652,7 +653,7 @@ def _grid_axis(v, lo, hi, n):
     return i, u - i, out2
 
 
-@njit(cache=True)
+@jit
 def _grid_value(param, a, px, py, pz):
     """Trilinear level-set value at p (clamped outside, see the module docstring)."""
     ny = int(param[a + 7])
@@ -682,7 +683,7 @@ def _grid_value(param, a, px, py, pz):
     return c0 + (c1 - c0) * fx + lip * math.sqrt(ox2 + oy2 + oz2)
 
 
-@njit(cache=True)
+@jit
 def _eval_expr(op, arg, param, i0, i1, px, py, pz, ds):
     """Dual-number evaluation of expression code op[i0:i1] -> (g, dg/dx, dg/dy, dg/dz)."""
     sp = 0
@@ -779,7 +780,7 @@ def _eval_expr(op, arg, param, i0, i1, px, py, pz, ds):
     return ds[0, 0], ds[0, 1], ds[0, 2], ds[0, 3]
 
 
-@njit(cache=True)
+@jit
 def eval_program(op, arg, param, start, end, px, py, pz, vs, xs, ds):
     """Field value of the program op[start:end] at world point p.
 
@@ -885,7 +886,7 @@ def eval_program(op, arg, param, start, end, px, py, pz, vs, xs, ds):
     return vs[0]
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def eval_points(op, arg, param, depth, xdepth, points, out):
     """out[i] = field at points[i] (prange over points)."""
     n = points.shape[0]
@@ -897,7 +898,7 @@ def eval_points(op, arg, param, depth, xdepth, points, out):
                               points[i, 2], vs, xs, ds)
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def gradient_points(op, arg, param, depth, xdepth, points, h, out):
     """Central-difference gradient (f(p + h e) - f(p - h e)) / 2h, not normalised."""
     n = points.shape[0]

@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
 
+from ..core.jit import jit
 from ..core.constants import HALF_VECTOR_EPS
 
 
-@njit(cache=True, inline="always")
+@jit
 def blinn_phong_light(kdr, kdg, kdb, ksr, ksg, ksb, p,
                       nx, ny, nz, vx, vy, vz, lx, ly, lz, er, eg, eb):
     """Diffuse + specular radiance from one light: returns (r, g, b)."""

@@ -21,18 +21,17 @@ ray tracer uses the exact form.
 from __future__ import annotations
 
 import math
+from ..core.jit import jit
 
-from numba import njit
 
-
-@njit(cache=True, inline="always")
+@jit
 def reflect(dx, dy, dz, nx, ny, nz):
     """r = d - 2 (d . n) n."""
     k = 2.0 * (dx * nx + dy * ny + dz * nz)
     return dx - k * nx, dy - k * ny, dz - k * nz
 
 
-@njit(cache=True)
+@jit
 def refract(dx, dy, dz, nx, ny, nz, eta):
     """Refracted direction for eta = n1 / n2: (ok, tx, ty, tz); ok False under total
     internal reflection (the direction is then meaningless)."""
@@ -44,7 +43,7 @@ def refract(dx, dy, dz, nx, ny, nz, eta):
     return True, eta * dx + k * nx, eta * dy + k * ny, eta * dz + k * nz
 
 
-@njit(cache=True)
+@jit
 def fresnel_dielectric(cos_i, n1, n2):
     """Unpolarised Fresnel reflectance of a smooth dielectric interface (exact).
 
@@ -61,7 +60,7 @@ def fresnel_dielectric(cos_i, n1, n2):
     return 0.5 * (rs * rs + rp * rp)
 
 
-@njit(cache=True)
+@jit
 def fresnel_schlick(cos_i, n1, n2):
     """Schlick's approximation F0 + (1 - F0)(1 - cos)^5, F0 = ((n1 - n2)/(n1 + n2))^2,
     with the cosine taken on the denser side and 1 under total internal reflection."""

@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
 
+from ..core.jit import jit
 from ..scene.arrays import LIGHT_AREA, LIGHT_DIRECTIONAL, LIGHT_POINT
 
 
-@njit(cache=True)
+@jit
 def light_incidence(kind, position, direction, intensity, i, px, py, pz):
     """Unit direction from p towards light i, the distance to it and its irradiance E.
 

@@ -9,14 +9,14 @@ cannot drift apart.
 """
 from __future__ import annotations
 
-from numba import njit
 
+from ..core.jit import hot
 from ..scene.arrays import LIGHT_AMBIENT
 from .blinn_phong import blinn_phong_light
 from .lights import light_incidence
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def shade_point(m, ka, kd, ks, shininess, lkind, lpos, ldir, lint, visibility,
                 px, py, pz, nx, ny, nz, vx, vy, vz):
     """Radiance (r, g, b) leaving p towards the eye.
@@ -32,7 +32,7 @@ def shade_point(m, ka, kd, ks, shininess, lkind, lpos, ldir, lint, visibility,
                               vx, vy, vz)
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def shade_point_colors(m, ka, kdr, kdg, kdb, ksr, ksg, ksb, shininess, lkind, lpos, ldir,
                        lint, visibility, px, py, pz, nx, ny, nz, vx, vy, vz):
     """:func:`shade_point` with material m's kd and ks given as values (textured by

@@ -65,8 +65,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+
+from ..core.jit import jit
 from ..scene.arrays import (FILTER_ANISOTROPIC, FILTER_BILINEAR, FILTER_NEAREST,
                             FILTER_TRILINEAR, TEX_CHECKER, WRAP_CLAMP, WRAP_MIRROR)
 
@@ -76,7 +77,7 @@ FILTER_CODES = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR,
 _TINY = 1e-12
 
 
-@njit(cache=True)
+@jit
 def wrap_index(i, n, mode):
     """Texel index i of an axis of n texels under wrap ``mode`` (module docstring)."""
     if mode == WRAP_CLAMP:
@@ -93,13 +94,13 @@ def wrap_index(i, n, mode):
 # reference counting of each of them (measured ~15 ns per array, ~300 ns per call with
 # the whole tuple), far more than a lookup itself.
 
-@njit(cache=True)
+@jit
 def _texel(texels, loff, lw, level, i, j):
     o = loff[level] + j * lw[level] + i
     return (float(texels[o, 0]), float(texels[o, 1]), float(texels[o, 2]))
 
 
-@njit(cache=True)
+@jit
 def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
     """The texel of ``level`` whose cell contains (u, v)."""
     w = lw[level]
@@ -109,12 +110,12 @@ def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
     return _texel(texels, loff, lw, level, i, j)
 
 
-@njit(cache=True)
+@jit
 def lerp(x, a, b):
     return a + x * (b - a)
 
 
-@njit(cache=True)
+@jit
 def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
     """Bilinear interpolation of the 4 texel centres of ``level`` around (u, v)."""
     w = lw[level]
@@ -138,7 +139,7 @@ def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
             lerp(fy, lerp(fx, a2, b2), lerp(fx, c2, d2)))
 
 
-@njit(cache=True)
+@jit
 def trilinear(texels, loff, lw, lh, first, n_levels, wrap, u, v, lod):
     """Bilinear in levels floor(lod) and floor(lod) + 1 of a texture whose levels are
     first .. first + n_levels - 1, blended by the fraction (lod clamped to
@@ -157,18 +158,18 @@ def trilinear(texels, loff, lw, lh, first, n_levels, wrap, u, v, lod):
     return lerp(f, a0, b0), lerp(f, a1, b1), lerp(f, a2, b2)
 
 
-@njit(cache=True)
+@jit
 def _tri_integral(x):
     m = x - 2.0 * math.floor(x * 0.5)
     return 1.0 - abs(m - 1.0)
 
 
-@njit(cache=True)
+@jit
 def _square(x):
     return 1.0 if int(math.floor(x)) % 2 == 0 else -1.0
 
 
-@njit(cache=True)
+@jit
 def box_square(x, w):
     """F(x, w): the mean of the +-1 square wave s over [x - w/2, x + w/2]."""
     if w < 1e-6:
@@ -176,7 +177,7 @@ def box_square(x, w):
     return (_tri_integral(x + 0.5 * w) - _tri_integral(x - 0.5 * w)) / w
 
 
-@njit(cache=True)
+@jit
 def checker(params, t, u, v, width):
     """The checkerboard of texture t (``params`` = Textures.params) at (u, v),
     box-filtered over ``width`` cells (0 = point sample)."""
@@ -187,7 +188,7 @@ def checker(params, t, u, v, width):
     return (a * p[t, 2] + b * p[t, 5], a * p[t, 3] + b * p[t, 6], a * p[t, 4] + b * p[t, 7])
 
 
-@njit(cache=True)
+@jit
 def texel_scales(tex, t):
     """Texels (or checker cells) per unit of u and of v of texture t."""
     if tex.kind[t] == TEX_CHECKER:
@@ -196,7 +197,7 @@ def texel_scales(tex, t):
     return float(tex.level_width[lv]), float(tex.level_height[lv])
 
 
-@njit(cache=True)
+@jit
 def footprint_lod(tex, t, dudx, dvdx, dudy, dvdy):
     """log2 of the longer footprint axis in level-0 texels (-inf for a point)."""
     sw, sh = texel_scales(tex, t)
@@ -206,7 +207,7 @@ def footprint_lod(tex, t, dudx, dvdx, dudy, dvdy):
     return math.log2(m) if m > _TINY else -math.inf
 
 
-@njit(cache=True)
+@jit
 def _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels, wrap, u, v,
            width_texels):
     """One isotropic filtered probe whose footprint is ``width_texels`` level-0 texels."""
@@ -216,7 +217,7 @@ def _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels, wrap, u
     return trilinear(texels, loff, lw, lh, first, n_levels, wrap, u, v, lod)
 
 
-@njit(cache=True, inline="always")
+@jit
 def sample_filtered(tex, t, filt, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with filter ``filt`` (FILTER_*) and the given footprint:
     linear (r, g, b) as float64 (convenience form of :func:`sample_arrays`)."""
@@ -225,7 +226,7 @@ def sample_filtered(tex, t, filt, u, v, dudx, dvdx, dudy, dvdy):
                          t, filt, u, v, dudx, dvdx, dudy, dvdy)
 
 
-@njit(cache=True, inline="always")
+@jit
 def sample_arrays(texels, loff, lw, lh, first_level, n_levels_, kind, wraps, params, t, filt,
                   u, v, dudx, dvdx, dudy, dvdy):
     """:func:`sample_filtered` on the Textures arrays passed one by one (the form the
@@ -280,14 +281,14 @@ def sample_arrays(texels, loff, lw, lh, first_level, n_levels_, kind, wraps, par
     return r * inv, g * inv, b * inv
 
 
-@njit(cache=True, inline="always")
+@jit
 def sample(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with its own filter (the scene build has already applied a
     global ``texture_filter`` override to ``tex.filter``)."""
     return sample_filtered(tex, t, tex.filter[t], u, v, dudx, dvdx, dudy, dvdy)
 
 
-@njit(cache=True)
+@jit
 def sample_points(tex, t, filt, uvs):
     """Texture t point-sampled with ``filt`` (no footprint) at each row of uvs (k, 2):
     (k, 3) float64.  Used at build time (displacement heights)."""

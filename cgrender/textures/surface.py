@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
 
+from ..core.jit import hot, jit
 from ..core.vec import cross3, normalize3
 from .bump import (bump_normal, dual_basis, fallback_tangents, height_gradient,
                    normal_map_normal, uv_tangents)
@@ -26,20 +26,20 @@ from .lookup import sample
 MIN_FOOTPRINT_COS = 1e-3
 
 
-@njit(cache=True, inline="always")
+@jit
 def needs_uv(tex, m):
     """True when material m reads any texture (so uvs and footprints are needed)."""
     return (tex.mat_kd[m] >= 0 or tex.mat_ks[m] >= 0 or tex.mat_bump[m] >= 0
             or tex.mat_normal[m] >= 0)
 
 
-@njit(cache=True, inline="always")
+@jit
 def needs_frame(tex, m):
     """True when material m perturbs the normal (so dp/du, dp/dv are needed)."""
     return tex.mat_bump[m] >= 0 or tex.mat_normal[m] >= 0
 
 
-@njit(cache=True, inline="always")
+@jit
 def surface_colors(tex, m, kd, ks, u, v, dudx, dvdx, dudy, dvdy):
     """(kd rgb, ks rgb) of material m at (u, v): textured where it has a texture."""
     kdr = float(kd[m, 0])
@@ -57,7 +57,7 @@ def surface_colors(tex, m, kd, ks, u, v, dudx, dvdx, dudy, dvdy):
     return kdr, kdg, kdb, ksr, ksg, ksb
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def surface_normal(tex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
                    dudx, dvdx, dudy, dvdy):
     """The perturbed unit shading normal of material m (normal map, then bump)."""
@@ -74,7 +74,7 @@ def surface_normal(tex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
     return nx, ny, nz
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def cone_footprint(dx, dy, dz, gx, gy, gz, width, dux, duy, duz, dvx, dvy, dvz):
     """uv footprint (du/dx, dv/dx, du/dy, dv/dy) of a ray cone of diameter ``width``
     (world units at the hit) arriving along unit d on a surface with unit normal g.
@@ -100,7 +100,7 @@ def cone_footprint(dx, dy, dz, gx, gy, gz, width, dux, duy, duz, dvx, dvy, dvz):
     return dudx, dvdx, dudy, dvdy
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def tangents_or_fallback(dux, duy, duz, dvx, dvy, dvz, ok, nx, ny, nz):
     """The triangle's (dp/du, dp/dv), or an orthonormal frame around n without uvs."""
     if ok:
@@ -108,12 +108,12 @@ def tangents_or_fallback(dux, duy, duz, dvx, dvy, dvz, ok, nx, ny, nz):
     return fallback_tangents(nx, ny, nz)
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def finite_or_zero(x):
     return x if math.isfinite(x) else 0.0
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def triangle_uv_frame(positions, uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz):
     """(u, v, dp/du (3), dp/dv (3)) at barycentrics (b0, b1, b2) of triangle (i0, i1, i2);
     a frame around n when the triangle's uvs are degenerate."""
@@ -130,7 +130,7 @@ def triangle_uv_frame(positions, uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz):
     return float(u), float(v), dux, duy, duz, dvx, dvy, dvz
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@hot
 def traced_triangle_surface(tex, uvs, positions, indices, index, b1, b2, m, kd, ks,
                             dx, dy, dz, gx, gy, gz, nx, ny, nz, width):
     """The tracer's textured attributes at a hit on triangle ``index`` (barycentrics

@@ -21,14 +21,14 @@ quad, i.e. two triangles (one vertex behind); it is never dropped whole nor wrap
 behind the camera.
 """
 from __future__ import annotations
+from ...core.jit import jit
 
-from numba import njit
 
 NUM_PLANES = 6
 MAX_CLIP_VERTS = 3 + NUM_PLANES  # each plane adds at most one vertex to a convex polygon
 
 
-@njit(cache=True, inline="always")
+@jit
 def plane_distance(k, x, y, z, w, guard):
     if k == 0:
         return z + w
@@ -43,7 +43,7 @@ def plane_distance(k, x, y, z, w, guard):
     return guard * w + y
 
 
-@njit(cache=True)
+@jit
 def outcodes(x, y, z, w, guard):
     """(view, clip) bit masks of the planes a vertex is outside of.
 
@@ -73,7 +73,7 @@ def outcodes(x, y, z, w, guard):
     return view, clip
 
 
-@njit(cache=True)
+@jit
 def clip_polygon(verts, bary, n, mask, guard, tmp_verts, tmp_bary):
     """Clip the convex polygon ``verts[:n]`` against the planes whose bit is set in mask.
 

@@ -34,8 +34,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from ...core.jit import jit, parallel
 from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
 from ...core.vec import normalize3
 from ...film.film import store_pixel
@@ -50,14 +51,14 @@ PHONG = 2
 SHADING_CODES = {"flat": FLAT, "gouraud": GOURAUD, "phong": PHONG}
 
 
-@njit(cache=True, inline="always")
+@jit
 def _view_dir(eye, forward, ortho, px, py, pz):
     if ortho:
         return -forward[0], -forward[1], -forward[2]
     return normalize3(eye[0] - px, eye[1] - py, eye[2] - pz)
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def vertex_colors(positions, normals, vertex_material, ka, kd, ks, shininess,
                   lkind, lpos, ldir, lint, eye, forward, ortho):
     """Gouraud: Blinn-Phong at every vertex for both sides, (2, n, 3) float32
@@ -84,7 +85,7 @@ def vertex_colors(positions, normals, vertex_material, ka, kd, ks, shininess,
     return out
 
 
-@njit(cache=True, inline="always")
+@jit
 def _source_weights(t, fx, fy, q, cslot, cbary, px_fixed, py_fixed):
     """Perspective-correct weights of the *source* triangle of screen triangle t at a
     fixed-point sample position."""
@@ -100,13 +101,13 @@ def _source_weights(t, fx, fy, q, cslot, cbary, px_fixed, py_fixed):
     return b0, b1, b2
 
 
-@njit(cache=True, inline="always")
+@jit
 def _uv_at(uvs, i0, i1, i2, b0, b1, b2):
     return (b0 * uvs[i0, 0] + b1 * uvs[i1, 0] + b2 * uvs[i2, 0],
             b0 * uvs[i0, 1] + b1 * uvs[i1, 1] + b2 * uvs[i2, 1])
 
 
-@njit(cache=True, inline="always")
+@jit
 def _shade_sample(t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positions, normals,
                   indices, material_id, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
                   eye, forward, ortho, vcolors, uvs, tex):
@@ -200,7 +201,7 @@ def _shade_sample(t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positi
     return r, g, b, nx, ny, nz, mat, alr, alg, alb
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def shade_rows(y_first, y_last, n, ids, zbuf, mode, fx, fy, q, cslot, cbary, face, source,
                positions, normals, indices, material_id, ka, kd, ks, shininess,
                lkind, lpos, ldir, lint, eye, forward, ortho, vcolors, background,

@@ -21,8 +21,9 @@ import time
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from ...core.jit import jit, parallel
 from ...core.constants import GUARD_BAND_SAMPLES
 from ...film.film import Film
 from ...scene.arrays import PROJ_ORTHOGRAPHIC, SceneArrays, no_textures
@@ -37,7 +38,7 @@ TILE = 64          # tile edge in samples
 BATCHES = 4
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def vertex_stage(positions, m):
     """clip = M @ [p, 1] for every vertex: (n, 3) float32 -> (n, 4) float64."""
     n = positions.shape[0]
@@ -51,7 +52,7 @@ def vertex_stage(positions, m):
     return out
 
 
-@njit(cache=True)
+@jit
 def _vertex_material(n_vertices, indices, material_id):
     """Material of one face using each vertex (-1 for unused vertices), for Gouraud."""
     out = np.full(n_vertices, -1, np.int32)

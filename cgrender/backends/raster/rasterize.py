@@ -28,8 +28,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from ...core.jit import jit, parallel
 from ...core.constants import SUBPIXEL_SCALE
 from .clip import MAX_CLIP_VERTS, clip_polygon, outcodes
 
@@ -38,32 +39,32 @@ CSLOT_IDENTITY = -1
 CSLOT_SWAPPED = -2
 
 
-@njit(cache=True, inline="always")
+@jit
 def edge_function(xa, ya, xb, yb, px, py):
     """E_ab(P) = (x_b - x_a)(p_y - y_a) - (y_b - y_a)(p_x - x_a) (exact on integers)."""
     return (xb - xa) * (py - ya) - (yb - ya) * (px - xa)
 
 
-@njit(cache=True, inline="always")
+@jit
 def is_top_left(xa, ya, xb, yb):
     """Top-left rule for the edge a -> b of a triangle with positive area (y down)."""
     dy = yb - ya
     return dy < 0 or (dy == 0 and xb - xa > 0)
 
 
-@njit(cache=True, inline="always")
+@jit
 def snap(v):
     """Sample-space coordinate -> fixed point (round to nearest 1/256 sample)."""
     return np.int64(math.floor(v * SUBPIXEL_SCALE + 0.5))
 
 
-@njit(cache=True, inline="always")
+@jit
 def first_sample(fixed_min):
     """Smallest sample index whose centre (256 s + 128) is >= fixed_min."""
     return -((HALF_SAMPLE - fixed_min) // SUBPIXEL_SCALE)
 
 
-@njit(cache=True, inline="always")
+@jit
 def last_sample(fixed_max):
     """Largest sample index whose centre is <= fixed_max."""
     return (fixed_max - HALF_SAMPLE) // SUBPIXEL_SCALE
@@ -71,14 +72,14 @@ def last_sample(fixed_max):
 
 # --------------------------------------------------------------------------- setup
 
-@njit(cache=True, inline="always")
+@jit
 def _project(v, ws, hs):
     """Clip-space (x, y, z, w) -> fixed-point sample coordinates (X, Y)."""
     inv_w = 1.0 / v[3]
     return snap((v[0] * inv_w + 1.0) * 0.5 * ws), snap((1.0 - v[1] * inv_w) * 0.5 * hs)
 
 
-@njit(cache=True, inline="always")
+@jit
 def _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, src, slot, fx, fy, q, dep, bbox,
           face, source):
     """Project clip-space vertices va, vb, vc (4-tuples) into screen triangle ``slot``.
@@ -125,7 +126,7 @@ def _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, src, slot, fx, fy, q, de
     return swapped
 
 
-@njit(cache=True, inline="always")
+@jit
 def _facing(i, positions, indices, eye, forward, ortho):
     """+1 when triangle i's CCW side faces the eye (as gl_FrontFacing), else -1."""
     i0 = indices[i, 0]
@@ -148,12 +149,12 @@ def _facing(i, positions, indices, eye, forward, ortho):
     return 1 if s > 0.0 else -1
 
 
-@njit(cache=True, inline="always")
+@jit
 def _clip_vertex(clip, v):
     return clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3]
 
 
-@njit(cache=True)
+@jit
 def _clip_triangle(va, vb, vc, mask, guard):
     """Clip one triangle against the planes in ``mask``: (vertices, weights, count)."""
     cv = np.empty((MAX_CLIP_VERTS, 4))
@@ -170,7 +171,7 @@ def _clip_triangle(va, vb, vc, mask, guard):
     return cv, cb, n
 
 
-@njit(cache=True, inline="always")
+@jit
 def _classify(i, clip, positions, indices, eye, forward, ortho, cull_back, guard):
     """(screen triangles triangle i yields, clip-plane mask, facing).
 
@@ -195,7 +196,7 @@ def _classify(i, clip, positions, indices, eye, forward, ortho, cull_back, guard
     return max(n - 2, 0), mask, facing
 
 
-@njit(cache=True, inline="always")
+@jit
 def _setup_one(i, mask, facing, clip, indices, ws, hs, guard, depth_a, depth_b, base, cbase,
                fx, fy, q, dep, bbox, face, source, cslot, cbary):
     """Write the screen triangle(s) of triangle i from slot ``base`` on; a clipped
@@ -245,7 +246,7 @@ class ScreenTriangles:
     """
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def setup_triangles(clip, positions, indices, eye, forward, ortho, cull_back, ws, hs, guard,
                     depth_a, depth_b):
     """Vertex clip coordinates -> screen triangles (see :class:`ScreenTriangles`).
@@ -292,7 +293,7 @@ def setup_triangles(clip, positions, indices, eye, forward, ortho, cull_back, ws
 
 # --------------------------------------------------------------------------- binning
 
-@njit(cache=True, parallel=True)
+@parallel
 def bin_triangles(order, bbox, tile, ntx, nty, nchunks):
     """Bucket screen triangles into square tiles of ``tile`` samples.
 
@@ -335,7 +336,7 @@ def bin_triangles(order, bbox, tile, ntx, nty, nchunks):
 
 # --------------------------------------------------------------------------- traversal
 
-@njit(cache=True)
+@jit
 def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids, painter):
     """Traverse every triangle binned to tile k, writing depth and triangle id per sample.
 
@@ -396,7 +397,7 @@ def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf,
                 e01 += step01
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox,
                  zbuf, ids, painter):
     """raster_tile over tiles first..last-1 in parallel (tiles are disjoint: no races)."""
@@ -405,7 +406,7 @@ def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, 
                     painter)
 
 
-@njit(cache=True, inline="always")
+@jit
 def perspective_weights(t, fx, fy, q, px, py):
     """Perspective-correct weights (mu_0, mu_1, mu_2) of screen triangle t at sample P::
 

@@ -35,13 +35,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from ...core.jit import jit, parallel
 from ...core.vec import normalize3
 from ...shading.shade import shade_point
 
 
-@njit(cache=True)
+@jit
 def splat_points(center, radius, normal, m, view, p11, eye, forward, ortho, ws, hs, near,
                  far, zbuf, ids, pid, off_x, off_y):
     """Pass 1 (see the module docstring).  m : (4, 4) P @ V; view : (4, 4) V; p11 : P[1, 1];
@@ -99,7 +100,7 @@ def splat_points(center, radius, normal, m, view, p11, eye, forward, ortho, ws, 
     return taken
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def resolve_splats(n, pid, zbuf, off_x, off_y, center, radius, normal, material_id,
                    ka, kd, ks, shininess, lkind, lpos, ldir, lint, eye, right, up, forward,
                    ortho, background, rgb, z_out, n_out, albedo_out):

@@ -29,8 +29,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+
+from ...core.jit import jit
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -38,14 +39,14 @@ _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 
 
-@njit(cache=True, inline="always")
+@jit
 def _mix64(z):
     z = (z ^ (z >> np.uint64(30))) * _M1
     z = (z ^ (z >> np.uint64(27))) * _M2
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True)
+@jit
 def random01(seed, pixel, sample, dim):
     """Uniform float64 in [0, 1) from (seed, pixel, sample, dim): splitmix64 finaliser
     applied to a chained hash of the four counters (53 random mantissa bits)."""
@@ -56,7 +57,7 @@ def random01(seed, pixel, sample, dim):
     return float(h >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
+@jit
 def sample_position(x, y, s, spp, seed, width):
     """Film position (px, py) of sample s of pixel (x, y) (see the module docstring)."""
     if spp == 1:
@@ -69,7 +70,7 @@ def sample_position(x, y, s, spp, seed, width):
     return x + (s % cols + u) / cols, y + (s // cols + v) / rows
 
 
-@njit(cache=True)
+@jit
 def permute(i, n, key):
     """Element i of a pseudo-random permutation of 0..n-1 chosen by ``key`` (uint64).
 
@@ -96,7 +97,7 @@ def permute(i, n, key):
             return np.int64(x)
 
 
-@njit(cache=True)
+@jit
 def light_sample(x, y, s, spp, seed, width, light):
     """Point (a, b) in [0, 1)^2 of area light ``light`` for sample s of pixel (x, y); the
     light's point is centre + (a - 1/2) u + (b - 1/2) v (module docstring)."""
@@ -112,7 +113,7 @@ def light_sample(x, y, s, spp, seed, width, light):
             (j // cols + random01(seed, pixel, s, dim + 2)) / rows)
 
 
-@njit(cache=True)
+@jit
 def camera_ray(projection, eye, right, up, forward, tan_half, aspect, half_height,
                near, far, width, height, px, py):
     """Primary ray through film point (px, py): (ox, oy, oz, dx, dy, dz, t_min, t_max)."""

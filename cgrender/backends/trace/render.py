@@ -21,8 +21,9 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 
 import numba
 import numpy as np
-from numba import njit
 
+
+from ...core.jit import band, hot
 from ...accel import build_accel, new_scratch
 from ...core.constants import SELF_INTERSECTION_REL
 from ...film.film import Film, store_pixel
@@ -34,7 +35,7 @@ from .whitted import MODES, N_COUNTS, RAYS, TERMINATION, trace_sample
 ROW_BATCH = 16
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread, projection,
                eye, right, up, forward, tan_half, aspect, half_height, near, far, height,
                mode, max_depth, min_weight, shadows, flat, eps, accel, positions, normals,
@@ -108,7 +109,7 @@ def _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread, p
         counts[y - row0, k] = row_counts[k]
 
 
-@njit(cache=True, nogil=True)
+@band
 def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right, up,
                forward, tan_half, aspect, half_height, near, far, mode, max_depth,
                min_weight, shadows, flat, eps, accel, positions, normals, indices,

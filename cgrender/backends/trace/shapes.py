@@ -16,8 +16,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+
+from ...core.jit import hot, jit
 from ...accel.points import build_point_bvh, point_closest_hit
 from ...core.vec import normalize3
 from ...scene.arrays import Implicits, Points, no_implicits, no_points
@@ -81,7 +82,7 @@ def make_shapes(implicits: Implicits | None, points: Points | None, scale: float
                   int(IMPLICIT_MAX_STEPS))
 
 
-@njit(cache=True)
+@jit
 def new_shape_scratch(shapes):
     d = shapes.im_depth
     s = shapes.pb_stack
@@ -89,7 +90,7 @@ def new_shape_scratch(shapes):
                         np.empty(s, np.int32), np.empty(s))
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@hot
 def shapes_closest_hit(xg, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """Nearest implicit or point hit in (t_min, t_max) -> (SHAPE_*, index, t)."""
     shapes, sc = xg
@@ -116,7 +117,7 @@ def shapes_closest_hit(xg, ox, oy, oz, dx, dy, dz, t_min, t_max):
     return kind, index, best
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@hot
 def shape_material(xg, kind, index):
     shapes = xg[0]
     if kind == SHAPE_IMPLICIT:
@@ -124,7 +125,7 @@ def shape_material(xg, kind, index):
     return shapes.pt_material[index]
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@hot
 def shape_surface(xg, kind, index, px, py, pz):
     """Geometric and shading normals (unit, not flipped) and material at hit point p."""
     shapes, sc = xg

@@ -33,8 +33,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from ...core.jit import jit, parallel
 from ...accel.intersect import inv_dir, slab_inv
 from ...geometry.implicit import eval_program
 
@@ -44,7 +45,7 @@ IMPLICIT_MAX_STEPS = 1024
 _BISECT = 60
 
 
-@njit(cache=True)
+@jit
 def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz,
                  t_min, t_max, tol, max_steps, vs, xs, ds):
     """Ray against one program -> (hit: bool, t).  lo, hi : (3,) world bounds;
@@ -103,7 +104,7 @@ def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz
     return False, 0.0
 
 
-@njit(cache=True)
+@jit
 def field_normal(op, arg, param, start, end, px, py, pz, h, vs, xs, ds):
     """Unit central-difference gradient of the field at p (see the module docstring);
     (0, 0, 0) where the gradient vanishes."""
@@ -119,7 +120,7 @@ def field_normal(op, arg, param, start, end, px, py, pz, h, vs, xs, ds):
     return gx / n, gy / n, gz / n
 
 
-@njit(cache=True)
+@jit
 def _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
                  t_max, tol, max_steps, start, end, out):
     vs = np.empty(depth)
@@ -133,7 +134,7 @@ def _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions
         out[i] = t if hit else math.inf
 
 
-@njit(cache=True, parallel=True)
+@parallel
 def intersect_program_rays(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions,
                            t_min, t_max, tol, max_steps):
     """Sphere-trace a batch of rays against one program -> t (r,) float64, inf on a miss

@@ -54,8 +54,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
 
+from ...core.jit import hot, jit
 from ...accel import closest_hit_scratch
 from ...accel.intersect import ray_sphere
 from ...core.vec import normalize3
@@ -88,7 +88,7 @@ HIT_POINT = 4            # point-cloud point (shapes.py)
 MAX_SHADOW_LAYERS = 32   # transmissive surfaces a shadow ray passes before giving up
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@hot
 def intersect_scene(accel, positions, indices, sph_center, sph_radius,
                     ox, oy, oz, dx, dy, dz, t_min, t_max, scratch, xg):
     """Nearest hit of triangles (through the acceleration structure), analytic
@@ -122,7 +122,7 @@ def intersect_scene(accel, positions, indices, sph_center, sph_radius,
     return kind, index, best, b1, b2
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@hot
 def surface(kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz, positions, normals, indices,
             tri_material, sph_center, sph_radius, sph_material, flat, xg):
     """Hit point, geometric and shading normals (unit, not yet flipped), material."""
@@ -162,7 +162,7 @@ def surface(kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz, positions, normals, 
     return px, py, pz, gx, gy, gz, nx, ny, nz, tri_material[index]
 
 
-@njit(cache=True, _nrt=False, inline="always")
+@hot
 def shadow_transmittance(accel, positions, indices, tri_material, sph_center, sph_radius,
                          sph_material, transmission, ox, oy, oz, lx, ly, lz, dist, eps,
                          scratch, xg):
@@ -195,7 +195,7 @@ def shadow_transmittance(accel, positions, indices, tri_material, sph_center, sp
     return 0.0, 0.0, 0.0
 
 
-@njit(cache=True, inline="always")
+@jit
 def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, dz,
            wr, wg, wb, plen):
     """Push a child ray unless a termination rule stops it (counted); returns the new
@@ -220,7 +220,7 @@ def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, 
     return sp + 1
 
 
-@njit(cache=True, _nrt=False)
+@hot
 def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weight,
                  shadows, flat, eps, accel, positions, normals, indices, tri_material,
                  sph_center, sph_radius, sph_material, mats, lights, tex, uvs, cone0,

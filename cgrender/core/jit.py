@@ -1,0 +1,235 @@
+"""The Numba flavours every kernel is compiled with, and the kernel cache they share.
+
+Flavours (each a decorator; all cached on disk)::
+
+    @jit        ordinary compiled function: helpers, builders, per-call kernels
+    @hot        no reference counting (``_nrt=False``): loops over the scene bundles that
+                never allocate; without it Numba increfs and decrefs every array of a
+                bundle around each inner call, atomically, on counters the threads share
+    @band       releases the GIL (``nogil=True``): kernels over a band of rows or a range
+                of items, run on a pool of Python threads by core/parallel.py instead of
+                ``prange``, whose parallel lowering costs seconds of first-run compile
+    @parallel   ``prange`` kernels (``parallel=True``): kept only for short, simple
+                loops where a thread pool would not pay
+    @jit_numpy_errors   ``error_model="numpy"``: division by zero gives inf / nan
+                instead of raising (evaluators of user expressions)
+
+No flavour inlines at the Numba-IR level (``inline='always'``): Numba deep-copies the
+callee's IR into every caller, which cost most of the first-run compile time; LLVM
+inlines small callees across functions on its own once the modules are linked.
+
+The cache
+---------
+Kernels are cached under ``<root>/<key>/``, where
+
+- ``root`` is ``$NUMBA_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/cgrender`` (default
+  ``~/.cache/cgrender``).  Nothing is ever written into the installed package;
+- ``key`` = ``cgrender-<version>-<sources>-numba-<version>-<cpu>``: ``sources`` is a
+  hash of every ``.py`` file of the package, so changing any source file (a constant,
+  an inlined callee in another module) gives a new, empty cache, and a stale kernel
+  can never be loaded; ``cpu`` hashes the LLVM host CPU name and features.
+
+A root that cannot be used (a regular file, no permission) is reported once on stderr
+and the default root is used instead.  A read-only root whose ``key`` folder exists (a
+pre-warmed CI cache) is copied once into the default root and used from there.  When
+no root is usable the kernels are compiled in every run (said once).
+
+The locator is installed in front of Numba's own, for every ``cache=True`` function
+defined in a file of this package (whatever decorator made it); functions elsewhere
+keep Numba's usual locators.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numba
+from numba.core.caching import CacheImpl, _CacheLocator, _SourceFileBackedLocatorMixin
+
+PACKAGE_DIR = Path(__file__).resolve().parent.parent
+
+
+def _source_hash() -> str:
+    """sha256 over (relative path, contents) of every .py file of the package."""
+    h = hashlib.sha256()
+    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+        h.update(str(path.relative_to(PACKAGE_DIR)).encode())
+        h.update(b"\0")
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _cpu_tag() -> str:
+    import llvmlite.binding as llvm
+    name = llvm.get_host_cpu_name()
+    feats = llvm.get_host_cpu_features().flatten()
+    return f"{name}-{hashlib.sha256(feats.encode()).hexdigest()[:8]}"
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("cgrender")
+    except Exception:   # not installed (a checkout on sys.path)
+        return "dev"
+
+
+SOURCE_HASH = _source_hash()
+CACHE_KEY = (f"cgrender-{_version()}-{SOURCE_HASH}-numba-{numba.__version__}"
+             f"-{_cpu_tag()}")
+
+_said: set[str] = set()
+
+
+def _say_once(message: str) -> None:
+    if message not in _said:
+        _said.add(message)
+        print(f"cgrender: warning: {message}", file=sys.stderr)
+
+
+def _writable_dir(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+        return True
+    except OSError:
+        return False
+
+
+def _default_root() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "cgrender"
+
+
+def _copy_tree(src: Path, dst: Path) -> bool:
+    import shutil
+    tmp = Path(tempfile.mkdtemp(prefix=".copy-", dir=dst.parent))
+    try:
+        shutil.copytree(src, tmp, dirs_exist_ok=True)
+        os.replace(tmp, dst)
+        return True
+    except OSError:
+        shutil.rmtree(tmp, ignore_errors=True)
+        return dst.is_dir()
+
+
+def _choose_cache() -> Path | None:
+    """The cache folder for this build of the package (module docstring), or None."""
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    default = _default_root()
+    if user:
+        root = Path(user)
+        folder = root / CACHE_KEY
+        if _writable_dir(folder):
+            return folder
+        fallback = default / CACHE_KEY
+        if folder.is_dir() and os.access(folder, os.R_OK | os.X_OK):
+            if (fallback.is_dir() or (_writable_dir(default) and _copy_tree(folder, fallback))) \
+                    and _writable_dir(fallback):
+                _say_once(f"kernel cache {root} is read-only: its kernels were copied to "
+                          f"{default}, which is used instead")
+                return fallback
+        what = "is not a folder" if root.exists() and not root.is_dir() else "is not writable"
+        if _writable_dir(fallback):
+            _say_once(f"kernel cache NUMBA_CACHE_DIR={root} {what}: using {default} instead")
+            return fallback
+        _say_once(f"kernel cache NUMBA_CACHE_DIR={root} {what}, nor is {default}: kernels "
+                  "are compiled on every run")
+        return None
+    folder = default / CACHE_KEY
+    if _writable_dir(folder):
+        return folder
+    _say_once(f"kernel cache {default} is not writable: kernels are compiled on every run "
+              "(set NUMBA_CACHE_DIR to a writable folder)")
+    return None
+
+
+def _prune(folder: Path, keep: int = 4) -> None:
+    """Remove all but the ``keep`` newest cache folders of other builds beside ``folder``
+    (each source edit makes a new one)."""
+    import shutil
+    try:
+        siblings = sorted((p for p in folder.parent.glob("cgrender-*") if p.is_dir()
+                           and p != folder), key=lambda p: p.stat().st_mtime, reverse=True)
+    except OSError:
+        return
+    for old in siblings[keep - 1:]:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _private_cache() -> Path:
+    """A folder of this process only, removed at exit: with no usable cache, kernels still
+    must not fall through to Numba's in-tree locator (the package's __pycache__)."""
+    import atexit
+    import shutil
+    path = Path(tempfile.mkdtemp(prefix="cgrender-kernels-"))
+    atexit.register(shutil.rmtree, path, ignore_errors=True)
+    return path
+
+
+CACHE_DIR = _choose_cache()
+if CACHE_DIR is None:
+    CACHE_DIR = _private_cache()
+elif not (CACHE_DIR / "warm-raster").exists() and not (CACHE_DIR / "warm-trace").exists():
+    _prune(CACHE_DIR)
+
+
+class _PackageLocator(_SourceFileBackedLocatorMixin, _CacheLocator):
+    """Cache files of a cgrender source file, under CACHE_DIR (module docstring)."""
+
+    def __init__(self, py_func, py_file, rel):
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        self._cache_path = str(CACHE_DIR / rel.parent)
+
+    def get_cache_path(self):
+        return self._cache_path
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        try:
+            rel = Path(py_file).resolve().relative_to(PACKAGE_DIR)
+        except ValueError:
+            return None         # not ours: Numba's own locators decide
+        return cls(py_func, py_file, rel)
+
+
+if _PackageLocator not in CacheImpl._locator_classes:
+    CacheImpl._locator_classes.insert(0, _PackageLocator)
+
+
+def _flavour(**options):
+    def decorate(fn):
+        return numba.njit(cache=True, **options)(fn)
+    return decorate
+
+
+jit = _flavour()
+hot = _flavour(_nrt=False)
+band = _flavour(nogil=True)
+band_hot = _flavour(nogil=True, _nrt=False)
+parallel = _flavour(parallel=True)
+jit_numpy_errors = _flavour(error_model="numpy")
+
+
+def warm_marker(name: str) -> Path | None:
+    """The file that says the kernels of ``name`` (raster, trace, ...) are in the cache."""
+    return None if CACHE_DIR is None else CACHE_DIR / f"warm-{name}"
+
+
+def is_warm(name: str) -> bool:
+    marker = warm_marker(name)
+    return marker is not None and marker.exists()
+
+
+def mark_warm(name: str) -> None:
+    marker = warm_marker(name)
+    if marker is None:
+        return
+    try:
+        marker.write_text("kernels compiled and cached\n")
+    except OSError:
+        pass
