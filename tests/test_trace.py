@@ -43,13 +43,12 @@ def test_camera_ray_through_pixel_centre_matches_projection():
     """The ray through pixel centre (x+0.5, y+0.5) hits points the rasterizer's
     projection maps back to that same pixel centre."""
     from cgrender.scene import schema as S
+    from cgrender.scene.arrays import make_view
     from cgrender.scene.build import make_camera
     cam = make_camera(S.Camera(position=(1, 2, 5), look_at=(0, 0, 0), fov=50), 40, 30)
     m = cam.proj @ cam.view
     for x, y in [(0, 0), (39, 29), (20, 15), (7, 22)]:
-        ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(
-            cam.projection, cam.position, cam.right, cam.up, cam.forward,
-            math.tan(cam.fov_y / 2), 40 / 30, 1.0, cam.near, cam.far, 40, 30, x + 0.5, y + 0.5)
+        ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(make_view(cam), x + 0.5, y + 0.5)
         p = np.array([ox, oy, oz]) + 3.7 * np.array([dx, dy, dz])
         c = m @ np.append(p, 1.0)
         px = (c[0] / c[3] + 1) / 2 * 40

@@ -25,12 +25,14 @@ reduce it to pixels.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import prange
 
 from cgrender.errors import CgrenderError
 from cgrender.film import image_io
-from ..core.jit import jit, parallel
+from ..core.jit import hot, jit, parallel
 
 AOV_NAMES = ("depth", "normal", "albedo")   # user-facing names for --aov
 AOV_KEYS = {"depth": "Z", "normal": "N", "albedo": "albedo"}   # --aov name -> Film.aovs key
@@ -141,11 +143,31 @@ class Film:
 
 # ---------------------------------------------------------------------------- resolve kernels
 
-@jit
-def store_pixel(y, x, inv_n, r, g, b, alr, alg, alb, z, nx, ny, nz,
-                rgb, z_out, n_out, albedo_out):
-    """Write one resolved pixel: colour and albedo are sums over its samples, scaled by
-    ``inv_n`` = 1 / samples (the box filter); Z and N are the front-most sample's."""
+class FilmBuffers(NamedTuple):
+    """The resolved outputs a backend kernel writes (row-major, row 0 at the top)."""
+
+    rgb: np.ndarray           # (h, w, 3) float32 linear RGB
+    z: np.ndarray             # (h, w) float32 camera-space depth, +inf on the background
+    n: np.ndarray             # (h, w, 3) float32 world-space unit normal, 0 on background
+    albedo: np.ndarray        # (h, w, 3) float32
+
+
+def film_buffers(film: "Film") -> FilmBuffers:
+    """New Z / N / albedo buffers beside ``film.rgb`` (handed back by Film.set_aovs)."""
+    h, w = film.rgb.shape[:2]
+    return FilmBuffers(film.rgb, np.empty((h, w), np.float32), np.empty((h, w, 3), np.float32),
+                       np.empty((h, w, 3), np.float32))
+
+
+@hot
+def store_pixel(out, y, x, inv_n, r, g, b, alr, alg, alb, z, nx, ny, nz):
+    """Write one resolved pixel into ``out`` (FilmBuffers): colour and albedo are sums
+    over its samples, scaled by ``inv_n`` = 1 / samples (the box filter); Z and N are the
+    front-most sample's."""
+    rgb = out.rgb
+    z_out = out.z
+    n_out = out.n
+    albedo_out = out.albedo
     rgb[y, x, 0] = r * inv_n
     rgb[y, x, 1] = g * inv_n
     rgb[y, x, 2] = b * inv_n

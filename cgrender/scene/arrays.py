@@ -68,6 +68,44 @@ class Camera(NamedTuple):
     proj: np.ndarray          # (4, 4) float64 camera -> clip (OpenGL-style, w = depth for perspective)
 
 
+class View(NamedTuple):
+    """The camera as the kernels read it: Camera plus the values derived from it once.
+
+    A pixel-plane point (px, py) in [0, width] x [0, height] (row 0 at the top) maps to
+    sx = 2 px / width - 1, sy = 1 - 2 py / height; the perspective ray direction is
+    forward + sx tan_half aspect right + sy tan_half up, the orthographic ray starts at
+    eye + sx half_height aspect right + sy half_height up and runs along forward.
+    """
+
+    projection: int           # PROJ_PERSPECTIVE | PROJ_ORTHOGRAPHIC
+    eye: np.ndarray           # (3,) float64
+    right: np.ndarray         # (3,) float64 unit
+    up: np.ndarray            # (3,) float64 unit
+    forward: np.ndarray       # (3,) float64 unit
+    tan_half: float           # tan(fov_y / 2) (perspective)
+    aspect: float             # width / height
+    half_height: float        # ortho_height / 2 (orthographic)
+    near: float
+    far: float
+    width: int                # pixels
+    height: int
+
+
+def make_view(camera: Camera) -> View:
+    """The View of ``camera``."""
+    import math
+    f8 = np.float64
+    return View(projection=int(camera.projection),
+                eye=np.ascontiguousarray(camera.position, f8),
+                right=np.ascontiguousarray(camera.right, f8),
+                up=np.ascontiguousarray(camera.up, f8),
+                forward=np.ascontiguousarray(camera.forward, f8),
+                tan_half=float(math.tan(camera.fov_y / 2.0)),
+                aspect=float(camera.width / camera.height),
+                half_height=float(camera.ortho_height / 2.0), near=float(camera.near),
+                far=float(camera.far), width=int(camera.width), height=int(camera.height))
+
+
 class Spheres(NamedTuple):
     """Analytic spheres for the ray tracer.  The same spheres are also tessellated into
     Mesh (for the rasterizer); the tracer drops the triangles whose object_id is here."""

@@ -19,17 +19,22 @@ from __future__ import annotations
 import math
 
 
-from ..core.jit import jit
+from ..core.jit import hot
 from ..scene.arrays import LIGHT_AREA, LIGHT_DIRECTIONAL, LIGHT_POINT
 
 
-@jit
-def light_incidence(kind, position, direction, intensity, i, px, py, pz):
-    """Unit direction from p towards light i, the distance to it and its irradiance E.
+@hot
+def light_incidence(lights, i, px, py, pz):
+    """Unit direction from p towards light i of ``lights`` (scene.arrays.Lights), the
+    distance to it and its irradiance E.
 
     Returns ``(lx, ly, lz, dist, er, eg, eb)``; dist is +inf for directional lights and
     E is zero for ambient lights (they carry no direction).
     """
+    kind = lights.kind
+    position = lights.position
+    direction = lights.direction
+    intensity = lights.intensity
     k = kind[i]
     if k == LIGHT_POINT or k == LIGHT_AREA:
         dx = position[i, 0] - px

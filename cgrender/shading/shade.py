@@ -9,7 +9,6 @@ cannot drift apart.
 """
 from __future__ import annotations
 
-
 from ..core.jit import hot
 from ..scene.arrays import LIGHT_AMBIENT
 from .blinn_phong import blinn_phong_light
@@ -17,30 +16,34 @@ from .lights import light_incidence
 
 
 @hot
-def shade_point(m, ka, kd, ks, shininess, lkind, lpos, ldir, lint, visibility,
-                px, py, pz, nx, ny, nz, vx, vy, vz):
+def shade_point(materials, m, lights, visibility, px, py, pz, nx, ny, nz, vx, vy, vz):
     """Radiance (r, g, b) leaving p towards the eye.
 
-    m : material index; ka, kd, ks : (k, 3) float32; shininess : (k,) float32.
-    lkind, lpos, ldir, lint : the Lights arrays; visibility : (l, 3) float, per light.
+    materials : scene.arrays.Materials; m : material index; lights : scene.arrays.Lights;
+    visibility : (l, 3) float, per light.
     p : world position; n : unit shading normal (already facing the viewer);
     v : unit direction from p to the eye.
     """
-    return shade_point_colors(m, ka, float(kd[m, 0]), float(kd[m, 1]), float(kd[m, 2]),
-                              float(ks[m, 0]), float(ks[m, 1]), float(ks[m, 2]), shininess,
-                              lkind, lpos, ldir, lint, visibility, px, py, pz, nx, ny, nz,
+    kd = materials.kd
+    ks = materials.ks
+    return shade_point_colors(materials, m, float(kd[m, 0]), float(kd[m, 1]),
+                              float(kd[m, 2]), float(ks[m, 0]), float(ks[m, 1]),
+                              float(ks[m, 2]), lights, visibility, px, py, pz, nx, ny, nz,
                               vx, vy, vz)
 
 
 @hot
-def shade_point_colors(m, ka, kdr, kdg, kdb, ksr, ksg, ksb, shininess, lkind, lpos, ldir,
-                       lint, visibility, px, py, pz, nx, ny, nz, vx, vy, vz):
+def shade_point_colors(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, lights, visibility,
+                       px, py, pz, nx, ny, nz, vx, vy, vz):
     """:func:`shade_point` with material m's kd and ks given as values (textured by
     textures/surface.py); ka and shininess still come from the material arrays."""
     r = 0.0
     g = 0.0
     b = 0.0
-    p = shininess[m]
+    ka = materials.ka
+    p = materials.shininess[m]
+    lkind = lights.kind
+    lint = lights.intensity
     for i in range(lkind.shape[0]):
         if lkind[i] == LIGHT_AMBIENT:
             r += ka[m, 0] * lint[i, 0]
@@ -52,7 +55,7 @@ def shade_point_colors(m, ka, kdr, kdg, kdb, ksr, ksg, ksb, shininess, lkind, lp
         wb = visibility[i, 2]
         if wr <= 0.0 and wg <= 0.0 and wb <= 0.0:
             continue
-        lx, ly, lz, _dist, er, eg, eb = light_incidence(lkind, lpos, ldir, lint, i, px, py, pz)
+        lx, ly, lz, _dist, er, eg, eb = light_incidence(lights, i, px, py, pz)
         cr, cg, cb = blinn_phong_light(kdr, kdg, kdb, ksr, ksg, ksb, p,
                                        nx, ny, nz, vx, vy, vz, lx, ly, lz, er, eg, eb)
         r += wr * cr

@@ -114,9 +114,21 @@ def light_sample(x, y, s, spp, seed, width, light):
 
 
 @jit
-def camera_ray(projection, eye, right, up, forward, tan_half, aspect, half_height,
-               near, far, width, height, px, py):
-    """Primary ray through film point (px, py): (ox, oy, oz, dx, dy, dz, t_min, t_max)."""
+def camera_ray(view, px, py):
+    """Primary ray through film point (px, py) of ``view`` (scene.arrays.View):
+    (ox, oy, oz, dx, dy, dz, t_min, t_max)."""
+    eye = view.eye
+    right = view.right
+    up = view.up
+    forward = view.forward
+    tan_half = view.tan_half
+    aspect = view.aspect
+    half_height = view.half_height
+    near = view.near
+    far = view.far
+    width = view.width
+    height = view.height
+    projection = view.projection
     sx = 2.0 * px / width - 1.0
     sy = 1.0 - 2.0 * py / height
     if projection == PROJ_ORTHOGRAPHIC:

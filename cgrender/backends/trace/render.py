@@ -23,11 +23,13 @@ import numba
 import numpy as np
 
 
-from ...core.jit import band, hot
 from ...accel import build_accel, new_scratch
 from ...core.constants import SELF_INTERSECTION_REL
-from ...film.film import Film, store_pixel
-from ...scene.arrays import LIGHT_AREA, PROJ_ORTHOGRAPHIC, SceneArrays, no_textures
+from ...core.jit import band, hot
+from ...film.film import Film, film_buffers, store_pixel
+from ...scene.arrays import (LIGHT_AREA, PROJ_ORTHOGRAPHIC, Lights, Mesh, SceneArrays,
+                             make_view, no_textures)
+from .contract import TraceScene, TraceSettings, TraceWork
 from .rays import camera_ray, light_sample, sample_position
 from .shapes import make_shapes, new_shape_scratch
 from .whitted import MODES, N_COUNTS, RAYS, TERMINATION, trace_sample
@@ -36,32 +38,35 @@ ROW_BATCH = 16
 
 
 @hot
-def _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread, projection,
-               eye, right, up, forward, tan_half, aspect, half_height, near, far, height,
-               mode, max_depth, min_weight, shadows, flat, eps, accel, positions, normals,
-               indices, tri_material, sph_center, sph_radius, sph_material, mats, lights,
-               tex, uvs, background, rgb, z_out, n_out, albedo_out, counts, vis, stack,
-               row_counts, scratch, xg, lpos):
-    """Row y of trace_rows, with the row's scratch arrays allocated by the caller.
+def _trace_row(y, view, settings, scene, out, work):
+    """Row y of trace_rows into ``out`` (FilmBuffers) at row ``y - settings.row0``.
 
-    ``lpos`` (l, 3) float64 holds the light positions a camera sample sees: a copy of
-    the point lights' and, for area lights, the sample's point of the rectangle
-    (rays.light_sample), set before each camera sample and used by its whole ray tree.
+    Before each camera sample, ``work.lights.position`` is set to the light positions
+    the sample sees: the point lights' and, for area lights, the sample's point of the
+    rectangle (rays.light_sample), used by its whole ray tree.
 
-    Compiled without reference counting (``_nrt=False``): in a loop body that may
-    allocate, Numba increfs and decrefs every array of the scene bundles (Accel,
-    Textures, Shapes: over a hundred) around each per-sample call, atomic operations
-    on counters both threads share, which took an eighth of a Whitted render's time.
+    Compiled without reference counting (``hot``): in a loop body that may allocate,
+    Numba increfs and decrefs every array of the scene bundles (over a hundred) around
+    each per-sample call, atomic operations on counters both threads share.
     """
-    kd = mats[1]
+    kd = scene.materials.kd
+    lights = scene.lights
     lkind = lights.kind
     lcen = lights.position
     lu = lights.u
     lv = lights.v
+    lpos = work.lights.position
+    width = view.width
+    height = view.height
+    forward = view.forward
+    spp = settings.spp
+    seed = settings.seed
+    s_first = settings.s_first
+    s_last = spp if settings.s_last < 0 else settings.s_last
+    inv = 1.0 / spp
     has_area = False
     for i in range(lkind.shape[0]):
         has_area = has_area or lkind[i] == LIGHT_AREA
-    sample_lights = (lkind, lpos, lights.direction, lights.intensity)
     for x in range(width):
         ar = 0.0
         ag = 0.0
@@ -73,7 +78,7 @@ def _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread, p
         bnx = 0.0
         bny = 0.0
         bnz = 0.0
-        for s in range(s_first, spp if s_last < 0 else s_last):
+        for s in range(s_first, s_last):
             px, py = sample_position(x, y, s, spp, seed, width)
             if has_area:
                 for i in range(lkind.shape[0]):
@@ -82,14 +87,9 @@ def _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread, p
                         for c in range(3):
                             lpos[i, c] = (lcen[i, c] + (a - 0.5) * np.float64(lu[i, c])
                                           + (b - 0.5) * np.float64(lv[i, c]))
-            ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(
-                projection, eye, right, up, forward, tan_half, aspect, half_height,
-                near, far, width, height, px, py)
-            r, g, b, t, nx, ny, nz, m = trace_sample(
-                ox, oy, oz, dx, dy, dz, t0, t1, mode, max_depth, min_weight, shadows,
-                flat, eps, accel, positions, normals, indices, tri_material,
-                sph_center, sph_radius, sph_material, mats, sample_lights, tex, uvs, cone0,
-                spread, background, vis, stack, row_counts, scratch, xg)
+            ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(view, px, py)
+            r, g, b, t, nx, ny, nz, m = trace_sample(ox, oy, oz, dx, dy, dz, t0, t1,
+                                                     settings, scene, work)
             ar += r
             ag += g
             ab += b
@@ -103,63 +103,53 @@ def _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread, p
                     bnx = nx
                     bny = ny
                     bnz = nz
-        store_pixel(y - row0, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz,
-                    rgb, z_out, n_out, albedo_out)
-    for k in range(N_COUNTS):
-        counts[y - row0, k] = row_counts[k]
+        store_pixel(out, y - settings.row0, x, inv, ar, ag, ab, alr, alg, alb, zmin,
+                    bnx, bny, bnz)
 
 
 @band
-def trace_rows(y_first, y_last, width, height, spp, seed, projection, eye, right, up,
-               forward, tan_half, aspect, half_height, near, far, mode, max_depth,
-               min_weight, shadows, flat, eps, accel, positions, normals, indices,
-               tri_material, sph_center, sph_radius, sph_material, mats, lights, tex, uvs,
-               background, rgb, z_out, n_out, albedo_out, counts, shapes, row0=0,
-               s_first=0, s_last=-1):
+def trace_rows(y_first, y_last, view, settings, scene, out, counts):
     """Trace rows y_first..y_last-1 on the calling thread, without the GIL (each row
     independent: render_trace runs bands of rows on several threads).
 
-    Only samples s_first..s_last-1 of each pixel are traced (s_last < 0: up to spp), still
-    weighted 1/spp, so passes over disjoint sample ranges sum to the full render.
-
-    Row y is stored at index ``y - row0`` of the outputs, so a band of rows (a tile) can
-    be rendered into buffers of its own height; pixel y keeps its seed and camera ray.
+    Only samples settings.s_first..s_last-1 of each pixel are traced (s_last < 0: up to
+    spp), still weighted 1/spp, so passes over disjoint sample ranges sum to the full
+    render.  Row y is stored at index ``y - settings.row0`` of ``out`` (FilmBuffers) and
+    of ``counts`` ((rows, N_COUNTS) int64), so a band of rows (a tile) can be rendered
+    into buffers of its own height; pixel y keeps its seed and camera ray.
     """
-    inv = 1.0 / spp
-    # texture footprint: a ray cone one sample wide (pixel / sqrt(spp)) at distance 1
-    # (perspective) or at the eye (orthographic); see whitted.trace_sample
-    if projection == PROJ_ORTHOGRAPHIC:
-        cone0 = 2.0 * half_height / height / math.sqrt(spp)
-        spread = 0.0
-    else:
-        cone0 = 0.0
-        spread = 2.0 * tan_half / height / math.sqrt(spp)
-    vis = np.ones((lights[0].shape[0], 3))
-    stack = np.empty((2 * max_depth + 4, 11))
-    row_counts = np.zeros(N_COUNTS, np.int64)
-    scratch = new_scratch(accel)
-    xg = (shapes, new_shape_scratch(shapes))
-    lpos = lights.position.astype(np.float64)
+    lights = scene.lights
+    sample_lights = Lights(lights.kind, lights.position.copy(), lights.direction,
+                           lights.intensity, lights.u, lights.v)
+    work = TraceWork(sample_lights, np.ones((lights.kind.shape[0], 3)),
+                     np.empty((2 * settings.max_depth + 4, 11)), np.zeros(N_COUNTS, np.int64),
+                     new_scratch(scene.accel), new_shape_scratch(scene.shapes))
     for y in range(y_first, y_last):
-        row_counts[:] = 0
-        _trace_row(y, row0, width, spp, s_first, s_last, seed, inv, cone0, spread,
-                   projection, eye, right, up, forward, tan_half, aspect, half_height, near,
-                   far, height, mode, max_depth, min_weight, shadows, flat, eps, accel,
-                   positions, normals, indices, tri_material, sph_center, sph_radius,
-                   sph_material, mats, lights, tex, uvs, background, rgb, z_out, n_out,
-                   albedo_out, counts, vis, stack, row_counts, scratch, xg, lpos)
+        work.counts[:] = 0
+        _trace_row(y, view, settings, scene, out, work)
+        for k in range(N_COUNTS):
+            counts[y - settings.row0, k] = work.counts[k]
 
 
 def traceable_triangles(arrays: SceneArrays):
     """Mesh triangles minus those of analytically traced spheres and of sphere-traced
     implicit surfaces (their marching-cubes meshes): (indices, material)."""
+    mesh = traced_mesh(arrays)
+    return mesh.indices, mesh.material_id
+
+
+def traced_mesh(arrays: SceneArrays) -> Mesh:
+    """The scene's Mesh with only the triangles the tracer intersects: those of
+    analytically traced spheres and of sphere-traced implicit surfaces (their
+    marching-cubes meshes) dropped."""
     mesh = arrays.mesh
     drop = np.concatenate([arrays.spheres.object_id, arrays.implicits.object_id])
     if drop.size == 0:
-        return mesh.indices, mesh.material_id
+        return mesh
     keep = ~np.isin(mesh.object_id, drop)
-    return (np.ascontiguousarray(mesh.indices[keep]),
-            np.ascontiguousarray(mesh.material_id[keep]))
+    return mesh._replace(indices=np.ascontiguousarray(mesh.indices[keep]),
+                         material_id=np.ascontiguousarray(mesh.material_id[keep]),
+                         object_id=np.ascontiguousarray(mesh.object_id[keep]))
 
 
 def scene_scale(arrays: SceneArrays) -> float:
@@ -210,9 +200,8 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
         raise ValueError(f"unknown trace mode {mode!r}")
     t_start = time.perf_counter()
     cam = arrays.camera
-    mesh = arrays.mesh
-    indices, tri_material = traceable_triangles(arrays)
-    structure = build_accel(mesh.positions, indices, accel)
+    traced = traced_mesh(arrays)
+    structure = build_accel(traced.positions, traced.indices, accel)
     t_built = time.perf_counter()
 
     width, height = cam.width, cam.height
@@ -224,25 +213,29 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     if samples is not None and not 0 <= s_first < s_last <= spp:
         raise ValueError(f"samples {samples!r} outside 0..{spp}")
     film = Film(width, band, aovs)
-    z_out = np.empty((band, width), np.float32)
-    n_out = np.empty((band, width, 3), np.float32)
-    albedo_out = np.empty((band, width, 3), np.float32)
+    out = film_buffers(film)
     counts = np.zeros((band, N_COUNTS), np.int64)
     scale = scene_scale(arrays)
-    eps = SELF_INTERSECTION_REL * scale
-    shapes = make_shapes(arrays.implicits, arrays.points, scale)
-    sp = arrays.spheres
-    textures = arrays.textures or no_textures(arrays.materials.kd.shape[0])
+    # texture footprint: a ray cone one sample wide (pixel / sqrt(spp)) at distance 1
+    # (perspective) or at the eye (orthographic); see whitted.trace_sample
+    view = make_view(cam)
+    if view.projection == PROJ_ORTHOGRAPHIC:
+        cone0, spread = 2.0 * view.half_height / height / math.sqrt(spp), 0.0
+    else:
+        cone0, spread = 0.0, 2.0 * view.tan_half / height / math.sqrt(spp)
+    settings = TraceSettings(mode=MODES[mode], max_depth=int(max_depth),
+                             min_weight=float(min_weight), shadows=bool(shadows),
+                             flat=shading == "flat", eps=float(SELF_INTERSECTION_REL * scale),
+                             spp=int(spp), seed=int(seed), s_first=s_first, s_last=s_last,
+                             row0=band0, cone0=float(cone0), spread=float(spread))
+    scene = TraceScene(
+        accel=structure, mesh=traced, spheres=arrays.spheres, materials=arrays.materials,
+        lights=arrays.lights,
+        textures=arrays.textures or no_textures(arrays.materials.kd.shape[0]),
+        shapes=make_shapes(arrays.implicits, arrays.points, scale),
+        background=np.ascontiguousarray(arrays.background, np.float64))
     bands = [(y0, min(band1, y0 + ROW_BATCH)) for y0 in range(band0, band1, ROW_BATCH)]
-    args = (width, height, int(spp), int(seed), int(cam.projection),
-            cam.position, cam.right, cam.up, cam.forward,
-            math.tan(cam.fov_y / 2.0), width / height, cam.ortho_height / 2.0,
-            cam.near, cam.far, MODES[mode], int(max_depth), float(min_weight),
-            bool(shadows), shading == "flat", eps, structure, mesh.positions,
-            mesh.normals, indices, tri_material, sp.center, sp.radius,
-            sp.material_id, arrays.materials, arrays.lights, textures, mesh.uvs,
-            arrays.background.astype(np.float64), film.rgb, z_out, n_out,
-            albedo_out, counts, shapes, band0, s_first, s_last)
+    args = (view, settings, scene, out, counts)
     threads = min(numba.get_num_threads(), len(bands))
     if threads <= 1:
         for i, (y0, y1) in enumerate(bands):
@@ -261,11 +254,12 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
                 for f in futures:        # a failed band or Ctrl-C: start no more bands
                     f.cancel()
                 raise
-    film.set_aovs(z_out, n_out, albedo_out)
+    film.set_aovs(out.z, out.n, out.albedo)
     if stats is not None:
         t_end = time.perf_counter()
         stats.update(build=t_built - t_start, trace=t_end - t_built,
-                     triangles=int(indices.shape[0]), spheres=int(sp.radius.size),
+                     triangles=int(traced.indices.shape[0]),
+                     spheres=int(arrays.spheres.radius.size),
                      rays_primary=width * band * (int(spp) if samples is None
                                                   else s_last - s_first),
                      rays=int(counts[:, RAYS].sum()),

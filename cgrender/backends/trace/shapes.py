@@ -3,7 +3,7 @@
 
 :class:`Shapes` bundles the scene's Implicits and Points arrays, the point BVH and the
 tolerances; :func:`new_shape_scratch` allocates one thread's stacks.  whitted.py passes
-``xg = (shapes, scratch)`` down to :func:`shapes_closest_hit` and :func:`shape_surface`;
+the Shapes and the thread's ShapeScratch to :func:`shapes_closest_hit` and :func:`shape_surface`;
 with no implicits and no points both do nothing, so such scenes trace exactly as before.
 
 Point hit: the sphere of the point (centre, radius).  Geometric normal: the sphere's;
@@ -91,9 +91,9 @@ def new_shape_scratch(shapes):
 
 
 @hot
-def shapes_closest_hit(xg, ox, oy, oz, dx, dy, dz, t_min, t_max):
-    """Nearest implicit or point hit in (t_min, t_max) -> (SHAPE_*, index, t)."""
-    shapes, sc = xg
+def shapes_closest_hit(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max):
+    """Nearest implicit or point hit in (t_min, t_max) -> (SHAPE_*, index, t);
+    ``sc`` is this thread's ShapeScratch."""
     kind = SHAPE_NONE
     index = -1
     best = t_max
@@ -118,17 +118,15 @@ def shapes_closest_hit(xg, ox, oy, oz, dx, dy, dz, t_min, t_max):
 
 
 @hot
-def shape_material(xg, kind, index):
-    shapes = xg[0]
+def shape_material(shapes, kind, index):
     if kind == SHAPE_IMPLICIT:
         return shapes.im_material[index]
     return shapes.pt_material[index]
 
 
 @hot
-def shape_surface(xg, kind, index, px, py, pz):
+def shape_surface(shapes, sc, kind, index, px, py, pz):
     """Geometric and shading normals (unit, not flipped) and material at hit point p."""
-    shapes, sc = xg
     if kind == SHAPE_IMPLICIT:
         x = shapes
         gx, gy, gz = field_normal(x.im_op, x.im_arg, x.im_param, x.im_start[index],

@@ -55,7 +55,7 @@ from __future__ import annotations
 import math
 
 
-from ...core.jit import hot, jit
+from ...core.jit import hot
 from ...accel import closest_hit_scratch
 from ...accel.intersect import ray_sphere
 from ...core.vec import normalize3
@@ -89,13 +89,13 @@ MAX_SHADOW_LAYERS = 32   # transmissive surfaces a shadow ray passes before givi
 
 
 @hot
-def intersect_scene(accel, positions, indices, sph_center, sph_radius,
-                    ox, oy, oz, dx, dy, dz, t_min, t_max, scratch, xg):
-    """Nearest hit of triangles (through the acceleration structure), analytic
-    spheres and the shapes of ``xg`` (implicits, points: shapes.py): (kind HIT_*, index,
-    t, b1, b2).  ``scratch``: accel.new_scratch(accel); ``xg``: (Shapes, ShapeScratch)."""
-    tri, t, b1, b2 = closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz,
-                                         t_min, t_max, scratch)
+def intersect_scene(scene, work, ox, oy, oz, dx, dy, dz, t_min, t_max):
+    """Nearest hit in (t_min, t_max) of the scene's triangles (through its acceleration
+    structure), analytic spheres and shapes (implicits, points: shapes.py):
+    (kind HIT_*, index, t, b1, b2)."""
+    mesh = scene.mesh
+    tri, t, b1, b2 = closest_hit_scratch(scene.accel, mesh.positions, mesh.indices,
+                                         ox, oy, oz, dx, dy, dz, t_min, t_max, work.scratch)
     kind = HIT_NONE
     index = -1
     best = t_max
@@ -103,6 +103,8 @@ def intersect_scene(accel, positions, indices, sph_center, sph_radius,
         kind = HIT_TRIANGLE
         index = tri
         best = t
+    sph_center = scene.spheres.center
+    sph_radius = scene.spheres.radius
     for s in range(sph_radius.shape[0]):
         hit, ts = ray_sphere(ox, oy, oz, dx, dy, dz, sph_center[s, 0], sph_center[s, 1],
                              sph_center[s, 2], sph_radius[s], t_min, best)
@@ -112,7 +114,8 @@ def intersect_scene(accel, positions, indices, sph_center, sph_radius,
             best = ts
             b1 = 0.0
             b2 = 0.0
-    xk, xi, xt = shapes_closest_hit(xg, ox, oy, oz, dx, dy, dz, t_min, best)
+    xk, xi, xt = shapes_closest_hit(scene.shapes, work.shape_scratch, ox, oy, oz, dx, dy, dz,
+                                    t_min, best)
     if xk != SHAPE_NONE:
         kind = HIT_IMPLICIT if xk == SHAPE_IMPLICIT else HIT_POINT
         index = xi
@@ -123,23 +126,39 @@ def intersect_scene(accel, positions, indices, sph_center, sph_radius,
 
 
 @hot
-def surface(kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz, positions, normals, indices,
-            tri_material, sph_center, sph_radius, sph_material, flat, xg):
+def hit_material(scene, kind, index):
+    """Material index of hit (kind, index)."""
+    if kind == HIT_SPHERE:
+        return scene.spheres.material_id[index]
+    if kind == HIT_TRIANGLE:
+        return scene.mesh.material_id[index]
+    return shape_material(scene.shapes, SHAPE_IMPLICIT if kind == HIT_IMPLICIT else SHAPE_POINT,
+                          index)
+
+
+@hot
+def surface(scene, work, flat, kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz):
     """Hit point, geometric and shading normals (unit, not yet flipped), material."""
     px = ox + t * dx
     py = oy + t * dy
     pz = oz + t * dz
     if kind == HIT_IMPLICIT or kind == HIT_POINT:
         gx, gy, gz, nx, ny, nz, m = shape_surface(
-            xg, SHAPE_IMPLICIT if kind == HIT_IMPLICIT else SHAPE_POINT, index, px, py, pz)
+            scene.shapes, work.shape_scratch,
+            SHAPE_IMPLICIT if kind == HIT_IMPLICIT else SHAPE_POINT, index, px, py, pz)
         return px, py, pz, gx, gy, gz, nx, ny, nz, m
     if kind == HIT_SPHERE:
-        inv = 1.0 / sph_radius[index]
-        gx = (px - sph_center[index, 0]) * inv
-        gy = (py - sph_center[index, 1]) * inv
-        gz = (pz - sph_center[index, 2]) * inv
+        sph = scene.spheres
+        inv = 1.0 / sph.radius[index]
+        gx = (px - sph.center[index, 0]) * inv
+        gy = (py - sph.center[index, 1]) * inv
+        gz = (pz - sph.center[index, 2]) * inv
         gx, gy, gz = normalize3(gx, gy, gz)
-        return px, py, pz, gx, gy, gz, gx, gy, gz, sph_material[index]
+        return px, py, pz, gx, gy, gz, gx, gy, gz, sph.material_id[index]
+    mesh = scene.mesh
+    positions = mesh.positions
+    normals = mesh.normals
+    indices = mesh.indices
     i0 = indices[index, 0]
     i1 = indices[index, 1]
     i2 = indices[index, 2]
@@ -151,41 +170,34 @@ def surface(kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz, positions, normals, 
     e2z = float(positions[i2, 2]) - positions[i0, 2]
     gx, gy, gz = normalize3(e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z,
                             e1x * e2y - e1y * e2x)
+    m = mesh.material_id[index]
     if flat:
-        return px, py, pz, gx, gy, gz, gx, gy, gz, tri_material[index]
+        return px, py, pz, gx, gy, gz, gx, gy, gz, m
     b0 = 1.0 - b1 - b2
     nx, ny, nz = normalize3(b0 * normals[i0, 0] + b1 * normals[i1, 0] + b2 * normals[i2, 0],
                             b0 * normals[i0, 1] + b1 * normals[i1, 1] + b2 * normals[i2, 1],
                             b0 * normals[i0, 2] + b1 * normals[i1, 2] + b2 * normals[i2, 2])
     if nx == 0.0 and ny == 0.0 and nz == 0.0:
         nx, ny, nz = gx, gy, gz
-    return px, py, pz, gx, gy, gz, nx, ny, nz, tri_material[index]
+    return px, py, pz, gx, gy, gz, nx, ny, nz, m
 
 
 @hot
-def shadow_transmittance(accel, positions, indices, tri_material, sph_center, sph_radius,
-                         sph_material, transmission, ox, oy, oz, lx, ly, lz, dist, eps,
-                         scratch, xg):
+def shadow_transmittance(scene, work, ox, oy, oz, lx, ly, lz, dist, eps):
     """RGB transmittance from p (already offset) towards a light at distance ``dist``:
     1 when nothing is in between, 0 behind an opaque surface, the product of the
     ``transmission`` colours of the transmissive surfaces crossed otherwise."""
+    transmission = scene.materials.transmission
     tr = 1.0
     tg = 1.0
     tb = 1.0
     t0 = eps
     for _ in range(MAX_SHADOW_LAYERS):
-        kind, index, t, _b1, _b2 = intersect_scene(accel, positions, indices, sph_center,
-                                                   sph_radius, ox, oy, oz, lx, ly, lz,
-                                                   t0, dist, scratch, xg)
+        kind, index, t, _b1, _b2 = intersect_scene(scene, work, ox, oy, oz, lx, ly, lz,
+                                                   t0, dist)
         if kind == HIT_NONE:
             return tr, tg, tb
-        if kind == HIT_SPHERE:
-            m = sph_material[index]
-        elif kind == HIT_TRIANGLE:
-            m = tri_material[index]
-        else:
-            m = shape_material(xg, SHAPE_IMPLICIT if kind == HIT_IMPLICIT else SHAPE_POINT,
-                               index)
+        m = hit_material(scene, kind, index)
         tr *= transmission[m, 0]
         tg *= transmission[m, 1]
         tb *= transmission[m, 2]
@@ -195,7 +207,7 @@ def shadow_transmittance(accel, positions, indices, tri_material, sph_center, sp
     return 0.0, 0.0, 0.0
 
 
-@jit
+@hot
 def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, dz,
            wr, wg, wb, plen):
     """Push a child ray unless a termination rule stops it (counted); returns the new
@@ -221,22 +233,35 @@ def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, 
 
 
 @hot
-def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weight,
-                 shadows, flat, eps, accel, positions, normals, indices, tri_material,
-                 sph_center, sph_radius, sph_material, mats, lights, tex, uvs, cone0,
-                 spread, background, vis, stack, counts, scratch, xg):
+def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
     """Radiance of one camera ray plus its primary-hit AOVs.
 
     Returns (r, g, b, depth_t, nx, ny, nz, material); depth_t = +inf and material = -1
-    on a miss.  ``stack`` is (2 max_depth + 4, 11) float64 scratch, ``vis`` (l, 3)
-    scratch, ``counts`` (N_COUNTS,) int64 termination counters and the ray count
-    (incremented), ``tex`` the Textures arrays, ``uvs`` (n, 2) the mesh uvs,
-    ``cone0`` / ``spread`` the texture footprint's ray cone (module docstring), ``scratch`` the
-    acceleration structure's traversal scratch, ``xg`` (Shapes, ShapeScratch) the
-    implicit surfaces and points (shapes.py).
+    on a miss.  ``settings`` TraceSettings, ``scene`` TraceScene, ``work`` TraceWork
+    (contract.py): ``work.lights`` holds the light positions of this camera sample,
+    ``work.counts`` the termination counters and the ray count (incremented).
     """
-    ka, kd, ks, shininess, reflectance, transmission, ior = mats
-    lkind, lpos, ldir, lint = lights
+    mats = scene.materials
+    kd = mats.kd
+    ks = mats.ks
+    reflectance = mats.reflectance
+    transmission = mats.transmission
+    ior = mats.ior
+    lights = work.lights
+    lkind = lights.kind
+    vis = work.vis
+    stack = work.stack
+    counts = work.counts
+    tex = scene.textures
+    mesh = scene.mesh
+    background = scene.background
+    mode = settings.mode
+    max_depth = settings.max_depth
+    min_weight = settings.min_weight
+    shadows = settings.shadows
+    eps = settings.eps
+    cone0 = settings.cone0
+    spread = settings.spread
     r = 0.0
     g = 0.0
     b = 0.0
@@ -274,9 +299,7 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
         plen = stack[sp, 10]    # path length from the camera to this ray's origin
         lo = t_min if depth == 0 else eps
         hi = t_max if depth == 0 else math.inf
-        kind, index, t, b1, b2 = intersect_scene(accel, positions, indices, sph_center,
-                                                 sph_radius, ox, oy, oz, dx, dy, dz, lo, hi,
-                                                 scratch, xg)
+        kind, index, t, b1, b2 = intersect_scene(scene, work, ox, oy, oz, dx, dy, dz, lo, hi)
         counts[RAYS] += 1
         if kind == HIT_NONE:
             counts[MISS] += 1
@@ -285,8 +308,7 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
             b += wb * background[2]
             continue
         px, py, pz, gx, gy, gz, nx, ny, nz, m = surface(
-            kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz, positions, normals, indices,
-            tri_material, sph_center, sph_radius, sph_material, flat, xg)
+            scene, work, settings.flat, kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz)
         # ---- textures (textures/surface.py): footprint of a ray cone cone0 + spread *
         # path length wide, grown along reflected and refracted paths as if every surface
         # were flat (no curvature term)
@@ -298,7 +320,8 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
         ksb = float(ks[m, 2])
         if kind == HIT_TRIANGLE and needs_uv(tex, m):
             kdr, kdg, kdb, ksr, ksg, ksb, nx, ny, nz = traced_triangle_surface(
-                tex, uvs, positions, indices, index, b1, b2, m, kd, ks, dx, dy, dz,
+                tex, mesh.uvs, mesh.positions, mesh.indices, index, b1, b2, m, kd, ks,
+                dx, dy, dz,
                 gx, gy, gz, nx, ny, nz, cone0 + spread * (plen + t))
         entering = dx * gx + dy * gy + dz * gz < 0.0
         if not entering:  # two-sided: face the side the ray came from
@@ -320,22 +343,17 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, mode, max_depth, min_weig
             vis[i, 2] = 1.0
             if not shadows or lkind[i] == LIGHT_AMBIENT:
                 continue
-            lx, ly, lz, dist, _er, _eg, _eb = light_incidence(lkind, lpos, ldir, lint, i,
-                                                              px, py, pz)
+            lx, ly, lz, dist, _er, _eg, _eb = light_incidence(lights, i, px, py, pz)
             if lx * gx + ly * gy + lz * gz <= 0.0:
                 continue  # the light is behind the surface: Blinn-Phong gives 0 anyway
             if lkind[i] == LIGHT_POINT or lkind[i] == LIGHT_AREA:
                 dist = dist - eps
             counts[RAYS] += 1
-            tr, tg, tb = shadow_transmittance(accel, positions, indices, tri_material,
-                                              sph_center, sph_radius, sph_material,
-                                              transmission, sx, sy, sz, lx, ly, lz, dist,
-                                              eps, scratch, xg)
+            tr, tg, tb = shadow_transmittance(scene, work, sx, sy, sz, lx, ly, lz, dist, eps)
             vis[i, 0] = tr
             vis[i, 1] = tg
             vis[i, 2] = tb
-        lr, lg, lb = shade_point_colors(m, ka, kdr, kdg, kdb, ksr, ksg, ksb, shininess,
-                                        lkind, lpos, ldir, lint, vis,
+        lr, lg, lb = shade_point_colors(mats, m, kdr, kdg, kdb, ksr, ksg, ksb, lights, vis,
                                         px, py, pz, nx, ny, nz, -dx, -dy, -dz)
         r += wr * lr
         g += wg * lg
