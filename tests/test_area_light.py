@@ -8,7 +8,7 @@ import pytest
 import cgrender
 from cgrender.backends.trace.rays import light_sample, permute
 from cgrender.errors import SceneError
-from cgrender.scene.arrays import LIGHT_AREA
+from cgrender.scene.arrays import LIGHT_AREA, Lights
 from cgrender.scene.build import build_arrays
 from cgrender.shading.lights import light_incidence
 
@@ -92,14 +92,14 @@ def test_emitter_is_one_sided_lambertian():
     normal = np.array([[0.0, -1.0, 0.0]])
     inten = np.array([[4.0, 4.0, 4.0]])
     # straight below: E = I / r^2
-    lx, ly, lz, dist, er, _, _ = light_incidence(kind, pos, normal, inten, 0, 0.0, 0.0, 0.0)
+    lx, ly, lz, dist, er, _, _ = light_incidence(Lights(kind, pos, normal, inten, pos * 0, pos * 0), 0, 0.0, 0.0, 0.0)
     assert (lx, ly, lz, dist) == (0.0, 1.0, 0.0, 2.0) and er == pytest.approx(1.0)
     # 60 degrees off the emitter's normal: E = I cos(60) / r^2
     p = np.array([0.0, 2.0, 0.0]) - 3.0 * np.array([np.sin(np.pi / 3), np.cos(np.pi / 3), 0])
-    er = light_incidence(kind, pos, normal, inten, 0, *p)[4]
+    er = light_incidence(Lights(kind, pos, normal, inten, pos * 0, pos * 0), 0, *p)[4]
     assert er == pytest.approx(4.0 * 0.5 / 9.0)
     # behind the emitter: dark
-    assert light_incidence(kind, pos, normal, inten, 0, 0.0, 3.0, 0.0)[4] == 0.0
+    assert light_incidence(Lights(kind, pos, normal, inten, pos * 0, pos * 0), 0, 0.0, 3.0, 0.0)[4] == 0.0
 
 
 def test_light_strata_are_a_permutation_per_pixel():

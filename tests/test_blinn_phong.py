@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from cgrender.scene.arrays import LIGHT_AMBIENT, LIGHT_DIRECTIONAL, LIGHT_POINT
+from cgrender.scene.arrays import (LIGHT_AMBIENT, LIGHT_DIRECTIONAL, LIGHT_POINT, Lights,
+                                   Materials)
 from cgrender.shading.blinn_phong import blinn_phong_light
 from cgrender.shading.lights import light_incidence
 from cgrender.shading.shade import shade_point
@@ -43,8 +44,20 @@ def shade(light_arrays, p, n, v, vis=None, m=0, **mat):
     vis = np.ones(kind.shape[0]) if vis is None else np.asarray(vis, np.float64)
     if vis.ndim == 1:
         vis = np.repeat(vis[:, None], 3, axis=1)
-    return np.array(shade_point(m, ka, kd, ks, sh, kind, pos, dirs, inten, vis,
-                                *p, *n, *v))
+    return np.array(shade_point(as_materials(ka, kd, ks, sh), m,
+                                as_lights(kind, pos, dirs, inten), vis, *p, *n, *v))
+
+
+def as_lights(kind, pos, dirs, inten):
+    """A scene.arrays.Lights bundle of these arrays (no area lights: u = v = 0)."""
+    z = np.zeros_like(pos)
+    return Lights(kind, pos, dirs, inten, z, z)
+
+
+def as_materials(ka, kd, ks, sh):
+    """A scene.arrays.Materials bundle: Blinn-Phong terms, no reflection or transmission."""
+    return Materials(ka, kd, ks, sh, np.zeros_like(kd), np.zeros_like(kd),
+                     np.ones(kd.shape[0], np.float32))
 
 
 def f32(a):
@@ -180,18 +193,18 @@ def test_light_incidence_point_directional_ambient():
     kind, pos, dirs, inten = lights((LIGHT_POINT, (1.0, 2.0, 5.0), ORIGIN, I),
                                     (LIGHT_DIRECTIONAL, ORIGIN, (0.0, -0.6, -0.8), I),
                                     (LIGHT_AMBIENT, ORIGIN, ORIGIN, I))
-    lx, ly, lz, dist, er, eg, eb = light_incidence(kind, pos, dirs, inten, 0, 1.0, 2.0, 1.0)
+    lx, ly, lz, dist, er, eg, eb = light_incidence(as_lights(kind, pos, dirs, inten), 0, 1.0, 2.0, 1.0)
     assert dist == pytest.approx(4.0)
     np.testing.assert_allclose([lx, ly, lz], [0.0, 0.0, 1.0], atol=1e-12)
     np.testing.assert_allclose([er, eg, eb], I / 16.0, rtol=1e-12)
     # an off-axis point: r = 5 (3-4-0 triangle)
-    lx, ly, lz, dist, er, eg, eb = light_incidence(kind, pos, dirs, inten, 0, -2.0, -2.0, 5.0)
+    lx, ly, lz, dist, er, eg, eb = light_incidence(as_lights(kind, pos, dirs, inten), 0, -2.0, -2.0, 5.0)
     assert dist == pytest.approx(5.0)
     np.testing.assert_allclose([lx, ly, lz], [0.6, 0.8, 0.0], atol=1e-7)
     np.testing.assert_allclose([er, eg, eb], I / 25.0, rtol=1e-6)
-    lx, ly, lz, dist, er, eg, eb = light_incidence(kind, pos, dirs, inten, 1, 7.0, 8.0, 9.0)
+    lx, ly, lz, dist, er, eg, eb = light_incidence(as_lights(kind, pos, dirs, inten), 1, 7.0, 8.0, 9.0)
     assert dist == math.inf
     np.testing.assert_allclose([lx, ly, lz], [0.0, 0.6, 0.8], atol=1e-7)
     np.testing.assert_allclose([er, eg, eb], I, rtol=1e-12)
-    out = light_incidence(kind, pos, dirs, inten, 2, 0.0, 0.0, 0.0)
+    out = light_incidence(as_lights(kind, pos, dirs, inten), 2, 0.0, 0.0, 0.0)
     assert out[4:] == (0.0, 0.0, 0.0)

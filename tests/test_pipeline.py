@@ -51,9 +51,7 @@ def sphere():
 
 def shade(arrays, p, n, v):
     m, l = arrays.materials, arrays.lights
-    return np.array(shade_point(0, m.ka, m.kd, m.ks, m.shininess, l.kind, l.position,
-                                l.direction, l.intensity, np.ones((l.kind.shape[0], 3)),
-                                *p, *n, *v))
+    return np.array(shade_point(m, 0, l, np.ones((l.kind.shape[0], 3)), *p, *n, *v))
 
 
 def unit(v):

@@ -36,13 +36,14 @@ import math
 import numpy as np
 from numba import prange
 
-from ...core.jit import jit, parallel
+from ...core.jit import band, hot, parallel
 from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
 from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...shading.shade import shade_point, shade_point_colors
 from ...textures.surface import (needs_frame, needs_uv, surface_colors, surface_normal,
                                  triangle_uv_frame)
+from ...scene.arrays import PROJ_ORTHOGRAPHIC
 from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, perspective_weights
 
 FLAT = 0
@@ -51,46 +52,50 @@ PHONG = 2
 SHADING_CODES = {"flat": FLAT, "gouraud": GOURAUD, "phong": PHONG}
 
 
-@jit
-def _view_dir(eye, forward, ortho, px, py, pz):
-    if ortho:
+@hot
+def _view_dir(view, px, py, pz):
+    """Unit direction from p towards the eye (orthographic: against the view axis)."""
+    forward = view.forward
+    if view.projection == PROJ_ORTHOGRAPHIC:
         return -forward[0], -forward[1], -forward[2]
+    eye = view.eye
     return normalize3(eye[0] - px, eye[1] - py, eye[2] - pz)
 
 
 @parallel
-def vertex_colors(positions, normals, vertex_material, ka, kd, ks, shininess,
-                  lkind, lpos, ldir, lint, eye, forward, ortho):
+def vertex_colors(mesh, vertex_material, materials, lights, view):
     """Gouraud: Blinn-Phong at every vertex for both sides, (2, n, 3) float32
     (index 0 with the vertex normal, 1 with its negation)."""
+    positions = mesh.positions
+    normals = mesh.normals
     n = positions.shape[0]
     out = np.zeros((2, n, 3), np.float32)
     for i in prange(n):
         m = vertex_material[i]
         if m < 0:
             continue
-        vis = np.ones((lkind.shape[0], 3))
+        vis = np.ones((lights.kind.shape[0], 3))
         px = positions[i, 0]
         py = positions[i, 1]
         pz = positions[i, 2]
-        vx, vy, vz = _view_dir(eye, forward, ortho, px, py, pz)
+        vx, vy, vz = _view_dir(view, px, py, pz)
         for side in range(2):
             s = 1.0 if side == 0 else -1.0
-            r, g, b = shade_point(m, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
-                                  px, py, pz, s * normals[i, 0], s * normals[i, 1],
-                                  s * normals[i, 2], vx, vy, vz)
+            r, g, b = shade_point(materials, m, lights, vis, px, py, pz, s * normals[i, 0],
+                                  s * normals[i, 1], s * normals[i, 2], vx, vy, vz)
             out[side, i, 0] = r
             out[side, i, 1] = g
             out[side, i, 2] = b
     return out
 
 
-@jit
-def _source_weights(t, fx, fy, q, cslot, cbary, px_fixed, py_fixed):
+@hot
+def _source_weights(screen, t, px_fixed, py_fixed):
     """Perspective-correct weights of the *source* triangle of screen triangle t at a
     fixed-point sample position."""
-    b0, b1, b2 = perspective_weights(t, fx, fy, q, px_fixed, py_fixed)
-    c = cslot[t]
+    b0, b1, b2 = perspective_weights(t, screen.fx, screen.fy, screen.q, px_fixed, py_fixed)
+    c = screen.cslot[t]
+    cbary = screen.cbary
     if c == CSLOT_SWAPPED:
         b1, b2 = b2, b1
     elif c >= 0:  # a piece of a clipped triangle: map to the source triangle's weights
@@ -101,27 +106,36 @@ def _source_weights(t, fx, fy, q, cslot, cbary, px_fixed, py_fixed):
     return b0, b1, b2
 
 
-@jit
+@hot
 def _uv_at(uvs, i0, i1, i2, b0, b1, b2):
     return (b0 * uvs[i0, 0] + b1 * uvs[i1, 0] + b2 * uvs[i2, 0],
             b0 * uvs[i0, 1] + b1 * uvs[i1, 1] + b2 * uvs[i2, 1])
 
 
-@jit
-def _shade_sample(t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positions, normals,
-                  indices, material_id, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
-                  eye, forward, ortho, vcolors, uvs, tex):
+@hot
+def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
     """Colour, shading normal, material and albedo (kd) of screen triangle t at sample
-    (sx, sy)."""
+    (sx, sy); ``vis`` (l, 3) ones (the rasterizer has no shadows)."""
+    mode = settings.mode
+    mesh = scene.mesh
+    positions = mesh.positions
+    normals = mesh.normals
+    indices = mesh.indices
+    uvs = mesh.uvs
+    tex = scene.textures
+    mats = scene.materials
+    kd = mats.kd
+    ks = mats.ks
+    vcolors = scene.vcolors
     px_fixed = np.int64(sx) * SUBPIXEL_SCALE + HALF_SAMPLE
     py_fixed = np.int64(sy) * SUBPIXEL_SCALE + HALF_SAMPLE
-    b0, b1, b2 = _source_weights(t, fx, fy, q, cslot, cbary, px_fixed, py_fixed)
-    o = source[t]
+    b0, b1, b2 = _source_weights(screen, t, px_fixed, py_fixed)
+    o = screen.source[t]
     i0 = indices[o, 0]
     i1 = indices[o, 1]
     i2 = indices[o, 2]
-    mat = material_id[o]
-    sgn = float(face[t])
+    mat = mesh.material_id[o]
+    sgn = float(screen.face[t])
     textured = mode != GOURAUD and needs_uv(tex, mat)
     u = 0.0
     v = 0.0
@@ -131,11 +145,9 @@ def _shade_sample(t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positi
     dvdy = 0.0
     if textured:
         u, v = _uv_at(uvs, i0, i1, i2, b0, b1, b2)
-        w0, w1, w2 = _source_weights(t, fx, fy, q, cslot, cbary,
-                                     px_fixed + SUBPIXEL_SCALE, py_fixed)
+        w0, w1, w2 = _source_weights(screen, t, px_fixed + SUBPIXEL_SCALE, py_fixed)
         ux, vx_ = _uv_at(uvs, i0, i1, i2, w0, w1, w2)
-        w0, w1, w2 = _source_weights(t, fx, fy, q, cslot, cbary,
-                                     px_fixed, py_fixed + SUBPIXEL_SCALE)
+        w0, w1, w2 = _source_weights(screen, t, px_fixed, py_fixed + SUBPIXEL_SCALE)
         uy, vy_ = _uv_at(uvs, i0, i1, i2, w0, w1, w2)
         dudx = ux - u
         dvdx = vx_ - v
@@ -188,65 +200,70 @@ def _shade_sample(t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positi
         g = b0 * vcolors[side, i0, 1] + b1 * vcolors[side, i1, 1] + b2 * vcolors[side, i2, 1]
         b = b0 * vcolors[side, i0, 2] + b1 * vcolors[side, i1, 2] + b2 * vcolors[side, i2, 2]
     else:
-        vx, vy, vz = _view_dir(eye, forward, ortho, px, py, pz)
+        vx, vy, vz = _view_dir(view, px, py, pz)
         if textured:
             alr, alg, alb, ksr, ksg, ksb = surface_colors(tex, mat, kd, ks, u, v,
                                                           dudx, dvdx, dudy, dvdy)
-            r, g, b = shade_point_colors(mat, ka, alr, alg, alb, ksr, ksg, ksb, shininess,
-                                         lkind, lpos, ldir, lint, vis,
-                                         px, py, pz, nx, ny, nz, vx, vy, vz)
+            r, g, b = shade_point_colors(mats, mat, alr, alg, alb, ksr, ksg, ksb,
+                                         scene.lights, vis, px, py, pz, nx, ny, nz,
+                                         vx, vy, vz)
         else:
-            r, g, b = shade_point(mat, ka, kd, ks, shininess, lkind, lpos, ldir, lint, vis,
-                                  px, py, pz, nx, ny, nz, vx, vy, vz)
+            r, g, b = shade_point(mats, mat, scene.lights, vis, px, py, pz, nx, ny, nz,
+                                  vx, vy, vz)
     return r, g, b, nx, ny, nz, mat, alr, alg, alb
 
 
-@parallel
-def shade_rows(y_first, y_last, n, ids, zbuf, mode, fx, fy, q, cslot, cbary, face, source,
-               positions, normals, indices, material_id, ka, kd, ks, shininess,
-               lkind, lpos, ldir, lint, eye, forward, ortho, vcolors, background,
-               rgb, z_out, n_out, albedo_out, uvs, tex):
-    """Resolve pixel rows y_first..y_last-1: rgb, albedo (box mean), Z and N (front-most)."""
-    width = rgb.shape[1]
+@hot
+def _shade_row(y, view, settings, screen, vbuf, scene, out, vis):
+    """Resolve pixel row y: rgb, albedo (box mean), Z and N (front-most sample)."""
+    n = settings.ssaa
+    ids = vbuf.ids
+    zbuf = vbuf.zbuf
+    background = scene.background
+    width = out.rgb.shape[1]
     inv = 1.0 / (n * n)
-    for y in prange(y_first, y_last):
-        vis = np.ones((lkind.shape[0], 3))
-        for x in range(width):
-            ar = 0.0
-            ag = 0.0
-            ab = 0.0
-            alr = 0.0
-            alg = 0.0
-            alb = 0.0
-            zmin = math.inf
-            bnx = 0.0
-            bny = 0.0
-            bnz = 0.0
-            for j in range(n):
-                sy = y * n + j
-                for i in range(n):
-                    sx = x * n + i
-                    t = ids[sy, sx]
-                    if t < 0:
-                        ar += background[0]
-                        ag += background[1]
-                        ab += background[2]
-                        continue
-                    r, g, b, nx, ny, nz, mat, sr, sg, sb = _shade_sample(
-                        t, sx, sy, mode, fx, fy, q, cslot, cbary, face, source, positions, normals,
-                        indices, material_id, ka, kd, ks, shininess, lkind, lpos, ldir,
-                        lint, vis, eye, forward, ortho, vcolors, uvs, tex)
-                    ar += r
-                    ag += g
-                    ab += b
-                    alr += sr
-                    alg += sg
-                    alb += sb
-                    d = zbuf[sy, sx]
-                    if d < zmin:
-                        zmin = d
-                        bnx = nx
-                        bny = ny
-                        bnz = nz
-            store_pixel(y, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz,
-                        rgb, z_out, n_out, albedo_out)
+    for x in range(width):
+        ar = 0.0
+        ag = 0.0
+        ab = 0.0
+        alr = 0.0
+        alg = 0.0
+        alb = 0.0
+        zmin = math.inf
+        bnx = 0.0
+        bny = 0.0
+        bnz = 0.0
+        for j in range(n):
+            sy = y * n + j
+            for i in range(n):
+                sx = x * n + i
+                t = ids[sy, sx]
+                if t < 0:
+                    ar += background[0]
+                    ag += background[1]
+                    ab += background[2]
+                    continue
+                r, g, b, nx, ny, nz, mat, sr, sg, sb = _shade_sample(
+                    t, sx, sy, view, settings, screen, scene, vis)
+                ar += r
+                ag += g
+                ab += b
+                alr += sr
+                alg += sg
+                alb += sb
+                d = zbuf[sy, sx]
+                if d < zmin:
+                    zmin = d
+                    bnx = nx
+                    bny = ny
+                    bnz = nz
+        store_pixel(out, y, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz)
+
+
+@band
+def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out):
+    """Resolve pixel rows y_first..y_last-1 into ``out`` (FilmBuffers), without the GIL
+    (pipeline.py runs bands of rows on several threads)."""
+    vis = np.ones((scene.lights.kind.shape[0], 3))
+    for y in range(y_first, y_last):
+        _shade_row(y, view, settings, screen, vbuf, scene, out, vis)

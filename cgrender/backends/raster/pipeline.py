@@ -23,10 +23,12 @@ import numba
 import numpy as np
 from numba import prange
 
-from ...core.jit import jit, parallel
 from ...core.constants import GUARD_BAND_SAMPLES
-from ...film.film import Film
-from ...scene.arrays import PROJ_ORTHOGRAPHIC, SceneArrays, no_textures
+from ...core.jit import jit, parallel
+from ...core.parallel import run_ranges, split
+from ...film.film import Film, film_buffers
+from ...scene.arrays import PROJ_ORTHOGRAPHIC, SceneArrays, make_view, no_textures
+from .contract import RasterScene, RasterSettings, Screen, VisBuffer
 from .fragment import SHADING_CODES, shade_rows, vertex_colors
 from .rasterize import bin_triangles, raster_tiles, setup_triangles
 from .splat import resolve_splats, splat_points
@@ -36,6 +38,7 @@ TILE = 64          # tile edge in samples
 # Kernel launches per stage (progress granularity): each parallel launch wakes the
 # thread pool, so a few large batches rather than one per tile row.
 BATCHES = 4
+SHADE_ROWS = 4     # pixel rows per band of the fragment stage
 
 
 @parallel
@@ -114,8 +117,7 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     ntx = (ws + TILE - 1) // TILE
     nty = (hs + TILE - 1) // TILE
     tile_rows = _split(nty, BATCHES)
-    pixel_rows = _split(height, BATCHES)
-    total = len(tile_rows) + len(pixel_rows)
+    total = len(tile_rows) + -(-height // SHADE_ROWS)
     done = 0
 
     clip = vertex_stage(mesh.positions, np.ascontiguousarray(cam.proj @ cam.view))
@@ -152,38 +154,30 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
         clock.lap("splat")
 
     mode = SHADING_CODES[shading]
+    view = make_view(cam)
     if mode == SHADING_CODES["gouraud"]:
         vmat = _vertex_material(mesh.positions.shape[0], mesh.indices, mesh.material_id)
-        vcolors = vertex_colors(mesh.positions, mesh.normals, vmat, mats.ka, mats.kd,
-                                mats.ks, mats.shininess, lights.kind, lights.position,
-                                lights.direction, lights.intensity, eye, forward, ortho)
+        vcolors = vertex_colors(mesh, vmat, mats, lights, view)
     else:
         vcolors = np.zeros((2, 0, 3), np.float32)
 
     film = Film(width, height, aovs)
-    z_out = np.empty((height, width), np.float32)
-    n_out = np.empty((height, width, 3), np.float32)
-    albedo_out = np.empty((height, width, 3), np.float32)
+    out = film_buffers(film)
+    z_out, n_out, albedo_out = out.z, out.n, out.albedo
     background = np.ascontiguousarray(arrays.background, dtype=np.float64)
-    textures = arrays.textures or no_textures(mats.kd.shape[0])
-    # dynamic scheduling: rows differ a lot in cost (background vs. dense geometry)
-    with numba.parallel_chunksize(4):
-        for y0, y1 in pixel_rows:
-            shade_rows(y0, y1, n, ids, zbuf, mode, fx, fy, q, cslot, cbary, face, source,
-                       mesh.positions, mesh.normals, mesh.indices, mesh.material_id,
-                       mats.ka, mats.kd, mats.ks, mats.shininess, lights.kind, lights.position,
-                       lights.direction, lights.intensity, eye, forward, ortho, vcolors,
-                       background, film.rgb, z_out, n_out, albedo_out, mesh.uvs, textures)
-            done += 1
-            if progress is not None:
-                progress(done, total)
+    scene = RasterScene(mesh=mesh, materials=mats, lights=lights,
+                        textures=arrays.textures or no_textures(mats.kd.shape[0]),
+                        vcolors=vcolors, background=background)
+    screen = Screen(fx=fx, fy=fy, q=q, dep=dep, bbox=bbox, face=face, source=source,
+                    cslot=cslot, cbary=cbary)
+    settings = RasterSettings(ssaa=n, mode=mode, ortho=bool(ortho))
+    # bands of a few rows, taken dynamically: rows differ a lot in cost (background vs.
+    # dense geometry)
+    run_ranges(shade_rows, split(height, SHADE_ROWS), (view, settings, screen,
+                                                       VisBuffer(ids, zbuf), scene, out),
+               progress, done0=done, total=done + -(-height // SHADE_ROWS))
     if pts.radius.size:
-        resolve_splats(n, pid, zbuf, off_x, off_y, pts.center, pts.radius, pts.normal,
-                       pts.material_id, mats.ka, mats.kd, mats.ks, mats.shininess,
-                       lights.kind, lights.position, lights.direction, lights.intensity,
-                       eye, np.ascontiguousarray(cam.right, np.float64),
-                       np.ascontiguousarray(cam.up, np.float64), forward, ortho, background,
-                       film.rgb, z_out, n_out, albedo_out)
+        resolve_splats(n, pid, zbuf, off_x, off_y, pts, mats, lights, view, background, out)
     clock.lap("fragment")
     film.set_aovs(z_out, n_out, albedo_out)
     return film

@@ -39,6 +39,7 @@ from numba import prange
 
 from ...core.jit import jit, parallel
 from ...core.vec import normalize3
+from ...scene.arrays import PROJ_ORTHOGRAPHIC
 from ...shading.shade import shade_point
 
 
@@ -101,15 +102,29 @@ def splat_points(center, radius, normal, m, view, p11, eye, forward, ortho, ws, 
 
 
 @parallel
-def resolve_splats(n, pid, zbuf, off_x, off_y, center, radius, normal, material_id,
-                   ka, kd, ks, shininess, lkind, lpos, ldir, lint, eye, right, up, forward,
-                   ortho, background, rgb, z_out, n_out, albedo_out):
-    """Pass 2 (see the module docstring): fold the splat samples into the resolved film."""
+def resolve_splats(n, pid, zbuf, off_x, off_y, points, materials, lights, view, background,
+                   out):
+    """Pass 2 (see the module docstring): fold the splat samples into the resolved film
+    ``out`` (FilmBuffers); ``points`` scene.arrays.Points, ``view`` scene.arrays.View."""
+    center = points.center
+    radius = points.radius
+    normal = points.normal
+    material_id = points.material_id
+    kd = materials.kd
+    eye = view.eye
+    right = view.right
+    up = view.up
+    forward = view.forward
+    ortho = view.projection == PROJ_ORTHOGRAPHIC
+    rgb = out.rgb
+    z_out = out.z
+    n_out = out.n
+    albedo_out = out.albedo
     height = rgb.shape[0]
     width = rgb.shape[1]
     inv = 1.0 / (n * n)
     for y in prange(height):
-        vis = np.ones((lkind.shape[0], 3))
+        vis = np.ones((lights.kind.shape[0], 3))
         for x in range(width):
             for j in range(n):
                 sy = y * n + j
@@ -142,8 +157,8 @@ def resolve_splats(n, pid, zbuf, off_x, off_y, center, radius, normal, material_
                     elif nx * vx + ny * vy + nz * vz < 0.0:
                         nx, ny, nz = -nx, -ny, -nz
                     mat = material_id[k]
-                    cr, cg, cb = shade_point(mat, ka, kd, ks, shininess, lkind, lpos, ldir,
-                                             lint, vis, px, py, pz, nx, ny, nz, vx, vy, vz)
+                    cr, cg, cb = shade_point(materials, mat, lights, vis, px, py, pz,
+                                             nx, ny, nz, vx, vy, vz)
                     rgb[y, x, 0] += np.float32((cr - background[0]) * inv)
                     rgb[y, x, 1] += np.float32((cg - background[1]) * inv)
                     rgb[y, x, 2] += np.float32((cb - background[2]) * inv)

@@ -17,15 +17,13 @@ from __future__ import annotations
 
 import math
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
-
-import numba
 import numpy as np
 
 
 from ...accel import build_accel, new_scratch
 from ...core.constants import SELF_INTERSECTION_REL
 from ...core.jit import band, hot
+from ...core.parallel import run_ranges, split
 from ...film.film import Film, film_buffers, store_pixel
 from ...scene.arrays import (LIGHT_AREA, PROJ_ORTHOGRAPHIC, Lights, Mesh, SceneArrays,
                              make_view, no_textures)
@@ -234,26 +232,9 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
         textures=arrays.textures or no_textures(arrays.materials.kd.shape[0]),
         shapes=make_shapes(arrays.implicits, arrays.points, scale),
         background=np.ascontiguousarray(arrays.background, np.float64))
-    bands = [(y0, min(band1, y0 + ROW_BATCH)) for y0 in range(band0, band1, ROW_BATCH)]
+    bands = split(band, ROW_BATCH, band0)
     args = (view, settings, scene, out, counts)
-    threads = min(numba.get_num_threads(), len(bands))
-    if threads <= 1:
-        for i, (y0, y1) in enumerate(bands):
-            trace_rows(y0, y1, *args)
-            if progress is not None:
-                progress(i + 1, len(bands))
-    else:
-        with ThreadPoolExecutor(threads, thread_name_prefix="cgrender-trace") as pool:
-            futures = [pool.submit(trace_rows, y0, y1, *args) for y0, y1 in bands]
-            try:
-                for i, f in enumerate(as_completed(futures)):
-                    f.result()
-                    if progress is not None:
-                        progress(i + 1, len(bands))
-            except BaseException:
-                for f in futures:        # a failed band or Ctrl-C: start no more bands
-                    f.cancel()
-                raise
+    run_ranges(trace_rows, bands, args, progress)
     film.set_aovs(out.z, out.n, out.albedo)
     if stats is not None:
         t_end = time.perf_counter()

@@ -1,0 +1,54 @@
+"""The rasterizer's kernel contract: the named bundles its fragment kernels take.
+
+- ``View`` (scene/arrays.py): the camera and its derived values;
+- :class:`RasterSettings`: this render's options;
+- :class:`Screen`: the screen triangles made by triangle setup (rasterize.py);
+- :class:`VisBuffer`: the per-sample visibility buffer filled by the raster stage;
+- :class:`RasterScene`: what shading reads (mesh, materials, lights, textures);
+- ``FilmBuffers`` (film/film.py): the resolved outputs.
+
+Adding a material or light field changes scene/arrays.py, the loader and the build,
+never a kernel signature.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ...scene.arrays import Lights, Materials, Mesh, Textures
+
+
+class RasterSettings(NamedTuple):
+    ssaa: int                 # N: N x N samples per pixel
+    mode: int                 # fragment.FLAT | GOURAUD | PHONG
+    ortho: bool               # the View is orthographic
+
+
+class Screen(NamedTuple):
+    """Screen triangles (rasterize.setup_triangles): fixed-point sample coordinates,
+    perspective weights, depth, bounds, facing, source triangle and clip slots."""
+
+    fx: np.ndarray            # (s, 3) int32 fixed-point x of the vertices
+    fy: np.ndarray            # (s, 3) int32
+    q: np.ndarray             # (s, 3) float32 1 / w of the vertices (perspective weights)
+    dep: np.ndarray           # (s, 3) float32 depth of the vertices
+    bbox: np.ndarray          # (s, 4) int32 sample bounds
+    face: np.ndarray          # (s,) int8 +1 front-facing, -1 back-facing
+    source: np.ndarray        # (s,) int32 mesh triangle of each screen triangle
+    cslot: np.ndarray         # (s,) int32 clip slot (-1 none, CSLOT_SWAPPED, >= 0 cbary row)
+    cbary: np.ndarray         # (c, 3, 3) float32 clipped vertices' source barycentrics
+
+
+class VisBuffer(NamedTuple):
+    ids: np.ndarray           # (H N, W N) int32 screen triangle per sample, -1 background
+    zbuf: np.ndarray          # (H N, W N) float32 camera-space depth per sample
+
+
+class RasterScene(NamedTuple):
+    mesh: Mesh
+    materials: Materials
+    lights: Lights
+    textures: Textures
+    vcolors: np.ndarray       # (2, n, 3) float32 Gouraud vertex colours (front, back side)
+    background: np.ndarray    # (3,) float64 linear RGB
