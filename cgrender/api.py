@@ -12,6 +12,7 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+from .core import jit
 from .film.film import Film
 from .scene.build import build_arrays
 from .scene.loader import load_scene
@@ -41,11 +42,23 @@ def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
         arrays = build_arrays(scene)
     settings = scene.render
     # the kernels load on first use, so `cgrender info` never pays for them
+    film = _render_arrays(arrays, settings, backend, aovs, progress, stats, rows, samples)
+    jit.mark_warm(backend)
+    return film
+
+
+def kernels_cached(backend: str) -> bool:
+    """Whether a render with ``backend`` has run (or ``cgrender warmup`` has) with this
+    build of the package on this CPU, so its kernels load from the cache."""
+    return jit.is_warm(backend)
+
+
+def _render_arrays(arrays, settings, backend, aovs, progress, stats, rows, samples):
     if backend == "trace":
         from .backends.trace.render import render_trace
         if settings.shading == "gouraud":
             warnings.warn("the ray tracer has no Gouraud shading (colours at vertices); "
-                          "tracing with Phong shading (interpolated normals)", stacklevel=2)
+                          "tracing with Phong shading (interpolated normals)", stacklevel=3)
         return render_trace(arrays, spp=settings.spp, mode=settings.mode,
                             max_depth=settings.max_depth, min_weight=settings.min_weight,
                             accel=settings.accel, shadows=settings.shadows,

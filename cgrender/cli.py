@@ -64,16 +64,55 @@ def _parse_aovs(value: str | None):
     return tuple(v.strip() for v in value.split(",") if v.strip())
 
 
-class _Progress:
-    """click's progress bar on stderr, fed by the backend's (done, total) callbacks."""
+#: first-run compile seconds per backend, measured on a 2-core machine (a hint only)
+COMPILE_SECONDS = {"raster": 50, "trace": 80}
 
-    def __init__(self, quiet: bool, label: str):
+
+class _Progress:
+    """click's progress bar on stderr, fed by the backend's (done, total) callbacks.
+
+    ``backend``: when that backend's kernels are not in the cache yet (first run on this
+    machine), one line says so before the work starts, and on a terminal a counter of
+    the seconds spent compiling runs until the first progress callback."""
+
+    def __init__(self, quiet: bool, label: str, backend: str | None = None):
         self.quiet = quiet
         self.label = label
         self.bar = None
         self.done = 0
+        self._stop = None
+        if backend is not None and not quiet:
+            from . import api
+            if not api.kernels_cached(backend):
+                self._cold(backend)
+
+    def _cold(self, backend):
+        import threading
+        import time
+        click.echo(f"cgrender: compiling {backend} kernels for this CPU (first run only, "
+                   f"about {COMPILE_SECONDS[backend]} s on 2 cores; `cgrender warmup` does "
+                   "it ahead of time)...", err=True)
+        if not sys.stderr.isatty():
+            return
+        self._stop = threading.Event()
+        t0 = time.monotonic()
+
+        def tick():
+            while not self._stop.wait(1.0):
+                click.echo(f"\r  compiling... {time.monotonic() - t0:.0f} s", err=True, nl=False)
+            click.echo("\r" + " " * 30 + "\r", err=True, nl=False)
+
+        self._ticker = threading.Thread(target=tick, daemon=True)
+        self._ticker.start()
+
+    def _end_cold(self):
+        if self._stop is not None:
+            self._stop.set()
+            self._ticker.join()
+            self._stop = None
 
     def __call__(self, done, total):
+        self._end_cold()
         if self.quiet:
             return
         if self.bar is None:
@@ -83,6 +122,7 @@ class _Progress:
         self.done = done
 
     def close(self):
+        self._end_cold()
         if self.bar is not None:
             self.bar.__exit__(None, None, None)
 
@@ -141,7 +181,8 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
     path = api.output_path(sc)
     if aovs and path.suffix.lower() != ".exr":
         raise CgrenderError(f"--aov needs an .exr output, got {path.name!r}")
-    progress = _Progress(quiet, backend)
+    progress = _Progress(quiet, backend, backend if workers is None and scheduler is None
+                         else None)
     try:
         if workers is None and scheduler is None:
             written = api.render_to_file(sc, backend=backend, aovs=aovs,
@@ -159,6 +200,24 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
         progress.close()
     if not quiet:
         click.echo(f"wrote {written}", err=True)
+    return 0
+
+
+@main.command()
+@click.option("--backend", type=click.Choice(["raster", "trace", "all"]), default="all",
+              show_default=True, help="Which backend's kernels to compile.")
+@_guarded
+def warmup(backend, quiet):
+    """Compile every kernel a render can need into the kernel cache.
+
+    The cache is NUMBA_CACHE_DIR (default ~/.cache/cgrender), one folder per cgrender
+    build, Numba version and CPU; CI can keep it between runs (README)."""
+    from .core import jit
+    from .warmup import warmup as run
+
+    if not quiet:
+        click.echo(f"cgrender: compiling {backend} kernels into {jit.CACHE_DIR} ...", err=True)
+    run(backend, report=lambda line: click.echo(line))
     return 0
 
 
@@ -370,7 +429,7 @@ def animate(scene, frames, backend, output, video, resume, aov, bit_depth, quiet
         raise _Err(f"--aov needs .exr frames, got {os.path.basename(output)!r}")
     shutter = overrides.pop("shutter")
     workers, scheduler = overrides.pop("workers"), overrides.pop("scheduler")
-    progress = _Progress(quiet, "frames")
+    progress = _Progress(quiet, "frames", backend)
     try:
         if workers is None and scheduler is None:
             result = api.animate(scene, output, frames, backend=backend, shutter=shutter,

@@ -25,7 +25,8 @@ Kernels are cached under ``<root>/<key>/``, where
 - ``root`` is ``$NUMBA_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/cgrender`` (default
   ``~/.cache/cgrender``).  Nothing is ever written into the installed package;
 - ``key`` = ``cgrender-<version>-<sources>-numba-<version>-<cpu>``: ``sources`` is a
-  hash of every ``.py`` file of the package, so changing any source file (a constant,
+  hash of every ``.py`` file of the package a kernel can depend on (all but the
+  orchestration modules listed in ORCHESTRATION), so changing any of them (a constant,
   an inlined callee in another module) gives a new, empty cache, and a stale kernel
   can never be loaded; ``cpu`` hashes the LLVM host CPU name and features.
 
@@ -52,10 +53,26 @@ from numba.core.caching import CacheImpl, _CacheLocator, _SourceFileBackedLocato
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 
 
+#: modules that define no kernel and that no kernel module imports, even indirectly
+#: (orchestration: command line, scene files, reports); editing them keeps the cache.
+#: tests/test_jit.py checks the rule on the import graph.
+ORCHESTRATION = frozenset({
+    "cli.py", "api.py", "animate.py", "regress.py", "report.py", "warmup.py",
+    "distributed.py", "rayscene.py", "scene/loader.py", "scene/schema.py", "scene/suite.py",
+    "scene/build.py", "film/compare.py",
+})
+
+
+def kernel_sources() -> list[Path]:
+    """The package's .py files a cached kernel can depend on (all but ORCHESTRATION)."""
+    return [p for p in sorted(PACKAGE_DIR.rglob("*.py"))
+            if p.relative_to(PACKAGE_DIR).as_posix() not in ORCHESTRATION]
+
+
 def _source_hash() -> str:
-    """sha256 over (relative path, contents) of every .py file of the package."""
+    """sha256 over (relative path, contents) of every kernel source file."""
     h = hashlib.sha256()
-    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+    for path in kernel_sources():
         h.update(str(path.relative_to(PACKAGE_DIR)).encode())
         h.update(b"\0")
         h.update(path.read_bytes())

@@ -1,0 +1,145 @@
+"""Compile every kernel a render can need into the kernel cache (``cgrender warmup``).
+
+A fresh machine compiles the Numba kernels on its first render (core/jit.py caches them
+per package build, Numba version and CPU).  :func:`warmup` does that up front: it
+renders tiny built-in scenes that reach every kernel of a backend, once per kind of
+input that changes the kernels' types or code paths:
+
+- raster: flat, Gouraud and Phong shading, Z-buffer and painter's algorithm,
+  supersampling, image and checker textures, bump and normal maps, implicit surfaces
+  (marching cubes) and point splats;
+- trace: cast and Whitted modes, every acceleration structure (bvh, bvh-median, kdtree,
+  none), analytic spheres, area lights, textures, sphere-traced implicits and points.
+
+With ``backend="all"`` the two backends compile in two processes at once (compiling is
+single-threaded), so on two cores the wall time is that of the slower one.
+
+The scenes are written to a temporary folder (a YAML file, a 16 x 16 PNG texture, a
+small point file) and read through the normal loader, so the kernels compiled are the
+very ones a user's render loads.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+BACKENDS = ("raster", "trace")
+
+_SCENE = """
+render: {width: 24, height: 16, background: [0.1, 0.1, 0.1], spp: 1, ssaa: 1}
+camera: {position: [0, 1.5, 5], look_at: [0, 0.4, 0], fov: 45}
+lights:
+  - {type: ambient, intensity: [0.1, 0.1, 0.1]}
+  - {type: point, position: [2, 4, 3], intensity: [20, 20, 20]}
+  - {type: directional, direction: [0.3, -1, -0.4], intensity: [0.3, 0.3, 0.3]}
+  - {type: area, position: [-1, 3, 1], u: [0.5, 0, 0], v: [0, 0, 0.5], intensity: [5, 5, 5]}
+materials:
+  board: {kd: {type: checker, scale: [4, 4]}}
+  image: {kd: {texture: tex.png, filter: trilinear}, ks: {texture: tex.png, filter: anisotropic}}
+  bumped: {kd: [0.6, 0.3, 0.2], bump: {texture: tex.png, strength: 0.05}}
+  mapped: {kd: [0.3, 0.6, 0.2], normal_map: {texture: tex.png, filter: bilinear}}
+  mirror: {kd: [0.1, 0.1, 0.1], reflectance: [0.6, 0.6, 0.6]}
+  glass: {kd: [0, 0, 0], ks: [0.5, 0.5, 0.5], transmission: [0.9, 0.9, 0.9], ior: 1.5}
+  dots: {kd: [0.8, 0.8, 0.2]}
+objects:
+  - {primitive: plane, size: [6, 6], material: board}
+  - {primitive: sphere, radius: 0.4, center: [-1.2, 0.4, 0], material: mirror}
+  - {primitive: sphere, radius: 0.4, center: [0, 0.4, 0], material: glass}
+  - {primitive: sphere, radius: 0.3, center: [0, 1.2, 0], material: image, segments: 12}
+  - {primitive: box, size: [0.5, 0.5, 0.5], center: [1.2, 0.3, 0], material: bumped}
+  - {primitive: cylinder, radius: 0.2, height: 0.6, center: [1.2, 1.0, 0], material: mapped}
+  - {implicit: {sphere: {radius: 0.3}}, resolution: 12, material: dots,
+     transform: {translate: [-1.2, 1.2, 0]}}
+  - {points: pts.xyz, radius: 0.05, material: dots}
+"""
+
+#: (backend, overrides) renders that reach every kernel of each backend
+_RENDERS = {
+    "raster": [dict(shading="phong"), dict(shading="gouraud", ssaa=2),
+               dict(shading="flat", visibility="painter", cull="back")],
+    "trace": [dict(accel="bvh", mode="whitted", spp=2), dict(accel="bvh-median", mode="cast"),
+              dict(accel="kdtree"), dict(accel="none")],
+}
+
+
+def _write_inputs(folder: Path) -> Path:
+    from .film import image_io
+    yy, xx = np.mgrid[0:16, 0:16]
+    tex = np.stack([(xx ^ yy) & 1, xx / 15.0, yy / 15.0], axis=-1).astype(np.float32)
+    image_io.write_png(folder / "tex.png", tex)
+    rng = np.random.default_rng(0)
+    p = rng.normal(size=(32, 3))
+    p = p / np.linalg.norm(p, axis=1, keepdims=True) * 0.3 + [0.0, 1.8, 0.0]
+    np.savetxt(folder / "pts.xyz", p, fmt="%.5f")
+    scene = folder / "warmup.yaml"
+    scene.write_text(_SCENE)
+    return scene
+
+
+def warmup_in_process(backend: str) -> dict:
+    """Render the warm-up scenes of ``backend`` here; returns {"seconds", "kernels"}
+    (kernels: the compiled functions, ``module.name`` -> seconds of compile)."""
+    from numba.core import event
+
+    from . import api
+    from .core import jit
+
+    compiled: dict[str, float] = {}
+    starts = []
+
+    class _Listener(event.Listener):
+        def on_start(self, ev):
+            starts.append(time.perf_counter())
+
+        def on_end(self, ev):
+            t0 = starts.pop()
+            f = ev.data["dispatcher"].py_func
+            name = f"{f.__module__}.{f.__qualname__}"
+            if not starts:   # only the outermost compile of a nest, to avoid double counts
+                compiled[name] = compiled.get(name, 0.0) + time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    listener = _Listener()
+    with tempfile.TemporaryDirectory(prefix="cgrender-warmup-") as tmp:
+        path = _write_inputs(Path(tmp))
+        with event.install_listener("numba:compile", listener):
+            for overrides in _RENDERS[backend]:
+                scene = api.load_scene(path, **overrides)
+                api.render(scene, backend=backend, aovs=("depth", "normal", "albedo"))
+    jit.mark_warm(backend)
+    return {"seconds": time.perf_counter() - t0, "kernels": compiled}
+
+
+def warmup(backend: str = "all", report=print) -> dict:
+    """Compile and cache the kernels of ``backend`` (raster, trace or all); ``report``
+    receives one line per backend.  Returns {backend: {"seconds", "kernels"}}."""
+    import json
+    names = BACKENDS if backend == "all" else (backend,)
+    if len(names) == 1:
+        results = {names[0]: warmup_in_process(names[0])}
+    else:
+        # one process per backend: compiling holds the GIL, so processes, not threads
+        procs = {b: subprocess.Popen([sys.executable, "-c",
+                                      "import json, sys; from cgrender.warmup import "
+                                      "warmup_in_process as w; "
+                                      f"json.dump(w({b!r}), sys.stdout)"],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for b in names}
+        results = {}
+        for b, proc in procs.items():
+            out, err = proc.communicate()
+            if proc.returncode != 0:
+                raise RuntimeError(f"warm-up of the {b} kernels failed:\n{err.strip()}")
+            results[b] = json.loads(out)
+    for b in names:
+        r = results[b]
+        top = sorted(r["kernels"].items(), key=lambda kv: -kv[1])
+        report(f"{b}: {len(top)} kernels compiled in {r['seconds']:.1f} s"
+               + (f" (slowest: {', '.join(f'{k.rsplit(chr(46), 1)[-1]} {v:.1f} s' for k, v in top[:3])})"
+                  if top else " (all were cached already)"))
+    return results

@@ -1,0 +1,140 @@
+"""The kernel cache (cgrender/core/jit.py): never stale, never in the package tree, and
+an unusable cache folder is said once and worked around.
+
+Each test runs a copy of the package in a subprocess with two probe modules of its own:
+a cached kernel in one file returning a constant defined in another file, the case
+Numba's own cache gets wrong (it only checks the kernel's own file).
+"""
+from __future__ import annotations
+
+import ast
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import cgrender
+from cgrender.core import jit
+
+PACKAGE = Path(cgrender.__file__).resolve().parent
+
+PROBE = """
+from .jit import jit
+from .probe_const import VALUE
+
+
+@jit
+def probe():
+    return VALUE * 2
+"""
+
+RUN = """
+from cgrender.core.probe_kernel import probe
+print(probe(), probe.stats.cache_hits.get(probe.signatures[0], 0) if probe.signatures else -1)
+"""
+
+
+@pytest.fixture
+def package_copy(tmp_path):
+    root = tmp_path / "pkg"
+    shutil.copytree(PACKAGE, root / "cgrender",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
+    (root / "cgrender" / "core" / "probe_kernel.py").write_text(PROBE)
+    (root / "cgrender" / "core" / "probe_const.py").write_text("VALUE = 1\n")
+    return root
+
+
+def run(root, cache, home=None):
+    env = dict(os.environ, PYTHONPATH=str(root), NUMBA_CACHE_DIR=str(cache),
+               HOME=str(home or root.parent / "home"))
+    env.pop("XDG_CACHE_HOME", None)
+    proc = subprocess.run([sys.executable, "-c", RUN], env=env, capture_output=True,
+                          text=True, timeout=120, cwd=root.parent)
+    assert proc.returncode == 0, proc.stderr
+    value, hits = proc.stdout.split()
+    return int(value), int(hits), proc.stderr
+
+
+def test_editing_a_callee_module_invalidates_the_cached_kernel(package_copy, tmp_path):
+    cache = tmp_path / "cache"
+    assert run(package_copy, cache)[:2] == (2, 0)          # compiled
+    assert run(package_copy, cache)[:2] == (2, 1)          # loaded from the cache
+    # change the constant in the *other* file: the kernel's own file is untouched
+    (package_copy / "cgrender" / "core" / "probe_const.py").write_text("VALUE = 21\n")
+    assert run(package_copy, cache)[:2] == (42, 0)
+    assert run(package_copy, cache)[:2] == (42, 1)
+    # nothing of Numba's was written into the package tree
+    written = [p for p in (package_copy / "cgrender").rglob("*") if p.suffix in (".nbi", ".nbc")]
+    assert written == []
+    assert any(cache.rglob("probe_kernel.probe-*.nbi"))
+
+
+def test_editing_an_orchestration_module_keeps_the_cache(package_copy, tmp_path):
+    cache = tmp_path / "cache"
+    run(package_copy, cache)
+    with open(package_copy / "cgrender" / "cli.py", "a") as f:
+        f.write("\n# an edit to the command line only\n")
+    assert run(package_copy, cache)[:2] == (2, 1)
+
+
+def test_a_cache_path_that_is_a_file_is_said_once_and_the_default_is_used(package_copy,
+                                                                           tmp_path):
+    bad = tmp_path / "not_a_folder"
+    bad.write_text("x")
+    value, _, err = run(package_copy, bad, home=tmp_path / "home")
+    assert value == 2
+    lines = [ln for ln in err.splitlines() if ln.startswith("cgrender: warning")]
+    assert len(lines) == 1 and "is not a folder" in lines[0] and ".cache/cgrender" in lines[0]
+    assert any((tmp_path / "home" / ".cache" / "cgrender").rglob("*.nbi"))
+
+
+def test_a_read_only_warm_cache_is_copied_and_used(monkeypatch, tmp_path, capsys):
+    """A pre-warmed cache the process cannot write (checked in-process: as root every
+    folder is writable) is copied into the default root, with one warning."""
+    ro = tmp_path / "ro"
+    (ro / jit.CACHE_KEY / "core").mkdir(parents=True)
+    (ro / jit.CACHE_KEY / "core" / "x.nbi").write_text("index")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(ro))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    real = jit._writable_dir
+    monkeypatch.setattr(jit, "_writable_dir",
+                        lambda p: False if p == ro or ro in p.parents else real(p))
+    monkeypatch.setattr(jit, "_said", set())
+    folder = jit._choose_cache()
+    assert folder == tmp_path / "xdg" / "cgrender" / jit.CACHE_KEY
+    assert (folder / "core" / "x.nbi").read_text() == "index"
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "read-only" in err[0]
+
+
+def _relative_imports(path: Path) -> set[str]:
+    """Package-relative paths of the modules ``path`` imports (relative imports only)."""
+    rel = path.relative_to(PACKAGE)
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = rel.parent
+            for _ in range(node.level - 1):
+                base = base.parent
+            parts = (node.module or "").split(".") if node.module else []
+            target = base.joinpath(*parts)
+            names = [target / a.name for a in node.names] + [target]
+            for t in names:
+                for cand in (t.with_suffix(".py"), t / "__init__.py"):
+                    if (PACKAGE / cand).exists():
+                        out.add(cand.as_posix())
+    return out
+
+
+def test_orchestration_modules_hold_no_kernels_and_no_kernel_module_imports_them():
+    for name in jit.ORCHESTRATION:
+        text = (PACKAGE / name).read_text()
+        assert not re.search(r"njit|^\s*@(jit|hot|band|band_hot|parallel|jit_numpy_errors)\b", text,
+                             re.M), name
+    for path in jit.kernel_sources():
+        bad = _relative_imports(path) & jit.ORCHESTRATION
+        assert not bad, f"{path.relative_to(PACKAGE)} imports {bad}: the cache key must cover them"
