@@ -57,7 +57,7 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent
 #: (orchestration: command line, scene files, reports); editing them keeps the cache.
 #: tests/test_jit.py checks the rule on the import graph.
 ORCHESTRATION = frozenset({
-    "cli.py", "api.py", "animate.py", "regress.py", "report.py", "warmup.py",
+    "__init__.py", "cli.py", "api.py", "animate.py", "regress.py", "report.py", "warmup.py",
     "distributed.py", "rayscene.py", "scene/loader.py", "scene/schema.py", "scene/suite.py",
     "scene/build.py", "film/compare.py",
 })
