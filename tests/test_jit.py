@@ -135,6 +135,16 @@ def test_orchestration_modules_hold_no_kernels_and_no_kernel_module_imports_them
         text = (PACKAGE / name).read_text()
         assert not re.search(r"njit|^\s*@(jit|hot|band|band_hot|parallel|jit_numpy_errors)\b", text,
                              re.M), name
-    for path in jit.kernel_sources():
-        bad = _relative_imports(path) & jit.ORCHESTRATION
-        assert not bad, f"{path.relative_to(PACKAGE)} imports {bad}: the cache key must cover them"
+    decorated = re.compile(r"^\s*@(jit|hot|band|band_hot|parallel|jit_numpy_errors)\b|njit", re.M)
+    kernels = [p.relative_to(PACKAGE).as_posix() for p in jit.kernel_sources()
+               if decorated.search(p.read_text())]
+    assert len(kernels) > 20
+    # everything a kernel module imports, transitively, must be in the cache key
+    seen, todo = set(), list(kernels)
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        todo.extend(_relative_imports(PACKAGE / name) - {"__init__.py"})
+    assert not seen & jit.ORCHESTRATION, seen & jit.ORCHESTRATION
