@@ -7,6 +7,7 @@ import pytest
 
 from cgrender.errors import MeshError
 from cgrender.geometry import catmull_clark as cc
+from cgrender.geometry import creases
 from cgrender.geometry import halfedge as H
 from cgrender.geometry.polygon_io import read_obj_polygons
 from cgrender.geometry.primitives import plane
@@ -195,10 +196,10 @@ def test_levels_zero_and_errors():
     np.testing.assert_array_equal(q, CUBE_Q)
     with pytest.raises(MeshError, match="not every face is a quad"):
         cc.subdivide(np.eye(3), [[0, 1, 2]], 0)
-    with pytest.raises(MeshError, match="non-manifold edge"):
-        cc.subdivide(np.zeros((5, 3)), [[0, 1, 2], [1, 0, 3], [0, 1, 4]])
-    with pytest.raises(MeshError, match="non-manifold vertex"):
-        cc.subdivide(np.eye(5, 3), [[0, 1, 2], [0, 3, 4]])
+    # non-manifold input is subdivided (made sharp: tests/test_creases.py); bad tags fail
+    with pytest.raises(MeshError, match=r"crease \(2, 3\) is not an edge"):
+        cc.subdivide(np.zeros((5, 3)), [[0, 1, 2], [1, 0, 3], [0, 1, 4]], 1,
+                        creases.make_tags(creases=[(2, 3, 1.0)]))
     with pytest.raises(MeshError, match="uses a vertex more than once"):
         cc.subdivide(np.eye(4, 3), [[0, 1, 2, 1]])
     with pytest.raises(MeshError, match=r"\(n, 3\)"):

@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 from cgrender.errors import MeshError
-from cgrender.geometry import halfedge as H
+from cgrender.geometry import creases, halfedge as H
 from cgrender.geometry import loop
 from cgrender.geometry.polygon_io import read_obj_polygons
 from cgrender.geometry.primitives import icosphere, plane
@@ -246,10 +246,10 @@ def test_levels_zero_and_errors():
     np.testing.assert_array_equal(f, TET_F)
     with pytest.raises(MeshError, match="needs triangles; face 0 has 4"):
         loop.subdivide(np.zeros((4, 3)), [[0, 1, 2, 3]])
-    with pytest.raises(MeshError, match="non-manifold edge"):
-        loop.subdivide(np.zeros((5, 3)), [[0, 1, 2], [1, 0, 3], [0, 1, 4]])
-    with pytest.raises(MeshError, match="non-manifold vertex"):
-        loop.subdivide(np.eye(5, 3), [[0, 1, 2], [0, 3, 4]])
+    # non-manifold input is subdivided (made sharp: tests/test_creases.py); bad tags fail
+    with pytest.raises(MeshError, match=r"crease \(2, 3\) is not an edge"):
+        loop.subdivide(np.zeros((5, 3)), [[0, 1, 2], [1, 0, 3], [0, 1, 4]], 1,
+                        creases.make_tags(creases=[(2, 3, 1.0)]))
     with pytest.raises(MeshError, match="NaN"):
         loop.subdivide(np.full((3, 3), np.nan), [[0, 1, 2]])
     with pytest.raises(MeshError, match="outside"):

@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import MeshError
-from . import halfedge
+from . import creases, halfedge
 
 
 def _check_inputs(vertices, faces, levels, what="Catmull-Clark subdivision"):
@@ -77,17 +77,35 @@ def _face_points(v, top):
     return _group_sum(top.corner_face, v[top.polygons.indices], top.n_faces) / sizes[:, None]
 
 
-def _step(v: np.ndarray, top: halfedge.Topology):
-    V, E = len(v), top.n_edges
+def _smooth_edge_points(v, top, fp, smooth_triangles: bool):
+    """The smooth edge rule: e = (v1 + v2) / 4 + (1 / 2k) sum of the k face points (k = 2
+    on a manifold; other counts only matter before sharpening).  With ``smooth_triangles``
+    (OpenSubdiv's TRI_SUB_SMOOTH) an interior edge next to a triangle uses face weight
+    w_f = (w0 + w1) / 2 with w_i = 0.47 for a triangle and 1/4 otherwise, and vertex
+    weight (1 - 2 w_f) / 2."""
+    E = top.n_edges
     a, b = top.edges[:, 0], top.edges[:, 1]
-    interior = top.edge_face_count == 2
-    bnd = ~interior
-    fp = _face_points(v, top)
-
-    mid = 0.5 * (v[a] + v[b])
+    k = top.edge_face_count.astype(np.float64)
     fsum = _group_sum(top.corner_edge, fp[top.corner_face], E)
-    ep = np.where(interior[:, None], 0.5 * mid + 0.25 * fsum, mid)
+    ep = 0.25 * (v[a] + v[b]) + (0.5 / np.maximum(k, 1.0))[:, None] * fsum
+    if smooth_triangles:
+        size = top.polygons.sizes[top.corner_face]
+        wi = np.where(size == 3, 0.47, 0.25)
+        wsum = np.bincount(top.corner_edge, weights=wi, minlength=E)
+        tri = np.bincount(top.corner_edge, weights=(size == 3).astype(np.float64), minlength=E) > 0
+        use = tri & (top.edge_face_count == 2)
+        wf = 0.5 * wsum
+        wv = 0.5 * (1.0 - 2.0 * wf)
+        alt = wv[:, None] * (v[a] + v[b]) + wf[:, None] * fsum
+        ep = np.where(use[:, None], alt, ep)
+    return ep
 
+
+def _smooth_vertex_points(v, top, fp):
+    """P' = (F + 2 R + (n - 3) P) / n (module docstring); unreferenced vertices stay."""
+    V = len(v)
+    a, b = top.edges[:, 0], top.edges[:, 1]
+    mid = 0.5 * (v[a] + v[b])
     n = np.bincount(top.edges.ravel(), minlength=V).astype(np.float64)
     nf = np.bincount(top.polygons.indices, minlength=V).astype(np.float64)
     Fsum = _group_sum(top.polygons.indices, fp[top.corner_face], V)
@@ -96,29 +114,42 @@ def _step(v: np.ndarray, top: halfedge.Topology):
     safe_n = np.where(used, n, 1.0)
     Favg = Fsum / np.where(nf > 0, nf, 1.0)[:, None]
     Ravg = Rsum / safe_n[:, None]
-    vp = np.where(used[:, None], (Favg + 2.0 * Ravg + (n - 3.0)[:, None] * v) / safe_n[:, None], v)
-    if bnd.any():
-        ba, bb = a[bnd], b[bnd]
-        on_b = np.bincount(np.concatenate([ba, bb]), minlength=V) > 0
-        bsum = _group_sum(np.concatenate([ba, bb]), np.concatenate([v[bb], v[ba]]), V)
-        vp[on_b] = 0.75 * v[on_b] + 0.125 * bsum[on_b]
+    return np.where(used[:, None], (Favg + 2.0 * Ravg + (n - 3.0)[:, None] * v) / safe_n[:, None], v)
 
-    return np.concatenate([vp, ep, fp]), _quads(top, V)
+
+def _step(v: np.ndarray, top: halfedge.Topology, state: creases.State,
+          smooth_triangles: bool = False):
+    """One step: (vertices', quads', child_a, child_b) with the crease rules of
+    :mod:`~cgrender.geometry.creases` on top of the smooth rules."""
+    a, b = top.edges[:, 0], top.edges[:, 1]
+    fp = _face_points(v, top)
+    ca, cb = creases.child_edge_sharpness(top, state.edge, state.chaikin)
+    w = creases.edge_weights(state.edge, ca, cb, state.chaikin)
+    smooth_ep = _smooth_edge_points(v, top, fp, smooth_triangles)
+    ep = w[:, None] * (0.5 * (v[a] + v[b])) + (1.0 - w)[:, None] * smooth_ep
+    vp = creases.vertex_points(v, top, state, ca, cb, _smooth_vertex_points(v, top, fp))
+    return np.concatenate([vp, ep, fp]), _quads(top, len(v)), ca, cb
 
 
 def _quad_polygons(q: np.ndarray) -> halfedge.Polygons:
     return halfedge.Polygons(q.reshape(-1), np.arange(len(q) + 1, dtype=np.int64) * 4)
 
 
-def subdivide(vertices, faces, levels: int = 1):
+def subdivide(vertices, faces, levels: int = 1, tags: creases.Tags | None = None, *,
+              with_holes: bool = False):
     """Apply ``levels`` steps of Catmull-Clark subdivision.
 
     Parameters
     ----------
     vertices : (n, 3) float
     faces : a sequence of polygons (index sequences of any lengths >= 3), an (m, k) int
-        array, or a :class:`~cgrender.geometry.halfedge.Polygons`; a manifold mesh
+        array, or a :class:`~cgrender.geometry.halfedge.Polygons`; non-manifold edges and
+        vertices are allowed (they are made infinitely sharp, see
+        :mod:`~cgrender.geometry.creases`)
     levels : int >= 0
+    tags : :class:`~cgrender.geometry.creases.Tags` or None (no creases, edge-only
+        boundaries)
+    with_holes : also return the (k,) bool mask of quads that are holes
 
     Returns
     -------
@@ -126,25 +157,31 @@ def subdivide(vertices, faces, levels: int = 1):
     quads : (k, 4) int64, k = sum of face sizes at one level (x 4 per further level).
         With ``levels = 0`` the input faces are returned as an (m, 4) array when they are
         all quads; otherwise MeshError (nothing to return as quads).
+    holes : (k,) bool, only with ``with_holes``
 
-    Raises MeshError for bad indices or non-manifold input.
+    Raises MeshError for bad indices or bad tags.
     """
     v, polys, levels = _check_inputs(vertices, faces, levels)
     if v.shape[1] != 3:
         raise MeshError(f"Catmull-Clark subdivision: vertices must be (n, 3), got shape {v.shape}")
+    top = halfedge.build(polys, len(v), checked=True)
+    state = creases.initial_state(top, tags, "Catmull-Clark subdivision")
     if levels == 0:
         if polys.n_faces and not np.all(polys.sizes == 4):
             raise MeshError("Catmull-Clark subdivision with levels=0 returns the faces as "
                             "quads, but not every face is a quad")
-        return v.copy(), polys.indices.reshape(-1, 4).copy()
-    top = halfedge.build(polys, len(v), checked=True)
-    halfedge.require_manifold(top, "Catmull-Clark subdivision")
+        q = polys.indices.reshape(-1, 4).copy()
+        return (v.copy(), q, state.holes.copy()) if with_holes else (v.copy(), q)
+    smooth_tri = bool(tags is not None and tags.smooth_triangles)
     for level in range(levels):
         if level:
-            top = None                      # free the old topology before the next one
+            old = top
             top = halfedge.build(_quad_polygons(q), len(v), checked=True)
-        v, q = _step(v, top)
-    return v, q
+            state = creases.child_state(old, top, state, ca, cb, holes)
+            old = None                      # free the old topology before the next one
+        v, q, ca, cb = _step(v, top, state, smooth_tri)
+        holes = np.repeat(state.holes, top.polygons.sizes)
+    return (v, q, holes) if with_holes else (v, q)
 
 
 def subdivide_uvs(uvs, uv_faces, levels: int = 1):

@@ -41,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import MeshError
-from . import halfedge
+from . import creases, halfedge
 
 WEIGHTS = ("loop", "warren")
 
@@ -92,64 +92,76 @@ def _children(faces: np.ndarray, corner_edge: np.ndarray, n_old: int) -> np.ndar
     return out.reshape(-1, 3)
 
 
-def _step(v: np.ndarray, faces: np.ndarray, top: halfedge.Topology, weights: str):
+def _step(v: np.ndarray, faces: np.ndarray, top: halfedge.Topology, weights: str,
+          state: creases.State):
+    """One step: (vertices', triangles', child_a, child_b), the smooth rules above with
+    the crease rules of :mod:`~cgrender.geometry.creases` on top."""
     V, E = len(v), top.n_edges
     a, b = top.edges[:, 0], top.edges[:, 1]
-    interior = top.edge_face_count == 2
-    bnd = ~interior
+    two = top.edge_face_count == 2
 
-    # edge points: sum the vertex opposite each half-edge onto its edge
+    # smooth edge points: sum the vertex opposite each half-edge onto its edge (edges
+    # with other face counts are always sharp; give them the midpoint)
     opposite = top.polygons.indices[top.prev]
     opp_sum = _edge_sum(top.corner_edge, v[opposite], E)
     va, vb = v[a], v[b]
-    ep = np.where(interior[:, None], 0.375 * (va + vb) + 0.125 * opp_sum, 0.5 * (va + vb))
+    mid = 0.5 * (va + vb)
+    smooth_ep = np.where(two[:, None], 0.375 * (va + vb) + 0.125 * opp_sum, mid)
+    ca, cb = creases.child_edge_sharpness(top, state.edge, state.chaikin)
+    w = creases.edge_weights(state.edge, ca, cb, state.chaikin)
+    ep = w[:, None] * mid + (1.0 - w)[:, None] * smooth_ep
 
-    # vertex points
+    # smooth vertex points
     n = np.bincount(top.edges.ravel(), minlength=V)
     nbr = _edge_sum(np.concatenate([a, b]), np.concatenate([vb, va]), V)
-    w = beta(n, weights)
-    vp = (1.0 - n * w)[:, None] * v + w[:, None] * nbr
-    if bnd.any():
-        ba, bb = a[bnd], b[bnd]
-        on_boundary = np.bincount(np.concatenate([ba, bb]), minlength=V) > 0
-        bsum = _edge_sum(np.concatenate([ba, bb]), np.concatenate([v[bb], v[ba]]), V)
-        vp[on_boundary] = 0.75 * v[on_boundary] + 0.125 * bsum[on_boundary]
-
-    return np.concatenate([vp, ep]), _children(faces, top.corner_edge, V)
+    bw = beta(n, weights)
+    smooth_vp = (1.0 - n * bw)[:, None] * v + bw[:, None] * nbr
+    vp = creases.vertex_points(v, top, state, ca, cb, smooth_vp)
+    return np.concatenate([vp, ep]), _children(faces, top.corner_edge, V), ca, cb
 
 
-def subdivide(vertices, faces, levels: int = 1, *, weights: str = "loop"):
+def subdivide(vertices, faces, levels: int = 1, tags: creases.Tags | None = None, *,
+              weights: str = "loop", with_holes: bool = False):
     """Apply ``levels`` steps of Loop subdivision.
 
     Parameters
     ----------
     vertices : (n, 3) float
-    faces : (m, 3) int, a manifold triangle mesh (any orientation per face is kept)
+    faces : (m, 3) int, a triangle mesh (any orientation per face is kept); non-manifold
+        edges and vertices are made infinitely sharp (:mod:`~cgrender.geometry.creases`)
     levels : int >= 0
+    tags : :class:`~cgrender.geometry.creases.Tags` or None (no creases, edge-only
+        boundaries); ``smooth_triangles`` does not apply to Loop and is ignored
     weights : "loop" (Loop's original beta, default) or "warren"
+    with_holes : also return the (4^levels m,) bool mask of triangles that are holes
 
     Returns
     -------
     vertices : (n', 3) float64, n' = n + E at one level (old vertices first)
     faces : (4^levels m, 3) int64
+    holes : only with ``with_holes``
 
-    Raises MeshError for non-triangles, bad indices or non-manifold input.
+    Raises MeshError for non-triangles, bad indices or bad tags.
     """
     v, f, levels = _check_inputs(vertices, faces, levels)
     if weights not in WEIGHTS:
         raise ValueError(f"unknown Loop weights {weights!r}; choose from {', '.join(WEIGHTS)}")
-    if levels == 0:
-        return v.copy(), f.copy()
     top = halfedge.build(halfedge.Polygons(f.reshape(-1), np.arange(len(f) + 1) * 3), len(v),
                          checked=True)
-    halfedge.require_manifold(top, "Loop subdivision")
+    state = creases.initial_state(top, tags, "Loop subdivision")
+    holes = state.holes.copy()
+    if levels == 0:
+        return (v.copy(), f.copy(), holes) if with_holes else (v.copy(), f.copy())
     for level in range(levels):
         if level:
-            top = None                      # free the old topology before the next one
+            old = top
             top = halfedge.build(halfedge.Polygons(f.reshape(-1), np.arange(len(f) + 1) * 3),
                                  len(v), checked=True)
-        v, f = _step(v, f, top, weights)
-    return v, f
+            state = creases.child_state(old, top, state, ca, cb, holes)
+            old = None
+        v, f, ca, cb = _step(v, f, top, weights, state)
+        holes = np.repeat(state.holes, 4)
+    return (v, f, holes) if with_holes else (v, f)
 
 
 def subdivide_uvs(uvs, uv_faces, levels: int = 1):
