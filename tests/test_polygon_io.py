@@ -146,3 +146,65 @@ def test_writes_are_atomic(tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == ["keep.obj"]
     with pytest.raises(MeshError, match="unsupported format '.stl'"):
         P.write_mesh(tmp_path / "x.stl", np.eye(3), [[0, 1, 2]])
+
+
+# ------------------------------------------------------------------ OpenSubdiv t tags
+
+GRID_OBJ = "".join(f"v {i} {j} 0\n" for j in range(4) for i in range(4)) + "".join(
+    f"f {i + 4 * j + 1} {i + 4 * j + 2} {i + 4 * j + 6} {i + 4 * j + 5}\n"
+    for j in range(3) for i in range(3))
+
+
+def test_obj_t_tags_read_with_opensubdivs_meaning(tmp_path):
+    m = P.read_obj_polygons(write(tmp_path, GRID_OBJ + (
+        "t crease 4/1/0 5 6 6 10 2.5\n"           # two pairs, one sharpness for both
+        "t crease 4/3/0 0 1 1 2 3 -1 4\n"         # several floats: pair k takes float 2k
+        "t corner 2/1/0 0 15 10\n"
+        "t hole 1/0/0 4\n"
+        "t interpolateboundary 1/0/0 1\n"         # 1 is edge-AND-corner in OpenSubdiv
+        "t creasemethod 0/0/1 chaikin\n"
+        "t smoothtriangles 0/0/1 smooth\n")))
+    t = m.tags
+    np.testing.assert_array_equal(t.creases, [[5, 6], [6, 10], [0, 1], [1, 2]])
+    np.testing.assert_allclose(t.crease_sharpness, [2.5, 2.5, 3.0, 4.0])
+    np.testing.assert_array_equal(t.corners, [0, 15])
+    np.testing.assert_allclose(t.corner_sharpness, [10, 10])
+    np.testing.assert_array_equal(t.holes, [4])
+    assert (t.boundary, t.crease_method, t.smooth_triangles) == ("edge-and-corner", "chaikin", True)
+    assert m.warnings == []
+    m0 = P.read_obj_polygons(write(tmp_path, GRID_OBJ + "t interpolateboundary 1/0/0 0\n"
+                                   "t creasemethod 0/0/1 normal\n", "b.obj"))
+    assert (m0.tags.boundary, m0.tags.crease_method) == ("none", "uniform")
+    m2 = P.read_obj_polygons(write(tmp_path, GRID_OBJ + "t interpolateboundary 1/0/0 2\n"
+                                   "t crease 2/1/0 0 1 -3\n", "c.obj"))
+    assert m2.tags.boundary == "edge-only" and m2.tags.crease_sharpness[0] == 0.0
+    assert P.read_obj_polygons(write(tmp_path, GRID_OBJ, "d.obj")).tags is None
+
+
+@pytest.mark.parametrize("tag,match", [
+    ("t crease 2/1/0 0 5 1", r":26: tag 'crease': \(0, 5\) is not an edge"),
+    ("t crease 2/0/0 0 1", r":26: tag 'crease': needs a sharpness"),
+    ("t corner 1/1/0 16 1", r":26: tag 'corner': vertex 16 does not exist \(16 vertices\)"),
+    ("t hole 1/0/0 9", r":26: tag 'hole': face 9 does not exist \(9 faces\)"),
+    ("t crease 2/1/0 0 1", r":26: tag 'crease': declares 2/1/0 arguments but has 2"),
+    ("t crease 2-1-0 0 1 1", r":26: tag 'crease': expected the argument counts"),
+    ("t crease 2/1/0 0 x 1", r":26: tag 'crease': an integer or float argument does not parse"),
+    ("t crease 4/3/0 0 1 1 2 1 1 1", None),             # 3 floats, pair 1 reads float 2: fine
+    ("t crease 6/2/0 0 1 1 2 2 3 1 1", r"3 sharpness values|2 sharpness values"),
+])
+def test_obj_t_tag_errors_name_file_and_line(tmp_path, tag, match):
+    p = write(tmp_path, GRID_OBJ + tag + "\n")
+    if match is None:
+        P.read_obj_polygons(p)
+        return
+    with pytest.raises(MeshError, match=match) as info:
+        P.read_obj_polygons(p)
+    assert str(p) in str(info.value)
+
+
+def test_obj_t_tags_opensubdiv_ignores_are_warnings(tmp_path):
+    m = P.read_obj_polygons(write(tmp_path, GRID_OBJ + "t interpolateboundary 1/0/0 7\n"
+                                  "t facevaryinginterpolateboundary 1/0/0 1\n"
+                                  "t creasemethod 0/0/1 sharp\n"))
+    assert m.tags.boundary == "edge-only" and m.tags.crease_method == "uniform"
+    assert len(m.warnings) == 3 and ":26:" in m.warnings[0] and "not supported" in m.warnings[1]

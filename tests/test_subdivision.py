@@ -204,8 +204,9 @@ def test_build_errors_carry_the_subdivide_location(tmp_path):
     bad = tmp_path / "bad.obj"
     bad.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 1 1 1\n"
                    "f 1 2 3\nf 2 1 4\nf 1 2 5\n")
-    sc = load_scene(write_scene(tmp_path, "{scheme: loop, levels: 1}", mesh=bad))
-    with pytest.raises(MeshError, match="non-manifold edge") as info:
+    sc = load_scene(write_scene(tmp_path, "{scheme: loop, levels: 1, creases: [[2, 3, 1]]}",
+                                mesh=bad))
+    with pytest.raises(MeshError, match=r"crease \(2, 3\) is not an edge") as info:
         object_geometry(sc.objects[0])
     assert info.value.location.line == 3
     assert str(info.value).startswith(f"{tmp_path / 's.yaml'}:3:")
@@ -259,12 +260,105 @@ def test_cli_bad_inputs_exit_2_and_leave_old_output(tmp_path):
     out = tmp_path / "o.obj"
     out.write_text("previous")
     bad = tmp_path / "nm.obj"
-    bad.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 1 1 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n")
+    bad.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 1 1 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n"
+                   "t crease 2/1/0 2 3 1.0\n")
     for src, match in ((tmp_path / "missing.obj", "file not found"),
-                       (bad, f"mesh file {bad}: Loop subdivision: non-manifold edge")):
+                       (bad, f"mesh file {bad}:9: tag 'crease': (2, 3) is not an edge")):
         r = run("subdivide", src, out)
         assert r.exit_code == 2 and match in r.output, r.output
     r = run("subdivide", ASSETS / "cube_triangles.obj", tmp_path / "o.stl")
     assert r.exit_code == 2 and "must be .obj or .ply" in r.output
     assert out.read_text() == "previous"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["nm.obj", "o.obj"]
+
+
+# ------------------------------------------------------------------ tags (issue 15)
+
+GRID_OBJ = "".join(f"v {i} {j} 0\n" for j in range(4) for i in range(4)) + "".join(
+    f"f {i + 4 * j + 1} {i + 4 * j + 2} {i + 4 * j + 6} {i + 4 * j + 5}\n"
+    for j in range(3) for i in range(3))
+
+
+def test_obj_tags_are_honoured_by_subdivide_mesh(tmp_path):
+    p = tmp_path / "g.obj"
+    p.write_text(GRID_OBJ + "t interpolateboundary 1/0/0 1\nt hole 1/0/0 4\n")
+    m = read_control_mesh_obj(p)
+    out = S.subdivide_mesh(m, "catmull-clark", 2)
+    # edge-and-corner: the four grid corners stay; the hole's 16 quads are gone
+    for c in ([0, 0, 0], [3, 0, 0], [0, 3, 0], [3, 3, 0]):
+        assert np.min(np.linalg.norm(out.positions - c, axis=1)) == 0.0
+    assert out.polygons.n_faces == 16 * 8
+    plain = S.subdivide_mesh(m._replace(tags=None), "catmull-clark", 2)
+    assert plain.polygons.n_faces == 16 * 9
+    assert np.min(np.linalg.norm(plain.positions, axis=1)) > 0.05
+    # Loop: a hole face's two fan triangles are holes
+    lo = S.subdivide_mesh(m, "loop", 1)
+    assert lo.polygons.n_faces == 4 * 2 * 8
+    # explicit tags replace the file's
+    out2 = S.subdivide_mesh(m, "catmull-clark", 1, S.combine_tags(None, {"boundary": "none"}))
+    assert out2.polygons.n_faces == 4          # only the centre face has no boundary vertex
+
+
+def read_control_mesh_obj(p):
+    return S.read_control_mesh(p)
+
+
+def test_scene_tag_keys_parse_and_combine_with_the_file(tmp_path):
+    sc = load_scene(write_scene(tmp_path, "{scheme: catmull-clark, levels: 2, creases: [[0, 1, 2.5], "
+                                "[1, 2, .inf]], corners: [[3, 0.5]], holes: [2], boundary: "
+                                "edge-and-corner, crease_method: chaikin, smooth_triangles: true}"))
+    sub = sc.objects[0].subdivide
+    assert sub.creases == ((0, 1, 2.5), (1, 2, 10.0)) and sub.corners == ((3, 0.5),)
+    assert sub.holes == (2,) and sub.boundary == "edge-and-corner"
+    assert sub.crease_method == "chaikin" and sub.smooth_triangles is True
+    base = S.creases.make_tags(creases=[(0, 1, 1.0), (4, 5, 3.0)], boundary="none")
+    t = S.combine_tags(base, sub.tag_keys())
+    np.testing.assert_array_equal(t.creases, [[0, 1], [4, 5], [0, 1], [1, 2]])
+    assert t.boundary == "edge-and-corner" and t.crease_method == "chaikin"
+    keep = S.combine_tags(base, schema.Subdivision("loop").tag_keys())
+    assert keep.boundary == "none" and len(keep.creases) == 2
+    assert tuple(schema.SUBDIVISION_BOUNDARIES) == S.creases.BOUNDARY_MODES
+    assert tuple(schema.SUBDIVISION_CREASE_METHODS) == S.creases.CREASE_METHODS
+
+
+@pytest.mark.parametrize("sub,key,match", [
+    ("{scheme: loop, creases: [[0, 1]]}", "objects[0].subdivide.creases[0]", "3 numbers"),
+    ("{scheme: loop, creases: [[0, 0, 1]]}", "objects[0].subdivide.creases[0]", "two different"),
+    ("{scheme: loop, creases: [[0, 1, -1]]}", "objects[0].subdivide.creases[0][2]", "number >= 0"),
+    ("{scheme: loop, creases: [[0, 1.5, 1]]}", "objects[0].subdivide.creases[0][1]", "index"),
+    ("{scheme: loop, corners: [3]}", "objects[0].subdivide.corners[0]", "2 numbers"),
+    ("{scheme: loop, holes: 3}", "objects[0].subdivide.holes", "list of face indices"),
+    ("{scheme: loop, boundary: edge}", "objects[0].subdivide.boundary", "edge-only"),
+    ("{scheme: loop, crease_method: normal}", "objects[0].subdivide.crease_method", "uniform"),
+    ("{scheme: loop, smooth_triangles: true}", "objects[0].subdivide.smooth_triangles",
+     "catmull-clark subdivision only"),
+    ("{scheme: loop, crease: []}", "objects[0].subdivide.crease", "did you mean 'creases'"),
+])
+def test_scene_tag_key_errors(tmp_path, sub, key, match):
+    with pytest.raises(SceneError, match=match) as info:
+        load_scene(write_scene(tmp_path, sub))
+    assert info.value.key == key and info.value.location.line == 3
+
+
+def test_build_applies_scene_creases_to_a_primitive(tmp_path):
+    p = tmp_path / "b.yaml"
+    # the welded box has 8 corners; corners tagged infinitely sharp stay put
+    p.write_text("objects:\n  - {primitive: box, subdivide: {scheme: catmull-clark, levels: 2, "
+                 "corners: [[0, 10], [1, 10], [2, 10], [3, 10], [4, 10], [5, 10], [6, 10], [7, 10]]}}\n"
+                 "  - {primitive: box, subdivide: {scheme: catmull-clark, levels: 2}}\n")
+    objs = load_scene(p).objects
+    sharp = object_geometry(objs[0])[0]
+    smooth = object_geometry(objs[1])[0]
+    assert np.isclose(np.abs(sharp).max(), 0.5) and np.abs(smooth).max() < 0.45
+
+
+def test_cli_honours_the_tags_of_its_input(tmp_path):
+    src = tmp_path / "g.obj"
+    src.write_text(GRID_OBJ + "t interpolateboundary 1/0/0 1\nt hole 1/0/0 4\n")
+    out = tmp_path / "o.obj"
+    r = run("subdivide", src, out, "--scheme", "catmull-clark", "--levels", 1, "-q")
+    assert r.exit_code == 0, r.output
+    m = read_obj_polygons(out)
+    assert m.polygons.n_faces == 4 * 8
+    used = np.unique(m.polygons.indices)
+    assert any(np.array_equal(m.positions[i], [0, 0, 0]) for i in used)

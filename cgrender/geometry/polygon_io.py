@@ -19,9 +19,27 @@ Reading (:func:`read_obj_polygons`)
 - Texture coordinates are face-varying: ``uv_polygons`` holds, face for face, the ``vt``
   index of each corner.  If some corners have no ``vt`` the uvs are dropped with a
   warning.
+- OpenSubdiv's tag statements ``t name nint/nfloat/nstring ints... floats...
+  strings...`` (the syntax of its ``regression/shapes`` files) become
+  :class:`~cgrender.geometry.creases.Tags`, with the meaning OpenSubdiv's shape reader
+  gives them.  Vertex and face indices in tags are 0-based::
+
+      t crease 2/1/0 0 1 2.5          edge (0, 1) gets sharpness 2.5; more pairs may
+                                      follow; with several floats, pair k (integers 2k,
+                                      2k + 1) takes float number 2k, as OpenSubdiv reads it
+      t corner 1/1/0 4 10             vertex 4 gets corner sharpness 10 (infinite)
+      t hole 2/0/0 3 7                faces 3 and 7 are holes
+      t interpolateboundary 1/0/0 1   0 none, 1 edge-and-corner, 2 edge-only
+      t creasemethod 0/0/1 chaikin    "normal" (uniform) or "chaikin"
+      t smoothtriangles 0/0/1 smooth  "catmark" or "smooth" (Catmull-Clark only)
+
+  Negative sharpness counts as 0 and 10 or more is infinitely sharp.  A crease that is
+  not an edge, a corner or hole outside the mesh, or a malformed tag is an error; a tag
+  OpenSubdiv would ignore (an unknown name, a bad ``interpolateboundary`` value) is
+  ignored with a warning.  No tag: ``tags`` is None (the defaults of creases.Tags).
 - Errors (:class:`~cgrender.errors.MeshError`, naming the file and line): unreadable
   file, a number that does not parse, an index of 0 or out of range, a face with fewer
-  than 3 corners, a non-finite coordinate used by a face, no faces at all.
+  than 3 corners, a non-finite coordinate used by a face, no faces at all, a bad tag.
 
 Writing (:func:`write_mesh`, by suffix)
 ---------------------------------------
@@ -46,6 +64,7 @@ from typing import Iterator, NamedTuple
 import numpy as np
 
 from ..errors import Location, MeshError
+from . import creases, halfedge
 from .halfedge import Polygons, as_polygons, faces_with_repeats
 
 WRITE_SUFFIXES = (".obj", ".ply")
@@ -59,6 +78,7 @@ class PolygonMesh(NamedTuple):
     uvs         : (t, 2) float64 or None (OBJ convention: v up)
     uv_polygons : Polygons or None, uv indices of each face corner (same sizes as polygons)
     warnings    : list[str]
+    tags        : creases.Tags or None, OpenSubdiv ``t`` tags read from an OBJ file
     """
 
     positions: np.ndarray
@@ -66,6 +86,7 @@ class PolygonMesh(NamedTuple):
     uvs: np.ndarray | None
     uv_polygons: Polygons | None
     warnings: list
+    tags: creases.Tags | None = None
 
 
 def _fail(p: Path, reason: str, line: int | None = None, location: Location | None = None):
@@ -92,6 +113,7 @@ def read_obj_polygons(path, *, location: Location | None = None) -> PolygonMesh:
     sizes: list[int] = []
     face_lines: list[int] = []
     face_counts: list[tuple[int, int]] = []      # (#v, #vt) read before each face
+    tag_lines: list[tuple[int, list[str]]] = []  # OpenSubdiv 't' statements
     pending = ""
     pending_line = 0
     for number, raw in enumerate(text.splitlines(), start=1):
@@ -125,6 +147,8 @@ def read_obj_polygons(path, *, location: Location | None = None) -> PolygonMesh:
             sizes.append(len(parts) - 1)
             face_lines.append(number)
             face_counts.append((len(positions), len(texcoords)))
+        elif head == "t":
+            tag_lines.append((number, parts[1:]))
 
     if not sizes:
         raise _fail(p, "has no faces", location=location)
@@ -191,7 +215,90 @@ def read_obj_polygons(path, *, location: Location | None = None) -> PolygonMesh:
         f = int(rep[0])
         raise _fail(p, f"a face uses a vertex more than once ({len(rep)} such faces)",
                     face_lines[f], location)
-    return PolygonMesh(pos, polys, uvs, uv_polys, warnings)
+    tags = _read_tags(p, tag_lines, polys, len(pos), warnings, location) if tag_lines else None
+    return PolygonMesh(pos, polys, uvs, uv_polys, warnings, tags)
+
+
+_BOUNDARY_CODES = {0: "none", 1: "edge-and-corner", 2: "edge-only"}
+_CREASE_METHODS = {"normal": "uniform", "chaikin": "chaikin"}
+_TRIANGLE_RULES = {"catmark": False, "smooth": True}
+
+
+def _read_tags(p: Path, lines, polys: Polygons, n_vertices: int, warnings: list,
+               location) -> creases.Tags:
+    """OpenSubdiv's ``t`` statements (module docstring) -> creases.Tags."""
+    cr, crs, co, cos, holes = [], [], [], [], []
+    boundary, method, smooth_tri = creases.DEFAULT_BOUNDARY, "uniform", False
+    top = None
+    for number, parts in lines:
+        def bad(reason):
+            return _fail(p, f"tag {' '.join(parts[:1]) or '(no name)'!r}: {reason}", number, location)
+        if len(parts) < 2:
+            raise bad("expected 't name nint/nfloat/nstring arguments...'")
+        name, counts = parts[0], parts[1].split("/")
+        try:
+            nint, nfloat, nstring = (int(c) for c in counts)
+        except ValueError:
+            raise bad(f"expected the argument counts as nint/nfloat/nstring, got {parts[1]!r}") from None
+        args = parts[2:]
+        if min(nint, nfloat, nstring) < 0 or len(args) < nint + nfloat + nstring:
+            raise bad(f"declares {nint}/{nfloat}/{nstring} arguments but has {len(args)}")
+        try:
+            ints = [int(a) for a in args[:nint]]
+            floats = [float(a) for a in args[nint:nint + nfloat]]
+        except ValueError:
+            raise bad("an integer or float argument does not parse") from None
+        strings = args[nint + nfloat:nint + nfloat + nstring]
+        if name in ("crease", "corner"):
+            if not floats:
+                raise bad("needs a sharpness (one float, or one per element)")
+            step = 2 if name == "crease" else 1
+            for j in range(0, nint - step + 1, step):
+                # OpenSubdiv's shape reader: floatargs[j] when several are given, where j is
+                # the index of the element's first integer, else the one value
+                if len(floats) > 1 and j >= len(floats):
+                    raise bad(f"has {len(floats)} sharpness values; element {j // step} has none")
+                sharp = max(0.0, floats[j] if len(floats) > 1 else floats[0])
+                if name == "corner":
+                    if not 0 <= ints[j] < n_vertices:
+                        raise bad(f"vertex {ints[j]} does not exist ({n_vertices} vertices)")
+                    co.append(ints[j])
+                    cos.append(sharp)
+                else:
+                    if top is None:
+                        top = halfedge.build(polys, n_vertices, checked=True)
+                    if creases.find_edges(top, [ints[j:j + 2]])[0] < 0:
+                        raise bad(f"({ints[j]}, {ints[j + 1]}) is not an edge of the mesh")
+                    cr.append(ints[j:j + 2])
+                    crs.append(sharp)
+        elif name == "hole":
+            for f in ints:
+                if not 0 <= f < polys.n_faces:
+                    raise bad(f"face {f} does not exist ({polys.n_faces} faces)")
+            holes += ints
+        elif name == "interpolateboundary":
+            if nint != 1 or ints[0] not in _BOUNDARY_CODES:
+                warnings.append(f"{p}:{number}: 'interpolateboundary' needs one integer "
+                                "0, 1 or 2; tag ignored")
+            else:
+                boundary = _BOUNDARY_CODES[ints[0]]
+        elif name == "creasemethod":
+            if not strings or strings[0] not in _CREASE_METHODS:
+                warnings.append(f"{p}:{number}: 'creasemethod' takes \"normal\" or "
+                                "\"chaikin\"; tag ignored")
+            else:
+                method = _CREASE_METHODS[strings[0]]
+        elif name == "smoothtriangles":
+            if not strings or strings[0] not in _TRIANGLE_RULES:
+                warnings.append(f"{p}:{number}: 'smoothtriangles' takes \"catmark\" or "
+                                "\"smooth\"; tag ignored")
+            else:
+                smooth_tri = _TRIANGLE_RULES[strings[0]]
+        else:
+            warnings.append(f"{p}:{number}: tag {name!r} is not supported; ignored")
+    return creases.Tags(np.asarray(cr, np.int64).reshape(-1, 2), np.asarray(crs, np.float64),
+                        np.asarray(co, np.int64), np.asarray(cos, np.float64),
+                        np.asarray(holes, np.int64), boundary, method, smooth_tri)
 
 
 # ---------------------------------------------------------------------- writing

@@ -27,8 +27,15 @@ triangles the renderers take:
    is no shading seam where uvs are split; then vertices are split per distinct
    (position, uv) pair.  File normals are not used (the surface has moved).
 
-Errors are :class:`~cgrender.errors.MeshError` (non-manifold control mesh, too many
-faces, unreadable file), carrying the scene location when one is given.
+Tags (:mod:`~cgrender.geometry.creases`): an OBJ file's OpenSubdiv ``t`` lines
+(:mod:`~cgrender.geometry.polygon_io`) and a scene's ``subdivide`` keys
+(:func:`combine_tags`) set creases, corners, the boundary mode and holes; hole faces are
+left out of the result (their vertices stay, unreferenced, in files; rendering drops them).
+Non-manifold control meshes are subdivided with their non-manifold edges and vertices
+made infinitely sharp, as OpenSubdiv does.
+
+Errors are :class:`~cgrender.errors.MeshError` (bad tags, too many faces, unreadable
+file, every face a hole), carrying the scene location when one is given.
 """
 from __future__ import annotations
 
@@ -37,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import Location, MeshError
-from . import catmull_clark, halfedge, loop
+from . import catmull_clark, creases, halfedge, loop
 from .halfedge import Polygons
 from .mesh_io import MeshData, load_mesh
 from .normals import vertex_normals
@@ -154,9 +161,56 @@ def result_faces(mesh: PolygonMesh, scheme: str, levels: int) -> int:
     return catmull_clark.face_count(sizes, levels)
 
 
-def subdivide_mesh(mesh: PolygonMesh, scheme: str, levels: int) -> PolygonMesh:
+def combine_tags(base: creases.Tags | None, extra: dict | None) -> creases.Tags | None:
+    """The file's tags (``base``) with a scene's ``subdivide`` keys on top.
+
+    ``extra`` may hold ``creases`` [(a, b, s), ...] and ``corners`` [(v, s), ...] (added
+    after the file's, so they win on the same edge or vertex), ``holes`` [f, ...] (added)
+    and ``boundary``, ``crease_method``, ``smooth_triangles`` (replace the file's).
+    """
+    if not extra:
+        return base
+    b = base or creases.Tags()
+    add = creases.make_tags(extra.get("creases", ()), extra.get("corners", ()),
+                            extra.get("holes", ()))
+    return creases.Tags(np.concatenate([b.creases, add.creases]),
+                        np.concatenate([b.crease_sharpness, add.crease_sharpness]),
+                        np.concatenate([b.corners, add.corners]),
+                        np.concatenate([b.corner_sharpness, add.corner_sharpness]),
+                        np.concatenate([b.holes, add.holes]),
+                        extra.get("boundary") or b.boundary,
+                        extra.get("crease_method") or b.crease_method,
+                        b.smooth_triangles if extra.get("smooth_triangles") is None
+                        else bool(extra["smooth_triangles"]))
+
+
+def _drop(polys: Polygons, keep: np.ndarray) -> Polygons:
+    sizes = polys.sizes[keep]
+    corner_keep = np.repeat(keep, polys.sizes)
+    return Polygons(polys.indices[corner_keep],
+                    np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64))
+
+
+def _without_holes(mesh: PolygonMesh, holes: np.ndarray) -> PolygonMesh:
+    """The mesh with the faces marked in ``holes`` left out (vertices kept)."""
+    if not holes.any():
+        return mesh
+    keep = ~holes
+    if not keep.any():
+        raise MeshError("every face is a hole: nothing is left to render")
+    uv = None if mesh.uv_polygons is None else _drop(mesh.uv_polygons, keep)
+    return mesh._replace(polygons=_drop(mesh.polygons, keep), uv_polygons=uv)
+
+
+def subdivide_mesh(mesh: PolygonMesh, scheme: str, levels: int,
+                   tags: creases.Tags | None = None) -> PolygonMesh:
     """``levels`` steps of ``scheme`` on a control mesh: Loop gives triangles,
-    Catmull-Clark quads (levels 0: Loop triangulates, Catmull-Clark returns the mesh)."""
+    Catmull-Clark quads (levels 0: Loop triangulates, Catmull-Clark returns the mesh).
+
+    ``tags`` (default: the mesh's own, e.g. an OBJ file's ``t`` lines) set creases,
+    corners, boundary mode and holes (:mod:`~cgrender.geometry.creases`); hole faces are
+    left out of the result.  For Loop the polygons are fan-triangulated first and a hole
+    face's triangles are holes; ``smooth_triangles`` applies to Catmull-Clark only."""
     if scheme not in SCHEMES:
         raise ValueError(f"unknown subdivision scheme {scheme!r}; choose from {', '.join(SCHEMES)}")
     if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or not 0 <= levels <= MAX_LEVELS:
@@ -165,24 +219,42 @@ def subdivide_mesh(mesh: PolygonMesh, scheme: str, levels: int) -> PolygonMesh:
     if n > MAX_FACES:
         raise MeshError(f"{scheme} subdivision at {levels} levels would make {n:,} faces from "
                         f"{mesh.polygons.n_faces:,}; the limit is {MAX_FACES:,} (use fewer levels)")
+    tags = tags if tags is not None else mesh.tags
     pos, polys, uvs, uv_polys = mesh.positions, mesh.polygons, mesh.uvs, mesh.uv_polygons
+    warnings = list(mesh.warnings)
     if scheme == "loop":
         tris = halfedge.triangulate(polys)
-        v, f = loop.subdivide(pos, tris, levels)
-        out = PolygonMesh(v, _tri_polygons(f), None, None, list(mesh.warnings))
+        if tags is not None and len(tags.holes):
+            # a control face's holes become its fan triangles' holes
+            if np.any((tags.holes < 0) | (tags.holes >= polys.n_faces)):
+                bad = int(tags.holes[(tags.holes < 0) | (tags.holes >= polys.n_faces)][0])
+                raise MeshError(f"Loop subdivision: hole face {bad} does not exist "
+                                f"({polys.n_faces} faces)")
+            hole = np.zeros(polys.n_faces, bool)
+            hole[tags.holes] = True
+            tags = tags._replace(holes=np.flatnonzero(np.repeat(hole, polys.sizes - 2)))
+        if tags is not None and tags.smooth_triangles:
+            warnings.append("the 'smoothtriangles' rule applies to Catmull-Clark only; "
+                            "ignored by Loop")
+        v, f, holes = loop.subdivide(pos, tris, levels, tags, with_holes=True)
+        out = PolygonMesh(v, _tri_polygons(f), None, None, warnings)
         if uvs is not None:
             t, tf = loop.subdivide_uvs(uvs, halfedge.triangulate(uv_polys), levels)
             out = out._replace(uvs=t, uv_polygons=_tri_polygons(tf))
-        return out
+        return _without_holes(out, holes)
     if levels == 0:
-        return mesh
-    v, q = catmull_clark.subdivide(pos, polys, levels)
+        if tags is None:
+            return mesh
+        top = halfedge.build(polys, len(pos), checked=True)
+        holes = creases.initial_state(top, tags, "Catmull-Clark subdivision").holes
+        return _without_holes(mesh._replace(tags=None), holes)
+    v, q, holes = catmull_clark.subdivide(pos, polys, levels, tags, with_holes=True)
     quads = Polygons(q.reshape(-1), np.arange(len(q) + 1, dtype=np.int64) * 4)
-    out = PolygonMesh(v, quads, None, None, list(mesh.warnings))
+    out = PolygonMesh(v, quads, None, None, warnings)
     if uvs is not None:
         t, tq = catmull_clark.subdivide_uvs(uvs, uv_polys, levels)
         out = out._replace(uvs=t, uv_polygons=Polygons(tq.reshape(-1), quads.offsets))
-    return out
+    return _without_holes(out, holes)
 
 
 def render_mesh(mesh: PolygonMesh) -> MeshData:
@@ -190,6 +262,13 @@ def render_mesh(mesh: PolygonMesh) -> MeshData:
     tris = halfedge.triangulate(mesh.polygons)
     normals = vertex_normals(mesh.positions, tris)
     if mesh.uvs is None:
+        used = np.zeros(len(mesh.positions), bool)
+        used[tris.reshape(-1)] = True
+        if not used.all():          # vertices of holes only: leave them out
+            remap = np.cumsum(used) - 1
+            return MeshData(np.ascontiguousarray(mesh.positions[used]),
+                            remap[tris].astype(np.int32), normals[used], None,
+                            list(mesh.warnings))
         return MeshData(np.ascontiguousarray(mesh.positions), tris.astype(np.int32), normals,
                         None, list(mesh.warnings))
     uv_tris = halfedge.triangulate(mesh.uv_polygons)
@@ -209,16 +288,20 @@ def _located(fn, location):
         raise
 
 
-def subdivide_mesh_file(path, scheme: str, levels: int, *,
+def subdivide_mesh_file(path, scheme: str, levels: int, *, tags: dict | None = None,
                         location: Location | None = None) -> MeshData:
-    """Read a mesh file as a control mesh, subdivide it, return render-ready triangles."""
-    return _located(lambda: render_mesh(subdivide_mesh(
-        read_control_mesh(path, location=location), scheme, levels)), location)
+    """Read a mesh file as a control mesh, subdivide it, return render-ready triangles.
+    The file's own tags apply, with ``tags`` (see :func:`combine_tags`) on top."""
+    def run():
+        mesh = read_control_mesh(path, location=location)
+        return render_mesh(subdivide_mesh(mesh, scheme, levels, combine_tags(mesh.tags, tags)))
+    return _located(run, location)
 
 
-def subdivide_primitive(data: MeshData, scheme: str, levels: int, *,
+def subdivide_primitive(data: MeshData, scheme: str, levels: int, *, tags: dict | None = None,
                         location: Location | None = None) -> MeshData:
-    """Subdivide a tessellated primitive (welded; quads restored for Catmull-Clark)."""
+    """Subdivide a tessellated primitive (welded; quads restored for Catmull-Clark);
+    ``tags`` index the welded control mesh's vertices and faces."""
     return _located(lambda: render_mesh(subdivide_mesh(
-        control_mesh_from_triangles(data, quads=scheme == "catmull-clark"), scheme, levels)),
-        location)
+        control_mesh_from_triangles(data, quads=scheme == "catmull-clark"), scheme, levels,
+        combine_tags(None, tags))), location)

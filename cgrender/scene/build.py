@@ -146,7 +146,8 @@ def object_geometry(obj):
     sub = getattr(obj, "subdivide", None)     # geometry/subdivision.py: welded, normals recomputed
     if isinstance(obj, S.MeshObject):
         data = (load_mesh(obj.path) if sub is None else
-                subdivide_mesh_file(obj.path, sub.scheme, sub.levels, location=sub.location))
+                subdivide_mesh_file(obj.path, sub.scheme, sub.levels, tags=sub.tag_keys(),
+                                    location=sub.location))
         for w in data.warnings:
             warnings.warn(f"{obj.location or obj.path}: {w}", stacklevel=2)
     elif isinstance(obj, S.ImplicitObject):
@@ -162,7 +163,8 @@ def object_geometry(obj):
     else:
         data = triangle_mesh_from_params(obj.primitive, obj.params)
         if sub is not None:
-            data = subdivide_primitive(data, sub.scheme, sub.levels, location=sub.location)
+            data = subdivide_primitive(data, sub.scheme, sub.levels, tags=sub.tag_keys(),
+                                       location=sub.location)
     return data.positions, data.faces, data.normals, data.uvs
 
 

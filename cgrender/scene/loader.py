@@ -947,17 +947,74 @@ def _object_material(v: _V | None, key: str, i: int, named: dict[str, schema.Mat
     _fail(v, key, f"expected a material name or a material mapping, got {_got(v)}")
 
 
-_SUBDIVIDE_KEYS = ("scheme", "levels")
+_SUBDIVIDE_KEYS = ("scheme", "levels", "creases", "corners", "holes", "boundary",
+                   "crease_method", "smooth_triangles")
+
+
+def _sharpness(v: _V, key: str) -> float:
+    """A sharpness: a number >= 0; 10 or more (or .inf) is infinitely sharp."""
+    x = _num(v)
+    if x is None or math.isnan(x) or x < 0:
+        _fail(v, key, f"expected a sharpness, a number >= 0 (10 or more is infinitely "
+                      f"sharp), got {_got(v)}{_bool_hint(v)}")
+    return min(x, 10.0)
+
+
+def _index(v: _V, key: str) -> int:
+    x = v.value if v.kind == "scalar" else None
+    if not isinstance(x, int) or isinstance(x, bool) or x < 0:
+        _fail(v, key, f"expected an index >= 0, got {_got(v)}{_bool_hint(v)}")
+    return x
+
+
+def _index_rows(v: _V, key: str, n_idx: int, what: str) -> tuple:
+    """A list of [index, ..., sharpness] rows (n_idx indices then one sharpness)."""
+    if v.kind != "seq":
+        _fail(v, key, f"expected a list of {what}, got {_got(v)}")
+    rows = []
+    for i, row in enumerate(v.value):
+        k = _join(key, i)
+        if row.kind != "seq" or len(row.value) != n_idx + 1:
+            _fail(row, k, f"expected {what.rstrip('s')}: {n_idx + 1} numbers, got {_got(row)}")
+        idx = [_index(e, _join(k, j)) for j, e in enumerate(row.value[:n_idx])]
+        if n_idx == 2 and idx[0] == idx[1]:
+            _fail(row, k, f"a crease joins two different vertices, got {idx[0]} twice")
+        rows.append((*idx, _sharpness(row.value[n_idx], _join(k, n_idx))))
+    return tuple(rows)
 
 
 def _subdivision(v: _V, key: str) -> schema.Subdivision:
-    """``subdivide: {scheme: loop|catmull-clark, levels: 0..6}`` (levels default 1)."""
+    """``subdivide: {scheme, levels, creases, corners, holes, boundary, crease_method,
+    smooth_triangles}`` (levels default 1; tags: docs/scene-format.md)."""
     f = _fields(v, key, _SUBDIVIDE_KEYS, "a subdivision")
     _require(f, ("scheme",), v, key, "a subdivision")
     scheme = _choice(f["scheme"], _join(key, "scheme"), schema.SUBDIVISION_SCHEMES)
     levels = (_int(f["levels"], _join(key, "levels"), 0, schema.SUBDIVISION_MAX_LEVELS)
               if "levels" in f else 1)
-    return schema.Subdivision(scheme=scheme, levels=levels, location=v.loc)
+    tags = {}
+    if "creases" in f:
+        tags["creases"] = _index_rows(f["creases"], _join(key, "creases"), 2,
+                                      "creases [a, b, sharpness]")
+    if "corners" in f:
+        tags["corners"] = _index_rows(f["corners"], _join(key, "corners"), 1,
+                                      "corners [vertex, sharpness]")
+    if "holes" in f:
+        hv = f["holes"]
+        if hv.kind != "seq":
+            _fail(hv, _join(key, "holes"), f"expected a list of face indices, got {_got(hv)}")
+        tags["holes"] = tuple(_index(e, _join(key, f"holes[{i}]")) for i, e in enumerate(hv.value))
+    if "boundary" in f:
+        tags["boundary"] = _choice(f["boundary"], _join(key, "boundary"),
+                                   schema.SUBDIVISION_BOUNDARIES)
+    if "crease_method" in f:
+        tags["crease_method"] = _choice(f["crease_method"], _join(key, "crease_method"),
+                                        schema.SUBDIVISION_CREASE_METHODS)
+    if "smooth_triangles" in f:
+        if scheme != "catmull-clark":
+            _fail(f["smooth_triangles"], _join(key, "smooth_triangles"),
+                  "smooth_triangles applies to catmull-clark subdivision only")
+        tags["smooth_triangles"] = _bool(f["smooth_triangles"], _join(key, "smooth_triangles"))
+    return schema.Subdivision(scheme=scheme, levels=levels, location=v.loc, **tags)
 
 
 def _subdivide_kw(f: dict, key: str) -> dict:

@@ -138,9 +138,24 @@ class Subdivision:
     scheme: str                         # one of SUBDIVISION_SCHEMES
     levels: int = 1                     # 0 .. geometry.subdivision.MAX_LEVELS
     location: Location | None = None
+    # tags (geometry/creases.py) on top of the mesh file's own; None = the file's / default
+    creases: tuple = ()                 # ((a, b, sharpness), ...) control-mesh vertex pairs
+    corners: tuple = ()                 # ((vertex, sharpness), ...)
+    holes: tuple = ()                   # (face, ...)
+    boundary: str | None = None         # one of SUBDIVISION_BOUNDARIES
+    crease_method: str | None = None    # "uniform" | "chaikin"
+    smooth_triangles: bool | None = None
+
+    def tag_keys(self) -> dict:
+        """The tags as geometry.subdivision.combine_tags takes them."""
+        return {"creases": self.creases, "corners": self.corners, "holes": self.holes,
+                "boundary": self.boundary, "crease_method": self.crease_method,
+                "smooth_triangles": self.smooth_triangles}
 
 
 SUBDIVISION_SCHEMES = ("loop", "catmull-clark")
+SUBDIVISION_BOUNDARIES = ("none", "edge-only", "edge-and-corner")   # = geometry.creases (tested)
+SUBDIVISION_CREASE_METHODS = ("uniform", "chaikin")
 SUBDIVISION_MAX_LEVELS = 6              # = geometry.subdivision.MAX_LEVELS (tested)
 
 
