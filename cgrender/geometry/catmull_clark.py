@@ -17,7 +17,10 @@ quads, one per corner: corner v of face f with incoming edge (u, v) and outgoing
     boundary vertex (boundary edges to b1, b2):   P' = 3/4 P + 1/8 (b1 + b2)
 
 The boundary rules are the uniform cubic B-spline's, so the boundary polygon converges to
-its cubic B-spline curve (no corner or crease tags: boundary corners are rounded too).
+its cubic B-spline curve.  They are the crease rules of a boundary edge, which is always
+infinitely sharp: semi-sharp creases, corners, boundary modes (edge-only rounds boundary
+corners, edge-and-corner pins them), holes and non-manifold input follow
+:mod:`~cgrender.geometry.creases` (``tags``).
 After one step every face is a quad; the limit surface is a bicubic B-spline surface away
 from *extraordinary points*, the vertices whose valence is not 4.
 
@@ -35,8 +38,9 @@ Numbering: old vertices first (same indices), then one vertex per edge in the or
 :attr:`halfedge.Topology.edges`, then one per face (V' = V + E + F); the quads of face f
 come in its corner order, face after face (F' = sum of face sizes).
 
-Input must be a manifold (every edge on one or two faces, one fan of faces per vertex);
-anything else raises :class:`~cgrender.errors.MeshError`.  Orientation may be mixed.
+Non-manifold input (an edge on three or more faces, a vertex with several fans of faces)
+is subdivided with those edges and vertices infinitely sharp, as OpenSubdiv does.
+Orientation may be mixed.
 """
 from __future__ import annotations
 

@@ -24,17 +24,19 @@ uses it too)::
 or Warren's simplification (``weights="warren"``): beta = 3/16 for n = 3, 3/(8 n) for
 n > 3.  The two agree at n = 3 and n = 6 (the regular valence) and differ by under 3 %
 elsewhere.  The boundary rules are those of the uniform cubic B-spline, so a boundary
-polygon converges to the cubic B-spline curve it controls, independently of the interior
-(no corner or crease tags: a boundary corner is rounded like any boundary vertex).
+polygon converges to the cubic B-spline curve it controls, independently of the interior.
+They are the crease rules of a boundary edge (always infinitely sharp); semi-sharp
+creases, corners, boundary modes, holes and non-manifold input follow
+:mod:`~cgrender.geometry.creases` (``tags``).
 
 Numbering: the result has the V old vertices first (same indices), then one vertex per
 edge in the order of :attr:`halfedge.Topology.edges` (V' = V + E), and the four children
 of face f at rows 4 f .. 4 f + 3 (F' = 4 F), winding kept.  Unreferenced vertices are
 kept where they are.  Limit positions: :func:`limit_positions`.
 
-Input must be a manifold triangle mesh (every edge on one or two faces, the faces around
-each vertex one disk or half-disk); anything else raises
-:class:`~cgrender.errors.MeshError`.  The orientation need not be consistent.
+Non-manifold input (an edge on three or more faces, a vertex with several fans) is
+subdivided with those edges and vertices infinitely sharp, as OpenSubdiv does.  The
+orientation need not be consistent.
 """
 from __future__ import annotations
 
