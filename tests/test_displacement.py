@@ -88,3 +88,76 @@ def test_displaced_sphere_silhouette_in_the_z_aov(tmp_path, backend):
     assert r_disp == pytest.approx(1.0 + h * scale, rel=0.01)
     # the nearest point is at the displaced pole facing the camera: depth 5 - 1.2
     assert np.nanmin(np.where(np.isfinite(z), z, np.nan)) == pytest.approx(5 - 1.2, abs=2e-3)
+
+
+# ------------------------------------------------------------------ adaptive (issue 15)
+
+from cgrender.core.transform import look_at, perspective      # noqa: E402
+from cgrender.geometry import halfedge as H                   # noqa: E402
+from cgrender.geometry.displacement import (adaptive_subdivide, edge_pixel_lengths,  # noqa: E402
+                                            _split_triangles, _unique_edges)
+from cgrender.geometry.primitives import plane                # noqa: E402
+
+
+def _ground_view(w=96, h=72):
+    view, *_ = look_at([0, 1.0, 4.0], [0, 0, -2.0], [0, 1, 0])
+    return perspective(50.0, w / h, 0.05, 100.0) @ view, w, h
+
+
+def test_split_patterns_keep_winding_area_and_share_midpoints():
+    p = np.array([[0.0, 0, 0], [2, 0, 0], [0, 2, 0], [0.5, 0, 0]])
+    for flags in ([1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 1, 1], [1, 0, 1], [1, 1, 1]):
+        q = np.concatenate([p[:3], 0.5 * (p[[0, 1, 2]] + p[[1, 2, 0]])])
+        mids = np.where(np.array(flags) > 0, [3, 4, 5], -1)[None, :]
+        f = _split_triangles(np.array([[0, 1, 2]]), mids, q)
+        assert len(f) == 1 + sum(flags)
+        e = np.cross(q[f[:, 1]] - q[f[:, 0]], q[f[:, 2]] - q[f[:, 0]])[:, 2]
+        assert np.all(e > 0) and e.sum() / 2 == pytest.approx(2.0)
+        # every split midpoint is used, no unsplit one is
+        used = set(f.ravel().tolist())
+        assert used == {0, 1, 2} | {3 + i for i in range(3) if flags[i]}
+
+
+def test_adaptive_tessellation_is_crack_free_and_meets_the_edge_target():
+    s = sphere(1.0, segments=12)
+    from cgrender.geometry.subdivision import weld
+    w = weld(s.positions, s.faces)
+    tris = w.polygons.as_array()
+    n = w.positions / np.linalg.norm(w.positions, axis=1, keepdims=True)
+    vp, W, Hh = _ground_view()
+    vp = vp @ np.array([[1, 0, 0, 0], [0, 1, 0, 0.5], [0, 0, 1, -1.0], [0, 0, 0, 1]])
+    p, f, n2, uv = adaptive_subdivide(w.positions, tris, n, np.zeros((len(n), 2)), vp, W, Hh, 3.0)
+    top = H.build(f.astype(np.int64), len(p))
+    assert H.is_closed(top) and H.is_oriented(top)      # no crack, no T-junction
+    H.require_manifold(top)
+    edges, _ = _unique_edges(f.astype(np.int64))
+    assert edge_pixel_lengths(p, edges, vp, W, Hh).max() <= 3.0
+    assert len(f) > 4 * len(tris)
+
+
+def test_adaptive_spends_triangles_where_the_plane_is_near():
+    g = plane((8.0, 16.0), segments=8)
+    vp, W, Hh = _ground_view()
+    p, f, _, _ = adaptive_subdivide(g.positions, g.faces, g.normals, g.uvs, vp, W, Hh, 2.0,
+                                    max_levels=10)
+    edges, _ = _unique_edges(f.astype(np.int64))
+    L = edge_pixel_lengths(p, edges, vp, W, Hh)
+    assert L.max() <= 2.0
+    # uniform midpoint subdivision needs as many levels as the nearest edge does
+    levels = 0
+    q, fq = g.positions, np.asarray(g.faces)
+    while True:
+        e, _ = _unique_edges(np.asarray(fq, np.int64))
+        if edge_pixel_lengths(q, e, vp, W, Hh).max() <= 2.0:
+            break
+        q, fq, _, _ = midpoint_subdivide(q, fq, np.zeros_like(q), np.zeros((len(q), 2)), 1)
+        levels += 1
+    assert len(f) < 0.5 * len(fq)
+    # far triangles are larger in the world than near ones
+    c = p[f].mean(axis=1)
+    area = 0.5 * np.linalg.norm(np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]]), axis=1)
+    near = (c[:, 2] > 1) & (c[:, 2] < 2.5)
+    assert np.median(area[c[:, 2] < -5]) > 4 * np.median(area[near])
+    # the part behind the camera (z > 4) is off screen: not refined at all
+    c0 = np.asarray(g.positions)[np.asarray(g.faces)].mean(axis=1)
+    assert np.sum(c[:, 2] > 6.0) == np.sum(c0[:, 2] > 6.0)

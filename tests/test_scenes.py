@@ -40,6 +40,8 @@ VARIANTS = {
                               "trace": {"backend": "trace"}}),
     "subdivision": (0.4, {"raster": {"backend": "raster"},
                           "trace": {"backend": "trace", "spp": 1}}),
+    "creases": (0.5, {"raster": {"backend": "raster"},
+                      "trace": {"backend": "trace", "spp": 1}}),
     "bezier_curves": (0.5, {"raster": {"backend": "raster"},
                             "trace": {"backend": "trace", "spp": 1}}),
     "teapot": (0.4, {"raster": {"backend": "raster"},

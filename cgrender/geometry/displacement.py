@@ -19,6 +19,10 @@ shadows see the displaced surface.  Steps (run at scene build time, in world spa
    surface; Loop subdivision (geometry/loop.py) would also smooth (shrink) it.
 2. ``p' = p + scale * h(u, v) * n`` with h the height texture's red channel (linear) at
    the vertex uv and n the interpolated unit vertex normal of step 1.
+   *Adaptive* tessellation (:func:`adaptive_subdivide`, ``tessellate: {edge_pixels: k}``)
+   splits only the edges whose projection on the image is longer than k pixels, round
+   after round, and stitches every triangle to its neighbours' splits, so distant or
+   off-screen parts get few triangles and no cracks open.
 3. Normals are recomputed from the displaced triangles (area-weighted, normals.py) on
    the mesh welded by position, so vertices split at a uv seam or a pole share one
    normal and the seam does not show in the shading.
@@ -78,6 +82,145 @@ def displace(positions, faces, normals, uvs, height, scale: float, levels: int):
     Returns (positions, faces int32, normals (recomputed), uvs), float64.
     """
     p, f, n, uv = midpoint_subdivide(positions, faces, normals, uvs, levels)
+    h = np.asarray(height(uv), np.float64).reshape(-1)
+    p = p + (float(scale) * h)[:, None] * n
+    return p, f, welded_normals(p, f), uv
+
+
+# ---------------------------------------------------------------- adaptive tessellation
+
+
+def _unique_edges(f: np.ndarray):
+    """Unique edges (E, 2) sorted pairs, and the edge of each triangle side (m, 3):
+    column 0 is side (v0, v1), 1 is (v1, v2), 2 is (v2, v0)."""
+    m = f.shape[0]
+    sides = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    sides.sort(axis=1)
+    uniq, inv = np.unique(sides, axis=0, return_inverse=True)
+    return uniq, inv.reshape(3, m).T
+
+
+def edge_pixel_lengths(positions, edges, view_proj, width: int, height: int,
+                       w_min: float = 1e-3) -> np.ndarray:
+    """Projected length in pixels of each edge (E,) float64 (the dicing test of Reyes).
+
+    ``view_proj`` (4, 4) maps world points to clip space (x, y, z, w); pixel coordinates
+    are ((x/w + 1) W / 2, (1 - y/w) H / 2).  An edge is first clipped to w >= ``w_min``
+    (just in front of the eye; an edge wholly behind it has length 0); an edge whose two
+    (clipped) ends lie outside the same side plane of the view (x < -w, x > w, y < -w or
+    y > w) is off screen and has length 0 too, so it is never split.
+    """
+    p = np.asarray(positions, np.float64)
+    clip = np.concatenate([p, np.ones((len(p), 1))], axis=1) @ np.asarray(view_proj, np.float64).T
+    a, b = edges[:, 0], edges[:, 1]
+    ca, cb = clip[a], clip[b]
+    wa, wb = ca[:, 3], cb[:, 3]
+    behind = (wa < w_min) & (wb < w_min)
+    # move an end that is behind the eye along the edge to w = w_min
+    denom = np.where(wb != wa, wb - wa, 1.0)
+    t = (w_min - wa) / denom
+    ca = np.where((wa < w_min)[:, None] & ~behind[:, None], ca + t[:, None] * (cb - ca), ca)
+    t = (w_min - wb) / np.where(wa != wb, wa - wb, 1.0)
+    cb = np.where((wb < w_min)[:, None] & ~behind[:, None], cb + t[:, None] * (ca - cb), cb)
+    culled = behind.copy()
+    for k, sign in ((0, -1), (0, 1), (1, -1), (1, 1)):
+        culled |= (sign * ca[:, k] > ca[:, 3]) & (sign * cb[:, k] > cb[:, 3])
+
+    def pixels(c):
+        w = np.maximum(c[:, 3], w_min)
+        return np.stack([(c[:, 0] / w + 1.0) * 0.5 * width, (1.0 - c[:, 1] / w) * 0.5 * height], 1)
+
+    length = np.linalg.norm(pixels(ca) - pixels(cb), axis=1)
+    return np.where(culled, 0.0, length)
+
+
+def adaptive_subdivide(positions, faces, normals, uvs, view_proj, width: int, height: int,
+                       edge_pixels: float, max_levels: int = 8):
+    """Split triangles until every on-screen edge projects to at most ``edge_pixels``.
+
+    Each round measures every unique edge (:func:`edge_pixel_lengths`), puts a midpoint
+    on the edges that are too long (position, uv and normal as in
+    :func:`midpoint_subdivide`) and re-triangulates each triangle by the set of its split
+    sides, so a split edge's midpoint is shared by both of its triangles and no crack or
+    T-junction can open::
+
+        1 side split        2 sides split                3 sides split
+            c                    c                            c
+           /|\\                  / \\                          / \\
+          / | \\              m20  \\    (the quad a-m01-m12-c  m20--m12
+         /  |  \\             / \\   \\    is cut along its      / \\  / \\
+        a---m---b           a---m01-b   shorter diagonal)   a---m01---b
+
+    Rounds stop when no edge is too long or after ``max_levels`` rounds.  Returns
+    (positions, faces int32, normals, uvs) like :func:`midpoint_subdivide`.
+    """
+    p = np.asarray(positions, np.float64)
+    f = np.asarray(faces, np.int64)
+    n = np.asarray(normals, np.float64)
+    uv = np.asarray(uvs, np.float64)
+    for _ in range(int(max_levels)):
+        edges, side = _unique_edges(f)
+        split = edge_pixel_lengths(p, edges, view_proj, width, height) > float(edge_pixels)
+        if not split.any():
+            break
+        se = np.flatnonzero(split)
+        mid_index = np.full(len(edges), -1, np.int64)
+        mid_index[se] = p.shape[0] + np.arange(len(se))
+        a, b = edges[se, 0], edges[se, 1]
+        p = np.concatenate([p, 0.5 * (p[a] + p[b])])
+        uv = np.concatenate([uv, 0.5 * (uv[a] + uv[b])])
+        nm = n[a] + n[b]
+        ln = np.linalg.norm(nm, axis=1, keepdims=True)
+        n = np.concatenate([n, np.where(ln > 0.0, nm / np.where(ln > 0.0, ln, 1.0), n[a])])
+        f = _split_triangles(f, mid_index[side], p)
+    return p, np.ascontiguousarray(f, np.int32), n, uv
+
+
+def _split_triangles(f: np.ndarray, mids: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Re-triangulate each triangle (m, 3) by its split sides; mids (m, 3) holds the
+    midpoint of side (v0v1, v1v2, v2v0) or -1.  Winding is kept."""
+    flags = mids >= 0
+    count = flags.sum(axis=1)
+    out = [f[count == 0]]
+    # rotate each triangle so its split pattern is canonical: one split on side 0, two
+    # splits on sides 0 and 1, three on all
+    for k in (1, 2, 3):
+        sel = np.flatnonzero(count == k)
+        if not len(sel):
+            continue
+        fl = flags[sel]
+        if k == 1:
+            r = np.argmax(fl, axis=1)                      # the split side
+        elif k == 2:
+            r = (np.argmin(fl, axis=1) + 1) % 3            # side after the unsplit one
+        else:
+            r = np.zeros(len(sel), np.int64)
+        idx = (r[:, None] + np.arange(3)[None, :]) % 3
+        v = np.take_along_axis(f[sel], idx, axis=1)
+        m = np.take_along_axis(mids[sel], idx, axis=1)
+        v0, v1, v2 = v[:, 0], v[:, 1], v[:, 2]
+        m01, m12, m20 = m[:, 0], m[:, 1], m[:, 2]
+        if k == 1:
+            out += [np.stack([v0, m01, v2], 1), np.stack([m01, v1, v2], 1)]
+        elif k == 2:
+            out.append(np.stack([m01, v1, m12], 1))
+            # quad v0, m01, m12, v2: cut along the shorter diagonal
+            d1 = np.linalg.norm(p[v0] - p[m12], axis=1)
+            d2 = np.linalg.norm(p[m01] - p[v2], axis=1)
+            short1 = (d1 <= d2)[:, None]
+            out.append(np.where(short1, np.stack([v0, m01, m12], 1), np.stack([v0, m01, v2], 1)))
+            out.append(np.where(short1, np.stack([v0, m12, v2], 1), np.stack([m01, m12, v2], 1)))
+        else:
+            out += [np.stack([v0, m01, m20], 1), np.stack([m01, v1, m12], 1),
+                    np.stack([m20, m12, v2], 1), np.stack([m01, m12, m20], 1)]
+    return np.concatenate(out)
+
+
+def displace_adaptive(positions, faces, normals, uvs, height, scale: float, view_proj,
+                      width: int, height_px: int, edge_pixels: float, max_levels: int = 8):
+    """:func:`displace` with :func:`adaptive_subdivide` in place of uniform levels."""
+    p, f, n, uv = adaptive_subdivide(positions, faces, normals, uvs, view_proj, width,
+                                     height_px, edge_pixels, max_levels)
     h = np.asarray(height(uv), np.float64).reshape(-1)
     p = p + (float(scale) * h)[:, None] * n
     return p, f, welded_normals(p, f), uv

@@ -37,7 +37,7 @@ from ..core.transform import (look_at, orthographic, perspective, transform_norm
                               transform_points)
 from ..errors import MeshError
 from ..film.image_io import read_texture
-from ..geometry.displacement import displace
+from ..geometry.displacement import displace, displace_adaptive
 from ..geometry.bezier import curve_mesh
 from ..geometry.bezier_surface import read_patches, tessellate_patches
 from ..geometry.mesh_io import load_mesh
@@ -255,9 +255,17 @@ def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = 
                             f"{material.name!r} uses textures but the object has no texture "
                             "coordinates (uvs)", location=obj.location)
         if getattr(material, "displacement", None) is not None and f.shape[0] > 0:
-            p, f, n, uvs = displace(p, f, n, uvs, textures.heights(material.displacement),
-                                    material.displacement_scale,
-                                    material.displacement_tessellate)
+            if getattr(material, "displacement_edge_pixels", None) is not None:
+                # adaptive: split edges by their length in this image's pixels
+                p, f, n, uvs = displace_adaptive(
+                    p, f, n, uvs, textures.heights(material.displacement),
+                    material.displacement_scale, camera.proj @ camera.view, camera.width,
+                    camera.height, material.displacement_edge_pixels,
+                    material.displacement_max_levels)
+            else:
+                p, f, n, uvs = displace(p, f, n, uvs, textures.heights(material.displacement),
+                                        material.displacement_scale,
+                                        material.displacement_tessellate)
         if uvs is None:
             uvs = np.zeros((p.shape[0], 2))
         if f.shape[0] == 0:

@@ -665,6 +665,7 @@ _TEXTURE_KINDS = ("image", "checker")
 _CHECKER_KEYS = ("type", "scale", "colors", "filter")
 _IMAGE_KEYS = ("type", "texture", "filter", "wrap", "colorspace")
 _MAX_TESSELLATE = 6
+_MAX_ADAPTIVE_LEVELS = 12
 
 
 def _texture_source(v: _V, key: str, base: str | None, colorspace: str,
@@ -732,8 +733,20 @@ def _texture_slot(slot: str, v: _V, key: str, base: str | None) -> dict[str, Any
     if "scale" in f:
         out["displacement_scale"] = _real(f["scale"], _join(key, "scale"))
     if "tessellate" in f:
-        out["displacement_tessellate"] = _int(f["tessellate"], _join(key, "tessellate"),
-                                              0, _MAX_TESSELLATE)
+        tv, tk = f["tessellate"], _join(key, "tessellate")
+        if tv.kind == "map":        # adaptive: {edge_pixels: k, max_levels: n}
+            tf = _fields(tv, tk, ("edge_pixels", "max_levels"), "an adaptive tessellation")
+            _require(tf, ("edge_pixels",), tv, tk, "an adaptive tessellation")
+            px = _num(tf["edge_pixels"])
+            if px is None or not math.isfinite(px) or px < 0.25:
+                _fail(tf["edge_pixels"], _join(tk, "edge_pixels"),
+                      f"expected a number >= 0.25 (pixels), got {_got(tf['edge_pixels'])}")
+            out["displacement_edge_pixels"] = px
+            if "max_levels" in tf:
+                out["displacement_max_levels"] = _int(tf["max_levels"], _join(tk, "max_levels"),
+                                                      1, _MAX_ADAPTIVE_LEVELS)
+        else:
+            out["displacement_tessellate"] = _int(tv, tk, 0, _MAX_TESSELLATE)
     return out
 
 

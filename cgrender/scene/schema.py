@@ -122,6 +122,8 @@ class Material:
     displacement: Texture | None = None
     displacement_scale: float = 1.0     # world units per unit of height
     displacement_tessellate: int = 2    # midpoint subdivision levels before displacing
+    displacement_edge_pixels: float | None = None   # adaptive: split edges longer than this
+    displacement_max_levels: int = 8    # adaptive: most rounds of splitting
     location: Location | None = None
 
     @property
