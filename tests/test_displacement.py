@@ -1,6 +1,7 @@
 """Displacement: midpoint subdivision counts and positions, and a sphere displaced by a
 constant height rendered with both backends (radius from the Z AOV silhouette)."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -161,3 +162,47 @@ def test_adaptive_spends_triangles_where_the_plane_is_near():
     # the part behind the camera (z > 4) is off screen: not refined at all
     c0 = np.asarray(g.positions)[np.asarray(g.faces)].mean(axis=1)
     assert np.sum(c[:, 2] > 6.0) == np.sum(c0[:, 2] > 6.0)
+
+
+ADAPTIVE = """
+render: {{width: {w}, height: {h}, ssaa: 1}}
+camera: {{position: [0, 1, 4], look_at: [0, 0, -2], fov: 50}}
+lights: [{{type: ambient, intensity: [1, 1, 1]}}]
+materials:
+  m: {{kd: [0.5, 0.5, 0.5], displacement: {{texture: {tex}, scale: 0.05, tessellate: {t}}}}}
+objects:
+  - {{primitive: plane, size: [8, 16], segments: 8, material: m}}
+"""
+
+
+def _adaptive_scene(tmp_path, t, w=64, h=48):
+    from cgrender.scene.loader import load_scene
+    p = tmp_path / "a.yaml"
+    tex = Path(__file__).resolve().parents[1] / "assets" / "bumps_height.png"
+    p.write_text(ADAPTIVE.format(w=w, h=h, tex=tex, t=t))
+    return load_scene(p)
+
+
+def test_tessellate_edge_pixels_key_and_build(tmp_path):
+    from cgrender.scene.build import build_arrays
+    sc = _adaptive_scene(tmp_path, "{edge_pixels: 2, max_levels: 9}")
+    m = sc.objects[0].material
+    assert m.displacement_edge_pixels == 2.0 and m.displacement_max_levels == 9
+    small = build_arrays(sc).mesh.indices.shape[0]
+    big = build_arrays(sc, 128, 96).mesh.indices.shape[0]
+    assert 2.5 * small < big < 6 * small        # about 4x the pixels, about 4x the triangles
+    top = H.build(build_arrays(sc).mesh.indices.astype(np.int64))
+    assert np.all(top.edge_face_count <= 2)
+
+
+@pytest.mark.parametrize("t,key,match", [
+    ("{edge_pixels: 0}", "tessellate.edge_pixels", r"number >= 0.25"),
+    ("{max_levels: 3}", "tessellate.edge_pixels", "missing required key 'edge_pixels'"),
+    ("{edge_pixels: 2, max_levels: 13}", "tessellate.max_levels", r"\[1, 12\]"),
+    ("{edge_pixel: 2}", "tessellate.edge_pixel", "did you mean 'edge_pixels'"),
+])
+def test_tessellate_edge_pixels_errors(tmp_path, t, key, match):
+    from cgrender.errors import SceneError
+    with pytest.raises(SceneError, match=match) as info:
+        _adaptive_scene(tmp_path, t)
+    assert info.value.key.endswith(key)
