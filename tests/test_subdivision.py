@@ -282,7 +282,7 @@ GRID_OBJ = "".join(f"v {i} {j} 0\n" for j in range(4) for i in range(4)) + "".jo
 def test_obj_tags_are_honoured_by_subdivide_mesh(tmp_path):
     p = tmp_path / "g.obj"
     p.write_text(GRID_OBJ + "t interpolateboundary 1/0/0 1\nt hole 1/0/0 4\n")
-    m = read_control_mesh_obj(p)
+    m = S.read_control_mesh(p)
     out = S.subdivide_mesh(m, "catmull-clark", 2)
     # edge-and-corner: the four grid corners stay; the hole's 16 quads are gone
     for c in ([0, 0, 0], [3, 0, 0], [0, 3, 0], [3, 3, 0]):
@@ -297,10 +297,6 @@ def test_obj_tags_are_honoured_by_subdivide_mesh(tmp_path):
     # explicit tags replace the file's
     out2 = S.subdivide_mesh(m, "catmull-clark", 1, S.combine_tags(None, {"boundary": "none"}))
     assert out2.polygons.n_faces == 4          # only the centre face has no boundary vertex
-
-
-def read_control_mesh_obj(p):
-    return S.read_control_mesh(p)
 
 
 def test_scene_tag_keys_parse_and_combine_with_the_file(tmp_path):

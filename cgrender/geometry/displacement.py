@@ -96,7 +96,10 @@ def _unique_edges(f: np.ndarray):
     m = f.shape[0]
     sides = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     sides.sort(axis=1)
-    uniq, inv = np.unique(sides, axis=0, return_inverse=True)
+    # one integer key per edge: a 1-d unique is several times faster than axis=0
+    n = int(f.max()) + 1 if m else 1
+    keys, inv = np.unique(sides[:, 0] * n + sides[:, 1], return_inverse=True)
+    uniq = np.stack([keys // n, keys % n], axis=1)
     return uniq, inv.reshape(3, m).T
 
 
@@ -112,26 +115,34 @@ def edge_pixel_lengths(positions, edges, view_proj, width: int, height: int,
     """
     p = np.asarray(positions, np.float64)
     clip = np.concatenate([p, np.ones((len(p), 1))], axis=1) @ np.asarray(view_proj, np.float64).T
-    a, b = edges[:, 0], edges[:, 1]
-    ca, cb = clip[a], clip[b]
-    wa, wb = ca[:, 3], cb[:, 3]
-    behind = (wa < w_min) & (wb < w_min)
-    # move an end that is behind the eye along the edge to w = w_min
-    denom = np.where(wb != wa, wb - wa, 1.0)
-    t = (w_min - wa) / denom
-    ca = np.where((wa < w_min)[:, None] & ~behind[:, None], ca + t[:, None] * (cb - ca), ca)
-    t = (w_min - wb) / np.where(wa != wb, wa - wb, 1.0)
-    cb = np.where((wb < w_min)[:, None] & ~behind[:, None], cb + t[:, None] * (ca - cb), cb)
-    culled = behind.copy()
-    for k, sign in ((0, -1), (0, 1), (1, -1), (1, 1)):
-        culled |= (sign * ca[:, k] > ca[:, 3]) & (sign * cb[:, k] > cb[:, 3])
+
+    def outcodes(c):
+        x, y, w = c[:, 0], c[:, 1], c[:, 3]
+        return ((x < -w) * 1 | (x > w) * 2 | (y < -w) * 4 | (y > w) * 8).astype(np.int8)
 
     def pixels(c):
         w = np.maximum(c[:, 3], w_min)
         return np.stack([(c[:, 0] / w + 1.0) * 0.5 * width, (1.0 - c[:, 1] / w) * 0.5 * height], 1)
 
-    length = np.linalg.norm(pixels(ca) - pixels(cb), axis=1)
-    return np.where(culled, 0.0, length)
+    a, b = edges[:, 0], edges[:, 1]
+    front = clip[:, 3] >= w_min
+    code, px = outcodes(clip), pixels(clip)
+    length = np.linalg.norm(px[a] - px[b], axis=1)
+    both = front[a] & front[b]
+    length[both & ((code[a] & code[b]) != 0)] = 0.0          # off screen on one side
+    length[~front[a] & ~front[b]] = 0.0                      # wholly behind the eye
+    cross = np.flatnonzero(front[a] != front[b])
+    if len(cross):
+        # move the end behind the eye along the edge to w = w_min, then measure
+        ca, cb = clip[a[cross]], clip[b[cross]]
+        back_a = ~front[a[cross]]
+        near, far = np.where(back_a[:, None], ca, cb), np.where(back_a[:, None], cb, ca)
+        t = (w_min - near[:, 3]) / (far[:, 3] - near[:, 3])
+        near = near + t[:, None] * (far - near)
+        lc = np.linalg.norm(pixels(near) - pixels(far), axis=1)
+        lc[(outcodes(near) & outcodes(far)) != 0] = 0.0
+        length[cross] = lc
+    return length
 
 
 def adaptive_subdivide(positions, faces, normals, uvs, view_proj, width: int, height: int,
@@ -151,18 +162,26 @@ def adaptive_subdivide(positions, faces, normals, uvs, view_proj, width: int, he
          /  |  \\             / \\   \\    is cut along its      / \\  / \\
         a---m---b           a---m01-b   shorter diagonal)   a---m01---b
 
-    Rounds stop when no edge is too long or after ``max_levels`` rounds.  Returns
+    An edge that is short enough stays so (it does not change), so a triangle none of whose
+    sides was split is final and later rounds measure only the triangles still being
+    refined.  Rounds stop when no edge is too long or after ``max_levels`` rounds.  Returns
     (positions, faces int32, normals, uvs) like :func:`midpoint_subdivide`.
     """
     p = np.asarray(positions, np.float64)
     f = np.asarray(faces, np.int64)
     n = np.asarray(normals, np.float64)
     uv = np.asarray(uvs, np.float64)
+    done = []       # triangles none of whose sides was split: their lengths never change
     for _ in range(int(max_levels)):
+        if not len(f):
+            break
         edges, side = _unique_edges(f)
         split = edge_pixel_lengths(p, edges, view_proj, width, height) > float(edge_pixels)
         if not split.any():
             break
+        still = split[side].any(axis=1)
+        done.append(f[~still])
+        f, side = f[still], side[still]
         se = np.flatnonzero(split)
         mid_index = np.full(len(edges), -1, np.int64)
         mid_index[se] = p.shape[0] + np.arange(len(se))
@@ -173,6 +192,7 @@ def adaptive_subdivide(positions, faces, normals, uvs, view_proj, width: int, he
         ln = np.linalg.norm(nm, axis=1, keepdims=True)
         n = np.concatenate([n, np.where(ln > 0.0, nm / np.where(ln > 0.0, ln, 1.0), n[a])])
         f = _split_triangles(f, mid_index[side], p)
+    f = np.concatenate(done + [f])
     return p, np.ascontiguousarray(f, np.int32), n, uv
 
 
