@@ -131,6 +131,11 @@ def test_chaikin_sharpness_decay_by_hand():
     assert ub[e45] == 1.0 and ua[e56] == 0.0
     # boundary edges stay infinite either way
     assert np.all(ca[top.edge_face_count == 1] == INF)
+    # and the surfaces differ: at level 2 the s = 1 edge is still sharp near vertex 5
+    v[:, 2] = np.arange(16) % 3
+    a = cc.subdivide(v, q, 2, tags)[0]
+    b = cc.subdivide(v, q, 2, tags._replace(crease_method="uniform"))[0]
+    assert np.abs(a - b).max() > 1e-3
 
 
 def test_holes_do_not_change_positions():
@@ -418,6 +423,24 @@ def test_vectorised_matches_brute_force_on_random_tagged_meshes(scheme, seed):
         v, f, h = loop.subdivide(verts, np.array(faces), levels, tags, with_holes=True)
     np.testing.assert_array_equal(f, bf)
     np.testing.assert_array_equal(h, bh)
+    np.testing.assert_allclose(v, bv, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("scheme", ["cc", "loop"])
+def test_vectorised_matches_brute_force_with_chaikin_creases(scheme, seed):
+    rng = random.Random(77 + seed)
+    verts, faces = _random_mesh(rng, scheme)
+    t = _random_tags(rng, verts, faces)
+    # many semi-sharp edges meeting at vertices: Chaikin's averaging matters
+    edges = sorted({tuple(sorted((f[k], f[(k + 1) % len(f)]))) for f in faces for k in range(len(f))})
+    cr = [(a, b, rng.choice([0.5, 1.2, 2.0, 3.5])) for a, b in edges if rng.random() < 0.7]
+    tags = C.make_tags(creases=cr, corners=[(int(c), float(s)) for c, s in zip(t.corners, t.corner_sharpness)],
+                       boundary=t.boundary, crease_method="chaikin", smooth_triangles=True)
+    bv, bf, bh = Brute(scheme, verts, faces, tags).run(3)
+    sub = cc.subdivide if scheme == "cc" else loop.subdivide
+    v, f, h = sub(verts, faces if scheme == "cc" else np.array(faces), 3, tags, with_holes=True)
+    np.testing.assert_array_equal(f, bf)
     np.testing.assert_allclose(v, bv, atol=1e-12)
 
 

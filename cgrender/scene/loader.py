@@ -988,7 +988,7 @@ def _index_rows(v: _V, key: str, n_idx: int, what: str) -> tuple:
     for i, row in enumerate(v.value):
         k = _join(key, i)
         if row.kind != "seq" or len(row.value) != n_idx + 1:
-            _fail(row, k, f"expected {what.rstrip('s')}: {n_idx + 1} numbers, got {_got(row)}")
+            _fail(row, k, f"expected {n_idx + 1} numbers {what.split(' ', 1)[1]}, got {_got(row)}")
         idx = [_index(e, _join(k, j)) for j, e in enumerate(row.value[:n_idx])]
         if n_idx == 2 and idx[0] == idx[1]:
             _fail(row, k, f"a crease joins two different vertices, got {idx[0]} twice")
