@@ -208,9 +208,12 @@ def subdivide_file(source, target, scheme: str = "loop", levels: int = 1) -> dic
         if e.message.startswith("mesh file "):
             raise
         raise MeshError(f"mesh file {Path(source).resolve()}: {e.message}") from None
+    if out.tags is not None and Path(target).suffix.lower() == ".ply":
+        out = out._replace(warnings=out.warnings + [
+            "the input's subdivision tags are not written to PLY (write OBJ to keep them)"])
     polygon_io.write_mesh(target, out.positions, out.polygons, out.uvs, out.uv_polygons,
                           comment=f"cgrender subdivide --scheme {scheme} --levels {levels} "
-                                  f"{Path(source).name}")
+                                  f"{Path(source).name}", tags=out.tags)
     sizes = out.polygons.sizes
     return {"vertices_in": len(mesh.positions), "faces_in": mesh.polygons.n_faces,
             "vertices": len(out.positions), "faces": out.polygons.n_faces,

@@ -358,3 +358,27 @@ def test_cli_honours_the_tags_of_its_input(tmp_path):
     assert m.polygons.n_faces == 4 * 8
     used = np.unique(m.polygons.indices)
     assert any(np.array_equal(m.positions[i], [0, 0, 0]) for i in used)
+
+
+@pytest.mark.parametrize("scheme", ["catmull-clark", "loop"])
+def test_written_leftover_tags_continue_the_surface(tmp_path, scheme):
+    src = tmp_path / "g.obj"
+    z = "".join(f"v {i} {j} {(i * j) % 3 * 0.3}\n" for j in range(4) for i in range(4))
+    faces = "".join(line + "\n" for line in GRID_OBJ.splitlines() if line.startswith("f"))
+    src.write_text(z + faces
+                   + "t crease 4/1/0 5 6 6 10 2.5\nt crease 2/1/0 9 10 1.5\nt corner 1/1/0 5 1.5\n"
+                   "t interpolateboundary 1/0/0 1\nt creasemethod 0/0/1 chaikin\n")
+    one, two = tmp_path / "one.obj", tmp_path / "two.obj"
+    assert run("subdivide", src, one, "--scheme", scheme, "-q").exit_code == 0
+    assert "t crease" in one.read_text() and "t creasemethod 0/0/1 chaikin" in one.read_text()
+    assert run("subdivide", one, two, "--scheme", scheme, "-q").exit_code == 0
+    direct = S.subdivide_mesh(S.read_control_mesh(src), scheme, 2)
+    again = read_obj_polygons(two)
+    np.testing.assert_array_equal(again.polygons.indices, direct.polygons.indices)
+    np.testing.assert_allclose(again.positions, direct.positions, atol=1e-13)
+    # the leftover sharpness: corners decay by 1; the quad grid's corner has one face and
+    # stays pinned (infinite), while Loop's fan triangulation gives it two: not a corner
+    left = read_obj_polygons(one).tags
+    assert left.boundary == "edge-and-corner" and left.crease_method == "chaikin"
+    assert left.corner_sharpness[left.corners == 5] == pytest.approx(0.5)
+    assert (0 in left.corners.tolist()) == (scheme == "catmull-clark")

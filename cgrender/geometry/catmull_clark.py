@@ -140,7 +140,8 @@ def _quad_polygons(q: np.ndarray) -> halfedge.Polygons:
 
 
 def subdivide(vertices, faces, levels: int = 1, tags: creases.Tags | None = None, *,
-              with_holes: bool = False):
+              with_holes: bool = False,
+              with_state: bool = False):
     """Apply ``levels`` steps of Catmull-Clark subdivision.
 
     Parameters
@@ -162,6 +163,9 @@ def subdivide(vertices, faces, levels: int = 1, tags: creases.Tags | None = None
         With ``levels = 0`` the input faces are returned as an (m, 4) array when they are
         all quads; otherwise MeshError (nothing to return as quads).
     holes : (k,) bool, only with ``with_holes``
+    with ``with_state`` (levels >= 1): (vertices, quads, holes, topology, state), the
+    last two the result's :class:`~cgrender.geometry.halfedge.Topology` and the
+    :class:`~cgrender.geometry.creases.State` (sharpness) left on it
 
     Raises MeshError for bad indices or bad tags.
     """
@@ -185,6 +189,9 @@ def subdivide(vertices, faces, levels: int = 1, tags: creases.Tags | None = None
             old = None                      # free the old topology before the next one
         v, q, ca, cb = _step(v, top, state, smooth_tri)
         holes = np.repeat(state.holes, top.polygons.sizes)
+    if with_state:                  # the sharpness left on the result (creases.leftover_tags)
+        out_top = halfedge.build(_quad_polygons(q), len(v), checked=True)
+        return v, q, holes, out_top, creases.child_state(top, out_top, state, ca, cb, holes)
     return (v, q, holes) if with_holes else (v, q)
 
 

@@ -321,6 +321,50 @@ def child_state(top: halfedge.Topology, child_top: halfedge.Topology, state: Sta
     return State(es, vs, child_holes, state.chaikin)
 
 
-__all__ = ["INFINITE", "BOUNDARY_MODES", "CREASE_METHODS", "DEFAULT_BOUNDARY", "Tags",
+def leftover_tags(top: halfedge.Topology, state: State, tags: Tags | None) -> Tags:
+    """Tags that carry ``state`` (the sharpness left after some steps) on ``top``: the
+    semi-sharp and sharp interior edges, the sharp vertices, and ``tags``' boundary mode,
+    crease method and triangle rule.  Boundary and non-manifold edges are left out (they
+    are sharpened again whenever the mesh is read), and so are holes (a written result
+    leaves hole faces out).  Subdividing a mesh written with these tags continues the
+    same surface, so k more steps equal k more levels at once (without holes)."""
+    tags = tags or Tags()
+    # interior edges of the faces that are kept (an edge of hole faces only is not written)
+    kept_faces = np.bincount(top.corner_edge, weights=(~state.holes[top.corner_face]).astype(float),
+                             minlength=top.n_edges)
+    keep = (state.edge > 0) & (top.edge_face_count == 2) & (kept_faces == 2)
+    corners = np.flatnonzero(state.vertex > 0)
+    return Tags(top.edges[keep].copy(), state.edge[keep].copy(), corners,
+                state.vertex[corners].copy(), np.zeros(0, np.int64), tags.boundary,
+                tags.crease_method, tags.smooth_triangles)
+
+
+_BOUNDARY_TAG = {"none": 0, "edge-and-corner": 1, "edge-only": 2}
+
+
+def obj_tag_lines(tags: Tags) -> str:
+    """``tags`` as OpenSubdiv ``t`` lines (polygon_io reads them back): one crease line per
+    distinct sharpness, one corner line per distinct sharpness, then the options that
+    differ from the defaults."""
+    out = []
+    for s in np.unique(tags.crease_sharpness):
+        pairs = tags.creases[tags.crease_sharpness == s]
+        out.append(f"t crease {2 * len(pairs)}/1/0 " + " ".join(map(str, pairs.ravel().tolist()))
+                   + f" {float(s):.17g}")
+    for s in np.unique(tags.corner_sharpness):
+        vs = tags.corners[tags.corner_sharpness == s]
+        out.append(f"t corner {len(vs)}/1/0 " + " ".join(map(str, vs.tolist())) + f" {float(s):.17g}")
+    if len(tags.holes):
+        out.append(f"t hole {len(tags.holes)}/0/0 " + " ".join(map(str, tags.holes.tolist())))
+    if tags.boundary != DEFAULT_BOUNDARY:
+        out.append(f"t interpolateboundary 1/0/0 {_BOUNDARY_TAG[tags.boundary]}")
+    if tags.crease_method == "chaikin":
+        out.append("t creasemethod 0/0/1 chaikin")
+    if tags.smooth_triangles:
+        out.append("t smoothtriangles 0/0/1 smooth")
+    return "".join(line + "\n" for line in out)
+
+
+__all__ = ["leftover_tags", "obj_tag_lines", "INFINITE", "BOUNDARY_MODES", "CREASE_METHODS", "DEFAULT_BOUNDARY", "Tags",
            "make_tags", "State", "find_edges", "initial_state", "decrement",
            "child_edge_sharpness", "edge_weights", "vertex_points", "child_state"]

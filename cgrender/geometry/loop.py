@@ -123,7 +123,8 @@ def _step(v: np.ndarray, faces: np.ndarray, top: halfedge.Topology, weights: str
 
 
 def subdivide(vertices, faces, levels: int = 1, tags: creases.Tags | None = None, *,
-              weights: str = "loop", with_holes: bool = False):
+              weights: str = "loop", with_holes: bool = False,
+              with_state: bool = False):
     """Apply ``levels`` steps of Loop subdivision.
 
     Parameters
@@ -142,6 +143,8 @@ def subdivide(vertices, faces, levels: int = 1, tags: creases.Tags | None = None
     vertices : (n', 3) float64, n' = n + E at one level (old vertices first)
     faces : (4^levels m, 3) int64
     holes : only with ``with_holes``
+    with ``with_state`` (levels >= 1): (vertices, faces, holes, topology, state), the
+    result's topology and the sharpness left on it (creases.State)
 
     Raises MeshError for non-triangles, bad indices or bad tags.
     """
@@ -163,6 +166,10 @@ def subdivide(vertices, faces, levels: int = 1, tags: creases.Tags | None = None
             old = None
         v, f, ca, cb = _step(v, f, top, weights, state)
         holes = np.repeat(state.holes, 4)
+    if with_state:                  # the sharpness left on the result (creases.leftover_tags)
+        out_top = halfedge.build(halfedge.Polygons(f.reshape(-1), np.arange(len(f) + 1) * 3),
+                                 len(v), checked=True)
+        return v, f, holes, out_top, creases.child_state(top, out_top, state, ca, cb, holes)
     return (v, f, holes) if with_holes else (v, f)
 
 

@@ -43,8 +43,8 @@ Reading (:func:`read_obj_polygons`)
 
 Writing (:func:`write_mesh`, by suffix)
 ---------------------------------------
-- ``.obj``: ``v`` lines (``%.17g``, so float64 round-trips exactly), ``vt`` lines, and
-  ``f i/t ...`` (1-based) in face order.
+- ``.obj``: ``v`` lines (``%.17g``, so float64 round-trips exactly), ``vt`` lines,
+  ``f i/t ...`` (1-based) in face order, and the tags, if any, as ``t`` lines.
 - ``.ply``: binary little-endian; vertex ``x y z`` as double, face ``vertex_indices``
   (uchar count, int indices) and, with uvs, the face-corner ``texcoord`` list (uchar
   count, float u v u v ...: MeshLab's wedge texture coordinates, which keep seams).
@@ -342,8 +342,10 @@ def _faces_text(prefix: str, polys: Polygons, uv_polys: Polygons | None) -> str:
     return "".join(prefix + " ".join(tl[off[f]:off[f + 1]]) + "\n" for f in range(len(sizes)))
 
 
-def write_obj(path, positions, faces, uvs=None, uv_faces=None, header: str = "") -> None:
-    """Write an OBJ file atomically (see the module docstring)."""
+def write_obj(path, positions, faces, uvs=None, uv_faces=None, header: str = "",
+              tags: creases.Tags | None = None) -> None:
+    """Write an OBJ file atomically (see the module docstring); ``tags`` become
+    OpenSubdiv ``t`` lines after the faces."""
     path = Path(path)
     polys = as_polygons(faces, len(positions))
     uv_polys = None if uvs is None else as_polygons(uv_faces if uv_faces is not None else faces,
@@ -355,6 +357,8 @@ def write_obj(path, positions, faces, uvs=None, uv_faces=None, header: str = "")
         if uvs is not None:
             np.savetxt(out, np.asarray(uvs, np.float64).reshape(-1, 2), fmt="vt %.17g %.17g")
         out.write(_faces_text("f ", polys, uv_polys))
+        if tags is not None:
+            out.write(creases.obj_tag_lines(tags))
 
 
 def write_ply(path, positions, faces, uvs=None, uv_faces=None, comment: str = "") -> None:
@@ -399,11 +403,13 @@ def write_ply(path, positions, faces, uvs=None, uv_faces=None, comment: str = ""
         out.write(buf.tobytes())
 
 
-def write_mesh(path, positions, faces, uvs=None, uv_faces=None, comment: str = "") -> None:
-    """Write ``.obj`` or ``.ply`` by the suffix of ``path`` (case-insensitive)."""
+def write_mesh(path, positions, faces, uvs=None, uv_faces=None, comment: str = "",
+               tags: creases.Tags | None = None) -> None:
+    """Write ``.obj`` or ``.ply`` by the suffix of ``path`` (case-insensitive); ``tags``
+    are written to OBJ files only (PLY has no place for them)."""
     suffix = Path(path).suffix.lower()
     if suffix == ".obj":
-        write_obj(path, positions, faces, uvs, uv_faces, header=comment)
+        write_obj(path, positions, faces, uvs, uv_faces, header=comment, tags=tags)
     elif suffix == ".ply":
         write_ply(path, positions, faces, uvs, uv_faces, comment=comment)
     else:

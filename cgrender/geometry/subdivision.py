@@ -210,7 +210,9 @@ def subdivide_mesh(mesh: PolygonMesh, scheme: str, levels: int,
     ``tags`` (default: the mesh's own, e.g. an OBJ file's ``t`` lines) set creases,
     corners, boundary mode and holes (:mod:`~cgrender.geometry.creases`); hole faces are
     left out of the result.  For Loop the polygons are fan-triangulated first and a hole
-    face's triangles are holes; ``smooth_triangles`` applies to Catmull-Clark only."""
+    face's triangles are holes; ``smooth_triangles`` applies to Catmull-Clark only.
+    The result's ``tags`` are the sharpness left on it (creases.leftover_tags; None
+    without tags), so writing them with the mesh lets a later step continue."""
     if scheme not in SCHEMES:
         raise ValueError(f"unknown subdivision scheme {scheme!r}; choose from {', '.join(SCHEMES)}")
     if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or not 0 <= levels <= MAX_LEVELS:
@@ -236,8 +238,13 @@ def subdivide_mesh(mesh: PolygonMesh, scheme: str, levels: int,
         if tags is not None and tags.smooth_triangles:
             warnings.append("the 'smoothtriangles' rule applies to Catmull-Clark only; "
                             "ignored by Loop")
-        v, f, holes = loop.subdivide(pos, tris, levels, tags, with_holes=True)
-        out = PolygonMesh(v, _tri_polygons(f), None, None, warnings)
+        if levels == 0:
+            v, f, holes = loop.subdivide(pos, tris, 0, tags, with_holes=True)
+            left = None if tags is None else tags._replace(holes=np.zeros(0, np.int64))
+        else:
+            v, f, holes, top, state = loop.subdivide(pos, tris, levels, tags, with_state=True)
+            left = None if tags is None else creases.leftover_tags(top, state, tags)
+        out = PolygonMesh(v, _tri_polygons(f), None, None, warnings, left)
         if uvs is not None:
             t, tf = loop.subdivide_uvs(uvs, halfedge.triangulate(uv_polys), levels)
             out = out._replace(uvs=t, uv_polygons=_tri_polygons(tf))
@@ -247,10 +254,12 @@ def subdivide_mesh(mesh: PolygonMesh, scheme: str, levels: int,
             return mesh
         top = halfedge.build(polys, len(pos), checked=True)
         holes = creases.initial_state(top, tags, "Catmull-Clark subdivision").holes
-        return _without_holes(mesh._replace(tags=None), holes)
-    v, q, holes = catmull_clark.subdivide(pos, polys, levels, tags, with_holes=True)
+        return _without_holes(mesh._replace(tags=tags._replace(holes=np.zeros(0, np.int64))),
+                              holes)
+    v, q, holes, top, state = catmull_clark.subdivide(pos, polys, levels, tags, with_state=True)
+    left = None if tags is None else creases.leftover_tags(top, state, tags)
     quads = Polygons(q.reshape(-1), np.arange(len(q) + 1, dtype=np.int64) * 4)
-    out = PolygonMesh(v, quads, None, None, warnings)
+    out = PolygonMesh(v, quads, None, None, warnings, left)
     if uvs is not None:
         t, tq = catmull_clark.subdivide_uvs(uvs, uv_polys, levels)
         out = out._replace(uvs=t, uv_polygons=Polygons(tq.reshape(-1), quads.offsets))
