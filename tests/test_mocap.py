@@ -51,22 +51,29 @@ def test_two_joint_bvh_against_hand_computation():
     assert m.rotation_orders == ["zxy", "zyx"]
     assert m.channels[0] == ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
     np.testing.assert_array_equal(m.end_site_parents, [1])
-    # frame 0: root moved +10 in x and turned 90 deg about z: the child offset (0, 2, 0)
-    # turns to (-2, 0, 0); the end site (1, 0, 0) to (0, 1, 0)
-    np.testing.assert_allclose(m.world_positions(0), [[11, 2, 3], [9, 2, 3]], atol=1e-12)
-    np.testing.assert_allclose(m.end_site_positions(0), [[9, 3, 3]], atol=1e-12)
-    # frame 1: root 90 about x: (0, 2, 0) -> (0, 0, 2); child 90 about z, so the end site
-    # is Rx(90) Rz(90) (1, 0, 0) = Rx(90) (0, 1, 0) = (0, 0, 1)
-    np.testing.assert_allclose(m.world_positions(1), [[1, 2, 3], [1, 2, 5]], atol=1e-12)
-    np.testing.assert_allclose(m.end_site_positions(1), [[1, 2, 6]], atol=1e-12)
+    # The root's position channels ARE its translation (its OFFSET (1, 2, 3) only places
+    # the rest pose): frame 0 puts the root at (10, 0, 0) and turns it 90 deg about z, so
+    # the child offset (0, 2, 0) turns to (-2, 0, 0) and the end site (1, 0, 0) to (0, 1, 0)
+    np.testing.assert_allclose(m.world_positions(0), [[10, 0, 0], [8, 0, 0]], atol=1e-12)
+    np.testing.assert_allclose(m.end_site_positions(0), [[8, 1, 0]], atol=1e-12)
+    # frame 1: root at the origin, 90 about x: (0, 2, 0) -> (0, 0, 2); child 90 about z,
+    # so the end site is Rx(90) Rz(90) (1, 0, 0) = Rx(90) (0, 1, 0) = (0, 0, 1)
+    np.testing.assert_allclose(m.world_positions(1), [[0, 0, 0], [0, 0, 2]], atol=1e-12)
+    np.testing.assert_allclose(m.end_site_positions(1), [[0, 0, 3]], atol=1e-12)
     # frame 2: Zrotation 90 then Xrotation 90 listed: R = Rz(90) Rx(90) (first listed is
     # outermost). (0, 2, 0) -> Rx -> (0, 0, 2) -> Rz -> (0, 0, 2); end (1, 0, 0) -> (0, 1, 0).
-    # The other product Rx Rz would put the child at (-1, 2, 3).
-    np.testing.assert_allclose(m.world_positions(2), [[1, 2, 3], [1, 2, 5]], atol=1e-12)
-    np.testing.assert_allclose(m.end_site_positions(2), [[1, 3, 5]], atol=1e-12)
-    # frame 3: rest pose
-    np.testing.assert_allclose(m.world_positions(3), [[1, 2, 3], [1, 4, 3]], atol=1e-12)
-    np.testing.assert_allclose(m.root_translation(0), [10, 0, 0])
+    # The other product Rx Rz would put the child at (-2, 0, 0).
+    np.testing.assert_allclose(m.world_positions(2), [[0, 0, 0], [0, 0, 2]], atol=1e-12)
+    np.testing.assert_allclose(m.end_site_positions(2), [[0, 1, 2]], atol=1e-12)
+    # frame 3: rest rotations, root channels zero
+    np.testing.assert_allclose(m.world_positions(3), [[0, 0, 0], [0, 2, 0]], atol=1e-12)
+    np.testing.assert_allclose(m.root_translation(0), [9, -2, -3])
+    # the older reading (OFFSET + channels) is an explicit option: everything shifts by
+    # the root OFFSET (1, 2, 3)
+    old = mocap.loads(TWO_JOINT, position_channels="add")
+    np.testing.assert_allclose(old.world_positions(0), [[11, 2, 3], [9, 2, 3]], atol=1e-12)
+    np.testing.assert_allclose(old.world_positions(3), [[1, 2, 3], [1, 4, 3]], atol=1e-12)
+    np.testing.assert_allclose(old.root_translation(0), [10, 0, 0])
     # all frames at once agree with frame by frame
     allw = m.world_positions()
     assert allw.shape == (4, 2, 3)
@@ -225,7 +232,7 @@ def test_resample_and_pose_at():
     rot, trans = m.pose_at(0.25)
     r0, r1 = m.local_rotations(0), m.local_rotations(1)
     np.testing.assert_allclose(rot, Q.slerp(r0, r1, 0.5), atol=1e-15)
-    np.testing.assert_allclose(trans[0], [6, 2, 3])
+    np.testing.assert_allclose(trans[0], [5, 0, 0])     # channels (10, 0, 0) and (0, 0, 0)
     np.testing.assert_allclose(m.pose_at(-1.0)[1], m.local_translations(0))       # clamped
     np.testing.assert_allclose(m.pose_at(99.0)[0], m.local_rotations(3))
     # 2 fps -> 4 fps: even frames are the originals, odd ones the slerped midpoints
@@ -270,9 +277,10 @@ def test_scale_and_root_motion():
     np.testing.assert_allclose(h.world_positions() - h.world_positions()[:, :1], rel, atol=1e-12)
     fixed = mocap.loads(TWO_JOINT.replace("0 0 0    0 0 0     0 0 0", "0 5 0    0 0 0     0 0 0"))
     f = fixed.with_root_motion("remove")
-    np.testing.assert_allclose(f.root_translation(), np.broadcast_to([10, 0, 0], (4, 3)))
+    # root_translation = channels - OFFSET (1, 2, 3): the channels of frame 0 are (10, 0, 0)
+    np.testing.assert_allclose(f.root_translation(), np.broadcast_to([9, -2, -3], (4, 3)))
     kept = fixed.with_root_motion("remove_horizontal").root_translation()
-    np.testing.assert_allclose(kept[:, 1], [0, 0, 0, 5])
+    np.testing.assert_allclose(kept[:, 1], [-2, -2, -2, 3])
     with pytest.raises(ValueError):
         m.with_root_motion("sideways")
 
@@ -297,3 +305,130 @@ def test_shipped_walk_asset():
     if (DATA / "cmu_131_01.bvh").exists():
         src = mocap.load(DATA / "cmu_131_01.bvh")
         np.testing.assert_allclose(m.world_positions(), src.world_positions()[520:761:4], atol=1e-9)
+
+
+# ----------------------------------------------------------------- position channels
+# Every joint has six channels, as in production data sets: a non-root joint's position
+# channels hold its bone vector (here equal to its OFFSET up to float noise), so reading
+# OFFSET + channels would double every bone.  Names with colons, tab indents and trailing
+# spaces as Mixamo writes them.
+SIX_CHANNEL = (
+    "HIERARCHY\n"
+    "ROOT mixamorig:Hips \n"
+    "{\n"
+    "\tOFFSET 0 0 0 \n"
+    "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation \n"
+    "\tJOINT mixamorig:Spine\n"
+    "\t{\n"
+    "\t\tOFFSET 15.7357 0 0\n"
+    "\t\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+    "\t\tJOINT mixamorig:Head\t\n"
+    "\t\t{\n"
+    "\t\t\tOFFSET 0 10 0\n"
+    "\t\t\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+    "\t\t\tEnd Site\n"
+    "\t\t\t{\n"
+    "\t\t\t\tOFFSET 0 5 0\n"
+    "\t\t\t}\n"
+    "\t\t}\n"
+    "\t}\n"
+    "}\n"
+    "MOTION\n"
+    "Frames: 2\n"
+    "Frame Time: 0.04\n"
+    "1 2 3 0 0 0   15.7357 5.1e-06 -5.5e-07 90 0 0   0 10 0 0 0 0 \n"
+    "1 2 3 0 0 0   15.7357 0 0 0 0 0   0 8 0 0 0 0\n")
+
+
+def test_six_channel_joints_use_their_channels_not_offset_plus_channels():
+    m = mocap.loads(SIX_CHANNEL)
+    assert m.joint_names == ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:Head"]
+    # by hand, frame 0: Hips at its channels (1, 2, 3); Spine at Hips + its channels
+    # (15.7357, 5.1e-6, -5.5e-7), turned 90 deg about z (x -> y, y -> -x); Head's channels
+    # (0, 10, 0) turn to (-10, 0, 0); the End Site (0, 5, 0) to (-5, 0, 0)
+    spine = np.array([16.7357, 2.0000051, 2.99999945])
+    np.testing.assert_allclose(m.world_positions(0), [[1, 2, 3], spine, spine + [-10, 0, 0]], atol=1e-9)
+    np.testing.assert_allclose(m.end_site_positions(0), [spine + [-15, 0, 0]], atol=1e-9)
+    # frame 1 (no rotations, Head's channels (0, 8, 0) shorten its bone): a straight
+    # chain of lengths 15.7357 and 8
+    np.testing.assert_allclose(m.world_positions(1), [[1, 2, 3], [16.7357, 2, 3], [16.7357, 10, 3]], atol=1e-12)
+    # the old reading doubles every bone: Spine 2 * 15.7357 from Hips, Head 10 + 8 above it
+    old = mocap.loads(SIX_CHANNEL, position_channels="add")
+    np.testing.assert_allclose(old.world_positions(1)[2], [1 + 2 * 15.7357, 2 + 18, 3], atol=1e-12)
+    # the rest pose stays the OFFSETs
+    np.testing.assert_array_equal(m.offsets, [[0, 0, 0], [15.7357, 0, 0], [0, 10, 0]])
+    # a write/read round trip keeps the rule
+    np.testing.assert_allclose(mocap.loads(mocap.dumps(m)).world_positions(), m.world_positions(), atol=1e-6)
+
+
+# A root whose OFFSET is not zero and whose channels are absolute positions; a joint with
+# only a Yposition channel (X and Z come from its OFFSET).
+OFFSET_ROOT = """\
+HIERARCHY
+ROOT Hips
+{
+  OFFSET 11.27 35.42 -54.33
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT LeftUpLeg
+  {
+    OFFSET 1 -1 0
+    CHANNELS 4 Yposition Zrotation Xrotation Yrotation
+    JOINT LeftToe
+    {
+      OFFSET 0 -1.5 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      End Site
+      {
+        OFFSET 0 0 1
+      }
+    }
+  }
+}
+MOTION
+Frames: 1
+Frame Time: 0.0333333
+0.5 5.1 -1.0 0 0 90   -2.5 0 0 0   0 0 0
+"""
+
+
+def test_root_with_nonzero_offset_takes_its_channels():
+    m = mocap.loads(OFFSET_ROOT)
+    # by hand: root at (0.5, 5.1, -1.0) (not OFFSET + channels = (11.77, 40.52, -55.33)),
+    # turned 90 deg about y: (x, y, z) -> (z, y, -x).  LeftUpLeg's local translation is
+    # (OFFSET x 1, Yposition -2.5, OFFSET z 0) -> world (0, -2.5, -1); LeftToe's offset
+    # (0, -1.5, 0) is unchanged by the turn; the End Site (0, 0, 1) -> (1, 0, 0).
+    root = np.array([0.5, 5.1, -1.0])
+    leg = root + [0, -2.5, -1]
+    toe = leg + [0, -1.5, 0]
+    np.testing.assert_allclose(m.world_positions(0), [root, leg, toe], atol=1e-12)
+    np.testing.assert_allclose(m.end_site_positions(0), [toe + [1, 0, 0]], atol=1e-12)
+    assert abs(m.end_site_positions(0)[0, 1] - 1.1) < 1e-12       # toes near the floor
+    np.testing.assert_allclose(m.root_translation(0), root - [11.27, 35.42, -54.33], atol=1e-12)
+    old = mocap.loads(OFFSET_ROOT, position_channels="add")
+    np.testing.assert_allclose(old.world_positions(0)[0], root + [11.27, 35.42, -54.33], atol=1e-12)
+    with pytest.raises(ValueError):
+        mocap.loads(OFFSET_ROOT, position_channels="sum")
+
+
+def test_rig_poses_and_ik_use_the_channel_translations(tmp_path):
+    """The scene rig (stick figure, IK) sees the same joints as the Motion: an IK chain
+    through six-channel joints measures its bones from the channels."""
+    import dataclasses
+
+    from cgrender.animation import rig
+    from cgrender.scene import schema as S
+
+    p = tmp_path / "six.bvh"
+    p.write_text(SIX_CHANNEL)
+    m = mocap.load(p)
+    obj = S.SkeletonObject(material=S.Material(name="m"), transform=np.eye(4), motion=p, time=0.04)
+    posed = rig.pose(obj)
+    np.testing.assert_allclose(posed.world[:, :3, 3], m.world_positions(1), atol=1e-12)
+    # at frame 1 Head is 8 from Spine (its channels; its OFFSET says 10): it reaches a point
+    # 8 from Spine only if the IK measures the bone from the channels
+    target = np.array([16.7357 + 4.8, 2.0 + 6.4, 3.0])
+    ik_obj = dataclasses.replace(obj, ik=(S.IKHandle(name="h", end="mixamorig:Head", chain=1,
+                                                      target=tuple(target), solver="dls"),))
+    posed = rig.pose(ik_obj)
+    assert posed.ik[0][1], posed.ik
+    np.testing.assert_allclose(posed.world[2, :3, 3], target, atol=1e-3)

@@ -591,8 +591,8 @@ def solve(skeleton, pose, end_joint, chain_length: int, target, *, method: str =
         Every solver also stops when an iteration no longer reduces the error.
     damping : DLS lambda in scene units, default ``0.02 * reach``.
     translations : optional (J, 3) full local translations, as in
-        :meth:`.skeleton.Skeleton.fk` (e.g. a Motion's ``local_translations``: offsets plus
-        position channels on any joint); replaces ``root_translation``.  The chain's bone
+        :meth:`.skeleton.Skeleton.fk` (e.g. a Motion's ``local_translations``: each
+        joint's position channels where it has them, its offset otherwise); replaces ``root_translation``.  The chain's bone
         lengths then come from these translations.
 
     Returns :class:`IKResult` ``(pose, reached, error)``; only the chain's joints change,

@@ -33,18 +33,33 @@ Zrotation, case-insensitive), in either order, then child JOINTs and End Sites.
 Several ROOTs are allowed (each gets parent -1).  Angles are in degrees, positions in the
 file's units (nothing is converted).
 
-Semantics (the standard BVH reading, as Blender's importer, bvhio and pymo do it)
---------------------------------------------------------------------------------
+Semantics
+---------
 For a joint whose channels list rotations about axes c1, c2, c3 (in that order among the
 rotation channels, whatever position channels sit between them)::
 
     R     = R_c1(v_c1) @ R_c2(v_c2) @ R_c3(v_c3)          (column vectors; c1 outermost)
-    local = T(offset + (Xposition, Yposition, Zposition)) @ R
+    t_a   = {a}position      if the joint has an {a}position channel     (a = X, Y, Z)
+            OFFSET_a         otherwise
+    local = T(t) @ R
     world = world_parent @ local
 
 i.e. an intrinsic Euler rotation with ``order = 'c1c2c3'`` in
-:func:`.quaternion.from_euler`; missing channels are 0.  Frame ``k`` (0-based, the k-th
-line after ``Frame Time:``) is at time ``k * frame_time`` seconds.
+:func:`.quaternion.from_euler`; missing rotation channels are 0.  **Position channels
+replace the OFFSET, they are not added to it**, for the root as for any other joint: in a
+file where every joint has six channels, a non-root joint's position channels hold its
+bone vector (usually equal to its OFFSET), and a root whose OFFSET is not zero carries its
+absolute position in its channels.  This is how Blender's importer (the root's location
+is its channels; the OFFSET only places the rest pose) and bvhio read files.  CMU-style
+files (the root has position channels and a zero OFFSET, every other joint rotations
+only) come out the same under either reading.  The older reading of this module,
+``OFFSET + channels``, is still available as ``position_channels='add'`` on
+:func:`load` / :func:`loads` / :class:`Motion`; it doubles every bone of a six-channel
+file and lifts a root with a nonzero OFFSET by that OFFSET.
+
+The OFFSETs are the rest pose (:meth:`.skeleton.Skeleton.from_motion`, skin binding).
+Frame ``k`` (0-based, the k-th line after ``Frame Time:``) is at time ``k * frame_time``
+seconds.
 
 Errors
 ------
@@ -70,6 +85,7 @@ from .skeleton import forward_kinematics
 CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 _CHANNEL_LOOKUP = {c.lower(): c for c in CHANNEL_NAMES}
 ROOT_MOTION_MODES = ("keep", "remove_horizontal", "remove")
+POSITION_CHANNEL_MODES = ("replace", "add")
 
 
 # --------------------------------------------------------------------------- Motion
@@ -94,10 +110,17 @@ class Motion:
     end_site_parents : (E,) int64 joint index of each End Site.
     end_site_offsets : (E, 3) float64 End Site offsets in that joint's frame.
     source : the file path (or ``"<string>"``).
+    position_channels : ``'replace'`` (default: a position channel replaces that axis of
+        the OFFSET) or ``'add'`` (the older ``OFFSET + channel`` reading); see the module
+        docstring.
     """
 
     def __init__(self, joint_names, parents, offsets, channels, data, frame_time,
-                 end_site_parents=(), end_site_offsets=(), source="<motion>"):
+                 end_site_parents=(), end_site_offsets=(), source="<motion>", position_channels="replace"):
+        if position_channels not in POSITION_CHANNEL_MODES:
+            raise ValueError(f"position_channels must be one of {', '.join(POSITION_CHANNEL_MODES)}, "
+                             f"got {position_channels!r}")
+        self.position_channels = position_channels
         self.joint_names = list(joint_names)
         self.parents = np.asarray(parents, dtype=np.int64).reshape(-1)
         self.offsets = np.asarray(offsets, dtype=np.float64).reshape(-1, 3)
@@ -172,7 +195,11 @@ class Motion:
                 rot[:, k] = Q.identity()
             for i, ch in enumerate(chans):
                 if ch.endswith("position"):
-                    trans[:, k, "XYZ".index(ch[0])] += self.data[:, s + i]
+                    axis = "XYZ".index(ch[0])
+                    if self.position_channels == "add":
+                        trans[:, k, axis] += self.data[:, s + i]
+                    else:       # the channel is the translation on that axis
+                        trans[:, k, axis] = self.data[:, s + i]
         self._rot, self._trans = rot, trans
 
     def _frames(self, frame):
@@ -190,13 +217,17 @@ class Motion:
         return self._rot[self._frames(frame)].copy()
 
     def local_translations(self, frame=None) -> np.ndarray:
-        """``offset + position channels`` per joint: ``(J, 3)``, or ``(F, J, 3)`` for None."""
+        """Local translation per joint, ``(J, 3)`` or ``(F, J, 3)`` for None: each axis is
+        the joint's position channel where it has one, its OFFSET otherwise (with
+        ``position_channels='add'``: OFFSET + channel)."""
         if self._trans is None:
             self._derive()
         return self._trans[self._frames(frame)].copy()
 
     def root_translation(self, frame=None) -> np.ndarray:
-        """The root (joint 0)'s position channels ``(3,)`` (or ``(F, 3)``), 0 where absent.
+        """The root (joint 0)'s displacement from its OFFSET, ``(3,)`` (or ``(F, 3)``):
+        ``local_translations[0] - offsets[0]`` (the position channels minus the OFFSET,
+        0 on axes without a channel).
 
         This is the ``root_translation`` of :meth:`.skeleton.Skeleton.fk`: the root's world
         origin is ``offsets[0] + root_translation``.
@@ -337,7 +368,7 @@ class Motion:
         args = dict(joint_names=self.joint_names, parents=self.parents, offsets=self.offsets,
                     channels=self.channels, data=self.data, frame_time=self.frame_time,
                     end_site_parents=self.end_site_parents, end_site_offsets=self.end_site_offsets,
-                    source=self.source)
+                    source=self.source, position_channels=self.position_channels)
         args.update(kw)
         return Motion(**{k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in args.items()})
 
@@ -504,8 +535,9 @@ def _header(lines, i, key, source):
     return line[len(key):].strip(), i + 1
 
 
-def loads(text: str, source: str = "<string>") -> Motion:
-    """Parse BVH text; see the module docstring.  Raises MocapError with the line number."""
+def loads(text: str, source: str = "<string>", *, position_channels: str = "replace") -> Motion:
+    """Parse BVH text; see the module docstring (``position_channels``: ``'replace'`` or
+    the older ``'add'``).  Raises MocapError with the line number."""
     lines = text.splitlines()
     tk = _Tokens(lines, source)
     names, parents, offsets, channels, ends = _parse_hierarchy(tk)
@@ -562,14 +594,17 @@ def loads(text: str, source: str = "<string>") -> Motion:
                     raise MocapError(f"motion value {k + 1} ({p!r}) is not a finite number",
                                      location=Location(source, n, 1))
     return Motion(names, parents, offsets, channels, data, frame_time,
-                  [e[0] for e in ends], [e[1] for e in ends], source)
+                  [e[0] for e in ends], [e[1] for e in ends], source, position_channels)
 
 
-def load(path, *, scale: float = 1.0, root_motion: str = "keep") -> Motion:
+def load(path, *, scale: float = 1.0, root_motion: str = "keep",
+         position_channels: str = "replace") -> Motion:
     """Read a BVH file into a :class:`Motion` (frame 0 = the first motion line).
 
     ``scale`` multiplies offsets and position channels (:meth:`Motion.scaled`);
-    ``root_motion`` is a :meth:`Motion.with_root_motion` mode.  Raises MocapError for an
+    ``root_motion`` is a :meth:`Motion.with_root_motion` mode; ``position_channels`` is
+    ``'replace'`` (a position channel is the joint's translation on its axis) or ``'add'``
+    (the older OFFSET + channel reading), see the module docstring.  Raises MocapError for an
     unreadable or malformed file.
     """
     p = Path(path)
@@ -577,7 +612,7 @@ def load(path, *, scale: float = 1.0, root_motion: str = "keep") -> Motion:
         text = p.read_text(encoding="utf-8", errors="replace")
     except OSError as e:
         raise MocapError(f"cannot read motion file: {e.strerror or e}", location=Location(str(p), 1, 1)) from None
-    m = loads(text, str(p))
+    m = loads(text, str(p), position_channels=position_channels)
     if scale != 1.0:
         m = m.scaled(scale)
     if root_motion != "keep":

@@ -91,7 +91,6 @@ def pose(obj) -> Posed:
     skel, rot, trans = _base(obj)
     for name, m in obj.pose.items():
         rot[skel.index(name)] = Q.from_matrix(np.asarray(m)[:3, :3])
-    root_t = trans[0] - skel.offsets[0]
     to_local = np.linalg.inv(np.asarray(obj.transform, np.float64))
     report = []
     for h in obj.ik:
@@ -100,8 +99,10 @@ def pose(obj) -> Posed:
             chain = skel.chain(h.end, h.chain)
             start[chain] = np.asarray(obj.warm_start)[chain]
         target = to_local[:3, :3] @ np.asarray(h.target, np.float64) + to_local[:3, 3]
+        # the pose's own translations (a BVH joint's position channels replace its
+        # OFFSET), so the chain's bone lengths are the drawn ones
         res = IK.solve(skel, start, h.end, h.chain, target, method=h.solver,
-                       root_translation=root_t)
+                       translations=trans)
         rot = res.pose
         report.append((h.name, res.reached, res.error))
     world = skel.fk(rot, translations=trans)

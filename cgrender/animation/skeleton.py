@@ -15,9 +15,12 @@ Conventions
       world_j = world_parent(j) @ local_j        (world_root = local_root)
 
   ``t_j`` is zero except for the roots, which get ``root_translation``; with the
-  ``translations=`` argument the caller gives the whole ``offsets + t`` (J, 3) instead
-  (BVH files may carry position channels on any joint).  This is the BVH convention
-  (Blender's importer and bvhio read files the same way).
+  ``translations=`` argument the caller gives each joint's whole local translation
+  (J, 3) instead, which replaces ``offsets[j] + t_j``.  BVH files may carry position
+  channels on any joint, and a joint's channels *are* its local translation
+  (:attr:`.mocap.Motion.local_translations`; the OFFSET is used only on axes without a
+  channel), so poses read from a file go through ``translations=``; the offsets stay the
+  rest pose.
 - The rest pose is all-identity rotations: ``world_j`` is then the translation by the
   sum of the offsets along the path from the root.
 
@@ -55,7 +58,7 @@ class StickFigure(NamedTuple):
 
 def forward_kinematics(parents, local_rotations, local_translations) -> np.ndarray:
     """World matrices ``(..., J, 4, 4)`` from local rotations ``(..., J, 4)`` and local
-    translations ``(..., J, 3)`` (offset plus any translation, in the parent's frame).
+    translations ``(..., J, 3)`` (each joint's origin in its parent's frame).
 
     ``world_j = world_parent(j) @ T(local_translations[j]) @ R(local_rotations[j])``;
     ``parents`` must be topologically ordered (``parents[j] < j``).  Vectorised over the
