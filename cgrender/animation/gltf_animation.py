@@ -1,0 +1,683 @@
+"""glTF 2.0 animation: node TRS channels, skins and morph-target weights, played at a time.
+
+A glTF file is read here with :mod:`json` and numpy (``.gltf`` with external or base64
+``data:`` buffers, ``.glb`` with its binary chunk); nothing else is needed, and the
+static-mesh path through trimesh (:mod:`cgrender.geometry.mesh_io`) is left alone.
+
+Samplers (glTF 2.0 spec, "Animation Samplers" and Appendix C "Interpolation")
+--------------------------------------------------------------------------------
+Keys ``t_0 < ... < t_{K-1}`` (seconds).  For a time ``t`` with ``t_k <= t < t_{k+1}``,
+``td = t_{k+1} - t_k`` and ``s = (t - t_k) / td``::
+
+    STEP         v(t) = v_k
+    LINEAR       v(t) = (1 - s) v_k + s v_{k+1}
+                 rotations: slerp(q_k, q_{k+1}, s), shortest arc (q_{k+1} negated when
+                 q_k . q_{k+1} < 0)
+    CUBICSPLINE  each key stores (a_k in-tangent, v_k value, b_k out-tangent);
+                 v(t) = (2s^3 - 3s^2 + 1) v_k + td (s^3 - 2s^2 + s) b_k
+                      + (-2s^3 + 3s^2) v_{k+1} + td (s^3 - s^2) a_{k+1}
+                 (tangents are per second, hence the factor td); rotations are
+                 normalised afterwards.  The first key's in-tangent a_0 and the last key's
+                 out-tangent b_{K-1} are never used.
+
+Before ``t_0`` a sampler holds ``v_0``; at or after ``t_{K-1}`` it holds ``v_{K-1}``.
+
+Clips
+-----
+Each ``animations[i]`` is a clip named ``name`` (``clip<i>`` when unnamed) whose
+``duration`` is its largest key time; clip time 0 is the file's time 0.  A scene time
+``t`` maps to clip time ``clip_time(t) = min(max(t, 0), duration)`` (``wrap='clamp'``) or
+``t mod duration`` (``wrap='loop'``; ``duration`` itself then plays as 0, so a cycle whose
+last key repeats the first loops seamlessly).
+
+Nodes, skins, morph targets
+---------------------------
+A node's local matrix is ``T(translation) @ R(rotation) @ S(scale)`` (its rest TRS with
+the clip's channels substituted) or its static ``matrix``; ``world = world_parent @
+local``, from the roots of the default scene (``scene``, else scene 0, else every
+parentless node).  For every node with a mesh, each triangle primitive becomes::
+
+    p = POSITION + sum_i w_i dPOSITION_i                  (morph targets first)
+    n = normalize(NORMAL + sum_i w_i dNORMAL_i)           (when every target with w_i != 0
+                                                           has NORMAL; else recomputed)
+    skinned (node has "skin"):  p' = sum_j W_j (world(joint_j) @ IBM_j) p
+                                (JOINTS_n / WEIGHTS_n, normalised; the mesh node's own
+                                transform is ignored, as the spec requires)
+    not skinned:                p' = world(node) @ p
+
+Weights ``w`` are the node's animated ``weights`` channel, else ``node.weights``, else
+``mesh.weights``, else 0; overrides by target name (``mesh.extras.targetNames``, or the
+index as a string) replace them.  Results are in the glTF scene's space, which the scene
+object's ``transform`` then places in the world.  ``TEXCOORD_0`` is returned with
+``v -> 1 - v`` (glTF's origin is the top-left), as trimesh does for static files.
+
+Not supported (MeshError): non-triangle primitive modes, animating a node that has a
+``matrix``, KHR extensions that change these rules (e.g. ``KHR_animation_pointer``).
+"""
+from __future__ import annotations
+
+import base64
+import functools
+import json
+import os
+import struct
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import Location, MeshError
+from . import quaternion as Q
+
+INTERPOLATIONS = ("LINEAR", "STEP", "CUBICSPLINE")
+WRAP_MODES = ("clamp", "loop")
+PATHS = ("translation", "rotation", "scale", "weights")
+
+_COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
+               5125: np.uint32, 5126: np.float32}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+
+
+# --------------------------------------------------------------------------- samplers
+
+
+class Sampler(NamedTuple):
+    """Keyframes of one channel.
+
+    times : (K,) float64, strictly increasing seconds.
+    values : (K, n) float64 for STEP / LINEAR; (K, 3, n) for CUBICSPLINE
+        (``[:, 0]`` in-tangents, ``[:, 1]`` values, ``[:, 2]`` out-tangents).
+        Rotations are (x, y, z, w) as in the file.
+    interpolation : one of INTERPOLATIONS.
+    rotation : True for a rotation channel (slerp / normalisation).
+    """
+
+    times: np.ndarray
+    values: np.ndarray
+    interpolation: str
+    rotation: bool = False
+
+
+def sample(s: Sampler, t: float) -> np.ndarray:
+    """The sampler's value ``(n,)`` at time ``t`` (module docstring: the spec's rules)."""
+    times = s.times
+    cubic = s.interpolation == "CUBICSPLINE"
+    vals = s.values[:, 1] if cubic else s.values
+    if t <= times[0] or len(times) == 1:
+        return vals[0].copy()
+    if t >= times[-1]:
+        return vals[-1].copy()
+    k = int(np.searchsorted(times, t, side="right")) - 1
+    td = times[k + 1] - times[k]
+    u = (t - times[k]) / td
+    if s.interpolation == "STEP":
+        return vals[k].copy()
+    if s.interpolation == "LINEAR":
+        if s.rotation:
+            # slerp in cgrender's (w, x, y, z) order, back to (x, y, z, w)
+            q = Q.slerp(vals[k][[3, 0, 1, 2]], vals[k + 1][[3, 0, 1, 2]], u)
+            return q[[1, 2, 3, 0]]
+        return (1.0 - u) * vals[k] + u * vals[k + 1]
+    u2, u3 = u * u, u * u * u
+    v = ((2 * u3 - 3 * u2 + 1) * s.values[k, 1] + td * (u3 - 2 * u2 + u) * s.values[k, 2]
+         + (-2 * u3 + 3 * u2) * s.values[k + 1, 1] + td * (u3 - u2) * s.values[k + 1, 0])
+    if s.rotation:
+        v = v / np.linalg.norm(v)
+    return v
+
+
+class Channel(NamedTuple):
+    node: int
+    path: str            # one of PATHS
+    sampler: Sampler
+
+
+class Clip(NamedTuple):
+    """One glTF animation: ``name``, ``channels`` and ``duration`` (largest key time, s)."""
+
+    name: str
+    channels: tuple
+    duration: float
+
+    def clip_time(self, t: float, wrap: str = "clamp") -> float:
+        """Scene time -> clip time (module docstring)."""
+        if wrap == "loop" and self.duration > 0:
+            return float(t) % self.duration
+        return min(max(float(t), 0.0), self.duration)
+
+
+# --------------------------------------------------------------------------- asset
+
+
+class Primitive(NamedTuple):
+    """A triangle primitive: positions (V, 3), normals (V, 3) | None, uvs (V, 2) | None,
+    faces (M, 3) int32, morph deltas d_positions (T, V, 3) and d_normals (T, V, 3) | None
+    per target (None where a target has no NORMAL), joints (V, k) int32 | None, weights
+    (V, k) float64 | None (normalised)."""
+
+    positions: np.ndarray
+    normals: np.ndarray | None
+    uvs: np.ndarray | None
+    faces: np.ndarray
+    d_positions: np.ndarray
+    d_normals: list
+    joints: np.ndarray | None
+    weights: np.ndarray | None
+
+
+class Asset(NamedTuple):
+    """What playing a glTF needs.
+
+    rest_t (N, 3), rest_r (N, 4) (x, y, z, w), rest_s (N, 3): each node's rest TRS;
+    matrix: list of N (4, 4) arrays or None (nodes given by ``matrix``); parents (N,) int64
+    (-1 for roots); order: node indices parents-first, restricted to the default scene;
+    node_mesh (N,) int64 (-1: none); node_skin (N,) int64 (-1: none); node_weights: list of
+    N default morph weights (or None); meshes: list of (list of Primitive, default weights,
+    target names); skins: list of (joint nodes (J,) int64, inverse bind (J, 4, 4));
+    clips: list of Clip; source: the path.
+    """
+
+    rest_t: np.ndarray
+    rest_r: np.ndarray
+    rest_s: np.ndarray
+    matrix: list
+    parents: np.ndarray
+    order: np.ndarray
+    node_mesh: np.ndarray
+    node_skin: np.ndarray
+    node_weights: list
+    meshes: list
+    skins: list
+    clips: list
+    source: str
+
+    def clip(self, name: str | None) -> Clip | None:
+        if name is None:
+            return None
+        for c in self.clips:
+            if c.name == name:
+                return c
+        names = ", ".join(c.name for c in self.clips) or "(none)"
+        raise MeshError(f"glTF {self.source}: no animation named {name!r}; clips: {names}")
+
+    def target_names(self) -> list:
+        """Morph target names of the first mesh with targets (``[]`` if none)."""
+        for prims, _, names in self.meshes:
+            if prims and len(prims[0].d_positions):
+                return list(names)
+        return []
+
+
+def _read_document(p: Path, fail):
+    raw = p.read_bytes()
+    bin_chunk = None
+    try:
+        if raw[:4] == b"glTF":
+            _, version, length = struct.unpack_from("<III", raw, 0)
+            if version != 2:
+                raise fail(f"glTF version {version}, only 2 is supported")
+            off, doc = 12, None
+            while off + 8 <= min(length, len(raw)):
+                clen, ctype = struct.unpack_from("<II", raw, off)
+                chunk = raw[off + 8: off + 8 + clen]
+                if ctype == 0x4E4F534A:
+                    doc = json.loads(chunk.decode("utf-8"))
+                elif ctype == 0x004E4942 and bin_chunk is None:
+                    bin_chunk = chunk
+                off += 8 + clen
+            if doc is None:
+                raise fail("GLB has no JSON chunk")
+        else:
+            doc = json.loads(raw.decode("utf-8"))
+    except MeshError:
+        raise
+    except (ValueError, struct.error, UnicodeDecodeError) as exc:
+        raise fail(f"cannot parse ({type(exc).__name__}: {exc})") from None
+    if not isinstance(doc, dict):
+        raise fail("the JSON document is not an object")
+    buffers = []
+    for i, b in enumerate(doc.get("buffers", [])):
+        uri = b.get("uri")
+        if uri is None:
+            if bin_chunk is None:
+                raise fail(f"buffer {i} has no uri and there is no GLB binary chunk")
+            buffers.append(bin_chunk)
+        elif uri.startswith("data:"):
+            buffers.append(base64.b64decode(uri.split(",", 1)[1]))
+        else:
+            try:
+                buffers.append((p.parent / uri).read_bytes())
+            except OSError as exc:
+                raise fail(f"cannot read buffer {uri!r}: {exc.strerror}") from None
+    return doc, buffers
+
+
+def _accessor_reader(doc, buffers, fail):
+    accessors = doc.get("accessors", [])
+    views = doc.get("bufferViews", [])
+
+    def dense(view_index, byte_offset, dtype, width, count):
+        view = views[view_index]
+        data = buffers[view["buffer"]]
+        start = view.get("byteOffset", 0) + byte_offset
+        item = dtype.itemsize * width
+        stride = view.get("byteStride", item) or item
+        if start + (count - 1) * stride + item > len(data) and count:
+            raise fail(f"buffer view {view_index} is shorter than its accessor")
+        if stride == item:
+            return np.frombuffer(data, dtype, width * count, start).reshape(count, width)
+        rows = np.frombuffer(data, np.uint8, (count - 1) * stride + item, start) if count else np.zeros(0, np.uint8)
+        return np.lib.stride_tricks.as_strided(rows.view(np.uint8), (count, item), (stride, 1)) \
+            .copy().view(dtype).reshape(count, width)
+
+    @functools.lru_cache(maxsize=None)
+    def read(i):
+        try:
+            acc = accessors[i]
+            dtype = np.dtype(_COMPONENTS[acc["componentType"]]).newbyteorder("<")
+            width, count = _WIDTH[acc["type"]], int(acc["count"])
+            if "bufferView" in acc:
+                out = dense(acc["bufferView"], acc.get("byteOffset", 0), dtype, width, count).astype(np.float64)
+            else:
+                out = np.zeros((count, width))
+            if "sparse" in acc:
+                sp = acc["sparse"]
+                n = int(sp["count"])
+                it = np.dtype(_COMPONENTS[sp["indices"]["componentType"]]).newbyteorder("<")
+                idx = dense(sp["indices"]["bufferView"], sp["indices"].get("byteOffset", 0), it, 1, n)[:, 0]
+                val = dense(sp["values"]["bufferView"], sp["values"].get("byteOffset", 0), dtype, width, n)
+                out = out.copy()
+                out[idx.astype(np.int64)] = val
+        except MeshError:
+            raise
+        except (KeyError, IndexError, ValueError, TypeError) as exc:
+            raise fail(f"bad accessor {i} ({type(exc).__name__}: {exc})") from None
+        if acc.get("normalized") and np.issubdtype(dtype, np.integer):
+            # the spec's decoding: unsigned c / max, signed max(c / max, -1)
+            out = np.maximum(out / np.iinfo(dtype).max, -1.0)
+        out.setflags(write=False)
+        return out
+
+    return read
+
+
+def _node_parents(nodes, fail):
+    parents = np.full(len(nodes), -1, dtype=np.int64)
+    for i, n in enumerate(nodes):
+        for c in n.get("children", []):
+            if not 0 <= int(c) < len(nodes) or parents[c] >= 0:
+                raise fail(f"node {i} has a bad or shared child {c}")
+            parents[c] = i
+    return parents
+
+
+def load(path, *, location: Location | None = None) -> Asset:
+    """Read a glTF / GLB file into an :class:`Asset` (memoised on path and mtime).
+
+    Raises MeshError naming the file (and ``location``, the scene key) for a missing or
+    malformed file or an unsupported feature (module docstring).
+    """
+    p = Path(path).absolute()
+    if not p.is_file():
+        raise MeshError(f"glTF {p}: {'file not found' if not p.exists() else 'is not a file'}",
+                        location=location)
+    try:
+        return _load(str(p), os.path.getmtime(p))
+    except MeshError as e:
+        if location is not None and e.location is None:
+            raise MeshError(str(e), location=location) from None
+        raise
+
+
+@functools.lru_cache(maxsize=8)
+def _load(path: str, mtime: float) -> Asset:
+    p = Path(path)
+
+    def fail(reason: str) -> MeshError:
+        return MeshError(f"glTF {p}: {' '.join(str(reason).split())}")
+
+    doc, buffers = _read_document(p, fail)
+    acc = _accessor_reader(doc, buffers, fail)
+    nodes = doc.get("nodes", [])
+    n = len(nodes)
+    parents = _node_parents(nodes, fail)
+    rest_t = np.zeros((n, 3))
+    rest_r = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+    rest_s = np.ones((n, 3))
+    matrix = [None] * n
+    node_mesh = np.full(n, -1, dtype=np.int64)
+    node_skin = np.full(n, -1, dtype=np.int64)
+    node_weights = [None] * n
+    try:
+        for i, nd in enumerate(nodes):
+            if "matrix" in nd:
+                matrix[i] = np.asarray(nd["matrix"], dtype=np.float64).reshape(4, 4).T
+            rest_t[i] = nd.get("translation", rest_t[i])
+            rest_r[i] = nd.get("rotation", rest_r[i])
+            rest_s[i] = nd.get("scale", rest_s[i])
+            node_mesh[i] = nd.get("mesh", -1)
+            node_skin[i] = nd.get("skin", -1)
+            if "weights" in nd:
+                node_weights[i] = np.asarray(nd["weights"], dtype=np.float64)
+    except (ValueError, TypeError) as exc:
+        raise fail(f"bad node ({exc})") from None
+
+    # ---- default scene, parents first
+    scenes = doc.get("scenes", [])
+    if scenes:
+        roots = scenes[int(doc.get("scene", 0))].get("nodes", [])
+    else:
+        roots = [i for i in range(n) if parents[i] < 0]
+    order, stack = [], list(reversed(roots))
+    while stack:
+        i = int(stack.pop())
+        order.append(i)
+        stack.extend(reversed(nodes[i].get("children", [])))
+
+    # ---- meshes
+    meshes = []
+    for mi, mesh in enumerate(doc.get("meshes", [])):
+        prims = []
+        for k, prim in enumerate(mesh.get("primitives", [])):
+            if prim.get("mode", 4) != 4:
+                raise fail(f"mesh {mi} primitive {k} is not a triangle list (mode {prim.get('mode')})")
+            attr = prim.get("attributes", {})
+            if "POSITION" not in attr:
+                raise fail(f"mesh {mi} primitive {k} has no POSITION")
+            pos = acc(attr["POSITION"])
+            v = len(pos)
+            nrm = acc(attr["NORMAL"]) if "NORMAL" in attr else None
+            uv = None
+            if "TEXCOORD_0" in attr:
+                uv = acc(attr["TEXCOORD_0"]).copy()
+                uv[:, 1] = 1.0 - uv[:, 1]
+            faces = acc(prim["indices"])[:, 0] if "indices" in prim else np.arange(v, dtype=np.float64)
+            if len(faces) % 3:
+                raise fail(f"mesh {mi} primitive {k} has {len(faces)} indices, not a multiple of 3")
+            faces = faces.astype(np.int64).reshape(-1, 3)
+            if faces.size and (faces.min() < 0 or faces.max() >= v):
+                raise fail(f"mesh {mi} primitive {k} has indices outside 0..{v - 1}")
+            targets = prim.get("targets", [])
+            dp = np.zeros((len(targets), v, 3))
+            dn = []
+            for ti, tg in enumerate(targets):
+                if "POSITION" in tg:
+                    dp[ti] = acc(tg["POSITION"])
+                dn.append(acc(tg["NORMAL"]) if "NORMAL" in tg else None)
+            joints = weights = None
+            sets = sorted(int(a.split("_")[1]) for a in attr if a.startswith("JOINTS_"))
+            if sets:
+                joints = np.concatenate([acc(attr[f"JOINTS_{s}"]) for s in sets], axis=1).astype(np.int32)
+                weights = np.concatenate([acc(attr[f"WEIGHTS_{s}"]) for s in sets], axis=1)
+                tot = weights.sum(axis=1, keepdims=True)
+                weights = np.where(tot > 0, weights / np.where(tot > 0, tot, 1.0), 0.0)
+                weights[tot[:, 0] <= 0, 0] = 1.0          # unweighted vertex: first joint
+            prims.append(Primitive(pos, nrm, uv, faces.astype(np.int32), dp, dn, joints, weights))
+        ntargets = {len(pr.d_positions) for pr in prims}
+        if len(ntargets) > 1:
+            raise fail(f"mesh {mi}: its primitives have different numbers of morph targets")
+        t = ntargets.pop() if ntargets else 0
+        names = list((mesh.get("extras") or {}).get("targetNames", []))
+        if len(names) != t:
+            names = [str(i) for i in range(t)]
+        default = np.asarray(mesh.get("weights", np.zeros(t)), dtype=np.float64)
+        if default.shape != (t,):
+            raise fail(f"mesh {mi}: 'weights' has {default.size} values for {t} morph targets")
+        meshes.append((prims, default, names))
+
+    # ---- skins
+    skins = []
+    for si, skin in enumerate(doc.get("skins", [])):
+        joints = np.asarray(skin.get("joints", []), dtype=np.int64)
+        if joints.size == 0 or joints.min() < 0 or joints.max() >= n:
+            raise fail(f"skin {si} has no joints or a joint that is not a node")
+        if "inverseBindMatrices" in skin:
+            ibm = acc(skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1)
+            if len(ibm) != len(joints):
+                raise fail(f"skin {si}: {len(ibm)} inverse bind matrices for {len(joints)} joints")
+        else:
+            ibm = np.tile(np.eye(4), (len(joints), 1, 1))
+        skins.append((joints, np.ascontiguousarray(ibm)))
+    for i in range(n):
+        if node_mesh[i] >= len(meshes) or node_skin[i] >= len(skins):
+            raise fail(f"node {i} refers to a mesh or skin that does not exist")
+        if node_skin[i] >= 0:
+            kmax = max((int(pr.joints.max()) if pr.joints is not None and pr.joints.size else -1)
+                       for pr in meshes[node_mesh[i]][0]) if node_mesh[i] >= 0 else -1
+            if kmax >= len(skins[node_skin[i]][0]):
+                raise fail(f"node {i}: JOINTS values reach {kmax}, its skin has "
+                           f"{len(skins[node_skin[i]][0])} joints")
+
+    # ---- animations
+    clips = []
+    for ai, anim in enumerate(doc.get("animations", [])):
+        name = str(anim.get("name") or f"clip{ai}")
+        samplers = anim.get("samplers", [])
+        chans = []
+        duration = 0.0
+        for ci, ch in enumerate(anim.get("channels", [])):
+            tgt = ch.get("target", {})
+            path_ = tgt.get("path")
+            if path_ not in PATHS:
+                raise fail(f"animation {name!r} channel {ci}: unsupported target path {path_!r}")
+            node = tgt.get("node")
+            if node is None:
+                continue            # the spec: a channel without a node is ignored
+            if not 0 <= int(node) < n:
+                raise fail(f"animation {name!r} channel {ci} targets node {node}, which does not exist")
+            if matrix[int(node)] is not None:
+                raise fail(f"animation {name!r} channel {ci} animates node {node}, which has a 'matrix'")
+            try:
+                smp = samplers[ch["sampler"]]
+                interp = smp.get("interpolation", "LINEAR")
+                times = acc(smp["input"])[:, 0].astype(np.float64)
+                out = acc(smp["output"])
+            except (KeyError, IndexError, TypeError):
+                raise fail(f"animation {name!r} channel {ci} has a bad sampler") from None
+            if interp not in INTERPOLATIONS:
+                raise fail(f"animation {name!r} sampler {ch['sampler']}: unknown interpolation {interp!r}")
+            if len(times) == 0 or np.any(np.diff(times) <= 0) or times[0] < 0:
+                raise fail(f"animation {name!r} sampler {ch['sampler']}: key times must be >= 0 "
+                           f"and strictly increasing")
+            k = len(times)
+            per = 3 if interp == "CUBICSPLINE" else 1
+            if interp == "CUBICSPLINE" and k < 2:
+                raise fail(f"animation {name!r} sampler {ch['sampler']}: CUBICSPLINE needs two keys")
+            width = out.size // (k * per) if k * per else 0
+            if width * k * per != out.size or width == 0:
+                raise fail(f"animation {name!r} sampler {ch['sampler']}: {out.size} output numbers "
+                           f"do not fit {k} keys")
+            values = out.reshape(k, 3, width) if per == 3 else out.reshape(k, width)
+            want = {"translation": 3, "scale": 3, "rotation": 4}.get(path_)
+            if want is not None and width != want:
+                raise fail(f"animation {name!r} channel {ci}: {path_} needs {want} numbers per key, got {width}")
+            chans.append(Channel(int(node), path_, Sampler(times, np.array(values), interp, path_ == "rotation")))
+            duration = max(duration, float(times[-1]))
+        clips.append(Clip(name, tuple(chans), duration))
+
+    return Asset(rest_t, rest_r, rest_s, matrix, parents, np.asarray(order, dtype=np.int64),
+                 node_mesh, node_skin, node_weights, meshes, skins, clips, str(p))
+
+
+# --------------------------------------------------------------------------- evaluation
+
+
+def _trs(t, r, s) -> np.ndarray:
+    x, y, z, w = r / np.linalg.norm(r)
+    m = np.eye(4)
+    m[:3, :3] = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                          [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                          [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]) * s
+    m[:3, 3] = t
+    return m
+
+
+class NodeState(NamedTuple):
+    """Nodes at one time: ``world (N, 4, 4)`` float64 and ``weights`` (N entries: the
+    node's morph weights (T,) or None)."""
+
+    world: np.ndarray
+    weights: list
+
+
+def evaluate(asset: Asset, clip: Clip | None, clip_time: float) -> NodeState:
+    """World matrices and morph weights of every node with ``clip`` played at
+    ``clip_time`` seconds (no clip: the rest pose)."""
+    t, r, s = asset.rest_t.copy(), asset.rest_r.copy(), asset.rest_s.copy()
+    weights = [None if w is None else w.copy() for w in asset.node_weights]
+    for i in range(len(weights)):
+        if weights[i] is None and asset.node_mesh[i] >= 0:
+            weights[i] = asset.meshes[asset.node_mesh[i]][1].copy()
+    if clip is not None:
+        for ch in clip.channels:
+            v = sample(ch.sampler, clip_time)
+            if ch.path == "translation":
+                t[ch.node] = v
+            elif ch.path == "rotation":
+                r[ch.node] = v
+            elif ch.path == "scale":
+                s[ch.node] = v
+            else:
+                weights[ch.node] = v
+    world = np.tile(np.eye(4), (len(t), 1, 1))
+    for i in asset.order:
+        local = asset.matrix[i] if asset.matrix[i] is not None else _trs(t[i], r[i], s[i])
+        p = asset.parents[i]
+        world[i] = local if p < 0 else world[p] @ local
+    return NodeState(world, weights)
+
+
+def morph(base, deltas, weights) -> np.ndarray:
+    """``base + sum_i weights[i] deltas[i]``: base (V, 3), deltas (T, V, 3), weights (T,)."""
+    base = np.asarray(base, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64)
+    if len(w) == 0 or not np.any(w):
+        return base.copy()
+    nz = np.flatnonzero(w)
+    return base + np.tensordot(w[nz], np.asarray(deltas)[nz], axes=1)
+
+
+class Geometry(NamedTuple):
+    positions: np.ndarray       # (V, 3) float64
+    faces: np.ndarray           # (M, 3) int32
+    normals: np.ndarray         # (V, 3) float64
+    uvs: np.ndarray | None      # (V, 2) float64
+
+
+def geometry(asset: Asset, clip: Clip | None = None, time: float = 0.0, wrap: str = "clamp",
+             weights: dict | None = None) -> Geometry:
+    """Every mesh node of the default scene, posed at scene ``time`` (module docstring),
+    concatenated in node order.  ``weights``: target name -> weight overrides."""
+    from ..geometry.normals import vertex_normals
+    from . import skinning
+
+    ct = clip.clip_time(time, wrap) if clip is not None else 0.0
+    state = evaluate(asset, clip, ct)
+    ps, fs, ns, uvs = [], [], [], []
+    base = 0
+    all_uv = True
+    for node in asset.order:
+        mi = asset.node_mesh[node]
+        if mi < 0:
+            continue
+        prims, _, names = asset.meshes[mi]
+        w = state.weights[node]
+        w = np.zeros(len(names)) if w is None else np.asarray(w, dtype=np.float64)
+        if weights:
+            w = w.copy()
+            for name, val in weights.items():
+                if name in names:
+                    w[names.index(name)] = val
+        si = asset.node_skin[node]
+        mats = None
+        if si >= 0:
+            joints, ibm = asset.skins[si]
+            mats = state.world[joints] @ ibm
+        for pr in prims:
+            tw = w[: len(pr.d_positions)]
+            pos = morph(pr.positions, pr.d_positions, tw)
+            nrm = None
+            if pr.normals is not None:
+                used = np.flatnonzero(tw)
+                if all(pr.d_normals[i] is not None for i in used):
+                    nrm = pr.normals + sum((tw[i] * pr.d_normals[i] for i in used), np.zeros_like(pr.normals))
+                    ln = np.linalg.norm(nrm, axis=1, keepdims=True)
+                    nrm = nrm / np.where(ln > 0, ln, 1.0)
+                # else: a target moves vertices without saying how normals turn: recompute
+            if nrm is None:
+                nrm = vertex_normals(pos, pr.faces)
+            if mats is not None and pr.joints is not None:
+                pos, nrm = skinning.linear_blend(pos, nrm, pr.joints, pr.weights, mats)
+            else:
+                m = state.world[node]
+                pos = pos @ m[:3, :3].T + m[:3, 3]
+                cof = np.linalg.inv(m[:3, :3]).T
+                nrm = nrm @ cof.T
+                ln = np.linalg.norm(nrm, axis=1, keepdims=True)
+                nrm = nrm / np.where(ln > 0, ln, 1.0)
+            ps.append(pos)
+            ns.append(nrm)
+            fs.append(pr.faces.astype(np.int64) + base)
+            base += len(pos)
+            all_uv = all_uv and pr.uvs is not None
+            uvs.append(pr.uvs)
+    if not ps:
+        raise MeshError(f"glTF {asset.source}: the default scene has no mesh")
+    return Geometry(np.ascontiguousarray(np.concatenate(ps)),
+                    np.ascontiguousarray(np.concatenate(fs), dtype=np.int32),
+                    np.ascontiguousarray(np.concatenate(ns)),
+                    np.ascontiguousarray(np.concatenate(uvs)) if all_uv else None)
+
+
+# --------------------------------------------------------------------------- writing
+
+
+class Writer:
+    """A minimal glTF writer (tests, benchmarks and generated assets): collect arrays
+    into one buffer with :meth:`accessor`, fill ``doc`` (nodes, meshes, skins,
+    animations, ...), then :meth:`save` as ``.gltf`` (base64 buffer) or ``.glb``."""
+
+    def __init__(self):
+        self.doc = {"asset": {"version": "2.0", "generator": "cgrender"}, "accessors": [],
+                    "bufferViews": []}
+        self.blob = bytearray()
+
+    def accessor(self, array, kind: str, component: int = 5126, minmax: bool = False) -> int:
+        """Append ``array`` (count, width) as accessor type ``kind`` ('SCALAR', 'VEC3',
+        'MAT4' (column-major: pass matrices transposed) ...); returns its index."""
+        dtype = np.dtype(_COMPONENTS[component]).newbyteorder("<")
+        a = np.ascontiguousarray(np.asarray(array).reshape(-1, _WIDTH[kind]), dtype=dtype)
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        self.doc["bufferViews"].append({"buffer": 0, "byteOffset": len(self.blob), "byteLength": a.nbytes})
+        self.blob += a.tobytes()
+        acc = {"bufferView": len(self.doc["bufferViews"]) - 1, "componentType": component,
+               "count": int(a.shape[0]), "type": kind}
+        if minmax:
+            acc["min"] = a.min(axis=0).tolist()
+            acc["max"] = a.max(axis=0).tolist()
+        self.doc["accessors"].append(acc)
+        return len(self.doc["accessors"]) - 1
+
+    def save(self, path) -> Path:
+        p = Path(path)
+        doc = dict(self.doc)
+        if p.suffix.lower() == ".glb":
+            doc["buffers"] = [{"byteLength": len(self.blob)}]
+            js = json.dumps(doc).encode("utf-8")
+            js += b" " * (-len(js) % 4)
+            blob = bytes(self.blob) + b"\0" * (-len(self.blob) % 4)
+            out = struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(js) + 8 + len(blob))
+            out += struct.pack("<II", len(js), 0x4E4F534A) + js
+            out += struct.pack("<II", len(blob), 0x004E4942) + blob
+            p.write_bytes(out)
+        else:
+            doc["buffers"] = [{"byteLength": len(self.blob), "uri": "data:application/octet-stream;base64,"
+                               + base64.b64encode(bytes(self.blob)).decode("ascii")}]
+            p.write_text(json.dumps(doc))
+        return p
+
+
+def describe(path) -> list[tuple[str, float, int]]:
+    """``[(clip name, duration s, channel count)]`` of a glTF file."""
+    return [(c.name, c.duration, len(c.channels)) for c in load(path).clips]
