@@ -94,6 +94,28 @@ def render_to_file(scene: Scene, backend: str = "raster", aovs=(), bit_depth: in
     return path
 
 
+def _gltf_info(obj) -> dict:
+    """``clips`` [(name, duration s)], the clip ``playing`` and ``blend_shapes`` {name:
+    weight} of a glTF mesh object (issue 14); {} for other objects."""
+    path = getattr(obj, "path", None)
+    if path is None or hasattr(obj, "skeleton") or Path(path).suffix.lower() not in (".gltf", ".glb"):
+        return {}
+    from .animation import gltf_animation
+    from .errors import CgrenderError
+
+    try:
+        clips = [(name, dur) for name, dur, _ in gltf_animation.describe(path)]
+    except CgrenderError:           # a static file this reader does not handle (trimesh does)
+        return {}
+    out = {"clips": clips}
+    pb = getattr(obj, "animation", None)
+    if pb is not None and pb.clip is not None:
+        out["playing"] = (pb.clip, pb.wrap)
+    if getattr(obj, "blend_shapes", ()):
+        out["blend_shapes"] = {b.name: b.weight for b in obj.blend_shapes}
+    return out
+
+
 def scene_info(scene: Scene, arrays=None) -> dict:
     """Objects, triangle counts, lights, bounding box and a memory estimate of a render.
 
@@ -125,6 +147,7 @@ def scene_info(scene: Scene, arrays=None) -> dict:
             kind += f", {obj.subdivide.scheme} x {obj.subdivide.levels}"
         objects.append({"name": obj.name or f"objects[{i}]", "source": kind,
                         "material": obj.material.name, "triangles": int(counts[i])})
+        objects[-1].update(_gltf_info(obj))
         if hasattr(obj, "segments") and hasattr(obj, "tolerance"):
             from .geometry.bezier import chain_continuity
             objects[-1]["joints"] = [

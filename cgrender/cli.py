@@ -130,10 +130,36 @@ def _distributed_options(fn):
     return fn
 
 
-def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
-                    scheduler=None, ship="path", tile_rows=None, **overrides):
+def _time_options(fn):
+    """--time / --frame: render one instant of an animated scene."""
+    fn = click.option("--frame", "frame", type=int,
+                      help="Render frame N of the animation (t = N / animation.fps).")(fn)
+    return click.option("--time", "time", type=float,
+                        help="Scene time in seconds at which keyframes, motions and clips "
+                             "are evaluated (default 0).")(fn)
+
+
+def _scene_time(scene, time, frame, overrides):
+    """The time --time / --frame ask for (None: neither given)."""
     from . import api
 
+    if time is not None and frame is not None:
+        raise CgrenderError("give --time or --frame, not both")
+    if frame is None:
+        if time is not None and not math.isfinite(time):
+            raise CgrenderError(f"--time must be a finite number of seconds, got {time}")
+        return time
+    fps = api.load_scene(scene, **{k: v for k, v in overrides.items() if v is not None}).animation.fps
+    return frame / fps
+
+
+def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
+                    scheduler=None, ship="path", tile_rows=None, time=None, frame=None, **overrides):
+    from . import api
+
+    t = _scene_time(scene, time, frame, overrides)
+    if t is not None:
+        overrides["time"] = t
     if output is not None:
         output = os.path.abspath(output)
     sc = api.load_scene(scene, output=output, **overrides)
@@ -168,6 +194,7 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
 @click.option("--ssaa", type=int, help="Supersampling: N x N samples per pixel.")
 @click.option("--visibility", help="zbuffer | painter")
 @click.option("--cull", help="none | back (back-face culling)")
+@_time_options
 @_distributed_options
 @_guarded
 def raster(scene, output, aov, bit_depth, quiet, **overrides):
@@ -187,6 +214,7 @@ def raster(scene, output, aov, bit_depth, quiet, **overrides):
 @_distributed_options
 @click.option("--tile-rows", type=int,
               help="With --workers/--scheduler: rows per tile (default: about 4 tiles per worker).")
+@_time_options
 @_guarded
 def trace(scene, output, aov, bit_depth, quiet, **overrides):
     """Ray trace SCENE to an image."""
@@ -220,6 +248,12 @@ def info(scene, quiet, accel):
     for o in d["objects"]:
         click.echo(f"  {o['name']:<20} {o['triangles']:>10} triangles  material {o['material']}"
                    f"  ({o['source']})")
+        for name, dur in o.get("clips", ()):     # glTF animations (issue 14)
+            play = o.get("playing")
+            note = f"  (playing, {play[1]})" if play and play[0] == name else ""
+            click.echo(f"    clip {name}  {dur:.4g} s{note}")
+        if o.get("blend_shapes"):
+            click.echo("    blend shapes  " + ", ".join(f"{k} {v:.4g}" for k, v in o["blend_shapes"].items()))
         for j in o.get("joints", ()):     # piecewise Bezier curves: continuity per joint
             a, b = j["between"]
             click.echo(f"    joint {j['joint']} (segments {a}-{b})  {j['continuity']:<4}  at ["

@@ -144,6 +144,9 @@ class _TextureBuilder:
 def object_geometry(obj):
     """Object-space (positions, faces, normals|None, uvs|None) of one scene object."""
     sub = getattr(obj, "subdivide", None)     # geometry/subdivision.py: welded, normals recomputed
+    if isinstance(obj, S.MeshObject) and (obj.animation is not None or obj.blend_shapes):
+        from ..animation import blend_shapes     # glTF clips, skins, morph targets (issue 14)
+        return blend_shapes.object_geometry(obj)
     if isinstance(obj, S.MeshObject):
         data = (load_mesh(obj.path) if sub is None else
                 subdivide_mesh_file(obj.path, sub.scheme, sub.levels, location=sub.location))

@@ -964,9 +964,79 @@ def _subdivide_kw(f: dict, key: str) -> dict:
     return {"subdivide": _subdivision(f["subdivide"], _join(key, "subdivide"))} if "subdivide" in f else {}
 
 
+_GLTF_SUFFIXES = (".gltf", ".glb")
+_PLAYBACK_KEYS = ("clip", "wrap", "start")
+_BLEND_SHAPE_KEYS = ("target", "weight")
+
+
+def _gltf_asset(path: Path, v: _V, key: str):
+    from ..animation import gltf_animation
+    from ..errors import CgrenderError
+
+    try:
+        return gltf_animation.load(path)
+    except CgrenderError as e:
+        _fail(v, key, str(e))
+
+
+def _playback(v: _V, key: str, path: Path) -> schema.ClipPlayback:
+    """``animation: {clip, wrap, start}`` of a glTF mesh object; records the clip's span."""
+    if path.suffix.lower() not in _GLTF_SUFFIXES:
+        _fail(v, key, f"'animation' plays a glTF file's clips; {path.name} is not .gltf / .glb")
+    f = _fields(v, key, _PLAYBACK_KEYS, "a glTF clip playback")
+    asset = _gltf_asset(path, v, key)
+    names = [c.name for c in asset.clips]
+    clip = None
+    if "clip" in f:
+        clip = _string(f["clip"], _join(key, "clip"))
+        if clip not in names:
+            _fail(f["clip"], _join(key, "clip"), f"{path.name} has no animation {clip!r}"
+                  f"{_suggest(clip, names)}; clips: {', '.join(names) or '(none)'}")
+    elif names:
+        clip = names[0]
+    wrap = _choice(f["wrap"], _join(key, "wrap"), ("clamp", "loop")) if "wrap" in f else "clamp"
+    start = _real(f["start"], _join(key, "start")) if "start" in f else 0.0
+    if clip is not None:
+        _clock().saw(start, start + asset.clip(clip).duration)
+    return schema.ClipPlayback(clip=clip, wrap=wrap, start=start, time=_clock().time, location=v.loc)
+
+
+def _blend_shapes(v: _V, key: str, path: Path, base: str) -> tuple:
+    """``blend_shapes: {name: weight | {target: file, weight: w}}``; weights may be tracks."""
+    entries = _expect_map(v, key, "a mapping of blend shape names to weights")
+    gltf = path.suffix.lower() in _GLTF_SUFFIXES
+    names = _gltf_asset(path, v, key).target_names() if gltf else []
+    out = []
+    for name, ev in entries.items():
+        k = _join(key, name)
+        target = None
+        if ev.kind == "map" and not _is_track(ev):
+            f = _fields(ev, k, _BLEND_SHAPE_KEYS, "a blend shape")
+            _require(f, ("weight",), ev, k, "a blend shape")
+            wv = f["weight"]
+            if "target" in f:
+                if gltf:
+                    _fail(f["target"], _join(k, "target"), "a glTF mesh's blend shapes are its own "
+                          "morph targets (by name); 'target' files are for OBJ / PLY / STL bases")
+                target = _path(f["target"], _join(k, "target"), base)
+                if not target.is_file():
+                    _fail(f["target"], _join(k, "target"), f"blend shape target not found: {target}")
+            wk = _join(k, "weight")
+        else:
+            wv, wk = ev, k
+        if target is None and name not in names:
+            if gltf:
+                _fail(ev, k, f"{path.name} has no morph target {name!r}{_suggest(name, names)}; "
+                             f"targets: {', '.join(names) or '(none)'} (or give a 'target' file)")
+            _fail(ev, k, f"blend shape {name!r} needs a 'target' mesh file with the base's topology")
+        out.append(schema.BlendShape(name=name, weight=_real(wv, wk), target=target, location=ev.loc))
+    return tuple(out)
+
+
 def _mesh_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     """``mesh: path`` objects: (fields, IR keyword arguments)."""
-    f = _fields(v, key, ("mesh", "subdivide", *_OBJECT_COMMON), "a mesh object", _param_owners(None))
+    f = _fields(v, key, ("mesh", "subdivide", "animation", "blend_shapes", *_OBJECT_COMMON),
+                "a mesh object", _param_owners(None))
     path = _path(f["mesh"], _join(key, "mesh"), base)
     try:
         found = path.is_file()
@@ -975,7 +1045,15 @@ def _mesh_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     if not found:
         what = "is not a file" if path.exists() else "not found"
         _fail(f["mesh"], _join(key, "mesh"), f"mesh file {what}: {path}")
-    return f, {"kind": schema.MeshObject, "path": path, **_subdivide_kw(f, key)}
+    kw: dict[str, Any] = {}
+    for k in ("animation", "blend_shapes"):
+        if k in f and "subdivide" in f:
+            _fail(f[k], _join(key, k), f"'{k}' cannot be combined with 'subdivide'")
+    if "animation" in f:
+        kw["animation"] = _playback(f["animation"], _join(key, "animation"), path)
+    if "blend_shapes" in f:
+        kw["blend_shapes"] = _blend_shapes(f["blend_shapes"], _join(key, "blend_shapes"), path, base)
+    return f, {"kind": schema.MeshObject, "path": path, **_subdivide_kw(f, key), **kw}
 
 
 def _primitive_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:

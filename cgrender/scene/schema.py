@@ -145,8 +145,37 @@ SUBDIVISION_MAX_LEVELS = 6              # = geometry.subdivision.MAX_LEVELS (tes
 
 
 @dataclass(frozen=True)
+class ClipPlayback:
+    """Play the glTF animation ``clip`` (None: the file's first clip, or the rest pose if it
+    has none) at scene time ``time``: clip time = ``time - start``, clamped to the clip or
+    wrapped (``wrap``: clamp | loop); see cgrender.animation.gltf_animation."""
+
+    clip: str | None
+    wrap: str = "clamp"
+    start: float = 0.0
+    time: float = 0.0
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class BlendShape:
+    """One blend shape of a mesh object: ``target`` a mesh file with the base's topology
+    (None: the glTF file's own morph target called ``name``) and ``weight`` at the scene
+    time (keyframe tracks already evaluated)."""
+
+    name: str
+    weight: float
+    target: Path | None = None
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
 class MeshObject:
-    """A triangle mesh loaded from a file (OBJ, PLY, STL, glTF/GLB) through trimesh."""
+    """A triangle mesh loaded from a file (OBJ, PLY, STL, glTF/GLB) through trimesh.
+
+    ``animation`` (glTF only) and ``blend_shapes`` deform it at the scene time
+    (cgrender.animation.blend_shapes): base + sum w_i (target_i - base), then the glTF
+    skin; such objects are read by cgrender's own glTF reader, not trimesh."""
 
     path: Path                          # absolute
     material: Material
@@ -154,6 +183,8 @@ class MeshObject:
     name: str = ""
     location: Location | None = None
     subdivide: Subdivision | None = None    # applied in object space, before the transform
+    animation: ClipPlayback | None = None
+    blend_shapes: tuple = ()            # of BlendShape
 
 
 @dataclass(frozen=True)
