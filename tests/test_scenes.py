@@ -65,6 +65,8 @@ VARIANTS = {
     "robot_arm_ik": (0.5, {"": {"time": 0.5}}),
     "mocap_walk": (0.5, {"": {"time": 1.0}}),
     "skinned_bend": (0.5, {"": {"time": 1.0}}),
+    # glTF clip, skin and blend shapes (issue 14): the smile and the open mouth
+    "expressions": (0.5, {"smile": {"time": 1.0}, "open": {"time": 2.0}}),
     "wheel": (0.4, {"raster": {"time": 2 / 24},
                     "trace-blur": {"backend": "trace", "time": 2 / 24, "spp": 8,
                                    "shutter": 0.5}}),
