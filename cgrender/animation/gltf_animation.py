@@ -59,6 +59,7 @@ from __future__ import annotations
 import base64
 import functools
 import json
+import math
 import os
 import struct
 from pathlib import Path
@@ -67,7 +68,6 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import Location, MeshError
-from . import quaternion as Q
 
 INTERPOLATIONS = ("LINEAR", "STEP", "CUBICSPLINE")
 WRAP_MODES = ("clamp", "loop")
@@ -98,6 +98,23 @@ class Sampler(NamedTuple):
     rotation: bool = False
 
 
+def _slerp(a, b, u: float) -> np.ndarray:
+    """Shortest-arc slerp of two quaternions (any component order), scalar math: one call
+    per channel per frame, where :func:`.quaternion.slerp`'s broadcasting costs ~0.5 ms."""
+    a = a / math.sqrt(float(a @ a))
+    b = b / math.sqrt(float(b @ b))
+    d = float(a @ b)
+    if d < 0.0:
+        b, d = -b, -d
+    if d > 1.0 - 1e-12:
+        q = (1.0 - u) * a + u * b            # nearly equal: lerp agrees to rounding
+    else:
+        th = math.acos(min(d, 1.0))
+        st = math.sin(th)
+        q = (math.sin((1.0 - u) * th) / st) * a + (math.sin(u * th) / st) * b
+    return q / math.sqrt(float(q @ q))
+
+
 def sample(s: Sampler, t: float) -> np.ndarray:
     """The sampler's value ``(n,)`` at time ``t`` (module docstring: the spec's rules)."""
     times = s.times
@@ -114,9 +131,7 @@ def sample(s: Sampler, t: float) -> np.ndarray:
         return vals[k].copy()
     if s.interpolation == "LINEAR":
         if s.rotation:
-            # slerp in cgrender's (w, x, y, z) order, back to (x, y, z, w)
-            q = Q.slerp(vals[k][[3, 0, 1, 2]], vals[k + 1][[3, 0, 1, 2]], u)
-            return q[[1, 2, 3, 0]]
+            return _slerp(vals[k], vals[k + 1], u)
         return (1.0 - u) * vals[k] + u * vals[k + 1]
     u2, u3 = u * u, u * u * u
     v = ((2 * u3 - 3 * u2 + 1) * s.values[k, 1] + td * (u3 - 2 * u2 + u) * s.values[k, 2]
@@ -503,7 +518,7 @@ def _load(path: str, mtime: float) -> Asset:
 
 
 def _trs(t, r, s) -> np.ndarray:
-    x, y, z, w = r / np.linalg.norm(r)
+    x, y, z, w = r / math.sqrt(float(r @ r))
     m = np.eye(4)
     m[:3, :3] = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                           [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
