@@ -342,3 +342,27 @@ def slerp(q0, q1, t) -> np.ndarray:
     w1 = np.where(near, t, np.sin(t * theta) / st_safe)
     q = w0 * q0 + w1 * q1
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def average(quats, weights=None) -> np.ndarray:
+    """Weighted average rotation of ``quats (n, 4)`` (Markley et al. 2007, "Averaging
+    Quaternions", J. Guidance Control Dyn. 30(4)): the unit eigenvector of largest
+    eigenvalue of::
+
+        M = sum_i w_i q_i q_i^T          (4 x 4; weights >= 0, not all 0)
+
+    i.e. the rotation minimising the weighted sum of squared chordal distances between
+    rotation matrices.  Independent of each q_i's sign; for two rotations with weights
+    (1 - t, t) it lies on the slerp arc between them (at t = 1/2 exactly the slerp
+    midpoint; elsewhere within a few degrees of ``slerp(q0, q1, t)`` for moderate angles);
+    a single rotation of positive weight is returned as is (up to sign).  The sign of the
+    result is chosen with ``w >= 0``.
+    """
+    q = normalize(np.asarray(quats, dtype=np.float64).reshape(-1, 4))
+    w = np.ones(len(q)) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
+    if w.shape != (len(q),) or np.any(w < 0) or not np.any(w > 0):
+        raise ValueError("quaternion average needs one weight >= 0 per quaternion, not all 0")
+    m = np.einsum("i,ij,ik->jk", w, q, q)
+    vals, vecs = np.linalg.eigh(m)
+    out = vecs[:, -1]
+    return canonical(out / np.linalg.norm(out))

@@ -7,6 +7,8 @@ joint transforms in this order:
 1. base pose: a BVH motion sampled at ``obj.time`` (``Motion.pose_at``: slerp between
    the file's frames, translations linear), or the scene joints' local rotations;
 2. the selected pose library entry replaces the local rotations of the joints it names;
+   with pose weights (``pose: {relax: 0.3, reach: 0.7}``, keyframeable) the poses are
+   blended instead (:func:`blend_poses`);
 3. IK handles, in the order written: each rotates its chain so the end joint's origin
    reaches the target (:func:`cgrender.animation.ik.solve`).  Targets are world
    positions; they are mapped into the skeleton's space by the inverse of the object's
@@ -86,11 +88,47 @@ def _base(obj) -> tuple[Skeleton, np.ndarray, np.ndarray]:
     return skel, rot.reshape(-1, 4), offsets.copy()
 
 
+def blend_poses(skeleton: Skeleton, base, weighted) -> np.ndarray:
+    """Blend weighted pose-library entries over a base pose; returns (J, 4).
+
+    base : (J, 4) local rotations; weighted : sequence of ``(w_i >= 0, {joint name:
+    rotation (4, 4) or (3, 3)})``.  For every joint named by some entry::
+
+        w_0 = max(0, 1 - sum_i w_i)          (the base pose's share)
+        q_j = average([base_j, p_1j, ..., p_nj], [w_0, w_1, ..., w_n])
+
+    where ``p_ij`` is entry i's rotation of joint j, or ``base_j`` when entry i does not
+    name j, and ``average`` is the weighted quaternion average of
+    :func:`.quaternion.average` (Markley's eigenvector method: sign-independent, on the
+    slerp arc for two rotations).  Weights summing to more than 1 are in effect
+    normalised (w_0 = 0).  A joint with a single nonzero weight takes that rotation
+    exactly, so ``{relax: 1}`` is the plain ``pose: relax``; all weights 0 leave the base.
+    Other joints keep the base rotation.
+    """
+    out = np.array(base, dtype=np.float64)
+    if not weighted:
+        return out
+    ws = np.array([float(w) for w, _ in weighted])
+    w0 = max(0.0, 1.0 - float(ws.sum()))
+    joints = sorted({skeleton.index(n) for _, p in weighted for n in p})
+    for j in joints:
+        name = skeleton.names[j]
+        qs = [out[j]] + [Q.from_matrix(np.asarray(p[name])[:3, :3]) if name in p else out[j]
+                         for _, p in weighted]
+        w = np.array([w0, *ws])
+        nz = np.flatnonzero(w > 0)
+        if len(nz) == 0:
+            continue
+        out[j] = qs[nz[0]] if len(nz) == 1 else Q.average(np.array(qs)[nz], w[nz])
+    return out
+
+
 def pose(obj) -> Posed:
     """Pose a SkeletonObject (see the module docstring for the order of the steps)."""
     skel, rot, trans = _base(obj)
     for name, m in obj.pose.items():
         rot[skel.index(name)] = Q.from_matrix(np.asarray(m)[:3, :3])
+    rot = blend_poses(skel, rot, getattr(obj, "pose_weights", ()))
     to_local = np.linalg.inv(np.asarray(obj.transform, np.float64))
     report = []
     for h in obj.ik:

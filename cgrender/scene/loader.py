@@ -1289,11 +1289,18 @@ def _skeleton_spec(v: _V, key: str, base: str) -> dict:
             library[pname] = {jn: _rotation(rv, _join(k, jn)) for jn, rv in entries.items()}
     if "pose" in f:
         pk = _join(key, "pose")
-        pname = _string(f["pose"], pk)
-        if pname not in library:
-            _fail(f["pose"], pk, f"unknown pose {pname!r}{_suggest(pname, library)}; "
-                                 f"poses: {', '.join(library) or '(none defined)'}")
-        kw["pose"] = library[pname]
+        # a library entry's name (weight 1), or {name: weight} with keyframeable weights
+        if f["pose"].kind == "map" and not _is_track(f["pose"]):
+            chosen = [(pname, pv, _join(pk, pname)) for pname, pv in _expect_map(f["pose"], pk, "pose weights").items()]
+        else:
+            chosen = [(_string(f["pose"], pk), None, pk)]
+        blend = []
+        for pname, pv, k in chosen:
+            if pname not in library:
+                _fail(pv or f["pose"], k, f"unknown pose {pname!r}{_suggest(pname, library)}; "
+                                          f"poses: {', '.join(library) or '(none defined)'}")
+            blend.append((1.0 if pv is None else _real(pv, k, _NONNEG), library[pname]))
+        kw["pose_weights"] = tuple(blend)
     depth = {}
     if "joints" in kw:
         for jt in kw["joints"]:

@@ -305,6 +305,7 @@ class SkeletonObject:
     Joints come from a BVH ``motion`` file (sampled at ``time`` seconds, slerp between its
     frames; ``motion_scale``, ``root_motion``, ``loop``) or from ``joints``.  Posing order:
     motion / joint keyframes -> pose library entry ``pose`` (joint -> (4, 4) rotation) ->
+    weighted pose blend ``pose_weights`` (cgrender.animation.rig.blend_poses) ->
     IK handles in order (each starting from ``warm_start`` (J, 4) quaternions when set,
     else from the pose so far) -> aim constraints.  ``transform`` places the skeleton's
     space in the world.
@@ -319,6 +320,7 @@ class SkeletonObject:
     time: float = 0.0
     joints: tuple = ()
     pose: dict = field(default_factory=dict)
+    pose_weights: tuple = ()            # ((weight, {joint: (4, 4) rotation}), ...): blended poses
     ik: tuple = ()
     aim: tuple = ()
     bone_radius: float = 0.05
