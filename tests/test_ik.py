@@ -55,11 +55,12 @@ def test_two_link_arm_matches_law_of_cosines(method):
     _check_law_of_cosines(method, _planar_arm(), one_sided=False)
 
 
-@pytest.mark.parametrize("method", ["dls"])
+@pytest.mark.parametrize("method", METHODS)
 def test_two_link_arm_one_sided_elbow(method):
     """An elbow that bends one way only (0..170 degrees): the solution is unique.  CCD and
-    FABRIK can stall with the arm straight at the elbow's 0 limit (a saddle of the error
-    that their per-joint / positional steps do not leave); DLS reaches every target."""
+    FABRIK alone can stall with the arm straight at the elbow's 0 limit (a saddle of the
+    error that their per-joint / positional steps do not leave); DLS reaches every target,
+    and so do CCD and FABRIK with their DLS fallback (the default)."""
     _check_law_of_cosines(method, _planar_arm((0, 170)), one_sided=True)
 
 
@@ -88,9 +89,9 @@ def test_random_reachable_targets_with_limits(method):
         assert np.linalg.norm(got - target) == pytest.approx(res.error, abs=1e-12)
         if res.error > 1e-4:
             misses.append(k)
-    # FABRIK clamps the limits after each positional pass (see ik's docstring) and may
-    # stall short of a reachable target; CCD and DLS must reach every one
-    assert len(misses) <= (3 if method == "fabrik" else 0), misses
+    # every solver reaches every one (FABRIK, which clamps after each positional pass,
+    # through its DLS fallback)
+    assert misses == [], misses
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -218,3 +219,94 @@ def test_full_translations_argument():
         res = ik.solve(sk, pose, "c", 2, target, method=method, translations=tr)
         assert res.reached
         np.testing.assert_allclose(sk.fk(res.pose, translations=tr)[3, :3, 3], target, atol=1e-5)
+
+
+def test_plain_fabrik_stalls_where_the_fallback_reaches():
+    """The fallback is what makes limited FABRIK reach: without it some of these reachable
+    targets are missed (and reported so), with it none is."""
+    sk, box = _limited_chain()
+    rng = np.random.default_rng(21)
+    plain, full = 0, 0
+    for _ in range(12):
+        ang = rng.uniform(box[:, 0], box[:, 1], size=(5, 3)) * 0.9
+        target = sk.joint_positions(Q.from_euler(ang, "zxy", degrees=True))[4]
+        a = ik.solve(sk, sk.rest_pose(), "tip", 4, target, method="fabrik", fallback=False)
+        b = ik.solve(sk, sk.rest_pose(), "tip", 4, target, method="fabrik")
+        assert a.reached == (a.error <= 1e-6 * 3.0)
+        plain += a.reached
+        full += b.reached
+    assert full == 12 and plain < 12
+
+
+# ----------------------------------------------------------------- swing-twist limits
+
+
+def _st_quat(swing_axis, swing_deg, twist_deg, axis=(0.0, 1.0, 0.0)):
+    return Q.multiply(Q.from_axis_angle(swing_axis, math.radians(swing_deg)),
+                      Q.from_axis_angle(axis, math.radians(twist_deg)))
+
+
+def test_swing_twist_decomposition_and_clamp_by_hand():
+    # swing 50 deg about x, twist 70 deg about y: recovered exactly
+    q = _st_quat([1.0, 0, 0], 50, 70)
+    sw, tw = Q.swing_twist(q, [0, 1.0, 0])
+    np.testing.assert_allclose(sw, Q.from_axis_angle([1.0, 0, 0], math.radians(50)), atol=1e-12)
+    np.testing.assert_allclose(tw, Q.from_axis_angle([0, 1.0, 0], math.radians(70)), atol=1e-12)
+    # cone 30, twist [-20, 40]: swing shortened to 30 about x, twist clipped to 40
+    c = Q.clamp_swing_twist(q, [0, 1.0, 0], math.radians(30), np.radians([-20, 40]))
+    np.testing.assert_allclose(Q.canonical(c), Q.canonical(_st_quat([1.0, 0, 0], 30, 40)), atol=1e-12)
+    # inside: unchanged bit for bit; the kernel twin agrees everywhere
+    inside = _st_quat([0, 0, 1.0], 10, -5)
+    np.testing.assert_array_equal(Q.clamp_swing_twist(inside, [0, 1.0, 0], 0.5, (-0.5, 0.5)), inside)
+    rng = np.random.default_rng(3)
+    st = np.array([1.0, math.radians(35), math.radians(-25), math.radians(15), 0.0, 0.6, 0.8])
+    for q in Q.normalize(rng.normal(size=(50, 4))):
+        a = Q.canonical(Q.clamp_swing_twist(q, st[4:], st[1], st[2:4]))
+        b = Q.canonical(ik.swing_twist_clamp(q, st))
+        np.testing.assert_allclose(a, b, atol=1e-12)
+        # the result is inside: swing angle <= cone, twist within range
+        sw, tw = Q.swing_twist(a, st[4:])
+        assert 2 * math.acos(min(1.0, sw[0])) <= st[1] + 1e-9
+        tau = 2 * math.atan2(tw[1:] @ st[4:], tw[0])
+        assert st[2] - 1e-9 <= tau <= st[3] + 1e-9
+
+
+def _st_chain():
+    """4 rotating joints along +y (bones 1, 0.8, 0.6, 0.5), each with a 50-degree swing cone
+    and twist in [-30, 30] about its bone (the default twist axis: the child offset)."""
+    names = ["j0", "j1", "j2", "j3", "tip"]
+    offs = [[0, 0, 0], [0, 1.0, 0], [0, 0.8, 0], [0, 0.6, 0], [0, 0.5, 0]]
+    st = [(50.0, (-30.0, 30.0), None)] * 4 + [None]
+    return Skeleton(names, [-1, 0, 1, 2, 3], offs, swing_twist=st)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_swing_twist_limited_chain_reaches_reachable_targets(method):
+    sk = _st_chain()
+    np.testing.assert_allclose(sk.swing_twist[1][2], [0, 1, 0])
+    rng = np.random.default_rng(5)
+    for k in range(10):
+        # FK of a random pose inside the limits (swing < 45, twist < 27) is reachable
+        pose = sk.rest_pose()
+        for j in range(4):
+            ax = rng.normal(size=3)
+            ax[1] = 0.0
+            pose[j] = _st_quat(ax / np.linalg.norm(ax), rng.uniform(0, 45), rng.uniform(-27, 27))
+        assert sk.within_limits(pose)
+        target = sk.joint_positions(pose)[4]
+        res = ik.solve(sk, sk.rest_pose(), "tip", 4, target, method=method)
+        assert res.reached, (k, res.error)
+        assert sk.within_limits(res.pose, 1e-6), k
+        np.testing.assert_allclose(sk.joint_positions(res.pose)[4], target, atol=1e-5)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_swing_cone_bounds_an_unreachable_bend(method):
+    """A single joint with a 30-degree cone cannot point at a target 90 degrees away: it
+    stops on the cone's rim, tilted 30 degrees towards the target, and reports a miss."""
+    sk = Skeleton(["a", "b"], [-1, 0], [[0, 0, 0], [0, 1.0, 0]], swing_twist=[(30.0, None, None), None])
+    res = ik.solve(sk, sk.rest_pose(), "b", 1, [1.0, 0, 0], method=method)
+    assert not res.reached
+    tip = sk.joint_positions(res.pose)[1]
+    np.testing.assert_allclose(tip, [math.sin(math.radians(30)), math.cos(math.radians(30)), 0], atol=1e-6)
+    assert sk.within_limits(res.pose, 1e-6)

@@ -40,18 +40,33 @@ Solvers (``method=``)
 ``'fabrik'`` Forward And Backward Reaching IK (Aristidou & Lasenby 2011) on the joint
     positions; after each forward+backward pass the positions are turned back into
     joint rotations (shortest rotation per bone), clamped to the limits, and the next pass
-    starts from the resulting positions.  With tight limits FABRIK may stall short of a
-    reachable target (the clamping is applied after the positional pass rather than inside
-    it); the result then has ``reached=False``.
+    starts from the resulting positions.  With tight limits FABRIK alone may stall short
+    of a reachable target (the clamping is applied after the positional pass rather than
+    inside it).
+
+Fallback (``fallback=True``, the default): when CCD or FABRIK stops (converged, stalled
+or out of iterations) with the error above the tolerance, DLS continues from the best
+pose they found and, if that still misses, runs from the (prepared) start pose; the
+better result is kept.  On the benchmark's limited 7-joint chain this takes FABRIK from 86.7 %
+to 100 % of the frames reached (benchmarks/bench_animation.py).  A frame that is still
+missed returns ``reached=False``; the rig reports those per frame (``cgrender animate``
+lists the missed frames of each handle).
+
+Limits: Euler ranges (per-axis boxes) and swing-twist limits (a cone for the swing of
+the twist axis, a range for the twist about it; :mod:`.skeleton`).  Every solver clamps
+a joint into both after each of its per-joint updates (:func:`swing_twist_clamp`); DLS
+takes its step on the joint's Euler angles (Euler-limited joints) or as a rotation
+vector (others) and then clamps.
 
 Singular starts: a straight chain whose target lies on its own line (or a chain folded
 exactly onto it) has zero gradient for every joint.  Before solving, and again when CCD
 or DLS stall there, each joint but the first is nudged by 0.1 rad about a fixed axis
 perpendicular to the error, in the direction its limits allow (at most 4 nudges per
-solve).  Known limitation: CCD and FABRIK can still end on such a saddle when a joint sits
-on a one-sided limit (an elbow straight at its 0-degree stop with the target nearer than
-the arm's reach: their greedy per-joint or positional steps keep straightening it); DLS,
-whose joint steps are coupled, reaches those targets.  ``'dls'`` is the default.
+solve).  CCD and FABRIK alone can still end on such a saddle when a joint sits on a
+one-sided limit (an elbow straight at its 0-degree stop with the target nearer than the
+arm's reach: their greedy per-joint or positional steps keep straightening it); DLS,
+whose joint steps are coupled, reaches those targets, and so does the DLS fallback that
+CCD and FABRIK hand over to (above).  ``'dls'`` is the default.
 
 Kernels are ``@njit(cache=True)`` over plain arrays; :func:`solve` is the driver.
 """
@@ -211,20 +226,72 @@ def _to_euler(q, axes):
 
 
 @njit(cache=True)
-def _clamp(q, axes, lim, limited):
-    """q clamped into its Euler box lim (3, 2) radians (unchanged if inside or unlimited)."""
-    if not limited:
+def swing_twist_clamp(q, st):
+    """q clamped into a swing-twist limit ``st`` (7,) = (flag, cone, twist_lo, twist_hi,
+    axis x, y, z), angles in radians (unchanged when inside, or when flag == 0).
+
+    Decomposition about the unit twist axis a (joint-local)::
+
+        twist = normalize(w, (v . a) a)      (identity when w = v . a = 0)
+        swing = q twist*                     (its axis is perpendicular to a)
+        tau   = 2 atan2(v . a, w)  in (-pi, pi]   (twist with w >= 0)
+        sigma = 2 acos(|swing_w|)
+
+    tau is clipped to [twist_lo, twist_hi]; a swing beyond the cone half-angle is
+    shortened to it about the same axis; then q' = swing' twist'.  The numpy twin is
+    :func:`.quaternion.clamp_swing_twist` (tested against each other).
+    """
+    if st[0] == 0.0:
         return q
-    ang = _to_euler(q, axes)
+    ax = st[4:7]
+    p = q[1] * ax[0] + q[2] * ax[1] + q[3] * ax[2]
+    w = q[0]
+    tn = math.sqrt(w * w + p * p)
+    tw = np.zeros(4)
+    if tn < 1e-12:
+        tw[0] = 1.0
+    else:
+        sg = 1.0 if w >= 0.0 else -1.0
+        tw[0] = sg * w / tn
+        tw[1:] = (sg * p / tn) * ax
+    sw = _qmul(q, _qconj(tw))
+    if sw[0] < 0.0:
+        sw = -sw
+    tau = 2.0 * math.atan2(tw[1] * ax[0] + tw[2] * ax[1] + tw[3] * ax[2], tw[0])
+    sigma = 2.0 * math.acos(min(1.0, sw[0]))
     changed = False
-    for k in range(3):
-        a = min(max(ang[k], lim[k, 0]), lim[k, 1])
-        if a != ang[k]:
+    t2 = min(max(tau, st[2]), st[3])
+    if t2 != tau:
+        changed = True
+        tw[0] = math.cos(0.5 * t2)
+        tw[1:] = math.sin(0.5 * t2) * ax
+    if sigma > st[1]:
+        vn = _norm3(sw[1:])
+        if vn > 1e-300:
             changed = True
-            ang[k] = a
+            u = sw[1:] / vn
+            sw[0] = math.cos(0.5 * st[1])
+            sw[1:] = math.sin(0.5 * st[1]) * u
     if not changed:
         return q
-    return _from_euler(ang, axes)
+    return _qnorm(_qmul(sw, tw))
+
+
+@njit(cache=True)
+def _clamp(q, axes, lim, limited, st):
+    """q clamped into its Euler box lim (3, 2) radians, then into its swing-twist limit
+    ``st`` (unchanged if inside or unlimited)."""
+    if limited:
+        ang = _to_euler(q, axes)
+        changed = False
+        for k in range(3):
+            a = min(max(ang[k], lim[k, 0]), lim[k, 1])
+            if a != ang[k]:
+                changed = True
+                ang[k] = a
+        if changed:
+            q = _from_euler(ang, axes)
+    return swing_twist_clamp(q, st)
 
 
 @njit(cache=True)
@@ -260,7 +327,7 @@ def _error(wp, target):
 
 
 @njit(cache=True)
-def _apply_positions(base_q, base_p, trans, local, axes, lim, limited, goal, wq, wp):
+def _apply_positions(base_q, base_p, trans, local, axes, lim, limited, st, goal, wq, wp):
     """Turn each joint (root first) by the shortest rotation pointing its bone at the next
     goal point, clamped to its limits; wq/wp are left at the final pose."""
     n = local.shape[0]
@@ -270,7 +337,7 @@ def _apply_positions(base_q, base_p, trans, local, axes, lim, limited, goal, wq,
         bone = _qrot(_qmul(pq, local[i]), trans[i + 1])
         want = goal[i + 1] - wp[i]
         _turn(local, i, pq, _from_two(bone, want))
-        local[i] = _clamp(local[i], axes[i], lim[i], limited[i])
+        local[i] = _clamp(local[i], axes[i], lim[i], limited[i], st[i])
         _fk(base_q, base_p, trans, local, wq, wp)
 
 
@@ -295,7 +362,7 @@ def _track(err, new, local, best, stall):
 
 
 @njit(cache=True)
-def _ccd(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter, reach, wq, wp):
+def _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter, reach, wq, wp):
     n = local.shape[0]
     unfolds = 0
     _fk(base_q, base_p, trans, local, wq, wp)
@@ -308,12 +375,12 @@ def _ccd(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter
         for i in range(n - 1, -1, -1):
             pq = _parent_q(base_q, wq, i)
             _turn(local, i, pq, _from_two(wp[n] - wp[i], target - wp[i]))
-            local[i] = _clamp(local[i], axes[i], lim[i], limited[i])
+            local[i] = _clamp(local[i], axes[i], lim[i], limited[i], st[i])
             _fk(base_q, base_p, trans, local, wq, wp)
         err, stall = _track(err, _error(wp, target), local, best, stall)
         if stall >= 2 and unfolds < _MAX_UNFOLDS and err > tol:
             unfolds += 1
-            if _unfold(base_q, base_p, trans, local, axes, lim, limited, target, reach, wq, wp):
+            if _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach, wq, wp):
                 stall = 0
                 continue
         if stall >= _STALL:
@@ -324,7 +391,7 @@ def _ccd(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter
 
 
 @njit(cache=True)
-def _dls(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter, lam, reach, wq, wp):
+def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter, lam, reach, wq, wp):
     n = local.shape[0]
     max_step = 0.25 * reach
     unfolds = 0
@@ -375,7 +442,7 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter
             if limited[i]:
                 for k in range(3):
                     ang[i, k] = min(max(ang[i, k] + d[3 * i + k], lim[i, k, 0]), lim[i, k, 1])
-                local[i] = _from_euler(ang[i], axes[i])
+                local[i] = swing_twist_clamp(_from_euler(ang[i], axes[i]), st[i])
             else:
                 w = d[3 * i: 3 * i + 3]
                 th = _norm3(w)
@@ -385,12 +452,13 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter
                     dq[0] = math.cos(0.5 * th)
                     dq[1:] = math.sin(0.5 * th) * w / th
                     _turn(local, i, pq, dq)
+                    local[i] = swing_twist_clamp(local[i], st[i])
         # the Jacobian used the old world frames for all joints: update them together
         _fk(base_q, base_p, trans, local, wq, wp)
         err, stall = _track(err, _error(wp, target), local, best, stall)
         if stall >= 2 and unfolds < _MAX_UNFOLDS and err > tol:
             unfolds += 1
-            if _unfold(base_q, base_p, trans, local, axes, lim, limited, target, reach, wq, wp):
+            if _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach, wq, wp):
                 stall = 0
                 continue
         if stall >= _STALL:
@@ -401,7 +469,7 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter
 
 
 @njit(cache=True)
-def _fabrik(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter, wq, wp):
+def _fabrik(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter, wq, wp):
     n = local.shape[0]
     length = np.empty(n)
     for i in range(n):
@@ -430,7 +498,7 @@ def _fabrik(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_i
             dn = _norm3(d)
             if dn > 1e-300:
                 pts[i + 1] = pts[i] + d * (length[i] / dn)
-        _apply_positions(base_q, base_p, trans, local, axes, lim, limited, pts, wq, wp)
+        _apply_positions(base_q, base_p, trans, local, axes, lim, limited, st, pts, wq, wp)
         err, stall = _track(err, _error(wp, target), local, best, stall)
         if stall >= _STALL:
             break
@@ -440,7 +508,7 @@ def _fabrik(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_i
 
 
 @njit(cache=True)
-def _unfold(base_q, base_p, trans, local, axes, lim, limited, target, reach, wq, wp):
+def _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach, wq, wp):
     """Break a singular configuration; returns True if the pose was changed.
 
     If every joint's turning gradient ``r_i x e`` vanishes while the target is not reached
@@ -478,7 +546,7 @@ def _unfold(base_q, base_p, trans, local, axes, lim, limited, target, reach, wq,
             dq[1:] = sign * math.sin(0.5 * _UNFOLD_ANGLE) * ax
             local[i] = old
             _turn(local, i, _parent_q(base_q, wq, i), dq)
-            local[i] = _clamp(local[i], axes[i], lim[i], limited[i])
+            local[i] = _clamp(local[i], axes[i], lim[i], limited[i], st[i])
             c = abs(old[0] * local[i, 0] + old[1] * local[i, 1] + old[2] * local[i, 2] + old[3] * local[i, 3])
             if c < math.cos(0.25 * _UNFOLD_ANGLE):       # turned by more than half the nudge
                 moved = True
@@ -492,8 +560,8 @@ def _unfold(base_q, base_p, trans, local, axes, lim, limited, target, reach, wq,
 
 
 @njit(cache=True)
-def _solve_kernel(method, base_q, base_p, trans, local, axes, lim, limited, target, tol,
-                  max_iter, lam, any_limited):
+def _solve_kernel(method, base_q, base_p, trans, local, axes, lim, limited, st, target, tol,
+                  max_iter, lam, any_limited, fallback):
     n = local.shape[0]
     wq = np.empty((n, 4))
     wp = np.empty((n + 1, 3))
@@ -509,17 +577,36 @@ def _solve_kernel(method, base_q, base_p, trans, local, axes, lim, limited, targ
         goal[0] = wp[0]
         for i in range(n):
             goal[i + 1] = goal[i] + d * (_norm3(trans[i + 1]) / dist)
-        _apply_positions(base_q, base_p, trans, local, axes, lim, limited, goal, wq, wp)
+        _apply_positions(base_q, base_p, trans, local, axes, lim, limited, st, goal, wq, wp)
         if not any_limited:
             return 0, _error(wp, target)
     else:
-        _unfold(base_q, base_p, trans, local, axes, lim, limited, target, reach, wq, wp)
-    if method == 0:
-        return _ccd(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter, reach, wq, wp)
+        _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach, wq, wp)
     if method == 1:
-        return _dls(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter,
+        return _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter,
                     lam, reach, wq, wp)
-    return _fabrik(base_q, base_p, trans, local, axes, lim, limited, target, tol, max_iter, wq, wp)
+    start = local.copy()
+    if method == 0:
+        it, err = _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter,
+                       reach, wq, wp)
+    else:
+        it, err = _fabrik(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter, wq, wp)
+    if fallback and err > tol:
+        # stalled short of the target (limits, a saddle): DLS, whose coupled steps slide
+        # along active limits where greedy steps cannot, from the solver's best pose and,
+        # if that is a limit-bound local minimum too, from the prepared start pose
+        for attempt in range(2):
+            trial = local.copy() if attempt == 0 else start.copy()
+            it2, err2 = _dls(base_q, base_p, trans, trial, axes, lim, limited, st, target, tol,
+                             max_iter, lam, reach, wq, wp)
+            it += it2
+            if err2 < err:
+                local[:] = trial
+                err = err2
+            if err <= tol:
+                break
+        _fk(base_q, base_p, trans, local, wq, wp)
+    return it, err
 
 
 # --------------------------------------------------------------------------- driver
@@ -533,6 +620,7 @@ class _Chain(NamedTuple):
     axes: np.ndarray
     lim: np.ndarray
     limited: np.ndarray
+    st: np.ndarray
     reach: float
 
 
@@ -569,15 +657,16 @@ def _prepare(skeleton, pose, end_joint, chain_length, root_translation, translat
     axes = np.array([[_AXIS[c] for c in skeleton.rotation_orders[j]] for j in joints], dtype=np.int64)
     lim = np.radians(skeleton.limits[joints])
     limited = np.array([skeleton.has_limits(j) for j in joints])
+    st = np.ascontiguousarray(skeleton.swing_twist_array()[joints])
     reach = float(np.linalg.norm(trans[1:], axis=1).sum())
     return pose, _Chain(joints, base_q, base_p, np.ascontiguousarray(trans), axes,
-                        np.ascontiguousarray(lim), limited, reach)
+                        np.ascontiguousarray(lim), limited, st, reach)
 
 
 def solve(skeleton, pose, end_joint, chain_length: int, target, *, method: str = "dls",
           root_translation=None, tolerance: float | None = None,
           max_iterations: int | None = None, damping: float | None = None,
-          translations=None) -> IKResult:
+          translations=None, fallback: bool = True) -> IKResult:
     """Move the chain so the end joint's origin reaches ``target`` (world, scene units).
 
     skeleton : :class:`.skeleton.Skeleton` (its limits are respected).
@@ -594,6 +683,9 @@ def solve(skeleton, pose, end_joint, chain_length: int, target, *, method: str =
         :meth:`.skeleton.Skeleton.fk` (e.g. a Motion's ``local_translations``: each
         joint's position channels where it has them, its offset otherwise); replaces ``root_translation``.  The chain's bone
         lengths then come from these translations.
+    fallback : for ``'ccd'`` and ``'fabrik'``: when the solver stops short of the target,
+        continue with DLS iterations from its best pose (module docstring); False gives
+        the plain solver.
 
     Returns :class:`IKResult` ``(pose, reached, error)``; only the chain's joints change,
     the chain joints' quaternions are renormalised.
@@ -611,7 +703,8 @@ def solve(skeleton, pose, end_joint, chain_length: int, target, *, method: str =
         raise ValueError("tolerance and max_iterations must be >= 0 and damping > 0")
     local = np.ascontiguousarray(Q.normalize(pose[ch.joints]))
     _, err = _solve_kernel(_METHOD_CODE[method], ch.base_q, ch.base_p, ch.trans, local, ch.axes,
-                           ch.lim, ch.limited, target, tol, iters, lam, bool(ch.limited.any()))
+                           ch.lim, ch.limited, ch.st, target, tol, iters, lam,
+                           bool(ch.limited.any() or ch.st[:, 0].any()), bool(fallback))
     out = pose.copy()
     out[ch.joints] = local
     return IKResult(out, bool(err <= tol), float(err))

@@ -366,3 +366,46 @@ def average(quats, weights=None) -> np.ndarray:
     vals, vecs = np.linalg.eigh(m)
     out = vecs[:, -1]
     return canonical(out / np.linalg.norm(out))
+
+
+def swing_twist(q, axis) -> tuple[np.ndarray, np.ndarray]:
+    """Split ``q (..., 4)`` into ``(swing, twist)`` with ``q = multiply(swing, twist)``:
+    ``twist`` turns about the unit ``axis (3,)`` (w >= 0), ``swing`` about an axis
+    perpendicular to it (w >= 0)::
+
+        twist = normalize(w, (v . a) a)        (identity where w = v . a = 0)
+        swing = q twist*
+    """
+    q = normalize(q)
+    a = _f(axis) / np.linalg.norm(axis)
+    p = np.sum(q[..., 1:] * a, axis=-1, keepdims=True)
+    w = q[..., :1]
+    tn = np.sqrt(w * w + p * p)
+    ok = tn >= 1e-12
+    sg = np.where(w >= 0, 1.0, -1.0)
+    safe = np.where(ok, tn, 1.0)
+    tw = np.where(ok, np.concatenate([sg * w / safe, (sg * p / safe) * a], axis=-1),
+                  identity(q.shape[:-1]))
+    sw = canonical(multiply(q, conjugate(tw)))
+    return sw, tw
+
+
+def clamp_swing_twist(q, axis, cone, twist_range) -> np.ndarray:
+    """``q (..., 4)`` limited to a swing cone and a twist range (radians): the twist angle
+    ``2 atan2(v . a, w)`` in (-pi, pi] is clipped to ``twist_range (lo, hi)``, a swing of
+    angle ``2 acos(swing_w)`` beyond ``cone`` is shortened to ``cone`` about the same axis,
+    and ``multiply(swing, twist)`` is returned (``q`` itself where nothing was clipped)."""
+    q = normalize(q)
+    a = _f(axis) / np.linalg.norm(axis)
+    sw, tw = swing_twist(q, a)
+    tau = 2.0 * np.arctan2(np.sum(tw[..., 1:] * a, axis=-1), tw[..., 0])
+    sigma = 2.0 * np.arccos(np.clip(sw[..., 0], -1.0, 1.0))
+    t2 = np.clip(tau, twist_range[0], twist_range[1])
+    tw2 = np.concatenate([np.cos(0.5 * t2)[..., None], np.sin(0.5 * t2)[..., None] * a], axis=-1)
+    vn = np.linalg.norm(sw[..., 1:], axis=-1, keepdims=True)
+    u = sw[..., 1:] / np.where(vn > _TINY, vn, 1.0)
+    over = (sigma > cone) & (vn[..., 0] > _TINY)
+    sw2 = np.where(over[..., None], np.concatenate([np.full(sigma.shape + (1,), np.cos(0.5 * cone)),
+                                                    np.sin(0.5 * cone) * u], axis=-1), sw)
+    changed = over | (t2 != tau)
+    return np.where(changed[..., None], normalize(multiply(sw2, tw2)), q)

@@ -35,6 +35,15 @@ locks that axis (``[[0, 150], [0, 0], [0, 0]]`` is a hinge about the first axis)
 The first and third ranges should lie within [-180, 180] and the second within
 [-90, 90], the domain :func:`.quaternion.to_euler` decomposes into; clamping acts on that
 decomposition.
+
+Swing-twist limits (``swing_twist[j]``, optional, alongside or instead of the Euler
+ranges): ``(cone, (twist_lo, twist_hi), axis)`` in **degrees**, ``axis`` a direction in
+the joint's rest frame (None: the joint's first child offset, else +y).  The local
+rotation is split ``q = swing @ twist`` (:func:`.quaternion.swing_twist`): ``twist`` turns
+about ``axis`` by an angle in [twist_lo, twist_hi] (within [-180, 180]), ``swing`` tilts
+the axis by at most ``cone`` (0..180) degrees in any direction; clamping clips the twist
+angle and shortens the swing about its own axis (:func:`.quaternion.clamp_swing_twist`).
+Euler ranges, when a joint has both, are applied first.
 """
 from __future__ import annotations
 
@@ -106,7 +115,7 @@ class Skeleton:
     """
 
     def __init__(self, names: Sequence[str], parents, offsets, rotation_orders=None,
-                 limits=None, end_sites=None):
+                 limits=None, end_sites=None, swing_twist=None):
         self.names = [str(n) for n in names]
         j = len(self.names)
         if len(set(self.names)) != j:
@@ -142,6 +151,41 @@ class Skeleton:
         for k, p in enumerate(self.parents):
             if p >= 0:
                 self.children[p].append(k)
+        self.swing_twist = self._parse_swing_twist(swing_twist, j)
+
+    def _parse_swing_twist(self, entries, j) -> list:
+        """J entries None or (cone rad, (lo rad, hi rad), unit axis (3,))."""
+        out = [None] * j
+        if entries is None:
+            return out
+        if len(entries) != j:
+            raise ValueError(f"need {j} swing-twist entries (None for a free joint), got {len(entries)}")
+        for k, e in enumerate(entries):
+            if e is None:
+                continue
+            cone, tw, axis = e
+            cone = 180.0 if cone is None else float(cone)
+            lo, hi = (-180.0, 180.0) if tw is None else (float(tw[0]), float(tw[1]))
+            if not (0.0 <= cone <= 180.0) or not (-180.0 <= lo <= hi <= 180.0):
+                raise ValueError(f"swing-twist limit of joint {k} ({self.names[k]!r}): need a cone in "
+                                 f"[0, 180] and -180 <= twist lo <= hi <= 180 degrees, got {cone}, {lo}, {hi}")
+            if axis is None:
+                kids = [c for c in self.children[k] if np.linalg.norm(self.offsets[c]) > 1e-12]
+                axis = self.offsets[kids[0]] if kids else (0.0, 1.0, 0.0)
+            axis = np.asarray(axis, dtype=np.float64).reshape(3)
+            if not np.linalg.norm(axis) > 0:
+                raise ValueError(f"twist axis of joint {k} ({self.names[k]!r}) must be nonzero")
+            out[k] = (np.radians(cone), (np.radians(lo), np.radians(hi)), axis / np.linalg.norm(axis))
+        return out
+
+    def swing_twist_array(self) -> np.ndarray:
+        """(J, 7) float64 rows (flag, cone, twist_lo, twist_hi, axis x, y, z) in radians,
+        flag 0 for joints without a swing-twist limit (the IK kernels' layout)."""
+        out = np.zeros((len(self.names), 7))
+        for k, e in enumerate(self.swing_twist):
+            if e is not None:
+                out[k] = (1.0, e[0], e[1][0], e[1][1], *e[2])
+        return out
 
     @staticmethod
     def _parse_limits(limits, j) -> np.ndarray:
@@ -185,7 +229,11 @@ class Skeleton:
             raise KeyError(f"no joint named {name_or_index!r}") from None
 
     def has_limits(self, joint: int) -> bool:
+        """True if the joint has Euler ranges (see also :meth:`has_swing_twist`)."""
         return bool(np.any(np.isfinite(self.limits[joint])))
+
+    def has_swing_twist(self, joint: int) -> bool:
+        return self.swing_twist[joint] is not None
 
     def chain(self, end_joint, length: int) -> list[int]:
         """The ``length`` ancestors of ``end_joint``, outermost first (the joints an IK
@@ -270,6 +318,8 @@ class Skeleton:
         pose = np.array(pose, dtype=np.float64)
         idx = range(len(self.names)) if joints is None else joints
         for j in idx:
+            if self.has_swing_twist(j):
+                pose[..., j, :] = self._clamp_st(pose[..., j, :], j)
             if not self.has_limits(j):
                 continue
             lim = self.limits[j]
@@ -279,12 +329,26 @@ class Skeleton:
             if np.any(changed):
                 q = Q.from_euler(clipped, self.rotation_orders[j], degrees=True)
                 pose[..., j, :] = np.where(changed[..., None], q, pose[..., j, :])
+                if self.has_swing_twist(j):
+                    pose[..., j, :] = self._clamp_st(pose[..., j, :], j)
         return pose
+
+    def _clamp_st(self, q, j):
+        cone, tw, axis = self.swing_twist[j]
+        return Q.clamp_swing_twist(q, axis, cone, tw)
 
     def within_limits(self, pose, tolerance_deg: float = 1e-6) -> bool:
         """True if every limited joint's Euler angles lie in range (within the tolerance)."""
         pose = np.asarray(pose, dtype=np.float64)
+        tol = np.radians(tolerance_deg)
         for j in range(len(self.names)):
+            if self.has_swing_twist(j):
+                cone, (lo, hi), axis = self.swing_twist[j]
+                sw, tw = Q.swing_twist(pose[..., j, :], axis)
+                tau = 2.0 * np.arctan2(np.sum(tw[..., 1:] * axis, axis=-1), tw[..., 0])
+                sigma = 2.0 * np.arccos(np.clip(sw[..., 0], -1.0, 1.0))
+                if np.any(sigma > cone + tol) or np.any(tau < lo - tol) or np.any(tau > hi + tol):
+                    return False
             if not self.has_limits(j):
                 continue
             ang = Q.to_euler(pose[..., j, :], self.rotation_orders[j], degrees=True)
