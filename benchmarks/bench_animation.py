@@ -6,7 +6,7 @@
     python benchmarks/bench_animation.py --only frames    # animate fps, 640x480 raster
 
 IK (:func:`bench_ik`): a 7-joint chain (unit bones; free joints, and a second run with
-Euler limits on every joint), the end effector following a target that moves along a
+Euler limits on every joint, and a third with swing-twist limits), the end effector following a target that moves along a
 smooth closed curve inside the reach, one solve per frame warm-started from the previous
 frame (``ik.solve_sequence``); per solver: median / mean / max ms per frame, the largest
 error and the share of frames reached.
@@ -40,17 +40,21 @@ ROOT = os.path.dirname(HERE)
 # --------------------------------------------------------------------------- IK
 
 
-def ik_chain(limits: bool):
+def ik_chain(limits):
+    """limits: False, True / 'euler' (an Euler box per joint) or 'swing-twist' (a 70-degree
+    swing cone and a +-45-degree twist about each bone)."""
     from cgrender.animation.skeleton import Skeleton
 
     n = 7
     names = [f"j{i}" for i in range(n)] + ["tip"]
-    lim = None
-    if limits:
+    lim = st = None
+    if limits is True or limits == "euler":
         box = [[-120, 120], [-60, 60], [-90, 90]]
         lim = [box] * n + [None]
+    elif limits == "swing-twist":
+        st = [(70.0, (-45.0, 45.0), None)] * n + [None]
     return Skeleton(names, [-1] + list(range(n)), [[0, 0, 0]] + [[0, 1.0, 0]] * n,
-                    ["zxy"] * (n + 1), lim)
+                    ["zxy"] * (n + 1), lim, swing_twist=st)
 
 
 def ik_targets(frames: int):
@@ -66,7 +70,7 @@ def bench_ik(frames: int = 240, repeats: int = 3) -> list[dict]:
 
     targets = ik_targets(frames)
     rows = []
-    for limits in (False, True):
+    for limits in (False, "euler", "swing-twist"):
         sk = ik_chain(limits)
         start = sk.rest_pose()
         start[1:7] = Q.from_axis_angle([1.0, 0.0, 0.0], 0.25)       # bent, like a real arm
@@ -86,10 +90,10 @@ def bench_ik(frames: int = 240, repeats: int = 3) -> list[dict]:
                              mean_ms=float(ms.mean()), min_ms=float(ms.min()), max_ms=float(ms.max()),
                              reached=float(reached.mean()), max_error=float(errors.max())))
     print(f"IK: 7-joint chain, {frames} frames of a moving target, warm-started, tolerance 1e-6 x reach")
-    print(f"{'solver':8} {'limits':7} {'median ms':>10} {'mean ms':>9} {'min ms':>8} {'max ms':>8} "
+    print(f"{'solver':8} {'limits':11} {'median ms':>10} {'mean ms':>9} {'min ms':>8} {'max ms':>8} "
           f"{'reached':>8} {'max err':>9}")
     for r in rows:
-        print(f"{r['method']:8} {str(r['limits']):7} {r['median_ms']:10.3f} {r['mean_ms']:9.3f} "
+        print(f"{r['method']:8} {str(r['limits']):11} {r['median_ms']:10.3f} {r['mean_ms']:9.3f} "
               f"{r['min_ms']:8.3f} {r['max_ms']:8.2f} {100 * r['reached']:7.1f}% {r['max_error']:9.2e}")
     return rows
 

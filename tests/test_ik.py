@@ -310,3 +310,35 @@ def test_swing_cone_bounds_an_unreachable_bend(method):
     tip = sk.joint_positions(res.pose)[1]
     np.testing.assert_allclose(tip, [math.sin(math.radians(30)), math.cos(math.radians(30)), 0], atol=1e-6)
     assert sk.within_limits(res.pose, 1e-6)
+
+
+def test_scene_swing_twist_keys(tmp_path):
+    """``swing`` / ``twist`` / ``twist_axis`` on scene joints reach the solver: a shoulder
+    with a 30-degree cone ends on the rim towards a target 90 degrees away."""
+    from cgrender.animation import rig
+    from cgrender.errors import SceneError
+    from cgrender.scene.loader import load_scene
+
+    text = """\
+camera: {{position: [0, 1, 6], look_at: [0, 1, 0]}}
+objects:
+  - skeleton:
+      joints:
+        - {{name: base}}
+        - {{name: shoulder, parent: base, {keys}}}
+        - {{name: hand, parent: shoulder, offset: [0, 1, 0]}}
+      ik: {{end: hand, chain: 1, target: [1, 0, 0], solver: {solver}}}
+"""
+    p = tmp_path / "st.yaml"
+    for solver in METHODS:
+        p.write_text(text.format(keys="swing: 30, twist: [-10, 10]", solver=solver))
+        posed = rig.pose(load_scene(p).objects[0])
+        assert posed.skeleton.swing_twist[1] is not None
+        np.testing.assert_allclose(posed.world[2, :3, 3], [0.5, math.cos(math.radians(30)), 0], atol=1e-6)
+        assert posed.ik[0][1] is False
+    for keys, msg in (("swing: 200", "swing"), ("twist: [20, -20]", "below the lower"),
+                      ("twist_axis: [0, 1, 0]", "needs 'swing' or 'twist'"),
+                      ("swing: 10, twist_axis: [0, 0, 0]", "nonzero")):
+        p.write_text(text.format(keys=keys, solver="dls"))
+        with pytest.raises(SceneError, match=msg):
+            load_scene(p)

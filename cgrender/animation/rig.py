@@ -82,8 +82,10 @@ def _base(obj) -> tuple[Skeleton, np.ndarray, np.ndarray]:
     parents = [-1 if j.parent is None else names.index(j.parent) for j in obj.joints]
     offsets = np.array([j.offset for j in obj.joints], np.float64)
     limits = [None if j.limits is None else np.array(j.limits, np.float64) for j in obj.joints]
+    st = [getattr(j, "swing_twist", None) for j in obj.joints]
     skel = Skeleton(names, parents, offsets, [j.order for j in obj.joints],
-                    limits if any(lim is not None for lim in limits) else None)
+                    limits if any(lim is not None for lim in limits) else None,
+                    swing_twist=st if any(e is not None for e in st) else None)
     rot = Q.from_matrix(np.array([j.rotation[:3, :3] for j in obj.joints]))
     return skel, rot.reshape(-1, 4), offsets.copy()
 

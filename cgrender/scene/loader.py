@@ -1172,7 +1172,7 @@ def _patches_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
 
 _SKELETON_KEYS = ("motion", "scale", "root_motion", "loop", "joints", "poses", "pose", "ik",
                   "aim", "bone_radius", "joint_radius")
-_JOINT_KEYS = ("name", "parent", "offset", "rotation", "order", "limits")
+_JOINT_KEYS = ("name", "parent", "offset", "rotation", "order", "limits", "swing", "twist", "twist_axis")
 _IK_KEYS = ("name", "end", "chain", "target", "solver")
 _AIM_KEYS = ("joint", "target", "axis")
 _SKIN_KEYS = ("skeleton", "mesh", "primitive", "method", "weights", "influences", "bind")
@@ -1197,6 +1197,28 @@ def _limits(v: _V, key: str) -> tuple:
             _fail(r, _join(key, i), f"the upper limit ({_fmt(hi)}) is below the lower ({_fmt(lo)})")
         out.append((lo, hi))
     return tuple(out)
+
+
+def _swing_twist(jf: dict, key: str) -> tuple | None:
+    """A joint's ``swing`` (cone half-angle, degrees in [0, 180]), ``twist`` ([lo, hi]
+    degrees within [-180, 180]) and ``twist_axis`` (nonzero vector) -> Joint.swing_twist."""
+    if not any(k in jf for k in ("swing", "twist", "twist_axis")):
+        return None
+    if "swing" not in jf and "twist" not in jf:
+        _fail(jf["twist_axis"], _join(key, "twist_axis"), "'twist_axis' needs 'swing' or 'twist'")
+    cone = _real(jf["swing"], _join(key, "swing"), _Range(lo=0.0, hi=180.0)) if "swing" in jf else None
+    tw = None
+    if "twist" in jf:
+        lo, hi = _vec(jf["twist"], _join(key, "twist"), 2, _Range(lo=-180.0, hi=180.0))
+        if hi < lo:
+            _fail(jf["twist"], _join(key, "twist"), f"the upper twist limit ({_fmt(hi)}) is below the lower ({_fmt(lo)})")
+        tw = (lo, hi)
+    axis = None
+    if "twist_axis" in jf:
+        axis = _vec(jf["twist_axis"], _join(key, "twist_axis"))
+        if not any(axis):
+            _fail(jf["twist_axis"], _join(key, "twist_axis"), "the twist axis must be nonzero")
+    return (cone, tw, axis)
 
 
 def _motion_joints(path: Path, v: _V, key: str) -> list[str]:
@@ -1264,6 +1286,7 @@ def _skeleton_spec(v: _V, key: str, base: str) -> dict:
                 rotation=_rotation(jf["rotation"], _join(k, "rotation")) if "rotation" in jf else np.eye(4),
                 order=_choice(jf["order"], _join(k, "order"), _EULER_ORDERS) if "order" in jf else "xyz",
                 limits=_limits(jf["limits"], _join(k, "limits")) if "limits" in jf else None,
+                swing_twist=_swing_twist(jf, k),
                 location=jv.loc))
             names.append(name)
         kw["joints"] = tuple(joints)

@@ -262,7 +262,8 @@ class Joint:
     offset: rest position in the parent's frame (a root: in the skeleton's space);
     rotation: (4, 4) local rotation at the scene time (keyframed as a whole rotation, so
     interpolated by slerp); order / limits: Euler joint limits in degrees, intrinsic
-    order (cgrender.animation.skeleton), used by the IK solvers.
+    order (cgrender.animation.skeleton), used by the IK solvers; swing_twist: a swing
+    cone and twist range (degrees) about an axis (None: the bone to the first child).
     """
 
     name: str
@@ -271,6 +272,8 @@ class Joint:
     rotation: np.ndarray
     order: str = "xyz"
     limits: tuple | None = None
+    # swing-twist limit: (cone degrees | None, (twist lo, hi) degrees | None, axis | None)
+    swing_twist: tuple | None = None
     location: Location | None = None
 
 
