@@ -95,6 +95,16 @@ def bench_ik(frames: int = 240, repeats: int = 3) -> list[dict]:
     for r in rows:
         print(f"{r['method']:8} {str(r['limits']):11} {r['median_ms']:10.3f} {r['mean_ms']:9.3f} "
               f"{r['min_ms']:8.3f} {r['max_ms']:8.2f} {100 * r['reached']:7.1f}% {r['max_error']:9.2e}")
+    # the same sequences without the DLS fallback of CCD and FABRIK (ik's docstring)
+    plain = []
+    for limits in (False, "euler", "swing-twist"):
+        sk = ik_chain(limits)
+        start = sk.rest_pose()
+        start[1:7] = Q.from_axis_angle([1.0, 0.0, 0.0], 0.25)
+        for method in ("ccd", "fabrik"):
+            _, reached, _ = ik.solve_sequence(sk, start, "tip", 7, targets, method=method, fallback=False)
+            plain.append(f"{method}/{limits}: {100 * reached.mean():.1f}%")
+    print("reached without the DLS fallback: " + ", ".join(plain))
     return rows
 
 
