@@ -233,3 +233,37 @@ def test_errors_name_the_file(tmp_path):
     (tmp_path / "junk.gltf").write_text("{not json")
     with pytest.raises(MeshError, match="junk.gltf: cannot parse"):
         G.load(tmp_path / "junk.gltf")
+
+
+def test_interleaved_and_sparse_accessors(tmp_path):
+    """POSITION and NORMAL interleaved in one strided buffer view, and a sparse morph
+    target (two of four vertices moved) read back as written."""
+    w = G.Writer()
+    pos = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+    nrm = np.tile(np.array([0, 0, 1], np.float32), (4, 1))
+    inter = np.concatenate([pos, nrm], axis=1)             # 24-byte stride
+    w.blob += inter.tobytes()
+    w.doc["bufferViews"].append({"buffer": 0, "byteOffset": 0, "byteLength": inter.nbytes, "byteStride": 24})
+    w.doc["accessors"] += [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3"},
+                           {"bufferView": 0, "byteOffset": 12, "componentType": 5126, "count": 4, "type": "VEC3"}]
+    idx = w.accessor(np.array([1, 3], np.uint16), "SCALAR", component=5123)
+    val = w.accessor(np.array([[0, 0, 2], [0, 0, -1]], np.float32), "VEC3")
+    w.doc["accessors"].append({"componentType": 5126, "count": 4, "type": "VEC3",
+                               "sparse": {"count": 2,
+                                          "indices": {"bufferView": w.doc["accessors"][idx]["bufferView"],
+                                                      "componentType": 5123},
+                                          "values": {"bufferView": w.doc["accessors"][val]["bufferView"]}}})
+    sparse = len(w.doc["accessors"]) - 1
+    w.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1},
+                                        "indices": w.accessor(np.array([0, 1, 2, 0, 2, 3], np.uint16),
+                                                              "SCALAR", component=5123),
+                                        "targets": [{"POSITION": sparse}]}], "weights": [0.5]}]
+    w.doc["nodes"] = [{"mesh": 0, "translation": [0, 0, 10]}]
+    a = G.load(w.save(tmp_path / "inter.gltf"))
+    pr = a.meshes[0][0][0]
+    np.testing.assert_array_equal(pr.positions, pos)
+    np.testing.assert_array_equal(pr.normals, nrm)
+    np.testing.assert_array_equal(pr.d_positions[0], [[0, 0, 0], [0, 0, 2], [0, 0, 0], [0, 0, -1]])
+    # no clip: the mesh's default weight 0.5, the node's translation (not skinned)
+    g = G.geometry(a)
+    np.testing.assert_allclose(g.positions, pos + [[0, 0, 10], [0, 0, 11], [0, 0, 10], [0, 0, 9.5]])

@@ -432,3 +432,16 @@ def test_rig_poses_and_ik_use_the_channel_translations(tmp_path):
     posed = rig.pose(ik_obj)
     assert posed.ik[0][1], posed.ik
     np.testing.assert_allclose(posed.world[2, :3, 3], target, atol=1e-3)
+
+
+@pytest.mark.parametrize("path", [pytest.param(DATA / "cmu_01_01.bvh", marks=needs_data),
+                                  pytest.param(DATA / "cmu_131_01.bvh", marks=needs_data),
+                                  ASSETS / "walk.bvh"], ids=lambda p: p.name)
+def test_cmu_style_files_are_unchanged_by_the_position_rule(path):
+    """CMU files: the root has position channels and a zero OFFSET, every other joint
+    rotations only, so 'replace' and the old 'add' give the same poses, bit for bit."""
+    a = mocap.load(path)
+    b = mocap.load(path, position_channels="add")
+    with_pos = [j for j, ch in enumerate(a.channels) if any(c.endswith("position") for c in ch)]
+    assert with_pos == [0] and not np.any(a.offsets[0])
+    np.testing.assert_array_equal(a.world_positions(), b.world_positions())
