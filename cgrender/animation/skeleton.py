@@ -313,8 +313,9 @@ class Skeleton:
 
     def clamp_to_limits(self, pose, joints=None) -> np.ndarray:
         """A copy of ``pose (..., J, 4)`` with every limited joint (or only ``joints``)
-        clamped into its Euler ranges: decompose in the joint's order, clip each angle,
-        recompose.  Joints within their limits are returned unchanged (bit for bit)."""
+        clamped into its Euler ranges (decompose in the joint's order, clip each angle,
+        recompose) and then its swing-twist limit.  Joints within their limits are
+        returned unchanged (bit for bit)."""
         pose = np.array(pose, dtype=np.float64)
         idx = range(len(self.names)) if joints is None else joints
         for j in idx:
@@ -338,7 +339,8 @@ class Skeleton:
         return Q.clamp_swing_twist(q, axis, cone, tw)
 
     def within_limits(self, pose, tolerance_deg: float = 1e-6) -> bool:
-        """True if every limited joint's Euler angles lie in range (within the tolerance)."""
+        """True if every limited joint's Euler angles lie in range and its swing and twist
+        angles within its swing-twist limit (within the tolerance, degrees)."""
         pose = np.asarray(pose, dtype=np.float64)
         tol = np.radians(tolerance_deg)
         for j in range(len(self.names)):
