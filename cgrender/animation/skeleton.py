@@ -319,19 +319,16 @@ class Skeleton:
         pose = np.array(pose, dtype=np.float64)
         idx = range(len(self.names)) if joints is None else joints
         for j in idx:
-            if self.has_swing_twist(j):
+            if self.has_limits(j):
+                lim = self.limits[j]
+                ang = Q.to_euler(pose[..., j, :], self.rotation_orders[j], degrees=True)
+                clipped = np.clip(ang, lim[:, 0], lim[:, 1])
+                changed = np.any(clipped != ang, axis=-1)
+                if np.any(changed):
+                    q = Q.from_euler(clipped, self.rotation_orders[j], degrees=True)
+                    pose[..., j, :] = np.where(changed[..., None], q, pose[..., j, :])
+            if self.has_swing_twist(j):     # after the Euler ranges, as the IK kernels do
                 pose[..., j, :] = self._clamp_st(pose[..., j, :], j)
-            if not self.has_limits(j):
-                continue
-            lim = self.limits[j]
-            ang = Q.to_euler(pose[..., j, :], self.rotation_orders[j], degrees=True)
-            clipped = np.clip(ang, lim[:, 0], lim[:, 1])
-            changed = np.any(clipped != ang, axis=-1)
-            if np.any(changed):
-                q = Q.from_euler(clipped, self.rotation_orders[j], degrees=True)
-                pose[..., j, :] = np.where(changed[..., None], q, pose[..., j, :])
-                if self.has_swing_twist(j):
-                    pose[..., j, :] = self._clamp_st(pose[..., j, :], j)
         return pose
 
     def _clamp_st(self, q, j):
