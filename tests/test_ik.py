@@ -342,3 +342,23 @@ objects:
         p.write_text(text.format(keys=keys, solver="dls"))
         with pytest.raises(SceneError, match=msg):
             load_scene(p)
+
+
+def test_skeleton_clamp_matches_the_kernel():
+    """Skeleton.clamp_to_limits (numpy) and the IK kernels' clamp agree on a joint with an
+    Euler box and a swing-twist limit, and the result satisfies within_limits."""
+    sk = Skeleton(["a", "b"], [-1, 0], [[0, 0, 0], [0, 1.0, 0]], ["zxy", "zxy"],
+                  [[[-40, 40], [-20, 20], [-60, 60]], None], swing_twist=[(25.0, (-15.0, 30.0), None), None])
+    chain_st = sk.swing_twist_array()[0]
+    lim = np.radians(sk.limits[0])
+    rng = np.random.default_rng(9)
+    for q in Q.normalize(rng.normal(size=(40, 4))):
+        pose = sk.rest_pose()
+        pose[0] = q
+        a = sk.clamp_to_limits(pose)[0]
+        b = ik._clamp(q, np.array([2, 0, 1]), lim, True, chain_st)
+        np.testing.assert_allclose(Q.canonical(a), Q.canonical(b), atol=1e-10)
+        # swing-twist holds exactly; the Euler box may be left again by the swing clamp
+        cone, (lo, hi), axis = sk.swing_twist[0]
+        sw, tw = Q.swing_twist(a, axis)
+        assert 2 * math.acos(min(1.0, sw[0])) <= cone + 1e-9

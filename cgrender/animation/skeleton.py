@@ -43,7 +43,9 @@ rotation is split ``q = swing @ twist`` (:func:`.quaternion.swing_twist`): ``twi
 about ``axis`` by an angle in [twist_lo, twist_hi] (within [-180, 180]), ``swing`` tilts
 the axis by at most ``cone`` (0..180) degrees in any direction; clamping clips the twist
 angle and shortens the swing about its own axis (:func:`.quaternion.clamp_swing_twist`).
-Euler ranges, when a joint has both, are applied first.
+Euler ranges, when a joint has both, are applied first; the swing-twist clamp then has the
+last word, so such a joint always satisfies its swing-twist limit but may end slightly
+outside its Euler box.
 """
 from __future__ import annotations
 
