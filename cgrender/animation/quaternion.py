@@ -342,3 +342,70 @@ def slerp(q0, q1, t) -> np.ndarray:
     w1 = np.where(near, t, np.sin(t * theta) / st_safe)
     q = w0 * q0 + w1 * q1
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def average(quats, weights=None) -> np.ndarray:
+    """Weighted average rotation of ``quats (n, 4)`` (Markley et al. 2007, "Averaging
+    Quaternions", J. Guidance Control Dyn. 30(4)): the unit eigenvector of largest
+    eigenvalue of::
+
+        M = sum_i w_i q_i q_i^T          (4 x 4; weights >= 0, not all 0)
+
+    i.e. the rotation minimising the weighted sum of squared chordal distances between
+    rotation matrices.  Independent of each q_i's sign; for two rotations with weights
+    (1 - t, t) it lies on the slerp arc between them (at t = 1/2 exactly the slerp
+    midpoint; elsewhere within a few degrees of ``slerp(q0, q1, t)`` for moderate angles);
+    a single rotation of positive weight is returned as is (up to sign).  The sign of the
+    result is chosen with ``w >= 0``.
+    """
+    q = normalize(np.asarray(quats, dtype=np.float64).reshape(-1, 4))
+    w = np.ones(len(q)) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
+    if w.shape != (len(q),) or np.any(w < 0) or not np.any(w > 0):
+        raise ValueError("quaternion average needs one weight >= 0 per quaternion, not all 0")
+    m = np.einsum("i,ij,ik->jk", w, q, q)
+    vals, vecs = np.linalg.eigh(m)
+    out = vecs[:, -1]
+    return canonical(out / np.linalg.norm(out))
+
+
+def swing_twist(q, axis) -> tuple[np.ndarray, np.ndarray]:
+    """Split ``q (..., 4)`` into ``(swing, twist)`` with ``q = multiply(swing, twist)``:
+    ``twist`` turns about the unit ``axis (3,)`` (w >= 0), ``swing`` about an axis
+    perpendicular to it (w >= 0)::
+
+        twist = normalize(w, (v . a) a)        (identity where w = v . a = 0)
+        swing = q twist*
+    """
+    q = normalize(q)
+    a = _f(axis) / np.linalg.norm(axis)
+    p = np.sum(q[..., 1:] * a, axis=-1, keepdims=True)
+    w = q[..., :1]
+    tn = np.sqrt(w * w + p * p)
+    ok = tn >= 1e-12
+    sg = np.where(w >= 0, 1.0, -1.0)
+    safe = np.where(ok, tn, 1.0)
+    tw = np.where(ok, np.concatenate([sg * w / safe, (sg * p / safe) * a], axis=-1),
+                  identity(q.shape[:-1]))
+    sw = canonical(multiply(q, conjugate(tw)))
+    return sw, tw
+
+
+def clamp_swing_twist(q, axis, cone, twist_range) -> np.ndarray:
+    """``q (..., 4)`` limited to a swing cone and a twist range (radians): the twist angle
+    ``2 atan2(v . a, w)`` in (-pi, pi] is clipped to ``twist_range (lo, hi)``, a swing of
+    angle ``2 acos(swing_w)`` beyond ``cone`` is shortened to ``cone`` about the same axis,
+    and ``multiply(swing, twist)`` is returned (``q`` itself where nothing was clipped)."""
+    q = normalize(q)
+    a = _f(axis) / np.linalg.norm(axis)
+    sw, tw = swing_twist(q, a)
+    tau = 2.0 * np.arctan2(np.sum(tw[..., 1:] * a, axis=-1), tw[..., 0])
+    sigma = 2.0 * np.arccos(np.clip(sw[..., 0], -1.0, 1.0))
+    t2 = np.clip(tau, twist_range[0], twist_range[1])
+    tw2 = np.concatenate([np.cos(0.5 * t2)[..., None], np.sin(0.5 * t2)[..., None] * a], axis=-1)
+    vn = np.linalg.norm(sw[..., 1:], axis=-1, keepdims=True)
+    u = sw[..., 1:] / np.where(vn > _TINY, vn, 1.0)
+    over = (sigma > cone) & (vn[..., 0] > _TINY)
+    sw2 = np.where(over[..., None], np.concatenate([np.full(sigma.shape + (1,), np.cos(0.5 * cone)),
+                                                    np.sin(0.5 * cone) * u], axis=-1), sw)
+    changed = over | (t2 != tau)
+    return np.where(changed[..., None], normalize(multiply(sw2, tw2)), q)

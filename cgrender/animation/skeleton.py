@@ -15,9 +15,12 @@ Conventions
       world_j = world_parent(j) @ local_j        (world_root = local_root)
 
   ``t_j`` is zero except for the roots, which get ``root_translation``; with the
-  ``translations=`` argument the caller gives the whole ``offsets + t`` (J, 3) instead
-  (BVH files may carry position channels on any joint).  This is the BVH convention
-  (Blender's importer and bvhio read files the same way).
+  ``translations=`` argument the caller gives each joint's whole local translation
+  (J, 3) instead, which replaces ``offsets[j] + t_j``.  BVH files may carry position
+  channels on any joint, and a joint's channels *are* its local translation
+  (:attr:`.mocap.Motion.local_translations`; the OFFSET is used only on axes without a
+  channel), so poses read from a file go through ``translations=``; the offsets stay the
+  rest pose.
 - The rest pose is all-identity rotations: ``world_j`` is then the translation by the
   sum of the offsets along the path from the root.
 
@@ -32,6 +35,17 @@ locks that axis (``[[0, 150], [0, 0], [0, 0]]`` is a hinge about the first axis)
 The first and third ranges should lie within [-180, 180] and the second within
 [-90, 90], the domain :func:`.quaternion.to_euler` decomposes into; clamping acts on that
 decomposition.
+
+Swing-twist limits (``swing_twist[j]``, optional, alongside or instead of the Euler
+ranges): ``(cone, (twist_lo, twist_hi), axis)`` in **degrees**, ``axis`` a direction in
+the joint's rest frame (None: the joint's first child offset, else +y).  The local
+rotation is split ``q = swing @ twist`` (:func:`.quaternion.swing_twist`): ``twist`` turns
+about ``axis`` by an angle in [twist_lo, twist_hi] (within [-180, 180]), ``swing`` tilts
+the axis by at most ``cone`` (0..180) degrees in any direction; clamping clips the twist
+angle and shortens the swing about its own axis (:func:`.quaternion.clamp_swing_twist`).
+Euler ranges, when a joint has both, are applied first; the swing-twist clamp then has the
+last word, so such a joint always satisfies its swing-twist limit but may end slightly
+outside its Euler box.
 """
 from __future__ import annotations
 
@@ -55,7 +69,7 @@ class StickFigure(NamedTuple):
 
 def forward_kinematics(parents, local_rotations, local_translations) -> np.ndarray:
     """World matrices ``(..., J, 4, 4)`` from local rotations ``(..., J, 4)`` and local
-    translations ``(..., J, 3)`` (offset plus any translation, in the parent's frame).
+    translations ``(..., J, 3)`` (each joint's origin in its parent's frame).
 
     ``world_j = world_parent(j) @ T(local_translations[j]) @ R(local_rotations[j])``;
     ``parents`` must be topologically ordered (``parents[j] < j``).  Vectorised over the
@@ -103,7 +117,7 @@ class Skeleton:
     """
 
     def __init__(self, names: Sequence[str], parents, offsets, rotation_orders=None,
-                 limits=None, end_sites=None):
+                 limits=None, end_sites=None, swing_twist=None):
         self.names = [str(n) for n in names]
         j = len(self.names)
         if len(set(self.names)) != j:
@@ -139,6 +153,41 @@ class Skeleton:
         for k, p in enumerate(self.parents):
             if p >= 0:
                 self.children[p].append(k)
+        self.swing_twist = self._parse_swing_twist(swing_twist, j)
+
+    def _parse_swing_twist(self, entries, j) -> list:
+        """J entries None or (cone rad, (lo rad, hi rad), unit axis (3,))."""
+        out = [None] * j
+        if entries is None:
+            return out
+        if len(entries) != j:
+            raise ValueError(f"need {j} swing-twist entries (None for a free joint), got {len(entries)}")
+        for k, e in enumerate(entries):
+            if e is None:
+                continue
+            cone, tw, axis = e
+            cone = 180.0 if cone is None else float(cone)
+            lo, hi = (-180.0, 180.0) if tw is None else (float(tw[0]), float(tw[1]))
+            if not (0.0 <= cone <= 180.0) or not (-180.0 <= lo <= hi <= 180.0):
+                raise ValueError(f"swing-twist limit of joint {k} ({self.names[k]!r}): need a cone in "
+                                 f"[0, 180] and -180 <= twist lo <= hi <= 180 degrees, got {cone}, {lo}, {hi}")
+            if axis is None:
+                kids = [c for c in self.children[k] if np.linalg.norm(self.offsets[c]) > 1e-12]
+                axis = self.offsets[kids[0]] if kids else (0.0, 1.0, 0.0)
+            axis = np.asarray(axis, dtype=np.float64).reshape(3)
+            if not np.linalg.norm(axis) > 0:
+                raise ValueError(f"twist axis of joint {k} ({self.names[k]!r}) must be nonzero")
+            out[k] = (np.radians(cone), (np.radians(lo), np.radians(hi)), axis / np.linalg.norm(axis))
+        return out
+
+    def swing_twist_array(self) -> np.ndarray:
+        """(J, 7) float64 rows (flag, cone, twist_lo, twist_hi, axis x, y, z) in radians,
+        flag 0 for joints without a swing-twist limit (the IK kernels' layout)."""
+        out = np.zeros((len(self.names), 7))
+        for k, e in enumerate(self.swing_twist):
+            if e is not None:
+                out[k] = (1.0, e[0], e[1][0], e[1][1], *e[2])
+        return out
 
     @staticmethod
     def _parse_limits(limits, j) -> np.ndarray:
@@ -182,7 +231,11 @@ class Skeleton:
             raise KeyError(f"no joint named {name_or_index!r}") from None
 
     def has_limits(self, joint: int) -> bool:
+        """True if the joint has Euler ranges (see also :meth:`has_swing_twist`)."""
         return bool(np.any(np.isfinite(self.limits[joint])))
+
+    def has_swing_twist(self, joint: int) -> bool:
+        return self.swing_twist[joint] is not None
 
     def chain(self, end_joint, length: int) -> list[int]:
         """The ``length`` ancestors of ``end_joint``, outermost first (the joints an IK
@@ -262,26 +315,41 @@ class Skeleton:
 
     def clamp_to_limits(self, pose, joints=None) -> np.ndarray:
         """A copy of ``pose (..., J, 4)`` with every limited joint (or only ``joints``)
-        clamped into its Euler ranges: decompose in the joint's order, clip each angle,
-        recompose.  Joints within their limits are returned unchanged (bit for bit)."""
+        clamped into its Euler ranges (decompose in the joint's order, clip each angle,
+        recompose) and then its swing-twist limit.  Joints within their limits are
+        returned unchanged (bit for bit)."""
         pose = np.array(pose, dtype=np.float64)
         idx = range(len(self.names)) if joints is None else joints
         for j in idx:
-            if not self.has_limits(j):
-                continue
-            lim = self.limits[j]
-            ang = Q.to_euler(pose[..., j, :], self.rotation_orders[j], degrees=True)
-            clipped = np.clip(ang, lim[:, 0], lim[:, 1])
-            changed = np.any(clipped != ang, axis=-1)
-            if np.any(changed):
-                q = Q.from_euler(clipped, self.rotation_orders[j], degrees=True)
-                pose[..., j, :] = np.where(changed[..., None], q, pose[..., j, :])
+            if self.has_limits(j):
+                lim = self.limits[j]
+                ang = Q.to_euler(pose[..., j, :], self.rotation_orders[j], degrees=True)
+                clipped = np.clip(ang, lim[:, 0], lim[:, 1])
+                changed = np.any(clipped != ang, axis=-1)
+                if np.any(changed):
+                    q = Q.from_euler(clipped, self.rotation_orders[j], degrees=True)
+                    pose[..., j, :] = np.where(changed[..., None], q, pose[..., j, :])
+            if self.has_swing_twist(j):     # after the Euler ranges, as the IK kernels do
+                pose[..., j, :] = self._clamp_st(pose[..., j, :], j)
         return pose
 
+    def _clamp_st(self, q, j):
+        cone, tw, axis = self.swing_twist[j]
+        return Q.clamp_swing_twist(q, axis, cone, tw)
+
     def within_limits(self, pose, tolerance_deg: float = 1e-6) -> bool:
-        """True if every limited joint's Euler angles lie in range (within the tolerance)."""
+        """True if every limited joint's Euler angles lie in range and its swing and twist
+        angles within its swing-twist limit (within the tolerance, degrees)."""
         pose = np.asarray(pose, dtype=np.float64)
+        tol = np.radians(tolerance_deg)
         for j in range(len(self.names)):
+            if self.has_swing_twist(j):
+                cone, (lo, hi), axis = self.swing_twist[j]
+                sw, tw = Q.swing_twist(pose[..., j, :], axis)
+                tau = 2.0 * np.arctan2(np.sum(tw[..., 1:] * axis, axis=-1), tw[..., 0])
+                sigma = 2.0 * np.arccos(np.clip(sw[..., 0], -1.0, 1.0))
+                if np.any(sigma > cone + tol) or np.any(tau < lo - tol) or np.any(tau > hi + tol):
+                    return False
             if not self.has_limits(j):
                 continue
             ang = Q.to_euler(pose[..., j, :], self.rotation_orders[j], degrees=True)

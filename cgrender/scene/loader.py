@@ -1034,9 +1034,79 @@ def _subdivide_kw(f: dict, key: str) -> dict:
     return {"subdivide": _subdivision(f["subdivide"], _join(key, "subdivide"))} if "subdivide" in f else {}
 
 
+_GLTF_SUFFIXES = (".gltf", ".glb")
+_PLAYBACK_KEYS = ("clip", "wrap", "start")
+_BLEND_SHAPE_KEYS = ("target", "weight")
+
+
+def _gltf_asset(path: Path, v: _V, key: str):
+    from ..animation import gltf_animation
+    from ..errors import CgrenderError
+
+    try:
+        return gltf_animation.load(path)
+    except CgrenderError as e:
+        _fail(v, key, str(e))
+
+
+def _playback(v: _V, key: str, path: Path) -> schema.ClipPlayback:
+    """``animation: {clip, wrap, start}`` of a glTF mesh object; records the clip's span."""
+    if path.suffix.lower() not in _GLTF_SUFFIXES:
+        _fail(v, key, f"'animation' plays a glTF file's clips; {path.name} is not .gltf / .glb")
+    f = _fields(v, key, _PLAYBACK_KEYS, "a glTF clip playback")
+    asset = _gltf_asset(path, v, key)
+    names = [c.name for c in asset.clips]
+    clip = None
+    if "clip" in f:
+        clip = _string(f["clip"], _join(key, "clip"))
+        if clip not in names:
+            _fail(f["clip"], _join(key, "clip"), f"{path.name} has no animation {clip!r}"
+                  f"{_suggest(clip, names)}; clips: {', '.join(names) or '(none)'}")
+    elif names:
+        clip = names[0]
+    wrap = _choice(f["wrap"], _join(key, "wrap"), ("clamp", "loop")) if "wrap" in f else "clamp"
+    start = _real(f["start"], _join(key, "start")) if "start" in f else 0.0
+    if clip is not None:
+        _clock().saw(start, start + asset.clip(clip).duration)
+    return schema.ClipPlayback(clip=clip, wrap=wrap, start=start, time=_clock().time, location=v.loc)
+
+
+def _blend_shapes(v: _V, key: str, path: Path, base: str) -> tuple:
+    """``blend_shapes: {name: weight | {target: file, weight: w}}``; weights may be tracks."""
+    entries = _expect_map(v, key, "a mapping of blend shape names to weights")
+    gltf = path.suffix.lower() in _GLTF_SUFFIXES
+    names = _gltf_asset(path, v, key).target_names() if gltf else []
+    out = []
+    for name, ev in entries.items():
+        k = _join(key, name)
+        target = None
+        if ev.kind == "map" and not _is_track(ev):
+            f = _fields(ev, k, _BLEND_SHAPE_KEYS, "a blend shape")
+            _require(f, ("weight",), ev, k, "a blend shape")
+            wv = f["weight"]
+            if "target" in f:
+                if gltf:
+                    _fail(f["target"], _join(k, "target"), "a glTF mesh's blend shapes are its own "
+                          "morph targets (by name); 'target' files are for OBJ / PLY / STL bases")
+                target = _path(f["target"], _join(k, "target"), base)
+                if not target.is_file():
+                    _fail(f["target"], _join(k, "target"), f"blend shape target not found: {target}")
+            wk = _join(k, "weight")
+        else:
+            wv, wk = ev, k
+        if target is None and name not in names:
+            if gltf:
+                _fail(ev, k, f"{path.name} has no morph target {name!r}{_suggest(name, names)}; "
+                             f"targets: {', '.join(names) or '(none)'} (or give a 'target' file)")
+            _fail(ev, k, f"blend shape {name!r} needs a 'target' mesh file with the base's topology")
+        out.append(schema.BlendShape(name=name, weight=_real(wv, wk), target=target, location=ev.loc))
+    return tuple(out)
+
+
 def _mesh_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     """``mesh: path`` objects: (fields, IR keyword arguments)."""
-    f = _fields(v, key, ("mesh", "subdivide", *_OBJECT_COMMON), "a mesh object", _param_owners(None))
+    f = _fields(v, key, ("mesh", "subdivide", "animation", "blend_shapes", *_OBJECT_COMMON),
+                "a mesh object", _param_owners(None))
     path = _path(f["mesh"], _join(key, "mesh"), base)
     try:
         found = path.is_file()
@@ -1045,7 +1115,15 @@ def _mesh_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     if not found:
         what = "is not a file" if path.exists() else "not found"
         _fail(f["mesh"], _join(key, "mesh"), f"mesh file {what}: {path}")
-    return f, {"kind": schema.MeshObject, "path": path, **_subdivide_kw(f, key)}
+    kw: dict[str, Any] = {}
+    for k in ("animation", "blend_shapes"):
+        if k in f and "subdivide" in f:
+            _fail(f[k], _join(key, k), f"'{k}' cannot be combined with 'subdivide'")
+    if "animation" in f:
+        kw["animation"] = _playback(f["animation"], _join(key, "animation"), path)
+    if "blend_shapes" in f:
+        kw["blend_shapes"] = _blend_shapes(f["blend_shapes"], _join(key, "blend_shapes"), path, base)
+    return f, {"kind": schema.MeshObject, "path": path, **_subdivide_kw(f, key), **kw}
 
 
 def _primitive_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
@@ -1164,7 +1242,7 @@ def _patches_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
 
 _SKELETON_KEYS = ("motion", "scale", "root_motion", "loop", "joints", "poses", "pose", "ik",
                   "aim", "bone_radius", "joint_radius")
-_JOINT_KEYS = ("name", "parent", "offset", "rotation", "order", "limits")
+_JOINT_KEYS = ("name", "parent", "offset", "rotation", "order", "limits", "swing", "twist", "twist_axis")
 _IK_KEYS = ("name", "end", "chain", "target", "solver")
 _AIM_KEYS = ("joint", "target", "axis")
 _SKIN_KEYS = ("skeleton", "mesh", "primitive", "method", "weights", "influences", "bind")
@@ -1189,6 +1267,28 @@ def _limits(v: _V, key: str) -> tuple:
             _fail(r, _join(key, i), f"the upper limit ({_fmt(hi)}) is below the lower ({_fmt(lo)})")
         out.append((lo, hi))
     return tuple(out)
+
+
+def _swing_twist(jf: dict, key: str) -> tuple | None:
+    """A joint's ``swing`` (cone half-angle, degrees in [0, 180]), ``twist`` ([lo, hi]
+    degrees within [-180, 180]) and ``twist_axis`` (nonzero vector) -> Joint.swing_twist."""
+    if not any(k in jf for k in ("swing", "twist", "twist_axis")):
+        return None
+    if "swing" not in jf and "twist" not in jf:
+        _fail(jf["twist_axis"], _join(key, "twist_axis"), "'twist_axis' needs 'swing' or 'twist'")
+    cone = _real(jf["swing"], _join(key, "swing"), _Range(lo=0.0, hi=180.0)) if "swing" in jf else None
+    tw = None
+    if "twist" in jf:
+        lo, hi = _vec(jf["twist"], _join(key, "twist"), 2, _Range(lo=-180.0, hi=180.0))
+        if hi < lo:
+            _fail(jf["twist"], _join(key, "twist"), f"the upper twist limit ({_fmt(hi)}) is below the lower ({_fmt(lo)})")
+        tw = (lo, hi)
+    axis = None
+    if "twist_axis" in jf:
+        axis = _vec(jf["twist_axis"], _join(key, "twist_axis"))
+        if not any(axis):
+            _fail(jf["twist_axis"], _join(key, "twist_axis"), "the twist axis must be nonzero")
+    return (cone, tw, axis)
 
 
 def _motion_joints(path: Path, v: _V, key: str) -> list[str]:
@@ -1256,6 +1356,7 @@ def _skeleton_spec(v: _V, key: str, base: str) -> dict:
                 rotation=_rotation(jf["rotation"], _join(k, "rotation")) if "rotation" in jf else np.eye(4),
                 order=_choice(jf["order"], _join(k, "order"), _EULER_ORDERS) if "order" in jf else "xyz",
                 limits=_limits(jf["limits"], _join(k, "limits")) if "limits" in jf else None,
+                swing_twist=_swing_twist(jf, k),
                 location=jv.loc))
             names.append(name)
         kw["joints"] = tuple(joints)
@@ -1281,11 +1382,18 @@ def _skeleton_spec(v: _V, key: str, base: str) -> dict:
             library[pname] = {jn: _rotation(rv, _join(k, jn)) for jn, rv in entries.items()}
     if "pose" in f:
         pk = _join(key, "pose")
-        pname = _string(f["pose"], pk)
-        if pname not in library:
-            _fail(f["pose"], pk, f"unknown pose {pname!r}{_suggest(pname, library)}; "
-                                 f"poses: {', '.join(library) or '(none defined)'}")
-        kw["pose"] = library[pname]
+        # a library entry's name (weight 1), or {name: weight} with keyframeable weights
+        if f["pose"].kind == "map" and not _is_track(f["pose"]):
+            chosen = [(pname, pv, _join(pk, pname)) for pname, pv in _expect_map(f["pose"], pk, "pose weights").items()]
+        else:
+            chosen = [(_string(f["pose"], pk), None, pk)]
+        blend = []
+        for pname, pv, k in chosen:
+            if pname not in library:
+                _fail(pv or f["pose"], k, f"unknown pose {pname!r}{_suggest(pname, library)}; "
+                                          f"poses: {', '.join(library) or '(none defined)'}")
+            blend.append((1.0 if pv is None else _real(pv, k, _NONNEG), library[pname]))
+        kw["pose_weights"] = tuple(blend)
     depth = {}
     if "joints" in kw:
         for jt in kw["joints"]:

@@ -162,8 +162,37 @@ SUBDIVISION_MAX_LEVELS = 6              # = geometry.subdivision.MAX_LEVELS (tes
 
 
 @dataclass(frozen=True)
+class ClipPlayback:
+    """Play the glTF animation ``clip`` (None: the file's first clip, or the rest pose if it
+    has none) at scene time ``time``: clip time = ``time - start``, clamped to the clip or
+    wrapped (``wrap``: clamp | loop); see cgrender.animation.gltf_animation."""
+
+    clip: str | None
+    wrap: str = "clamp"
+    start: float = 0.0
+    time: float = 0.0
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class BlendShape:
+    """One blend shape of a mesh object: ``target`` a mesh file with the base's topology
+    (None: the glTF file's own morph target called ``name``) and ``weight`` at the scene
+    time (keyframe tracks already evaluated)."""
+
+    name: str
+    weight: float
+    target: Path | None = None
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
 class MeshObject:
-    """A triangle mesh loaded from a file (OBJ, PLY, STL, glTF/GLB) through trimesh."""
+    """A triangle mesh loaded from a file (OBJ, PLY, STL, glTF/GLB) through trimesh.
+
+    ``animation`` (glTF only) and ``blend_shapes`` deform it at the scene time
+    (cgrender.animation.blend_shapes): base + sum w_i (target_i - base), then the glTF
+    skin; such objects are read by cgrender's own glTF reader, not trimesh."""
 
     path: Path                          # absolute
     material: Material
@@ -171,6 +200,8 @@ class MeshObject:
     name: str = ""
     location: Location | None = None
     subdivide: Subdivision | None = None    # applied in object space, before the transform
+    animation: ClipPlayback | None = None
+    blend_shapes: tuple = ()            # of BlendShape
 
 
 @dataclass(frozen=True)
@@ -248,7 +279,8 @@ class Joint:
     offset: rest position in the parent's frame (a root: in the skeleton's space);
     rotation: (4, 4) local rotation at the scene time (keyframed as a whole rotation, so
     interpolated by slerp); order / limits: Euler joint limits in degrees, intrinsic
-    order (cgrender.animation.skeleton), used by the IK solvers.
+    order (cgrender.animation.skeleton), used by the IK solvers; swing_twist: a swing
+    cone and twist range (degrees) about an axis (None: the bone to the first child).
     """
 
     name: str
@@ -257,6 +289,8 @@ class Joint:
     rotation: np.ndarray
     order: str = "xyz"
     limits: tuple | None = None
+    # swing-twist limit: (cone degrees | None, (twist lo, hi) degrees | None, axis | None)
+    swing_twist: tuple | None = None
     location: Location | None = None
 
 
@@ -291,6 +325,7 @@ class SkeletonObject:
     Joints come from a BVH ``motion`` file (sampled at ``time`` seconds, slerp between its
     frames; ``motion_scale``, ``root_motion``, ``loop``) or from ``joints``.  Posing order:
     motion / joint keyframes -> pose library entry ``pose`` (joint -> (4, 4) rotation) ->
+    weighted pose blend ``pose_weights`` (cgrender.animation.rig.blend_poses) ->
     IK handles in order (each starting from ``warm_start`` (J, 4) quaternions when set,
     else from the pose so far) -> aim constraints.  ``transform`` places the skeleton's
     space in the world.
@@ -305,6 +340,7 @@ class SkeletonObject:
     time: float = 0.0
     joints: tuple = ()
     pose: dict = field(default_factory=dict)
+    pose_weights: tuple = ()            # ((weight, {joint: (4, 4) rotation}), ...): blended poses
     ik: tuple = ()
     aim: tuple = ()
     bone_radius: float = 0.05
