@@ -1,19 +1,17 @@
 """Polygon meshes in and out of files, keeping quads and n-gons (no trimesh).
 
-:func:`cgrender.geometry.mesh_io.load_mesh` goes through trimesh, which fan-triangulates
-every polygon, and splits vertices at UV seams.  Catmull-Clark subdivision needs the
+:func:`cgrender.geometry.mesh_io.load_mesh` fan-triangulates every polygon and splits
+vertices at UV seams.  Catmull-Clark subdivision needs the
 faces as the modeller wrote them and the true vertex sharing, so this module reads the
 ``v`` / ``vt`` / ``f`` lines of an OBJ file itself and writes subdivided meshes back as
 OBJ or PLY.
 
 Reading (:func:`read_obj_polygons`)
 -----------------------------------
-- ``v x y z [w]`` (anything after z, e.g. vertex colours, is ignored), ``vt u [v [w]]``
-  (v defaults to 0), ``f`` with corners ``i``, ``i/t``, ``i//n`` or ``i/t/n``.  Indices
-  are 1-based; negative ones count back from the last ``v`` / ``vt`` read *so far* (the
-  OBJ specification).  Every other statement (``vn``, ``o``, ``g``, ``s``, ``usemtl``,
-  ``l``, ...) is ignored; all groups and objects form one mesh.  A backslash at the end of
-  a line continues it.
+- The file is parsed by :func:`cgrender.geometry.obj.read_obj`, the same reader the
+  render path uses (negative indices, every ``f`` form, ``\\`` continuation).  Here only
+  ``v`` / ``vt`` / ``f`` are used: normals, colours, groups and materials are ignored and
+  all groups and objects form one mesh.
 - Vertex sharing is exactly the file's ``v`` indices: nothing is welded or dropped, so
   unreferenced vertices stay (subdivision leaves them alone).
 - Texture coordinates are face-varying: ``uv_polygons`` holds, face for face, the ``vt``
@@ -47,6 +45,7 @@ import numpy as np
 
 from ..errors import Location, MeshError
 from .halfedge import Polygons, as_polygons, faces_with_repeats
+from .obj import BAD, NONE, ObjData, read_obj
 
 WRITE_SUFFIXES = (".obj", ".ply")
 
@@ -73,90 +72,39 @@ def _fail(p: Path, reason: str, line: int | None = None, location: Location | No
     return MeshError(f"mesh file {where}: {reason}", location=location)
 
 
+def _corner_error(p: Path, d: ObjData, c: int, location) -> MeshError:
+    """The message for invalid face corner c (re-reads its line: error path only)."""
+    face = int(np.searchsorted(d.offsets, c, side="right") - 1)
+    line_no = int(d.face_line[face])
+    lines = p.read_text(encoding="utf-8", errors="replace").split("\n")
+    parts = lines[line_no - 1].split("#", 1)[0].split()[1:]
+    if len(parts) < 3:
+        return _fail(p, f"a face needs at least 3 corners, got {len(parts)}", line_no, location)
+    tok = parts[c - d.offsets[face]] if c - d.offsets[face] < len(parts) else "?"
+    fields = tok.split("/")
+    try:
+        [int(x) for x in fields if x] and int(fields[0])
+    except ValueError:
+        return _fail(p, f"cannot parse the face corner {tok!r}", line_no, location)
+    heads = [ln.split(None, 1)[0] if ln.split() else "" for ln in lines[: line_no - 1]]
+    if d.corner_v[c] == BAD:
+        return _fail(p, f"face corner {tok!r} refers to a vertex that does not exist "
+                        f"({heads.count('v')} 'v' lines before it)", line_no, location)
+    return _fail(p, f"face corner {tok!r} refers to a texture coordinate that does not "
+                    f"exist ({heads.count('vt')} 'vt' lines before it)", line_no, location)
+
+
 def read_obj_polygons(path, *, location: Location | None = None) -> PolygonMesh:
     """Read an OBJ file's polygons as written (see the module docstring)."""
     p = Path(os.path.abspath(os.path.expanduser(os.fspath(path))))
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise _fail(p, "file not found", location=location) from None
-    except IsADirectoryError:
-        raise _fail(p, "is a directory, not a mesh file", location=location) from None
-    except OSError as e:
-        raise _fail(p, f"cannot read ({e.strerror or e})", location=location) from None
-    text = data.decode("utf-8", errors="replace")
-
-    positions: list[list[str]] = []
-    texcoords: list[list[str]] = []
-    corner_tokens: list[str] = []
-    sizes: list[int] = []
-    face_lines: list[int] = []
-    face_counts: list[tuple[int, int]] = []      # (#v, #vt) read before each face
-    pending = ""
-    pending_line = 0
-    for number, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split("#", 1)[0]
-        if line.rstrip().endswith("\\"):
-            if not pending:
-                pending_line = number
-            pending += line.rstrip()[:-1] + " "
-            continue
-        if pending:
-            line, number = pending + line, pending_line
-            pending = ""
-        parts = line.split()
-        if not parts:
-            continue
-        head = parts[0]
-        if head == "v":
-            if len(parts) < 4:
-                raise _fail(p, f"a 'v' statement needs 3 coordinates, got {len(parts) - 1}",
-                            number, location)
-            positions.append(parts[1:4])
-        elif head == "vt":
-            if len(parts) < 2:
-                raise _fail(p, "a 'vt' statement needs a coordinate", number, location)
-            texcoords.append((parts[1:3] + ["0"])[:2])
-        elif head == "f":
-            if len(parts) < 4:
-                raise _fail(p, f"a face needs at least 3 corners, got {len(parts) - 1}",
-                            number, location)
-            corner_tokens += parts[1:]
-            sizes.append(len(parts) - 1)
-            face_lines.append(number)
-            face_counts.append((len(positions), len(texcoords)))
-
-    if not sizes:
+    d = read_obj(p, location=location)
+    if len(d.face_line) == 0:
         raise _fail(p, "has no faces", location=location)
-    try:
-        pos = np.array(positions, dtype=np.float64).reshape(-1, 3)
-        uv_all = np.array(texcoords, dtype=np.float64).reshape(-1, 2)
-    except ValueError as e:
-        raise _fail(p, f"cannot parse a coordinate ({e})", location=location) from None
-
-    sizes_a = np.asarray(sizes, dtype=np.int64)
-    v_idx = np.empty(len(corner_tokens), dtype=np.int64)
-    t_idx = np.zeros(len(corner_tokens), dtype=np.int64)   # 0 = no vt given
-    corner_face = np.repeat(np.arange(len(sizes)), sizes_a)
-    for c, tok in enumerate(corner_tokens):
-        fields = tok.split("/")
-        try:
-            v_idx[c] = int(fields[0])
-            if len(fields) > 1 and fields[1]:
-                t_idx[c] = int(fields[1])
-        except ValueError:
-            raise _fail(p, f"cannot parse the face corner {tok!r}",
-                        face_lines[corner_face[c]], location) from None
-
-    counts = np.asarray(face_counts, dtype=np.int64)[corner_face]
-    v_idx = np.where(v_idx < 0, counts[:, 0] + v_idx, v_idx - 1)
-    bad = np.flatnonzero((v_idx < 0) | (v_idx >= counts[:, 0]))
+    bad = np.flatnonzero(d.corner_v == BAD)
     if len(bad):
-        c = bad[0]
-        raise _fail(p, f"face corner {corner_tokens[c]!r} refers to a vertex that does not "
-                       f"exist ({counts[c, 0]} 'v' lines before it)",
-                    face_lines[corner_face[c]], location)
-    offsets = np.concatenate([[0], np.cumsum(sizes_a)])
+        raise _corner_error(p, d, int(bad[0]), location)
+    v_idx, t_idx, offsets = d.corner_v, d.corner_t, d.offsets
+    pos = d.positions
     warnings: list[str] = []
 
     used = np.zeros(len(pos), dtype=bool)
@@ -167,20 +115,16 @@ def read_obj_polygons(path, *, location: Location | None = None) -> PolygonMesh:
                     location=location)
 
     uvs = uv_polys = None
-    has_t = t_idx != 0
+    has_t = t_idx != NONE
     if has_t.any():
         if not has_t.all():
             warnings.append(f"{int((~has_t).sum())} face corners have no texture coordinate: "
                             "the file's texture coordinates are not used")
         else:
-            t_idx = np.where(t_idx < 0, counts[:, 1] + t_idx, t_idx - 1)
-            bad = np.flatnonzero((t_idx < 0) | (t_idx >= counts[:, 1]))
+            bad = np.flatnonzero(t_idx == BAD)
             if len(bad):
-                c = bad[0]
-                raise _fail(p, f"face corner {corner_tokens[c]!r} refers to a texture "
-                               f"coordinate that does not exist ({counts[c, 1]} 'vt' lines "
-                               "before it)", face_lines[corner_face[c]], location)
-            uvs = uv_all
+                raise _corner_error(p, d, int(bad[0]), location)
+            uvs = d.texcoords
             if not np.all(np.isfinite(uvs[t_idx])):
                 warnings.append("non-finite texture coordinates replaced by 0")
                 uvs = np.where(np.isfinite(uvs), uvs, 0.0)
@@ -190,7 +134,7 @@ def read_obj_polygons(path, *, location: Location | None = None) -> PolygonMesh:
     if len(rep):
         f = int(rep[0])
         raise _fail(p, f"a face uses a vertex more than once ({len(rep)} such faces)",
-                    face_lines[f], location)
+                    int(d.face_line[f]), location)
     return PolygonMesh(pos, polys, uvs, uv_polys, warnings)
 
 
