@@ -71,6 +71,12 @@ class MeshData(NamedTuple):
     normals   : (n, 3) float64 unit vertex normals, or None when the source has none
     uvs       : (n, 2) float64 texture coordinates (OBJ convention, v up), or None
     warnings  : list[str], one line per thing the loader dropped or repaired
+    colors    : (n, 3) float64 linear vertex colours (OBJ ``v x y z r g b``, PLY
+                ``red green blue``, glTF ``COLOR_0``), or None
+    face_material : (m,) int32 index into ``materials`` per face, -1 = no file material
+                (the scene object's own material), or None when the file has none
+    materials : tuple of :class:`~cgrender.geometry.file_material.FileMaterial`, the
+                file's materials (OBJ ``usemtl`` + MTL, glTF ``materials``) in first-use order
     """
 
     positions: np.ndarray
@@ -78,6 +84,9 @@ class MeshData(NamedTuple):
     normals: np.ndarray | None
     uvs: np.ndarray | None
     warnings: list[str]
+    colors: np.ndarray | None = None
+    face_material: np.ndarray | None = None
+    materials: tuple = ()
 
 
 def _one_line(text: str, limit: int = 300) -> str:
@@ -125,8 +134,15 @@ def load_mesh(path, *, location: Location | None = None) -> MeshData:
         raise fail("permission denied")
 
     warnings: list[str] = []
+    materials: tuple = ()
     try:
-        parts = _read_parts(p, ext, warnings)
+        if ext == ".obj":
+            parts, materials = _read_obj_parts(p, warnings, location)
+        elif ext in (".gltf", ".glb"):
+            from .gltf import read_gltf_parts
+            parts, materials = read_gltf_parts(p, warnings, location)
+        else:
+            parts = _read_parts(p, ext, warnings)
     except MeshError:
         raise
     except MemoryError:
@@ -143,9 +159,9 @@ def load_mesh(path, *, location: Location | None = None) -> MeshData:
     if skipped:
         warnings.append(f"ignored {len(skipped)} non-triangle geometries (point clouds or curves)")
 
-    positions, faces, normals, uvs, w = _concatenate([q[1] for q in meshes])
+    positions, faces, normals, uvs, colors, face_mat, w = _concatenate([q[1] for q in meshes])
     warnings += w
-    return _clean(positions, faces, normals, uvs, warnings, fail)
+    return _clean(positions, faces, normals, uvs, warnings, fail, colors, face_mat, materials)
 
 
 # --------------------------------------------------------------------------- reading
@@ -183,49 +199,14 @@ def _load(p: Path, ext: str, **kwargs):
     return trimesh.load(str(p), file_type=ext[1:], process=False, **kwargs)
 
 
-def _drop_bad_obj_faces(text: str) -> tuple[str, int]:
-    """Remove ``f`` lines whose v/vt/vn references fall outside the file's lists.
-
-    OBJ indices are 1-based; negative ones count back from the end (trimesh resolves them
-    against the whole list, and so does this check).  Index 0 is invalid.  Only used
-    after trimesh failed, so a slow line-by-line pass is fine.
-    """
-    lines = text.replace("\r\n", "\n").replace("\\\n", "").split("\n")
-    heads = [line.split(None, 1)[0] if line.strip() else "" for line in lines]
-    counts = [heads.count("v"), heads.count("vt"), heads.count("vn")]
-
-    def valid(line: str) -> bool:
-        for token in line.split()[1:]:
-            for slot, ref in enumerate(token.split("/")[:3]):
-                if ref == "":
-                    continue
-                try:
-                    i = int(ref)
-                except ValueError:
-                    return False
-                if i == 0 or abs(i) > counts[slot]:
-                    return False
-        return True
-
-    kept = [line for line, head in zip(lines, heads) if head != "f" or valid(line)]
-    return "\n".join(kept), len(lines) - len(kept)
-
-
 def _read_parts(p: Path, ext: str, warnings: list[str]):
     """Load with trimesh; return [("mesh", (pos, faces, normals, uvs, M)) | ("points", n) | ("other", 0)]."""
     kwargs = {}
-    if ext == ".obj":
-        # Materials are not used (only uvs); skipping them avoids decoding texture images.
-        # maintain_order=True would keep v order but merge vertices across UV seams.
-        kwargs = {"skip_materials": True}
-    elif ext == ".ply":
+    if ext == ".ply":
         # fix_texture=True splits vertices per face-texcoord and then silently drops the
         # file's normals whenever it removes an unreferenced vertex; per-vertex s,t need
         # no splitting.  Wedge (per-face) texcoords are handled by the reload below.
         kwargs = {"fix_texture": False}
-
-    if ext == ".obj":
-        return _read_obj(p, kwargs, warnings)
 
     loaded = _load(p, ext, **kwargs)
     if ext == ".ply":
@@ -234,49 +215,6 @@ def _read_parts(p: Path, ext: str, warnings: list[str]):
         if "texcoord" in face_props:
             loaded = _load(p, ext, fix_texture=True)
     return _extract(loaded)
-
-
-def _read_obj(p: Path, kwargs: dict, warnings: list[str]):
-    """OBJ with a second chance.
-
-    trimesh's OBJ reader raises IndexError on a face whose v index is past the end of the
-    list, and silently discards *all* uvs (or normals) when one vt (vn) index is.  So if
-    the load fails, or the file has ``vt``/``vn`` lines but the result lacks uvs/normals,
-    drop the face lines with out-of-range references and read the rest again.
-    """
-    import io
-    import re
-
-    import trimesh
-
-    data = p.read_bytes()
-    has_vt = re.search(rb"(?m)^[ \t]*vt[ \t]", data) is not None
-    has_vn = re.search(rb"(?m)^[ \t]*vn[ \t]", data) is not None
-
-    def lost(parts) -> bool:
-        meshes = [q[1] for q in parts if q[0] == "mesh"]
-        return bool(meshes) and ((has_vt and any(m[3] is None for m in meshes))
-                                 or (has_vn and any(m[2] is None for m in meshes)))
-
-    parts, error = None, None
-    try:
-        parts = _extract(_load(p, ".obj", **kwargs))
-    except Exception as exc:
-        error = exc
-    if parts is None or lost(parts):
-        text, dropped = _drop_bad_obj_faces(data.decode("utf-8", errors="replace"))
-        if dropped:
-            parts = _extract(trimesh.load(io.BytesIO(text.encode("utf-8")), file_type="obj",
-                                          process=False, **kwargs))
-            warnings.append(f"dropped {dropped} OBJ faces with vertex, uv or normal indices out of range")
-        elif error is not None:
-            raise error
-    if lost(parts):
-        what = [n for n, flag, i in (("texture coordinates", has_vt, 3), ("normals", has_vn, 2))
-                if flag and any(q[1][i] is None for q in parts if q[0] == "mesh")]
-        warnings.append(f"the file's {' and '.join(what)} could not be used "
-                        "(not given for every face corner?)")
-    return parts
 
 
 def _extract(loaded):
@@ -300,7 +238,8 @@ def _extract(loaded):
             if len(faces) == 0:
                 parts.append(("points", len(pos)))
                 continue
-            parts.append(("mesh", (pos, faces, _file_vertex_normals(geom), _file_uvs(geom), m)))
+            parts.append(("mesh", (pos, faces, _file_vertex_normals(geom), _file_uvs(geom), m,
+                                   None, None)))
         elif isinstance(geom, trimesh.PointCloud):
             parts.append(("points", len(geom.vertices)))
         else:
@@ -309,11 +248,13 @@ def _extract(loaded):
 
 
 def _concatenate(meshes):
-    """Apply each part's transform and stack the parts, offsetting face indices."""
+    """Apply each part's transform and stack the parts, offsetting face indices.
+
+    A part is (positions, faces, normals|None, uvs|None, M, colors|None, face_material|None)."""
     warnings: list[str] = []
-    pos_list, face_list, nrm_list, uv_list = [], [], [], []
+    pos_list, face_list, nrm_list, uv_list, col_list, fm_list = [], [], [], [], [], []
     offset = 0
-    for pos, faces, nrm, uv, m in meshes:
+    for pos, faces, nrm, uv, m, col, fm in meshes:
         if not np.allclose(m, np.eye(4)):
             with np.errstate(all="ignore"):
                 pos = transform_points(m, pos)
@@ -325,11 +266,13 @@ def _concatenate(meshes):
         face_list.append(faces + offset)
         nrm_list.append(nrm)
         uv_list.append(uv)
+        col_list.append(col)
+        fm_list.append(np.full(len(faces), -1, np.int32) if fm is None else fm)
         offset += len(pos)
 
     positions = np.concatenate(pos_list)
     faces = np.concatenate(face_list)
-    normals = uvs = None
+    normals = uvs = colors = None
     if all(n is not None for n in nrm_list):
         normals = np.concatenate(nrm_list)
     elif any(n is not None for n in nrm_list):
@@ -340,15 +283,139 @@ def _concatenate(meshes):
         uvs = np.concatenate([u if u is not None else np.zeros((len(p), 2))
                               for u, p in zip(uv_list, pos_list)])
         warnings.append("only some parts have texture coordinates: the others get uv = (0, 0)")
-    return positions, faces, normals, uvs, warnings
+    if any(c is not None for c in col_list):
+        colors = np.concatenate([c if c is not None else np.ones((len(p), 3))
+                                 for c, p in zip(col_list, pos_list)])
+    face_mat = np.concatenate(fm_list)
+    return positions, faces, normals, uvs, colors, face_mat, warnings
+
+
+def _read_obj_parts(p: Path, warnings: list[str], location):
+    """OBJ through geometry/obj.py: fan-triangulated, vertices split per distinct
+    (v, vt, vn[, material]) combination, in v order, MTL materials read (geometry/mtl.py).
+
+    Faces with an index of 0 or out of range (v, vt or vn), or fewer than 3 corners,
+    are dropped with a warning.  uvs (normals) are kept when every kept corner has a vt
+    (vn); otherwise they are dropped with a warning.  A material's colour-texture
+    transform (MTL ``-s`` / ``-o``) is applied to the uvs of its faces."""
+    from .mtl import find_file, read_mtl
+    from .obj import BAD, read_obj
+
+    d = read_obj(p, location=location)
+    sizes = d.sizes
+    nf = len(sizes)
+    if nf == 0:
+        return ([("points", len(d.positions))] if len(d.positions) else []), ()
+    corner_face = np.repeat(np.arange(nf), sizes)
+    bad_c = (d.corner_v == BAD) | (d.corner_t == BAD) | (d.corner_n == BAD)
+    bad_f = sizes < 3
+    bad_f[corner_face[bad_c]] = True
+    if bad_f.any():
+        warnings.append(f"dropped {int(bad_f.sum())} OBJ faces with vertex, uv or normal "
+                        "indices out of range (or fewer than 3 corners)")
+    keep = np.flatnonzero(~bad_f)
+    if len(keep) == 0:
+        raise MeshError(f"mesh file {p}: no valid faces left after cleaning (of {nf}): "
+                        + "; ".join(warnings), location=location)
+
+    # file materials: every usemtl name looked up in the mtllib files
+    libs: dict = {}
+    for name in d.mtllibs:
+        found = find_file(p.parent, name, warnings, "material library")
+        if found is None:
+            warnings.append(f"material library not found: {name!r} (looked in {p.parent})")
+            continue
+        libs.update({k: v for k, v in read_mtl(found, warnings).items() if k not in libs})
+    materials, remap = [], np.full(len(d.material_names) + 1, -1, np.int32)
+    missing = []
+    for i, name in enumerate(d.material_names):
+        if name in libs:
+            remap[i] = len(materials)
+            materials.append(libs[name])
+        else:
+            missing.append(name)
+    if missing:
+        warnings.append(f"materials not defined in any mtllib ({', '.join(map(repr, missing))}): "
+                        "those faces use the object's material")
+    face_mat = remap[d.face_material[keep]]      # -1 -> remap[-1] = -1
+
+    # fan triangulation of the kept faces: (c0, c_i, c_i+1), i = 1 .. k-2
+    k = sizes[keep]
+    start = d.offsets[:-1][keep]
+    ntri = k - 2
+    tri_face = np.repeat(np.arange(len(keep)), ntri)
+    local = np.arange(int(ntri.sum())) - np.repeat(np.cumsum(ntri) - ntri, ntri)
+    first = start[tri_face]
+    corners = np.stack([first, first + 1 + local, first + 2 + local], axis=1)
+    tri_mat = face_mat[tri_face]
+
+    used = np.zeros(len(d.corner_v), bool)
+    used[corners.ravel()] = True
+    t_all, n_all = d.corner_t, d.corner_n
+    has_t = t_all[used] >= 0
+    has_n = n_all[used] >= 0
+    use_t = bool(has_t.all()) and len(d.texcoords) > 0
+    use_n = bool(has_n.all()) and len(d.normals) > 0
+    lost = [w for w, h, u in (("texture coordinates", has_t, use_t), ("normals", has_n, use_n))
+            if h.any() and not u]
+    if lost:
+        warnings.append(f"the file's {' and '.join(lost)} could not be used "
+                        "(not given for every face corner?)")
+
+    # one vertex per distinct (v, vt, vn, material-with-uv-transform) combination
+    transformed = [i for i, m in enumerate(materials) if _uv_map(m) is not None]
+    cm = np.full(len(d.corner_v), -1, np.int64)
+    if transformed and use_t:
+        cm[corners.ravel()] = np.repeat(tri_mat, 3)
+        cm[~np.isin(cm, transformed)] = -1
+    cols = [d.corner_v]
+    if use_t:
+        cols.append(t_all)
+    if use_n:
+        cols.append(n_all)
+    if transformed and use_t:
+        cols.append(cm)
+    flat = corners.ravel()
+    key = np.stack([c[flat] for c in cols], axis=1)
+    if key.shape[1] == 1:
+        uniq, first_at, inverse = np.unique(key[:, 0], return_index=True, return_inverse=True)
+    else:
+        uniq, first_at, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    # vertices sorted by (v, vt, vn): the file's v order, seam copies next to each other
+    faces = inverse.reshape(-1, 3).astype(np.int64)
+    rep = flat[first_at]                                 # a corner for each vertex
+    positions = d.positions[d.corner_v[rep]]
+    colors = None if d.colors is None else d.colors[d.corner_v[rep]]
+    uvs = d.texcoords[t_all[rep]] if use_t else None
+    normals = d.normals[n_all[rep]] if use_n else None
+    if transformed and use_t:
+        uvs = uvs.copy()
+        vm = cm[rep]
+        for i in transformed:
+            sel = vm == i
+            tex = _uv_map(materials[i])
+            uvs[sel] = uvs[sel] * np.asarray(tex.uv_scale) + np.asarray(tex.uv_offset)
+    part = (positions, faces, normals, uvs, np.eye(4), colors, tri_mat.astype(np.int32))
+    return [("mesh", part)], tuple(materials)
+
+
+def _uv_map(m):
+    """The texture of material m whose uv transform the uvs take (its colour map first)."""
+    for t in (m.kd_map, *m.maps):
+        if t is not None and t.has_transform:
+            return t
+    return None
 
 
 # --------------------------------------------------------------------------- cleaning
 
 
-def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
+def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat=None,
+           materials=()) -> MeshData:
     n = len(positions)
     m_total = len(faces)
+    if face_mat is None:
+        face_mat = np.full(m_total, -1, np.int32)
     if n >= 2**31:
         raise fail(f"too many vertices ({n}) for int32 indices")
 
@@ -357,6 +424,7 @@ def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
     if bad.any():
         warnings.append(f"dropped {int(bad.sum())} faces with vertex indices outside [0, {n})")
         faces = faces[~bad]
+        face_mat = face_mat[~bad]
 
     # 2. non-finite vertex coordinates
     finite_v = np.all(np.isfinite(positions), axis=1)
@@ -364,6 +432,7 @@ def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
         bad = ~np.all(finite_v[faces], axis=1)
         k = int(bad.sum())
         faces = faces[~bad]
+        face_mat = face_mat[~bad]
         nonfinite = int((~finite_v).sum())
         warnings.append(
             f"removed {nonfinite} vertices with NaN/inf coordinates and dropped the {k} faces using them"
@@ -376,6 +445,8 @@ def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
             normals = normals[finite_v]
         if uvs is not None:
             uvs = uvs[finite_v]
+        if colors is not None:
+            colors = colors[finite_v]
 
     # 3. degenerate faces: repeated index or (near) zero area relative to the bbox
     if len(faces):
@@ -397,6 +468,7 @@ def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
                 f"with zero area)"
             )
             faces = faces[~bad]
+            face_mat = face_mat[~bad]
 
     if len(faces) == 0:
         raise fail(f"no valid faces left after cleaning (of {m_total}): " + "; ".join(warnings))
@@ -429,6 +501,9 @@ def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
         normals=None if normals is None else np.ascontiguousarray(normals, dtype=np.float64),
         uvs=None if uvs is None else np.ascontiguousarray(uvs, dtype=np.float64),
         warnings=warnings,
+        colors=None if colors is None else np.ascontiguousarray(colors, dtype=np.float64),
+        face_material=np.ascontiguousarray(face_mat, np.int32) if len(materials) else None,
+        materials=tuple(materials),
     )
 
 
