@@ -75,6 +75,7 @@ class FileMaterial:
     whose alpha, alpha x alpha texture, is below the cutoff is not there); 0 = opaque.
     ``ke`` is emitted radiance.  ``source`` says where it was defined (``file:line`` or
     ``file: materials[i]``), ``notes`` how file values were mapped (for ``cgrender info``).
+    Vertex colours are read into MeshData.colors; the kernels do not use them yet.
     """
 
     name: str
@@ -96,6 +97,9 @@ class FileMaterial:
     ke_map: FileTexture | None = None
     source: str = ""
     notes: tuple[str, ...] = field(default_factory=tuple)
+    #: glTF only: (base colour, metallic, roughness, metallicRoughnessTexture or None),
+    #: kept so the build can fold the texture's mean into ks / shininess / reflectance
+    pbr: tuple | None = None
 
     @property
     def maps(self) -> tuple[FileTexture, ...]:
