@@ -125,6 +125,13 @@ def scene_info(scene: Scene, arrays=None) -> dict:
             kind += f", {obj.subdivide.scheme} x {obj.subdivide.levels}"
         objects.append({"name": obj.name or f"objects[{i}]", "source": kind,
                         "material": obj.material.name, "triangles": int(counts[i])})
+        if hasattr(obj, "materials_override") and getattr(obj, "subdivide", None) is None:
+            from .scene.file_materials import describe     # issue 13: file materials
+            rows = describe(obj)
+            if rows:
+                objects[-1]["file_materials"] = rows
+                if not obj.material_given:
+                    objects[-1]["material"] = "from the file"
         if hasattr(obj, "segments") and hasattr(obj, "tolerance"):
             from .geometry.bezier import chain_continuity
             objects[-1]["joints"] = [

@@ -220,6 +220,10 @@ def info(scene, quiet, accel):
     for o in d["objects"]:
         click.echo(f"  {o['name']:<20} {o['triangles']:>10} triangles  material {o['material']}"
                    f"  ({o['source']})")
+        for fm in o.get("file_materials", ()):      # mesh files' own materials (issue 13)
+            name = "(none)" if fm["file_material"] is None else repr(fm["file_material"])
+            click.echo(f"    file material {name:<16} {fm['triangles']:>8} triangles -> "
+                       f"{fm['became']!r}: {fm['how']}")
         for j in o.get("joints", ()):     # piecewise Bezier curves: continuity per joint
             a, b = j["between"]
             click.echo(f"    joint {j['joint']} (segments {a}-{b})  {j['continuity']:<4}  at ["

@@ -40,6 +40,15 @@ class Materials(NamedTuple):
     reflectance: np.ndarray   # (k, 3) float32 (tracer)
     transmission: np.ndarray  # (k, 3) float32 (tracer)
     ior: np.ndarray           # (k,) float32 (tracer)
+    # Issue 13 (filled by scene/build.py; None in hand-built arrays = the neutral value).
+    # Kernels still to wire them (see docs/scene-format.md, "File materials"):
+    ke: np.ndarray | None = None            # (k, 3) float32 emitted radiance, added to the
+                                            # shaded colour: L = ke * ke_tex(uv) + Blinn-Phong
+    alpha: np.ndarray | None = None         # (k,) float32 cut-out opacity (1 = opaque)
+    alpha_cutoff: np.ndarray | None = None  # (k,) float32: a hit whose
+                                            # alpha * alpha_tex(uv).r < alpha_cutoff is not a
+                                            # hit (camera, secondary and shadow rays, raster
+                                            # fragments); 0 = never cut (no texture lookup)
 
 
 class Lights(NamedTuple):
@@ -122,6 +131,10 @@ class Textures(NamedTuple):
     mat_bump: np.ndarray      # (k,) int32 height texture for bump mapping, -1 = none
     mat_bump_strength: np.ndarray  # (k,) float32 bump strength c (world units per unit h)
     mat_normal: np.ndarray    # (k,) int32 tangent-space normal map, -1 = none
+    # Issue 13 (None in hand-built arrays = all -1):
+    mat_ke: np.ndarray | None = None      # (k,) int32 texture multiplying Materials.ke, -1 = none
+    mat_alpha: np.ndarray | None = None   # (k,) int32 texture whose red channel multiplies
+                                          # Materials.alpha, -1 = none
 
 
 def no_textures(n_materials: int) -> Textures:
@@ -134,7 +147,7 @@ def no_textures(n_materials: int) -> Textures:
                     filter=np.zeros(0, np.int8), params=np.zeros((0, 8), np.float32),
                     mat_kd=none, mat_ks=none.copy(), mat_bump=none.copy(),
                     mat_bump_strength=np.zeros(n_materials, np.float32),
-                    mat_normal=none.copy())
+                    mat_normal=none.copy(), mat_ke=none.copy(), mat_alpha=none.copy())
 
 
 class Implicits(NamedTuple):

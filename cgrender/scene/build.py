@@ -10,6 +10,8 @@ The build order, written out in one place:
    transpose of its linear part; a mirroring M, det < 0, reverses the winding so CCW
    stays the front), given area-weighted vertex normals where the file had none and
    zero uvs where it had no texture coordinates, and appended to one world-space mesh;
+   a mesh file's own materials (OBJ/MTL, glTF) become per-face material ids unless the
+   object names a material (scene/file_materials.py);
    a material with a displacement map first tessellates and displaces the object
    (geometry/displacement.py, in world space, so ``scale`` is in world units);
    a Bezier curve is a tube (geometry.bezier.curve_mesh) whose control polygon and joint
@@ -17,7 +19,7 @@ The build order, written out in one place:
    mesh (geometry.bezier_surface.tessellate_patches);
 5. textures: every texture the materials use, read once (film.image_io.read_texture)
    and packed with its mipmap pyramid into one atlas (textures/atlas.py), with each
-   material's kd / ks / bump / normal-map slot; ``render.texture_filter`` replaces every
+   material's kd / ks / bump / normal-map / emission / cut-out slot; ``render.texture_filter`` replaces every
    texture's filter.  An object whose material reads textures must have uvs.
    Spheres with a textured material are traced as their triangles (which carry the
    uvs), not as analytic spheres.
@@ -36,7 +38,7 @@ import numpy as np
 from ..core.transform import (look_at, orthographic, perspective, transform_normals,
                               transform_points)
 from ..errors import MeshError
-from ..film.image_io import read_texture
+from ..film.image_io import read_texture, read_texture_channels
 from ..geometry.displacement import displace
 from ..geometry.bezier import curve_mesh
 from ..geometry.bezier_surface import read_patches, tessellate_patches
@@ -48,6 +50,7 @@ from ..textures.atlas import TextureAtlas
 from ..textures.lookup import sample_points
 from . import arrays as A
 from . import schema as S
+from .file_materials import face_materials, resolve
 from .shapes import implicits_table, object_points, points_table, world_program
 
 
@@ -99,9 +102,13 @@ def make_lights(lights) -> A.Lights:
 def make_materials(materials) -> A.Materials:
     f3 = lambda attr: np.array([getattr(m, attr) for m in materials], np.float32).reshape(-1, 3)
     f1 = lambda attr: np.array([getattr(m, attr) for m in materials], np.float32)
+    g = lambda attr, d: [getattr(m, attr, d) for m in materials]    # noqa: E731
     return A.Materials(ka=f3("ka"), kd=f3("kd"), ks=f3("ks"), shininess=f1("shininess"),
                        reflectance=f3("reflectance"), transmission=f3("transmission"),
-                       ior=f1("ior"))
+                       ior=f1("ior"),
+                       ke=np.array(g("ke", (0.0, 0.0, 0.0)), np.float32).reshape(-1, 3),
+                       alpha=np.array(g("alpha", 1.0), np.float32),
+                       alpha_cutoff=np.array(g("alpha_cutoff", 0.0), np.float32))
 
 
 class _TextureBuilder:
@@ -112,9 +119,14 @@ class _TextureBuilder:
         self.images: dict = {}
 
     def image(self, tex: S.Texture):
-        key = (str(tex.path), tex.colorspace)
+        key = (str(tex.path), tex.colorspace, getattr(tex, "channel", "rgb"))
         if key not in self.images:
-            self.images[key] = read_texture(tex.path, tex.colorspace)
+            data, channel = getattr(tex, "data", None), getattr(tex, "channel", "rgb")
+            if data is None and channel == "rgb":
+                self.images[key] = read_texture(tex.path, tex.colorspace)
+            else:               # file materials: embedded images, single channels
+                self.images[key] = read_texture_channels(tex.path, tex.colorspace, channel,
+                                                         data)
         return self.images[key]
 
     def add(self, tex: S.Texture | None, atlas: TextureAtlas | None = None) -> int:
@@ -123,8 +135,11 @@ class _TextureBuilder:
             return -1
         if tex.kind == "checker":
             return atlas.add_checker(tex.scale, tex.colors, tex.filter)
-        return atlas.add_image((str(tex.path), tex.colorspace), self.image(tex), tex.wrap,
-                               tex.filter)
+        image = self.image(tex)
+        if image is None:       # an alpha channel the image does not have: opaque
+            return -1
+        return atlas.add_image((str(tex.path), tex.colorspace, getattr(tex, "channel", "rgb")),
+                               image, tex.wrap, tex.filter)
 
     def heights(self, tex: S.Texture):
         """uvs (k, 2) -> red channel of ``tex``, bilinear at level 0 (displacement)."""
@@ -136,8 +151,10 @@ class _TextureBuilder:
 
     def finish(self, materials) -> A.Textures:
         slots = [(self.add(m.kd_texture), self.add(m.ks_texture), self.add(m.bump),
-                  float(m.bump_strength), self.add(m.normal_map)) for m in materials]
-        cols = list(zip(*slots)) if slots else [[], [], [], [], []]
+                  float(m.bump_strength), self.add(m.normal_map),
+                  self.add(getattr(m, "ke_texture", None)),
+                  self.add(getattr(m, "alpha_texture", None))) for m in materials]
+        cols = list(zip(*slots)) if slots else [[], [], [], [], [], [], []]
         return self.atlas.finish(*cols)
 
 
@@ -145,10 +162,14 @@ def object_geometry(obj):
     """Object-space (positions, faces, normals|None, uvs|None) of one scene object."""
     sub = getattr(obj, "subdivide", None)     # geometry/subdivision.py: welded, normals recomputed
     if isinstance(obj, S.MeshObject):
-        data = (load_mesh(obj.path) if sub is None else
+        data = (load_mesh(obj.path, location=obj.location) if sub is None else
                 subdivide_mesh_file(obj.path, sub.scheme, sub.levels, location=sub.location))
         for w in data.warnings:
             warnings.warn(f"{obj.location or obj.path}: {w}", stacklevel=2)
+        if getattr(data, "materials", ()):      # file materials (scene/file_materials.py)
+            mats, groups = face_materials(obj, data, resolve(obj, data))
+            if groups is not None:
+                return data.positions, data.faces, data.normals, data.uvs, (groups, mats)
     elif isinstance(obj, S.ImplicitObject):
         from ..geometry.implicit import object_mesh     # marching cubes (skimage)
         return object_mesh(obj.tree, obj.bounds, obj.resolution)
@@ -248,7 +269,10 @@ def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = 
         if n is None:
             n = vertex_normals(p, f)
         material = obj.material
-        if uvs is None and getattr(material, "textures", ()):
+        file_groups = (face_groups[0] if face_groups and isinstance(face_groups[0], tuple)
+                       else None)
+        if uvs is None and getattr(material, "textures", ()) and (
+                file_groups is None or np.any(file_groups[0] == 0)):
             raise MeshError(f"object {obj.name or f'objects[{oi}]'}: material "
                             f"{material.name!r} uses textures but the object has no texture "
                             "coordinates (uvs)", location=obj.location)
@@ -264,7 +288,15 @@ def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = 
         parts_n.append(n)
         parts_uv.append(np.asarray(uvs))
         parts_f.append(f + offset)
-        if face_groups and len(face_groups[0]) == f.shape[0]:    # several materials
+        if file_groups is not None:                               # file materials
+            rows = []
+            for m in file_groups[1]:
+                if id(m) not in mat_index:
+                    mat_index[id(m)] = len(mat_list)
+                    mat_list.append(m)
+                rows.append(mat_index[id(m)])
+            parts_m.append(np.asarray(rows, np.int32)[file_groups[0]])
+        elif face_groups and len(face_groups[0]) == f.shape[0]:    # several materials
             parts_m.append(_group_material_ids(obj, face_groups[0], mat_index, mat_list))
         else:
             parts_m.append(np.full(f.shape[0], mat_index[key], np.int32))

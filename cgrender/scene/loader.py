@@ -536,11 +536,40 @@ _CAMERA_KEYS = {
 _CAMERA_OWNERS = {"fov": "perspective cameras", "height": "orthographic cameras"}
 
 
-def _camera(v: _V | None) -> schema.Camera:
+def _camera_from_file(v: _V, base: str) -> schema.Camera:
+    """``camera: {from: model.gltf, camera: index or name}`` (geometry/gltf.py)."""
+    from ..geometry.gltf import read_gltf_cameras
+
+    f = _fields(v, "camera", ("from", "camera"), "a camera from a file")
+    path = _existing_file(f["from"], "camera.from", base, "glTF file")
+    cams = read_gltf_cameras(path, location=f["from"].loc)
+    if not cams:
+        _fail(f["from"], "camera.from", f"{path} has no camera (no node with a 'camera')")
+    pick = 0
+    if "camera" in f:
+        c = f["camera"]
+        if isinstance(c.value, str):
+            names = [x["name"] for x in cams]
+            if c.value not in names:
+                _fail(c, "camera.camera", f"no camera named {c.value!r}"
+                      f"{_suggest(c.value, names)}; cameras: {', '.join(names)}")
+            pick = names.index(c.value)
+        else:
+            pick = _int(c, "camera.camera", 0, len(cams) - 1)
+    cam = dict(cams[pick])
+    cam.pop("name")
+    if cam.get("far") is None:
+        cam.pop("far", None)
+    return schema.Camera(**cam, location=v.loc)
+
+
+def _camera(v: _V | None, base: str | None = None) -> schema.Camera:
     key = "camera"
     if not _present(v):
         return schema.Camera()
     raw = _expect_map(v, key, "the camera")
+    if "from" in raw:
+        return _camera_from_file(v, base or os.getcwd())
     typ = _choice(raw["type"], "camera.type", schema.CAMERA_TYPES) if "type" in raw else "perspective"
     owners = {k: o for k, o in _CAMERA_OWNERS.items() if k not in _CAMERA_KEYS[typ]}
     f = _fields(v, key, _CAMERA_KEYS[typ], f"{_a(typ)} camera", owners)
@@ -627,24 +656,56 @@ def _light(v: _V, key: str) -> schema.Light:
     return schema.Light(**values, location=v.loc)
 
 
-def _lights(v: _V | None) -> tuple[schema.Light, ...]:
+def _lights_from_file(v: _V, key: str, base: str) -> list[schema.Light]:
+    """``{from: model.gltf, intensity_scale: s}``: the file's KHR_lights_punctual lights."""
+    import warnings as _warnings
+
+    from ..geometry.gltf import read_gltf_lights
+
+    f = _fields(v, key, ("from", "intensity_scale"), "lights from a file")
+    path = _existing_file(f["from"], _join(key, "from"), base, "glTF file")
+    scale = (_real(f["intensity_scale"], _join(key, "intensity_scale"), _NONNEG)
+             if "intensity_scale" in f else 1.0)
+    msgs: list[str] = []
+    found = read_gltf_lights(path, msgs, location=f["from"].loc)
+    for m in msgs:
+        _warnings.warn(f"{v.loc}: {m}", stacklevel=2)
+    if not found:
+        _fail(f["from"], _join(key, "from"), f"{path} has no KHR_lights_punctual lights")
+    out = []
+    for d in found:
+        d = dict(d)
+        d.pop("name")
+        d["intensity"] = tuple(scale * c for c in d["intensity"])
+        out.append(schema.Light(**d, location=v.loc))
+    return out
+
+
+def _lights(v: _V | None, base: str | None = None) -> tuple[schema.Light, ...]:
     if not _present(v):
         return ()
     if v.kind != "seq":
         _fail(v, "lights", f"expected a list of lights, got {_got(v)}")
-    return tuple(_light(item, f"lights[{i}]") for i, item in enumerate(v.value))
+    out: list[schema.Light] = []
+    for i, item in enumerate(v.value):
+        if item.kind == "map" and "from" in item.value:
+            out += _lights_from_file(item, f"lights[{i}]", base or os.getcwd())
+        else:
+            out.append(_light(item, f"lights[{i}]"))
+    return tuple(out)
 
 
 # ---------------------------------------------------------------- materials
 
 _MATERIAL_KEYS = {
     "blinn_phong": ("type", "ka", "kd", "ks", "shininess", "reflectance", "transmission", "ior",
-                    "bump", "normal_map", "displacement"),
+                    "bump", "normal_map", "displacement", "ke"),
 }
 _MATERIAL_FIELDS: dict[str, Callable[[_V, str], Any]] = {
     "ka": lambda v, k: _vec(v, k, 3, _NONNEG),
     "kd": lambda v, k: _vec(v, k, 3, _NONNEG),
     "ks": lambda v, k: _vec(v, k, 3, _NONNEG),
+    "ke": lambda v, k: _vec(v, k, 3, _NONNEG),
     "shininess": lambda v, k: _real(v, k, _NONNEG),
     "reflectance": lambda v, k: _vec(v, k, 3, _UNIT),
     "transmission": lambda v, k: _vec(v, k, 3, _UNIT),
@@ -966,7 +1027,8 @@ def _subdivide_kw(f: dict, key: str) -> dict:
 
 def _mesh_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     """``mesh: path`` objects: (fields, IR keyword arguments)."""
-    f = _fields(v, key, ("mesh", "subdivide", *_OBJECT_COMMON), "a mesh object", _param_owners(None))
+    f = _fields(v, key, ("mesh", "subdivide", "materials_override", *_OBJECT_COMMON),
+                "a mesh object", _param_owners(None))
     path = _path(f["mesh"], _join(key, "mesh"), base)
     try:
         found = path.is_file()
@@ -1526,7 +1588,23 @@ def _object(v: _V, i: int, named: dict[str, schema.Material], base: str) -> sche
     name = _string(f["name"], _join(key, "name")) if "name" in f else ""
     material = _object_material(f.get("material"), _join(key, "material"), i, named, base)
     transform = _transform(f.get("transform"), _join(key, "transform"))
+    if cls is schema.MeshObject:        # file materials (issue 13; scene/file_materials.py)
+        kw["material_given"] = "material" in f
+        kw["materials_override"] = _materials_override(f.get("materials_override"),
+                                                       _join(key, "materials_override"), i,
+                                                       named, base)
     return cls(**kw, material=material, transform=transform, name=name, location=v.loc)
+
+
+def _materials_override(v: _V | None, key: str, i: int, named: dict, base: str) -> tuple:
+    """``materials_override: {file material name: material name or mapping}``."""
+    if v is None:
+        return ()
+    if v.kind != "map":
+        _fail(v, key, "expected a mapping of file material names to materials, got "
+                      f"{_got(v)}")
+    return tuple((name, _object_material(val, _join(key, name), i, named, base))
+                 for name, (_, val) in v.value.items())
 
 
 def _objects(v: _V | None, materials: dict[str, schema.Material], base: str):
@@ -1631,8 +1709,8 @@ def load_scene(
     token = _CLOCK.set(clock)
     try:
         render = _render(top.get("render"), base)
-        camera = _camera(top.get("camera"))
-        lights = _lights(top.get("lights"))
+        camera = _camera(top.get("camera"), base)
+        lights = _lights(top.get("lights"), base)
         materials = _materials(top.get("materials"), base)
         objects = _objects(top.get("objects"), materials, base)
         animation = _animation(top.get("animation"), t, clock)

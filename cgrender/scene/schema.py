@@ -99,6 +99,11 @@ class Texture:
     scale: tuple[float, float] = (8.0, 8.0)
     colors: tuple[Vec3, Vec3] = ((1.0, 1.0, 1.0), (0.0, 0.0, 0.0))
     location: Location | None = None
+    # Textures of file materials (issue 13): the encoded image when it is embedded in the
+    # mesh file (``path`` is then only a name), and the channel used: "rgb", or "alpha" /
+    # "red" / "green" / "blue" replicated to three channels (cut-out masks).
+    data: bytes | None = None
+    channel: str = "rgb"
 
 
 @dataclass(frozen=True)
@@ -123,12 +128,20 @@ class Material:
     displacement_scale: float = 1.0     # world units per unit of height
     displacement_tessellate: int = 2    # midpoint subdivision levels before displacing
     location: Location | None = None
+    # Emission and cut-outs (issue 13; see scene/arrays.py for what the kernels do).
+    ke: Vec3 = (0.0, 0.0, 0.0)          # emitted radiance, linear RGB
+    ke_texture: Texture | None = None   # multiplies ke
+    alpha: float = 1.0                  # opacity of a cut-out
+    alpha_cutoff: float = 0.0           # alpha (x alpha_texture) below this is a hole; 0 = opaque
+    alpha_texture: Texture | None = None    # red channel multiplies alpha
+    source: str = ""                    # file materials: where the file defines it
 
     @property
     def textures(self) -> tuple[Texture, ...]:
         """Every texture this material reads."""
         return tuple(t for t in (self.kd_texture, self.ks_texture, self.bump, self.normal_map,
-                                 self.displacement) if t is not None)
+                                 self.displacement, self.ke_texture, self.alpha_texture)
+                     if t is not None)
 
 
 @dataclass(frozen=True)
@@ -146,7 +159,13 @@ SUBDIVISION_MAX_LEVELS = 6              # = geometry.subdivision.MAX_LEVELS (tes
 
 @dataclass(frozen=True)
 class MeshObject:
-    """A triangle mesh loaded from a file (OBJ, PLY, STL, glTF/GLB) through trimesh."""
+    """A triangle mesh loaded from a file (OBJ, PLY, STL, glTF/GLB; geometry/mesh_io.py).
+
+    Materials (scene/file_materials.py): with ``material_given`` False the file's own
+    materials are used (OBJ/MTL, glTF) and ``material`` only for faces the file gives
+    none; with it True ``material`` replaces them all.  ``materials_override`` maps file
+    material names to scene materials, which replace those file materials either way.
+    """
 
     path: Path                          # absolute
     material: Material
@@ -154,6 +173,8 @@ class MeshObject:
     name: str = ""
     location: Location | None = None
     subdivide: Subdivision | None = None    # applied in object space, before the transform
+    material_given: bool = True
+    materials_override: tuple = ()      # ((file material name, Material), ...)
 
 
 @dataclass(frozen=True)

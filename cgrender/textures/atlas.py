@@ -50,7 +50,8 @@ class TextureAtlas:
         self._keys[full] = len(self.rows) - 1
         return self._keys[full]
 
-    def finish(self, mat_kd, mat_ks, mat_bump, bump_strength, mat_normal) -> A.Textures:
+    def finish(self, mat_kd, mat_ks, mat_bump, bump_strength, mat_normal, mat_ke=None,
+               mat_alpha=None) -> A.Textures:
         texels, offsets, widths, heights, first, count = [], [], [], [], [], []
         base = 0
         nlev = 0
@@ -80,4 +81,6 @@ class TextureAtlas:
             params=np.array([r[3] for r in self.rows], np.float32).reshape(-1, 8),
             mat_kd=i32(mat_kd), mat_ks=i32(mat_ks), mat_bump=i32(mat_bump),
             mat_bump_strength=np.ascontiguousarray(bump_strength, np.float32),
-            mat_normal=i32(mat_normal))
+            mat_normal=i32(mat_normal),
+            mat_ke=i32(mat_ke if mat_ke is not None else np.full(len(mat_kd), -1)),
+            mat_alpha=i32(mat_alpha if mat_alpha is not None else np.full(len(mat_kd), -1)))

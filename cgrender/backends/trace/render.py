@@ -239,7 +239,9 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
             cam.near, cam.far, MODES[mode], int(max_depth), float(min_weight),
             bool(shadows), shading == "flat", eps, structure, mesh.positions,
             mesh.normals, indices, tri_material, sp.center, sp.radius,
-            sp.material_id, arrays.materials, arrays.lights, textures, mesh.uvs,
+            # the first 7 fields: whitted.trace_sample unpacks them positionally (the
+            # issue-13 fields ke / alpha / alpha_cutoff are not wired into the tracer yet)
+            sp.material_id, tuple(arrays.materials)[:7], arrays.lights, textures, mesh.uvs,
             arrays.background.astype(np.float64), film.rgb, z_out, n_out,
             albedo_out, counts, shapes, band0, s_first, s_last)
     threads = min(numba.get_num_threads(), len(bands))
