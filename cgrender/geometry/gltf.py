@@ -40,8 +40,10 @@ Khronos sample viewer and three.js).
 
 Errors are MeshError naming the file: bad JSON or GLB framing, an accessor / bufferView /
 buffer index out of range or reading past its buffer, an unsupported required extension,
-and KHR_draco_mesh_compression (not decoded: ``pip install 'cgrender[draco]'`` is the
-message's hint; no library output is printed).
+and KHR_draco_mesh_compression (not decoded; the message says so and how to get an
+uncompressed file; no library output is printed).
+
+:class:`GltfWriter` writes small glTF / GLB files from numpy arrays (tools/ and tests).
 """
 from __future__ import annotations
 
@@ -67,6 +69,8 @@ _FILTER = {9728: "nearest", 9729: "bilinear", 9984: "trilinear", 9985: "trilinea
 SUPPORTED_EXTENSIONS = ("KHR_texture_transform", "KHR_materials_emissive_strength",
                         "KHR_lights_punctual", "KHR_mesh_quantization")
 DRACO = "KHR_draco_mesh_compression"
+DRACO_MESSAGE = (f"{DRACO} is not supported: decompress the meshes first (for example "
+                 "with gltf-transform or Blender) and use the uncompressed file")
 
 
 class GltfFile:
@@ -108,7 +112,7 @@ class GltfFile:
         required = doc.get("extensionsRequired", []) or []
         if DRACO in required or DRACO in (doc.get("extensionsUsed", []) or []) and \
                 self._uses_draco():
-            raise self.fail(f"{DRACO} is not supported: pip install 'cgrender[draco]'")
+            raise self.fail(DRACO_MESSAGE)
         bad = [e for e in required if e not in SUPPORTED_EXTENSIONS]
         if bad:
             raise self.fail(f"requires the unsupported extension{'s' if len(bad) > 1 else ''} "
@@ -396,7 +400,7 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
         mesh = g.item("meshes", node["mesh"], "mesh")
         for k, prim in enumerate(mesh.get("primitives", [])):
             if DRACO in (prim.get("extensions") or {}):
-                raise g.fail(f"{DRACO} is not supported: pip install 'cgrender[draco]'")
+                raise g.fail(DRACO_MESSAGE)
             mode = prim.get("mode", 4)
             attr = prim.get("attributes", {})
             if "POSITION" not in attr:
@@ -517,3 +521,76 @@ def read_gltf_lights(path, warnings: list, location=None) -> list[dict]:
         else:
             raise g.fail(f"KHR_lights_punctual light {li} has unknown type {typ!r}")
     return out
+
+
+# ---------------------------------------------------------------------- writing
+
+
+class GltfWriter:
+    """Build a glTF 2.0 file from numpy arrays: ``w.accessor(array)`` appends the data
+    to one buffer and returns the accessor index; fill ``w.doc`` (meshes, materials,
+    nodes, ...) yourself; ``w.save(path)`` writes ``.glb`` (binary chunk) or ``.gltf``
+    (the buffer as a base64 ``data:`` URI)."""
+
+    _TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
+    _CODES = {np.dtype(np.float32): 5126, np.dtype(np.uint32): 5125,
+              np.dtype(np.uint16): 5123, np.dtype(np.uint8): 5121}
+
+    def __init__(self):
+        self.doc: dict = {"asset": {"version": "2.0", "generator": "cgrender GltfWriter"},
+                          "buffers": [{}], "bufferViews": [], "accessors": []}
+        self.blob = bytearray()
+
+    def _view(self, data: bytes, target: int | None = None) -> int:
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        view = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": len(data)}
+        if target is not None:
+            view["target"] = target
+        self.blob += data
+        self.doc["bufferViews"].append(view)
+        return len(self.doc["bufferViews"]) - 1
+
+    def accessor(self, array, normalized: bool = False) -> int:
+        a = np.ascontiguousarray(array)
+        if a.dtype == np.float64:
+            a = a.astype(np.float32)
+        if a.dtype.kind in "iu" and a.dtype not in self._CODES:
+            a = a.astype(np.uint32)
+        width = 1 if a.ndim == 1 else a.shape[1]
+        index = a.ndim == 1 and a.dtype.kind == "u"
+        acc = {"bufferView": self._view(a.astype(a.dtype.newbyteorder("<")).tobytes(),
+                                        34963 if index else 34962),
+               "componentType": self._CODES[a.dtype], "count": int(a.shape[0]),
+               "type": self._TYPES[width]}
+        if normalized:
+            acc["normalized"] = True
+        if a.dtype == np.float32 and not index and len(a):
+            acc["min"] = np.atleast_1d(a.min(axis=0)).astype(float).tolist()
+            acc["max"] = np.atleast_1d(a.max(axis=0)).astype(float).tolist()
+        self.doc["accessors"].append(acc)
+        return len(self.doc["accessors"]) - 1
+
+    def image(self, encoded: bytes, mime: str = "image/png") -> int:
+        """An embedded image (bufferView); returns its index in ``images``."""
+        self.doc.setdefault("images", []).append({"bufferView": self._view(encoded),
+                                                  "mimeType": mime})
+        return len(self.doc["images"]) - 1
+
+    def save(self, path) -> None:
+        path = Path(path)
+        self.doc["buffers"][0]["byteLength"] = len(self.blob)
+        if path.suffix.lower() == ".glb":
+            self.doc["buffers"][0].pop("uri", None)
+            js = json.dumps(self.doc).encode("utf-8")
+            js += b" " * (-len(js) % 4)
+            binary = bytes(self.blob) + b"\0" * (-len(self.blob) % 4)
+            total = 12 + 8 + len(js) + 8 + len(binary)
+            out = (struct.pack("<III", 0x46546C67, 2, total)
+                   + struct.pack("<II", len(js), 0x4E4F534A) + js
+                   + struct.pack("<II", len(binary), 0x004E4942) + binary)
+            path.write_bytes(out)
+        else:
+            self.doc["buffers"][0]["uri"] = ("data:application/octet-stream;base64,"
+                                             + base64.b64encode(bytes(self.blob)).decode())
+            path.write_text(json.dumps(self.doc, indent=1))
