@@ -60,6 +60,11 @@ VARIANTS = {
                             "trace": {"backend": "trace", "spp": 1}}),
     "bump_vs_displacement": (0.6, {"raster": {"backend": "raster"},
                                    "trace": {"backend": "trace", "spp": 1}}),
+    # materials from mesh files (issue 13)
+    "pbr_spheres": (0.4, {"raster": {"backend": "raster"},
+                          "trace": {"backend": "trace", "spp": 1}}),
+    "cornell_box_mtl": (0.5, {"": {"backend": "trace", "spp": 1}}),
+    "spot_gltf": (0.5, {"": {}}),
     # animation (issue 6): one representative frame ("time" in seconds); "shutter" renders
     # that frame with motion blur through cgrender.animate (frame = time * fps)
     "robot_arm_ik": (0.5, {"": {"time": 0.5}}),
