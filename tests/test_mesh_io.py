@@ -469,3 +469,47 @@ def test_random_bytes_never_crash(ext, data):
             pass
         else:
             check_types(m)
+
+
+# --------------------------------------------------------------------------- PLY (numpy reader)
+
+
+def _binary_ply(order, faces, colors=True):
+    import struct
+    fmt = {"<": "binary_little_endian", ">": "binary_big_endian"}[order]
+    head = (f"ply\nformat {fmt} 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
+            "property float z\n" + ("property uchar red\nproperty uchar green\nproperty uchar blue\n"
+                                    if colors else "")
+            + f"element face {len(faces)}\nproperty list uchar int vertex_indices\n"
+            "element edge 1\nproperty int vertex1\nproperty int vertex2\nend_header\n")
+    body = b""
+    pts = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0)]
+    cols = [(255, 0, 0), (0, 255, 0), (0, 0, 255), (255, 255, 255), (128, 128, 128)]
+    for p, c in zip(pts, cols):
+        body += struct.pack(order + "fff", *p) + (struct.pack("BBB", *c) if colors else b"")
+    for f in faces:
+        body += struct.pack("B", len(f)) + struct.pack(order + f"{len(f)}i", *f)
+    body += struct.pack(order + "ii", 0, 1)
+    return head.encode() + body
+
+
+@pytest.mark.parametrize("order", ["<", ">"])
+@pytest.mark.parametrize("faces", [[(0, 1, 2), (0, 2, 3)], [(0, 1, 2, 3), (1, 4, 2)]])
+def test_binary_ply_without_trimesh(tmp_path, order, faces):
+    p = write(tmp_path, "b.ply", _binary_ply(order, faces), mode="wb")
+    m = load_mesh(p)
+    check_types(m)
+    n_tri = sum(len(f) - 2 for f in faces)
+    assert len(m.faces) == n_tri
+    # 8-bit colours are sRGB: 255 -> 1, 128 -> srgb_decode(128 / 255)
+    np.testing.assert_allclose(m.colors[:4], [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]])
+    c = 128 / 255
+    assert m.colors[4, 0] == pytest.approx(((c + 0.055) / 1.055) ** 2.4)
+    np.testing.assert_array_equal(m.positions[m.faces[0]], [[0, 0, 0], [1, 0, 0], [1, 1, 0]])
+
+
+def test_ply_reader_matches_the_point_loader(tmp_path):
+    from cgrender.geometry.mesh_io import load_ply_points
+    pos, normals, colors, eight = load_ply_points(ROOT / "assets" / "bunny_points.ply")
+    assert pos.shape == (12000, 3) and normals.shape == (12000, 3) and colors is None
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)

@@ -1,25 +1,31 @@
-"""Triangle-mesh files in, plain numpy arrays out: the one importer of trimesh.
+"""Triangle-mesh files in, plain numpy arrays out (trimesh only for STL and OFF).
 
-:func:`load_mesh` reads OBJ, PLY, STL, OFF and glTF/GLB through ``trimesh.load`` with
-``process=False`` and returns a :class:`MeshData` of contiguous arrays.  Nothing
-downstream sees a trimesh object.  ``trimesh`` is imported inside :func:`load_mesh`, so
-importing this module (for :class:`MeshData`) stays cheap.
+:func:`load_mesh` reads OBJ (geometry/obj.py, with its MTL materials: geometry/mtl.py),
+PLY (geometry/ply.py), glTF/GLB (geometry/gltf.py) with numpy and json, and STL / OFF
+through ``trimesh.load(process=False)``; trimesh is imported only when such a file is
+read.  It returns a :class:`MeshData` of contiguous arrays; nothing downstream sees a
+trimesh object.  assets/spot.obj loads in about 0.04 s without importing trimesh.
 
 What is kept from the file
 --------------------------
-- Vertex order and face order as trimesh reads them with ``process=False``: vertices are
-  not merged.  OBJ files with ``vt``/``vn`` are *split* per distinct (v, vt, vn) triple
-  (so UV seams survive) and vertices no face references are dropped; faces stay in file
-  order.  Polygons (quads, n-gons) are fan-triangulated by trimesh: ``(0,1,2), (0,2,3) ...``.
+- Vertex order and face order.  OBJ files with ``vt``/``vn`` are *split* per distinct
+  (v, vt, vn) triple (so UV seams survive; vertices sorted by v index) and vertices no
+  face references are dropped; faces stay in file order.  Polygons (quads, n-gons) are
+  fan-triangulated: ``(0,1,2), (0,2,3) ...``.  OBJ indices may be negative (relative to
+  the statements read so far).
 - Winding: faces keep the file's vertex order; nothing "fixes" inconsistent winding.
   Front faces are counter-clockwise, as in every one of these formats.
 - ``normals`` only when the file stores per-vertex normals (OBJ ``vn``, PLY ``nx ny nz``,
   glTF ``NORMAL``); otherwise ``None`` and the caller computes them
   (:func:`cgrender.geometry.normals.vertex_normals`).  File normals are renormalised.
 - ``uvs`` only when the file stores texture coordinates (OBJ ``vt``, PLY ``s t`` /
-  ``u v`` / ``texture_u texture_v``, glTF ``TEXCOORD_0``); otherwise ``None``.  The
-  convention is OBJ's: (0, 0) is the bottom-left of the image, v grows upwards (trimesh
-  flips glTF's top-left origin on load).
+  ``u v`` / ``texture_u texture_v`` or a face ``texcoord`` list, glTF ``TEXCOORD_n``);
+  otherwise ``None``.  The convention is OBJ's: (0, 0) is the bottom-left of the image,
+  v grows upwards (glTF's top-left origin is flipped on load).  A file material's
+  texture transform (MTL ``-s``/``-o``, glTF KHR_texture_transform) is applied to them.
+- ``colors``: OBJ ``v x y z r g b``, PLY ``red green blue`` (8-bit: sRGB, decoded),
+  glTF ``COLOR_0``; ``face_material`` and ``materials``: the file's materials
+  (:class:`~cgrender.geometry.file_material.FileMaterial`) and which face uses which.
 
 Scenes (glTF, multi-object OBJ) are flattened: every geometry node is placed with its
 scene-graph transform ``M`` (positions ``M p``, normals ``inverse(M)^T n`` renormalised)
@@ -41,9 +47,9 @@ Cleaning (each step that removes something adds one line to ``warnings``)
 Duplicate faces, non-manifold edges and unreferenced vertices are left alone.
 
 Errors: every failure is a :class:`~cgrender.errors.MeshError` whose message names the
-absolute path and one line of reason (missing file, unsupported format, parse error, no
-faces, nothing left after cleaning).  ``load_mesh`` never lets a trimesh exception
-escape.
+absolute path (and ``file:line`` for OBJ/MTL statements) and one line of reason (missing
+file, unsupported format, parse error, no faces, nothing left after cleaning, a bad MTL
+line, a malformed glTF).  ``load_mesh`` never lets a reader's exception escape.
 """
 from __future__ import annotations
 
@@ -141,6 +147,8 @@ def load_mesh(path, *, location: Location | None = None) -> MeshData:
         elif ext in (".gltf", ".glb"):
             from .gltf import read_gltf_parts
             parts, materials = read_gltf_parts(p, warnings, location)
+        elif ext == ".ply":
+            parts = _read_ply_parts(p, warnings)
         else:
             parts = _read_parts(p, ext, warnings)
     except MeshError:
@@ -399,6 +407,79 @@ def _read_obj_parts(p: Path, warnings: list[str], location):
     return [("mesh", part)], tuple(materials)
 
 
+_PLY_UV_NAMES = (("s", "t"), ("u", "v"), ("texture_u", "texture_v"),
+                 ("texture_s", "texture_t"))
+
+
+def _srgb_to_linear(c):
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _ply_vertices(p: Path):
+    """(elements, positions, normals|None, uvs|None, colors|None) of a PLY file."""
+    from .ply import read_ply
+
+    els = read_ply(p.read_bytes())
+    v = els.get("vertex")
+    if v is None or not all(c in v for c in "xyz"):
+        raise ValueError("has no vertex element with x, y and z properties")
+    col = lambda names: np.stack([np.asarray(v[c], np.float64) for c in names], axis=1)  # noqa: E731
+    pos = col("xyz")
+    normals = col(("nx", "ny", "nz")) if all(c in v for c in ("nx", "ny", "nz")) else None
+    uvs = next((col(n) for n in _PLY_UV_NAMES if all(c in v for c in n)), None)
+    colors = None
+    if all(c in v for c in ("red", "green", "blue")):
+        raw = [np.asarray(v[c]) for c in ("red", "green", "blue")]
+        colors = col(("red", "green", "blue"))
+        if all(np.issubdtype(c.dtype, np.integer) for c in raw):
+            colors = _srgb_to_linear(colors / 255.0)      # 8-bit colours are sRGB
+    return els, pos, normals, uvs, colors
+
+
+def _read_ply_parts(p: Path, warnings: list[str]):
+    """PLY through geometry/ply.py: polygons fan-triangulated, vertex normals, uvs
+    (``s t`` / ``u v`` / ``texture_u texture_v``) and colours (``red green blue``; 8-bit
+    values are sRGB, decoded to linear); a face list ``texcoord`` (per-corner uvs, as
+    MeshLab writes them) splits vertices per distinct (vertex, uv)."""
+    els, pos, normals, uvs, colors = _ply_vertices(p)
+    f = els.get("face", {})
+    lst = f.get("vertex_indices", f.get("vertex_index"))
+    if not isinstance(lst, tuple) or len(lst[1]) <= 1:
+        return [("points", len(pos))]
+    vals, offsets = lst
+    vals = vals.astype(np.int64)
+    sizes = np.diff(offsets)
+    keep = np.flatnonzero(sizes >= 3)
+    if len(keep) < len(sizes):
+        warnings.append(f"dropped {len(sizes) - len(keep)} PLY faces with fewer than 3 corners")
+    k, start = sizes[keep], offsets[:-1][keep]
+    ntri = k - 2
+    tri_face = np.repeat(np.arange(len(keep)), ntri)
+    local = np.arange(int(ntri.sum())) - np.repeat(np.cumsum(ntri) - ntri, ntri)
+    first = start[tri_face]
+    corners = np.stack([first, first + 1 + local, first + 2 + local], axis=1)
+    faces = vals[corners]
+    tc = f.get("texcoord")
+    if isinstance(tc, tuple) and np.array_equal(tc[1], 2 * offsets):
+        # wedge uvs: one vertex per distinct (vertex, uv) pair of the corners used
+        wedge = tc[0].astype(np.float64).reshape(-1, 2)
+        flat = corners.ravel()
+        vi = vals[flat]
+        bad = (vi < 0) | (vi >= len(pos))
+        vi = np.where(bad, 0, vi)
+        key = np.column_stack([vi, wedge[flat]])
+        _, first_at, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        rep = flat[first_at]
+        faces = inverse.reshape(-1, 3).astype(np.int64)
+        faces[bad.reshape(-1, 3).any(axis=1)] = -1      # dropped by the cleaning
+        src = vals[rep].clip(0, len(pos) - 1)
+        pos = pos[src]
+        normals = None if normals is None else normals[src]
+        colors = None if colors is None else colors[src]
+        uvs = wedge[rep]
+    return [("mesh", (pos, faces, normals, uvs, np.eye(4), colors, None))]
+
+
 def _uv_map(m):
     """The texture of material m whose uv transform the uvs take (its colour map first)."""
     for t in (m.kd_map, *m.maps):
@@ -524,26 +605,25 @@ def load_ply_points(path, *, location: Location | None = None):
     if not p.is_file():
         raise fail("file not found" if not p.exists() else "is not a file")
     try:
-        import trimesh
-        loaded = trimesh.load(str(p), file_type="ply", process=False)
+        from .ply import read_ply
+        els = read_ply(p.read_bytes())
     except MemoryError:
         raise fail("out of memory while reading the file") from None
     except Exception as exc:
         raise fail(f"cannot parse PLY file ({type(exc).__name__}: {exc})") from exc
-    raw = getattr(loaded, "metadata", {}).get("_ply_raw", {}).get("vertex", {}).get("data")
-    if raw is None or getattr(raw, "dtype", None) is None or raw.dtype.names is None:
+    raw = els.get("vertex")
+    if raw is None:
         raise fail("has no vertex element")
-    names = raw.dtype.names
-    if not all(c in names for c in "xyz"):
+    if not all(c in raw for c in "xyz"):
         raise fail("vertices need x, y and z properties")
     pos = np.stack([np.asarray(raw[c], np.float64).reshape(-1) for c in "xyz"], axis=1)
     normals = None
-    if all(c in names for c in ("nx", "ny", "nz")):
+    if all(c in raw for c in ("nx", "ny", "nz")):
         normals = np.stack([np.asarray(raw[c], np.float64).reshape(-1)
                             for c in ("nx", "ny", "nz")], axis=1)
     colors = None
     eight_bit = False
-    if all(c in names for c in ("red", "green", "blue")):
+    if all(c in raw for c in ("red", "green", "blue")):
         cols = [np.asarray(raw[c]).reshape(-1) for c in ("red", "green", "blue")]
         eight_bit = all(np.issubdtype(c.dtype, np.integer) for c in cols)
         colors = np.stack([c.astype(np.float64) for c in cols], axis=1)
