@@ -410,7 +410,7 @@ BROKEN = [
      "expected a number in [0, 1], got 2"),
     ("materials: {m: {type: lambert}}\n", "materials.m.type", (1, 23), "expected one of blinn_phong, got 'lambert'"),
     ("materials: {m: {diffuse: [1, 1, 1]}}\n", "materials.m.diffuse", (1, 17),
-     "unknown key 'diffuse' for a material; allowed keys: bump, displacement, ior, ka, kd, ks, "
+     "unknown key 'diffuse' for a material; allowed keys: bump, displacement, ior, ka, kd, ke, ks, "
      "normal_map, reflectance, shininess, transmission, type"),
     ("materials: [red]\n", "materials", (1, 12), "expected a mapping of material names to materials"),
     ("materials: {m: [1]}\n", "materials.m", (1, 16), "expected a mapping (a material), got a list of 1 item"),
