@@ -348,8 +348,10 @@ def _material(g: GltfFile, i: int, warnings: list) -> FileMaterial:
                      .get("emissiveStrength", 1.0))
     ke = tuple(float(c) * strength for c in m.get("emissiveFactor", (0.0, 0.0, 0.0)))
     mode = m.get("alphaMode", "OPAQUE")
-    notes = [f"baseColor {tuple(round(c, 4) for c in base)}, metallic {metallic:g}, "
-             f"roughness {roughness:g} -> kd, ks = F0, shininess {bp['shininess']:.4g}"]
+    r3 = lambda v: "(" + ", ".join(f"{c:.3g}" for c in v) + ")"     # noqa: E731
+    notes = [f"baseColor {r3(base)}, metallic {metallic:g}, roughness {roughness:g} -> "
+             f"kd {r3(bp['kd'])}, ks {r3(bp['ks'])}, shininess {bp['shininess']:.4g}"
+             + (f", reflectance {r3(bp['reflectance'])}" if any(bp["reflectance"]) else "")]
     alpha, cutoff, alpha_map = 1.0, 0.0, None
     if mode in ("MASK", "BLEND"):
         cutoff = float(m.get("alphaCutoff", 0.5)) if mode == "MASK" else 0.5
@@ -418,9 +420,17 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
             if mi is not None:
                 if mi not in mat_row:
                     mat_row[mi] = len(materials)
-                    materials.append(_material(g, mi, warnings))
+                    fm_new = _material(g, mi, warnings)
+                    materials.append(fm_new)
+                    key = lambda t: (t.texcoord, t.uv_scale, t.uv_offset, t.uv_rotation)  # noqa: E731
+                    ref = fm_new.kd_map or next(iter(fm_new.maps), None)
+                    if ref is not None and any(key(t) != key(ref) for t in fm_new.maps):
+                        warnings.append(f"material {fm_new.name!r}: its textures use different "
+                                        "texCoord sets or transforms; all use the base colour "
+                                        "texture's")
                 fm = np.full(len(faces), mat_row[mi], np.int32)
-                tex = materials[mat_row[mi]].kd_map
+                fmat = materials[mat_row[mi]]
+                tex = fmat.kd_map or next(iter(fmat.maps), None)
             nrm = g.accessor(attr["NORMAL"])[:, :3] if "NORMAL" in attr else None
             uv = None
             tc = f"TEXCOORD_{tex.texcoord if tex is not None else 0}"
@@ -470,8 +480,9 @@ def read_gltf_cameras(path, location=None) -> list[dict]:
         up = world[:3, :3] @ np.array([0.0, 1.0, 0.0])
         fwd /= np.linalg.norm(fwd)
         up /= np.linalg.norm(up)
+        f3 = lambda a: tuple(float(x) for x in a)     # noqa: E731
         c = {"name": str(cam.get("name") or node.get("name") or f"camera{node['camera']}"),
-             "position": tuple(eye), "look_at": tuple(eye + fwd), "up": tuple(up)}
+             "position": f3(eye), "look_at": f3(eye + fwd), "up": f3(up)}
         if cam.get("type") == "orthographic":
             o = cam.get("orthographic", {})
             c.update(type="orthographic", height=2.0 * float(o.get("ymag", 1.0)),
@@ -509,7 +520,7 @@ def read_gltf_lights(path, warnings: list, location=None) -> list[dict]:
         if typ == "directional":
             dv = world[:3, :3] @ np.array([0.0, 0.0, -1.0])
             out.append({"name": name, "type": "directional", "intensity": inten,
-                        "direction": tuple(dv / np.linalg.norm(dv))})
+                        "direction": tuple(float(x) for x in dv / np.linalg.norm(dv))})
         elif typ in ("point", "spot"):
             if typ == "spot":
                 warnings.append(f"{g.path}: spot light {name!r} is rendered as a point light "
@@ -517,7 +528,7 @@ def read_gltf_lights(path, warnings: list, location=None) -> list[dict]:
             if "range" in d:
                 warnings.append(f"{g.path}: light {name!r}: 'range' is ignored")
             out.append({"name": name, "type": "point", "intensity": inten,
-                        "position": tuple(world[:3, 3])})
+                        "position": tuple(float(x) for x in world[:3, 3])})
         else:
             raise g.fail(f"KHR_lights_punctual light {li} has unknown type {typ!r}")
     return out
