@@ -5,7 +5,6 @@ Blinn-Phong values they must have."""
 import io
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +13,7 @@ from click.testing import CliRunner
 
 from cgrender import api
 from cgrender.cli import main
-from cgrender.errors import CgrenderError, MeshError
+from cgrender.errors import MeshError
 from cgrender.film import image_io
 from cgrender.geometry.file_material import pbr_to_blinn_phong
 from cgrender.geometry.gltf import GltfWriter, read_gltf_cameras, read_gltf_lights

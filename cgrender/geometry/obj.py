@@ -203,8 +203,10 @@ def read_obj(path, *, location: Location | None = None) -> ObjData:
     if "\\" in text:
         _join_continued(lines)
         text = "\n".join(lines)
-    heads = np.array(_HEAD.findall(text), dtype=object)
-    assert len(heads) == len(lines)
+    heads = _HEAD.findall(text)
+    if len(heads) != len(lines):        # cannot happen with '\n' line ends; be safe
+        heads = [ln.split(None, 1)[0] if ln.split() else "" for ln in lines]
+    heads = np.array(heads, dtype=object)
     is_v, is_vt, is_vn, is_f = (heads == "v"), (heads == "vt"), (heads == "vn"), (heads == "f")
     iv, it, i_n, i_f = (np.flatnonzero(m) for m in (is_v, is_vt, is_vn, is_f))
 
