@@ -469,9 +469,6 @@ def test_gltf_camera_and_lights_from_the_file(tmp_path):
      "bufferView 0 reads bytes 0..400 of a 4-byte buffer"),
     ("ext.gltf", {"asset": {"version": "2.0"}, "extensionsRequired": ["EXT_fancy"]},
      "requires the unsupported extension EXT_fancy"),
-    ("draco.gltf", {"asset": {"version": "2.0"},
-                    "extensionsRequired": ["KHR_draco_mesh_compression"]},
-     "KHR_draco_mesh_compression is not supported"),
     ("mat.gltf", {"asset": {"version": "2.0"}, "meshes": [{"primitives": [
         {"attributes": {"POSITION": 0}, "material": 3}]}], "nodes": [{"mesh": 0}],
         "accessors": [{"componentType": 5126, "count": 3, "type": "VEC3"}]},
@@ -498,3 +495,46 @@ def test_missing_gltf_image_warns(tmp_path):
     m = load_mesh(tmp_path / "i.gltf")
     assert any("texture image not found: 'gone.png'" in x for x in m.warnings)
     assert m.materials[0].kd_map is None and m.materials[0].kd == (0, 1, 0)
+
+
+def _draco_quad(tmp_path):
+    DracoPy = pytest.importorskip("DracoPy")
+    pos = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+    uv = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float64)      # glTF: v down
+    blob = DracoPy.encode(pos, np.array([[0, 1, 2], [0, 2, 3]], np.uint32), tex_coord=uv)
+    mesh = DracoPy.decode(blob)
+    ids = {a["attribute_type"]: a["unique_id"] for a in mesh.attributes}   # 0 position, 3 uv
+    w = GltfWriter()
+    view = w._view(blob)
+    w.doc["accessors"] = [{"componentType": 5126, "count": 4, "type": "VEC3"},
+                          {"componentType": 5126, "count": 4, "type": "VEC2"},
+                          {"componentType": 5125, "count": 6, "type": "SCALAR"}]
+    w.doc["meshes"] = [{"primitives": [{
+        "attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "indices": 2,
+        "extensions": {"KHR_draco_mesh_compression": {
+            "bufferView": view, "attributes": {"POSITION": ids[0], "TEXCOORD_0": ids[3]}}}}]}]
+    w.doc["nodes"] = [{"mesh": 0}]
+    w.doc["extensionsUsed"] = w.doc["extensionsRequired"] = ["KHR_draco_mesh_compression"]
+    w.save(tmp_path / "d.glb")
+    return tmp_path / "d.glb"
+
+
+def test_draco_primitives_decode_with_the_extra(tmp_path):
+    m = load_mesh(_draco_quad(tmp_path))
+    assert len(m.faces) == 2
+    tri = m.positions[m.faces]
+    assert {tuple(map(float, p)) for p in tri.reshape(-1, 3)} == {
+        (0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)}
+    # the uv of every corner is its position (after the flip to v up)
+    np.testing.assert_allclose(m.uvs[m.faces], tri[:, :, :2], atol=1e-3)
+
+
+def test_draco_without_dracopy_is_a_clear_error(tmp_path, monkeypatch):
+    p = _draco_quad(tmp_path)
+    import sys
+    monkeypatch.setitem(sys.modules, "DracoPy", None)       # import DracoPy fails
+    with pytest.raises(MeshError) as e:
+        load_mesh(p)
+    msg = str(e.value)
+    assert str(p) in msg and "pip install 'cgrender[draco]'" in msg
+    assert "KHR_draco_mesh_compression is not supported without DracoPy" in msg

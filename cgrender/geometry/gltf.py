@@ -40,8 +40,8 @@ Khronos sample viewer and three.js).
 
 Errors are MeshError naming the file: bad JSON or GLB framing, an accessor / bufferView /
 buffer index out of range or reading past its buffer, an unsupported required extension,
-and KHR_draco_mesh_compression (not decoded; the message says so and how to get an
-uncompressed file; no library output is printed).
+and KHR_draco_mesh_compression when DracoPy (the optional ``draco`` extra) is not
+installed; with it, Draco primitives are decoded (positions, normals, uvs, colours).
 
 :class:`GltfWriter` writes small glTF / GLB files from numpy arrays (tools/ and tests).
 """
@@ -69,8 +69,16 @@ _FILTER = {9728: "nearest", 9729: "bilinear", 9984: "trilinear", 9985: "trilinea
 SUPPORTED_EXTENSIONS = ("KHR_texture_transform", "KHR_materials_emissive_strength",
                         "KHR_lights_punctual", "KHR_mesh_quantization")
 DRACO = "KHR_draco_mesh_compression"
-DRACO_MESSAGE = (f"{DRACO} is not supported: decompress the meshes first (for example "
-                 "with gltf-transform or Blender) and use the uncompressed file")
+DRACO_MESSAGE = (f"{DRACO} is not supported without DracoPy: pip install 'cgrender[draco]' "
+                 "(or decompress the meshes first, e.g. with gltf-transform or Blender)")
+
+
+def _draco_available() -> bool:
+    try:
+        import DracoPy  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 class GltfFile:
@@ -110,10 +118,9 @@ class GltfFile:
         if not version.startswith("2"):
             raise self.fail(f"glTF version {version}; only 2.0 is supported")
         required = doc.get("extensionsRequired", []) or []
-        if DRACO in required or DRACO in (doc.get("extensionsUsed", []) or []) and \
-                self._uses_draco():
+        if (DRACO in required or self._uses_draco()) and not _draco_available():
             raise self.fail(DRACO_MESSAGE)
-        bad = [e for e in required if e not in SUPPORTED_EXTENSIONS]
+        bad = [e for e in required if e not in (*SUPPORTED_EXTENSIONS, DRACO)]
         if bad:
             raise self.fail(f"requires the unsupported extension{'s' if len(bad) > 1 else ''} "
                             f"{', '.join(map(str, bad))}")
@@ -401,19 +408,25 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
             continue
         mesh = g.item("meshes", node["mesh"], "mesh")
         for k, prim in enumerate(mesh.get("primitives", [])):
-            if DRACO in (prim.get("extensions") or {}):
-                raise g.fail(DRACO_MESSAGE)
             mode = prim.get("mode", 4)
             attr = prim.get("attributes", {})
             if "POSITION" not in attr:
                 raise g.fail(f"meshes[{node['mesh']}].primitives[{k}] has no POSITION")
-            pos = g.accessor(attr["POSITION"])[:, :3]
+            draco = (prim.get("extensions") or {}).get(DRACO)
+            read = g.accessor
+            if draco is not None:
+                decoded, faces = _draco_decode(g, draco, f"meshes[{node['mesh']}]"
+                                                         f".primitives[{k}]")
+                read = lambda a: decoded[a]                   # noqa: E731
+                attr = {n: n for n in attr if n in decoded}
+            pos = read(attr["POSITION"])[:, :3]
             if mode not in (4, 5, 6):
                 parts.append(("points" if mode == 0 else "other", len(pos)))
                 continue
-            idx = (g.accessor(prim["indices"]).reshape(-1) if "indices" in prim
-                   else np.arange(len(pos), dtype=np.int64))
-            faces = _triangles(idx, mode)
+            if draco is None:
+                idx = (g.accessor(prim["indices"]).reshape(-1) if "indices" in prim
+                       else np.arange(len(pos), dtype=np.int64))
+                faces = _triangles(idx, mode)
             mi = prim.get("material")
             fm = None
             tex = None
@@ -431,20 +444,46 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
                 fm = np.full(len(faces), mat_row[mi], np.int32)
                 fmat = materials[mat_row[mi]]
                 tex = fmat.kd_map or next(iter(fmat.maps), None)
-            nrm = g.accessor(attr["NORMAL"])[:, :3] if "NORMAL" in attr else None
+            nrm = read(attr["NORMAL"])[:, :3] if "NORMAL" in attr else None
             uv = None
             tc = f"TEXCOORD_{tex.texcoord if tex is not None else 0}"
             if tc not in attr and "TEXCOORD_0" in attr:
                 warnings.append(f"{tc} not found: TEXCOORD_0 used")
                 tc = "TEXCOORD_0"
             if tc in attr:
-                uv = _uv_transform(g.accessor(attr[tc])[:, :2], tex)
+                uv = _uv_transform(read(attr[tc])[:, :2], tex)
                 uv = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)     # top-left -> v up
             col = None
             if "COLOR_0" in attr:
-                col = g.accessor(attr["COLOR_0"])[:, :3].astype(np.float64)
+                col = read(attr["COLOR_0"])[:, :3].astype(np.float64)
             parts.append(("mesh", (pos, faces, nrm, uv, world, col, fm)))
     return parts, tuple(materials)
+
+
+def _draco_decode(g: GltfFile, ext: dict, what: str):
+    """KHR_draco_mesh_compression through DracoPy (the ``draco`` extra): ({attribute
+    name: (n, k) float64}, faces (m, 3) int64).  Integer attributes are normalised when
+    the primitive's accessor says so."""
+    import DracoPy
+
+    d, s, n, _ = g.view_bytes(ext.get("bufferView", -1))
+    try:
+        mesh = DracoPy.decode(bytes(d[s:s + n]))
+    except Exception as exc:        # DracoPy raises its own exception types
+        raise g.fail(f"{what}: cannot decode its Draco data ({type(exc).__name__}: "
+                     f"{exc})") from None
+    out = {}
+    for name, uid in (ext.get("attributes") or {}).items():
+        a = mesh.get_attribute_by_unique_id(uid)
+        if a is None:
+            raise g.fail(f"{what}: Draco attribute {uid} ({name}) is not in the data")
+        arr = np.asarray(a["data"])
+        arr = arr.reshape(len(arr), -1)
+        if np.issubdtype(arr.dtype, np.integer) and name.startswith("COLOR"):
+            arr = arr.astype(np.float64) / np.iinfo(arr.dtype).max
+        out[name] = arr.astype(np.float64)
+    faces = np.asarray(mesh.faces, np.int64).reshape(-1, 3)
+    return out, faces
 
 
 def _triangles(idx: np.ndarray, mode: int) -> np.ndarray:
