@@ -386,6 +386,7 @@ def test_gltf_texcoord_set_emission_and_mask(tmp_path):
     fm = m.materials[0]
     assert fm.ke == (2.0, 1.0, 4.0) and fm.alpha == 0.8 and fm.alpha_cutoff == 0.3
     assert fm.alpha_map.channel == "alpha"
+    assert a_normal_scale(tmp_path) == pytest.approx(0.25)
     a = build_arrays(load_scene(scene_file(tmp_path, "m.gltf")))
     r = a.mesh.material_id[0]
     np.testing.assert_allclose(a.materials.ke[r], [2, 1, 4])
@@ -398,6 +399,16 @@ def test_gltf_texcoord_set_emission_and_mask(tmp_path):
     off = a.textures.level_offset[lv]
     texels = a.textures.texels[off:off + 4].reshape(2, w, 3)
     np.testing.assert_allclose(texels[:, :, 0], [[1, 0], [1, 0]])
+
+
+def a_normal_scale(tmp_path):
+    png = png_bytes(np.full((2, 2, 3), 128))
+    quad_gltf(tmp_path / "n.gltf", {"normalTexture": {"index": 0, "scale": 0.25}},
+              uv=np.zeros((4, 2)), png=png)
+    a = build_arrays(load_scene(scene_file(tmp_path, "n.gltf")))
+    r = a.mesh.material_id[0]
+    assert a.textures.mat_normal[r] >= 0
+    return float(a.textures.mat_normal_scale[r])
 
 
 def test_gltf_blend_warns_and_opaque_has_no_cutout(tmp_path):

@@ -135,6 +135,9 @@ class Textures(NamedTuple):
     mat_ke: np.ndarray | None = None      # (k,) int32 texture multiplying Materials.ke, -1 = none
     mat_alpha: np.ndarray | None = None   # (k,) int32 texture whose red channel multiplies
                                           # Materials.alpha, -1 = none
+    mat_normal_scale: np.ndarray | None = None  # (k,) float32 glTF normalTexture.scale:
+                                          # the tangent-space normal's x and y are multiplied
+                                          # by it before normalising (1 = as stored)
 
 
 def no_textures(n_materials: int) -> Textures:
@@ -147,7 +150,8 @@ def no_textures(n_materials: int) -> Textures:
                     filter=np.zeros(0, np.int8), params=np.zeros((0, 8), np.float32),
                     mat_kd=none, mat_ks=none.copy(), mat_bump=none.copy(),
                     mat_bump_strength=np.zeros(n_materials, np.float32),
-                    mat_normal=none.copy(), mat_ke=none.copy(), mat_alpha=none.copy())
+                    mat_normal=none.copy(), mat_ke=none.copy(), mat_alpha=none.copy(),
+                    mat_normal_scale=np.ones(n_materials, np.float32))
 
 
 class Implicits(NamedTuple):

@@ -153,8 +153,9 @@ class _TextureBuilder:
         slots = [(self.add(m.kd_texture), self.add(m.ks_texture), self.add(m.bump),
                   float(m.bump_strength), self.add(m.normal_map),
                   self.add(getattr(m, "ke_texture", None)),
-                  self.add(getattr(m, "alpha_texture", None))) for m in materials]
-        cols = list(zip(*slots)) if slots else [[], [], [], [], [], [], []]
+                  self.add(getattr(m, "alpha_texture", None)),
+                  float(getattr(m, "normal_scale", 1.0))) for m in materials]
+        cols = list(zip(*slots)) if slots else [[], [], [], [], [], [], [], []]
         return self.atlas.finish(*cols)
 
 

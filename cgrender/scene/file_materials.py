@@ -66,6 +66,7 @@ def scene_material(fm: FileMaterial, has_uvs: bool = True) -> tuple[S.Material, 
         name=fm.name, **values,
         **{k: scene_texture(v) for k, v in maps.items()},
         bump_strength=float(bump_strength),
+        normal_scale=float(fm.normal_map.strength) if fm.normal_map is not None else 1.0,
         ke=tuple(float(c) for c in fm.ke), alpha=float(fm.alpha),
         alpha_cutoff=float(fm.alpha_cutoff), source=fm.source)
     return mat, notes

@@ -134,6 +134,7 @@ class Material:
     alpha: float = 1.0                  # opacity of a cut-out
     alpha_cutoff: float = 0.0           # alpha (x alpha_texture) below this is a hole; 0 = opaque
     alpha_texture: Texture | None = None    # red channel multiplies alpha
+    normal_scale: float = 1.0           # glTF normalTexture.scale (x, y of the tangent normal)
     source: str = ""                    # file materials: where the file defines it
 
     @property
