@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from cgrender import api
 from cgrender.cli import main
@@ -549,3 +551,72 @@ def test_draco_without_dracopy_is_a_clear_error(tmp_path, monkeypatch):
     msg = str(e.value)
     assert str(p) in msg and "pip install 'cgrender[draco]'" in msg
     assert "KHR_draco_mesh_compression is not supported without DracoPy" in msg
+
+
+_MTL_TOKENS = ["newmtl", "m", "Kd", "Ka", "Ks", "Ke", "Ns", "d", "Tr", "Ni", "illum", "Tf",
+               "map_Kd", "map_d", "bump", "norm", "-s", "-o", "-bm", "-clamp", "on", "-imfchan",
+               "x", "0", "1", "0.5", "-1", "2", "nan", "t.png", "\\\\t.png", "#"]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.lists(st.sampled_from(_MTL_TOKENS), max_size=6), max_size=10))
+def test_fuzzed_mtl_never_crashes(lines):
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        image_io.write_png(d / "t.png", np.full((2, 2, 3), 0.5))
+        (d / "two.obj").write_text(TWO_MTL_OBJ)
+        (d / "two.mtl").write_text("\n".join(" ".join(t) for t in lines))
+        try:
+            m = load_mesh(d / "two.obj")
+        except MeshError as e:
+            assert "\n" not in str(e) and "two.mtl" in str(e)
+        else:
+            assert len(m.faces) == 2
+
+
+def _leaves(x, path=()):
+    if isinstance(x, dict):
+        for k, v in x.items():
+            yield from _leaves(v, path + (k,))
+    elif isinstance(x, list):
+        for i, v in enumerate(x):
+            yield from _leaves(v, path + (i,))
+    yield path
+
+
+@pytest.fixture(scope="module")
+def valid_gltf_doc(tmp_path_factory):
+    d = tmp_path_factory.mktemp("g")
+    png = png_bytes([[[255, 0, 0], [0, 255, 0]]])
+    quad_gltf(d / "q.gltf", {"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}},
+                             "normalTexture": {"index": 0, "scale": 2}, "alphaMode": "MASK"},
+              uv=[[0, 1], [1, 1], [1, 0], [0, 0]], png=png,
+              sampler={"magFilter": 9728, "wrapS": 33071})
+    return json.loads((d / "q.gltf").read_text())
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_mutated_gltf_never_crashes(valid_gltf_doc, data):
+    import copy
+    import tempfile
+    doc = copy.deepcopy(valid_gltf_doc)
+    paths = [p for p in _leaves(doc) if p and p[0] != "buffers"]
+    path = data.draw(st.sampled_from(paths))
+    junk = data.draw(st.sampled_from([None, -1, 99, "x", [], {}, 1.5, True, [0, 0], {"a": 1}]))
+    node = doc
+    for k in path[:-1]:
+        node = node[k]
+    node[path[-1]] = junk
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "m.gltf"
+        p.write_text(json.dumps(doc))
+        try:
+            m = load_mesh(p)
+        except MeshError as e:
+            assert "\n" not in str(e) and str(p) in str(e)
+        else:
+            assert len(m.faces) >= 1 and m.faces.max() < len(m.positions)
+            assert m.face_material is None or len(m.face_material) == len(m.faces)
