@@ -141,7 +141,7 @@ def test_obj_reader_is_fast_and_needs_no_trimesh():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=ROOT, check=True).stdout.split()
     assert out[1] == "False"
-    assert float(out[0]) < 0.3       # about 0.04 s on an idle 2-core machine
+    assert float(out[0]) < 0.3       # about 0.035 s on a lightly loaded 2-core machine
 
 
 def test_cornell_box_asset_keeps_every_wall():

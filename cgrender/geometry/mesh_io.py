@@ -4,7 +4,7 @@
 PLY (geometry/ply.py), glTF/GLB (geometry/gltf.py) with numpy and json, and STL / OFF
 through ``trimesh.load(process=False)``; trimesh is imported only when such a file is
 read.  It returns a :class:`MeshData` of contiguous arrays; nothing downstream sees a
-trimesh object.  assets/spot.obj loads in about 0.04 s without importing trimesh.
+trimesh object.  assets/spot.obj loads in about 0.035 s without importing trimesh.
 
 What is kept from the file
 --------------------------
@@ -384,11 +384,16 @@ def _read_obj_parts(p: Path, warnings: list[str], location):
     if transformed and use_t:
         cols.append(cm)
     flat = corners.ravel()
-    key = np.stack([c[flat] for c in cols], axis=1)
-    if key.shape[1] == 1:
-        uniq, first_at, inverse = np.unique(key[:, 0], return_index=True, return_inverse=True)
+    # one int64 key per corner, v most significant (so vertices come out in v order)
+    spans = [len(d.positions)] + [int(c.max()) + 2 if len(c) else 1 for c in cols[1:]]
+    if float(np.prod(np.asarray(spans, np.float64))) < 2.0 ** 62:
+        key = cols[0][flat].astype(np.int64)
+        for c, span in zip(cols[1:], spans[1:]):
+            key = key * span + (c[flat].astype(np.int64) + 1)
+        _, first_at, inverse = np.unique(key, return_index=True, return_inverse=True)
     else:
-        uniq, first_at, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        key = np.stack([c[flat] for c in cols], axis=1)
+        _, first_at, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
     # vertices sorted by (v, vt, vn): the file's v order, seam copies next to each other
     faces = inverse.reshape(-1, 3).astype(np.int64)
     rep = flat[first_at]                                 # a corner for each vertex

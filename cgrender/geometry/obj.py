@@ -24,7 +24,7 @@ far becomes -2 (``BAD``), an absent ``vt`` / ``vn`` is -1 (``NONE``).  The calle
 the render path drops such faces with a warning, the polygon path refuses the file.
 
 Speed: one Python pass over the lines sorts statements into lists; numbers are converted
-in bulk by numpy.  assets/spot.obj (12k lines) reads in about 30 ms.
+in bulk by numpy.  assets/spot.obj (12k lines) reads in about 30 ms (2-core machine, lightly loaded).
 """
 from __future__ import annotations
 
@@ -300,7 +300,8 @@ def _corner_indices(corners: list[str]):
     form = _FORMS.get(corners[0].count("/") + ("//" in corners[0]))
     if form is not None and form[0].fullmatch(joined):
         width = form[1]
-        a = np.array(joined.replace("/", " ").split(), dtype=np.int64).reshape(n, -1)
+        # the pattern guarantees plain integers, so numpy's text parser reads them all
+        a = np.fromstring(joined.replace("/", " "), dtype=np.int64, sep=" ").reshape(n, -1)
         zero = np.zeros(n, np.int64)
         if width == 2 and a.shape[1] == 2 and "//" in corners[0]:      # v//vn
             return a[:, 0], zero, a[:, 1]
