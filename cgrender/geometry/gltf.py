@@ -419,6 +419,9 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
                                                          f".primitives[{k}]")
                 read = lambda a: decoded[a]                   # noqa: E731
                 attr = {n: n for n in attr if n in decoded}
+                if "POSITION" not in attr:
+                    raise g.fail(f"meshes[{node['mesh']}].primitives[{k}]: the Draco "
+                                 "extension does not list POSITION among its attributes")
             pos = read(attr["POSITION"])[:, :3]
             if mode not in (4, 5, 6):
                 parts.append(("points" if mode == 0 else "other", len(pos)))
