@@ -313,6 +313,10 @@ def info(scene, quiet, accel):
             click.echo(f"    clip {name}  {dur:.4g} s{note}")
         if o.get("blend_shapes"):
             click.echo("    blend shapes  " + ", ".join(f"{k} {v:.4g}" for k, v in o["blend_shapes"].items()))
+        for fm in o.get("file_materials", ()):      # mesh files' own materials (issue 13)
+            name = "(none)" if fm["file_material"] is None else repr(fm["file_material"])
+            click.echo(f"    file material {name:<16} {fm['triangles']:>8} triangles -> "
+                       f"{fm['became']!r}: {fm['how']}")
         for j in o.get("joints", ()):     # piecewise Bezier curves: continuity per joint
             a, b = j["between"]
             click.echo(f"    joint {j['joint']} (segments {a}-{b})  {j['continuity']:<4}  at ["

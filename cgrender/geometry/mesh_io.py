@@ -1,25 +1,31 @@
-"""Triangle-mesh files in, plain numpy arrays out: the one importer of trimesh.
+"""Triangle-mesh files in, plain numpy arrays out (trimesh only for STL and OFF).
 
-:func:`load_mesh` reads OBJ, PLY, STL, OFF and glTF/GLB through ``trimesh.load`` with
-``process=False`` and returns a :class:`MeshData` of contiguous arrays.  Nothing
-downstream sees a trimesh object.  ``trimesh`` is imported inside :func:`load_mesh`, so
-importing this module (for :class:`MeshData`) stays cheap.
+:func:`load_mesh` reads OBJ (geometry/obj.py, with its MTL materials: geometry/mtl.py),
+PLY (geometry/ply.py), glTF/GLB (geometry/gltf.py) with numpy and json, and STL / OFF
+through ``trimesh.load(process=False)``; trimesh is imported only when such a file is
+read.  It returns a :class:`MeshData` of contiguous arrays; nothing downstream sees a
+trimesh object.  assets/spot.obj loads in about 0.035 s without importing trimesh.
 
 What is kept from the file
 --------------------------
-- Vertex order and face order as trimesh reads them with ``process=False``: vertices are
-  not merged.  OBJ files with ``vt``/``vn`` are *split* per distinct (v, vt, vn) triple
-  (so UV seams survive) and vertices no face references are dropped; faces stay in file
-  order.  Polygons (quads, n-gons) are fan-triangulated by trimesh: ``(0,1,2), (0,2,3) ...``.
+- Vertex order and face order.  OBJ files with ``vt``/``vn`` are *split* per distinct
+  (v, vt, vn) triple (so UV seams survive; vertices sorted by v index) and vertices no
+  face references are dropped; faces stay in file order.  Polygons (quads, n-gons) are
+  fan-triangulated: ``(0,1,2), (0,2,3) ...``.  OBJ indices may be negative (relative to
+  the statements read so far).
 - Winding: faces keep the file's vertex order; nothing "fixes" inconsistent winding.
   Front faces are counter-clockwise, as in every one of these formats.
 - ``normals`` only when the file stores per-vertex normals (OBJ ``vn``, PLY ``nx ny nz``,
   glTF ``NORMAL``); otherwise ``None`` and the caller computes them
   (:func:`cgrender.geometry.normals.vertex_normals`).  File normals are renormalised.
 - ``uvs`` only when the file stores texture coordinates (OBJ ``vt``, PLY ``s t`` /
-  ``u v`` / ``texture_u texture_v``, glTF ``TEXCOORD_0``); otherwise ``None``.  The
-  convention is OBJ's: (0, 0) is the bottom-left of the image, v grows upwards (trimesh
-  flips glTF's top-left origin on load).
+  ``u v`` / ``texture_u texture_v`` or a face ``texcoord`` list, glTF ``TEXCOORD_n``);
+  otherwise ``None``.  The convention is OBJ's: (0, 0) is the bottom-left of the image,
+  v grows upwards (glTF's top-left origin is flipped on load).  A file material's
+  texture transform (MTL ``-s``/``-o``, glTF KHR_texture_transform) is applied to them.
+- ``colors``: OBJ ``v x y z r g b``, PLY ``red green blue`` (8-bit: sRGB, decoded),
+  glTF ``COLOR_0``; ``face_material`` and ``materials``: the file's materials
+  (:class:`~cgrender.geometry.file_material.FileMaterial`) and which face uses which.
 
 Scenes (glTF, multi-object OBJ) are flattened: every geometry node is placed with its
 scene-graph transform ``M`` (positions ``M p``, normals ``inverse(M)^T n`` renormalised)
@@ -41,9 +47,9 @@ Cleaning (each step that removes something adds one line to ``warnings``)
 Duplicate faces, non-manifold edges and unreferenced vertices are left alone.
 
 Errors: every failure is a :class:`~cgrender.errors.MeshError` whose message names the
-absolute path and one line of reason (missing file, unsupported format, parse error, no
-faces, nothing left after cleaning).  ``load_mesh`` never lets a trimesh exception
-escape.
+absolute path (and ``file:line`` for OBJ/MTL statements) and one line of reason (missing
+file, unsupported format, parse error, no faces, nothing left after cleaning, a bad MTL
+line, a malformed glTF).  ``load_mesh`` never lets a reader's exception escape.
 """
 from __future__ import annotations
 
@@ -71,6 +77,12 @@ class MeshData(NamedTuple):
     normals   : (n, 3) float64 unit vertex normals, or None when the source has none
     uvs       : (n, 2) float64 texture coordinates (OBJ convention, v up), or None
     warnings  : list[str], one line per thing the loader dropped or repaired
+    colors    : (n, 3) float64 linear vertex colours (OBJ ``v x y z r g b``, PLY
+                ``red green blue``, glTF ``COLOR_0``), or None
+    face_material : (m,) int32 index into ``materials`` per face, -1 = no file material
+                (the scene object's own material), or None when the file has none
+    materials : tuple of :class:`~cgrender.geometry.file_material.FileMaterial`, the
+                file's materials (OBJ ``usemtl`` + MTL, glTF ``materials``) in first-use order
     """
 
     positions: np.ndarray
@@ -78,6 +90,9 @@ class MeshData(NamedTuple):
     normals: np.ndarray | None
     uvs: np.ndarray | None
     warnings: list[str]
+    colors: np.ndarray | None = None
+    face_material: np.ndarray | None = None
+    materials: tuple = ()
 
 
 def _one_line(text: str, limit: int = 300) -> str:
@@ -125,8 +140,17 @@ def load_mesh(path, *, location: Location | None = None) -> MeshData:
         raise fail("permission denied")
 
     warnings: list[str] = []
+    materials: tuple = ()
     try:
-        parts = _read_parts(p, ext, warnings)
+        if ext == ".obj":
+            parts, materials = _read_obj_parts(p, warnings, location)
+        elif ext in (".gltf", ".glb"):
+            from .gltf import read_gltf_parts
+            parts, materials = read_gltf_parts(p, warnings, location)
+        elif ext == ".ply":
+            parts = _read_ply_parts(p, warnings)
+        else:
+            parts = _read_parts(p, ext, warnings)
     except MeshError:
         raise
     except MemoryError:
@@ -143,9 +167,9 @@ def load_mesh(path, *, location: Location | None = None) -> MeshData:
     if skipped:
         warnings.append(f"ignored {len(skipped)} non-triangle geometries (point clouds or curves)")
 
-    positions, faces, normals, uvs, w = _concatenate([q[1] for q in meshes])
+    positions, faces, normals, uvs, colors, face_mat, w = _concatenate([q[1] for q in meshes])
     warnings += w
-    return _clean(positions, faces, normals, uvs, warnings, fail)
+    return _clean(positions, faces, normals, uvs, warnings, fail, colors, face_mat, materials)
 
 
 # --------------------------------------------------------------------------- reading
@@ -183,49 +207,14 @@ def _load(p: Path, ext: str, **kwargs):
     return trimesh.load(str(p), file_type=ext[1:], process=False, **kwargs)
 
 
-def _drop_bad_obj_faces(text: str) -> tuple[str, int]:
-    """Remove ``f`` lines whose v/vt/vn references fall outside the file's lists.
-
-    OBJ indices are 1-based; negative ones count back from the end (trimesh resolves them
-    against the whole list, and so does this check).  Index 0 is invalid.  Only used
-    after trimesh failed, so a slow line-by-line pass is fine.
-    """
-    lines = text.replace("\r\n", "\n").replace("\\\n", "").split("\n")
-    heads = [line.split(None, 1)[0] if line.strip() else "" for line in lines]
-    counts = [heads.count("v"), heads.count("vt"), heads.count("vn")]
-
-    def valid(line: str) -> bool:
-        for token in line.split()[1:]:
-            for slot, ref in enumerate(token.split("/")[:3]):
-                if ref == "":
-                    continue
-                try:
-                    i = int(ref)
-                except ValueError:
-                    return False
-                if i == 0 or abs(i) > counts[slot]:
-                    return False
-        return True
-
-    kept = [line for line, head in zip(lines, heads) if head != "f" or valid(line)]
-    return "\n".join(kept), len(lines) - len(kept)
-
-
 def _read_parts(p: Path, ext: str, warnings: list[str]):
     """Load with trimesh; return [("mesh", (pos, faces, normals, uvs, M)) | ("points", n) | ("other", 0)]."""
     kwargs = {}
-    if ext == ".obj":
-        # Materials are not used (only uvs); skipping them avoids decoding texture images.
-        # maintain_order=True would keep v order but merge vertices across UV seams.
-        kwargs = {"skip_materials": True}
-    elif ext == ".ply":
+    if ext == ".ply":
         # fix_texture=True splits vertices per face-texcoord and then silently drops the
         # file's normals whenever it removes an unreferenced vertex; per-vertex s,t need
         # no splitting.  Wedge (per-face) texcoords are handled by the reload below.
         kwargs = {"fix_texture": False}
-
-    if ext == ".obj":
-        return _read_obj(p, kwargs, warnings)
 
     loaded = _load(p, ext, **kwargs)
     if ext == ".ply":
@@ -234,49 +223,6 @@ def _read_parts(p: Path, ext: str, warnings: list[str]):
         if "texcoord" in face_props:
             loaded = _load(p, ext, fix_texture=True)
     return _extract(loaded)
-
-
-def _read_obj(p: Path, kwargs: dict, warnings: list[str]):
-    """OBJ with a second chance.
-
-    trimesh's OBJ reader raises IndexError on a face whose v index is past the end of the
-    list, and silently discards *all* uvs (or normals) when one vt (vn) index is.  So if
-    the load fails, or the file has ``vt``/``vn`` lines but the result lacks uvs/normals,
-    drop the face lines with out-of-range references and read the rest again.
-    """
-    import io
-    import re
-
-    import trimesh
-
-    data = p.read_bytes()
-    has_vt = re.search(rb"(?m)^[ \t]*vt[ \t]", data) is not None
-    has_vn = re.search(rb"(?m)^[ \t]*vn[ \t]", data) is not None
-
-    def lost(parts) -> bool:
-        meshes = [q[1] for q in parts if q[0] == "mesh"]
-        return bool(meshes) and ((has_vt and any(m[3] is None for m in meshes))
-                                 or (has_vn and any(m[2] is None for m in meshes)))
-
-    parts, error = None, None
-    try:
-        parts = _extract(_load(p, ".obj", **kwargs))
-    except Exception as exc:
-        error = exc
-    if parts is None or lost(parts):
-        text, dropped = _drop_bad_obj_faces(data.decode("utf-8", errors="replace"))
-        if dropped:
-            parts = _extract(trimesh.load(io.BytesIO(text.encode("utf-8")), file_type="obj",
-                                          process=False, **kwargs))
-            warnings.append(f"dropped {dropped} OBJ faces with vertex, uv or normal indices out of range")
-        elif error is not None:
-            raise error
-    if lost(parts):
-        what = [n for n, flag, i in (("texture coordinates", has_vt, 3), ("normals", has_vn, 2))
-                if flag and any(q[1][i] is None for q in parts if q[0] == "mesh")]
-        warnings.append(f"the file's {' and '.join(what)} could not be used "
-                        "(not given for every face corner?)")
-    return parts
 
 
 def _extract(loaded):
@@ -300,7 +246,8 @@ def _extract(loaded):
             if len(faces) == 0:
                 parts.append(("points", len(pos)))
                 continue
-            parts.append(("mesh", (pos, faces, _file_vertex_normals(geom), _file_uvs(geom), m)))
+            parts.append(("mesh", (pos, faces, _file_vertex_normals(geom), _file_uvs(geom), m,
+                                   None, None)))
         elif isinstance(geom, trimesh.PointCloud):
             parts.append(("points", len(geom.vertices)))
         else:
@@ -309,11 +256,13 @@ def _extract(loaded):
 
 
 def _concatenate(meshes):
-    """Apply each part's transform and stack the parts, offsetting face indices."""
+    """Apply each part's transform and stack the parts, offsetting face indices.
+
+    A part is (positions, faces, normals|None, uvs|None, M, colors|None, face_material|None)."""
     warnings: list[str] = []
-    pos_list, face_list, nrm_list, uv_list = [], [], [], []
+    pos_list, face_list, nrm_list, uv_list, col_list, fm_list = [], [], [], [], [], []
     offset = 0
-    for pos, faces, nrm, uv, m in meshes:
+    for pos, faces, nrm, uv, m, col, fm in meshes:
         if not np.allclose(m, np.eye(4)):
             with np.errstate(all="ignore"):
                 pos = transform_points(m, pos)
@@ -325,11 +274,13 @@ def _concatenate(meshes):
         face_list.append(faces + offset)
         nrm_list.append(nrm)
         uv_list.append(uv)
+        col_list.append(col)
+        fm_list.append(np.full(len(faces), -1, np.int32) if fm is None else fm)
         offset += len(pos)
 
     positions = np.concatenate(pos_list)
     faces = np.concatenate(face_list)
-    normals = uvs = None
+    normals = uvs = colors = None
     if all(n is not None for n in nrm_list):
         normals = np.concatenate(nrm_list)
     elif any(n is not None for n in nrm_list):
@@ -340,15 +291,217 @@ def _concatenate(meshes):
         uvs = np.concatenate([u if u is not None else np.zeros((len(p), 2))
                               for u, p in zip(uv_list, pos_list)])
         warnings.append("only some parts have texture coordinates: the others get uv = (0, 0)")
-    return positions, faces, normals, uvs, warnings
+    if any(c is not None for c in col_list):
+        colors = np.concatenate([c if c is not None else np.ones((len(p), 3))
+                                 for c, p in zip(col_list, pos_list)])
+    face_mat = np.concatenate(fm_list)
+    return positions, faces, normals, uvs, colors, face_mat, warnings
+
+
+def _read_obj_parts(p: Path, warnings: list[str], location):
+    """OBJ through geometry/obj.py: fan-triangulated, vertices split per distinct
+    (v, vt, vn[, material]) combination, in v order, MTL materials read (geometry/mtl.py).
+
+    Faces with an index of 0 or out of range (v, vt or vn), or fewer than 3 corners,
+    are dropped with a warning.  uvs (normals) are kept when every kept corner has a vt
+    (vn); otherwise they are dropped with a warning.  A material's colour-texture
+    transform (MTL ``-s`` / ``-o``) is applied to the uvs of its faces."""
+    from .mtl import find_file, read_mtl
+    from .obj import BAD, read_obj
+
+    d = read_obj(p, location=location)
+    sizes = d.sizes
+    nf = len(sizes)
+    if nf == 0:
+        return ([("points", len(d.positions))] if len(d.positions) else []), ()
+    corner_face = np.repeat(np.arange(nf), sizes)
+    bad_c = (d.corner_v == BAD) | (d.corner_t == BAD) | (d.corner_n == BAD)
+    bad_f = sizes < 3
+    bad_f[corner_face[bad_c]] = True
+    if bad_f.any():
+        warnings.append(f"dropped {int(bad_f.sum())} OBJ faces with vertex, uv or normal "
+                        "indices out of range (or fewer than 3 corners)")
+    keep = np.flatnonzero(~bad_f)
+    if len(keep) == 0:
+        raise MeshError(f"mesh file {p}: no valid faces left after cleaning (of {nf}): "
+                        + "; ".join(warnings), location=location)
+
+    # file materials: every usemtl name looked up in the mtllib files
+    libs: dict = {}
+    for name in d.mtllibs:
+        found = find_file(p.parent, name, warnings, "material library")
+        if found is None:
+            warnings.append(f"material library not found: {name!r} (looked in {p.parent})")
+            continue
+        libs.update({k: v for k, v in read_mtl(found, warnings).items() if k not in libs})
+    materials, remap = [], np.full(len(d.material_names) + 1, -1, np.int32)
+    missing = []
+    for i, name in enumerate(d.material_names):
+        if name in libs:
+            remap[i] = len(materials)
+            materials.append(libs[name])
+        else:
+            missing.append(name)
+    if missing:
+        warnings.append(f"materials not defined in any mtllib ({', '.join(map(repr, missing))}): "
+                        "those faces use the object's material")
+    face_mat = remap[d.face_material[keep]]      # -1 -> remap[-1] = -1
+
+    # fan triangulation of the kept faces: (c0, c_i, c_i+1), i = 1 .. k-2
+    k = sizes[keep]
+    start = d.offsets[:-1][keep]
+    ntri = k - 2
+    tri_face = np.repeat(np.arange(len(keep)), ntri)
+    local = np.arange(int(ntri.sum())) - np.repeat(np.cumsum(ntri) - ntri, ntri)
+    first = start[tri_face]
+    corners = np.stack([first, first + 1 + local, first + 2 + local], axis=1)
+    tri_mat = face_mat[tri_face]
+
+    used = np.zeros(len(d.corner_v), bool)
+    used[corners.ravel()] = True
+    t_all, n_all = d.corner_t, d.corner_n
+    has_t = t_all[used] >= 0
+    has_n = n_all[used] >= 0
+    use_t = bool(has_t.all()) and len(d.texcoords) > 0
+    use_n = bool(has_n.all()) and len(d.normals) > 0
+    lost = [w for w, h, u in (("texture coordinates", has_t, use_t), ("normals", has_n, use_n))
+            if h.any() and not u]
+    if lost:
+        warnings.append(f"the file's {' and '.join(lost)} could not be used "
+                        "(not given for every face corner?)")
+
+    # one vertex per distinct (v, vt, vn, material-with-uv-transform) combination
+    transformed = [i for i, m in enumerate(materials) if _uv_map(m) is not None]
+    cm = np.full(len(d.corner_v), -1, np.int64)
+    if transformed and use_t:
+        cm[corners.ravel()] = np.repeat(tri_mat, 3)
+        cm[~np.isin(cm, transformed)] = -1
+    cols = [d.corner_v]
+    if use_t:
+        cols.append(t_all)
+    if use_n:
+        cols.append(n_all)
+    if transformed and use_t:
+        cols.append(cm)
+    flat = corners.ravel()
+    # one int64 key per corner, v most significant (so vertices come out in v order)
+    spans = [len(d.positions)] + [int(c.max()) + 2 if len(c) else 1 for c in cols[1:]]
+    if float(np.prod(np.asarray(spans, np.float64))) < 2.0 ** 62:
+        key = cols[0][flat].astype(np.int64)
+        for c, span in zip(cols[1:], spans[1:]):
+            key = key * span + (c[flat].astype(np.int64) + 1)
+        _, first_at, inverse = np.unique(key, return_index=True, return_inverse=True)
+    else:
+        key = np.stack([c[flat] for c in cols], axis=1)
+        _, first_at, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    # vertices sorted by (v, vt, vn): the file's v order, seam copies next to each other
+    faces = inverse.reshape(-1, 3).astype(np.int64)
+    rep = flat[first_at]                                 # a corner for each vertex
+    positions = d.positions[d.corner_v[rep]]
+    colors = None if d.colors is None else d.colors[d.corner_v[rep]]
+    uvs = d.texcoords[t_all[rep]] if use_t else None
+    normals = d.normals[n_all[rep]] if use_n else None
+    if transformed and use_t:
+        uvs = uvs.copy()
+        vm = cm[rep]
+        for i in transformed:
+            sel = vm == i
+            tex = _uv_map(materials[i])
+            uvs[sel] = uvs[sel] * np.asarray(tex.uv_scale) + np.asarray(tex.uv_offset)
+    part = (positions, faces, normals, uvs, np.eye(4), colors, tri_mat.astype(np.int32))
+    return [("mesh", part)], tuple(materials)
+
+
+_PLY_UV_NAMES = (("s", "t"), ("u", "v"), ("texture_u", "texture_v"),
+                 ("texture_s", "texture_t"))
+
+
+def _srgb_to_linear(c):
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _ply_vertices(p: Path):
+    """(elements, positions, normals|None, uvs|None, colors|None) of a PLY file."""
+    from .ply import read_ply
+
+    els = read_ply(p.read_bytes())
+    v = els.get("vertex")
+    if v is None or not all(c in v for c in "xyz"):
+        raise ValueError("has no vertex element with x, y and z properties")
+    col = lambda names: np.stack([np.asarray(v[c], np.float64) for c in names], axis=1)  # noqa: E731
+    pos = col("xyz")
+    normals = col(("nx", "ny", "nz")) if all(c in v for c in ("nx", "ny", "nz")) else None
+    uvs = next((col(n) for n in _PLY_UV_NAMES if all(c in v for c in n)), None)
+    colors = None
+    if all(c in v for c in ("red", "green", "blue")):
+        raw = [np.asarray(v[c]) for c in ("red", "green", "blue")]
+        colors = col(("red", "green", "blue"))
+        if all(np.issubdtype(c.dtype, np.integer) for c in raw):
+            colors = _srgb_to_linear(colors / 255.0)      # 8-bit colours are sRGB
+    return els, pos, normals, uvs, colors
+
+
+def _read_ply_parts(p: Path, warnings: list[str]):
+    """PLY through geometry/ply.py: polygons fan-triangulated, vertex normals, uvs
+    (``s t`` / ``u v`` / ``texture_u texture_v``) and colours (``red green blue``; 8-bit
+    values are sRGB, decoded to linear); a face list ``texcoord`` (per-corner uvs, as
+    MeshLab writes them) splits vertices per distinct (vertex, uv)."""
+    els, pos, normals, uvs, colors = _ply_vertices(p)
+    f = els.get("face", {})
+    lst = f.get("vertex_indices", f.get("vertex_index"))
+    if not isinstance(lst, tuple) or len(lst[1]) <= 1:
+        return [("points", len(pos))]
+    vals, offsets = lst
+    vals = vals.astype(np.int64)
+    sizes = np.diff(offsets)
+    keep = np.flatnonzero(sizes >= 3)
+    if len(keep) < len(sizes):
+        warnings.append(f"dropped {len(sizes) - len(keep)} PLY faces with fewer than 3 corners")
+    k, start = sizes[keep], offsets[:-1][keep]
+    ntri = k - 2
+    tri_face = np.repeat(np.arange(len(keep)), ntri)
+    local = np.arange(int(ntri.sum())) - np.repeat(np.cumsum(ntri) - ntri, ntri)
+    first = start[tri_face]
+    corners = np.stack([first, first + 1 + local, first + 2 + local], axis=1)
+    faces = vals[corners]
+    tc = f.get("texcoord")
+    if isinstance(tc, tuple) and np.array_equal(tc[1], 2 * offsets):
+        # wedge uvs: one vertex per distinct (vertex, uv) pair of the corners used
+        wedge = tc[0].astype(np.float64).reshape(-1, 2)
+        flat = corners.ravel()
+        vi = vals[flat]
+        bad = (vi < 0) | (vi >= len(pos))
+        vi = np.where(bad, 0, vi)
+        key = np.column_stack([vi, wedge[flat]])
+        _, first_at, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        rep = flat[first_at]
+        faces = inverse.reshape(-1, 3).astype(np.int64)
+        faces[bad.reshape(-1, 3).any(axis=1)] = -1      # dropped by the cleaning
+        src = vals[rep].clip(0, len(pos) - 1)
+        pos = pos[src]
+        normals = None if normals is None else normals[src]
+        colors = None if colors is None else colors[src]
+        uvs = wedge[rep]
+    return [("mesh", (pos, faces, normals, uvs, np.eye(4), colors, None))]
+
+
+def _uv_map(m):
+    """The texture of material m whose uv transform the uvs take (its colour map first)."""
+    for t in (m.kd_map, *m.maps):
+        if t is not None and t.has_transform:
+            return t
+    return None
 
 
 # --------------------------------------------------------------------------- cleaning
 
 
-def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
+def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat=None,
+           materials=()) -> MeshData:
     n = len(positions)
     m_total = len(faces)
+    if face_mat is None:
+        face_mat = np.full(m_total, -1, np.int32)
     if n >= 2**31:
         raise fail(f"too many vertices ({n}) for int32 indices")
 
@@ -357,6 +510,7 @@ def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
     if bad.any():
         warnings.append(f"dropped {int(bad.sum())} faces with vertex indices outside [0, {n})")
         faces = faces[~bad]
+        face_mat = face_mat[~bad]
 
     # 2. non-finite vertex coordinates
     finite_v = np.all(np.isfinite(positions), axis=1)
@@ -364,6 +518,7 @@ def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
         bad = ~np.all(finite_v[faces], axis=1)
         k = int(bad.sum())
         faces = faces[~bad]
+        face_mat = face_mat[~bad]
         nonfinite = int((~finite_v).sum())
         warnings.append(
             f"removed {nonfinite} vertices with NaN/inf coordinates and dropped the {k} faces using them"
@@ -376,6 +531,8 @@ def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
             normals = normals[finite_v]
         if uvs is not None:
             uvs = uvs[finite_v]
+        if colors is not None:
+            colors = colors[finite_v]
 
     # 3. degenerate faces: repeated index or (near) zero area relative to the bbox
     if len(faces):
@@ -397,6 +554,7 @@ def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
                 f"with zero area)"
             )
             faces = faces[~bad]
+            face_mat = face_mat[~bad]
 
     if len(faces) == 0:
         raise fail(f"no valid faces left after cleaning (of {m_total}): " + "; ".join(warnings))
@@ -429,6 +587,9 @@ def _clean(positions, faces, normals, uvs, warnings, fail) -> MeshData:
         normals=None if normals is None else np.ascontiguousarray(normals, dtype=np.float64),
         uvs=None if uvs is None else np.ascontiguousarray(uvs, dtype=np.float64),
         warnings=warnings,
+        colors=None if colors is None else np.ascontiguousarray(colors, dtype=np.float64),
+        face_material=np.ascontiguousarray(face_mat, np.int32) if len(materials) else None,
+        materials=tuple(materials),
     )
 
 
@@ -449,26 +610,25 @@ def load_ply_points(path, *, location: Location | None = None):
     if not p.is_file():
         raise fail("file not found" if not p.exists() else "is not a file")
     try:
-        import trimesh
-        loaded = trimesh.load(str(p), file_type="ply", process=False)
+        from .ply import read_ply
+        els = read_ply(p.read_bytes())
     except MemoryError:
         raise fail("out of memory while reading the file") from None
     except Exception as exc:
         raise fail(f"cannot parse PLY file ({type(exc).__name__}: {exc})") from exc
-    raw = getattr(loaded, "metadata", {}).get("_ply_raw", {}).get("vertex", {}).get("data")
-    if raw is None or getattr(raw, "dtype", None) is None or raw.dtype.names is None:
+    raw = els.get("vertex")
+    if raw is None:
         raise fail("has no vertex element")
-    names = raw.dtype.names
-    if not all(c in names for c in "xyz"):
+    if not all(c in raw for c in "xyz"):
         raise fail("vertices need x, y and z properties")
     pos = np.stack([np.asarray(raw[c], np.float64).reshape(-1) for c in "xyz"], axis=1)
     normals = None
-    if all(c in names for c in ("nx", "ny", "nz")):
+    if all(c in raw for c in ("nx", "ny", "nz")):
         normals = np.stack([np.asarray(raw[c], np.float64).reshape(-1)
                             for c in ("nx", "ny", "nz")], axis=1)
     colors = None
     eight_bit = False
-    if all(c in names for c in ("red", "green", "blue")):
+    if all(c in raw for c in ("red", "green", "blue")):
         cols = [np.asarray(raw[c]).reshape(-1) for c in ("red", "green", "blue")]
         eight_bit = all(np.issubdtype(c.dtype, np.integer) for c in cols)
         colors = np.stack([c.astype(np.float64) for c in cols], axis=1)

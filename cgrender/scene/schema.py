@@ -99,6 +99,11 @@ class Texture:
     scale: tuple[float, float] = (8.0, 8.0)
     colors: tuple[Vec3, Vec3] = ((1.0, 1.0, 1.0), (0.0, 0.0, 0.0))
     location: Location | None = None
+    # Textures of file materials (issue 13): the encoded image when it is embedded in the
+    # mesh file (``path`` is then only a name), and the channel used: "rgb", or "alpha" /
+    # "red" / "green" / "blue" replicated to three channels (cut-out masks).
+    data: bytes | None = None
+    channel: str = "rgb"
 
 
 @dataclass(frozen=True)
@@ -125,12 +130,21 @@ class Material:
     displacement_edge_pixels: float | None = None   # adaptive: split edges longer than this
     displacement_max_levels: int = 8    # adaptive: most rounds of splitting
     location: Location | None = None
+    # Emission and cut-outs (issue 13; see scene/arrays.py for what the kernels do).
+    ke: Vec3 = (0.0, 0.0, 0.0)          # emitted radiance, linear RGB
+    ke_texture: Texture | None = None   # multiplies ke
+    alpha: float = 1.0                  # opacity of a cut-out
+    alpha_cutoff: float = 0.0           # alpha (x alpha_texture) below this is a hole; 0 = opaque
+    alpha_texture: Texture | None = None    # red channel multiplies alpha
+    normal_scale: float = 1.0           # glTF normalTexture.scale (x, y of the tangent normal)
+    source: str = ""                    # file materials: where the file defines it
 
     @property
     def textures(self) -> tuple[Texture, ...]:
         """Every texture this material reads."""
         return tuple(t for t in (self.kd_texture, self.ks_texture, self.bump, self.normal_map,
-                                 self.displacement) if t is not None)
+                                 self.displacement, self.ke_texture, self.alpha_texture)
+                     if t is not None)
 
 
 @dataclass(frozen=True)
@@ -188,11 +202,18 @@ class BlendShape:
 
 @dataclass(frozen=True)
 class MeshObject:
-    """A triangle mesh loaded from a file (OBJ, PLY, STL, glTF/GLB) through trimesh.
+    """A triangle mesh loaded from a file (OBJ, PLY, STL, glTF/GLB; geometry/mesh_io.py).
+
+    Materials (scene/file_materials.py): with ``material_given`` False the file's own
+    materials are used (OBJ/MTL, glTF) and ``material`` only for faces the file gives
+    none; with it True ``material`` replaces them all.  ``materials_override`` maps file
+    material names to scene materials, which replace those file materials either way.
 
     ``animation`` (glTF only) and ``blend_shapes`` deform it at the scene time
     (cgrender.animation.blend_shapes): base + sum w_i (target_i - base), then the glTF
-    skin; such objects are read by cgrender's own glTF reader, not trimesh."""
+    skin; such objects are read by cgrender's own glTF animation reader, and their
+    file materials are not used.
+    """
 
     path: Path                          # absolute
     material: Material
@@ -202,6 +223,8 @@ class MeshObject:
     subdivide: Subdivision | None = None    # applied in object space, before the transform
     animation: ClipPlayback | None = None
     blend_shapes: tuple = ()            # of BlendShape
+    material_given: bool = True
+    materials_override: tuple = ()      # ((file material name, Material), ...)
 
 
 @dataclass(frozen=True)
