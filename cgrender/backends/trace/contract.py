@@ -45,7 +45,7 @@ class TraceScene(NamedTuple):
     materials: Materials
     lights: Lights
     textures: Textures
-    shapes: Shapes            # implicit surfaces and points (shapes.py)
+    shapes: Shapes | None     # implicit surfaces and points (shapes.py); None: neither
     background: np.ndarray    # (3,) float64 linear RGB
 
 
@@ -59,4 +59,4 @@ class TraceWork(NamedTuple):
     stack: np.ndarray         # (2 max_depth + 4, 11) float64 ray stack
     counts: np.ndarray        # (N_COUNTS,) int64 termination and ray counters
     scratch: Scratch          # traversal stack of the accel
-    shape_scratch: ShapeScratch
+    shape_scratch: ShapeScratch | None

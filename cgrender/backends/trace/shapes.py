@@ -16,6 +16,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 
 from ...core.jit import hot, jit
@@ -66,10 +68,14 @@ class ShapeScratch(NamedTuple):
     stack_t: np.ndarray  # (S,) float64
 
 
-def make_shapes(implicits: Implicits | None, points: Points | None, scale: float) -> Shapes:
-    """Shapes for a scene of size ``scale`` (the tracer's scene_scale)."""
+def make_shapes(implicits: Implicits | None, points: Points | None,
+                scale: float) -> Shapes | None:
+    """Shapes for a scene of size ``scale`` (the tracer's scene_scale); None when the
+    scene has neither implicit surfaces nor points (see the dispatch below)."""
     implicits = no_implicits() if implicits is None else implicits
     points = no_points() if points is None else points
+    if implicits.start.shape[0] == 0 and points.radius.shape[0] == 0:
+        return None
     im, pt = implicits, points
     b = build_point_bvh(pt.center, pt.radius)
     return Shapes(im.op, im.arg, im.param, im.start, im.end, im.lipschitz, im.lo, im.hi,
@@ -83,7 +89,7 @@ def make_shapes(implicits: Implicits | None, points: Points | None, scale: float
 
 
 @jit
-def new_shape_scratch(shapes):
+def _new_shape_scratch(shapes):
     d = shapes.im_depth
     s = shapes.pb_stack
     return ShapeScratch(np.empty(d), np.empty((shapes.im_xdepth, 3)), np.empty((d, 4)),
@@ -91,7 +97,7 @@ def new_shape_scratch(shapes):
 
 
 @hot
-def shapes_closest_hit(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max):
+def _shapes_closest_hit(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """Nearest implicit or point hit in (t_min, t_max) -> (SHAPE_*, index, t);
     ``sc`` is this thread's ShapeScratch."""
     kind = SHAPE_NONE
@@ -118,14 +124,14 @@ def shapes_closest_hit(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max):
 
 
 @hot
-def shape_material(shapes, kind, index):
+def _shape_material(shapes, kind, index):
     if kind == SHAPE_IMPLICIT:
         return shapes.im_material[index]
     return shapes.pt_material[index]
 
 
 @hot
-def shape_surface(shapes, sc, kind, index, px, py, pz):
+def _shape_surface(shapes, sc, kind, index, px, py, pz):
     """Geometric and shading normals (unit, not flipped) and material at hit point p."""
     if kind == SHAPE_IMPLICIT:
         x = shapes
@@ -144,6 +150,74 @@ def shape_surface(shapes, sc, kind, index, px, py, pz):
     # an oriented point is only hit from its front (n . d <= 0, accel/points.py), so n
     # already faces the ray; near the rim of the sphere g may not, and n must not follow g
     return gx, gy, gz, nx, ny, nz, shapes.pt_material[index]
+
+
+# ---------------------------------------------------------------- type dispatch
+# The tracer's kernels call the names below.  They are resolved when a kernel is
+# compiled: with ``shapes`` None (a scene without implicits or points, the common case)
+# they are constants, and the sphere tracer, the implicit-program evaluator and the
+# point BVH are not compiled at all (about a fifth of the tracer's first-run compile).
+
+def new_shape_scratch(shapes):
+    return None if shapes is None else _new_shape_scratch(shapes)
+
+
+def shapes_closest_hit(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max):
+    if shapes is None:
+        return SHAPE_NONE, -1, t_max
+    return _shapes_closest_hit(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max)
+
+
+def shape_material(shapes, kind, index):
+    return -1 if shapes is None else _shape_material(shapes, kind, index)
+
+
+def shape_surface(shapes, sc, kind, index, px, py, pz):
+    if shapes is None:
+        return 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, -1
+    return _shape_surface(shapes, sc, kind, index, px, py, pz)
+
+
+def _none(t):
+    return isinstance(t, types.NoneType)
+
+
+@overload(new_shape_scratch)
+def _ov_scratch(shapes):
+    if _none(shapes):
+        return lambda shapes: None
+    return lambda shapes: _new_shape_scratch(shapes)
+
+
+@overload(shapes_closest_hit, jit_options={"_nrt": False})
+def _ov_hit(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max):
+    if _none(shapes):
+        def none(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max):
+            return SHAPE_NONE, -1, t_max
+        return none
+
+    def hit(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max):
+        return _shapes_closest_hit(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max)
+    return hit
+
+
+@overload(shape_material, jit_options={"_nrt": False})
+def _ov_material(shapes, kind, index):
+    if _none(shapes):
+        return lambda shapes, kind, index: np.int32(-1)
+    return lambda shapes, kind, index: _shape_material(shapes, kind, index)
+
+
+@overload(shape_surface, jit_options={"_nrt": False})
+def _ov_surface(shapes, sc, kind, index, px, py, pz):
+    if _none(shapes):
+        def none(shapes, sc, kind, index, px, py, pz):
+            return 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, np.int32(-1)
+        return none
+
+    def surf(shapes, sc, kind, index, px, py, pz):
+        return _shape_surface(shapes, sc, kind, index, px, py, pz)
+    return surf
 
 
 __all__ = ["Shapes", "make_shapes", "new_shape_scratch", "shapes_closest_hit",
