@@ -159,7 +159,7 @@ def _check(case: Case, film, outdir: Path, seconds: float) -> CaseResult:
 
 def _update_reference(r: CaseResult) -> None:
     """Rewrite the reference from the new render, byte for byte (atomically)."""
-    from .report import write_atomic
+    from .core.atomic import write_atomic
 
     ref = r.case.reference
     ref.parent.mkdir(parents=True, exist_ok=True)

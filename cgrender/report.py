@@ -27,30 +27,12 @@ import html
 import os
 import shutil
 import socket
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from .core.atomic import write_atomic
 from .film import image_io
 from .regress import MISSING, CaseResult, format_metrics
-
-
-def write_atomic(path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a
-    rename, so a reader never sees half a file; the file gets 0666 & ~umask."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _ordered(results: list[CaseResult]) -> list[CaseResult]:

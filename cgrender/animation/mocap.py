@@ -58,11 +58,11 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ..core.atomic import write_atomic
 from ..errors import Location, MocapError
 from . import quaternion as Q
 from .skeleton import forward_kinematics
@@ -640,17 +640,4 @@ def dumps(motion: Motion) -> str:
 
 def save(motion: Motion, path) -> None:
     """Write :func:`dumps` to ``path`` atomically (temporary file + rename)."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=p.name + ".", suffix=".tmp", dir=p.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(dumps(motion))
-        # mkstemp creates 0600; give the file the permissions a plain open() would
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomic(path, dumps(motion).encode("utf-8"))

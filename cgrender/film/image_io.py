@@ -13,9 +13,10 @@ Encodings
 Atomic writes
 -------------
 Every writer writes a temporary file in the target's folder and renames it into place
-with :func:`os.replace`, so a reader never sees a half-written file and a failed write
-leaves the previous file (if any) untouched and no temporary file behind.  Missing parent
-folders are created.  (Atomic against failures and concurrent readers, not against power
+with :func:`os.replace` (:func:`cgrender.core.atomic.atomic_target`), so a reader never
+sees a half-written file and a failed write leaves the previous file (if any) untouched
+and no temporary file behind; temporaries stranded by a killed process are swept on the
+next write into that folder.  Missing parent folders are created.  (Atomic against failures and concurrent readers, not against power
 loss: there is no fsync.)
 
 16-bit PNG
@@ -31,13 +32,14 @@ from __future__ import annotations
 import contextlib
 import os
 import struct
-import tempfile
 import zlib
 from pathlib import Path
-from typing import Iterator, Mapping, NamedTuple
+from typing import Mapping, NamedTuple
 
 import numpy as np
 from numba import njit
+
+from ..core.atomic import atomic_target
 
 from cgrender.errors import ImageError
 
@@ -53,8 +55,6 @@ _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNG_SAMPLES = {0: 1, 2: 3, 4: 2, 6: 4}
 
 # Read once: NamedTemporaryFile creates files 0600; outputs get the usual 0666 & ~umask.
-_UMASK = os.umask(0)
-os.umask(_UMASK)
 
 
 class Image(NamedTuple):
@@ -137,25 +137,8 @@ def quantize(linear_rgb, bit_depth: int = 8) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- atomic write
 
-@contextlib.contextmanager
-def _atomic_target(path) -> Iterator[str]:
-    """Yield a temporary file name beside ``path``; rename it onto ``path`` on success.
-
-    On any exception the temporary file is removed and ``path`` is left as it was.
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=target.parent, prefix=f".{target.name}.",
-                                     suffix=target.suffix + ".tmp", delete=False) as handle:
-        tmp = handle.name
-    try:
-        yield tmp
-        os.chmod(tmp, 0o666 & ~_UMASK)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+# one implementation for every writer: cgrender.core.atomic
+_atomic_target = atomic_target
 
 
 def _suffix(path) -> str:

@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..core.atomic import write_atomic
 from ..errors import Location, MeshError
 
 XYZ_EXTENSIONS = (".xyz", ".txt", ".pts")
@@ -188,8 +189,4 @@ def write_ply_points(path, cloud: PointCloud) -> None:
             rec[c] = np.round(srgb[:, i] * 255)
     props = "".join(f"property {'float' if t == '<f4' else 'uchar'} {name}\n" for name, t in fields)
     header = f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\n{props}end_header\n"
-    tmp = Path(str(path) + ".tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(header.encode("ascii"))
-        fh.write(rec.tobytes())
-    os.replace(tmp, path)
+    write_atomic(path, header.encode("ascii") + rec.tobytes())

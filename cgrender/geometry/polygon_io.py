@@ -37,14 +37,13 @@ Writing (:func:`write_mesh`, by suffix)
 """
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 from pathlib import Path
-from typing import Iterator, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
+from ..core.atomic import atomic_target
 from ..errors import Location, MeshError
 from .halfedge import Polygons, as_polygons, faces_with_repeats
 
@@ -197,22 +196,7 @@ def read_obj_polygons(path, *, location: Location | None = None) -> PolygonMesh:
 # ---------------------------------------------------------------------- writing
 
 
-@contextlib.contextmanager
-def _atomic(path: Path) -> Iterator[str]:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.",
-                                     suffix=".tmp", delete=False) as handle:
-        tmp = handle.name
-    try:
-        yield tmp
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+_atomic = atomic_target      # the one implementation: cgrender.core.atomic
 
 
 def _faces_text(prefix: str, polys: Polygons, uv_polys: Polygons | None) -> str:
