@@ -300,6 +300,9 @@ def animate(scene_path, output: str, frames: FrameRange | None = None,
     paths = [frame_path(pattern, k) for k in numbers]
     if len(set(paths)) != len(paths):
         raise AnimateError(f"-o: the pattern {pattern!r} gives several frames the same file")
+    from .core.atomic import check_output
+    for p in {paths[0], paths[-1]} | ({video_path} if video_path is not None else set()):
+        check_output(p, None, "-o" if p != video_path else "--video")   # before any frame
     warm, unreachable = ik_warm_starts(scene_path, numbers, ov)
     result = AnimateResult(unreachable=unreachable)
     todo = [(k, p) for k, p in zip(numbers, paths) if not (resume and p.is_file())]

@@ -79,10 +79,19 @@ def animate(scene_path, output, frames: str | None = None, *, backend: str = "ra
 
 def output_path(scene: Scene) -> Path:
     """Where a render of ``scene`` goes: render.output (or the -o override), else
-    ``<scene name>.png`` in the current directory."""
+    ``<scene name>.png`` in the current directory.
+
+    The path is validated before any work (suffix, name length, a writable folder, not a
+    folder itself: :func:`cgrender.core.atomic.check_output`); a bad one raises
+    CgrenderError."""
+    from .core.atomic import check_output
+    from .film.image_io import SUPPORTED_SUFFIXES
+
     if scene.render.output is not None:
-        return Path(scene.render.output)
-    return Path.cwd() / (Path(scene.path).stem + ".png")
+        path = Path(scene.render.output)
+    else:
+        path = Path.cwd() / (Path(scene.path).stem + ".png")
+    return check_output(path, SUPPORTED_SUFFIXES, "output")
 
 
 def render_to_file(scene: Scene, backend: str = "raster", aovs=(), bit_depth: int = 8,
@@ -201,6 +210,8 @@ def subdivide_file(source, target, scheme: str = "loop", levels: int = 1) -> dic
     if Path(target).suffix.lower() not in polygon_io.WRITE_SUFFIXES:
         raise MeshError(f"cannot write {target}: the output must be "
                         f"{' or '.join(polygon_io.WRITE_SUFFIXES)}")
+    from .core.atomic import check_output
+    check_output(target, polygon_io.WRITE_SUFFIXES, "target")
     try:
         mesh = sd.read_control_mesh(source)
         out = sd.subdivide_mesh(mesh, scheme, levels)

@@ -87,7 +87,38 @@ class _Progress:
             self.bar.__exit__(None, None, None)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Group(click.Group):
+    """click's group, with usage errors (bad option, missing argument) reported in one
+    line like every other user error (click prints three) and exit status 2."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.UsageError as err:
+            hint = ""
+            if err.ctx is not None:
+                hint = f" (see: {err.ctx.command_path} --help)"
+            click.echo(f"cgrender: error: {_shorten(err.format_message())}{hint}", err=True)
+            sys.exit(EXIT_USER_ERROR)
+        except click.ClickException as err:
+            click.echo(f"cgrender: error: {_shorten(err.format_message())}", err=True)
+            sys.exit(err.exit_code)
+        except click.Abort:
+            click.echo("cgrender: interrupted", err=True)
+            sys.exit(130)
+        if not standalone_mode:
+            return rv
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def _shorten(text: str) -> str:
+    from .core.atomic import shorten
+
+    return shorten(" ".join(str(text).split()), 200)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="cgrender")
 def main():
     """cgrender: batch rendering of YAML scene files with a rasterizer or a ray tracer."""
@@ -96,7 +127,7 @@ def main():
 def _common_options(fn):
     """Options shared by every rendering command (outputs and image size)."""
     opts = [
-        click.option("-o", "--output", type=click.Path(dir_okay=False),
+        click.option("-o", "--output",
                      help="Output image (.png or .exr); default render.output or SCENE.png."),
         click.option("--width", type=int, help="Image width in pixels."),
         click.option("--height", type=int, help="Image height in pixels."),
@@ -285,7 +316,7 @@ def _echo_accel(a: dict) -> None:
               help="Pass only if the share of pixels over --threshold is <= this.")
 @click.option("--threshold", type=float, default=None,
               help="Per-pixel difference counted as 'over' (default 2/255).")
-@click.option("--diff", "diff_path", type=click.Path(dir_okay=False),
+@click.option("--diff", "diff_path",
               help="Write a difference heat map here (PNG).")
 @_guarded
 def compare(a, b, min_psnr, max_abs, max_frac, threshold, diff_path, quiet):
@@ -296,6 +327,10 @@ def compare(a, b, min_psnr, max_abs, max_frac, threshold, diff_path, quiet):
     from .film import compare as cmp
     from .film import image_io
 
+    from .core.atomic import check_output
+
+    if diff_path:
+        check_output(diff_path, (".png",), "--diff")      # before reading the images
     thr = cmp.DEFAULT_THRESHOLD if threshold is None else threshold
     ia, ib = cmp.load_comparable(a, b)
     m = cmp.compare_arrays(ia, ib, threshold=thr)
@@ -336,10 +371,10 @@ def _frame_list(frames) -> str:
                                "default: the scene's animation range.")
 @click.option("--backend", type=click.Choice(["raster", "trace"]), default="raster",
               show_default=True, help="Renderer for every frame.")
-@click.option("-o", "--output", type=click.Path(dir_okay=False),
+@click.option("-o", "--output",
               help="Frame file pattern with a frame-number field, .png or .exr "
                    "(default SCENE_%04d.png).")
-@click.option("--video", type=click.Path(dir_okay=False),
+@click.option("--video",
               help="Also assemble the frames into this .gif or .mp4 (at the scene's fps).")
 @click.option("--resume", is_flag=True, help="Skip frames whose file already exists "
                                              "(files are written atomically, so they are whole).")
@@ -460,7 +495,7 @@ def regress(suite, junit, html_dir, update, only, backend, workers, scheduler, s
 
 @main.command()
 @click.argument("source", type=click.Path(dir_okay=False))
-@click.argument("target", type=click.Path(dir_okay=False))
+@click.argument("target")
 @click.option("--scheme", type=click.Choice(["loop", "catmull-clark"]), default="loop",
               show_default=True, help="Loop (triangles) or Catmull-Clark (any polygons -> quads).")
 @click.option("--levels", type=int, default=1, show_default=True,

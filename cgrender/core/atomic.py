@@ -115,6 +115,9 @@ def check_output(path, suffixes: Iterable[str] | None = None, what: str = "outpu
     if raw == "" or raw.endswith(os.sep):
         raise CgrenderError(f"{what} {shown!r}: not a file name")
     p = Path(os.path.abspath(raw))
+    with contextlib.suppress(OSError):
+        if p.is_dir():
+            raise CgrenderError(f"{what} {shown!r}: is a folder; give a file name")
     if suffixes is not None:
         sfx = tuple(suffixes)
         if p.suffix.lower() not in sfx:
