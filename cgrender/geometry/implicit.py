@@ -126,7 +126,8 @@ class ImplicitError(CgrenderError):
 
 # ============================================================================ expression
 # Grammar (recursive descent, one function per rule; ^ binds tighter than unary minus and
-# is right-associative, so -x^2 = -(x^2) and 2^3^2 = 2^9):
+# is right-associative, so -x^2 = -(x^2) and 2^3^2 = 2^9; nesting is limited to
+# MAX_NESTING levels, and the AST is walked without recursion by `postorder`):
 #
 #     expr  := term (("+" | "-") term)*
 #     term  := unary (("*" | "/") unary)*
@@ -141,6 +142,14 @@ FUNCTIONS = {"sqrt": (1, E_SQRT), "sin": (1, E_SIN), "cos": (1, E_COS), "tan": (
 VARIABLES = {"x": E_X, "y": E_Y, "z": E_Z}
 CONSTANTS = {"pi": math.pi, "e": math.e}
 _BINARY = {"+": E_ADD, "-": E_SUB, "*": E_MUL, "/": E_DIV, "^": E_POW}
+
+
+# only ASCII digits make numbers: str.isdigit() also accepts Arabic-Indic, full-width and
+# superscript digits, which float() would silently read
+_DIGITS = frozenset("0123456789")
+# deepest nesting of parentheses, function calls, unary signs and ^ chains: the parser
+# recurses once per level, so a hostile expression must not reach Python's stack limit
+MAX_NESTING = 100
 
 
 @dataclass(frozen=True)
@@ -160,28 +169,28 @@ def _tokenize(text: str) -> list[_Tok]:
         if c.isspace():
             i += 1
             continue
-        if c.isdigit() or (c == "." and i + 1 < n and text[i + 1].isdigit()):
+        if c in _DIGITS or (c == "." and i + 1 < n and text[i + 1] in _DIGITS):
             j = i
-            while j < n and text[j].isdigit():
+            while j < n and text[j] in _DIGITS:
                 j += 1
             if j < n and text[j] == ".":
                 j += 1
-                while j < n and text[j].isdigit():
+                while j < n and text[j] in _DIGITS:
                     j += 1
             if j < n and text[j] in "eE":
                 k = j + 1
                 if k < n and text[k] in "+-":
                     k += 1
-                if k < n and text[k].isdigit():
-                    while k < n and text[k].isdigit():
+                if k < n and text[k] in _DIGITS:
+                    while k < n and text[k] in _DIGITS:
                         k += 1
                     j = k
             toks.append(_Tok("num", text[i:j], i + 1, float(text[i:j])))
             i = j
             continue
-        if c.isalpha() or c == "_":
+        if (c.isascii() and c.isalpha()) or c == "_":
             j = i
-            while j < n and (text[j].isalnum() or text[j] == "_"):
+            while j < n and text[j].isascii() and (text[j].isalnum() or text[j] == "_"):
                 j += 1
             toks.append(_Tok("name", text[i:j], i + 1))
             i = j
@@ -199,6 +208,16 @@ class _Parser:
     def __init__(self, text: str):
         self.toks = _tokenize(text)
         self.i = 0
+        self.depth = 0
+
+    def enter(self, tok: _Tok):
+        self.depth += 1
+        if self.depth > MAX_NESTING:
+            self.fail(tok, f"expression nested deeper than {MAX_NESTING} levels "
+                           "(parentheses, calls, signs and ^ together)")
+
+    def leave(self):
+        self.depth -= 1
 
     def peek(self) -> _Tok:
         return self.toks[self.i]
@@ -235,15 +254,19 @@ class _Parser:
         t = self.peek()
         if t.kind == "op" and t.text in "+-":
             self.take()
+            self.enter(t)
             inner = self.unary()
+            self.leave()
             return ("neg", inner) if t.text == "-" else inner
         return self.power()
 
     def power(self):
         base = self.atom()
         if self.peek().kind == "op" and self.peek().text == "^":
-            self.take()
-            return ("bin", "^", base, self.unary())
+            self.enter(self.take())
+            node = ("bin", "^", base, self.unary())
+            self.leave()
+            return node
         return base
 
     def atom(self):
@@ -251,8 +274,10 @@ class _Parser:
         if t.kind == "num":
             return ("num", t.value)
         if t.kind == "op" and t.text == "(":
+            self.enter(t)
             node = self.expr()
             self.expect(")")
+            self.leave()
             return node
         if t.kind == "name":
             name = t.text
@@ -262,12 +287,13 @@ class _Parser:
                 return ("num", CONSTANTS[name])
             if name in FUNCTIONS:
                 arity = FUNCTIONS[name][0]
-                self.expect("(")
+                self.enter(self.expect("("))
                 args = [self.expr()]
                 while self.peek().kind == "op" and self.peek().text == ",":
                     self.take()
                     args.append(self.expr())
                 self.expect(")")
+                self.leave()
                 if len(args) != arity:
                     self.fail(t, f"{name}() takes {arity} argument{'s' if arity > 1 else ''}, "
                                  f"got {len(args)}")
@@ -302,26 +328,56 @@ def parse_expression(text: str):
     return _Parser(text).parse()
 
 
+def _ast_children(ast) -> tuple:
+    kind = ast[0]
+    if kind == "neg":
+        return (ast[1],)
+    if kind == "bin":
+        return (ast[2], ast[3])
+    if kind == "call":
+        return tuple(ast[2])
+    return ()
+
+
+def postorder(ast):
+    """The AST's nodes, children before parents (left to right), without recursion: a
+    flat sum of many terms is a left-nested chain as deep as it is long."""
+    out, stack = [], [(ast, False)]
+    while stack:
+        node, expanded = stack.pop()
+        if expanded:
+            out.append(node)
+            continue
+        stack.append((node, True))
+        stack.extend((c, False) for c in reversed(_ast_children(node)))
+    return out
+
+
 def eval_ast(ast, x, y, z):
     """Evaluate an AST on numpy arrays (reference semantics for tests; no eval)."""
-    kind = ast[0]
-    if kind == "num":
-        return np.full(np.shape(x), ast[1], np.float64)
-    if kind == "var":
-        return np.asarray({"x": x, "y": y, "z": z}[ast[1]], np.float64)
-    if kind == "neg":
-        return -eval_ast(ast[1], x, y, z)
-    if kind == "bin":
-        a = eval_ast(ast[2], x, y, z)
-        b = eval_ast(ast[3], x, y, z)
-        with np.errstate(all="ignore"):
-            return {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide,
-                    "^": np.power}[ast[1]](a, b)
-    args = [eval_ast(a, x, y, z) for a in ast[2]]
-    fn = {"sqrt": np.sqrt, "sin": np.sin, "cos": np.cos, "tan": np.tan, "abs": np.abs,
-          "exp": np.exp, "log": np.log, "min": np.minimum, "max": np.maximum}[ast[1]]
+    binary = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide,
+              "^": np.power}
+    fns = {"sqrt": np.sqrt, "sin": np.sin, "cos": np.cos, "tan": np.tan, "abs": np.abs,
+           "exp": np.exp, "log": np.log, "min": np.minimum, "max": np.maximum}
+    vals: list = []
     with np.errstate(all="ignore"):
-        return fn(*args)
+        for node in postorder(ast):
+            kind = node[0]
+            if kind == "num":
+                vals.append(np.full(np.shape(x), node[1], np.float64))
+            elif kind == "var":
+                vals.append(np.asarray({"x": x, "y": y, "z": z}[node[1]], np.float64))
+            elif kind == "neg":
+                vals.append(-vals.pop())
+            elif kind == "bin":
+                b = vals.pop()
+                vals.append(binary[node[1]](vals.pop(), b))
+            else:
+                k = len(node[2])
+                args = vals[-k:]
+                del vals[-k:]
+                vals.append(fns[node[1]](*args))
+    return vals[0]
 
 
 # ============================================================================ tree nodes
@@ -477,22 +533,18 @@ def _children(node, name):
 
 
 def _emit_ast(e: _Emitter, ast):
-    kind = ast[0]
-    if kind == "num":
-        e.emit(E_CONST, (ast[1],), push=1)
-    elif kind == "var":
-        e.emit(VARIABLES[ast[1]], push=1)
-    elif kind == "neg":
-        _emit_ast(e, ast[1])
-        e.emit(E_NEG)
-    elif kind == "bin":
-        _emit_ast(e, ast[2])
-        _emit_ast(e, ast[3])
-        e.emit(_BINARY[ast[1]], push=-1)
-    else:
-        for a in ast[2]:
-            _emit_ast(e, a)
-        e.emit(FUNCTIONS[ast[1]][1], push=1 - len(ast[2]))
+    for node in postorder(ast):          # postfix code is the AST in post-order
+        kind = node[0]
+        if kind == "num":
+            e.emit(E_CONST, (node[1],), push=1)
+        elif kind == "var":
+            e.emit(VARIABLES[node[1]], push=1)
+        elif kind == "neg":
+            e.emit(E_NEG)
+        elif kind == "bin":
+            e.emit(_BINARY[node[1]], push=-1)
+        else:
+            e.emit(FUNCTIONS[node[1]][1], push=1 - len(node[2]))
 
 
 def _emit(e: _Emitter, node):
@@ -721,10 +773,20 @@ def _eval_expr(op, arg, param, i0, i1, px, py, pz, ds):
                 for c in range(1, 4):
                     ds[sp - 1, c] = ds[sp - 1, c] * b + a * ds[sp, c]
             elif o == E_DIV:
-                q = a / b if b != 0.0 else math.copysign(math.inf, a) if a != 0.0 else math.nan
+                # IEEE 754 division, written out: Numba raises ZeroDivisionError on a
+                # float x / 0.0 (a crash inside a prange kernel), so never divide by 0
+                if b != 0.0:
+                    q = a / b
+                    for c in range(1, 4):
+                        ds[sp - 1, c] = (ds[sp - 1, c] - q * ds[sp, c]) / b
+                else:
+                    # a / +-0 = +-inf (a pole: the estimate g / |grad g| is taken as
+                    # +-inf there, far from the surface); 0 / 0 = NaN
+                    q = (math.copysign(math.inf, a) * math.copysign(1.0, b)
+                         if a != 0.0 and a == a else math.nan)
+                    for c in range(1, 4):
+                        ds[sp - 1, c] = 0.0 if q == q else math.nan
                 ds[sp - 1, 0] = q
-                for c in range(1, 4):
-                    ds[sp - 1, c] = (ds[sp - 1, c] - q * ds[sp, c]) / b
             elif o == E_POW:
                 const_b = ds[sp, 1] == 0.0 and ds[sp, 2] == 0.0 and ds[sp, 3] == 0.0
                 if const_b and b == math.floor(b) and abs(b) < 1e9:
@@ -980,6 +1042,21 @@ def polygonize(tree_or_program, lo, hi, resolution: int):
     gx, gy, gz = np.meshgrid(*axes, indexing="ij")
     pts = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
     vol = evaluate(prog, pts).reshape(tuple(counts))
+    bad = np.isnan(vol)
+    if bad.any():
+        where = pts[int(np.flatnonzero(bad.ravel())[0])]
+        raise ImplicitError(
+            f"the implicit field is NaN (undefined) at {int(bad.sum())} of {bad.size} "
+            "samples of its bounds, e.g. at (" + ", ".join(f"{c:.4g}" for c in where)
+            + "): check the expression (0/0, sqrt or log of a negative, inf - inf)")
+    inf = np.isinf(vol)
+    if inf.all():
+        raise ImplicitError("the implicit field is infinite at every sample of its bounds "
+                            "(a division by zero?): no surface to polygonise")
+    if inf.any():          # a pole (1/0): keep its sign, at a finite size marching cubes takes
+        finite = np.abs(vol[~inf])
+        big = 10.0 * (float(finite.max()) if finite.size else 1.0) + 1.0
+        vol = np.where(inf, np.sign(vol) * big, vol)
     if not (vol.min() < 0.0 < vol.max()):
         raise ImplicitError("the implicit surface does not cross its bounds (no surface "
                             "to polygonise: check 'bounds' and the field)")
@@ -1029,9 +1106,41 @@ def concat_programs(programs: Sequence[Program]):
             np.asarray(start, np.int32), np.asarray(end, np.int32))
 
 
+MAX_GRID_SAMPLES = 1 << 27       # 128 Mi samples: 1 GiB as float64
+
+
+def _check_npy_header(path) -> None:
+    """Read only the ``.npy`` header and refuse a shape the file cannot hold (or that is
+    absurdly large) before numpy allocates it: a 120-byte file may claim 10^15 samples."""
+    from numpy.lib import format as npf
+    with open(path, "rb") as f:
+        try:
+            version = npf.read_magic(f)
+            if version == (1, 0):
+                shape, _order, dtype = npf.read_array_header_1_0(f)
+            else:
+                shape, _order, dtype = npf.read_array_header_2_0(f)
+        except (ValueError, TypeError, SyntaxError) as e:
+            raise ImplicitError(f"grid file {path}: not a .npy array ({e})") from None
+        offset = f.tell()
+        f.seek(0, 2)
+        size = f.tell()
+    count = math.prod(int(n) for n in shape)
+    if count > MAX_GRID_SAMPLES:
+        raise ImplicitError(f"grid file {path}: shape {tuple(shape)} has {count} samples; "
+                            f"at most {MAX_GRID_SAMPLES}")
+    if dtype.itemsize * count > size - offset:
+        raise ImplicitError(f"grid file {path}: the header claims shape {tuple(shape)} "
+                            f"({dtype.itemsize * count} bytes of data) but the file holds "
+                            f"{size - offset} bytes")
+
+
 def load_grid(path) -> np.ndarray:
-    """Read a voxel grid from a ``.npy`` file (no pickles) -> (nx, ny, nz) float64."""
+    """Read a voxel grid from a ``.npy`` file (no pickles) -> (nx, ny, nz) float64.
+
+    The header is checked against the file size and MAX_GRID_SAMPLES before reading."""
     try:
+        _check_npy_header(path)
         v = np.load(path, allow_pickle=False)
     except FileNotFoundError:
         raise ImplicitError(f"grid file not found: {path}") from None

@@ -701,14 +701,7 @@ def _texture_source(v: _V, key: str, base: str | None, colorspace: str,
                 if k in f:
                     _fail(f[k], _join(key, k), f"{k!r} goes inside the texture mapping")
             return inner, {k: f[k] for k in extra if k in f}
-        path = _path(tv, _join(key, "texture"), base or os.getcwd())
-        try:
-            found = path.is_file()
-        except OSError:
-            found = False
-        if not found:
-            what = "is not a file" if path.exists() else "not found"
-            _fail(tv, _join(key, "texture"), f"texture file {what}: {path}")
+        path = _existing_file(tv, _join(key, "texture"), base or os.getcwd(), "texture file")
         values = {"kind": "image", "path": path, "colorspace": colorspace}
         if "wrap" in f:
             values["wrap"] = _choice(f["wrap"], _join(key, "wrap"), schema.TEXTURE_WRAPS)
@@ -967,14 +960,7 @@ def _subdivide_kw(f: dict, key: str) -> dict:
 def _mesh_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     """``mesh: path`` objects: (fields, IR keyword arguments)."""
     f = _fields(v, key, ("mesh", "subdivide", *_OBJECT_COMMON), "a mesh object", _param_owners(None))
-    path = _path(f["mesh"], _join(key, "mesh"), base)
-    try:
-        found = path.is_file()
-    except OSError:
-        found = False
-    if not found:
-        what = "is not a file" if path.exists() else "not found"
-        _fail(f["mesh"], _join(key, "mesh"), f"mesh file {what}: {path}")
+    path = _existing_file(f["mesh"], _join(key, "mesh"), base, "mesh file")
     return f, {"kind": schema.MeshObject, "path": path, **_subdivide_kw(f, key)}
 
 
@@ -1061,13 +1047,7 @@ def _patches_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     pv, pk = f["patches"], _join(key, "patches")
     path, grids = None, []
     if pv.kind == "scalar":
-        path = _path(pv, pk, base)
-        try:
-            found = path.is_file()
-        except OSError:
-            found = False
-        if not found:
-            _fail(pv, pk, f"patch file {'is not a file' if path.exists() else 'not found'}: {path}")
+        path = _existing_file(pv, pk, base, "patch file")
     elif pv.kind == "seq" and pv.value:
         for i, gv in enumerate(pv.value):
             gk = _join(pk, i)
@@ -1142,9 +1122,7 @@ def _skeleton_spec(v: _V, key: str, base: str) -> dict:
     if ("motion" in f) == ("joints" in f):
         _fail(v, key, "a skeleton needs exactly one of 'motion' (a BVH file) or 'joints'")
     if "motion" in f:
-        path = _path(f["motion"], _join(key, "motion"), base)
-        if not path.is_file():
-            _fail(f["motion"], _join(key, "motion"), f"motion file not found: {path}")
+        path = _existing_file(f["motion"], _join(key, "motion"), base, "motion file")
         names = _motion_joints(path, f["motion"], _join(key, "motion"))
         kw["motion"] = path
         if "scale" in f:
@@ -1287,9 +1265,7 @@ def _skin_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
                                            transform=np.eye(4), **spec,
                                            location=sf["skeleton"].loc)
     if "mesh" in sf:
-        path = _path(sf["mesh"], _join(skey, "mesh"), base)
-        if not path.is_file():
-            _fail(sf["mesh"], _join(skey, "mesh"), f"mesh file not found: {path}")
+        path = _existing_file(sf["mesh"], _join(skey, "mesh"), base, "mesh file")
         kw["path"] = path
     else:
         kw["primitive"] = prim
@@ -1372,8 +1348,35 @@ def _expression_node(v: _V, key: str, lipschitz: float):
         raise SceneError(f"invalid expression: {e.message}", location=loc, key=key) from None
 
 
-def _implicit_node(v: _V, key: str, base: str, depth: int = 0):
-    """One node of an implicit tree (kinds: _IMPLICIT_NODE_KINDS) -> geometry.implicit node."""
+_MAX_IMPLICIT_NODES = 10_000     # nodes of the tree with every YAML alias expanded
+
+
+def _implicit_node(v: _V, key: str, base: str, depth: int = 0, memo: dict | None = None):
+    """One node of an implicit tree (kinds: _IMPLICIT_NODE_KINDS) -> geometry.implicit node.
+
+    A YAML alias (``*c0``) is one _V object used several times: ``memo`` (id -> (node,
+    expanded node count)) builds it once.  The field program still holds every use, so
+    the expanded count is bounded (an "alias bomb" of nested 8-way unions grows as 8^d).
+    """
+    memo = {} if memo is None else memo
+    hit = memo.get(id(v))
+    if hit is not None:
+        return hit[0]
+    node = _implicit_node_build(v, key, base, depth, memo)
+    count = 1
+    if v.kind == "map":
+        for kind in _CSG_KINDS:
+            c = v.value.get(kind, (None, None))[1]
+            if c is not None and c.kind == "seq":
+                count += sum(memo[id(x)][1] for x in c.value if id(x) in memo)
+    if count > _MAX_IMPLICIT_NODES:
+        _fail(v, key, f"implicit tree has {count} nodes with its YAML aliases expanded; "
+                      f"at most {_MAX_IMPLICIT_NODES}")
+    memo[id(v)] = (node, count)
+    return node
+
+
+def _implicit_node_build(v: _V, key: str, base: str, depth: int, memo: dict):
     from ..geometry import implicit as imp
     if depth > _MAX_IMPLICIT_DEPTH:
         _fail(v, key, f"implicit tree nested deeper than {_MAX_IMPLICIT_DEPTH} levels")
@@ -1420,7 +1423,7 @@ def _implicit_node(v: _V, key: str, base: str, depth: int = 0):
         need = 2 if kind == "difference" else 1
         if val.kind != "seq" or len(val.value) < need:
             _fail(val, kkey, f"expected a list of {need} or more implicit nodes, got {_got(val)}")
-        children = tuple(_implicit_node(c, _join(kkey, i), base, depth + 1)
+        children = tuple(_implicit_node(c, _join(kkey, i), base, depth + 1, memo)
                          for i, c in enumerate(val.value))
         if kind == "union":
             node = imp.Union(children)
@@ -1465,14 +1468,22 @@ def _implicit_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]
 
 
 def _existing_file(v: _V, key: str, base: str, what: str) -> Path:
+    """The path ``v`` names (relative to ``base``), which must be an existing file; the
+    one existence check of the loader (an over-long name is an error, not a crash)."""
     path = _path(v, key, base)
     try:
         found = path.is_file()
-    except OSError:
-        found = False
+        why = "not found" if found or not path.exists() else "is not a file"
+    except OSError as err:          # e.g. ENAMETOOLONG: a name over 255 bytes
+        found, why = False, f"cannot be opened ({err.strerror or err})"
     if not found:
-        _fail(v, key, f"{what} {'is not a file' if path.exists() else 'not found'}: {path}")
+        _fail(v, key, f"{what} {why}: {_shorten(str(path))}")
     return path
+
+
+def _shorten(text: str) -> str:
+    from ..core.atomic import shorten
+    return shorten(text)
 
 
 def _points_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
