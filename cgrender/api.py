@@ -23,6 +23,69 @@ __all__ = ["BACKENDS", "load_scene", "render", "render_to_file", "animate", "out
            "scene_info", "accel_info"]
 
 
+# Render memory model (bytes), measured against the buffers the backends allocate:
+# raster: per sample the z-buffer (f4) and triangle ids (i4), +12 with point splats;
+# per pixel the resolved colour and AOVs (f4 x 10), the film (f4 x 10) and the PNG
+# encoder's float64 temporaries (about 100); per triangle the setup arrays and bins (90).
+# trace: per pixel the same plus termination counts (i8 x 5); per triangle the
+# acceleration structure and its build (about 120).
+_PER_SAMPLE = 8
+_PER_SAMPLE_POINTS = 12
+_PER_PIXEL = 180
+_PER_PIXEL_TRACE = 220
+_PER_TRIANGLE = {"raster": 90, "trace": 120}
+
+
+def render_memory(scene: Scene, backend: str = "raster", triangles: int = 0,
+                  points: bool = False) -> int:
+    """Estimated bytes a render of ``scene`` allocates beyond the scene arrays (the model
+    above): ``pixels * per_pixel + samples * per_sample + triangles * per_triangle``."""
+    r = scene.render
+    pixels = int(r.width) * int(r.height)
+    if backend == "trace":
+        return pixels * _PER_PIXEL_TRACE + int(triangles) * _PER_TRIANGLE["trace"]
+    per_sample = _PER_SAMPLE + (_PER_SAMPLE_POINTS if points else 0)
+    return (pixels * (_PER_PIXEL + per_sample * int(r.ssaa) ** 2)
+            + int(triangles) * _PER_TRIANGLE["raster"])
+
+
+def check_render_memory(scene: Scene, backend: str = "raster", triangles: int = 0,
+                        points: bool = False) -> None:
+    """Refuse (CgrenderError, exit 2) a render whose estimate (:func:`render_memory`)
+    exceeds the memory available (:func:`cgrender.core.memory.available_bytes`), saying
+    what would fit: a smaller size at the same aspect, or a lower ssaa."""
+    import math
+
+    from .core.memory import available_bytes, fmt_bytes
+    from .errors import CgrenderError
+
+    need = render_memory(scene, backend, triangles, points)
+    avail = available_bytes()
+    if avail is None or need <= avail:
+        return
+    r = scene.render
+    budget = 0.9 * avail - int(triangles) * _PER_TRIANGLE.get(backend, 0)
+    per_px = need / max(r.width * r.height, 1) - (
+        int(triangles) * _PER_TRIANGLE.get(backend, 0) / max(r.width * r.height, 1))
+    hints = []
+    if budget > 0:
+        f = math.sqrt(budget / (per_px * r.width * r.height))
+        w, h = int(r.width * f), int(r.height * f)
+        if w >= 1 and h >= 1:
+            hints.append(f"at most {w}x{h} fits" + (f" at ssaa {r.ssaa}" if backend == "raster"
+                                                   and r.ssaa > 1 else ""))
+        if backend == "raster" and r.ssaa > 1:
+            per_sample = _PER_SAMPLE + (_PER_SAMPLE_POINTS if points else 0)
+            s = int(math.sqrt(max(budget / (r.width * r.height) - _PER_PIXEL, 0) / per_sample))
+            if s >= 1:
+                hints.append(f"at {r.width}x{r.height} at most ssaa {min(s, r.ssaa - 1)} fits")
+    else:
+        hints.append("the scene's triangles alone exceed it")
+    size = f"{r.width}x{r.height}" + (f", ssaa {r.ssaa}" if backend == "raster" else "")
+    raise CgrenderError(f"this {backend} render ({size}) needs about {fmt_bytes(need)} of "
+                        f"memory; {fmt_bytes(avail)} is available: " + "; ".join(hints))
+
+
 def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
            stats: dict | None = None, arrays=None, rows=None, samples=None) -> Film:
     """Render ``scene`` with ``backend`` and return the film (nothing is written).
@@ -37,8 +100,13 @@ def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
         raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     if rows is not None and backend != "trace":
         raise ValueError("only the trace backend renders bands of rows")
+    if rows is None:            # a band of rows (a distributed tile) is checked whole
+        check_render_memory(scene, backend)               # before building the arrays
     if arrays is None:
         arrays = build_arrays(scene)
+    if rows is None:
+        check_render_memory(scene, backend, arrays.mesh.indices.shape[0],
+                            bool(arrays.points.radius.size))
     settings = scene.render
     # the kernels load on first use, so `cgrender info` never pays for them
     if backend == "trace":
@@ -142,15 +210,17 @@ def scene_info(scene: Scene, arrays=None) -> dict:
                 for j in chain_continuity(obj.segments, obj.tolerance)]
     lo = mesh.positions.min(axis=0)
     hi = mesh.positions.max(axis=0)
-    samples = r.width * r.height * r.ssaa * r.ssaa
     scene_bytes = sum(a.nbytes for a in mesh)
-    # per sample: depth (f4) + triangle id (i4); per triangle about 90 bytes of setup
-    # data; per pixel: rgb and AOV buffers (f4 x 10)
-    render_bytes = samples * 8 + mesh.indices.shape[0] * 90 + r.width * r.height * 40
+    tris = int(mesh.indices.shape[0])
+    render_bytes = render_memory(scene, "raster", tris, bool(arrays.points.radius.size))
+    import resource
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024     # Linux: KiB
     return {"objects": objects, "triangles": int(mesh.indices.shape[0]),
             "vertices": int(mesh.positions.shape[0]), "lights": [l.type for l in scene.lights],
             "bbox": (lo.tolist(), hi.tolist()), "scene_bytes": int(scene_bytes),
-            "render_bytes": int(render_bytes)}
+            "render_bytes": int(render_bytes),
+            "render_bytes_trace": int(render_memory(scene, "trace", tris)),
+            "peak_bytes": int(peak)}
 
 
 def accel_info(scene: Scene, kind: str | None = None, arrays=None) -> dict:

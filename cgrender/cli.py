@@ -262,7 +262,9 @@ def info(scene, quiet, accel):
     click.echo("bbox       [" + ", ".join(f"{v:.4g}" for v in lo) + "] .. ["
                + ", ".join(f"{v:.4g}" for v in hi) + "]")
     click.echo(f"memory     scene {d['scene_bytes'] / 2**20:.1f} MiB, "
-               f"render about {d['render_bytes'] / 2**20:.1f} MiB")
+               f"render about {d['render_bytes'] / 2**20:.1f} MiB (raster), "
+               f"{d['render_bytes_trace'] / 2**20:.1f} MiB (trace); "
+               f"this process peaked at {d['peak_bytes'] / 2**20:.1f} MiB loading and building")
     if accel is not None:
         _echo_accel(api.accel_info(sc, accel, arrays=arrays))
     return 0

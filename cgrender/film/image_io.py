@@ -106,10 +106,19 @@ def srgb_decode(encoded) -> np.ndarray:
 
     encoded : array_like, any shape.  Returns float32 of the same shape.
     """
-    v = np.asarray(encoded, dtype=np.float64)
-    low = v / 12.92
-    high = ((np.maximum(v, _SRGB_ENCODED_THRESHOLD) + 0.055) / 1.055) ** 2.4
-    return np.where(v <= _SRGB_ENCODED_THRESHOLD, low, high).astype(np.float32)
+    src = np.asarray(encoded)
+    out = np.empty(src.shape, np.float32)
+    flat_in, flat_out = src.reshape(-1), out.reshape(-1)
+    # in blocks: the float64 temporaries of a 16k texture would take 20 GB at once
+    for i in range(0, flat_in.size, _SRGB_BLOCK):
+        v = flat_in[i:i + _SRGB_BLOCK].astype(np.float64)
+        low = v / 12.92
+        high = ((np.maximum(v, _SRGB_ENCODED_THRESHOLD) + 0.055) / 1.055) ** 2.4
+        flat_out[i:i + _SRGB_BLOCK] = np.where(v <= _SRGB_ENCODED_THRESHOLD, low, high)
+    return out
+
+
+_SRGB_BLOCK = 1 << 20
 
 
 def _srgb_encode64(x: np.ndarray) -> np.ndarray:
@@ -295,12 +304,14 @@ def _read_png(path: str) -> Image:
     with open(path, "rb") as f:
         data = f.read()
     _w, _h, depth, _ctype, _interlace = _png_header(data)
+    check_image_size(path, _w, _h)
     if depth == 16:
         code = _decode_png16(data)
         values = code.astype(np.float32) / np.float32(65535.0)
     else:
         from PIL import Image as PILImage
 
+        PILImage.MAX_IMAGE_PIXELS = None          # check_image_size (above) replaces it
         with PILImage.open(path) as im:
             im.load()
             if im.mode == "1":
@@ -314,7 +325,8 @@ def _read_png(path: str) -> Image:
             raise ValueError(f"unexpected Pillow mode {im.mode!r}")
         if code.ndim == 2:
             code = code[:, :, None]
-        values = code.astype(np.float32) / np.float32(255.0)
+        values = code.astype(np.float32)
+        values /= np.float32(255.0)
     # grey (1), grey+alpha (2), RGB (3), RGBA (4) -> RGB
     if values.shape[2] in (1, 2):
         rgb = np.repeat(values[:, :, :1], 3, axis=2)
@@ -403,6 +415,29 @@ _READ_ERRORS = (OSError, ValueError, RuntimeError, SyntaxError, EOFError, KeyErr
                 IndexError, zlib.error, struct.error)
 
 
+MAX_IMAGE_PIXELS = 16384 * 16384   # the largest image read (a 16k texture is legitimate)
+# bytes per pixel while a PNG/JPEG is decoded to float32 RGB (measured 27 for grey):
+# code values, an RGBA -> RGB copy, the float copy and the sRGB-decoded copy
+_READ_BYTES_PER_PIXEL = 40
+
+
+def check_image_size(path, width: int, height: int) -> None:
+    """Refuse an image over MAX_IMAGE_PIXELS, or one whose decoding would not fit in the
+    memory available (:func:`cgrender.core.memory.available_bytes`), before decoding it.
+    Replaces Pillow's DecompressionBombError, which does not name the file."""
+    from ..core.memory import available_bytes, fmt_bytes
+
+    n = int(width) * int(height)
+    if n > MAX_IMAGE_PIXELS:
+        raise ImageError(f"{os.fspath(path)}: image is {width}x{height} = {n} pixels; "
+                         f"at most {MAX_IMAGE_PIXELS} (16384x16384)")
+    need = n * _READ_BYTES_PER_PIXEL
+    avail = available_bytes()
+    if avail is not None and need > avail:
+        raise ImageError(f"{os.fspath(path)}: reading this {width}x{height} image needs about "
+                         f"{fmt_bytes(need)}; only {fmt_bytes(avail)} of memory is available")
+
+
 def read_image(path) -> Image:
     """Read a PNG or EXR file; values stay in the file's encoding (see :class:`Image`).
 
@@ -460,7 +495,9 @@ def read_texture(path, colorspace: str = "srgb") -> np.ndarray:
         else:
             from PIL import Image as PILImage
 
+            PILImage.MAX_IMAGE_PIXELS = None      # check_image_size replaces Pillow's
             with PILImage.open(name) as im:
+                check_image_size(name, *im.size)
                 im.load()
                 code = np.asarray(im.convert("RGB"))
             values = code.astype(np.float32) / np.float32(255.0)
