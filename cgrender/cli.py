@@ -29,7 +29,7 @@ def _guarded(fn):
                 code = fn(*args, quiet=quiet, **kwargs)
             except CgrenderError as err:
                 _flush_warnings(caught, quiet)
-                click.echo(f"cgrender: error: {err}", err=True)
+                click.echo(f"cgrender: error: {_one_line(err)}", err=True)
                 if debug:
                     traceback.print_exc()
                 sys.exit(EXIT_USER_ERROR)
@@ -40,7 +40,7 @@ def _guarded(fn):
                 _flush_warnings(caught, quiet)
                 if debug:
                     traceback.print_exc()
-                click.echo(f"cgrender: internal error: {type(err).__name__}: {err} "
+                click.echo(f"cgrender: internal error: {type(err).__name__}: {_one_line(err)} "
                            "(run with --debug for the traceback)", err=True)
                 sys.exit(EXIT_FAILURE)
             _flush_warnings(caught, quiet)
@@ -51,11 +51,24 @@ def _guarded(fn):
     return wrapper
 
 
+_MAX_MESSAGE = 600     # characters of one error or warning line; echoed values are cut
+
+
+def _one_line(message) -> str:
+    """A message as one line of bounded length (a bad value may be megabytes long)."""
+    from .core.atomic import shorten
+
+    text = str(message)
+    if "\n" in text:
+        text = " | ".join(part for part in text.splitlines() if part.strip())
+    return shorten(text, _MAX_MESSAGE)
+
+
 def _flush_warnings(caught, quiet):
     if quiet:
         return
     for w in caught:
-        click.echo(f"cgrender: warning: {w.message}", err=True)
+        click.echo(f"cgrender: warning: {_one_line(w.message)}", err=True)
 
 
 def _parse_aovs(value: str | None):

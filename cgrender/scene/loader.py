@@ -238,8 +238,8 @@ def _got(v: _V) -> str:
         n = len(v.value)
         return f"a list of {n} item{'' if n == 1 else 's'}"
     if isinstance(v.value, str):
-        return repr(v.value)
-    return v.text
+        return _shorten(repr(v.value))
+    return _shorten(v.text)
 
 
 def _bool_hint(v: _V) -> str:
