@@ -94,7 +94,10 @@ def test_kdtree_layout_invariants():
     lo = np.empty((len(node), 3))
     hi = np.empty((len(node), 3))
     lo[0], hi[0] = bounds
-    tb = pos[idx]
+    # the build classifies padded boxes (see kdtree._padded_boxes): overlap by those
+    from cgrender.accel.bvh import triangle_boxes
+    from cgrender.accel.kdtree import _padded_boxes
+    pb = _padded_boxes(triangle_boxes(pos, idx))
     for k in range(len(node)):
         if node[k, 1] < 0:
             a = -1 - node[k, 1]
@@ -106,8 +109,8 @@ def test_kdtree_layout_invariants():
             lo[node[k, 0], a] = s
         else:
             off, cnt = node[k]
-            t = tb[prims[off:off + cnt]]
-            assert np.all(t.min(axis=1) <= hi[k]) and np.all(t.max(axis=1) >= lo[k])
+            t = pb[prims[off:off + cnt]]
+            assert np.all(t[:, :3] <= hi[k]) and np.all(t[:, 3:] >= lo[k])
 
 
 def test_icosphere_and_soup_against_brute_force():
@@ -137,3 +140,61 @@ def test_axis_aligned_rays_on_split_planes(mesh):
     d[np.all(d == 0, axis=1), 1] = -1.0
     ref = check_against_brute(pos, idx, o, d, ["bvh", "kdtree"])
     assert np.mean(ref[0] >= 0) > 0.05
+
+
+def grazing_edge_rays(pos, idx, seed=0, per_edge=3):
+    """Rays aimed at the midpoints of the edges lying in a coordinate plane (the planes
+    the KD-tree's SAH likes to split on), nearly in that plane: they cross it only beyond
+    the hit, and hit the edge within Möller–Trumbore's TRI_BARY_EPS margin of both faces
+    (issue 17's counterexample: origin (-0.1037, 2.9964, -8.8e-11), direction
+    (0.0346, -0.9988, 2.9e-11) on the k=4 icosphere)."""
+    rng = np.random.default_rng(seed)
+    e = np.unique(np.sort(np.concatenate([idx[:, [0, 1]], idx[:, [1, 2]], idx[:, [2, 0]]]), 1),
+                  axis=0)
+    p = pos.astype(np.float64)
+    rays = []
+    for a in range(3):
+        on = (np.abs(p[e[:, 0], a]) < 1e-7) & (np.abs(p[e[:, 1], a]) < 1e-7)
+        for i0, i1 in e[on]:
+            m = 0.5 * (p[i0] + p[i1])
+            for _ in range(per_edge):
+                u = m + 0.3 * rng.normal(size=3)
+                u[a] = 0.0
+                o = m + 2.0 * u / np.linalg.norm(u)
+                d = m - o
+                o[a] = -rng.uniform(1e-11, 1e-10)
+                d[a] = rng.uniform(1e-12, 0.5e-10)
+                s = rng.choice([-1.0, 1.0])
+                rays.append((*o, *d, s, a))
+    out = np.array(rays)
+    # mirror half of them to the other side of the plane
+    for r in out:
+        if r[6] < 0:
+            a = int(r[7])
+            r[a] = -r[a]
+            r[3 + a] = -r[3 + a]
+    return out[:, :6]
+
+
+def test_grazing_rays_at_edges_in_split_planes_match_brute_force():
+    """The closest hit is brute force's for rays along shared edges in split planes (a
+    hit up to TRI_BARY_EPS outside a face must lie in a cell that references it)."""
+    from cgrender.accel import brute_closest_hit
+
+    pos, idx = ico(4)
+    b, sp, nd, pr, depth = build_kdtree(pos, idx)
+    sn = np.empty(depth + 2, np.int32)
+    st = np.empty(2 * (depth + 2))
+    rays = grazing_edge_rays(pos, idx)
+    assert len(rays) >= 250
+    bad = 0
+    for r in rays:
+        want = brute_closest_hit(pos, idx, *r, 0.0, INF)
+        got = kd_closest_hit(b, sp, nd, pr, pos, idx, *r, 0.0, INF, sn, st)
+        assert want[0] >= 0
+        bad += (got[0], got[1]) != (want[0], want[1])
+    assert bad == 0
+    o = (-0.10371238, 2.99641031, -8.8e-11)
+    d = (0.0345708, -0.9988034, 2.9e-11)
+    assert (kd_closest_hit(b, sp, nd, pr, pos, idx, *o, *d, 0.0, INF, sn, st)[:2]
+            == brute_closest_hit(pos, idx, *o, *d, 0.0, INF)[:2])

@@ -21,7 +21,11 @@ on the way down (pbrt's "bad refines"; a single bad split may still pay off belo
 Classification (triangle box ``[lo, hi]`` on the split axis, plane ``s``): left iff
 ``lo < s``, right iff ``hi > s``; a triangle lying in the plane (``lo = hi = s``) goes to
 both.  So a triangle touching the plane from one side is referenced only there, which is
-why planes at box edges pay off.
+why planes at box edges pay off.  The boxes are the triangles' boxes padded like the BVH's
+(``ACCEL_BOX_PAD_REL`` of the largest extent plus one float32 ulp): Möller–Trumbore
+accepts hits up to ``TRI_BARY_EPS`` outside a triangle, and such a hit must still lie in
+a cell that references it, or a ray along a shared edge in a split plane can miss the
+nearer face (brute force and the BVH see it).
 
 Layout (depth-first, the left child follows its parent)::
 
@@ -60,7 +64,7 @@ from .intersect import inv_dir, ray_triangle, slab_inv
 #: SAH costs (relative) and the empty-side bonus.  The traversal cost and bonus are
 #: pbrt-v3's KdTreeAccel defaults; pbrt's intersection cost is 80, but on the icosphere
 #: k=6 the depth limit decides the tree: 4, 20 and 80 give the same 175k nodes and the
-#: same throughput within noise (session 3)
+#: same throughput within noise (measured when the KD-tree was added)
 KD_TRAVERSAL_COST = 1.0
 KD_ISECT_COST = 4.0
 KD_EMPTY_BONUS = 0.5
@@ -304,6 +308,21 @@ def _grow_node(a, cap):
     return b
 
 
+def _padded_boxes(box: np.ndarray) -> np.ndarray:
+    """Triangle boxes (m, 6) float32 padded outwards by ACCEL_BOX_PAD_REL of their largest
+    extent and one float32 ulp, as the BVH pads its node boxes.
+
+    Why: Möller–Trumbore accepts hits up to TRI_BARY_EPS outside a triangle (no cracks at
+    shared edges), so a hit may lie just outside the triangle's exact box, in a cell that
+    does not reference it.  A ray grazing a split plane through a shared edge then met
+    only the neighbour (farther by 1e-12) while brute force returned the nearer face."""
+    ext = (box[:, 3:] - box[:, :3]).max(axis=1, keepdims=True).astype(np.float64)
+    pad = ACCEL_BOX_PAD_REL * ext
+    lo = np.nextafter((box[:, :3] - pad).astype(np.float32), np.float32(-np.inf))
+    hi = np.nextafter((box[:, 3:] + pad).astype(np.float32), np.float32(np.inf))
+    return np.ascontiguousarray(np.concatenate([lo, hi], axis=1), np.float32)
+
+
 def build_kdtree(positions: np.ndarray, indices: np.ndarray, max_depth: int | None = None,
                  traversal_cost: float = KD_TRAVERSAL_COST, isect_cost: float = KD_ISECT_COST,
                  empty_bonus: float = KD_EMPTY_BONUS):
@@ -320,7 +339,7 @@ def build_kdtree(positions: np.ndarray, indices: np.ndarray, max_depth: int | No
                 np.zeros(0, np.int32), 0)
     if max_depth is None:
         max_depth = kd_max_depth(m)
-    box = triangle_boxes(positions, indices)
+    box = _padded_boxes(triangle_boxes(positions, indices))
     root = np.concatenate([box[:, :3].min(axis=0), box[:, 3:].max(axis=0)]).astype(np.float32)
     split, node, prims, nn, nref, depth = _kd_build(box, root, int(max_depth),
                                                     float(traversal_cost), float(isect_cost),
@@ -337,7 +356,9 @@ def build_kdtree(positions: np.ndarray, indices: np.ndarray, max_depth: int | No
 
 @njit(cache=True, _nrt=False, inline="always")
 def _kd_leaf(kprims, positions, indices, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max,
-             best, best_t, bb1, bb2):
+             best, best_t, bb1, bb2, first):
+    """Test a leaf's triangles; a hit is a candidate wherever along the ray it lies.
+    ``first``: stop at the first hit (any-hit queries)."""
     for j in range(off, off + cnt):
         p = kprims[j]
         i0 = indices[p, 0]
@@ -353,17 +374,16 @@ def _kd_leaf(kprims, positions, indices, off, cnt, ox, oy, oz, dx, dy, dz, t_min
             best_t = t
             bb1 = u
             bb2 = v
+            if first:
+                break
     return best, best_t, bb1, bb2
 
 
-@njit(cache=True, _nrt=False)
-def kd_closest_hit(bounds, split, node, kprims, positions, indices,
-                   ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t):
-    """Closest hit -> (tri, t, b1, b2); tri = -1, t = inf on a miss.
-
-    Scratch: ``stack_n`` int32 of at least depth + 2 entries, ``stack_t`` float64 of twice
-    that.  Ties (equal t) go to the lower triangle index.
-    """
+@njit(cache=True, _nrt=False, inline="always")
+def _kd_walk(bounds, split, node, kprims, positions, indices,
+             ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, first):
+    """The one front-to-back walk behind :func:`kd_closest_hit` (``first`` False) and
+    :func:`kd_any_hit` (``first`` True: return at the first hit) -> (tri, t, b1, b2)."""
     best = -1
     best_t = t_max
     bb1 = 0.0
@@ -431,14 +451,15 @@ def kd_closest_hit(bounds, split, node, kprims, positions, indices,
                 k = near
                 tb = min(tb, ts + tol)
             continue
-        # leaf: every hit is a candidate, wherever along the ray it lies
         best, best_t, bb1, bb2 = _kd_leaf(kprims, positions, indices, node[k, 0], info,
                                           ox, oy, oz, dx, dy, dz, t_min, t_max,
-                                          best, best_t, bb1, bb2)
+                                          best, best_t, bb1, bb2, first)
+        if first and best >= 0:
+            break
         found = False
         while sp > 0:
             sp -= 1
-            if stack_t[2 * sp] <= best_t:
+            if stack_t[2 * sp] <= best_t:     # cells starting at the best t still count
                 k = stack_n[sp]
                 ta = stack_t[2 * sp]
                 tb = stack_t[2 * sp + 1]
@@ -452,87 +473,21 @@ def kd_closest_hit(bounds, split, node, kprims, positions, indices,
 
 
 @njit(cache=True, _nrt=False)
+def kd_closest_hit(bounds, split, node, kprims, positions, indices,
+                   ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t):
+    """Closest hit -> (tri, t, b1, b2); tri = -1, t = inf on a miss.
+
+    Scratch: ``stack_n`` int32 of at least depth + 2 entries, ``stack_t`` float64 of twice
+    that.  Ties (equal t) go to the lower triangle index.
+    """
+    return _kd_walk(bounds, split, node, kprims, positions, indices,
+                    ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, False)
+
+
+@njit(cache=True, _nrt=False)
 def kd_any_hit(bounds, split, node, kprims, positions, indices,
                ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t):
     """True iff some triangle is hit with t_min < t < t_max (returns at the first)."""
-    if node.shape[0] == 0:
-        return False
-    ix = inv_dir(dx)
-    iy = inv_dir(dy)
-    iz = inv_dir(dz)
-    hit, ta, tb = slab_inv(ox, oy, oz, ix, iy, iz, bounds[0, 0], bounds[0, 1], bounds[0, 2],
-                           bounds[1, 0], bounds[1, 1], bounds[1, 2], t_min, t_max)
-    if not hit:
-        return False
-    k = 0
-    sp = 0
-    while True:
-        info = node[k, 1]
-        if info < 0:
-            axis = -1 - info
-            s = np.float64(split[k])
-            if axis == 0:
-                o = ox
-                dd = dx
-                inv = ix
-            elif axis == 1:
-                o = oy
-                dd = dy
-                inv = iy
-            else:
-                o = oz
-                dd = dz
-                inv = iz
-            left = k + 1
-            right = node[k, 0]
-            below_first = o < s or (o == s and dd <= 0.0)
-            near = left if below_first else right
-            far = right if below_first else left
-            if dd == 0.0:
-                # parallel to the plane: stays on its side; in the plane: in both cells
-                if o == s:
-                    stack_n[sp] = far
-                    stack_t[2 * sp] = ta
-                    stack_t[2 * sp + 1] = tb
-                    sp += 1
-                k = near
-                continue
-            ts = (s - o) * inv
-            tol = KD_T_EPS_REL * max(abs(ts), abs(tb))
-            if ts > tb + tol or ts < -tol:
-                k = near          # the plane lies beyond the cell's range or behind
-            elif ts <= tol:
-                # the ray starts on the plane (within rounding): both cells, whole range
-                stack_n[sp] = far
-                stack_t[2 * sp] = ta
-                stack_t[2 * sp + 1] = tb
-                sp += 1
-                k = near
-            elif ts < ta - tol:
-                k = far           # crossed before the range
-            else:
-                stack_n[sp] = far
-                stack_t[2 * sp] = max(ta, ts - tol)
-                stack_t[2 * sp + 1] = tb
-                sp += 1
-                k = near
-                tb = min(tb, ts + tol)
-            continue
-        for j in range(node[k, 0], node[k, 0] + info):
-            p = kprims[j]
-            i0 = indices[p, 0]
-            i1 = indices[p, 1]
-            i2 = indices[p, 2]
-            h, t, u, v = ray_triangle(ox, oy, oz, dx, dy, dz,
-                                      positions[i0, 0], positions[i0, 1], positions[i0, 2],
-                                      positions[i1, 0], positions[i1, 1], positions[i1, 2],
-                                      positions[i2, 0], positions[i2, 1], positions[i2, 2],
-                                      t_min, t_max)
-            if h:
-                return True
-        if sp == 0:
-            return False
-        sp -= 1
-        k = stack_n[sp]
-        ta = stack_t[2 * sp]
-        tb = stack_t[2 * sp + 1]
+    tri, _t, _b1, _b2 = _kd_walk(bounds, split, node, kprims, positions, indices,
+                                 ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, True)
+    return tri >= 0
