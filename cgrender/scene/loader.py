@@ -316,6 +316,9 @@ def _num(v: _V) -> float | None:
     return None
 
 
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
 def _real(v: _V, key: str, rng: _Range = _ANY) -> float:
     if _is_track(v):
         return _track_value(v, key, lambda e, k: _real(e, k, rng), rng, scalar=True)
@@ -325,6 +328,9 @@ def _real(v: _V, key: str, rng: _Range = _ANY) -> float:
         _fail(v, key, f"expected {want}, got {_got(v)}{_bool_hint(v)}")
     if not math.isfinite(x):
         _fail(v, key, f"expected a finite number {rng}".rstrip() + f", got {_got(v)}")
+    if abs(x) > _FLOAT32_MAX:         # the kernels' arrays are float32: it would be inf
+        _fail(v, key, f"expected a number of magnitude at most {_FLOAT32_MAX:.4g} "
+                      f"(float32), got {_got(v)}")
     if not rng.ok(x):
         _fail(v, key, f"expected {want}, got {_got(v)}")
     return x
