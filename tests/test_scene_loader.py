@@ -384,8 +384,8 @@ BROKEN = [
     ("camera: {position: [0, 5, 0]}\n", "camera", (1, 9), "up vector is parallel to the viewing direction"),
     ("camera: {up: [0, 0, 0]}\n", "camera.up", (1, 14), "the up vector must be nonzero"),
     ("camera:\n  up: [0, 1]\n", "camera.up", (2, 7), "expected 3 numbers, got a list of 2 items"),
-    ("camera: {position: [0, 0, 1e300]}\n", "camera", (1, 9), "too large to form a view"),
-    ("camera: {up: [0, 1e300, 0]}\n", "camera", (1, 9), "too large to form a view"),
+    ("camera: {position: [0, 0, 1e300]}\n", "camera.position[2]", (1, 27), "at most 3.403e+38 (float32)"),
+    ("camera: {up: [0, 1e300, 0]}\n", "camera.up[1]", (1, 18), "at most 3.403e+38 (float32)"),
     # --- lights
     ("lights: [{type: point, position: [0, 1, 0], direction: [1, 1, 1]}]\n", "lights[0].direction", (1, 45),
      "unknown key 'direction' for a point light ('direction' is only for directional lights)"),

@@ -158,7 +158,7 @@ class _Converter:
         except Exception:  # an explicit !!int / !!float / !!bool on text that is none
             self.fail(node, key, f"{node.value!r} is not a valid {_short_tag(tag)} value")
         return _V("scalar", value, self.loc(node), text=node.value or "null",
-                  plain=node.style is None)
+                  plain=node.style in (None, ""))   # libyaml: "", PyYAML: None
 
     def _mapping(self, node: yaml.MappingNode, key: str) -> dict:
         own: dict[str, tuple[Location, _V]] = {}
@@ -189,10 +189,20 @@ class _Converter:
         return own
 
 
+# libyaml's composer when PyYAML has it (about 10x faster on big scenes; the same nodes
+# and marks), else the pure-Python one
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def _parse(text: str, file: str) -> _V | None:
     """YAML text -> _V tree (None for an empty document); YAML errors become SceneError."""
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        try:
+            root = yaml.compose(text, Loader=_YAML_LOADER)
+        except yaml.YAMLError:
+            if _YAML_LOADER is yaml.SafeLoader:
+                raise
+            root = yaml.compose(text, Loader=yaml.SafeLoader)   # PyYAML's clearer messages
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         msg = "invalid YAML: " + (e.problem or e.context or "syntax error")
