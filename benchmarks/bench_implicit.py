@@ -73,9 +73,13 @@ def main():
     args = ap.parse_args()
 
     import numba
+
     from cgrender.accel import build_accel, intersect_rays
-    from cgrender.backends.trace.sphere_tracing import (IMPLICIT_HIT_REL, IMPLICIT_MAX_STEPS,
-                                                        intersect_program_rays)
+    from cgrender.backends.trace.sphere_tracing import (
+        IMPLICIT_HIT_REL,
+        IMPLICIT_MAX_STEPS,
+        intersect_program_rays,
+    )
     from cgrender.geometry import implicit as I
 
     print(f"threads: {numba.get_num_threads()}, rays per shape: {args.size ** 2}, "

@@ -230,7 +230,7 @@ def main(argv=None):
                 print(f"trimesh numpy        build {tb:7.3f} s   trace {tt:7.3f} s for "
                       f"{len(sel):,} rays  {rate / 1e6:6.3f} Mrays/s "
                       f"(~{r / rate:.0f} s for all {r:,})")
-                for kind, (ob, ot, res) in ours.items():
+                for kind, (_ob, ot, res) in ours.items():
                     same = np.mean(res[0][sel] == ttri)
                     print(f"  {kind:11s} vs trimesh numpy: same triangle {same:.4f}, "
                           f"throughput x{(r / ot) / rate:.0f}")

@@ -45,7 +45,6 @@ Frames are written atomically (film/image_io), so an output file that exists is 
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import re
@@ -125,7 +124,8 @@ def check_pattern(pattern: str | os.PathLike) -> str:
     except (TypeError, ValueError):
         raise AnimateError(f"-o: invalid frame-number pattern {p!r}") from None
     if Path(name).suffix.lower() not in (".png", ".exr"):
-        raise AnimateError(f"-o: frames must be .png or .exr, got {Path(name).suffix or 'no suffix'!r}")
+        raise AnimateError("-o: frames must be .png or .exr, got "
+                           f"{Path(name).suffix or 'no suffix'!r}")
     return p
 
 

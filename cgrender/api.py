@@ -180,7 +180,6 @@ def scene_info(scene: Scene, arrays=None) -> dict:
     if arrays is None:
         arrays = build_arrays(scene)
     mesh = arrays.mesh
-    r = scene.render
     objects = []
     counts = np.bincount(mesh.object_id, minlength=len(scene.objects))
     for i, obj in enumerate(scene.objects):
@@ -190,7 +189,8 @@ def scene_info(scene: Scene, arrays=None) -> dict:
         elif hasattr(obj, "grids"):                                     # Bezier patches
             kind = str(obj.path) if obj.path is not None else f"{len(obj.grids)} inline patch(es)"
         elif hasattr(obj, "joints"):                                    # a skeleton (issue 6)
-            kind = f"skeleton, {obj.motion}" if obj.motion else f"skeleton, {len(obj.joints)} joints"
+            kind = (f"skeleton, {obj.motion}" if obj.motion
+                    else f"skeleton, {len(obj.joints)} joints")
         elif hasattr(obj, "skeleton"):                                  # a skinned mesh
             kind = f"{obj.method} skin of {obj.path or obj.primitive}"
         elif hasattr(obj, "tree"):                                      # implicit (issue 5)
@@ -206,7 +206,8 @@ def scene_info(scene: Scene, arrays=None) -> dict:
             from .geometry.bezier import chain_continuity
             objects[-1]["joints"] = [
                 {"joint": j.index, "between": (j.index, j.index + 1), "continuity": j.continuity,
-                 "position": j.position.tolist(), "gap": j.gap, "angle_degrees": float(np.degrees(j.angle))}
+                 "position": j.position.tolist(), "gap": j.gap,
+                 "angle_degrees": float(np.degrees(j.angle))}
                 for j in chain_continuity(obj.segments, obj.tolerance)]
     lo = mesh.positions.min(axis=0)
     hi = mesh.positions.max(axis=0)
@@ -274,7 +275,8 @@ def subdivide_file(source, target, scheme: str = "loop", levels: int = 1) -> dic
     from .geometry import subdivision as sd
 
     if scheme not in sd.SCHEMES:
-        raise MeshError(f"unknown subdivision scheme {scheme!r}; choose from {', '.join(sd.SCHEMES)}")
+        raise MeshError(f"unknown subdivision scheme {scheme!r}; "
+                        f"choose from {', '.join(sd.SCHEMES)}")
     if isinstance(levels, bool) or not isinstance(levels, int) or not 0 <= levels <= sd.MAX_LEVELS:
         raise MeshError(f"--levels: expected an integer in [0, {sd.MAX_LEVELS}], got {levels!r}")
     if Path(target).suffix.lower() not in polygon_io.WRITE_SUFFIXES:

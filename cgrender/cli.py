@@ -268,7 +268,8 @@ def info(scene, quiet, accel):
             a, b = j["between"]
             click.echo(f"    joint {j['joint']} (segments {a}-{b})  {j['continuity']:<4}  at ["
                        + ", ".join(f"{c:.4g}" for c in j["position"]) + f"]  tangent angle "
-                       f"{j['angle_degrees']:.3g} deg" + (f"  gap {j['gap']:.4g}" if j['continuity'] == 'none' else ""))
+                       f"{j['angle_degrees']:.3g} deg"
+                       + (f"  gap {j['gap']:.4g}" if j['continuity'] == 'none' else ""))
     click.echo(f"triangles  {d['triangles']}   vertices {d['vertices']}")
     click.echo(f"lights     {len(d['lights'])}  ({', '.join(d['lights']) or 'none'})")
     lo, hi = d["bbox"]
@@ -339,10 +340,9 @@ def compare(a, b, min_psnr, max_abs, max_frac, threshold, diff_path, quiet):
 
     Without any tolerance option the default is --min-psnr 40.
     """
+    from .core.atomic import check_output
     from .film import compare as cmp
     from .film import image_io
-
-    from .core.atomic import check_output
 
     if diff_path:
         check_output(diff_path, (".png",), "--diff")      # before reading the images
@@ -402,7 +402,8 @@ def _frame_list(frames) -> str:
 @click.option("--shading", help="flat | gouraud | phong")
 @click.option("--ssaa", type=int, help="Raster supersampling: N x N samples per pixel.")
 @click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo.")
-@click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8", help="PNG bits per channel.")
+@click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8",
+              help="PNG bits per channel.")
 @click.option("--workers", type=int,
               help="Render the frames on a local Dask cluster of N worker processes.")
 @click.option("--scheduler", metavar="tcp://HOST:PORT",
@@ -471,7 +472,8 @@ def regress(suite, junit, html_dir, update, only, backend, workers, scheduler, s
     import time
     from pathlib import Path
 
-    from . import distributed, regress as rg, report
+    from . import distributed, report
+    from . import regress as rg
     from .scene.suite import load_suite
 
     s = load_suite(suite, backend=backend)

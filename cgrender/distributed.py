@@ -276,7 +276,8 @@ def executor(workers: int | None = None, scheduler: str | None = None):
         try:
             client = distributed.Client(scheduler, timeout=10, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as err:
-            raise DistributedError(f"cannot reach the Dask scheduler at {scheduler}: {err}") from None
+            raise DistributedError(f"cannot reach the Dask scheduler at {scheduler}: "
+                                   f"{err}") from None
         try:
             yield DaskRunner(client)
         finally:

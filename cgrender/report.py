@@ -24,7 +24,6 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import html
-import os
 import shutil
 import socket
 import xml.etree.ElementTree as ET

@@ -3,10 +3,10 @@ import math
 
 import numpy as np
 import pytest
+from texture_helpers import atlas_of
 
 from cgrender.textures import bump as B
 from cgrender.textures.surface import surface_normal
-from texture_helpers import atlas_of
 
 
 def test_uv_tangents_reproduce_the_triangle():

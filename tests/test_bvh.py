@@ -12,8 +12,17 @@ import numba
 import numpy as np
 import pytest
 
-from cgrender.accel import (ACCEL_BVH, ACCEL_KDTREE, ACCEL_NONE, Accel, any_hit, any_hit_rays,
-                            build_accel, closest_hit, intersect_rays)
+from cgrender.accel import (
+    ACCEL_BVH,
+    ACCEL_KDTREE,
+    ACCEL_NONE,
+    Accel,
+    any_hit,
+    any_hit_rays,
+    build_accel,
+    closest_hit,
+    intersect_rays,
+)
 from cgrender.accel.bvh import LEAF_MAX, WIDE, build_bvh, collapse_wide
 from cgrender.geometry.primitives import icosphere
 
@@ -336,7 +345,7 @@ def test_simd_node_test_is_conservative_against_float64_slabs():
     origins on planes and inside boxes)."""
     from numba import njit
 
-    from cgrender.accel.bvh import (_W_HI, _near_offsets, _ray32, _round_toward, _wide_slab)
+    from cgrender.accel.bvh import _W_HI, _near_offsets, _ray32, _round_toward, _wide_slab
     from cgrender.accel.intersect import inv_dir, slab_inv
     from cgrender.core.constants import BOX_T_REL
 

@@ -7,10 +7,9 @@ import math
 
 import numpy as np
 import pytest
-
 import raster_helpers as H
-from cgrender.backends.raster.clip import (MAX_CLIP_VERTS, clip_polygon, outcodes,
-                                           plane_distance)
+
+from cgrender.backends.raster.clip import MAX_CLIP_VERTS, clip_polygon, outcodes, plane_distance
 from cgrender.backends.raster.pipeline import render_raster
 from cgrender.core.constants import SUBPIXEL_SCALE
 

@@ -8,8 +8,14 @@ import pytest
 
 from cgrender.errors import ImageError
 from cgrender.film import image_io
-from cgrender.film.compare import (DEFAULT_THRESHOLD, Metrics, compare_arrays, compare_files,
-                                   diff_image, within_tolerance)
+from cgrender.film.compare import (
+    DEFAULT_THRESHOLD,
+    Metrics,
+    compare_arrays,
+    compare_files,
+    diff_image,
+    within_tolerance,
+)
 
 
 def test_identical_images():

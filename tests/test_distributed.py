@@ -15,8 +15,8 @@ import cgrender
 from cgrender import api
 from cgrender import distributed as D
 from cgrender.cli import main
-from cgrender.film.film import Film
 from cgrender.film import image_io
+from cgrender.film.film import Film
 
 SCENE = """
 render: {width: 48, height: 40, background: [0.2, 0.3, 0.5], spp: 4, seed: 11}

@@ -6,8 +6,14 @@ import pytest
 
 from cgrender.errors import CgrenderError
 from cgrender.film import image_io
-from cgrender.film.film import (AOV_NAMES, Film, box_resolve, box_resolve_parallel,
-                                resolve_front, resolve_front_parallel)
+from cgrender.film.film import (
+    AOV_NAMES,
+    Film,
+    box_resolve,
+    box_resolve_parallel,
+    resolve_front,
+    resolve_front_parallel,
+)
 
 
 def test_defaults_without_aovs():

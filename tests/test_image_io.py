@@ -17,7 +17,6 @@ from hypothesis import strategies as st
 from cgrender.errors import ImageError
 from cgrender.film import image_io as io
 
-
 # ---------------------------------------------------------------------------- sRGB curve
 
 def test_srgb_known_points():

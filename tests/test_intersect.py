@@ -4,7 +4,14 @@ import math
 import numpy as np
 import pytest
 
-from cgrender.accel.intersect import inv_dir, ray_aabb, ray_plane, ray_sphere, ray_triangle, slab_inv
+from cgrender.accel.intersect import (
+    inv_dir,
+    ray_aabb,
+    ray_plane,
+    ray_sphere,
+    ray_triangle,
+    slab_inv,
+)
 from cgrender.core.constants import TRI_BARY_EPS
 
 INF = math.inf

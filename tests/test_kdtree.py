@@ -3,12 +3,11 @@ import math
 
 import numpy as np
 import pytest
+from test_bvh import check_against_brute, ico, random_rays, soup
 
 from cgrender.accel import build_accel, intersect_rays
 from cgrender.accel.kdtree import build_kdtree, kd_any_hit, kd_closest_hit, kd_max_depth
 from cgrender.geometry.primitives import box, plane
-
-from test_bvh import check_against_brute, ico, random_rays, soup
 
 INF = math.inf
 

@@ -9,10 +9,10 @@ import trimesh
 from cgrender.errors import MeshError
 from cgrender.geometry import halfedge as H
 from cgrender.geometry import loop
+from cgrender.geometry.mesh_io import load_mesh
 from cgrender.geometry.polygon_io import read_obj_polygons
 from cgrender.geometry.primitives import icosphere, plane
 from cgrender.geometry.subdivision import weld
-from cgrender.geometry.mesh_io import load_mesh
 
 ROOT = Path(__file__).resolve().parents[1]
 # corner tetrahedron, every face counter-clockwise from outside

@@ -2,8 +2,13 @@
 import numpy as np
 import pytest
 
-from cgrender.textures.mipmap import (build_pyramid, level_image, level_sizes,
-                                      pyramid_overhead, reduction_weights)
+from cgrender.textures.mipmap import (
+    build_pyramid,
+    level_image,
+    level_sizes,
+    pyramid_overhead,
+    reduction_weights,
+)
 
 
 def test_power_of_two_levels_are_means_of_their_2x2_children():

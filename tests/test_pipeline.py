@@ -6,8 +6,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 import pytest
-
 import raster_helpers as H
+
 from cgrender.backends.raster.pipeline import render_raster
 from cgrender.shading.shade import shade_point
 

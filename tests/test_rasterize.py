@@ -7,13 +7,20 @@ import math
 
 import numpy as np
 import pytest
-
 import raster_helpers as H
+
 from cgrender.backends.raster.pipeline import render_raster
-from cgrender.backends.raster.rasterize import (bin_triangles, edge_function, first_sample,
-                                                 is_top_left, last_sample,
-                                                 perspective_weights, raster_tiles,
-                                                 setup_triangles, snap)
+from cgrender.backends.raster.rasterize import (
+    bin_triangles,
+    edge_function,
+    first_sample,
+    is_top_left,
+    last_sample,
+    perspective_weights,
+    raster_tiles,
+    setup_triangles,
+    snap,
+)
 from cgrender.core.constants import SUBPIXEL_SCALE
 
 S = SUBPIXEL_SCALE

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import textwrap
 
 import numpy as np
 import pytest
@@ -135,7 +134,7 @@ def test_bad_tracks_report_key_path_and_location(tmp_path, transform, where, msg
     with pytest.raises(SceneError) as e:
         load_scene(p)
     text = str(e.value)
-    assert f"objects[0].transform." in text and where in text and msg in text, text
+    assert "objects[0].transform." in text and where in text and msg in text, text
     assert e.value.location is not None and e.value.location.line == 10   # the transform line
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import textwrap
 
 import numpy as np
 import pytest
@@ -192,7 +191,7 @@ def test_implicit_objects_shadow_and_reflect_like_their_analytic_twins(tmp_path)
         & (np.abs(pts[..., 2]) < 0.38) & (n[..., 1] > 0.99)
     ball_in, ball_out = blocked(pts, np.array([0.8, 0.5, 0.2]), 0.5, 0.02)
     red_in, red_out = blocked(pts, np.array([-0.9, 1.2, 0.0]), 0.3, 0.02)
-    for region, shadow_in, others_out, name in ((floor, ball_in, red_out, "floor"),
+    for region, shadow_in, _others_out, name in ((floor, ball_in, red_out, "floor"),
                                                  (top, red_in, ball_out, "box top")):
         dark = region & shadow_in
         assert dark.sum() >= 3, name

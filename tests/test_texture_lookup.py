@@ -1,14 +1,13 @@
 """Texture lookups: exact nearest / bilinear values, wrap modes, trilinear levels,
 anisotropic probes, the box-filtered checkerboard and sRGB decoding."""
-import math
 
 import numpy as np
 import pytest
+from texture_helpers import atlas_of
 
 from cgrender.film import image_io
 from cgrender.scene import arrays as A
 from cgrender.textures import lookup as L
-from texture_helpers import atlas_of
 
 # 2 x 2 texture, rows top first: A B / C D (u right, v up: C is at the bottom left)
 TA, TB, TC, TD = (np.array(c, float) for c in ([1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]))

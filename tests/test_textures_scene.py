@@ -1,6 +1,5 @@
 """Textures end to end: scene keys and their errors, missing uvs, unreadable images, both
 backends reproducing a texture exactly, and anisotropic vs trilinear on a grazing plane."""
-import math
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +9,7 @@ from click.testing import CliRunner
 import cgrender
 from cgrender.cli import main
 from cgrender.errors import ImageError, MeshError, SceneError
-from cgrender.film import compare, image_io
+from cgrender.film import image_io
 from cgrender.scene import arrays as A
 from cgrender.scene.build import build_arrays
 

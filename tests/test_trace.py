@@ -11,7 +11,6 @@ import pytest
 import cgrender
 from cgrender.backends.trace.rays import camera_ray, random01, sample_position
 from cgrender.backends.trace.render import render_trace
-from cgrender.scene.build import build_arrays
 
 LOCAL = """
 render: {{width: {w}, height: {h}, background: [0.1, 0.2, 0.3], ssaa: 1, spp: 1, mode: cast,
@@ -152,9 +151,9 @@ def test_termination_weight_and_depth(tmp_path):
 def test_depth_limit_between_parallel_mirrors():
     """Two facing mirrors with reflectance 1: the path bounces until max_depth, each
     bounce one more level; the image is the ambient term summed over max_depth+1 hits."""
+    from cgrender.core.transform import rotation_axis_angle, translation
     from cgrender.scene import schema as S
     from cgrender.scene.build import build_arrays as ba
-    from cgrender.core.transform import rotation_axis_angle, translation
     mat = S.Material(name="m", ka=(0.1, 0.1, 0.1), kd=(0, 0, 0), reflectance=(1, 1, 1))
     objs = (S.PrimitiveObject("plane", {"size": (100, 100), "center": (0, 0, 0), "segments": 1},
                               mat, translation((0, -1, 0))),

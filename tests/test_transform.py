@@ -7,10 +7,19 @@ import math
 import numpy as np
 import pytest
 
-from cgrender.core.transform import (compose_trs, look_at, orthographic, perspective,
-                                     rotation_axis_angle, rotation_euler, scaling,
-                                     transform_normals, transform_points, translation,
-                                     viewport)
+from cgrender.core.transform import (
+    compose_trs,
+    look_at,
+    orthographic,
+    perspective,
+    rotation_axis_angle,
+    rotation_euler,
+    scaling,
+    transform_normals,
+    transform_points,
+    translation,
+    viewport,
+)
 
 
 def apply(m, p):

@@ -7,8 +7,8 @@ import itertools
 
 import numpy as np
 import pytest
-
 import raster_helpers as H
+
 from cgrender.backends.raster.pipeline import render_raster
 from cgrender.backends.raster.visibility import processing_order
 

@@ -2,7 +2,8 @@
 
 ::
 
-    accel = build_accel(positions, indices, kind="bvh")      # "none" | "bvh" | "bvh-median" | "kdtree"
+    # kind: "none" | "bvh" | "bvh-median" | "kdtree"
+    accel = build_accel(positions, indices, kind="bvh")
     tri, t, b1, b2 = closest_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
     blocked = any_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
     tri, t, b1, b2 = intersect_rays(accel, positions, indices, origins, directions, t_min, t_max)
@@ -40,8 +41,17 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from .bvh import (BVH_MAX_LEAF, BVH_SAH_BINS, BVH_TRAVERSAL_COST, build_bvh,
-                  WIDE, bvh_any_hit, bvh_closest_hit, collapse_wide, leaf_edges)
+from .bvh import (
+    BVH_MAX_LEAF,
+    BVH_SAH_BINS,
+    BVH_TRAVERSAL_COST,
+    WIDE,
+    build_bvh,
+    bvh_any_hit,
+    bvh_closest_hit,
+    collapse_wide,
+    leaf_edges,
+)
 from .intersect import ray_triangle
 from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit
 
@@ -347,5 +357,6 @@ def occluded_rays(accel, positions, indices, origins, directions, t_min, t_max):
 __all__ = [
     "ACCEL_NONE", "ACCEL_BVH", "ACCEL_KDTREE", "ACCEL_KINDS", "Accel", "Scratch",
     "build_accel", "new_scratch", "closest_hit", "any_hit", "closest_hit_scratch",
-    "any_hit_scratch", "intersect_rays", "intersect_rays_into", "any_hit_rays", "occluded_rays", "brute_closest_hit",
+    "any_hit_scratch", "intersect_rays", "intersect_rays_into", "any_hit_rays", "occluded_rays",
+    "brute_closest_hit",
 ]

@@ -62,10 +62,9 @@ import math
 
 import numpy as np
 from numba import njit, prange
-
-from ..core.constants import ACCEL_BOX_PAD_REL, BOX_T_REL
 from numba.cpython.unsafe.numbers import trailing_zeros
 
+from ..core.constants import ACCEL_BOX_PAD_REL, BOX_T_REL
 from .intersect import inv_dir, ray_triangle_edges
 from .simd_slab import make_wide_slab
 
@@ -761,7 +760,8 @@ def triangle_boxes(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
 def build_bvh(positions: np.ndarray, indices: np.ndarray, method: str = "sah",
               max_leaf: int = BVH_MAX_LEAF, n_bins: int = BVH_SAH_BINS,
               traversal_cost: float = BVH_TRAVERSAL_COST):
-    """Build a BVH -> (nodes (N, 8) f4, nodes_i (N, 8) i4 view, tris (m, 9) f4, prims (m,) i4, depth).
+    """Build a BVH -> (nodes (N, 8) f4, nodes_i (N, 8) i4 view, tris (m, 9) f4, prims (m,) i4,
+    depth).
 
     positions : (n, 3) float32;  indices : (m, 3) int32;  method : "sah" | "median".
     See the module docstring for the layout.  ``depth`` is the maximum node depth (the
@@ -937,7 +937,8 @@ def _aligned_empty(shape, dtype, align=64):
 
 
 def collapse_wide(nodes: np.ndarray, nodes_i: np.ndarray):
-    """Binary BVH -> wide records (see the layout above) -> (wide (N, 8 W) f4, wide_i view, depth)."""
+    """Binary BVH -> wide records (see the layout above) -> (wide (N, 8 W) f4, wide_i view,
+    depth)."""
     n = nodes.shape[0]
     if n == 0:
         wide = np.zeros((0, _W_RECORD), np.float32)

@@ -22,7 +22,6 @@ from numba import njit
 
 from ..core.constants import TRI_BARY_EPS
 
-
 # --------------------------------------------------------------------------- triangle
 
 @njit(cache=True, inline="always")

@@ -56,7 +56,6 @@ a value that is not a finite number, or fewer (or more) motion lines than ``Fram
 """
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 

@@ -315,7 +315,7 @@ def bones(skeleton: Skeleton, world, min_length: float = 1e-9):
         if par >= 0:
             seg.append((p[par], p[j]))
             own.append(par)
-    for (par, off), tip in zip(skeleton.end_sites, skeleton.end_site_positions(world)):
+    for (par, _off), tip in zip(skeleton.end_sites, skeleton.end_site_positions(world)):
         seg.append((p[par], tip))
         own.append(par)
     seg = np.asarray(seg, dtype=np.float64).reshape(-1, 2, 3)

@@ -7,11 +7,6 @@ from numba import njit
 
 
 @njit(cache=True, inline="always")
-def dot3(ax, ay, az, bx, by, bz):
-    return ax * bx + ay * by + az * bz
-
-
-@njit(cache=True, inline="always")
 def cross3(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 

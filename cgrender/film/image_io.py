@@ -16,7 +16,8 @@ Every writer writes a temporary file in the target's folder and renames it into 
 with :func:`os.replace` (:func:`cgrender.core.atomic.atomic_target`), so a reader never
 sees a half-written file and a failed write leaves the previous file (if any) untouched
 and no temporary file behind; temporaries stranded by a killed process are swept on the
-next write into that folder.  Missing parent folders are created.  (Atomic against failures and concurrent readers, not against power
+next write into that folder.  Missing parent folders are created.  (Atomic against
+failures and concurrent readers, not against power
 loss: there is no fsync.)
 
 16-bit PNG
@@ -39,9 +40,9 @@ from typing import Mapping, NamedTuple
 import numpy as np
 from numba import njit
 
-from ..core.atomic import atomic_target
-
 from cgrender.errors import ImageError
+
+from ..core.atomic import atomic_target
 
 SUPPORTED_SUFFIXES = (".png", ".exr")
 PNG_BIT_DEPTHS = (8, 16)
@@ -153,7 +154,8 @@ _atomic_target = atomic_target
 def _suffix(path) -> str:
     suffix = Path(path).suffix.lower()
     if suffix not in SUPPORTED_SUFFIXES:
-        raise ImageError(f"{os.fspath(path)}: unsupported image format {suffix or '(no suffix)'!r}; "
+        raise ImageError(f"{os.fspath(path)}: unsupported image format "
+                         f"{suffix or '(no suffix)'!r}; "
                          f"supported: {', '.join(SUPPORTED_SUFFIXES)}")
     return suffix
 
@@ -383,7 +385,8 @@ def _read_exr(path: str) -> Image:
 
     with OpenEXR.File(path, separate_channels=True) as f:
         header = f.header()
-        if header.get("type", OpenEXR.scanlineimage) not in (OpenEXR.scanlineimage, OpenEXR.tiledimage):
+        kinds = (OpenEXR.scanlineimage, OpenEXR.tiledimage)
+        if header.get("type", OpenEXR.scanlineimage) not in kinds:
             raise ValueError("deep EXR images are not supported")
         channels = {}
         shape = None
@@ -508,7 +511,8 @@ def read_texture(path, colorspace: str = "srgb") -> np.ndarray:
     return srgb_decode(values) if colorspace == "srgb" else np.ascontiguousarray(values, np.float32)
 
 
-def save_image(path, rgb, channels: Mapping[str, np.ndarray] | None = None, bit_depth: int = 8) -> None:
+def save_image(path, rgb, channels: Mapping[str, np.ndarray] | None = None,
+               bit_depth: int = 8) -> None:
     """Write linear RGB (and, for EXR, extra channels) choosing the format by suffix.
 
     rgb : (H, W, 3) float, linear.
@@ -548,7 +552,8 @@ def write_video(path, frames, fps: float) -> None:
     """
     suffix = Path(path).suffix.lower()
     if suffix not in VIDEO_SUFFIXES:
-        raise ImageError(f"{os.fspath(path)}: unsupported video format {suffix or '(no suffix)'!r}; "
+        raise ImageError(f"{os.fspath(path)}: unsupported video format "
+                         f"{suffix or '(no suffix)'!r}; "
                          f"supported: {', '.join(VIDEO_SUFFIXES)}")
     frames = [np.ascontiguousarray(f, np.uint8) for f in frames]
     if not frames:

@@ -442,7 +442,7 @@ def _tokens(text: str, sep: str | None):
         line = raw.split("#", 1)[0]
         if not line.strip():
             continue
-        toks, col = [], 0
+        toks, _col = [], 0
         parts = line.split(sep) if sep else line.split()
         pos = 0
         for part in parts:
@@ -520,7 +520,7 @@ def _read_newell(shown, lines):
             _fail(shown, ln, 1, f"a vertex needs 3 coordinates x,y,z, got {len(toks)}")
         pts[k] = [_number(shown, ln, c, t) for c, t in toks]
     for k, (ln, toks) in enumerate(where):
-        for j, (c, t) in enumerate(toks):
+        for j, (c, _t) in enumerate(toks):
             if not 1 <= index[k, j] <= n_vertices:
                 _fail(shown, ln, c, f"control-point index {index[k, j]} out of range 1..{n_vertices}")
     return [pts[index[k] - 1].reshape(4, 4, 3) for k in range(n_patches)]

@@ -139,6 +139,7 @@ def subdivide(vertices, faces, levels: int = 1):
         return v.copy(), polys.indices.reshape(-1, 4).copy()
     top = halfedge.build(polys, len(v), checked=True)
     halfedge.require_manifold(top, "Catmull-Clark subdivision")
+    q = None
     for level in range(levels):
         if level:
             top = None                      # free the old topology before the next one
@@ -162,7 +163,7 @@ def subdivide_uvs(uvs, uv_faces, levels: int = 1):
     if levels == 0:
         return t.copy(), polys.indices.reshape(-1, polys.sizes[0] if polys.n_faces else 4).copy()
     q = None
-    for level in range(levels):
+    for _level in range(levels):
         top = halfedge.build(polys if q is None else _quad_polygons(q), len(t), checked=True)
         mid = 0.5 * (t[top.edges[:, 0]] + t[top.edges[:, 1]])
         q = _quads(top, len(t))

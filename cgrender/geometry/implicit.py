@@ -791,7 +791,8 @@ def _eval_expr(op, arg, param, i0, i1, px, py, pz, ds):
                 const_b = ds[sp, 1] == 0.0 and ds[sp, 2] == 0.0 and ds[sp, 3] == 0.0
                 if const_b and b == math.floor(b) and abs(b) < 1e9:
                     v = a ** b if (a != 0.0 or b >= 0.0) else math.inf
-                    dv = b * a ** (b - 1.0) if (a != 0.0 or b >= 1.0) else (0.0 if b == 0.0 else math.inf)
+                    dv = (b * a ** (b - 1.0) if (a != 0.0 or b >= 1.0)
+                          else (0.0 if b == 0.0 else math.inf))
                     ds[sp - 1, 0] = v
                     for c in range(1, 4):
                         ds[sp - 1, c] = dv * ds[sp - 1, c]
@@ -1027,7 +1028,7 @@ def polygonize(tree_or_program, lo, hi, resolution: int):
     (vertices (n, 3) float64, faces (m, 3) int32 CCW seen from outside, normals (n, 3)
     unit from the field gradient).
     """
-    from skimage import measure   # imported here: only the rasterizer path needs it
+    from skimage import measure  # imported here: only the rasterizer path needs it
     prog = as_program(tree_or_program)
     lo = np.asarray(lo, np.float64)
     hi = np.asarray(hi, np.float64)

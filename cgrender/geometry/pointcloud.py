@@ -161,7 +161,8 @@ def sample_mesh(positions: np.ndarray, faces: np.ndarray, count: int, seed: int 
     return PointCloud(pts, _unit_normals(n), None)
 
 
-def sample_mesh_file(path, count: int, seed: int = 0, *, location: Location | None = None) -> PointCloud:
+def sample_mesh_file(path, count: int, seed: int = 0, *,
+                     location: Location | None = None) -> PointCloud:
     """:func:`sample_mesh` of a mesh file read through mesh_io.load_mesh."""
     from .mesh_io import load_mesh
     data = load_mesh(path, location=location)

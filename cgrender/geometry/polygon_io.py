@@ -267,7 +267,8 @@ def write_ply(path, positions, faces, uvs=None, uv_faces=None, comment: str = ""
     if uv_polys is not None:
         tc_start = start + 1 + 4 * sizes
         buf[tc_start] = (2 * sizes).astype(np.uint8)
-        uv = np.asarray(uvs, np.float64)[uv_polys.indices].astype("<f4").view(np.uint8).reshape(-1, 8)
+        uv = (np.asarray(uvs, np.float64)[uv_polys.indices].astype("<f4")
+              .view(np.uint8).reshape(-1, 8))
         uv_at = tc_start[corner_face] + 1 + 8 * local
         buf[uv_at[:, None] + np.arange(8)] = uv
     with _atomic(path) as tmp, open(tmp, "wb") as out:

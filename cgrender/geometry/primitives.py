@@ -66,7 +66,8 @@ def _grid_faces(rows: int, cols: int, first: int = 0) -> np.ndarray:
 def _direction(phi, theta) -> np.ndarray:
     """d(phi, theta) of the module docstring, broadcast: (..., 3)."""
     ct = np.cos(theta)
-    return np.stack(np.broadcast_arrays(-np.sin(phi) * ct, np.sin(theta), -np.cos(phi) * ct), axis=-1)
+    return np.stack(np.broadcast_arrays(-np.sin(phi) * ct, np.sin(theta), -np.cos(phi) * ct),
+                    axis=-1)
 
 
 # --------------------------------------------------------------------------- sphere
@@ -254,7 +255,8 @@ def cylinder(radius: float = 0.5, height: float = 1.0, center=(0.0, 0.0, 0.0),
             faces.append(tri)
             count += segments + 1
 
-    return _mesh(np.concatenate(pos), np.concatenate(faces), np.concatenate(nrm), np.concatenate(uvs))
+    return _mesh(np.concatenate(pos), np.concatenate(faces), np.concatenate(nrm),
+                 np.concatenate(uvs))
 
 
 # --------------------------------------------------------------------------- icosphere

@@ -43,7 +43,8 @@ class Materials(NamedTuple):
 
 
 class Lights(NamedTuple):
-    kind: np.ndarray          # (l,) int8: LIGHT_AMBIENT | LIGHT_POINT | LIGHT_DIRECTIONAL | LIGHT_AREA
+    # (l,) int8: LIGHT_AMBIENT | LIGHT_POINT | LIGHT_DIRECTIONAL | LIGHT_AREA
+    kind: np.ndarray
     position: np.ndarray      # (l, 3) float32 (point lights, area light centres; zeros otherwise)
     direction: np.ndarray     # (l, 3) float32 unit, direction the light travels (directional;
                               # area lights: the emitting side's normal, u x v normalised)
@@ -65,7 +66,8 @@ class Camera(NamedTuple):
     width: int                # image size in pixels
     height: int
     view: np.ndarray          # (4, 4) float64 world -> camera
-    proj: np.ndarray          # (4, 4) float64 camera -> clip (OpenGL-style, w = depth for perspective)
+    # (4, 4) float64 camera -> clip (OpenGL-style, w = depth for perspective)
+    proj: np.ndarray
 
 
 class Spheres(NamedTuple):

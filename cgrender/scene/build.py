@@ -33,13 +33,12 @@ import warnings
 
 import numpy as np
 
-from ..core.transform import (look_at, orthographic, perspective, transform_normals,
-                              transform_points)
+from ..core.transform import look_at, orthographic, perspective, transform_normals, transform_points
 from ..errors import MeshError
 from ..film.image_io import read_texture
-from ..geometry.displacement import displace
 from ..geometry.bezier import curve_mesh
 from ..geometry.bezier_surface import read_patches, tessellate_patches
+from ..geometry.displacement import displace
 from ..geometry.mesh_io import load_mesh
 from ..geometry.normals import vertex_normals
 from ..geometry.primitives import triangle_mesh_from_params
@@ -150,14 +149,14 @@ def object_geometry(obj):
         for w in data.warnings:
             warnings.warn(f"{obj.location or obj.path}: {w}", stacklevel=2)
     elif isinstance(obj, S.ImplicitObject):
-        from ..geometry.implicit import object_mesh     # marching cubes (skimage)
+        from ..geometry.implicit import object_mesh  # marching cubes (skimage)
         return object_mesh(obj.tree, obj.bounds, obj.resolution)
     elif isinstance(obj, S.CurveObject):
         return _curve_geometry(obj)
     elif isinstance(obj, S.PatchObject):
         return _patch_geometry(obj)
     elif isinstance(obj, (S.SkeletonObject, S.SkinnedObject)):
-        from ..animation import rig     # posed at the scene's time (issue 6)
+        from ..animation import rig  # posed at the scene's time (issue 6)
         return rig.object_geometry(obj)
     else:
         data = triangle_mesh_from_params(obj.primitive, obj.params)
@@ -218,7 +217,8 @@ def analytic_sphere(obj):
     return center, float(obj.params["radius"]) * float(np.sqrt(s2))
 
 
-def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = None) -> A.SceneArrays:
+def build_arrays(scene: S.Scene, width: int | None = None,
+                 height: int | None = None) -> A.SceneArrays:
     """Build the kernel arrays for ``scene`` (size defaults to the render settings)."""
     width = width or scene.render.width
     height = height or scene.render.height
@@ -281,7 +281,8 @@ def build_arrays(scene: S.Scene, width: int | None = None, height: int | None = 
         object_id=np.array([o for _, _, _, o in sphere_rows], np.int32))
     if not parts_p:     # only point clouds: an empty mesh
         parts_p, parts_n, parts_uv = [np.zeros((0, 3))], [np.zeros((0, 3))], [np.zeros((0, 2))]
-        parts_f, parts_m, parts_o = [np.zeros((0, 3), np.int32)], [np.zeros(0, np.int32)], [np.zeros(0, np.int32)]
+        parts_f = [np.zeros((0, 3), np.int32)]
+        parts_m, parts_o = [np.zeros(0, np.int32)], [np.zeros(0, np.int32)]
     mesh = A.Mesh(
         positions=np.ascontiguousarray(np.concatenate(parts_p), np.float32),
         normals=np.ascontiguousarray(np.concatenate(parts_n), np.float32),

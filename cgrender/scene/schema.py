@@ -74,9 +74,11 @@ class Camera:
 @dataclass(frozen=True)
 class Light:
     type: str                           # one of LIGHT_TYPES
-    intensity: Vec3                     # ambient I_a, point I (W/sr-like, falls off as I/r^2), directional E
+    # ambient I_a, point I (W/sr-like, falls off as I/r^2), directional E
+    intensity: Vec3
     position: Vec3 | None = None        # point lights
-    direction: Vec3 | None = None       # directional lights: the direction light travels, unit length
+    # directional lights: the direction light travels, unit length
+    direction: Vec3 | None = None
     u: Vec3 | None = None               # area lights: the rectangle's edge vectors (full lengths);
     v: Vec3 | None = None               #   it spans position +- u/2 +- v/2 and emits towards u x v
     location: Location | None = None
@@ -160,9 +162,11 @@ class MeshObject:
 class PrimitiveObject:
     """An analytic primitive; ``params`` holds its validated keys with defaults filled in.
 
-    sphere:   radius (float), center (Vec3), segments (int, longitude count; latitude = segments // 2)
+    sphere:   radius (float), center (Vec3), segments (int, longitude count;
+              latitude = segments // 2)
     box:      size (Vec3), center (Vec3)
-    plane:    size ((sx, sz)), center (Vec3), segments (int per side); lies in y = center.y, normal +y
+    plane:    size ((sx, sz)), center (Vec3), segments (int per side); lies in y = center.y,
+              normal +y
     cylinder: radius, height, center (Vec3), segments (int), caps (bool); axis along +y
     """
 

@@ -40,7 +40,8 @@ def world_program(tree, transform: np.ndarray, box=None) -> imp.Program:
             hi = np.maximum(hi, lo)
         prog = prog._replace(lo=lo, hi=hi)
     # a hair of padding: marching starts just outside the surface's box
-    pad = 1e-6 * max(float(np.max(prog.hi - prog.lo)), 1e-12) if np.all(np.isfinite(prog.lo)) else 0.0
+    pad = (1e-6 * max(float(np.max(prog.hi - prog.lo)), 1e-12)
+           if np.all(np.isfinite(prog.lo)) else 0.0)
     return prog._replace(lo=prog.lo - pad, hi=prog.hi + pad)
 
 

@@ -4,7 +4,8 @@ The format is documented in docs/regress.md.  Like scene files, suite files are 
 the loader's located-YAML reader (:mod:`cgrender.scene.loader` stays the one importer of
 :mod:`yaml`), so every error names ``file:line:col: key.path``.  The render options a
 suite may set are the loader's own render keys that ``load_scene`` takes as overrides
-(minus ``output``), validated by the same functions as in a scene file.  Scene files themselves are only
+(minus ``output``), validated by the same functions as in a scene file.  Scene files
+themselves are only
 checked to exist here; :func:`cgrender.regress.run_suite` loads them all before rendering
 anything.
 """

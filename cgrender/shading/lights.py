@@ -4,7 +4,8 @@ Lights are arrays (see :class:`cgrender.scene.arrays.Lights`), dispatched on ``k
 
 - ambient:      contributes ``ka * I_a`` only (no direction);
 - point:        l = (x_light - p) / r,  E = I / r^2  (inverse-square falloff, r = |x_light - p|);
-- directional:  l = -direction,         E = I       (no falloff; ``direction`` is where light travels).
+- directional:  l = -direction,         E = I       (no falloff; ``direction`` is where light
+  travels).
 - area:         a one-sided rectangle (centre ``position``, edges u, v, emitting towards
                 n = ``direction`` = u x v / |u x v|), the uniform average over its surface of
                 points x that shine like point lights with a Lambertian (cosine) emitter:

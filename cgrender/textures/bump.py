@@ -47,8 +47,6 @@ The flat colour (0.5, 0.5, 1) leaves the normal unchanged.
 """
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
 from ..core.vec import cross3, normalize3
@@ -153,8 +151,3 @@ def normal_map_normal(nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, r, g, b):
     if out[0] == 0.0 and out[1] == 0.0 and out[2] == 0.0:
         return nx, ny, nz
     return out
-
-
-@njit(cache=True)
-def length3(x, y, z):
-    return math.sqrt(x * x + y * y + z * z)

@@ -67,8 +67,15 @@ import math
 import numpy as np
 from numba import njit
 
-from ..scene.arrays import (FILTER_ANISOTROPIC, FILTER_BILINEAR, FILTER_NEAREST,
-                            FILTER_TRILINEAR, TEX_CHECKER, WRAP_CLAMP, WRAP_MIRROR)
+from ..scene.arrays import (
+    FILTER_ANISOTROPIC,
+    FILTER_BILINEAR,
+    FILTER_NEAREST,
+    FILTER_TRILINEAR,
+    TEX_CHECKER,
+    WRAP_CLAMP,
+    WRAP_MIRROR,
+)
 
 MAX_ANISOTROPY = 16
 FILTER_CODES = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR,
@@ -187,23 +194,6 @@ def checker(params, t, u, v, width):
     return (a * p[t, 2] + b * p[t, 5], a * p[t, 3] + b * p[t, 6], a * p[t, 4] + b * p[t, 7])
 
 
-@njit(cache=True)
-def texel_scales(tex, t):
-    """Texels (or checker cells) per unit of u and of v of texture t."""
-    if tex.kind[t] == TEX_CHECKER:
-        return float(tex.params[t, 0]), float(tex.params[t, 1])
-    lv = tex.first_level[t]
-    return float(tex.level_width[lv]), float(tex.level_height[lv])
-
-
-@njit(cache=True)
-def footprint_lod(tex, t, dudx, dvdx, dudy, dvdy):
-    """log2 of the longer footprint axis in level-0 texels (-inf for a point)."""
-    sw, sh = texel_scales(tex, t)
-    lx = math.hypot(dudx * sw, dvdx * sh)
-    ly = math.hypot(dudy * sw, dvdy * sh)
-    m = max(lx, ly)
-    return math.log2(m) if m > _TINY else -math.inf
 
 
 @njit(cache=True)

@@ -12,13 +12,17 @@ builds one from a ray cone (:func:`cone_footprint`).
 """
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
 from ..core.vec import cross3, normalize3
-from .bump import (bump_normal, dual_basis, fallback_tangents, height_gradient,
-                   normal_map_normal, uv_tangents)
+from .bump import (
+    bump_normal,
+    dual_basis,
+    fallback_tangents,
+    height_gradient,
+    normal_map_normal,
+    uv_tangents,
+)
 from .lookup import sample
 
 # A footprint is stretched by 1 / cos(angle of incidence); limit the stretch so a ray
@@ -107,10 +111,6 @@ def tangents_or_fallback(dux, duy, duz, dvx, dvy, dvz, ok, nx, ny, nz):
         return dux, duy, duz, dvx, dvy, dvz
     return fallback_tangents(nx, ny, nz)
 
-
-@njit(cache=True, _nrt=False)
-def finite_or_zero(x):
-    return x if math.isfinite(x) else 0.0
 
 
 @njit(cache=True, _nrt=False)

@@ -40,8 +40,13 @@ from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
 from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...shading.shade import shade_point, shade_point_colors
-from ...textures.surface import (needs_frame, needs_uv, surface_colors, surface_normal,
-                                 triangle_uv_frame)
+from ...textures.surface import (
+    needs_frame,
+    needs_uv,
+    surface_colors,
+    surface_normal,
+    triangle_uv_frame,
+)
 from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, perspective_weights
 
 FLAT = 0

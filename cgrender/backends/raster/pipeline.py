@@ -147,7 +147,8 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
         splat_points(pts.center, pts.radius, pts.normal,
                      np.ascontiguousarray(cam.proj @ cam.view),
                      np.ascontiguousarray(cam.view, np.float64), float(cam.proj[1, 1]),
-                     eye, forward, ortho, ws, hs, float(cam.near), float(cam.far), zbuf, ids, pid, off_x, off_y)
+                     eye, forward, ortho, ws, hs, float(cam.near), float(cam.far), zbuf, ids,
+                     pid, off_x, off_y)
         clock.lap("splat")
 
     mode = SHADING_CODES[shading]

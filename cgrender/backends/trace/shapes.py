@@ -21,8 +21,13 @@ from numba import njit
 from ...accel.points import build_point_bvh, point_closest_hit
 from ...core.vec import normalize3
 from ...scene.arrays import Implicits, Points, no_implicits, no_points
-from .sphere_tracing import (IMPLICIT_HIT_REL, IMPLICIT_MAX_STEPS, IMPLICIT_NORMAL_REL,
-                             field_normal, sphere_trace)
+from .sphere_tracing import (
+    IMPLICIT_HIT_REL,
+    IMPLICIT_MAX_STEPS,
+    IMPLICIT_NORMAL_REL,
+    field_normal,
+    sphere_trace,
+)
 
 SHAPE_NONE = 0
 SHAPE_IMPLICIT = 1

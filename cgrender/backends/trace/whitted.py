@@ -64,8 +64,14 @@ from ...shading.fresnel import fresnel_dielectric, reflect, refract
 from ...shading.lights import light_incidence
 from ...shading.shade import shade_point_colors
 from ...textures.surface import needs_uv, traced_triangle_surface
-from .shapes import (SHAPE_IMPLICIT, SHAPE_NONE, SHAPE_POINT, shape_material, shape_surface,
-                     shapes_closest_hit)
+from .shapes import (
+    SHAPE_IMPLICIT,
+    SHAPE_NONE,
+    SHAPE_POINT,
+    shape_material,
+    shape_surface,
+    shapes_closest_hit,
+)
 
 MODE_CAST = 0
 MODE_WHITTED = 1
