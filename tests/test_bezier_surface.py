@@ -16,7 +16,6 @@ from cgrender.scene.loader import load_scene
 
 REPO = Path(__file__).resolve().parents[1]
 TEAPOT = REPO / "assets" / "teapot_newell.txt"
-SHARED_TEAPOT = Path("/work/shared/data/teapot/teapot_newell.txt")
 
 
 def _brute(grid, u, v):
@@ -162,8 +161,9 @@ def test_teapot_file_is_the_public_domain_copy():
     pts = np.concatenate([p.reshape(-1, 3) for p in patches])
     np.testing.assert_allclose(pts.min(axis=0), [-3.0, -2.0, 0.0])
     np.testing.assert_allclose(pts.max(axis=0), [3.525, 2.0, 3.15])   # control points; the surface reaches x = 3.434
-    if SHARED_TEAPOT.exists():
-        assert TEAPOT.read_bytes() == SHARED_TEAPOT.read_bytes()
+    import hashlib  # the byte copy recorded in assets/LICENSES.md
+    assert hashlib.sha256(TEAPOT.read_bytes()).hexdigest() == (
+        "82fbc9d7fe0f83e3c915584fa6baaf183e4fdfed1d1c3eda27004f46b9875f01")
 
 
 @pytest.mark.parametrize("r", [2, 5, 12])

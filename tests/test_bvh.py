@@ -6,7 +6,7 @@ cgrender.accel makes them bit-identical), any_hit agreeing with closest_hit, and
 through the edges and vertices of a closed mesh never slipping through.  test_kdtree.py
 imports the helpers from here.
 """
-import os
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -27,7 +27,7 @@ from cgrender.accel.bvh import LEAF_MAX, WIDE, build_bvh, collapse_wide
 from cgrender.geometry.primitives import icosphere
 
 KINDS = ["none", "bvh", "bvh-median", "kdtree"]
-BUNNY = "/work/shared/data/meshes/stanford_bunny_full.obj"
+SPOT = str(Path(__file__).resolve().parent.parent / "assets" / "spot.obj")
 INF = np.inf
 
 
@@ -213,10 +213,10 @@ def test_icosphere_against_brute_force():
     check_against_brute(pos, idx, o, d, KINDS[1:], t_min=0.3, t_max=1.1)
 
 
-@pytest.mark.skipif(not os.path.exists(BUNNY), reason="stanford_bunny_full.obj not in shared/data")
-def test_bunny_against_brute_force():
+def test_scanned_mesh_against_brute_force():
+    """A real modelled mesh (Spot, 5856 triangles) rather than a synthetic one."""
     from cgrender.geometry.mesh_io import load_mesh
-    md = load_mesh(BUNNY)
+    md = load_mesh(SPOT)
     pos = md.positions.astype(np.float32)
     idx = md.faces.astype(np.int32)
     c = 0.5 * (pos.min(0) + pos.max(0))

@@ -12,7 +12,7 @@ from cgrender.geometry.polygon_io import read_obj_polygons
 from cgrender.geometry.primitives import plane
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path("/work/shared/data/meshes")
+SHARED = Path(__file__).resolve().parent / "data"
 CUBE_V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
 CUBE_Q = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
 
@@ -96,10 +96,9 @@ def test_matches_keenan_cranes_subdivision_of_spot():
     match = d2.argmin(axis=1)
     assert np.sqrt(d2.min(axis=1)).max() < 1e-5
     assert len(np.unique(match)) == len(ref)                   # a one-to-one correspondence
-    if (SHARED / "spot_quadrangulated.obj").is_file():
-        quads = read_obj_polygons(SHARED / "spot_quadrangulated.obj").polygons.as_array()
-        ours = {tuple(sorted(r)) for r in match[q].tolist()}
-        assert ours == {tuple(sorted(r)) for r in quads.tolist()}
+    quads = read_obj_polygons(SHARED / "spot_quadrangulated.obj").polygons.as_array()
+    ours = {tuple(sorted(r)) for r in match[q].tolist()}
+    assert ours == {tuple(sorted(r)) for r in quads.tolist()}
 
 
 def test_extraordinary_points_on_a_triangle_mesh():

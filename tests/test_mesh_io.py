@@ -14,8 +14,7 @@ from cgrender.geometry.normals import face_normals
 
 ROOT = Path(__file__).resolve().parents[1]
 SPOT = ROOT / "assets" / "spot.obj"
-SHARED = Path("/work/shared/data/meshes")
-needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="shared mesh folder not available")
+SHARED = Path(__file__).resolve().parent / "data"   # copies of shared meshes (assets/LICENSES.md)
 
 
 def write(tmp_path, name, text, mode="w"):
@@ -94,7 +93,6 @@ def test_spot_accepts_str_path():
     assert m.faces.shape == (5856, 3)
 
 
-@needs_shared
 def test_spot_quadrangulated_is_triangulated():
     path = SHARED / "spot_quadrangulated.obj"
     m = load_mesh(path)
@@ -111,7 +109,6 @@ def test_spot_quadrangulated_is_triangulated():
     assert m.uvs is not None
 
 
-@needs_shared
 def test_messy_bunny_ply_loads():
     m = load_mesh(SHARED / "bunny.ply")
     check_types(m)
@@ -123,9 +120,12 @@ def test_messy_bunny_ply_loads():
     np.testing.assert_allclose(extent, [0.155, 0.153, 0.121], atol=2e-3)
 
 
-@needs_shared
-def test_spot_triangulated_shared_copy_is_the_asset():
-    assert (SHARED / "spot_triangulated.obj").read_bytes() == SPOT.read_bytes()
+def test_spot_asset_is_the_published_file():
+    """assets/spot.obj is a byte copy of the author's spot_triangulated.obj (the sha256
+    recorded in assets/LICENSES.md)."""
+    import hashlib
+    assert hashlib.sha256(SPOT.read_bytes()).hexdigest() == (
+        "0738b5e8608fed74e5e8c7aa8dd0af97b4b74f9f6cbf7aac84cd7e40b2e44a75")
 
 
 # --------------------------------------------------------------------------- OBJ

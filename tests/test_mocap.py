@@ -10,9 +10,8 @@ from cgrender.animation import mocap
 from cgrender.animation import quaternion as Q
 from cgrender.errors import CgrenderError, MocapError
 
-DATA = Path("/work/shared/data/mocap")
+DATA = Path(__file__).resolve().parent / "data"        # CMU BVH files (assets/LICENSES.md)
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
-needs_data = pytest.mark.skipif(not (DATA / "cmu_01_01.bvh").exists(), reason="shared mocap data not present")
 
 # Root with 6 channels (rotation order Z X Y) at offset (1, 2, 3); a child 2 units up
 # with Z Y X; an End Site 1 unit along the child's +x.
@@ -75,7 +74,6 @@ def test_two_joint_bvh_against_hand_computation():
     np.testing.assert_allclose(w[1, :3, :3], Q.to_matrix(Q.from_axis_angle([0, 0, 1.0], math.pi / 2)), atol=1e-15)
 
 
-@needs_data
 def test_cmu_01_01_loads_and_root_trajectory_is_continuous():
     m = mocap.load(DATA / "cmu_01_01.bvh")
     assert len(m.joint_names) == 31 and m.joint_count == 31
@@ -97,7 +95,6 @@ def test_cmu_01_01_loads_and_root_trajectory_is_continuous():
     assert np.max(np.linalg.norm(np.diff(allw, axis=0), axis=2)) < 1.0
 
 
-@needs_data
 def test_cmu_131_01_mixed_orders_against_bvhio():
     bvhio = pytest.importorskip("bvhio")
     m = mocap.load(DATA / "cmu_131_01.bvh")
@@ -114,7 +111,6 @@ def test_cmu_131_01_mixed_orders_against_bvhio():
         np.testing.assert_allclose(m.world_positions(frame), ref, atol=2e-4)
 
 
-@needs_data
 def test_cmu_131_01_order_matters():
     """Ignoring the arms' Z X Y order (reading all as Z Y X) moves the hands a lot: the
     per-joint order is really used."""
@@ -244,7 +240,6 @@ def test_resample_and_pose_at():
         m.resample()
 
 
-@needs_data
 def test_resample_cmu_to_30fps_matches_every_fourth_frame():
     m = mocap.load(DATA / "cmu_131_01.bvh").trimmed(0, 121)
     r = m.resample(frame_time=4 * m.frame_time)
@@ -294,6 +289,5 @@ def test_shipped_walk_asset():
     # it walks: the hips travel a couple of metres (CMU units ~0.0564 m) at walking height
     assert np.linalg.norm(root[-1, [0, 2]] - root[0, [0, 2]]) * 0.056444 > 1.5
     assert np.all(root[:, 1] > 12.0)
-    if (DATA / "cmu_131_01.bvh").exists():
-        src = mocap.load(DATA / "cmu_131_01.bvh")
-        np.testing.assert_allclose(m.world_positions(), src.world_positions()[520:761:4], atol=1e-9)
+    src = mocap.load(DATA / "cmu_131_01.bvh")
+    np.testing.assert_allclose(m.world_positions(), src.world_positions()[520:761:4], atol=1e-9)

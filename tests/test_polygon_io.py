@@ -10,7 +10,7 @@ from cgrender.geometry import polygon_io as P
 from cgrender.geometry.mesh_io import load_mesh
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path("/work/shared/data/meshes")
+SHARED = Path(__file__).resolve().parent / "data"
 
 
 def write(tmp_path, text, name="m.obj"):
@@ -32,7 +32,6 @@ def test_quads_and_ngons_are_kept_with_face_varying_uvs():
     assert m.uv_polygons.face(0).tolist() == [int(t[1]) - 1 for t in toks]
 
 
-@pytest.mark.skipif(not (SHARED / "spot_quadrangulated.obj").is_file(), reason="no shared data")
 def test_quadrangulated_spot_reads_as_quads():
     m = P.read_obj_polygons(SHARED / "spot_quadrangulated.obj")
     assert m.polygons.n_faces == 2928 and np.all(m.polygons.sizes == 4)

@@ -9,7 +9,6 @@ from cgrender.animation import mocap
 from cgrender.animation import quaternion as Q
 from cgrender.animation.skeleton import Skeleton, bones, stick_figure
 
-DATA = Path("/work/shared/data/mocap")
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 
 
