@@ -188,12 +188,12 @@ def scene_info(scene: Scene, arrays=None) -> dict:
             kind = f"curve, {len(obj.segments)} segment(s)"
         elif hasattr(obj, "grids"):                                     # Bezier patches
             kind = str(obj.path) if obj.path is not None else f"{len(obj.grids)} inline patch(es)"
-        elif hasattr(obj, "joints"):                                    # a skeleton (issue 6)
+        elif hasattr(obj, "joints"):                                    # a skeleton
             kind = (f"skeleton, {obj.motion}" if obj.motion
                     else f"skeleton, {len(obj.joints)} joints")
         elif hasattr(obj, "skeleton"):                                  # a skinned mesh
             kind = f"{obj.method} skin of {obj.path or obj.primitive}"
-        elif hasattr(obj, "tree"):                                      # implicit (issue 5)
+        elif hasattr(obj, "tree"):                                      # an implicit surface
             kind = f"implicit {type(obj.tree).__name__.lower()}, marching cubes {obj.resolution}"
         elif hasattr(obj, "count") and hasattr(obj, "radius"):          # point cloud
             kind = (f"points {obj.path}" if obj.path is not None

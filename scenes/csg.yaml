@@ -1,4 +1,4 @@
-# Implicit surfaces and constructive solid geometry (issue 5).
+# Implicit surfaces and constructive solid geometry.
 # Left: the textbook CSG object, (box minus sphere) intersected with a sphere.
 # Middle: a smooth union of a torus and a capsule (polynomial smin, k = 0.25).
 # Right: an algebraic surface, the "rounded cube" x^4 + y^4 + z^4 = 2 * 0.35^4 (a

@@ -1,4 +1,4 @@
-# Point clouds (issue 5): the Stanford bunny as 12,000 points sampled from its surface
+# Point clouds: the Stanford bunny as 12,000 points sampled from its surface
 # (assets/bunny_points.ply, with normals) and a sphere of 1,500 points with per-point
 # colours (assets/color_sphere.xyz).  The rasterizer draws screen-space disk splats
 # sized from the world radius; the tracer intersects each point as a small sphere

@@ -44,12 +44,12 @@ VARIANTS = {
                             "trace": {"backend": "trace", "spp": 1}}),
     "teapot": (0.4, {"raster": {"backend": "raster"},
                      "trace": {"backend": "trace", "spp": 1}}),
-    # implicit surfaces and point clouds (issue 5)
+    # implicit surfaces and point clouds
     "csg": (0.4, {"raster": {"backend": "raster", "ssaa": 1},
                   "trace": {"backend": "trace", "spp": 1}}),
     "point_cloud": (0.4, {"raster": {"backend": "raster", "ssaa": 1},
                           "trace": {"backend": "trace", "spp": 1}}),
-    # textures (issue 4)
+    # textures
     "texture_filtering": (0.75, {"nearest": {"texture_filter": "nearest"},
                                  "bilinear": {"texture_filter": "bilinear"},
                                  "trilinear": {"texture_filter": "trilinear"},
@@ -60,7 +60,7 @@ VARIANTS = {
                             "trace": {"backend": "trace", "spp": 1}}),
     "bump_vs_displacement": (0.6, {"raster": {"backend": "raster"},
                                    "trace": {"backend": "trace", "spp": 1}}),
-    # animation (issue 6): one representative frame ("time" in seconds); "shutter" renders
+    # animation: one representative frame ("time" in seconds); "shutter" renders
     # that frame with motion blur through cgrender.animate (frame = time * fps)
     "robot_arm_ik": (0.5, {"": {"time": 0.5}}),
     "mocap_walk": (0.5, {"": {"time": 1.0}}),

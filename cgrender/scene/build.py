@@ -156,7 +156,7 @@ def object_geometry(obj):
     elif isinstance(obj, S.PatchObject):
         return _patch_geometry(obj)
     elif isinstance(obj, (S.SkeletonObject, S.SkinnedObject)):
-        from ..animation import rig  # posed at the scene's time (issue 6)
+        from ..animation import rig  # posed at the scene's time (animation)
         return rig.object_geometry(obj)
     else:
         data = triangle_mesh_from_params(obj.primitive, obj.params)

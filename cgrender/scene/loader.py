@@ -668,7 +668,7 @@ _MATERIAL_FIELDS: dict[str, Callable[[_V, str], Any]] = {
 }
 
 
-# Texture slots (issue 4): slot -> (its own extra keys, default colorspace).  kd and ks
+# Texture slots: slot -> (its own extra keys, default colorspace).  kd and ks
 # take a texture mapping in place of the constant; see docs/scene-format.md.
 _TEXTURE_SLOTS = {
     "kd": ((), "srgb"),
@@ -1086,7 +1086,7 @@ def _patches_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     return f, {"kind": schema.PatchObject, "path": path, "grids": tuple(grids), "resolution": res}
 
 
-# ---------------------------------------------------------------- skeletons (issue 6)
+# ---------------------------------------------------------------- skeletons
 
 _SKELETON_KEYS = ("motion", "scale", "root_motion", "loop", "joints", "poses", "pose", "ik",
                   "aim", "bone_radius", "joint_radius")

@@ -111,11 +111,11 @@ class Material:
     kd: Vec3 = (0.8, 0.8, 0.8)
     ks: Vec3 = (0.0, 0.0, 0.0)
     shininess: float = 32.0
-    # Reserved for the ray tracer (issue 3); the rasterizer ignores them.
+    # Used by the ray tracer only; the rasterizer ignores them.
     reflectance: Vec3 = (0.0, 0.0, 0.0)
     transmission: Vec3 = (0.0, 0.0, 0.0)
     ior: float = 1.5
-    # Textures (issue 4); None = the constant above / no perturbation.
+    # Textures; None = the constant above / no perturbation.
     kd_texture: Texture | None = None
     ks_texture: Texture | None = None
     bump: Texture | None = None         # height map (red channel)
@@ -362,7 +362,7 @@ SceneObject = MeshObject | PrimitiveObject
 
 @dataclass(frozen=True)
 class AnimationSettings:
-    """Time of a scene (issue 6): keyframe times are seconds; frame k is at t = k / fps.
+    """Time of a scene (animation): keyframe times are seconds; frame k is at t = k / fps.
 
     ``time`` is the time this IR was evaluated at; ``time_range`` the first and last key
     time of all tracks and motions in the file (None for a static scene); ``frames`` the
