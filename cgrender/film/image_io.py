@@ -419,9 +419,12 @@ _READ_ERRORS = (OSError, ValueError, RuntimeError, SyntaxError, EOFError, KeyErr
 
 
 MAX_IMAGE_PIXELS = 16384 * 16384   # the largest image read (a 16k texture is legitimate)
-# bytes per pixel while a PNG/JPEG is decoded to float32 RGB (measured 27 for grey):
-# code values, an RGBA -> RGB copy, the float copy and the sRGB-decoded copy
-_READ_BYTES_PER_PIXEL = 40
+# bytes per pixel of a texture from file to scene arrays: decoding to float32 RGB (27
+# measured for grey), then the mip chain and its packing into the texture atlas; the
+# whole of `cgrender info` on a scene with one 4096^2 texture peaked 93 B/pixel above the
+# same scene without it.  So a 16384^2 texture needs about 27 GB and loads where that is
+# available; elsewhere it is refused up front, naming the file.
+_READ_BYTES_PER_PIXEL = 100
 
 
 def check_image_size(path, width: int, height: int) -> None:
@@ -437,8 +440,9 @@ def check_image_size(path, width: int, height: int) -> None:
     need = n * _READ_BYTES_PER_PIXEL
     avail = available_bytes()
     if avail is not None and need > avail:
-        raise ImageError(f"{os.fspath(path)}: reading this {width}x{height} image needs about "
-                         f"{fmt_bytes(need)}; only {fmt_bytes(avail)} of memory is available")
+        raise ImageError(f"{os.fspath(path)}: this {width}x{height} image needs about "
+                         f"{fmt_bytes(need)} to read and filter; only {fmt_bytes(avail)} of "
+                         "memory is available (use a smaller image)")
 
 
 def read_image(path) -> Image:
