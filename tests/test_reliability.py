@@ -327,3 +327,24 @@ def test_seeded_scene_fuzz_only_clean_rejections(tmp_path):
     crashes = {k: v for k, v in counts.items() if k.startswith("crash")}
     assert crashes == {}, (crashes, counts.crashes)
     assert counts["rejected"] > 1000 and counts["accepted"] > 50
+
+
+# ----------------------------------------------------------------- progress
+
+def test_trace_progress_moves_per_row_with_many_samples_and_keeps_the_image(tmp_path,
+                                                                            monkeypatch):
+    """Many samples per pixel: one progress step per row (the ETA moves on a tiny image);
+    the band size does not change a pixel."""
+    import cgrender
+    from cgrender.backends.trace import render as tr
+
+    sc = cgrender.load_scene(scene(tmp_path), width=8, height=6, spp=1024)
+    calls = []
+    ref = cgrender.render(sc, backend="trace", progress=lambda d, t: calls.append((d, t)))
+    assert calls[-1] == (6, 6) and len(calls) == 6
+    sc64 = cgrender.load_scene(scene(tmp_path), width=8, height=6, spp=64)
+    a = cgrender.render(sc64, backend="trace").rgb
+    monkeypatch.setattr(tr, "ROW_BATCH", 1)
+    b = cgrender.render(sc64, backend="trace").rgb
+    np.testing.assert_array_equal(a, b)
+    assert ref.rgb.shape == (6, 8, 3)

@@ -232,7 +232,11 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     shapes = make_shapes(arrays.implicits, arrays.points, scale)
     sp = arrays.spheres
     textures = arrays.textures or no_textures(arrays.materials.kd.shape[0])
-    bands = [(y0, min(band1, y0 + ROW_BATCH)) for y0 in range(band0, band1, ROW_BATCH)]
+    # fewer rows per band when each row is costly (many samples), so the progress bar and
+    # its ETA move on a small image with a huge --spp; pixels are seeded by position, so
+    # the band size does not change the image
+    batch = max(1, min(ROW_BATCH, (ROW_BATCH * 64) // max(int(spp), 1)))
+    bands = [(y0, min(band1, y0 + batch)) for y0 in range(band0, band1, batch)]
     args = (width, height, int(spp), int(seed), int(cam.projection),
             cam.position, cam.right, cam.up, cam.forward,
             math.tan(cam.fov_y / 2.0), width / height, cam.ortho_height / 2.0,
