@@ -24,7 +24,6 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import html
-import shutil
 import socket
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -113,7 +112,7 @@ def _display_png(src: Path, dst: Path) -> Path:
     """``src`` as a PNG a browser shows: copied if PNG, EXR clipped and sRGB-encoded."""
     if src.suffix.lower() == ".png":
         if src.resolve() != dst.resolve():
-            shutil.copyfile(src, dst)
+            write_atomic(dst, src.read_bytes())
     else:
         image_io.write_png(dst, image_io.read_image(src).rgb.clip(0.0, 1.0))
     return dst
@@ -161,7 +160,7 @@ def write_html(folder, suite_name: str, results: list[CaseResult], seconds: floa
         if r.diff is not None:
             diff_png = images / f"{c.name}.diff.png"
             if r.diff.resolve() != diff_png.resolve():
-                shutil.copyfile(r.diff, diff_png)
+                write_atomic(diff_png, r.diff.read_bytes())
         rh, rw = (image_io.read_image(ref_png).rgb.shape[:2] if ref_png else (h, w))
         status = "PASS" if r.passed else ("MISSING" if r.status == MISSING else "FAIL")
         if r.updated:
