@@ -93,10 +93,7 @@ def test_kdtree_layout_invariants():
     lo = np.empty((len(node), 3))
     hi = np.empty((len(node), 3))
     lo[0], hi[0] = bounds
-    # the build classifies padded boxes (see kdtree._padded_boxes): overlap by those
-    from cgrender.accel.bvh import triangle_boxes
-    from cgrender.accel.kdtree import _padded_boxes
-    pb = _padded_boxes(triangle_boxes(pos, idx))
+    tb = pos[idx]
     for k in range(len(node)):
         if node[k, 1] < 0:
             a = -1 - node[k, 1]
@@ -108,8 +105,8 @@ def test_kdtree_layout_invariants():
             lo[node[k, 0], a] = s
         else:
             off, cnt = node[k]
-            t = pb[prims[off:off + cnt]]
-            assert np.all(t[:, :3] <= hi[k]) and np.all(t[:, 3:] >= lo[k])
+            t = tb[prims[off:off + cnt]]
+            assert np.all(t.min(axis=1) <= hi[k]) and np.all(t.max(axis=1) >= lo[k])
 
 
 def test_icosphere_and_soup_against_brute_force():
@@ -177,7 +174,8 @@ def grazing_edge_rays(pos, idx, seed=0, per_edge=3):
 
 def test_grazing_rays_at_edges_in_split_planes_match_brute_force():
     """The closest hit is brute force's for rays along shared edges in split planes (a
-    hit up to TRI_BARY_EPS outside a face must lie in a cell that references it)."""
+    hit up to TRI_BARY_EPS outside a face lies across the plane from the face's cell: the
+    split test must be inclusive in space)."""
     from cgrender.accel import brute_closest_hit
 
     pos, idx = ico(4)

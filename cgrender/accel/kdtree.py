@@ -21,11 +21,7 @@ on the way down (pbrt's "bad refines"; a single bad split may still pay off belo
 Classification (triangle box ``[lo, hi]`` on the split axis, plane ``s``): left iff
 ``lo < s``, right iff ``hi > s``; a triangle lying in the plane (``lo = hi = s``) goes to
 both.  So a triangle touching the plane from one side is referenced only there, which is
-why planes at box edges pay off.  The boxes are the triangles' boxes padded like the BVH's
-(``ACCEL_BOX_PAD_REL`` of the largest extent plus one float32 ulp): Möller–Trumbore
-accepts hits up to ``TRI_BARY_EPS`` outside a triangle, and such a hit must still lie in
-a cell that references it, or a ray along a shared edge in a split plane can miss the
-nearer face (brute force and the BVH see it).
+why planes at box edges pay off.
 
 Layout (depth-first, the left child follows its parent)::
 
@@ -45,6 +41,16 @@ before ``t_best`` (entries equal to it are still visited, so ties resolve like b
 force).  A ray that meets a plane within ``KD_T_EPS_REL`` of a cell's t range visits both
 children, so rounding in ``t_split`` never skips a cell; a ray starting on a plane (or
 running in it, ``d = 0`` on that axis) visits both children over its whole range.
+
+The split test is also inclusive in space: a ray that passes within ``eps`` =
+``ACCEL_BOX_PAD_REL`` x the scene's extent of a plane, inside the cell's t range, visits
+both children (in t: ``tol >= eps / |d_axis|``).  Why: Möller–Trumbore accepts hits up to
+``TRI_BARY_EPS`` outside a triangle (no cracks at shared edges), so a hit may lie just
+outside the triangle's box, across a plane from the only cell that references it.  A ray
+grazing a split plane along a shared edge then met only the neighbour, farther by 1e-12,
+where brute force and the BVH return the nearer face (issue 17's counterexample, now in
+tests/test_kdtree.py).  Padding the triangles' boxes instead fixes it too, but makes
+every neighbour of a box-edge plane straddle it: 1.5-1.7x the references.
 
 The KD-tree reads its triangles through ``positions`` / ``indices`` (no leaf-ordered
 copy: references are duplicated), which with its deeper traversal makes it several times
@@ -308,21 +314,6 @@ def _grow_node(a, cap):
     return b
 
 
-def _padded_boxes(box: np.ndarray) -> np.ndarray:
-    """Triangle boxes (m, 6) float32 padded outwards by ACCEL_BOX_PAD_REL of their largest
-    extent and one float32 ulp, as the BVH pads its node boxes.
-
-    Why: Möller–Trumbore accepts hits up to TRI_BARY_EPS outside a triangle (no cracks at
-    shared edges), so a hit may lie just outside the triangle's exact box, in a cell that
-    does not reference it.  A ray grazing a split plane through a shared edge then met
-    only the neighbour (farther by 1e-12) while brute force returned the nearer face."""
-    ext = (box[:, 3:] - box[:, :3]).max(axis=1, keepdims=True).astype(np.float64)
-    pad = ACCEL_BOX_PAD_REL * ext
-    lo = np.nextafter((box[:, :3] - pad).astype(np.float32), np.float32(-np.inf))
-    hi = np.nextafter((box[:, 3:] + pad).astype(np.float32), np.float32(np.inf))
-    return np.ascontiguousarray(np.concatenate([lo, hi], axis=1), np.float32)
-
-
 def build_kdtree(positions: np.ndarray, indices: np.ndarray, max_depth: int | None = None,
                  traversal_cost: float = KD_TRAVERSAL_COST, isect_cost: float = KD_ISECT_COST,
                  empty_bonus: float = KD_EMPTY_BONUS):
@@ -339,7 +330,7 @@ def build_kdtree(positions: np.ndarray, indices: np.ndarray, max_depth: int | No
                 np.zeros(0, np.int32), 0)
     if max_depth is None:
         max_depth = kd_max_depth(m)
-    box = _padded_boxes(triangle_boxes(positions, indices))
+    box = triangle_boxes(positions, indices)
     root = np.concatenate([box[:, :3].min(axis=0), box[:, 3:].max(axis=0)]).astype(np.float32)
     split, node, prims, nn, nref, depth = _kd_build(box, root, int(max_depth),
                                                     float(traversal_cost), float(isect_cost),
@@ -397,6 +388,9 @@ def _kd_walk(bounds, split, node, kprims, positions, indices,
                            bounds[1, 0], bounds[1, 1], bounds[1, 2], t_min, t_max)
     if not hit:
         return -1, math.inf, 0.0, 0.0
+    # the spatial margin of a split test (see "Traversal" in the module docstring)
+    eps = ACCEL_BOX_PAD_REL * max(bounds[1, 0] - bounds[0, 0], bounds[1, 1] - bounds[0, 1],
+                                  bounds[1, 2] - bounds[0, 2])
     k = 0
     sp = 0
     while True:
@@ -422,8 +416,9 @@ def _kd_walk(bounds, split, node, kprims, positions, indices,
             near = left if below_first else right
             far = right if below_first else left
             if dd == 0.0:
-                # parallel to the plane: stays on its side; in the plane: in both cells
-                if o == s:
+                # parallel to the plane: stays on its side; in (or within eps of) the
+                # plane: in both cells
+                if abs(o - s) <= eps:
                     stack_n[sp] = far
                     stack_t[2 * sp] = ta
                     stack_t[2 * sp + 1] = tb
@@ -431,7 +426,8 @@ def _kd_walk(bounds, split, node, kprims, positions, indices,
                 k = near
                 continue
             ts = (s - o) * inv
-            tol = KD_T_EPS_REL * max(abs(ts), abs(tb))
+            # rounding of ts, and eps in space: a ray grazing the plane visits both sides
+            tol = max(KD_T_EPS_REL * max(abs(ts), abs(tb)), eps * abs(inv))
             if ts > tb + tol or ts < -tol:
                 k = near          # the plane lies beyond the cell's range or behind
             elif ts <= tol:
