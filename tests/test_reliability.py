@@ -348,3 +348,12 @@ def test_trace_progress_moves_per_row_with_many_samples_and_keeps_the_image(tmp_
     b = cgrender.render(sc64, backend="trace").rgb
     np.testing.assert_array_equal(a, b)
     assert ref.rgb.shape == (6, 8, 3)
+
+
+@pytest.mark.parametrize("bad, words", [
+    ("/dev/zero", "not a regular file"),             # would be read for ever
+    ("q" * 300 + ".yaml", "File name too long"),
+    (".", "is a directory"),
+])
+def test_scene_arguments_that_are_not_scene_files(tmp_path, bad, words):
+    user_error(tmp_path, "info", bad, contains=(words,))

@@ -1593,13 +1593,22 @@ def _animation(v: _V | None, time: float, clock: _Clock) -> schema.AnimationSett
     return schema.AnimationSettings(**values, location=v.loc)
 
 
+_MAX_SCENE_BYTES = 64 * 2**20    # a scene is text; /dev/zero or a disk image is not
+
+
 def _read_text(path: Path, shown: str) -> str:
     try:
-        data = path.read_bytes()
+        if path.exists() and not path.is_file():
+            raise SceneError(f"scene file {_shorten(shown)!r} is not a regular file")
+        with open(path, "rb") as f:
+            data = f.read(_MAX_SCENE_BYTES + 1)
+        if len(data) > _MAX_SCENE_BYTES:
+            raise SceneError(f"scene file {_shorten(shown)!r} is over "
+                             f"{_MAX_SCENE_BYTES // 2**20} MiB; a scene file is YAML text")
     except FileNotFoundError:
-        raise SceneError(f"scene file not found: {shown!r}") from None
+        raise SceneError(f"scene file not found: {_shorten(shown)!r}") from None
     except OSError as e:
-        raise SceneError(f"cannot read scene file {shown!r}: {e.strerror or e}") from None
+        raise SceneError(f"cannot read scene file {_shorten(shown)!r}: {e.strerror or e}") from None
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
