@@ -1599,7 +1599,8 @@ _MAX_SCENE_BYTES = 64 * 2**20    # a scene is text; /dev/zero or a disk image is
 def _read_text(path: Path, shown: str) -> str:
     try:
         if path.exists() and not path.is_file():
-            raise SceneError(f"scene file {_shorten(shown)!r} is not a regular file")
+            raise SceneError(f"cannot read scene file {_shorten(shown)!r}: not a regular "
+                             "file (a folder or a device)")
         with open(path, "rb") as f:
             data = f.read(_MAX_SCENE_BYTES + 1)
         if len(data) > _MAX_SCENE_BYTES:
