@@ -193,6 +193,7 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
         else:
             from . import distributed
 
+            api.check_render_memory(sc, backend)     # the film is assembled here
             with distributed.executor(workers, scheduler) as runner:
                 progress.label = f"{backend} tiles" if backend == "trace" else backend
                 film = distributed.render_frame(runner, sc, backend, aovs, overrides, ship,

@@ -357,3 +357,37 @@ def test_trace_progress_moves_per_row_with_many_samples_and_keeps_the_image(tmp_
 ])
 def test_scene_arguments_that_are_not_scene_files(tmp_path, bad, words):
     user_error(tmp_path, "info", bad, contains=(words,))
+
+
+# ----------------------------------------------------------------- check_output in-process
+
+def test_check_output_rules(tmp_path, monkeypatch):
+    from cgrender.errors import CgrenderError
+
+    ok = atomic.check_output(tmp_path / "new" / "deeper" / "x.png", (".png",))
+    assert ok == tmp_path / "new" / "deeper" / "x.png" and not (tmp_path / "new").exists()
+    (tmp_path / "f").write_text("x")
+    for bad, words in [(tmp_path / "f" / "x.png", "is a file"), (tmp_path, "is a folder"),
+                       (tmp_path / "x.PNG.jpg", "unsupported format"),
+                       (tmp_path / ("n" * 256 + ".png"), "at most 255"), ("", "not a file")]:
+        with pytest.raises(CgrenderError, match=words):
+            atomic.check_output(bad, (".png",))
+    monkeypatch.setattr(atomic.os, "access", lambda p, mode: False)
+    with pytest.raises(CgrenderError, match="permission denied"):
+        atomic.check_output(tmp_path / "x.png", (".png",))
+
+
+def test_memory_estimate_and_advice(monkeypatch):
+    import cgrender
+    from cgrender.errors import CgrenderError
+
+    sc = cgrender.load_scene(ROOT / "scenes" / "aliasing.yaml", width=4000, height=3000, ssaa=4)
+    assert cgrender.api.render_memory(sc, "raster") == 4000 * 3000 * (180 + 8 * 16)
+    # a budget of 0.9 x 3e9 bytes over 12e6 pixels leaves 225 B per pixel: ssaa 2 fits
+    monkeypatch.setenv("CGRENDER_MEMORY_LIMIT", "3000000000")
+    with pytest.raises(CgrenderError, match=r"needs about 3.44 GiB of memory; 2.79 GiB is "
+                                            r"available: at most \d+x\d+ fits at ssaa 4; at "
+                                            r"4000x3000 at most ssaa 2 fits"):
+        cgrender.api.check_render_memory(sc, "raster")
+    monkeypatch.setenv("CGRENDER_MEMORY_LIMIT", "4G")
+    cgrender.api.check_render_memory(sc, "raster")      # fits: silent
