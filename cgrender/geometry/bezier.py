@@ -230,7 +230,8 @@ def _any_perpendicular(t: np.ndarray) -> np.ndarray:
 def rotation_minimizing_frames(points, tangents, first_normal=None) -> np.ndarray:
     """Rotation-minimising normals along a polyline, by the double-reflection method.
 
-    points, tangents : (s, 3) (tangents unit)  ->  normals (s, 3) unit, normals[i] . tangents[i] = 0.
+    points, tangents : (s, 3) (tangents unit)  ->  normals (s, 3) unit,
+    normals[i] . tangents[i] = 0.
 
     Wang, Juttler, Zheng and Liu, "Computation of rotation minimizing frames", ACM TOG
     27(1), 2008: reflect the frame in the bisector plane of the chord p_{i+1} - p_i, then
@@ -369,7 +370,8 @@ def polyline_tube(points, tangents, radius: float, segments: int = 16, caps: boo
     verts = p[:, None, :] + radius * (radial + along * m[:, None, :])
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
     v = arc / arc[-1] if arc[-1] > 0 else np.linspace(0.0, 1.0, s)
-    uv = np.stack(np.broadcast_arrays((np.arange(segments + 1) / segments)[None, :], v[:, None]), -1)
+    u = (np.arange(segments + 1) / segments)[None, :]
+    uv = np.stack(np.broadcast_arrays(u, v[:, None]), -1)
     cols = segments + 1
     i, j = np.meshgrid(np.arange(s - 1), np.arange(segments), indexing="ij")
     q00 = i * cols + j
@@ -392,7 +394,8 @@ def polyline_tube(points, tangents, radius: float, segments: int = 16, caps: boo
             centre = p[end]
             cv = np.concatenate([centre[None], ring])
             cn = np.broadcast_to(sign * t[end], cv.shape)
-            cuv = np.concatenate([[[0.5, 0.5]], 0.5 + 0.5 * np.stack([ca[:segments], sa[:segments]], -1)])
+            rim = 0.5 + 0.5 * np.stack([ca[:segments], sa[:segments]], -1)
+            cuv = np.concatenate([[[0.5, 0.5]], rim])
             k = np.arange(segments)
             k1 = (k + 1) % segments
             if sign > 0:       # seen from +T the ring runs counter-clockwise with the angle
@@ -492,15 +495,17 @@ def curve_mesh(segments, radius: float, sides: int = 16, samples: int = 32, caps
     add(tube(segs, radius, sides, samples, caps, tol), GROUP_CURVE)
     if control_radius is not None:
         for s in segs:
+            tiny = 1e-12 * max(float(np.abs(s).max()), 1e-300)
             legs = [s[k:k + 2] for k in range(s.shape[0] - 1)
-                    if np.linalg.norm(s[k + 1] - s[k]) > 1e-12 * max(float(np.abs(s).max()), 1e-300)]
+                    if np.linalg.norm(s[k + 1] - s[k]) > tiny]
             if legs:
                 add(tube(legs, control_radius, max(6, sides // 2), 1, True), GROUP_CONTROL)
             for p in s:
                 add(ball(p, 2.0 * control_radius), GROUP_CONTROL)
     if joint_radius is not None:
         for j in chain_continuity(segs, tol):
-            ends = [segs[j.index][-1], segs[j.index + 1][0]] if j.continuity == "none" else [j.position]
+            ends = ([segs[j.index][-1], segs[j.index + 1][0]] if j.continuity == "none"
+                    else [j.position])
             for p in ends:
                 add(ball(p, joint_radius), GROUP_JOINT[j.continuity])
     v, f, n, uv = merge_meshes(parts)

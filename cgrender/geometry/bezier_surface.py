@@ -57,7 +57,8 @@ WELD_REL = 1e-7
 def _grid(grid) -> np.ndarray:
     g = np.asarray(grid, dtype=np.float64)
     if g.ndim != 3 or g.shape[0] < 2 or g.shape[1] < 2 or g.shape[2] != 3:
-        raise ValueError(f"a control grid must be (n+1, m+1, 3) with n, m >= 1, got shape {g.shape}")
+        raise ValueError("a control grid must be (n+1, m+1, 3) with n, m >= 1, "
+                         f"got shape {g.shape}")
     return g
 
 
@@ -323,8 +324,10 @@ def _outward(vertices, faces_per_patch, flip, group) -> np.ndarray:
         code = e[:, 0].astype(np.int64) * (int(e.max()) + 1) + e[:, 1]
         uniq, count = np.unique(code, return_counts=True)
         once = uniq[count == 1]
-        boundary = np.unique(np.concatenate([once // (int(e.max()) + 1), once % (int(e.max()) + 1)]))
-        c = vertices[boundary].mean(axis=0) if boundary.size else vertices[np.unique(faces)].mean(axis=0)
+        base = int(e.max()) + 1
+        boundary = np.unique(np.concatenate([once // base, once % base]))
+        c = (vertices[boundary].mean(axis=0) if boundary.size
+             else vertices[np.unique(faces)].mean(axis=0))
         p = vertices[faces] - c
         volume = np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum() / 6.0
         if volume < 0.0:
@@ -475,7 +478,8 @@ def read_patches(path) -> list[np.ndarray]:
     except FileNotFoundError:
         raise MeshError(f"patch file not found: {shown}") from None
     except (OSError, UnicodeDecodeError) as e:
-        raise MeshError(f"cannot read patch file {shown}: {getattr(e, 'strerror', None) or e}") from None
+        why = getattr(e, "strerror", None) or e
+        raise MeshError(f"cannot read patch file {shown}: {why}") from None
     sep = "," if "," in text else None
     lines = list(_tokens(text, sep))
     if not lines:
@@ -512,7 +516,8 @@ def _read_newell(shown, lines):
     n_vertices = _count(shown, lines, 1 + n_patches, "the number of vertices")
     body = lines[2 + n_patches:]
     if len(body) != n_vertices:
-        ln = body[n_vertices][0] if len(body) > n_vertices else (body[-1][0] + 1 if body else lines[-1][0] + 1)
+        ln = (body[n_vertices][0] if len(body) > n_vertices
+              else (body[-1][0] + 1 if body else lines[-1][0] + 1))
         _fail(shown, ln, 1, f"expected {n_vertices} vertex lines, got {len(body)}")
     pts = np.empty((n_vertices, 3))
     for k, (ln, toks) in enumerate(body):
@@ -522,7 +527,8 @@ def _read_newell(shown, lines):
     for k, (ln, toks) in enumerate(where):
         for j, (c, _t) in enumerate(toks):
             if not 1 <= index[k, j] <= n_vertices:
-                _fail(shown, ln, c, f"control-point index {index[k, j]} out of range 1..{n_vertices}")
+                _fail(shown, ln, c,
+                      f"control-point index {index[k, j]} out of range 1..{n_vertices}")
     return [pts[index[k] - 1].reshape(4, 4, 3) for k in range(n_patches)]
 
 
@@ -532,7 +538,8 @@ def _read_bpt(shown, lines):
     out = []
     for _ in range(n_patches):
         if i >= len(lines):
-            _fail(shown, lines[-1][0] + 1, 1, f"unexpected end of file: expected {n_patches} patches")
+            _fail(shown, lines[-1][0] + 1, 1,
+                  f"unexpected end of file: expected {n_patches} patches")
         ln, toks = lines[i]
         if len(toks) != 2:
             _fail(shown, ln, 1, f"expected the patch degrees 'n m', got {len(toks)} values")
