@@ -195,3 +195,21 @@ def test_grazing_rays_at_edges_in_split_planes_match_brute_force():
     d = (0.0345708, -0.9988034, 2.9e-11)
     assert (kd_closest_hit(b, sp, nd, pr, pos, idx, *o, *d, 0.0, INF, sn, st)[:2]
             == brute_closest_hit(pos, idx, *o, *d, 0.0, INF)[:2])
+
+
+def test_rays_at_every_edge_midpoint_match_brute_force():
+    """One ray from a random point outside at the midpoint of every edge of the k=4
+    icosphere, and the grazing set above, through intersect_rays: same triangle, t and
+    barycentrics as brute force, for every accel."""
+    pos, idx = ico(4)
+    e = np.unique(np.sort(np.concatenate([idx[:, [0, 1]], idx[:, [1, 2]], idx[:, [2, 0]]]), 1),
+                  axis=0)
+    mid = 0.5 * (pos[e[:, 0]].astype(np.float64) + pos[e[:, 1]])
+    rng = np.random.default_rng(4)
+    o = rng.normal(size=mid.shape)
+    o *= 3.0 / np.linalg.norm(o, axis=1, keepdims=True)
+    g = grazing_edge_rays(pos, idx, seed=1)
+    o = np.concatenate([o, g[:, :3]])
+    d = np.concatenate([mid - o[:len(mid)], g[:, 3:]])
+    ref = check_against_brute(pos, idx, o, d, ["kdtree", "bvh", "bvh-median"])
+    assert np.all(ref[0] >= 0)
