@@ -24,6 +24,69 @@ __all__ = ["BACKENDS", "load_scene", "render", "render_to_file", "animate", "out
            "scene_info", "accel_info"]
 
 
+# Render memory model (bytes), measured against the buffers the backends allocate:
+# raster: per sample the z-buffer (f4) and triangle ids (i4), +12 with point splats;
+# per pixel the resolved colour and AOVs (f4 x 10), the film (f4 x 10) and the PNG
+# encoder's float64 temporaries (about 100); per triangle the setup arrays and bins (90).
+# trace: per pixel the same plus termination counts (i8 x 5); per triangle the
+# acceleration structure and its build (about 120).
+_PER_SAMPLE = 8
+_PER_SAMPLE_POINTS = 12
+_PER_PIXEL = 180
+_PER_PIXEL_TRACE = 220
+_PER_TRIANGLE = {"raster": 90, "trace": 120}
+
+
+def render_memory(scene: Scene, backend: str = "raster", triangles: int = 0,
+                  points: bool = False) -> int:
+    """Estimated bytes a render of ``scene`` allocates beyond the scene arrays (the model
+    above): ``pixels * per_pixel + samples * per_sample + triangles * per_triangle``."""
+    r = scene.render
+    pixels = int(r.width) * int(r.height)
+    if backend == "trace":
+        return pixels * _PER_PIXEL_TRACE + int(triangles) * _PER_TRIANGLE["trace"]
+    per_sample = _PER_SAMPLE + (_PER_SAMPLE_POINTS if points else 0)
+    return (pixels * (_PER_PIXEL + per_sample * int(r.ssaa) ** 2)
+            + int(triangles) * _PER_TRIANGLE["raster"])
+
+
+def check_render_memory(scene: Scene, backend: str = "raster", triangles: int = 0,
+                        points: bool = False) -> None:
+    """Refuse (CgrenderError, exit 2) a render whose estimate (:func:`render_memory`)
+    exceeds the memory available (:func:`cgrender.core.memory.available_bytes`), saying
+    what would fit: a smaller size at the same aspect, or a lower ssaa."""
+    import math
+
+    from .core.memory import available_bytes, fmt_bytes
+    from .errors import CgrenderError
+
+    need = render_memory(scene, backend, triangles, points)
+    avail = available_bytes()
+    if avail is None or need <= avail:
+        return
+    r = scene.render
+    budget = 0.9 * avail - int(triangles) * _PER_TRIANGLE.get(backend, 0)
+    per_px = need / max(r.width * r.height, 1) - (
+        int(triangles) * _PER_TRIANGLE.get(backend, 0) / max(r.width * r.height, 1))
+    hints = []
+    if budget > 0:
+        f = math.sqrt(budget / (per_px * r.width * r.height))
+        w, h = int(r.width * f), int(r.height * f)
+        if w >= 1 and h >= 1:
+            hints.append(f"at most {w}x{h} fits" + (f" at ssaa {r.ssaa}" if backend == "raster"
+                                                   and r.ssaa > 1 else ""))
+        if backend == "raster" and r.ssaa > 1:
+            per_sample = _PER_SAMPLE + (_PER_SAMPLE_POINTS if points else 0)
+            s = int(math.sqrt(max(budget / (r.width * r.height) - _PER_PIXEL, 0) / per_sample))
+            if s >= 1:
+                hints.append(f"at {r.width}x{r.height} at most ssaa {min(s, r.ssaa - 1)} fits")
+    else:
+        hints.append("the scene's triangles alone exceed it")
+    size = f"{r.width}x{r.height}" + (f", ssaa {r.ssaa}" if backend == "raster" else "")
+    raise CgrenderError(f"this {backend} render ({size}) needs about {fmt_bytes(need)} of "
+                        f"memory; {fmt_bytes(avail)} is available: " + "; ".join(hints))
+
+
 def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
            stats: dict | None = None, arrays=None, rows=None, samples=None) -> Film:
     """Render ``scene`` with ``backend`` and return the film (nothing is written).
@@ -38,8 +101,13 @@ def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
         raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     if rows is not None and backend != "trace":
         raise ValueError("only the trace backend renders bands of rows")
+    if rows is None:            # a band of rows (a distributed tile) is checked whole
+        check_render_memory(scene, backend)               # before building the arrays
     if arrays is None:
         arrays = build_arrays(scene)
+    if rows is None:
+        check_render_memory(scene, backend, arrays.mesh.indices.shape[0],
+                            bool(arrays.points.radius.size))
     settings = scene.render
     # the kernels load on first use, so `cgrender info` never pays for them
     film = _render_arrays(arrays, settings, backend, aovs, progress, stats, rows, samples)
@@ -92,10 +160,19 @@ def animate(scene_path, output, frames: str | None = None, *, backend: str = "ra
 
 def output_path(scene: Scene) -> Path:
     """Where a render of ``scene`` goes: render.output (or the -o override), else
-    ``<scene name>.png`` in the current directory."""
+    ``<scene name>.png`` in the current directory.
+
+    The path is validated before any work (suffix, name length, a writable folder, not a
+    folder itself: :func:`cgrender.core.atomic.check_output`); a bad one raises
+    CgrenderError."""
+    from .core.atomic import check_output
+    from .film.image_io import SUPPORTED_SUFFIXES
+
     if scene.render.output is not None:
-        return Path(scene.render.output)
-    return Path.cwd() / (Path(scene.path).stem + ".png")
+        path = Path(scene.render.output)
+    else:
+        path = Path.cwd() / (Path(scene.path).stem + ".png")
+    return check_output(path, SUPPORTED_SUFFIXES, "output")
 
 
 def render_to_file(scene: Scene, backend: str = "raster", aovs=(), bit_depth: int = 8,
@@ -138,7 +215,6 @@ def scene_info(scene: Scene, arrays=None) -> dict:
     if arrays is None:
         arrays = build_arrays(scene)
     mesh = arrays.mesh
-    r = scene.render
     objects = []
     counts = np.bincount(mesh.object_id, minlength=len(scene.objects))
     for i, obj in enumerate(scene.objects):
@@ -147,11 +223,12 @@ def scene_info(scene: Scene, arrays=None) -> dict:
             kind = f"curve, {len(obj.segments)} segment(s)"
         elif hasattr(obj, "grids"):                                     # Bezier patches
             kind = str(obj.path) if obj.path is not None else f"{len(obj.grids)} inline patch(es)"
-        elif hasattr(obj, "joints"):                                    # a skeleton (issue 6)
-            kind = f"skeleton, {obj.motion}" if obj.motion else f"skeleton, {len(obj.joints)} joints"
+        elif hasattr(obj, "joints"):                                    # a skeleton
+            kind = (f"skeleton, {obj.motion}" if obj.motion
+                    else f"skeleton, {len(obj.joints)} joints")
         elif hasattr(obj, "skeleton"):                                  # a skinned mesh
             kind = f"{obj.method} skin of {obj.path or obj.primitive}"
-        elif hasattr(obj, "tree"):                                      # implicit (issue 5)
+        elif hasattr(obj, "tree"):                                      # an implicit surface
             kind = f"implicit {type(obj.tree).__name__.lower()}, marching cubes {obj.resolution}"
         elif hasattr(obj, "count") and hasattr(obj, "radius"):          # point cloud
             kind = (f"points {obj.path}" if obj.path is not None
@@ -172,19 +249,22 @@ def scene_info(scene: Scene, arrays=None) -> dict:
             from .geometry.bezier import chain_continuity
             objects[-1]["joints"] = [
                 {"joint": j.index, "between": (j.index, j.index + 1), "continuity": j.continuity,
-                 "position": j.position.tolist(), "gap": j.gap, "angle_degrees": float(np.degrees(j.angle))}
+                 "position": j.position.tolist(), "gap": j.gap,
+                 "angle_degrees": float(np.degrees(j.angle))}
                 for j in chain_continuity(obj.segments, obj.tolerance)]
     lo = mesh.positions.min(axis=0)
     hi = mesh.positions.max(axis=0)
-    samples = r.width * r.height * r.ssaa * r.ssaa
     scene_bytes = sum(a.nbytes for a in mesh)
-    # per sample: depth (f4) + triangle id (i4); per triangle about 90 bytes of setup
-    # data; per pixel: rgb and AOV buffers (f4 x 10)
-    render_bytes = samples * 8 + mesh.indices.shape[0] * 90 + r.width * r.height * 40
+    tris = int(mesh.indices.shape[0])
+    render_bytes = render_memory(scene, "raster", tris, bool(arrays.points.radius.size))
+    import resource
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024     # Linux: KiB
     return {"objects": objects, "triangles": int(mesh.indices.shape[0]),
             "vertices": int(mesh.positions.shape[0]), "lights": [l.type for l in scene.lights],
             "bbox": (lo.tolist(), hi.tolist()), "scene_bytes": int(scene_bytes),
-            "render_bytes": int(render_bytes)}
+            "render_bytes": int(render_bytes),
+            "render_bytes_trace": int(render_memory(scene, "trace", tris)),
+            "peak_bytes": int(peak)}
 
 
 def accel_info(scene: Scene, kind: str | None = None, arrays=None) -> dict:
@@ -238,12 +318,15 @@ def subdivide_file(source, target, scheme: str = "loop", levels: int = 1) -> dic
     from .geometry import subdivision as sd
 
     if scheme not in sd.SCHEMES:
-        raise MeshError(f"unknown subdivision scheme {scheme!r}; choose from {', '.join(sd.SCHEMES)}")
+        raise MeshError(f"unknown subdivision scheme {scheme!r}; "
+                        f"choose from {', '.join(sd.SCHEMES)}")
     if isinstance(levels, bool) or not isinstance(levels, int) or not 0 <= levels <= sd.MAX_LEVELS:
         raise MeshError(f"--levels: expected an integer in [0, {sd.MAX_LEVELS}], got {levels!r}")
     if Path(target).suffix.lower() not in polygon_io.WRITE_SUFFIXES:
         raise MeshError(f"cannot write {target}: the output must be "
                         f"{' or '.join(polygon_io.WRITE_SUFFIXES)}")
+    from .core.atomic import check_output
+    check_output(target, polygon_io.WRITE_SUFFIXES, "target")
     try:
         mesh = sd.read_control_mesh(source)
         out = sd.subdivide_mesh(mesh, scheme, levels)

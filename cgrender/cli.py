@@ -29,7 +29,7 @@ def _guarded(fn):
                 code = fn(*args, quiet=quiet, **kwargs)
             except CgrenderError as err:
                 _flush_warnings(caught, quiet)
-                click.echo(f"cgrender: error: {err}", err=True)
+                click.echo(f"cgrender: error: {_one_line(err)}", err=True)
                 if debug:
                     traceback.print_exc()
                 sys.exit(EXIT_USER_ERROR)
@@ -40,7 +40,7 @@ def _guarded(fn):
                 _flush_warnings(caught, quiet)
                 if debug:
                     traceback.print_exc()
-                click.echo(f"cgrender: internal error: {type(err).__name__}: {err} "
+                click.echo(f"cgrender: internal error: {type(err).__name__}: {_one_line(err)} "
                            "(run with --debug for the traceback)", err=True)
                 sys.exit(EXIT_FAILURE)
             _flush_warnings(caught, quiet)
@@ -51,11 +51,24 @@ def _guarded(fn):
     return wrapper
 
 
+_MAX_MESSAGE = 600     # characters of one error or warning line; echoed values are cut
+
+
+def _one_line(message) -> str:
+    """A message as one line of bounded length (a bad value may be megabytes long)."""
+    from .core.atomic import shorten
+
+    text = str(message)
+    if "\n" in text:
+        text = " | ".join(part for part in text.splitlines() if part.strip())
+    return shorten(text, _MAX_MESSAGE)
+
+
 def _flush_warnings(caught, quiet):
     if quiet:
         return
     for w in caught:
-        click.echo(f"cgrender: warning: {w.message}", err=True)
+        click.echo(f"cgrender: warning: {_one_line(w.message)}", err=True)
 
 
 def _parse_aovs(value: str | None):
@@ -127,7 +140,38 @@ class _Progress:
             self.bar.__exit__(None, None, None)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Group(click.Group):
+    """click's group, with usage errors (bad option, missing argument) reported in one
+    line like every other user error (click prints three) and exit status 2."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.UsageError as err:
+            hint = ""
+            if err.ctx is not None:
+                hint = f" (see: {err.ctx.command_path} --help)"
+            click.echo(f"cgrender: error: {_shorten(err.format_message())}{hint}", err=True)
+            sys.exit(EXIT_USER_ERROR)
+        except click.ClickException as err:
+            click.echo(f"cgrender: error: {_shorten(err.format_message())}", err=True)
+            sys.exit(err.exit_code)
+        except click.Abort:
+            click.echo("cgrender: interrupted", err=True)
+            sys.exit(130)
+        if not standalone_mode:
+            return rv
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def _shorten(text: str) -> str:
+    from .core.atomic import shorten
+
+    return shorten(" ".join(str(text).split()), 200)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="cgrender")
 def main():
     """cgrender: batch rendering of YAML scene files with a rasterizer or a ray tracer."""
@@ -136,7 +180,7 @@ def main():
 def _common_options(fn):
     """Options shared by every rendering command (outputs and image size)."""
     opts = [
-        click.option("-o", "--output", type=click.Path(dir_okay=False),
+        click.option("-o", "--output",
                      help="Output image (.png or .exr); default render.output or SCENE.png."),
         click.option("--width", type=int, help="Image width in pixels."),
         click.option("--height", type=int, help="Image height in pixels."),
@@ -216,6 +260,7 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
         else:
             from . import distributed
 
+            api.check_render_memory(sc, backend)     # the film is assembled here
             with distributed.executor(workers, scheduler) as runner:
                 progress.label = f"{backend} tiles" if backend == "trace" else backend
                 film = distributed.render_frame(runner, sc, backend, aovs, overrides, ship,
@@ -321,14 +366,17 @@ def info(scene, quiet, accel):
             a, b = j["between"]
             click.echo(f"    joint {j['joint']} (segments {a}-{b})  {j['continuity']:<4}  at ["
                        + ", ".join(f"{c:.4g}" for c in j["position"]) + f"]  tangent angle "
-                       f"{j['angle_degrees']:.3g} deg" + (f"  gap {j['gap']:.4g}" if j['continuity'] == 'none' else ""))
+                       f"{j['angle_degrees']:.3g} deg"
+                       + (f"  gap {j['gap']:.4g}" if j['continuity'] == 'none' else ""))
     click.echo(f"triangles  {d['triangles']}   vertices {d['vertices']}")
     click.echo(f"lights     {len(d['lights'])}  ({', '.join(d['lights']) or 'none'})")
     lo, hi = d["bbox"]
     click.echo("bbox       [" + ", ".join(f"{v:.4g}" for v in lo) + "] .. ["
                + ", ".join(f"{v:.4g}" for v in hi) + "]")
     click.echo(f"memory     scene {d['scene_bytes'] / 2**20:.1f} MiB, "
-               f"render about {d['render_bytes'] / 2**20:.1f} MiB")
+               f"render about {d['render_bytes'] / 2**20:.1f} MiB (raster), "
+               f"{d['render_bytes_trace'] / 2**20:.1f} MiB (trace); "
+               f"this process peaked at {d['peak_bytes'] / 2**20:.1f} MiB loading and building")
     if accel is not None:
         _echo_accel(api.accel_info(sc, accel, arrays=arrays))
     return 0
@@ -382,7 +430,7 @@ def _echo_accel(a: dict) -> None:
               help="Pass only if the share of pixels over --threshold is <= this.")
 @click.option("--threshold", type=float, default=None,
               help="Per-pixel difference counted as 'over' (default 2/255).")
-@click.option("--diff", "diff_path", type=click.Path(dir_okay=False),
+@click.option("--diff", "diff_path",
               help="Write a difference heat map here (PNG).")
 @_guarded
 def compare(a, b, min_psnr, max_abs, max_frac, threshold, diff_path, quiet):
@@ -390,9 +438,12 @@ def compare(a, b, min_psnr, max_abs, max_frac, threshold, diff_path, quiet):
 
     Without any tolerance option the default is --min-psnr 40.
     """
+    from .core.atomic import check_output
     from .film import compare as cmp
     from .film import image_io
 
+    if diff_path:
+        check_output(diff_path, (".png",), "--diff")      # before reading the images
     thr = cmp.DEFAULT_THRESHOLD if threshold is None else threshold
     ia, ib = cmp.load_comparable(a, b)
     m = cmp.compare_arrays(ia, ib, threshold=thr)
@@ -433,10 +484,10 @@ def _frame_list(frames) -> str:
                                "default: the scene's animation range.")
 @click.option("--backend", type=click.Choice(["raster", "trace"]), default="raster",
               show_default=True, help="Renderer for every frame.")
-@click.option("-o", "--output", type=click.Path(dir_okay=False),
+@click.option("-o", "--output",
               help="Frame file pattern with a frame-number field, .png or .exr "
                    "(default SCENE_%04d.png).")
-@click.option("--video", type=click.Path(dir_okay=False),
+@click.option("--video",
               help="Also assemble the frames into this .gif or .mp4 (at the scene's fps).")
 @click.option("--resume", is_flag=True, help="Skip frames whose file already exists "
                                              "(files are written atomically, so they are whole).")
@@ -449,7 +500,8 @@ def _frame_list(frames) -> str:
 @click.option("--shading", help="flat | gouraud | phong")
 @click.option("--ssaa", type=int, help="Raster supersampling: N x N samples per pixel.")
 @click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo.")
-@click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8", help="PNG bits per channel.")
+@click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8",
+              help="PNG bits per channel.")
 @click.option("--workers", type=int,
               help="Render the frames on a local Dask cluster of N worker processes.")
 @click.option("--scheduler", metavar="tcp://HOST:PORT",
@@ -518,7 +570,8 @@ def regress(suite, junit, html_dir, update, only, backend, workers, scheduler, s
     import time
     from pathlib import Path
 
-    from . import distributed, regress as rg, report
+    from . import distributed, report
+    from . import regress as rg
     from .scene.suite import load_suite
 
     s = load_suite(suite, backend=backend)
@@ -557,7 +610,7 @@ def regress(suite, junit, html_dir, update, only, backend, workers, scheduler, s
 
 @main.command()
 @click.argument("source", type=click.Path(dir_okay=False))
-@click.argument("target", type=click.Path(dir_okay=False))
+@click.argument("target")
 @click.option("--scheme", type=click.Choice(["loop", "catmull-clark"]), default="loop",
               show_default=True, help="Loop (triangles) or Catmull-Clark (any polygons -> quads).")
 @click.option("--levels", type=int, default=1, show_default=True,

@@ -24,33 +24,13 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import html
-import os
-import shutil
 import socket
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from .core.atomic import write_atomic
 from .film import image_io
 from .regress import MISSING, CaseResult, format_metrics
-
-
-def write_atomic(path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a
-    rename, so a reader never sees half a file; the file gets 0666 & ~umask."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _ordered(results: list[CaseResult]) -> list[CaseResult]:
@@ -132,7 +112,7 @@ def _display_png(src: Path, dst: Path) -> Path:
     """``src`` as a PNG a browser shows: copied if PNG, EXR clipped and sRGB-encoded."""
     if src.suffix.lower() == ".png":
         if src.resolve() != dst.resolve():
-            shutil.copyfile(src, dst)
+            write_atomic(dst, src.read_bytes())
     else:
         image_io.write_png(dst, image_io.read_image(src).rgb.clip(0.0, 1.0))
     return dst
@@ -180,7 +160,7 @@ def write_html(folder, suite_name: str, results: list[CaseResult], seconds: floa
         if r.diff is not None:
             diff_png = images / f"{c.name}.diff.png"
             if r.diff.resolve() != diff_png.resolve():
-                shutil.copyfile(r.diff, diff_png)
+                write_atomic(diff_png, r.diff.read_bytes())
         rh, rw = (image_io.read_image(ref_png).rgb.shape[:2] if ref_png else (h, w))
         status = "PASS" if r.passed else ("MISSING" if r.status == MISSING else "FAIL")
         if r.updated:

@@ -46,12 +46,12 @@ VARIANTS = {
                             "trace": {"backend": "trace", "spp": 1}}),
     "teapot": (0.4, {"raster": {"backend": "raster"},
                      "trace": {"backend": "trace", "spp": 1}}),
-    # implicit surfaces and point clouds (issue 5)
+    # implicit surfaces and point clouds
     "csg": (0.4, {"raster": {"backend": "raster", "ssaa": 1},
                   "trace": {"backend": "trace", "spp": 1}}),
     "point_cloud": (0.4, {"raster": {"backend": "raster", "ssaa": 1},
                           "trace": {"backend": "trace", "spp": 1}}),
-    # textures (issue 4)
+    # textures
     "texture_filtering": (0.75, {"nearest": {"texture_filter": "nearest"},
                                  "bilinear": {"texture_filter": "bilinear"},
                                  "trilinear": {"texture_filter": "trilinear"},

@@ -23,7 +23,6 @@ import numpy as np
 from ..core.jit import jit
 from ..core.constants import TRI_BARY_EPS
 
-
 # --------------------------------------------------------------------------- triangle
 
 @jit

@@ -42,6 +42,16 @@ force).  A ray that meets a plane within ``KD_T_EPS_REL`` of a cell's t range vi
 children, so rounding in ``t_split`` never skips a cell; a ray starting on a plane (or
 running in it, ``d = 0`` on that axis) visits both children over its whole range.
 
+The split test is also inclusive in space: a ray that passes within ``eps`` =
+``ACCEL_BOX_PAD_REL`` x the scene's extent of a plane, inside the cell's t range, visits
+both children (in t: ``tol >= eps / |d_axis|``).  Why: Möller–Trumbore accepts hits up to
+``TRI_BARY_EPS`` outside a triangle (no cracks at shared edges), so a hit may lie just
+outside the triangle's box, across a plane from the only cell that references it.  A ray
+grazing a split plane along a shared edge then met only the neighbour, farther by 1e-12,
+where brute force and the BVH return the nearer face (issue 17's counterexample, now in
+tests/test_kdtree.py).  Padding the triangles' boxes instead fixes it too, but makes
+every neighbour of a box-edge plane straddle it: 1.5-1.7x the references.
+
 The KD-tree reads its triangles through ``positions`` / ``indices`` (no leaf-ordered
 copy: references are duplicated), which with its deeper traversal makes it several times
 slower than the BVH; it is here as the spatial-subdivision alternative and cross-check.
@@ -61,7 +71,7 @@ from .intersect import inv_dir, ray_triangle, slab_inv
 #: SAH costs (relative) and the empty-side bonus.  The traversal cost and bonus are
 #: pbrt-v3's KdTreeAccel defaults; pbrt's intersection cost is 80, but on the icosphere
 #: k=6 the depth limit decides the tree: 4, 20 and 80 give the same 175k nodes and the
-#: same throughput within noise (session 3)
+#: same throughput within noise (measured when the KD-tree was added)
 KD_TRAVERSAL_COST = 1.0
 KD_ISECT_COST = 4.0
 KD_EMPTY_BONUS = 0.5
@@ -338,7 +348,9 @@ def build_kdtree(positions: np.ndarray, indices: np.ndarray, max_depth: int | No
 
 @hot
 def _kd_leaf(kprims, positions, indices, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max,
-             best, best_t, bb1, bb2):
+             best, best_t, bb1, bb2, first):
+    """Test a leaf's triangles; a hit is a candidate wherever along the ray it lies.
+    ``first``: stop at the first hit (any-hit queries)."""
     for j in range(off, off + cnt):
         p = kprims[j]
         i0 = indices[p, 0]
@@ -354,17 +366,16 @@ def _kd_leaf(kprims, positions, indices, off, cnt, ox, oy, oz, dx, dy, dz, t_min
             best_t = t
             bb1 = u
             bb2 = v
+            if first:
+                break
     return best, best_t, bb1, bb2
 
 
 @hot
-def kd_closest_hit(bounds, split, node, kprims, positions, indices,
-                   ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t):
-    """Closest hit -> (tri, t, b1, b2); tri = -1, t = inf on a miss.
-
-    Scratch: ``stack_n`` int32 of at least depth + 2 entries, ``stack_t`` float64 of twice
-    that.  Ties (equal t) go to the lower triangle index.
-    """
+def _kd_walk(bounds, split, node, kprims, positions, indices,
+             ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, first):
+    """The one front-to-back walk behind :func:`kd_closest_hit` (``first`` False) and
+    :func:`kd_any_hit` (``first`` True: return at the first hit) -> (tri, t, b1, b2)."""
     best = -1
     best_t = t_max
     bb1 = 0.0
@@ -378,6 +389,9 @@ def kd_closest_hit(bounds, split, node, kprims, positions, indices,
                            bounds[1, 0], bounds[1, 1], bounds[1, 2], t_min, t_max)
     if not hit:
         return -1, math.inf, 0.0, 0.0
+    # the spatial margin of a split test (see "Traversal" in the module docstring)
+    eps = ACCEL_BOX_PAD_REL * max(bounds[1, 0] - bounds[0, 0], bounds[1, 1] - bounds[0, 1],
+                                  bounds[1, 2] - bounds[0, 2])
     k = 0
     sp = 0
     while True:
@@ -403,8 +417,9 @@ def kd_closest_hit(bounds, split, node, kprims, positions, indices,
             near = left if below_first else right
             far = right if below_first else left
             if dd == 0.0:
-                # parallel to the plane: stays on its side; in the plane: in both cells
-                if o == s:
+                # parallel to the plane: stays on its side; in (or within eps of) the
+                # plane: in both cells
+                if abs(o - s) <= eps:
                     stack_n[sp] = far
                     stack_t[2 * sp] = ta
                     stack_t[2 * sp + 1] = tb
@@ -412,7 +427,8 @@ def kd_closest_hit(bounds, split, node, kprims, positions, indices,
                 k = near
                 continue
             ts = (s - o) * inv
-            tol = KD_T_EPS_REL * max(abs(ts), abs(tb))
+            # rounding of ts, and eps in space: a ray grazing the plane visits both sides
+            tol = max(KD_T_EPS_REL * max(abs(ts), abs(tb)), eps * abs(inv))
             if ts > tb + tol or ts < -tol:
                 k = near          # the plane lies beyond the cell's range or behind
             elif ts <= tol:
@@ -432,14 +448,15 @@ def kd_closest_hit(bounds, split, node, kprims, positions, indices,
                 k = near
                 tb = min(tb, ts + tol)
             continue
-        # leaf: every hit is a candidate, wherever along the ray it lies
         best, best_t, bb1, bb2 = _kd_leaf(kprims, positions, indices, node[k, 0], info,
                                           ox, oy, oz, dx, dy, dz, t_min, t_max,
-                                          best, best_t, bb1, bb2)
+                                          best, best_t, bb1, bb2, first)
+        if first and best >= 0:
+            break
         found = False
         while sp > 0:
             sp -= 1
-            if stack_t[2 * sp] <= best_t:
+            if stack_t[2 * sp] <= best_t:     # cells starting at the best t still count
                 k = stack_n[sp]
                 ta = stack_t[2 * sp]
                 tb = stack_t[2 * sp + 1]
@@ -453,87 +470,21 @@ def kd_closest_hit(bounds, split, node, kprims, positions, indices,
 
 
 @hot
+def kd_closest_hit(bounds, split, node, kprims, positions, indices,
+                   ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t):
+    """Closest hit -> (tri, t, b1, b2); tri = -1, t = inf on a miss.
+
+    Scratch: ``stack_n`` int32 of at least depth + 2 entries, ``stack_t`` float64 of twice
+    that.  Ties (equal t) go to the lower triangle index.
+    """
+    return _kd_walk(bounds, split, node, kprims, positions, indices,
+                    ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, False)
+
+
+@hot
 def kd_any_hit(bounds, split, node, kprims, positions, indices,
                ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t):
     """True iff some triangle is hit with t_min < t < t_max (returns at the first)."""
-    if node.shape[0] == 0:
-        return False
-    ix = inv_dir(dx)
-    iy = inv_dir(dy)
-    iz = inv_dir(dz)
-    hit, ta, tb = slab_inv(ox, oy, oz, ix, iy, iz, bounds[0, 0], bounds[0, 1], bounds[0, 2],
-                           bounds[1, 0], bounds[1, 1], bounds[1, 2], t_min, t_max)
-    if not hit:
-        return False
-    k = 0
-    sp = 0
-    while True:
-        info = node[k, 1]
-        if info < 0:
-            axis = -1 - info
-            s = np.float64(split[k])
-            if axis == 0:
-                o = ox
-                dd = dx
-                inv = ix
-            elif axis == 1:
-                o = oy
-                dd = dy
-                inv = iy
-            else:
-                o = oz
-                dd = dz
-                inv = iz
-            left = k + 1
-            right = node[k, 0]
-            below_first = o < s or (o == s and dd <= 0.0)
-            near = left if below_first else right
-            far = right if below_first else left
-            if dd == 0.0:
-                # parallel to the plane: stays on its side; in the plane: in both cells
-                if o == s:
-                    stack_n[sp] = far
-                    stack_t[2 * sp] = ta
-                    stack_t[2 * sp + 1] = tb
-                    sp += 1
-                k = near
-                continue
-            ts = (s - o) * inv
-            tol = KD_T_EPS_REL * max(abs(ts), abs(tb))
-            if ts > tb + tol or ts < -tol:
-                k = near          # the plane lies beyond the cell's range or behind
-            elif ts <= tol:
-                # the ray starts on the plane (within rounding): both cells, whole range
-                stack_n[sp] = far
-                stack_t[2 * sp] = ta
-                stack_t[2 * sp + 1] = tb
-                sp += 1
-                k = near
-            elif ts < ta - tol:
-                k = far           # crossed before the range
-            else:
-                stack_n[sp] = far
-                stack_t[2 * sp] = max(ta, ts - tol)
-                stack_t[2 * sp + 1] = tb
-                sp += 1
-                k = near
-                tb = min(tb, ts + tol)
-            continue
-        for j in range(node[k, 0], node[k, 0] + info):
-            p = kprims[j]
-            i0 = indices[p, 0]
-            i1 = indices[p, 1]
-            i2 = indices[p, 2]
-            h, t, u, v = ray_triangle(ox, oy, oz, dx, dy, dz,
-                                      positions[i0, 0], positions[i0, 1], positions[i0, 2],
-                                      positions[i1, 0], positions[i1, 1], positions[i1, 2],
-                                      positions[i2, 0], positions[i2, 1], positions[i2, 2],
-                                      t_min, t_max)
-            if h:
-                return True
-        if sp == 0:
-            return False
-        sp -= 1
-        k = stack_n[sp]
-        ta = stack_t[2 * sp]
-        tb = stack_t[2 * sp + 1]
+    tri, _t, _b1, _b2 = _kd_walk(bounds, split, node, kprims, positions, indices,
+                                 ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, True)
+    return tri >= 0

@@ -13,9 +13,11 @@ Encodings
 Atomic writes
 -------------
 Every writer writes a temporary file in the target's folder and renames it into place
-with :func:`os.replace`, so a reader never sees a half-written file and a failed write
-leaves the previous file (if any) untouched and no temporary file behind.  Missing parent
-folders are created.  (Atomic against failures and concurrent readers, not against power
+with :func:`os.replace` (:func:`cgrender.core.atomic.atomic_target`), so a reader never
+sees a half-written file and a failed write leaves the previous file (if any) untouched
+and no temporary file behind; temporaries stranded by a killed process are swept on the
+next write into that folder.  Missing parent folders are created.  (Atomic against
+failures and concurrent readers, not against power
 loss: there is no fsync.)
 
 16-bit PNG
@@ -31,16 +33,17 @@ from __future__ import annotations
 import contextlib
 import os
 import struct
-import tempfile
 import zlib
 from pathlib import Path
-from typing import Iterator, Mapping, NamedTuple
+from typing import Mapping, NamedTuple
 
 import numpy as np
 
 
 from cgrender.errors import ImageError
+
 from ..core.jit import jit
+from ..core.atomic import atomic_target
 
 SUPPORTED_SUFFIXES = (".png", ".exr")
 PNG_BIT_DEPTHS = (8, 16)
@@ -54,8 +57,6 @@ _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNG_SAMPLES = {0: 1, 2: 3, 4: 2, 6: 4}
 
 # Read once: NamedTemporaryFile creates files 0600; outputs get the usual 0666 & ~umask.
-_UMASK = os.umask(0)
-os.umask(_UMASK)
 
 
 class Image(NamedTuple):
@@ -107,10 +108,19 @@ def srgb_decode(encoded) -> np.ndarray:
 
     encoded : array_like, any shape.  Returns float32 of the same shape.
     """
-    v = np.asarray(encoded, dtype=np.float64)
-    low = v / 12.92
-    high = ((np.maximum(v, _SRGB_ENCODED_THRESHOLD) + 0.055) / 1.055) ** 2.4
-    return np.where(v <= _SRGB_ENCODED_THRESHOLD, low, high).astype(np.float32)
+    src = np.asarray(encoded)
+    out = np.empty(src.shape, np.float32)
+    flat_in, flat_out = src.reshape(-1), out.reshape(-1)
+    # in blocks: the float64 temporaries of a 16k texture would take 20 GB at once
+    for i in range(0, flat_in.size, _SRGB_BLOCK):
+        v = flat_in[i:i + _SRGB_BLOCK].astype(np.float64)
+        low = v / 12.92
+        high = ((np.maximum(v, _SRGB_ENCODED_THRESHOLD) + 0.055) / 1.055) ** 2.4
+        flat_out[i:i + _SRGB_BLOCK] = np.where(v <= _SRGB_ENCODED_THRESHOLD, low, high)
+    return out
+
+
+_SRGB_BLOCK = 1 << 20
 
 
 def _srgb_encode64(x: np.ndarray) -> np.ndarray:
@@ -138,31 +148,15 @@ def quantize(linear_rgb, bit_depth: int = 8) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- atomic write
 
-@contextlib.contextmanager
-def _atomic_target(path) -> Iterator[str]:
-    """Yield a temporary file name beside ``path``; rename it onto ``path`` on success.
-
-    On any exception the temporary file is removed and ``path`` is left as it was.
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=target.parent, prefix=f".{target.name}.",
-                                     suffix=target.suffix + ".tmp", delete=False) as handle:
-        tmp = handle.name
-    try:
-        yield tmp
-        os.chmod(tmp, 0o666 & ~_UMASK)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+# one implementation for every writer: cgrender.core.atomic
+_atomic_target = atomic_target
 
 
 def _suffix(path) -> str:
     suffix = Path(path).suffix.lower()
     if suffix not in SUPPORTED_SUFFIXES:
-        raise ImageError(f"{os.fspath(path)}: unsupported image format {suffix or '(no suffix)'!r}; "
+        raise ImageError(f"{os.fspath(path)}: unsupported image format "
+                         f"{suffix or '(no suffix)'!r}; "
                          f"supported: {', '.join(SUPPORTED_SUFFIXES)}")
     return suffix
 
@@ -313,12 +307,14 @@ def _read_png(path: str) -> Image:
     with open(path, "rb") as f:
         data = f.read()
     _w, _h, depth, _ctype, _interlace = _png_header(data)
+    check_image_size(path, _w, _h)
     if depth == 16:
         code = _decode_png16(data)
         values = code.astype(np.float32) / np.float32(65535.0)
     else:
         from PIL import Image as PILImage
 
+        PILImage.MAX_IMAGE_PIXELS = None          # check_image_size (above) replaces it
         with PILImage.open(path) as im:
             im.load()
             if im.mode == "1":
@@ -332,7 +328,8 @@ def _read_png(path: str) -> Image:
             raise ValueError(f"unexpected Pillow mode {im.mode!r}")
         if code.ndim == 2:
             code = code[:, :, None]
-        values = code.astype(np.float32) / np.float32(255.0)
+        values = code.astype(np.float32)
+        values /= np.float32(255.0)
     # grey (1), grey+alpha (2), RGB (3), RGBA (4) -> RGB
     if values.shape[2] in (1, 2):
         rgb = np.repeat(values[:, :, :1], 3, axis=2)
@@ -389,7 +386,8 @@ def _read_exr(path: str) -> Image:
 
     with OpenEXR.File(path, separate_channels=True) as f:
         header = f.header()
-        if header.get("type", OpenEXR.scanlineimage) not in (OpenEXR.scanlineimage, OpenEXR.tiledimage):
+        kinds = (OpenEXR.scanlineimage, OpenEXR.tiledimage)
+        if header.get("type", OpenEXR.scanlineimage) not in kinds:
             raise ValueError("deep EXR images are not supported")
         channels = {}
         shape = None
@@ -419,6 +417,33 @@ def _read_exr(path: str) -> Image:
 # What a corrupt or unreadable file raises from the parsers above, Pillow and OpenEXR.
 _READ_ERRORS = (OSError, ValueError, RuntimeError, SyntaxError, EOFError, KeyError,
                 IndexError, zlib.error, struct.error)
+
+
+MAX_IMAGE_PIXELS = 16384 * 16384   # the largest image read (a 16k texture is legitimate)
+# bytes per pixel of a texture from file to scene arrays: decoding to float32 RGB (27
+# measured for grey), then the mip chain and its packing into the texture atlas; the
+# whole of `cgrender info` on a scene with one 4096^2 texture peaked 93 B/pixel above the
+# same scene without it.  So a 16384^2 texture needs about 27 GB and loads where that is
+# available; elsewhere it is refused up front, naming the file.
+_READ_BYTES_PER_PIXEL = 100
+
+
+def check_image_size(path, width: int, height: int) -> None:
+    """Refuse an image over MAX_IMAGE_PIXELS, or one whose decoding would not fit in the
+    memory available (:func:`cgrender.core.memory.available_bytes`), before decoding it.
+    Replaces Pillow's DecompressionBombError, which does not name the file."""
+    from ..core.memory import available_bytes, fmt_bytes
+
+    n = int(width) * int(height)
+    if n > MAX_IMAGE_PIXELS:
+        raise ImageError(f"{os.fspath(path)}: image is {width}x{height} = {n} pixels; "
+                         f"at most {MAX_IMAGE_PIXELS} (16384x16384)")
+    need = n * _READ_BYTES_PER_PIXEL
+    avail = available_bytes()
+    if avail is not None and need > avail:
+        raise ImageError(f"{os.fspath(path)}: this {width}x{height} image needs about "
+                         f"{fmt_bytes(need)} to read and filter; only {fmt_bytes(avail)} of "
+                         "memory is available (use a smaller image)")
 
 
 def read_image(path) -> Image:
@@ -478,7 +503,9 @@ def read_texture(path, colorspace: str = "srgb") -> np.ndarray:
         else:
             from PIL import Image as PILImage
 
+            PILImage.MAX_IMAGE_PIXELS = None      # check_image_size replaces Pillow's
             with PILImage.open(name) as im:
+                check_image_size(name, *im.size)
                 im.load()
                 code = np.asarray(im.convert("RGB"))
             values = code.astype(np.float32) / np.float32(255.0)
@@ -489,49 +516,8 @@ def read_texture(path, colorspace: str = "srgb") -> np.ndarray:
     return srgb_decode(values) if colorspace == "srgb" else np.ascontiguousarray(values, np.float32)
 
 
-_CHANNEL_INDEX = {"red": 0, "green": 1, "blue": 2, "alpha": 3}
-
-
-def read_texture_channels(path, colorspace: str = "srgb", channel: str = "rgb",
-                          data: bytes | None = None) -> np.ndarray | None:
-    """A texture of a file material (issue 13): like :func:`read_texture`, but the image
-    may be embedded (``data``: encoded PNG / JPEG bytes, ``path`` only names it) and
-    ``channel`` may pick one channel ("red", "green", "blue", "alpha"), returned as
-    linear values replicated to (H, W, 3) float32.  Returns None for ``channel="alpha"``
-    when the image has no alpha channel.  8-bit decoding through Pillow.
-    """
-    name = os.fspath(path)
-    if data is None and channel == "rgb":
-        return read_texture(path, colorspace)
-    if data is None and Path(name).suffix.lower() == ".exr":
-        img = _read_exr(name).rgb
-        if channel == "alpha":
-            return None
-        return np.repeat(img[:, :, _CHANNEL_INDEX[channel]:_CHANNEL_INDEX[channel] + 1], 3, 2)
-    try:
-        import io
-
-        from PIL import Image as PILImage
-
-        with PILImage.open(io.BytesIO(data) if data is not None else name) as im:
-            im.load()
-            has_alpha = im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info
-            code = np.asarray(im.convert("RGBA"))
-    except _READ_ERRORS as err:
-        raise ImageError(f"{name}: cannot read image: {err}") from err
-    except Exception as err:        # Pillow's UnidentifiedImageError and friends
-        raise ImageError(f"{name}: cannot read image: {err}") from err
-    values = code.astype(np.float32) / np.float32(255.0)
-    if channel == "rgb":
-        rgb = np.ascontiguousarray(values[:, :, :3])
-        return srgb_decode(rgb) if colorspace == "srgb" else rgb
-    if channel == "alpha" and not has_alpha:
-        return None
-    k = _CHANNEL_INDEX[channel]
-    return np.ascontiguousarray(np.repeat(values[:, :, k:k + 1], 3, axis=2))
-
-
-def save_image(path, rgb, channels: Mapping[str, np.ndarray] | None = None, bit_depth: int = 8) -> None:
+def save_image(path, rgb, channels: Mapping[str, np.ndarray] | None = None,
+               bit_depth: int = 8) -> None:
     """Write linear RGB (and, for EXR, extra channels) choosing the format by suffix.
 
     rgb : (H, W, 3) float, linear.
@@ -571,7 +557,8 @@ def write_video(path, frames, fps: float) -> None:
     """
     suffix = Path(path).suffix.lower()
     if suffix not in VIDEO_SUFFIXES:
-        raise ImageError(f"{os.fspath(path)}: unsupported video format {suffix or '(no suffix)'!r}; "
+        raise ImageError(f"{os.fspath(path)}: unsupported video format "
+                         f"{suffix or '(no suffix)'!r}; "
                          f"supported: {', '.join(VIDEO_SUFFIXES)}")
     frames = [np.ascontiguousarray(f, np.uint8) for f in frames]
     if not frames:

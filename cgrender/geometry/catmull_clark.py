@@ -210,7 +210,7 @@ def subdivide_uvs(uvs, uv_faces, levels: int = 1):
     if levels == 0:
         return t.copy(), polys.indices.reshape(-1, polys.sizes[0] if polys.n_faces else 4).copy()
     q = None
-    for level in range(levels):
+    for _level in range(levels):
         top = halfedge.build(polys if q is None else _quad_polygons(q), len(t), checked=True)
         mid = 0.5 * (t[top.edges[:, 0]] + t[top.edges[:, 1]])
         q = _quads(top, len(t))

@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..core.atomic import write_atomic
 from ..errors import Location, MeshError
 
 XYZ_EXTENSIONS = (".xyz", ".txt", ".pts")
@@ -160,7 +161,8 @@ def sample_mesh(positions: np.ndarray, faces: np.ndarray, count: int, seed: int 
     return PointCloud(pts, _unit_normals(n), None)
 
 
-def sample_mesh_file(path, count: int, seed: int = 0, *, location: Location | None = None) -> PointCloud:
+def sample_mesh_file(path, count: int, seed: int = 0, *,
+                     location: Location | None = None) -> PointCloud:
     """:func:`sample_mesh` of a mesh file read through mesh_io.load_mesh."""
     from .mesh_io import load_mesh
     data = load_mesh(path, location=location)
@@ -188,8 +190,4 @@ def write_ply_points(path, cloud: PointCloud) -> None:
             rec[c] = np.round(srgb[:, i] * 255)
     props = "".join(f"property {'float' if t == '<f4' else 'uchar'} {name}\n" for name, t in fields)
     header = f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\n{props}end_header\n"
-    tmp = Path(str(path) + ".tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(header.encode("ascii"))
-        fh.write(rec.tobytes())
-    os.replace(tmp, path)
+    write_atomic(path, header.encode("ascii") + rec.tobytes())

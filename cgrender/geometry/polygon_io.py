@@ -53,14 +53,13 @@ Writing (:func:`write_mesh`, by suffix)
 """
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 from pathlib import Path
-from typing import Iterator, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
+from ..core.atomic import atomic_target
 from ..errors import Location, MeshError
 from . import creases, halfedge
 from .halfedge import Polygons, as_polygons, faces_with_repeats
@@ -245,22 +244,7 @@ def _read_tags(p: Path, lines, polys: Polygons, n_vertices: int, warnings: list,
 # ---------------------------------------------------------------------- writing
 
 
-@contextlib.contextmanager
-def _atomic(path: Path) -> Iterator[str]:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.",
-                                     suffix=".tmp", delete=False) as handle:
-        tmp = handle.name
-    try:
-        yield tmp
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+_atomic = atomic_target      # the one implementation: cgrender.core.atomic
 
 
 def _faces_text(prefix: str, polys: Polygons, uv_polys: Polygons | None) -> str:
@@ -335,7 +319,8 @@ def write_ply(path, positions, faces, uvs=None, uv_faces=None, comment: str = ""
     if uv_polys is not None:
         tc_start = start + 1 + 4 * sizes
         buf[tc_start] = (2 * sizes).astype(np.uint8)
-        uv = np.asarray(uvs, np.float64)[uv_polys.indices].astype("<f4").view(np.uint8).reshape(-1, 8)
+        uv = (np.asarray(uvs, np.float64)[uv_polys.indices].astype("<f4")
+              .view(np.uint8).reshape(-1, 8))
         uv_at = tc_start[corner_face] + 1 + 8 * local
         buf[uv_at[:, None] + np.arange(8)] = uv
     with _atomic(path) as tmp, open(tmp, "wb") as out:

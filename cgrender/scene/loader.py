@@ -158,7 +158,7 @@ class _Converter:
         except Exception:  # an explicit !!int / !!float / !!bool on text that is none
             self.fail(node, key, f"{node.value!r} is not a valid {_short_tag(tag)} value")
         return _V("scalar", value, self.loc(node), text=node.value or "null",
-                  plain=node.style is None)
+                  plain=node.style in (None, ""))   # libyaml: "", PyYAML: None
 
     def _mapping(self, node: yaml.MappingNode, key: str) -> dict:
         own: dict[str, tuple[Location, _V]] = {}
@@ -189,10 +189,20 @@ class _Converter:
         return own
 
 
+# libyaml's composer when PyYAML has it (about 10x faster on big scenes; the same nodes
+# and marks), else the pure-Python one
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def _parse(text: str, file: str) -> _V | None:
     """YAML text -> _V tree (None for an empty document); YAML errors become SceneError."""
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        try:
+            root = yaml.compose(text, Loader=_YAML_LOADER)
+        except yaml.YAMLError:
+            if _YAML_LOADER is yaml.SafeLoader:
+                raise
+            root = yaml.compose(text, Loader=yaml.SafeLoader)   # PyYAML's clearer messages
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         msg = "invalid YAML: " + (e.problem or e.context or "syntax error")
@@ -238,8 +248,8 @@ def _got(v: _V) -> str:
         n = len(v.value)
         return f"a list of {n} item{'' if n == 1 else 's'}"
     if isinstance(v.value, str):
-        return repr(v.value)
-    return v.text
+        return _shorten(repr(v.value))
+    return _shorten(v.text)
 
 
 def _bool_hint(v: _V) -> str:
@@ -316,6 +326,9 @@ def _num(v: _V) -> float | None:
     return None
 
 
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
 def _real(v: _V, key: str, rng: _Range = _ANY) -> float:
     if _is_track(v):
         return _track_value(v, key, lambda e, k: _real(e, k, rng), rng, scalar=True)
@@ -325,6 +338,9 @@ def _real(v: _V, key: str, rng: _Range = _ANY) -> float:
         _fail(v, key, f"expected {want}, got {_got(v)}{_bool_hint(v)}")
     if not math.isfinite(x):
         _fail(v, key, f"expected a finite number {rng}".rstrip() + f", got {_got(v)}")
+    if abs(x) > _FLOAT32_MAX:         # the kernels' arrays are float32: it would be inf
+        _fail(v, key, f"expected a number of magnitude at most {_FLOAT32_MAX:.4g} "
+                      f"(float32), got {_got(v)}")
     if not rng.ok(x):
         _fail(v, key, f"expected {want}, got {_got(v)}")
     return x
@@ -713,7 +729,7 @@ _MATERIAL_FIELDS: dict[str, Callable[[_V, str], Any]] = {
 }
 
 
-# Texture slots (issue 4): slot -> (its own extra keys, default colorspace).  kd and ks
+# Texture slots: slot -> (its own extra keys, default colorspace).  kd and ks
 # take a texture mapping in place of the constant; see docs/scene-format.md.
 _TEXTURE_SLOTS = {
     "kd": ((), "srgb"),
@@ -763,14 +779,7 @@ def _texture_source(v: _V, key: str, base: str | None, colorspace: str,
                 if k in f:
                     _fail(f[k], _join(key, k), f"{k!r} goes inside the texture mapping")
             return inner, {k: f[k] for k in extra if k in f}
-        path = _path(tv, _join(key, "texture"), base or os.getcwd())
-        try:
-            found = path.is_file()
-        except OSError:
-            found = False
-        if not found:
-            what = "is not a file" if path.exists() else "not found"
-            _fail(tv, _join(key, "texture"), f"texture file {what}: {path}")
+        path = _existing_file(tv, _join(key, "texture"), base or os.getcwd(), "texture file")
         values = {"kind": "image", "path": path, "colorspace": colorspace}
         if "wrap" in f:
             values["wrap"] = _choice(f["wrap"], _join(key, "wrap"), schema.TEXTURE_WRAPS)
@@ -1169,14 +1178,7 @@ def _mesh_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     f = _fields(v, key, ("mesh", "subdivide", "animation", "blend_shapes", "materials_override",
                          *_OBJECT_COMMON),
                 "a mesh object", _param_owners(None))
-    path = _path(f["mesh"], _join(key, "mesh"), base)
-    try:
-        found = path.is_file()
-    except OSError:
-        found = False
-    if not found:
-        what = "is not a file" if path.exists() else "not found"
-        _fail(f["mesh"], _join(key, "mesh"), f"mesh file {what}: {path}")
+    path = _existing_file(f["mesh"], _join(key, "mesh"), base, "mesh file")
     kw: dict[str, Any] = {}
     for k in ("animation", "blend_shapes"):
         if k in f and "subdivide" in f:
@@ -1271,13 +1273,7 @@ def _patches_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     pv, pk = f["patches"], _join(key, "patches")
     path, grids = None, []
     if pv.kind == "scalar":
-        path = _path(pv, pk, base)
-        try:
-            found = path.is_file()
-        except OSError:
-            found = False
-        if not found:
-            _fail(pv, pk, f"patch file {'is not a file' if path.exists() else 'not found'}: {path}")
+        path = _existing_file(pv, pk, base, "patch file")
     elif pv.kind == "seq" and pv.value:
         for i, gv in enumerate(pv.value):
             gk = _join(pk, i)
@@ -1300,7 +1296,7 @@ def _patches_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
     return f, {"kind": schema.PatchObject, "path": path, "grids": tuple(grids), "resolution": res}
 
 
-# ---------------------------------------------------------------- skeletons (issue 6)
+# ---------------------------------------------------------------- skeletons
 
 _SKELETON_KEYS = ("motion", "scale", "root_motion", "loop", "joints", "poses", "pose", "ik",
                   "aim", "bone_radius", "joint_radius")
@@ -1374,9 +1370,7 @@ def _skeleton_spec(v: _V, key: str, base: str) -> dict:
     if ("motion" in f) == ("joints" in f):
         _fail(v, key, "a skeleton needs exactly one of 'motion' (a BVH file) or 'joints'")
     if "motion" in f:
-        path = _path(f["motion"], _join(key, "motion"), base)
-        if not path.is_file():
-            _fail(f["motion"], _join(key, "motion"), f"motion file not found: {path}")
+        path = _existing_file(f["motion"], _join(key, "motion"), base, "motion file")
         names = _motion_joints(path, f["motion"], _join(key, "motion"))
         kw["motion"] = path
         if "scale" in f:
@@ -1527,9 +1521,7 @@ def _skin_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
                                            transform=np.eye(4), **spec,
                                            location=sf["skeleton"].loc)
     if "mesh" in sf:
-        path = _path(sf["mesh"], _join(skey, "mesh"), base)
-        if not path.is_file():
-            _fail(sf["mesh"], _join(skey, "mesh"), f"mesh file not found: {path}")
+        path = _existing_file(sf["mesh"], _join(skey, "mesh"), base, "mesh file")
         kw["path"] = path
     else:
         kw["primitive"] = prim
@@ -1612,8 +1604,35 @@ def _expression_node(v: _V, key: str, lipschitz: float):
         raise SceneError(f"invalid expression: {e.message}", location=loc, key=key) from None
 
 
-def _implicit_node(v: _V, key: str, base: str, depth: int = 0):
-    """One node of an implicit tree (kinds: _IMPLICIT_NODE_KINDS) -> geometry.implicit node."""
+_MAX_IMPLICIT_NODES = 10_000     # nodes of the tree with every YAML alias expanded
+
+
+def _implicit_node(v: _V, key: str, base: str, depth: int = 0, memo: dict | None = None):
+    """One node of an implicit tree (kinds: _IMPLICIT_NODE_KINDS) -> geometry.implicit node.
+
+    A YAML alias (``*c0``) is one _V object used several times: ``memo`` (id -> (node,
+    expanded node count)) builds it once.  The field program still holds every use, so
+    the expanded count is bounded (an "alias bomb" of nested 8-way unions grows as 8^d).
+    """
+    memo = {} if memo is None else memo
+    hit = memo.get(id(v))
+    if hit is not None:
+        return hit[0]
+    node = _implicit_node_build(v, key, base, depth, memo)
+    count = 1
+    if v.kind == "map":
+        for kind in _CSG_KINDS:
+            c = v.value.get(kind, (None, None))[1]
+            if c is not None and c.kind == "seq":
+                count += sum(memo[id(x)][1] for x in c.value if id(x) in memo)
+    if count > _MAX_IMPLICIT_NODES:
+        _fail(v, key, f"implicit tree has {count} nodes with its YAML aliases expanded; "
+                      f"at most {_MAX_IMPLICIT_NODES}")
+    memo[id(v)] = (node, count)
+    return node
+
+
+def _implicit_node_build(v: _V, key: str, base: str, depth: int, memo: dict):
     from ..geometry import implicit as imp
     if depth > _MAX_IMPLICIT_DEPTH:
         _fail(v, key, f"implicit tree nested deeper than {_MAX_IMPLICIT_DEPTH} levels")
@@ -1660,7 +1679,7 @@ def _implicit_node(v: _V, key: str, base: str, depth: int = 0):
         need = 2 if kind == "difference" else 1
         if val.kind != "seq" or len(val.value) < need:
             _fail(val, kkey, f"expected a list of {need} or more implicit nodes, got {_got(val)}")
-        children = tuple(_implicit_node(c, _join(kkey, i), base, depth + 1)
+        children = tuple(_implicit_node(c, _join(kkey, i), base, depth + 1, memo)
                          for i, c in enumerate(val.value))
         if kind == "union":
             node = imp.Union(children)
@@ -1705,14 +1724,22 @@ def _implicit_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]
 
 
 def _existing_file(v: _V, key: str, base: str, what: str) -> Path:
+    """The path ``v`` names (relative to ``base``), which must be an existing file; the
+    one existence check of the loader (an over-long name is an error, not a crash)."""
     path = _path(v, key, base)
     try:
         found = path.is_file()
-    except OSError:
-        found = False
+        why = "not found" if found or not path.exists() else "is not a file"
+    except OSError as err:          # e.g. ENAMETOOLONG: a name over 255 bytes
+        found, why = False, f"cannot be opened ({err.strerror or err})"
     if not found:
-        _fail(v, key, f"{what} {'is not a file' if path.exists() else 'not found'}: {path}")
+        _fail(v, key, f"{what} {why}: {_shorten(str(path))}")
     return path
+
+
+def _shorten(text: str) -> str:
+    from ..core.atomic import shorten
+    return shorten(text)
 
 
 def _points_object(v: _V, key: str, raw: dict, base: str) -> tuple[dict, dict]:
@@ -1822,13 +1849,23 @@ def _animation(v: _V | None, time: float, clock: _Clock) -> schema.AnimationSett
     return schema.AnimationSettings(**values, location=v.loc)
 
 
+_MAX_SCENE_BYTES = 64 * 2**20    # a scene is text; /dev/zero or a disk image is not
+
+
 def _read_text(path: Path, shown: str) -> str:
     try:
-        data = path.read_bytes()
+        if path.exists() and not path.is_file():
+            raise SceneError(f"cannot read scene file {_shorten(shown)!r}: not a regular "
+                             "file (a folder or a device)")
+        with open(path, "rb") as f:
+            data = f.read(_MAX_SCENE_BYTES + 1)
+        if len(data) > _MAX_SCENE_BYTES:
+            raise SceneError(f"scene file {_shorten(shown)!r} is over "
+                             f"{_MAX_SCENE_BYTES // 2**20} MiB; a scene file is YAML text")
     except FileNotFoundError:
-        raise SceneError(f"scene file not found: {shown!r}") from None
+        raise SceneError(f"scene file not found: {_shorten(shown)!r}") from None
     except OSError as e:
-        raise SceneError(f"cannot read scene file {shown!r}: {e.strerror or e}") from None
+        raise SceneError(f"cannot read scene file {_shorten(shown)!r}: {e.strerror or e}") from None
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as e:

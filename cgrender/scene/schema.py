@@ -74,9 +74,11 @@ class Camera:
 @dataclass(frozen=True)
 class Light:
     type: str                           # one of LIGHT_TYPES
-    intensity: Vec3                     # ambient I_a, point I (W/sr-like, falls off as I/r^2), directional E
+    # ambient I_a, point I (W/sr-like, falls off as I/r^2), directional E
+    intensity: Vec3
     position: Vec3 | None = None        # point lights
-    direction: Vec3 | None = None       # directional lights: the direction light travels, unit length
+    # directional lights: the direction light travels, unit length
+    direction: Vec3 | None = None
     u: Vec3 | None = None               # area lights: the rectangle's edge vectors (full lengths);
     v: Vec3 | None = None               #   it spans position +- u/2 +- v/2 and emits towards u x v
     location: Location | None = None
@@ -114,11 +116,11 @@ class Material:
     kd: Vec3 = (0.8, 0.8, 0.8)
     ks: Vec3 = (0.0, 0.0, 0.0)
     shininess: float = 32.0
-    # Reserved for the ray tracer (issue 3); the rasterizer ignores them.
+    # Used by the ray tracer only; the rasterizer ignores them.
     reflectance: Vec3 = (0.0, 0.0, 0.0)
     transmission: Vec3 = (0.0, 0.0, 0.0)
     ior: float = 1.5
-    # Textures (issue 4); None = the constant above / no perturbation.
+    # Textures; None = the constant above / no perturbation.
     kd_texture: Texture | None = None
     ks_texture: Texture | None = None
     bump: Texture | None = None         # height map (red channel)
@@ -231,9 +233,11 @@ class MeshObject:
 class PrimitiveObject:
     """An analytic primitive; ``params`` holds its validated keys with defaults filled in.
 
-    sphere:   radius (float), center (Vec3), segments (int, longitude count; latitude = segments // 2)
+    sphere:   radius (float), center (Vec3), segments (int, longitude count;
+              latitude = segments // 2)
     box:      size (Vec3), center (Vec3)
-    plane:    size ((sx, sz)), center (Vec3), segments (int per side); lies in y = center.y, normal +y
+    plane:    size ((sx, sz)), center (Vec3), segments (int per side); lies in y = center.y,
+              normal +y
     cylinder: radius, height, center (Vec3), segments (int), caps (bool); axis along +y
     """
 
@@ -434,7 +438,7 @@ SceneObject = MeshObject | PrimitiveObject
 
 @dataclass(frozen=True)
 class AnimationSettings:
-    """Time of a scene (issue 6): keyframe times are seconds; frame k is at t = k / fps.
+    """Time of a scene (animation): keyframe times are seconds; frame k is at t = k / fps.
 
     ``time`` is the time this IR was evaluated at; ``time_range`` the first and last key
     time of all tracks and motions in the file (None for a static scene); ``frames`` the

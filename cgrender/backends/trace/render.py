@@ -232,7 +232,10 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
         textures=arrays.textures or no_textures(arrays.materials.kd.shape[0]),
         shapes=make_shapes(arrays.implicits, arrays.points, scale),
         background=np.ascontiguousarray(arrays.background, np.float64))
-    bands = split(band, ROW_BATCH, band0)
+    # fewer rows per band when each row is costly (many samples), so the progress bar and
+    # its ETA move on a small image with a huge --spp; pixels are seeded by position, so
+    # the band size does not change the image
+    bands = split(band, max(1, min(ROW_BATCH, (ROW_BATCH * 64) // max(int(spp), 1))), band0)
     args = (view, settings, scene, out, counts)
     run_ranges(trace_rows, bands, args, progress)
     film.set_aovs(out.z, out.n, out.albedo)
