@@ -13,8 +13,8 @@ Python API::
     hits = rays.intersect(origins, directions)          # hits.t, .triangle, .barycentric
     blocked = rays.occluded(origins, directions, t_max)
 """
-from .core import jit as _jit  # noqa: F401  (first: installs the kernel cache locator)
 from .api import load_scene, render
+from .core import jit as _jit  # noqa: F401  (first: installs the kernel cache locator)
 from .errors import CgrenderError
 from .film.film import Film
 from .rayscene import Hits, RayScene

@@ -239,7 +239,7 @@ def scene_info(scene: Scene, arrays=None) -> dict:
                         "material": obj.material.name, "triangles": int(counts[i])})
         objects[-1].update(_gltf_info(obj))
         if hasattr(obj, "materials_override") and getattr(obj, "subdivide", None) is None:
-            from .scene.file_materials import describe     # issue 13: file materials
+            from .scene.file_materials import describe  # issue 13: file materials
             rows = describe(obj)
             if rows:
                 objects[-1]["file_materials"] = rows

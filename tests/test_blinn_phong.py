@@ -8,8 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from cgrender.scene.arrays import (LIGHT_AMBIENT, LIGHT_DIRECTIONAL, LIGHT_POINT, Lights,
-                                   Materials)
+from cgrender.scene.arrays import LIGHT_AMBIENT, LIGHT_DIRECTIONAL, LIGHT_POINT, Lights, Materials
 from cgrender.shading.blinn_phong import blinn_phong_light
 from cgrender.shading.lights import light_incidence
 from cgrender.shading.shade import shade_point

@@ -317,7 +317,7 @@ class Brute:
             cvs = _dec(self.vs[i])
             prule, crule = self.rule(self.vs[i], psharp), self.rule(cvs, csharp)
 
-            def mask(r, sharp):
+            def mask(r, sharp):  # noqa: B023  (called inside this iteration only)
                 if r == "smooth":
                     return smooth
                 if r == "crease":

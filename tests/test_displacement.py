@@ -93,11 +93,15 @@ def test_displaced_sphere_silhouette_in_the_z_aov(tmp_path, backend):
 
 # ------------------------------------------------------------------ adaptive (issue 15)
 
-from cgrender.core.transform import look_at, perspective      # noqa: E402
-from cgrender.geometry import halfedge as H                   # noqa: E402
-from cgrender.geometry.displacement import (adaptive_subdivide, edge_pixel_lengths,  # noqa: E402
-                                            _split_triangles, _unique_edges)
-from cgrender.geometry.primitives import plane                # noqa: E402
+from cgrender.core.transform import look_at, perspective  # noqa: E402
+from cgrender.geometry import halfedge as H  # noqa: E402
+from cgrender.geometry.displacement import (  # noqa: E402
+    _split_triangles,
+    _unique_edges,
+    adaptive_subdivide,
+    edge_pixel_lengths,
+)
+from cgrender.geometry.primitives import plane  # noqa: E402
 
 
 def _ground_view(w=96, h=72):

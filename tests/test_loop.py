@@ -7,8 +7,8 @@ import pytest
 import trimesh
 
 from cgrender.errors import MeshError
-from cgrender.geometry import creases, halfedge as H
-from cgrender.geometry import loop
+from cgrender.geometry import creases, loop
+from cgrender.geometry import halfedge as H
 from cgrender.geometry.mesh_io import load_mesh
 from cgrender.geometry.polygon_io import read_obj_polygons
 from cgrender.geometry.primitives import icosphere, plane

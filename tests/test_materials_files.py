@@ -353,7 +353,7 @@ def test_gltf_textured_quad_with_sampler_and_transform(tmp_path):
     uv = [[0, 1], [1, 1], [1, 0], [0, 0]]       # quad's bottom-left at the image's bottom-left
     mat = {"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicFactor": 0,
                                     "roughnessFactor": 1}}
-    p = quad_gltf(tmp_path / "tex.glb", mat, uv=uv, png=png,
+    quad_gltf(tmp_path / "tex.glb", mat, uv=uv, png=png,
                   sampler={"magFilter": 9728, "minFilter": 9728, "wrapS": 33071, "wrapT": 33071})
     a = build_arrays(load_scene(scene_file(tmp_path, "tex.glb")))
     t = a.textures.mat_kd[a.mesh.material_id[0]]

@@ -428,8 +428,8 @@ def test_rig_poses_and_ik_use_the_channel_translations(tmp_path):
     np.testing.assert_allclose(posed.world[2, :3, 3], target, atol=1e-3)
 
 
-@pytest.mark.parametrize("path", [pytest.param(DATA / "cmu_01_01.bvh", marks=needs_data),
-                                  pytest.param(DATA / "cmu_131_01.bvh", marks=needs_data),
+@pytest.mark.parametrize("path", [DATA / "cmu_01_01.bvh",
+                                  DATA / "cmu_131_01.bvh",
                                   ASSETS / "walk.bvh"], ids=lambda p: p.name)
 def test_cmu_style_files_are_unchanged_by_the_position_rule(path):
     """CMU files: the root has position channels and a zero OFFSET, every other joint

@@ -64,8 +64,8 @@ import numpy as np
 from numba import prange
 from numba.cpython.unsafe.numbers import trailing_zeros
 
-from ..core.jit import hot, jit, parallel
 from ..core.constants import ACCEL_BOX_PAD_REL, BOX_T_REL
+from ..core.jit import hot, jit, parallel
 from .intersect import inv_dir, ray_triangle_edges
 from .simd_slab import make_wide_slab
 

@@ -19,9 +19,8 @@ import math
 
 import numpy as np
 
-
-from ..core.jit import jit
 from ..core.constants import TRI_BARY_EPS
+from ..core.jit import jit
 
 # --------------------------------------------------------------------------- triangle
 

@@ -62,9 +62,8 @@ import math
 
 import numpy as np
 
-
-from ..core.jit import hot, jit
 from ..core.constants import ACCEL_BOX_PAD_REL, KD_T_EPS_REL
+from ..core.jit import hot, jit
 from .bvh import triangle_boxes
 from .intersect import inv_dir, ray_triangle, slab_inv
 

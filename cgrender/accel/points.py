@@ -21,7 +21,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-
 from ..core.jit import jit
 from .bvh import build_bvh
 from .intersect import inv_dir, ray_sphere, slab_inv

@@ -74,7 +74,6 @@ import math
 
 import numpy as np
 
-
 from ..core.jit import jit
 from . import ACCEL_BVH, ACCEL_KDTREE, ACCEL_NONE, Accel
 from .bvh import BVH_TRAVERSAL_COST, LEAF_MAX, WIDE, leaf_range

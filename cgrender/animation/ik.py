@@ -77,7 +77,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-
 from ..core.jit import jit
 from . import quaternion as Q
 

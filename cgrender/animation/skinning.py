@@ -37,8 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-
-from ..core.jit import jit, jit_numpy_errors
+from ..core.jit import jit_numpy_errors
 from . import quaternion as Q
 from .skeleton import bones
 

@@ -32,6 +32,7 @@ from numba import prange
 
 from cgrender.errors import CgrenderError
 from cgrender.film import image_io
+
 from ..core.jit import hot, jit, parallel
 
 AOV_NAMES = ("depth", "normal", "albedo")   # user-facing names for --aov

@@ -39,11 +39,10 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-
 from cgrender.errors import ImageError
 
-from ..core.jit import jit
 from ..core.atomic import atomic_target
+from ..core.jit import jit
 
 SUPPORTED_SUFFIXES = (".png", ".exr")
 PNG_BIT_DEPTHS = (8, 16)

@@ -181,6 +181,7 @@ def subdivide(vertices, faces, levels: int = 1, tags: creases.Tags | None = None
         q = polys.indices.reshape(-1, 4).copy()
         return (v.copy(), q, state.holes.copy()) if with_holes else (v.copy(), q)
     smooth_tri = bool(tags is not None and tags.smooth_triangles)
+    ca = cb = holes = None          # the previous step's child maps (set from level 1 on)
     for level in range(levels):
         if level:
             old = top

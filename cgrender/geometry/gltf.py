@@ -295,6 +295,7 @@ def _texture(g: GltfFile, info, colorspace: str, warnings: list, channel: str = 
     img = g.item("images", src, "image")
     if "uri" in img and not str(img["uri"]).startswith("data:"):
         from urllib.parse import unquote
+
         from .mtl import find_file
         path = find_file(g.path.parent, unquote(img["uri"]), warnings, "glTF image")
         if path is None:
@@ -417,7 +418,7 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
             if draco is not None:
                 decoded, faces = _draco_decode(g, draco, f"meshes[{node['mesh']}]"
                                                          f".primitives[{k}]")
-                read = lambda a: decoded[a]                   # noqa: E731
+                read = lambda a: decoded[a]                   # noqa: E731, B023
                 attr = {n: n for n in attr if n in decoded}
                 if "POSITION" not in attr:
                     raise g.fail(f"meshes[{node['mesh']}].primitives[{k}]: the Draco "

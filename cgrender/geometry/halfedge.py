@@ -45,7 +45,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-
 from ..core.jit import jit
 from ..errors import MeshError
 

@@ -157,6 +157,7 @@ def subdivide(vertices, faces, levels: int = 1, tags: creases.Tags | None = None
     holes = state.holes.copy()
     if levels == 0:
         return (v.copy(), f.copy(), holes) if with_holes else (v.copy(), f.copy())
+    ca = cb = holes = None          # the previous step's child maps (set from level 1 on)
     for level in range(levels):
         if level:
             old = top

@@ -99,7 +99,7 @@ def _read_binary(data, pos, count, props, order, name):
                 rec = np.frombuffer(data, dt, count, pos)
                 if all((rec[n + "#n"] == k).all() for n, k in lengths.items()):
                     res = {}
-                    for pname, t, item in props:
+                    for pname, _t, item in props:
                         res[pname] = rec[pname] if item is None else (
                             rec[pname].reshape(-1),
                             np.arange(count + 1, dtype=np.int64) * lengths[pname])
@@ -166,7 +166,7 @@ def _read_ascii(body: bytes, elements):
         cols: dict = {p[0]: [] for p in props}
         sizes: dict = {p[0]: [] for p in props if p[2] is not None}
         for _ in range(count):
-            for pname, t, item in props:
+            for pname, _t, item in props:
                 if pos >= len(values):
                     raise ValueError(f"the file ends inside element {name!r}")
                 if item is None:

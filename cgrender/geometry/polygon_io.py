@@ -172,7 +172,7 @@ def _read_tags(p: Path, lines, polys: Polygons, n_vertices: int, warnings: list,
     top = None
     for number, parts in lines:
         def bad(reason):
-            return _fail(p, f"tag {' '.join(parts[:1]) or '(no name)'!r}: {reason}", number, location)
+            return _fail(p, f"tag {' '.join(parts[:1]) or '(no name)'!r}: {reason}", number, location)  # noqa: B023
         if len(parts) < 2:
             raise bad("expected 't name nint/nfloat/nstring arguments...'")
         name, counts = parts[0], parts[1].split("/")

@@ -38,10 +38,9 @@ import numpy as np
 from ..core.transform import look_at, orthographic, perspective, transform_normals, transform_points
 from ..errors import MeshError
 from ..film.image_io import read_texture, read_texture_channels
-from ..geometry.displacement import displace, displace_adaptive
 from ..geometry.bezier import curve_mesh
 from ..geometry.bezier_surface import read_patches, tessellate_patches
-from ..geometry.displacement import displace
+from ..geometry.displacement import displace, displace_adaptive
 from ..geometry.mesh_io import load_mesh
 from ..geometry.normals import vertex_normals
 from ..geometry.primitives import triangle_mesh_from_params
@@ -163,7 +162,7 @@ def object_geometry(obj):
     """Object-space (positions, faces, normals|None, uvs|None) of one scene object."""
     sub = getattr(obj, "subdivide", None)     # geometry/subdivision.py: welded, normals recomputed
     if isinstance(obj, S.MeshObject) and (obj.animation is not None or obj.blend_shapes):
-        from ..animation import blend_shapes     # glTF clips, skins, morph targets (issue 14)
+        from ..animation import blend_shapes  # glTF clips, skins, morph targets (issue 14)
         return blend_shapes.object_geometry(obj)
     if isinstance(obj, S.MeshObject):
         data = (load_mesh(obj.path, location=obj.location) if sub is None else

@@ -17,9 +17,8 @@ from __future__ import annotations
 
 import math
 
-
-from ..core.jit import jit
 from ..core.constants import HALF_VECTOR_EPS
+from ..core.jit import jit
 
 
 @jit

@@ -21,6 +21,7 @@ ray tracer uses the exact form.
 from __future__ import annotations
 
 import math
+
 from ..core.jit import jit
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 
-
 from ..core.jit import hot
 from ..scene.arrays import LIGHT_AREA, LIGHT_DIRECTIONAL, LIGHT_POINT
 

@@ -47,7 +47,6 @@ The flat colour (0.5, 0.5, 1) leaves the normal unchanged.
 """
 from __future__ import annotations
 
-
 from ..core.jit import jit
 from ..core.vec import cross3, normalize3
 from ..scene.arrays import TEX_CHECKER

@@ -66,7 +66,6 @@ import math
 
 import numpy as np
 
-
 from ..core.jit import jit
 from ..scene.arrays import (
     FILTER_ANISOTROPIC,

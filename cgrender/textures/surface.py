@@ -12,7 +12,6 @@ builds one from a ray cone (:func:`cone_footprint`).
 """
 from __future__ import annotations
 
-
 from ..core.jit import hot, jit
 from ..core.vec import cross3, normalize3
 from .bump import (

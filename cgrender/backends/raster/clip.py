@@ -21,8 +21,8 @@ quad, i.e. two triangles (one vertex behind); it is never dropped whole nor wrap
 behind the camera.
 """
 from __future__ import annotations
-from ...core.jit import jit
 
+from ...core.jit import jit
 
 NUM_PLANES = 6
 MAX_CLIP_VERTS = 3 + NUM_PLANES  # each plane adds at most one vertex to a convex polygon

@@ -36,14 +36,19 @@ import math
 import numpy as np
 from numba import prange
 
-from ...core.jit import band, hot, parallel
 from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
+from ...core.jit import band, hot, parallel
 from ...core.vec import normalize3
 from ...film.film import store_pixel
-from ...shading.shade import shade_point, shade_point_colors
-from ...textures.surface import (needs_frame, needs_uv, surface_colors, surface_normal,
-                                 triangle_uv_frame)
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
+from ...shading.shade import shade_point, shade_point_colors
+from ...textures.surface import (
+    needs_frame,
+    needs_uv,
+    surface_colors,
+    surface_normal,
+    triangle_uv_frame,
+)
 from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, perspective_weights
 
 FLAT = 0

@@ -30,8 +30,8 @@ import math
 import numpy as np
 from numba import prange
 
-from ...core.jit import jit, parallel
 from ...core.constants import SUBPIXEL_SCALE
+from ...core.jit import jit, parallel
 from .clip import MAX_CLIP_VERTS, clip_polygon, outcodes
 
 HALF_SAMPLE = SUBPIXEL_SCALE // 2

@@ -30,7 +30,6 @@ import math
 
 import numpy as np
 
-
 from ...core.jit import jit
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
 

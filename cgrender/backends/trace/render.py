@@ -17,16 +17,23 @@ from __future__ import annotations
 
 import math
 import time
-import numpy as np
 
+import numpy as np
 
 from ...accel import build_accel, new_scratch
 from ...core.constants import SELF_INTERSECTION_REL
 from ...core.jit import band, hot
 from ...core.parallel import run_ranges, split
 from ...film.film import Film, film_buffers, store_pixel
-from ...scene.arrays import (LIGHT_AREA, PROJ_ORTHOGRAPHIC, Lights, Mesh, SceneArrays,
-                             make_view, no_textures)
+from ...scene.arrays import (
+    LIGHT_AREA,
+    PROJ_ORTHOGRAPHIC,
+    Lights,
+    Mesh,
+    SceneArrays,
+    make_view,
+    no_textures,
+)
 from .contract import TraceScene, TraceSettings, TraceWork
 from .rays import camera_ray, light_sample, sample_position
 from .shapes import make_shapes, new_shape_scratch
@@ -55,7 +62,6 @@ def _trace_row(y, view, settings, scene, out, work):
     lv = lights.v
     lpos = work.lights.position
     width = view.width
-    height = view.height
     forward = view.forward
     spp = settings.spp
     seed = settings.seed

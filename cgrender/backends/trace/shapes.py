@@ -19,9 +19,8 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-
-from ...core.jit import hot, jit
 from ...accel.points import build_point_bvh, point_closest_hit
+from ...core.jit import hot, jit
 from ...core.vec import normalize3
 from ...scene.arrays import Implicits, Points, no_implicits, no_points
 from .sphere_tracing import (

@@ -35,8 +35,8 @@ import math
 import numpy as np
 from numba import prange
 
-from ...core.jit import jit, parallel
 from ...accel.intersect import inv_dir, slab_inv
+from ...core.jit import jit, parallel
 from ...geometry.implicit import eval_program
 
 IMPLICIT_HIT_REL = 1e-7

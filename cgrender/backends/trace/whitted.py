@@ -54,10 +54,9 @@ from __future__ import annotations
 
 import math
 
-
-from ...core.jit import hot
 from ...accel import closest_hit_scratch
 from ...accel.intersect import ray_sphere
+from ...core.jit import hot
 from ...core.vec import normalize3
 from ...scene.arrays import LIGHT_AMBIENT, LIGHT_AREA, LIGHT_POINT
 from ...shading.fresnel import fresnel_dielectric, reflect, refract
