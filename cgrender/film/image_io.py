@@ -515,6 +515,48 @@ def read_texture(path, colorspace: str = "srgb") -> np.ndarray:
     return srgb_decode(values) if colorspace == "srgb" else np.ascontiguousarray(values, np.float32)
 
 
+_CHANNEL_INDEX = {"red": 0, "green": 1, "blue": 2, "alpha": 3}
+
+
+def read_texture_channels(path, colorspace: str = "srgb", channel: str = "rgb",
+                          data: bytes | None = None) -> np.ndarray | None:
+    """A texture of a file material (issue 13): like :func:`read_texture`, but the image
+    may be embedded (``data``: encoded PNG / JPEG bytes, ``path`` only names it) and
+    ``channel`` may pick one channel ("red", "green", "blue", "alpha"), returned as
+    linear values replicated to (H, W, 3) float32.  Returns None for ``channel="alpha"``
+    when the image has no alpha channel.  8-bit decoding through Pillow.
+    """
+    name = os.fspath(path)
+    if data is None and channel == "rgb":
+        return read_texture(path, colorspace)
+    if data is None and Path(name).suffix.lower() == ".exr":
+        img = _read_exr(name).rgb
+        if channel == "alpha":
+            return None
+        return np.repeat(img[:, :, _CHANNEL_INDEX[channel]:_CHANNEL_INDEX[channel] + 1], 3, 2)
+    try:
+        import io
+
+        from PIL import Image as PILImage
+
+        with PILImage.open(io.BytesIO(data) if data is not None else name) as im:
+            im.load()
+            has_alpha = im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info
+            code = np.asarray(im.convert("RGBA"))
+    except _READ_ERRORS as err:
+        raise ImageError(f"{name}: cannot read image: {err}") from err
+    except Exception as err:        # Pillow's UnidentifiedImageError and friends
+        raise ImageError(f"{name}: cannot read image: {err}") from err
+    values = code.astype(np.float32) / np.float32(255.0)
+    if channel == "rgb":
+        rgb = np.ascontiguousarray(values[:, :, :3])
+        return srgb_decode(rgb) if colorspace == "srgb" else rgb
+    if channel == "alpha" and not has_alpha:
+        return None
+    k = _CHANNEL_INDEX[channel]
+    return np.ascontiguousarray(np.repeat(values[:, :, k:k + 1], 3, axis=2))
+
+
 def save_image(path, rgb, channels: Mapping[str, np.ndarray] | None = None,
                bit_depth: int = 8) -> None:
     """Write linear RGB (and, for EXR, extra channels) choosing the format by suffix.

@@ -12,6 +12,9 @@ builds one from a ray cone (:func:`cone_footprint`).
 """
 from __future__ import annotations
 
+from numba import types
+from numba.extending import overload
+
 from ..core.jit import hot, jit
 from ..core.vec import cross3, normalize3
 from .bump import (
@@ -128,13 +131,59 @@ def triangle_uv_frame(positions, uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz):
     return float(u), float(v), dux, duy, duz, dvx, dvy, dvz
 
 
+def frame_textures(tex):
+    """``tex`` when some material has a bump or normal map, else None.
+
+    Kernels pass it to :func:`has_frame_map` and :func:`frame_normal`, which are resolved
+    when the kernel compiles: with None they are constants and the bump and normal-map
+    code (a tenth of the rasterizer's first-run compile) is not compiled at all."""
+    if tex is None or not ((tex.mat_bump >= 0).any() or (tex.mat_normal >= 0).any()):
+        return None
+    return tex
+
+
+def has_frame_map(ftex, m):
+    return ftex is not None and needs_frame(ftex, m)
+
+
+def frame_normal(ftex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
+                 dudx, dvdx, dudy, dvdy):
+    if ftex is None:
+        return nx, ny, nz
+    return surface_normal(ftex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
+                          dudx, dvdx, dudy, dvdy)
+
+
+@overload(has_frame_map, jit_options={"_nrt": False})
+def _ov_has_frame_map(ftex, m):
+    if isinstance(ftex, types.NoneType):
+        return lambda ftex, m: False
+    return lambda ftex, m: needs_frame(ftex, m)
+
+
+@overload(frame_normal, jit_options={"_nrt": False})
+def _ov_frame_normal(ftex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
+                     dudx, dvdx, dudy, dvdy):
+    if isinstance(ftex, types.NoneType):
+        def unchanged(ftex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
+                      dudx, dvdx, dudy, dvdy):
+            return nx, ny, nz
+        return unchanged
+
+    def mapped(ftex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
+               dudx, dvdx, dudy, dvdy):
+        return surface_normal(ftex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
+                              dudx, dvdx, dudy, dvdy)
+    return mapped
+
+
 @hot
-def traced_triangle_surface(tex, uvs, positions, indices, index, b1, b2, m, kd, ks,
+def traced_triangle_surface(tex, ftex, uvs, positions, indices, index, b1, b2, m, kd, ks,
                             dx, dy, dz, gx, gy, gz, nx, ny, nz, width):
     """The tracer's textured attributes at a hit on triangle ``index`` (barycentrics
     b1, b2) of material m by a ray along d whose cone is ``width`` wide there:
     (kd rgb, ks rgb, perturbed shading normal).  g, n: geometric and shading normals
-    (unit, not yet flipped to the viewer)."""
+    (unit, not yet flipped to the viewer); ``ftex``: frame_textures(tex)."""
     i0 = indices[index, 0]
     i1 = indices[index, 1]
     i2 = indices[index, 2]
@@ -144,7 +193,7 @@ def traced_triangle_surface(tex, uvs, positions, indices, index, b1, b2, m, kd, 
                                             dux, duy, duz, dvx, dvy, dvz)
     kdr, kdg, kdb, ksr, ksg, ksb = surface_colors(tex, m, kd, ks, u, v, dudx, dvdx,
                                                   dudy, dvdy)
-    if needs_frame(tex, m):
-        nx, ny, nz = surface_normal(tex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
-                                    dudx, dvdx, dudy, dvdy)
+    if has_frame_map(ftex, m):
+        nx, ny, nz = frame_normal(ftex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
+                                  dudx, dvdx, dudy, dvdy)
     return kdr, kdg, kdb, ksr, ksg, ksb, nx, ny, nz

@@ -50,5 +50,6 @@ class RasterScene(NamedTuple):
     materials: Materials
     lights: Lights
     textures: Textures
+    frame_textures: Textures | None   # textures/surface.frame_textures(textures)
     vcolors: np.ndarray       # (2, n, 3) float32 Gouraud vertex colours (front, back side)
     background: np.ndarray    # (3,) float64 linear RGB

@@ -43,10 +43,10 @@ from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
 from ...shading.shade import shade_point, shade_point_colors
 from ...textures.surface import (
-    needs_frame,
+    frame_normal,
+    has_frame_map,
     needs_uv,
     surface_colors,
-    surface_normal,
     triangle_uv_frame,
 )
 from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, perspective_weights
@@ -187,11 +187,11 @@ def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
         e2z = positions[i2, 2] - positions[i0, 2]
         nx, ny, nz = normalize3(e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z,
                                 e1x * e2y - e1y * e2x)
-    if textured and mode == PHONG and needs_frame(tex, mat):
+    if textured and mode == PHONG and has_frame_map(scene.frame_textures, mat):
         u, v, dux, duy, duz, dvx, dvy, dvz = triangle_uv_frame(
             positions, uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz)
-        nx, ny, nz = surface_normal(tex, mat, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz,
-                                    u, v, dudx, dvdx, dudy, dvdy)
+        nx, ny, nz = frame_normal(scene.frame_textures, mat, nx, ny, nz, dux, duy, duz,
+                                  dvx, dvy, dvz, u, v, dudx, dvdx, dudy, dvdy)
     nx *= sgn
     ny *= sgn
     nz *= sgn

@@ -28,6 +28,7 @@ from ...core.jit import jit, parallel
 from ...core.parallel import run_ranges, split
 from ...film.film import Film, film_buffers
 from ...scene.arrays import PROJ_ORTHOGRAPHIC, SceneArrays, make_view, no_textures
+from ...textures.surface import frame_textures
 from .contract import RasterScene, RasterSettings, Screen, VisBuffer
 from .fragment import SHADING_CODES, shade_rows, vertex_colors
 from .rasterize import bin_triangles, raster_tiles, setup_triangles
@@ -166,8 +167,9 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     out = film_buffers(film)
     z_out, n_out, albedo_out = out.z, out.n, out.albedo
     background = np.ascontiguousarray(arrays.background, dtype=np.float64)
-    scene = RasterScene(mesh=mesh, materials=mats, lights=lights,
-                        textures=arrays.textures or no_textures(mats.kd.shape[0]),
+    textures = arrays.textures or no_textures(mats.kd.shape[0])
+    scene = RasterScene(mesh=mesh, materials=mats, lights=lights, textures=textures,
+                        frame_textures=frame_textures(textures),
                         vcolors=vcolors, background=background)
     screen = Screen(fx=fx, fy=fy, q=q, dep=dep, bbox=bbox, face=face, source=source,
                     cslot=cslot, cbary=cbary)

@@ -45,6 +45,7 @@ class TraceScene(NamedTuple):
     materials: Materials
     lights: Lights
     textures: Textures
+    frame_textures: Textures | None   # textures/surface.frame_textures(textures)
     shapes: Shapes | None     # implicit surfaces and points (shapes.py); None: neither
     background: np.ndarray    # (3,) float64 linear RGB
 

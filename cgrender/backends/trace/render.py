@@ -34,6 +34,7 @@ from ...scene.arrays import (
     make_view,
     no_textures,
 )
+from ...textures.surface import frame_textures
 from .contract import TraceScene, TraceSettings, TraceWork
 from .rays import camera_ray, light_sample, sample_position
 from .shapes import make_shapes, new_shape_scratch
@@ -232,10 +233,11 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
                              flat=shading == "flat", eps=float(SELF_INTERSECTION_REL * scale),
                              spp=int(spp), seed=int(seed), s_first=s_first, s_last=s_last,
                              row0=band0, cone0=float(cone0), spread=float(spread))
+    textures = arrays.textures or no_textures(arrays.materials.kd.shape[0])
     scene = TraceScene(
         accel=structure, mesh=traced, spheres=arrays.spheres, materials=arrays.materials,
         lights=arrays.lights,
-        textures=arrays.textures or no_textures(arrays.materials.kd.shape[0]),
+        textures=textures, frame_textures=frame_textures(textures),
         shapes=make_shapes(arrays.implicits, arrays.points, scale),
         background=np.ascontiguousarray(arrays.background, np.float64))
     # fewer rows per band when each row is costly (many samples), so the progress bar and

@@ -325,8 +325,8 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
         ksb = float(ks[m, 2])
         if kind == HIT_TRIANGLE and needs_uv(tex, m):
             kdr, kdg, kdb, ksr, ksg, ksb, nx, ny, nz = traced_triangle_surface(
-                tex, mesh.uvs, mesh.positions, mesh.indices, index, b1, b2, m, kd, ks,
-                dx, dy, dz,
+                tex, scene.frame_textures, mesh.uvs, mesh.positions, mesh.indices, index,
+                b1, b2, m, kd, ks, dx, dy, dz,
                 gx, gy, gz, nx, ny, nz, cone0 + spread * (plen + t))
         entering = dx * gx + dy * gy + dz * gz < 0.0
         if not entering:  # two-sided: face the side the ray came from
