@@ -1,0 +1,54 @@
+"""cgrender warmup and the first-run notice (cgrender/warmup.py, cli._Progress)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from click.testing import CliRunner
+
+from cgrender import api
+from cgrender.cli import main
+from cgrender.core import jit
+from cgrender.warmup import warmup
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = ROOT / "benchmarks" / "scenes" / "first_picture.yaml"
+
+
+def test_warmup_renders_every_backend_and_marks_the_cache_warm(monkeypatch, tmp_path):
+    marks = []
+    monkeypatch.setattr(jit, "mark_warm", marks.append)
+    lines = []
+    results = warmup("raster", report=lines.append)
+    assert marks == ["raster"] and list(results) == ["raster"]
+    assert len(lines) == 1 and lines[0].startswith("raster: ")
+    # the compiled set is what this process had not compiled yet: names are module paths
+    assert all(k.startswith("cgrender.") for k in results["raster"]["kernels"])
+
+
+def test_a_cold_cache_says_so_once_before_rendering(monkeypatch, tmp_path):
+    monkeypatch.setattr(api, "kernels_cached", lambda backend: False)
+    r = CliRunner().invoke(main, ["raster", str(SCENE), "-o", str(tmp_path / "a.png"),
+                                  "--width", "16", "--height", "12"])
+    assert r.exit_code == 0, r.output
+    notes = [ln for ln in r.output.splitlines() if "compiling raster kernels" in ln]
+    assert len(notes) == 1 and "first run only" in notes[0] and "cgrender warmup" in notes[0]
+    assert (tmp_path / "a.png").exists()
+
+
+def test_a_warm_cache_and_quiet_are_silent(monkeypatch, tmp_path):
+    monkeypatch.setattr(api, "kernels_cached", lambda backend: True)
+    r = CliRunner().invoke(main, ["raster", str(SCENE), "-o", str(tmp_path / "a.png"),
+                                  "--width", "16", "--height", "12"])
+    assert r.exit_code == 0 and "compiling" not in r.output
+    monkeypatch.setattr(api, "kernels_cached", lambda backend: False)
+    r = CliRunner().invoke(main, ["raster", str(SCENE), "-o", str(tmp_path / "b.png"),
+                                  "--width", "16", "--height", "12", "--quiet"])
+    assert r.exit_code == 0 and r.output == ""
+
+
+def test_a_render_marks_its_backend_warm(monkeypatch, tmp_path):
+    marker = tmp_path / "warm-raster"
+    monkeypatch.setattr(jit, "warm_marker", lambda name: tmp_path / f"warm-{name}")
+    assert not jit.is_warm("raster")
+    api.render(api.load_scene(SCENE, width=8, height=6), backend="raster")
+    assert marker.exists() and jit.is_warm("raster") and not jit.is_warm("trace")
