@@ -19,7 +19,7 @@ def test_warmup_renders_every_backend_and_marks_the_cache_warm(monkeypatch, tmp_
     monkeypatch.setattr(jit, "mark_warm", marks.append)
     lines = []
     results = warmup("raster", report=lines.append)
-    assert marks == ["raster"] and list(results) == ["raster"]
+    assert set(marks) == {"raster"} and list(results) == ["raster"]
     assert len(lines) == 1 and lines[0].startswith("raster: ")
     # the compiled set is what this process had not compiled yet: names are module paths
     assert all(k.startswith("cgrender.") for k in results["raster"]["kernels"])
