@@ -146,7 +146,8 @@ def scene_arrays(positions, normals, faces, width, height, camera: CameraParams 
         position=np.array([[0, 0, 0], lights.point_position, [0, 0, 0]], dtype=np.float32),
         direction=np.array([[0, 0, 0], [0, 0, 0], d], dtype=np.float32),
         intensity=np.array([lights.ambient, lights.point_intensity, lights.dir_intensity],
-                           dtype=np.float32))
+                           dtype=np.float32),
+        u=np.zeros((3, 3), np.float32), v=np.zeros((3, 3), np.float32))
     return A.SceneArrays(mesh=mesh, materials=materials, lights=light_arrays,
                          camera=_camera_arrays(camera, width, height),
                          background=np.zeros(3, dtype=np.float32),

@@ -41,7 +41,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import prange
 
-from ..core.jit import hot, jit, parallel
+from ..core.jit import hot, hot_inline, jit, parallel
 from .bvh import (
     BVH_MAX_LEAF,
     BVH_SAH_BINS,
@@ -200,7 +200,7 @@ def brute_any_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
     return False
 
 
-@hot
+@hot_inline
 def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
                         scratch):
     """:func:`closest_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
@@ -215,7 +215,7 @@ def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min
     return brute_closest_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
 
 
-@hot
+@hot_inline
 def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
                     scratch):
     """:func:`any_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""

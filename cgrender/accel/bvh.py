@@ -65,7 +65,7 @@ from numba import prange
 from numba.cpython.unsafe.numbers import trailing_zeros
 
 from ..core.constants import ACCEL_BOX_PAD_REL, BOX_T_REL
-from ..core.jit import hot, jit, parallel
+from ..core.jit import hot, jit, jit_inline, parallel
 from .intersect import inv_dir, ray_triangle_edges
 from .simd_slab import make_wide_slab
 
@@ -837,13 +837,13 @@ _W_COUNT = 7 * WIDE
 _W_RECORD = 8 * WIDE
 
 
-@jit
+@jit_inline
 def leaf_code(offset, count):
     """Traversal code of a leaf: -1 - (16 offset + count - 1) (count 1..16)."""
     return -1 - (offset * LEAF_MAX + count - 1)
 
 
-@jit
+@jit_inline
 def leaf_range(code):
     """Inverse of leaf_code -> (offset, count)."""
     v = -1 - code
@@ -962,7 +962,7 @@ _F32_TINY = np.float32(2.0 ** -149)     # 1 ulp of a subnormal float32
 _F32_MAX = np.float32(np.finfo(np.float32).max)
 
 
-@jit
+@jit_inline
 def _round_toward(x, up):
     """float64 x -> a float32 on the side of x given by ``up`` (>= x if up, else <= x),
     one or two float32 ulps from x (x itself when representable).
@@ -986,7 +986,7 @@ def _round_toward(x, up):
     return f
 
 
-@jit
+@jit_inline
 def _ray32(o, i):
     """float64 origin and inverse direction of one axis -> (near origin, far origin,
     inverse direction) in float32 for the slab test of :mod:`.simd_slab`.
@@ -1000,7 +1000,7 @@ def _ray32(o, i):
     return _round_toward(o, i >= 0.0), _round_toward(o, i < 0.0), np.float32(i)
 
 
-@jit
+@jit_inline
 def _near_offsets(ix, iy, iz):
     """Record offsets of the near planes: lo when inv >= 0 (d = 0 gives +inf, see
     inv_dir), else hi."""
@@ -1012,7 +1012,7 @@ _LO_K = np.float32(1.0 - BOX_T_REL)    # the slab interval's widening factors
 _HI_K = np.float32(1.0 + BOX_T_REL)
 
 
-@jit
+@jit_inline
 def _ray_setup(ox, oy, oz, dx, dy, dz):
     """Per-ray inputs of the node test: near-plane offsets, then the near and far
     float32 origins and the float32 inverse direction of each axis (see _ray32)."""
@@ -1026,7 +1026,7 @@ def _ray_setup(ox, oy, oz, dx, dy, dz):
     return nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32
 
 
-@jit
+@jit_inline
 def _leaf_triangle(edges, k, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """Möller–Trumbore against leaf slot k of the :func:`leaf_edges` layout."""
     return ray_triangle_edges(ox, oy, oz, dx, dy, dz, edges[k, 0], edges[k, 1], edges[k, 2],

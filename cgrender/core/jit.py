@@ -14,9 +14,12 @@ Flavours (each a decorator; all cached on disk)::
     @jit_numpy_errors   ``error_model="numpy"``: division by zero gives inf / nan
                 instead of raising (evaluators of user expressions)
 
-No flavour inlines at the Numba-IR level (``inline='always'``): Numba deep-copies the
-callee's IR into every caller, which cost most of the first-run compile time; LLVM
-inlines small callees across functions on its own once the modules are linked.
+    @jit_inline, @hot_inline   Numba-IR inlining (``inline='always'``), kept for the
+                few helpers of the ray-query inner loop in accel/ only
+
+Elsewhere nothing inlines at the Numba-IR level: Numba deep-copies the callee's IR into
+every caller, which cost most of the first-run compile time; LLVM inlines small callees
+across functions on its own once the modules are linked.
 
 The cache
 ---------
@@ -229,6 +232,11 @@ hot = _flavour(_nrt=False)
 band = _flavour(nogil=True)
 band_hot = _flavour(nogil=True, _nrt=False)
 parallel = _flavour(parallel=True)
+# Numba-IR inlining, only for the few small helpers of the ray-query inner loop (accel/):
+# there LLVM does not inline across the big traversal functions on its own, and the
+# per-ray calls with the Accel bundle halved RayScene throughput (measured).
+jit_inline = _flavour(inline="always")
+hot_inline = _flavour(_nrt=False, inline="always")
 jit_numpy_errors = _flavour(error_model="numpy")
 
 
