@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 import raster_helpers as H
+from cgrender.backends.raster.contract import no_cutout
+from cgrender.scene.arrays import no_textures
 from cgrender.backends.raster.pipeline import render_raster
 from cgrender.backends.raster.rasterize import (bin_triangles, edge_function, first_sample,
                                                  is_top_left, last_sample,
@@ -132,7 +134,7 @@ def raster(order, st, painter, ws=WS, hs=HS, tile=TILE):
     zbuf = np.full((hs, ws), np.inf, np.float32)
     ids = np.full((hs, ws), -1, np.int32)
     raster_tiles(0, ntx * nty, tile, ntx, start, lst, fx, fy, q, dep, bbox, zbuf, ids,
-                 painter)
+                 painter, no_cutout(1, fx.shape[0]), no_textures(1))
     return zbuf, ids
 
 

@@ -40,8 +40,8 @@ class Materials(NamedTuple):
     reflectance: np.ndarray   # (k, 3) float32 (tracer)
     transmission: np.ndarray  # (k, 3) float32 (tracer)
     ior: np.ndarray           # (k,) float32 (tracer)
-    # Issue 13 (filled by scene/build.py; None in hand-built arrays = the neutral value).
-    # Kernels still to wire them (see docs/scene-format.md, "File materials"):
+    # Issue 13 (filled by scene/build.py; None in hand-built arrays = the neutral value,
+    # filled in by complete_materials before the kernels run):
     ke: np.ndarray | None = None            # (k, 3) float32 emitted radiance, added to the
                                             # shaded colour: L = ke * ke_tex(uv) + Blinn-Phong
     alpha: np.ndarray | None = None         # (k,) float32 cut-out opacity (1 = opaque)
@@ -190,6 +190,36 @@ def no_textures(n_materials: int) -> Textures:
                     mat_bump_strength=np.zeros(n_materials, np.float32),
                     mat_normal=none.copy(), mat_ke=none.copy(), mat_alpha=none.copy(),
                     mat_normal_scale=np.ones(n_materials, np.float32))
+
+
+def complete_materials(materials: Materials) -> Materials:
+    """``materials`` with the optional issue-13 fields filled with their neutral values
+    where a hand-built table left them None: ke = 0 (no emission), alpha = 1,
+    alpha_cutoff = 0 (never cut).  The backends call it so kernels always see arrays."""
+    k = materials.kd.shape[0]
+    rep = {}
+    if materials.ke is None:
+        rep["ke"] = np.zeros((k, 3), np.float32)
+    if materials.alpha is None:
+        rep["alpha"] = np.ones(k, np.float32)
+    if materials.alpha_cutoff is None:
+        rep["alpha_cutoff"] = np.zeros(k, np.float32)
+    return materials._replace(**rep) if rep else materials
+
+
+def complete_textures(textures: Textures | None, n_materials: int) -> Textures:
+    """``textures`` (no_textures when None) with mat_ke / mat_alpha = -1 and
+    mat_normal_scale = 1 where a hand-built table left them None."""
+    if textures is None:
+        return no_textures(n_materials)
+    rep = {}
+    if textures.mat_ke is None:
+        rep["mat_ke"] = np.full(n_materials, -1, np.int32)
+    if textures.mat_alpha is None:
+        rep["mat_alpha"] = np.full(n_materials, -1, np.int32)
+    if textures.mat_normal_scale is None:
+        rep["mat_normal_scale"] = np.ones(n_materials, np.float32)
+    return textures._replace(**rep) if rep else textures
 
 
 class Implicits(NamedTuple):

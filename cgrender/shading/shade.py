@@ -1,7 +1,8 @@
 """The single shading entry both backends call.
 
 ``shade_point`` evaluates Blinn-Phong (see :mod:`cgrender.shading.blinn_phong`) at a
-world-space point for one material over every light.  ``visibility[i]`` (an RGB
+world-space point for one material over every light, plus the material's emitted
+radiance ke (L = ke + Blinn-Phong; ke = 0 for non-emitters).  ``visibility[i]`` (an RGB
 transmittance) scales light i's contribution (1 = unoccluded, 0 = in shadow, a colour
 when the light shines through a transmissive occluder): the rasterizer passes ones, the
 ray tracer its shadow-ray results, so the two backends share one lighting model and
@@ -26,20 +27,23 @@ def shade_point(materials, m, lights, visibility, px, py, pz, nx, ny, nz, vx, vy
     """
     kd = materials.kd
     ks = materials.ks
+    ke = materials.ke
     return shade_point_colors(materials, m, float(kd[m, 0]), float(kd[m, 1]),
                               float(kd[m, 2]), float(ks[m, 0]), float(ks[m, 1]),
-                              float(ks[m, 2]), lights, visibility, px, py, pz, nx, ny, nz,
+                              float(ks[m, 2]), float(ke[m, 0]), float(ke[m, 1]),
+                              float(ke[m, 2]), lights, visibility, px, py, pz, nx, ny, nz,
                               vx, vy, vz)
 
 
 @hot
-def shade_point_colors(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, lights, visibility,
-                       px, py, pz, nx, ny, nz, vx, vy, vz):
-    """:func:`shade_point` with material m's kd and ks given as values (textured by
-    textures/surface.py); ka and shininess still come from the material arrays."""
-    r = 0.0
-    g = 0.0
-    b = 0.0
+def shade_point_colors(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb, lights,
+                       visibility, px, py, pz, nx, ny, nz, vx, vy, vz):
+    """:func:`shade_point` with material m's kd, ks and emission ke given as values
+    (textured by textures/surface.py); ka and shininess still come from the material
+    arrays.  L = ke + sum over lights of Blinn-Phong (emission is not shadowed)."""
+    r = ker
+    g = keg
+    b = keb
     ka = materials.ka
     p = materials.shininess[m]
     lkind = lights.kind

@@ -135,9 +135,10 @@ def bump_normal(nx, ny, nz, gux, guy, guz, gvx, gvy, gvz, dhdu, dhdv, c):
 
 
 @jit
-def normal_map_normal(nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, r, g, b):
+def normal_map_normal(nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, r, g, b, scale):
     """Tangent-space normal map texel (r, g, b) in [0, 1] applied to unit normal n with
-    tangents dp/du, dp/dv (OpenGL convention, module docstring)."""
+    tangents dp/du, dp/dv (OpenGL convention, module docstring); the tangent-space x and
+    y are multiplied by ``scale`` before normalising (glTF normalTexture.scale)."""
     d = nx * dux + ny * duy + nz * duz
     tx, ty, tz = normalize3(dux - d * nx, duy - d * ny, duz - d * nz)
     if tx == 0.0 and ty == 0.0 and tz == 0.0:
@@ -145,8 +146,8 @@ def normal_map_normal(nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, r, g, b):
     bx, by, bz = cross3(nx, ny, nz, tx, ty, tz)
     if bx * dvx + by * dvy + bz * dvz < 0.0:
         bx, by, bz = -bx, -by, -bz
-    x = 2.0 * r - 1.0
-    y = 2.0 * g - 1.0
+    x = (2.0 * r - 1.0) * scale
+    y = (2.0 * g - 1.0) * scale
     z = 2.0 * b - 1.0
     out = normalize3(x * tx + y * bx + z * nx, x * ty + y * by + z * ny,
                      x * tz + y * bz + z * nz)

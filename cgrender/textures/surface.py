@@ -4,7 +4,12 @@ tangent frame) into the kd, ks and shading normal handed to shading/shade.py.
 Per material (``Textures.mat_*`` slots, -1 = none):
 
 - kd, ks: the texture's linear RGB (lookup.sample) replaces the constant;
-- normal map, then bump map, perturb the (outward, not yet viewer-facing) shading
+- ke (emission): the texture's linear RGB multiplies the constant ke;
+- alpha (cut-out): the texture's red channel multiplies the constant alpha; a point
+  whose alpha * alpha_tex.r < alpha_cutoff is not part of the surface (:func:`is_cut`,
+  looked up at the finest level: the cut is a yes/no per point, not a filtered colour);
+- normal map (its tangent-space x, y scaled by ``mat_normal_scale`` before
+  normalising, glTF ``normalTexture.scale``), then bump map, perturb the (outward, not yet viewer-facing) shading
   normal (bump.py); a material with both gets the normal map first and the bump on top.
 
 Footprints: the rasterizer passes analytic uv derivatives across one sample; the tracer
@@ -30,7 +35,53 @@ MIN_FOOTPRINT_COS = 1e-3
 def needs_uv(tex, m):
     """True when material m reads any texture (so uvs and footprints are needed)."""
     return (tex.mat_kd[m] >= 0 or tex.mat_ks[m] >= 0 or tex.mat_bump[m] >= 0
-            or tex.mat_normal[m] >= 0)
+            or tex.mat_normal[m] >= 0 or tex.mat_ke[m] >= 0)
+
+
+@jit
+def may_cut(alpha_cutoff, m):
+    """True when material m has a cut-out (alpha_cutoff > 0): only then is a hit tested.
+    alpha_cutoff: Materials.alpha_cutoff."""
+    return alpha_cutoff[m] > 0.0
+
+
+@jit
+def is_cut(tex, alpha, alpha_cutoff, m, u, v):
+    """True when the point (u, v) of material m is cut away: alpha * alpha_tex(u, v).r
+    < alpha_cutoff (alpha_tex at its finest level, no footprint).  alpha, alpha_cutoff:
+    Materials.alpha, Materials.alpha_cutoff (passed as arrays so parallel loops, which
+    cannot take nested bundles, can call it)."""
+    a = float(alpha[m])
+    t = tex.mat_alpha[m]
+    if t >= 0:
+        r, _g, _b = sample(tex, t, u, v, 0.0, 0.0, 0.0, 0.0)
+        a *= r
+    return a < alpha_cutoff[m]
+
+
+@jit
+def triangle_uv(uvs, indices, tri, b0, b1, b2):
+    """uv of triangle ``tri`` at barycentrics (b0, b1, b2)."""
+    i0 = indices[tri, 0]
+    i1 = indices[tri, 1]
+    i2 = indices[tri, 2]
+    return (float(b0 * uvs[i0, 0] + b1 * uvs[i1, 0] + b2 * uvs[i2, 0]),
+            float(b0 * uvs[i0, 1] + b1 * uvs[i1, 1] + b2 * uvs[i2, 1]))
+
+
+@jit
+def surface_emission(tex, ke, m, u, v, dudx, dvdx, dudy, dvdy):
+    """Emitted radiance of material m at (u, v): ke, times its texture where it has one."""
+    r = float(ke[m, 0])
+    g = float(ke[m, 1])
+    b = float(ke[m, 2])
+    t = tex.mat_ke[m]
+    if t >= 0 and (r != 0.0 or g != 0.0 or b != 0.0):
+        tr, tg, tb = sample(tex, t, u, v, dudx, dvdx, dudy, dvdy)
+        r *= tr
+        g *= tg
+        b *= tb
+    return r, g, b
 
 
 @jit
@@ -64,7 +115,8 @@ def surface_normal(tex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
     t = tex.mat_normal[m]
     if t >= 0:
         r, g, b = sample(tex, t, u, v, dudx, dvdx, dudy, dvdy)
-        nx, ny, nz = normal_map_normal(nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, r, g, b)
+        nx, ny, nz = normal_map_normal(nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, r, g, b,
+                                       float(tex.mat_normal_scale[m]))
     t = tex.mat_bump[m]
     if t >= 0:
         dhdu, dhdv = height_gradient(tex, t, u, v, dudx, dvdx, dudy, dvdy)
@@ -131,11 +183,11 @@ def triangle_uv_frame(positions, uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz):
 
 
 @hot
-def traced_triangle_surface(tex, uvs, positions, indices, index, b1, b2, m, kd, ks,
+def traced_triangle_surface(tex, uvs, positions, indices, index, b1, b2, m, kd, ks, ke,
                             dx, dy, dz, gx, gy, gz, nx, ny, nz, width):
     """The tracer's textured attributes at a hit on triangle ``index`` (barycentrics
     b1, b2) of material m by a ray along d whose cone is ``width`` wide there:
-    (kd rgb, ks rgb, perturbed shading normal).  g, n: geometric and shading normals
+    (kd rgb, ks rgb, ke rgb, perturbed shading normal).  g, n: geometric and shading normals
     (unit, not yet flipped to the viewer)."""
     i0 = indices[index, 0]
     i1 = indices[index, 1]
@@ -146,7 +198,8 @@ def traced_triangle_surface(tex, uvs, positions, indices, index, b1, b2, m, kd, 
                                             dux, duy, duz, dvx, dvy, dvz)
     kdr, kdg, kdb, ksr, ksg, ksb = surface_colors(tex, m, kd, ks, u, v, dudx, dvdx,
                                                   dudy, dvdy)
+    ker, keg, keb = surface_emission(tex, ke, m, u, v, dudx, dvdx, dudy, dvdy)
     if needs_frame(tex, m):
         nx, ny, nz = surface_normal(tex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
                                     dudx, dvdx, dudy, dvdy)
-    return kdr, kdg, kdb, ksr, ksg, ksb, nx, ny, nz
+    return kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb, nx, ny, nz

@@ -40,6 +40,32 @@ class Screen(NamedTuple):
     cbary: np.ndarray         # (c, 3, 3) float32 clipped vertices' source barycentrics
 
 
+class Cutout(NamedTuple):
+    """What the raster stage reads to drop cut-away samples (rasterize.raster_tile):
+    the source triangles' uvs and materials and the screen triangles' source mapping."""
+
+    uvs: np.ndarray           # (n, 2) float32 mesh uvs
+    indices: np.ndarray       # (m, 3) int32 mesh triangles
+    material_id: np.ndarray   # (m,) int32
+    source: np.ndarray        # (s,) int32 mesh triangle of each screen triangle
+    cslot: np.ndarray         # (s,) int32 clip slot (Screen.cslot)
+    cbary: np.ndarray         # (c, 3, 3) float32 (Screen.cbary)
+    alpha: np.ndarray         # (k,) float32 Materials.alpha
+    alpha_cutoff: np.ndarray  # (k,) float32 Materials.alpha_cutoff
+    # (flat arrays: a parallel loop cannot take a bundle nested in a bundle)
+
+
+def no_cutout(n_tri: int, n_screen: int) -> Cutout:
+    """A Cutout that never cuts (tests driving the raster stage by hand; pass
+    scene.arrays.no_textures(1) as the textures)."""
+    return Cutout(uvs=np.zeros((1, 2), np.float32), indices=np.zeros((max(n_tri, 1), 3), np.int32),
+                  material_id=np.zeros(max(n_tri, 1), np.int32),
+                  source=np.zeros(max(n_screen, 1), np.int32),
+                  cslot=np.full(max(n_screen, 1), -1, np.int32),
+                  cbary=np.zeros((1, 3, 3), np.float32), alpha=np.ones(1, np.float32),
+                  alpha_cutoff=np.zeros(1, np.float32))
+
+
 class VisBuffer(NamedTuple):
     ids: np.ndarray           # (H N, W N) int32 screen triangle per sample, -1 background
     zbuf: np.ndarray          # (H N, W N) float32 camera-space depth per sample

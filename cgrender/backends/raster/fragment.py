@@ -20,6 +20,10 @@ edges, so this holds at edge samples too).  Phong mode also applies bump and nor
 with the source triangle's dp/du, dp/dv.  Gouraud lights the vertices, where no texture
 is read: it shows the materials' constant colours.
 
+Emission: every fragment adds its material's ke (times its ke texture in flat and phong
+modes) to Blinn-Phong (shading/shade.py), so emissive surfaces show as emitters.
+Cut-outs are dropped earlier, in the raster stage (rasterize.raster_tile).
+
 Two-sided lighting as OpenGL's gl_FrontFacing: on a back-facing triangle the normal is
 negated (and Gouraud uses the back-side vertex colours), so a surface seen from behind
 is lit on the side the viewer sees, and the N AOV faces the viewer.
@@ -41,8 +45,8 @@ from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
 from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...shading.shade import shade_point, shade_point_colors
-from ...textures.surface import (needs_frame, needs_uv, surface_colors, surface_normal,
-                                 triangle_uv_frame)
+from ...textures.surface import (needs_frame, needs_uv, surface_colors, surface_emission,
+                                 surface_normal, triangle_uv_frame)
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
 from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, perspective_weights
 
@@ -204,8 +208,9 @@ def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
         if textured:
             alr, alg, alb, ksr, ksg, ksb = surface_colors(tex, mat, kd, ks, u, v,
                                                           dudx, dvdx, dudy, dvdy)
+            ker, keg, keb = surface_emission(tex, mats.ke, mat, u, v, dudx, dvdx, dudy, dvdy)
             r, g, b = shade_point_colors(mats, mat, alr, alg, alb, ksr, ksg, ksb,
-                                         scene.lights, vis, px, py, pz, nx, ny, nz,
+                                         ker, keg, keb, scene.lights, vis, px, py, pz, nx, ny, nz,
                                          vx, vy, vz)
         else:
             r, g, b = shade_point(mats, mat, scene.lights, vis, px, py, pz, nx, ny, nz,

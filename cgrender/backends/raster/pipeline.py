@@ -27,9 +27,11 @@ from ...core.constants import GUARD_BAND_SAMPLES
 from ...core.jit import jit, parallel
 from ...core.parallel import run_ranges, split
 from ...film.film import Film, film_buffers
-from ...scene.arrays import PROJ_ORTHOGRAPHIC, SceneArrays, make_view, no_textures
+from ...scene.arrays import (PROJ_ORTHOGRAPHIC, SceneArrays, complete_materials,
+                             complete_textures, make_view)
 from .contract import RasterScene, RasterSettings, Screen, VisBuffer
 from .fragment import SHADING_CODES, shade_rows, vertex_colors
+from .contract import Cutout
 from .rasterize import bin_triangles, raster_tiles, setup_triangles
 from .splat import resolve_splats, splat_points
 from .visibility import processing_order
@@ -98,6 +100,8 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     """
     clock = _StageClock(stats)
     mesh, mats, lights, cam = arrays.mesh, arrays.materials, arrays.lights, arrays.camera
+    mats = complete_materials(mats)
+    textures = complete_textures(arrays.textures, mats.kd.shape[0])
     if shading not in SHADING_CODES:
         raise ValueError(f"unknown shading mode {shading!r}")
     n = int(ssaa)
@@ -134,10 +138,13 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     zbuf = np.full((hs, ws), np.inf, np.float32)
     ids = np.full((hs, ws), -1, np.int32)
     painter = visibility == "painter"
+    cutout = Cutout(uvs=mesh.uvs, indices=mesh.indices, material_id=mesh.material_id,
+                    source=source, cslot=cslot, cbary=cbary, alpha=mats.alpha,
+                    alpha_cutoff=mats.alpha_cutoff)
     with numba.parallel_chunksize(1):
         for ty0, ty1 in tile_rows:
             raster_tiles(ty0 * ntx, ty1 * ntx, TILE, ntx, tile_start, tile_list,
-                         fx, fy, q, dep, bbox, zbuf, ids, painter)
+                         fx, fy, q, dep, bbox, zbuf, ids, painter, cutout, textures)
             done += 1
             if progress is not None:
                 progress(done, total)
@@ -166,7 +173,7 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     z_out, n_out, albedo_out = out.z, out.n, out.albedo
     background = np.ascontiguousarray(arrays.background, dtype=np.float64)
     scene = RasterScene(mesh=mesh, materials=mats, lights=lights,
-                        textures=arrays.textures or no_textures(mats.kd.shape[0]),
+                        textures=textures,
                         vcolors=vcolors, background=background)
     screen = Screen(fx=fx, fy=fy, q=q, dep=dep, bbox=bbox, face=face, source=source,
                     cslot=cslot, cbary=cbary)

@@ -32,6 +32,7 @@ from numba import prange
 
 from ...core.jit import jit, parallel
 from ...core.constants import SUBPIXEL_SCALE
+from ...textures.surface import is_cut, may_cut, triangle_uv
 from .clip import MAX_CLIP_VERTS, clip_polygon, outcodes
 
 HALF_SAMPLE = SUBPIXEL_SCALE // 2
@@ -337,12 +338,43 @@ def bin_triangles(order, bbox, tile, ntx, nty, nchunks):
 # --------------------------------------------------------------------------- traversal
 
 @jit
-def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids, painter):
+def _cut_sample(cutout, textures, t, f12, f20, f01, q0, q1, q2):
+    """True when the sample with edge values (f12, f20, f01) of screen triangle t lies on
+    a cut-away point of its source triangle (perspective-correct uv, as fragment.py)."""
+    b0 = f12 * q0
+    b1 = f20 * q1
+    b2 = f01 * q2
+    s = b0 + b1 + b2
+    b0 /= s
+    b1 /= s
+    b2 /= s
+    c = cutout.cslot[t]
+    cbary = cutout.cbary
+    if c == CSLOT_SWAPPED:
+        b1, b2 = b2, b1
+    elif c >= 0:
+        m0, m1, m2 = b0, b1, b2
+        b0 = m0 * cbary[c, 0, 0] + m1 * cbary[c, 1, 0] + m2 * cbary[c, 2, 0]
+        b1 = m0 * cbary[c, 0, 1] + m1 * cbary[c, 1, 1] + m2 * cbary[c, 2, 1]
+        b2 = m0 * cbary[c, 0, 2] + m1 * cbary[c, 1, 2] + m2 * cbary[c, 2, 2]
+    o = cutout.source[t]
+    u, v = triangle_uv(cutout.uvs, cutout.indices, o, b0, b1, b2)
+    return is_cut(textures, cutout.alpha, cutout.alpha_cutoff, cutout.material_id[o], u, v)
+
+
+@jit
+def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids, painter,
+                cutout, textures):
     """Traverse every triangle binned to tile k, writing depth and triangle id per sample.
 
     Z-buffer: a sample is written when its depth is strictly less than the stored one,
     so among equal depths the earlier triangle (lower index) wins.  Painter: no test,
     later triangles in the (far-to-near) list overwrite earlier ones.
+
+    Cut-outs: a sample of a triangle whose material has alpha_cutoff > 0 is dropped
+    before the depth test when its point is cut away (textures/surface.py is_cut), so
+    the surface behind shows through (``cutout``: contract.Cutout; ``textures``: the
+    scene's Textures, for mat_alpha).
     """
     tx0 = (k % ntx) * tile
     ty0 = (k // ntx) * tile
@@ -370,6 +402,7 @@ def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf,
         q0 = q[t, 0]
         q1 = q[t, 1]
         q2 = q[t, 2]
+        cuts = may_cut(cutout.alpha_cutoff, cutout.material_id[cutout.source[t]])
         step12 = -(Y2 - Y1) * SUBPIXEL_SCALE
         step20 = -(Y0 - Y2) * SUBPIXEL_SCALE
         step01 = -(Y1 - Y0) * SUBPIXEL_SCALE
@@ -389,7 +422,9 @@ def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf,
                     # would let the later triangle win the tie
                     d = np.float32((f12 * w0 + f20 * w1 + f01 * w2)
                                    / (f12 * q0 + f20 * q1 + f01 * q2))
-                    if painter or d < zbuf[sy, sx]:
+                    if ((painter or d < zbuf[sy, sx])
+                            and not (cuts and _cut_sample(cutout, textures, t, f12, f20, f01,
+                                                          q0, q1, q2))):
                         zbuf[sy, sx] = d
                         ids[sy, sx] = t
                 e12 += step12
@@ -399,11 +434,11 @@ def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf,
 
 @parallel
 def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox,
-                 zbuf, ids, painter):
+                 zbuf, ids, painter, cutout, textures):
     """raster_tile over tiles first..last-1 in parallel (tiles are disjoint: no races)."""
     for k in prange(first, last):
         raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids,
-                    painter)
+                    painter, cutout, textures)
 
 
 @jit

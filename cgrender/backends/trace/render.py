@@ -26,7 +26,7 @@ from ...core.jit import band, hot
 from ...core.parallel import run_ranges, split
 from ...film.film import Film, film_buffers, store_pixel
 from ...scene.arrays import (LIGHT_AREA, PROJ_ORTHOGRAPHIC, Lights, Mesh, SceneArrays,
-                             make_view, no_textures)
+                             complete_materials, complete_textures, make_view)
 from .contract import TraceScene, TraceSettings, TraceWork
 from .rays import camera_ray, light_sample, sample_position
 from .shapes import make_shapes, new_shape_scratch
@@ -227,9 +227,9 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
                              spp=int(spp), seed=int(seed), s_first=s_first, s_last=s_last,
                              row0=band0, cone0=float(cone0), spread=float(spread))
     scene = TraceScene(
-        accel=structure, mesh=traced, spheres=arrays.spheres, materials=arrays.materials,
-        lights=arrays.lights,
-        textures=arrays.textures or no_textures(arrays.materials.kd.shape[0]),
+        accel=structure, mesh=traced, spheres=arrays.spheres,
+        materials=complete_materials(arrays.materials), lights=arrays.lights,
+        textures=complete_textures(arrays.textures, arrays.materials.kd.shape[0]),
         shapes=make_shapes(arrays.implicits, arrays.points, scale),
         background=np.ascontiguousarray(arrays.background, np.float64))
     bands = split(band, ROW_BATCH, band0)

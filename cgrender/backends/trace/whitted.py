@@ -24,12 +24,24 @@ into the material (n = ior), one leaving it goes back to air (no nested media).
 
 Termination, each an explicit rule (counted per render in ``TERMINATION`` order):
 
-0. MISS      the ray leaves the scene: it returns the background colour (there are no
-             emitting surfaces to hit; point, directional and area lights are not
-             geometry);
+0. MISS      the ray leaves the scene: it returns the background colour;
+4. EMITTER   (counted last, listed first in the textbook) a camera, reflected or
+             refracted ray reaches the emitting side of an area light's rectangle before
+             any surface: it ends there with the light's radiance L = I / A (I the
+             light's ``intensity``, A = |u x v| its area: a Lambertian rectangle of
+             radiance L has the intensity L A cos theta that shading/lights.py gives it).
+             Seen from behind, the rectangle is not geometry (the ray passes through),
+             and shadow rays never count a light's rectangle as an occluder: the
+             rectangle is the light, not something in front of it.  Surfaces whose
+             material emits (ke > 0) are ordinary geometry: their ke is added to the
+             local shading (L = ke + Blinn-Phong, shading/shade.py), children as usual.
 1. DIFFUSE   it reaches a purely diffuse surface (kr = kt = 0): local shading only;
 2. WEIGHT    a child's accumulated weight (max over RGB) falls below ``min_weight``;
 3. DEPTH     a child would exceed ``max_depth`` (the primary ray has depth 0).
+
+Cut-outs (materials with alpha_cutoff > 0, textures/surface.py is_cut): a triangle
+point cut away is not a hit for any ray (camera, secondary, shadow); intersect_scene
+re-queries the accel past it (from its t, the accel accepts t_min < t only).
 
 Ray casting (mode "cast") is the same with no children: every primary ray stops at the
 nearest surface.
@@ -63,7 +75,8 @@ from ...scene.arrays import LIGHT_AMBIENT, LIGHT_AREA, LIGHT_POINT
 from ...shading.fresnel import fresnel_dielectric, reflect, refract
 from ...shading.lights import light_incidence
 from ...shading.shade import shade_point_colors
-from ...textures.surface import needs_uv, traced_triangle_surface
+from ...textures.surface import (is_cut, may_cut, needs_uv, traced_triangle_surface,
+                                 triangle_uv)
 from .shapes import (SHAPE_IMPLICIT, SHAPE_NONE, SHAPE_POINT, shape_material, shape_surface,
                      shapes_closest_hit)
 
@@ -75,9 +88,10 @@ MISS = 0
 DIFFUSE = 1
 WEIGHT = 2
 DEPTH = 3
-TERMINATION = ("miss", "diffuse", "weight", "depth")
-RAYS = 4                 # counts[RAYS]: rays intersected (camera, secondary and shadow)
-N_COUNTS = 5
+EMITTER = 4
+TERMINATION = ("miss", "diffuse", "weight", "depth", "emitter")
+RAYS = 5                 # counts[RAYS]: rays intersected (camera, secondary and shadow)
+N_COUNTS = 6
 
 HIT_NONE = 0
 HIT_TRIANGLE = 1
@@ -86,6 +100,75 @@ HIT_IMPLICIT = 3         # implicit surface (shapes.py, sphere tracing)
 HIT_POINT = 4            # point-cloud point (shapes.py)
 
 MAX_SHADOW_LAYERS = 32   # transmissive surfaces a shadow ray passes before giving up
+MAX_CUT_LAYERS = 64      # cut-away points a ray passes before it counts as a miss
+
+
+@hot
+def area_light_hit(lights, ox, oy, oz, dx, dy, dz, t_min, t_max):
+    """Nearest area light whose emitting side the ray meets in (t_min, t_max):
+    (light index or -1, t).  ``lights`` must hold the rectangle centres (the scene's
+    Lights, not a sample's).  Rectangle: centre + s u + r v, |s|, |r| <= 1/2."""
+    best = -1
+    bt = t_max
+    kind = lights.kind
+    for i in range(kind.shape[0]):
+        if kind[i] != LIGHT_AREA:
+            continue
+        nx = lights.direction[i, 0]
+        ny = lights.direction[i, 1]
+        nz = lights.direction[i, 2]
+        dn = dx * nx + dy * ny + dz * nz
+        if dn >= 0.0:
+            continue  # parallel, or seen from behind: not geometry
+        cx = lights.position[i, 0] - ox
+        cy = lights.position[i, 1] - oy
+        cz = lights.position[i, 2] - oz
+        t = (cx * nx + cy * ny + cz * nz) / dn
+        if not (t > t_min and t < bt):
+            continue
+        qx = ox + t * dx - lights.position[i, 0]
+        qy = oy + t * dy - lights.position[i, 1]
+        qz = oz + t * dz - lights.position[i, 2]
+        ux = lights.u[i, 0]
+        uy = lights.u[i, 1]
+        uz = lights.u[i, 2]
+        vx = lights.v[i, 0]
+        vy = lights.v[i, 1]
+        vz = lights.v[i, 2]
+        # coordinates in the (u, v) basis (not necessarily orthogonal): dual basis
+        uu = ux * ux + uy * uy + uz * uz
+        vv = vx * vx + vy * vy + vz * vz
+        uv = ux * vx + uy * vy + uz * vz
+        det = uu * vv - uv * uv
+        if det <= 0.0:
+            continue
+        qu = qx * ux + qy * uy + qz * uz
+        qv = qx * vx + qy * vy + qz * vz
+        s = (vv * qu - uv * qv) / det
+        r = (uu * qv - uv * qu) / det
+        if abs(s) <= 0.5 and abs(r) <= 0.5:
+            best = i
+            bt = t
+    return best, bt
+
+
+@hot
+def area_light_radiance(lights, i):
+    """Radiance of area light i seen from its emitting side: I / |u x v|."""
+    ux = lights.u[i, 0]
+    uy = lights.u[i, 1]
+    uz = lights.u[i, 2]
+    vx = lights.v[i, 0]
+    vy = lights.v[i, 1]
+    vz = lights.v[i, 2]
+    ax = uy * vz - uz * vy
+    ay = uz * vx - ux * vz
+    az = ux * vy - uy * vx
+    area = math.sqrt(ax * ax + ay * ay + az * az)
+    if area <= 0.0:
+        return 0.0, 0.0, 0.0
+    return (lights.intensity[i, 0] / area, lights.intensity[i, 1] / area,
+            lights.intensity[i, 2] / area)
 
 
 @hot
@@ -94,8 +177,27 @@ def intersect_scene(scene, work, ox, oy, oz, dx, dy, dz, t_min, t_max):
     structure), analytic spheres and shapes (implicits, points: shapes.py):
     (kind HIT_*, index, t, b1, b2)."""
     mesh = scene.mesh
-    tri, t, b1, b2 = closest_hit_scratch(scene.accel, mesh.positions, mesh.indices,
-                                         ox, oy, oz, dx, dy, dz, t_min, t_max, work.scratch)
+    mats = scene.materials
+    tex = scene.textures
+    lo = t_min
+    tri = -1
+    t = t_max
+    b1 = 0.0
+    b2 = 0.0
+    for _ in range(MAX_CUT_LAYERS):
+        tri, t, b1, b2 = closest_hit_scratch(scene.accel, mesh.positions, mesh.indices,
+                                             ox, oy, oz, dx, dy, dz, lo, t_max,
+                                             work.scratch)
+        if tri < 0:
+            break
+        m = mesh.material_id[tri]
+        if not may_cut(mats.alpha_cutoff, m):
+            break
+        u, v = triangle_uv(mesh.uvs, mesh.indices, tri, 1.0 - b1 - b2, b1, b2)
+        if not is_cut(tex, mats.alpha, mats.alpha_cutoff, m, u, v):
+            break
+        lo = t      # cut away: continue the ray past this point
+        tri = -1
     kind = HIT_NONE
     index = -1
     best = t_max
@@ -244,6 +346,7 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
     mats = scene.materials
     kd = mats.kd
     ks = mats.ks
+    ke = mats.ke
     reflectance = mats.reflectance
     transmission = mats.transmission
     ior = mats.ior
@@ -301,6 +404,15 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
         hi = t_max if depth == 0 else math.inf
         kind, index, t, b1, b2 = intersect_scene(scene, work, ox, oy, oz, dx, dy, dz, lo, hi)
         counts[RAYS] += 1
+        li, _lt = area_light_hit(scene.lights, ox, oy, oz, dx, dy, dz, lo,
+                                 t if kind != HIT_NONE else hi)
+        if li >= 0:   # rule EMITTER: the ray ends on the light with its radiance
+            counts[EMITTER] += 1
+            er, eg, eb = area_light_radiance(scene.lights, li)
+            r += wr * er
+            g += wg * eg
+            b += wb * eb
+            continue
         if kind == HIT_NONE:
             counts[MISS] += 1
             r += wr * background[0]
@@ -318,9 +430,12 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
         ksr = float(ks[m, 0])
         ksg = float(ks[m, 1])
         ksb = float(ks[m, 2])
+        ker = float(ke[m, 0])
+        keg = float(ke[m, 1])
+        keb = float(ke[m, 2])
         if kind == HIT_TRIANGLE and needs_uv(tex, m):
-            kdr, kdg, kdb, ksr, ksg, ksb, nx, ny, nz = traced_triangle_surface(
-                tex, mesh.uvs, mesh.positions, mesh.indices, index, b1, b2, m, kd, ks,
+            kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb, nx, ny, nz = traced_triangle_surface(
+                tex, mesh.uvs, mesh.positions, mesh.indices, index, b1, b2, m, kd, ks, ke,
                 dx, dy, dz,
                 gx, gy, gz, nx, ny, nz, cone0 + spread * (plen + t))
         entering = dx * gx + dy * gy + dz * gz < 0.0
@@ -353,7 +468,8 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
             vis[i, 0] = tr
             vis[i, 1] = tg
             vis[i, 2] = tb
-        lr, lg, lb = shade_point_colors(mats, m, kdr, kdg, kdb, ksr, ksg, ksb, lights, vis,
+        lr, lg, lb = shade_point_colors(mats, m, kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb,
+                                        lights, vis,
                                         px, py, pz, nx, ny, nz, -dx, -dy, -dz)
         r += wr * lr
         g += wg * lg
