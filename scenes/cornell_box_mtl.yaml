@@ -1,6 +1,6 @@
 # The Cornell box as one OBJ + MTL file (assets/cornell_box.obj, relative face indices,
 # usemtl groups): no materials in the scene, the file's own Kd / Ka / Ke are used.
-# The light patch is geometry with Ke (emission, shown once the kernels add ke); the
+# The light patch is geometry with Ke: it glows (L = ke + Blinn-Phong) in both backends; the
 # light itself is a point light just under it.
 #   cgrender trace scenes/cornell_box_mtl.yaml
 render: {width: 320, height: 320, background: [0, 0, 0], spp: 4, mode: whitted, shading: flat}

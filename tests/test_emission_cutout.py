@@ -141,3 +141,33 @@ def test_mirror_reflects_area_light(tmp_path):
     rgb = render(tmp_path, text, "trace")
     np.testing.assert_allclose(rgb.reshape(-1, 3),
                                np.tile([0.25, 0.125, 0.0625], (64, 1)), atol=1e-6)
+
+
+def test_normal_map_scale_multiplies_tangent_xy():
+    from cgrender.textures import bump as B
+    from cgrender.textures.atlas import TextureAtlas
+    from cgrender.textures.surface import surface_normal
+    n, dpdu, dpdv = (0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
+    texel = (0.75, 0.5, 1.0)                       # tangent-space (0.5, 0, 1)
+    for scale, want in [(1.0, (0.5, 0.0, 1.0)), (2.0, (1.0, 0.0, 1.0)), (0.0, (0, 0, 1.0))]:
+        want = np.array(want) / np.linalg.norm(want)
+        np.testing.assert_allclose(B.normal_map_normal(*n, *dpdu, *dpdv, *texel, scale),
+                                   want, atol=1e-12)
+    a = TextureAtlas()
+    a.add_image(("t", 0), np.tile(np.array(texel), (4, 4, 1)), "repeat", "nearest")
+    tex = a.finish([-1], [-1], [-1], [0.0], [0], normal_scale=[2.0])
+    got = surface_normal(tex, 0, *n, *dpdu, *dpdv, 0.3, 0.3, 0.0, 0.0, 0.0, 0.0)
+    np.testing.assert_allclose(got, np.array([1.0, 0.0, 1.0]) / math.sqrt(2.0), atol=1e-6)
+
+
+def test_hand_built_tables_get_neutral_values():
+    from cgrender.scene.arrays import Materials, complete_materials, complete_textures
+    z = np.zeros((2, 3), np.float32)
+    m = complete_materials(Materials(ka=z, kd=z, ks=z, shininess=np.ones(2, np.float32),
+                                     reflectance=z, transmission=z,
+                                     ior=np.ones(2, np.float32)))
+    assert m.ke.shape == (2, 3) and not m.ke.any()
+    assert (m.alpha == 1).all() and (m.alpha_cutoff == 0).all()
+    t = complete_textures(None, 2)
+    assert (t.mat_ke == -1).all() and (t.mat_alpha == -1).all()
+    assert (t.mat_normal_scale == 1).all()
