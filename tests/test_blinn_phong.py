@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from cgrender.scene.arrays import (LIGHT_AMBIENT, LIGHT_DIRECTIONAL, LIGHT_POINT, Lights,
+from cgrender.scene.arrays import (LIGHT_AMBIENT, complete_materials, LIGHT_DIRECTIONAL, LIGHT_POINT, Lights,
                                    Materials)
 from cgrender.shading.blinn_phong import blinn_phong_light
 from cgrender.shading.lights import light_incidence
@@ -55,9 +55,10 @@ def as_lights(kind, pos, dirs, inten):
 
 
 def as_materials(ka, kd, ks, sh):
-    """A scene.arrays.Materials bundle: Blinn-Phong terms, no reflection or transmission."""
-    return Materials(ka, kd, ks, sh, np.zeros_like(kd), np.zeros_like(kd),
-                     np.ones(kd.shape[0], np.float32))
+    """A scene.arrays.Materials bundle: Blinn-Phong terms, no reflection or transmission
+    (and, by complete_materials, no emission or cut-out)."""
+    return complete_materials(Materials(ka, kd, ks, sh, np.zeros_like(kd), np.zeros_like(kd),
+                                        np.ones(kd.shape[0], np.float32)))
 
 
 def f32(a):

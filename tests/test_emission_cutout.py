@@ -103,7 +103,8 @@ AREA = ("  - {type: area, position: [0, 2, 0], u: [2, 0, 0], v: [0, 0, 2], "
         "intensity: [2, 1, 0.5]}\n")
 
 
-def test_camera_ray_sees_area_light_radiance(tmp_path):
+@pytest.mark.parametrize("backend", ["raster", "trace"])
+def test_camera_ray_sees_area_light_radiance(tmp_path, backend):
     # looking up at the light's emitting side: radiance I / area = I / 4
     text = ("render: {width: 8, height: 8, background: [0, 0, 0], mode: cast}\n"
             "camera: {type: orthographic, position: [0, 0.5, 0], look_at: [0, 3, 0], "
@@ -111,19 +112,20 @@ def test_camera_ray_sees_area_light_radiance(tmp_path):
             "lights:\n" + AREA +
             "materials:\n  m: {kd: [0.5, 0.5, 0.5]}\n"
             "objects:\n  - {primitive: plane, size: [20, 20], material: m}\n")
-    rgb = render(tmp_path, text, "trace")
+    rgb = render(tmp_path, text, backend)
     np.testing.assert_allclose(rgb.reshape(-1, 3), np.tile([0.5, 0.25, 0.125], (64, 1)),
                                atol=1e-6)
 
 
-def test_area_light_seen_from_behind_is_not_geometry(tmp_path):
+@pytest.mark.parametrize("backend", ["raster", "trace"])
+def test_area_light_seen_from_behind_is_not_geometry(tmp_path, backend):
     text = ("render: {width: 4, height: 4, background: [0.1, 0.2, 0.3], mode: cast}\n"
             "camera: {type: orthographic, position: [0, 5, 0], look_at: [0, 0, 0], "
             "up: [0, 0, -1], height: 1.0}\n"
             "lights:\n" + AREA +
             "materials:\n  m: {kd: [0.5, 0.5, 0.5]}\n"
             "objects:\n  - {primitive: sphere, radius: 0.1, center: [50, 0, 0], material: m}\n")
-    rgb = render(tmp_path, text, "trace")
+    rgb = render(tmp_path, text, backend)
     np.testing.assert_allclose(rgb.reshape(-1, 3), np.tile([0.1, 0.2, 0.3], (16, 1)),
                                atol=1e-6)
 

@@ -32,6 +32,7 @@ from ...scene.arrays import (PROJ_ORTHOGRAPHIC, SceneArrays, complete_materials,
 from .contract import RasterScene, RasterSettings, Screen, VisBuffer
 from .fragment import SHADING_CODES, shade_rows, vertex_colors
 from .contract import Cutout
+from .emitters import with_area_light_rectangles
 from .rasterize import bin_triangles, raster_tiles, setup_triangles
 from .splat import resolve_splats, splat_points
 from .visibility import processing_order
@@ -102,6 +103,8 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     mesh, mats, lights, cam = arrays.mesh, arrays.materials, arrays.lights, arrays.camera
     mats = complete_materials(mats)
     textures = complete_textures(arrays.textures, mats.kd.shape[0])
+    # area lights facing the camera are drawn as emissive rectangles (emitters.py)
+    mesh, mats, textures = with_area_light_rectangles(mesh, mats, textures, lights, cam)
     if shading not in SHADING_CODES:
         raise ValueError(f"unknown shading mode {shading!r}")
     n = int(ssaa)
