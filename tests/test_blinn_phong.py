@@ -8,7 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from cgrender.scene.arrays import LIGHT_AMBIENT, LIGHT_DIRECTIONAL, LIGHT_POINT, Lights, Materials
+from cgrender.scene.arrays import (
+    LIGHT_AMBIENT,
+    LIGHT_DIRECTIONAL,
+    LIGHT_POINT,
+    Lights,
+    Materials,
+    complete_materials,
+)
 from cgrender.shading.blinn_phong import blinn_phong_light
 from cgrender.shading.lights import light_incidence
 from cgrender.shading.shade import shade_point
@@ -54,9 +61,10 @@ def as_lights(kind, pos, dirs, inten):
 
 
 def as_materials(ka, kd, ks, sh):
-    """A scene.arrays.Materials bundle: Blinn-Phong terms, no reflection or transmission."""
-    return Materials(ka, kd, ks, sh, np.zeros_like(kd), np.zeros_like(kd),
-                     np.ones(kd.shape[0], np.float32))
+    """A scene.arrays.Materials bundle: Blinn-Phong terms, no reflection or transmission
+    (and, by complete_materials, no emission or cut-out)."""
+    return complete_materials(Materials(ka, kd, ks, sh, np.zeros_like(kd), np.zeros_like(kd),
+                                        np.ones(kd.shape[0], np.float32)))
 
 
 def f32(a):

@@ -20,6 +20,10 @@ edges, so this holds at edge samples too).  Phong mode also applies bump and nor
 with the source triangle's dp/du, dp/dv.  Gouraud lights the vertices, where no texture
 is read: it shows the materials' constant colours.
 
+Emission: every fragment adds its material's ke (times its ke texture in flat and phong
+modes) to Blinn-Phong (shading/shade.py), so emissive surfaces show as emitters.
+Cut-outs are dropped earlier, in the raster stage (rasterize.raster_tile).
+
 Two-sided lighting as OpenGL's gl_FrontFacing: on a back-facing triangle the normal is
 negated (and Gouraud uses the back-side vertex colours), so a surface seen from behind
 is lit on the side the viewer sees, and the N AOV faces the viewer.
@@ -47,6 +51,7 @@ from ...textures.surface import (
     has_frame_map,
     needs_uv,
     surface_colors,
+    surface_emission,
     triangle_uv_frame,
 )
 from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, perspective_weights
@@ -209,8 +214,9 @@ def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
         if textured:
             alr, alg, alb, ksr, ksg, ksb = surface_colors(tex, mat, kd, ks, u, v,
                                                           dudx, dvdx, dudy, dvdy)
+            ker, keg, keb = surface_emission(tex, mats.ke, mat, u, v, dudx, dvdx, dudy, dvdy)
             r, g, b = shade_point_colors(mats, mat, alr, alg, alb, ksr, ksg, ksb,
-                                         scene.lights, vis, px, py, pz, nx, ny, nz,
+                                         ker, keg, keb, scene.lights, vis, px, py, pz, nx, ny, nz,
                                          vx, vy, vz)
         else:
             r, g, b = shade_point(mats, mat, scene.lights, vis, px, py, pz, nx, ny, nz,

@@ -31,8 +31,9 @@ from ...scene.arrays import (
     Lights,
     Mesh,
     SceneArrays,
+    complete_materials,
+    complete_textures,
     make_view,
-    no_textures,
 )
 from ...textures.surface import frame_textures
 from .contract import TraceScene, TraceSettings, TraceWork
@@ -233,10 +234,10 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
                              flat=shading == "flat", eps=float(SELF_INTERSECTION_REL * scale),
                              spp=int(spp), seed=int(seed), s_first=s_first, s_last=s_last,
                              row0=band0, cone0=float(cone0), spread=float(spread))
-    textures = arrays.textures or no_textures(arrays.materials.kd.shape[0])
+    textures = complete_textures(arrays.textures, arrays.materials.kd.shape[0])
     scene = TraceScene(
-        accel=structure, mesh=traced, spheres=arrays.spheres, materials=arrays.materials,
-        lights=arrays.lights,
+        accel=structure, mesh=traced, spheres=arrays.spheres,
+        materials=complete_materials(arrays.materials), lights=arrays.lights,
         textures=textures, frame_textures=frame_textures(textures),
         shapes=make_shapes(arrays.implicits, arrays.points, scale),
         background=np.ascontiguousarray(arrays.background, np.float64))
