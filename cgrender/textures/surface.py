@@ -10,7 +10,8 @@ Per material (``Textures.mat_*`` slots, -1 = none):
   looked up at the finest level: the cut is a yes/no per point, not a filtered colour);
 - normal map (its tangent-space x, y scaled by ``mat_normal_scale`` before
   normalising, glTF ``normalTexture.scale``), then bump map, perturb the (outward, not
-  yet viewer-facing) shading normal (bump.py); a material with both gets the normal map first and the bump on top.
+  yet viewer-facing) shading normal (bump.py); a material with both gets the normal map
+  first and the bump on top.
 
 Footprints: the rasterizer passes analytic uv derivatives across one sample; the tracer
 builds one from a ray cone (:func:`cone_footprint`).
