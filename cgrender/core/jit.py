@@ -15,7 +15,7 @@ Flavours (each a decorator; all cached on disk)::
                 instead of raising (evaluators of user expressions)
 
     @jit_inline, @hot_inline   Numba-IR inlining (``inline='always'``), kept for the
-                few helpers of the ray-query inner loop in accel/ only
+                small helpers of the per-ray and per-sample inner loops only (below)
 
 Elsewhere nothing inlines at the Numba-IR level: Numba deep-copies the callee's IR into
 every caller, which cost most of the first-run compile time; LLVM inlines small callees
@@ -232,9 +232,11 @@ hot = _flavour(_nrt=False)
 band = _flavour(nogil=True)
 band_hot = _flavour(nogil=True, _nrt=False)
 parallel = _flavour(parallel=True)
-# Numba-IR inlining, only for the few small helpers of the ray-query inner loop (accel/):
-# there LLVM does not inline across the big traversal functions on its own, and the
-# per-ray calls with the Accel bundle halved RayScene throughput (measured).
+# Numba-IR inlining, only for the small helpers of the two per-ray / per-sample inner
+# loops (accel/ traversal; the raster stage's edge functions and the fragment stage's
+# per-sample shading): LLVM does not inline across Numba functions there on its own, and
+# without it RayScene throughput fell to 0.41 of Embree's from 0.72 and a raster frame
+# took 2-2.5x as long (measured).  Everything else compiles faster without it.
 jit_inline = _flavour(inline="always")
 hot_inline = _flavour(_nrt=False, inline="always")
 jit_numpy_errors = _flavour(error_model="numpy")

@@ -3,15 +3,15 @@ from __future__ import annotations
 
 import math
 
-from .jit import jit
+from .jit import jit_inline
 
 
-@jit
+@jit_inline
 def cross3(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@jit
+@jit_inline
 def normalize3(x, y, z):
     """(x, y, z) / |(x, y, z)|; the zero vector stays zero."""
     n = math.sqrt(x * x + y * y + z * z)

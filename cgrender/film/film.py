@@ -33,7 +33,7 @@ from numba import prange
 from cgrender.errors import CgrenderError
 from cgrender.film import image_io
 
-from ..core.jit import hot, jit, parallel
+from ..core.jit import hot_inline, jit, parallel
 
 AOV_NAMES = ("depth", "normal", "albedo")   # user-facing names for --aov
 AOV_KEYS = {"depth": "Z", "normal": "N", "albedo": "albedo"}   # --aov name -> Film.aovs key
@@ -160,7 +160,7 @@ def film_buffers(film: "Film") -> FilmBuffers:
                        np.empty((h, w, 3), np.float32))
 
 
-@hot
+@hot_inline
 def store_pixel(out, y, x, inv_n, r, g, b, alr, alg, alb, z, nx, ny, nz):
     """Write one resolved pixel into ``out`` (FilmBuffers): colour and albedo are sums
     over its samples, scaled by ``inv_n`` = 1 / samples (the box filter); Z and N are the

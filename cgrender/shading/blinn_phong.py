@@ -18,10 +18,10 @@ from __future__ import annotations
 import math
 
 from ..core.constants import HALF_VECTOR_EPS
-from ..core.jit import jit
+from ..core.jit import jit_inline
 
 
-@jit
+@jit_inline
 def blinn_phong_light(kdr, kdg, kdb, ksr, ksg, ksb, p,
                       nx, ny, nz, vx, vy, vz, lx, ly, lz, er, eg, eb):
     """Diffuse + specular radiance from one light: returns (r, g, b)."""

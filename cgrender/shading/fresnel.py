@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import math
 
-from ..core.jit import jit
+from ..core.jit import jit, jit_inline
 
 
-@jit
+@jit_inline
 def reflect(dx, dy, dz, nx, ny, nz):
     """r = d - 2 (d . n) n."""
     k = 2.0 * (dx * nx + dy * ny + dz * nz)

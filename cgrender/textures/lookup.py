@@ -66,7 +66,7 @@ import math
 
 import numpy as np
 
-from ..core.jit import jit
+from ..core.jit import jit, jit_inline
 from ..scene.arrays import (
     FILTER_ANISOTROPIC,
     FILTER_BILINEAR,
@@ -204,7 +204,7 @@ def _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels, wrap, u
     return trilinear(texels, loff, lw, lh, first, n_levels, wrap, u, v, lod)
 
 
-@jit
+@jit_inline
 def sample_filtered(tex, t, filt, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with filter ``filt`` (FILTER_*) and the given footprint:
     linear (r, g, b) as float64 (convenience form of :func:`sample_arrays`)."""
@@ -213,7 +213,7 @@ def sample_filtered(tex, t, filt, u, v, dudx, dvdx, dudy, dvdy):
                          t, filt, u, v, dudx, dvdx, dudy, dvdy)
 
 
-@jit
+@jit_inline
 def sample_arrays(texels, loff, lw, lh, first_level, n_levels_, kind, wraps, params, t, filt,
                   u, v, dudx, dvdx, dudy, dvdy):
     """:func:`sample_filtered` on the Textures arrays passed one by one (the form the
@@ -268,7 +268,7 @@ def sample_arrays(texels, loff, lw, lh, first_level, n_levels_, kind, wraps, par
     return r * inv, g * inv, b * inv
 
 
-@jit
+@jit_inline
 def sample(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with its own filter (the scene build has already applied a
     global ``texture_filter`` override to ``tex.filter``)."""

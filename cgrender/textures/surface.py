@@ -21,7 +21,7 @@ from __future__ import annotations
 from numba import types
 from numba.extending import overload
 
-from ..core.jit import hot, jit
+from ..core.jit import hot, jit, jit_inline
 from ..core.vec import cross3, normalize3
 from .bump import (
     bump_normal,
@@ -38,7 +38,7 @@ from .lookup import sample
 MIN_FOOTPRINT_COS = 1e-3
 
 
-@jit
+@jit_inline
 def needs_uv(tex, m):
     """True when material m reads any texture (so uvs and footprints are needed)."""
     return (tex.mat_kd[m] >= 0 or tex.mat_ks[m] >= 0 or tex.mat_bump[m] >= 0
@@ -91,13 +91,13 @@ def surface_emission(tex, ke, m, u, v, dudx, dvdx, dudy, dvdy):
     return r, g, b
 
 
-@jit
+@jit_inline
 def needs_frame(tex, m):
     """True when material m perturbs the normal (so dp/du, dp/dv are needed)."""
     return tex.mat_bump[m] >= 0 or tex.mat_normal[m] >= 0
 
 
-@jit
+@jit_inline
 def surface_colors(tex, m, kd, ks, u, v, dudx, dvdx, dudy, dvdy):
     """(kd rgb, ks rgb) of material m at (u, v): textured where it has a texture."""
     kdr = float(kd[m, 0])

@@ -22,13 +22,13 @@ behind the camera.
 """
 from __future__ import annotations
 
-from ...core.jit import jit
+from ...core.jit import jit, jit_inline
 
 NUM_PLANES = 6
 MAX_CLIP_VERTS = 3 + NUM_PLANES  # each plane adds at most one vertex to a convex polygon
 
 
-@jit
+@jit_inline
 def plane_distance(k, x, y, z, w, guard):
     if k == 0:
         return z + w

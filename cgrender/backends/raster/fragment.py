@@ -41,7 +41,7 @@ import numpy as np
 from numba import prange
 
 from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
-from ...core.jit import band, hot, parallel
+from ...core.jit import band, hot, hot_inline, parallel
 from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
@@ -62,7 +62,7 @@ PHONG = 2
 SHADING_CODES = {"flat": FLAT, "gouraud": GOURAUD, "phong": PHONG}
 
 
-@hot
+@hot_inline
 def _view_dir(view, px, py, pz):
     """Unit direction from p towards the eye (orthographic: against the view axis)."""
     forward = view.forward
@@ -99,7 +99,7 @@ def vertex_colors(mesh, vertex_material, materials, lights, view):
     return out
 
 
-@hot
+@hot_inline
 def _source_weights(screen, t, px_fixed, py_fixed):
     """Perspective-correct weights of the *source* triangle of screen triangle t at a
     fixed-point sample position."""
@@ -116,13 +116,13 @@ def _source_weights(screen, t, px_fixed, py_fixed):
     return b0, b1, b2
 
 
-@hot
+@hot_inline
 def _uv_at(uvs, i0, i1, i2, b0, b1, b2):
     return (b0 * uvs[i0, 0] + b1 * uvs[i1, 0] + b2 * uvs[i2, 0],
             b0 * uvs[i0, 1] + b1 * uvs[i1, 1] + b2 * uvs[i2, 1])
 
 
-@hot
+@hot_inline
 def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
     """Colour, shading normal, material and albedo (kd) of screen triangle t at sample
     (sx, sy); ``vis`` (l, 3) ones (the rasterizer has no shadows)."""

@@ -31,7 +31,7 @@ import numpy as np
 from numba import prange
 
 from ...core.constants import SUBPIXEL_SCALE
-from ...core.jit import jit, parallel
+from ...core.jit import jit, jit_inline, parallel
 from ...textures.surface import is_cut, may_cut, triangle_uv
 from .clip import MAX_CLIP_VERTS, clip_polygon, outcodes
 
@@ -40,32 +40,32 @@ CSLOT_IDENTITY = -1
 CSLOT_SWAPPED = -2
 
 
-@jit
+@jit_inline
 def edge_function(xa, ya, xb, yb, px, py):
     """E_ab(P) = (x_b - x_a)(p_y - y_a) - (y_b - y_a)(p_x - x_a) (exact on integers)."""
     return (xb - xa) * (py - ya) - (yb - ya) * (px - xa)
 
 
-@jit
+@jit_inline
 def is_top_left(xa, ya, xb, yb):
     """Top-left rule for the edge a -> b of a triangle with positive area (y down)."""
     dy = yb - ya
     return dy < 0 or (dy == 0 and xb - xa > 0)
 
 
-@jit
+@jit_inline
 def snap(v):
     """Sample-space coordinate -> fixed point (round to nearest 1/256 sample)."""
     return np.int64(math.floor(v * SUBPIXEL_SCALE + 0.5))
 
 
-@jit
+@jit_inline
 def first_sample(fixed_min):
     """Smallest sample index whose centre (256 s + 128) is >= fixed_min."""
     return -((HALF_SAMPLE - fixed_min) // SUBPIXEL_SCALE)
 
 
-@jit
+@jit_inline
 def last_sample(fixed_max):
     """Largest sample index whose centre is <= fixed_max."""
     return (fixed_max - HALF_SAMPLE) // SUBPIXEL_SCALE
@@ -73,14 +73,14 @@ def last_sample(fixed_max):
 
 # --------------------------------------------------------------------------- setup
 
-@jit
+@jit_inline
 def _project(v, ws, hs):
     """Clip-space (x, y, z, w) -> fixed-point sample coordinates (X, Y)."""
     inv_w = 1.0 / v[3]
     return snap((v[0] * inv_w + 1.0) * 0.5 * ws), snap((1.0 - v[1] * inv_w) * 0.5 * hs)
 
 
-@jit
+@jit_inline
 def _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, src, slot, fx, fy, q, dep, bbox,
           face, source):
     """Project clip-space vertices va, vb, vc (4-tuples) into screen triangle ``slot``.
@@ -127,7 +127,7 @@ def _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, src, slot, fx, fy, q, de
     return swapped
 
 
-@jit
+@jit_inline
 def _facing(i, positions, indices, eye, forward, ortho):
     """+1 when triangle i's CCW side faces the eye (as gl_FrontFacing), else -1."""
     i0 = indices[i, 0]
@@ -150,7 +150,7 @@ def _facing(i, positions, indices, eye, forward, ortho):
     return 1 if s > 0.0 else -1
 
 
-@jit
+@jit_inline
 def _clip_vertex(clip, v):
     return clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3]
 
@@ -172,7 +172,7 @@ def _clip_triangle(va, vb, vc, mask, guard):
     return cv, cb, n
 
 
-@jit
+@jit_inline
 def _classify(i, clip, positions, indices, eye, forward, ortho, cull_back, guard):
     """(screen triangles triangle i yields, clip-plane mask, facing).
 
@@ -197,7 +197,7 @@ def _classify(i, clip, positions, indices, eye, forward, ortho, cull_back, guard
     return max(n - 2, 0), mask, facing
 
 
-@jit
+@jit_inline
 def _setup_one(i, mask, facing, clip, indices, ws, hs, guard, depth_a, depth_b, base, cbase,
                fx, fy, q, dep, bbox, face, source, cslot, cbary):
     """Write the screen triangle(s) of triangle i from slot ``base`` on; a clipped
@@ -441,7 +441,7 @@ def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, 
                     painter, cutout, textures)
 
 
-@jit
+@jit_inline
 def perspective_weights(t, fx, fy, q, px, py):
     """Perspective-correct weights (mu_0, mu_1, mu_2) of screen triangle t at sample P::
 
