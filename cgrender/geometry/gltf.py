@@ -257,14 +257,16 @@ class GltfFile:
             if i in seen:
                 raise self.fail(f"node {i} is its own ancestor (a cycle in the node graph)")
             node = self.item("nodes", i, "node")
-            m = parent @ _local_matrix(node)
+            m = parent @ node_matrix(node)
             out.append((i, m))
             seen.add(i)
             stack += [(c, m) for c in reversed(node.get("children", []))]
         return out
 
 
-def _local_matrix(n: dict) -> np.ndarray:
+def node_matrix(n: dict) -> np.ndarray:
+    """A node's local 4x4 matrix: ``matrix`` (column-major in the file), else T R S from
+    ``translation``, ``rotation`` (x, y, z, w) and ``scale``."""
     if "matrix" in n:
         return np.asarray(n["matrix"], dtype=np.float64).reshape(4, 4).T
     t = np.asarray(n.get("translation", [0, 0, 0]), dtype=np.float64)

@@ -662,97 +662,25 @@ class SkinData(NamedTuple):
     inverse_bind: np.ndarray
 
 
-_GLTF_COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
-                    5125: np.uint32, 5126: np.float32}
-_GLTF_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
-
-
 def load_gltf_skin(path, *, location: Location | None = None) -> SkinData:
     """Read the skin data glTF keeps and trimesh drops: JOINTS_n / WEIGHTS_n, the skin's
     joints, their hierarchy, rest transforms and inverse bind matrices.
 
     Reads ``.glb`` (binary chunk) and ``.gltf`` (external or base64 ``data:`` buffers)
-    itself with the json module (trimesh's loader keeps only ``_``-prefixed custom
-    attributes).  Matrices are column-major in the file and returned as ordinary (row,
+    through geometry/gltf.py's GltfFile (container, buffers, bounds-checked and sparse
+    accessors).  Matrices are column-major in the file and returned as ordinary (row,
     column) arrays acting on column vectors.  Raises MeshError for a missing or malformed
-    file, a file without a skinned mesh, sparse accessors or non-triangle primitives.
+    file, a file without a skinned mesh or non-triangle primitives.
     """
-    import base64
-    import json
-    import struct
+    from .gltf import GltfFile, node_matrix
 
     p = Path(path).absolute()
-
-    def fail(reason: str) -> MeshError:
-        return MeshError(f"glTF skin {p}: {_one_line(reason)}", location=location)
-
     if not p.is_file():
-        raise fail("file not found" if not p.exists() else "is not a file")
-    raw = p.read_bytes()
-    bin_chunk = None
-    try:
-        if raw[:4] == b"glTF":
-            _, version, length = struct.unpack_from("<III", raw, 0)
-            if version != 2:
-                raise fail(f"glTF version {version}, only 2 is supported")
-            off, doc = 12, None
-            while off + 8 <= min(length, len(raw)):
-                clen, ctype = struct.unpack_from("<II", raw, off)
-                chunk = raw[off + 8: off + 8 + clen]
-                if ctype == 0x4E4F534A:
-                    doc = json.loads(chunk.decode("utf-8"))
-                elif ctype == 0x004E4942 and bin_chunk is None:
-                    bin_chunk = chunk
-                off += 8 + clen
-            if doc is None:
-                raise fail("GLB has no JSON chunk")
-        else:
-            doc = json.loads(raw.decode("utf-8"))
-    except MeshError:
-        raise
-    except (ValueError, struct.error, UnicodeDecodeError) as exc:
-        raise fail(f"cannot parse ({type(exc).__name__}: {exc})") from None
-
-    buffers = []
-    for i, b in enumerate(doc.get("buffers", [])):
-        uri = b.get("uri")
-        if uri is None:
-            if bin_chunk is None:
-                raise fail(f"buffer {i} has no uri and there is no GLB binary chunk")
-            buffers.append(bin_chunk)
-        elif uri.startswith("data:"):
-            buffers.append(base64.b64decode(uri.split(",", 1)[1]))
-        else:
-            try:
-                buffers.append((p.parent / uri).read_bytes())
-            except OSError as exc:
-                raise fail(f"cannot read buffer {uri!r}: {exc.strerror}") from None
-
-    def accessor(i):
-        try:
-            acc = doc["accessors"][i]
-            if "sparse" in acc:
-                raise fail(f"accessor {i} is sparse (not supported)")
-            dtype = np.dtype(_GLTF_COMPONENTS[acc["componentType"]]).newbyteorder("<")
-            width, count = _GLTF_WIDTH[acc["type"]], int(acc["count"])
-            if "bufferView" not in acc:
-                out = np.zeros((count, width))
-            else:
-                view = doc["bufferViews"][acc["bufferView"]]
-                data = buffers[view["buffer"]]
-                start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
-                item = dtype.itemsize * width
-                stride = view.get("byteStride", item)
-                rows = [np.frombuffer(data, dtype, width, start + r * stride) for r in range(count)] \
-                    if stride != item else [np.frombuffer(data, dtype, width * count, start)]
-                out = np.concatenate(rows).reshape(count, width)
-        except MeshError:
-            raise
-        except (KeyError, IndexError, ValueError, TypeError) as exc:
-            raise fail(f"bad accessor {i} ({type(exc).__name__}: {exc})") from None
-        if acc.get("normalized") and np.issubdtype(dtype, np.integer):
-            return out.astype(np.float64) / np.iinfo(dtype).max
-        return out
+        raise MeshError(f"glTF skin {p}: {'file not found' if not p.exists() else 'is not a file'}",
+                        location=location)
+    # the container, buffers and bounds-checked accessors of the file-material reader
+    g = GltfFile(p, location)
+    doc, fail, accessor = g.doc, g.fail, g.accessor
 
     nodes = doc.get("nodes", [])
     skinned = [n for n in nodes if "mesh" in n and "skin" in n]
@@ -806,21 +734,7 @@ def load_gltf_skin(path, *, location: Location | None = None) -> SkinData:
             a = parent_of.get(a)
         parents.append(-1 if a is None else pos_in_skin[a])
 
-    def local_matrix(n):
-        if "matrix" in n:
-            return np.asarray(n["matrix"], dtype=np.float64).reshape(4, 4).T
-        t = np.asarray(n.get("translation", [0, 0, 0]), dtype=np.float64)
-        x, y, z, w = np.asarray(n.get("rotation", [0, 0, 0, 1]), dtype=np.float64)
-        s = np.asarray(n.get("scale", [1, 1, 1]), dtype=np.float64)
-        r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-        m = np.eye(4)
-        m[:3, :3] = r * s
-        m[:3, 3] = t
-        return m
-
-    rest = np.stack([local_matrix(nodes[n]) for n in names_idx])
+    rest = np.stack([node_matrix(nodes[n]) for n in names_idx])
     if "inverseBindMatrices" in skin:
         ibm = accessor(skin["inverseBindMatrices"]).astype(np.float64).reshape(-1, 4, 4).transpose(0, 2, 1)
         if len(ibm) != len(names_idx):
