@@ -254,7 +254,7 @@ def is_warm(name: str) -> bool:
 
 def mark_warm(name: str) -> None:
     marker = warm_marker(name)
-    if marker is None:
+    if marker is None or marker.exists():    # every render calls this: write it once
         return
     try:
         marker.write_text("kernels compiled and cached\n")

@@ -38,9 +38,8 @@ import numpy as np
 from numba import prange
 
 from ...core.jit import jit, parallel
-from ...core.vec import normalize3
-from ...scene.arrays import PROJ_ORTHOGRAPHIC
 from ...shading.shade import shade_point
+from .fragment import _view_dir
 
 
 @jit
@@ -111,11 +110,9 @@ def resolve_splats(n, pid, zbuf, off_x, off_y, points, materials, lights, view, 
     normal = points.normal
     material_id = points.material_id
     kd = materials.kd
-    eye = view.eye
     right = view.right
     up = view.up
     forward = view.forward
-    ortho = view.projection == PROJ_ORTHOGRAPHIC
     rgb = out.rgb
     z_out = out.z
     n_out = out.n
@@ -143,12 +140,7 @@ def resolve_splats(n, pid, zbuf, off_x, off_y, points, materials, lights, view, 
                     px = center[k, 0] + r * gx
                     py = center[k, 1] + r * gy
                     pz = center[k, 2] + r * gz
-                    if ortho:
-                        vx = -forward[0]
-                        vy = -forward[1]
-                        vz = -forward[2]
-                    else:
-                        vx, vy, vz = normalize3(eye[0] - px, eye[1] - py, eye[2] - pz)
+                    vx, vy, vz = _view_dir(view, px, py, pz)
                     nx = normal[k, 0]
                     ny = normal[k, 1]
                     nz = normal[k, 2]
