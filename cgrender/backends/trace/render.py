@@ -20,7 +20,8 @@ import time
 
 import numpy as np
 
-from ...accel import build_accel, new_scratch
+from ...accel import new_scratch
+from ...accel.refit import cached_accel
 from ...core.constants import SELF_INTERSECTION_REL
 from ...core.jit import band, hot
 from ...core.parallel import run_ranges, split
@@ -207,7 +208,8 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     t_start = time.perf_counter()
     cam = arrays.camera
     traced = traced_mesh(arrays)
-    structure = build_accel(traced.positions, traced.indices, accel)
+    # the same mesh again reuses its structure, a moved skin refits it (accel/refit.py)
+    structure = cached_accel(traced.positions, traced.indices, accel)
     t_built = time.perf_counter()
 
     width, height = cam.width, cam.height

@@ -1,0 +1,195 @@
+"""BVH refit and reuse: keep a built structure while the mesh it was built for persists.
+
+Refit
+-----
+A mesh that deforms but keeps its triangles (a skinned character: same ``indices``, new
+``positions``) does not need a new tree: :func:`refit_bvh` keeps the topology of the 8-wide
+BVH (which triangles each leaf holds, which node is whose child) and recomputes every box
+bottom-up.  Wide nodes are in depth-first pre-order, so a child always has a larger index
+than its parent and one pass from the last node to the root sees every child first:
+
+    leaf lane:      box = union of the boxes of its triangles (new positions)
+    interior lane:  box = union of the lanes of its child node
+
+Each lane's exact float32 box is then padded exactly as the build pads its binary nodes
+(``ACCEL_BOX_PAD_REL`` of the largest extent, then one float32 ulp outwards), so a refit
+over unchanged positions reproduces the built arrays bit for bit, and a refit tree, like
+every structure, returns the same hits as brute force (the traversal prunes only on
+conservative boxes).  The leaf-ordered edges are recomputed from the new positions.  The
+price of a refit is tree quality: boxes of a topology chosen for another pose overlap more
+as the pose drifts away, so rays visit more nodes; the hits do not change.
+
+Reuse (:func:`cached_accel`)
+----------------------------
+:func:`cached_accel` is :func:`~cgrender.accel.build_accel` with memory: it keys a
+structure by the kind and a digest of the float32 positions and int32 indices (CRC-32
+and Adler-32 of the bytes and the shapes, about 10 ms for 1.3M triangles against about a
+second to build), so
+
+* the same mesh again (another camera, another tile of a distributed frame, another
+  render of an unchanged scene) returns the structure built before;
+* the same ``indices`` with new ``positions`` (an animation frame) refits the BVH of
+  that topology (the kinds ``bvh`` and ``bvh-median``; a KD-tree is rebuilt);
+* anything else builds.
+
+The key is the content, not the arrays' identity, so changing the arrays in place can
+never return a stale tree.  :data:`CACHE_ENTRIES` structures are kept (least recently
+used dropped first); ``ACCEL_COUNTS`` counts builds, refits and hits (tests, benchmarks),
+and :func:`clear_accel_cache` forgets everything.
+"""
+from __future__ import annotations
+
+import threading
+import zlib
+from collections import OrderedDict
+
+import numpy as np
+
+from ..core.constants import ACCEL_BOX_PAD_REL
+from ..core.jit import jit
+from .bvh import _W_CHILD, _W_COUNT, _W_HI, WIDE, _aligned_empty, leaf_edges, leaf_range
+
+#: structures kept by :func:`cached_accel`
+CACHE_ENTRIES = 2
+#: calls of :func:`cached_accel` since import, by outcome: "build", "refit", "hit"
+ACCEL_COUNTS = {"build": 0, "refit": 0, "hit": 0}
+_CACHE: OrderedDict = OrderedDict()       # (kind, mesh digest) -> (topology digest, Accel)
+_LOCK = threading.Lock()
+
+
+@jit
+def _refit_kernel(wide, wide_i, prims, positions, indices, pad_rel):
+    """Recompute every lane box of ``wide`` in place from ``positions`` (see the module
+    docstring); exact (unpadded) node boxes are kept in a scratch array."""
+    nn = wide.shape[0]
+    exact = np.empty((nn, 6), np.float32)
+    for k in range(nn - 1, -1, -1):
+        for a in range(3):
+            exact[k, a] = np.inf
+            exact[k, 3 + a] = -np.inf
+        for q in range(WIDE):
+            count = wide_i[k, _W_COUNT + q]
+            code = wide_i[k, _W_CHILD + q]
+            if count == 0 and code <= 0:
+                continue                        # an empty lane
+            lo0 = np.float32(np.inf)
+            lo1 = np.float32(np.inf)
+            lo2 = np.float32(np.inf)
+            hi0 = np.float32(-np.inf)
+            hi1 = np.float32(-np.inf)
+            hi2 = np.float32(-np.inf)
+            if count > 0:                       # a leaf: its triangles
+                off, c = leaf_range(code)
+                for j in range(off, off + c):
+                    t = prims[j]
+                    for v in range(3):
+                        i = indices[t, v]
+                        x = positions[i, 0]
+                        y = positions[i, 1]
+                        z = positions[i, 2]
+                        lo0 = min(lo0, x)
+                        lo1 = min(lo1, y)
+                        lo2 = min(lo2, z)
+                        hi0 = max(hi0, x)
+                        hi1 = max(hi1, y)
+                        hi2 = max(hi2, z)
+            else:                               # an interior child, already refit
+                lo0 = exact[code, 0]
+                lo1 = exact[code, 1]
+                lo2 = exact[code, 2]
+                hi0 = exact[code, 3]
+                hi1 = exact[code, 4]
+                hi2 = exact[code, 5]
+            exact[k, 0] = min(exact[k, 0], lo0)
+            exact[k, 1] = min(exact[k, 1], lo1)
+            exact[k, 2] = min(exact[k, 2], lo2)
+            exact[k, 3] = max(exact[k, 3], hi0)
+            exact[k, 4] = max(exact[k, 4], hi1)
+            exact[k, 5] = max(exact[k, 5], hi2)
+            # the build's padding (bvh._finish), so unchanged positions give the same boxes
+            ext = max(np.float64(hi0) - np.float64(lo0),
+                      max(np.float64(hi1) - np.float64(lo1), np.float64(hi2) - np.float64(lo2)))
+            pad = pad_rel * ext
+            wide[k, q] = np.nextafter(np.float32(np.float64(lo0) - pad), np.float32(-np.inf))
+            wide[k, WIDE + q] = np.nextafter(np.float32(np.float64(lo1) - pad),
+                                             np.float32(-np.inf))
+            wide[k, 2 * WIDE + q] = np.nextafter(np.float32(np.float64(lo2) - pad),
+                                                 np.float32(-np.inf))
+            wide[k, _W_HI + q] = np.nextafter(np.float32(np.float64(hi0) + pad),
+                                              np.float32(np.inf))
+            wide[k, _W_HI + WIDE + q] = np.nextafter(np.float32(np.float64(hi1) + pad),
+                                                     np.float32(np.inf))
+            wide[k, _W_HI + 2 * WIDE + q] = np.nextafter(np.float32(np.float64(hi2) + pad),
+                                                         np.float32(np.inf))
+
+
+def refit_bvh(accel, positions: np.ndarray, indices: np.ndarray):
+    """The BVH ``accel`` (built over ``indices``) with its boxes and leaf edges recomputed
+    for new ``positions`` (n, 3) float32 over the same ``indices`` (m, 3) int32 -> a new
+    Accel (``accel`` itself is not changed).  Raises ValueError for a structure that is
+    not a BVH or a mesh of another triangle count."""
+    from . import ACCEL_BVH
+
+    if accel.kind != ACCEL_BVH:
+        raise ValueError("only a BVH can be refit")
+    positions = np.ascontiguousarray(positions, dtype=np.float32)
+    indices = np.ascontiguousarray(indices, dtype=np.int32)
+    if indices.shape[0] != accel.bvh_prims.shape[0]:
+        raise ValueError(f"the BVH holds {accel.bvh_prims.shape[0]} triangles, the mesh "
+                         f"{indices.shape[0]}")
+    wide = _aligned_empty(accel.bvh_wide.shape, np.float32)   # the traversal's 64-byte rows
+    wide[...] = accel.bvh_wide
+    wide_i = wide.view(np.int32)
+    _refit_kernel(wide, wide_i, accel.bvh_prims, positions, indices, ACCEL_BOX_PAD_REL)
+    tris = positions[indices[accel.bvh_prims]].reshape(-1, 9)
+    return accel._replace(bvh_wide=wide, bvh_wide_i=wide_i, bvh_edges=leaf_edges(tris))
+
+
+def _digest(a: np.ndarray) -> tuple:
+    m = memoryview(np.ascontiguousarray(a)).cast("B")
+    return (a.dtype.str, a.shape, zlib.crc32(m), zlib.adler32(m))
+
+
+def clear_accel_cache() -> None:
+    """Forget every structure kept by :func:`cached_accel`."""
+    with _LOCK:
+        _CACHE.clear()
+
+
+def cached_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh"):
+    """:func:`~cgrender.accel.build_accel` (default parameters) through the reuse cache:
+    the structure built before for the same mesh, a refit BVH for new positions over the
+    same indices, or a new build (see the module docstring)."""
+    from . import ACCEL_KINDS, build_accel
+
+    positions = np.ascontiguousarray(positions, dtype=np.float32)
+    indices = np.ascontiguousarray(indices, dtype=np.int32)
+    topo = _digest(indices)
+    key = (kind, _digest(positions), topo)
+    with _LOCK:
+        hit = _CACHE.get(key)
+        if hit is not None:
+            _CACHE.move_to_end(key)
+            ACCEL_COUNTS["hit"] += 1
+            return hit
+        base = None
+        if kind in ACCEL_KINDS and kind.startswith("bvh") and indices.shape[0] > 0:
+            for (k2, p2, t2), acc in reversed(_CACHE.items()):
+                if k2 == kind and t2 == topo and p2[1] == positions.shape:
+                    base = acc
+                    break
+    if base is not None:
+        accel = refit_bvh(base, positions, indices)
+        outcome = "refit"
+    else:
+        accel = build_accel(positions, indices, kind)
+        outcome = "build"
+    with _LOCK:
+        ACCEL_COUNTS[outcome] += 1
+        _CACHE[key] = accel
+        while len(_CACHE) > CACHE_ENTRIES:
+            _CACHE.popitem(last=False)
+    return accel
+
+
+__all__ = ["refit_bvh", "cached_accel", "clear_accel_cache", "ACCEL_COUNTS", "CACHE_ENTRIES"]
