@@ -27,11 +27,20 @@ The build order, written out in one place:
    to a world-space program for the tracer (arrays.Implicits) and polygonised by
    marching cubes into the mesh for the rasterizer; a point object becomes rows of
    arrays.Points (no triangles), with a material per distinct point colour.
+
+Mesh files and world-space meshes are cached between builds, keyed by content (see
+"caches" below): a render at another time or from another camera rebuilds no geometry
+that did not change.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
+import threading
 import warnings
+from collections import OrderedDict
+from pathlib import Path
 
 import numpy as np
 
@@ -165,7 +174,7 @@ def object_geometry(obj):
         from ..animation import blend_shapes  # glTF clips, skins, morph targets (issue 14)
         return blend_shapes.object_geometry(obj)
     if isinstance(obj, S.MeshObject):
-        data = (load_mesh(obj.path, location=obj.location) if sub is None else
+        data = (_load_mesh_file(obj.path, obj.location) if sub is None else
                 subdivide_mesh_file(obj.path, sub.scheme, sub.levels, tags=sub.tag_keys(),
                                     location=sub.location))
         for w in data.warnings:
@@ -219,7 +228,7 @@ def _group_material_ids(obj, groups, mat_index: dict, mat_list: list) -> np.ndar
 
 def to_world(m: np.ndarray, positions, faces, normals):
     """Apply the model matrix: positions by M, normals by inv(M)^T, winding kept CCW."""
-    p = transform_points(m, np.asarray(positions, np.float64))
+    p = _world_points(m, positions)
     f = np.asarray(faces, np.int32)
     if np.linalg.det(m[:3, :3]) < 0.0:
         f = f[:, ::-1]
@@ -242,6 +251,223 @@ def analytic_sphere(obj):
         return None
     center = transform_points(obj.transform, np.asarray([obj.params["center"]], np.float64))[0]
     return center, float(obj.params["radius"]) * float(np.sqrt(s2))
+
+
+# --------------------------------------------------------------------------- caches
+#
+# Renders of one scene at other times or from other cameras rebuild little: a build keeps
+# each object's world-space mesh (positions, normals, uvs as float32, local indices, face
+# groups) and each mesh file as read, keyed by their *content*, never by object identity:
+#
+# * a mesh file by (absolute path, size, mtime_ns, inode): rewriting the file rebuilds;
+# * an object's world mesh by its source (the file key and subdivision settings, or the
+#   primitive and its parameters), the bytes of its model matrix and whether its material
+#   reads textures, so an object loaded again with the same content hits, and a moved or
+#   edited one (or one whose file changed) misses;
+# * not cached: objects posed at the scene time (skins, skeletons, glTF clips, blend
+#   shapes), curves, patches, implicit surfaces, point clouds, displaced objects
+#   (adaptive displacement depends on the camera) and files with their own materials
+#   (their material rows depend on the scene's overrides) -- the file itself still is.
+#
+# Cached arrays are read-only (``writeable = False``) so nothing can change them behind
+# the key; build_arrays concatenates them into new, writable Mesh arrays, so the arrays a
+# build returns are the caller's to modify.  Each cache keeps its last CACHE_ENTRIES
+# entries and at most CACHE_BYTES of arrays (LRU).  ``BUILD_COUNTS`` counts the misses
+# (tests, benchmarks); :func:`clear_caches` forgets everything.
+
+#: entries and array bytes kept by each cache (least recently used dropped first)
+CACHE_ENTRIES = 32
+CACHE_BYTES = 1 << 30
+#: misses since import: "part" world meshes built, "file" mesh files read
+BUILD_COUNTS = {"part": 0, "file": 0}
+_PARTS: OrderedDict = OrderedDict()
+_FILES: OrderedDict = OrderedDict()
+_LOCK = threading.Lock()
+
+
+def clear_caches() -> None:
+    """Forget every cached mesh file and world mesh (the next build reads and builds all)."""
+    with _LOCK:
+        _PARTS.clear()
+        _FILES.clear()
+
+
+def _lru_get(cache: OrderedDict, key):
+    with _LOCK:
+        hit = cache.get(key)
+        if hit is None:
+            return None
+        cache.move_to_end(key)
+        return hit[0]
+
+
+def _nbytes(v) -> int:
+    if isinstance(v, np.ndarray):
+        return v.nbytes
+    if isinstance(v, tuple):
+        return sum(_nbytes(x) for x in v)
+    return 0
+
+
+def _lru_put(cache: OrderedDict, key, value) -> None:
+    """Keep ``value``; drop the oldest entries beyond CACHE_ENTRIES or CACHE_BYTES (the
+    newest entry is kept whatever its size)."""
+    with _LOCK:
+        cache[key] = (value, _nbytes(value))
+        total = sum(b for _, b in cache.values())
+        while len(cache) > 1 and (len(cache) > CACHE_ENTRIES or total > CACHE_BYTES):
+            _, (_, b) = cache.popitem(last=False)
+            total -= b
+
+
+def _frozen(a):
+    """``a`` as a read-only array (a view: the caller's array is not touched), or None."""
+    if a is None:
+        return None
+    v = np.asarray(a).view()
+    v.flags.writeable = False
+    return v
+
+
+def _file_key(path):
+    p = os.path.abspath(os.fspath(path))
+    try:
+        st = os.stat(p)
+    except OSError:
+        return None                 # load_mesh reports the missing file
+    return (p, st.st_size, st.st_mtime_ns, st.st_ino)
+
+
+def _value_key(v):
+    """A hashable key for a parameter value: arrays by dtype, shape and bytes, dataclasses
+    by their fields (``location``, which only names the scene line, left out)."""
+    if isinstance(v, np.ndarray):
+        return ("nd", v.dtype.str, v.shape, v.tobytes())
+    if isinstance(v, dict):
+        return ("dict", tuple(sorted((str(k), _value_key(x)) for k, x in v.items())))
+    if isinstance(v, (list, tuple)):
+        return tuple(_value_key(x) for x in v)
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return (type(v).__name__,) + tuple(
+            (f.name, _value_key(getattr(v, f.name))) for f in dataclasses.fields(v)
+            if f.name != "location")
+    if isinstance(v, Path):
+        return str(v)
+    hash(v)                         # anything else must already be a hashable value
+    return v
+
+
+def _load_mesh_file(path, location):
+    """geometry.mesh_io.load_mesh through the file cache (arrays read-only)."""
+    key = _file_key(path)
+    data = None if key is None else _lru_get(_FILES, key)
+    if data is None:
+        BUILD_COUNTS["file"] += 1
+        data = load_mesh(path, location=location)
+        data = data._replace(**{f: _frozen(getattr(data, f)) for f in (
+            "positions", "faces", "normals", "uvs", "colors", "face_material")})
+        if key is not None:
+            _lru_put(_FILES, key, data)
+    return data
+
+
+def _part_key(obj):
+    """The content key of ``obj``'s world mesh, or None when it is not cached (see above)."""
+    material = obj.material
+    if getattr(material, "displacement", None) is not None:
+        return None
+    sub = getattr(obj, "subdivide", None)
+    try:
+        if type(obj) is S.PrimitiveObject:
+            source = ("primitive", obj.primitive, _value_key(obj.params))
+        elif (type(obj) is S.MeshObject and obj.animation is None and not obj.blend_shapes):
+            fk = _file_key(obj.path)
+            if fk is None:
+                return None
+            if sub is None:         # a file with its own materials is not cached whole
+                data = _load_mesh_file(obj.path, obj.location)
+                if getattr(data, "materials", ()):
+                    return None
+            source = ("mesh", fk)
+        else:
+            return None
+        return (source, _value_key(sub),
+                np.ascontiguousarray(obj.transform, np.float64).tobytes(),
+                bool(getattr(material, "textures", ())))
+    except TypeError:               # an unhashable parameter: build it every time
+        return None
+
+
+def _cached_part(obj, oi: int, camera, textures):
+    """:func:`_world_part` of ``obj`` through the world-mesh cache."""
+    key = _part_key(obj)
+    hit = None if key is None else _lru_get(_PARTS, key)
+    if hit is not None:
+        part, said = hit
+        for w in said:              # the file's warnings, as a fresh build gives them
+            warnings.warn(w.message, w.category, stacklevel=3)
+        return part
+    BUILD_COUNTS["part"] += 1
+    if key is None:
+        return _world_part(obj, oi, camera, textures)
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        part = _world_part(obj, oi, camera, textures)
+    for w in said:
+        warnings.warn(w.message, w.category, stacklevel=3)
+    part = tuple(_frozen(x) if isinstance(x, np.ndarray) else x for x in part)
+    _lru_put(_PARTS, key, (part, tuple(said)))
+    return part
+
+
+def _world_points(m: np.ndarray, positions) -> np.ndarray:
+    """transform_points, with the identity as one addition: ``p I + 0`` is ``p + 0``
+    bit for bit (products with 1 and 0 are exact; + 0 turns -0 into +0 both ways)."""
+    p = np.asarray(positions, np.float64)
+    if np.array_equal(m, _IDENTITY):
+        return p + 0.0
+    return transform_points(m, p)
+
+
+_IDENTITY = np.eye(4)
+
+
+def _world_part(obj, oi: int, camera, textures):
+    """One object's world-space mesh -> (positions (n, 3) f4, normals (n, 3) f4, uvs
+    (n, 2) f4, indices (m, 3) i4 local to the object, face groups (m,) or None, file
+    material groups (groups, materials) or None): build step 4 for one object."""
+    positions, faces, normals, uvs, *face_groups = object_geometry(obj)
+    p, f, n = to_world(obj.transform, positions, faces, normals)
+    if n is None:
+        n = vertex_normals(p, f)
+    material = obj.material
+    file_groups = (face_groups[0] if face_groups and isinstance(face_groups[0], tuple)
+                   else None)
+    groups = face_groups[0] if face_groups and file_groups is None else None
+    if uvs is None and getattr(material, "textures", ()) and (
+            file_groups is None or np.any(file_groups[0] == 0)):
+        raise MeshError(f"object {obj.name or f'objects[{oi}]'}: material "
+                        f"{material.name!r} uses textures but the object has no texture "
+                        "coordinates (uvs)", location=obj.location)
+    if getattr(material, "displacement", None) is not None and f.shape[0] > 0:
+        if getattr(material, "displacement_edge_pixels", None) is not None:
+            # adaptive: split edges by their length in this image's pixels
+            p, f, n, uvs = displace_adaptive(
+                p, f, n, uvs, textures.heights(material.displacement),
+                material.displacement_scale, camera.proj @ camera.view, camera.width,
+                camera.height, material.displacement_edge_pixels,
+                material.displacement_max_levels)
+        else:
+            p, f, n, uvs = displace(p, f, n, uvs, textures.heights(material.displacement),
+                                    material.displacement_scale,
+                                    material.displacement_tessellate)
+    if f.shape[0] == 0:
+        raise MeshError(f"object {obj.name or oi} has no triangles", location=obj.location)
+    uv32 = (np.zeros((p.shape[0], 2), np.float32) if uvs is None
+            else np.asarray(uvs, np.float32))
+    return (np.asarray(p, np.float32), np.asarray(n, np.float32), uv32,
+            np.asarray(f, np.int32), None if groups is None else np.asarray(groups),
+            file_groups)
 
 
 def build_arrays(scene: S.Scene, width: int | None = None,
@@ -270,38 +496,12 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         if isinstance(obj, S.ImplicitObject):     # traced as the field, rasterised as its mesh
             implicit_rows.append((world_program(obj.tree, obj.transform, obj.bounds),
                                   mat_index[key], oi))
-        positions, faces, normals, uvs, *face_groups = object_geometry(obj)
-        p, f, n = to_world(obj.transform, positions, faces, normals)
-        if n is None:
-            n = vertex_normals(p, f)
-        material = obj.material
-        file_groups = (face_groups[0] if face_groups and isinstance(face_groups[0], tuple)
-                       else None)
-        if uvs is None and getattr(material, "textures", ()) and (
-                file_groups is None or np.any(file_groups[0] == 0)):
-            raise MeshError(f"object {obj.name or f'objects[{oi}]'}: material "
-                            f"{material.name!r} uses textures but the object has no texture "
-                            "coordinates (uvs)", location=obj.location)
-        if getattr(material, "displacement", None) is not None and f.shape[0] > 0:
-            if getattr(material, "displacement_edge_pixels", None) is not None:
-                # adaptive: split edges by their length in this image's pixels
-                p, f, n, uvs = displace_adaptive(
-                    p, f, n, uvs, textures.heights(material.displacement),
-                    material.displacement_scale, camera.proj @ camera.view, camera.width,
-                    camera.height, material.displacement_edge_pixels,
-                    material.displacement_max_levels)
-            else:
-                p, f, n, uvs = displace(p, f, n, uvs, textures.heights(material.displacement),
-                                        material.displacement_scale,
-                                        material.displacement_tessellate)
-        if uvs is None:
-            uvs = np.zeros((p.shape[0], 2))
-        if f.shape[0] == 0:
-            raise MeshError(f"object {obj.name or oi} has no triangles", location=obj.location)
+        part = _cached_part(obj, oi, camera, textures)
+        p, n, uvs, f, face_groups, file_groups = part
         parts_p.append(p)
         parts_n.append(n)
-        parts_uv.append(np.asarray(uvs))
-        parts_f.append(f + offset)
+        parts_uv.append(uvs)
+        parts_f.append(f if offset == 0 else f + offset)
         if file_groups is not None:                               # file materials
             rows = []
             for m in file_groups[1]:
@@ -310,8 +510,8 @@ def build_arrays(scene: S.Scene, width: int | None = None,
                     mat_list.append(m)
                 rows.append(mat_index[id(m)])
             parts_m.append(np.asarray(rows, np.int32)[file_groups[0]])
-        elif face_groups and len(face_groups[0]) == f.shape[0]:    # several materials
-            parts_m.append(_group_material_ids(obj, face_groups[0], mat_index, mat_list))
+        elif face_groups is not None and len(face_groups) == f.shape[0]:  # several materials
+            parts_m.append(_group_material_ids(obj, face_groups, mat_index, mat_list))
         else:
             parts_m.append(np.full(f.shape[0], mat_index[key], np.int32))
         parts_o.append(np.full(f.shape[0], oi, np.int32))

@@ -1,0 +1,163 @@
+"""Set-up benchmark: the time ``cgrender.render(scene)`` spends before its first kernel.
+
+    python benchmarks/bench_setup.py                  # 1.31M-triangle displaced icosphere, 1920x1080
+    python benchmarks/bench_setup.py --k 6 --repeats 3
+    python benchmarks/bench_setup.py --profile        # cProfile of one cold build_arrays
+
+The scene: an icosphere of ``20 * 4**k`` triangles (k = 8: 1,310,720) whose radius is
+displaced by a few sine waves, written as a binary PLY without normals (so the build
+computes vertex normals), one material, an ambient, a point and a directional light, and
+a camera 3.2 units away, rendered by the rasterizer at 1920x1080.
+
+Set-up is the wall time from the call of ``cgrender.render(scene)`` to the moment the
+backend is entered (``api._render_arrays``, whose first act is the vertex kernel): the
+scene build and the memory checks.  Frame is the rest of the call (the backend).  Three
+set-ups are timed, medians of ``--repeats``:
+
+* cold: a newly loaded scene (the mesh file is read and every per-mesh array built);
+* camera moved: the same scene object with another camera position (a turntable);
+* time changed: the scene loaded again from its file with another ``time`` (an animated
+  scene whose mesh does not move), so every IR object is new.
+
+The target of issue 16 is set-up <= 0.25 x frame.  The machine is shared: the load
+average is printed with the numbers.
+"""
+from __future__ import annotations
+
+import argparse
+import cProfile
+import dataclasses
+import os
+import pstats
+import statistics
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+# measure the checkout this script sits in, even where another cgrender is installed
+sys.path.insert(0, os.path.dirname(HERE))
+
+SCENE = """\
+render: {{width: {width}, height: {height}, background: [0.05, 0.05, 0.08]}}
+camera: {{position: [0, 0, 3.2], look_at: [0, 0, 0], fov: 45, near: 0.1, far: 100}}
+lights:
+  - {{type: ambient, intensity: [0.1, 0.1, 0.1]}}
+  - {{type: point, position: [2, 3, 4], intensity: [25, 25, 25]}}
+  - {{type: directional, direction: [-1, -1, -1], intensity: [0.3, 0.3, 0.35]}}
+materials:
+  clay: {{ka: [0.8, 0.3, 0.2], kd: [0.8, 0.3, 0.2], ks: [0.5, 0.5, 0.5], shininess: 32}}
+objects:
+  - {{mesh: {mesh}, material: clay}}
+"""
+
+
+def write_mesh(path: str, k: int) -> int:
+    """A displaced icosphere of 20 * 4**k triangles as a binary PLY (no normals)."""
+    from cgrender.geometry.primitives import icosphere
+
+    md = icosphere(k)
+    p = md.positions
+    r = 1.0 + 0.03 * np.sin(9 * p[:, 0]) * np.sin(7 * p[:, 1]) * np.sin(8 * p[:, 2])
+    pos = (p * r[:, None]).astype("<f4")
+    faces = np.empty(len(md.faces), dtype=[("n", "u1"), ("v", "<i4", 3)])
+    faces["n"] = 3
+    faces["v"] = md.faces
+    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(pos)}\n"
+            "property float x\nproperty float y\nproperty float z\n"
+            f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")
+    with open(path, "wb") as fh:
+        fh.write(head.encode("ascii"))
+        fh.write(pos.tobytes())
+        fh.write(faces.tobytes())
+    return len(md.faces)
+
+
+def timed_render(scene):
+    """(set-up s, frame s) of one cgrender.render(scene) (see the module docstring)."""
+    import cgrender
+    from cgrender import api
+
+    marks = {}
+    inner = api._render_arrays
+
+    def entered(*a, **kw):
+        marks["enter"] = time.perf_counter()
+        return inner(*a, **kw)
+
+    api._render_arrays = entered
+    try:
+        t0 = time.perf_counter()
+        cgrender.render(scene)
+        t1 = time.perf_counter()
+    finally:
+        api._render_arrays = inner
+    return marks["enter"] - t0, t1 - marks["enter"]
+
+
+def moved(scene, i: int):
+    """``scene`` with the camera turned about +y by a few degrees (i-th step)."""
+    a = np.radians(5.0 * (i + 1))
+    x, y, z = scene.camera.position
+    pos = (x * np.cos(a) + z * np.sin(a), y, -x * np.sin(a) + z * np.cos(a))
+    return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, position=pos))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--k", type=int, default=8, help="icosphere subdivisions (default 8)")
+    ap.add_argument("--width", type=int, default=1920)
+    ap.add_argument("--height", type=int, default=1080)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--profile", action="store_true", help="cProfile one cold build_arrays")
+    args = ap.parse_args(argv)
+
+    import cgrender
+    from cgrender.scene.build import build_arrays
+
+    with tempfile.TemporaryDirectory() as tmp:
+        mesh = os.path.join(tmp, "bumpy.ply")
+        tris = write_mesh(mesh, args.k)
+        path = os.path.join(tmp, "setup.yaml")
+        with open(path, "w") as fh:
+            fh.write(SCENE.format(width=args.width, height=args.height, mesh=mesh))
+        load = lambda t=0.0: cgrender.load_scene(path, time=t)      # noqa: E731
+        timed_render(load())                              # warm-up: kernels, first read
+        if args.profile:
+            from cgrender.scene import build
+            clear = getattr(build, "clear_caches", None)
+            if clear is not None:
+                clear()
+            pr = cProfile.Profile()
+            pr.enable()
+            build_arrays(load())
+            pr.disable()
+            pstats.Stats(pr).sort_stats("cumulative").print_stats(30)
+        rows = {"cold": [], "camera moved": [], "time changed": []}
+        for i in range(args.repeats):
+            from cgrender.scene import build
+            clear = getattr(build, "clear_caches", None)
+            if clear is not None:
+                clear()                                   # forget every cached mesh
+            scene = load()
+            rows["cold"].append(timed_render(scene))
+            rows["camera moved"].append(timed_render(moved(scene, i)))
+            rows["time changed"].append(timed_render(load(0.5 + i)))
+        load_avg = os.getloadavg()
+    print(f"set-up benchmark: displaced icosphere k={args.k}, {tris:,} triangles, "
+          f"{args.width}x{args.height} raster, median of {args.repeats}; "
+          f"load average {load_avg[0]:.2f} {load_avg[1]:.2f} {load_avg[2]:.2f} on "
+          f"{os.cpu_count()} CPUs")
+    print(f"{'case':14s} {'set-up ms':>10s} {'frame ms':>9s} {'set-up / frame':>15s}")
+    for name, vals in rows.items():
+        s = statistics.median(v[0] for v in vals)
+        f = statistics.median(v[1] for v in vals)
+        print(f"{name:14s} {1e3 * s:10.1f} {1e3 * f:9.1f} {s / f:14.2f}x")
+    print("target (issue 16): set-up <= 0.25x frame")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

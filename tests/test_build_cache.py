@@ -1,0 +1,275 @@
+"""Scene-build caches (scene/build.py) and BVH reuse and refit (accel/refit.py).
+
+The caches are keyed by content: a render at another time or from another camera builds
+no geometry, while an edited mesh file, a moved object or a changed primitive rebuilds;
+the arrays a build returns are the caller's.  A refit BVH encloses every triangle and
+returns the same hits as a new build and as brute force.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+
+import numpy as np
+import pytest
+
+import cgrender
+from cgrender.accel import build_accel, intersect_rays
+from cgrender.accel import refit as R
+from cgrender.accel.bvh import _W_CHILD, _W_COUNT, _W_HI, WIDE, leaf_range
+from cgrender.geometry.primitives import icosphere
+from cgrender.scene import build as B
+
+SCENE = """
+render: {{width: 40, height: 30, background: [0.1, 0.1, 0.1]}}
+camera: {{position: [0, 1, 4], look_at: [0, 0.3, 0], fov: 45}}
+lights:
+  - {{type: point, position: [2, 4, 3], intensity: [20, 20, 20]}}
+materials:
+  red: {{kd: [0.7, 0.1, 0.1]}}
+  blue: {{kd: [0.1, 0.2, 0.7]}}
+objects:
+  - {{primitive: sphere, radius: 0.5, center: [-0.6, 0.5, 0], material: red}}
+  - {{mesh: {mesh}, material: {mat}, transform: {{translate: [0.6, 0.2, 0]}}}}
+"""
+
+TETRA = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+
+
+@pytest.fixture
+def scene_file(tmp_path):
+    (tmp_path / "tetra.obj").write_text(TETRA)
+    path = tmp_path / "scene.yaml"
+    path.write_text(SCENE.format(mesh=tmp_path / "tetra.obj", mat="blue"))
+    B.clear_caches()
+    return path
+
+
+def counts():
+    return dict(B.BUILD_COUNTS)
+
+
+def same_mesh(a, b):
+    return all(np.array_equal(x, y) for x, y in zip(a.mesh, b.mesh))
+
+
+def test_camera_or_time_changes_build_no_geometry(scene_file):
+    scene = cgrender.load_scene(scene_file)
+    first = B.build_arrays(scene)
+    c0 = counts()
+    moved = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera,
+                                                                  position=(1.0, 2.0, 3.0)))
+    again = B.build_arrays(moved)
+    later = B.build_arrays(cgrender.load_scene(scene_file, time=2.5))   # new IR objects
+    assert counts() == c0                   # every object's world mesh came from the cache
+    assert same_mesh(first, again) and same_mesh(first, later)
+    assert not np.array_equal(first.camera.view, again.camera.view)
+
+
+def test_cached_build_equals_a_cold_build(scene_file):
+    scene = cgrender.load_scene(scene_file)
+    warm = B.build_arrays(scene)
+    warm = B.build_arrays(scene)
+    B.clear_caches()
+    c0 = counts()
+    cold = B.build_arrays(scene)
+    assert counts()["part"] == c0["part"] + 2 and counts()["file"] == c0["file"] + 1
+    assert same_mesh(warm, cold)
+    for x, y in zip(warm.mesh, cold.mesh):
+        assert x.dtype == y.dtype and x.flags.c_contiguous
+
+
+def test_editing_the_mesh_file_rebuilds(scene_file):
+    scene = cgrender.load_scene(scene_file)
+    before = B.build_arrays(scene)
+    mesh = scene_file.parent / "tetra.obj"
+    mesh.write_text(TETRA.replace("v 0 0 1", "v 0 0 2"))
+    st = os.stat(mesh)
+    os.utime(mesh, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))   # a coarse clock
+    c0 = counts()
+    after = B.build_arrays(scene)
+    assert counts()["file"] == c0["file"] + 1 and counts()["part"] == c0["part"] + 1
+    assert not same_mesh(before, after)
+    assert after.mesh.positions[:, 2].max() == pytest.approx(2.0)
+
+
+def test_moving_an_object_or_changing_a_primitive_rebuilds_it(scene_file):
+    scene = cgrender.load_scene(scene_file)
+    base = B.build_arrays(scene)
+    sphere, tetra = scene.objects
+    t = tetra.transform.copy()
+    t[1, 3] += 1.0
+    moved = dataclasses.replace(scene, objects=[sphere, dataclasses.replace(tetra, transform=t)])
+    c0 = counts()
+    m = B.build_arrays(moved)
+    assert counts()["part"] == c0["part"] + 1 and counts()["file"] == c0["file"]   # no re-read
+    n_sphere = int(np.sum(base.mesh.object_id == 0))
+    v0 = base.mesh.indices[n_sphere:].min()
+    assert np.allclose(m.mesh.positions[v0:, 1], base.mesh.positions[v0:, 1] + 1.0)
+    bigger = dataclasses.replace(sphere, params={**sphere.params, "radius": 0.7})
+    c1 = counts()
+    b = B.build_arrays(dataclasses.replace(scene, objects=[bigger, tetra]))
+    assert counts()["part"] == c1["part"] + 1
+    r = np.linalg.norm(b.mesh.positions[:v0] - np.array([-0.6, 0.5, 0.0]), axis=1)
+    assert np.allclose(r, 0.7, atol=1e-5)
+
+
+def test_changing_a_material_changes_the_materials_not_the_geometry(scene_file):
+    scene = cgrender.load_scene(scene_file)
+    B.build_arrays(scene)
+    scene_file.write_text(SCENE.format(mesh=scene_file.parent / "tetra.obj", mat="red"))
+    c0 = counts()
+    a = B.build_arrays(cgrender.load_scene(scene_file))
+    assert counts() == c0
+    assert a.materials.kd.shape[0] == 1 and np.all(a.mesh.material_id == 0)
+    # a material that reads textures is part of the key (the object must have uvs)
+    text = scene_file.read_text().replace(
+        "red: {kd: [0.7, 0.1, 0.1]}",
+        "red: {kd: {type: checker, scale: [4, 4], colors: [[1, 1, 1], [0, 0, 0]]}}")
+    scene_file.write_text(text.replace("material: red}", "material: blue}", 1)
+                          .replace("material: red}}", "material: red}}"))
+    scene = cgrender.load_scene(scene_file)
+    scene = dataclasses.replace(scene, objects=[
+        dataclasses.replace(scene.objects[0], material=scene.objects[1].material),
+        scene.objects[1]])
+    c1 = counts()
+    with pytest.raises(cgrender.errors.MeshError, match="texture coordinates"):
+        B.build_arrays(scene)               # the tetrahedron has no uvs: never served cached
+    assert counts()["part"] >= c1["part"] + 1
+
+
+def test_the_arrays_a_build_returns_are_the_callers(scene_file):
+    scene = cgrender.load_scene(scene_file)
+    a = B.build_arrays(scene)
+    keep = a.mesh.positions.copy()
+    a.mesh.positions[:] = 0.0               # writable, and not the cache's memory
+    a.mesh.indices[:] = 0
+    b = B.build_arrays(scene)
+    assert np.array_equal(b.mesh.positions, keep)
+    assert b.mesh.indices.max() > 0
+
+
+def test_the_file_cache_holds_read_only_arrays(scene_file):
+    scene = cgrender.load_scene(scene_file)
+    B.build_arrays(scene)
+    data = B._load_mesh_file(scene.objects[1].path, None)
+    with pytest.raises(ValueError):
+        data.positions[0, 0] = 5.0
+
+
+# ---------------------------------------------------------------- BVH refit and reuse
+
+def sphere_mesh(k=3):
+    md = icosphere(k)
+    return md.positions.astype(np.float32), md.faces.astype(np.int32)
+
+
+def bent(p, s):
+    """A smooth non-rigid deformation (a skinned pose) plus a twist, float32."""
+    a = s * p[:, 1:2]
+    c, si = np.cos(a), np.sin(a)
+    q = np.concatenate([c * p[:, :1] - si * p[:, 2:], p[:, 1:2] * (1 + 0.4 * s),
+                        si * p[:, :1] + c * p[:, 2:]], axis=1)
+    return (q + 0.2 * s * np.sin(3 * p)).astype(np.float32)
+
+
+def rays(n=3000, seed=3):
+    rng = np.random.default_rng(seed)
+    o = rng.uniform(-3, 3, (n, 3))
+    d = -o + rng.normal(0, 0.6, o.shape)
+    return o, d
+
+
+def test_refit_over_the_same_positions_reproduces_the_build():
+    p, f = sphere_mesh()
+    for kind in ("bvh", "bvh-median"):
+        a = build_accel(p, f, kind)
+        r = R.refit_bvh(a, p, f)
+        assert np.array_equal(r.bvh_wide_i, a.bvh_wide_i)
+        assert np.array_equal(r.bvh_edges, a.bvh_edges)
+
+
+def test_refit_boxes_enclose_every_triangle():
+    p, f = sphere_mesh()
+    a = R.refit_bvh(build_accel(p, f), bent(p, 1.2), f)
+    q = bent(p, 1.2)
+    w, wi = a.bvh_wide, a.bvh_wide_i
+    checked = 0
+    for k in range(w.shape[0]):
+        for lane in range(WIDE):
+            count, code = wi[k, _W_COUNT + lane], wi[k, _W_CHILD + lane]
+            lo = np.array([w[k, WIDE * ax + lane] for ax in range(3)])
+            hi = np.array([w[k, _W_HI + WIDE * ax + lane] for ax in range(3)])
+            if count > 0:
+                off, c = leaf_range(code)
+                v = q[f[a.bvh_prims[off:off + c]]].reshape(-1, 3)
+                assert np.all(lo < v.min(axis=0)) and np.all(v.max(axis=0) < hi)
+                checked += c
+            elif code > 0:                   # the child's lanes lie inside this lane
+                used = wi[code, _W_COUNT:_W_COUNT + WIDE] > 0
+                used |= wi[code, _W_CHILD:_W_CHILD + WIDE] > 0
+                clo = np.array([w[code, WIDE * ax:WIDE * ax + WIDE][used].min()
+                                for ax in range(3)])
+                chi = np.array([w[code, _W_HI + WIDE * ax:_W_HI + WIDE * ax + WIDE][used].max()
+                                for ax in range(3)])
+                assert np.all(lo <= clo) and np.all(chi <= hi)
+    assert checked == f.shape[0]             # every triangle sits in exactly one leaf slot
+
+
+def test_refit_bvh_returns_the_hits_of_a_rebuilt_bvh_and_of_brute_force():
+    p, f = sphere_mesh()
+    base = build_accel(p, f)
+    o, d = rays()
+    for s in (0.3, 1.5):
+        q = bent(p, s)
+        refit = intersect_rays(R.refit_bvh(base, q, f), q, f, o, d, 1e-6, np.inf)
+        rebuilt = intersect_rays(build_accel(q, f), q, f, o, d, 1e-6, np.inf)
+        brute = intersect_rays(build_accel(q, f, "none"), q, f, o, d, 1e-6, np.inf)
+        assert 0.3 < np.mean(refit[0] >= 0) < 1.0
+        for x, y, z in zip(refit, rebuilt, brute):
+            assert np.array_equal(x, y) and np.array_equal(x, z)
+
+
+def test_refit_refuses_another_structure_or_mesh():
+    p, f = sphere_mesh(1)
+    with pytest.raises(ValueError):
+        R.refit_bvh(build_accel(p, f, "kdtree"), p, f)
+    with pytest.raises(ValueError):
+        R.refit_bvh(build_accel(p, f), p, f[:-1])
+
+
+def test_cached_accel_reuses_refits_and_builds(monkeypatch):
+    monkeypatch.setattr(R, "CACHE_ENTRIES", 8)
+    R.clear_accel_cache()
+    p, f = sphere_mesh(2)
+    c = dict(R.ACCEL_COUNTS)
+    a = R.cached_accel(p, f)
+    assert R.cached_accel(p.copy(), f.copy()) is a            # same content: reused
+    q = bent(p, 0.8)
+    r = R.cached_accel(q, f)                                  # same topology: refit
+    g = R.cached_accel(q, f[::-1].copy())                     # other indices: built
+    k = R.cached_accel(q, f, "kdtree")                        # KD-trees never refit
+    p2 = p.copy()
+    R.cached_accel(p2, f)
+    p2[0, 0] += 0.5                                            # changed in place: not a hit
+    moved = R.cached_accel(p2, f)
+    assert {n: R.ACCEL_COUNTS[n] - c[n] for n in c} == {"build": 3, "refit": 2, "hit": 2}
+    assert r.kind == a.kind and g.kind == a.kind and k.kind != a.kind
+    assert not np.array_equal(moved.bvh_edges, a.bvh_edges)
+
+
+def test_traced_frames_of_a_moving_mesh_equal_fresh_builds(scene_file):
+    """Two renders through the cache (reuse, then refit) equal renders with it cleared."""
+    scene = cgrender.load_scene(scene_file)
+    sphere, tetra = scene.objects
+    t = tetra.transform.copy()
+    t[0, 3] -= 0.3
+    other = dataclasses.replace(scene, objects=[sphere, dataclasses.replace(tetra, transform=t)])
+    R.clear_accel_cache()
+    c = dict(R.ACCEL_COUNTS)
+    films = [cgrender.render(s, backend="trace") for s in (scene, scene, other)]
+    assert R.ACCEL_COUNTS["refit"] == c["refit"] + 1 and R.ACCEL_COUNTS["hit"] == c["hit"] + 1
+    for s, film in zip((scene, other), (films[0], films[2])):
+        R.clear_accel_cache()
+        assert np.array_equal(cgrender.render(s, backend="trace").rgb, film.rgb)
+    assert np.array_equal(films[0].rgb, films[1].rgb)
