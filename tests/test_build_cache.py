@@ -120,7 +120,7 @@ def test_changing_a_material_changes_the_materials_not_the_geometry(scene_file):
     scene_file.write_text(SCENE.format(mesh=scene_file.parent / "tetra.obj", mat="red"))
     c0 = counts()
     a = B.build_arrays(cgrender.load_scene(scene_file))
-    assert counts() == c0
+    assert {k: counts()[k] for k in ("part", "file")} == {k: c0[k] for k in ("part", "file")}
     assert a.materials.kd.shape[0] == 1 and np.all(a.mesh.material_id == 0)
     # a material that reads textures is part of the key (the object must have uvs)
     text = scene_file.read_text().replace(
@@ -273,3 +273,41 @@ def test_traced_frames_of_a_moving_mesh_equal_fresh_builds(scene_file):
         R.clear_accel_cache()
         assert np.array_equal(cgrender.render(s, backend="trace").rgb, film.rgb)
     assert np.array_equal(films[0].rgb, films[1].rgb)
+
+
+TEXTURED = """
+render: {{width: 32, height: 24}}
+camera: {{position: [0, 0, 3], look_at: [0, 0, 0], fov: 45}}
+lights:
+  - {{type: point, position: [2, 4, 3], intensity: [20, 20, 20]}}
+materials:
+  tex: {{kd: {{texture: {png}, filter: bilinear}}}}
+objects:
+  - {{primitive: sphere, radius: 0.8, material: tex}}
+"""
+
+
+def test_texture_files_and_atlases_are_reused_until_the_file_changes(tmp_path):
+    from cgrender.film.image_io import write_png
+
+    png = tmp_path / "t.png"
+    write_png(png, np.full((8, 8, 3), 0.25))
+    path = tmp_path / "scene.yaml"
+    path.write_text(TEXTURED.format(png=png))
+    B.clear_caches()
+    a = B.build_arrays(cgrender.load_scene(path))
+    c0 = counts()
+    b = B.build_arrays(cgrender.load_scene(path, time=1.0))
+    assert counts() == c0                   # no decode, no packing, no geometry
+    assert all(np.array_equal(x, y) for x, y in zip(a.textures, b.textures)
+               if isinstance(x, np.ndarray))
+    b.textures.texels[:] = 9.0              # the caller's copy
+    assert not np.any(B.build_arrays(cgrender.load_scene(path)).textures.texels == 9.0)
+    write_png(png, np.full((8, 8, 3), 0.75))
+    st = os.stat(png)
+    os.utime(png, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+    c1 = counts()
+    d = B.build_arrays(cgrender.load_scene(path))
+    assert counts()["image"] == c1["image"] + 1 and counts()["textures"] == c1["textures"] + 1
+    assert counts()["part"] == c1["part"]   # the sphere did not change
+    assert d.textures.texels.max() > a.textures.texels.max()

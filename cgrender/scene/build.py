@@ -129,12 +129,7 @@ class _TextureBuilder:
     def image(self, tex: S.Texture):
         key = (str(tex.path), tex.colorspace, getattr(tex, "channel", "rgb"))
         if key not in self.images:
-            data, channel = getattr(tex, "data", None), getattr(tex, "channel", "rgb")
-            if data is None and channel == "rgb":
-                self.images[key] = read_texture(tex.path, tex.colorspace)
-            else:               # file materials: embedded images, single channels
-                self.images[key] = read_texture_channels(tex.path, tex.colorspace, channel,
-                                                         data)
+            self.images[key] = _read_image(tex)
         return self.images[key]
 
     def add(self, tex: S.Texture | None, atlas: TextureAtlas | None = None) -> int:
@@ -165,6 +160,61 @@ class _TextureBuilder:
                   float(getattr(m, "normal_scale", 1.0))) for m in materials]
         cols = list(zip(*slots)) if slots else [[], [], [], [], [], [], [], []]
         return self.atlas.finish(*cols)
+
+
+def _read_image(tex: S.Texture):
+    """The decoded texels of an image texture, through the image cache when it is a file
+    (key: the file's stamp, colour space and channel; read-only arrays)."""
+    data, channel = getattr(tex, "data", None), getattr(tex, "channel", "rgb")
+    stamp = _file_key(tex.path) if data is None else None
+    key = None if stamp is None else (stamp, tex.colorspace, channel)
+    image = None if key is None else _lru_get(_IMAGES, key)
+    if image is not None:
+        return image
+    BUILD_COUNTS["image"] += 1
+    if data is None and channel == "rgb":
+        image = read_texture(tex.path, tex.colorspace)
+    else:               # file materials: embedded images, single channels
+        image = read_texture_channels(tex.path, tex.colorspace, channel, data)
+    if key is not None and isinstance(image, np.ndarray):
+        image = _frozen(image)
+        _lru_put(_IMAGES, key, image)
+    return image
+
+
+def _textures_key(texture_filter, materials):
+    """Content key of the scene's texture atlas: the filter override and, per material,
+    its texture slots (each texture's fields and its file's stamp) and strengths."""
+    def tex(t):
+        if t is None:
+            return None
+        stamp = (_file_key(t.path) if t.path is not None and getattr(t, "data", None) is None
+                 else None)
+        return (_value_key(t), stamp)
+
+    try:
+        return (texture_filter, tuple(
+            (tex(m.kd_texture), tex(m.ks_texture), tex(m.bump), float(m.bump_strength),
+             tex(m.normal_map), tex(getattr(m, "ke_texture", None)),
+             tex(getattr(m, "alpha_texture", None)), float(getattr(m, "normal_scale", 1.0)))
+            for m in materials))
+    except TypeError:
+        return None
+
+
+def _finish_textures(builder: "_TextureBuilder", texture_filter, materials) -> A.Textures:
+    """builder.finish(materials) through the atlas cache; the arrays returned are copies
+    (the caller's to change), the cached ones read-only."""
+    key = _textures_key(texture_filter, materials)
+    hit = None if key is None else _lru_get(_TEXTURES, key)
+    if hit is None:
+        BUILD_COUNTS["textures"] += 1
+        hit = builder.finish(materials)
+        if key is None:
+            return hit
+        hit = A.Textures(*(_frozen(x) if isinstance(x, np.ndarray) else x for x in hit))
+        _lru_put(_TEXTURES, key, hit)
+    return A.Textures(*(x.copy() if isinstance(x, np.ndarray) else x for x in hit))
 
 
 def object_geometry(obj):
@@ -264,6 +314,9 @@ def analytic_sphere(obj):
 #   primitive and its parameters), the bytes of its model matrix and whether its material
 #   reads textures, so an object loaded again with the same content hits, and a moved or
 #   edited one (or one whose file changed) misses;
+# * a texture file's decoded texels by (file key, colour space, channel), and the whole
+#   texture atlas by the filter override and every material's texture slots (each
+#   texture's fields and file key) and strengths;
 # * not cached: objects posed at the scene time (skins, skeletons, glTF clips, blend
 #   shapes), curves, patches, implicit surfaces, point clouds, displaced objects
 #   (adaptive displacement depends on the camera) and files with their own materials
@@ -278,18 +331,21 @@ def analytic_sphere(obj):
 #: entries and array bytes kept by each cache (least recently used dropped first)
 CACHE_ENTRIES = 32
 CACHE_BYTES = 1 << 30
-#: misses since import: "part" world meshes built, "file" mesh files read
-BUILD_COUNTS = {"part": 0, "file": 0}
+#: misses since import: "part" world meshes built, "file" mesh files read, "image"
+#: texture files decoded, "textures" texture atlases packed
+BUILD_COUNTS = {"part": 0, "file": 0, "image": 0, "textures": 0}
 _PARTS: OrderedDict = OrderedDict()
 _FILES: OrderedDict = OrderedDict()
+_IMAGES: OrderedDict = OrderedDict()     # decoded texture files
+_TEXTURES: OrderedDict = OrderedDict()   # whole texture atlases (arrays.Textures)
 _LOCK = threading.Lock()
 
 
 def clear_caches() -> None:
     """Forget every cached mesh file and world mesh (the next build reads and builds all)."""
     with _LOCK:
-        _PARTS.clear()
-        _FILES.clear()
+        for cache in (_PARTS, _FILES, _IMAGES, _TEXTURES):
+            cache.clear()
 
 
 def _lru_get(cache: OrderedDict, key):
@@ -540,6 +596,8 @@ def build_arrays(scene: S.Scene, width: int | None = None,
     return A.SceneArrays(mesh=mesh, materials=make_materials(mat_list), lights=lights,
                          camera=camera,
                          background=np.asarray(scene.render.background, np.float32),
-                         spheres=spheres, textures=textures.finish(mat_list),
+                         spheres=spheres,
+                         textures=_finish_textures(textures, getattr(
+                             scene.render, "texture_filter", None), mat_list),
                          implicits=implicits_table(implicit_rows),
                          points=points_table(point_parts))
