@@ -142,6 +142,12 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--skip-animate", action="store_true")
+    ap.add_argument("--threads-per-worker", type=int, default=None,
+                    help="Numba threads of each worker's tasks (default cores // workers; "
+                         "1 compares W workers of one core each, the scaling of a cluster "
+                         "of equal machines)")
+    ap.add_argument("--4k", dest="uhd", action="store_true",
+                    help="the trace at 3840x2160, 1 spp (issue 16's Dask target)")
     args = ap.parse_args(argv)
 
     import distributed  # noqa: F401  (fail early without the dask extra)
@@ -150,12 +156,15 @@ def main(argv=None):
     from cgrender import api
     from cgrender import distributed as D
 
+    if args.uhd:
+        args.width, args.height, args.spp = 3840, 2160, 1
     os.environ.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
     scene = cgrender.load_scene(ROOT / "scenes" / "whitted.yaml", width=args.width,
                                 height=args.height, spp=args.spp)
     wheel = ROOT / "scenes" / "wheel.yaml"
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} "
-          "(other processes share the CPU: noisy)")
+          "(other processes share the CPU: noisy); Numba threads per worker: "
+          f"{args.threads_per_worker or 'cores // workers'}")
     print(f"tiled trace: whitted.yaml {args.width}x{args.height}, {args.spp} spp, "
           f"{args.tiles} tiles;  animate: wheel.yaml {args.frames} frames "
           f"{args.frame_size[0]}x{args.frame_size[1]} raster")
@@ -170,11 +179,16 @@ def main(argv=None):
     overhead = {}
     for w in args.workers:
         t0 = time.perf_counter()
-        with D.executor(workers=w) as runner:
+        with D.executor(workers=w, threads=args.threads_per_worker) as runner:
             runner.client.wait_for_workers(w)
             start = time.perf_counter() - t0
             overhead[w] = task_overhead(runner.client)
             results[("trace", w)] = bench_trace(runner, scene, args.tiles, args.repeats)
+            builds = runner.client.run(D.worker_counts)
+            print(f"  {w} worker(s) after {args.repeats + 1} tiled frames of "
+                  f"{args.tiles} tiles: " + "; ".join(
+                      f"scenes built {c['scenes']}, BVH built {c['accel_build']} / reused "
+                      f"{c['accel_hit']}" for c in builds.values()))
             src = D.scene_source(scene)
             rows = -(-scene.render.height // args.tiles)
             small = [(src, "trace", (), (y, y + 1)) for y in range(0, rows * 20, rows)
@@ -196,7 +210,7 @@ def main(argv=None):
 
     print(f"\nwhole-frame trace in-process (no tiles): {t_whole:.3f} s")
     print(f"{'workload':<10} {'workers':>8} {'best s':>8} {'median s':>9} {'speed-up':>9} "
-          f"{'overhead/task ms':>17}")
+          f"{'vs 1 worker':>12} {'overhead/task ms':>17}")
     for kind, n in (("trace", args.tiles), ("animate", args.frames)):
         if (kind, 0) not in results:
             continue
@@ -205,7 +219,9 @@ def main(argv=None):
             best, med = results[(kind, w)]
             label = "in-proc" if w == 0 else str(w)
             ovh = "" if w == 0 else f"{1e3 * (best - t_in) / n:17.2f}"
-            print(f"{kind:<10} {label:>8} {best:8.3f} {med:9.3f} {t_in / best:9.2f} {ovh}")
+            one = results.get((kind, 1))
+            vs1 = f"{one[0] / best:12.2f}" if one is not None and w else " " * 12
+            print(f"{kind:<10} {label:>8} {best:8.3f} {med:9.3f} {t_in / best:9.2f} {vs1} {ovh}")
 
     print("\nestimate, T(W) = T_in/min(W, n) + o_w*ceil(n/W) + o_sched*n (see the docstring):")
     o_sched = overhead[max(args.workers)]

@@ -24,7 +24,12 @@ How the scene reaches a worker (``ship``)
   :data:`SHIP_LIMIT_BYTES` (512 MiB); beyond that ship by path.
 
 Either way a worker keeps the last :data:`_CACHE_SIZE` built scenes, so all tiles of a
-frame that land on one worker load and build the scene once.
+frame that land on one worker load and build the scene once; the key of a scene shipped
+by path covers the scene file and the files its objects read (path, size, mtime), so an
+edited mesh is rebuilt.  The tracer's acceleration structure is kept per process too
+(:func:`cgrender.accel.refit.cached_accel`, keyed by the mesh's content), so a worker
+builds the BVH once for all its tiles of a frame; :func:`worker_counts` reports the
+builds.
 
 Workers
 -------
@@ -66,6 +71,7 @@ _CACHE_SIZE = 2
 _RENDER_LOCK = threading.Lock()
 _SCENES: OrderedDict = OrderedDict()     # worker-side cache: key -> (scene IR, arrays)
 _CACHE_LOCK = threading.Lock()
+_BUILDS = [0]                            # scenes this process has loaded and built
 
 
 class DistributedError(CgrenderError):
@@ -101,6 +107,23 @@ def _nbytes(x) -> int:
     return 0
 
 
+def _file_stamp(path) -> str:
+    st = os.stat(path)
+    return f"{path}:{st.st_mtime_ns}:{st.st_size}"
+
+
+def _scene_files(scene) -> list[str]:
+    """The files the scene's objects read (meshes, patches, motions), which the cache key
+    of a scene shipped by path must also cover: editing a mesh rebuilds on the workers."""
+    files = []
+    for obj in scene.objects:
+        for attr in ("path", "motion"):
+            v = getattr(obj, attr, None)
+            if isinstance(v, (str, os.PathLike)) and os.path.isfile(v):
+                files.append(os.path.abspath(v))
+    return sorted(set(files))
+
+
 def scene_source(scene, overrides: dict | None = None, ship: str = "path") -> SceneSource:
     """A source for ``scene`` (an already loaded and validated IR): by path, or with its
     arrays built here.  ``overrides`` are the load_scene keywords the worker repeats."""
@@ -109,9 +132,8 @@ def scene_source(scene, overrides: dict | None = None, ship: str = "path") -> Sc
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None and k != "output"}
     path = str(Path(scene.path).resolve())
     if ship == "path":
-        st = os.stat(path)
-        key = (f"{path}:{st.st_mtime_ns}:{st.st_size}:{sorted(overrides.items())!r}:"
-               f"{scene.render!r}")
+        key = (f"{_file_stamp(path)}:{sorted(overrides.items())!r}:{scene.render!r}:"
+               + ";".join(_file_stamp(f) for f in _scene_files(scene)))
         return SceneSource(key=key, path=path, overrides=overrides, render=scene.render)
     from .scene.build import build_arrays
 
@@ -139,6 +161,7 @@ def _built(source: SceneSource):
         scene = dataclasses.replace(load_scene(source.path, **source.overrides),
                                     render=source.render)
         built = (scene, build_arrays(scene))
+        _BUILDS[0] += 1
     with _CACHE_LOCK:
         _SCENES[source.key] = built
         while len(_SCENES) > _CACHE_SIZE:
@@ -165,6 +188,17 @@ def render_task(source: SceneSource, backend: str, aovs=(), rows=None):
     with _RENDER_LOCK:
         _task_threads()
         return api.render(scene, backend=backend, aovs=tuple(aovs), arrays=arrays, rows=rows)
+
+
+def worker_counts() -> dict:
+    """This worker's build counts: scenes built (``scenes``), world meshes and mesh files
+    (``scene.build.BUILD_COUNTS``) and acceleration structures built, refit or reused
+    (``accel.refit.ACCEL_COUNTS``); tests check that a worker builds a scene once."""
+    from .accel.refit import ACCEL_COUNTS
+    from .scene.build import BUILD_COUNTS
+
+    return {"scenes": _BUILDS[0], **{f"mesh_{k}": v for k, v in BUILD_COUNTS.items()},
+            **{f"accel_{k}": v for k, v in ACCEL_COUNTS.items()}}
 
 
 def worker_pid() -> int:
@@ -246,10 +280,12 @@ def _import_distributed():
     return distributed
 
 
-def local_cluster_kwargs(workers: int) -> dict:
-    """The LocalCluster settings of ``workers=N`` (see the module docstring)."""
+def local_cluster_kwargs(workers: int, threads: int | None = None) -> dict:
+    """The LocalCluster settings of ``workers=N`` (see the module docstring); ``threads``
+    replaces the ``cores // N`` Numba threads of each task (benchmarks)."""
     cores = os.cpu_count() or 1
-    env = {"CGRENDER_NUMBA_THREADS": str(max(1, cores // workers))}
+    n = max(1, cores // workers) if threads is None else max(1, int(threads))
+    env = {"CGRENDER_NUMBA_THREADS": str(n)}
     if "NUMBA_CACHE_DIR" in os.environ:
         env["NUMBA_CACHE_DIR"] = os.environ["NUMBA_CACHE_DIR"]
     return dict(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
@@ -257,9 +293,11 @@ def local_cluster_kwargs(workers: int) -> dict:
 
 
 @contextmanager
-def executor(workers: int | None = None, scheduler: str | None = None):
+def executor(workers: int | None = None, scheduler: str | None = None,
+             threads: int | None = None):
     """Yield the runner for the options given: InProcess without either, a DaskRunner on
-    a new LocalCluster of ``workers`` processes, or on the cluster at ``scheduler``."""
+    a new LocalCluster of ``workers`` processes (``threads``: Numba threads per task,
+    default cores // workers), or on the cluster at ``scheduler``."""
     if workers is None and scheduler is None:
         yield InProcess()
         return
@@ -283,7 +321,7 @@ def executor(workers: int | None = None, scheduler: str | None = None):
         finally:
             client.close()
         return
-    cluster = distributed.LocalCluster(**local_cluster_kwargs(int(workers)))
+    cluster = distributed.LocalCluster(**local_cluster_kwargs(int(workers), threads))
     try:
         client = distributed.Client(cluster, set_as_default=False)
         try:

@@ -129,6 +129,37 @@ def test_tiles_on_two_workers_equal_the_in_process_render(cluster, scene_file, w
     assert seen == [(k, 5) for k in range(1, 6)]           # progress over completed tiles
 
 
+@pytest.mark.parametrize("ship", D.SHIP_MODES)
+def test_a_worker_builds_the_scene_and_its_bvh_once_for_all_its_tiles(cluster, tmp_path,
+                                                                      ship):
+    _, client = cluster
+    path = tmp_path / "scene.yaml"
+    path.write_text(SCENE.replace("seed: 11", "seed: 12"))   # a scene no worker has seen
+    before = client.run(D.worker_counts)
+    D.render_frame(D.DaskRunner(client), cgrender.load_scene(path), "trace", (), ship=ship,
+                   tile_rows=4)                             # 10 tiles
+    after = client.run(D.worker_counts)
+    tasks = 0
+    for w, c in after.items():
+        d = {k: v - before[w][k] for k, v in c.items()}
+        assert d["scenes"] <= (1 if ship == "path" else 0)
+        assert d["accel_build"] + d["accel_refit"] <= 1
+        tasks += d["accel_build"] + d["accel_refit"] + d["accel_hit"]
+    assert tasks == 10                                      # one structure per tile asked for
+
+
+def test_the_path_key_covers_the_files_the_scene_reads(tmp_path):
+    (tmp_path / "t.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    path = tmp_path / "scene.yaml"
+    path.write_text(SCENE + f"  - {{mesh: {tmp_path / 't.obj'}, material: red}}\n")
+    scene = cgrender.load_scene(path)
+    k1 = D.scene_source(scene).key
+    st = os.stat(tmp_path / "t.obj")
+    (tmp_path / "t.obj").write_text("v 0 0 0\nv 2 0 0\nv 0 1 0\nf 1 2 3\n")
+    os.utime(tmp_path / "t.obj", ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+    assert D.scene_source(scene).key != k1                  # an edited mesh: built again
+
+
 def test_cli_trace_and_regress_with_scheduler_address(cluster, scene_file, tmp_path):
     c, _ = cluster
     local = tmp_path / "local.png"
