@@ -229,17 +229,59 @@ def bench_frames(target_vertices: int = 20000, frames: int = 30, width: int = 64
         out = os.path.join(tmp, "f_%03d.png")
         res = A.animate(scene, out, A.FrameRange(0, frames - 1), opts)
         t_all = res.seconds / frames
+        stages = stage_split(scene, frames, "raster")
+        trace = stage_split(scene, max(4, frames // 3), "trace", size=(160, 120))
         tri = api.scene_info(api.load_scene(scene))["triangles"]
     row = dict(vertices=len(fig.vertices), triangles=tri, frames=frames, method=method,
                fps=1.0 / t_all, fps_no_write=1.0 / t_render, load_ms=1e3 * t_load,
-               frame_ms=1e3 * t_all)
+               frame_ms=1e3 * t_all, stages=stages, trace=trace)
     print(f"Frames: 31-joint walk, skinned mesh {row['vertices']} vertices ({method}), scene "
-          f"{tri} triangles, {width}x{height} raster, {frames} frames")
+          f"{tri} triangles, {width}x{height} raster, {frames} frames; load average "
+          f"{os.getloadavg()[0]:.2f}")
     print(f"  animate (load + build + raster + PNG): {row['fps']:.2f} frames/s "
           f"({row['frame_ms']:.0f} ms/frame)")
     print(f"  render_frame without writing:          {row['fps_no_write']:.2f} frames/s; "
           f"of which loading the scene {row['load_ms']:.0f} ms/frame")
+    for name, st in (("raster 640x480", stages), ("trace 160x120", trace)):
+        print(f"  per frame, {name} (median / min ms): " + ", ".join(
+            f"{k} {v[0]:.1f} / {v[1]:.1f}" for k, v in st.items()))
     return row
+
+
+def stage_split(scene_path, frames: int, backend: str, size=None) -> dict:
+    """Median and min ms per frame of each stage of a frame, run one after another:
+    load (YAML + tracks at t), build (scene arrays), the backend's stages (``stats`` of
+    render_raster / render_trace: for the tracer ``build`` is the BVH, built, reused
+    or refit by accel/refit.py) and the PNG write."""
+    import tempfile
+
+    from cgrender import api
+    from cgrender.scene.build import build_arrays
+
+    kw = {} if size is None else {"width": size[0], "height": size[1]}
+    fps = api.load_scene(scene_path, **kw).animation.fps
+    api.render(api.load_scene(scene_path, **kw), backend=backend)          # warm
+    times: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(frames):
+            t0 = time.perf_counter()
+            sc = api.load_scene(scene_path, time=k / fps, **kw)
+            t1 = time.perf_counter()
+            arrays = build_arrays(sc)
+            t2 = time.perf_counter()
+            st: dict = {}
+            film = api.render(sc, backend=backend, arrays=arrays, stats=st)
+            t3 = time.perf_counter()
+            film.save(os.path.join(tmp, "f.png"))
+            t4 = time.perf_counter()
+            row = {"load": t1 - t0, "build": t2 - t1, "render": t3 - t2, "write": t4 - t3}
+            for name in ("vertex", "setup", "bin", "raster", "fragment", "build", "trace"):
+                if name in st and isinstance(st[name], float):
+                    row[f"{backend}.{name}"] = st[name]
+            row["total"] = t4 - t0
+            for name, v in row.items():
+                times.setdefault(name, []).append(1e3 * v)
+    return {k: (statistics.median(v), min(v)) for k, v in times.items()}
 
 
 # --------------------------------------------------------------------------- main
