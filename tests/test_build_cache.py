@@ -311,3 +311,19 @@ def test_texture_files_and_atlases_are_reused_until_the_file_changes(tmp_path):
     assert counts()["image"] == c1["image"] + 1 and counts()["textures"] == c1["textures"] + 1
     assert counts()["part"] == c1["part"]   # the sphere did not change
     assert d.textures.texels.max() > a.textures.texels.max()
+
+
+def test_a_refit_that_fits_badly_is_replaced_by_a_build(monkeypatch):
+    monkeypatch.setattr(R, "CACHE_ENTRIES", 8)
+    R.clear_accel_cache()
+    p, f = sphere_mesh(3)
+    a = R.cached_accel(p, f)
+    built = R.wide_area_ratio(a.bvh_wide, a.bvh_wide_i)
+    assert built > 1.0
+    scrambled = p[np.random.default_rng(0).permutation(len(p))]   # same indices, new places
+    bad = R.refit_bvh(a, scrambled, f)
+    assert R.wide_area_ratio(bad.bvh_wide, bad.bvh_wide_i) > R.REBUILD_RATIO * built
+    c = dict(R.ACCEL_COUNTS)
+    fresh = R.cached_accel(scrambled, f)
+    assert R.ACCEL_COUNTS["build"] == c["build"] + 1 and R.ACCEL_COUNTS["refit"] == c["refit"]
+    assert np.array_equal(fresh.bvh_wide_i, build_accel(scrambled, f).bvh_wide_i)

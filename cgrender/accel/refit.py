@@ -17,7 +17,10 @@ over unchanged positions reproduces the built arrays bit for bit, and a refit tr
 every structure, returns the same hits as brute force (the traversal prunes only on
 conservative boxes).  The leaf-ordered edges are recomputed from the new positions.  The
 price of a refit is tree quality: boxes of a topology chosen for another pose overlap more
-as the pose drifts away, so rays visit more nodes; the hits do not change.
+as the pose drifts away, so rays visit more nodes; the hits do not change.  So
+:func:`cached_accel` measures each refit with :func:`wide_area_ratio` (summed lane box
+areas over the root's area, the SAH's estimate of nodes a ray tests) and builds anew
+once it exceeds ``REBUILD_RATIO`` (1.5) times the value of the tree as built.
 
 Reuse (:func:`cached_accel`)
 ----------------------------
@@ -51,10 +54,42 @@ from .bvh import _W_CHILD, _W_COUNT, _W_HI, WIDE, _aligned_empty, leaf_edges, le
 
 #: structures kept by :func:`cached_accel`
 CACHE_ENTRIES = 2
+#: a refit whose :func:`wide_area_ratio` exceeds this multiple of the tree as built is
+#: replaced by a new build (which then becomes the topology later frames refit)
+REBUILD_RATIO = 1.5
 #: calls of :func:`cached_accel` since import, by outcome: "build", "refit", "hit"
 ACCEL_COUNTS = {"build": 0, "refit": 0, "hit": 0}
 _CACHE: OrderedDict = OrderedDict()       # (kind, mesh digest) -> (topology digest, Accel)
 _LOCK = threading.Lock()
+
+
+@jit
+def wide_area_ratio(wide, wide_i):
+    """SAH quality proxy of a wide BVH: the summed surface areas of every used lane box
+    over the area of the root's box (the expected nodes tested by a random ray, up to a
+    constant).  Refits compare it with the value of the tree as built."""
+    total = 0.0
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for k in range(wide.shape[0]):
+        for q in range(WIDE):
+            if wide_i[k, _W_COUNT + q] == 0 and wide_i[k, _W_CHILD + q] <= 0:
+                continue
+            e0 = np.float64(wide[k, _W_HI + q]) - np.float64(wide[k, q])
+            e1 = np.float64(wide[k, _W_HI + WIDE + q]) - np.float64(wide[k, WIDE + q])
+            e2 = np.float64(wide[k, _W_HI + 2 * WIDE + q]) - np.float64(wide[k, 2 * WIDE + q])
+            total += e0 * e1 + e1 * e2 + e2 * e0
+            if k == 0:
+                for a in range(3):
+                    lo[a] = min(lo[a], np.float64(wide[k, a * WIDE + q]))
+                    hi[a] = max(hi[a], np.float64(wide[k, _W_HI + a * WIDE + q]))
+    if wide.shape[0] == 0:
+        return 1.0
+    r0 = hi[0] - lo[0]
+    r1 = hi[1] - lo[1]
+    r2 = hi[2] - lo[2]
+    root = r0 * r1 + r1 * r2 + r2 * r0
+    return total / root if root > 0.0 else 1.0
 
 
 @jit
@@ -160,7 +195,7 @@ def cached_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh"):
     """:func:`~cgrender.accel.build_accel` (default parameters) through the reuse cache:
     the structure built before for the same mesh, a refit BVH for new positions over the
     same indices, or a new build (see the module docstring)."""
-    from . import ACCEL_KINDS, build_accel
+    from . import ACCEL_BVH, ACCEL_KINDS, build_accel
 
     positions = np.ascontiguousarray(positions, dtype=np.float32)
     indices = np.ascontiguousarray(indices, dtype=np.int32)
@@ -171,25 +206,32 @@ def cached_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh"):
         if hit is not None:
             _CACHE.move_to_end(key)
             ACCEL_COUNTS["hit"] += 1
-            return hit
+            return hit[0]
         base = None
         if kind in ACCEL_KINDS and kind.startswith("bvh") and indices.shape[0] > 0:
-            for (k2, p2, t2), acc in reversed(_CACHE.items()):
+            for (k2, p2, t2), entry in reversed(_CACHE.items()):
                 if k2 == kind and t2 == topo and p2[1] == positions.shape:
-                    base = acc
+                    base = entry
                     break
+    accel = None
     if base is not None:
-        accel = refit_bvh(base, positions, indices)
+        accel = refit_bvh(base[0], positions, indices)
+        built_ratio = base[1]
         outcome = "refit"
-    else:
+        if wide_area_ratio(accel.bvh_wide, accel.bvh_wide_i) > REBUILD_RATIO * built_ratio:
+            accel = None                    # the old topology fits this pose badly
+    if accel is None:
         accel = build_accel(positions, indices, kind)
+        built_ratio = (wide_area_ratio(accel.bvh_wide, accel.bvh_wide_i)
+                       if accel.kind == ACCEL_BVH else 1.0)
         outcome = "build"
     with _LOCK:
         ACCEL_COUNTS[outcome] += 1
-        _CACHE[key] = accel
+        _CACHE[key] = (accel, built_ratio)
         while len(_CACHE) > CACHE_ENTRIES:
             _CACHE.popitem(last=False)
     return accel
 
 
-__all__ = ["refit_bvh", "cached_accel", "clear_accel_cache", "ACCEL_COUNTS", "CACHE_ENTRIES"]
+__all__ = ["refit_bvh", "cached_accel", "clear_accel_cache", "wide_area_ratio", "ACCEL_COUNTS",
+           "CACHE_ENTRIES", "REBUILD_RATIO"]
