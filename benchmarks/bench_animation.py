@@ -194,9 +194,10 @@ def bench_frames(target_vertices: int = 20000, frames: int = 30, width: int = 64
     """Frames per second of `cgrender animate` in raster: the 31-joint walk driving a
     ~20k-vertex skinned mesh (plus its stick figure and a floor) at 640x480.
 
-    Per frame: load the scene at t (YAML, keyframes, BVH sampling), build (FK, skinning,
-    stick figure, world mesh), rasterize, and write the PNG; the stage split comes from
-    timing render_frame (no write) and the loader alone.
+    Per frame: the scene at t (animate parses the file once and evaluates only what moves;
+    render_frame given a path still loads it whole), build (FK, skinning, stick figure,
+    world mesh), rasterize, and write the PNG; the stage split comes from timing
+    render_frame (no write), the loader alone and the template alone.
     """
     import tempfile
 
@@ -222,6 +223,17 @@ def bench_frames(target_vertices: int = 20000, frames: int = 30, width: int = 64
         for k in range(frames):
             api.load_scene(scene, time=k / 30)
         t_load = (time.perf_counter() - t0) / frames
+        t_at = float("nan")
+        try:                                  # parse once, evaluate per frame (new loader)
+            from cgrender.scene.loader import load_template
+        except ImportError:
+            load_template = None
+        if load_template is not None:
+            tpl = load_template(scene)
+            t0 = time.perf_counter()
+            for k in range(frames):
+                tpl.at(k / 30 + 1e-3)
+            t_at = (time.perf_counter() - t0) / frames
         t0 = time.perf_counter()
         for k in range(frames):
             A.render_frame(scene, k, opts)
@@ -232,6 +244,7 @@ def bench_frames(target_vertices: int = 20000, frames: int = 30, width: int = 64
         tri = api.scene_info(api.load_scene(scene))["triangles"]
     row = dict(vertices=len(fig.vertices), triangles=tri, frames=frames, method=method,
                fps=1.0 / t_all, fps_no_write=1.0 / t_render, load_ms=1e3 * t_load,
+               template_at_ms=1e3 * t_at,
                frame_ms=1e3 * t_all)
     print(f"Frames: 31-joint walk, skinned mesh {row['vertices']} vertices ({method}), scene "
           f"{tri} triangles, {width}x{height} raster, {frames} frames")
@@ -239,6 +252,8 @@ def bench_frames(target_vertices: int = 20000, frames: int = 30, width: int = 64
           f"({row['frame_ms']:.0f} ms/frame)")
     print(f"  render_frame without writing:          {row['fps_no_write']:.2f} frames/s; "
           f"of which loading the scene {row['load_ms']:.0f} ms/frame")
+    print(f"  parsed once, template.at(t) per frame:  {row['template_at_ms']:.1f} ms/frame "
+          "(what animate now pays instead of the load)")
     return row
 
 

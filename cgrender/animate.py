@@ -9,10 +9,20 @@ of its keys, ``round(t_first * fps) .. round(t_last * fps)`` (a static scene: fr
 The output pattern takes the frame number printf-style (``out/frame_%04d.png``; the
 suffix, .png or .exr, picks the format), so file names carry frame numbers, not indices.
 
+The scene is parsed once per run
+--------------------------------
+:func:`animate` reads and validates the scene file once
+(:func:`cgrender.scene.loader.load_template`); each frame and each shutter sample then
+evaluates only the entries that depend on the time (keyframe tracks, glTF clips,
+skeleton motions).  Objects that do not move are the same Python objects in every
+frame's scene, so caches keyed on object identity (meshes, textures, BVHs in the build
+stage) can reuse their work from frame to frame.
+
 Each frame is independent given its IK warm start
 -------------------------------------------------
-:func:`render_frame` renders one frame from (scene path, frame number, options, warm
-start) and nothing else, so frames can be farmed out to workers in any order.  The one
+:func:`render_frame` renders one frame from (scene path or template, frame number,
+options, warm start) and nothing else, so frames can be farmed out to workers in any
+order.  The one
 dependency between frames is the IK warm start (frame k's IK starts from frame k-1's
 solution, which keeps the motion continuous and deterministic).  :func:`ik_warm_starts`
 resolves it first with a cheap sequential pre-pass that only solves IK (no geometry, no
@@ -30,7 +40,7 @@ pixel, sample i of every pixel sees the scene at the stratified time::
 
     t_i = t_k + (shutter / fps) * (i + xi_i) / spp,   xi_i ~ U[0, 1) from (seed, frame)
 
-so each time is one static scene: the frame is rendered as spp passes, pass i loading
+so each time is one static scene: the frame is rendered as spp passes, pass i evaluating
 the scene at t_i and tracing only sample i of every pixel (``render_trace(samples=(i,
 i + 1))``), and the passes are summed into one film (colour and albedo add up; Z and N
 come from the nearest front-most sample).  The samples keep their spatial strata and
@@ -59,8 +69,8 @@ from .errors import CgrenderError
 from .film.film import Film
 
 __all__ = ["FrameRange", "AnimateOptions", "AnimateResult", "parse_frames", "default_frames",
-           "frame_path", "check_pattern", "shutter_times", "ik_warm_starts", "render_frame",
-           "animate"]
+           "frame_path", "check_pattern", "shutter_times", "scene_template", "ik_warm_starts",
+           "render_frame", "animate"]
 
 
 class AnimateError(CgrenderError):
@@ -162,42 +172,41 @@ class AnimateResult:
     frame_seconds: list[float] = field(default_factory=list)
 
 
-def _load(scene_path, frame: int, fps: float, overrides: dict, time: float | None = None):
-    from . import api
-
-    t = frame / fps if time is None else time
-    return api.load_scene(scene_path, time=t, **{k: v for k, v in overrides.items()
-                                                 if v is not None})
+def _given(overrides: dict) -> dict:
+    return {k: v for k, v in overrides.items() if v is not None}
 
 
-def _scene_fps(scene_path, overrides) -> tuple[float, object]:
-    from . import api
+def scene_template(scene, overrides: dict | None = None):
+    """The :class:`~cgrender.scene.loader.SceneTemplate` of ``scene``: a scene path is
+    parsed and validated once here (with the load_scene ``overrides``); a template is
+    used as it is (it already holds its overrides)."""
+    from .scene.loader import SceneTemplate, load_template
 
-    sc = api.load_scene(scene_path, **{k: v for k, v in overrides.items() if v is not None})
-    return sc.animation.fps, sc
+    if isinstance(scene, SceneTemplate):
+        return scene
+    return load_template(scene, **_given(overrides or {}))
 
 
-def ik_warm_starts(scene_path, frames: list[int], overrides: dict | None = None):
+def ik_warm_starts(scene, frames: list[int], overrides: dict | None = None):
     """Sequential IK pre-pass over frames min(frames)..max(frames), in order.
 
-    Returns ``(warm, unreachable)``: ``warm[k]`` is the rig state frame k starts its IK
-    from (None for the first frame: the rest pose) and ``unreachable`` maps
-    ``"object/handle"`` to the frames whose target was out of reach.  ``({}, {})`` when
-    the scene has no IK handle.
+    ``scene``: a scene path or a :func:`scene_template`.  Returns ``(warm,
+    unreachable)``: ``warm[k]`` is the rig state frame k starts its IK from (None for the
+    first frame: the rest pose) and ``unreachable`` maps ``"object/handle"`` to the
+    frames whose target was out of reach.  ``({}, {})`` when the scene has no IK handle.
     """
     from .animation import rig
 
-    overrides = overrides or {}
-    fps, sc = _scene_fps(scene_path, overrides)
-    if not frames or not rig.has_ik(sc):
+    tpl = scene_template(scene, overrides)
+    fps = tpl.scene.animation.fps
+    if not frames or not rig.has_ik(tpl.scene):
         return {}, {}
     warm: dict[int, object] = {}
     unreachable: dict[str, list[int]] = {}
     state = None
     for k in range(min(frames), max(frames) + 1):
         warm[k] = state
-        sc = _load(scene_path, k, fps, overrides)
-        state, missed = rig.solve_ik(sc, state)
+        state, missed = rig.solve_ik(tpl.at(k / fps), state)
         for name in missed:
             unreachable.setdefault(name, []).append(k)
     return warm, unreachable
@@ -224,35 +233,38 @@ def _accumulate(total: Film | None, part: Film, weight: float) -> Film:
     return total
 
 
-def render_frame(scene_path, frame: int, options: AnimateOptions, warm_start=None,
+def render_frame(scene, frame: int, options: AnimateOptions, warm_start=None,
                  fps: float | None = None) -> Film:
     """Render frame ``frame`` of the scene (one film), independent of every other frame.
 
-    ``warm_start``: the rig state the frame's IK starts from (from :func:`ik_warm_starts`;
-    None: the rest pose).  ``options.shutter`` > 0 renders with motion blur as described
-    in the module docstring.
+    ``scene``: a scene path (parsed here with ``options.overrides``) or a
+    :func:`scene_template` (parsed once for a whole run: only its timed entries are
+    evaluated again per frame and per shutter sample).  ``warm_start``: the rig state
+    the frame's IK starts from (from :func:`ik_warm_starts`; None: the rest pose).
+    ``options.shutter`` > 0 renders with motion blur as described in the module
+    docstring.
     """
-    from . import api
     from .animation import rig
+    from .rendering import render
 
-    ov = dict(options.overrides)
+    tpl = scene_template(scene, options.overrides)
     if fps is None:
-        fps = _scene_fps(scene_path, ov)[0]
+        fps = tpl.scene.animation.fps
     aovs = tuple(options.aovs)
     if options.shutter <= 0.0:
-        sc = rig.with_warm_start(_load(scene_path, frame, fps, ov), warm_start)
-        return api.render(sc, backend=options.backend, aovs=aovs)
-    base = _load(scene_path, frame, fps, ov)
+        sc = rig.with_warm_start(tpl.at(frame / fps), warm_start)
+        return render(sc, backend=options.backend, aovs=aovs)
+    base = tpl.at(frame / fps)
     n = base.render.spp
     times = shutter_times(frame, fps, options.shutter, n, base.render.seed)
     total = None
     for i, t in enumerate(times):
-        sc = rig.with_warm_start(_load(scene_path, frame, fps, ov, time=float(t)), warm_start)
+        sc = rig.with_warm_start(tpl.at(float(t)), warm_start)
         if options.backend == "trace":
-            part = api.render(sc, backend="trace", aovs=aovs, samples=(i, i + 1))
+            part = render(sc, backend="trace", aovs=aovs, samples=(i, i + 1))
             total = _accumulate(total, part, 1.0)
         else:
-            part = api.render(sc, backend=options.backend, aovs=aovs)
+            part = render(sc, backend=options.backend, aovs=aovs)
             total = _accumulate(total, part, 1.0 / n)
     return total
 
@@ -293,9 +305,10 @@ def animate(scene_path, output: str, frames: FrameRange | None = None,
         raise AnimateError(f"--shutter: expected a number in [0, 1], got {options.shutter!r}")
     pattern = check_pattern(os.path.abspath(os.fspath(output)))
     video_path = _check_video(video)
-    ov = dict(options.overrides)
-    fps, scene0 = _scene_fps(scene_path, ov)
-    fr = frames if frames is not None else default_frames(scene0)
+    # parsed once for the run; each frame evaluates only what moves
+    tpl = scene_template(scene_path, options.overrides)
+    fps = tpl.scene.animation.fps
+    fr = frames if frames is not None else default_frames(tpl.scene)
     numbers = fr.frames
     paths = [frame_path(pattern, k) for k in numbers]
     if len(set(paths)) != len(paths):
@@ -303,14 +316,16 @@ def animate(scene_path, output: str, frames: FrameRange | None = None,
     from .core.atomic import check_output
     for p in {paths[0], paths[-1]} | ({video_path} if video_path is not None else set()):
         check_output(p, None, "-o" if p != video_path else "--video")   # before any frame
-    warm, unreachable = ik_warm_starts(scene_path, numbers, ov)
+    warm, unreachable = ik_warm_starts(tpl, numbers)
     result = AnimateResult(unreachable=unreachable)
     todo = [(k, p) for k, p in zip(numbers, paths) if not (resume and p.is_file())]
     result.skipped = [p for k, p in zip(numbers, paths) if resume and p.is_file()]
+    # a render_one of the caller's (a cluster) gets the path; ours gets the template
+    source = scene_path if render_one is not None else tpl
     render_one = render_one or render_frame
     for done, (k, p) in enumerate(todo, 1):
         t0 = _time.perf_counter()
-        film = render_one(scene_path, k, options, warm.get(k), fps)
+        film = render_one(source, k, options, warm.get(k), fps)
         film.save(p, bit_depth=options.bit_depth)
         result.frame_seconds.append(_time.perf_counter() - t0)
         result.written.append(p)

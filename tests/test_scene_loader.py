@@ -336,7 +336,7 @@ def test_only_the_loader_imports_yaml():
     pattern = re.compile(r"^\s*(import yaml|from yaml\b)", re.M)
     importers = [p.relative_to(REPO).as_posix() for p in (REPO / "cgrender").rglob("*.py")
                  if pattern.search(p.read_text(encoding="utf-8"))]
-    assert importers == ["cgrender/scene/loader.py"]
+    assert importers == ["cgrender/scene/located.py"]
 
 
 # ---------------------------------------------------------------- broken scenes

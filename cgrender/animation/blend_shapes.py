@@ -49,7 +49,8 @@ def blend_normals(base, targets, weights) -> np.ndarray:
     to zero keeps the base normal."""
     n = blend(base, targets, weights)
     ln = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.where(ln > 1e-12, n / np.where(ln > 1e-12, ln, 1.0), np.asarray(base, dtype=np.float64))
+    return np.where(ln > 1e-12, n / np.where(ln > 1e-12, ln, 1.0),
+                    np.asarray(base, dtype=np.float64))
 
 
 _TARGET_CACHE: dict = {}
@@ -84,9 +85,10 @@ def file_targets_geometry(base_path, shapes):
         t = _mesh(path)
         tp, tf = np.asarray(t.positions), np.asarray(t.faces)
         if tp.shape != bp.shape or tf.shape != bf.shape or not np.array_equal(tf, bf):
-            raise MeshError(f"blend shape {name!r}: {path} has a different topology from the base "
-                            f"{base_path} ({len(tp)} vertices, {len(tf)} faces vs {len(bp)} vertices, "
-                            f"{len(bf)} faces{'' if tf.shape != bf.shape else ', faces differ'}); "
+            differ = "" if tf.shape != bf.shape else ", faces differ"
+            raise MeshError(f"blend shape {name!r}: {path} has a different topology from the "
+                            f"base {base_path} ({len(tp)} vertices, {len(tf)} faces vs "
+                            f"{len(bp)} vertices, {len(bf)} faces{differ}); "
                             f"a target must have the base's vertices and faces in the same order",
                             location=loc)
         targets.append(tp)

@@ -281,7 +281,8 @@ def _accessor_reader(doc, buffers, fail):
             raise fail(f"buffer view {view_index} is shorter than its accessor")
         if stride == item:
             return np.frombuffer(data, dtype, width * count, start).reshape(count, width)
-        rows = np.frombuffer(data, np.uint8, (count - 1) * stride + item, start) if count else np.zeros(0, np.uint8)
+        rows = (np.frombuffer(data, np.uint8, (count - 1) * stride + item, start) if count
+                else np.zeros(0, np.uint8))
         return np.lib.stride_tricks.as_strided(rows.view(np.uint8), (count, item), (stride, 1)) \
             .copy().view(dtype).reshape(count, width)
 
@@ -292,15 +293,17 @@ def _accessor_reader(doc, buffers, fail):
             dtype = np.dtype(_COMPONENTS[acc["componentType"]]).newbyteorder("<")
             width, count = _WIDTH[acc["type"]], int(acc["count"])
             if "bufferView" in acc:
-                out = dense(acc["bufferView"], acc.get("byteOffset", 0), dtype, width, count).astype(np.float64)
+                out = dense(acc["bufferView"], acc.get("byteOffset", 0), dtype, width,
+                            count).astype(np.float64)
             else:
                 out = np.zeros((count, width))
             if "sparse" in acc:
                 sp = acc["sparse"]
                 n = int(sp["count"])
                 it = np.dtype(_COMPONENTS[sp["indices"]["componentType"]]).newbyteorder("<")
-                idx = dense(sp["indices"]["bufferView"], sp["indices"].get("byteOffset", 0), it, 1, n)[:, 0]
-                val = dense(sp["values"]["bufferView"], sp["values"].get("byteOffset", 0), dtype, width, n)
+                si, sv = sp["indices"], sp["values"]
+                idx = dense(si["bufferView"], si.get("byteOffset", 0), it, 1, n)[:, 0]
+                val = dense(sv["bufferView"], sv.get("byteOffset", 0), dtype, width, n)
                 out = out.copy()
                 out[idx.astype(np.int64)] = val
         except MeshError:
@@ -395,7 +398,8 @@ def _load(path: str, mtime: float) -> Asset:
         prims = []
         for k, prim in enumerate(mesh.get("primitives", [])):
             if prim.get("mode", 4) != 4:
-                raise fail(f"mesh {mi} primitive {k} is not a triangle list (mode {prim.get('mode')})")
+                raise fail(f"mesh {mi} primitive {k} is not a triangle list "
+                           f"(mode {prim.get('mode')})")
             attr = prim.get("attributes", {})
             if "POSITION" not in attr:
                 raise fail(f"mesh {mi} primitive {k} has no POSITION")
@@ -406,7 +410,8 @@ def _load(path: str, mtime: float) -> Asset:
             if "TEXCOORD_0" in attr:
                 uv = acc(attr["TEXCOORD_0"]).copy()
                 uv[:, 1] = 1.0 - uv[:, 1]
-            faces = acc(prim["indices"])[:, 0] if "indices" in prim else np.arange(v, dtype=np.float64)
+            faces = (acc(prim["indices"])[:, 0] if "indices" in prim
+                     else np.arange(v, dtype=np.float64))
             if len(faces) % 3:
                 raise fail(f"mesh {mi} primitive {k} has {len(faces)} indices, not a multiple of 3")
             faces = faces.astype(np.int64).reshape(-1, 3)
@@ -422,7 +427,8 @@ def _load(path: str, mtime: float) -> Asset:
             joints = weights = None
             sets = sorted(int(a.split("_")[1]) for a in attr if a.startswith("JOINTS_"))
             if sets:
-                joints = np.concatenate([acc(attr[f"JOINTS_{s}"]) for s in sets], axis=1).astype(np.int32)
+                joints = np.concatenate([acc(attr[f"JOINTS_{s}"]) for s in sets],
+                                        axis=1).astype(np.int32)
                 weights = np.concatenate([acc(attr[f"WEIGHTS_{s}"]) for s in sets], axis=1)
                 tot = weights.sum(axis=1, keepdims=True)
                 weights = np.where(tot > 0, weights / np.where(tot > 0, tot, 1.0), 0.0)
@@ -479,9 +485,11 @@ def _load(path: str, mtime: float) -> Asset:
             if node is None:
                 continue            # the spec: a channel without a node is ignored
             if not 0 <= int(node) < n:
-                raise fail(f"animation {name!r} channel {ci} targets node {node}, which does not exist")
+                raise fail(f"animation {name!r} channel {ci} targets node {node}, which does "
+                           "not exist")
             if matrix[int(node)] is not None:
-                raise fail(f"animation {name!r} channel {ci} animates node {node}, which has a 'matrix'")
+                raise fail(f"animation {name!r} channel {ci} animates node {node}, which has "
+                           "a 'matrix'")
             try:
                 smp = samplers[ch["sampler"]]
                 interp = smp.get("interpolation", "LINEAR")
@@ -490,14 +498,16 @@ def _load(path: str, mtime: float) -> Asset:
             except (KeyError, IndexError, TypeError):
                 raise fail(f"animation {name!r} channel {ci} has a bad sampler") from None
             if interp not in INTERPOLATIONS:
-                raise fail(f"animation {name!r} sampler {ch['sampler']}: unknown interpolation {interp!r}")
+                raise fail(f"animation {name!r} sampler {ch['sampler']}: unknown "
+                           f"interpolation {interp!r}")
             if len(times) == 0 or np.any(np.diff(times) <= 0) or times[0] < 0:
                 raise fail(f"animation {name!r} sampler {ch['sampler']}: key times must be >= 0 "
                            f"and strictly increasing")
             k = len(times)
             per = 3 if interp == "CUBICSPLINE" else 1
             if interp == "CUBICSPLINE" and k < 2:
-                raise fail(f"animation {name!r} sampler {ch['sampler']}: CUBICSPLINE needs two keys")
+                raise fail(f"animation {name!r} sampler {ch['sampler']}: CUBICSPLINE needs "
+                           "two keys")
             width = out.size // (k * per) if k * per else 0
             if width * k * per != out.size or width == 0:
                 raise fail(f"animation {name!r} sampler {ch['sampler']}: {out.size} output numbers "
@@ -505,8 +515,10 @@ def _load(path: str, mtime: float) -> Asset:
             values = out.reshape(k, 3, width) if per == 3 else out.reshape(k, width)
             want = {"translation": 3, "scale": 3, "rotation": 4}.get(path_)
             if want is not None and width != want:
-                raise fail(f"animation {name!r} channel {ci}: {path_} needs {want} numbers per key, got {width}")
-            chans.append(Channel(int(node), path_, Sampler(times, np.array(values), interp, path_ == "rotation")))
+                raise fail(f"animation {name!r} channel {ci}: {path_} needs {want} numbers "
+                           f"per key, got {width}")
+            sampler = Sampler(times, np.array(values), interp, path_ == "rotation")
+            chans.append(Channel(int(node), path_, sampler))
             duration = max(duration, float(times[-1]))
         clips.append(Clip(name, tuple(chans), duration))
 
@@ -615,7 +627,8 @@ def geometry(asset: Asset, clip: Clip | None = None, time: float = 0.0, wrap: st
             if pr.normals is not None:
                 used = np.flatnonzero(tw)
                 if all(pr.d_normals[i] is not None for i in used):
-                    nrm = pr.normals + sum((tw[i] * pr.d_normals[i] for i in used), np.zeros_like(pr.normals))
+                    nrm = pr.normals + sum((tw[i] * pr.d_normals[i] for i in used),
+                                           np.zeros_like(pr.normals))
                     ln = np.linalg.norm(nrm, axis=1, keepdims=True)
                     nrm = nrm / np.where(ln > 0, ln, 1.0)
                 # else: a target moves vertices without saying how normals turn: recompute
@@ -664,7 +677,8 @@ class Writer:
         a = np.ascontiguousarray(np.asarray(array).reshape(-1, _WIDTH[kind]), dtype=dtype)
         while len(self.blob) % 4:
             self.blob.append(0)
-        self.doc["bufferViews"].append({"buffer": 0, "byteOffset": len(self.blob), "byteLength": a.nbytes})
+        self.doc["bufferViews"].append({"buffer": 0, "byteOffset": len(self.blob),
+                                        "byteLength": a.nbytes})
         self.blob += a.tobytes()
         acc = {"bufferView": len(self.doc["bufferViews"]) - 1, "componentType": component,
                "count": int(a.shape[0]), "type": kind}
@@ -687,8 +701,9 @@ class Writer:
             out += struct.pack("<II", len(blob), 0x004E4942) + blob
             p.write_bytes(out)
         else:
-            doc["buffers"] = [{"byteLength": len(self.blob), "uri": "data:application/octet-stream;base64,"
-                               + base64.b64encode(bytes(self.blob)).decode("ascii")}]
+            data = base64.b64encode(bytes(self.blob)).decode("ascii")
+            doc["buffers"] = [{"byteLength": len(self.blob),
+                               "uri": "data:application/octet-stream;base64," + data}]
             p.write_text(json.dumps(doc))
         return p
 

@@ -115,10 +115,11 @@ class Motion:
     """
 
     def __init__(self, joint_names, parents, offsets, channels, data, frame_time,
-                 end_site_parents=(), end_site_offsets=(), source="<motion>", position_channels="replace"):
+                 end_site_parents=(), end_site_offsets=(), source="<motion>",
+                 position_channels="replace"):
         if position_channels not in POSITION_CHANNEL_MODES:
-            raise ValueError(f"position_channels must be one of {', '.join(POSITION_CHANNEL_MODES)}, "
-                             f"got {position_channels!r}")
+            raise ValueError("position_channels must be one of "
+                             f"{', '.join(POSITION_CHANNEL_MODES)}, got {position_channels!r}")
         self.position_channels = position_channels
         self.joint_names = list(joint_names)
         self.parents = np.asarray(parents, dtype=np.int64).reshape(-1)
@@ -237,7 +238,8 @@ class Motion:
 
     def world_transforms(self, frame=None) -> np.ndarray:
         """World matrices ``(J, 4, 4)`` (or ``(F, J, 4, 4)`` for None), file units."""
-        return forward_kinematics(self.parents, self.local_rotations(frame), self.local_translations(frame))
+        return forward_kinematics(self.parents, self.local_rotations(frame),
+                                  self.local_translations(frame))
 
     def world_positions(self, frame=None) -> np.ndarray:
         """World joint positions ``(J, 3)`` at ``frame`` (0 = first motion line), file units;
@@ -313,7 +315,8 @@ class Motion:
                 continue
             q = Q.slerp(self._rot[i0, k], self._rot[i1, k], a[:, 0])
             ang = Q.to_euler(q, order, degrees=True)
-            cols = [self.channel_start[k] + i for i, ch in enumerate(chans) if ch.endswith("rotation")]
+            cols = [self.channel_start[k] + i for i, ch in enumerate(chans)
+                    if ch.endswith("rotation")]
             near = self.data[i0][:, cols]
             data[:, cols] = ang + 360.0 * np.round((near - ang) / 360.0)
         return self._replace(data=data, frame_time=dt)
@@ -350,7 +353,8 @@ class Motion:
         three root position channels held at frame 0.
         """
         if mode not in ROOT_MOTION_MODES:
-            raise ValueError(f"root motion mode must be one of {', '.join(ROOT_MOTION_MODES)}, got {mode!r}")
+            raise ValueError(f"root motion mode must be one of {', '.join(ROOT_MOTION_MODES)}, "
+                             f"got {mode!r}")
         if mode == "keep":
             return self._replace()
         axes = "XZ" if mode == "remove_horizontal" else "XYZ"
@@ -369,7 +373,8 @@ class Motion:
                     end_site_parents=self.end_site_parents, end_site_offsets=self.end_site_offsets,
                     source=self.source, position_channels=self.position_channels)
         args.update(kw)
-        return Motion(**{k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in args.items()})
+        return Motion(**{k: (v.copy() if isinstance(v, np.ndarray) else v)
+                         for k, v in args.items()})
 
 
 # --------------------------------------------------------------------------- reading
@@ -397,7 +402,9 @@ class _Tokens:
         return MocapError(msg, location=Location(self.source, line, 1))
 
     def peek(self):
-        return self.items[self.pos] if self.pos < len(self.items) else (None, self.motion_line or self.last_line)
+        if self.pos < len(self.items):
+            return self.items[self.pos]
+        return None, self.motion_line or self.last_line
 
     def next(self, what):
         tok, line = self.peek()
@@ -408,7 +415,8 @@ class _Tokens:
 
     def rest_of_line(self, line):
         out = []
-        while self.pos < len(self.items) and self.items[self.pos][1] == line and self.items[self.pos][0] not in "{}":
+        while (self.pos < len(self.items) and self.items[self.pos][1] == line
+               and self.items[self.pos][0] not in "{}"):
             out.append(self.items[self.pos][0])
             self.pos += 1
         return out
@@ -456,10 +464,12 @@ def _parse_hierarchy(tk: _Tokens):
                 try:
                     count = int(words[0])
                 except ValueError:
-                    raise tk.error(line, f"CHANNELS count of {name} must be an integer, got {words[0]!r}") from None
+                    raise tk.error(line, f"CHANNELS count of {name} must be an integer, "
+                                         f"got {words[0]!r}") from None
                 listed = words[1:]
                 if count != len(listed):
-                    raise tk.error(line, f"CHANNELS of {name} declares {count} channels but names {len(listed)}")
+                    raise tk.error(line, f"CHANNELS of {name} declares {count} channels but "
+                                         f"names {len(listed)}")
                 if not 0 <= count <= 6:
                     raise tk.error(line, f"CHANNELS of {name}: count must be 0..6, got {count}")
                 chans = []
@@ -489,7 +499,8 @@ def _parse_hierarchy(tk: _Tokens):
                 off = [tk.number(f"End Site OFFSET of {name}") for _ in range(3)]
                 tok4, l4 = tk.next("'}'")
                 if tok4 != "}":
-                    raise tk.error(l4, f"expected '}}' closing the End Site of {name}, got {tok4!r}")
+                    raise tk.error(l4, f"expected '}}' closing the End Site of {name}, "
+                                       f"got {tok4!r}")
                 ends.append((index, off))
             elif tok == "}":
                 _check_ready(index, line)
@@ -527,10 +538,12 @@ def _header(lines, i, key, source):
     while i < len(lines) and not lines[i].strip():
         i += 1
     if i >= len(lines):
-        raise MocapError(f"file ends before the '{key}' line", location=Location(source, len(lines), 1))
+        raise MocapError(f"file ends before the '{key}' line",
+                         location=Location(source, len(lines), 1))
     line = lines[i].strip()
     if not line.startswith(key):
-        raise MocapError(f"expected '{key} ...', got {line[:40]!r}", location=Location(source, i + 1, 1))
+        raise MocapError(f"expected '{key} ...', got {line[:40]!r}",
+                         location=Location(source, i + 1, 1))
     return line[len(key):].strip(), i + 1
 
 
@@ -570,12 +583,14 @@ def loads(text: str, source: str = "<string>", *, position_channels: str = "repl
                 raise MocapError(f"more motion lines than 'Frames: {frames}'",
                                  location=Location(source, n + 1, 1))
             if len(parts) != n_channels:
-                raise MocapError(f"motion frame {len(rows)} has {len(parts)} values, the HIERARCHY "
-                                 f"declares {n_channels} channels", location=Location(source, n + 1, 1))
+                raise MocapError(f"motion frame {len(rows)} has {len(parts)} values, the "
+                                 f"HIERARCHY declares {n_channels} channels",
+                                 location=Location(source, n + 1, 1))
             rows.append(parts)
             row_lines.append(n + 1)
         if len(rows) < frames:
-            raise MocapError(f"truncated motion: 'Frames: {frames}' but only {len(rows)} motion lines",
+            raise MocapError(f"truncated motion: 'Frames: {frames}' but only {len(rows)} "
+                             "motion lines",
                              location=Location(source, len(lines), 1))
     try:
         data = np.array(rows, dtype=np.float64).reshape(frames, n_channels)
@@ -610,7 +625,8 @@ def load(path, *, scale: float = 1.0, root_motion: str = "keep",
     try:
         text = p.read_text(encoding="utf-8", errors="replace")
     except OSError as e:
-        raise MocapError(f"cannot read motion file: {e.strerror or e}", location=Location(str(p), 1, 1)) from None
+        raise MocapError(f"cannot read motion file: {e.strerror or e}",
+                         location=Location(str(p), 1, 1)) from None
     m = loads(text, str(p), position_channels=position_channels)
     if scale != 1.0:
         m = m.scaled(scale)
@@ -665,7 +681,8 @@ def dumps(motion: Motion) -> str:
         emit(int(r), 0)
     # the motion lines follow the joints' order in the text (depth first), which differs
     # from index order when a Motion was built with siblings' subtrees interleaved
-    cols = np.concatenate([np.arange(motion.channel_start[j], motion.channel_start[j] + len(motion.channels[j]))
+    cols = np.concatenate([np.arange(motion.channel_start[j],
+                                     motion.channel_start[j] + len(motion.channels[j]))
                            for j in order]).astype(np.int64)
     out += ["MOTION", f"Frames: {motion.frame_count}", f"Frame Time: {motion.frame_time:.7f}"]
     out += [" ".join(_fmt(v) for v in row) for row in motion.data[:, cols]]

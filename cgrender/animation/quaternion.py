@@ -301,7 +301,8 @@ def from_two_vectors(a, b) -> np.ndarray:
     d = np.sum(a * b, axis=-1, keepdims=True)
     c = np.cross(a, b)
     # opposite vectors: any perpendicular axis; cross with the least aligned basis axis
-    helper = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    helper = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]),
+                      np.array([0.0, 1.0, 0.0]))
     perp = np.cross(a, helper)
     perp = perp / np.maximum(np.linalg.norm(perp, axis=-1, keepdims=True), _TINY)
     opposite = d < -1.0 + 1e-12

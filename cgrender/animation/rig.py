@@ -294,5 +294,6 @@ def with_warm_start(scene, state):
         if hasattr(o, "ik"):
             objects[i] = dataclasses.replace(o, warm_start=state[i])
         else:
-            objects[i] = dataclasses.replace(o, skeleton=dataclasses.replace(sk, warm_start=state[i]))
+            warmed = dataclasses.replace(sk, warm_start=state[i])
+            objects[i] = dataclasses.replace(o, skeleton=warmed)
     return dataclasses.replace(scene, objects=tuple(objects))

@@ -85,7 +85,8 @@ def forward_kinematics(parents, local_rotations, local_translations) -> np.ndarr
     local[..., 3, 3] = 1.0
     world = np.empty_like(local)
     for j, p in enumerate(parents):
-        world[..., j, :, :] = local[..., j, :, :] if p < 0 else world[..., p, :, :] @ local[..., j, :, :]
+        world[..., j, :, :] = (local[..., j, :, :] if p < 0
+                               else world[..., p, :, :] @ local[..., j, :, :])
     return world
 
 
@@ -143,9 +144,11 @@ class Skeleton:
             raise ValueError(f"need {j} rotation orders, got {len(self.rotation_orders)}")
         for o in self.rotation_orders:
             if o not in _TB_ORDERS:
-                raise ValueError(f"rotation order must be one of {', '.join(_TB_ORDERS)}, got {o!r}")
+                raise ValueError(f"rotation order must be one of {', '.join(_TB_ORDERS)}, "
+                                 f"got {o!r}")
         self.limits = self._parse_limits(limits, j)
-        self.end_sites = [(int(p), np.asarray(o, dtype=np.float64).reshape(3)) for p, o in (end_sites or [])]
+        self.end_sites = [(int(p), np.asarray(o, dtype=np.float64).reshape(3))
+                          for p, o in (end_sites or [])]
         for p, _ in self.end_sites:
             if not 0 <= p < j:
                 raise ValueError(f"end site parent {p} is not a joint index")
@@ -161,7 +164,8 @@ class Skeleton:
         if entries is None:
             return out
         if len(entries) != j:
-            raise ValueError(f"need {j} swing-twist entries (None for a free joint), got {len(entries)}")
+            raise ValueError(f"need {j} swing-twist entries (None for a free joint), "
+                             f"got {len(entries)}")
         for k, e in enumerate(entries):
             if e is None:
                 continue
@@ -169,15 +173,17 @@ class Skeleton:
             cone = 180.0 if cone is None else float(cone)
             lo, hi = (-180.0, 180.0) if tw is None else (float(tw[0]), float(tw[1]))
             if not (0.0 <= cone <= 180.0) or not (-180.0 <= lo <= hi <= 180.0):
-                raise ValueError(f"swing-twist limit of joint {k} ({self.names[k]!r}): need a cone in "
-                                 f"[0, 180] and -180 <= twist lo <= hi <= 180 degrees, got {cone}, {lo}, {hi}")
+                raise ValueError(f"swing-twist limit of joint {k} ({self.names[k]!r}): need a "
+                                 f"cone in [0, 180] and -180 <= twist lo <= hi <= 180 degrees, "
+                                 f"got {cone}, {lo}, {hi}")
             if axis is None:
                 kids = [c for c in self.children[k] if np.linalg.norm(self.offsets[c]) > 1e-12]
                 axis = self.offsets[kids[0]] if kids else (0.0, 1.0, 0.0)
             axis = np.asarray(axis, dtype=np.float64).reshape(3)
             if not np.linalg.norm(axis) > 0:
                 raise ValueError(f"twist axis of joint {k} ({self.names[k]!r}) must be nonzero")
-            out[k] = (np.radians(cone), (np.radians(lo), np.radians(hi)), axis / np.linalg.norm(axis))
+            out[k] = (np.radians(cone), (np.radians(lo), np.radians(hi)),
+                      axis / np.linalg.norm(axis))
         return out
 
     def swing_twist_array(self) -> np.ndarray:
@@ -203,7 +209,8 @@ class Skeleton:
                 continue
             a = np.asarray(lim, dtype=np.float64)
             if a.shape != (3, 2):
-                raise ValueError(f"limits of joint {k} must be (3, 2) [[lo, hi] x 3] degrees, got shape {a.shape}")
+                raise ValueError(f"limits of joint {k} must be (3, 2) [[lo, hi] x 3] degrees, "
+                                 f"got shape {a.shape}")
             if np.any(np.isnan(a)) or np.any(a[:, 0] > a[:, 1]):
                 raise ValueError(f"limits of joint {k} need lo <= hi, got {a.tolist()}")
             out[k] = a
@@ -276,7 +283,8 @@ class Skeleton:
         """
         rot = np.asarray(local_rotations, dtype=np.float64)
         if rot.shape[-2:] != (len(self.names), 4):
-            raise ValueError(f"local_rotations must be (..., {len(self.names)}, 4), got {rot.shape}")
+            raise ValueError(f"local_rotations must be (..., {len(self.names)}, 4), "
+                             f"got {rot.shape}")
         if translations is None:
             t = np.broadcast_to(self.offsets, rot.shape[:-1] + (3,)).copy()
             if root_translation is not None:
@@ -301,7 +309,8 @@ class Skeleton:
         world = np.asarray(world)
         if not self.end_sites:
             return np.zeros(world.shape[:-3] + (0, 3))
-        return np.stack([transform_points(world[..., p, :, :], o) for p, o in self.end_sites], axis=-2)
+        return np.stack([transform_points(world[..., p, :, :], o) for p, o in self.end_sites],
+                        axis=-2)
 
     # ----------------------------------------------------------------- limits
 
@@ -430,7 +439,8 @@ def stick_figure(skeleton: Skeleton, world, bone_radius: float, joint_radius: fl
         q = Q.from_two_vectors(np.array([0.0, 1.0, 0.0]), d)          # (B, 4)
         scale = np.array([bone_radius, 1.0, bone_radius])
         local = cyl.positions[None] * scale
-        local = local * np.stack([np.ones_like(length), length, np.ones_like(length)], 1)[:, None, :]
+        stretch = np.stack([np.ones_like(length), length, np.ones_like(length)], 1)
+        local = local * stretch[:, None, :]
         v = Q.rotate(q[:, None, :], local) + seg[:, None, 0]
         n = Q.rotate(q[:, None, :], np.broadcast_to(cyl.normals, v.shape))
         nv = cyl.positions.shape[0]
@@ -442,7 +452,8 @@ def stick_figure(skeleton: Skeleton, world, bone_radius: float, joint_radius: fl
     nv = sph.positions.shape[0]
     vs.append((centres[:, None] + joint_radius * sph.positions[None]).reshape(-1, 3))
     ns.append(np.broadcast_to(sph.normals, (len(centres), nv, 3)).reshape(-1, 3))
-    fs.append((sph.faces[None] + count + (np.arange(len(centres)) * nv)[:, None, None]).reshape(-1, 3))
+    first = count + (np.arange(len(centres)) * nv)[:, None, None]
+    fs.append((sph.faces[None] + first).reshape(-1, 3))
     return StickFigure(np.ascontiguousarray(np.concatenate(vs)),
                        np.ascontiguousarray(np.concatenate(fs), dtype=np.int32),
                        np.ascontiguousarray(np.concatenate(ns)))

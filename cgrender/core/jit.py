@@ -60,9 +60,14 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent
 #: (orchestration: command line, scene files, reports); editing them keeps the cache.
 #: tests/test_jit.py checks the rule on the import graph.
 ORCHESTRATION = frozenset({
-    "__init__.py", "cli.py", "api.py", "animate.py", "regress.py", "report.py", "warmup.py",
+    "__init__.py", "cli.py", "api.py", "rendering.py", "animate.py", "regress.py", "report.py",
+    "warmup.py",
     "distributed.py", "rayscene.py", "scene/loader.py", "scene/schema.py", "scene/suite.py",
-    "scene/build.py", "film/compare.py",
+    "scene/build.py", "film/compare.py", "scene/located.py", "scene/params.py",
+    *(f"scene/sections/{m}.py" for m in (
+        "__init__", "__main__", "animation", "camera", "curves", "implicits", "lights",
+        "materials", "meshes", "objects", "points", "primitives", "render", "skeletons",
+        "subdivide", "transform")),
 })
 
 

@@ -101,9 +101,10 @@ class Texture:
     scale: tuple[float, float] = (8.0, 8.0)
     colors: tuple[Vec3, Vec3] = ((1.0, 1.0, 1.0), (0.0, 0.0, 0.0))
     location: Location | None = None
-    # Textures of file materials (issue 13): the encoded image when it is embedded in the
-    # mesh file (``path`` is then only a name), and the channel used: "rgb", or "alpha" /
-    # "red" / "green" / "blue" replicated to three channels (cut-out masks).
+    # Textures of a mesh file's own materials (scene/file_materials.py): the encoded image
+    # when it is embedded in the mesh file (``path`` is then only a name), and the channel
+    # used: "rgb", or "alpha" / "red" / "green" / "blue" replicated to three channels
+    # (cut-out masks).
     data: bytes | None = None
     channel: str = "rgb"
 
@@ -132,7 +133,7 @@ class Material:
     displacement_edge_pixels: float | None = None   # adaptive: split edges longer than this
     displacement_max_levels: int = 8    # adaptive: most rounds of splitting
     location: Location | None = None
-    # Emission and cut-outs (issue 13; see scene/arrays.py for what the kernels do).
+    # Emission and cut-outs (see scene/arrays.py for what the kernels do).
     ke: Vec3 = (0.0, 0.0, 0.0)          # emitted radiance, linear RGB
     ke_texture: Texture | None = None   # multiplies ke
     alpha: float = 1.0                  # opacity of a cut-out

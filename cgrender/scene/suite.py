@@ -1,13 +1,13 @@
 """Regression suites: a YAML suite file (or a folder of scenes) -> validated :class:`Suite`.
 
-The format is documented in docs/regress.md.  Like scene files, suite files are parsed by
-the loader's located-YAML reader (:mod:`cgrender.scene.loader` stays the one importer of
-:mod:`yaml`), so every error names ``file:line:col: key.path``.  The render options a
-suite may set are the loader's own render keys that ``load_scene`` takes as overrides
-(minus ``output``), validated by the same functions as in a scene file.  Scene files
-themselves are only
-checked to exist here; :func:`cgrender.regress.run_suite` loads them all before rendering
-anything.
+The format is documented in docs/regress.md.  Like scene files, suite files are read by
+:mod:`cgrender.scene.located` (the one importer of :mod:`yaml`) and validated with the
+public toolkit of :mod:`cgrender.scene.params`, so every error names
+``file:line:col: key.path``.  The render options a suite may set are the keys of the
+``render`` table (:data:`cgrender.scene.sections.render.RENDER`) that ``load_scene``
+takes as overrides (minus ``output``), checked by the same table.  Scene files
+themselves are only checked to exist here; :func:`cgrender.regress.run_suite` loads them
+all before rendering anything.
 """
 from __future__ import annotations
 
@@ -19,7 +19,10 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import Location, SceneError
-from . import loader as L
+from . import loader
+from . import params as P
+from .located import parse, read_text
+from .sections.render import RENDER
 
 BACKENDS = ("raster", "trace")
 REF_SUFFIXES = (".png", ".exr")
@@ -29,14 +32,14 @@ DEFAULT_TOLERANCE = {"min_psnr": 40.0}
 
 # render keys a suite may override: those load_scene takes as overrides, except output
 # (the suite's business)
-_OVERRIDES = set(inspect.signature(L.load_scene).parameters)
-OPTION_KEYS = tuple(k for k in L._RENDER_FIELDS if k in _OVERRIDES and k != "output")
+_OVERRIDES = set(inspect.signature(loader.load_scene).parameters)
+OPTION_KEYS = tuple(k for k in RENDER if k in _OVERRIDES and k != "output")
 
 _TOLERANCE_FIELDS = {
-    "min_psnr": lambda v, k: L._real(v, k),
-    "max_abs": lambda v, k: L._real(v, k, L._NONNEG),
-    "max_frac": lambda v, k: L._real(v, k, L._UNIT),
-    "threshold": lambda v, k: L._real(v, k, L._UNIT),
+    "min_psnr": lambda v, k: P.real(v, k),
+    "max_abs": lambda v, k: P.real(v, k, P.NONNEG),
+    "max_frac": lambda v, k: P.real(v, k, P.UNIT),
+    "threshold": lambda v, k: P.real(v, k, P.UNIT),
 }
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 _TOP_KEYS = ("name", "refs", "defaults", "scenes")
@@ -74,26 +77,26 @@ class Suite:
 
 
 def _tolerance(v, key: str) -> dict:
-    fields = L._fields(v, key, _TOLERANCE_FIELDS, "a tolerance")
-    return {k: _TOLERANCE_FIELDS[k](val, L._join(key, k)) for k, val in fields.items()}
+    fields = P.fields_of(v, key, _TOLERANCE_FIELDS, "a tolerance")
+    return {k: _TOLERANCE_FIELDS[k](val, P.join(key, k)) for k, val in fields.items()}
 
 
 def _options(v, key: str) -> dict:
-    fields = L._fields(v, key, OPTION_KEYS, "render options")
-    return {k: L._RENDER_FIELDS[k](val, L._join(key, k), "") for k, val in fields.items()}
+    fields = P.fields_of(v, key, OPTION_KEYS, "render options")
+    return RENDER.read(fields, key, P.Context())
 
 
 def _bit_depth(v, key: str) -> int:
     x = v.value if v.kind == "scalar" else None
     if x not in (8, 16) or isinstance(x, bool):
-        L._fail(v, key, f"expected 8 or 16, got {L._got(v)}")
+        P.fail(v, key, f"expected 8 or 16, got {P.got(v)}")
     return x
 
 
 def _name(v, key: str) -> str:
-    s = L._string(v, key)
+    s = P.string(v, key)
     if not _NAME.fullmatch(s):
-        L._fail(v, key, f"a scene name may hold letters, digits, '.', '_' and '-' "
+        P.fail(v, key, f"a scene name may hold letters, digits, '.', '_' and '-' "
                         f"(starting with a letter or digit), got {s!r}")
     return s
 
@@ -119,22 +122,22 @@ def load_suite(path: str | os.PathLike, backend: str = "raster") -> Suite:
     p = Path(os.path.abspath(os.fspath(path)))
     if p.is_dir():
         return _folder_suite(p, shown, backend)
-    root = L._parse(L._read_text(p, shown), shown)
+    root = parse(read_text(p, shown), shown)
     if root is None:
         raise SceneError("the suite file is empty", location=Location(shown, 1, 1))
     if root.kind != "map":
-        L._fail(root, None, f"a suite must be a mapping with the keys {', '.join(_TOP_KEYS)}; "
-                            f"got {L._got(root)}")
-    top = L._fields(root, "", _TOP_KEYS, "a suite")
+        P.fail(root, None, f"a suite must be a mapping with the keys {', '.join(_TOP_KEYS)}; "
+                            f"got {P.got(root)}")
+    top = P.fields_of(root, "", _TOP_KEYS, "a suite")
     base = str(p.parent)
     name = _name(top["name"], "name") if "name" in top else p.stem
-    refs = L._path(top["refs"], "refs", base) if "refs" in top else p.parent / "refs"
+    refs = P.path_of(top["refs"], "refs", base) if "refs" in top else p.parent / "refs"
     defaults: dict[str, Any] = {"backend": "raster", "options": {},
                                 "tolerance": dict(DEFAULT_TOLERANCE), "bit_depth": 8}
-    if L._present(top.get("defaults")):
-        d = L._fields(top["defaults"], "defaults", _DEFAULT_KEYS, "suite defaults")
+    if P.present(top.get("defaults")):
+        d = P.fields_of(top["defaults"], "defaults", _DEFAULT_KEYS, "suite defaults")
         if "backend" in d:
-            defaults["backend"] = L._choice(d["backend"], "defaults.backend", BACKENDS)
+            defaults["backend"] = P.choice(d["backend"], "defaults.backend", BACKENDS)
         if "options" in d:
             defaults["options"] = _options(d["options"], "defaults.options")
         if "tolerance" in d:
@@ -142,22 +145,20 @@ def load_suite(path: str | os.PathLike, backend: str = "raster") -> Suite:
         if "bit_depth" in d:
             defaults["bit_depth"] = _bit_depth(d["bit_depth"], "defaults.bit_depth")
     if "scenes" not in top:
-        L._fail(root, "scenes", "missing required key 'scenes' (a list of scenes)")
+        P.fail(root, "scenes", "missing required key 'scenes' (a list of scenes)")
     sv = top["scenes"]
     if sv.kind != "seq" or not sv.value:
-        L._fail(sv, "scenes", f"expected a non-empty list of scenes, got {L._got(sv)}")
+        P.fail(sv, "scenes", f"expected a non-empty list of scenes, got {P.got(sv)}")
     cases: list[Case] = []
     seen: dict[str, Location | None] = {}
     for i, cv in enumerate(sv.value):
         key = f"scenes[{i}]"
-        c = L._fields(cv, key, _CASE_KEYS, "a suite scene")
-        L._require(c, ("scene",), cv, key, "a suite scene")
-        scene = L._path(c["scene"], key + ".scene", base)
-        if not scene.is_file():
-            L._fail(c["scene"], key + ".scene", f"scene file not found: {str(scene)!r}")
+        c = P.fields_of(cv, key, _CASE_KEYS, "a suite scene")
+        P.require(c, ("scene",), cv, key, "a suite scene")
+        scene = P.existing_file(c["scene"], key + ".scene", base, "scene file")
         cname = _name(c["name"], key + ".name") if "name" in c else scene.stem
         if cname in seen:
-            L._fail(c.get("name", c["scene"]), key + ".name",
+            P.fail(c.get("name", c["scene"]), key + ".name",
                     f"duplicate scene name {cname!r} (first at {seen[cname]}); give each "
                     "scene a unique 'name'")
         seen[cname] = cv.loc
@@ -168,15 +169,15 @@ def load_suite(path: str | os.PathLike, backend: str = "raster") -> Suite:
         if "options" in c:
             options.update(_options(c["options"], key + ".options"))
         if "reference" in c:
-            ref = L._path(c["reference"], key + ".reference", base)
+            ref = P.path_of(c["reference"], key + ".reference", base)
             if ref.suffix.lower() not in REF_SUFFIXES:
-                L._fail(c["reference"], key + ".reference",
+                P.fail(c["reference"], key + ".reference",
                         f"a reference must be a .png or .exr file, got {ref.name!r}")
         else:
             ref = _reference_for(refs, cname)
         cases.append(Case(
             name=cname, scene=scene,
-            backend=L._choice(c["backend"], key + ".backend", BACKENDS) if "backend" in c
+            backend=P.choice(c["backend"], key + ".backend", BACKENDS) if "backend" in c
             else defaults["backend"],
             options=options, tolerance=tolerance, reference=ref,
             bit_depth=_bit_depth(c["bit_depth"], key + ".bit_depth") if "bit_depth" in c
