@@ -17,6 +17,26 @@ import click
 from .errors import EXIT_FAILURE, EXIT_USER_ERROR, CgrenderError
 
 
+def _import_numba_without_blas_probe() -> None:
+    """Import Numba's array support with SciPy's BLAS hidden from it, once per process.
+
+    Numba probes ``scipy.linalg.cython_blas`` when its array module loads, to decide how
+    ``np.dot`` compiles; importing SciPy's linalg costs about 0.3-0.6 s of every CLI run.
+    No cgrender kernel calls BLAS, so the command line hides ``scipy.linalg`` for the
+    length of that one import (Numba then uses its own inner-product loop) and unhides it
+    at once: a loader that needs SciPy later imports it normally.  The Python API never
+    does this, so a library user's own Numba code keeps BLAS.
+    """
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    sys.modules["scipy.linalg"] = None  # makes `import scipy.linalg...` raise ImportError
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        if sys.modules.get("scipy.linalg", 0) is None:
+            del sys.modules["scipy.linalg"]
+
+
 def _guarded(fn):
     """Run a command: user errors exit 2 with their message, anything else exits 1 with
     one line (and the traceback with --debug)."""
@@ -146,6 +166,7 @@ class _Group(click.Group):
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
              **extra):
+        _import_numba_without_blas_probe()
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except click.UsageError as err:
