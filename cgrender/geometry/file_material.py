@@ -20,9 +20,11 @@ With base colour ``b`` (linear), metallic ``m`` and perceptual roughness ``r``::
 clamped to [1, 10000] (the 0.03 floor on r keeps a mirror finite).  The reflectance term
 lets a smooth metal mirror its surroundings in the tracer instead of looking like black
 plastic; it fades out with roughness, and dielectrics get none.
-``metallicRoughnessTexture`` (G = roughness, B = metallic) is reduced to its mean over
-the image, multiplying the factors (a per-texel mapping would need a ks texture derived
-from two images; not done).
+A material with a baseColorTexture or a ``metallicRoughnessTexture`` (G = roughness,
+B = metallic) is converted by these formulas at every shading point, from the textured b,
+m and r (cgrender/textures/surface.surface_pbr); the constants this module computes (with
+the metallicRoughnessTexture's mean over the image multiplying the factors) serve
+Gouraud shading and the tracer's reflectance.
 """
 from __future__ import annotations
 
@@ -75,7 +77,7 @@ class FileMaterial:
     whose alpha, alpha x alpha texture, is below the cutoff is not there); 0 = opaque.
     ``ke`` is emitted radiance.  ``source`` says where it was defined (``file:line`` or
     ``file: materials[i]``), ``notes`` how file values were mapped (for ``cgrender info``).
-    Vertex colours are read into MeshData.colors; the kernels do not use them yet.
+    Vertex colours (MeshData.colors, scene/arrays.Mesh.colors) multiply kd.
     """
 
     name: str
@@ -98,7 +100,7 @@ class FileMaterial:
     source: str = ""
     notes: tuple[str, ...] = field(default_factory=tuple)
     #: glTF only: (base colour, metallic, roughness, metallicRoughnessTexture or None),
-    #: kept so the build can fold the texture's mean into ks / shininess / reflectance
+    #: kept for the per-point conversion and the texture's mean (the constants)
     pbr: tuple | None = None
 
     @property

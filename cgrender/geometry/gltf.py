@@ -14,12 +14,13 @@ skipped with a warning.
 Materials (metallic-roughness core, mapped by
 :func:`cgrender.geometry.file_material.pbr_to_blinn_phong`)
 -------------------------------------------------------------------------------------
-- ``baseColorFactor`` x ``baseColorTexture`` (sRGB) -> kd (and ks for metals);
+- ``baseColorFactor`` x ``baseColorTexture`` (sRGB) x ``COLOR_0`` -> kd (and ks for
+  metals), per shading point when a texture is involved;
   the factor's alpha and the texture's alpha channel -> the cut-out alpha;
 - ``normalTexture`` with ``scale`` -> the normal map (tangent space, OpenGL convention,
   which glTF uses);
 - ``metallicFactor`` / ``roughnessFactor`` x ``metallicRoughnessTexture`` (B, G) -> ks,
-  shininess and reflectance (the texture is reduced to its mean at build time);
+  shininess per texel (the texture's mean gives the constants: Gouraud, reflectance);
 - ``emissiveFactor`` x ``emissiveTexture`` x KHR_materials_emissive_strength -> ke;
 - ``alphaMode`` MASK with ``alphaCutoff`` (default 0.5) -> a cut-out; BLEND is treated
   as MASK at 0.5 with a warning; OPAQUE ignores alpha;
@@ -29,14 +30,15 @@ Materials (metallic-roughness core, mapped by
 Images: external files (relative to the glTF), ``data:`` URIs and bufferViews (GLB).
 
 Cameras and lights (:func:`read_gltf_cameras`, :func:`read_gltf_lights`): in the file's
-world space.  A camera looks down its node's -z with +y up; ``yfov`` (radians) ->
-``fov`` (degrees); orthographic ``ymag`` -> height 2 * ymag.  KHR_lights_punctual:
-point and spot lights -> point lights (spot cones are not modelled: a warning),
-directional -> directional (the node's -z).  Units: glTF gives point/spot intensity in
-candela and directional in lux; cgrender's point light gives irradiance I / r^2 and a
-directional light irradiance E, so ``intensity = color * candela`` and ``intensity =
-color * lux`` go in unchanged (unit exposure, no 683 lm/W factor: the convention of the
-Khronos sample viewer and three.js).
+world space, placed by each node's world matrix (the product of the local matrices from
+the scene root down: parents apply last, as in every glTF viewer).  A camera looks down
+its node's -z with +y up; ``yfov`` (radians) -> ``fov`` (degrees); orthographic ``ymag``
+-> height 2 * ymag.  KHR_lights_punctual: point and spot lights -> point lights (spot
+cones are not modelled: a warning), directional -> directional (the node's -z).  Units:
+glTF gives point/spot intensity in candela and directional in lux; cgrender's point
+light gives irradiance I / r^2 and a directional light irradiance E, so ``intensity =
+color * candela`` and ``intensity = color * lux`` go in unchanged (unit exposure, no 683
+lm/W factor: the convention of the Khronos sample viewer and three.js).
 
 Errors are MeshError naming the file: bad JSON or GLB framing, an accessor / bufferView /
 buffer index out of range or reading past its buffer, an unsupported required extension,
@@ -375,7 +377,7 @@ def _material(g: GltfFile, i: int, warnings: list) -> FileMaterial:
     elif mode != "OPAQUE":
         warnings.append(f"material {name!r}: unknown alphaMode {mode!r}, treated as OPAQUE")
     if mr_map is not None:
-        notes.append("metallicRoughnessTexture: its mean scales metallic and roughness")
+        notes.append("metallicRoughnessTexture: sampled per texel (G roughness, B metallic)")
     return FileMaterial(
         name=name, kd=bp["kd"], ks=bp["ks"], shininess=bp["shininess"],
         reflectance=bp["reflectance"], ke=ke, alpha=alpha, alpha_cutoff=cutoff,

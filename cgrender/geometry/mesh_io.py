@@ -23,8 +23,11 @@ What is kept from the file
   otherwise ``None``.  The convention is OBJ's: (0, 0) is the bottom-left of the image,
   v grows upwards (glTF's top-left origin is flipped on load).  A file material's
   texture transform (MTL ``-s``/``-o``, glTF KHR_texture_transform) is applied to them.
-- ``colors``: OBJ ``v x y z r g b``, PLY ``red green blue`` (8-bit: sRGB, decoded),
-  glTF ``COLOR_0``; ``face_material`` and ``materials``: the file's materials
+- ``colors``: linear RGB.  OBJ ``v x y z r g b`` and PLY ``red green blue`` hold display
+  colours, as MeshLab, Blender and scanners write them: sRGB-encoded, 0..1 floats or
+  8-bit integers (/ 255), decoded to linear here (negative values read as 0); glTF
+  ``COLOR_0`` is linear by the specification (normalised integers / their maximum) and
+  is kept as it is.  They multiply kd in both backends (scene/arrays.Mesh.colors); ``face_material`` and ``materials``: the file's materials
   (:class:`~cgrender.geometry.file_material.FileMaterial`) and which face uses which.
 
 Scenes (glTF, multi-object OBJ) are flattened: every geometry node is placed with its
@@ -398,7 +401,7 @@ def _read_obj_parts(p: Path, warnings: list[str], location):
     faces = inverse.reshape(-1, 3).astype(np.int64)
     rep = flat[first_at]                                 # a corner for each vertex
     positions = d.positions[d.corner_v[rep]]
-    colors = None if d.colors is None else d.colors[d.corner_v[rep]]
+    colors = None if d.colors is None else _srgb_to_linear(d.colors[d.corner_v[rep]])
     uvs = d.texcoords[t_all[rep]] if use_t else None
     normals = d.normals[n_all[rep]] if use_n else None
     if transformed and use_t:
@@ -417,6 +420,8 @@ _PLY_UV_NAMES = (("s", "t"), ("u", "v"), ("texture_u", "texture_v"),
 
 
 def _srgb_to_linear(c):
+    """The sRGB decoding curve (IEC 61966-2-1), negative values read as 0."""
+    c = np.maximum(np.asarray(c, np.float64), 0.0)
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
@@ -437,7 +442,8 @@ def _ply_vertices(p: Path):
         raw = [np.asarray(v[c]) for c in ("red", "green", "blue")]
         colors = col(("red", "green", "blue"))
         if all(np.issubdtype(c.dtype, np.integer) for c in raw):
-            colors = _srgb_to_linear(colors / 255.0)      # 8-bit colours are sRGB
+            colors = colors / 255.0
+        colors = _srgb_to_linear(colors)      # display colours are sRGB-encoded
     return els, pos, normals, uvs, colors
 
 

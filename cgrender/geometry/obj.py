@@ -8,8 +8,9 @@ subdivision) start from it, so the two agree on every file.
 Statements read
 ---------------
 - ``v x y z [w]`` and ``v x y z r g b`` (the common vertex-colour extension: six numbers
-  mean a colour, linear 0..1 as written; a vertex without one gets white when some
-  vertex has one).
+  mean a colour, returned 0..1 as written; the render path, mesh_io, decodes them as
+  sRGB-encoded display colours; a vertex without one gets white when some vertex has
+  one).
 - ``vt u [v [w]]`` (v defaults to 0), ``vn x y z``.
 - ``f`` with corners ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn``, forms may mix.  Indices
   are 1-based; a negative index counts back from the last ``v`` / ``vt`` / ``vn`` read
@@ -45,7 +46,7 @@ class ObjData(NamedTuple):
     """Polygons of an OBJ file as written.
 
     positions      : (n, 3) float64
-    colors         : (n, 3) float64 linear vertex colours, or None when no ``v`` has one
+    colors         : (n, 3) float64 vertex colours as written (sRGB-encoded display values), or None when no ``v`` has one
     texcoords      : (t, 2) float64 (OBJ convention, v up)
     normals        : (q, 3) float64 as written (not normalised)
     corner_v       : (c,) int64 0-based position index of each face corner (BAD if invalid)

@@ -23,6 +23,12 @@ PROJ_PERSPECTIVE = 0
 PROJ_ORTHOGRAPHIC = 1
 
 
+#: Mesh.colors of a mesh without vertex colours: zero rows, so a scene with colours and
+#: one without give the kernels the same types (one compile) and the test is one branch.
+#: (Writeable on purpose: Numba types a read-only array differently.)
+NO_COLORS = np.zeros((0, 3), np.float32)
+
+
 class Mesh(NamedTuple):
     positions: np.ndarray     # (n, 3) float32, world space
     normals: np.ndarray       # (n, 3) float32, world space, unit vertex normals
@@ -30,6 +36,9 @@ class Mesh(NamedTuple):
     indices: np.ndarray       # (m, 3) int32, counter-clockwise seen from the front
     material_id: np.ndarray   # (m,) int32 index into Materials
     object_id: np.ndarray     # (m,) int32 index into the scene's objects
+    # (n, 3) float32 linear vertex colours multiplying kd (interpolated like uvs), or
+    # NO_COLORS (0 rows) when no object of the scene has any
+    colors: np.ndarray = NO_COLORS
 
 
 class Materials(NamedTuple):
@@ -178,6 +187,12 @@ class Textures(NamedTuple):
     mat_normal_scale: np.ndarray | None = None  # (k,) float32 glTF normalTexture.scale:
                                           # the tangent-space normal's x and y are multiplied
                                           # by it before normalising (1 = as stored)
+    mat_mr: np.ndarray | None = None      # (k,) int32 glTF metallicRoughnessTexture
+                                          # (G = roughness, B = metallic), -1 = none
+    mat_pbr: np.ndarray | None = None     # (k, 6) float32 glTF materials converted per
+                                          # shading point (textures/surface.surface_pbr):
+                                          # baseColorFactor (3), metallicFactor,
+                                          # roughnessFactor, 1; all 0 = not such a material
 
 
 def no_textures(n_materials: int) -> Textures:
@@ -191,7 +206,8 @@ def no_textures(n_materials: int) -> Textures:
                     mat_kd=none, mat_ks=none.copy(), mat_bump=none.copy(),
                     mat_bump_strength=np.zeros(n_materials, np.float32),
                     mat_normal=none.copy(), mat_ke=none.copy(), mat_alpha=none.copy(),
-                    mat_normal_scale=np.ones(n_materials, np.float32))
+                    mat_normal_scale=np.ones(n_materials, np.float32),
+                    mat_mr=none.copy(), mat_pbr=np.zeros((n_materials, 6), np.float32))
 
 
 def complete_materials(materials: Materials) -> Materials:
@@ -210,8 +226,8 @@ def complete_materials(materials: Materials) -> Materials:
 
 
 def complete_textures(textures: Textures | None, n_materials: int) -> Textures:
-    """``textures`` (no_textures when None) with mat_ke / mat_alpha = -1 and
-    mat_normal_scale = 1 where a hand-built table left them None."""
+    """``textures`` (no_textures when None) with mat_ke / mat_alpha / mat_mr = -1,
+    mat_normal_scale = 1 and mat_pbr = 0 where a hand-built table left them None."""
     if textures is None:
         return no_textures(n_materials)
     rep = {}
@@ -221,6 +237,10 @@ def complete_textures(textures: Textures | None, n_materials: int) -> Textures:
         rep["mat_alpha"] = np.full(n_materials, -1, np.int32)
     if textures.mat_normal_scale is None:
         rep["mat_normal_scale"] = np.ones(n_materials, np.float32)
+    if textures.mat_mr is None:
+        rep["mat_mr"] = np.full(n_materials, -1, np.int32)
+    if textures.mat_pbr is None:
+        rep["mat_pbr"] = np.zeros((n_materials, 6), np.float32)
     return textures._replace(**rep) if rep else textures
 
 

@@ -11,7 +11,9 @@ The build order, written out in one place:
    stays the front), given area-weighted vertex normals where the file had none and
    zero uvs where it had no texture coordinates, and appended to one world-space mesh;
    a mesh file's own materials (OBJ/MTL, glTF) become per-face material ids unless the
-   object names a material (scene/file_materials.py);
+   object names a material (scene/file_materials.py); its vertex colours (linear,
+   geometry/mesh_io.py) become Mesh.colors, white for the scene's other vertices, and
+   arrays.NO_COLORS when no object has any (displacement, which re-tessellates, drops them);
    a material with a displacement map first tessellates and displaces the object
    (geometry/displacement.py, in world space, so ``scale`` is in world units);
    a Bezier curve is a tube (geometry.bezier.curve_mesh) whose control polygon and joint
@@ -153,13 +155,25 @@ class _TextureBuilder:
                   float(m.bump_strength), self.add(m.normal_map),
                   self.add(getattr(m, "ke_texture", None)),
                   self.add(getattr(m, "alpha_texture", None)),
-                  float(getattr(m, "normal_scale", 1.0))) for m in materials]
-        cols = list(zip(*slots)) if slots else [[], [], [], [], [], [], [], []]
+                  float(getattr(m, "normal_scale", 1.0)),
+                  self.add(getattr(m, "mr_texture", None)), _pbr_row(m)) for m in materials]
+        cols = list(zip(*slots)) if slots else [[] for _ in range(10)]
         return self.atlas.finish(*cols)
 
 
-def object_geometry(obj):
-    """Object-space (positions, faces, normals|None, uvs|None) of one scene object."""
+def _pbr_row(m) -> tuple:
+    """Textures.mat_pbr row of material m: (baseColorFactor, metallic, roughness, 1) for a
+    glTF material converted per shading point, zeros otherwise."""
+    pbr = getattr(m, "pbr", None)
+    if pbr is None:
+        return (0.0,) * 6
+    base, metallic, roughness = pbr
+    return (*(float(c) for c in base), float(metallic), float(roughness), 1.0)
+
+
+def object_geometry(obj, colors: list | None = None):
+    """Object-space (positions, faces, normals|None, uvs|None) of one scene object;
+    ``colors``, when given, receives the mesh file's linear vertex colours (or None)."""
     sub = getattr(obj, "subdivide", None)     # geometry/subdivision.py: welded, normals recomputed
     if isinstance(obj, S.MeshObject) and (obj.animation is not None or obj.blend_shapes):
         from ..animation import blend_shapes  # glTF clips, skins, morph targets (issue 14)
@@ -170,6 +184,8 @@ def object_geometry(obj):
                                     location=sub.location))
         for w in data.warnings:
             warnings.warn(f"{obj.location or obj.path}: {w}", stacklevel=2)
+        if colors is not None:
+            colors.append(data.colors)
         if getattr(data, "materials", ()):      # file materials (scene/file_materials.py)
             mats, groups = face_materials(obj, data, resolve(obj, data))
             if groups is not None:
@@ -256,6 +272,7 @@ def build_arrays(scene: S.Scene, width: int | None = None,
     mat_list = []
     textures = _TextureBuilder(getattr(scene.render, "texture_filter", None))
     parts_p, parts_n, parts_uv, parts_f, parts_m, parts_o = [], [], [], [], [], []
+    parts_c = []        # per part: (n, 3) linear vertex colours or None (= white)
     offset = 0
     sphere_rows = []
     implicit_rows, point_parts = [], []
@@ -270,7 +287,8 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         if isinstance(obj, S.ImplicitObject):     # traced as the field, rasterised as its mesh
             implicit_rows.append((world_program(obj.tree, obj.transform, obj.bounds),
                                   mat_index[key], oi))
-        positions, faces, normals, uvs, *face_groups = object_geometry(obj)
+        file_colors: list = []
+        positions, faces, normals, uvs, *face_groups = object_geometry(obj, file_colors)
         p, f, n = to_world(obj.transform, positions, faces, normals)
         if n is None:
             n = vertex_normals(p, f)
@@ -301,6 +319,8 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         parts_p.append(p)
         parts_n.append(n)
         parts_uv.append(np.asarray(uvs))
+        col = file_colors[0] if file_colors else None
+        parts_c.append(col if col is not None and len(col) == p.shape[0] else None)
         parts_f.append(f + offset)
         if file_groups is not None:                               # file materials
             rows = []
@@ -337,6 +357,10 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         material_id=np.concatenate(parts_m),
         object_id=np.concatenate(parts_o),
     )
+    if any(c is not None for c in parts_c):     # else NO_COLORS: nothing to interpolate
+        mesh = mesh._replace(colors=np.ascontiguousarray(np.concatenate(
+            [c if c is not None else np.ones((len(p), 3)) for c, p in zip(parts_c, parts_p)]),
+            np.float32))
     return A.SceneArrays(mesh=mesh, materials=make_materials(mat_list), lights=lights,
                          camera=camera,
                          background=np.asarray(scene.render.background, np.float32),

@@ -47,20 +47,31 @@ def scene_material(fm: FileMaterial, has_uvs: bool = True) -> tuple[S.Material, 
     notes: list[str] = list(fm.notes)
     values = dict(ka=fm.ka, kd=fm.kd, ks=fm.ks, shininess=fm.shininess,
                   reflectance=fm.reflectance, transmission=fm.transmission, ior=fm.ior)
-    if fm.pbr is not None and fm.pbr[3] is not None:
-        mean = _mean_metal_rough(fm.pbr[3])
-        if mean is not None:
+    mr_map = fm.pbr[3] if fm.pbr is not None else None
+    if mr_map is not None:
+        mean = _mean_metal_rough(mr_map)
+        if mean is None:
+            mr_map = None
+        else:
             base, metallic, roughness, _ = fm.pbr
             bp = pbr_to_blinn_phong(base, metallic * mean[0], roughness * mean[1])
             values.update(kd=bp["kd"], ks=bp["ks"], shininess=bp["shininess"],
                           reflectance=bp["reflectance"])
-            notes.append(f"metallicRoughnessTexture mean: metallic {metallic * mean[0]:.3g}, "
-                         f"roughness {roughness * mean[1]:.3g}")
+            notes.append(f"metallicRoughnessTexture: per texel (mean metallic "
+                         f"{metallic * mean[0]:.3g}, roughness {roughness * mean[1]:.3g} for "
+                         "Gouraud and the tracer's mirror term)")
     maps = dict(kd_texture=fm.kd_map, ks_texture=fm.ks_map, bump=fm.bump_map,
-                normal_map=fm.normal_map, ke_texture=fm.ke_map, alpha_texture=fm.alpha_map)
+                normal_map=fm.normal_map, ke_texture=fm.ke_map, alpha_texture=fm.alpha_map,
+                mr_texture=mr_map)
     if not has_uvs and any(m is not None for m in maps.values()):
         notes.append("textures dropped: the mesh has no texture coordinates")
         maps = {k: None for k in maps}
+    # glTF with a base colour or metallicRoughness texture: kd, ks and shininess are
+    # computed per shading point from the textured base colour, metallic and roughness
+    # (textures/surface.surface_pbr); the constants above serve Gouraud shading
+    pbr = None
+    if fm.pbr is not None and (maps["kd_texture"] is not None or maps["mr_texture"] is not None):
+        pbr = (tuple(float(c) for c in fm.pbr[0]), float(fm.pbr[1]), float(fm.pbr[2]))
     bump_strength = fm.bump_map.strength if fm.bump_map is not None else 1.0
     mat = S.Material(
         name=fm.name, **values,
@@ -68,7 +79,7 @@ def scene_material(fm: FileMaterial, has_uvs: bool = True) -> tuple[S.Material, 
         bump_strength=float(bump_strength),
         normal_scale=float(fm.normal_map.strength) if fm.normal_map is not None else 1.0,
         ke=tuple(float(c) for c in fm.ke), alpha=float(fm.alpha),
-        alpha_cutoff=float(fm.alpha_cutoff), source=fm.source)
+        alpha_cutoff=float(fm.alpha_cutoff), source=fm.source, pbr=pbr)
     return mat, notes
 
 

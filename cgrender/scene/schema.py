@@ -140,12 +140,17 @@ class Material:
     alpha_texture: Texture | None = None    # red channel multiplies alpha
     normal_scale: float = 1.0           # glTF normalTexture.scale (x, y of the tangent normal)
     source: str = ""                    # file materials: where the file defines it
+    # glTF materials with a base colour or metallicRoughness texture: (baseColorFactor,
+    # metallicFactor, roughnessFactor), converted per shading point (textures/surface.py)
+    pbr: tuple | None = None
+    mr_texture: Texture | None = None   # metallicRoughnessTexture (G roughness, B metallic)
 
     @property
     def textures(self) -> tuple[Texture, ...]:
         """Every texture this material reads."""
         return tuple(t for t in (self.kd_texture, self.ks_texture, self.bump, self.normal_map,
-                                 self.displacement, self.ke_texture, self.alpha_texture)
+                                 self.displacement, self.ke_texture, self.alpha_texture,
+                                 self.mr_texture)
                      if t is not None)
 
 

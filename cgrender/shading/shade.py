@@ -41,11 +41,21 @@ def shade_point_colors(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb
     """:func:`shade_point` with material m's kd, ks and emission ke given as values
     (textured by textures/surface.py); ka and shininess still come from the material
     arrays.  L = ke + sum over lights of Blinn-Phong (emission is not shadowed)."""
+    return shade_point_lit(materials, m, kdr, kdg, kdb, ksr, ksg, ksb,
+                           float(materials.shininess[m]), ker, keg, keb, lights, visibility,
+                           px, py, pz, nx, ny, nz, vx, vy, vz)
+
+
+@hot
+def shade_point_lit(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, p, ker, keg, keb, lights,
+                    visibility, px, py, pz, nx, ny, nz, vx, vy, vz):
+    """:func:`shade_point_colors` with the Blinn-Phong exponent p given too (glTF
+    materials whose roughness is textured, textures/surface.surface_pbr); only ka comes
+    from the material arrays."""
     r = ker
     g = keg
     b = keb
     ka = materials.ka
-    p = materials.shininess[m]
     lkind = lights.kind
     lint = lights.intensity
     for i in range(lkind.shape[0]):

@@ -51,7 +51,7 @@ class TextureAtlas:
         return self._keys[full]
 
     def finish(self, mat_kd, mat_ks, mat_bump, bump_strength, mat_normal, mat_ke=None,
-               mat_alpha=None, normal_scale=None) -> A.Textures:
+               mat_alpha=None, normal_scale=None, mat_mr=None, mat_pbr=None) -> A.Textures:
         texels, offsets, widths, heights, first, count = [], [], [], [], [], []
         base = 0
         nlev = 0
@@ -85,4 +85,8 @@ class TextureAtlas:
             mat_ke=i32(mat_ke if mat_ke is not None else np.full(len(mat_kd), -1)),
             mat_alpha=i32(mat_alpha if mat_alpha is not None else np.full(len(mat_kd), -1)),
             mat_normal_scale=np.ascontiguousarray(
-                normal_scale if normal_scale is not None else np.ones(len(mat_kd)), np.float32))
+                normal_scale if normal_scale is not None else np.ones(len(mat_kd)), np.float32),
+            mat_mr=i32(mat_mr if mat_mr is not None else np.full(len(mat_kd), -1)),
+            mat_pbr=np.ascontiguousarray(
+                np.asarray(mat_pbr, np.float32).reshape(-1, 6) if mat_pbr is not None
+                else np.zeros((len(mat_kd), 6)), np.float32))

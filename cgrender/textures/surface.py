@@ -8,6 +8,15 @@ Per material (``Textures.mat_*`` slots, -1 = none):
 - alpha (cut-out): the texture's red channel multiplies the constant alpha; a point
   whose alpha * alpha_tex.r < alpha_cutoff is not part of the surface (:func:`is_cut`,
   looked up at the finest level: the cut is a yes/no per point, not a filtered colour);
+- glTF materials with a base colour or metallicRoughness texture (``mat_pbr`` row with
+  its last entry 1): kd, ks and the exponent are computed per point
+  (:func:`surface_pbr`) by the mapping of geometry/file_material.py, from the base colour
+  b = baseColorFactor x baseColorTexture x vertex colour, metallic = metallicFactor x
+  B and roughness = roughnessFactor x G of the metallicRoughnessTexture (filtered like
+  any texture): kd = b (1 - metallic), ks = lerp(0.04, b, metallic), alpha =
+  max(roughness, 0.03)^2, shininess = clamp(2 / alpha^2 - 2, 1, 10000);
+- vertex colours (linear, scene/arrays.Mesh.colors) multiply kd (for the glTF materials
+  above: the base colour, so they tint a metal's highlight too);
 - normal map (its tangent-space x, y scaled by ``mat_normal_scale`` before
   normalising, glTF ``normalTexture.scale``), then bump map, perturb the (outward, not
   yet viewer-facing) shading normal (bump.py); a material with both gets the normal map
@@ -23,6 +32,7 @@ from numba.extending import overload
 
 from ..core.jit import hot, jit, jit_inline
 from ..core.vec import cross3, normalize3
+from ..geometry.file_material import MAX_SHININESS, MIN_ROUGHNESS
 from .bump import (
     bump_normal,
     dual_basis,
@@ -42,7 +52,52 @@ MIN_FOOTPRINT_COS = 1e-3
 def needs_uv(tex, m):
     """True when material m reads any texture (so uvs and footprints are needed)."""
     return (tex.mat_kd[m] >= 0 or tex.mat_ks[m] >= 0 or tex.mat_bump[m] >= 0
-            or tex.mat_normal[m] >= 0 or tex.mat_ke[m] >= 0)
+            or tex.mat_normal[m] >= 0 or tex.mat_ke[m] >= 0 or tex.mat_mr[m] >= 0)
+
+
+@jit_inline
+def vertex_color(colors, i0, i1, i2, b0, b1, b2):
+    """Linear vertex colour at barycentrics (b0, b1, b2) of the triangle (i0, i1, i2);
+    white when the mesh has none (``colors`` with zero rows, arrays.NO_COLORS)."""
+    if colors.shape[0] == 0:
+        return 1.0, 1.0, 1.0
+    return (float(b0 * colors[i0, 0] + b1 * colors[i1, 0] + b2 * colors[i2, 0]),
+            float(b0 * colors[i0, 1] + b1 * colors[i1, 1] + b2 * colors[i2, 1]),
+            float(b0 * colors[i0, 2] + b1 * colors[i1, 2] + b2 * colors[i2, 2]))
+
+
+@jit_inline
+def surface_pbr(tex, m, kdr, kdg, kdb, ksr, ksg, ksb, p, cr, cg, cb, u, v,
+                dudx, dvdx, dudy, dvdy):
+    """(kd rgb, ks rgb, shininess) at (u, v) of material m, given its (textured) kd, ks
+    and exponent p from :func:`surface_colors` and the vertex colour c: kd c, ks, p for
+    most materials; for a per-point glTF material (``mat_pbr[m, 5]`` = 1) the
+    metallic-roughness mapping of the module docstring, with kd read as the base colour
+    texture (constant 1 without one)."""
+    pbr = tex.mat_pbr
+    if pbr[m, 5] == 0.0:
+        return kdr * cr, kdg * cg, kdb * cb, ksr, ksg, ksb, p
+    br = float(pbr[m, 0]) * cr
+    bg = float(pbr[m, 1]) * cg
+    bb = float(pbr[m, 2]) * cb
+    if tex.mat_kd[m] >= 0:
+        br *= kdr
+        bg *= kdg
+        bb *= kdb
+    metal = float(pbr[m, 3])
+    rough = float(pbr[m, 4])
+    t = tex.mat_mr[m]
+    if t >= 0:
+        _r, tg, tb = sample(tex, t, u, v, dudx, dvdx, dudy, dvdy)
+        rough *= tg
+        metal *= tb
+    metal = min(max(metal, 0.0), 1.0)
+    a = max(min(rough, 1.0), MIN_ROUGHNESS)
+    a = a * a
+    p = min(max(2.0 / (a * a) - 2.0, 1.0), MAX_SHININESS)
+    d = 1.0 - metal
+    f = 0.04 * d
+    return (br * d, bg * d, bb * d, f + br * metal, f + bg * metal, f + bb * metal, p)
 
 
 @jit
@@ -232,11 +287,12 @@ def _ov_frame_normal(ftex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
 
 @hot
 def traced_triangle_surface(tex, ftex, uvs, positions, indices, index, b1, b2, m, kd, ks, ke,
-                            dx, dy, dz, gx, gy, gz, nx, ny, nz, width):
+                            p, cr, cg, cb, dx, dy, dz, gx, gy, gz, nx, ny, nz, width):
     """The tracer's textured attributes at a hit on triangle ``index`` (barycentrics
-    b1, b2) of material m by a ray along d whose cone is ``width`` wide there:
-    (kd rgb, ks rgb, ke rgb, perturbed shading normal).  g, n: geometric and shading
-    normals (unit, not yet flipped to the viewer); ``ftex``: frame_textures(tex)."""
+    b1, b2) of material m (exponent p, vertex colour c there) by a ray along d whose cone
+    is ``width`` wide there: (kd rgb, ks rgb, ke rgb, perturbed shading normal,
+    shininess).  g, n: geometric and shading normals (unit, not yet flipped to the
+    viewer); ``ftex``: frame_textures(tex)."""
     i0 = indices[index, 0]
     i1 = indices[index, 1]
     i2 = indices[index, 2]
@@ -246,8 +302,10 @@ def traced_triangle_surface(tex, ftex, uvs, positions, indices, index, b1, b2, m
                                             dux, duy, duz, dvx, dvy, dvz)
     kdr, kdg, kdb, ksr, ksg, ksb = surface_colors(tex, m, kd, ks, u, v, dudx, dvdx,
                                                   dudy, dvdy)
+    kdr, kdg, kdb, ksr, ksg, ksb, p = surface_pbr(tex, m, kdr, kdg, kdb, ksr, ksg, ksb, p,
+                                                  cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy)
     ker, keg, keb = surface_emission(tex, ke, m, u, v, dudx, dvdx, dudy, dvdy)
     if has_frame_map(ftex, m):
         nx, ny, nz = frame_normal(ftex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
                                   dudx, dvdx, dudy, dvdy)
-    return kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb, nx, ny, nz
+    return kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb, nx, ny, nz, p

@@ -67,7 +67,9 @@ def with_area_light_rectangles(mesh: Mesh, mats: Materials, textures: Textures,
                 material_id=np.ascontiguousarray(np.concatenate(
                     [mesh.material_id, np.repeat(np.arange(k0, k0 + nq), 2)]), i4),
                 object_id=np.ascontiguousarray(np.concatenate(
-                    [mesh.object_id, np.full(2 * nq, -1)]), i4))
+                    [mesh.object_id, np.full(2 * nq, -1)]), i4),
+                colors=(mesh.colors if mesh.colors.shape[0] == 0 else np.ascontiguousarray(
+                    np.vstack([mesh.colors, np.ones((4 * nq, 3))]), f4)))
 
     def grow(a, value):
         a = np.asarray(a)
@@ -86,5 +88,6 @@ def with_area_light_rectangles(mesh: Mesh, mats: Materials, textures: Textures,
         mat_bump_strength=grow(textures.mat_bump_strength, 0.0),
         mat_normal=grow(textures.mat_normal, -1), mat_ke=grow(textures.mat_ke, -1),
         mat_alpha=grow(textures.mat_alpha, -1),
-        mat_normal_scale=grow(textures.mat_normal_scale, 1.0))
+        mat_normal_scale=grow(textures.mat_normal_scale, 1.0),
+        mat_mr=grow(textures.mat_mr, -1), mat_pbr=grow(textures.mat_pbr, 0.0))
     return mesh, mats, textures

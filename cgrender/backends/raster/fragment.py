@@ -20,6 +20,10 @@ edges, so this holds at edge samples too).  Phong mode also applies bump and nor
 with the source triangle's dp/du, dp/dv.  Gouraud lights the vertices, where no texture
 is read: it shows the materials' constant colours.
 
+Vertex colours (scene/arrays.Mesh.colors, linear) multiply kd: interpolated with the
+perspective-correct weights in phong mode, taken at the centroid in flat mode, lit at
+the vertices in Gouraud mode.  The albedo output is kd times the colour (and texture).
+
 Emission: every fragment adds its material's ke (times its ke texture in flat and phong
 modes) to Blinn-Phong (shading/shade.py), so emissive surfaces show as emitters.
 Cut-outs are dropped earlier, in the raster stage (rasterize.raster_tile).
@@ -45,14 +49,16 @@ from ...core.jit import band, hot, hot_inline, parallel
 from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
-from ...shading.shade import shade_point, shade_point_colors
+from ...shading.shade import shade_point, shade_point_colors, shade_point_lit
 from ...textures.surface import (
     frame_normal,
     has_frame_map,
     needs_uv,
     surface_colors,
     surface_emission,
+    surface_pbr,
     triangle_uv_frame,
+    vertex_color,
 )
 from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, perspective_weights
 
@@ -78,6 +84,10 @@ def vertex_colors(mesh, vertex_material, materials, lights, view):
     (index 0 with the vertex normal, 1 with its negation)."""
     positions = mesh.positions
     normals = mesh.normals
+    colors = mesh.colors
+    kd = materials.kd
+    ks = materials.ks
+    ke = materials.ke
     n = positions.shape[0]
     out = np.zeros((2, n, 3), np.float32)
     for i in prange(n):
@@ -89,10 +99,14 @@ def vertex_colors(mesh, vertex_material, materials, lights, view):
         py = positions[i, 1]
         pz = positions[i, 2]
         vx, vy, vz = _view_dir(view, px, py, pz)
+        cr, cg, cb = vertex_color(colors, i, i, i, 1.0, 0.0, 0.0)
         for side in range(2):
             s = 1.0 if side == 0 else -1.0
-            r, g, b = shade_point(materials, m, lights, vis, px, py, pz, s * normals[i, 0],
-                                  s * normals[i, 1], s * normals[i, 2], vx, vy, vz)
+            r, g, b = shade_point_colors(
+                materials, m, kd[m, 0] * cr, kd[m, 1] * cg, kd[m, 2] * cb, float(ks[m, 0]),
+                float(ks[m, 1]), float(ks[m, 2]), float(ke[m, 0]), float(ke[m, 1]),
+                float(ke[m, 2]), lights, vis, px, py, pz, s * normals[i, 0],
+                s * normals[i, 1], s * normals[i, 2], vx, vy, vz)
             out[side, i, 0] = r
             out[side, i, 1] = g
             out[side, i, 2] = b
@@ -201,9 +215,12 @@ def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
     ny *= sgn
     nz *= sgn
 
-    alr = float(kd[mat, 0])
-    alg = float(kd[mat, 1])
-    alb = float(kd[mat, 2])
+    # vertex colours (perspective-correct like uvs; flat: at the centroid) multiply kd
+    colored = mesh.colors.shape[0] > 0
+    cr, cg, cb = vertex_color(mesh.colors, i0, i1, i2, b0, b1, b2)
+    alr = float(kd[mat, 0]) * cr
+    alg = float(kd[mat, 1]) * cg
+    alb = float(kd[mat, 2]) * cb
     if mode == GOURAUD:
         side = 0 if sgn > 0.0 else 1
         r = b0 * vcolors[side, i0, 0] + b1 * vcolors[side, i1, 0] + b2 * vcolors[side, i2, 0]
@@ -214,10 +231,19 @@ def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
         if textured:
             alr, alg, alb, ksr, ksg, ksb = surface_colors(tex, mat, kd, ks, u, v,
                                                           dudx, dvdx, dudy, dvdy)
+            alr, alg, alb, ksr, ksg, ksb, shin = surface_pbr(
+                tex, mat, alr, alg, alb, ksr, ksg, ksb, float(mats.shininess[mat]),
+                cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy)
             ker, keg, keb = surface_emission(tex, mats.ke, mat, u, v, dudx, dvdx, dudy, dvdy)
-            r, g, b = shade_point_colors(mats, mat, alr, alg, alb, ksr, ksg, ksb,
-                                         ker, keg, keb, scene.lights, vis, px, py, pz, nx, ny, nz,
-                                         vx, vy, vz)
+            r, g, b = shade_point_lit(mats, mat, alr, alg, alb, ksr, ksg, ksb, shin,
+                                      ker, keg, keb, scene.lights, vis, px, py, pz, nx, ny, nz,
+                                      vx, vy, vz)
+        elif colored:
+            r, g, b = shade_point_colors(mats, mat, alr, alg, alb, float(ks[mat, 0]),
+                                         float(ks[mat, 1]), float(ks[mat, 2]),
+                                         float(mats.ke[mat, 0]), float(mats.ke[mat, 1]),
+                                         float(mats.ke[mat, 2]), scene.lights, vis,
+                                         px, py, pz, nx, ny, nz, vx, vy, vz)
         else:
             r, g, b = shade_point(mats, mat, scene.lights, vis, px, py, pz, nx, ny, nz,
                                   vx, vy, vz)

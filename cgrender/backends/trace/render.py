@@ -103,6 +103,7 @@ def _trace_row(y, view, settings, scene, out, work):
                 alr += kd[m, 0]
                 alg += kd[m, 1]
                 alb += kd[m, 2]
+            if m != -1:     # a surface, or an area light (whitted.AOV_EMITTER): Z and N
                 z = t * (dx * forward[0] + dy * forward[1] + dz * forward[2])
                 if z < zmin:
                     zmin = z

@@ -73,8 +73,15 @@ from ...core.vec import normalize3
 from ...scene.arrays import LIGHT_AMBIENT, LIGHT_AREA, LIGHT_POINT
 from ...shading.fresnel import fresnel_dielectric, reflect, refract
 from ...shading.lights import light_incidence
-from ...shading.shade import shade_point_colors
-from ...textures.surface import is_cut, may_cut, needs_uv, traced_triangle_surface, triangle_uv
+from ...shading.shade import shade_point_lit
+from ...textures.surface import (
+    is_cut,
+    may_cut,
+    needs_uv,
+    traced_triangle_surface,
+    triangle_uv,
+    vertex_color,
+)
 from .shapes import (
     SHAPE_IMPLICIT,
     SHAPE_NONE,
@@ -96,6 +103,10 @@ EMITTER = 4
 TERMINATION = ("miss", "diffuse", "weight", "depth", "emitter")
 RAYS = 5                 # counts[RAYS]: rays intersected (camera, secondary and shadow)
 N_COUNTS = 6
+
+# trace_sample's material for a camera ray that ends on an area light (rule EMITTER): the
+# depth and normal AOVs get the rectangle's, the albedo AOV 0 (it has no kd)
+AOV_EMITTER = -2
 
 HIT_NONE = 0
 HIT_TRIANGLE = 1
@@ -343,9 +354,11 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
     """Radiance of one camera ray plus its primary-hit AOVs.
 
     Returns (r, g, b, depth_t, nx, ny, nz, material); depth_t = +inf and material = -1
-    on a miss.  ``settings`` TraceSettings, ``scene`` TraceScene, ``work`` TraceWork
-    (contract.py): ``work.lights`` holds the light positions of this camera sample,
-    ``work.counts`` the termination counters and the ray count (incremented).
+    on a miss, material = AOV_EMITTER (depth_t and n those of the rectangle, n facing
+    the eye) when the camera ray ends on an area light.  ``settings`` TraceSettings,
+    ``scene`` TraceScene, ``work`` TraceWork (contract.py): ``work.lights`` holds the
+    light positions of this camera sample, ``work.counts`` the termination counters and
+    the ray count (incremented).
     """
     mats = scene.materials
     kd = mats.kd
@@ -408,10 +421,16 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
         hi = t_max if depth == 0 else math.inf
         kind, index, t, b1, b2 = intersect_scene(scene, work, ox, oy, oz, dx, dy, dz, lo, hi)
         counts[RAYS] += 1
-        li, _lt = area_light_hit(scene.lights, ox, oy, oz, dx, dy, dz, lo,
+        li, lt = area_light_hit(scene.lights, ox, oy, oz, dx, dy, dz, lo,
                                  t if kind != HIT_NONE else hi)
         if li >= 0:   # rule EMITTER: the ray ends on the light with its radiance
             counts[EMITTER] += 1
+            if depth == 0:  # the AOVs see the rectangle: its depth and emitting normal
+                aov_t = lt
+                anx = float(scene.lights.direction[li, 0])
+                any_ = float(scene.lights.direction[li, 1])
+                anz = float(scene.lights.direction[li, 2])
+                amat = AOV_EMITTER
             er, eg, eb = area_light_radiance(scene.lights, li)
             r += wr * er
             g += wg * eg
@@ -437,11 +456,21 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
         ker = float(ke[m, 0])
         keg = float(ke[m, 1])
         keb = float(ke[m, 2])
-        if kind == HIT_TRIANGLE and needs_uv(tex, m):
-            kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb, nx, ny, nz = traced_triangle_surface(
-                tex, scene.frame_textures, mesh.uvs, mesh.positions, mesh.indices, index,
-                b1, b2, m, kd, ks, ke, dx, dy, dz,
-                gx, gy, gz, nx, ny, nz, cone0 + spread * (plen + t))
+        shin = float(mats.shininess[m])
+        if kind == HIT_TRIANGLE:    # vertex colours multiply kd (white without any)
+            cr, cg, cb = vertex_color(mesh.colors, mesh.indices[index, 0],
+                                      mesh.indices[index, 1], mesh.indices[index, 2],
+                                      1.0 - b1 - b2, b1, b2)
+            if needs_uv(tex, m):
+                (kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb, nx, ny, nz,
+                 shin) = traced_triangle_surface(
+                    tex, scene.frame_textures, mesh.uvs, mesh.positions, mesh.indices, index,
+                    b1, b2, m, kd, ks, ke, shin, cr, cg, cb, dx, dy, dz,
+                    gx, gy, gz, nx, ny, nz, cone0 + spread * (plen + t))
+            else:
+                kdr *= cr
+                kdg *= cg
+                kdb *= cb
         entering = dx * gx + dy * gy + dz * gz < 0.0
         if not entering:  # two-sided: face the side the ray came from
             gx, gy, gz = -gx, -gy, -gz
@@ -472,9 +501,9 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
             vis[i, 0] = tr
             vis[i, 1] = tg
             vis[i, 2] = tb
-        lr, lg, lb = shade_point_colors(mats, m, kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb,
-                                        lights, vis,
-                                        px, py, pz, nx, ny, nz, -dx, -dy, -dz)
+        lr, lg, lb = shade_point_lit(mats, m, kdr, kdg, kdb, ksr, ksg, ksb, shin,
+                                     ker, keg, keb, lights, vis,
+                                     px, py, pz, nx, ny, nz, -dx, -dy, -dz)
         r += wr * lr
         g += wg * lg
         b += wb * lb
