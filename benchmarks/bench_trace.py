@@ -77,13 +77,15 @@ def camera_rays(positions, width, height, fov_deg=45.0, order="scanline"):
 
 
 def best_of(fn, repeats):
+    """Median wall time of ``repeats`` calls (the machine is shared: a median is steadier
+    than the minimum against other workers' bursts) and the last result."""
     times = []
     out = None
     for _ in range(repeats):
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
-    return min(times), out
+    return float(np.median(times)), out
 
 
 # --------------------------------------------------------------------------- tracers
@@ -163,8 +165,8 @@ def main(argv=None):
     ap.add_argument("--width", type=int, default=1024)
     ap.add_argument("--height", type=int, default=1024)
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--repeats", type=int, default=3, help="timed trace runs (best is kept)")
-    ap.add_argument("--build-repeats", type=int, default=2, help="timed builds (best is kept)")
+    ap.add_argument("--repeats", type=int, default=3, help="timed trace runs (the median is kept)")
+    ap.add_argument("--build-repeats", type=int, default=2, help="timed builds (the median is kept)")
     ap.add_argument("--order", choices=["scanline", "tiled"], default="scanline")
     ap.add_argument("--trimesh-rays", type=int, default=20000)
     ap.add_argument("--skip-embree", action="store_true")
@@ -178,7 +180,8 @@ def main(argv=None):
     numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
     print(f"# nproc={os.cpu_count()} numba threads={numba.get_num_threads()} "
           f"python={platform.python_version()} numpy={np.__version__} numba={numba.__version__}")
-    print(f"# {args.width}x{args.height} primary rays, {args.order} order, best of "
+    print("# load average at start: %.2f %.2f %.2f" % os.getloadavg())
+    print(f"# {args.width}x{args.height} primary rays, {args.order} order, median of "
           f"{args.repeats} traces / {args.build_repeats} builds")
     kinds = [k for k in args.kinds.split(",") if k]
     for size in sizes:
@@ -236,6 +239,7 @@ def main(argv=None):
                           f"throughput x{(r / ot) / rate:.0f}")
     if not args.skip_whitted:
         bench_whitted(args.repeats)
+    print("\n# load average at end: %.2f %.2f %.2f" % os.getloadavg())
 
 
 def bench_whitted(repeats, width=640, height=480, spp=4):

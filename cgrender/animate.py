@@ -209,9 +209,10 @@ def _accumulate(total: Film | None, part: Film, weight: float) -> Film:
         total.aovs = {k: (np.full_like(v, np.inf) if k == "Z" else np.zeros_like(v))
                       for k, v in part.aovs.items()}
     total.rgb += part.rgb * np.float32(weight) if weight != 1.0 else part.rgb
-    if "albedo" in part.aovs:
-        total.aovs["albedo"] += part.aovs["albedo"] * np.float32(weight) if weight != 1.0 \
-            else part.aovs["albedo"]
+    for key in ("albedo", "cost"):      # sums over samples, like colour
+        if key in part.aovs:
+            total.aovs[key] += part.aovs[key] * np.float32(weight) if weight != 1.0 \
+                else part.aovs[key]
     if "Z" in part.aovs:
         nearer = part.aovs["Z"] < total.aovs["Z"]
         total.aovs["Z"][nearer] = part.aovs["Z"][nearer]

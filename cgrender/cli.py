@@ -185,7 +185,8 @@ def _common_options(fn):
         click.option("--width", type=int, help="Image width in pixels."),
         click.option("--height", type=int, help="Image height in pixels."),
         click.option("--shading", help="flat | gouraud | phong"),
-        click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo."),
+        click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo "
+                     "(trace: also cost)."),
         click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8",
                      help="PNG bits per channel."),
         click.option("--seed", type=int, help="Random seed (sample jitter)."),
@@ -238,7 +239,8 @@ def _scene_time(scene, time, frame, overrides):
 
 
 def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
-                    scheduler=None, ship="path", tile_rows=None, time=None, frame=None, **overrides):
+                    scheduler=None, ship="path", tile_rows=None, time=None, frame=None,
+                    heatmap=None, **overrides):
     from . import api
 
     t = _scene_time(scene, time, frame, overrides)
@@ -251,12 +253,21 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
     path = api.output_path(sc)
     if aovs and path.suffix.lower() != ".exr":
         raise CgrenderError(f"--aov needs an .exr output, got {path.name!r}")
+    if heatmap is not None:
+        from .core.atomic import check_output
+        heatmap = check_output(os.path.abspath(heatmap), (".png",), "--heatmap")
+        if "cost" not in aovs:
+            aovs = aovs + ("cost",)
     progress = _Progress(quiet, backend, backend if workers is None and scheduler is None
                          else None)
     try:
-        if workers is None and scheduler is None:
+        if workers is None and scheduler is None and heatmap is None:
             written = api.render_to_file(sc, backend=backend, aovs=aovs,
                                          bit_depth=int(bit_depth), progress=progress)
+        elif workers is None and scheduler is None:
+            film = api.render(sc, backend=backend, aovs=aovs, progress=progress)
+            film.save(path, bit_depth=int(bit_depth))
+            written = path
         else:
             from . import distributed
 
@@ -267,6 +278,10 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
                                                 tile_rows, progress)
             film.save(path, bit_depth=int(bit_depth))
             written = path
+        if heatmap is not None:
+            from .backends.trace.cost import heat_map
+            from .film.image_io import save_image
+            save_image(heatmap, heat_map(film.aovs["cost"]), bit_depth=8)
     finally:
         progress.close()
     if not quiet:
@@ -318,6 +333,8 @@ def raster(scene, output, aov, bit_depth, quiet, **overrides):
 @_distributed_options
 @click.option("--tile-rows", type=int,
               help="With --workers/--scheduler: rows per tile (default: about 4 tiles per worker).")
+@click.option("--heatmap", type=click.Path(dir_okay=False),
+              help="Also write the traversal cost per pixel (--aov cost) as a heat-map PNG.")
 @_time_options
 @_guarded
 def trace(scene, output, aov, bit_depth, quiet, **overrides):

@@ -27,7 +27,8 @@ def test_defaults_without_aovs():
 
 def test_defaults_with_all_aovs():
     film = Film(5, 2, aovs=AOV_NAMES)
-    assert list(film.aovs) == ["Z", "N", "albedo"]
+    assert list(film.aovs) == ["Z", "N", "albedo", "cost"]
+    assert film.aovs["cost"].shape == (2, 5) and not film.aovs["cost"].any()
     assert film.aovs["Z"].shape == (2, 5) and film.aovs["Z"].dtype == np.float32
     assert np.isposinf(film.aovs["Z"]).all()
     assert film.aovs["N"].shape == (2, 5, 3) and film.aovs["N"].dtype == np.float32

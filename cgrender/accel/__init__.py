@@ -49,12 +49,12 @@ from .bvh import (
     WIDE,
     build_bvh,
     bvh_any_hit,
-    bvh_closest_hit,
+    bvh_closest_hit_cost,
     collapse_wide,
     leaf_edges,
 )
 from .intersect import ray_triangle
-from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit
+from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit, kd_closest_hit_cost
 
 ACCEL_NONE = 0
 ACCEL_BVH = 1
@@ -205,9 +205,11 @@ def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min
                         scratch):
     """:func:`closest_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
     if accel.kind == ACCEL_BVH:
-        return bvh_closest_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges,
-                               accel.bvh_prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
-                               scratch.stack_n, scratch.stack_t, scratch.te)
+        # the counting traversal itself, counts dropped: one call per ray, as before
+        tri, t, b1, b2, _nodes, _tests = bvh_closest_hit_cost(
+            accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges, accel.bvh_prims,
+            ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.stack_t, scratch.te)
+        return tri, t, b1, b2
     if accel.kind == ACCEL_KDTREE:
         return kd_closest_hit(accel.kd_bounds, accel.kd_split, accel.kd_node, accel.kd_prims,
                               positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
@@ -227,6 +229,27 @@ def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_
                           positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
                           scratch.stack_n, scratch.stack_t)
     return brute_any_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
+
+
+@hot
+def closest_hit_cost(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                     scratch):
+    """:func:`closest_hit_scratch` and what the search cost -> (tri, t, b1, b2, nodes,
+    tests): ``nodes`` structure nodes visited (8-wide BVH nodes slab-tested, KD-tree
+    nodes entered; 0 for brute force), ``tests`` ray-triangle tests run (every triangle
+    for brute force).  The hit is the very one :func:`closest_hit` returns (the same
+    traversal code, with counters).  For the ``--aov cost`` heat map (backends/trace)."""
+    if accel.kind == ACCEL_BVH:
+        return bvh_closest_hit_cost(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges,
+                                    accel.bvh_prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                                    scratch.stack_n, scratch.stack_t, scratch.te)
+    if accel.kind == ACCEL_KDTREE:
+        return kd_closest_hit_cost(accel.kd_bounds, accel.kd_split, accel.kd_node,
+                                   accel.kd_prims, positions, indices, ox, oy, oz, dx, dy, dz,
+                                   t_min, t_max, scratch.stack_n, scratch.stack_t)
+    tri, t, b1, b2 = brute_closest_hit(positions, indices, ox, oy, oz, dx, dy, dz,
+                                       t_min, t_max)
+    return tri, t, b1, b2, 0, indices.shape[0]
 
 
 @jit
@@ -359,5 +382,5 @@ __all__ = [
     "ACCEL_NONE", "ACCEL_BVH", "ACCEL_KDTREE", "ACCEL_KINDS", "Accel", "Scratch",
     "build_accel", "new_scratch", "closest_hit", "any_hit", "closest_hit_scratch",
     "any_hit_scratch", "intersect_rays", "intersect_rays_into", "any_hit_rays", "occluded_rays",
-    "brute_closest_hit",
+    "brute_closest_hit", "closest_hit_cost",
 ]

@@ -1052,7 +1052,18 @@ def leaf_edges(tris: np.ndarray) -> np.ndarray:
 @hot
 def bvh_closest_hit(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
                     stack_n, stack_t, te):
-    """Closest hit on the wide BVH -> (tri, t, b1, b2); tri = -1, t = inf on a miss.
+    """Closest hit on the wide BVH -> (tri, t, b1, b2); tri = -1, t = inf on a miss
+    (:func:`bvh_closest_hit_cost` without the counts)."""
+    tri, t, b1, b2, _nodes, _tests = bvh_closest_hit_cost(
+        wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, te)
+    return tri, t, b1, b2
+
+
+@hot
+def bvh_closest_hit_cost(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                         stack_n, stack_t, te):
+    """Closest hit on the wide BVH -> (tri, t, b1, b2, nodes, tests); tri = -1, t = inf on
+    a miss; ``nodes`` wide nodes visited (slab-tested), ``tests`` triangles tested.
 
     ``edges`` is the :func:`leaf_edges` layout.  Scratch: ``stack_n`` int32 and
     ``stack_t`` float64 of at least (WIDE - 1) depth + 4 entries, ``te`` float32 of WIDE.
@@ -1067,8 +1078,10 @@ def bvh_closest_hit(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t
     best_t = t_max
     bb1 = 0.0
     bb2 = 0.0
+    nodes = 0
+    tests = 0
     if wide.shape[0] == 0:
-        return -1, math.inf, 0.0, 0.0
+        return -1, math.inf, 0.0, 0.0, 0, 0
     nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32 = _ray_setup(
         ox, oy, oz, dx, dy, dz)
     tmin32 = _round_toward(t_min, False)
@@ -1078,6 +1091,7 @@ def bvh_closest_hit(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t
     while True:
         if ref >= 0:
             # ---- interior node
+            nodes += 1
             mask = _wide_slab(wide, ref, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
                               ix32, iy32, iz32, tmin32, best32, _LO_K, _HI_K, te)
             if mask != 0:
@@ -1111,6 +1125,7 @@ def bvh_closest_hit(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t
         else:
             # ---- leaf
             off, cnt = leaf_range(ref)
+            tests += cnt
             for k in range(off, off + cnt):
                 h, t, u, v = _leaf_triangle(edges, k, ox, oy, oz, dx, dy, dz, t_min, t_max)
                 if h:
@@ -1132,8 +1147,8 @@ def bvh_closest_hit(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t
         if not found:
             break
     if best < 0:
-        return -1, math.inf, 0.0, 0.0
-    return best, best_t, bb1, bb2
+        return -1, math.inf, 0.0, 0.0, nodes, tests
+    return best, best_t, bb1, bb2, nodes, tests
 
 
 @hot

@@ -349,8 +349,11 @@ def build_kdtree(positions: np.ndarray, indices: np.ndarray, max_depth: int | No
 def _kd_leaf(kprims, positions, indices, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max,
              best, best_t, bb1, bb2, first):
     """Test a leaf's triangles; a hit is a candidate wherever along the ray it lies.
-    ``first``: stop at the first hit (any-hit queries)."""
+    ``first``: stop at the first hit (any-hit queries).  -> (best, best_t, bb1, bb2,
+    triangles tested)."""
+    tested = 0
     for j in range(off, off + cnt):
+        tested += 1
         p = kprims[j]
         i0 = indices[p, 0]
         i1 = indices[p, 1]
@@ -367,33 +370,38 @@ def _kd_leaf(kprims, positions, indices, off, cnt, ox, oy, oz, dx, dy, dz, t_min
             bb2 = v
             if first:
                 break
-    return best, best_t, bb1, bb2
+    return best, best_t, bb1, bb2, tested
 
 
 @hot
 def _kd_walk(bounds, split, node, kprims, positions, indices,
              ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, first):
     """The one front-to-back walk behind :func:`kd_closest_hit` (``first`` False) and
-    :func:`kd_any_hit` (``first`` True: return at the first hit) -> (tri, t, b1, b2)."""
+    :func:`kd_any_hit` (``first`` True: return at the first hit) -> (tri, t, b1, b2,
+    nodes, tests): ``nodes`` nodes visited (interior and leaf), ``tests`` triangle tests
+    (a triangle referenced by several leaves counts once per leaf)."""
     best = -1
     best_t = t_max
     bb1 = 0.0
     bb2 = 0.0
+    nodes = 0
+    tests = 0
     if node.shape[0] == 0:
-        return -1, math.inf, 0.0, 0.0
+        return -1, math.inf, 0.0, 0.0, 0, 0
     ix = inv_dir(dx)
     iy = inv_dir(dy)
     iz = inv_dir(dz)
     hit, ta, tb = slab_inv(ox, oy, oz, ix, iy, iz, bounds[0, 0], bounds[0, 1], bounds[0, 2],
                            bounds[1, 0], bounds[1, 1], bounds[1, 2], t_min, t_max)
     if not hit:
-        return -1, math.inf, 0.0, 0.0
+        return -1, math.inf, 0.0, 0.0, 0, 0
     # the spatial margin of a split test (see "Traversal" in the module docstring)
     eps = ACCEL_BOX_PAD_REL * max(bounds[1, 0] - bounds[0, 0], bounds[1, 1] - bounds[0, 1],
                                   bounds[1, 2] - bounds[0, 2])
     k = 0
     sp = 0
     while True:
+        nodes += 1
         info = node[k, 1]
         if info < 0:
             axis = -1 - info
@@ -447,9 +455,10 @@ def _kd_walk(bounds, split, node, kprims, positions, indices,
                 k = near
                 tb = min(tb, ts + tol)
             continue
-        best, best_t, bb1, bb2 = _kd_leaf(kprims, positions, indices, node[k, 0], info,
-                                          ox, oy, oz, dx, dy, dz, t_min, t_max,
-                                          best, best_t, bb1, bb2, first)
+        best, best_t, bb1, bb2, tested = _kd_leaf(kprims, positions, indices, node[k, 0],
+                                                  info, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                                                  best, best_t, bb1, bb2, first)
+        tests += tested
         if first and best >= 0:
             break
         found = False
@@ -464,8 +473,8 @@ def _kd_walk(bounds, split, node, kprims, positions, indices,
         if not found:
             break
     if best < 0:
-        return -1, math.inf, 0.0, 0.0
-    return best, best_t, bb1, bb2
+        return -1, math.inf, 0.0, 0.0, nodes, tests
+    return best, best_t, bb1, bb2, nodes, tests
 
 
 @hot
@@ -476,6 +485,17 @@ def kd_closest_hit(bounds, split, node, kprims, positions, indices,
     Scratch: ``stack_n`` int32 of at least depth + 2 entries, ``stack_t`` float64 of twice
     that.  Ties (equal t) go to the lower triangle index.
     """
+    tri, t, b1, b2, _nodes, _tests = _kd_walk(bounds, split, node, kprims, positions,
+                                              indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                                              stack_n, stack_t, False)
+    return tri, t, b1, b2
+
+
+@hot
+def kd_closest_hit_cost(bounds, split, node, kprims, positions, indices,
+                        ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t):
+    """:func:`kd_closest_hit` and its cost -> (tri, t, b1, b2, nodes visited, triangle
+    tests)."""
     return _kd_walk(bounds, split, node, kprims, positions, indices,
                     ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, False)
 
@@ -484,6 +504,7 @@ def kd_closest_hit(bounds, split, node, kprims, positions, indices,
 def kd_any_hit(bounds, split, node, kprims, positions, indices,
                ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t):
     """True iff some triangle is hit with t_min < t < t_max (returns at the first)."""
-    tri, _t, _b1, _b2 = _kd_walk(bounds, split, node, kprims, positions, indices,
-                                 ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, True)
+    tri, _t, _b1, _b2, _n, _k = _kd_walk(bounds, split, node, kprims, positions, indices,
+                                         ox, oy, oz, dx, dy, dz, t_min, t_max,
+                                         stack_n, stack_t, True)
     return tri >= 0

@@ -37,6 +37,7 @@ from ...scene.arrays import (
 )
 from ...textures.surface import frame_textures
 from .contract import TraceScene, TraceSettings, TraceWork
+from .cost import trace_cost
 from .rays import camera_ray, light_sample, sample_position
 from .shapes import make_shapes, new_shape_scratch
 from .whitted import MODES, N_COUNTS, RAYS, TERMINATION, trace_sample
@@ -248,6 +249,8 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     args = (view, settings, scene, out, counts)
     run_ranges(trace_rows, bands, args, progress)
     film.set_aovs(out.z, out.n, out.albedo)
+    if "cost" in film.aovs:
+        film.aovs["cost"][...] = trace_cost(view, settings, scene, band0, band)
     if stats is not None:
         t_end = time.perf_counter()
         stats.update(build=t_built - t_start, trace=t_end - t_built,
