@@ -202,6 +202,12 @@ def screen_triangles(arrays: A.SceneArrays, ssaa: int = 1, cull: bool = False):
                            guard_for(ws, hs), da, db)
 
 
+def live_slots(st) -> int:
+    """Screen triangles of a setup_triangles result that are drawn (not dead slots)."""
+    from cgrender.backends.raster.rasterize import CSLOT_EMPTY
+    return int((st[7] != CSLOT_EMPTY).sum())
+
+
 @njit(cache=True)
 def coverage_count(fx, fy, ws, hs):
     """Independent coverage counter: for every sample, how many screen triangles own its

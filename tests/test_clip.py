@@ -11,6 +11,7 @@ import raster_helpers as H
 
 from cgrender.backends.raster.clip import MAX_CLIP_VERTS, clip_polygon, outcodes, plane_distance
 from cgrender.backends.raster.pipeline import render_raster
+from cgrender.backends.raster.rasterize import CSLOT_EMPTY
 from cgrender.core.constants import SUBPIXEL_SCALE
 
 NEAR = 1
@@ -168,8 +169,14 @@ A_BACK = (-1.0, -1.0, 2.0)
 def test_setup_counts_after_near_clipping(tri, count):
     arrays = one_triangle(tri)
     fx, fy, q, dep, bbox, face, source, cslot, cbary = H.screen_triangles(arrays)
-    assert fx.shape[0] == count
+    # slot 0 holds the triangle or its first piece (dead when nothing is left), the
+    # other pieces follow
+    assert fx.shape[0] == max(count, 1)
+    live = cslot != CSLOT_EMPTY
+    assert live.sum() == count
+    assert np.all(bbox[~live, 0] > bbox[~live, 2])
     assert np.all(source == 0)
+    q, dep, cslot = q[live], dep[live], cslot[live]
     n_behind = sum(p[2] > -0.1 for p in tri)
     if n_behind == 0:
         assert np.all(cslot < 0) and cbary.shape[0] == 0

@@ -184,7 +184,7 @@ def test_back_face_culling_from_inside_a_sphere():
                                rtol=1e-7)
     assert np.all(np.isinf(culled.aovs["Z"]))
     assert np.all(culled.aovs["N"] == 0)
-    assert H.screen_triangles(arrays, cull=True)[0].shape[0] == 0
+    assert H.live_slots(H.screen_triangles(arrays, cull=True)) == 0
     # without culling the inside is seen everywhere, lit on the side facing the viewer
     seen = render_raster(arrays, cull="none", aovs=("depth", "normal"))
     assert np.all(np.isfinite(seen.aovs["Z"]))
@@ -204,8 +204,8 @@ def test_culling_a_closed_mesh_from_outside_changes_nothing(sphere):
     b = render_raster(arrays, cull="back", aovs=("depth", "normal"))
     np.testing.assert_array_equal(a.rgb, b.rgb)
     np.testing.assert_array_equal(a.aovs["Z"], b.aovs["Z"])
-    n_all = H.screen_triangles(arrays)[0].shape[0]
-    n_front = H.screen_triangles(arrays, cull=True)[0].shape[0]
+    n_all = H.live_slots(H.screen_triangles(arrays))
+    n_front = H.live_slots(H.screen_triangles(arrays, cull=True))
     assert n_front < 0.7 * n_all
 
 

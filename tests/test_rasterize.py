@@ -12,6 +12,7 @@ import raster_helpers as H
 from cgrender.backends.raster.contract import no_cutout
 from cgrender.backends.raster.pipeline import render_raster
 from cgrender.backends.raster.rasterize import (
+    CSLOT_EMPTY,
     bin_triangles,
     edge_function,
     first_sample,
@@ -154,18 +155,22 @@ def tiled(request):
 
 def test_tiling_mesh_has_the_intended_special_cases(tiled):
     vx, vy, faces, st = tiled
-    fx, fy = st[0], st[1]
+    live = st[7] != CSLOT_EMPTY                       # slots of triangles on screen
+    fx, fy = st[0][live], st[1][live]
     on_centre = (fx % S == S // 2) & (fy % S == S // 2)
     assert on_centre.sum() > 20                       # vertices exactly on sample centres
     # the fixed-point vertices are the input vertices snapped to 1/256 sample
-    src = st[6]
+    src = st[6][live]
     want_x = np.floor(vx[faces[src]] * S + 0.5)
     want_y = np.floor(vy[faces[src]] * S + 0.5)
     np.testing.assert_array_equal(np.sort(fx, axis=1), np.sort(want_x, axis=1))
     np.testing.assert_array_equal(np.sort(fy, axis=1), np.sort(want_y, axis=1))
     # every source triangle that touches the screen is kept, unclipped
-    assert np.all(st[7] < 0)                          # cslot: identity or swapped
-    assert len(st[0]) > 100
+    assert np.all(st[7][live] < 0)                    # cslot: identity or swapped
+    assert live.sum() > 100
+    # dead slots (triangles wholly off screen) are degenerate and have empty boxes
+    assert np.all(st[0][~live] == 0) and np.all(st[4][~live, 0] > st[4][~live, 2])
+    assert (~live).sum() > 0
 
 
 def test_independent_counter_sees_each_sample_exactly_once(tiled):

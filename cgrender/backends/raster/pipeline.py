@@ -9,8 +9,8 @@ progress between batches of tiles and rows):
    homogeneous near/far/guard-band clipping (clip.py), projection to fixed-point sample
    coordinates;
 3. visibility (visibility.py): draw order for the Z-buffer or the painter's algorithm;
-4. binning into tiles and traversal with the top-left fill rule -> per-sample depth and
-   triangle id (a visibility buffer);
+4. binning into tiles and traversal with the top-left fill rule, the depth test of the
+   Z-buffer (zbuffer.py) -> per-sample depth and triangle id (a visibility buffer);
    point clouds are then splatted into the same depth / id buffers (splat.py);
 5. fragment stage (fragment.py): shade every visible sample once, resolve N x N samples
    per pixel into the film.
@@ -41,11 +41,10 @@ from .fragment import SHADING_CODES, shade_rows, vertex_colors
 from .rasterize import bin_triangles, raster_tiles, setup_triangles
 from .splat import resolve_splats, splat_points
 from .visibility import processing_order
+from .zbuffer import clear_buffers
 
 TILE = 64          # tile edge in samples
-# Kernel launches per stage (progress granularity): each parallel launch wakes the
-# thread pool, so a few large batches rather than one per tile row.
-BATCHES = 4
+RASTER_TILES = 4   # tiles per range of the raster stage (taken dynamically by the threads)
 SHADE_ROWS = 4     # pixel rows per band of the fragment stage
 
 
@@ -71,13 +70,6 @@ def _vertex_material(n_vertices, indices, material_id):
         for k in range(3):
             out[indices[f, k]] = material_id[f]
     return out
-
-
-def _split(n: int, parts: int):
-    """[(start, stop), ...]: 0..n in at most ``parts`` contiguous, near-equal ranges."""
-    parts = max(1, min(parts, n))
-    edges = [round(i * n / parts) for i in range(parts + 1)]
-    return [(a, b) for a, b in zip(edges, edges[1:]) if b > a]
 
 
 class _StageClock:
@@ -128,9 +120,8 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
 
     ntx = (ws + TILE - 1) // TILE
     nty = (hs + TILE - 1) // TILE
-    tile_rows = _split(nty, BATCHES)
-    total = len(tile_rows) + -(-height // SHADE_ROWS)
-    done = 0
+    tile_ranges = split(ntx * nty, RASTER_TILES)
+    total = len(tile_ranges) + -(-height // SHADE_ROWS)
 
     clip = vertex_stage(mesh.positions, np.ascontiguousarray(cam.proj @ cam.view))
     clock.lap("vertex")
@@ -143,19 +134,15 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     tile_start, tile_list = bin_triangles(order, bbox, TILE, ntx, nty, nchunks)
     clock.lap("bin")
 
-    zbuf = np.full((hs, ws), np.inf, np.float32)
-    ids = np.full((hs, ws), -1, np.int32)
+    zbuf, ids = clear_buffers(hs, ws)
     painter = visibility == "painter"
     cutout = Cutout(uvs=mesh.uvs, indices=mesh.indices, material_id=mesh.material_id,
                     source=source, cslot=cslot, cbary=cbary, alpha=mats.alpha,
                     alpha_cutoff=mats.alpha_cutoff)
-    with numba.parallel_chunksize(1):
-        for ty0, ty1 in tile_rows:
-            raster_tiles(ty0 * ntx, ty1 * ntx, TILE, ntx, tile_start, tile_list,
-                         fx, fy, q, dep, bbox, zbuf, ids, painter, cutout, textures)
-            done += 1
-            if progress is not None:
-                progress(done, total)
+    run_ranges(raster_tiles, tile_ranges, (TILE, ntx, tile_start, tile_list, fx, fy, q, dep,
+                                           bbox, zbuf, ids, painter, cutout, textures),
+               progress, done0=0, total=total)
+    done = len(tile_ranges)
     clock.lap("raster")
     pts = arrays.points
     if pts.radius.size:     # point clouds: disk splats into the same buffers (splat.py)

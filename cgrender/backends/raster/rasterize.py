@@ -28,16 +28,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import prange
 
 from ...core.constants import SUBPIXEL_SCALE
-from ...core.jit import jit, jit_inline, parallel
+from ...core.jit import band, jit, jit_inline
+from ...core.parallel import run_ranges, split
 from ...textures.surface import is_cut, may_cut, triangle_uv
 from .clip import MAX_CLIP_VERTS, clip_polygon, outcodes
+from .zbuffer import depth_test, depth_write
 
 HALF_SAMPLE = SUBPIXEL_SCALE // 2
 CSLOT_IDENTITY = -1
 CSLOT_SWAPPED = -2
+CSLOT_EMPTY = -3          # a dead slot (ScreenTriangles)
 
 
 @jit_inline
@@ -81,23 +83,21 @@ def _project(v, ws, hs):
 
 
 @jit_inline
-def _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, src, slot, fx, fy, q, dep, bbox,
-          face, source):
-    """Project clip-space vertices va, vb, vc (4-tuples) into screen triangle ``slot``.
+def _store(slot, Xa, Ya, Xb, Yb, Xc, Yc, qa, qb, qc, da, db, dc, ws, hs, facing, src,
+           fx, fy, q, dep, bbox, face, source):
+    """Write screen triangle ``slot`` from fixed-point vertices, 1/w and depths.
 
     Returns 0 when the vertices kept their order, 1 when b and c were swapped to make the
     area positive.  A triangle that covers no sample centre (degenerate after snapping,
     or falling between sample centres) is stored with an empty bounding box
     (sx0 > sx1), which binning skips.
     """
-    Xa, Ya = _project(va, ws, hs)
-    Xb, Yb = _project(vb, ws, hs)
-    Xc, Yc = _project(vc, ws, hs)
     area = edge_function(Xa, Ya, Xb, Yb, Xc, Yc)
     swapped = 0
     if area < 0:  # orient to positive area
         Xb, Yb, Xc, Yc = Xc, Yc, Xb, Yb
-        vb, vc = vc, vb
+        qb, qc = qc, qb
+        db, dc = dc, db
         swapped = 1
     sx0 = max(first_sample(min(Xa, min(Xb, Xc))), 0)
     sx1 = min(last_sample(max(Xa, max(Xb, Xc))), ws - 1)
@@ -112,12 +112,12 @@ def _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, src, slot, fx, fy, q, de
     fy[slot, 0] = Ya
     fy[slot, 1] = Yb
     fy[slot, 2] = Yc
-    q[slot, 0] = 1.0 / va[3]
-    q[slot, 1] = 1.0 / vb[3]
-    q[slot, 2] = 1.0 / vc[3]
-    dep[slot, 0] = depth_a * va[2] + depth_b * va[3]
-    dep[slot, 1] = depth_a * vb[2] + depth_b * vb[3]
-    dep[slot, 2] = depth_a * vc[2] + depth_b * vc[3]
+    q[slot, 0] = qa
+    q[slot, 1] = qb
+    q[slot, 2] = qc
+    dep[slot, 0] = da
+    dep[slot, 1] = db
+    dep[slot, 2] = dc
     bbox[slot, 0] = sx0
     bbox[slot, 1] = sy0
     bbox[slot, 2] = sx1
@@ -125,6 +125,48 @@ def _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, src, slot, fx, fy, q, de
     face[slot] = facing
     source[slot] = src
     return swapped
+
+
+@jit_inline
+def _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, src, slot, fx, fy, q, dep, bbox,
+          face, source):
+    """Project clip-space vertices va, vb, vc (4-tuples) into screen triangle ``slot``
+    (:func:`_store`)."""
+    Xa, Ya = _project(va, ws, hs)
+    Xb, Yb = _project(vb, ws, hs)
+    Xc, Yc = _project(vc, ws, hs)
+    return _store(slot, Xa, Ya, Xb, Yb, Xc, Yc, 1.0 / va[3], 1.0 / vb[3], 1.0 / vc[3],
+                  depth_a * va[2] + depth_b * va[3], depth_a * vb[2] + depth_b * vb[3],
+                  depth_a * vc[2] + depth_b * vc[3], ws, hs, facing, src,
+                  fx, fy, q, dep, bbox, face, source)
+
+
+@jit_inline
+def _kill(slot, fx, fy, q, dep, bbox, face, source, cslot, src):
+    """Mark ``slot`` dead: no piece of triangle src is drawn there (culled, outside the
+    frustum or clipped away).  Its vertices are all (0, 0): a degenerate triangle."""
+    for k in range(3):
+        fx[slot, k] = 0
+        fy[slot, k] = 0
+        q[slot, k] = 0.0
+        dep[slot, k] = 0.0
+    bbox[slot, 0] = 1
+    bbox[slot, 1] = 0
+    bbox[slot, 2] = 0
+    bbox[slot, 3] = 0
+    face[slot] = 1
+    source[slot] = src
+    cslot[slot] = CSLOT_EMPTY
+
+
+@jit_inline
+def _facing_sign(nx, ny, nz, ax, ay, az, eye, forward, ortho):
+    """+1 when the normal (nx, ny, nz) of a triangle through a faces the eye, else -1."""
+    if ortho:
+        s = -(nx * forward[0] + ny * forward[1] + nz * forward[2])
+    else:
+        s = nx * (eye[0] - ax) + ny * (eye[1] - ay) + nz * (eye[2] - az)
+    return 1 if s > 0.0 else -1
 
 
 @jit_inline
@@ -139,15 +181,9 @@ def _facing(i, positions, indices, eye, forward, ortho):
     e2x = positions[i2, 0] - positions[i0, 0]
     e2y = positions[i2, 1] - positions[i0, 1]
     e2z = positions[i2, 2] - positions[i0, 2]
-    nx = e1y * e2z - e1z * e2y
-    ny = e1z * e2x - e1x * e2z
-    nz = e1x * e2y - e1y * e2x
-    if ortho:
-        s = -(nx * forward[0] + ny * forward[1] + nz * forward[2])
-    else:
-        s = (nx * (eye[0] - positions[i0, 0]) + ny * (eye[1] - positions[i0, 1])
-             + nz * (eye[2] - positions[i0, 2]))
-    return 1 if s > 0.0 else -1
+    return _facing_sign(e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x,
+                        positions[i0, 0], positions[i0, 1], positions[i0, 2],
+                        eye, forward, ortho)
 
 
 @jit_inline
@@ -172,62 +208,6 @@ def _clip_triangle(va, vb, vc, mask, guard):
     return cv, cb, n
 
 
-@jit_inline
-def _classify(i, clip, positions, indices, eye, forward, ortho, cull_back, guard):
-    """(screen triangles triangle i yields, clip-plane mask, facing).
-
-    0 when culled or wholly outside one plane of the view frustum; 1 when it needs no
-    clipping (mask 0); otherwise the size of the fan of its clipped polygon.
-    """
-    facing = _facing(i, positions, indices, eye, forward, ortho)
-    if cull_back and facing < 0:
-        return 0, 0, facing
-    va = _clip_vertex(clip, indices[i, 0])
-    vb = _clip_vertex(clip, indices[i, 1])
-    vc = _clip_vertex(clip, indices[i, 2])
-    vma, cma = outcodes(va[0], va[1], va[2], va[3], guard)
-    vmb, cmb = outcodes(vb[0], vb[1], vb[2], vb[3], guard)
-    vmc, cmc = outcodes(vc[0], vc[1], vc[2], vc[3], guard)
-    if (vma & vmb & vmc) != 0:
-        return 0, 0, facing
-    mask = cma | cmb | cmc
-    if mask == 0:
-        return 1, 0, facing
-    _cv, _cb, n = _clip_triangle(va, vb, vc, mask, guard)
-    return max(n - 2, 0), mask, facing
-
-
-@jit_inline
-def _setup_one(i, mask, facing, clip, indices, ws, hs, guard, depth_a, depth_b, base, cbase,
-               fx, fy, q, dep, bbox, face, source, cslot, cbary):
-    """Write the screen triangle(s) of triangle i from slot ``base`` on; a clipped
-    triangle's pieces also get their weights w.r.t. triangle i in cbary from ``cbase``."""
-    va = _clip_vertex(clip, indices[i, 0])
-    vb = _clip_vertex(clip, indices[i, 1])
-    vc = _clip_vertex(clip, indices[i, 2])
-    if mask == 0:  # the common case: nothing to clip, weights are the identity
-        swapped = _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, i, base,
-                        fx, fy, q, dep, bbox, face, source)
-        cslot[base] = CSLOT_SWAPPED if swapped else CSLOT_IDENTITY
-        return
-    cv, cb, n = _clip_triangle(va, vb, vc, mask, guard)
-    p0 = (cv[0, 0], cv[0, 1], cv[0, 2], cv[0, 3])
-    for k in range(1, n - 1):  # fan triangulation of the convex clipped polygon
-        slot = base + k - 1
-        cs = cbase + k - 1
-        swapped = _emit(p0, (cv[k, 0], cv[k, 1], cv[k, 2], cv[k, 3]),
-                        (cv[k + 1, 0], cv[k + 1, 1], cv[k + 1, 2], cv[k + 1, 3]),
-                        ws, hs, depth_a, depth_b, facing, i, slot,
-                        fx, fy, q, dep, bbox, face, source)
-        rb = k + 1 if swapped else k
-        rc = k if swapped else k + 1
-        for j in range(3):
-            cbary[cs, 0, j] = cb[0, j]
-            cbary[cs, 1, j] = cb[rb, j]
-            cbary[cs, 2, j] = cb[rc, j]
-        cslot[slot] = cs
-
-
 class ScreenTriangles:
     """What :func:`setup_triangles` returns, in this order (plain arrays for kernels).
 
@@ -239,99 +219,242 @@ class ScreenTriangles:
     source : (T,) int32      index of the source (unclipped) mesh triangle
     cslot  : (T,) int32      unclipped: CSLOT_IDENTITY (weights = identity) or
                              CSLOT_SWAPPED (vertices 1 and 2 swapped to orient the area);
-                             clipped: a row of cbary
+                             clipped: a row of cbary; CSLOT_EMPTY: a dead slot
     cbary  : (C, 3, 3) float32  row k = weights of the source triangle's vertices at the
                              clipped triangle's vertex k
+
+    Slot i < m (the mesh's triangle count) holds mesh triangle i, or its first clipped
+    piece; a dead slot (culled, outside the frustum, clipped away: cslot = CSLOT_EMPTY)
+    has an empty box and is never drawn.  The further pieces of clipped triangles follow
+    from slot m on, in mesh order.  The layout depends on nothing but the input, so the
+    image is the same for any number of threads.
     Coordinates stay below 2**29 in magnitude (guard band), so int32 holds them and the
     edge functions, evaluated in int64, are exact.
     """
 
 
-@parallel
+@band
+def vertex_records(v0, v1, clip, positions, ws, hs, guard, depth_a, depth_b, vi, vf):
+    """Per-vertex half of triangle setup, for vertices v0..v1-1 (a vertex is shared by
+    about six triangles: project it once).
+
+    Row v of the (n, 8) record, seen as int32 ``vi`` and float32 ``vf`` (two views of
+    one buffer, so a triangle's three gathers touch three 32-byte rows):
+    vi[v, 0:2] fixed-point X, Y; vi[v, 2] outcodes ``view | clip << 8`` (clip.outcodes);
+    vf[v, 3] 1 / w; vf[v, 4] depth_a z + depth_b w; vf[v, 5:8] the world position.
+    X, Y, 1/w and depth are set only when the clip code is 0 (inside every clip plane).
+    """
+    for v in range(v0, v1):
+        x = clip[v, 0]
+        y = clip[v, 1]
+        z = clip[v, 2]
+        w = clip[v, 3]
+        vm, cm = outcodes(x, y, z, w, guard)
+        vi[v, 2] = vm | (cm << 8)
+        if cm == 0:
+            X, Y = _project((x, y, z, w), ws, hs)
+            vi[v, 0] = X
+            vi[v, 1] = Y
+            vf[v, 3] = 1.0 / w
+            vf[v, 4] = depth_a * z + depth_b * w
+        vf[v, 5] = positions[v, 0]
+        vf[v, 6] = positions[v, 1]
+        vf[v, 7] = positions[v, 2]
+
+
+@band
+def setup_range(i0, i1, indices, vi, vf, eye, forward, ortho, cull_back, ws, hs,
+                fx, fy, q, dep, bbox, face, source, cslot, needs_clip):
+    """Screen triangles i0..i1-1 into slots i0..i1-1 from the vertex records; a
+    triangle that crosses a clip plane is left dead with ``needs_clip[i] = 1`` for
+    :func:`clip_pass`."""
+    for i in range(i0, i1):
+        a = indices[i, 0]
+        b = indices[i, 1]
+        c = indices[i, 2]
+        ca = vi[a, 2]
+        cb = vi[b, 2]
+        cc = vi[c, 2]
+        needs_clip[i] = 0
+        if (ca & cb & cc & 0xFF) != 0:        # wholly outside one frustum plane
+            _kill(i, fx, fy, q, dep, bbox, face, source, cslot, i)
+            continue
+        if ((ca | cb | cc) >> 8) != 0:
+            _kill(i, fx, fy, q, dep, bbox, face, source, cslot, i)
+            needs_clip[i] = 1
+            continue
+        ax = vf[a, 5]
+        ay = vf[a, 6]
+        az = vf[a, 7]
+        e1x = vf[b, 5] - ax
+        e1y = vf[b, 6] - ay
+        e1z = vf[b, 7] - az
+        e2x = vf[c, 5] - ax
+        e2y = vf[c, 6] - ay
+        e2z = vf[c, 7] - az
+        facing = _facing_sign(e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z,
+                              e1x * e2y - e1y * e2x, ax, ay, az, eye, forward, ortho)
+        if cull_back and facing < 0:
+            _kill(i, fx, fy, q, dep, bbox, face, source, cslot, i)
+            continue
+        swapped = _store(i, np.int64(vi[a, 0]), np.int64(vi[a, 1]), np.int64(vi[b, 0]),
+                         np.int64(vi[b, 1]), np.int64(vi[c, 0]), np.int64(vi[c, 1]),
+                         vf[a, 3], vf[b, 3], vf[c, 3], vf[a, 4], vf[b, 4], vf[c, 4],
+                         ws, hs, facing, i, fx, fy, q, dep, bbox, face, source)
+        cslot[i] = CSLOT_SWAPPED if swapped else CSLOT_IDENTITY
+
+
+@jit
+def clip_pass(todo, m, clip, positions, indices, eye, forward, ortho, cull_back, ws, hs,
+              guard, depth_a, depth_b, fx, fy, q, dep, bbox, face, source, cslot, cbary):
+    """Clip the triangles listed in ``todo`` (ascending): the first piece of triangle i
+    goes to slot i, the others to slots m, m + 1, ... in order; piece k's weights to
+    cbary row k.  Returns (slots used, cbary rows used), or (-1, -1) when the arrays
+    are too short (the caller grows them and calls again)."""
+    nxt = m
+    rows = 0
+    for j in range(todo.shape[0]):
+        i = todo[j]
+        facing = _facing(i, positions, indices, eye, forward, ortho)
+        if cull_back and facing < 0:
+            continue
+        va = _clip_vertex(clip, indices[i, 0])
+        vb = _clip_vertex(clip, indices[i, 1])
+        vc = _clip_vertex(clip, indices[i, 2])
+        vma, cma = outcodes(va[0], va[1], va[2], va[3], guard)
+        vmb, cmb = outcodes(vb[0], vb[1], vb[2], vb[3], guard)
+        vmc, cmc = outcodes(vc[0], vc[1], vc[2], vc[3], guard)
+        cv, cb, n = _clip_triangle(va, vb, vc, cma | cmb | cmc, guard)
+        if n < 3:
+            continue
+        if nxt + n - 3 > fx.shape[0] or rows + n - 2 > cbary.shape[0]:
+            return -1, -1
+        p0 = (cv[0, 0], cv[0, 1], cv[0, 2], cv[0, 3])
+        for k in range(1, n - 1):  # fan triangulation of the convex clipped polygon
+            if k == 1:
+                slot = i
+            else:
+                slot = nxt
+                nxt += 1
+            swapped = _emit(p0, (cv[k, 0], cv[k, 1], cv[k, 2], cv[k, 3]),
+                            (cv[k + 1, 0], cv[k + 1, 1], cv[k + 1, 2], cv[k + 1, 3]),
+                            ws, hs, depth_a, depth_b, facing, i, slot,
+                            fx, fy, q, dep, bbox, face, source)
+            rb = k + 1 if swapped else k
+            rc = k if swapped else k + 1
+            for c in range(3):
+                cbary[rows, 0, c] = cb[0, c]
+                cbary[rows, 1, c] = cb[rb, c]
+                cbary[rows, 2, c] = cb[rc, c]
+            cslot[slot] = rows
+            rows += 1
+    return nxt, rows
+
+
+VERTEX_RANGE = 1 << 16     # vertices per range of the vertex-record pass
+SETUP_RANGE = 1 << 16      # triangles per range of the setup pass
+
+
 def setup_triangles(clip, positions, indices, eye, forward, ortho, cull_back, ws, hs, guard,
                     depth_a, depth_b):
     """Vertex clip coordinates -> screen triangles (see :class:`ScreenTriangles`).
 
-    Two passes over the triangles: classify (cull, reject, count the clipped fan), then
-    write at the prefix-sum offsets, so the output order is the input order (determinism
-    for any thread count).
+    Three passes: project every vertex once (:func:`vertex_records`), set up every
+    triangle that needs no clipping in its own slot (:func:`setup_range`), both over
+    ranges on the thread pool; then clip the few that cross a clip plane
+    (:func:`clip_pass`, serial).
     ``depth = depth_a * z_clip + depth_b * w_clip`` (camera-space depth, affine in clip).
     """
+    n = clip.shape[0]
     m = indices.shape[0]
-    counts = np.empty(m, np.int64)
-    masks = np.empty(m, np.int32)
-    facings = np.empty(m, np.int8)
-    for i in prange(m):
-        c, mk, fc = _classify(i, clip, positions, indices, eye, forward, ortho, cull_back,
-                              guard)
-        counts[i] = c
-        masks[i] = mk
-        facings[i] = fc
-    offsets = np.empty(m + 1, np.int64)
-    coffsets = np.empty(m + 1, np.int64)
-    offsets[0] = 0
-    coffsets[0] = 0
-    for i in range(m):
-        offsets[i + 1] = offsets[i] + counts[i]
-        coffsets[i + 1] = coffsets[i] + (counts[i] if masks[i] != 0 else 0)
-    t = offsets[m]
-    fx = np.empty((t, 3), np.int32)
-    fy = np.empty((t, 3), np.int32)
-    q = np.empty((t, 3), np.float32)
-    dep = np.empty((t, 3), np.float32)
-    bbox = np.empty((t, 4), np.int32)
-    face = np.empty(t, np.int8)
-    source = np.empty(t, np.int32)
-    cslot = np.empty(t, np.int32)
-    cbary = np.empty((coffsets[m], 3, 3), np.float32)
-    for i in prange(m):
-        if counts[i] > 0:
-            _setup_one(i, masks[i], facings[i], clip, indices, ws, hs, guard, depth_a,
-                       depth_b, offsets[i], coffsets[i], fx, fy, q, dep, bbox, face, source,
-                       cslot, cbary)
-    return fx, fy, q, dep, bbox, face, source, cslot, cbary
+    rec = np.empty((n, 8), np.int32)
+    vi, vf = rec, rec.view(np.float32)
+    run_ranges(vertex_records, split(n, VERTEX_RANGE),
+               (clip, positions, ws, hs, guard, depth_a, depth_b, vi, vf))
+    spare = 16 + m // 64       # room for the extra pieces of clipped triangles
+    while True:
+        cap = m + spare
+        fx = np.empty((cap, 3), np.int32)
+        fy = np.empty((cap, 3), np.int32)
+        q = np.empty((cap, 3), np.float32)
+        dep = np.empty((cap, 3), np.float32)
+        bbox = np.empty((cap, 4), np.int32)
+        face = np.empty(cap, np.int8)
+        source = np.empty(cap, np.int32)
+        cslot = np.empty(cap, np.int32)
+        needs_clip = np.empty(m, np.int8)
+        run_ranges(setup_range, split(m, SETUP_RANGE),
+                   (indices, vi, vf, eye, forward, ortho, cull_back, ws, hs,
+                    fx, fy, q, dep, bbox, face, source, cslot, needs_clip))
+        todo = np.flatnonzero(needs_clip).astype(np.int32)
+        cbary = np.empty(((MAX_CLIP_VERTS - 2) * todo.size, 3, 3), np.float32)
+        t, rows = clip_pass(todo, m, clip, positions, indices, eye, forward, ortho,
+                            cull_back, ws, hs, guard, depth_a, depth_b,
+                            fx, fy, q, dep, bbox, face, source, cslot, cbary)
+        if t >= 0:
+            return (fx[:t], fy[:t], q[:t], dep[:t], bbox[:t], face[:t], source[:t],
+                    cslot[:t], cbary[:rows])
+        spare = (MAX_CLIP_VERTS - 3) * todo.size
 
 
 # --------------------------------------------------------------------------- binning
 
-@parallel
-def bin_triangles(order, bbox, tile, ntx, nty, nchunks):
-    """Bucket screen triangles into square tiles of ``tile`` samples.
-
-    ``order`` is the processing order (identity for the Z-buffer, far-to-near for the
-    painter's algorithm); each tile's list keeps that order.  Chunks of ``order`` are
-    counted and filled in parallel, chunk c's entries placed after those of chunks < c,
-    so the lists are the same for any number of threads.
-    Returns (tile_start (ntiles + 1,) int64, tile_list (total,) int32).
-    """
-    ntiles = ntx * nty
+@band
+def bin_count(c0, c1, per, order, bbox, tile, ntx, counts):
+    """counts[c, k]: entries of chunk c (order[c per : (c + 1) per]) in tile k."""
     n = order.shape[0]
-    per = (n + nchunks - 1) // nchunks
-    counts = np.zeros((nchunks, ntiles), np.int64)
-    for c in prange(nchunks):
+    for c in range(c0, c1):
         for j in range(c * per, min(n, (c + 1) * per)):
             t = order[j]
+            if bbox[t, 0] > bbox[t, 2]:
+                continue
             for ty in range(bbox[t, 1] // tile, bbox[t, 3] // tile + 1):
                 for tx in range(bbox[t, 0] // tile, bbox[t, 2] // tile + 1):
                     counts[c, ty * ntx + tx] += 1
-    tile_start = np.empty(ntiles + 1, np.int64)
-    cursor = np.empty((nchunks, ntiles), np.int64)
-    acc = 0
-    for k in range(ntiles):
-        tile_start[k] = acc
-        for c in range(nchunks):
-            cursor[c, k] = acc
-            acc += counts[c, k]
-    tile_start[ntiles] = acc
-    tile_list = np.empty(acc, np.int32)
-    for c in prange(nchunks):
+
+
+@band
+def bin_fill(c0, c1, per, order, bbox, tile, ntx, cursor, tile_list):
+    """Write chunk c's entries at cursor[c, k] onwards in tile k's list."""
+    n = order.shape[0]
+    for c in range(c0, c1):
         for j in range(c * per, min(n, (c + 1) * per)):
             t = order[j]
+            if bbox[t, 0] > bbox[t, 2]:
+                continue
             for ty in range(bbox[t, 1] // tile, bbox[t, 3] // tile + 1):
                 for tx in range(bbox[t, 0] // tile, bbox[t, 2] // tile + 1):
                     k = ty * ntx + tx
                     tile_list[cursor[c, k]] = t
                     cursor[c, k] += 1
+
+
+def bin_triangles(order, bbox, tile, ntx, nty, nchunks):
+    """Bucket screen triangles into square tiles of ``tile`` samples.
+
+    ``order`` is the processing order (identity for the Z-buffer, far-to-near for the
+    painter's algorithm); each tile's list keeps that order, and triangles with an empty
+    box are left out.  Chunks of ``order`` are counted and filled on the thread pool,
+    chunk c's entries placed after those of chunks < c, so the lists are the same for any
+    number of threads.
+    Returns (tile_start (ntiles + 1,) int64, tile_list (total,) int32).
+    """
+    ntiles = ntx * nty
+    n = order.shape[0]
+    nchunks = max(1, min(nchunks, n))
+    per = (n + nchunks - 1) // nchunks
+    counts = np.zeros((nchunks, ntiles), np.int64)
+    ranges = split(nchunks, 1)
+    run_ranges(bin_count, ranges, (per, order, bbox, tile, ntx, counts))
+    # tile-major prefix sum: tile k's list is chunk 0's entries, then chunk 1's, ...
+    flat = counts.T.ravel()
+    cursor_t = np.empty(flat.size + 1, np.int64)
+    cursor_t[0] = 0
+    np.cumsum(flat, out=cursor_t[1:])
+    tile_start = cursor_t[::nchunks].copy()
+    cursor = cursor_t[:-1].reshape(ntiles, nchunks).T.copy()   # advanced by bin_fill
+    tile_list = np.empty(int(cursor_t[-1]), np.int32)
+    run_ranges(bin_fill, ranges, (per, order, bbox, tile, ntx, cursor, tile_list))
     return tile_start, tile_list
 
 
@@ -367,9 +490,9 @@ def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf,
                 cutout, textures):
     """Traverse every triangle binned to tile k, writing depth and triangle id per sample.
 
-    Z-buffer: a sample is written when its depth is strictly less than the stored one,
-    so among equal depths the earlier triangle (lower index) wins.  Painter: no test,
-    later triangles in the (far-to-near) list overwrite earlier ones.
+    Z-buffer (zbuffer.py): a sample is written when its depth is strictly less than the
+    stored one, so among equal depths the earlier triangle (lower slot) wins.  Painter:
+    no test, later triangles in the (far-to-near) list overwrite earlier ones.
 
     Cut-outs: a sample of a triangle whose material has alpha_cutoff > 0 is dropped
     before the depth test when its point is cut away (textures/surface.py is_cut), so
@@ -422,21 +545,21 @@ def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf,
                     # would let the later triangle win the tie
                     d = np.float32((f12 * w0 + f20 * w1 + f01 * w2)
                                    / (f12 * q0 + f20 * q1 + f01 * q2))
-                    if ((painter or d < zbuf[sy, sx])
+                    if (depth_test(zbuf, sy, sx, d, painter)
                             and not (cuts and _cut_sample(cutout, textures, t, f12, f20, f01,
                                                           q0, q1, q2))):
-                        zbuf[sy, sx] = d
-                        ids[sy, sx] = t
+                        depth_write(zbuf, ids, sy, sx, d, t)
                 e12 += step12
                 e20 += step20
                 e01 += step01
 
 
-@parallel
+@band
 def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox,
                  zbuf, ids, painter, cutout, textures):
-    """raster_tile over tiles first..last-1 in parallel (tiles are disjoint: no races)."""
-    for k in prange(first, last):
+    """raster_tile over tiles first..last-1 (pipeline.py runs ranges of tiles on the
+    thread pool: tiles are disjoint, so there are no races)."""
+    for k in range(first, last):
         raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids,
                     painter, cutout, textures)
 

@@ -1,14 +1,11 @@
 """Visibility: the Z-buffer and the painter's algorithm.
 
-Z-buffer (default)
+Z-buffer (default; zbuffer.py holds the buffers and the depth test)
     Every sample keeps the smallest camera-space depth seen so far and the triangle that
     produced it; a fragment is written only when its depth is strictly smaller, so of two
     fragments at exactly equal depth the triangle that comes first in the mesh wins.
     Correct for any arrangement of triangles, including cyclic overlaps and
-    interpenetration.  The buffers (``zbuf`` (H·n, W·n) float32 depths, ``ids`` int32
-    triangle ids) are allocated in ``pipeline.render_raster``; the depth test itself is
-    the line ``if painter or d < zbuf[sy, sx]`` in ``rasterize.raster_tile``, inside the
-    per-sample loop of the tile kernel, where it compiles to a compare and two stores.
+    interpenetration.  Triangles are drawn in mesh order.
 
 Painter's algorithm
     Triangles are sorted by the mean camera-space depth of their (clipped) vertices, far
