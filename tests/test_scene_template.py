@@ -115,3 +115,30 @@ def test_no_hidden_clock():
     import cgrender.scene as pkg
     for p in Path(pkg.__file__).parent.rglob("*.py"):
         assert "contextvars" not in p.read_text(encoding="utf-8"), p
+
+
+def test_animate_parses_the_file_once_and_reuses_static_objects(scene_file, tmp_path,
+                                                                monkeypatch):
+    import cgrender.rendering
+    from cgrender import animate as A
+    from cgrender.film.film import Film
+    from cgrender.scene import loader
+
+    parses, seen = [], []
+    real_parse = loader.parse
+    monkeypatch.setattr(loader, "parse", lambda *a: parses.append(a) or real_parse(*a))
+
+    def fake_render(sc, backend="raster", aovs=(), **kw):
+        seen.append(sc)
+        return Film(8, 6, ())
+
+    monkeypatch.setattr(cgrender.rendering, "render", fake_render)
+    opts = A.AnimateOptions(backend="trace", shutter=0.5, overrides={"spp": 2, "width": 8,
+                                                                     "height": 6})
+    res = A.animate(scene_file, str(tmp_path / "f_%02d.png"), A.FrameRange(0, 2), opts)
+    assert len(res.written) == 3 and len(parses) == 1
+    assert len(seen) == 6                       # 3 frames x 2 shutter samples
+    times = [sc.animation.time for sc in seen]
+    assert times == sorted(times) and len(set(times)) == 6
+    assert all(sc.objects[0] is seen[0].objects[0] for sc in seen)      # static sphere
+    assert len({id(sc.objects[1]) for sc in seen}) == 6                 # the moving box
