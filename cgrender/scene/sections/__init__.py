@@ -14,7 +14,17 @@ from typing import Callable
 
 
 def _doc_tables() -> dict[str, Callable[[], str]]:
-    from . import animation, camera, curves, materials, points, primitives, render, subdivide
+    from . import (
+        animation,
+        camera,
+        curves,
+        implicits,
+        materials,
+        points,
+        primitives,
+        render,
+        subdivide,
+    )
 
     return {
         "render": lambda: render.RENDER.markdown(),
@@ -27,12 +37,13 @@ def _doc_tables() -> dict[str, Callable[[], str]]:
         "curve": lambda: curves.CURVE.markdown(),
         "patches": lambda: curves.PATCHES.markdown(),
         "points": lambda: points.POINTS.markdown(),
+        "implicit nodes": implicits.markdown,
         "animation": lambda: animation.ANIMATION.markdown(),
     }
 
 
-_MARKED = re.compile(r"(<!-- table: (?P<name>[\w/]+) -->\n)(?P<body>.*?)(<!-- end table -->)",
-                     re.S)
+_MARKED = re.compile(r"(<!-- table: (?P<name>[\w/ ]+?) -->\n)(?P<body>.*?)"
+                     r"(<!-- end table -->)", re.S)
 
 
 def update_doc(text: str) -> str:

@@ -55,6 +55,47 @@ SDF_PARAMS: dict[str, Table] = {
     "cylinder": _sdf("cylinder", ("radius", "number", _RADIUS, 0.5),
                      ("height", "number", _RADIUS, 1.0)),
 }
+_SMOOTH_K = 0.1          # smooth_union blend radius when `k` is not given
+_LIPSCHITZ = 2.0         # an expression's Lipschitz factor when `lipschitz` is not given
+
+# docs/scene-format.md's node table: kind -> (value, extra keys, field); an SDF kind's
+# value is its parameter mapping, written from SDF_PARAMS with the note given here
+_NODE_DOC = {
+    "sphere": ("", "", "exact: ‖p‖ − r"),
+    "box": ("(full extents, centred)", "", "exact"),
+    "rounded_box": ("(outer size; radius ≤ min(size)/2)", "", "exact"),
+    "torus": ("(ring in the xz plane)", "", "exact"),
+    "plane": ("(n·p = offset, n normalised)", "", "exact, unbounded"),
+    "capsule": ("", "", "exact"),
+    "cylinder": ("(capped, axis y, centred)", "", "exact"),
+    "union": ("list of ≥ 1 nodes", "", "min (exact outside)"),
+    "intersection": ("list of ≥ 1 nodes", "", "max (a bound)"),
+    "difference": ("list of ≥ 2 nodes: the first minus the others", "",
+                   "max(a, −b, …) (a bound)"),
+    "smooth_union": ("list of ≥ 1 nodes", f"`k` (> 0, default {fmt(_SMOOTH_K)})",
+                     "polynomial smooth minimum with blend radius k"),
+    "expression": ("string in x, y, z", f"`lipschitz` (≥ 1, default {fmt(_LIPSCHITZ)})",
+                   "algebraic surface g = 0, see below; unbounded"),
+    "grid": ("path of a `.npy` 3D array", "`bounds` (**required**)",
+             "trilinear level set, see below"),
+}
+
+
+def markdown() -> str:
+    """The docs table of implicit node kinds, with each SDF kind's defaults."""
+    from ..params import _show
+
+    rows = ["| node | value | extra keys | field (object space; negative inside) |",
+            "|---|---|---|---|"]
+    for kind, (value, extra, field) in _NODE_DOC.items():
+        if kind in SDF_PARAMS:
+            t = SDF_PARAMS[kind]
+            mapping = ", ".join(f"{k}: {_show(t.default(k))}" for k in t)
+            value = f"`{{{mapping}}}`" + (f" {value}" if value else "")
+        rows.append(f"| `{kind}` | {value} | {extra} | {field} |")
+    return "\n".join(rows) + "\n"
+
+
 _CSG_KINDS = ("union", "intersection", "difference", "smooth_union")
 _IMPLICIT_NODE_KINDS = (*SDF_PARAMS, *_CSG_KINDS, "expression", "grid")
 _IMPLICIT_NODE_EXTRA = {"smooth_union": ("k",), "expression": ("lipschitz",), "grid": ("bounds",)}
@@ -118,7 +159,7 @@ def _implicit_node_build(v: Value, key: str, at: Context, depth: int, memo: dict
     if depth > _MAX_IMPLICIT_DEPTH:
         fail(v, key, f"implicit tree nested deeper than {_MAX_IMPLICIT_DEPTH} levels")
     if v.kind == "scalar" and isinstance(v.value, str):
-        return _expression_node(v, key, 2.0)          # shorthand for {expression: ...}
+        return _expression_node(v, key, _LIPSCHITZ)   # shorthand for {expression: ...}
     raw = expect_map(v, key, "an implicit node")
     kinds = [k for k in _IMPLICIT_NODE_KINDS if k in raw]
     if len(kinds) != 1:
@@ -169,11 +210,11 @@ def _implicit_node_build(v: Value, key: str, at: Context, depth: int, memo: dict
         elif kind == "difference":
             node = imp.Difference(children)
         else:
-            k = at.real(f["k"], join(key, "k"), POS) if "k" in f else 0.1
+            k = at.real(f["k"], join(key, "k"), POS) if "k" in f else _SMOOTH_K
             node = imp.SmoothUnion(children, k)
     elif kind == "expression":
         lip = (at.real(f["lipschitz"], join(key, "lipschitz"), Range(lo=1.0))
-               if "lipschitz" in f else 2.0)
+               if "lipschitz" in f else _LIPSCHITZ)
         node = _expression_node(val, kkey, lip)
     else:
         path = at.path(val, kkey)
