@@ -13,7 +13,10 @@ half the rays hit).  Timed, after a warm-up run (Numba compilation excluded):
   binned-SAH BVH (accel.intersect_rays, prange over chunks of 64 rays); the BVH build is
   timed separately and not included in the per-ray figure.
 
-Prints ns/ray and Mrays/s for both (best of ``--repeats``), the triangle count and how
+Sphere tracing runs twice: with the enhanced steps (the default) and with Hart's
+conservative steps only (``relax=False``), in the same run.
+
+Prints ns/ray and Mrays/s for each (median of ``--repeats``), the triangle count and how
 many rays agree on hit / miss, and the median |t_sdf - t_mesh| (the tessellation error).
 Report the machine state with the numbers (2 shared cores here).
 """
@@ -56,13 +59,15 @@ def rays(size, lo, hi):
 
 
 def best_time(fn, repeats):
-    best = math.inf
+    """Median wall time of ``repeats`` calls (steadier than the minimum on a shared
+    machine) and the last result."""
+    times = []
     out = None
     for _ in range(repeats):
         t0 = time.perf_counter()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), out
 
 
 def main():
@@ -82,6 +87,7 @@ def main():
     )
     from cgrender.geometry import implicit as I
 
+    print("# load average at start: %.2f %.2f %.2f" % os.getloadavg())
     print(f"threads: {numba.get_num_threads()}, rays per shape: {args.size ** 2}, "
           f"marching-cubes resolution {args.resolution}")
     print(f"{'shape':8s} {'method':14s} {'ns/ray':>9s} {'Mrays/s':>8s}  notes")
@@ -90,11 +96,14 @@ def main():
         lo, hi = prog.lo, prog.hi
         o, d = rays(args.size, lo, hi)
         tol = IMPLICIT_HIT_REL * float(np.linalg.norm(hi - lo))
-        run_sdf = lambda: intersect_program_rays(prog.op, prog.arg, prog.param, prog.lipschitz,
-                                                 lo, hi, prog.depth, prog.xdepth, o, d, 0.0,
-                                                 math.inf, tol, IMPLICIT_MAX_STEPS)
+        def run_sdf(relax=True):
+            return intersect_program_rays(prog.op, prog.arg, prog.param, prog.lipschitz,
+                                          lo, hi, prog.depth, prog.xdepth, o, d, 0.0,
+                                          math.inf, tol, IMPLICIT_MAX_STEPS, relax)
         run_sdf()
+        run_sdf(False)
         t_sdf, ts = best_time(run_sdf, args.repeats)
+        t_hart, th = best_time(lambda: run_sdf(False), args.repeats)
         v, f, _n = I.polygonize(tree, lo, hi, args.resolution)
         t0 = time.perf_counter()
         accel = build_accel(v.astype(np.float32), f, "bvh")
@@ -108,11 +117,18 @@ def main():
         hit_m = tri >= 0
         both = hit_s & hit_m
         err = float(np.median(np.abs(ts[both] - tm[both]))) if both.any() else float("nan")
+        both_s = hit_s & np.isfinite(th)
         print(f"{name:8s} {'sphere tracing':14s} {1e9 * t_sdf / n:9.1f} {n / t_sdf / 1e6:8.2f}  "
-              f"{len(prog.op)} ops, {hit_s.mean():.0%} hit")
+              f"{len(prog.op)} ops, {hit_s.mean():.0%} hit, x{t_sdf / t_mesh:.2f} of mesh + BVH")
+        print(f"{'':8s} {'  Hart steps':14s} {1e9 * t_hart / n:9.1f} {n / t_hart / 1e6:8.2f}  "
+              f"conservative steps only (relax=False): x{t_hart / t_mesh:.2f} of mesh + BVH, "
+              f"hit/miss agree {np.mean(hit_s == np.isfinite(th)):.2%}, max |dt| "
+              f"{np.max(np.abs(ts[both_s] - th[both_s])) if both_s.any() else 0.0:.1e}")
         print(f"{'':8s} {'mesh + BVH':14s} {1e9 * t_mesh / n:9.1f} {n / t_mesh / 1e6:8.2f}  "
               f"{f.shape[0]} triangles (BVH build {t_build * 1e3:.0f} ms), "
               f"hit/miss agree {np.mean(hit_s == hit_m):.2%}, median |dt| {err:.1e}")
+
+    print("# load average at end: %.2f %.2f %.2f" % os.getloadavg())
 
 
 if __name__ == "__main__":
