@@ -194,9 +194,10 @@ def bench_frames(target_vertices: int = 20000, frames: int = 30, width: int = 64
     """Frames per second of `cgrender animate` in raster: the 31-joint walk driving a
     ~20k-vertex skinned mesh (plus its stick figure and a floor) at 640x480.
 
-    Per frame: load the scene at t (YAML, keyframes, BVH sampling), build (FK, skinning,
-    stick figure, world mesh), rasterize, and write the PNG; the stage split comes from
-    timing render_frame (no write) and the loader alone.
+    Per frame: the scene at t (animate parses the file once and evaluates only what moves;
+    render_frame given a path still loads it whole), build (FK, skinning, stick figure,
+    world mesh), rasterize, and write the PNG; the stage split comes from timing
+    render_frame (no write), the loader alone and the template alone.
     """
     import tempfile
 
@@ -222,6 +223,17 @@ def bench_frames(target_vertices: int = 20000, frames: int = 30, width: int = 64
         for k in range(frames):
             api.load_scene(scene, time=k / 30)
         t_load = (time.perf_counter() - t0) / frames
+        t_at = float("nan")
+        try:                                  # parse once, evaluate per frame (new loader)
+            from cgrender.scene.loader import load_template
+        except ImportError:
+            load_template = None
+        if load_template is not None:
+            tpl = load_template(scene)
+            t0 = time.perf_counter()
+            for k in range(frames):
+                tpl.at(k / 30 + 1e-3)
+            t_at = (time.perf_counter() - t0) / frames
         t0 = time.perf_counter()
         for k in range(frames):
             A.render_frame(scene, k, opts)
@@ -234,6 +246,7 @@ def bench_frames(target_vertices: int = 20000, frames: int = 30, width: int = 64
         tri = api.scene_info(api.load_scene(scene))["triangles"]
     row = dict(vertices=len(fig.vertices), triangles=tri, frames=frames, method=method,
                fps=1.0 / t_all, fps_no_write=1.0 / t_render, load_ms=1e3 * t_load,
+               template_at_ms=1e3 * t_at,
                frame_ms=1e3 * t_all, stages=stages, trace=trace)
     print(f"Frames: 31-joint walk, skinned mesh {row['vertices']} vertices ({method}), scene "
           f"{tri} triangles, {width}x{height} raster, {frames} frames; load average "
@@ -242,6 +255,8 @@ def bench_frames(target_vertices: int = 20000, frames: int = 30, width: int = 64
           f"({row['frame_ms']:.0f} ms/frame)")
     print(f"  render_frame without writing:          {row['fps_no_write']:.2f} frames/s; "
           f"of which loading the scene {row['load_ms']:.0f} ms/frame")
+    print(f"  parsed once, template.at(t) per frame:  {row['template_at_ms']:.1f} ms/frame "
+          "(what animate now pays instead of the load)")
     for name, st in (("raster 640x480", stages), ("trace 160x120", trace)):
         print(f"  per frame, {name} (median / min ms): " + ", ".join(
             f"{k} {v[0]:.1f} / {v[1]:.1f}" for k, v in st.items()))
@@ -250,7 +265,8 @@ def bench_frames(target_vertices: int = 20000, frames: int = 30, width: int = 64
 
 def stage_split(scene_path, frames: int, backend: str, size=None) -> dict:
     """Median and min ms per frame of each stage of a frame, run one after another:
-    load (YAML + tracks at t), build (scene arrays), the backend's stages (``stats`` of
+    load (the scene at t: ``load_template(...).at(t)`` where the loader has it, else
+    ``load_scene``), build (scene arrays), the backend's stages (``stats`` of
     render_raster / render_trace: for the tracer ``build`` is the BVH, built, reused
     or refit by accel/refit.py) and the PNG write."""
     import tempfile
@@ -261,11 +277,16 @@ def stage_split(scene_path, frames: int, backend: str, size=None) -> dict:
     kw = {} if size is None else {"width": size[0], "height": size[1]}
     fps = api.load_scene(scene_path, **kw).animation.fps
     api.render(api.load_scene(scene_path, **kw), backend=backend)          # warm
+    try:                            # parse once, evaluate per frame (as animate does)
+        from cgrender.scene.loader import load_template
+        at = load_template(scene_path, **kw).at
+    except ImportError:
+        at = lambda t: api.load_scene(scene_path, time=t, **kw)        # noqa: E731
     times: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(frames):
             t0 = time.perf_counter()
-            sc = api.load_scene(scene_path, time=k / fps, **kw)
+            sc = at(k / fps + 1e-3)
             t1 = time.perf_counter()
             arrays = build_arrays(sc)
             t2 = time.perf_counter()

@@ -17,6 +17,26 @@ import click
 from .errors import EXIT_FAILURE, EXIT_USER_ERROR, CgrenderError
 
 
+def _import_numba_without_blas_probe() -> None:
+    """Import Numba's array support with SciPy's BLAS hidden from it, once per process.
+
+    Numba probes ``scipy.linalg.cython_blas`` when its array module loads, to decide how
+    ``np.dot`` compiles; importing SciPy's linalg costs about 0.3-0.6 s of every CLI run.
+    No cgrender kernel calls BLAS, so the command line hides ``scipy.linalg`` for the
+    length of that one import (Numba then uses its own inner-product loop) and unhides it
+    at once: a loader that needs SciPy later imports it normally.  The Python API never
+    does this, so a library user's own Numba code keeps BLAS.
+    """
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    sys.modules["scipy.linalg"] = None  # makes `import scipy.linalg...` raise ImportError
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        if sys.modules.get("scipy.linalg", 0) is None:
+            del sys.modules["scipy.linalg"]
+
+
 def _guarded(fn):
     """Run a command: user errors exit 2 with their message, anything else exits 1 with
     one line (and the traceback with --debug)."""
@@ -146,6 +166,7 @@ class _Group(click.Group):
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
              **extra):
+        _import_numba_without_blas_probe()
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except click.UsageError as err:
@@ -185,7 +206,8 @@ def _common_options(fn):
         click.option("--width", type=int, help="Image width in pixels."),
         click.option("--height", type=int, help="Image height in pixels."),
         click.option("--shading", help="flat | gouraud | phong"),
-        click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo."),
+        click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo "
+                     "(trace: also cost)."),
         click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8",
                      help="PNG bits per channel."),
         click.option("--seed", type=int, help="Random seed (sample jitter)."),
@@ -238,7 +260,8 @@ def _scene_time(scene, time, frame, overrides):
 
 
 def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
-                    scheduler=None, ship="path", tile_rows=None, time=None, frame=None, **overrides):
+                    scheduler=None, ship="path", tile_rows=None, time=None, frame=None,
+                    heatmap=None, **overrides):
     from . import api
 
     t = _scene_time(scene, time, frame, overrides)
@@ -251,12 +274,21 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
     path = api.output_path(sc)
     if aovs and path.suffix.lower() != ".exr":
         raise CgrenderError(f"--aov needs an .exr output, got {path.name!r}")
+    if heatmap is not None:
+        from .core.atomic import check_output
+        heatmap = check_output(os.path.abspath(heatmap), (".png",), "--heatmap")
+        if "cost" not in aovs:
+            aovs = aovs + ("cost",)
     progress = _Progress(quiet, backend, backend if workers is None and scheduler is None
                          else None)
     try:
-        if workers is None and scheduler is None:
+        if workers is None and scheduler is None and heatmap is None:
             written = api.render_to_file(sc, backend=backend, aovs=aovs,
                                          bit_depth=int(bit_depth), progress=progress)
+        elif workers is None and scheduler is None:
+            film = api.render(sc, backend=backend, aovs=aovs, progress=progress)
+            film.save(path, bit_depth=int(bit_depth))
+            written = path
         else:
             from . import distributed
 
@@ -267,6 +299,10 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
                                                 tile_rows, progress)
             film.save(path, bit_depth=int(bit_depth))
             written = path
+        if heatmap is not None:
+            from .backends.trace.cost import heat_map
+            from .film.image_io import save_image
+            save_image(heatmap, heat_map(film.aovs["cost"]), bit_depth=8)
     finally:
         progress.close()
     if not quiet:
@@ -318,6 +354,8 @@ def raster(scene, output, aov, bit_depth, quiet, **overrides):
 @_distributed_options
 @click.option("--tile-rows", type=int,
               help="With --workers/--scheduler: rows per tile (default: about 4 tiles per worker).")
+@click.option("--heatmap", type=click.Path(dir_okay=False),
+              help="Also write the traversal cost per pixel (--aov cost) as a heat-map PNG.")
 @_time_options
 @_guarded
 def trace(scene, output, aov, bit_depth, quiet, **overrides):

@@ -38,6 +38,7 @@ from ...scene.arrays import (
 )
 from ...textures.surface import frame_textures
 from .contract import TraceScene, TraceSettings, TraceWork
+from .cost import trace_cost
 from .rays import camera_ray, light_sample, sample_position
 from .shapes import make_shapes, new_shape_scratch
 from .whitted import MODES, N_COUNTS, RAYS, TERMINATION, trace_sample
@@ -104,6 +105,7 @@ def _trace_row(y, view, settings, scene, out, work):
                 alr += kd[m, 0]
                 alg += kd[m, 1]
                 alb += kd[m, 2]
+            if m != -1:     # a surface, or an area light (whitted.AOV_EMITTER): Z and N
                 z = t * (dx * forward[0] + dy * forward[1] + dz * forward[2])
                 if z < zmin:
                     zmin = z
@@ -250,6 +252,8 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     args = (view, settings, scene, out, counts)
     run_ranges(trace_rows, bands, args, progress)
     film.set_aovs(out.z, out.n, out.albedo)
+    if "cost" in film.aovs:
+        film.aovs["cost"][...] = trace_cost(view, settings, scene, band0, band)
     if stats is not None:
         t_end = time.perf_counter()
         stats.update(build=t_built - t_start, trace=t_end - t_built,
