@@ -10,7 +10,7 @@ computes vertex normals), one material, an ambient, a point and a directional li
 a camera 3.2 units away, rendered by the rasterizer at 1920x1080.
 
 Set-up is the wall time from the call of ``cgrender.render(scene)`` to the moment the
-backend is entered (``api._render_arrays``, whose first act is the vertex kernel): the
+backend is entered (``rendering._render_arrays``, whose first act is the vertex kernel): the
 scene build and the memory checks.  Frame is the rest of the call (the backend).  Three
 set-ups are timed, medians of ``--repeats``:
 
@@ -78,22 +78,25 @@ def write_mesh(path: str, k: int) -> int:
 def timed_render(scene):
     """(set-up s, frame s) of one cgrender.render(scene) (see the module docstring)."""
     import cgrender
-    from cgrender import api
+    try:
+        from cgrender import rendering as home  # where render() lives
+    except ImportError:
+        from cgrender import api as home
 
     marks = {}
-    inner = api._render_arrays
+    inner = home._render_arrays
 
     def entered(*a, **kw):
         marks["enter"] = time.perf_counter()
         return inner(*a, **kw)
 
-    api._render_arrays = entered
+    home._render_arrays = entered
     try:
         t0 = time.perf_counter()
         cgrender.render(scene)
         t1 = time.perf_counter()
     finally:
-        api._render_arrays = inner
+        home._render_arrays = inner
     return marks["enter"] - t0, t1 - marks["enter"]
 
 

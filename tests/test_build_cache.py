@@ -327,3 +327,10 @@ def test_a_refit_that_fits_badly_is_replaced_by_a_build(monkeypatch):
     fresh = R.cached_accel(scrambled, f)
     assert R.ACCEL_COUNTS["build"] == c["build"] + 1 and R.ACCEL_COUNTS["refit"] == c["refit"]
     assert np.array_equal(fresh.bvh_wide_i, build_accel(scrambled, f).bvh_wide_i)
+
+
+def test_cached_accel_takes_an_empty_mesh():
+    p = np.zeros((0, 3), np.float32)
+    f = np.zeros((0, 3), np.int32)
+    a = R.cached_accel(p, f)
+    assert R.cached_accel(p, f) is a and a.bvh_prims.shape == (0,)

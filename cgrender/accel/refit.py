@@ -181,7 +181,7 @@ def refit_bvh(accel, positions: np.ndarray, indices: np.ndarray):
 
 
 def _digest(a: np.ndarray) -> tuple:
-    m = memoryview(np.ascontiguousarray(a)).cast("B")
+    m = np.ascontiguousarray(a).reshape(-1).view(np.uint8)    # any size, empty too
     return (a.dtype.str, a.shape, zlib.crc32(m), zlib.adler32(m))
 
 
