@@ -66,7 +66,7 @@ import math
 
 import numpy as np
 
-from ..core.jit import jit, jit_inline
+from ..core.jit import hot, jit, jit_inline
 from ..scene.arrays import (
     FILTER_ANISOTROPIC,
     FILTER_BILINEAR,
@@ -268,7 +268,7 @@ def sample_arrays(texels, loff, lw, lh, first_level, n_levels_, kind, wraps, par
     return r * inv, g * inv, b * inv
 
 
-@jit_inline
+@hot
 def sample(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with its own filter (the scene build has already applied a
     global ``texture_filter`` override to ``tex.filter``)."""
