@@ -60,7 +60,8 @@ def test_every_default_passes_its_own_check(table):
     checked = 0
     for key in table:
         p = table[key]
-        if p.default is None or p.default is REQUIRED or p.default == () or p.group:
+        if (p.default is None or p.default is REQUIRED or p.default == () or p.group
+                or p.check.__name__ == "_given"):      # keys their parser reads itself
             continue
         got = p.check(_value(p.default), key, Context())
         assert got == pytest.approx(p.default) if not isinstance(got, str) else got == p.default

@@ -428,6 +428,8 @@ def _show(x: Any) -> str:
 def _defaults_of(source) -> dict[str, Any]:
     if source is None:
         return {}
+    if isinstance(source, dict):
+        return dict(source)
     if dataclasses.is_dataclass(source):
         return {f.name: f.default for f in dataclasses.fields(source)
                 if f.default is not dataclasses.MISSING}
@@ -439,7 +441,7 @@ class Table:
     """The parameters of one kind, in the order the docs list them.
 
     ``defaults``: an IR dataclass or a function whose field / keyword defaults the
-    :data:`INHERIT` params take.  ``title`` heads the docs table's first column.
+    :data:`INHERIT` params take (or a dict of them).  ``title`` heads the docs table's first column.
     """
 
     def __init__(self, name: str, params, defaults=None, title: str = "key"):

@@ -23,6 +23,7 @@ def _doc_tables() -> dict[str, Callable[[], str]]:
         points,
         primitives,
         render,
+        skeletons,
         subdivide,
     )
 
@@ -38,6 +39,8 @@ def _doc_tables() -> dict[str, Callable[[], str]]:
         "patches": lambda: curves.PATCHES.markdown(),
         "points": lambda: points.POINTS.markdown(),
         "implicit nodes": implicits.markdown,
+        "skeleton": lambda: skeletons.SKELETON.markdown(),
+        "skin": lambda: skeletons.SKIN.markdown(),
         "animation": lambda: animation.ANIMATION.markdown(),
     }
 

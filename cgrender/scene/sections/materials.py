@@ -39,7 +39,7 @@ from ..params import (
 __all__ = ["MATERIAL", "IMAGE_TEXTURE", "material", "materials"]
 
 
-def _texture_slot_check(v, k, at):       # placeholder: slots are read by _texture_slot
+def _given(v, k, at):       # placeholder: slots are read by _texture_slot
     raise AssertionError("texture slots are read by _texture_slot")  # pragma: no cover
 
 
@@ -59,16 +59,16 @@ MATERIAL = Table("material", [
           "emitted radiance, added to the shaded colour in both backends: L = ke (× its "
           "texture) + Blinn–Phong. An emissive surface is ordinary geometry (it is lit, "
           "shadows and reflects as usual) and lights nothing else"),
-    Param("bump", "texture", _texture_slot_check, None, "see [Textures](#textures)",
+    Param("bump", "texture", _given, None, "see [Textures](#textures)",
           group="slots"),
-    Param("normal_map", "texture", _texture_slot_check, None, "see [Textures](#textures)",
+    Param("normal_map", "texture", _given, None, "see [Textures](#textures)",
           group="slots"),
-    Param("displacement", "texture", _texture_slot_check, None, "see [Textures](#textures)",
+    Param("displacement", "texture", _given, None, "see [Textures](#textures)",
           group="slots"),
 ], defaults=schema.Material)
 
 IMAGE_TEXTURE = Table("texture", [
-    Param("texture", "path", _texture_slot_check, REQUIRED,
+    Param("texture", "path", _given, REQUIRED,
           "PNG (8/16-bit), JPEG or EXR, relative to the scene folder; must exist; at most "
           "16384 × 16384 pixels, and refused (naming it) when reading and filtering it "
           "(about 100 bytes per pixel) would not fit in the memory available"),

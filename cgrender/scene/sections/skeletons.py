@@ -10,21 +10,28 @@ import numpy as np
 from ...errors import SceneError
 from .. import schema
 from ..params import (
+    INHERIT,
     NONNEG,
     POS,
+    REQUIRED,
     Context,
+    Param,
     Range,
+    Table,
     Value,
-    boolean,
+    a_bool,
     choice,
     expect_map,
     fail,
     fields_of,
     fmt,
     got,
+    int_in,
     integer,
     is_track,
     join,
+    one_of,
+    real_in,
     require,
     string,
     suggest,
@@ -34,14 +41,69 @@ from .transform import EULER_ORDERS, rotation, transform
 
 __all__ = ["skeleton_spec", "skeleton_object", "skin_object"]
 
-_SKELETON_KEYS = ("motion", "scale", "root_motion", "loop", "joints", "poses", "pose", "ik",
-                  "aim", "bone_radius", "joint_radius")
+def _given(v, k, at):        # read by skeleton_spec / skin_object themselves
+    raise AssertionError("read by the skeleton parser")  # pragma: no cover
+
+
+_IR = schema.SkeletonObject
+_JOINT_RADIUS = 1.6          # x bone_radius when joint_radius is not given
+SKELETON = Table("skeleton", [
+    Param("motion", "path", _given, None,
+          "a BVH file, played at the scene time (frames interpolated by slerp; time 0 = the "
+          "first motion line). A joint's position channels are its local translation (they "
+          "replace its `OFFSET` on their axes, for the root too); the `OFFSET`s are the rest "
+          "pose", shown="—"),
+    Param("scale", "number > 0", real_in(POS), INHERIT,
+          "motion only: multiplies offsets and positions (0.056444: CMU units → metres)"),
+    Param("root_motion", "`keep`, `remove_horizontal`, `remove`",
+          one_of(("keep", "remove_horizontal", "remove")), INHERIT,
+          "motion only: hold the root's x/z (or all) position channels at frame 0"),
+    Param("loop", "bool", a_bool, INHERIT, "motion only: wrap the time around the clip"),
+    Param("joints", "list of joints", _given, None,
+          "a skeleton defined in the file (exactly one of `motion` / `joints`)", shown="—"),
+    Param("poses", "mapping name → {joint: rotation}", _given, None, "a pose library",
+          shown="{}"),
+    Param("pose", "string, or mapping name → weight", _given, None,
+          "the library entry applied: sets the local rotation of every joint it names. "
+          "Weights (`pose: {relax: 0.3, reach: 0.7}`, each a number ≥ 0 or a keyframe track) "
+          "blend entries instead: per joint, the weighted quaternion average (Markley's "
+          "eigenvector method; for two rotations a point on their slerp arc) of each entry's "
+          "rotation (the base pose's where an entry does not name the joint) and the base "
+          "pose with weight max(0, 1 − Σw); weights summing past 1 are normalised; a joint "
+          "with one nonzero weight takes that rotation exactly", shown="—"),
+    Param("ik", "IK handle or list", _given, None,
+          "inverse kinematics handles, solved in order", shown="[]"),
+    Param("aim", "aim constraint or list", _given, None,
+          "look-at constraints, applied after IK", shown="[]"),
+    Param("bone_radius", "number > 0", real_in(POS), INHERIT, "cylinder radius"),
+    Param("joint_radius", "number > 0", real_in(POS), None, "sphere radius",
+          shown=f"{fmt(_JOINT_RADIUS)} × bone_radius"),
+], defaults={**{f: getattr(_IR, f) for f in ("root_motion", "loop", "bone_radius")},
+             "scale": _IR.motion_scale})
+_SKELETON_KEYS = SKELETON.keys
 _JOINT_KEYS = ("name", "parent", "offset", "rotation", "order", "limits", "swing", "twist",
                "twist_axis")
 _IK_KEYS = ("name", "end", "chain", "target", "solver")
 _AIM_KEYS = ("joint", "target", "axis")
-_SKIN_KEYS = ("skeleton", "mesh", "primitive", "method", "weights", "influences", "bind")
 _SKIN_METHODS = ("lbs", "dqs")
+SKIN = Table("skin", [
+    Param("skeleton", "a skeleton mapping (as above)", _given, REQUIRED,
+          "the rig (not drawn; use a YAML anchor to share it with a `skeleton:` object)"),
+    Param("mesh", "path", _given, None,
+          "the mesh file (exactly one of `mesh` / `primitive`)", shown="—"),
+    Param("primitive", "primitive name + its parameters", _given, None,
+          "an analytic primitive as the mesh", shown="—"),
+    Param("bind", "transform", _given, None,
+          "places the mesh in the skeleton's space at bind time", shown="identity"),
+    Param("method", "`lbs` or `dqs`", one_of(_SKIN_METHODS), INHERIT,
+          "linear blend or dual-quaternion skinning"),
+    Param("weights", "`auto` or mapping joint → list of per-vertex weights", _given, INHERIT,
+          "`auto`: inverse-distance to the bones, `influences` nearest; explicit lists are "
+          "normalised per vertex (one value per mesh vertex, in file order)"),
+    Param("influences", "int in [1, 8]", int_in(1, 8), INHERIT,
+          "bones per vertex for automatic weights"),
+], defaults=schema.SkinnedObject)
+_SKIN_KEYS = SKIN.keys
 
 
 def _list_of_maps(v: Value, key: str, what: str) -> list[Value]:
@@ -113,12 +175,12 @@ def skeleton_spec(v: Value, key: str, at: Context) -> dict:
         names = _motion_joints(path, f["motion"], join(key, "motion"), at)
         kw["motion"] = path
         if "scale" in f:
-            kw["motion_scale"] = at.real(f["scale"], join(key, "scale"), POS)
+            kw["motion_scale"] = SKELETON.check("scale", f["scale"], join(key, "scale"), at)
         if "root_motion" in f:
-            kw["root_motion"] = choice(f["root_motion"], join(key, "root_motion"),
-                                        ("keep", "remove_horizontal", "remove"))
+            kw["root_motion"] = SKELETON.check("root_motion", f["root_motion"],
+                                               join(key, "root_motion"), at)
         if "loop" in f:
-            kw["loop"] = boolean(f["loop"], join(key, "loop"))
+            kw["loop"] = SKELETON.check("loop", f["loop"], join(key, "loop"), at)
     else:
         for k in ("scale", "root_motion", "loop"):
             if k in f:
@@ -232,11 +294,14 @@ def skeleton_spec(v: Value, key: str, at: Context) -> dict:
                                              axis=axis, location=av.loc))
         kw["aim"] = tuple(aims)
     if "bone_radius" in f:
-        kw["bone_radius"] = at.real(f["bone_radius"], join(key, "bone_radius"), POS)
+        kw["bone_radius"] = SKELETON.check("bone_radius", f["bone_radius"],
+                                           join(key, "bone_radius"), at)
     if "joint_radius" in f:
-        kw["joint_radius"] = at.real(f["joint_radius"], join(key, "joint_radius"), POS)
+        kw["joint_radius"] = SKELETON.check("joint_radius", f["joint_radius"],
+                                            join(key, "joint_radius"), at)
     else:
-        kw["joint_radius"] = 1.6 * kw.get("bone_radius", 0.05)
+        bone = kw.get("bone_radius", SKELETON.default("bone_radius"))
+        kw["joint_radius"] = _JOINT_RADIUS * bone
     return kw
 
 
@@ -271,9 +336,10 @@ def skin_object(v: Value, key: str, raw: dict, at: Context) -> tuple[dict, dict]
         kw["primitive"] = prim
         kw["params"] = params.values(sf, skey, at)
     if "method" in sf:
-        kw["method"] = choice(sf["method"], join(skey, "method"), _SKIN_METHODS)
+        kw["method"] = SKIN.check("method", sf["method"], join(skey, "method"), at)
     if "influences" in sf:
-        kw["influences"] = integer(sf["influences"], join(skey, "influences"), 1, 8)
+        kw["influences"] = SKIN.check("influences", sf["influences"], join(skey, "influences"),
+                                      at)
     if "bind" in sf:
         kw["bind"] = transform(sf["bind"], join(skey, "bind"), at)
     if "weights" in sf:
