@@ -80,9 +80,9 @@ def test_a_static_scene_is_reused_whole(tmp_path):
 
 def test_overrides_hold_at_every_time(scene_file):
     tpl = load_template(scene_file, width=64, spp=3)
-    for t in (0.0, 0.5):
-        r = tpl.at(t).render
-        assert (r.width, r.spp) == (64, 3)
+    renders = [tpl.at(t).render for t in (0.0, 0.5, 1.0)]
+    assert all((r.width, r.spp) == (64, 3) for r in renders)
+    assert renders[1] is renders[0] and renders[2] is renders[0]      # static render section
 
 
 def test_errors_at_a_later_time_are_located(tmp_path):

@@ -75,6 +75,7 @@ class SceneTemplate:
         self._evaluate(time, fresh=True)
         # command-line overrides are checked after the file, against the working folder
         self._changes = render_section.overrides(overrides, Context(base=os.getcwd()))
+        self._overridden: tuple = (None, None)      # (render entry, with the overrides)
         self._time = time
         self.scene = self._assemble(time)
 
@@ -82,7 +83,8 @@ class SceneTemplate:
 
     def _read(self, fresh: bool, old: _Entry | None, time: float, source: Value | None,
               fn) -> _Entry:
-        """Evaluate ``fn(context)`` for a new template (``fresh``) or a timed entry."""
+        """The entry ``fn(context)`` gives: evaluated for a new template (``fresh``, which
+        also records the span of its keys) or when it read the time; else ``old`` itself."""
         if not fresh and not old.timed:
             return old
         c = Context(time=time, base=self._base)
@@ -126,8 +128,10 @@ class SceneTemplate:
     def _assemble(self, time: float) -> schema.Scene:
         e = self._entries
         render = e["render"][0].value
-        if self._changes:
-            render = replace(render, **self._changes)
+        if self._changes:           # once per new render entry, so a static one stays one
+            if self._overridden[0] is not render:
+                self._overridden = (render, replace(render, **self._changes))
+            render = self._overridden[1]
         span = (self._first, self._last) if self._first is not None else None
         animation = anim_section.animation(self._top.get("animation"), time, span)
         return schema.Scene(
