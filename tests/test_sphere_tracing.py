@@ -218,3 +218,55 @@ def _world_points(film, cam):
     z = film.aovs["Z"].astype(np.float64)
     with np.errstate(invalid="ignore"):
         return cam.position + d * z[..., None]     # d . forward = 1
+
+
+def _csg_tree():
+    return I.Intersection((I.Difference((I.Box((1.6, 1.6, 1.6)), I.Sphere(1.0))),
+                           I.Sphere(1.12)))
+
+
+def _torus_tree():
+    return I.Transformed(I.Torus(1.0, 0.35), np.array(
+        [[1, 0, 0, 0], [0, 0.6, -0.8, 0], [0, 0.8, 0.6, 0], [0, 0, 0, 1.0]]))
+
+
+@pytest.mark.parametrize("tree", [_csg_tree, _torus_tree])
+def test_enhanced_steps_agree_with_hart_and_with_the_marching_cubes_mesh(tree):
+    """The enhanced march (over-relaxed, secant and regula falsi steps) finds the surface
+    Hart's conservative march finds, and both match the marching-cubes mesh of the same
+    field through the BVH (up to the tessellation: silhouette rays may differ)."""
+    from cgrender.accel import build_accel, intersect_rays
+    from cgrender.backends.trace.sphere_tracing import (
+        IMPLICIT_HIT_REL,
+        IMPLICIT_MAX_STEPS,
+        intersect_program_rays,
+    )
+    prog = I.compile_tree(tree())
+    lo, hi = prog.lo, prog.hi
+    size = float(np.linalg.norm(hi - lo))
+    n = 64
+    eye = np.array([0.3, 0.5, 4.0])
+    xs = ((np.arange(n) + 0.5) / n - 0.5) * float(np.max(hi - lo)) * 1.05
+    gx, gy = np.meshgrid(xs, -xs)
+    ctr = 0.5 * (lo + hi)
+    d = np.stack([ctr[0] + gx.ravel(), ctr[1] + gy.ravel(), np.full(n * n, ctr[2])], 1) - eye
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    o = np.ascontiguousarray(np.broadcast_to(eye, d.shape))
+    tol = IMPLICIT_HIT_REL * size
+    args = (prog.op, prog.arg, prog.param, prog.lipschitz, lo, hi, prog.depth, prog.xdepth,
+            o, d, 0.0, math.inf, tol, IMPLICIT_MAX_STEPS)
+    t_new = intersect_program_rays(*args, True)
+    t_hart = intersect_program_rays(*args, False)
+    h_new, h_hart = np.isfinite(t_new), np.isfinite(t_hart)
+    assert 0.3 < h_new.mean() < 0.9
+    assert np.mean(h_new == h_hart) > 0.999
+    both = h_new & h_hart
+    assert np.percentile(np.abs(t_new[both] - t_hart[both]), 99) < 1e-5 * size
+    v, f, _n = I.polygonize(tree(), lo, hi, 96)
+    pos = v.astype(np.float32)
+    tri, t_mesh, _b1, _b2 = intersect_rays(build_accel(pos, f, "bvh"), pos, f, o, d, 0.0,
+                                           math.inf)
+    h_mesh = tri >= 0
+    assert np.mean(h_new == h_mesh) > 0.97
+    both = h_new & h_mesh
+    assert np.median(np.abs(t_new[both] - t_mesh[both])) < 2e-3 * size

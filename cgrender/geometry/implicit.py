@@ -72,7 +72,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 from numba import prange
 
-from ..core.jit import jit, parallel
+from ..core.jit import jit, jit_inline, parallel
 from ..errors import CgrenderError
 
 # ----------------------------------------------------------------------------- opcodes
@@ -843,8 +843,7 @@ def _eval_expr(op, arg, param, i0, i1, px, py, pz, ds):
     return ds[0, 0], ds[0, 1], ds[0, 2], ds[0, 3]
 
 
-@jit
-def eval_program(op, arg, param, start, end, px, py, pz, vs, xs, ds):
+def _eval_program(op, arg, param, start, end, px, py, pz, vs, xs, ds):
     """Field value of the program op[start:end] at world point p.
 
     Scratch: vs (depth,) float64 value stack, xs (xdepth, 3) float64 point stack, ds
@@ -947,6 +946,13 @@ def eval_program(op, arg, param, start, end, px, py, pz, vs, xs, ds):
             continue
         i += 1
     return vs[0]
+
+
+eval_program = jit(_eval_program)
+#: the same interpreter inlined at the Numba-IR level, for the one call site of the
+#: sphere tracer's march: a call between Numba functions passes each of the six arrays
+#: as a seven-field struct, which cost as much as the evaluation itself (measured)
+eval_program_inline = jit_inline(_eval_program)
 
 
 @parallel

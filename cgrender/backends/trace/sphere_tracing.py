@@ -55,8 +55,8 @@ import numpy as np
 from numba import prange
 
 from ...accel.intersect import inv_dir, slab_inv
-from ...core.jit import jit, parallel
-from ...geometry.implicit import eval_program
+from ...core.jit import jit, jit_inline, parallel
+from ...geometry.implicit import eval_program, eval_program_inline
 
 IMPLICIT_HIT_REL = 1e-7
 IMPLICIT_NORMAL_REL = 1e-6
@@ -71,13 +71,25 @@ _SECANT_G = 0.3
 _SECANT_OVER = 1.05
 
 
+# what the march's one field evaluation is for
+_START = 0      # the start point (box entry, or just past a surface the origin is on)
+_MARCH = 1      # the point a step lands on
+_RETRY = 2      # the safe step after an enhanced one failed its check
+_BRACKET = 3    # a regula falsi point inside a bracket
+
+
 @jit
 def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz,
                  t_min, t_max, tol, max_steps, vs, xs, ds, relax=True):
     """Ray against one program -> (hit: bool, t).  lo, hi : (3,) world bounds;
     vs, xs, ds : the interpreter's scratch stacks (see implicit.eval_program).
     relax: take the enhanced steps with their check (module docstring); False: Hart's
-    conservative steps only."""
+    conservative steps only.  At most max_steps marching evaluations of the field, plus
+    up to _BISECT inside a bracket.
+
+    Written as one loop around a single evaluation of the field (the ``phase`` says what
+    the point is for), so that the interpreter can be inlined once rather than at six
+    call sites (compile time)."""
     hit, t0, t1 = slab_inv(ox, oy, oz, inv_dir(dx), inv_dir(dy), inv_dir(dz),
                            lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], t_min, t_max)
     if not hit:
@@ -86,25 +98,88 @@ def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz
     if dlen == 0.0:
         return False, 0.0
     scale = 1.0 / (lip * dlen)
-    t = t0
-    f = eval_program(op, arg, param, start, end, ox + t * dx, oy + t * dy, oz + t * dz,
-                     vs, xs, ds)
-    if f != f:
-        return False, 0.0
-    s = 1.0 if f >= 0.0 else -1.0
+    q = t0                  # the point to evaluate next
+    phase = _START
+    t = t0                  # the march's current point, f its field value, s its sign
+    f = 0.0
+    s = 1.0
     g = 2.0                 # slope estimate; > 1: none yet (take a conservative step)
     failed = False          # an enhanced step failed its check on this ray
-    for _ in range(max_steps):
+    r = 0.0                 # safe step at t, the step taken, and whether it was a jump
+    step = 0.0
+    jump = False
+    a = 0.0                 # bracket [a, b] with s fa > 0 > s fb, Illinois' last side
+    b = 0.0
+    fa = 0.0
+    fb = 0.0
+    side = 0
+    marches = 0
+    brackets = 0
+    while True:
+        fq = eval_program_inline(op, arg, param, start, end, ox + q * dx, oy + q * dy,
+                                 oz + q * dz, vs, xs, ds)
+        if fq != fq:
+            return False, 0.0
+        if phase == _BRACKET:
+            brackets += 1
+            if abs(fq) < tol:
+                return _accept(q, t_min, t_max)
+            if s * fq < 0.0:
+                b = q
+                fb = fq
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+            else:
+                a = q
+                fa = fq
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+        elif phase == _START:
+            t = q
+            f = fq
+            s = 1.0 if f >= 0.0 else -1.0
+            g = 2.0
+        else:
+            marches += 1
+            rn = abs(fq) * scale
+            if phase == _MARCH and step > r and step > r + rn and not jump:
+                # the two free balls leave a gap: something may hide in it; step safely,
+                # and from now on (the field bends along this ray: Keinert et al.'s rule)
+                failed = True
+                step = r
+                q = t + r
+                phase = _RETRY
+                continue
+            if s * fq < 0.0:
+                a = t
+                fa = f
+                b = q
+                fb = fq
+                side = 0
+                phase = _BRACKET
+            elif q >= t1 or marches >= max_steps:
+                return False, 0.0
+            else:
+                g = (r - rn) / step
+                t = q
+                f = fq
+        # ---- the next point
+        if phase == _BRACKET:
+            if (b - a) * dlen < tol or brackets >= _BISECT:
+                return _accept(0.5 * (a + b), t_min, t_max)
+            q = b - fb * (b - a) / (fb - fa)
+            if not (q > a and q < b):
+                q = 0.5 * (a + b)
+            continue
         if abs(f) < tol:
             if t > t_min and t < t_max:
                 return True, t
             # converged at the start of the interval (the origin sits on the surface):
             # step past it by the tolerance and go on
-            t += 2.0 * tol / dlen
-            f = eval_program(op, arg, param, start, end, ox + t * dx, oy + t * dy,
-                             oz + t * dz, vs, xs, ds)
-            s = 1.0 if f >= 0.0 else -1.0
-            g = 2.0
+            q = t + 2.0 * tol / dlen
+            phase = _START
             continue
         r = abs(f) * scale                      # the safe (conservative) step
         step = r
@@ -119,70 +194,14 @@ def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz
                 step = max(r, min(_RELAX * r / (1.0 + max(g, 0.0)), t1 - t))
         if step <= r and t + r > t1:
             return False, 0.0
-        tn = t + step
-        fn = eval_program(op, arg, param, start, end, ox + tn * dx, oy + tn * dy,
-                          oz + tn * dz, vs, xs, ds)
-        if fn != fn:
-            return False, 0.0
-        rn = abs(fn) * scale
-        if step > r and step > r + rn and not jump:
-            # the two free balls leave a gap: something may hide in it; step safely, and
-            # from now on (the field bends along this ray: Keinert et al.'s rule)
-            failed = True
-            step = r
-            tn = t + r
-            fn = eval_program(op, arg, param, start, end, ox + tn * dx, oy + tn * dy,
-                              oz + tn * dz, vs, xs, ds)
-            if fn != fn:
-                return False, 0.0
-            rn = abs(fn) * scale
-        if s * fn < 0.0:
-            return _bracket(op, arg, param, start, end, ox, oy, oz, dx, dy, dz, dlen,
-                            t_min, t_max, tol, s, t, f, tn, fn, vs, xs, ds)
-        if tn >= t1:
-            return False, 0.0
-        g = (r - rn) / step
-        t = tn
-        f = fn
-    return False, 0.0
+        q = t + step
+        phase = _MARCH
 
 
-@jit
-def _bracket(op, arg, param, start, end, ox, oy, oz, dx, dy, dz, dlen, t_min, t_max, tol,
-             s, a, fa, b, fb, vs, xs, ds):
-    """The root of the field in [a, b] (s fa > 0 > s fb) by the Illinois variant of
-    regula falsi: secant points, and the kept end's value halved when the same end is
-    kept twice, so the bracket shrinks on both sides (superlinear, never worse than
-    about twice bisection's step count).  Stops at |f| < tol or a bracket below
-    tol / |d|; -> (hit, t) with t accepted only in (t_min, t_max)."""
-    side = 0
-    r = 0.5 * (a + b)
-    for _k in range(_BISECT):
-        if (b - a) * dlen < tol:
-            r = 0.5 * (a + b)
-            break
-        m = b - fb * (b - a) / (fb - fa)
-        if not (m > a and m < b):
-            m = 0.5 * (a + b)
-        fm = eval_program(op, arg, param, start, end, ox + m * dx, oy + m * dy,
-                          oz + m * dz, vs, xs, ds)
-        r = m
-        if abs(fm) < tol or fm != fm:
-            break
-        if s * fm < 0.0:
-            b = m
-            fb = fm
-            if side == -1:
-                fa *= 0.5
-            side = -1
-        else:
-            a = m
-            fa = fm
-            if side == 1:
-                fb *= 0.5
-            side = 1
-    if r > t_min and r < t_max:
-        return True, r
+@jit_inline
+def _accept(t, t_min, t_max):
+    if t > t_min and t < t_max:
+        return True, t
     return False, 0.0
 
 
