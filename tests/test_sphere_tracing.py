@@ -28,7 +28,7 @@ def _trace_all(prog, o, d, tol=1e-9, max_steps=4096):
     for (ox, oy, oz), (dx, dy, dz) in zip(o, d):
         out.append(sphere_trace(prog.op, prog.arg, prog.param, 0, n, prog.lipschitz, lo, hi,
                                 ox, oy, oz, dx, dy, dz, 0.0, math.inf, tol, max_steps,
-                                vs, xs, ds))
+                                vs, xs, ds, True))
     return out
 
 

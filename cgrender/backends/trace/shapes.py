@@ -111,7 +111,8 @@ def _shapes_closest_hit(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max):
     for k in range(x.im_start.shape[0]):
         hit, t = sphere_trace(x.im_op, x.im_arg, x.im_param, x.im_start[k], x.im_end[k],
                               x.im_lipschitz[k], x.im_lo[k], x.im_hi[k], ox, oy, oz, dx, dy, dz,
-                              t_min, best, shapes.tol, shapes.max_steps, sc.vs, sc.xs, sc.ds)
+                              t_min, best, shapes.tol, shapes.max_steps, sc.vs, sc.xs, sc.ds,
+                              True)
         if hit and t < best:
             kind = SHAPE_IMPLICIT
             index = k

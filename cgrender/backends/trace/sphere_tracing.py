@@ -15,7 +15,7 @@ Step rule, for a ray o + t d (d need not be unit), clipped to the object's world
     is below tol / |d|                                           -> hit at the root
     t > t1 or more than ``max_steps`` steps                      -> miss
 
-Enhanced steps (``relax``, the default; Keinert et al. 2014, "Enhanced sphere
+Enhanced steps (``relax``, what the renderer takes; Keinert et al. 2014, "Enhanced sphere
 tracing", with the step sized from the field's slope along the ray)::
 
     r = |f(p)| / (L |d|)                 the safe step; g = (r_prev - r) / step_prev, the
@@ -80,12 +80,14 @@ _BRACKET = 3    # a regula falsi point inside a bracket
 
 @jit
 def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz,
-                 t_min, t_max, tol, max_steps, vs, xs, ds, relax=True):
+                 t_min, t_max, tol, max_steps, vs, xs, ds, relax):
     """Ray against one program -> (hit: bool, t).  lo, hi : (3,) world bounds;
     vs, xs, ds : the interpreter's scratch stacks (see implicit.eval_program).
-    relax: take the enhanced steps with their check (module docstring); False: Hart's
-    conservative steps only.  At most max_steps marching evaluations of the field, plus
-    up to _BISECT inside a bracket.
+    relax: take the enhanced steps with their check (module docstring; the renderer
+    does); False: Hart's conservative steps only.  (No default value: an omitted
+    argument is a type of its own, and would compile the march a second time.)  At
+    most max_steps marching evaluations of the field, plus up to _BISECT inside a
+    bracket.
 
     Written as one loop around a single evaluation of the field (the ``phase`` says what
     the point is for), so that the interpreter can be inlined once rather than at six
@@ -238,7 +240,7 @@ def _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions
 
 @parallel
 def intersect_program_rays(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions,
-                           t_min, t_max, tol, max_steps, relax=True):
+                           t_min, t_max, tol, max_steps, relax):
     """Sphere-trace a batch of rays against one program -> t (r,) float64, inf on a miss
     (prange over chunks of 64 rays; each ray independent of the thread count).
     relax: enhanced steps (see :func:`sphere_trace`)."""
