@@ -153,18 +153,27 @@ class FilmBuffers(NamedTuple):
     albedo: np.ndarray        # (h, w, 3) float32
 
 
-def film_buffers(film: "Film") -> FilmBuffers:
-    """New Z / N / albedo buffers beside ``film.rgb`` (handed back by Film.set_aovs)."""
+def film_buffers(film: "Film", also=()) -> FilmBuffers:
+    """New Z / N / albedo buffers beside ``film.rgb`` (handed back by Film.set_aovs).
+
+    An AOV the film does not hold (and that is not in ``also``, keys such as "Z") gets
+    an empty (0-row) buffer, which :func:`store_pixel` skips: a frame without AOVs
+    writes colour only.
+    """
     h, w = film.rgb.shape[:2]
-    return FilmBuffers(film.rgb, np.empty((h, w), np.float32), np.empty((h, w, 3), np.float32),
-                       np.empty((h, w, 3), np.float32))
+
+    def buf(key, *shape):
+        rows, cols = (h, w) if key in film.aovs or key in also else (0, 0)
+        return np.empty((rows, cols) + shape, np.float32)
+
+    return FilmBuffers(film.rgb, buf("Z"), buf("N", 3), buf("albedo", 3))
 
 
 @hot_inline
 def store_pixel(out, y, x, inv_n, r, g, b, alr, alg, alb, z, nx, ny, nz):
     """Write one resolved pixel into ``out`` (FilmBuffers): colour and albedo are sums
     over its samples, scaled by ``inv_n`` = 1 / samples (the box filter); Z and N are the
-    front-most sample's."""
+    front-most sample's.  Empty AOV buffers (not requested) are not written."""
     rgb = out.rgb
     z_out = out.z
     n_out = out.n
@@ -172,13 +181,16 @@ def store_pixel(out, y, x, inv_n, r, g, b, alr, alg, alb, z, nx, ny, nz):
     rgb[y, x, 0] = r * inv_n
     rgb[y, x, 1] = g * inv_n
     rgb[y, x, 2] = b * inv_n
-    albedo_out[y, x, 0] = alr * inv_n
-    albedo_out[y, x, 1] = alg * inv_n
-    albedo_out[y, x, 2] = alb * inv_n
-    z_out[y, x] = z
-    n_out[y, x, 0] = nx
-    n_out[y, x, 1] = ny
-    n_out[y, x, 2] = nz
+    if albedo_out.shape[0] != 0:        # empty: an AOV not requested (film_buffers)
+        albedo_out[y, x, 0] = alr * inv_n
+        albedo_out[y, x, 1] = alg * inv_n
+        albedo_out[y, x, 2] = alb * inv_n
+    if z_out.shape[0] != 0:
+        z_out[y, x] = z
+    if n_out.shape[0] != 0:
+        n_out[y, x, 0] = nx
+        n_out[y, x, 1] = ny
+        n_out[y, x, 2] = nz
 
 
 @jit

@@ -165,7 +165,8 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
         vcolors = np.zeros((2, 0, 3), np.float32)
 
     film = Film(width, height, aovs)
-    out = film_buffers(film)
+    # splats (splat.resolve_splats) find the front-most sample's normal through Z
+    out = film_buffers(film, also=("Z",) if pts.radius.size and "N" in film.aovs else ())
     z_out, n_out, albedo_out = out.z, out.n, out.albedo
     background = np.ascontiguousarray(arrays.background, dtype=np.float64)
     scene = RasterScene(mesh=mesh, materials=mats, lights=lights, textures=textures,

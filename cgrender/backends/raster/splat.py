@@ -154,12 +154,15 @@ def resolve_splats(n, pid, zbuf, off_x, off_y, points, materials, lights, view, 
                     rgb[y, x, 0] += np.float32((cr - background[0]) * inv)
                     rgb[y, x, 1] += np.float32((cg - background[1]) * inv)
                     rgb[y, x, 2] += np.float32((cb - background[2]) * inv)
-                    albedo_out[y, x, 0] += np.float32(kd[mat, 0] * inv)
-                    albedo_out[y, x, 1] += np.float32(kd[mat, 1] * inv)
-                    albedo_out[y, x, 2] += np.float32(kd[mat, 2] * inv)
+                    if albedo_out.shape[0] != 0:    # empty: not requested
+                        albedo_out[y, x, 0] += np.float32(kd[mat, 0] * inv)
+                        albedo_out[y, x, 1] += np.float32(kd[mat, 1] * inv)
+                        albedo_out[y, x, 2] += np.float32(kd[mat, 2] * inv)
                     d = zbuf[sy, sx]
-                    if d < z_out[y, x]:
+                    # pipeline.py gives N a Z buffer to compare against
+                    if z_out.shape[0] != 0 and d < z_out[y, x]:
                         z_out[y, x] = d
-                        n_out[y, x, 0] = nx
-                        n_out[y, x, 1] = ny
-                        n_out[y, x, 2] = nz
+                        if n_out.shape[0] != 0:
+                            n_out[y, x, 0] = nx
+                            n_out[y, x, 1] = ny
+                            n_out[y, x, 2] = nz
