@@ -91,7 +91,8 @@ def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
            stats: dict | None = None, arrays=None, rows=None, samples=None) -> Film:
     """Render ``scene`` with ``backend`` and return the film (nothing is written).
 
-    aovs: subset of ("depth", "normal", "albedo"); progress: optional callable(done, total).
+    aovs: subset of ("depth", "normal", "albedo", "overdraw"; overdraw: raster only);
+    progress: optional callable(done, total).
     arrays: the scene's arrays when already built (``build_arrays(scene)``; a distributed
     worker builds them once per scene); rows: ``(y0, y1)``, trace only: render just that
     band of rows into a film of its height (see ``render_trace``); samples: ``(s0, s1)``,
@@ -101,6 +102,10 @@ def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
         raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     if rows is not None and backend != "trace":
         raise ValueError("only the trace backend renders bands of rows")
+    if backend != "raster" and "overdraw" in aovs:
+        from .errors import CgrenderError
+        raise CgrenderError("the overdraw AOV (fragments per pixel) is rendered by the "
+                            "raster backend only")
     if rows is None:            # a band of rows (a distributed tile) is checked whole
         check_render_memory(scene, backend)               # before building the arrays
     if arrays is None:

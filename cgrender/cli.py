@@ -185,7 +185,8 @@ def _common_options(fn):
         click.option("--width", type=int, help="Image width in pixels."),
         click.option("--height", type=int, help="Image height in pixels."),
         click.option("--shading", help="flat | gouraud | phong"),
-        click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo."),
+        click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo "
+                     "(raster: also overdraw)."),
         click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8",
                      help="PNG bits per channel."),
         click.option("--seed", type=int, help="Random seed (sample jitter)."),
@@ -499,7 +500,8 @@ def _frame_list(frames) -> str:
 @click.option("--seed", type=int, help="Random seed (sample jitter, shutter times).")
 @click.option("--shading", help="flat | gouraud | phong")
 @click.option("--ssaa", type=int, help="Raster supersampling: N x N samples per pixel.")
-@click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo.")
+@click.option("--aov", "aov", help="Extra EXR channels: comma list of depth,normal,albedo "
+                     "(raster: also overdraw).")
 @click.option("--bit-depth", type=click.Choice(["8", "16"]), default="8",
               help="PNG bits per channel.")
 @click.option("--workers", type=int,

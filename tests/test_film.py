@@ -27,12 +27,13 @@ def test_defaults_without_aovs():
 
 def test_defaults_with_all_aovs():
     film = Film(5, 2, aovs=AOV_NAMES)
-    assert list(film.aovs) == ["Z", "N", "albedo"]
+    assert list(film.aovs) == ["Z", "N", "albedo", "overdraw"]
     assert film.aovs["Z"].shape == (2, 5) and film.aovs["Z"].dtype == np.float32
     assert np.isposinf(film.aovs["Z"]).all()
     assert film.aovs["N"].shape == (2, 5, 3) and film.aovs["N"].dtype == np.float32
     assert not film.aovs["N"].any()
     assert film.aovs["albedo"].shape == (2, 5, 3) and not film.aovs["albedo"].any()
+    assert film.aovs["overdraw"].shape == (2, 5) and not film.aovs["overdraw"].any()
 
 
 def test_only_requested_aovs_and_fixed_order():

@@ -142,7 +142,7 @@ def raster(order, st, painter, ws=WS, hs=HS, tile=TILE):
     zbuf = np.full((hs, ws), np.inf, np.float32)
     ids = np.full((hs, ws), -1, np.int32)
     raster_tiles(0, ntx * nty, tile, ntx, start, lst, fx, fy, q, dep, bbox, zbuf, ids,
-                 painter, no_cutout(1, fx.shape[0]), no_textures(1))
+                 np.zeros((0, 0), np.int32), painter, no_cutout(1, fx.shape[0]), no_textures(1))
     return zbuf, ids
 
 

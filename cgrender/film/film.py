@@ -35,14 +35,18 @@ from cgrender.film import image_io
 
 from ..core.jit import hot_inline, jit, parallel
 
-AOV_NAMES = ("depth", "normal", "albedo")   # user-facing names for --aov
-AOV_KEYS = {"depth": "Z", "normal": "N", "albedo": "albedo"}   # --aov name -> Film.aovs key
+AOV_NAMES = ("depth", "normal", "albedo", "overdraw")   # user-facing names for --aov
+# --aov name -> Film.aovs key
+AOV_KEYS = {"depth": "Z", "normal": "N", "albedo": "albedo", "overdraw": "overdraw"}
+#: AOVs only the rasterizer renders
+RASTER_ONLY_AOVS = ("overdraw",)
 
 # Film.aovs key -> EXR channel names, in the order Film.channels() lists them.
 _EXR_CHANNELS = {
     "Z": ("Z",),
     "N": ("N.X", "N.Y", "N.Z"),
     "albedo": ("albedo.R", "albedo.G", "albedo.B"),
+    "overdraw": ("overdraw",),
 }
 
 
@@ -61,7 +65,10 @@ class Film:
     aovs : dict, only the requested keys:
         ``"Z"``      (height, width)    float32 filled with +inf,
         ``"N"``      (height, width, 3) float32 zeros,
-        ``"albedo"`` (height, width, 3) float32 zeros.
+        ``"albedo"`` (height, width, 3) float32 zeros,
+        ``"overdraw"`` (height, width) float32 zeros: triangle fragments per pixel, the
+                     mean over its samples of the triangles that covered each (raster
+                     only; backends/raster/rasterize.py).
     """
 
     def __init__(self, width: int, height: int, aovs=()):
@@ -84,6 +91,8 @@ class Film:
             key = AOV_KEYS[name]
             if key == "Z":
                 self.aovs[key] = np.full((self.height, self.width), np.inf, np.float32)
+            elif key == "overdraw":
+                self.aovs[key] = np.zeros((self.height, self.width), np.float32)
             else:
                 self.aovs[key] = np.zeros((self.height, self.width, 3), np.float32)
 
@@ -93,8 +102,9 @@ class Film:
     def channels(self) -> dict[str, np.ndarray]:
         """The EXR channel layout: name -> (height, width) float32 view.
 
-        Order: ``R G B``, then ``Z``, ``N.X N.Y N.Z``, ``albedo.R albedo.G albedo.B`` for
-        the AOVs present.  The arrays are views into the film's buffers (not copies).
+        Order: ``R G B``, then ``Z``, ``N.X N.Y N.Z``, ``albedo.R albedo.G albedo.B``,
+        ``overdraw`` for the AOVs present.  The arrays are views into the film's buffers
+        (not copies).
         """
         out = {"R": self.rgb[:, :, 0], "G": self.rgb[:, :, 1], "B": self.rgb[:, :, 2]}
         for key, names in _EXR_CHANNELS.items():

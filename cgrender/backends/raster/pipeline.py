@@ -26,7 +26,7 @@ from numba import prange
 from ...core.constants import GUARD_BAND_SAMPLES
 from ...core.jit import jit, parallel
 from ...core.parallel import run_ranges, split
-from ...film.film import Film, film_buffers
+from ...film.film import Film, box_resolve, film_buffers
 from ...scene.arrays import (
     PROJ_ORTHOGRAPHIC,
     SceneArrays,
@@ -44,8 +44,8 @@ from .visibility import processing_order
 from .zbuffer import clear_buffers
 
 TILE = 64          # tile edge in samples
-RASTER_TILES = 4   # tiles per range of the raster stage (taken dynamically by the threads)
-SHADE_ROWS = 4     # pixel rows per band of the fragment stage
+RASTER_TILES = 8   # tiles per range of the raster stage (taken dynamically by the threads)
+SHADE_ROWS = 16    # pixel rows per band of the fragment stage
 
 
 @parallel
@@ -93,8 +93,8 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
 
     shading: flat | gouraud | phong; ssaa: N for N x N samples per pixel;
     visibility: zbuffer | painter; cull: none | back; aovs: subset of
-    ("depth", "normal", "albedo"); progress: optional callable(done, total) in work units;
-    stats: optional dict that receives the wall time of each stage in seconds.
+    ("depth", "normal", "albedo", "overdraw"); progress: optional callable(done, total)
+    in work units; stats: optional dict that receives the wall time of each stage in seconds.
     """
     clock = _StageClock(stats)
     mesh, mats, lights, cam = arrays.mesh, arrays.materials, arrays.lights, arrays.camera
@@ -139,8 +139,13 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     cutout = Cutout(uvs=mesh.uvs, indices=mesh.indices, material_id=mesh.material_id,
                     source=source, cslot=cslot, cbary=cbary, alpha=mats.alpha,
                     alpha_cutoff=mats.alpha_cutoff)
+    film = Film(width, height, aovs)
+    # overdraw AOV: fragments per sample, counted by the raster stage (empty: not counted)
+    counted = "overdraw" in film.aovs
+    overdraw = np.zeros((hs, ws) if counted else (0, 0), np.int32)
     run_ranges(raster_tiles, tile_ranges, (TILE, ntx, tile_start, tile_list, fx, fy, q, dep,
-                                           bbox, zbuf, ids, painter, cutout, textures),
+                                           bbox, zbuf, ids, overdraw, painter, cutout,
+                                           textures),
                progress, done0=0, total=total)
     done = len(tile_ranges)
     clock.lap("raster")
@@ -164,7 +169,6 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     else:
         vcolors = np.zeros((2, 0, 3), np.float32)
 
-    film = Film(width, height, aovs)
     # splats (splat.resolve_splats) find the front-most sample's normal through Z
     out = film_buffers(film, also=("Z",) if pts.radius.size and "N" in film.aovs else ())
     z_out, n_out, albedo_out = out.z, out.n, out.albedo
@@ -184,4 +188,7 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
         resolve_splats(n, pid, zbuf, off_x, off_y, pts, mats, lights, view, background, out)
     clock.lap("fragment")
     film.set_aovs(z_out, n_out, albedo_out)
+    if counted:
+        film.aovs["overdraw"][...] = box_resolve(
+            overdraw.astype(np.float32).reshape(hs, ws, 1), n)[:, :, 0]
     return film

@@ -486,8 +486,8 @@ def _cut_sample(cutout, textures, t, f12, f20, f01, q0, q1, q2):
 
 
 @jit
-def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids, painter,
-                cutout, textures):
+def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids, overdraw,
+                painter, cutout, textures):
     """Traverse every triangle binned to tile k, writing depth and triangle id per sample.
 
     Z-buffer (zbuffer.py): a sample is written when its depth is strictly less than the
@@ -498,7 +498,11 @@ def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf,
     before the depth test when its point is cut away (textures/surface.py is_cut), so
     the surface behind shows through (``cutout``: contract.Cutout; ``textures``: the
     scene's Textures, for mat_alpha).
+
+    Overdraw: when ``overdraw`` is a sample buffer (not empty), every fragment adds one
+    at its sample: each sample a triangle covers, before the cut-out and depth tests.
     """
+    count = overdraw.shape[0] != 0
     tx0 = (k % ntx) * tile
     ty0 = (k // ntx) * tile
     tx1 = tx0 + tile - 1
@@ -537,6 +541,8 @@ def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf,
             e01 = edge_function(X0, Y0, X1, Y1, px0, py)
             for sx in range(x0, x1 + 1):
                 if (e12 + b12) >= 0 and (e20 + b20) >= 0 and (e01 + b01) >= 0:
+                    if count:
+                        overdraw[sy, sx] += 1
                     f12 = float(e12)
                     f20 = float(e20)
                     f01 = float(e01)
@@ -556,12 +562,12 @@ def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf,
 
 @band
 def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox,
-                 zbuf, ids, painter, cutout, textures):
+                 zbuf, ids, overdraw, painter, cutout, textures):
     """raster_tile over tiles first..last-1 (pipeline.py runs ranges of tiles on the
     thread pool: tiles are disjoint, so there are no races)."""
     for k in range(first, last):
         raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids,
-                    painter, cutout, textures)
+                    overdraw, painter, cutout, textures)
 
 
 @jit_inline
