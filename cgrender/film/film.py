@@ -35,9 +35,12 @@ from cgrender.film import image_io
 
 from ..core.jit import hot_inline, jit, parallel
 
-AOV_NAMES = ("depth", "normal", "albedo", "overdraw")   # user-facing names for --aov
+AOV_NAMES = ("depth", "normal", "albedo", "cost", "overdraw")   # user-facing names for --aov
 # --aov name -> Film.aovs key
-AOV_KEYS = {"depth": "Z", "normal": "N", "albedo": "albedo", "overdraw": "overdraw"}
+AOV_KEYS = {"depth": "Z", "normal": "N", "albedo": "albedo", "cost": "cost",
+            "overdraw": "overdraw"}
+#: AOVs only the ray tracer renders
+TRACE_ONLY_AOVS = ("cost",)
 #: AOVs only the rasterizer renders
 RASTER_ONLY_AOVS = ("overdraw",)
 
@@ -46,6 +49,7 @@ _EXR_CHANNELS = {
     "Z": ("Z",),
     "N": ("N.X", "N.Y", "N.Z"),
     "albedo": ("albedo.R", "albedo.G", "albedo.B"),
+    "cost": ("cost",),
     "overdraw": ("overdraw",),
 }
 
@@ -66,6 +70,9 @@ class Film:
         ``"Z"``      (height, width)    float32 filled with +inf,
         ``"N"``      (height, width, 3) float32 zeros,
         ``"albedo"`` (height, width, 3) float32 zeros,
+        ``"cost"``   (height, width)    float32 zeros: traversal cost of the camera rays,
+                     nodes visited + primitives tested per ray, mean over the pixel's
+                     samples (ray tracer only; backends/trace/cost.py),
         ``"overdraw"`` (height, width) float32 zeros: triangle fragments per pixel, the
                      mean over its samples of the triangles that covered each (raster
                      only; backends/raster/rasterize.py).
@@ -91,7 +98,7 @@ class Film:
             key = AOV_KEYS[name]
             if key == "Z":
                 self.aovs[key] = np.full((self.height, self.width), np.inf, np.float32)
-            elif key == "overdraw":
+            elif key in ("cost", "overdraw"):
                 self.aovs[key] = np.zeros((self.height, self.width), np.float32)
             else:
                 self.aovs[key] = np.zeros((self.height, self.width, 3), np.float32)
@@ -103,8 +110,8 @@ class Film:
         """The EXR channel layout: name -> (height, width) float32 view.
 
         Order: ``R G B``, then ``Z``, ``N.X N.Y N.Z``, ``albedo.R albedo.G albedo.B``,
-        ``overdraw`` for the AOVs present.  The arrays are views into the film's buffers
-        (not copies).
+        ``cost``, ``overdraw`` for the AOVs present.  The arrays are views into the film's
+        buffers (not copies).
         """
         out = {"R": self.rgb[:, :, 0], "G": self.rgb[:, :, 1], "B": self.rgb[:, :, 2]}
         for key, names in _EXR_CHANNELS.items():
