@@ -35,11 +35,14 @@ from cgrender.film import image_io
 
 from ..core.jit import hot_inline, jit, parallel
 
-AOV_NAMES = ("depth", "normal", "albedo", "cost")   # user-facing names for --aov
+AOV_NAMES = ("depth", "normal", "albedo", "cost", "overdraw")   # user-facing names for --aov
 # --aov name -> Film.aovs key
-AOV_KEYS = {"depth": "Z", "normal": "N", "albedo": "albedo", "cost": "cost"}
+AOV_KEYS = {"depth": "Z", "normal": "N", "albedo": "albedo", "cost": "cost",
+            "overdraw": "overdraw"}
 #: AOVs only the ray tracer renders
 TRACE_ONLY_AOVS = ("cost",)
+#: AOVs only the rasterizer renders
+RASTER_ONLY_AOVS = ("overdraw",)
 
 # Film.aovs key -> EXR channel names, in the order Film.channels() lists them.
 _EXR_CHANNELS = {
@@ -47,6 +50,7 @@ _EXR_CHANNELS = {
     "N": ("N.X", "N.Y", "N.Z"),
     "albedo": ("albedo.R", "albedo.G", "albedo.B"),
     "cost": ("cost",),
+    "overdraw": ("overdraw",),
 }
 
 
@@ -68,7 +72,10 @@ class Film:
         ``"albedo"`` (height, width, 3) float32 zeros,
         ``"cost"``   (height, width)    float32 zeros: traversal cost of the camera rays,
                      nodes visited + primitives tested per ray, mean over the pixel's
-                     samples (ray tracer only; backends/trace/cost.py).
+                     samples (ray tracer only; backends/trace/cost.py),
+        ``"overdraw"`` (height, width) float32 zeros: triangle fragments per pixel, the
+                     mean over its samples of the triangles that covered each (raster
+                     only; backends/raster/rasterize.py).
     """
 
     def __init__(self, width: int, height: int, aovs=()):
@@ -91,7 +98,7 @@ class Film:
             key = AOV_KEYS[name]
             if key == "Z":
                 self.aovs[key] = np.full((self.height, self.width), np.inf, np.float32)
-            elif key == "cost":
+            elif key in ("cost", "overdraw"):
                 self.aovs[key] = np.zeros((self.height, self.width), np.float32)
             else:
                 self.aovs[key] = np.zeros((self.height, self.width, 3), np.float32)
@@ -103,8 +110,8 @@ class Film:
         """The EXR channel layout: name -> (height, width) float32 view.
 
         Order: ``R G B``, then ``Z``, ``N.X N.Y N.Z``, ``albedo.R albedo.G albedo.B``,
-        ``cost`` for the AOVs present.  The arrays are views into the film's buffers
-        (not copies).
+        ``cost``, ``overdraw`` for the AOVs present.  The arrays are views into the film's
+        buffers (not copies).
         """
         out = {"R": self.rgb[:, :, 0], "G": self.rgb[:, :, 1], "B": self.rgb[:, :, 2]}
         for key, names in _EXR_CHANNELS.items():
@@ -163,18 +170,27 @@ class FilmBuffers(NamedTuple):
     albedo: np.ndarray        # (h, w, 3) float32
 
 
-def film_buffers(film: "Film") -> FilmBuffers:
-    """New Z / N / albedo buffers beside ``film.rgb`` (handed back by Film.set_aovs)."""
+def film_buffers(film: "Film", also=()) -> FilmBuffers:
+    """New Z / N / albedo buffers beside ``film.rgb`` (handed back by Film.set_aovs).
+
+    An AOV the film does not hold (and that is not in ``also``, keys such as "Z") gets
+    an empty (0-row) buffer, which :func:`store_pixel` skips: a frame without AOVs
+    writes colour only.
+    """
     h, w = film.rgb.shape[:2]
-    return FilmBuffers(film.rgb, np.empty((h, w), np.float32), np.empty((h, w, 3), np.float32),
-                       np.empty((h, w, 3), np.float32))
+
+    def buf(key, *shape):
+        rows, cols = (h, w) if key in film.aovs or key in also else (0, 0)
+        return np.empty((rows, cols) + shape, np.float32)
+
+    return FilmBuffers(film.rgb, buf("Z"), buf("N", 3), buf("albedo", 3))
 
 
 @hot_inline
 def store_pixel(out, y, x, inv_n, r, g, b, alr, alg, alb, z, nx, ny, nz):
     """Write one resolved pixel into ``out`` (FilmBuffers): colour and albedo are sums
     over its samples, scaled by ``inv_n`` = 1 / samples (the box filter); Z and N are the
-    front-most sample's."""
+    front-most sample's.  Empty AOV buffers (not requested) are not written."""
     rgb = out.rgb
     z_out = out.z
     n_out = out.n
@@ -182,13 +198,16 @@ def store_pixel(out, y, x, inv_n, r, g, b, alr, alg, alb, z, nx, ny, nz):
     rgb[y, x, 0] = r * inv_n
     rgb[y, x, 1] = g * inv_n
     rgb[y, x, 2] = b * inv_n
-    albedo_out[y, x, 0] = alr * inv_n
-    albedo_out[y, x, 1] = alg * inv_n
-    albedo_out[y, x, 2] = alb * inv_n
-    z_out[y, x] = z
-    n_out[y, x, 0] = nx
-    n_out[y, x, 1] = ny
-    n_out[y, x, 2] = nz
+    if albedo_out.shape[0] != 0:        # empty: an AOV not requested (film_buffers)
+        albedo_out[y, x, 0] = alr * inv_n
+        albedo_out[y, x, 1] = alg * inv_n
+        albedo_out[y, x, 2] = alb * inv_n
+    if z_out.shape[0] != 0:
+        z_out[y, x] = z
+    if n_out.shape[0] != 0:
+        n_out[y, x, 0] = nx
+        n_out[y, x, 1] = ny
+        n_out[y, x, 2] = nz
 
 
 @jit
