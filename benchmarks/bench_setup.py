@@ -78,10 +78,9 @@ def write_mesh(path: str, k: int) -> int:
 def timed_render(scene):
     """(set-up s, frame s) of one cgrender.render(scene) (see the module docstring)."""
     import cgrender
-    try:
-        from cgrender import rendering as home  # where render() lives
-    except ImportError:
-        from cgrender import api as home
+    from cgrender import api as home
+    if not hasattr(home, "_render_arrays"):         # render() lives in rendering.py now
+        from cgrender import rendering as home
 
     marks = {}
     inner = home._render_arrays
