@@ -15,7 +15,8 @@ Each lane's exact float32 box is then padded exactly as the build pads its binar
 (``ACCEL_BOX_PAD_REL`` of the largest extent, then one float32 ulp outwards), so a refit
 over unchanged positions reproduces the built arrays bit for bit, and a refit tree, like
 every structure, returns the same hits as brute force (the traversal prunes only on
-conservative boxes).  The leaf-ordered edges are recomputed from the new positions.  The
+conservative boxes).  The leaf-ordered edges (:func:`.bvh.leaf_edges`) are recomputed
+from the new positions.  The
 price of a refit is tree quality: boxes of a topology chosen for another pose overlap more
 as the pose drifts away, so rays visit more nodes; the hits do not change.  So
 :func:`cached_accel` measures each refit with :func:`wide_area_ratio` (summed lane box
@@ -50,7 +51,7 @@ import numpy as np
 
 from ..core.constants import ACCEL_BOX_PAD_REL
 from ..core.jit import jit
-from .bvh import _W_CHILD, _W_COUNT, _W_HI, WIDE, _aligned_empty, leaf_edges, leaf_range
+from .bvh import _W_CHILD, _W_COUNT, _W_HI, WIDE, _aligned_empty, leaf_range
 
 #: structures kept by :func:`cached_accel`
 CACHE_ENTRIES = 2
@@ -176,8 +177,25 @@ def refit_bvh(accel, positions: np.ndarray, indices: np.ndarray):
     wide[...] = accel.bvh_wide
     wide_i = wide.view(np.int32)
     _refit_kernel(wide, wide_i, accel.bvh_prims, positions, indices, ACCEL_BOX_PAD_REL)
-    tris = positions[indices[accel.bvh_prims]].reshape(-1, 9)
-    return accel._replace(bvh_wide=wide, bvh_wide_i=wide_i, bvh_edges=leaf_edges(tris))
+    edges = np.empty((indices.shape[0], 9), np.float64)
+    _edges_kernel(accel.bvh_prims, positions, indices, edges)
+    return accel._replace(bvh_wide=wide, bvh_wide_i=wide_i, bvh_edges=edges)
+
+
+@jit
+def _edges_kernel(prims, positions, indices, edges):
+    """bvh.leaf_edges of the leaf-ordered vertices, without the (m, 3, 3) gather: P0 and
+    the float64 differences P1 - P0, P2 - P0 of the float32 vertices (the same values)."""
+    for k in range(prims.shape[0]):
+        t = prims[k]
+        i0 = indices[t, 0]
+        i1 = indices[t, 1]
+        i2 = indices[t, 2]
+        for c in range(3):
+            p0 = np.float64(positions[i0, c])
+            edges[k, c] = p0
+            edges[k, 3 + c] = np.float64(positions[i1, c]) - p0
+            edges[k, 6 + c] = np.float64(positions[i2, c]) - p0
 
 
 def _digest(a: np.ndarray) -> tuple:
