@@ -241,15 +241,22 @@ def bench_frames(target_vertices: int = 20000, frames: int = 30, width: int = 64
         out = os.path.join(tmp, "f_%03d.png")
         res = A.animate(scene, out, A.FrameRange(0, frames - 1), opts)
         t_all = res.seconds / frames
+        # the same run with the file loaded whole for every frame (a caller's render_one
+        # gets the path): animate before it parsed the scene once
+        res = A.animate(scene, out, A.FrameRange(0, frames - 1), opts,
+                        render_one=A.render_frame)
+        t_all_reload = res.seconds / frames
         tri = api.scene_info(api.load_scene(scene))["triangles"]
     row = dict(vertices=len(fig.vertices), triangles=tri, frames=frames, method=method,
                fps=1.0 / t_all, fps_no_write=1.0 / t_render, load_ms=1e3 * t_load,
                template_at_ms=1e3 * t_at,
-               frame_ms=1e3 * t_all)
+               frame_ms=1e3 * t_all, fps_reload=1.0 / t_all_reload)
     print(f"Frames: 31-joint walk, skinned mesh {row['vertices']} vertices ({method}), scene "
           f"{tri} triangles, {width}x{height} raster, {frames} frames")
     print(f"  animate (load + build + raster + PNG): {row['fps']:.2f} frames/s "
           f"({row['frame_ms']:.0f} ms/frame)")
+    print(f"  animate, reloading the file per frame:  {row['fps_reload']:.2f} frames/s "
+          f"(ratio parse-once / reload {row['fps'] / row['fps_reload']:.2f})")
     print(f"  render_frame without writing:          {row['fps_no_write']:.2f} frames/s; "
           f"of which loading the scene {row['load_ms']:.0f} ms/frame")
     print(f"  parsed once, template.at(t) per frame:  {row['template_at_ms']:.1f} ms/frame "
