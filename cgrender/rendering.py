@@ -84,8 +84,8 @@ def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
            stats: dict | None = None, arrays=None, rows=None, samples=None) -> Film:
     """Render ``scene`` with ``backend`` and return the film (nothing is written).
 
-    aovs: subset of ("depth", "normal", "albedo", "cost"; cost: trace only); progress:
-    optional callable(done, total).
+    aovs: subset of ("depth", "normal", "albedo", "cost", "overdraw"; cost: trace only,
+    overdraw: raster only); progress: optional callable(done, total).
     arrays: the scene's arrays when already built (``build_arrays(scene)``; a distributed
     worker builds them once per scene); rows: ``(y0, y1)``, trace only: render just that
     band of rows into a film of its height (see ``render_trace``); samples: ``(s0, s1)``,
@@ -95,12 +95,15 @@ def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
         raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     if rows is not None and backend != "trace":
         raise ValueError("only the trace backend renders bands of rows")
-    if backend != "trace":
-        from .errors import CgrenderError
-        from .film.film import TRACE_ONLY_AOVS
-        only = [a for a in aovs if a in TRACE_ONLY_AOVS]
+    from .film.film import RASTER_ONLY_AOVS, TRACE_ONLY_AOVS
+    for other, only_here in (("raster", TRACE_ONLY_AOVS), ("trace", RASTER_ONLY_AOVS)):
+        if backend != other:
+            continue
+        only = [a for a in aovs if a in only_here]
         if only:
-            raise CgrenderError(f"the {only[0]} AOV is rendered by the trace backend only")
+            from .errors import CgrenderError
+            raise CgrenderError(f"the {only[0]} AOV is rendered by the "
+                                f"{'trace' if other == 'raster' else 'raster'} backend only")
     if rows is None:            # a band of rows (a distributed tile) is checked whole
         check_render_memory(scene, backend)               # before building the arrays
     if arrays is None:
