@@ -15,8 +15,8 @@ The scene is parsed once per run
 (:func:`cgrender.scene.loader.load_template`); each frame and each shutter sample then
 evaluates only the entries that depend on the time (keyframe tracks, glTF clips,
 skeleton motions).  Objects that do not move are the same Python objects in every
-frame's scene, so caches keyed on object identity (meshes, textures, BVHs in the build
-stage) can reuse their work from frame to frame.
+frame's scene (the build stage's caches, keyed on content, reuse their meshes and
+textures from frame to frame in any case).
 
 Each frame is independent given its IK warm start
 -------------------------------------------------

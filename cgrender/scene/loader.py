@@ -21,8 +21,8 @@ section entry).  :func:`load_template` parses and validates the file once and re
 :class:`SceneTemplate`; ``template.at(t)`` is the static scene at time t.  It evaluates
 again only the entries that read the time (a track, a glTF clip, a skeleton's motion or
 an animated named material) and reuses every other IR object as it is, so **an object
-that does not change keeps its identity across times**: build-stage caches keyed on
-object identity (meshes, textures, BVHs) can reuse their work between frames.
+that does not change keeps its identity across times**: a cache may key on identity (the
+build stage's caches in scene/build.py key on content, and hit either way).
 :func:`load_scene` is ``load_template(...).scene``.
 """
 from __future__ import annotations
