@@ -43,7 +43,7 @@ __all__ = [
     "path_of", "article", "expect_map", "fields_of", "require", "present", "Context",
     "is_track", "track_keys", "in_range", "track_value", "existing_file", "shorten",
     "REQUIRED", "INHERIT", "Param", "Table", "real_in", "vec_of", "int_in", "one_of",
-    "a_bool", "a_path",
+    "a_bool", "a_path", "show_default",
 ]
 
 
@@ -414,14 +414,14 @@ class Param:
     group: str = ""
 
 
-def _show(x: Any) -> str:
+def show_default(x: Any) -> str:
     """A default as the docs write it: ``[0, 1, 0]``, ``true``, ``0.01``, ``phong``."""
     if isinstance(x, bool):
         return "true" if x else "false"
     if isinstance(x, (int, float)):
         return re.sub(r"e([+-])0+(?=\d)", r"e\1", fmt(x)).replace("e+", "e")   # 1e-6
     if isinstance(x, (tuple, list)):
-        return "[" + ", ".join(_show(c) for c in x) + "]"
+        return "[" + ", ".join(show_default(c) for c in x) + "]"
     return str(x)
 
 
@@ -500,7 +500,7 @@ class Table:
             elif p.default is None:
                 shown = "none"
             else:
-                shown = f"`{_show(p.default)}`"
+                shown = f"`{show_default(p.default)}`"
             rows.append(f"| `{p.key}` | {p.type} | {shown} | {p.doc} |")
         return "\n".join(rows) + "\n"
 

@@ -25,6 +25,7 @@ from ..params import (
     integer,
     join,
     real_in,
+    show_default,
     string,
     vec_of,
 )
@@ -83,14 +84,12 @@ _NODE_DOC = {
 
 def markdown() -> str:
     """The docs table of implicit node kinds, with each SDF kind's defaults."""
-    from ..params import _show
-
     rows = ["| node | value | extra keys | field (object space; negative inside) |",
             "|---|---|---|---|"]
     for kind, (value, extra, field) in _NODE_DOC.items():
         if kind in SDF_PARAMS:
             t = SDF_PARAMS[kind]
-            mapping = ", ".join(f"{k}: {_show(t.default(k))}" for k in t)
+            mapping = ", ".join(f"{k}: {show_default(t.default(k))}" for k in t)
             value = f"`{{{mapping}}}`" + (f" {value}" if value else "")
         rows.append(f"| `{kind}` | {value} | {extra} | {field} |")
     return "\n".join(rows) + "\n"
