@@ -94,6 +94,11 @@ def bench_ours(kind, positions, faces, o, d, repeats, build_repeats):
     """Through the public API, cgrender.RayScene (build, then intersect)."""
     from cgrender import RayScene
     RayScene(positions[:3], faces[:1] * 0, kind).intersect(o[:64], d[:64])  # compile / cache
+    if len(faces) >= 200_000:
+        # meshes this big take the parallel builder, whose kernels the tiny mesh above
+        # does not load: an untimed build first, or the first timed one includes loading
+        # (or compiling) them
+        RayScene(positions, faces, kind)
     tb, scene = best_of(lambda: RayScene(positions, faces, kind), build_repeats)
     scene.intersect(o[:64], d[:64])
     tt, hits = best_of(lambda: scene.intersect(o, d), repeats)
