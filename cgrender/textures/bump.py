@@ -47,13 +47,13 @@ The flat colour (0.5, 0.5, 1) leaves the normal unchanged.
 """
 from __future__ import annotations
 
-from ..core.jit import jit
+from ..core.jit import hot
 from ..core.vec import cross3, normalize3
 from ..scene.arrays import TEX_CHECKER
 from .lookup import sample
 
 
-@jit
+@hot
 def uv_tangents(p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z, u0, v0, u1, v1, u2, v2):
     """(dp/du (3), dp/dv (3), ok) of a triangle; ok is False for degenerate uvs."""
     e1x = p1x - p0x
@@ -75,7 +75,7 @@ def uv_tangents(p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z, u0, v0, u1, v1, u2,
             (du1 * e2y - du2 * e1y) * inv, (du1 * e2z - du2 * e1z) * inv, True)
 
 
-@jit
+@hot
 def fallback_tangents(nx, ny, nz):
     """An orthonormal (t, b) with t x b = n, for triangles without usable uvs."""
     if abs(nx) < 0.9:
@@ -86,7 +86,7 @@ def fallback_tangents(nx, ny, nz):
     return tx, ty, tz, bx, by, bz
 
 
-@jit
+@hot
 def dual_basis(ax, ay, az, bx, by, bz):
     """The gradients of u and v on the surface: (g_u (3), g_v (3)) with
     g_u . a = 1, g_u . b = 0, g_v . a = 0, g_v . b = 1, both in the plane of a, b."""
@@ -104,7 +104,7 @@ def dual_basis(ax, ay, az, bx, by, bz):
             i01 * ax + i11 * bx, i01 * ay + i11 * by, i01 * az + i11 * bz)
 
 
-@jit
+@hot
 def height_gradient(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     """(dh/du, dh/dv) of texture t's red channel by central differences (module docs)."""
     if tex.kind[t] == TEX_CHECKER:
@@ -123,7 +123,7 @@ def height_gradient(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     return (hu1 - hu0) / (2.0 * du), (hv1 - hv0) / (2.0 * dv)
 
 
-@jit
+@hot
 def bump_normal(nx, ny, nz, gux, guy, guz, gvx, gvy, gvz, dhdu, dhdv, c):
     """n' = normalize(n - c dh/du g_u - c dh/dv g_v) (g_u, g_v from :func:`dual_basis`)."""
     return normalize3(nx - c * (dhdu * gux + dhdv * gvx),
@@ -131,7 +131,7 @@ def bump_normal(nx, ny, nz, gux, guy, guz, gvx, gvy, gvz, dhdu, dhdv, c):
                       nz - c * (dhdu * guz + dhdv * gvz))
 
 
-@jit
+@hot
 def normal_map_normal(nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, r, g, b, scale):
     """Tangent-space normal map texel (r, g, b) in [0, 1] applied to unit normal n with
     tangents dp/du, dp/dv (OpenGL convention, module docstring); the tangent-space x and

@@ -66,7 +66,7 @@ import math
 
 import numpy as np
 
-from ..core.jit import jit, jit_inline
+from ..core.jit import hot, jit, jit_inline
 from ..scene.arrays import (
     FILTER_ANISOTROPIC,
     FILTER_BILINEAR,
@@ -83,7 +83,7 @@ FILTER_CODES = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR,
 _TINY = 1e-12
 
 
-@jit
+@hot
 def wrap_index(i, n, mode):
     """Texel index i of an axis of n texels under wrap ``mode`` (module docstring)."""
     if mode == WRAP_CLAMP:
@@ -91,22 +91,35 @@ def wrap_index(i, n, mode):
     if mode == WRAP_MIRROR:
         k = i % (2 * n)
         return k if k < n else 2 * n - 1 - k
+    if n & (n - 1) == 0:        # a power of two: i mod n is a mask (also for i < 0)
+        return i & (n - 1)
     return i % n
+
+
+@hot
+def wrap_pair(i, n, mode):
+    """(wrap_index(i), wrap_index(i + 1)): the two texels of a bilinear axis, with one
+    index reduction instead of two under repeat."""
+    a = wrap_index(i, n, mode)
+    if mode == WRAP_CLAMP or mode == WRAP_MIRROR:
+        return a, wrap_index(i + 1, n, mode)
+    return a, (a + 1 if a + 1 < n else 0)
 
 
 # The kernels below take the atlas arrays one by one (texels, level_offset, level_width,
 # level_height), not the Textures tuple, and the entry points (sample, sample_filtered,
 # sample_arrays) are inlined into their callers: a call that passes arrays costs Numba
 # reference counting of each of them (measured ~15 ns per array, ~300 ns per call with
-# the whole tuple), far more than a lookup itself.
+# the whole tuple), far more than a lookup itself.  For the same reason the helpers are
+# compiled without reference counting (@hot: they never allocate).
 
-@jit
+@hot
 def _texel(texels, loff, lw, level, i, j):
     o = loff[level] + j * lw[level] + i
     return (float(texels[o, 0]), float(texels[o, 1]), float(texels[o, 2]))
 
 
-@jit
+@hot
 def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
     """The texel of ``level`` whose cell contains (u, v)."""
     w = lw[level]
@@ -116,12 +129,12 @@ def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
     return _texel(texels, loff, lw, level, i, j)
 
 
-@jit
+@hot
 def lerp(x, a, b):
     return a + x * (b - a)
 
 
-@jit
+@hot
 def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
     """Bilinear interpolation of the 4 texel centres of ``level`` around (u, v)."""
     w = lw[level]
@@ -132,10 +145,8 @@ def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
     yf = math.floor(y)
     fx = x - xf
     fy = y - yf
-    i0 = wrap_index(int(xf), w, wrap)
-    i1 = wrap_index(int(xf) + 1, w, wrap)
-    j0 = wrap_index(int(yf), h, wrap)
-    j1 = wrap_index(int(yf) + 1, h, wrap)
+    i0, i1 = wrap_pair(int(xf), w, wrap)
+    j0, j1 = wrap_pair(int(yf), h, wrap)
     a0, a1, a2 = _texel(texels, loff, lw, level, i0, j0)
     b0, b1, b2 = _texel(texels, loff, lw, level, i1, j0)
     c0, c1, c2 = _texel(texels, loff, lw, level, i0, j1)
@@ -145,7 +156,7 @@ def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
             lerp(fy, lerp(fx, a2, b2), lerp(fx, c2, d2)))
 
 
-@jit
+@hot
 def trilinear(texels, loff, lw, lh, first, n_levels, wrap, u, v, lod):
     """Bilinear in levels floor(lod) and floor(lod) + 1 of a texture whose levels are
     first .. first + n_levels - 1, blended by the fraction (lod clamped to
@@ -164,18 +175,18 @@ def trilinear(texels, loff, lw, lh, first, n_levels, wrap, u, v, lod):
     return lerp(f, a0, b0), lerp(f, a1, b1), lerp(f, a2, b2)
 
 
-@jit
+@hot
 def _tri_integral(x):
     m = x - 2.0 * math.floor(x * 0.5)
     return 1.0 - abs(m - 1.0)
 
 
-@jit
+@hot
 def _square(x):
     return 1.0 if int(math.floor(x)) % 2 == 0 else -1.0
 
 
-@jit
+@hot
 def box_square(x, w):
     """F(x, w): the mean of the +-1 square wave s over [x - w/2, x + w/2]."""
     if w < 1e-6:
@@ -183,7 +194,7 @@ def box_square(x, w):
     return (_tri_integral(x + 0.5 * w) - _tri_integral(x - 0.5 * w)) / w
 
 
-@jit
+@hot
 def checker(params, t, u, v, width):
     """The checkerboard of texture t (``params`` = Textures.params) at (u, v),
     box-filtered over ``width`` cells (0 = point sample)."""
@@ -194,7 +205,7 @@ def checker(params, t, u, v, width):
     return (a * p[t, 2] + b * p[t, 5], a * p[t, 3] + b * p[t, 6], a * p[t, 4] + b * p[t, 7])
 
 
-@jit
+@hot
 def _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels, wrap, u, v,
            width_texels):
     """One isotropic filtered probe whose footprint is ``width_texels`` level-0 texels."""
@@ -238,8 +249,8 @@ def sample_arrays(texels, loff, lw, lh, first_level, n_levels_, kind, wraps, par
     ay = dvdx * sh
     bx = dudy * sw
     by = dvdy * sh
-    la = math.hypot(ax, ay)
-    lb = math.hypot(bx, by)
+    la = math.sqrt(ax * ax + ay * ay)
+    lb = math.sqrt(bx * bx + by * by)
     if filt == FILTER_TRILINEAR or max(la, lb) <= 1.0:
         # isotropic, and anisotropic magnification (nothing to gain from probes)
         return _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels, wrap,

@@ -30,7 +30,7 @@ from __future__ import annotations
 from numba import types
 from numba.extending import overload
 
-from ..core.jit import hot, jit, jit_inline
+from ..core.jit import hot, jit_inline
 from ..core.vec import cross3, normalize3
 from ..geometry.file_material import MAX_SHININESS, MIN_ROUGHNESS
 from .bump import (
@@ -100,14 +100,14 @@ def surface_pbr(tex, m, kdr, kdg, kdb, ksr, ksg, ksb, p, cr, cg, cb, u, v,
     return (br * d, bg * d, bb * d, f + br * metal, f + bg * metal, f + bb * metal, p)
 
 
-@jit
+@hot
 def may_cut(alpha_cutoff, m):
     """True when material m has a cut-out (alpha_cutoff > 0): only then is a hit tested.
     alpha_cutoff: Materials.alpha_cutoff."""
     return alpha_cutoff[m] > 0.0
 
 
-@jit
+@hot
 def is_cut(tex, alpha, alpha_cutoff, m, u, v):
     """True when the point (u, v) of material m is cut away: alpha * alpha_tex(u, v).r
     < alpha_cutoff (alpha_tex at its finest level, no footprint).  alpha, alpha_cutoff:
@@ -121,7 +121,7 @@ def is_cut(tex, alpha, alpha_cutoff, m, u, v):
     return a < alpha_cutoff[m]
 
 
-@jit
+@hot
 def triangle_uv(uvs, indices, tri, b0, b1, b2):
     """uv of triangle ``tri`` at barycentrics (b0, b1, b2)."""
     i0 = indices[tri, 0]
@@ -131,7 +131,7 @@ def triangle_uv(uvs, indices, tri, b0, b1, b2):
             float(b0 * uvs[i0, 1] + b1 * uvs[i1, 1] + b2 * uvs[i2, 1]))
 
 
-@jit
+@hot
 def surface_emission(tex, ke, m, u, v, dudx, dvdx, dudy, dvdy):
     """Emitted radiance of material m at (u, v): ke, times its texture where it has one."""
     r = float(ke[m, 0])
