@@ -280,7 +280,8 @@ def main(argv=None) -> int:
     lights, material = LightParams(), MaterialParams()
 
     info = machine_info()
-    print("machine: nproc=%s  cpu=%s" % (info["nproc"], info["cpu"]))
+    print("machine: nproc=%s  cpu=%s  load average %.2f %.2f %.2f" % (
+        info["nproc"], info["cpu"], *os.getloadavg()))
     print("python %s  numpy %s  numba %s (NUMBA_NUM_THREADS=%s, cache: %s)" % (
         info["python"], info["numpy"], info["numba"], info["numba_threads"],
         info["numba_cache_dir"]))
@@ -356,6 +357,7 @@ def main(argv=None) -> int:
         if "cg_first_ms" in r:
             print(f"  (k={r['k']}: first cgrender call incl. JIT/cache load {r['cg_first_ms']:.0f} ms)")
 
+    print("load average at the end: %.2f %.2f %.2f" % os.getloadavg())
     if not args.skip_cold_start:
         print("\ncold start of a second process (64x64, icosphere k=2, render_raster):")
         if render_raster is None:

@@ -72,7 +72,8 @@ def main(argv=None) -> int:
         (f, "{texture: noise.png}", f) for f in ("nearest", "bilinear", "trilinear",
                                                  "anisotropic")]
     print(f"# {args.width}x{args.height}, {numba.get_num_threads()} threads, "
-          f"{platform.processor() or platform.machine()}, numba {numba.__version__}")
+          f"{platform.processor() or platform.machine()}, numba {numba.__version__}, "
+          "load average %.2f %.2f %.2f" % os.getloadavg())
     print(f"{'variant':<12} {'frame ms':>9} {'fragment ms':>12} {'vs untextured':>14}")
     base = None
     for name, kd, filt in variants:
@@ -95,6 +96,7 @@ def main(argv=None) -> int:
             base = ms
         extra = "" if name == "untextured" else f"{ms - base:+9.1f} ms ({100 * (ms - base) / ms:4.1f} %)"
         print(f"{name:<12} {ms:9.1f} {fr:12.1f} {extra:>14}")
+    print("# load average at the end: %.2f %.2f %.2f" % os.getloadavg())
     return 0
 
 
