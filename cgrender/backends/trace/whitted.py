@@ -30,6 +30,8 @@ Termination, each an explicit rule (counted per render in ``TERMINATION`` order)
              any surface: it ends there with the light's radiance L = I / A (I the
              light's ``intensity``, A = |u x v| its area: a Lambertian rectangle of
              radiance L has the intensity L A cos theta that shading/lights.py gives it).
+             A camera ray ending there gives the depth and normal AOVs the
+             rectangle's (material AOV_EMITTER: albedo 0).
              Seen from behind, the rectangle is not geometry (the ray passes through),
              and shadow rays never count a light's rectangle as an occluder: the
              rectangle is the light, not something in front of it.  Surfaces whose
@@ -54,7 +56,9 @@ Two-sided surfaces: at a hit the geometric and shading normals are flipped to th
 the ray came from, as the rasterizer does for back faces; the N AOV faces the viewer.
 
 Textures (triangle hits on a textured material; textures/surface.py, shared with the
-rasterizer): kd, ks and the bump / normal-mapped shading normal at the hit's uv.  The
+rasterizer): kd, ks (per point for glTF metallic-roughness materials) and the bump /
+normal-mapped shading normal at the hit's uv; vertex colours, interpolated at the hit,
+multiply kd on every triangle hit.  The
 filter footprint is a ray cone: ``cone0 + spread * L`` wide, L the path length from the
 camera (render.py: one sample, pixel / sqrt(spp), wide at unit distance, or a constant
 for orthographic cameras), projected onto the surface (stretched by 1 / cos theta along
