@@ -15,6 +15,25 @@ Step rule, for a ray o + t d (d need not be unit), clipped to the object's world
     is below tol / |d|                                           -> hit at the root
     t > t1 or more than ``max_steps`` steps                      -> miss
 
+Enhanced steps (``relax``, what the renderer takes; Keinert et al. 2014, "Enhanced sphere
+tracing", with the step sized from the field's slope along the ray)::
+
+    r = |f(p)| / (L |d|)                 the safe step; g = (r_prev - r) / step_prev, the
+                                         slope of r along the ray (1: head-on at a plane)
+    step = max(r, 1.9 r / (1 + g))       just short of 2 r / (1 + g), the longest step the
+                                         check below passes where f is linear along the ray
+    check: step <= r + r_next            the free balls at both ends overlap, so nothing
+                                         lies between them; else step r instead, and take
+                                         only safe steps on this ray from then on
+
+so the enhanced steps never skip a surface (for an L-Lipschitz field).  Near the surface
+(|f| < 1e4 tol, 1e-3 of the scene) and heading into it (g >= 0.3), the step is the
+secant's root ``1.05 r / g`` (Newton-like convergence instead of a geometric one at
+grazing angles); those steps are not checked, so a feature thinner than that step's
+unchecked part (at most 2.6 r, itself below 1e-3 of the scene) may be stepped over.  A
+bracketed root (the field changed sign) is refined by the Illinois regula falsi instead
+of bisection.
+
 ``tol`` (the hit tolerance) is ``IMPLICIT_HIT_REL`` times the scene size, 100 times
 below the self-intersection offset of secondary rays, so a shadow ray leaving a surface
 at p + eps n (f ~ eps > tol) does not re-hit it.  The hit t is accepted only in
@@ -36,20 +55,43 @@ import numpy as np
 from numba import prange
 
 from ...accel.intersect import inv_dir, slab_inv
-from ...core.jit import jit, parallel
-from ...geometry.implicit import eval_program
+from ...core.jit import jit, jit_inline, parallel
+from ...geometry.implicit import eval_program, eval_program_inline
 
 IMPLICIT_HIT_REL = 1e-7
 IMPLICIT_NORMAL_REL = 1e-6
 IMPLICIT_MAX_STEPS = 1024
 _BISECT = 60
+#: enhanced step 1.9 r / (1 + g): just below the largest step the two-ball check passes
+#: for a field that is linear along the ray (2 r / (1 + g))
+_RELAX = 1.9
+#: secant steps once |f| < _SECANT_TOL tol (1e-3 of the scene) and the slope g >= _SECANT_G
+_SECANT_TOL = 1e4
+_SECANT_G = 0.3
+_SECANT_OVER = 1.05
+
+
+# what the march's one field evaluation is for
+_START = 0      # the start point (box entry, or just past a surface the origin is on)
+_MARCH = 1      # the point a step lands on
+_RETRY = 2      # the safe step after an enhanced one failed its check
+_BRACKET = 3    # a regula falsi point inside a bracket
 
 
 @jit
 def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz,
-                 t_min, t_max, tol, max_steps, vs, xs, ds):
+                 t_min, t_max, tol, max_steps, vs, xs, ds, relax):
     """Ray against one program -> (hit: bool, t).  lo, hi : (3,) world bounds;
-    vs, xs, ds : the interpreter's scratch stacks (see implicit.eval_program)."""
+    vs, xs, ds : the interpreter's scratch stacks (see implicit.eval_program).
+    relax: take the enhanced steps with their check (module docstring; the renderer
+    does); False: Hart's conservative steps only.  (No default value: an omitted
+    argument is a type of its own, and would compile the march a second time.)  At
+    most max_steps marching evaluations of the field, plus up to _BISECT inside a
+    bracket.
+
+    Written as one loop around a single evaluation of the field (the ``phase`` says what
+    the point is for), so that the interpreter can be inlined once rather than at six
+    call sites (compile time)."""
     hit, t0, t1 = slab_inv(ox, oy, oz, inv_dir(dx), inv_dir(dy), inv_dir(dz),
                            lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], t_min, t_max)
     if not hit:
@@ -58,49 +100,110 @@ def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz
     if dlen == 0.0:
         return False, 0.0
     scale = 1.0 / (lip * dlen)
-    t = t0
-    f = eval_program(op, arg, param, start, end, ox + t * dx, oy + t * dy, oz + t * dz,
-                     vs, xs, ds)
-    if f != f:
-        return False, 0.0
-    s = 1.0 if f >= 0.0 else -1.0
-    for _ in range(max_steps):
+    q = t0                  # the point to evaluate next
+    phase = _START
+    t = t0                  # the march's current point, f its field value, s its sign
+    f = 0.0
+    s = 1.0
+    g = 2.0                 # slope estimate; > 1: none yet (take a conservative step)
+    failed = False          # an enhanced step failed its check on this ray
+    r = 0.0                 # safe step at t, the step taken, and whether it was a jump
+    step = 0.0
+    jump = False
+    a = 0.0                 # bracket [a, b] with s fa > 0 > s fb, Illinois' last side
+    b = 0.0
+    fa = 0.0
+    fb = 0.0
+    side = 0
+    marches = 0
+    brackets = 0
+    while True:
+        fq = eval_program_inline(op, arg, param, start, end, ox + q * dx, oy + q * dy,
+                                 oz + q * dz, vs, xs, ds)
+        if fq != fq:
+            return False, 0.0
+        if phase == _BRACKET:
+            brackets += 1
+            if abs(fq) < tol:
+                return _accept(q, t_min, t_max)
+            if s * fq < 0.0:
+                b = q
+                fb = fq
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+            else:
+                a = q
+                fa = fq
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+        elif phase == _START:
+            t = q
+            f = fq
+            s = 1.0 if f >= 0.0 else -1.0
+            g = 2.0
+        else:
+            marches += 1
+            rn = abs(fq) * scale
+            if phase == _MARCH and step > r and step > r + rn and not jump:
+                # the two free balls leave a gap: something may hide in it; step safely,
+                # and from now on (the field bends along this ray: Keinert et al.'s rule)
+                failed = True
+                step = r
+                q = t + r
+                phase = _RETRY
+                continue
+            if s * fq < 0.0:
+                a = t
+                fa = f
+                b = q
+                fb = fq
+                side = 0
+                phase = _BRACKET
+            elif q >= t1 or marches >= max_steps:
+                return False, 0.0
+            else:
+                g = (r - rn) / step
+                t = q
+                f = fq
+        # ---- the next point
+        if phase == _BRACKET:
+            if (b - a) * dlen < tol or brackets >= _BISECT:
+                return _accept(0.5 * (a + b), t_min, t_max)
+            q = b - fb * (b - a) / (fb - fa)
+            if not (q > a and q < b):
+                q = 0.5 * (a + b)
+            continue
         if abs(f) < tol:
             if t > t_min and t < t_max:
                 return True, t
             # converged at the start of the interval (the origin sits on the surface):
             # step past it by the tolerance and go on
-            t += 2.0 * tol / dlen
-            f = eval_program(op, arg, param, start, end, ox + t * dx, oy + t * dy,
-                             oz + t * dz, vs, xs, ds)
-            s = 1.0 if f >= 0.0 else -1.0
+            q = t + 2.0 * tol / dlen
+            phase = _START
             continue
-        tn = t + abs(f) * scale
-        if tn > t1:
+        r = abs(f) * scale                      # the safe (conservative) step
+        step = r
+        jump = False
+        if relax and g <= 1.0:
+            if g >= _SECANT_G and abs(f) < _SECANT_TOL * tol:
+                # near the surface, heading into it: the secant's root, a little past
+                jump = True
+                step = min(_SECANT_OVER * r / g, t1 - t)
+            elif not failed:
+                # never past the box's exit: a passing check there proves a miss
+                step = max(r, min(_RELAX * r / (1.0 + max(g, 0.0)), t1 - t))
+        if step <= r and t + r > t1:
             return False, 0.0
-        fn = eval_program(op, arg, param, start, end, ox + tn * dx, oy + tn * dy,
-                          oz + tn * dz, vs, xs, ds)
-        if fn != fn:
-            return False, 0.0
-        if s * fn < 0.0:
-            a = t
-            b = tn
-            for _k in range(_BISECT):
-                if (b - a) * dlen < tol:
-                    break
-                m = 0.5 * (a + b)
-                fm = eval_program(op, arg, param, start, end, ox + m * dx, oy + m * dy,
-                                  oz + m * dz, vs, xs, ds)
-                if s * fm < 0.0:
-                    b = m
-                else:
-                    a = m
-            r = 0.5 * (a + b)
-            if r > t_min and r < t_max:
-                return True, r
-            return False, 0.0
-        t = tn
-        f = fn
+        q = t + step
+        phase = _MARCH
+
+
+@jit_inline
+def _accept(t, t_min, t_max):
+    if t > t_min and t < t_max:
+        return True, t
     return False, 0.0
 
 
@@ -122,7 +225,7 @@ def field_normal(op, arg, param, start, end, px, py, pz, h, vs, xs, ds):
 
 @jit
 def _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
-                 t_max, tol, max_steps, start, end, out):
+                 t_max, tol, max_steps, start, end, out, relax):
     vs = np.empty(depth)
     xs = np.empty((xdepth, 3))
     ds = np.empty((depth, 4))
@@ -130,19 +233,21 @@ def _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions
     for i in range(start, end):
         hit, t = sphere_trace(op, arg, param, 0, n, lip, lo, hi, origins[i, 0], origins[i, 1],
                               origins[i, 2], directions[i, 0], directions[i, 1],
-                              directions[i, 2], t_min, t_max, tol, max_steps, vs, xs, ds)
+                              directions[i, 2], t_min, t_max, tol, max_steps, vs, xs, ds,
+                              relax)
         out[i] = t if hit else math.inf
 
 
 @parallel
 def intersect_program_rays(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions,
-                           t_min, t_max, tol, max_steps):
+                           t_min, t_max, tol, max_steps, relax):
     """Sphere-trace a batch of rays against one program -> t (r,) float64, inf on a miss
-    (prange over chunks of 64 rays; each ray independent of the thread count)."""
+    (prange over chunks of 64 rays; each ray independent of the thread count).
+    relax: enhanced steps (see :func:`sphere_trace`)."""
     r = origins.shape[0]
     out = np.empty(r)
     chunks = (r + 63) // 64
     for c in prange(chunks):
         _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
-                     t_max, tol, max_steps, c * 64, min(r, (c + 1) * 64), out)
+                     t_max, tol, max_steps, c * 64, min(r, (c + 1) * 64), out, relax)
     return out
