@@ -218,7 +218,7 @@ def _accumulate(total: Film | None, part: Film, weight: float) -> Film:
         total.aovs = {k: (np.full_like(v, np.inf) if k == "Z" else np.zeros_like(v))
                       for k, v in part.aovs.items()}
     total.rgb += part.rgb * np.float32(weight) if weight != 1.0 else part.rgb
-    for key in ("albedo", "cost"):      # sums over samples, like colour
+    for key in ("albedo", "cost", "overdraw"):      # sums over samples, like colour
         if key in part.aovs:
             total.aovs[key] += part.aovs[key] * np.float32(weight) if weight != 1.0 \
                 else part.aovs[key]

@@ -277,8 +277,10 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
     if heatmap is not None:
         from .core.atomic import check_output
         heatmap = check_output(os.path.abspath(heatmap), (".png",), "--heatmap")
-        if "cost" not in aovs:
-            aovs = aovs + ("cost",)
+        # the tracer's map is traversal cost, the rasterizer's is overdraw
+        heat_aov = "cost" if backend == "trace" else "overdraw"
+        if heat_aov not in aovs:
+            aovs = aovs + (heat_aov,)
     progress = _Progress(quiet, backend, backend if workers is None and scheduler is None
                          else None)
     try:
@@ -302,7 +304,7 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
         if heatmap is not None:
             from .backends.trace.cost import heat_map
             from .film.image_io import save_image
-            save_image(heatmap, heat_map(film.aovs["cost"]), bit_depth=8)
+            save_image(heatmap, heat_map(film.aovs[heat_aov]), bit_depth=8)
     finally:
         progress.close()
     if not quiet:
@@ -336,6 +338,8 @@ def warmup(backend, quiet):
 @click.option("--cull", help="none | back (back-face culling)")
 @_time_options
 @_distributed_options
+@click.option("--heatmap", type=click.Path(dir_okay=False),
+              help="Also write the fragments per pixel (--aov overdraw) as a heat-map PNG.")
 @_guarded
 def raster(scene, output, aov, bit_depth, quiet, **overrides):
     """Rasterize SCENE to an image."""

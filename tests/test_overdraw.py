@@ -90,3 +90,32 @@ def test_overdraw_is_a_raster_only_aov(tmp_path):
     film = cgrender.render(scene, backend="raster", aovs=("overdraw",))
     assert film.aovs["overdraw"].max() >= 1.0
     assert "overdraw" in film.channels()
+
+
+def test_cli_raster_heatmap_maps_overdraw(tmp_path):
+    """`cgrender raster --heatmap` writes the overdraw AOV as a heat map: the doubly
+    covered columns brighter than the singly covered ones, the background near black."""
+    from click.testing import CliRunner
+
+    from cgrender.cli import main
+    from cgrender.film import image_io
+
+    scene = tmp_path / "quads.yaml"
+    scene.write_text(
+        "render: {width: 16, height: 16, background: [0, 0, 0]}\n"
+        "camera: {type: orthographic, position: [0, 5, 0], look_at: [0, 0, 0], up: [0, 0, -1],"
+        " height: 16, near: 0.5, far: 20}\n"
+        "lights: [{type: ambient, intensity: [1, 1, 1]}]\n"
+        "objects:\n"      # seen from above: x in [-6, 2] and [-2, 6], z in [-5, 5]
+        "  - {primitive: plane, size: [8, 10], center: [-2, 0, 0]}\n"
+        "  - {primitive: plane, size: [8, 10], center: [2, 1, 0]}\n")
+    heat = tmp_path / "heat.png"
+    r = CliRunner().invoke(main, ["raster", str(scene), "-o", str(tmp_path / "img.png"),
+                                  "--heatmap", str(heat), "-q"])
+    assert r.exit_code == 0, r.output
+    lum = image_io.read_image(heat).rgb.sum(axis=2)
+    assert lum.shape == (16, 16)
+    assert lum[8, 7] > lum[8, 3] > lum[0, 0] + 0.05     # overlap > single > background
+    r = CliRunner().invoke(main, ["raster", str(scene), "-o", str(tmp_path / "img.png"),
+                                  "--heatmap", str(tmp_path / "h.jpg"), "-q"])
+    assert r.exit_code == 2
