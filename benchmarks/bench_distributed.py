@@ -147,7 +147,7 @@ def main(argv=None):
                          "1 compares W workers of one core each, the scaling of a cluster "
                          "of equal machines)")
     ap.add_argument("--4k", dest="uhd", action="store_true",
-                    help="the trace at 3840x2160, 1 spp (issue 16's Dask target)")
+                    help="the trace at 3840x2160, 1 spp (the Dask target: >= 1.8x at 2 workers)")
     args = ap.parse_args(argv)
 
     import distributed  # noqa: F401  (fail early without the dask extra)

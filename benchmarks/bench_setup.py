@@ -19,7 +19,7 @@ set-ups are timed, medians of ``--repeats``:
 * time changed: the scene loaded again from its file with another ``time`` (an animated
   scene whose mesh does not move), so every IR object is new.
 
-The target of issue 16 is set-up <= 0.25 x frame.  The machine is shared: the load
+The target is set-up <= 0.25 x frame.  The machine is shared: the load
 average is printed with the numbers.
 """
 from __future__ import annotations
@@ -157,7 +157,7 @@ def main(argv=None) -> int:
         s = statistics.median(v[0] for v in vals)
         f = statistics.median(v[1] for v in vals)
         print(f"{name:14s} {1e3 * s:10.1f} {1e3 * f:9.1f} {s / f:14.2f}x")
-    print("target (issue 16): set-up <= 0.25x frame")
+    print("target: set-up <= 0.25x frame")
     return 0
 
 

@@ -75,9 +75,10 @@ def render_to_file(scene: Scene, backend: str = "raster", aovs=(), bit_depth: in
 
 def _gltf_info(obj) -> dict:
     """``clips`` [(name, duration s)], the clip ``playing`` and ``blend_shapes`` {name:
-    weight} of a glTF mesh object (issue 14); {} for other objects."""
+    weight} of a glTF mesh object; {} for other objects."""
     path = getattr(obj, "path", None)
-    if path is None or hasattr(obj, "skeleton") or Path(path).suffix.lower() not in (".gltf", ".glb"):
+    if (path is None or hasattr(obj, "skeleton")
+            or Path(path).suffix.lower() not in (".gltf", ".glb")):
         return {}
     from .animation import gltf_animation
     from .errors import CgrenderError
@@ -128,7 +129,7 @@ def scene_info(scene: Scene, arrays=None) -> dict:
                         "material": obj.material.name, "triangles": int(counts[i])})
         objects[-1].update(_gltf_info(obj))
         if hasattr(obj, "materials_override") and getattr(obj, "subdivide", None) is None:
-            from .scene.file_materials import describe  # issue 13: file materials
+            from .scene.file_materials import describe  # materials read from mesh files
             rows = describe(obj)
             if rows:
                 objects[-1]["file_materials"] = rows

@@ -255,7 +255,8 @@ def _scene_time(scene, time, frame, overrides):
         if time is not None and not math.isfinite(time):
             raise CgrenderError(f"--time must be a finite number of seconds, got {time}")
         return time
-    fps = api.load_scene(scene, **{k: v for k, v in overrides.items() if v is not None}).animation.fps
+    fps = api.load_scene(scene, **{k: v for k, v in overrides.items()
+                                   if v is not None}).animation.fps
     return frame / fps
 
 
@@ -390,13 +391,14 @@ def info(scene, quiet, accel):
     for o in d["objects"]:
         click.echo(f"  {o['name']:<20} {o['triangles']:>10} triangles  material {o['material']}"
                    f"  ({o['source']})")
-        for name, dur in o.get("clips", ()):     # glTF animations (issue 14)
+        for name, dur in o.get("clips", ()):     # glTF animations
             play = o.get("playing")
             note = f"  (playing, {play[1]})" if play and play[0] == name else ""
             click.echo(f"    clip {name}  {dur:.4g} s{note}")
         if o.get("blend_shapes"):
-            click.echo("    blend shapes  " + ", ".join(f"{k} {v:.4g}" for k, v in o["blend_shapes"].items()))
-        for fm in o.get("file_materials", ()):      # mesh files' own materials (issue 13)
+            click.echo("    blend shapes  "
+                       + ", ".join(f"{k} {v:.4g}" for k, v in o["blend_shapes"].items()))
+        for fm in o.get("file_materials", ()):      # mesh files' own materials
             name = "(none)" if fm["file_material"] is None else repr(fm["file_material"])
             click.echo(f"    file material {name:<16} {fm['triangles']:>8} triangles -> "
                        f"{fm['became']!r}: {fm['how']}")

@@ -140,6 +140,7 @@ def warmup(backend: str = "all", report=print) -> dict:
         r = results[b]
         top = sorted(r["kernels"].items(), key=lambda kv: -kv[1])
         report(f"{b}: {len(top)} kernels compiled in {r['seconds']:.1f} s"
-               + (f" (slowest: {', '.join(f'{k.rsplit(chr(46), 1)[-1]} {v:.1f} s' for k, v in top[:3])})"
+               + (" (slowest: "
+                  + ", ".join(f"{k.rsplit(chr(46), 1)[-1]} {v:.1f} s" for k, v in top[:3]) + ")"
                   if top else " (all were cached already)"))
     return results

@@ -91,7 +91,7 @@ def test_displaced_sphere_silhouette_in_the_z_aov(tmp_path, backend):
     assert np.nanmin(np.where(np.isfinite(z), z, np.nan)) == pytest.approx(5 - 1.2, abs=2e-3)
 
 
-# ------------------------------------------------------------------ adaptive (issue 15)
+# ------------------------------------------------------------------ adaptive tessellation
 
 from cgrender.core.transform import look_at, perspective  # noqa: E402
 from cgrender.geometry import halfedge as H  # noqa: E402

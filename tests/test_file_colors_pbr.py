@@ -1,4 +1,4 @@
-"""Issue 13, the rest: vertex colours multiplying kd, the metallicRoughnessTexture per
+"""Materials from mesh files, the rest: vertex colours multiplying kd, the metallicRoughnessTexture per
 texel, glTF cameras and lights under parent nodes, and the AOVs of emitters.  Each test
 writes its own tiny files; pixels are checked against the values Blinn-Phong gives."""
 from __future__ import annotations

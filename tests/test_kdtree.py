@@ -142,8 +142,9 @@ def grazing_edge_rays(pos, idx, seed=0, per_edge=3):
     """Rays aimed at the midpoints of the edges lying in a coordinate plane (the planes
     the KD-tree's SAH likes to split on), nearly in that plane: they cross it only beyond
     the hit, and hit the edge within Möller–Trumbore's TRI_BARY_EPS margin of both faces
-    (issue 17's counterexample: origin (-0.1037, 2.9964, -8.8e-11), direction
-    (0.0346, -0.9988, 2.9e-11) on the k=4 icosphere)."""
+    (the counterexample an edge-aimed ray probe found: origin
+    (-0.1037, 2.9964, -8.8e-11), direction (0.0346, -0.9988, 2.9e-11) on the k=4
+    icosphere)."""
     rng = np.random.default_rng(seed)
     e = np.unique(np.sort(np.concatenate([idx[:, [0, 1]], idx[:, [1, 2]], idx[:, [2, 0]]]), 1),
                   axis=0)

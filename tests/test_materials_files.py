@@ -1,4 +1,4 @@
-"""Materials from mesh files (issue 13): OBJ/MTL and glTF read into per-face materials,
+"""Materials from mesh files: OBJ/MTL and glTF read into per-face materials,
 overrides, textures, cameras and lights from glTF, and every malformed file a clear
 error.  Each test writes the tiny files it needs; pixels are checked against the
 Blinn-Phong values they must have."""

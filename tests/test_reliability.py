@@ -1,4 +1,5 @@
-"""Reliability: every user mistake found by issue 17's probe is a fast, clear exit 2.
+"""Reliability: every user mistake found by a probe of the CLI and API is a fast, clear
+exit 2.
 
 Each reproducer runs through the real command line (a subprocess with a timeout) and
 must end with exit status 2, exactly one stderr line ``cgrender: error: ...`` of bounded

@@ -62,17 +62,17 @@ VARIANTS = {
                             "trace": {"backend": "trace", "spp": 1}}),
     "bump_vs_displacement": (0.6, {"raster": {"backend": "raster"},
                                    "trace": {"backend": "trace", "spp": 1}}),
-    # materials from mesh files (issue 13)
+    # materials from mesh files
     "pbr_spheres": (0.4, {"raster": {"backend": "raster"},
                           "trace": {"backend": "trace", "spp": 1}}),
     "cornell_box_mtl": (0.5, {"": {"backend": "trace", "spp": 1}}),
     "spot_gltf": (0.5, {"": {}}),
-    # animation (issue 6): one representative frame ("time" in seconds); "shutter" renders
+    # animation: one representative frame ("time" in seconds); "shutter" renders
     # that frame with motion blur through cgrender.animate (frame = time * fps)
     "robot_arm_ik": (0.5, {"": {"time": 0.5}}),
     "mocap_walk": (0.5, {"": {"time": 1.0}}),
     "skinned_bend": (0.5, {"": {"time": 1.0}}),
-    # glTF clip, skin and blend shapes (issue 14): the smile and the open mouth
+    # glTF clip, skin and blend shapes: the smile and the open mouth
     "expressions": (0.5, {"smile": {"time": 1.0}, "open": {"time": 2.0}}),
     "wheel": (0.4, {"raster": {"time": 2 / 24},
                     "trace-blur": {"backend": "trace", "time": 2 / 24, "spp": 8,

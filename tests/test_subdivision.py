@@ -272,7 +272,7 @@ def test_cli_bad_inputs_exit_2_and_leave_old_output(tmp_path):
     assert sorted(x.name for x in tmp_path.iterdir()) == ["nm.obj", "o.obj"]
 
 
-# ------------------------------------------------------------------ tags (issue 15)
+# ------------------------------------------------------------------ crease / corner / hole tags
 
 GRID_OBJ = "".join(f"v {i} {j} 0\n" for j in range(4) for i in range(4)) + "".join(
     f"f {i + 4 * j + 1} {i + 4 * j + 2} {i + 4 * j + 6} {i + 4 * j + 5}\n"

@@ -79,13 +79,15 @@ def main():
                            "JOINTS_0": w.accessor(joints, "VEC4", component=5121),
                            "WEIGHTS_0": w.accessor(weights, "VEC4")},
             "indices": w.accessor(faces, "SCALAR", component=5125),
-            "targets": [{"POSITION": w.accessor((tp - base).astype(np.float32), "VEC3", minmax=True)}
+            "targets": [{"POSITION": w.accessor((tp - base).astype(np.float32), "VEC3",
+                                                minmax=True)}
                         for tp in targets.values()]}
     w.doc["meshes"] = [{"name": "head", "primitives": [prim], "weights": [0.0, 0.0, 0.0],
                         "extras": {"targetNames": list(targets)}}]
     ibm = np.stack([np.eye(4), np.eye(4)])
     ibm[0, 1, 3] = 1.0            # neck's rest world is T(0, -1, 0)
-    w.doc["skins"] = [{"joints": [1, 2], "inverseBindMatrices": w.accessor(ibm.transpose(0, 2, 1), "MAT4")}]
+    w.doc["skins"] = [{"joints": [1, 2],
+                       "inverseBindMatrices": w.accessor(ibm.transpose(0, 2, 1), "MAT4")}]
     w.doc["nodes"] = [{"name": "creature", "mesh": 0, "skin": 0},
                       {"name": "neck", "translation": [0, -1, 0], "children": [2]},
                       {"name": "head", "translation": [0, 1, 0]}]
@@ -98,10 +100,13 @@ def main():
     w.doc["animations"] = [{"name": "Expressions",
                             "samplers": [{"input": times, "output": w.accessor(wts, "SCALAR")},
                                          {"input": times, "output": w.accessor(rot, "VEC4")}],
-                            "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}},
-                                         {"sampler": 1, "target": {"node": 2, "path": "rotation"}}]}]
+                            "channels": [{"sampler": 0,
+                                          "target": {"node": 0, "path": "weights"}},
+                                         {"sampler": 1,
+                                          "target": {"node": 2, "path": "rotation"}}]}]
     w.save(OUT)
-    print(f"wrote {OUT} ({OUT.stat().st_size} bytes, {len(base)} vertices, {len(faces)} triangles)")
+    print(f"wrote {OUT} ({OUT.stat().st_size} bytes, {len(base)} vertices, "
+          f"{len(faces)} triangles)")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
-"""Write the glTF assets of the file-material scenes (issue 13), with cgrender's own
-:class:`cgrender.geometry.gltf.GltfWriter`:
+"""Write the glTF assets of the scenes whose materials come from mesh files, with
+cgrender's own :class:`cgrender.geometry.gltf.GltfWriter`:
 
 - ``assets/pbr_spheres.glb``: a 5 x 5 grid of spheres, metallic 0 .. 1 bottom to top,
   roughness 0 .. 1 left to right, one material each (base colour a copper-like
@@ -49,7 +49,8 @@ def pbr_spheres(path=ASSETS / "pbr_spheres.glb"):
     # camera on +z looking at the grid; lights: a warm point light (candela) up left and
     # a dim directional fill (lux) from the front
     nodes.append({"camera": 0, "translation": [0.0, 0.0, 9.0]})
-    nodes.append({"translation": [-4.0, 4.0, 6.0], "extensions": {"KHR_lights_punctual": {"light": 0}}})
+    nodes.append({"translation": [-4.0, 4.0, 6.0],
+                  "extensions": {"KHR_lights_punctual": {"light": 0}}})
     tilt = math.radians(-10.0)
     nodes.append({"rotation": [math.sin(tilt / 2), 0.0, 0.0, math.cos(tilt / 2)],
                   "extensions": {"KHR_lights_punctual": {"light": 1}}})

@@ -48,9 +48,10 @@ both children (in t: ``tol >= eps / |d_axis|``).  Why: Möller–Trumbore accept
 ``TRI_BARY_EPS`` outside a triangle (no cracks at shared edges), so a hit may lie just
 outside the triangle's box, across a plane from the only cell that references it.  A ray
 grazing a split plane along a shared edge then met only the neighbour, farther by 1e-12,
-where brute force and the BVH return the nearer face (issue 17's counterexample, now in
-tests/test_kdtree.py).  Padding the triangles' boxes instead fixes it too, but makes
-every neighbour of a box-edge plane straddle it: 1.5-1.7x the references.
+where brute force and the BVH return the nearer face (a counterexample found by an
+edge-aimed ray probe, now in tests/test_kdtree.py).  Padding the triangles' boxes
+instead fixes it too, but makes every neighbour of a box-edge plane straddle it: 1.5-1.7x
+the references.
 
 The KD-tree reads its triangles through ``positions`` / ``indices`` (no leaf-ordered
 copy: references are duplicated), which with its deeper traversal makes it several times

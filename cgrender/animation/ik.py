@@ -362,7 +362,8 @@ def _track(err, new, local, best, stall):
 
 
 @jit
-def _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter, reach, wq, wp):
+def _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter, reach,
+         wq, wp):
     n = local.shape[0]
     unfolds = 0
     _fk(base_q, base_p, trans, local, wq, wp)
@@ -391,7 +392,8 @@ def _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
 
 
 @jit
-def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter, lam, reach, wq, wp):
+def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter, lam, reach,
+         wq, wp):
     n = local.shape[0]
     max_step = 0.25 * reach
     unfolds = 0
@@ -547,7 +549,8 @@ def _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach,
             local[i] = old
             _turn(local, i, _parent_q(base_q, wq, i), dq)
             local[i] = _clamp(local[i], axes[i], lim[i], limited[i], st[i])
-            c = abs(old[0] * local[i, 0] + old[1] * local[i, 1] + old[2] * local[i, 2] + old[3] * local[i, 3])
+            c = abs(old[0] * local[i, 0] + old[1] * local[i, 1] + old[2] * local[i, 2]
+                    + old[3] * local[i, 3])
             if c < math.cos(0.25 * _UNFOLD_ANGLE):       # turned by more than half the nudge
                 moved = True
                 break
@@ -590,7 +593,8 @@ def _solve_kernel(method, base_q, base_p, trans, local, axes, lim, limited, st, 
         it, err = _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter,
                        reach, wq, wp)
     else:
-        it, err = _fabrik(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter, wq, wp)
+        it, err = _fabrik(base_q, base_p, trans, local, axes, lim, limited, st, target, tol,
+                          max_iter, wq, wp)
     if fallback and err > tol:
         # stalled short of the target (limits, a saddle): DLS, whose coupled steps slide
         # along active limits where greedy steps cannot, from the solver's best pose and,
@@ -638,7 +642,8 @@ def _prepare(skeleton, pose, end_joint, chain_length, root_translation, translat
     if translations is not None:
         tr = np.asarray(translations, dtype=np.float64)
         if tr.shape != (len(skeleton), 3) or not np.all(np.isfinite(tr)):
-            raise ValueError(f"translations must be ({len(skeleton)}, 3) finite numbers, got {tr.shape}")
+            raise ValueError(f"translations must be ({len(skeleton)}, 3) finite numbers, "
+                             f"got {tr.shape}")
         world = skeleton.fk(pose, translations=tr)
         trans = np.concatenate([tr[joints], tr[end][None]])
         root_translation = None
@@ -654,7 +659,8 @@ def _prepare(skeleton, pose, end_joint, chain_length, root_translation, translat
         base_p = np.zeros(3)
         if root_translation is not None:
             trans[0] = trans[0] + np.asarray(root_translation, dtype=np.float64)
-    axes = np.array([[_AXIS[c] for c in skeleton.rotation_orders[j]] for j in joints], dtype=np.int64)
+    axes = np.array([[_AXIS[c] for c in skeleton.rotation_orders[j]] for j in joints],
+                    dtype=np.int64)
     lim = np.radians(skeleton.limits[joints])
     limited = np.array([skeleton.has_limits(j) for j in joints])
     st = np.ascontiguousarray(skeleton.swing_twist_array()[joints])
@@ -681,8 +687,8 @@ def solve(skeleton, pose, end_joint, chain_length: int, target, *, method: str =
     damping : DLS lambda in scene units, default ``0.02 * reach``.
     translations : optional (J, 3) full local translations, as in
         :meth:`.skeleton.Skeleton.fk` (e.g. a Motion's ``local_translations``: each
-        joint's position channels where it has them, its offset otherwise); replaces ``root_translation``.  The chain's bone
-        lengths then come from these translations.
+        joint's position channels where it has them, its offset otherwise); replaces
+        ``root_translation``.  The chain's bone lengths then come from these translations.
     fallback : for ``'ccd'`` and ``'fabrik'``: when the solver stops short of the target,
         continue with DLS iterations from its best pose (module docstring); False gives
         the plain solver.

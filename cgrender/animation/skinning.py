@@ -51,7 +51,8 @@ def skinning_matrices(world, bind_world) -> np.ndarray:
     world = np.asarray(world, dtype=np.float64)
     bind_world = np.asarray(bind_world, dtype=np.float64)
     if world.shape != bind_world.shape or world.shape[-2:] != (4, 4):
-        raise ValueError(f"world and bind matrices must both be (J, 4, 4), got {world.shape}, {bind_world.shape}")
+        raise ValueError(f"world and bind matrices must both be (J, 4, 4), "
+                         f"got {world.shape}, {bind_world.shape}")
     return world @ np.linalg.inv(bind_world)
 
 
@@ -144,7 +145,8 @@ def _dqs_kernel(pos, nrm, idx, w, dq, out_p, out_n, has_n):
             if ws == 0.0:
                 continue
             j = idx[v, s]
-            if dq[j, 0] * dq[jp, 0] + dq[j, 1] * dq[jp, 1] + dq[j, 2] * dq[jp, 2] + dq[j, 3] * dq[jp, 3] < 0.0:
+            if (dq[j, 0] * dq[jp, 0] + dq[j, 1] * dq[jp, 1] + dq[j, 2] * dq[jp, 2]
+                    + dq[j, 3] * dq[jp, 3] < 0.0):
                 ws = -ws
             b0 += ws * dq[j, 0]
             b1 += ws * dq[j, 1]
@@ -200,7 +202,8 @@ def _inputs(positions, normals, indices, weights, mats):
     if idx.ndim == 1:
         idx, w = idx[:, None], w.reshape(-1, 1)
     if idx.shape != w.shape or idx.shape[0] != pos.shape[0]:
-        raise ValueError(f"indices/weights must be ({pos.shape[0]}, k), got {idx.shape} and {w.shape}")
+        raise ValueError(f"indices/weights must be ({pos.shape[0]}, k), "
+                         f"got {idx.shape} and {w.shape}")
     if idx.size and (idx.min() < 0 or idx.max() >= mats.shape[0]):
         raise ValueError(f"joint index out of range 0..{mats.shape[0] - 1}")
     has_n = normals is not None
@@ -370,9 +373,11 @@ def rig_from_gltf_skin(skin) -> GltfRig:
     order = np.argsort(depth, kind="stable")
     new_of = np.empty(j, dtype=np.int64)
     new_of[order] = np.arange(j)
-    new_parents = np.array([-1 if parents[o] < 0 else new_of[parents[o]] for o in order], dtype=np.int64)
+    new_parents = np.array([-1 if parents[o] < 0 else new_of[parents[o]] for o in order],
+                           dtype=np.int64)
     rest = np.asarray(skin.rest_local, dtype=np.float64)[order]
     rot = rest[:, :3, :3] / np.linalg.norm(rest[:, :3, :3], axis=1, keepdims=True)
     sk = Skeleton([skin.joint_names[o] for o in order], new_parents, rest[:, :3, 3])
     idx, w = normalize_weights(new_of[np.asarray(skin.joints)], skin.weights, j)
-    return GltfRig(sk, Q.from_matrix(rot), np.ascontiguousarray(np.asarray(skin.inverse_bind)[order]), idx, w, order)
+    return GltfRig(sk, Q.from_matrix(rot),
+                   np.ascontiguousarray(np.asarray(skin.inverse_bind)[order]), idx, w, order)

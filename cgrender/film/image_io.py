@@ -520,7 +520,7 @@ _CHANNEL_INDEX = {"red": 0, "green": 1, "blue": 2, "alpha": 3}
 
 def read_texture_channels(path, colorspace: str = "srgb", channel: str = "rgb",
                           data: bytes | None = None) -> np.ndarray | None:
-    """A texture of a file material (issue 13): like :func:`read_texture`, but the image
+    """A texture of a mesh file's own material: like :func:`read_texture`, but the image
     may be embedded (``data``: encoded PNG / JPEG bytes, ``path`` only names it) and
     ``channel`` may pick one channel ("red", "green", "blue", "alpha"), returned as
     linear values replicated to (H, W, 3) float32.  Returns None for ``channel="alpha"``

@@ -118,7 +118,8 @@ def _smooth_vertex_points(v, top, fp):
     safe_n = np.where(used, n, 1.0)
     Favg = Fsum / np.where(nf > 0, nf, 1.0)[:, None]
     Ravg = Rsum / safe_n[:, None]
-    return np.where(used[:, None], (Favg + 2.0 * Ravg + (n - 3.0)[:, None] * v) / safe_n[:, None], v)
+    return np.where(used[:, None],
+                    (Favg + 2.0 * Ravg + (n - 3.0)[:, None] * v) / safe_n[:, None], v)
 
 
 def _step(v: np.ndarray, top: halfedge.Topology, state: creases.State,
@@ -231,7 +232,8 @@ def limit_positions(vertices, quads) -> np.ndarray:
     """
     v, polys, _ = _check_inputs(vertices, quads, 0, what="Catmull-Clark limit positions")
     if polys.n_faces and not np.all(polys.sizes == 4):
-        raise MeshError("Catmull-Clark limit positions need an all-quad mesh (subdivide once first)")
+        raise MeshError("Catmull-Clark limit positions need an all-quad mesh "
+                        "(subdivide once first)")
     top = halfedge.build(polys, len(v), checked=True)
     halfedge.require_manifold(top, "Catmull-Clark limit positions")
     V = len(v)

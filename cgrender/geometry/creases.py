@@ -116,9 +116,11 @@ def make_tags(creases=(), corners=(), holes=(), boundary: str = DEFAULT_BOUNDARY
               crease_method: str = "uniform", smooth_triangles: bool = False) -> Tags:
     """Tags from plain sequences: ``creases`` [(a, b, s), ...], ``corners`` [(v, s), ...]."""
     if boundary not in BOUNDARY_MODES:
-        raise ValueError(f"unknown boundary mode {boundary!r}; choose from {', '.join(BOUNDARY_MODES)}")
+        raise ValueError(f"unknown boundary mode {boundary!r}; "
+                         f"choose from {', '.join(BOUNDARY_MODES)}")
     if crease_method not in CREASE_METHODS:
-        raise ValueError(f"unknown crease method {crease_method!r}; choose from {', '.join(CREASE_METHODS)}")
+        raise ValueError(f"unknown crease method {crease_method!r}; "
+                         f"choose from {', '.join(CREASE_METHODS)}")
     cr = np.asarray(list(creases), dtype=np.float64).reshape(-1, 3)
     co = np.asarray(list(corners), dtype=np.float64).reshape(-1, 2)
     return Tags(cr[:, :2].astype(np.int64), cr[:, 2].copy(), co[:, 0].astype(np.int64),
@@ -353,7 +355,8 @@ def obj_tag_lines(tags: Tags) -> str:
                    + f" {float(s):.17g}")
     for s in np.unique(tags.corner_sharpness):
         vs = tags.corners[tags.corner_sharpness == s]
-        out.append(f"t corner {len(vs)}/1/0 " + " ".join(map(str, vs.tolist())) + f" {float(s):.17g}")
+        out.append(f"t corner {len(vs)}/1/0 " + " ".join(map(str, vs.tolist()))
+                   + f" {float(s):.17g}")
     if len(tags.holes):
         out.append(f"t hole {len(tags.holes)}/0/0 " + " ".join(map(str, tags.holes.tolist())))
     if tags.boundary != DEFAULT_BOUNDARY:
@@ -365,6 +368,7 @@ def obj_tag_lines(tags: Tags) -> str:
     return "".join(line + "\n" for line in out)
 
 
-__all__ = ["leftover_tags", "obj_tag_lines", "INFINITE", "BOUNDARY_MODES", "CREASE_METHODS", "DEFAULT_BOUNDARY", "Tags",
+__all__ = ["leftover_tags", "obj_tag_lines", "INFINITE", "BOUNDARY_MODES", "CREASE_METHODS",
+           "DEFAULT_BOUNDARY", "Tags",
            "make_tags", "State", "find_edges", "initial_state", "decrement",
            "child_edge_sharpness", "edge_weights", "vertex_points", "child_state"]

@@ -172,14 +172,16 @@ def _read_tags(p: Path, lines, polys: Polygons, n_vertices: int, warnings: list,
     top = None
     for number, parts in lines:
         def bad(reason):
-            return _fail(p, f"tag {' '.join(parts[:1]) or '(no name)'!r}: {reason}", number, location)  # noqa: B023
+            return _fail(p, f"tag {' '.join(parts[:1]) or '(no name)'!r}: {reason}", number,  # noqa: B023
+                         location)
         if len(parts) < 2:
             raise bad("expected 't name nint/nfloat/nstring arguments...'")
         name, counts = parts[0], parts[1].split("/")
         try:
             nint, nfloat, nstring = (int(c) for c in counts)
         except ValueError:
-            raise bad(f"expected the argument counts as nint/nfloat/nstring, got {parts[1]!r}") from None
+            raise bad(f"expected the argument counts as nint/nfloat/nstring, "
+                      f"got {parts[1]!r}") from None
         args = parts[2:]
         if min(nint, nfloat, nstring) < 0 or len(args) < nint + nfloat + nstring:
             raise bad(f"declares {nint}/{nfloat}/{nstring} arguments but has {len(args)}")

@@ -214,9 +214,12 @@ def subdivide_mesh(mesh: PolygonMesh, scheme: str, levels: int,
     The result's ``tags`` are the sharpness left on it (creases.leftover_tags; None
     without tags), so writing them with the mesh lets a later step continue."""
     if scheme not in SCHEMES:
-        raise ValueError(f"unknown subdivision scheme {scheme!r}; choose from {', '.join(SCHEMES)}")
-    if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or not 0 <= levels <= MAX_LEVELS:
-        raise MeshError(f"subdivision levels must be an integer in [0, {MAX_LEVELS}], got {levels!r}")
+        raise ValueError(f"unknown subdivision scheme {scheme!r}; "
+                         f"choose from {', '.join(SCHEMES)}")
+    if (isinstance(levels, bool) or not isinstance(levels, (int, np.integer))
+            or not 0 <= levels <= MAX_LEVELS):
+        raise MeshError(f"subdivision levels must be an integer in [0, {MAX_LEVELS}], "
+                        f"got {levels!r}")
     n = result_faces(mesh, scheme, levels)
     if n > MAX_FACES:
         raise MeshError(f"{scheme} subdivision at {levels} levels would make {n:,} faces from "

@@ -49,8 +49,8 @@ class Materials(NamedTuple):
     reflectance: np.ndarray   # (k, 3) float32 (tracer)
     transmission: np.ndarray  # (k, 3) float32 (tracer)
     ior: np.ndarray           # (k,) float32 (tracer)
-    # Issue 13 (filled by scene/build.py; None in hand-built arrays = the neutral value,
-    # filled in by complete_materials before the kernels run):
+    # Fields of materials read from mesh files (filled by scene/build.py; None in hand-built
+    # arrays = the neutral value, filled in by complete_materials before the kernels run):
     ke: np.ndarray | None = None            # (k, 3) float32 emitted radiance, added to the
                                             # shaded colour: L = ke * ke_tex(uv) + Blinn-Phong
     alpha: np.ndarray | None = None         # (k,) float32 cut-out opacity (1 = opaque)
@@ -180,7 +180,7 @@ class Textures(NamedTuple):
     mat_bump: np.ndarray      # (k,) int32 height texture for bump mapping, -1 = none
     mat_bump_strength: np.ndarray  # (k,) float32 bump strength c (world units per unit h)
     mat_normal: np.ndarray    # (k,) int32 tangent-space normal map, -1 = none
-    # Issue 13 (None in hand-built arrays = all -1):
+    # Texture slots of materials read from mesh files (None in hand-built arrays = all -1):
     mat_ke: np.ndarray | None = None      # (k,) int32 texture multiplying Materials.ke, -1 = none
     mat_alpha: np.ndarray | None = None   # (k,) int32 texture whose red channel multiplies
                                           # Materials.alpha, -1 = none

@@ -21,8 +21,9 @@ The build order, written out in one place:
    mesh (geometry.bezier_surface.tessellate_patches);
 5. textures: every texture the materials use, read once (film.image_io.read_texture)
    and packed with its mipmap pyramid into one atlas (textures/atlas.py), with each
-   material's kd / ks / bump / normal-map / emission / cut-out slot; ``render.texture_filter`` replaces every
-   texture's filter.  An object whose material reads textures must have uvs.
+   material's kd / ks / bump / normal-map / emission / cut-out slot;
+   ``render.texture_filter`` replaces every texture's filter.  An object whose material
+   reads textures must have uvs.
    Spheres with a textured material are traced as their triangles (which carry the
    uvs), not as analytic spheres.
 6. implicit surfaces and point clouds (scene/shapes.py): an implicit object is compiled
@@ -236,7 +237,7 @@ def object_geometry(obj, colors: list | None = None):
     ``colors``, when given, receives the mesh file's linear vertex colours (or None)."""
     sub = getattr(obj, "subdivide", None)     # geometry/subdivision.py: welded, normals recomputed
     if isinstance(obj, S.MeshObject) and (obj.animation is not None or obj.blend_shapes):
-        from ..animation import blend_shapes  # glTF clips, skins, morph targets (issue 14)
+        from ..animation import blend_shapes  # glTF clips, skins, morph targets
         return blend_shapes.object_geometry(obj)
     if isinstance(obj, S.MeshObject):
         data = (_load_mesh_file(obj.path, obj.location) if sub is None else
