@@ -181,7 +181,8 @@ def refit_bvh(accel, positions: np.ndarray, indices: np.ndarray):
 
 
 def _digest(a: np.ndarray) -> tuple:
-    m = memoryview(np.ascontiguousarray(a)).cast("B")
+    # flat uint8 view: memoryview.cast refuses shapes with a zero (an empty traced mesh)
+    m = memoryview(np.ascontiguousarray(a).reshape(-1).view(np.uint8))
     return (a.dtype.str, a.shape, zlib.crc32(m), zlib.adler32(m))
 
 
