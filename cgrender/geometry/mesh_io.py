@@ -27,7 +27,8 @@ What is kept from the file
   colours, as MeshLab, Blender and scanners write them: sRGB-encoded, 0..1 floats or
   8-bit integers (/ 255), decoded to linear here (negative values read as 0); glTF
   ``COLOR_0`` is linear by the specification (normalised integers / their maximum) and
-  is kept as it is.  They multiply kd in both backends (scene/arrays.Mesh.colors); ``face_material`` and ``materials``: the file's materials
+  is kept as it is.  They multiply kd in both backends (scene/arrays.Mesh.colors).
+- ``face_material`` and ``materials``: the file's materials
   (:class:`~cgrender.geometry.file_material.FileMaterial`) and which face uses which.
 
 Scenes (glTF, multi-object OBJ) are flattened: every geometry node is placed with its
@@ -121,8 +122,9 @@ def load_mesh(path, *, location: Location | None = None) -> MeshData:
     Raises
     ------
     MeshError
-        ``"mesh file <absolute path>: <one-line reason>"`` for a missing or unreadable file, an unsupported
-        format, a file with no faces, or one with no valid faces left after cleaning.
+        ``"mesh file <absolute path>: <one-line reason>"`` for a missing or unreadable
+        file, an unsupported format, a file with no faces, or one with no valid faces left
+        after cleaning.
     """
     p = Path(os.path.abspath(os.path.expanduser(os.fspath(path))))
 
@@ -211,7 +213,8 @@ def _load(p: Path, ext: str, **kwargs):
 
 
 def _read_parts(p: Path, ext: str, warnings: list[str]):
-    """Load with trimesh; return [("mesh", (pos, faces, normals, uvs, M)) | ("points", n) | ("other", 0)]."""
+    """Load with trimesh; return a list of ("mesh", (pos, faces, normals, uvs, M)),
+    ("points", n) or ("other", 0)."""
     kwargs = {}
     if ext == ".ply":
         # fix_texture=True splits vertices per face-texcoord and then silently drops the
@@ -527,7 +530,8 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
         face_mat = face_mat[~bad]
         nonfinite = int((~finite_v).sum())
         warnings.append(
-            f"removed {nonfinite} vertices with NaN/inf coordinates and dropped the {k} faces using them"
+            f"removed {nonfinite} vertices with NaN/inf coordinates and dropped the {k} "
+            "faces using them"
         )
         # remove the bad vertices, keeping the others in order
         remap = np.cumsum(finite_v) - 1
@@ -542,7 +546,8 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
 
     # 3. degenerate faces: repeated index or (near) zero area relative to the bbox
     if len(faces):
-        repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
+        repeated = ((faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2])
+                    | (faces[:, 2] == faces[:, 0]))
         mask = np.zeros(len(positions), dtype=bool)
         mask[faces.ravel()] = True
         used = positions[mask]
@@ -584,7 +589,8 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
     if uvs is not None:
         fin = np.isfinite(uvs)
         if not fin.all():
-            warnings.append(f"replaced {int((~fin).any(axis=1).sum())} NaN/inf texture coordinates by 0")
+            warnings.append(f"replaced {int((~fin).any(axis=1).sum())} NaN/inf texture "
+                            "coordinates by 0")
             uvs = np.where(fin, uvs, 0.0)
 
     return MeshData(
@@ -742,7 +748,8 @@ def load_gltf_skin(path, *, location: Location | None = None) -> SkinData:
 
     rest = np.stack([node_matrix(nodes[n]) for n in names_idx])
     if "inverseBindMatrices" in skin:
-        ibm = accessor(skin["inverseBindMatrices"]).astype(np.float64).reshape(-1, 4, 4).transpose(0, 2, 1)
+        ibm = (accessor(skin["inverseBindMatrices"]).astype(np.float64)
+               .reshape(-1, 4, 4).transpose(0, 2, 1))
         if len(ibm) != len(names_idx):
             raise fail(f"{len(ibm)} inverse bind matrices for {len(names_idx)} joints")
     else:
@@ -753,6 +760,8 @@ def load_gltf_skin(path, *, location: Location | None = None) -> SkinData:
         ln = np.linalg.norm(normals, axis=1, keepdims=True)
         normals = np.where(ln > 0, normals / np.where(ln > 0, ln, 1.0), normals)
     names = [str(nodes[n].get("name", f"node{n}")) for n in names_idx]
-    return SkinData(np.ascontiguousarray(np.concatenate(pos)), np.ascontiguousarray(np.concatenate(fcs), dtype=np.int32),
-                    normals, np.ascontiguousarray(joints, dtype=np.int32), np.ascontiguousarray(weights),
+    return SkinData(np.ascontiguousarray(np.concatenate(pos)),
+                    np.ascontiguousarray(np.concatenate(fcs), dtype=np.int32),
+                    normals, np.ascontiguousarray(joints, dtype=np.int32),
+                    np.ascontiguousarray(weights),
                     names, np.asarray(parents, dtype=np.int64), rest, np.ascontiguousarray(ibm))

@@ -25,7 +25,8 @@ far becomes -2 (``BAD``), an absent ``vt`` / ``vn`` is -1 (``NONE``).  The calle
 the render path drops such faces with a warning, the polygon path refuses the file.
 
 Speed: one Python pass over the lines sorts statements into lists; numbers are converted
-in bulk by numpy.  assets/spot.obj (12k lines) reads in about 30 ms (2-core machine, lightly loaded).
+in bulk by numpy.  assets/spot.obj (12k lines) reads in about 30 ms (2-core machine,
+lightly loaded).
 """
 from __future__ import annotations
 
@@ -46,7 +47,8 @@ class ObjData(NamedTuple):
     """Polygons of an OBJ file as written.
 
     positions      : (n, 3) float64
-    colors         : (n, 3) float64 vertex colours as written (sRGB-encoded display values), or None when no ``v`` has one
+    colors         : (n, 3) float64 vertex colours as written (sRGB-encoded display
+                     values), or None when no ``v`` has one
     texcoords      : (t, 2) float64 (OBJ convention, v up)
     normals        : (q, 3) float64 as written (not normalised)
     corner_v       : (c,) int64 0-based position index of each face corner (BAD if invalid)

@@ -101,7 +101,8 @@ def resolve(obj, data) -> list[tuple[FileMaterial, S.Material, str]]:
             m = override[fm.name]
             out.append((fm, m, f"overridden by {m.name!r} (materials_override)"))
         elif getattr(obj, "material_given", True):
-            out.append((fm, obj.material, f"replaced by the object's material {obj.material.name!r}"))
+            out.append((fm, obj.material,
+                        f"replaced by the object's material {obj.material.name!r}"))
         else:
             m, notes = scene_material(fm, data.uvs is not None)
             how = "from the file" + (": " + "; ".join(notes) if notes else "")
