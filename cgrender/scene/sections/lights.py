@@ -7,8 +7,12 @@ from typing import Any
 
 from .. import schema
 from ..params import (
+    ANY,
     NONNEG,
+    REQUIRED,
     Context,
+    Param,
+    Table,
     Value,
     article,
     choice,
@@ -17,11 +21,32 @@ from ..params import (
     fields_of,
     got,
     join,
+    one_of,
     present,
     require,
+    vec_of,
 )
 
-__all__ = ["entries", "entry", "INTENSITY"]
+__all__ = ["entries", "entry", "INTENSITY", "LIGHT"]
+
+#: every key a light entry can have; which type takes which is ``_KEYS`` (the docs' second
+#: table).  Required keys are required by the types that take them.
+LIGHT = Table("light", [
+    Param("type", "string", one_of(schema.LIGHT_TYPES), REQUIRED,
+          "`ambient`, `point`, `directional` or `area`"),
+    Param("intensity", "colour", vec_of(3, NONNEG), (1.0, 1.0, 1.0),
+          "each component ≥ 0: the ambient I<sub>a</sub>, the point or area light's I, the "
+          "directional light's irradiance E (see the types below)"),
+    Param("position", "vec3", vec_of(3, ANY), REQUIRED,
+          "*point and area lights*: the light's position, the rectangle's centre"),
+    Param("direction", "vec3", vec_of(3, ANY), REQUIRED,
+          "*directional lights*: the direction the light travels, nonzero (normalised by "
+          "the loader)"),
+    Param("u", "vec3", vec_of(3, ANY), REQUIRED,
+          "*area lights*: one edge of the rectangle (full length)"),
+    Param("v", "vec3", vec_of(3, ANY), REQUIRED,
+          "*area lights*: the other edge; `u` and `v` nonzero and not parallel"),
+])
 
 _KEYS = {
     "ambient": ("type", "intensity"),
@@ -33,8 +58,8 @@ _REQUIRED = {"ambient": (), "point": ("position",), "directional": ("direction",
              "area": ("position", "u", "v")}
 _OWNERS = {"position": "point and area lights", "direction": "directional lights",
            "u": "area lights", "v": "area lights"}
-#: a light's intensity when the file gives none (docs/scene-format.md, `lights`)
-INTENSITY = (1.0, 1.0, 1.0)
+#: a light's intensity when the file gives none (the LIGHT table's default)
+INTENSITY = LIGHT.default("intensity")
 
 
 def _light(v: Value, key: str, at: Context) -> schema.Light:
@@ -47,27 +72,22 @@ def _light(v: Value, key: str, at: Context) -> schema.Light:
     owners = {k: o for k, o in _OWNERS.items() if k not in _KEYS[typ]}
     f = fields_of(v, key, _KEYS[typ], what, owners)
     require(f, _REQUIRED[typ], v, key, what)
-    values: dict[str, Any] = {"type": typ, "intensity": INTENSITY}
-    if "intensity" in f:
-        values["intensity"] = at.vec(f["intensity"], join(key, "intensity"), 3, NONNEG)
-    if "position" in f:
-        values["position"] = at.vec(f["position"], join(key, "position"))
+    values: dict[str, Any] = {"intensity": INTENSITY, **LIGHT.read(f, key, at),
+                              "type": typ}
     if "direction" in f:
-        d = at.vec(f["direction"], join(key, "direction"))
+        d = values["direction"]
         n = math.hypot(*d)
         if n == 0.0:
             fail(f["direction"], join(key, "direction"), "the direction must be nonzero")
         values["direction"] = tuple(c / n for c in d)
     if typ == "area":
-        eu = at.vec(f["u"], join(key, "u"))
-        ev = at.vec(f["v"], join(key, "v"))
+        eu = values["u"]
+        ev = values["v"]
         cx = (eu[1] * ev[2] - eu[2] * ev[1], eu[2] * ev[0] - eu[0] * ev[2],
               eu[0] * ev[1] - eu[1] * ev[0])
         if math.hypot(*cx) <= 1e-12 * max(math.hypot(*eu) * math.hypot(*ev), 1e-300):
             fail(f["v"], join(key, "v"), "u and v must be nonzero and not parallel "
                  "(they are the rectangle's edges)")
-        values["u"] = eu
-        values["v"] = ev
     return schema.Light(**values, location=v.loc)
 
 
