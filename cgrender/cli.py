@@ -98,7 +98,7 @@ def _parse_aovs(value: str | None):
 
 
 #: first-run compile seconds per backend, measured on a 2-core machine (a hint only)
-COMPILE_SECONDS = {"raster": 50, "trace": 80}
+COMPILE_SECONDS = {"raster": 30, "trace": 45}
 
 
 class _Progress:
