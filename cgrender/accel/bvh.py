@@ -728,19 +728,36 @@ def _build_parallel(box, prim, method, n_bins, max_leaf, c_trav, levels):
     return out_box, out_a, out_b, depth.max()
 
 
+@jit_inline
+def padded_box(lo0, lo1, lo2, hi0, hi1, hi2, pad_rel):
+    """A node's exact float32 box padded outwards, as every BVH box is stored: each side
+    moves out by pad_rel * (largest extent, 0 for an empty box), computed in float64, then
+    rounded to float32 and stepped one more float32 outwards -> (lo xyz, hi xyz) float32.
+    The build (:func:`_finish`) and the refit (accel/refit.py) both pad through here, so a
+    refit over unchanged positions gives the built boxes bit for bit."""
+    f0 = np.float64(lo0)
+    f1 = np.float64(lo1)
+    f2 = np.float64(lo2)
+    g0 = np.float64(hi0)
+    g1 = np.float64(hi1)
+    g2 = np.float64(hi2)
+    pad = pad_rel * max(0.0, max(g0 - f0, max(g1 - f1, g2 - f2)))
+    down = np.float32(-np.inf)
+    up = np.float32(np.inf)
+    return (np.nextafter(np.float32(f0 - pad), down), np.nextafter(np.float32(f1 - pad), down),
+            np.nextafter(np.float32(f2 - pad), down), np.nextafter(np.float32(g0 + pad), up),
+            np.nextafter(np.float32(g1 + pad), up), np.nextafter(np.float32(g2 + pad), up))
+
+
 @jit
 def _finish(node_box, node_a, node_b, positions, indices, prim, pad_rel, nodes, nodes_i, tris):
-    """Fill the 32-byte nodes (boxes padded outwards) and the leaf-ordered vertex array."""
+    """Fill the 32-byte nodes (boxes padded outwards by :func:`padded_box`) and the
+    leaf-ordered vertex array."""
     for k in range(node_box.shape[0]):
-        ext = 0.0
-        for c in range(3):
-            ext = max(ext, np.float64(node_box[k, 3 + c]) - np.float64(node_box[k, c]))
-        pad = pad_rel * ext
-        for c in range(3):
-            lo = np.float32(np.float64(node_box[k, c]) - pad)
-            hi = np.float32(np.float64(node_box[k, 3 + c]) + pad)
-            nodes[k, c] = np.nextafter(lo, np.float32(-np.inf))
-            nodes[k, 3 + c] = np.nextafter(hi, np.float32(np.inf))
+        (nodes[k, 0], nodes[k, 1], nodes[k, 2],
+         nodes[k, 3], nodes[k, 4], nodes[k, 5]) = padded_box(
+            node_box[k, 0], node_box[k, 1], node_box[k, 2], node_box[k, 3], node_box[k, 4],
+            node_box[k, 5], pad_rel)
         nodes_i[k, 6] = node_a[k]
         nodes_i[k, 7] = node_b[k]
     for k in range(prim.shape[0]):

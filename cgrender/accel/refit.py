@@ -51,7 +51,7 @@ import numpy as np
 
 from ..core.constants import ACCEL_BOX_PAD_REL
 from ..core.jit import jit
-from .bvh import _W_CHILD, _W_COUNT, _W_HI, WIDE, _aligned_empty, leaf_range
+from .bvh import _W_CHILD, _W_COUNT, _W_HI, WIDE, _aligned_empty, leaf_range, padded_box
 
 #: structures kept by :func:`cached_accel`
 CACHE_ENTRIES = 2
@@ -142,21 +142,10 @@ def _refit_kernel(wide, wide_i, prims, positions, indices, pad_rel):
             exact[k, 3] = max(exact[k, 3], hi0)
             exact[k, 4] = max(exact[k, 4], hi1)
             exact[k, 5] = max(exact[k, 5], hi2)
-            # the build's padding (bvh._finish), so unchanged positions give the same boxes
-            ext = max(np.float64(hi0) - np.float64(lo0),
-                      max(np.float64(hi1) - np.float64(lo1), np.float64(hi2) - np.float64(lo2)))
-            pad = pad_rel * ext
-            wide[k, q] = np.nextafter(np.float32(np.float64(lo0) - pad), np.float32(-np.inf))
-            wide[k, WIDE + q] = np.nextafter(np.float32(np.float64(lo1) - pad),
-                                             np.float32(-np.inf))
-            wide[k, 2 * WIDE + q] = np.nextafter(np.float32(np.float64(lo2) - pad),
-                                                 np.float32(-np.inf))
-            wide[k, _W_HI + q] = np.nextafter(np.float32(np.float64(hi0) + pad),
-                                              np.float32(np.inf))
-            wide[k, _W_HI + WIDE + q] = np.nextafter(np.float32(np.float64(hi1) + pad),
-                                                     np.float32(np.inf))
-            wide[k, _W_HI + 2 * WIDE + q] = np.nextafter(np.float32(np.float64(hi2) + pad),
-                                                         np.float32(np.inf))
+            # the build's padding, so unchanged positions give the same boxes
+            (wide[k, q], wide[k, WIDE + q], wide[k, 2 * WIDE + q], wide[k, _W_HI + q],
+             wide[k, _W_HI + WIDE + q], wide[k, _W_HI + 2 * WIDE + q]) = padded_box(
+                lo0, lo1, lo2, hi0, hi1, hi2, pad_rel)
 
 
 def refit_bvh(accel, positions: np.ndarray, indices: np.ndarray):
