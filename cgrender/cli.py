@@ -303,7 +303,7 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
             film.save(path, bit_depth=int(bit_depth))
             written = path
         if heatmap is not None:
-            from .backends.trace.cost import heat_map
+            from .film.heatmap import heat_map
             from .film.image_io import save_image
             save_image(heatmap, heat_map(film.aovs[heat_aov]), bit_depth=8)
     finally:

@@ -7,8 +7,8 @@ import pytest
 
 import cgrender
 from cgrender.accel import build_accel, closest_hit, closest_hit_cost, new_scratch
-from cgrender.backends.trace.cost import _RAMP_SRGB, heat_map
 from cgrender.errors import CgrenderError
+from cgrender.film.heatmap import _RAMP_SRGB, heat_map
 from cgrender.film.image_io import srgb_encode
 
 SCENE = """

@@ -19,7 +19,8 @@ hits a triangle has cost >= 1 (at least that triangle was tested); a miss can co
 (the ray missed the root box).  The picture shows where a structure works hard: silhouettes
 and grazing angles, where many boxes overlap the ray (the textbook's BVH-vs-KD-tree story).
 
-:func:`heat_map` turns the buffer into colours for a PNG (``cgrender trace --heatmap``).
+:func:`cgrender.film.heatmap.heat_map` turns the buffer into colours for a PNG
+(``cgrender trace --heatmap``).
 """
 from __future__ import annotations
 
@@ -28,7 +29,6 @@ import numpy as np
 from ...accel import closest_hit_cost, new_scratch
 from ...core.jit import band, hot
 from ...core.parallel import run_ranges, split
-from ...film.image_io import srgb_decode
 from .rays import camera_ray, sample_position
 
 
@@ -62,33 +62,6 @@ def cost_rows(y_first, y_last, view, settings, scene, out):
     scratch = new_scratch(scene.accel)
     for y in range(y_first, y_last):
         _cost_row(y, view, settings, scene, out, scratch)
-
-
-# a perceptually ordered ramp (dark blue -> purple -> orange -> pale yellow), sRGB-encoded
-# control points at 0, 1/4, 1/2, 3/4, 1, like the "inferno"/"plasma" family
-_RAMP_SRGB = np.array([[0.00, 0.00, 0.02],
-                       [0.25, 0.05, 0.50],
-                       [0.70, 0.15, 0.40],
-                       [0.98, 0.55, 0.05],
-                       [0.99, 0.99, 0.75]])
-
-
-def heat_map(cost: np.ndarray, vmax: float | None = None) -> np.ndarray:
-    """(H, W) costs -> (H, W, 3) float32 *linear* RGB of a heat map, for Film-style PNG
-    writing (which sRGB-encodes): 0 is near black, ``vmax`` and above pale yellow,
-    interpolated along :data:`_RAMP_SRGB` in sRGB.  ``vmax`` defaults to the 99th
-    percentile of the non-zero costs (a few extreme pixels do not wash the picture out)."""
-    c = np.asarray(cost, np.float64)
-    if vmax is None:
-        nz = c[c > 0]
-        vmax = float(np.percentile(nz, 99)) if nz.size else 1.0
-    vmax = max(float(vmax), 1e-12)
-    u = np.clip(c / vmax, 0.0, 1.0) * (len(_RAMP_SRGB) - 1)
-    i = np.minimum(u.astype(np.int64), len(_RAMP_SRGB) - 2)
-    f = (u - i)[..., None]
-    srgb = _RAMP_SRGB[i] * (1.0 - f) + _RAMP_SRGB[i + 1] * f
-    # decoded, so that writing the PNG (which sRGB-encodes) gives back these very colours
-    return np.asarray(srgb_decode(srgb), np.float32)
 
 
 def trace_cost(view, settings, scene, row0: int, n_rows: int) -> np.ndarray:
