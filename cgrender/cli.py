@@ -101,6 +101,20 @@ def _parse_aovs(value: str | None):
 COMPILE_SECONDS = {"raster": 30, "trace": 45}
 
 
+#: the module of the kernels a backend's helper process compiles (core/precompile.py)
+_PRECOMPILED = {"raster": "cgrender.backends.raster.fragment",
+                "trace": "cgrender.backends.trace.render"}
+
+
+def _precompile_if_cold(backend: str) -> None:
+    """On a cold kernel cache, start the helper process that compiles the backend's last
+    stage on another core while this one compiles and runs the first (core/precompile.py)."""
+    from . import api
+    if not api.kernels_cached(backend):
+        from .core import precompile
+        precompile.arm((_PRECOMPILED[backend],))
+
+
 class _Progress:
     """click's progress bar on stderr, fed by the backend's (done, total) callbacks.
 
@@ -284,6 +298,8 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
             aovs = aovs + (heat_aov,)
     progress = _Progress(quiet, backend, backend if workers is None and scheduler is None
                          else None)
+    if workers is None and scheduler is None:
+        _precompile_if_cold(backend)
     try:
         if workers is None and scheduler is None and heatmap is None:
             written = api.render_to_file(sc, backend=backend, aovs=aovs,
@@ -308,6 +324,8 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
             save_image(heatmap, heat_map(film.aovs[heat_aov]), bit_depth=8)
     finally:
         progress.close()
+        from .core import precompile
+        precompile.disarm()
     if not quiet:
         click.echo(f"wrote {written}", err=True)
     return 0

@@ -118,6 +118,12 @@ def _empty_kd():
             np.zeros(0, np.int32))
 
 
+def empty_accel() -> Accel:
+    """An Accel over no triangles (brute force over an empty mesh): the same Numba type as
+    every built one, so it can stand in for one when compiling kernels ahead of the build."""
+    return Accel(ACCEL_NONE, 4, *_empty_bvh(), *_empty_kd())
+
+
 def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *,
                 max_leaf: int = BVH_MAX_LEAF, n_bins: int = BVH_SAH_BINS,
                 traversal_cost: float = BVH_TRAVERSAL_COST) -> Accel:
@@ -380,7 +386,7 @@ def occluded_rays(accel, positions, indices, origins, directions, t_min, t_max):
 
 __all__ = [
     "ACCEL_NONE", "ACCEL_BVH", "ACCEL_KDTREE", "ACCEL_KINDS", "Accel", "Scratch",
-    "build_accel", "new_scratch", "closest_hit", "any_hit", "closest_hit_scratch",
+    "build_accel", "empty_accel", "new_scratch", "closest_hit", "any_hit", "closest_hit_scratch",
     "any_hit_scratch", "intersect_rays", "intersect_rays_into", "any_hit_rays", "occluded_rays",
     "brute_closest_hit", "closest_hit_cost",
 ]

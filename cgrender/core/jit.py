@@ -44,6 +44,7 @@ keep Numba's usual locators.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import sys
@@ -51,7 +52,12 @@ import tempfile
 from pathlib import Path
 
 import numba
-from numba.core.caching import CacheImpl, _CacheLocator, _SourceFileBackedLocatorMixin
+from numba.core.caching import (
+    CacheImpl,
+    IndexDataCacheFile,
+    _CacheLocator,
+    _SourceFileBackedLocatorMixin,
+)
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 
@@ -196,6 +202,8 @@ def _private_cache() -> Path:
 
 
 CACHE_DIR = _choose_cache()
+#: no usable cache: CACHE_DIR is this process's own, removed at exit
+CACHE_PRIVATE = CACHE_DIR is None
 if CACHE_DIR is None:
     CACHE_DIR = _private_cache()
 elif not (CACHE_DIR / "warm-raster").exists() and not (CACHE_DIR / "warm-trace").exists():
@@ -224,6 +232,41 @@ class _PackageLocator(_SourceFileBackedLocatorMixin, _CacheLocator):
 
 if _PackageLocator not in CacheImpl._locator_classes:
     CacheImpl._locator_classes.insert(0, _PackageLocator)
+
+
+@contextlib.contextmanager
+def _cache_lock():
+    """An exclusive lock on CACHE_DIR across processes (POSIX ``flock``; none elsewhere)."""
+    try:
+        import fcntl
+        fd = os.open(CACHE_DIR / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    except (ImportError, OSError):
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)      # closing releases the lock
+
+
+def _locked_save(self, key, data, _save=IndexDataCacheFile.save):
+    """Numba's cache save, under :func:`_cache_lock` for files in CACHE_DIR.
+
+    Numba reads a function's index, picks the first free data-file name and writes both,
+    unlocked: two processes saving two signatures of one function at once (``cgrender
+    warmup`` compiles both backends in two processes; core/precompile.py compiles half a
+    backend in a helper process) could both pick ``.1.nbc`` and leave the index naming
+    the other's machine code.  Saves take milliseconds, so one lock for all costs nothing."""
+    if not str(self._cache_path).startswith(str(CACHE_DIR)):
+        return _save(self, key, data)
+    with _cache_lock():
+        return _save(self, key, data)
+
+
+if not getattr(IndexDataCacheFile.save, "_cgrender_locked", False):
+    _locked_save._cgrender_locked = True
+    IndexDataCacheFile.save = _locked_save
 
 
 def _flavour(**options):

@@ -23,6 +23,7 @@ import numba
 import numpy as np
 from numba import prange
 
+from ...core import precompile
 from ...core.constants import GUARD_BAND_SAMPLES
 from ...core.jit import jit, parallel
 from ...core.parallel import run_ranges, split
@@ -86,6 +87,27 @@ class _StageClock:
             self.t = now
 
 
+def _fragment_proxies(mesh, mats, lights, textures, cam, mode, ssaa, ortho, aovs,
+                      points):
+    """The arguments of ``shade_rows`` as render_raster calls it below, with zero-size
+    stand-ins of the same types for what the earlier stages make (the screen triangles,
+    the visibility buffer, Gouraud's vertex colours), for core/precompile.py."""
+    i4, f4 = np.int32, np.float32
+    screen = Screen(fx=np.zeros((0, 3), i4), fy=np.zeros((0, 3), i4), q=np.zeros((0, 3), f4),
+                    dep=np.zeros((0, 3), f4), bbox=np.zeros((0, 4), i4),
+                    face=np.zeros(0, np.int8), source=np.zeros(0, i4), cslot=np.zeros(0, i4),
+                    cbary=np.zeros((0, 3, 3), f4))
+    zbuf, ids = clear_buffers(0, 0)
+    film = Film(cam.width, cam.height, aovs)
+    out = film_buffers(film, also=("Z",) if points and "N" in film.aovs else ())
+    scene = RasterScene(mesh=mesh, materials=mats, lights=lights, textures=textures,
+                        frame_textures=frame_textures(textures),
+                        vcolors=np.zeros((2, 0, 3), f4),
+                        background=np.zeros(3, np.float64))
+    settings = RasterSettings(ssaa=int(ssaa), mode=mode, ortho=bool(ortho))
+    return (0, 0, make_view(cam), settings, screen, VisBuffer(ids, zbuf), scene, out)
+
+
 def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
                   visibility: str = "zbuffer", cull: str = "none", aovs=(),
                   progress=None, stats: dict | None = None) -> Film:
@@ -122,6 +144,11 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     nty = (hs + TILE - 1) // TILE
     tile_ranges = split(ntx * nty, RASTER_TILES)
     total = len(tile_ranges) + -(-height // SHADE_ROWS)
+
+    if precompile.armed():      # cold cache: the fragment stage compiles on the other core
+        precompile.start([(shade_rows, _fragment_proxies(
+            mesh, mats, lights, textures, cam, SHADING_CODES[shading], n, ortho, aovs,
+            bool(arrays.points.radius.size)))])
 
     clip = vertex_stage(mesh.positions, np.ascontiguousarray(cam.proj @ cam.view))
     clock.lap("vertex")
@@ -181,6 +208,7 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     settings = RasterSettings(ssaa=n, mode=mode, ortho=bool(ortho))
     # bands of a few rows, taken dynamically: rows differ a lot in cost (background vs.
     # dense geometry)
+    precompile.wait()
     run_ranges(shade_rows, split(height, SHADE_ROWS), (view, settings, screen,
                                                        VisBuffer(ids, zbuf), scene, out),
                progress, done0=done, total=done + -(-height // SHADE_ROWS))

@@ -20,8 +20,9 @@ import time
 
 import numpy as np
 
-from ...accel import new_scratch
+from ...accel import empty_accel, new_scratch
 from ...accel.refit import cached_accel
+from ...core import precompile
 from ...core.constants import SELF_INTERSECTION_REL
 from ...core.jit import band, hot
 from ...core.parallel import run_ranges, split
@@ -210,9 +211,6 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     t_start = time.perf_counter()
     cam = arrays.camera
     traced = traced_mesh(arrays)
-    # the same mesh again reuses its structure, a moved skin refits it (accel/refit.py)
-    structure = cached_accel(traced.positions, traced.indices, accel)
-    t_built = time.perf_counter()
 
     width, height = cam.width, cam.height
     band0, band1 = (0, height) if rows is None else (int(rows[0]), int(rows[1]))
@@ -240,7 +238,7 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
                              row0=band0, cone0=float(cone0), spread=float(spread))
     textures = complete_textures(arrays.textures, arrays.materials.kd.shape[0])
     scene = TraceScene(
-        accel=structure, mesh=traced, spheres=arrays.spheres,
+        accel=empty_accel(), mesh=traced, spheres=arrays.spheres,
         materials=complete_materials(arrays.materials), lights=arrays.lights,
         textures=textures, frame_textures=frame_textures(textures),
         shapes=make_shapes(arrays.implicits, arrays.points, scale),
@@ -249,7 +247,15 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     # its ETA move on a small image with a huge --spp; pixels are seeded by position, so
     # the band size does not change the image
     bands = split(band, max(1, min(ROW_BATCH, (ROW_BATCH * 64) // max(int(spp), 1))), band0)
+    if precompile.armed():      # cold cache: trace_rows compiles on the other core, with
+        # the empty structure standing in for the real one (same type, accel/__init__.py)
+        precompile.start([(trace_rows, (0, 0, view, settings, scene, out, counts))])
+    # the same mesh again reuses its structure, a moved skin refits it (accel/refit.py)
+    structure = cached_accel(traced.positions, traced.indices, accel)
+    t_built = time.perf_counter()
+    scene = scene._replace(accel=structure)
     args = (view, settings, scene, out, counts)
+    precompile.wait()
     run_ranges(trace_rows, bands, args, progress)
     film.set_aovs(out.z, out.n, out.albedo)
     if "cost" in film.aovs:

@@ -1,0 +1,161 @@
+"""Compile half of a backend's kernels in a helper process, on the second core.
+
+Numba compiles on one thread, and on a cold kernel cache (the first render on a machine,
+core/jit.py) compiling is nearly all of a render's time.  So on a cold cache the command
+line starts one helper process (:func:`arm`); the backend's driver hands it the kernels
+of its last stage with their argument types (:func:`start`: the raster fragment stage,
+the tracer's row kernel) and goes on compiling and running its earlier stages (triangle
+setup and the raster stage; the BVH build) while the helper compiles those kernels into
+the same cache.  Just before calling them the driver waits for the helper (:func:`wait`),
+and its first call loads them from the cache::
+
+    parent  |-- imports --|-- load, build --|-- stages 1..k (compile, run) --|wait|-- k+1 --|
+    helper      |-- imports --|                 |-- compile stage k+1 --|
+
+The types are what the kernel would be called with: the driver builds its real bundles
+where it has them and type proxies for what its earlier stages make (zero-size arrays
+of the same dtype, dimensions and layout); tests/test_precompile.py checks that they
+equal the signatures a real render compiles.
+
+The helper never changes a render: it only fills the cache, whose saves are locked
+across processes (core/jit.py), and a render loads exactly what it would have compiled.
+If the helper fails, is killed or is slow beyond reason, the render compiles the rest
+itself.  Its output goes nowhere.  It runs only when asked for (the CLI on a cold cache,
+``cgrender warmup``), with two or more CPUs, and not under pytest unless
+``CGRENDER_PRECOMPILE=1``; ``CGRENDER_PRECOMPILE=0`` turns it off.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+#: the longest the driver waits for the helper (s) before compiling the rest itself
+WAIT_LIMIT = 300.0
+
+_helper = None     # the helper (subprocess.Popen), None when none runs
+_started = False
+_t_start = 0.0
+
+
+def enabled() -> bool:
+    """Whether a helper process may be used here (module docstring)."""
+    flag = os.environ.get("CGRENDER_PRECOMPILE", "")
+    if flag == "0":
+        return False
+    if flag != "1" and ("PYTEST_CURRENT_TEST" in os.environ
+                        or "PYTEST_XDIST_WORKER" in os.environ):
+        return False
+    from . import jit
+    return (os.cpu_count() or 1) >= 2 and not jit.CACHE_PRIVATE
+
+
+def arm(modules=()) -> bool:
+    """Start the helper process, which imports ``modules`` (the kernels' modules, so its
+    imports overlap the caller's) and then waits for :func:`start`.  Returns whether a
+    helper runs; a no-op when one is armed already or :func:`enabled` says no."""
+    global _helper, _started
+    if _helper is not None:
+        return True
+    if not enabled():
+        return False
+    import atexit
+    import subprocess
+
+    from . import jit
+    code = "from cgrender.core.precompile import _helper_main; _helper_main()"
+    env = dict(os.environ, CGRENDER_PRECOMPILE="0")     # the helper never starts another
+    try:
+        _helper = subprocess.Popen([sys.executable, "-c", code, str(jit.CACHE_DIR), *modules],
+                                   stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL, env=env)
+    except OSError:
+        return False
+    _started = False
+    atexit.register(disarm)
+    return True
+
+
+def armed() -> bool:
+    """Whether a helper waits for :func:`start`."""
+    return _helper is not None and not _started
+
+
+def start(jobs) -> bool:
+    """Hand the armed helper its kernels: ``jobs`` is a list of ``(dispatcher, args)``,
+    ``args`` the values (or type proxies) the dispatcher will be called with; the helper
+    compiles ``dispatcher`` for ``numba.typeof`` of each.  Returns whether it took them
+    (False: no helper armed, or it is gone; the caller then compiles as usual)."""
+    global _started, _t_start
+    if not armed():
+        return False
+    import pickle
+
+    import numba
+    try:
+        payload = [(d.py_func.__module__, d.py_func.__qualname__,
+                    tuple(numba.typeof(a) for a in args)) for d, args in jobs]
+        _helper.stdin.write(pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL))
+        _helper.stdin.close()
+    except (OSError, ValueError, pickle.PicklingError):
+        disarm()
+        return False
+    _started = True
+    _t_start = time.perf_counter()
+    return True
+
+
+def wait() -> bool:
+    """Wait for a started helper to finish (at most WAIT_LIMIT s, then it is stopped);
+    a no-op without one.  Returns whether it finished its work."""
+    global _helper
+    if _helper is None:
+        return False
+    if not _started:        # armed but never given work: not needed any more
+        disarm()
+        return False
+    import subprocess
+    proc, _helper = _helper, None
+    try:
+        ok = proc.wait(max(1.0, WAIT_LIMIT - (time.perf_counter() - _t_start))) == 0
+    except subprocess.TimeoutExpired:
+        ok = False
+    _stop(proc)
+    return ok
+
+
+def disarm() -> None:
+    """Stop the helper, if any (its partial work stays valid in the cache)."""
+    global _helper
+    proc, _helper = _helper, None
+    if proc is not None:
+        _stop(proc)
+
+
+def _stop(proc) -> None:
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+    if proc.stdin is not None and not proc.stdin.closed:
+        try:
+            proc.stdin.close()
+        except OSError:
+            pass
+
+
+def _helper_main() -> None:
+    """The helper process: argv = cache folder, modules to import; stdin = the jobs."""
+    import importlib
+    import pickle
+    folder, modules = sys.argv[1], sys.argv[2:]
+    from . import jit
+    if str(jit.CACHE_DIR) != folder:    # a cache the parent does not read: no use
+        sys.exit(3)
+    for m in modules:
+        importlib.import_module(m)
+    jobs = pickle.loads(sys.stdin.buffer.read())
+    for module, qualname, sig in jobs:
+        fn = importlib.import_module(module)
+        for part in qualname.split("."):
+            fn = getattr(fn, part)
+        fn.compile(sig)

@@ -1,0 +1,143 @@
+"""The helper process that compiles half a backend on a cold cache (core/precompile.py).
+
+The drift tests catch a type proxy that no longer matches the kernel's real call: the
+types the driver hands the helper must be among the signatures a real render of the
+same scene compiles (else the helper compiles a kernel nobody loads)."""
+from __future__ import annotations
+
+import numba
+import pytest
+
+from cgrender import api
+from cgrender.core import jit, precompile
+
+SCENE = """
+render: {width: 20, height: 14, background: [0.1, 0.1, 0.2]}
+camera: {position: [0, 1.5, 5], look_at: [0, 0.4, 0], fov: 45}
+lights:
+  - {type: point, position: [2, 4, 3], intensity: [20, 20, 20]}
+  - {type: area, position: [-1, 3, 1], u: [0.5, 0, 0], v: [0, 0, 0.5], intensity: [5, 5, 5]}
+materials:
+  board: {kd: {type: checker, scale: [4, 4]}}
+  red: {kd: [0.7, 0.1, 0.1], ks: [0.5, 0.5, 0.5]}
+  bumped: {kd: [0.6, 0.3, 0.2], bump: {type: checker, scale: [4, 4], strength: 0.05}}
+objects:
+  - {primitive: plane, size: [6, 6], material: board}
+  - {primitive: sphere, radius: 0.4, center: [-1, 0.4, 0], material: red}
+  - {primitive: box, size: [0.5, 0.5, 0.5], center: [1, 0.3, 0], material: %s}
+%s
+"""
+IMPLICIT = ("  - {implicit: {sphere: {radius: 0.3}}, resolution: 8, material: red,\n"
+            "     transform: {translate: [0, 1.2, 0]}}")
+
+
+@pytest.fixture
+def captured(monkeypatch):
+    """Pretend a helper is armed and record the jobs the drivers hand it."""
+    jobs = []
+    state = {"armed": True}
+    monkeypatch.setattr(precompile, "armed", lambda: state["armed"])
+
+    def start(js):
+        jobs.extend(js)
+        state["armed"] = False
+        return True
+
+    monkeypatch.setattr(precompile, "start", start)
+    return jobs
+
+
+def _scene(tmp_path, material="red", extra="", **overrides):
+    path = tmp_path / "s.yaml"
+    path.write_text(SCENE % (material, extra))
+    return api.load_scene(path, **overrides)
+
+
+def _check(jobs):
+    assert jobs, "the driver handed the helper nothing"
+    for dispatcher, args in jobs:
+        sig = tuple(numba.typeof(a) for a in args)
+        assert sig in dispatcher.signatures, (
+            f"{dispatcher.py_func.__name__}: proxy types {sig} are not among the "
+            f"signatures a real render compiled: {dispatcher.signatures}")
+
+
+@pytest.mark.parametrize("material, extra, overrides, aovs", [
+    ("red", "", dict(shading="phong"), ()),
+    ("bumped", "", dict(shading="phong", ssaa=2), ("depth", "normal", "albedo")),
+    ("red", "", dict(shading="gouraud"), ("depth",)),
+    ("red", "  - {points: pts.xyz, radius: 0.05, material: red}",
+     dict(shading="flat", visibility="painter"), ("normal",)),
+])
+def test_raster_proxies_have_the_types_of_the_real_call(captured, tmp_path, material, extra,
+                                                         overrides, aovs):
+    (tmp_path / "pts.xyz").write_text("0 1.5 0\n0.2 1.6 0\n")
+    api.render(_scene(tmp_path, material, extra, **overrides), backend="raster", aovs=aovs)
+    _check(captured)
+
+
+@pytest.mark.parametrize("material, extra, overrides, aovs", [
+    ("red", "", dict(accel="bvh", mode="whitted"), ()),
+    ("bumped", "", dict(accel="kdtree", mode="cast"), ("depth", "normal", "albedo")),
+    ("red", IMPLICIT, dict(accel="none", spp=2), ("cost",)),
+    ("red", "", dict(accel="bvh-median"), ()),
+])
+def test_trace_proxies_have_the_types_of_the_real_call(captured, tmp_path, material, extra,
+                                                        overrides, aovs):
+    api.render(_scene(tmp_path, material, extra, **overrides), backend="trace", aovs=aovs)
+    _check(captured)
+
+
+def test_no_helper_under_pytest_unless_asked(monkeypatch):
+    monkeypatch.delenv("CGRENDER_PRECOMPILE", raising=False)
+    assert not precompile.enabled()            # PYTEST_CURRENT_TEST is set here
+    assert not precompile.arm(("cgrender.accel.intersect",))
+    monkeypatch.setenv("CGRENDER_PRECOMPILE", "0")
+    assert not precompile.enabled()
+    # without a helper the hooks are no-ops
+    assert not precompile.armed() and not precompile.start([]) and not precompile.wait()
+
+
+@pytest.fixture
+def helper_allowed(monkeypatch):
+    if (__import__("os").cpu_count() or 1) < 2 or jit.CACHE_PRIVATE:
+        pytest.skip("the helper needs two CPUs and a kernel cache")
+    monkeypatch.setenv("CGRENDER_PRECOMPILE", "1")
+    yield
+    precompile.disarm()
+
+
+def test_the_helper_compiles_into_the_cache_and_the_parent_loads_it(helper_allowed):
+    from cgrender.accel.bvh import _half_area
+    # a signature no render uses (int16 box corners), so it is not in the cache yet
+    # unless an earlier run of this test put it there; either way the parent must load it
+    args = tuple(numba.int16(v) for v in (0, 0, 0, 2, 3, 4))
+    assert precompile.arm(("cgrender.accel.bvh",))
+    assert precompile.start([(_half_area, args)])
+    assert precompile.wait()
+    misses = dict(_half_area.stats.cache_misses)
+    assert _half_area(*args) == 2 * 3 + 3 * 4 + 4 * 2
+    assert dict(_half_area.stats.cache_misses) == misses     # loaded, not compiled here
+
+
+def test_a_failing_helper_changes_nothing(helper_allowed):
+    from cgrender.accel.bvh import _half_area
+    # arguments the kernel cannot be compiled for: the helper fails, the caller carries on
+    assert precompile.arm()
+    assert precompile.start([(_half_area, ("a", "b", "c", "d", "e", "f"))])
+    assert precompile.wait() is False
+    assert not precompile.armed()
+
+
+def test_an_unused_helper_is_stopped(helper_allowed):
+    assert precompile.arm()
+    proc = precompile._helper
+    precompile.disarm()
+    assert proc.poll() is not None and not precompile.armed()
+
+
+def test_cache_saves_are_locked_across_processes():
+    from numba.core.caching import IndexDataCacheFile
+    assert getattr(IndexDataCacheFile.save, "_cgrender_locked", False)
+    with jit._cache_lock():
+        assert (jit.CACHE_DIR / ".lock").exists()
