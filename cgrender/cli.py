@@ -101,18 +101,14 @@ def _parse_aovs(value: str | None):
 COMPILE_SECONDS = {"raster": 30, "trace": 45}
 
 
-#: the module of the kernels a backend's helper process compiles (core/precompile.py)
-_PRECOMPILED = {"raster": "cgrender.backends.raster.fragment",
-                "trace": "cgrender.backends.trace.render"}
-
-
 def _precompile_if_cold(backend: str) -> None:
     """On a cold kernel cache, start the helper process that compiles the backend's last
     stage on another core while this one compiles and runs the first (core/precompile.py)."""
     from . import api
     if not api.kernels_cached(backend):
         from .core import precompile
-        precompile.arm((_PRECOMPILED[backend],))
+        from .warmup import HELPER_MODULES
+        precompile.arm((HELPER_MODULES[backend],))
 
 
 class _Progress:

@@ -12,7 +12,10 @@ input that changes the kernels' types or code paths:
   none), analytic spheres, area lights, textures, sphere-traced implicits and points.
 
 With ``backend="all"`` the two backends compile in two processes at once (compiling is
-single-threaded), so on two cores the wall time is that of the slower one.
+single-threaded), so on two cores the wall time is that of the slower one.  A single
+backend splits its first render with a helper process instead (core/precompile.py: the
+helper compiles the last stage while this process compiles the earlier ones); the
+kernels the helper compiled are then loaded here, not listed as compiled.
 
 The scenes are written to a temporary folder (a YAML file, a 16 x 16 PNG texture, a
 small point file) and read through the normal loader, so the kernels compiled are the
@@ -81,13 +84,19 @@ def _write_inputs(folder: Path) -> Path:
     return scene
 
 
-def warmup_in_process(backend: str) -> dict:
+#: the module of the kernels a backend's helper process compiles (core/precompile.py)
+HELPER_MODULES = {"raster": "cgrender.backends.raster.fragment",
+                  "trace": "cgrender.backends.trace.render"}
+
+
+def warmup_in_process(backend: str, helper: bool = False) -> dict:
     """Render the warm-up scenes of ``backend`` here; returns {"seconds", "kernels"}
-    (kernels: the compiled functions, ``module.name`` -> seconds of compile)."""
+    (kernels: the compiled functions, ``module.name`` -> seconds of compile).  ``helper``:
+    split the first render's compile with a helper process (core/precompile.py)."""
     from numba.core import event
 
     from . import api
-    from .core import jit
+    from .core import jit, precompile
 
     compiled: dict[str, float] = {}
     starts = []
@@ -108,9 +117,14 @@ def warmup_in_process(backend: str) -> dict:
     with tempfile.TemporaryDirectory(prefix="cgrender-warmup-") as tmp:
         path = _write_inputs(Path(tmp))
         with event.install_listener("numba:compile", listener):
-            for overrides in _RENDERS[backend]:
+            for i, overrides in enumerate(_RENDERS[backend]):
                 scene = api.load_scene(path, **overrides)
-                api.render(scene, backend=backend, aovs=("depth", "normal", "albedo"))
+                if i == 0 and helper:
+                    precompile.arm((HELPER_MODULES[backend],))
+                try:
+                    api.render(scene, backend=backend, aovs=("depth", "normal", "albedo"))
+                finally:
+                    precompile.disarm()
     jit.mark_warm(backend)
     return {"seconds": time.perf_counter() - t0, "kernels": compiled}
 
@@ -121,7 +135,7 @@ def warmup(backend: str = "all", report=print) -> dict:
     import json
     names = BACKENDS if backend == "all" else (backend,)
     if len(names) == 1:
-        results = {names[0]: warmup_in_process(names[0])}
+        results = {names[0]: warmup_in_process(names[0], helper=True)}
     else:
         # one process per backend: compiling holds the GIL, so processes, not threads
         procs = {b: subprocess.Popen([sys.executable, "-c",

@@ -10,6 +10,8 @@ cannot drift apart.
 """
 from __future__ import annotations
 
+import numpy as np
+
 from ..core.jit import hot
 from ..scene.arrays import LIGHT_AMBIENT
 from .blinn_phong import blinn_phong_light
@@ -28,11 +30,11 @@ def shade_point(materials, m, lights, visibility, px, py, pz, nx, ny, nz, vx, vy
     kd = materials.kd
     ks = materials.ks
     ke = materials.ke
-    return shade_point_colors(materials, m, float(kd[m, 0]), float(kd[m, 1]),
-                              float(kd[m, 2]), float(ks[m, 0]), float(ks[m, 1]),
-                              float(ks[m, 2]), float(ke[m, 0]), float(ke[m, 1]),
-                              float(ke[m, 2]), lights, visibility, px, py, pz, nx, ny, nz,
-                              vx, vy, vz)
+    f8 = np.float64
+    return shade_point_colors(materials, m, f8(kd[m, 0]), f8(kd[m, 1]), f8(kd[m, 2]),
+                              f8(ks[m, 0]), f8(ks[m, 1]), f8(ks[m, 2]),
+                              f8(ke[m, 0]), f8(ke[m, 1]), f8(ke[m, 2]),
+                              lights, visibility, px, py, pz, nx, ny, nz, vx, vy, vz)
 
 
 @hot
@@ -41,9 +43,12 @@ def shade_point_colors(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb
     """:func:`shade_point` with material m's kd, ks and emission ke given as values
     (textured by textures/surface.py); ka and shininess still come from the material
     arrays.  L = ke + sum over lights of Blinn-Phong (emission is not shadowed)."""
-    return shade_point_lit(materials, m, kdr, kdg, kdb, ksr, ksg, ksb,
-                           float(materials.shininess[m]), ker, keg, keb, lights, visibility,
-                           px, py, pz, nx, ny, nz, vx, vy, vz)
+    # float64 colours whatever the caller passes (float() keeps a float32 a float32):
+    # shade_point_lit, the big one, then compiles once instead of once per mix of types
+    f8 = np.float64
+    return shade_point_lit(materials, m, f8(kdr), f8(kdg), f8(kdb), f8(ksr), f8(ksg), f8(ksb),
+                           f8(materials.shininess[m]), f8(ker), f8(keg), f8(keb), lights,
+                           visibility, px, py, pz, nx, ny, nz, vx, vy, vz)
 
 
 @hot
