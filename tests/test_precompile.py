@@ -38,8 +38,9 @@ def captured(monkeypatch):
     state = {"armed": True}
     monkeypatch.setattr(precompile, "armed", lambda: state["armed"])
 
-    def start(js):
+    def start(js, own=()):
         jobs.extend(js)
+        jobs.extend((d, args, "own") for d, args in own)
         state["armed"] = False
         return True
 
@@ -54,9 +55,17 @@ def _scene(tmp_path, material="red", extra="", **overrides):
 
 
 def _check(jobs):
-    assert jobs, "the driver handed the helper nothing"
-    for dispatcher, args in jobs:
+    """The helper's kernels: the proxy types are the real call's.  The driver's own
+    callees (precompile.start's ``own``): they compile for the types guessed; that they
+    are the very types the kernel's compile asks for was checked by hand on a cold
+    cache (one cache file per function), as a real call from compiled code loaded from
+    the cache leaves no signature behind to compare with."""
+    assert any(len(j) == 2 for j in jobs), "the driver handed the helper nothing"
+    for dispatcher, args, *own in jobs:
         sig = tuple(numba.typeof(a) for a in args)
+        if own:
+            dispatcher.compile(sig)
+            continue
         assert sig in dispatcher.signatures, (
             f"{dispatcher.py_func.__name__}: proxy types {sig} are not among the "
             f"signatures a real render compiled: {dispatcher.signatures}")

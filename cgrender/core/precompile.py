@@ -81,11 +81,17 @@ def armed() -> bool:
     return _helper is not None and not _started
 
 
-def start(jobs) -> bool:
+def start(jobs, own=()) -> bool:
     """Hand the armed helper its kernels: ``jobs`` is a list of ``(dispatcher, args)``,
     ``args`` the values (or type proxies) the dispatcher will be called with; the helper
     compiles ``dispatcher`` for ``numba.typeof`` of each.  Returns whether it took them
-    (False: no helper armed, or it is gone; the caller then compiles as usual)."""
+    (False: no helper armed, or it is gone; the caller then compiles as usual).
+
+    ``own``: jobs of the same form that this process compiles at once, before going on:
+    callees that the helper's kernels call late in their compile (Numba compiles callees
+    depth first, each looked up in the cache first), so the helper loads them instead of
+    compiling them and the two processes finish closer together.  A wrong guess costs
+    only the time of its compile."""
     global _started, _t_start
     if not armed():
         return False
@@ -102,6 +108,11 @@ def start(jobs) -> bool:
         return False
     _started = True
     _t_start = time.perf_counter()
+    for d, args in own:
+        try:
+            d.compile(tuple(numba.typeof(a) for a in args))
+        except Exception:   # noqa: BLE001 - a guess that does not compile: the render will
+            pass            # compile what it really calls
     return True
 
 

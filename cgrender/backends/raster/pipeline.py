@@ -35,6 +35,7 @@ from ...scene.arrays import (
     complete_textures,
     make_view,
 )
+from ...shading.shade import shade_point
 from ...textures.surface import frame_textures
 from .contract import Cutout, RasterScene, RasterSettings, Screen, VisBuffer
 from .emitters import with_area_light_rectangles
@@ -146,9 +147,12 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     total = len(tile_ranges) + -(-height // SHADE_ROWS)
 
     if precompile.armed():      # cold cache: the fragment stage compiles on the other core
+        # this process compiles the lighting the fragment stage reaches late, first
         precompile.start([(shade_rows, _fragment_proxies(
             mesh, mats, lights, textures, cam, SHADING_CODES[shading], n, ortho, aovs,
-            bool(arrays.points.radius.size)))])
+            bool(arrays.points.radius.size)))],
+            own=[(shade_point, (mats, np.int32(0), lights, np.ones((lights.kind.shape[0], 3)),
+                                *(0.0,) * 9))])
 
     clip = vertex_stage(mesh.positions, np.ascontiguousarray(cam.proj @ cam.view))
     clock.lap("vertex")

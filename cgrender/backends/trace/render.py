@@ -20,7 +20,8 @@ import time
 
 import numpy as np
 
-from ...accel import empty_accel, new_scratch
+from ...accel import WIDE, Scratch, brute_closest_hit, empty_accel, new_scratch
+from ...accel.kdtree import kd_closest_hit
 from ...accel.refit import cached_accel
 from ...core import precompile
 from ...core.constants import SELF_INTERSECTION_REL
@@ -37,12 +38,21 @@ from ...scene.arrays import (
     complete_textures,
     make_view,
 )
-from ...textures.surface import frame_textures
+from ...textures.surface import frame_textures, traced_triangle_surface
 from .contract import TraceScene, TraceSettings, TraceWork
 from .cost import trace_cost
 from .rays import camera_ray, light_sample, sample_position
 from .shapes import make_shapes, new_shape_scratch
-from .whitted import MODES, N_COUNTS, RAYS, TERMINATION, trace_sample
+from .whitted import (
+    MODES,
+    N_COUNTS,
+    RAYS,
+    TERMINATION,
+    area_light_hit,
+    hit_material,
+    surface,
+    trace_sample,
+)
 
 ROW_BATCH = 16
 
@@ -139,6 +149,18 @@ def trace_rows(y_first, y_last, view, settings, scene, out, counts):
         _trace_row(y, view, settings, scene, out, work)
         for k in range(N_COUNTS):
             counts[y - settings.row0, k] = work.counts[k]
+
+
+def _work_proxy(settings, scene) -> TraceWork:
+    """A TraceWork of the types trace_rows makes (for core/precompile.py)."""
+    lights = scene.lights
+    s = scene.accel.stack_size
+    return TraceWork(Lights(lights.kind, lights.position.copy(), lights.direction,
+                            lights.intensity, lights.u, lights.v),
+                     np.ones((lights.kind.shape[0], 3)),
+                     np.empty((2 * settings.max_depth + 4, 11)), np.zeros(N_COUNTS, np.int64),
+                     Scratch(np.empty(s, np.int32), np.empty(2 * s), np.empty(WIDE, np.float32)),
+                     new_shape_scratch(scene.shapes))
 
 
 def traceable_triangles(arrays: SceneArrays):
@@ -249,7 +271,27 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     bands = split(band, max(1, min(ROW_BATCH, (ROW_BATCH * 64) // max(int(spp), 1))), band0)
     if precompile.armed():      # cold cache: trace_rows compiles on the other core, with
         # the empty structure standing in for the real one (same type, accel/__init__.py)
-        precompile.start([(trace_rows, (0, 0, view, settings, scene, out, counts))])
+        # this process first compiles callees the helper reaches late: the walks of the
+        # other structures (after the BVH's in accel.closest_hit_scratch), the hit's
+        # surface and material (after the whole scene intersection); it loads them
+        a = scene.accel
+        ray = (0.0,) * 8
+        stack_n, stack_t = np.empty(a.stack_size, np.int32), np.empty(2 * a.stack_size)
+        work = _work_proxy(settings, scene)
+        hit = (0, 0)            # (kind, index): int64, as whitted.intersect_scene returns
+        precompile.start(
+            [(trace_rows, (0, 0, view, settings, scene, out, counts))],
+            own=[(brute_closest_hit, (traced.positions, traced.indices, *ray)),
+                 (kd_closest_hit, (a.kd_bounds, a.kd_split, a.kd_node, a.kd_prims,
+                                   traced.positions, traced.indices, *ray, stack_n, stack_t)),
+                 (area_light_hit, (scene.lights, *ray)),
+                 (surface, (scene, work, settings.flat, *hit, 0.0, 0.0, 0.0, *(0.0,) * 6)),
+                 (hit_material, (scene, *hit)),
+                 (traced_triangle_surface, (
+                     scene.textures, scene.frame_textures, traced.uvs, traced.positions,
+                     traced.indices, 0, 0.0, 0.0, traced.material_id.dtype.type(0),
+                     scene.materials.kd, scene.materials.ks, scene.materials.ke,
+                     scene.materials.shininess.dtype.type(0), *(0.0,) * 13))])
     # the same mesh again reuses its structure, a moved skin refits it (accel/refit.py)
     structure = cached_accel(traced.positions, traced.indices, accel)
     t_built = time.perf_counter()
