@@ -98,7 +98,8 @@ def _parse_aovs(value: str | None):
 
 
 #: first-run compile seconds per backend, measured on a 2-core machine (a hint only)
-COMPILE_SECONDS = {"raster": 30, "trace": 45}
+COMPILE_SECONDS = {"raster": 15, "trace": 25}     # with the helper process (precompile.py)
+COMPILE_SECONDS_ALONE = {"raster": 30, "trace": 45}   # without it
 
 
 def _precompile_if_cold(backend: str) -> None:
@@ -132,8 +133,11 @@ class _Progress:
     def _cold(self, backend):
         import threading
         import time
+
+        from .core import precompile
+        seconds = (COMPILE_SECONDS if precompile.enabled() else COMPILE_SECONDS_ALONE)[backend]
         click.echo(f"cgrender: compiling {backend} kernels for this CPU (first run only, "
-                   f"about {COMPILE_SECONDS[backend]} s on 2 cores; `cgrender warmup` does "
+                   f"about {seconds} s on 2 cores; `cgrender warmup` does "
                    "it ahead of time)...", err=True)
         if not sys.stderr.isatty():
             return

@@ -12,6 +12,10 @@ and its first call loads them from the cache::
     parent  |-- imports --|-- load, build --|-- stages 1..k (compile, run) --|wait|-- k+1 --|
     helper      |-- imports --|                 |-- compile stage k+1 --|
 
+To make the two finish together, the driver also compiles, first, a few callees the
+helper's kernels reach late (``own`` in :func:`start`): Numba compiles callees depth
+first and looks each up in the cache, so the helper loads them when it gets there.
+
 The types are what the kernel would be called with: the driver builds its real bundles
 where it has them and type proxies for what its earlier stages make (zero-size arrays
 of the same dtype, dimensions and layout); tests/test_precompile.py checks that they
@@ -127,11 +131,13 @@ def wait() -> bool:
         return False
     import subprocess
     proc, _helper = _helper, None
+    ok = False
     try:
         ok = proc.wait(max(1.0, WAIT_LIMIT - (time.perf_counter() - _t_start))) == 0
     except subprocess.TimeoutExpired:
-        ok = False
-    _stop(proc)
+        pass
+    finally:                # also on Ctrl-C while waiting
+        _stop(proc)
     return ok
 
 
