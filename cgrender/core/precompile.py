@@ -171,8 +171,31 @@ def _helper_main() -> None:
     for m in modules:
         importlib.import_module(m)
     jobs = pickle.loads(sys.stdin.buffer.read())
+    log = os.environ.get("CGRENDER_PRECOMPILE_LOG")
+    if log:     # what the helper compiled itself (not loaded from the cache), for timing
+        _log_compiles(log)
     for module, qualname, sig in jobs:
         fn = importlib.import_module(module)
         for part in qualname.split("."):
             fn = getattr(fn, part)
         fn.compile(sig)
+
+
+def _log_compiles(path: str) -> None:
+    """Append ``seconds name`` of every function this process compiles to ``path``."""
+    import atexit
+
+    from numba.core import event
+    starts = []
+    lines = []
+
+    class _Listener(event.Listener):
+        def on_start(self, ev):
+            starts.append(time.perf_counter())
+
+        def on_end(self, ev):
+            f = ev.data["dispatcher"].py_func
+            lines.append(f"{time.perf_counter() - starts.pop():.2f} {f.__qualname__}\n")
+
+    event.register("numba:compile", _Listener())
+    atexit.register(lambda: open(path, "a").writelines(lines))
