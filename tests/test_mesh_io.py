@@ -513,3 +513,16 @@ def test_ply_reader_matches_the_point_loader(tmp_path):
     pos, normals, colors, eight = load_ply_points(ROOT / "assets" / "bunny_points.ply")
     assert pos.shape == (12000, 3) and normals.shape == (12000, 3) and colors is None
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)
+
+
+def test_ply_all_triangles_fast_path_matches_the_general_path(tmp_path):
+    # the same triangles read as a constant-length list (fast path) and as a mixed list
+    # (fan triangulation): identical faces, positions and cleaning
+    tris = [(0, 1, 2), (0, 2, 3), (1, 4, 2), (0, 0, 1)]          # one repeated: dropped
+    a = load_mesh(write(tmp_path, "a.ply", _binary_ply("<", tris), mode="wb"))
+    b = load_mesh(write(tmp_path, "b.ply", _binary_ply("<", tris + [(0, 1)]), mode="wb"))
+    np.testing.assert_array_equal(a.faces, b.faces)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    assert a.faces.dtype == np.int32 and a.faces.flags.c_contiguous
+    assert a.faces.tolist() == [[0, 1, 2], [0, 2, 3], [1, 4, 2]]
+    assert any("degenerate" in w for w in a.warnings)

@@ -119,3 +119,21 @@ def test_vertex_normals_fast_for_a_million_faces():
     t = time.process_time()
     vertex_normals(p, f)
     assert time.process_time() - t < 0.5 * 2   # 0.35 s measured; slack for a busy CI
+
+
+def test_vertex_normals_match_brute_force_sums():
+    # random mesh with shared, cancelled and unreferenced vertices: the compiled sum
+    # equals a per-vertex Python sum of the cross products (to float64 rounding)
+    rng = np.random.default_rng(7)
+    p = rng.normal(size=(40, 3))
+    f = rng.integers(0, 35, size=(300, 3))
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    vn = vertex_normals(p, f)
+    for v in range(len(p)):
+        s = np.zeros(3)
+        for a, b, c in f:
+            if v in (a, b, c):
+                s += np.cross(p[b] - p[a], p[c] - p[a])
+        expected = s / np.linalg.norm(s) if np.linalg.norm(s) > 0 else np.array(FALLBACK_NORMAL)
+        np.testing.assert_allclose(vn[v], expected, atol=1e-12)
+    assert (vn[35:] == FALLBACK_NORMAL).all()       # unreferenced

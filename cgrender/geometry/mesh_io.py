@@ -65,6 +65,7 @@ import numpy as np
 
 from ..core.transform import transform_normals, transform_points
 from ..errors import Location, MeshError
+from .cleaning import KEEP, NON_FINITE, OUT_OF_RANGE, REPEATED, ZERO_AREA, face_status
 
 #: File extensions :func:`load_mesh` accepts (lower case, with the dot).
 SUPPORTED_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
@@ -267,6 +268,10 @@ def _concatenate(meshes):
     A part is (positions, faces, normals|None, uvs|None, M, colors|None, face_material|None)."""
     warnings: list[str] = []
     pos_list, face_list, nrm_list, uv_list, col_list, fm_list = [], [], [], [], [], []
+    if len(meshes) == 1 and np.array_equal(meshes[0][4], np.eye(4)):
+        pos, faces, nrm, uv, _, col, fm = meshes[0]     # one part in place: nothing to copy
+        return (pos, faces, nrm, uv, col,
+                np.full(len(faces), -1, np.int32) if fm is None else fm, warnings)
     offset = 0
     for pos, faces, nrm, uv, m, col, fm in meshes:
         if not np.allclose(m, np.eye(4)):
@@ -461,6 +466,14 @@ def _read_ply_parts(p: Path, warnings: list[str]):
     if not isinstance(lst, tuple) or len(lst[1]) <= 1:
         return [("points", len(pos))]
     vals, offsets = lst
+    tc = f.get("texcoord")
+    if (len(vals) == 3 * (len(offsets) - 1) and not isinstance(tc, tuple)
+            and np.issubdtype(vals.dtype, np.integer) and (np.diff(offsets) == 3).all()):
+        # all triangles (read_ply's constant-length lists: offsets = 3 i): no fan to build
+        faces = vals.reshape(-1, 3)
+        if vals.dtype not in (np.int32, np.int64):
+            faces = faces.astype(np.int64)
+        return [("mesh", (pos, faces, normals, uvs, np.eye(4), colors, None))]
     vals = vals.astype(np.int64)
     sizes = np.diff(offsets)
     keep = np.flatnonzero(sizes >= 3)
@@ -473,7 +486,6 @@ def _read_ply_parts(p: Path, warnings: list[str]):
     first = start[tri_face]
     corners = np.stack([first, first + 1 + local, first + 2 + local], axis=1)
     faces = vals[corners]
-    tc = f.get("texcoord")
     if isinstance(tc, tuple) and np.array_equal(tc[1], 2 * offsets):
         # wedge uvs: one vertex per distinct (vertex, uv) pair of the corners used
         wedge = tc[0].astype(np.float64).reshape(-1, 2)
@@ -514,29 +526,31 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
     if n >= 2**31:
         raise fail(f"too many vertices ({n}) for int32 indices")
 
+    # steps 1-3 classified in one compiled pass (geometry/cleaning.py): status is the
+    # first rule that drops each face
+    if faces.dtype not in (np.int32, np.int64):
+        faces = faces.astype(np.int64)
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    faces = np.ascontiguousarray(faces)
+    status, finite_v = face_status(positions, faces, DEGENERATE_AREA_REL)
+    counts = np.bincount(status, minlength=5)
+
     # 1. out-of-range indices (negative ones too: no Python-style wrap-around here)
-    bad = np.any((faces < 0) | (faces >= n), axis=1)
-    if bad.any():
-        warnings.append(f"dropped {int(bad.sum())} faces with vertex indices outside [0, {n})")
-        faces = faces[~bad]
-        face_mat = face_mat[~bad]
+    if counts[OUT_OF_RANGE]:
+        warnings.append(f"dropped {int(counts[OUT_OF_RANGE])} faces with vertex indices "
+                        f"outside [0, {n})")
 
     # 2. non-finite vertex coordinates
-    finite_v = np.all(np.isfinite(positions), axis=1)
+    remap = None
     if not finite_v.all():
-        bad = ~np.all(finite_v[faces], axis=1)
-        k = int(bad.sum())
-        faces = faces[~bad]
-        face_mat = face_mat[~bad]
         nonfinite = int((~finite_v).sum())
         warnings.append(
-            f"removed {nonfinite} vertices with NaN/inf coordinates and dropped the {k} "
-            "faces using them"
+            f"removed {nonfinite} vertices with NaN/inf coordinates and dropped the "
+            f"{int(counts[NON_FINITE])} faces using them"
         )
         # remove the bad vertices, keeping the others in order
         remap = np.cumsum(finite_v) - 1
         positions = positions[finite_v]
-        faces = remap[faces]
         if normals is not None:
             normals = normals[finite_v]
         if uvs is not None:
@@ -545,27 +559,18 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
             colors = colors[finite_v]
 
     # 3. degenerate faces: repeated index or (near) zero area relative to the bbox
-    if len(faces):
-        repeated = ((faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2])
-                    | (faces[:, 2] == faces[:, 0]))
-        mask = np.zeros(len(positions), dtype=bool)
-        mask[faces.ravel()] = True
-        used = positions[mask]
-        with np.errstate(over="ignore", invalid="ignore"):
-            diag2 = float(np.sum((used.max(axis=0) - used.min(axis=0)) ** 2))
-            threshold = DEGENERATE_AREA_REL * diag2 if np.isfinite(diag2) else 0.0
-            p0, p1, p2 = positions[faces[:, 0]], positions[faces[:, 1]], positions[faces[:, 2]]
-            area = 0.5 * np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1)
-            tiny = (area < threshold) | (area == 0.0)
-        bad = repeated | tiny
-        if bad.any():
-            warnings.append(
-                f"dropped {int(bad.sum())} degenerate faces "
-                f"({int(repeated.sum())} with a repeated vertex, {int((tiny & ~repeated).sum())} "
-                f"with zero area)"
-            )
-            faces = faces[~bad]
-            face_mat = face_mat[~bad]
+    if counts[REPEATED] or counts[ZERO_AREA]:
+        warnings.append(
+            f"dropped {int(counts[REPEATED] + counts[ZERO_AREA])} degenerate faces "
+            f"({int(counts[REPEATED])} with a repeated vertex, {int(counts[ZERO_AREA])} "
+            f"with zero area)"
+        )
+    if counts[KEEP] < len(faces):
+        keep = status == KEEP
+        faces = faces[keep]
+        face_mat = face_mat[keep]
+    if remap is not None:
+        faces = remap[faces]
 
     if len(faces) == 0:
         raise fail(f"no valid faces left after cleaning (of {m_total}): " + "; ".join(warnings))

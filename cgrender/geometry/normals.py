@@ -1,4 +1,4 @@
-"""Face and vertex normals of indexed triangle meshes (vectorised numpy).
+"""Face and vertex normals of indexed triangle meshes (numpy; vertex normals in Numba).
 
 Convention: a triangle (p0, p1, p2) is front-facing where its vertices run
 counter-clockwise, so its geometric normal is::
@@ -18,6 +18,8 @@ vertex with no non-degenerate adjacent face (unreferenced, or only zero-area fac
 from __future__ import annotations
 
 import numpy as np
+
+from ..core.jit import jit
 
 #: The normal given to vertices with no non-degenerate adjacent face.
 FALLBACK_NORMAL = (0.0, 0.0, 1.0)
@@ -76,26 +78,24 @@ def vertex_normals(positions, faces) -> np.ndarray:
     Fallbacks (see the module docstring): largest adjacent face's normal when the sum
     cancels, (0, 0, 1) when there is no non-degenerate adjacent face.
 
-    Cost: one cross product per face and 12 ``np.bincount`` passes over the faces; about
-    0.35 s of CPU for 1M faces here (random vertex order; the gathers dominate).
+    Cost: one pass of a compiled kernel over the faces (:func:`_vertex_normal_sums`),
+    about 15 ms for 1.3M faces here, against 0.21 s for the 12 ``np.bincount`` passes it
+    replaced; the numpy fallback search runs only when some vertex needs it.
     """
     n = len(positions)
     if len(faces) == 0:
         return np.full((n, 3), FALLBACK_NORMAL)
 
+    p = np.ascontiguousarray(positions, dtype=np.float64)
+    f = np.asarray(faces)
+    if f.dtype not in (np.int32, np.int64):
+        f = f.astype(np.int64)
+    f = np.ascontiguousarray(f.reshape(-1, 3))
+    out, good = _vertex_normal_sums(p, f)
+    if good.all():
+        return out
     cT, fT = _cross_rows(positions, faces)
     clen = np.sqrt(cT[0] ** 2 + cT[1] ** 2 + cT[2] ** 2)
-    sumT = np.zeros((3, n))
-    total = np.zeros(n)                     # sum of |c| per vertex, the cancellation scale
-    for k in range(3):
-        for a in range(3):
-            sumT[a] += np.bincount(fT[k], weights=cT[a], minlength=n)
-        total += np.bincount(fT[k], weights=clen, minlength=n)
-
-    length = np.sqrt(sumT[0] ** 2 + sumT[1] ** 2 + sumT[2] ** 2)
-    good = (length > CANCEL_REL * total) & (length > 0.0)
-    out = np.ascontiguousarray((sumT / np.where(good, length, 1.0)).T)
-
     bad = np.flatnonzero(~good)
     if len(bad):
         out[bad] = FALLBACK_NORMAL
@@ -114,3 +114,57 @@ def vertex_normals(positions, faces) -> np.ndarray:
             v, fi = verts[last], faces_of[last]
             out[v] = (cT[:, fi] / clen[fi]).T
     return out
+
+
+@jit
+def _vertex_normal_sums(positions, faces):
+    """(normals (n, 3) float64, good (n,) bool): n_v = sum c_f / |sum c_f| where the sum
+    does not cancel (``|sum| > CANCEL_REL * sum |c_f|`` and ``|sum| > 0``, good), else
+    FALLBACK_NORMAL (the caller fixes those).  Faces with an index outside [0, n) are
+    skipped (load_mesh never returns one)."""
+    n = positions.shape[0]
+    out = np.zeros((n, 3))              # sum of c, normalised in place at the end
+    total = np.zeros(n)                 # sum of |c|, the cancellation scale
+    for i in range(faces.shape[0]):
+        a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
+        if a < 0 or b < 0 or c < 0 or a >= n or b >= n or c >= n:
+            continue
+        ax, ay, az = positions[a, 0], positions[a, 1], positions[a, 2]
+        e1x = positions[b, 0] - ax
+        e1y = positions[b, 1] - ay
+        e1z = positions[b, 2] - az
+        e2x = positions[c, 0] - ax
+        e2y = positions[c, 1] - ay
+        e2z = positions[c, 2] - az
+        cx = e1y * e2z - e1z * e2y
+        cy = e1z * e2x - e1x * e2z
+        cz = e1x * e2y - e1y * e2x
+        cl = np.sqrt(cx * cx + cy * cy + cz * cz)
+        # written out per corner: a loop over (a, b, c) ran 15 % slower
+        out[a, 0] += cx
+        out[a, 1] += cy
+        out[a, 2] += cz
+        total[a] += cl
+        out[b, 0] += cx
+        out[b, 1] += cy
+        out[b, 2] += cz
+        total[b] += cl
+        out[c, 0] += cx
+        out[c, 1] += cy
+        out[c, 2] += cz
+        total[c] += cl
+    good = np.empty(n, np.bool_)
+    for v in range(n):
+        sx, sy, sz = out[v, 0], out[v, 1], out[v, 2]
+        length = np.sqrt(sx * sx + sy * sy + sz * sz)
+        ok = length > CANCEL_REL * total[v] and length > 0.0
+        good[v] = ok
+        if ok:
+            out[v, 0] = sx / length
+            out[v, 1] = sy / length
+            out[v, 2] = sz / length
+        else:
+            out[v, 0] = FALLBACK_NORMAL[0]
+            out[v, 1] = FALLBACK_NORMAL[1]
+            out[v, 2] = FALLBACK_NORMAL[2]
+    return out, good

@@ -1,0 +1,89 @@
+"""Which faces of a freshly read mesh the loader keeps: one compiled pass per rule.
+
+:func:`face_status` classifies every face by the first cleaning rule of
+:func:`cgrender.geometry.mesh_io.load_mesh` that drops it (the module docstring there
+states the rules); the loader then writes its warnings from the counts and removes the
+flagged faces with numpy.  A clean million-triangle file costs three linear passes
+(about 10 ms) instead of a dozen numpy temporaries of the mesh's size.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.jit import jit
+
+#: face_status codes, in the order the rules are applied
+KEEP, OUT_OF_RANGE, NON_FINITE, REPEATED, ZERO_AREA = 0, 1, 2, 3, 4
+
+
+@jit
+def face_status(positions, faces, area_rel):
+    """(status (m,) int8, finite (n,) bool): why each face is dropped, and which vertices
+    have finite coordinates.
+
+    positions : (n, 3) float64; faces : (m, 3) int32 or int64; area_rel : float, the
+    relative area threshold (mesh_io.DEGENERATE_AREA_REL).
+
+    status = OUT_OF_RANGE if an index is outside [0, n); else NON_FINITE if a vertex has a
+    NaN/inf coordinate; else REPEATED if two indices are equal; else ZERO_AREA if
+    ``area == 0`` or ``area < area_rel * d**2`` with::
+
+        area = |(p1 - p0) x (p2 - p0)| / 2
+        d    = diagonal of the bounding box of the vertices used by faces that passed
+               the first two rules
+
+    (a non-finite d**2, from overflow, gives a threshold of 0); else KEEP.
+    """
+    n = positions.shape[0]
+    m = faces.shape[0]
+    status = np.zeros(m, np.int8)
+    finite = np.empty(n, np.bool_)
+    for v in range(n):
+        finite[v] = (np.isfinite(positions[v, 0]) and np.isfinite(positions[v, 1])
+                     and np.isfinite(positions[v, 2]))
+    used = np.zeros(n, np.bool_)
+    for i in range(m):
+        a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
+        if a < 0 or b < 0 or c < 0 or a >= n or b >= n or c >= n:
+            status[i] = OUT_OF_RANGE
+        elif not (finite[a] and finite[b] and finite[c]):
+            status[i] = NON_FINITE
+        else:
+            used[a] = True
+            used[b] = True
+            used[c] = True
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for v in range(n):
+        if used[v]:
+            for k in range(3):
+                x = positions[v, k]
+                if x < lo[k]:
+                    lo[k] = x
+                if x > hi[k]:
+                    hi[k] = x
+    diag2 = 0.0
+    for k in range(3):
+        if hi[k] >= lo[k]:
+            diag2 += (hi[k] - lo[k]) ** 2
+    threshold = area_rel * diag2 if np.isfinite(diag2) else 0.0
+    for i in range(m):
+        if status[i] != KEEP:
+            continue
+        a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
+        if a == b or b == c or c == a:
+            status[i] = REPEATED
+            continue
+        e1x = positions[b, 0] - positions[a, 0]
+        e1y = positions[b, 1] - positions[a, 1]
+        e1z = positions[b, 2] - positions[a, 2]
+        e2x = positions[c, 0] - positions[a, 0]
+        e2y = positions[c, 1] - positions[a, 1]
+        e2z = positions[c, 2] - positions[a, 2]
+        cx = e1y * e2z - e1z * e2y
+        cy = e1z * e2x - e1x * e2z
+        cz = e1x * e2y - e1y * e2x
+        area = 0.5 * np.sqrt(cx * cx + cy * cy + cz * cz)
+        if area < threshold or area == 0.0:
+            status[i] = ZERO_AREA
+    return status, finite

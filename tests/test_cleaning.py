@@ -1,0 +1,64 @@
+"""geometry/cleaning.face_status against the cleaning rules written out in numpy."""
+import numpy as np
+import pytest
+
+from cgrender.geometry.cleaning import (
+    KEEP,
+    NON_FINITE,
+    OUT_OF_RANGE,
+    REPEATED,
+    ZERO_AREA,
+    face_status,
+)
+
+
+def reference_status(p, f, rel):
+    """The rules of mesh_io's module docstring, one numpy step each."""
+    n = len(p)
+    status = np.zeros(len(f), np.int8)
+    oor = np.any((f < 0) | (f >= n), axis=1)
+    status[oor] = OUT_OF_RANGE
+    finite = np.isfinite(p).all(axis=1)
+    fc = np.clip(f, 0, n - 1)
+    nonfin = ~oor & ~finite[fc].all(axis=1)
+    status[nonfin] = NON_FINITE
+    ok = status == KEEP
+    used = np.zeros(n, bool)
+    used[fc[ok].ravel()] = True
+    diag2 = float(np.sum((p[used].max(0) - p[used].min(0)) ** 2)) if used.any() else 0.0
+    rep = ok & ((f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0]))
+    status[rep] = REPEATED
+    with np.errstate(invalid="ignore"):
+        area = 0.5 * np.linalg.norm(np.cross(p[fc[:, 1]] - p[fc[:, 0]],
+                                             p[fc[:, 2]] - p[fc[:, 0]]), axis=1)
+    tiny = ok & ~rep & ((area < rel * diag2) | (area == 0.0))
+    status[tiny] = ZERO_AREA
+    return status, finite
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_face_status_matches_numpy_rules(seed):
+    rng = np.random.default_rng(seed)
+    p = rng.normal(size=(60, 3))
+    p[rng.integers(0, 60, 3)] = [np.nan, np.inf, -np.inf][seed % 3]
+    f = rng.integers(-2, 63, size=(400, 3))
+    f[:20, 2] = f[:20, 0]                                # repeated
+    p[50:53] = [[0, 0, 0], [1, 0, 0], [2, 1e-13, 0]]    # a sliver: tiny area
+    f[20:25] = [50, 51, 52]
+    f[25:30] = [40, 41, 41]
+    status, finite = face_status(p, f, 1e-12)
+    ref, ref_finite = reference_status(p, f, 1e-12)
+    np.testing.assert_array_equal(finite, ref_finite)
+    np.testing.assert_array_equal(status, ref)
+    assert {OUT_OF_RANGE, NON_FINITE, REPEATED, ZERO_AREA} <= set(status.tolist())
+
+
+def test_face_status_threshold_uses_the_used_vertices_only():
+    # a far vertex used only by an out-of-range face does not enlarge the bounding box
+    p = np.array([[0, 0, 0], [1, 0, 0], [0, 1e-6, 0], [1e6, 0, 0]], float)
+    f = np.array([[0, 1, 2], [3, 0, 9]])
+    status, _ = face_status(p, f, 1e-12)
+    assert status.tolist() == [KEEP, OUT_OF_RANGE]
+    f2 = np.array([[0, 1, 2], [3, 0, 1]])               # now it is used: d = 1e6
+    status, _ = face_status(p, f2, 1e-12)
+    assert status[0] == ZERO_AREA                       # 5e-7 < 1e-12 * 1e12
