@@ -395,3 +395,35 @@ def test_png16_crc_error(tmp_path):
     (tmp_path / "crc.png").write_bytes(bytes(data))
     with pytest.raises(ImageError, match="crc.png.*CRC"):
         io.read_image(tmp_path / "crc.png")
+
+
+def test_quantize_thresholds_equal_the_reference_codes():
+    # the float32 fast path (255 code thresholds) against the float64 formula: random
+    # values, every threshold's float32 neighbourhood, and the special values.  (Every
+    # float32 in [0, 1] was checked once, 1.07e9 values, no mismatch.)
+    from cgrender.film.image_io import _code8_thresholds, _quantize_reference
+
+    t = _code8_thresholds()
+    assert np.all(np.diff(t) > 0)
+    bits = t.view(np.int32)[:, None] + np.arange(-40, 41)[None, :]
+    near = bits.ravel().astype(np.int32).view(np.float32)
+    rng = np.random.default_rng(3)
+    x = np.concatenate([near[np.isfinite(near)], rng.random(50_000, np.float32),
+                        rng.normal(0.5, 1.0, 20_000).astype(np.float32),
+                        np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, 2.0, -1e-30,
+                                  np.float32(1e-45), 1e30], np.float32)])
+    fast = io.quantize(x)
+    assert fast.dtype == np.uint8
+    np.testing.assert_array_equal(fast, _quantize_reference(x, 8))
+    np.testing.assert_array_equal(io.quantize(x.astype(np.float64)), fast)  # reference path
+
+
+def test_png_bytes_do_not_depend_on_the_quantiser_path(tmp_path, monkeypatch):
+    from cgrender.film import image_io as io_
+
+    rng = np.random.default_rng(4)
+    img = rng.random((40, 50, 3), np.float32) * 1.2 - 0.1
+    io_.write_png(tmp_path / "fast.png", img)
+    monkeypatch.setattr(io_, "_LUT_MIN_SIZE", 10**12)             # force the reference
+    io_.write_png(tmp_path / "ref.png", img)
+    assert (tmp_path / "fast.png").read_bytes() == (tmp_path / "ref.png").read_bytes()

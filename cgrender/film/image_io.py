@@ -139,10 +139,86 @@ def quantize(linear_rgb, bit_depth: int = 8) -> np.ndarray:
     NaN becomes 0, +inf becomes full scale.  Returns uint8 (8 bit) or uint16 (16 bit).
     """
     _check_bit_depth(bit_depth)
+    src = np.asarray(linear_rgb)
+    if bit_depth == 8 and src.dtype == np.float32 and src.size >= _LUT_MIN_SIZE:
+        # the film's float32: 255 code thresholds, the same codes bit for bit
+        code = np.empty(src.shape, np.uint8)
+        _quantize8_lut(np.ascontiguousarray(src).reshape(-1), *_code8_tables(),
+                       code.reshape(-1))
+        return code
+    return _quantize_reference(src, bit_depth)
+
+
+def _quantize_reference(linear_rgb, bit_depth: int) -> np.ndarray:
+    """:func:`quantize` written out in float64 numpy (any input dtype, 8 or 16 bit)."""
     x = np.nan_to_num(np.asarray(linear_rgb, dtype=np.float64), nan=0.0, posinf=1.0, neginf=0.0)
     scale = float((1 << bit_depth) - 1)
     code = np.floor(_srgb_encode64(np.clip(x, 0.0, 1.0)) * scale + 0.5)
     return code.astype(np.uint8 if bit_depth == 8 else np.uint16)
+
+
+#: float32 arrays of at least this many values are quantised through the thresholds
+_LUT_MIN_SIZE = 4096
+#: bucket of a float32 in [0, 1] = its bit pattern >> _LUT_SHIFT: the exponent and the
+#: top 10 mantissa bits, 2**-10 of the value wide, narrower than the gap between codes
+_LUT_SHIFT = 13
+_ONE_BITS = int(np.float32(1.0).view(np.int32))
+_THRESHOLDS8: list = []
+
+
+def _code8_thresholds() -> np.ndarray:
+    """(255,) float32: t[k - 1] = the smallest float32 x whose 8-bit code
+    (:func:`_quantize_reference`) is >= k, found by bisection over the float32 bit
+    patterns of [0, 1] (their order is the order of the values).
+
+    The reference code is a non-decreasing function of x (the sRGB curve is
+    increasing; a float64 rounding that broke that at a code boundary would show in the
+    exhaustive check of every float32 in [0, 1], which found none), so for float32 x::
+
+        code(x) = #{k : t[k] <= x}           NaN, x < t[0] (also negatives) -> 0
+
+    and +inf, x > 1 -> 255 as in the reference."""
+    return _code8_tables()[0][:255]
+
+
+def _code8_tables():
+    """(thresholds (256,) float32 with t[255] = NaN, which no value reaches; base (B,)
+    uint8): base[j] = the code of the smallest float32 of bucket j (bit pattern >>
+    _LUT_SHIFT == j), for the buckets of [0, 1]; each bucket holds at most one
+    threshold (checked), so::
+
+        code(x) = base[j] + (x >= t[base[j]])        j = bucket of clamp(x, 0, 1)"""
+    if not _THRESHOLDS8:
+        k = np.arange(1, 256)
+        lo = np.zeros(255, np.int64)                        # code(lo) < k
+        hi = np.full(255, _ONE_BITS, np.int64)              # code(hi) >= k
+        for _ in range(32):
+            mid = (lo + hi) // 2
+            ok = _quantize_reference(mid.astype(np.int32).view(np.float32), 8) >= k
+            hi = np.where(ok, mid, hi)
+            lo = np.where(ok, lo, mid)
+        t = np.append(hi.astype(np.int32).view(np.float32), np.float32(np.nan))
+        starts = (np.arange((_ONE_BITS >> _LUT_SHIFT) + 1, dtype=np.int64) << _LUT_SHIFT)
+        base = np.searchsorted(hi, starts, side="right")    # thresholds <= bucket start
+        ends = np.searchsorted(hi, starts + (1 << _LUT_SHIFT) - 1, side="right")
+        if np.any(ends - base > 1):
+            raise AssertionError("a quantiser bucket holds two code thresholds")
+        _THRESHOLDS8.append((t, base.astype(np.uint8)))
+    return _THRESHOLDS8[0]
+
+
+@jit
+def _quantize8_lut(x, t, base, out):
+    """out[i] = 8-bit code of x[i] for x (n,) float32 (see :func:`_code8_tables`): one
+    bucket lookup and one comparison per value; NaN -> 0."""
+    one = np.float32(1.0).view(np.int32)
+    bits = x.view(np.int32)
+    for i in range(x.shape[0]):
+        v = x[i]
+        b = min(max(bits[i], 0), one)       # negatives -> 0, above 1 and +inf -> 1
+        c = base[b >> _LUT_SHIFT]
+        code = c + (1 if v >= t[c] else 0)
+        out[i] = code if v == v else 0
 
 
 # ---------------------------------------------------------------------------- atomic write
