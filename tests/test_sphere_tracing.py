@@ -270,3 +270,45 @@ def test_enhanced_steps_agree_with_hart_and_with_the_marching_cubes_mesh(tree):
     assert np.mean(h_new == h_mesh) > 0.97
     both = h_new & h_mesh
     assert np.median(np.abs(t_new[both] - t_mesh[both])) < 2e-3 * size
+
+
+def _bound_trees():
+    rot = np.array([[0.6, -0.8, 0, 0.3], [0.8, 0.6, 0, -0.2], [0, 0, 2.0, 0.1], [0, 0, 0, 1.0]])
+    return {
+        "csg": I.Intersection((I.Difference((I.Box((1.6, 1.6, 1.6)), I.Sphere(1.0))),
+                               I.Sphere(1.12))),
+        "union": I.Union((I.Transformed(I.Torus(1.0, 0.3), rot), I.Capsule((0, 0, 0),
+                          (1.5, 0.5, 0), 0.2), I.Cylinder(0.4, 2.0))),
+        "smooth": I.SmoothUnion((I.Sphere(0.5), I.RoundBox((1.0, 0.6, 0.8), 0.1)), 0.3),
+    }
+
+
+@pytest.mark.parametrize("name", ["csg", "union", "smooth"])
+def test_bounding_sphere_holds_the_solid(name):
+    tree = _bound_trees()[name]
+    c, r = I.bounding_sphere(tree)
+    p = np.random.default_rng(5).uniform(-3, 3, (200_000, 3))
+    solid = p[I.evaluate(tree, p) <= 0.0]
+    assert len(solid) > 100
+    assert np.linalg.norm(solid - c, axis=1).max() <= r
+    prog = I.compile_tree(tree)
+    assert prog.op[0] == I.OP_BOUND_SPHERE
+
+
+@pytest.mark.parametrize("name", ["csg", "union", "smooth"])
+def test_bounding_sphere_clip_keeps_the_hits(name):
+    # the same rays with the bound op (start 0) and without it (start 1): same hits
+    prog = I.compile_tree(_bound_trees()[name])
+    o, d = _rays(400, np.zeros(3), 1.5)
+    vs, xs, ds = np.empty(prog.depth), np.empty((prog.xdepth, 3)), np.empty((prog.depth, 4))
+    n = len(prog.op)
+    hits = 0
+    for (ox, oy, oz), (dx, dy, dz) in zip(o, d):
+        res = [sphere_trace(prog.op, prog.arg, prog.param, s, n, prog.lipschitz, prog.lo,
+                            prog.hi, ox, oy, oz, dx, dy, dz, 0.0, math.inf, 1e-9, 4096, vs,
+                            xs, ds, True) for s in (0, 1)]
+        assert res[0][0] == res[1][0]
+        if res[0][0]:
+            hits += 1
+            assert abs(res[0][1] - res[1][1]) < 1e-6
+    assert hits > 15

@@ -62,6 +62,13 @@ Bounds (:func:`bounds`) are conservative object boxes: exact for the primitives,
 of the union / intersection / first operand for CSG, padded by k/4 for smooth unions,
 the transformed corners for transforms, the grid box for grids; planes and expressions
 are unbounded (None), so a scene must give ``bounds`` for them.
+
+Bounding spheres (:func:`bounding_sphere`) are conservative too: the circumsphere of a
+primitive, the enclosing sphere of a union's operands (padded by k/4 for smooth unions),
+the smallest operand's sphere for an intersection, the first operand's for a
+difference, centre M c and radius sigma_max(M) r under a transform; whichever of it and
+the box's circumsphere is smaller is compiled into the program as its first op
+(OP_BOUND_SPHERE), where the sphere tracer clips each ray to it as well as to the box.
 """
 from __future__ import annotations
 
@@ -84,6 +91,8 @@ OP_TORUS = 4         # param[a] = R, param[a+1] = r
 OP_PLANE = 5         # param[a:a+3] = unit n, param[a+3] = h
 OP_CAPSULE = 6       # param[a:a+3] = A, param[a+3:a+6] = B, param[a+6] = r
 OP_CYLINDER = 7      # param[a] = r, param[a+1] = half height
+OP_BOUND_SPHERE = 9  # param[a:a+3] = centre, param[a+3] = r: a no-op for the interpreter;
+                     # first op of a bounded program, the sphere tracer's ray clip
 OP_UNION = 10        # arg = number of operands popped
 OP_INTERSECT = 11
 OP_DIFFERENCE = 12
@@ -622,15 +631,69 @@ def _emit(e: _Emitter, node):
 
 
 def compile_tree(node) -> Program:
-    """Compile a node tree to a postfix :class:`Program`."""
+    """Compile a node tree to a postfix :class:`Program` (a bounded tree's first op is
+    OP_BOUND_SPHERE with its :func:`bounding_sphere`, radius padded by 1e-6 of itself)."""
     e = _Emitter()
-    _emit(e, node)
     b = bounds(node)
+    sph = bounding_sphere(node)
+    if b is not None:
+        lo3, hi3 = np.asarray(b[0], np.float64), np.asarray(b[1], np.float64)
+        boxed = (0.5 * (lo3 + hi3), 0.5 * float(np.linalg.norm(hi3 - lo3)))
+        if sph is None or boxed[1] < sph[1]:
+            sph = boxed
+    if sph is not None and np.all(np.isfinite(sph[0])) and np.isfinite(sph[1]):
+        e.emit(OP_BOUND_SPHERE, (*sph[0], sph[1] * (1.0 + 1e-6)))
+    _emit(e, node)
     lo = np.full(3, -np.inf) if b is None else np.asarray(b[0], np.float64)
     hi = np.full(3, np.inf) if b is None else np.asarray(b[1], np.float64)
     return Program(np.asarray(e.op, np.int32), np.asarray(e.arg, np.int32),
                    np.asarray(e.param if e.param else [0.0], np.float64), float(e.lip),
                    lo, hi, max(e.depth, 1), e.xdepth)
+
+
+def bounding_sphere(node):
+    """Conservative object-space sphere (centre (3,) float64, radius) around the solid,
+    or None if unbounded (see the module docstring)."""
+    def ball(c, r):
+        return np.asarray(c, np.float64), float(r)
+
+    if isinstance(node, Sphere):
+        return ball((0, 0, 0), node.radius)
+    if isinstance(node, (Box, RoundBox)):
+        return ball((0, 0, 0), 0.5 * float(np.linalg.norm(node.size)))
+    if isinstance(node, Torus):
+        return ball((0, 0, 0), node.major + node.minor)
+    if isinstance(node, Capsule):
+        a = np.asarray(node.a, float)
+        b = np.asarray(node.b, float)
+        return ball(0.5 * (a + b), 0.5 * np.linalg.norm(b - a) + node.radius)
+    if isinstance(node, Cylinder):
+        return ball((0, 0, 0), math.hypot(node.radius, 0.5 * node.height))
+    if isinstance(node, (Union, SmoothUnion)):
+        bs = [bounding_sphere(c) for c in node.children]
+        if not bs or any(b is None for b in bs):
+            return None
+        pad = node.k / 4.0 if isinstance(node, SmoothUnion) else 0.0
+        lo = np.min([c - r for c, r in bs], axis=0)
+        hi = np.max([c + r for c, r in bs], axis=0)
+        c = 0.5 * (lo + hi)
+        return ball(c, max(np.linalg.norm(ci - c) + r for ci, r in bs) + pad)
+    if isinstance(node, Intersection):
+        bs = [b for b in (bounding_sphere(c) for c in node.children) if b is not None]
+        return min(bs, key=lambda b: b[1]) if bs else None
+    if isinstance(node, Difference):
+        return bounding_sphere(node.children[0])
+    if isinstance(node, Transformed):
+        b = bounding_sphere(node.child)
+        if b is None:
+            return None
+        m = np.asarray(node.matrix, np.float64)
+        sv = np.linalg.svd(m[:3, :3], compute_uv=False)
+        return ball(m[:3, :3] @ b[0] + m[:3, 3], b[1] * sv[0])
+    if isinstance(node, Grid):
+        lo, hi = np.asarray(node.lo, float), np.asarray(node.hi, float)
+        return ball(0.5 * (lo + hi), 0.5 * np.linalg.norm(hi - lo))
+    return None
 
 
 def bounds(node):

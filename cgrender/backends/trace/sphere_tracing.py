@@ -6,7 +6,9 @@ bound for level sets; the node's factor for expression estimates), so a ball of 
 |f(p)| / L around p holds no surface and the ray may advance that far.
 
 Step rule, for a ray o + t d (d need not be unit), clipped to the object's world box
-[t0, t1] (slab test) and to (t_min, t_max)::
+(slab test), to the program's bounding sphere (its first op, OP_BOUND_SPHERE: the
+implicit.bounding_sphere of the tree, when smaller than the box's circumsphere) and to
+(t_min, t_max), giving [t0, t1]::
 
     s    = sign f(o + t0 d)           (marching from outside, s = +1, or from inside)
     t   <- t + |f(p)| / (L |d|)        until |f(p)| < tol            -> hit at t
@@ -56,7 +58,7 @@ from numba import prange
 
 from ...accel.intersect import inv_dir, slab_inv
 from ...core.jit import jit, jit_inline, parallel
-from ...geometry.implicit import eval_program, eval_program_inline
+from ...geometry.implicit import OP_BOUND_SPHERE, eval_program, eval_program_inline
 
 IMPLICIT_HIT_REL = 1e-7
 IMPLICIT_NORMAL_REL = 1e-6
@@ -99,6 +101,24 @@ def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz
     dlen = math.sqrt(dx * dx + dy * dy + dz * dz)
     if dlen == 0.0:
         return False, 0.0
+    if end > start and op[start] == OP_BOUND_SPHERE:
+        # clip [t0, t1] to the program's bounding sphere |o + t d - c| <= r as well
+        a = arg[start]
+        cx = ox - param[a]
+        cy = oy - param[a + 1]
+        cz = oz - param[a + 2]
+        rr = param[a + 3]
+        dd = dlen * dlen
+        b = (cx * dx + cy * dy + cz * dz) / dd
+        disc = b * b - (cx * cx + cy * cy + cz * cz - rr * rr) / dd
+        if not disc >= 0.0:
+            return False, 0.0
+        sq = math.sqrt(disc)
+        t0 = max(t0, -b - sq)
+        t1 = min(t1, -b + sq)
+        if t0 > t1:
+            return False, 0.0
+        start += 1                      # the interpreter need not see the bound op
     scale = 1.0 / (lip * dlen)
     q = t0                  # the point to evaluate next
     phase = _START
