@@ -46,10 +46,19 @@ def test_face_status_matches_numpy_rules(seed):
     p[50:53] = [[0, 0, 0], [1, 0, 0], [2, 1e-13, 0]]    # a sliver: tiny area
     f[20:25] = [50, 51, 52]
     f[25:30] = [40, 41, 41]
-    status, finite = face_status(p, f, 1e-12)
+    status, finite, f32 = face_status(p, f, 1e-12)
     ref, ref_finite = reference_status(p, f, 1e-12)
     np.testing.assert_array_equal(finite, ref_finite)
     np.testing.assert_array_equal(status, ref)
+    ok = status != OUT_OF_RANGE
+    np.testing.assert_array_equal(f32[ok], f[ok])
+    assert f32.dtype == np.int32 and (f32[~ok] == -1).all()
+    # a strided view (PLY records) gives the same answer
+    rec = np.zeros(len(f), [("n", "u1"), ("v", "<i4", (3,))])
+    rec["v"] = f
+    s2, _, f2 = face_status(p, rec["v"], 1e-12)
+    np.testing.assert_array_equal(s2, status)
+    np.testing.assert_array_equal(f2, f32)
     assert {OUT_OF_RANGE, NON_FINITE, REPEATED, ZERO_AREA} <= set(status.tolist())
 
 
@@ -57,8 +66,8 @@ def test_face_status_threshold_uses_the_used_vertices_only():
     # a far vertex used only by an out-of-range face does not enlarge the bounding box
     p = np.array([[0, 0, 0], [1, 0, 0], [0, 1e-6, 0], [1e6, 0, 0]], float)
     f = np.array([[0, 1, 2], [3, 0, 9]])
-    status, _ = face_status(p, f, 1e-12)
+    status, _, _ = face_status(p, f, 1e-12)
     assert status.tolist() == [KEEP, OUT_OF_RANGE]
     f2 = np.array([[0, 1, 2], [3, 0, 1]])               # now it is used: d = 1e6
-    status, _ = face_status(p, f2, 1e-12)
+    status, _, _ = face_status(p, f2, 1e-12)
     assert status[0] == ZERO_AREA                       # 5e-7 < 1e-12 * 1e12

@@ -3,8 +3,9 @@
 :func:`face_status` classifies every face by the first cleaning rule of
 :func:`cgrender.geometry.mesh_io.load_mesh` that drops it (the module docstring there
 states the rules); the loader then writes its warnings from the counts and removes the
-flagged faces with numpy.  A clean million-triangle file costs three linear passes
-(about 10 ms) instead of a dozen numpy temporaries of the mesh's size.
+flagged faces with numpy.  A clean million-triangle file costs one pass that gathers
+each face's corners and two sequential ones (about 15 ms for 1.3M faces) instead of a
+dozen numpy temporaries of the mesh's size (0.27 s).
 """
 from __future__ import annotations
 
@@ -18,11 +19,13 @@ KEEP, OUT_OF_RANGE, NON_FINITE, REPEATED, ZERO_AREA = 0, 1, 2, 3, 4
 
 @jit
 def face_status(positions, faces, area_rel):
-    """(status (m,) int8, finite (n,) bool): why each face is dropped, and which vertices
-    have finite coordinates.
+    """(status (m,) int8, finite (n,) bool, faces32 (m, 3) int32): why each face is
+    dropped, which vertices have finite coordinates, and a contiguous copy of the faces
+    (-1 in the rows of OUT_OF_RANGE faces, whose indices need not fit in int32).
 
-    positions : (n, 3) float64; faces : (m, 3) int32 or int64; area_rel : float, the
-    relative area threshold (mesh_io.DEGENERATE_AREA_REL).
+    positions : (n, 3) float64; faces : (m, 3) int32 or int64, any strides (a view into
+    a PLY file's records, say); area_rel : float, the relative area threshold
+    (mesh_io.DEGENERATE_AREA_REL).
 
     status = OUT_OF_RANGE if an index is outside [0, n); else NON_FINITE if a vertex has a
     NaN/inf coordinate; else REPEATED if two indices are equal; else ZERO_AREA if
@@ -41,17 +44,38 @@ def face_status(positions, faces, area_rel):
     for v in range(n):
         finite[v] = (np.isfinite(positions[v, 0]) and np.isfinite(positions[v, 1])
                      and np.isfinite(positions[v, 2]))
+    # one pass over the faces gathers each corner once: rules 1 and 2, the copy, the
+    # area, and which vertices the faces that pass rules 1 and 2 use (for the box)
+    out = np.empty((m, 3), np.int32)
+    area = np.empty(m)
     used = np.zeros(n, np.bool_)
     for i in range(m):
         a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
         if a < 0 or b < 0 or c < 0 or a >= n or b >= n or c >= n:
             status[i] = OUT_OF_RANGE
-        elif not (finite[a] and finite[b] and finite[c]):
+            out[i, 0] = -1
+            out[i, 1] = -1
+            out[i, 2] = -1
+            continue
+        out[i, 0] = a
+        out[i, 1] = b
+        out[i, 2] = c
+        if not (finite[a] and finite[b] and finite[c]):
             status[i] = NON_FINITE
-        else:
-            used[a] = True
-            used[b] = True
-            used[c] = True
+            continue
+        used[a] = True
+        used[b] = True
+        used[c] = True
+        e1x = positions[b, 0] - positions[a, 0]
+        e1y = positions[b, 1] - positions[a, 1]
+        e1z = positions[b, 2] - positions[a, 2]
+        e2x = positions[c, 0] - positions[a, 0]
+        e2y = positions[c, 1] - positions[a, 1]
+        e2z = positions[c, 2] - positions[a, 2]
+        cx = e1y * e2z - e1z * e2y
+        cy = e1z * e2x - e1x * e2z
+        cz = e1x * e2y - e1y * e2x
+        area[i] = 0.5 * np.sqrt(cx * cx + cy * cy + cz * cz)
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     for v in range(n):
@@ -70,20 +94,9 @@ def face_status(positions, faces, area_rel):
     for i in range(m):
         if status[i] != KEEP:
             continue
-        a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
+        a, b, c = out[i, 0], out[i, 1], out[i, 2]
         if a == b or b == c or c == a:
             status[i] = REPEATED
-            continue
-        e1x = positions[b, 0] - positions[a, 0]
-        e1y = positions[b, 1] - positions[a, 1]
-        e1z = positions[b, 2] - positions[a, 2]
-        e2x = positions[c, 0] - positions[a, 0]
-        e2y = positions[c, 1] - positions[a, 1]
-        e2z = positions[c, 2] - positions[a, 2]
-        cx = e1y * e2z - e1z * e2y
-        cy = e1z * e2x - e1x * e2z
-        cz = e1x * e2y - e1y * e2x
-        area = 0.5 * np.sqrt(cx * cx + cy * cy + cz * cz)
-        if area < threshold or area == 0.0:
+        elif area[i] < threshold or area[i] == 0.0:
             status[i] = ZERO_AREA
-    return status, finite
+    return status, finite, out

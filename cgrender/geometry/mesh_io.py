@@ -433,6 +433,24 @@ def _srgb_to_linear(c):
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
+def _packed_columns(cols):
+    """The (n, k) float64 array of k same-typed column views that sit side by side in one
+    record (PLY ``x y z`` read with one structured frombuffer), converted in one pass;
+    None when they do not (then each column is converted on its own: 5x slower)."""
+    a = [np.asarray(c) for c in cols]
+    c0 = a[0]
+    if c0.ndim != 1 or any(c.ndim != 1 or c.dtype != c0.dtype or c.shape != c0.shape
+                           or c.strides != c0.strides for c in a):
+        return None
+    ptr = [c.__array_interface__["data"][0] for c in a]
+    if any(ptr[i] != ptr[0] + i * c0.itemsize for i in range(len(a))) or not len(c0):
+        return None
+    block = np.lib.stride_tricks.as_strided(c0, shape=(len(c0), len(a)),
+                                            strides=(c0.strides[0], c0.itemsize),
+                                            writeable=False)
+    return block.astype(np.float64)
+
+
 def _ply_vertices(p: Path):
     """(elements, positions, normals|None, uvs|None, colors|None) of a PLY file."""
     from .ply import read_ply
@@ -442,7 +460,8 @@ def _ply_vertices(p: Path):
     if v is None or not all(c in v for c in "xyz"):
         raise ValueError("has no vertex element with x, y and z properties")
     col = lambda names: np.stack([np.asarray(v[c], np.float64) for c in names], axis=1)  # noqa: E731
-    pos = col("xyz")
+    pos = _packed_columns([v[c] for c in "xyz"])
+    pos = col("xyz") if pos is None else pos
     normals = col(("nx", "ny", "nz")) if all(c in v for c in ("nx", "ny", "nz")) else None
     uvs = next((col(n) for n in _PLY_UV_NAMES if all(c in v for c in n)), None)
     colors = None
@@ -467,14 +486,13 @@ def _read_ply_parts(p: Path, warnings: list[str]):
         return [("points", len(pos))]
     vals, offsets = lst
     tc = f.get("texcoord")
-    if (len(vals) == 3 * (len(offsets) - 1) and not isinstance(tc, tuple)
-            and np.issubdtype(vals.dtype, np.integer) and (np.diff(offsets) == 3).all()):
-        # all triangles (read_ply's constant-length lists: offsets = 3 i): no fan to build
-        faces = vals.reshape(-1, 3)
-        if vals.dtype not in (np.int32, np.int64):
-            faces = faces.astype(np.int64)
+    if (vals.ndim == 2 and vals.shape[1] == 3 and not isinstance(tc, tuple)
+            and np.issubdtype(vals.dtype, np.integer)):
+        # all triangles, a (m, 3) view into the file: no fan to build, and the cleaning
+        # pass makes the one contiguous int32 copy
+        faces = vals if vals.dtype in (np.int32, np.int64) else vals.astype(np.int64)
         return [("mesh", (pos, faces, normals, uvs, np.eye(4), colors, None))]
-    vals = vals.astype(np.int64)
+    vals = vals.reshape(-1).astype(np.int64)
     sizes = np.diff(offsets)
     keep = np.flatnonzero(sizes >= 3)
     if len(keep) < len(sizes):
@@ -531,8 +549,10 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
     if faces.dtype not in (np.int32, np.int64):
         faces = faces.astype(np.int64)
     positions = np.ascontiguousarray(positions, dtype=np.float64)
-    faces = np.ascontiguousarray(faces)
-    status, finite_v = face_status(positions, faces, DEGENERATE_AREA_REL)
+    faces = faces.reshape(-1, 3)
+    if faces.dtype.byteorder not in ("=", "|", "<" if np.little_endian else ">"):
+        faces = faces.astype(faces.dtype.newbyteorder("="))   # big-endian PLY lists
+    status, finite_v, faces = face_status(positions, faces, DEGENERATE_AREA_REL)
     counts = np.bincount(status, minlength=5)
 
     # 1. out-of-range indices (negative ones too: no Python-style wrap-around here)

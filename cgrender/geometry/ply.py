@@ -2,7 +2,9 @@
 
 :func:`read_ply` returns every element as a dict of arrays: scalar properties as (count,)
 arrays, list properties as (values, offsets) pairs (element i owns values[offsets[i] :
-offsets[i + 1]]).  :func:`cgrender.geometry.mesh_io.load_mesh` and
+offsets[i + 1]] of the flattened values; values is 1-D, or a (count, k) view into the
+file's bytes when a binary element's lists all have k entries).
+:func:`cgrender.geometry.mesh_io.load_mesh` and
 :func:`~cgrender.geometry.mesh_io.load_ply_points` build on it.
 
 Speed: binary elements whose properties are all scalars, or whose lists all have the
@@ -100,8 +102,9 @@ def _read_binary(data, pos, count, props, order, name):
                 if all((rec[n + "#n"] == k).all() for n, k in lengths.items()):
                     res = {}
                     for pname, _t, item in props:
+                        # a list's values stay a (count, k) view into the file's bytes
                         res[pname] = rec[pname] if item is None else (
-                            rec[pname].reshape(-1),
+                            rec[pname],
                             np.arange(count + 1, dtype=np.int64) * lengths[pname])
                     return res, pos + dt.itemsize * count
     # general: row by row
