@@ -20,7 +20,9 @@ set-ups are timed, medians of ``--repeats``:
   scene whose mesh does not move), so every IR object is new.
 
 The target is set-up <= 0.25 x frame.  The machine is shared: the load
-average is printed with the numbers.
+average is printed with the numbers, and the set-up's CPU time beside its wall time
+(the frame runs on every core, the set-up on one, so load inflates them differently),
+followed by the CPU time of the cold set-up's two largest stages.
 """
 from __future__ import annotations
 
@@ -76,7 +78,9 @@ def write_mesh(path: str, k: int) -> int:
 
 
 def timed_render(scene):
-    """(set-up s, frame s) of one cgrender.render(scene) (see the module docstring)."""
+    """(set-up s, frame s, set-up CPU s) of one cgrender.render(scene) (see the module
+    docstring); the CPU time is this process's, which other processes on a shared
+    machine inflate much less than the wall time."""
     import cgrender
     from cgrender import api as home
     if not hasattr(home, "_render_arrays"):         # render() lives in rendering.py now
@@ -87,16 +91,37 @@ def timed_render(scene):
 
     def entered(*a, **kw):
         marks["enter"] = time.perf_counter()
+        marks["cpu"] = time.process_time()
         return inner(*a, **kw)
 
     home._render_arrays = entered
     try:
         t0 = time.perf_counter()
+        c0 = time.process_time()
         cgrender.render(scene)
         t1 = time.perf_counter()
     finally:
         home._render_arrays = inner
-    return marks["enter"] - t0, t1 - marks["enter"]
+    return marks["enter"] - t0, t1 - marks["enter"], marks["cpu"] - c0
+
+
+def stage_times(mesh_path, repeats):
+    """Median CPU ms of the cold set-up's stages: reading and cleaning the mesh file
+    (load_mesh), its vertex normals, and build_arrays as a whole (caches cleared)."""
+    from cgrender.geometry.mesh_io import load_mesh
+    from cgrender.geometry.normals import vertex_normals
+
+    def cpu(fn):
+        out = []
+        for _ in range(repeats):
+            c0 = time.process_time()
+            r = fn()
+            out.append(time.process_time() - c0)
+        return 1e3 * statistics.median(out), r
+
+    t_load, md = cpu(lambda: load_mesh(mesh_path))
+    t_norm, _ = cpu(lambda: vertex_normals(md.positions, md.faces))
+    return {"load_mesh": t_load, "vertex_normals": t_norm}
 
 
 def moved(scene, i: int):
@@ -147,16 +172,20 @@ def main(argv=None) -> int:
             rows["cold"].append(timed_render(scene))
             rows["camera moved"].append(timed_render(moved(scene, i)))
             rows["time changed"].append(timed_render(load(0.5 + i)))
+        stages = stage_times(mesh, args.repeats)
         load_avg = os.getloadavg()
     print(f"set-up benchmark: displaced icosphere k={args.k}, {tris:,} triangles, "
           f"{args.width}x{args.height} raster, median of {args.repeats}; "
           f"load average {load_avg[0]:.2f} {load_avg[1]:.2f} {load_avg[2]:.2f} on "
           f"{os.cpu_count()} CPUs")
-    print(f"{'case':14s} {'set-up ms':>10s} {'frame ms':>9s} {'set-up / frame':>15s}")
+    print(f"{'case':14s} {'set-up ms':>10s} {'frame ms':>9s} {'set-up / frame':>15s} "
+          f"{'set-up CPU ms':>14s}")
     for name, vals in rows.items():
         s = statistics.median(v[0] for v in vals)
         f = statistics.median(v[1] for v in vals)
-        print(f"{name:14s} {1e3 * s:10.1f} {1e3 * f:9.1f} {s / f:14.2f}x")
+        c = statistics.median(v[2] for v in vals)
+        print(f"{name:14s} {1e3 * s:10.1f} {1e3 * f:9.1f} {s / f:14.2f}x {1e3 * c:14.1f}")
+    print("cold stages, CPU ms: " + ", ".join(f"{k} {v:.1f}" for k, v in stages.items()))
     print("target: set-up <= 0.25x frame")
     return 0
 
