@@ -16,7 +16,9 @@ half the rays hit).  Timed, after a warm-up run (Numba compilation excluded):
 Sphere tracing runs twice: with the enhanced steps (the default) and with Hart's
 conservative steps only (``relax=False``), in the same run.
 
-Prints ns/ray and Mrays/s for each (median of ``--repeats``), the triangle count and how
+Prints ns/ray and Mrays/s for each (median of ``--repeats``), the ratio of sphere tracing
+to mesh + BVH also as the median over ``--repeats`` interleaved pairs of runs (steadier
+on a loaded machine), the triangle count and how
 many rays agree on hit / miss, and the median |t_sdf - t_mesh| (the tessellation error).
 Report the machine state with the numbers (2 shared cores here).
 """
@@ -112,6 +114,11 @@ def main():
         run_mesh = lambda: intersect_rays(accel, pos, f, o, d, 0.0, math.inf)
         run_mesh()
         t_mesh, (tri, tm, _b1, _b2) = best_time(run_mesh, args.repeats)
+        # the ratio from interleaved pairs (sphere tracing, then the mesh, repeated): load
+        # that drifts during the run moves both halves of a pair alike
+        pairs = [best_time(run_sdf, 1)[0] / best_time(run_mesh, 1)[0]
+                 for _ in range(args.repeats)]
+        ratio = float(np.median(pairs))
         n = o.shape[0]
         hit_s = np.isfinite(ts)
         hit_m = tri >= 0
@@ -119,7 +126,8 @@ def main():
         err = float(np.median(np.abs(ts[both] - tm[both]))) if both.any() else float("nan")
         both_s = hit_s & np.isfinite(th)
         print(f"{name:8s} {'sphere tracing':14s} {1e9 * t_sdf / n:9.1f} {n / t_sdf / 1e6:8.2f}  "
-              f"{len(prog.op)} ops, {hit_s.mean():.0%} hit, x{t_sdf / t_mesh:.2f} of mesh + BVH")
+              f"{len(prog.op)} ops, {hit_s.mean():.0%} hit, x{t_sdf / t_mesh:.2f} of mesh + BVH "
+              f"(x{ratio:.2f}: median of {args.repeats} interleaved pairs)")
         print(f"{'':8s} {'  Hart steps':14s} {1e9 * t_hart / n:9.1f} {n / t_hart / 1e6:8.2f}  "
               f"conservative steps only (relax=False): x{t_hart / t_mesh:.2f} of mesh + BVH, "
               f"hit/miss agree {np.mean(hit_s == np.isfinite(th)):.2%}, max |dt| "
