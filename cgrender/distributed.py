@@ -217,16 +217,22 @@ class SharedFilm:
 
     @staticmethod
     def _open(name: str):
-        from multiprocessing import resource_tracker, shared_memory
+        """A writable mapping of block ``name``.  POSIX: shm_open + mmap directly, not
+        SharedMemory(name=...), which in Python < 3.13 registers the block with the
+        resource tracker that a local cluster's workers share with the client, so the
+        worker's registration (or undoing it) would clash with the client's unlink."""
+        import mmap
 
-        shm = shared_memory.SharedMemory(name=name)
-        # Python < 3.13 registers every attached block with this process's resource
-        # tracker, which would unlink it (the client's!) when the worker exits
         try:
-            resource_tracker.unregister(shm._name, "shared_memory")
-        except Exception:      # noqa: BLE001  (no tracker running: nothing to undo)
-            pass
-        return shm
+            import _posixshmem
+        except ImportError:             # Windows: no tracker involved
+            from multiprocessing import shared_memory
+            return shared_memory.SharedMemory(name=name)
+        fd = _posixshmem.shm_open("/" + name.lstrip("/"), os.O_RDWR, mode=0o600)
+        try:
+            return mmap.mmap(fd, os.fstat(fd).st_size)
+        finally:
+            os.close(fd)
 
     def write(self, tile, y0: int) -> bool:
         """Copy ``tile``'s rows into rows y0.. of the blocks; False if they are not here."""
@@ -235,7 +241,7 @@ class SharedFilm:
             for key, name, shape, dtype in self.blocks:
                 src = tile.rgb if key == "rgb" else tile.aovs[key]
                 opened.append(self._open(name))
-                dst = np.ndarray(shape, dtype, buffer=opened[-1].buf)
+                dst = np.ndarray(shape, dtype, buffer=getattr(opened[-1], "buf", opened[-1]))
                 dst[y0:y0 + src.shape[0]] = src
                 del dst                     # no view may outlive the mapping
         except (FileNotFoundError, OSError, KeyError):
