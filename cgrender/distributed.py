@@ -7,10 +7,7 @@ Tasks
 -----
 * ``trace``: one frame is cut into bands of whole rows (tiles); each worker renders its
   bands with :func:`cgrender.api.render` (``rows=``) and the client pastes them into one
-  :class:`~cgrender.film.film.Film`.  Workers on the client's host write their bands
-  straight into shared-memory blocks the client made for the frame (:class:`SharedFilm`)
-  instead of sending them back (100 MB of colour for a 4K frame); a worker elsewhere
-  sends its band.  Every pixel's samples are seeded by ``(seed, x, y)``
+  :class:`~cgrender.film.film.Film`.  Every pixel's samples are seeded by ``(seed, x, y)``
   and rows are traced independently, so the assembled film is bit-identical to a
   whole-frame render in one process.
 * ``raster``: the frame is one task (the rasterizer works on the whole frame).
@@ -75,7 +72,6 @@ _RENDER_LOCK = threading.Lock()
 _SCENES: OrderedDict = OrderedDict()     # worker-side cache: key -> (scene IR, arrays)
 _CACHE_LOCK = threading.Lock()
 _BUILDS = [0]                            # scenes this process has loaded and built
-_SHARED_TILES = [0]                      # tiles this process wrote into a SharedFilm
 
 
 class DistributedError(CgrenderError):
@@ -184,113 +180,24 @@ def _task_threads() -> None:
         numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
 
 
-def render_task(source: SceneSource, backend: str, aovs=(), rows=None, target=None):
-    """Render ``source`` (or the band ``rows`` of it) and return the Film; with a
-    ``target`` (:class:`SharedFilm` blocks on this host) the band is written into it
-    and ``None`` returned instead (the Film when the blocks are not on this host)."""
+def render_task(source: SceneSource, backend: str, aovs=(), rows=None):
+    """Render ``source`` (or the band ``rows`` of it) and return the Film."""
     from . import api
 
     scene, arrays = _built(source)
     with _RENDER_LOCK:
         _task_threads()
-        film = api.render(scene, backend=backend, aovs=tuple(aovs), arrays=arrays, rows=rows)
-    if target is not None and rows is not None and target.write(film, int(rows[0])):
-        _SHARED_TILES[0] += 1
-        return None
-    return film
-
-
-# ---------------------------------------------------------------- shared-memory films
-
-@dataclass(frozen=True)
-class SharedFilm:
-    """Where a frame's buffers live in shared memory: the client creates one block per
-    buffer (``rgb`` and each AOV, named by its Film key), workers on the same host write
-    their bands into them, so a tile never travels back through the scheduler's sockets
-    (for a 4K frame, 100 MB of float32 colour a frame).  A worker that cannot open the
-    blocks (another host) returns its tile as usual."""
-
-    width: int
-    height: int
-    aovs: tuple
-    blocks: tuple                   # ((key, shm name, shape, dtype str), ...)
-
-    @staticmethod
-    def _open(name: str):
-        """A writable mapping of block ``name``.  POSIX: shm_open + mmap directly, not
-        SharedMemory(name=...), which in Python < 3.13 registers the block with the
-        resource tracker that a local cluster's workers share with the client, so the
-        worker's registration (or undoing it) would clash with the client's unlink."""
-        import mmap
-
-        try:
-            import _posixshmem
-        except ImportError:             # Windows: no tracker involved
-            from multiprocessing import shared_memory
-            return shared_memory.SharedMemory(name=name)
-        fd = _posixshmem.shm_open("/" + name.lstrip("/"), os.O_RDWR, mode=0o600)
-        try:
-            return mmap.mmap(fd, os.fstat(fd).st_size)
-        finally:
-            os.close(fd)
-
-    def write(self, tile, y0: int) -> bool:
-        """Copy ``tile``'s rows into rows y0.. of the blocks; False if they are not here."""
-        opened = []
-        try:
-            for key, name, shape, dtype in self.blocks:
-                src = tile.rgb if key == "rgb" else tile.aovs[key]
-                opened.append(self._open(name))
-                dst = np.ndarray(shape, dtype, buffer=getattr(opened[-1], "buf", opened[-1]))
-                dst[y0:y0 + src.shape[0]] = src
-                del dst                     # no view may outlive the mapping
-        except (FileNotFoundError, OSError, KeyError):
-            return False
-        finally:
-            for shm in opened:
-                shm.close()
-        return True
-
-
-@contextmanager
-def _shared_film(width: int, height: int, aovs):
-    """(SharedFilm, {key: ndarray view}) of new zeroed blocks, closed and unlinked on exit."""
-    from multiprocessing import shared_memory
-
-    from .film.film import Film
-
-    proto = Film(1, 1, aovs)                 # buffer keys, dtypes and channel counts
-    bufs = {"rgb": proto.rgb, **proto.aovs}
-    created, blocks, views = [], [], {}
-    try:
-        for key, buf in bufs.items():
-            shape = (height, width) + buf.shape[2:]
-            nbytes = int(np.prod(shape)) * buf.dtype.itemsize
-            shm = shared_memory.SharedMemory(create=True, size=max(nbytes, 1))
-            created.append(shm)
-            blocks.append((key, shm.name, shape, buf.dtype.str))
-            views[key] = np.ndarray(shape, buf.dtype, buffer=shm.buf)
-        yield SharedFilm(width, height, tuple(aovs), tuple(blocks)), views
-    finally:
-        views.clear()
-        for shm in created:
-            try:
-                shm.close()
-                shm.unlink()
-            except (BufferError, FileNotFoundError):
-                pass
+        return api.render(scene, backend=backend, aovs=tuple(aovs), arrays=arrays, rows=rows)
 
 
 def worker_counts() -> dict:
-    """This worker's build counts: scenes built (``scenes``), tiles written into shared
-    memory (``shared_tiles``), world meshes and mesh files
+    """This worker's build counts: scenes built (``scenes``), world meshes and mesh files
     (``scene.build.BUILD_COUNTS``) and acceleration structures built, refit or reused
     (``accel.refit.ACCEL_COUNTS``); tests check that a worker builds a scene once."""
     from .accel.refit import ACCEL_COUNTS
     from .scene.build import BUILD_COUNTS
 
-    return {"scenes": _BUILDS[0], "shared_tiles": _SHARED_TILES[0],
-            **{f"mesh_{k}": v for k, v in BUILD_COUNTS.items()},
+    return {"scenes": _BUILDS[0], **{f"mesh_{k}": v for k, v in BUILD_COUNTS.items()},
             **{f"accel_{k}": v for k, v in ACCEL_COUNTS.items()}}
 
 
@@ -461,25 +368,11 @@ def render_frame(runner, scene, backend: str, aovs=(), overrides: dict | None = 
         return film
     width, height = scene.render.width, scene.render.height
     bands = tile_bands(height, tile_rows, runner.workers)
+    tiles = runner.map(render_task, [(source, backend, tuple(aovs), b) for b in bands],
+                       progress, scatter=share)
     film = Film(width, height, aovs)
-    if isinstance(runner, InProcess):
-        tiles = runner.map(render_task, [(source, backend, tuple(aovs), b) for b in bands],
-                           progress)
-        for (y0, _), tile in zip(bands, tiles):
-            film.paste(tile, y0)
-        return film
-    # workers on this host write their bands into shared memory (SharedFilm); the others
-    # send them back as usual
-    with _shared_film(width, height, tuple(aovs)) as (target, views):
-        tiles = runner.map(render_task, [(source, backend, tuple(aovs), b, target)
-                                         for b in bands], progress, scatter=share)
-        for (y0, y1), tile in zip(bands, tiles):
-            if tile is None:
-                film.rgb[y0:y1] = views["rgb"][y0:y1]
-                for key, buf in film.aovs.items():
-                    buf[y0:y1] = views[key][y0:y1]
-            else:
-                film.paste(tile, y0)
+    for (y0, _), tile in zip(bands, tiles):
+        film.paste(tile, y0)
     return film
 
 

@@ -122,29 +122,11 @@ def test_tiles_on_two_workers_equal_the_in_process_render(cluster, scene_file, w
     _, client = cluster
     assert all(addr.startswith("tcp://127.0.0.1:") for addr in client.nthreads())
     seen = []
-    before = sum(c["shared_tiles"] for c in client.run(D.worker_counts).values())
     film = D.render_frame(D.DaskRunner(client), cgrender.load_scene(scene_file), "trace",
                           AOVS, ship=ship, tile_rows=8,
                           progress=lambda done, total: seen.append((done, total)))
     assert_same_film(film, whole)
     assert seen == [(k, 5) for k in range(1, 6)]           # progress over completed tiles
-    # local workers wrote every band into the client's shared memory
-    after = sum(c["shared_tiles"] for c in client.run(D.worker_counts).values())
-    assert after - before == 5
-
-
-def test_shared_film_blocks_are_written_and_removed(scene_file, whole):
-    sc = cgrender.load_scene(scene_file)
-    tile = api.render(sc, backend="trace", aovs=AOVS, rows=(8, 20))
-    with D._shared_film(48, 40, AOVS) as (target, views):
-        assert target.write(tile, 8)
-        assert np.array_equal(views["rgb"][8:20], whole.rgb[8:20])
-        assert np.array_equal(views["Z"][8:20], whole.aovs["Z"][8:20])
-        assert not views["rgb"][:8].any()
-        names = [b[1] for b in target.blocks]
-    assert all(not os.path.exists(f"/dev/shm/{n}") for n in names)     # unlinked
-    # blocks that are not on this host (gone): the caller sends the tile instead
-    assert not target.write(tile, 8)
 
 
 @pytest.mark.parametrize("ship", D.SHIP_MODES)
