@@ -17,6 +17,13 @@ single-threaded), so on two cores the wall time is that of the slower one.
 The scenes are written to a temporary folder (a YAML file, a 16 x 16 PNG texture, a
 small point file) and read through the normal loader, so the kernels compiled are the
 very ones a user's render loads.
+
+A kernel is compiled once per argument *type*, and two scene features change types: a
+scene without image textures passes ``frame_textures=None``, and a traced scene without
+implicit surfaces or points passes ``shapes=None`` (so a plain scene compiles none of that
+code).  Each such combination is its own set of kernels, so the warm-up renders a variant
+of the scene for each (:data:`_VARIANTS`); ``tests/test_warmup.py`` checks that a warmed
+cache then compiles nothing for scenes of every kind.
 """
 from __future__ import annotations
 
@@ -47,23 +54,44 @@ materials:
   glass: {kd: [0, 0, 0], ks: [0.5, 0.5, 0.5], transmission: [0.9, 0.9, 0.9], ior: 1.5}
   dots: {kd: [0.8, 0.8, 0.2]}
 objects:
-  - {primitive: plane, size: [6, 6], material: board}
-  - {primitive: sphere, radius: 0.4, center: [-1.2, 0.4, 0], material: mirror}
-  - {primitive: sphere, radius: 0.4, center: [0, 0.4, 0], material: glass}
-  - {primitive: sphere, radius: 0.3, center: [0, 1.2, 0], material: image, segments: 12}
-  - {primitive: box, size: [0.5, 0.5, 0.5], center: [1.2, 0.3, 0], material: bumped}
-  - {primitive: cylinder, radius: 0.2, height: 0.6, center: [1.2, 1.0, 0], material: mapped}
-  - {implicit: {sphere: {radius: 0.3}}, resolution: 12, material: dots,
-     transform: {translate: [-1.2, 1.2, 0]}}
-  - {points: pts.xyz, radius: 0.05, material: dots}
 """
 
-#: (backend, overrides) renders that reach every kernel of each backend
+#: (tag, object): the tags mark the objects that change kernel argument types: "texture"
+#: for image-textured materials (frame_textures is a Textures bundle, not None) and
+#: "shape" for implicits and points traced as shapes (shapes is not None)
+_OBJECTS = [
+    ("", "{primitive: plane, size: [6, 6], material: board}"),
+    ("", "{primitive: sphere, radius: 0.4, center: [-1.2, 0.4, 0], material: mirror}"),
+    ("", "{primitive: sphere, radius: 0.4, center: [0, 0.4, 0], material: glass}"),
+    ("texture", "{primitive: sphere, radius: 0.3, center: [0, 1.2, 0], material: image, "
+                "segments: 12}"),
+    ("texture", "{primitive: box, size: [0.5, 0.5, 0.5], center: [1.2, 0.3, 0], "
+                "material: bumped}"),
+    ("texture", "{primitive: cylinder, radius: 0.2, height: 0.6, center: [1.2, 1.0, 0], "
+                "material: mapped}"),
+    ("shape", "{implicit: {sphere: {radius: 0.3}}, resolution: 12, material: dots, "
+              "transform: {translate: [-1.2, 1.2, 0]}}"),
+    ("shape", "{points: pts.xyz, radius: 0.05, material: dots}"),
+]
+
+#: scene variant -> the tags of the objects it leaves out: one variant per combination
+#: of argument types
+_VARIANTS = {"full": (), "untextured": ("texture",), "no-shapes": ("shape",),
+             "plain": ("texture", "shape")}
+
+#: backend -> [(scene variant, overrides)]: renders that reach every kernel of the
+#: backend with every combination of argument types it can be called with (the raster
+#: backend has no shapes: it meshes implicits and splats points)
 _RENDERS = {
-    "raster": [dict(shading="phong"), dict(shading="gouraud", ssaa=2),
-               dict(shading="flat", visibility="painter", cull="back")],
-    "trace": [dict(accel="bvh", mode="whitted", spp=2), dict(accel="bvh-median", mode="cast"),
-              dict(accel="kdtree"), dict(accel="none")],
+    "raster": [("full", dict(shading="phong")), ("full", dict(shading="gouraud", ssaa=2)),
+               ("full", dict(shading="flat", visibility="painter", cull="back")),
+               ("untextured", dict(shading="phong"))],
+    "trace": [("full", dict(accel="bvh", mode="whitted", spp=2)),
+              ("full", dict(accel="bvh-median", mode="cast")),
+              ("full", dict(accel="kdtree")), ("full", dict(accel="none")),
+              ("untextured", dict(accel="bvh", mode="whitted")),
+              ("no-shapes", dict(accel="bvh", mode="whitted")),
+              ("plain", dict(accel="bvh", mode="whitted"))],
 }
 
 
@@ -76,18 +104,30 @@ def _write_inputs(folder: Path) -> Path:
     p = rng.normal(size=(32, 3))
     p = p / np.linalg.norm(p, axis=1, keepdims=True) * 0.3 + [0.0, 1.8, 0.0]
     np.savetxt(folder / "pts.xyz", p, fmt="%.5f")
-    scene = folder / "warmup.yaml"
-    scene.write_text(_SCENE)
-    return scene
+    for variant, dropped in _VARIANTS.items():
+        objects = "".join(f"  - {obj}\n" for tag, obj in _OBJECTS if tag not in dropped)
+        (folder / f"warmup-{variant}.yaml").write_text(_SCENE + objects)
+    return folder
 
 
-def warmup_in_process(backend: str) -> dict:
-    """Render the warm-up scenes of ``backend`` here; returns {"seconds", "kernels"}
-    (kernels: the compiled functions, ``module.name`` -> seconds of compile)."""
+def _jobs(backend: str) -> list:
+    return [(backend, variant, overrides) for variant, overrides in _RENDERS[backend]]
+
+
+#: ``backend="all"``: the renders of each of the two processes.  Every trace variant
+#: compiles its own trace kernels, so the trace side alone would take about three times
+#: the raster side; the process that does the raster renders also takes the two cheapest
+#: trace variants (no shapes code), which keeps the two processes about even on two cores.
+_SPLIT = (_jobs("raster") + _jobs("trace")[-2:], _jobs("trace")[:-2])
+
+
+def run_renders(jobs) -> dict:
+    """Render the warm-up ``jobs`` [(backend, variant, overrides)] here; returns
+    {"seconds", "kernels"} (kernels: the compiled functions, ``module.name`` -> seconds of
+    compile)."""
     from numba.core import event
 
     from . import api
-    from .core import jit
 
     compiled: dict[str, float] = {}
     starts = []
@@ -106,40 +146,59 @@ def warmup_in_process(backend: str) -> dict:
     t0 = time.perf_counter()
     listener = _Listener()
     with tempfile.TemporaryDirectory(prefix="cgrender-warmup-") as tmp:
-        path = _write_inputs(Path(tmp))
+        folder = _write_inputs(Path(tmp))
         with event.install_listener("numba:compile", listener):
-            for overrides in _RENDERS[backend]:
-                scene = api.load_scene(path, **overrides)
+            for backend, variant, overrides in jobs:
+                scene = api.load_scene(folder / f"warmup-{variant}.yaml", **overrides)
                 api.render(scene, backend=backend, aovs=("depth", "normal", "albedo"))
-    jit.mark_warm(backend)
     return {"seconds": time.perf_counter() - t0, "kernels": compiled}
+
+
+def warmup_in_process(backend: str) -> dict:
+    """Render every warm-up scene of ``backend`` here and mark the backend warm; returns
+    :func:`run_renders`' {"seconds", "kernels"}."""
+    from .core import jit
+    result = run_renders(_jobs(backend))
+    jit.mark_warm(backend)
+    return result
+
+
+def _label(jobs) -> str:
+    backends = dict.fromkeys(b for b, _, _ in jobs)
+    parts = []
+    for b in backends:
+        variants = dict.fromkeys(v for bb, v, _ in jobs if bb == b)
+        whole = set(variants) == {v for v, _ in _RENDERS[b]}
+        parts.append(b if whole else f"{b} ({', '.join(variants)})")
+    return " + ".join(parts)
 
 
 def warmup(backend: str = "all", report=print) -> dict:
     """Compile and cache the kernels of ``backend`` (raster, trace or all); ``report``
-    receives one line per backend.  Returns {backend: {"seconds", "kernels"}}."""
+    receives one line per process.  Returns {label: {"seconds", "kernels"}}, the label
+    naming the backends (and scene variants, when not all) that process rendered."""
     import json
-    names = BACKENDS if backend == "all" else (backend,)
-    if len(names) == 1:
-        results = {names[0]: warmup_in_process(names[0])}
+
+    from .core import jit
+    if backend != "all":
+        results = {backend: warmup_in_process(backend)}
     else:
-        # one process per backend: compiling holds the GIL, so processes, not threads
-        procs = {b: subprocess.Popen([sys.executable, "-c",
-                                      "import json, sys; from cgrender.warmup import "
-                                      "warmup_in_process as w; "
-                                      f"json.dump(w({b!r}), sys.stdout)"],
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-                 for b in names}
+        # two processes: compiling holds the GIL, so processes, not threads
+        procs = {_label(jobs): subprocess.Popen(
+            [sys.executable, "-c", "import json, sys; from cgrender.warmup import run_renders; "
+             f"json.dump(run_renders({jobs!r}), sys.stdout)"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for jobs in _SPLIT}
         results = {}
-        for b, proc in procs.items():
+        for label, proc in procs.items():
             out, err = proc.communicate()
             if proc.returncode != 0:
-                raise RuntimeError(f"warm-up of the {b} kernels failed:\n{err.strip()}")
-            results[b] = json.loads(out)
-    for b in names:
-        r = results[b]
+                raise RuntimeError(f"warm-up of the {label} kernels failed:\n{err.strip()}")
+            results[label] = json.loads(out)
+        for b in BACKENDS:
+            jit.mark_warm(b)
+    for label, r in results.items():
         top = sorted(r["kernels"].items(), key=lambda kv: -kv[1])
-        report(f"{b}: {len(top)} kernels compiled in {r['seconds']:.1f} s"
+        report(f"{label}: {len(top)} kernels compiled in {r['seconds']:.1f} s"
                + (" (slowest: "
                   + ", ".join(f"{k.rsplit(chr(46), 1)[-1]} {v:.1f} s" for k, v in top[:3]) + ")"
                   if top else " (all were cached already)"))

@@ -1,14 +1,19 @@
 """cgrender warmup and the first-run notice (cgrender/warmup.py, cli._Progress)."""
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
+import pytest
 from click.testing import CliRunner
 
 from cgrender import api
 from cgrender.cli import main
 from cgrender.core import jit
-from cgrender.warmup import warmup
+from cgrender.warmup import warmup, warmup_in_process
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "benchmarks" / "scenes" / "first_picture.yaml"
@@ -52,3 +57,39 @@ def test_a_render_marks_its_backend_warm(monkeypatch, tmp_path):
     assert not jit.is_warm("raster")
     api.render(api.load_scene(SCENE, width=8, height=6), backend="raster")
     assert marker.exists() and jit.is_warm("raster") and not jit.is_warm("trace")
+
+
+_PROBE = """
+import json, sys
+from numba.core import event
+import cgrender
+compiled = []
+class Listener(event.Listener):
+    def on_start(self, ev):
+        pass
+    def on_end(self, ev):
+        f = ev.data["dispatcher"].py_func
+        if f.__module__.startswith("cgrender."):
+            compiled.append(f.__module__ + "." + f.__qualname__)
+event.register("numba:compile", Listener())
+backend = sys.argv[1]
+for path in sys.argv[2:]:
+    scene = cgrender.load_scene(path, width=12, height=8, spp=1)
+    cgrender.render(scene, backend=backend)
+json.dump(sorted(set(compiled)), sys.stdout)
+"""
+
+#: one scene of each argument-type combination: no image texture and no shapes, image
+#: textures, implicits (traced as shapes), points
+_KINDS = [SCENE, ROOT / "scenes" / "textured_mesh.yaml", ROOT / "scenes" / "csg.yaml",
+          ROOT / "scenes" / "point_cloud.yaml", ROOT / "scenes" / "whitted.yaml"]
+
+
+@pytest.mark.parametrize("backend", ["raster", "trace"])
+def test_after_warmup_scenes_of_every_kind_compile_nothing(backend):
+    # the warm-up runs in this process, the renders in a fresh one that has nothing in
+    # memory: every kernel it needs must come from the cache the warm-up filled
+    warmup_in_process(backend)
+    out = subprocess.run([sys.executable, "-c", _PROBE, backend, *map(str, _KINDS)],
+                         capture_output=True, text=True, env=dict(os.environ), check=True)
+    assert json.loads(out.stdout) == []
