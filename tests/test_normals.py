@@ -1,5 +1,4 @@
-"""Face and vertex normals: closed forms, area weighting, fallbacks, speed."""
-import time
+"""Face and vertex normals: closed forms, area weighting, fallbacks (speed: benchmarks/bench_setup.py)."""
 
 import numpy as np
 import pytest
@@ -110,15 +109,6 @@ def test_dtypes_and_input_types():
     assert vn.dtype == np.float64 and vn.shape == m.positions.shape
     n, a = face_normals(m.positions.tolist(), m.faces.tolist())
     assert n.shape == (len(m.faces), 3) and a.shape == (len(m.faces),)
-
-
-def test_vertex_normals_fast_for_a_million_faces():
-    m = icosphere(7)                       # 327,680 faces; time it and scale
-    p, f = m.positions, np.tile(m.faces, (3, 1))   # 983,040 faces
-    vertex_normals(p, f[:1000])
-    t = time.process_time()
-    vertex_normals(p, f)
-    assert time.process_time() - t < 0.5 * 2   # 0.35 s measured; slack for a busy CI
 
 
 def test_vertex_normals_match_brute_force_sums():
