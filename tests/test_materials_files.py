@@ -131,17 +131,17 @@ def test_polygon_and_render_paths_agree_on_relative_indices(tmp_path):
                                       m.positions[m.faces[f]])
 
 
-def test_obj_reader_is_fast_and_needs_no_trimesh():
+def test_obj_reader_needs_no_trimesh():
+    # the OBJ reader is our own (its speed: benchmarks/bench_setup.py); reading Spot must
+    # not import trimesh, which costs a warm process most of a second
     import subprocess
     import sys
-    code = ("import sys, time; from cgrender.geometry.mesh_io import load_mesh; "
-            f"load_mesh({str(ROOT / 'assets' / 'spot.obj')!r}); t = time.perf_counter(); "
+    code = ("import sys; from cgrender.geometry.mesh_io import load_mesh; "
             f"load_mesh({str(ROOT / 'assets' / 'spot.obj')!r}); "
-            "print(time.perf_counter() - t, 'trimesh' in sys.modules)")
+            "print('trimesh' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=ROOT, check=True).stdout.split()
-    assert out[1] == "False"
-    assert float(out[0]) < 0.3       # about 0.035 s on a lightly loaded 2-core machine
+    assert out == ["False"]
 
 
 def test_cornell_box_asset_keeps_every_wall():
