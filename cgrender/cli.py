@@ -426,9 +426,9 @@ def info(scene, quiet, accel):
     return 0
 
 
-_ACCEL_ARRAY_LABELS = {"bvh_wide": "wide nodes", "bvh_edges": "leaf edges", "bvh_prims": "prims",
-                       "kd_node": "nodes", "kd_split": "splits", "kd_prims": "prims",
-                       "kd_bounds": "bounds"}
+_ACCEL_ARRAY_LABELS = {"bvh_wide": "wide nodes", "bvh_edges": "leaf triangles",
+                       "bvh_prims": "prims", "kd_node": "nodes", "kd_split": "splits",
+                       "kd_prims": "prims", "kd_bounds": "bounds"}
 
 
 def _bytes(n: int) -> str:

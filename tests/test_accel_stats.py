@@ -226,8 +226,8 @@ def test_memory_is_the_arrays_nbytes():
     s = accel_stats(b, 0.0, "bvh")
     assert s["memory_arrays"] == {"bvh_wide": b.bvh_wide.nbytes, "bvh_edges": b.bvh_edges.nbytes,
                                   "bvh_prims": b.bvh_prims.nbytes}
-    # 256-byte wide records, 9 float64 per leaf slot, one int32 per leaf slot
-    assert s["memory_bytes"] == 256 * s["nodes"] + 72 * m + 4 * m
+    # 256-byte wide records, 36 float32 per block of 4 leaf slots, one int32 per leaf slot
+    assert s["memory_bytes"] == 256 * s["nodes"] + 144 * ((m + 3) // 4) + 4 * m
     k = build_accel(pos, idx, "kdtree")
     s = accel_stats(k, 0.0, "kdtree")
     assert s["memory_bytes"] == sum(a.nbytes for a in (k.kd_bounds, k.kd_split, k.kd_node,
@@ -278,7 +278,7 @@ def test_cli_info_accel_bvh():
     hist = [tuple(map(int, b.split(": "))) for b in leaves.split("  ")]
     assert sum(n * c for n, c in hist) == 4608 and sum(c for _, c in hist) == int(nodes.group(2))
     assert re.search(r"^  SAH cost [\d.]+ \(C_trav 1, C_isect 1\)$", r.output, re.M)
-    assert re.search(r"^  memory   [\d.]+ KiB \(wide nodes [\d.]+ KiB, leaf edges [\d.]+ KiB, "
+    assert re.search(r"^  memory   [\d.]+ KiB \(wide nodes [\d.]+ KiB, leaf triangles [\d.]+ KiB, "
                      r"prims [\d.]+ KiB\)$", r.output, re.M)
 
 

@@ -51,7 +51,7 @@ from .bvh import (
     bvh_any_hit,
     bvh_closest_hit_cost,
     collapse_wide,
-    leaf_edges,
+    leaf_blocks,
 )
 from .intersect import ray_triangle
 from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit, kd_closest_hit_cost
@@ -79,8 +79,8 @@ class Accel(NamedTuple):
     stack_size  : traversal stack entries needed (see :func:`new_scratch`)
     bvh_wide    : (N, 8 WIDE) float32, WIDE-wide BVH nodes (layout in :mod:`.bvh`)
     bvh_wide_i  : (N, 8 WIDE) int32, the same memory viewed as int32 (child / count lanes)
-    bvh_edges   : (m, 9) float64, P0, E1 = P1 - P0, E2 = P2 - P0 of bvh_prims[k], in leaf
-                  order (see :func:`.bvh.leaf_edges`)
+    bvh_edges   : (ceil(m / 4), 36) float32, the vertices of bvh_prims[k] in leaf order, four
+                  slots a row as structure of arrays (see :func:`.bvh.leaf_blocks`)
     bvh_prims   : (m,) int32, triangle index of each leaf slot
     kd_bounds   : (2, 3) float64, padded scene box (lo, hi)
     kd_split    : (K,) float32, split position of interior nodes
@@ -101,16 +101,18 @@ class Accel(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """Per-thread traversal scratch: stack_n (S,) int32, stack_t (2 S,) float64, te (WIDE,) f4."""
+    """Per-thread traversal scratch: stack_n (S,) int32, stack_t (2 S,) float64, te (WIDE,) f4,
+    tb (12,) f8 (a leaf block's t, b1, b2 lanes)."""
 
     stack_n: np.ndarray
     stack_t: np.ndarray
     te: np.ndarray
+    tb: np.ndarray
 
 
 def _empty_bvh():
     w = np.zeros((0, 32), np.float32)
-    return w, w.view(np.int32), np.zeros((0, 9), np.float64), np.zeros(0, np.int32)
+    return w, w.view(np.int32), np.zeros((0, 36), np.float32), np.zeros(0, np.int32)
 
 
 def _empty_kd():
@@ -140,7 +142,7 @@ def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *
         nodes, nodes_i, tris, prims, _ = build_bvh(positions, indices, method, max_leaf=max_leaf,
                                                    n_bins=n_bins, traversal_cost=traversal_cost)
         wide, wide_i, depth = collapse_wide(nodes, nodes_i)
-        bvh = (wide, wide_i, leaf_edges(tris), prims)
+        bvh = (wide, wide_i, leaf_blocks(tris), prims)
         stack = (WIDE - 1) * depth + 4  # each level pushes at most WIDE - 1 siblings
     elif tag == ACCEL_KDTREE:
         bounds, split, node, kprims, depth = build_kdtree(positions, indices)
@@ -155,7 +157,8 @@ def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *
 def new_scratch(accel):
     """Traversal scratch for one thread (allocate once per chunk of rays)."""
     s = accel.stack_size
-    return Scratch(np.empty(s, np.int32), np.empty(2 * s, np.float64), np.empty(WIDE, np.float32))
+    return Scratch(np.empty(s, np.int32), np.empty(2 * s, np.float64), np.empty(WIDE, np.float32),
+                   np.empty(12, np.float64))
 
 
 @hot
@@ -208,7 +211,8 @@ def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min
         # the counting traversal itself, counts dropped: one call per ray, as before
         tri, t, b1, b2, _nodes, _tests = bvh_closest_hit_cost(
             accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges, accel.bvh_prims,
-            ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.stack_t, scratch.te)
+            ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.stack_t, scratch.te,
+            scratch.tb)
         return tri, t, b1, b2
     if accel.kind == ACCEL_KDTREE:
         return kd_closest_hit(accel.kd_bounds, accel.kd_split, accel.kd_node, accel.kd_prims,
@@ -223,7 +227,8 @@ def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_
     """:func:`any_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
     if accel.kind == ACCEL_BVH:
         return bvh_any_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges,
-                           ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.te)
+                           ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.te,
+                           scratch.tb)
     if accel.kind == ACCEL_KDTREE:
         return kd_any_hit(accel.kd_bounds, accel.kd_split, accel.kd_node, accel.kd_prims,
                           positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
@@ -242,7 +247,7 @@ def closest_hit_cost(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t
     if accel.kind == ACCEL_BVH:
         return bvh_closest_hit_cost(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges,
                                     accel.bvh_prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
-                                    scratch.stack_n, scratch.stack_t, scratch.te)
+                                    scratch.stack_n, scratch.stack_t, scratch.te, scratch.tb)
     if accel.kind == ACCEL_KDTREE:
         return kd_closest_hit_cost(accel.kd_bounds, accel.kd_split, accel.kd_node,
                                    accel.kd_prims, positions, indices, ox, oy, oz, dx, dy, dz,

@@ -54,7 +54,8 @@ directed rounding that keeps the test conservative (see :func:`_ray32`).  On the
 child is visited next directly; of several, the nearest by entry distance is visited
 next and the others are pushed in order; a popped entry beyond the best hit is skipped,
 so a hit ends the search only when nothing pending can be nearer.  Any hit returns at
-the first accepted triangle.  Leaves read P0, E1, E2 in float64 (:func:`leaf_edges`).
+the first accepted triangle.  Leaves test four triangles at a time in float64 SIMD
+(:func:`leaf_blocks`, :mod:`.simd_triangle`), bit-identical to the scalar test.
 """
 from __future__ import annotations
 
@@ -66,8 +67,9 @@ from numba.cpython.unsafe.numbers import trailing_zeros
 
 from ..core.constants import ACCEL_BOX_PAD_REL, BOX_T_REL
 from ..core.jit import hot, jit, jit_inline, parallel
-from .intersect import inv_dir, ray_triangle_edges
+from .intersect import inv_dir
 from .simd_slab import make_wide_slab
+from .simd_triangle import tri4 as _tri4
 
 #: default maximum triangles per leaf
 BVH_MAX_LEAF = 4
@@ -1043,47 +1045,94 @@ def _ray_setup(ox, oy, oz, dx, dy, dz):
     return nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32
 
 
-@jit_inline
-def _leaf_triangle(edges, k, ox, oy, oz, dx, dy, dz, t_min, t_max):
-    """Möller–Trumbore against leaf slot k of the :func:`leaf_edges` layout."""
-    return ray_triangle_edges(ox, oy, oz, dx, dy, dz, edges[k, 0], edges[k, 1], edges[k, 2],
-                              edges[k, 3], edges[k, 4], edges[k, 5], edges[k, 6],
-                              edges[k, 7], edges[k, 8], t_min, t_max)
+def leaf_blocks(tris: np.ndarray) -> np.ndarray:
+    """Leaf-ordered vertices (m, 9) float32 P0 P1 P2 -> (ceil(m / 4), 36) float32 blocks of
+    four slots, structure of arrays (the layout of :mod:`.simd_triangle`): slot k is lane
+    k % 4 of row k // 4, coordinate j of its vertices at ``row[4 j + lane]``; the lanes
+    past m are zero (a degenerate triangle, which never hits).
 
-
-def leaf_edges(tris: np.ndarray) -> np.ndarray:
-    """Leaf-ordered vertices (m, 9) float32 P0 P1 P2 -> (m, 9) float64 P0, E1 = P1 - P0,
-    E2 = P2 - P0, the layout the traversal reads.
-
-    The edges are the float64 differences of the float32 vertices, computed exactly as
-    :func:`~cgrender.accel.intersect.ray_triangle` computes them, so the leaf test
-    (:func:`~cgrender.accel.intersect.ray_triangle_edges`) stays bit-identical to brute
-    force while saving nine conversions and six subtractions per triangle test.
+    A leaf's slots ``off .. off + count - 1`` are lanes of rows ``off // 4`` to
+    ``(off + count - 1) // 4``; the traversal tests those rows with :func:`.simd_triangle.tri4`
+    and keeps the leaf's lanes.  The vertices are the float32 values of ``positions``,
+    widened to float64 in the test exactly as brute force widens them, so every lane is
+    bit-identical to :func:`~cgrender.accel.intersect.ray_triangle`.  36 bytes per
+    triangle, half the float64 edges this layout replaced.
     """
-    out = tris.astype(np.float64)
-    out[:, 3:6] -= out[:, 0:3]
-    out[:, 6:9] -= out[:, 0:3]
+    m = tris.shape[0]
+    nb = (m + 3) // 4
+    out = _aligned_empty((nb, 36), np.float32)
+    pad = np.zeros((4 * nb, 9), np.float32)
+    pad[:m] = tris
+    out[...] = pad.reshape(nb, 4, 9).transpose(0, 2, 1).reshape(nb, 36)
     return out
 
 
+@jit_inline
+def _leaf_closest(blocks, prims, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max, tb,
+                  best, best_t, bb1, bb2):
+    """Closest of the leaf's slots off .. off + cnt - 1 and the best hit so far ->
+    (best, best_t, bb1, bb2, changed); equal t: the lower triangle index."""
+    changed = False
+    last = off + cnt - 1
+    for b in range(off >> 2, (last >> 2) + 1):
+        mask = _tri4(blocks, b, ox, oy, oz, dx, dy, dz, t_min, t_max, tb)
+        lo = off - 4 * b
+        if lo > 0:
+            mask &= -1 << lo             # drop the lanes before the leaf
+        hi = last - 4 * b
+        if hi < 3:
+            mask &= (2 << hi) - 1        # and after it
+        while mask != 0:
+            c = trailing_zeros(mask)
+            mask &= mask - 1
+            t = tb[c]
+            p = prims[4 * b + c]
+            if t < best_t or (t == best_t and p < best):
+                best_t = t
+                best = p
+                bb1 = tb[4 + c]
+                bb2 = tb[8 + c]
+                changed = True
+    return best, best_t, bb1, bb2, changed
+
+
+@jit_inline
+def _leaf_any(blocks, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max, tb):
+    """True iff one of the leaf's slots off .. off + cnt - 1 is hit."""
+    last = off + cnt - 1
+    for b in range(off >> 2, (last >> 2) + 1):
+        mask = _tri4(blocks, b, ox, oy, oz, dx, dy, dz, t_min, t_max, tb)
+        lo = off - 4 * b
+        if lo > 0:
+            mask &= -1 << lo
+        hi = last - 4 * b
+        if hi < 3:
+            mask &= (2 << hi) - 1
+        if mask != 0:
+            return True
+    return False
+
+
 @hot
-def bvh_closest_hit(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
-                    stack_n, stack_t, te):
+def bvh_closest_hit(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                    stack_n, stack_t, te, tb):
     """Closest hit on the wide BVH -> (tri, t, b1, b2); tri = -1, t = inf on a miss
     (:func:`bvh_closest_hit_cost` without the counts)."""
     tri, t, b1, b2, _nodes, _tests = bvh_closest_hit_cost(
-        wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, te)
+        wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, te,
+        tb)
     return tri, t, b1, b2
 
 
 @hot
-def bvh_closest_hit_cost(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
-                         stack_n, stack_t, te):
+def bvh_closest_hit_cost(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                         stack_n, stack_t, te, tb):
     """Closest hit on the wide BVH -> (tri, t, b1, b2, nodes, tests); tri = -1, t = inf on
     a miss; ``nodes`` wide nodes visited (slab-tested), ``tests`` triangles tested.
 
-    ``edges`` is the :func:`leaf_edges` layout.  Scratch: ``stack_n`` int32 and
-    ``stack_t`` float64 of at least (WIDE - 1) depth + 4 entries, ``te`` float32 of WIDE.
+    ``blocks`` is the :func:`leaf_blocks` layout.  Scratch: ``stack_n`` int32 and
+    ``stack_t`` float64 of at least (WIDE - 1) depth + 4 entries, ``te`` float32 of WIDE,
+    ``tb`` float64 of 12 (the lanes of :func:`.simd_triangle.tri4`).
     At each node the children the ray hits (interior nodes and leaves alike) come as a
     lane mask: one hit child is visited next without touching the stack; of several, the
     nearest by entry distance is visited next and the others are pushed, farthest first.
@@ -1143,16 +1192,11 @@ def bvh_closest_hit_cost(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_m
             # ---- leaf
             off, cnt = leaf_range(ref)
             tests += cnt
-            for k in range(off, off + cnt):
-                h, t, u, v = _leaf_triangle(edges, k, ox, oy, oz, dx, dy, dz, t_min, t_max)
-                if h:
-                    p = prims[k]
-                    if t < best_t or (t == best_t and p < best):
-                        best_t = t
-                        best32 = _round_toward(t, True)
-                        best = p
-                        bb1 = u
-                        bb2 = v
+            best, best_t, bb1, bb2, changed = _leaf_closest(
+                blocks, prims, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max, tb,
+                best, best_t, bb1, bb2)
+            if changed:
+                best32 = _round_toward(best_t, True)
         # ---- pop the nearest pending entry that is not beyond the best hit
         found = False
         while sp > 0:
@@ -1169,7 +1213,7 @@ def bvh_closest_hit_cost(wide, wide_i, edges, prims, ox, oy, oz, dx, dy, dz, t_m
 
 
 @hot
-def bvh_any_hit(wide, wide_i, edges, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, te):
+def bvh_any_hit(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, te, tb):
     """True iff some triangle is hit with t_min < t < t_max; returns at the first one.
     Children are taken in lane order (no sorting: any hit ends the search)."""
     if wide.shape[0] == 0:
@@ -1189,11 +1233,8 @@ def bvh_any_hit(wide, wide_i, edges, ox, oy, oz, dx, dy, dz, t_min, t_max, stack
             ch = wide_i[node, _W_CHILD + c]
             if ch < 0:
                 off, cnt = leaf_range(ch)
-                for k in range(off, off + cnt):
-                    h, t, u, v = _leaf_triangle(edges, k, ox, oy, oz, dx, dy, dz,
-                                                t_min, t_max)
-                    if h:
-                        return True
+                if _leaf_any(blocks, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max, tb):
+                    return True
             else:
                 stack_n[sp] = ch
                 sp += 1

@@ -59,8 +59,8 @@ def ray_triangle_edges(ox, oy, oz, dx, dy, dz, ax, ay, az, e1x, e1y, e1z, e2x, e
     """:func:`ray_triangle` given P0 and the edges E1 = P1 - P0, E2 = P2 - P0 (float64).
 
     :func:`ray_triangle` computes the edges in float64 from the float32 vertices and calls
-    this, so a structure that stores those very float64 edges (the BVH's leaf layout)
-    gets bit-identical ``t, b1, b2``.
+    this; the BVH's 4-lane leaf test (:mod:`.simd_triangle`) runs the same operations in
+    the same order in each lane, so it gets bit-identical ``t, b1, b2``.
     """
     # S1 = D x E2
     s1x = dy * e2z - dz * e2y

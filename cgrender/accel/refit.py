@@ -15,7 +15,7 @@ Each lane's exact float32 box is then padded exactly as the build pads its binar
 (``ACCEL_BOX_PAD_REL`` of the largest extent, then one float32 ulp outwards), so a refit
 over unchanged positions reproduces the built arrays bit for bit, and a refit tree, like
 every structure, returns the same hits as brute force (the traversal prunes only on
-conservative boxes).  The leaf-ordered edges (:func:`.bvh.leaf_edges`) are recomputed
+conservative boxes).  The leaf-ordered vertex blocks (:func:`.bvh.leaf_blocks`) are recomputed
 from the new positions.  The
 price of a refit is tree quality: boxes of a topology chosen for another pose overlap more
 as the pose drifts away, so rays visit more nodes; the hits do not change.  So
@@ -149,7 +149,7 @@ def _refit_kernel(wide, wide_i, prims, positions, indices, pad_rel):
 
 
 def refit_bvh(accel, positions: np.ndarray, indices: np.ndarray):
-    """The BVH ``accel`` (built over ``indices``) with its boxes and leaf edges recomputed
+    """The BVH ``accel`` (built over ``indices``) with its boxes and leaf triangle blocks recomputed
     for new ``positions`` (n, 3) float32 over the same ``indices`` (m, 3) int32 -> a new
     Accel (``accel`` itself is not changed).  Raises ValueError for a structure that is
     not a BVH or a mesh of another triangle count."""
@@ -166,25 +166,25 @@ def refit_bvh(accel, positions: np.ndarray, indices: np.ndarray):
     wide[...] = accel.bvh_wide
     wide_i = wide.view(np.int32)
     _refit_kernel(wide, wide_i, accel.bvh_prims, positions, indices, ACCEL_BOX_PAD_REL)
-    edges = np.empty((indices.shape[0], 9), np.float64)
-    _edges_kernel(accel.bvh_prims, positions, indices, edges)
-    return accel._replace(bvh_wide=wide, bvh_wide_i=wide_i, bvh_edges=edges)
+    blocks = _aligned_empty(accel.bvh_edges.shape, np.float32)
+    _blocks_kernel(accel.bvh_prims, positions, indices, blocks)
+    return accel._replace(bvh_wide=wide, bvh_wide_i=wide_i, bvh_edges=blocks)
 
 
 @jit
-def _edges_kernel(prims, positions, indices, edges):
-    """bvh.leaf_edges of the leaf-ordered vertices, without the (m, 3, 3) gather: P0 and
-    the float64 differences P1 - P0, P2 - P0 of the float32 vertices (the same values)."""
+def _blocks_kernel(prims, positions, indices, blocks):
+    """bvh.leaf_blocks of the leaf-ordered vertices, without the (m, 9) gather: slot k's
+    vertex v, coordinate c at blocks[k // 4, 4 (3 v + c) + k % 4]; lanes past m zero."""
+    if blocks.shape[0] > 0:
+        blocks[blocks.shape[0] - 1, :] = 0.0
     for k in range(prims.shape[0]):
         t = prims[k]
-        i0 = indices[t, 0]
-        i1 = indices[t, 1]
-        i2 = indices[t, 2]
-        for c in range(3):
-            p0 = np.float64(positions[i0, c])
-            edges[k, c] = p0
-            edges[k, 3 + c] = np.float64(positions[i1, c]) - p0
-            edges[k, 6 + c] = np.float64(positions[i2, c]) - p0
+        b = k >> 2
+        lane = k & 3
+        for v in range(3):
+            i = indices[t, v]
+            for c in range(3):
+                blocks[b, 4 * (3 * v + c) + lane] = positions[i, c]
 
 
 def _digest(a: np.ndarray) -> tuple:
