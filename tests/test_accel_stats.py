@@ -17,7 +17,7 @@ from click.testing import CliRunner
 
 from cgrender import api
 from cgrender.accel import build_accel
-from cgrender.accel.bvh import WIDE, build_bvh, collapse_wide, leaf_range
+from cgrender.accel.bvh import BVH_TRAVERSAL_COST, WIDE, build_bvh, collapse_wide, leaf_range
 from cgrender.accel.kdtree import KD_ISECT_COST, KD_TRAVERSAL_COST, build_kdtree
 from cgrender.accel.stats import accel_stats
 from cgrender.cli import main
@@ -76,14 +76,14 @@ def walk_bvh(accel):
                 visit(code, d + 1)
             else:
                 off, cnt = leaf_range.py_func(code)
-                assert cnt == wi[k, 7 * WIDE + c]          # the count lane agrees
+                assert cnt == leaf_range.py_func(wi[k, 7 * WIDE + c])[1]   # block code agrees
                 out["leaves"] += cnt * _area(blo, bhi)
                 out["leaf_depth"].append(d + 1)
                 out["ranges"].append((off, cnt))
         return lo, hi
 
     lo, hi = visit(0, 0)
-    out["sah"] = (out["nodes"] + out["leaves"]) / _area(lo, hi)
+    out["sah"] = (BVH_TRAVERSAL_COST * out["nodes"] + out["leaves"]) / _area(lo, hi)
     return out
 
 
@@ -166,26 +166,32 @@ def test_sah_bvh_beats_median_split():
 
 def test_sah_cost_by_hand():
     """One triangle: the root's only lane is the leaf, with the root's own box, so
-    SAH = C_trav A/A + C_isect 1 A/A = 2; the KD root is a leaf: C_isect = 4.
+    SAH = C_trav A/A + C_isect 1 A/A = C_trav + 1; the KD root is a leaf: C_isect = 4.
 
     Two unit right triangles at x = 0..1 and x = 10..11 (in z = 0): the root box is
-    11 x 1 x 0 (A = 22), each leaf box 1 x 1 x 0 (A = 2).  The SAH BVH splits
-    (1 + (2 + 2) / 22 < 2), giving 1 + 2 (1 x 2) / 22 = 1 + 2/11; the median BVH keeps
-    both in one leaf (N <= max_leaf): 1 + 2 = 3.  The KD-tree cuts at x = 1 (or 10):
-    cells of area 2 and 20 with one triangle each, 1 + 4 (2 + 20) / 22 = 5.  Boxes are
-    padded by 1e-6 of their extent, hence the tolerances.
+    11 x 1 x 0 (A = 22), each leaf box 1 x 1 x 0 (A = 2).  The SAH BVH splits when
+    C_trav + (2 + 2) / 22 < 2, giving C_trav + 2 (1 x 2) / 22 = C_trav + 2/11; otherwise
+    (C_trav = 3, the default) it keeps both in one leaf, as the median BVH always does
+    (N <= max_leaf): C_trav + 2.  The KD-tree cuts at x = 1 (or 10): cells of area 2 and
+    20 with one triangle each, 1 + 4 (2 + 20) / 22 = 5.  Boxes are padded by 1e-6 of
+    their extent, hence the tolerances.
     """
+    c = BVH_TRAVERSAL_COST
     one = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
     tri = np.array([[0, 1, 2]], np.int32)
-    assert stats(one, tri, "bvh")["sah_cost"] == 2.0
-    assert stats(one, tri, "bvh-median")["sah_cost"] == 2.0
+    assert stats(one, tri, "bvh")["sah_cost"] == c + 1
+    assert stats(one, tri, "bvh-median")["sah_cost"] == c + 1
     assert stats(one, tri, "kdtree")["sah_cost"] == KD_ISECT_COST
     two = np.concatenate([one, one + np.float32([10, 0, 0])])
     tris = np.arange(6, dtype=np.int32).reshape(2, 3)
     s = stats(two, tris, "bvh")
-    assert (s["nodes"], s["leaves"], s["leaf_histogram"]) == (1, 2, [0, 2])
-    assert s["sah_cost"] == pytest.approx(1 + 2 / 11, rel=1e-5)
-    assert stats(two, tris, "bvh-median")["sah_cost"] == pytest.approx(3.0, rel=1e-5)
+    if c + 2 / 11 < 2:
+        assert (s["nodes"], s["leaves"], s["leaf_histogram"]) == (1, 2, [0, 2])
+        assert s["sah_cost"] == pytest.approx(c + 2 / 11, rel=1e-5)
+    else:
+        assert (s["nodes"], s["leaves"], s["leaf_histogram"]) == (1, 1, [0, 0, 1])
+        assert s["sah_cost"] == pytest.approx(c + 2, rel=1e-5)
+    assert stats(two, tris, "bvh-median")["sah_cost"] == pytest.approx(c + 2, rel=1e-5)
     k = stats(two, tris, "kdtree")
     assert (k["nodes"], k["interior"], k["leaves"], k["depth"]) == (3, 1, 2, 1)
     assert k["sah_cost"] == pytest.approx(5.0, rel=1e-4)
@@ -226,8 +232,10 @@ def test_memory_is_the_arrays_nbytes():
     s = accel_stats(b, 0.0, "bvh")
     assert s["memory_arrays"] == {"bvh_wide": b.bvh_wide.nbytes, "bvh_edges": b.bvh_edges.nbytes,
                                   "bvh_prims": b.bvh_prims.nbytes}
-    # 256-byte wide records, 36 float32 per block of 4 leaf slots, one int32 per leaf slot
-    assert s["memory_bytes"] == 256 * s["nodes"] + 144 * ((m + 3) // 4) + 4 * m
+    # 256-byte wide records, 160-byte rows of 4 leaf slots (each leaf from a new row), one
+    # int32 per leaf slot
+    rows = sum((c + 3) // 4 * n for c, n in enumerate(s["leaf_histogram"]))
+    assert s["memory_bytes"] == 256 * s["nodes"] + 160 * rows + 4 * m
     k = build_accel(pos, idx, "kdtree")
     s = accel_stats(k, 0.0, "kdtree")
     assert s["memory_bytes"] == sum(a.nbytes for a in (k.kd_bounds, k.kd_split, k.kd_node,
@@ -277,7 +285,7 @@ def test_cli_info_accel_bvh():
     leaves = re.search(r"^  leaves   (.*)$", r.output, re.M).group(1)
     hist = [tuple(map(int, b.split(": "))) for b in leaves.split("  ")]
     assert sum(n * c for n, c in hist) == 4608 and sum(c for _, c in hist) == int(nodes.group(2))
-    assert re.search(r"^  SAH cost [\d.]+ \(C_trav 1, C_isect 1\)$", r.output, re.M)
+    assert re.search(r"^  SAH cost [\d.]+ \(C_trav 3, C_isect 1\)$", r.output, re.M)
     assert re.search(r"^  memory   [\d.]+ KiB \(wide nodes [\d.]+ KiB, leaf triangles [\d.]+ KiB, "
                      r"prims [\d.]+ KiB\)$", r.output, re.M)
 

@@ -16,7 +16,7 @@ import pytest
 import cgrender
 from cgrender.accel import build_accel, intersect_rays
 from cgrender.accel import refit as R
-from cgrender.accel.bvh import _W_CHILD, _W_COUNT, _W_HI, WIDE, leaf_range
+from cgrender.accel.bvh import _W_CHILD, _W_HI, WIDE, leaf_range
 from cgrender.geometry.primitives import icosphere
 from cgrender.scene import build as B
 
@@ -197,17 +197,16 @@ def test_refit_boxes_enclose_every_triangle():
     checked = 0
     for k in range(w.shape[0]):
         for lane in range(WIDE):
-            count, code = wi[k, _W_COUNT + lane], wi[k, _W_CHILD + lane]
+            code = wi[k, _W_CHILD + lane]
             lo = np.array([w[k, WIDE * ax + lane] for ax in range(3)])
             hi = np.array([w[k, _W_HI + WIDE * ax + lane] for ax in range(3)])
-            if count > 0:
+            if code < 0:
                 off, c = leaf_range(code)
                 v = q[f[a.bvh_prims[off:off + c]]].reshape(-1, 3)
                 assert np.all(lo < v.min(axis=0)) and np.all(v.max(axis=0) < hi)
                 checked += c
             elif code > 0:                   # the child's lanes lie inside this lane
-                used = wi[code, _W_COUNT:_W_COUNT + WIDE] > 0
-                used |= wi[code, _W_CHILD:_W_CHILD + WIDE] > 0
+                used = wi[code, _W_CHILD:_W_CHILD + WIDE] != 0
                 clo = np.array([w[code, WIDE * ax:WIDE * ax + WIDE][used].min()
                                 for ax in range(3)])
                 chi = np.array([w[code, _W_HI + WIDE * ax:_W_HI + WIDE * ax + WIDE][used].max()

@@ -163,18 +163,18 @@ def test_wide_layout_covers_every_leaf():
     seen = np.zeros(len(idx), int)
     for k in range(len(wide)):
         for c in range(W):
-            code, cnt = wide_i[k, 6 * W + c], wide_i[k, 7 * W + c]
+            code, blk = wide_i[k, 6 * W + c], wide_i[k, 7 * W + c]
             lo = wide[k, [c, W + c, 2 * W + c]]
             hi = wide[k, [3 * W + c, 4 * W + c, 5 * W + c]]
-            if cnt > 0:
+            if code < 0:
                 v = -1 - code
                 off, n = v >> 4, (v & 15) + 1
-                assert n == cnt <= LEAF_MAX
+                assert blk < 0 and (-1 - blk) & 15 == n - 1 and n <= LEAF_MAX   # block code
                 seen[off:off + n] += 1
                 pts = tris[off:off + n].reshape(-1, 3)
                 assert np.all(pts >= lo) and np.all(pts <= hi)
             elif code > 0:
-                assert code > k                                      # depth-first
+                assert code > k and blk == code                      # depth-first
             else:
                 assert np.all(lo == np.inf) and np.all(hi == -np.inf)   # empty lane
     np.testing.assert_array_equal(seen, 1)

@@ -2,14 +2,30 @@
 import numpy as np
 from numba import njit
 
-from cgrender.accel.bvh import leaf_blocks
+from cgrender.accel import build_accel
+from cgrender.accel.bvh import _W_CHILD, _W_COUNT, WIDE, leaf_range
 from cgrender.accel.intersect import ray_triangle
-from cgrender.accel.simd_triangle import tri4
+from cgrender.accel.simd_triangle import BLOCK_ROW, tri4
+from cgrender.geometry.primitives import icosphere
+
+
+def _rows(tris):
+    """(m, 9) float32 triangles -> rows of four lanes (the tri4 layout), indices 0..m-1."""
+    m = len(tris)
+    nb = (m + 3) // 4
+    pad = np.zeros((4 * nb, 9), np.float32)
+    pad[:m] = tris
+    rows = np.zeros((nb, BLOCK_ROW), np.float32)
+    rows[:, :36] = pad.reshape(nb, 4, 9).transpose(0, 2, 1).reshape(nb, 36)
+    ids = np.full(4 * nb, -1, np.int32)
+    ids[:m] = np.arange(m)
+    rows.view(np.int32)[:, 36:] = ids.reshape(nb, 4)
+    return rows
 
 
 @njit(cache=False)
 def _both(blocks, tris, rays, lane_out, scalar_out):
-    buf = np.empty(12)
+    buf = np.empty(16)
     for r in range(rays.shape[0]):
         ox, oy, oz, dx, dy, dz, t0, t1 = rays[r]
         for b in range(blocks.shape[0]):
@@ -27,7 +43,7 @@ def _both(blocks, tris, rays, lane_out, scalar_out):
                 scalar_out[r, k, 2] = u
                 scalar_out[r, k, 3] = v
                 if (mask >> c) & 1:
-                    lane_out[r, k, 0] = 1.0
+                    lane_out[r, k, 0] = 1.0 if buf[12 + c] == k else -1.0
                     lane_out[r, k, 1] = buf[c]
                     lane_out[r, k, 2] = buf[4 + c]
                     lane_out[r, k, 3] = buf[8 + c]
@@ -57,8 +73,7 @@ def _case(seed=3, m=202, n_rays=1500):
 
 def test_every_lane_equals_the_scalar_test():
     tris, rays = _case()
-    blocks = leaf_blocks(tris)
-    assert blocks.shape == ((len(tris) + 3) // 4, 36)
+    blocks = _rows(tris)
     lane = np.zeros((len(rays), len(tris) + 3, 4))
     scalar = np.zeros((len(rays), len(tris) + 3, 4))
     _both(blocks, tris, rays, lane, scalar)
@@ -68,11 +83,31 @@ def test_every_lane_equals_the_scalar_test():
     assert np.array_equal(lane[hit], scalar[hit])   # t, b1, b2 bit for bit
 
 
-def test_block_layout():
-    tris = np.arange(5 * 9, dtype=np.float32).reshape(5, 9)
-    b = leaf_blocks(tris)
-    assert b.shape == (2, 36)
-    for k in range(5):
-        for j in range(9):
-            assert b[k // 4, 4 * j + k % 4] == tris[k, j]
-    assert not b[1, [4 * j + c for j in range(9) for c in (1, 2, 3)]].any()
+def test_leaf_blocks_hold_each_leaf_from_a_new_row():
+    md = icosphere(3)
+    pos = md.positions.astype(np.float32)
+    idx = md.faces.astype(np.int32)
+    a = build_accel(pos, idx, "bvh")
+    blocks, ids = a.bvh_edges, a.bvh_edges.view(np.int32)[:, 36:]
+    wi = a.bvh_wide_i
+    seen = []
+    for k in range(wi.shape[0]):
+        for q in range(WIDE):
+            code = wi[k, _W_CHILD + q]
+            if code >= 0:
+                assert wi[k, _W_COUNT + q] == code          # node index (or 0: empty)
+                continue
+            off, cnt = leaf_range.py_func(code)
+            row, cnt2 = leaf_range.py_func(wi[k, _W_COUNT + q])
+            assert cnt2 == cnt
+            for j in range(4 * ((cnt + 3) // 4)):
+                b, c = row + j // 4, j % 4
+                coords = blocks[b, [4 * i + c for i in range(9)]]
+                if j < cnt:
+                    t = a.bvh_prims[off + j]
+                    assert ids[b, c] == t
+                    assert np.array_equal(coords, pos[idx[t]].reshape(9))
+                    seen.append(t)
+                else:
+                    assert ids[b, c] == 0 and not coords.any()      # padding never hits
+    assert sorted(seen) == list(range(len(idx)))

@@ -79,8 +79,9 @@ class Accel(NamedTuple):
     stack_size  : traversal stack entries needed (see :func:`new_scratch`)
     bvh_wide    : (N, 8 WIDE) float32, WIDE-wide BVH nodes (layout in :mod:`.bvh`)
     bvh_wide_i  : (N, 8 WIDE) int32, the same memory viewed as int32 (child / count lanes)
-    bvh_edges   : (ceil(m / 4), 36) float32, the vertices of bvh_prims[k] in leaf order, four
-                  slots a row as structure of arrays (see :func:`.bvh.leaf_blocks`)
+    bvh_edges   : (rows, 40) float32, the leaves' triangles (vertices and indices), four
+                  slots a row as structure of arrays, each leaf from a new row (see
+                  :func:`.bvh.leaf_blocks`)
     bvh_prims   : (m,) int32, triangle index of each leaf slot
     kd_bounds   : (2, 3) float64, padded scene box (lo, hi)
     kd_split    : (K,) float32, split position of interior nodes
@@ -102,7 +103,7 @@ class Accel(NamedTuple):
 
 class Scratch(NamedTuple):
     """Per-thread traversal scratch: stack_n (S,) int32, stack_t (2 S,) float64, te (WIDE,) f4,
-    tb (12,) f8 (a leaf block's t, b1, b2 lanes)."""
+    tb (16,) f8 (a leaf block's t, b1, b2 and triangle-index lanes)."""
 
     stack_n: np.ndarray
     stack_t: np.ndarray
@@ -112,7 +113,7 @@ class Scratch(NamedTuple):
 
 def _empty_bvh():
     w = np.zeros((0, 32), np.float32)
-    return w, w.view(np.int32), np.zeros((0, 36), np.float32), np.zeros(0, np.int32)
+    return w, w.view(np.int32), np.zeros((0, 40), np.float32), np.zeros(0, np.int32)
 
 
 def _empty_kd():
@@ -142,7 +143,7 @@ def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *
         nodes, nodes_i, tris, prims, _ = build_bvh(positions, indices, method, max_leaf=max_leaf,
                                                    n_bins=n_bins, traversal_cost=traversal_cost)
         wide, wide_i, depth = collapse_wide(nodes, nodes_i)
-        bvh = (wide, wide_i, leaf_blocks(tris), prims)
+        bvh = (wide, wide_i, leaf_blocks(wide_i, prims, positions, indices), prims)
         stack = (WIDE - 1) * depth + 4  # each level pushes at most WIDE - 1 siblings
     elif tag == ACCEL_KDTREE:
         bounds, split, node, kprims, depth = build_kdtree(positions, indices)
@@ -158,7 +159,7 @@ def new_scratch(accel):
     """Traversal scratch for one thread (allocate once per chunk of rays)."""
     s = accel.stack_size
     return Scratch(np.empty(s, np.int32), np.empty(2 * s, np.float64), np.empty(WIDE, np.float32),
-                   np.empty(12, np.float64))
+                   np.empty(16, np.float64))
 
 
 @hot

@@ -49,8 +49,11 @@ The binary tree is collapsed into 8-wide nodes of 256 bytes (:func:`collapse_wid
 visit slab-tests the eight child boxes at once in float32 with explicit 8-lane vector
 instructions (:mod:`.simd_slab`, which returns the hit lanes as a bit mask), with
 directed rounding that keeps the test conservative (see :func:`_ray32`).  On the
-1.3M-triangle icosphere a primary ray visits 10.3 wide nodes and 3.9 triangles, against
-14.9 nodes with 4-wide nodes and about 2.3x as many binary ones.  Closest hit: one hit
+1.3M-triangle icosphere a primary ray visits 8.9 wide nodes and 9.1 triangles with the
+default leaves (at most 8 triangles, C_trav = 3: a leaf's triangles are tested four per
+SIMD pass, so bigger leaves than the scalar test's 4 pay); with leaves of at most 4 and
+C_trav = 1 it was 10.3 nodes and 3.9 triangles, against 14.9 nodes with 4-wide nodes and
+about 2.3x as many binary ones.  Closest hit: one hit
 child is visited next directly; of several, the nearest by entry distance is visited
 next and the others are pushed in order; a popped entry beyond the best hit is skipped,
 so a hit ends the search only when nothing pending can be nearer.  Any hit returns at
@@ -69,14 +72,17 @@ from ..core.constants import ACCEL_BOX_PAD_REL, BOX_T_REL
 from ..core.jit import hot, jit, jit_inline, parallel
 from .intersect import inv_dir
 from .simd_slab import make_wide_slab
+from .simd_triangle import BLOCK_ROW
 from .simd_triangle import tri4 as _tri4
 
-#: default maximum triangles per leaf
-BVH_MAX_LEAF = 4
+#: default maximum triangles per leaf (two blocks of the 4-lane leaf test)
+BVH_MAX_LEAF = 8
 #: default number of SAH bins per axis
 BVH_SAH_BINS = 16
-#: SAH cost of one traversal step relative to one triangle test (C_trav / C_isect)
-BVH_TRAVERSAL_COST = 1.0
+#: SAH cost of one traversal step relative to one triangle test (C_trav / C_isect); 3 since
+#: the leaves test four triangles per SIMD pass (per thread against Embree, 1.3M triangles:
+#: 0.70x at max_leaf 4, C_trav 1; 0.76x at 8, 3; k=6 0.71 -> 0.75, bunny 0.69 -> 0.71)
+BVH_TRAVERSAL_COST = 3.0
 
 METHOD_SAH = 0
 METHOD_MEDIAN = 1
@@ -837,12 +843,17 @@ def build_bvh(positions: np.ndarray, indices: np.ndarray, method: str = "sah",
 #     w[k, W:2W]    lo y                       w[k, 4W:5W]  hi y
 #     w[k, 2W:3W]   lo z                       w[k, 5W:6W]  hi z
 #     wi[k, 6W:7W]  code: interior child -> its wide node index (> 0);
-#                   leaf -> -1 - (16 offset + count - 1), offset into tris / prims
-#     wi[k, 7W:8W]  count: leaf -> number of triangles (1..16); interior or empty lane -> 0
+#                   leaf -> -1 - (16 offset + count - 1), offset into prims (slot order)
+#     wi[k, 7W:8W]  traversal code: interior child -> its wide node index (as above);
+#                   leaf -> -1 - (16 block + count - 1), block: its first row of the leaf
+#                   blocks (:func:`leaf_blocks`); empty lane -> 0
 #
-# The code is what the traversal pushes, so a lane needs no test to tell a leaf from a
-# node, and a popped leaf needs no second look at its parent.  Hence leaves hold at most
-# LEAF_MAX = 16 triangles and at most 2**27 triangles in all (the int32 code).
+# The traversal reads and pushes the traversal code, so a lane needs no test to tell a
+# leaf from a node, and a popped leaf needs no second look at its parent; the code of
+# 6W:7W (slot offsets into prims) is what the refit and the statistics read.  Hence
+# leaves hold at most LEAF_MAX = 16 triangles and at most 2**27 triangles in all (the
+# int32 code).  Each leaf starts a new block of four slots (:func:`_assign_blocks`), so a
+# leaf of up to four triangles is one pass of the 4-lane test.
 #
 # Empty lanes have lo = +inf, hi = -inf, which every slab test misses (no NaN: inf - o
 # is never 0).  Nodes are in depth-first pre-order; the root is node 0.  The boxes are
@@ -924,7 +935,7 @@ def _collapse_kernel(nodes, nodes_i, wide, wide_i):
                     wide[k, _W_HI + WIDE * a + q] = nodes[c, 3 + a]
                 if nodes_i[c, 7] > 0:
                     wide_i[k, _W_CHILD + q] = leaf_code(nodes_i[c, 6], nodes_i[c, 7])
-                    wide_i[k, _W_COUNT + q] = nodes_i[c, 7]
+                    wide_i[k, _W_COUNT + q] = nodes_i[c, 7]       # see _assign_blocks
                 else:
                     wide_i[k, _W_CHILD + q] = -1      # filled in when popped
                     wide_i[k, _W_COUNT + q] = 0
@@ -968,7 +979,49 @@ def collapse_wide(nodes: np.ndarray, nodes_i: np.ndarray):
     nn, depth = _collapse_kernel(nodes, nodes_i, wide, wide_i)
     out = _aligned_empty((nn, _W_RECORD), np.float32)
     out[...] = wide[:nn]
-    return out, out.view(np.int32), int(depth)
+    out_i = out.view(np.int32)
+    _assign_blocks(out_i, int(nodes_i[nodes_i[:, 7] > 0, 7].sum()))
+    return out, out_i, int(depth)
+
+
+@jit
+def _assign_blocks(wide_i, m):
+    """Give every leaf its first row of the leaf blocks, in slot order, each leaf starting
+    a new row (rows = sum of ceil(count / 4)), and fill the traversal-code lanes (the
+    collapse left the counts there): a leaf's block code, an interior child's index
+    -> number of rows."""
+    first = np.full(m, -1, np.int64)         # slot offset -> count of the leaf starting there
+    for k in range(wide_i.shape[0]):
+        for q in range(WIDE):
+            code = wide_i[k, _W_CHILD + q]
+            if code < 0:
+                off, cnt = leaf_range(code)
+                first[off] = cnt
+    row = np.full(m, -1, np.int64)
+    nb = 0
+    for s in range(m):
+        if first[s] > 0:
+            row[s] = nb
+            nb += (first[s] + 3) >> 2
+    for k in range(wide_i.shape[0]):
+        for q in range(WIDE):
+            code = wide_i[k, _W_CHILD + q]
+            if code < 0:
+                off, cnt = leaf_range(code)
+                wide_i[k, _W_COUNT + q] = leaf_code(row[off], cnt)
+            else:
+                wide_i[k, _W_COUNT + q] = code
+    return nb
+
+
+def leaf_rows(wide_i: np.ndarray) -> int:
+    """Rows of the leaf blocks the block codes of ``wide_i`` address."""
+    codes = wide_i[:, _W_COUNT:_W_COUNT + WIDE]
+    codes = codes[codes < 0]
+    if codes.size == 0:
+        return 0
+    v = -1 - codes.astype(np.int64)
+    return int(((v >> 4) + (((v & (LEAF_MAX - 1)) + 1 + 3) >> 2)).max())
 
 
 # =============================================================================== traversal
@@ -991,6 +1044,9 @@ def _round_toward(x, up):
     rounded sum is at least the next float32 on that side.  This replaces ``nextafter``,
     a libm call that cost about 10 ns each time (eight per ray).  Finite values beyond
     the float32 range become +-FLT_MAX when that is on the safe side.
+
+    Written as selects, not branches: which way float32(x) rounded is a coin toss per
+    ray, and eight mispredicted branches per ray cost more than the arithmetic.
     """
     f = np.float32(x)
     if up:
@@ -1045,48 +1101,70 @@ def _ray_setup(ox, oy, oz, dx, dy, dz):
     return nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32
 
 
-def leaf_blocks(tris: np.ndarray) -> np.ndarray:
-    """Leaf-ordered vertices (m, 9) float32 P0 P1 P2 -> (ceil(m / 4), 36) float32 blocks of
-    four slots, structure of arrays (the layout of :mod:`.simd_triangle`): slot k is lane
-    k % 4 of row k // 4, coordinate j of its vertices at ``row[4 j + lane]``; the lanes
-    past m are zero (a degenerate triangle, which never hits).
+def leaf_blocks(wide_i: np.ndarray, prims: np.ndarray, positions: np.ndarray,
+                indices: np.ndarray) -> np.ndarray:
+    """The leaves' triangles as rows of four slots -> (rows, 40) float32, the layout of
+    :mod:`.simd_triangle`: per row, structure of arrays, coordinate j (P0 xyz, P1 xyz,
+    P2 xyz) of lane c at ``row[4 j + c]``, then the four triangle indices as int32 bits
+    in ``row[36:40]``.  A leaf of ``count`` triangles fills ``ceil(count / 4)`` rows from
+    its block code's row (its slots in order); unused lanes are all zero bits: a
+    degenerate triangle (E1 = E2 = 0, so det = 0), which never hits, with index 0 (not
+    -1, whose bits are a float32 NaN: the array compares equal to itself).
 
-    A leaf's slots ``off .. off + count - 1`` are lanes of rows ``off // 4`` to
-    ``(off + count - 1) // 4``; the traversal tests those rows with :func:`.simd_triangle.tri4`
-    and keeps the leaf's lanes.  The vertices are the float32 values of ``positions``,
-    widened to float64 in the test exactly as brute force widens them, so every lane is
-    bit-identical to :func:`~cgrender.accel.intersect.ray_triangle`.  36 bytes per
-    triangle, half the float64 edges this layout replaced.
+    The vertices are the float32 values of ``positions``, widened to float64 in the test
+    exactly as brute force widens them, so every lane is bit-identical to
+    :func:`~cgrender.accel.intersect.ray_triangle`.  The refit refills the same rows.
     """
-    m = tris.shape[0]
-    nb = (m + 3) // 4
-    out = _aligned_empty((nb, 36), np.float32)
-    pad = np.zeros((4 * nb, 9), np.float32)
-    pad[:m] = tris
-    out[...] = pad.reshape(nb, 4, 9).transpose(0, 2, 1).reshape(nb, 36)
+    out = _aligned_empty((leaf_rows(wide_i), BLOCK_ROW), np.float32)
+    fill_leaf_blocks(wide_i, prims, positions, indices, out, out.view(np.int32))
     return out
 
 
+@jit
+def fill_leaf_blocks(wide_i, prims, positions, indices, blocks, blocks_i):
+    """Write :func:`leaf_blocks`'s rows (``blocks_i``: the int32 view of ``blocks``)."""
+    for b in range(blocks.shape[0]):
+        for j in range(BLOCK_ROW):
+            blocks_i[b, j] = 0
+    for k in range(wide_i.shape[0]):
+        for q in range(WIDE):
+            code = wide_i[k, _W_CHILD + q]
+            if code >= 0:
+                continue
+            off, cnt = leaf_range(code)
+            row, _ = leaf_range(wide_i[k, _W_COUNT + q])
+            for j in range(cnt):
+                t = prims[off + j]
+                b = row + (j >> 2)
+                c = j & 3
+                blocks_i[b, 36 + c] = t
+                for v in range(3):
+                    i = indices[t, v]
+                    for a in range(3):
+                        blocks[b, 4 * (3 * v + a) + c] = positions[i, a]
+
+
 @jit_inline
-def _leaf_closest(blocks, prims, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max, tb,
+def _child_code(wide_i, ref, c):
+    """What the traversal visits for lane c of node ref: the node index, or a leaf's block
+    code (the traversal-code lane)."""
+    return wide_i[ref, _W_COUNT + c]
+
+
+@jit_inline
+def _leaf_closest(blocks, code, ox, oy, oz, dx, dy, dz, t_min, t_max, tb,
                   best, best_t, bb1, bb2):
-    """Closest of the leaf's slots off .. off + cnt - 1 and the best hit so far ->
-    (best, best_t, bb1, bb2, changed); equal t: the lower triangle index."""
+    """Closest of the triangles of the leaf with block code ``code`` and the best hit so
+    far -> (best, best_t, bb1, bb2, changed); equal t: the lower triangle index."""
     changed = False
-    last = off + cnt - 1
-    for b in range(off >> 2, (last >> 2) + 1):
+    row, cnt = leaf_range(code)
+    for b in range(row, row + ((cnt + 3) >> 2)):
         mask = _tri4(blocks, b, ox, oy, oz, dx, dy, dz, t_min, t_max, tb)
-        lo = off - 4 * b
-        if lo > 0:
-            mask &= -1 << lo             # drop the lanes before the leaf
-        hi = last - 4 * b
-        if hi < 3:
-            mask &= (2 << hi) - 1        # and after it
         while mask != 0:
             c = trailing_zeros(mask)
             mask &= mask - 1
             t = tb[c]
-            p = prims[4 * b + c]
+            p = np.int64(tb[12 + c])
             if t < best_t or (t == best_t and p < best):
                 best_t = t
                 best = p
@@ -1097,18 +1175,11 @@ def _leaf_closest(blocks, prims, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max,
 
 
 @jit_inline
-def _leaf_any(blocks, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max, tb):
-    """True iff one of the leaf's slots off .. off + cnt - 1 is hit."""
-    last = off + cnt - 1
-    for b in range(off >> 2, (last >> 2) + 1):
-        mask = _tri4(blocks, b, ox, oy, oz, dx, dy, dz, t_min, t_max, tb)
-        lo = off - 4 * b
-        if lo > 0:
-            mask &= -1 << lo
-        hi = last - 4 * b
-        if hi < 3:
-            mask &= (2 << hi) - 1
-        if mask != 0:
+def _leaf_any(blocks, code, ox, oy, oz, dx, dy, dz, t_min, t_max, tb):
+    """True iff a triangle of the leaf with block code ``code`` is hit."""
+    row, cnt = leaf_range(code)
+    for b in range(row, row + ((cnt + 3) >> 2)):
+        if _tri4(blocks, b, ox, oy, oz, dx, dy, dz, t_min, t_max, tb) != 0:
             return True
     return False
 
@@ -1163,7 +1234,7 @@ def bvh_closest_hit_cost(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_
             if mask != 0:
                 c = trailing_zeros(mask)
                 mask &= mask - 1
-                c_near = wide_i[ref, _W_CHILD + c]
+                c_near = _child_code(wide_i, ref, c)
                 if mask == 0:              # one child hit: the common case deep down
                     ref = c_near
                     continue
@@ -1173,7 +1244,7 @@ def bvh_closest_hit_cost(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_
                     c = trailing_zeros(mask)
                     mask &= mask - 1
                     tc = te[c]
-                    code = wide_i[ref, _W_CHILD + c]
+                    code = _child_code(wide_i, ref, c)
                     if tc < t_near:
                         code, c_near = c_near, code
                         tc, t_near = t_near, tc
@@ -1190,11 +1261,9 @@ def bvh_closest_hit_cost(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_
                 continue
         else:
             # ---- leaf
-            off, cnt = leaf_range(ref)
-            tests += cnt
+            tests += leaf_range(ref)[1]
             best, best_t, bb1, bb2, changed = _leaf_closest(
-                blocks, prims, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max, tb,
-                best, best_t, bb1, bb2)
+                blocks, ref, ox, oy, oz, dx, dy, dz, t_min, t_max, tb, best, best_t, bb1, bb2)
             if changed:
                 best32 = _round_toward(best_t, True)
         # ---- pop the nearest pending entry that is not beyond the best hit
@@ -1230,10 +1299,9 @@ def bvh_any_hit(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max, stac
         while mask != 0:
             c = trailing_zeros(mask)
             mask &= mask - 1
-            ch = wide_i[node, _W_CHILD + c]
+            ch = _child_code(wide_i, node, c)
             if ch < 0:
-                off, cnt = leaf_range(ch)
-                if _leaf_any(blocks, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max, tb):
+                if _leaf_any(blocks, ch, ox, oy, oz, dx, dy, dz, t_min, t_max, tb):
                     return True
             else:
                 stack_n[sp] = ch

@@ -51,7 +51,16 @@ import numpy as np
 
 from ..core.constants import ACCEL_BOX_PAD_REL
 from ..core.jit import jit
-from .bvh import _W_CHILD, _W_COUNT, _W_HI, WIDE, _aligned_empty, leaf_range, padded_box
+from .bvh import (
+    _W_CHILD,
+    _W_COUNT,
+    _W_HI,
+    WIDE,
+    _aligned_empty,
+    fill_leaf_blocks,
+    leaf_range,
+    padded_box,
+)
 
 #: structures kept by :func:`cached_accel`
 CACHE_ENTRIES = 2
@@ -114,7 +123,7 @@ def _refit_kernel(wide, wide_i, prims, positions, indices, pad_rel):
             hi0 = np.float32(-np.inf)
             hi1 = np.float32(-np.inf)
             hi2 = np.float32(-np.inf)
-            if count > 0:                       # a leaf: its triangles
+            if code < 0:                        # a leaf: its triangles
                 off, c = leaf_range(code)
                 for j in range(off, off + c):
                     t = prims[j]
@@ -167,24 +176,8 @@ def refit_bvh(accel, positions: np.ndarray, indices: np.ndarray):
     wide_i = wide.view(np.int32)
     _refit_kernel(wide, wide_i, accel.bvh_prims, positions, indices, ACCEL_BOX_PAD_REL)
     blocks = _aligned_empty(accel.bvh_edges.shape, np.float32)
-    _blocks_kernel(accel.bvh_prims, positions, indices, blocks)
+    fill_leaf_blocks(wide_i, accel.bvh_prims, positions, indices, blocks, blocks.view(np.int32))
     return accel._replace(bvh_wide=wide, bvh_wide_i=wide_i, bvh_edges=blocks)
-
-
-@jit
-def _blocks_kernel(prims, positions, indices, blocks):
-    """bvh.leaf_blocks of the leaf-ordered vertices, without the (m, 9) gather: slot k's
-    vertex v, coordinate c at blocks[k // 4, 4 (3 v + c) + k % 4]; lanes past m zero."""
-    if blocks.shape[0] > 0:
-        blocks[blocks.shape[0] - 1, :] = 0.0
-    for k in range(prims.shape[0]):
-        t = prims[k]
-        b = k >> 2
-        lane = k & 3
-        for v in range(3):
-            i = indices[t, v]
-            for c in range(3):
-                blocks[b, 4 * (3 * v + c) + lane] = positions[i, c]
 
 
 def _digest(a: np.ndarray) -> tuple:

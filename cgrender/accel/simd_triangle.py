@@ -3,11 +3,12 @@
 :func:`tri4` tests one block of four leaf-ordered triangles (the BVH's leaf layout,
 :func:`.bvh.leaf_blocks`) against one ray in 4-lane float64 vector instructions and
 returns the lanes that hit as a bit mask, the way Embree's leaves test four triangles
-per SIMD pass.  A block is one row of 36 float32, structure of arrays::
+per SIMD pass.  A block is one row of 40 float32 (160 bytes), structure of arrays::
 
     row[0:4]   P0.x of lanes 0..3    row[12:16]  P1.x      row[24:28]  P2.x
     row[4:8]   P0.y                  row[16:20]  P1.y      row[28:32]  P2.y
     row[8:12]  P0.z                  row[20:24]  P1.z      row[32:36]  P2.z
+    row[36:40] the lanes' triangle indices, int32 bits
 
 Every lane runs the very operations of the scalar
 :func:`~cgrender.accel.intersect.ray_triangle` in the same order (float32 vertices
@@ -33,8 +34,8 @@ from numba.extending import intrinsic
 
 from ..core.constants import TRI_BARY_EPS
 
-#: float32 per block row: 9 coordinates x 4 lanes
-BLOCK = 36
+#: float32 per block row: 9 coordinates x 4 lanes, then 4 int32 triangle indices
+BLOCK_ROW = 40
 LANES = 4
 
 _F64 = ir.DoubleType()
@@ -45,8 +46,9 @@ _I64 = ir.IntType(64)
 
 @intrinsic
 def tri4(typingctx, blocks, b, ox, oy, oz, dx, dy, dz, t_min, t_max, out):
-    """blocks (N, 36) float32 C-contiguous, b: row; ray float64; out (>= 12,) float64
-    receives t[0:4], b1[4:8], b2[8:12] of the lanes -> int64 mask of the lanes hit."""
+    """blocks (N, 40) float32 C-contiguous, b: row; ray float64; out (>= 16,) float64
+    receives t[0:4], b1[4:8], b2[8:12] and the triangle indices [12:16] of the lanes
+    -> int64 mask of the lanes hit."""
     if not (isinstance(blocks, types.Array) and blocks.dtype == types.float32
             and blocks.ndim == 2 and isinstance(out, types.Array)
             and out.dtype == types.float64):
@@ -105,7 +107,10 @@ def tri4(typingctx, blocks, b, ox, oy, oz, dx, dy, dz, t_min, t_max, out):
                   fu("<=", add(b1, b2), hi), fo(">", t, tmin_), fo("<", t, tmax_)):
             hit = builder.and_(hit, c)
         base = builder.bitcast(res.data, _V4D.as_pointer())
-        for j, v in enumerate((t, b1, b2)):
+        ids = builder.load(builder.bitcast(builder.gep(row, [ir.Constant(_I64, 144)]),
+                                           ir.VectorType(ir.IntType(32), LANES).as_pointer()))
+        ids.align = 4
+        for j, v in enumerate((t, b1, b2, builder.sitofp(ids, _V4D))):
             st = builder.store(v, builder.gep(base, [ir.Constant(_I64, j)]))
             st.align = 8
         bits = builder.bitcast(hit, ir.IntType(LANES))
