@@ -342,10 +342,18 @@ def test_round_toward_brackets_and_stays_within_two_ulps():
 def test_simd_node_test_is_conservative_against_float64_slabs():
     """Every child box the exact float64 slab test enters is in the float32 lane mask,
     and boxes clearly missed are not (random boxes, origins, zero direction components,
-    origins on planes and inside boxes)."""
+    origins on planes and inside boxes).  With t_min = 0 the variant without selects
+    (``nonneg``) gives the very same mask and entry distances."""
     from numba import njit
 
-    from cgrender.accel.bvh import _W_HI, _near_offsets, _ray32, _round_toward, _wide_slab
+    from cgrender.accel.bvh import (
+        _W_HI,
+        _near_offsets,
+        _ray32,
+        _round_toward,
+        _wide_slab,
+        _wide_slab_nonneg,
+    )
     from cgrender.accel.intersect import inv_dir, slab_inv
     from cgrender.core.constants import BOX_T_REL
 
@@ -356,6 +364,7 @@ def test_simd_node_test_is_conservative_against_float64_slabs():
         want = np.empty(n, np.int64)
         far = np.empty(n, np.int64)
         te = np.empty(WIDE, np.float32)
+        te2 = np.empty(WIDE, np.float32)
         for r in range(n):
             ix, iy, iz = inv_dir(d[r, 0]), inv_dir(d[r, 1]), inv_dir(d[r, 2])
             nx, ny, nz = _near_offsets(ix, iy, iz)
@@ -365,8 +374,13 @@ def test_simd_node_test_is_conservative_against_float64_slabs():
             got[r] = _wide_slab(wide, r, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix3, iy3,
                                 iz3, np.float32(0.0), _round_toward(t_max, True),
                                 np.float32(1.0 - BOX_T_REL), np.float32(1.0 + BOX_T_REL), te)
+            m2 = _wide_slab_nonneg(wide, r, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix3, iy3,
+                                   iz3, np.float32(0.0), _round_toward(t_max, True),
+                                   np.float32(1.0 - BOX_T_REL), np.float32(1.0 + BOX_T_REL), te2)
             w = 0
             f = 0
+            if m2 != got[r] or not np.array_equal(te.view(np.int32), te2.view(np.int32)):
+                f |= 1 << 20                 # the nonneg variant differs
             for c in range(WIDE):
                 h, a, b = slab_inv(o[r, 0], o[r, 1], o[r, 2], ix, iy, iz,
                                    np.float64(wide[r, c]), np.float64(wide[r, WIDE + c]),

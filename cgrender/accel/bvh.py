@@ -1028,6 +1028,7 @@ def leaf_rows(wide_i: np.ndarray) -> int:
 
 # The W-lane slab test of one node (explicit SIMD, see :mod:`.simd_slab`).
 _wide_slab = make_wide_slab(WIDE, _W_HI)
+_wide_slab_nonneg = make_wide_slab(WIDE, _W_HI, nonneg=True)     # t_min >= 0: no selects
 
 _F32_STEP = np.float32(2.0 ** -23)      # >= 1 ulp of a normal float32, relative
 _F32_TINY = np.float32(2.0 ** -149)     # 1 ulp of a subnormal float32
@@ -1222,6 +1223,7 @@ def bvh_closest_hit_cost(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_
     nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32 = _ray_setup(
         ox, oy, oz, dx, dy, dz)
     tmin32 = _round_toward(t_min, False)
+    nonneg = tmin32 >= 0.0                     # the cheaper node test (see .simd_slab)
     best32 = _round_toward(best_t, True)       # best_t rounded up, for the box test
     ref = 0
     sp = 0
@@ -1229,8 +1231,12 @@ def bvh_closest_hit_cost(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_
         if ref >= 0:
             # ---- interior node
             nodes += 1
-            mask = _wide_slab(wide, ref, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
-                              ix32, iy32, iz32, tmin32, best32, _LO_K, _HI_K, te)
+            if nonneg:
+                mask = _wide_slab_nonneg(wide, ref, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
+                                         ix32, iy32, iz32, tmin32, best32, _LO_K, _HI_K, te)
+            else:
+                mask = _wide_slab(wide, ref, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
+                                  ix32, iy32, iz32, tmin32, best32, _LO_K, _HI_K, te)
             if mask != 0:
                 c = trailing_zeros(mask)
                 mask &= mask - 1
@@ -1290,12 +1296,17 @@ def bvh_any_hit(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max, stac
     nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32 = _ray_setup(
         ox, oy, oz, dx, dy, dz)
     tmin32 = _round_toward(t_min, False)
+    nonneg = tmin32 >= 0.0
     tmax32 = _round_toward(t_max, True)
     node = 0
     sp = 0
     while True:
-        mask = _wide_slab(wide, node, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
-                          ix32, iy32, iz32, tmin32, tmax32, _LO_K, _HI_K, te)
+        if nonneg:
+            mask = _wide_slab_nonneg(wide, node, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
+                                     ix32, iy32, iz32, tmin32, tmax32, _LO_K, _HI_K, te)
+        else:
+            mask = _wide_slab(wide, node, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
+                              ix32, iy32, iz32, tmin32, tmax32, _LO_K, _HI_K, te)
         while mask != 0:
             c = trailing_zeros(mask)
             mask &= mask - 1

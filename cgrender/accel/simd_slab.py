@@ -19,6 +19,13 @@ other)::
     x *= (1 + BOX_T_REL) if x > 0 else (1 - BOX_T_REL) # float32 rounding never culls a hit
     hit_c = e <= x and e < inf
 
+With ``t_min >= 0`` (every caller but a RayScene query with a negative ``t_min``) the
+entry ``e >= t_min >= 0``, so the widening of ``e`` is always the factor ``1 - BOX_T_REL``,
+and ``x`` may take ``1 + BOX_T_REL`` whatever its sign: a negative ``x`` misses with
+either factor (``x' < 0 <= e'``), and ``x = 0`` gives 0 with both.  The ``nonneg``
+variant (:func:`make_wide_slab`) drops the two per-lane selects; its mask and entry
+distances are bit-identical to the general one's whenever ``t_min >= 0``.
+
 ``max``/``min`` are ``select(t > e, t, e)``, so a NaN from ``0 * inf`` (zero direction
 component, origin on a plane) leaves the bound unchanged, exactly as the scalar
 :func:`~cgrender.accel.intersect.slab_inv`.  Entry distances of all lanes (hit or not)
@@ -33,9 +40,10 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 
-def make_wide_slab(width: int, hi_offset: int):
+def make_wide_slab(width: int, hi_offset: int, nonneg: bool = False):
     """Build the intrinsic for ``width`` lanes whose hi planes are ``hi_offset`` floats
-    after the lo planes of the same axis."""
+    after the lo planes of the same axis; ``nonneg``: the variant for ``t_min >= 0``
+    (see the module docstring)."""
     f32 = ir.FloatType()
     i64 = ir.IntType(64)
     vec = ir.VectorType(f32, width)
@@ -90,10 +98,14 @@ def make_wide_slab(width: int, hi_offset: int):
             zero = ir.Constant(vec, [0.0] * width)
             lo_v = splat(lo_)
             hi_v = splat(hi_)
-            e = builder.select(builder.fcmp_ordered(">", e, zero), builder.fmul(e, lo_v),
-                               builder.fmul(e, hi_v))
-            x = builder.select(builder.fcmp_ordered(">", x, zero), builder.fmul(x, hi_v),
-                               builder.fmul(x, lo_v))
+            if nonneg:
+                e = builder.fmul(e, lo_v)
+                x = builder.fmul(x, hi_v)
+            else:
+                e = builder.select(builder.fcmp_ordered(">", e, zero), builder.fmul(e, lo_v),
+                                   builder.fmul(e, hi_v))
+                x = builder.select(builder.fcmp_ordered(">", x, zero), builder.fmul(x, hi_v),
+                                   builder.fmul(x, lo_v))
             inf = ir.Constant(vec, [float("inf")] * width)
             hit = builder.and_(builder.fcmp_ordered("<=", e, x),
                                builder.fcmp_ordered("<", e, inf))
