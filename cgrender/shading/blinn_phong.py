@@ -12,6 +12,13 @@ direction to the light, all in world space; colours are linear RGB.
 One refinement over the textbook formula: the specular term is counted only where the
 light is in front of the surface (n.l > 0).  Without it a light just behind a surface
 seen from the front leaks a highlight through it.
+
+The power (n.h)^p of an integral exponent p <= MAX_INT_EXPONENT (shininess 32, 64, ...,
+the usual case) is taken by binary exponentiation (:func:`specular_power`): about
+log2(p) squarings instead of a libm ``pow`` call, which was a third of the rasterizer's
+fragment stage (measured).  A squaring doubles the relative error it is given, so the
+result is within about 2 p 2^-53 of the exact power (2.3e-13 at p = 1024), far under
+the 8-bit output's 2e-3; other exponents use ``pow``.
 """
 from __future__ import annotations
 
@@ -19,6 +26,24 @@ import math
 
 from ..core.constants import HALF_VECTOR_EPS
 from ..core.jit import jit_inline
+
+MAX_INT_EXPONENT = 1024
+
+
+@jit_inline
+def specular_power(x, p):
+    """x^p for x in (0, 1]: squarings for an integral 0 <= p <= MAX_INT_EXPONENT, else
+    ``pow`` (module docstring)."""
+    if 0.0 <= p <= MAX_INT_EXPONENT and p == math.floor(p):
+        e = int(p)
+        r = 1.0
+        while e != 0:
+            if e & 1:
+                r *= x
+            x *= x
+            e >>= 1
+        return r
+    return x ** p
 
 
 @jit_inline
@@ -42,5 +67,5 @@ def blinn_phong_light(kdr, kdg, kdb, ksr, ksg, ksb, p,
     ndh = (nx * hx + ny * hy + nz * hz) / hn
     if ndh <= 0.0:
         return dr, dg, db
-    s = ndh ** p
+    s = specular_power(ndh, p)
     return dr + ksr * er * s, dg + ksg * eg * s, db + ksb * eb * s

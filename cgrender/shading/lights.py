@@ -19,17 +19,19 @@ from __future__ import annotations
 
 import math
 
-from ..core.jit import hot
+from ..core.jit import hot_inline
 from ..scene.arrays import LIGHT_AREA, LIGHT_DIRECTIONAL, LIGHT_POINT
 
 
-@hot
+@hot_inline
 def light_incidence(lights, i, px, py, pz):
     """Unit direction from p towards light i of ``lights`` (scene.arrays.Lights), the
     distance to it and its irradiance E.
 
     Returns ``(lx, ly, lz, dist, er, eg, eb)``; dist is +inf for directional lights and
-    E is zero for ambient lights (they carry no direction).
+    E is zero for ambient lights (they carry no direction).  Inlined into its two
+    callers (shade.shade_point_lit and the tracer's shadow rays): a call per light
+    per shading point cost more than the arithmetic.
     """
     kind = lights.kind
     position = lights.position
@@ -43,11 +45,13 @@ def light_incidence(lights, i, px, py, pz):
         r2 = dx * dx + dy * dy + dz * dz
         if r2 <= 0.0:
             return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        # one division per light: the direction and the falloff from 1 / r
         r = math.sqrt(r2)
-        lx = dx / r
-        ly = dy / r
-        lz = dz / r
-        f = 1.0 / r2
+        inv_r = 1.0 / r
+        lx = dx * inv_r
+        ly = dy * inv_r
+        lz = dz * inv_r
+        f = inv_r * inv_r
         if k == LIGHT_AREA:
             # Lambertian emitter: cos of the angle at the light, 0 behind its back
             f *= max(0.0, -(lx * direction[i, 0] + ly * direction[i, 1] + lz * direction[i, 2]))

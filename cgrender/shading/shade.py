@@ -10,7 +10,7 @@ cannot drift apart.
 """
 from __future__ import annotations
 
-from ..core.jit import hot
+from ..core.jit import hot, hot_inline
 from ..scene.arrays import LIGHT_AMBIENT
 from .blinn_phong import blinn_phong_light
 from .lights import light_incidence
@@ -52,17 +52,28 @@ def shade_point_lit(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, p, ker, keg, keb
     """:func:`shade_point_colors` with the Blinn-Phong exponent p given too (glTF
     materials whose roughness is textured, textures/surface.surface_pbr); only ka comes
     from the material arrays."""
+    ka = materials.ka
+    return shade_lit(float(ka[m, 0]), float(ka[m, 1]), float(ka[m, 2]), kdr, kdg, kdb,
+                     ksr, ksg, ksb, p, ker, keg, keb, lights, visibility,
+                     px, py, pz, nx, ny, nz, vx, vy, vz)
+
+
+@hot_inline
+def shade_lit(kar, kag, kab, kdr, kdg, kdb, ksr, ksg, ksb, p, ker, keg, keb, lights,
+              visibility, px, py, pz, nx, ny, nz, vx, vy, vz):
+    """L = ke + sum over lights of Blinn-Phong, every material value given (ka, kd, ks,
+    exponent p, ke): the loop :func:`shade_point_lit` runs.  Inlined, so the
+    rasterizer's per-sample loop calls it without passing the Materials bundle."""
     r = ker
     g = keg
     b = keb
-    ka = materials.ka
     lkind = lights.kind
     lint = lights.intensity
     for i in range(lkind.shape[0]):
         if lkind[i] == LIGHT_AMBIENT:
-            r += ka[m, 0] * lint[i, 0]
-            g += ka[m, 1] * lint[i, 1]
-            b += ka[m, 2] * lint[i, 2]
+            r += kar * lint[i, 0]
+            g += kag * lint[i, 1]
+            b += kab * lint[i, 2]
             continue
         wr = visibility[i, 0]
         wg = visibility[i, 1]

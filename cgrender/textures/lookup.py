@@ -66,7 +66,7 @@ import math
 
 import numpy as np
 
-from ..core.jit import hot, jit, jit_inline
+from ..core.jit import hot, hot_inline, jit, jit_inline
 from ..scene.arrays import (
     FILTER_ANISOTROPIC,
     FILTER_BILINEAR,
@@ -83,7 +83,7 @@ FILTER_CODES = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR,
 _TINY = 1e-12
 
 
-@hot
+@hot_inline
 def wrap_index(i, n, mode):
     """Texel index i of an axis of n texels under wrap ``mode`` (module docstring)."""
     if mode == WRAP_CLAMP:
@@ -96,7 +96,7 @@ def wrap_index(i, n, mode):
     return i % n
 
 
-@hot
+@hot_inline
 def wrap_pair(i, n, mode):
     """(wrap_index(i), wrap_index(i + 1)): the two texels of a bilinear axis, with one
     index reduction instead of two under repeat."""
@@ -111,9 +111,12 @@ def wrap_pair(i, n, mode):
 # sample_arrays) are inlined into their callers: a call that passes arrays costs Numba
 # reference counting of each of them (measured ~15 ns per array, ~300 ns per call with
 # the whole tuple), far more than a lookup itself.  For the same reason the helpers are
-# compiled without reference counting (@hot: they never allocate).
+# compiled without reference counting (@hot: they never allocate).  The texel fetch,
+# wrap and lerp helpers are inlined into the level lookups (a bilinear lookup was a
+# dozen calls, each returning its tuple through memory: most of the cost of a lookup);
+# the level lookups stay compiled once each.
 
-@hot
+@hot_inline
 def _texel(texels, loff, lw, level, i, j):
     o = loff[level] + j * lw[level] + i
     return (float(texels[o, 0]), float(texels[o, 1]), float(texels[o, 2]))
@@ -129,7 +132,7 @@ def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
     return _texel(texels, loff, lw, level, i, j)
 
 
-@hot
+@hot_inline
 def lerp(x, a, b):
     return a + x * (b - a)
 
@@ -156,7 +159,7 @@ def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
             lerp(fy, lerp(fx, a2, b2), lerp(fx, c2, d2)))
 
 
-@hot
+@hot_inline
 def trilinear(texels, loff, lw, lh, first, n_levels, wrap, u, v, lod):
     """Bilinear in levels floor(lod) and floor(lod) + 1 of a texture whose levels are
     first .. first + n_levels - 1, blended by the fraction (lod clamped to
@@ -205,7 +208,7 @@ def checker(params, t, u, v, width):
     return (a * p[t, 2] + b * p[t, 5], a * p[t, 3] + b * p[t, 6], a * p[t, 4] + b * p[t, 7])
 
 
-@hot
+@hot_inline
 def _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels, wrap, u, v,
            width_texels):
     """One isotropic filtered probe whose footprint is ``width_texels`` level-0 texels."""
@@ -280,10 +283,24 @@ def sample_arrays(texels, loff, lw, lh, first_level, n_levels_, kind, wraps, par
 
 
 @hot
+def _sample_compiled(texels, loff, lw, lh, first_level, n_levels, kind, wraps, params, t,
+                     filt, u, v, dudx, dvdx, dudy, dvdy):
+    """:func:`sample_arrays`, compiled once: the body of :func:`sample`."""
+    return sample_arrays(texels, loff, lw, lh, first_level, n_levels, kind, wraps, params,
+                         t, filt, u, v, dudx, dvdx, dudy, dvdy)
+
+
+@hot_inline
 def sample(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with its own filter (the scene build has already applied a
-    global ``texture_filter`` override to ``tex.filter``)."""
-    return sample_filtered(tex, t, tex.filter[t], u, v, dudx, dvdx, dudy, dvdy)
+    global ``texture_filter`` override to ``tex.filter``).
+
+    Inlined: it hands the compiled lookup only the 9 atlas arrays it reads, not the
+    whole Textures bundle (about 20 arrays, each passed as a 7-9 word struct: a call
+    that copied them cost about as much as the lookup itself)."""
+    return _sample_compiled(tex.texels, tex.level_offset, tex.level_width, tex.level_height,
+                            tex.first_level, tex.n_levels, tex.kind, tex.wrap, tex.params,
+                            t, tex.filter[t], u, v, dudx, dvdx, dudy, dvdy)
 
 
 @jit

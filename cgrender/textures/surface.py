@@ -131,7 +131,7 @@ def triangle_uv(uvs, indices, tri, b0, b1, b2):
             float(b0 * uvs[i0, 1] + b1 * uvs[i1, 1] + b2 * uvs[i2, 1]))
 
 
-@hot
+@jit_inline
 def surface_emission(tex, ke, m, u, v, dudx, dvdx, dudy, dvdy):
     """Emitted radiance of material m at (u, v): ke, times its texture where it has one."""
     r = float(ke[m, 0])

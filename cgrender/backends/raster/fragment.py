@@ -49,7 +49,7 @@ from ...core.jit import band, hot, hot_inline, parallel
 from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
-from ...shading.shade import shade_point, shade_point_colors, shade_point_lit
+from ...shading.shade import shade_lit, shade_point_colors
 from ...textures.surface import (
     frame_normal,
     has_frame_map,
@@ -60,7 +60,7 @@ from ...textures.surface import (
     triangle_uv_frame,
     vertex_color,
 )
-from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, perspective_weights
+from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, edge_function
 
 FLAT = 0
 GOURAUD = 1
@@ -113,13 +113,81 @@ def vertex_colors(mesh, vertex_material, materials, lights, view):
     return out
 
 
+# --------------------------------------------------------------------------- per-triangle cache
+# The fragment stage shades a run of samples of one screen triangle after another (at
+# 82k triangles a triangle covers about 14 pixels of a 1080p row span).  What depends on
+# the triangle only is loaded once per run into two small scratch arrays (kept in L1):
+# the edge-function coefficients, 1/w, the clip slot, the source vertices' attributes,
+# the material and the facing sign.  The per-sample arithmetic is unchanged, so the
+# image is bit-identical to shading every sample from scratch.
+_TI_X = 0          # ti[0:3] fixed-point X of the screen vertices, ti[3:6] Y
+_TI_V = 6          # ti[6:9] source vertex indices i0, i1, i2
+_TI_MAT = 9
+_TI_CSLOT = 10
+_TI_SGN = 11       # +1 front-facing, -1 back-facing
+_TI_TEX = 12       # 1 when the material reads a texture (and the mode is not Gouraud)
+_TI_FLAT = 13      # 1 when tf[_TF_FLAT:] holds this triangle's flat colour
+_TI_T = 14         # the screen triangle cached (-1: none)
+N_TI = 15
+_TF_Q = 0          # tf[0:3] 1 / w of the screen vertices
+_TF_P = 3          # tf[3:12] source vertex positions, vertex-major
+_TF_N = 12         # tf[12:21] source vertex normals
+_TF_UV = 21        # tf[21:27] source vertex uvs
+_TF_FLAT = 27      # tf[27:37] flat mode: r, g, b, nx, ny, nz, albedo (3) ... (see below)
+N_TF = 40
+
+
 @hot_inline
-def _source_weights(screen, t, px_fixed, py_fixed):
-    """Perspective-correct weights of the *source* triangle of screen triangle t at a
-    fixed-point sample position."""
-    b0, b1, b2 = perspective_weights(t, screen.fx, screen.fy, screen.q, px_fixed, py_fixed)
-    c = screen.cslot[t]
-    cbary = screen.cbary
+def _load_triangle(t, mode, screen, scene, ti, tf):
+    """Fill the per-triangle cache (ti int64, tf float64) for screen triangle t."""
+    mesh = scene.mesh
+    positions = mesh.positions
+    normals = mesh.normals
+    uvs = mesh.uvs
+    indices = mesh.indices
+    fx = screen.fx
+    fy = screen.fy
+    q = screen.q
+    for k in range(3):
+        ti[_TI_X + k] = fx[t, k]
+        ti[_TI_X + 3 + k] = fy[t, k]
+        tf[_TF_Q + k] = q[t, k]
+    o = screen.source[t]
+    mat = mesh.material_id[o]
+    ti[_TI_MAT] = mat
+    ti[_TI_CSLOT] = screen.cslot[t]
+    ti[_TI_SGN] = screen.face[t]
+    ti[_TI_TEX] = 1 if (mode != GOURAUD and needs_uv(scene.textures, mat)) else 0
+    ti[_TI_FLAT] = 0
+    ti[_TI_T] = t
+    for k in range(3):
+        v = indices[o, k]
+        ti[_TI_V + k] = v
+        for c in range(3):
+            tf[_TF_P + 3 * k + c] = positions[v, c]
+            tf[_TF_N + 3 * k + c] = normals[v, c]
+        tf[_TF_UV + 2 * k] = uvs[v, 0]
+        tf[_TF_UV + 2 * k + 1] = uvs[v, 1]
+
+
+@hot_inline
+def _cached_weights(ti, tf, cbary, px, py):
+    """Source-triangle perspective-correct weights at fixed-point sample P of the
+    cached triangle (rasterize.perspective_weights, then the clip slot's map)."""
+    X0 = ti[_TI_X]
+    X1 = ti[_TI_X + 1]
+    X2 = ti[_TI_X + 2]
+    Y0 = ti[_TI_X + 3]
+    Y1 = ti[_TI_X + 4]
+    Y2 = ti[_TI_X + 5]
+    e12 = float(edge_function(X1, Y1, X2, Y2, px, py)) * tf[_TF_Q]
+    e20 = float(edge_function(X2, Y2, X0, Y0, px, py)) * tf[_TF_Q + 1]
+    e01 = float(edge_function(X0, Y0, X1, Y1, px, py)) * tf[_TF_Q + 2]
+    s = e12 + e20 + e01
+    b0 = e12 / s
+    b1 = e20 / s
+    b2 = e01 / s
+    c = ti[_TI_CSLOT]
     if c == CSLOT_SWAPPED:
         b1, b2 = b2, b1
     elif c >= 0:  # a piece of a clipped triangle: map to the source triangle's weights
@@ -131,36 +199,38 @@ def _source_weights(screen, t, px_fixed, py_fixed):
 
 
 @hot_inline
-def _uv_at(uvs, i0, i1, i2, b0, b1, b2):
-    return (b0 * uvs[i0, 0] + b1 * uvs[i1, 0] + b2 * uvs[i2, 0],
-            b0 * uvs[i0, 1] + b1 * uvs[i1, 1] + b2 * uvs[i2, 1])
+def _lerp3(tf, base, b0, b1, b2, c):
+    return b0 * tf[base + c] + b1 * tf[base + 3 + c] + b2 * tf[base + 6 + c]
 
 
 @hot_inline
-def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
-    """Colour, shading normal, material and albedo (kd) of screen triangle t at sample
-    (sx, sy); ``vis`` (l, 3) ones (the rasterizer has no shadows)."""
+def _uv_cached(tf, b0, b1, b2):
+    return (b0 * tf[_TF_UV] + b1 * tf[_TF_UV + 2] + b2 * tf[_TF_UV + 4],
+            b0 * tf[_TF_UV + 1] + b1 * tf[_TF_UV + 3] + b2 * tf[_TF_UV + 5])
+
+
+@hot_inline
+def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
+    """Colour, shading normal, material and albedo (kd) at sample (sx, sy) of the
+    screen triangle cached in (ti, tf) (:func:`_load_triangle`); ``vis`` (l, 3) ones
+    (the rasterizer has no shadows)."""
     mode = settings.mode
     mesh = scene.mesh
-    positions = mesh.positions
-    normals = mesh.normals
-    indices = mesh.indices
-    uvs = mesh.uvs
     tex = scene.textures
     mats = scene.materials
     kd = mats.kd
     ks = mats.ks
     vcolors = scene.vcolors
+    cbary = screen.cbary
     px_fixed = np.int64(sx) * SUBPIXEL_SCALE + HALF_SAMPLE
     py_fixed = np.int64(sy) * SUBPIXEL_SCALE + HALF_SAMPLE
-    b0, b1, b2 = _source_weights(screen, t, px_fixed, py_fixed)
-    o = screen.source[t]
-    i0 = indices[o, 0]
-    i1 = indices[o, 1]
-    i2 = indices[o, 2]
-    mat = mesh.material_id[o]
-    sgn = float(screen.face[t])
-    textured = mode != GOURAUD and needs_uv(tex, mat)
+    b0, b1, b2 = _cached_weights(ti, tf, cbary, px_fixed, py_fixed)
+    i0 = ti[_TI_V]
+    i1 = ti[_TI_V + 1]
+    i2 = ti[_TI_V + 2]
+    mat = ti[_TI_MAT]
+    sgn = float(ti[_TI_SGN])
+    textured = ti[_TI_TEX] != 0
     u = 0.0
     v = 0.0
     dudx = 0.0
@@ -168,11 +238,11 @@ def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
     dudy = 0.0
     dvdy = 0.0
     if textured:
-        u, v = _uv_at(uvs, i0, i1, i2, b0, b1, b2)
-        w0, w1, w2 = _source_weights(screen, t, px_fixed + SUBPIXEL_SCALE, py_fixed)
-        ux, vx_ = _uv_at(uvs, i0, i1, i2, w0, w1, w2)
-        w0, w1, w2 = _source_weights(screen, t, px_fixed, py_fixed + SUBPIXEL_SCALE)
-        uy, vy_ = _uv_at(uvs, i0, i1, i2, w0, w1, w2)
+        u, v = _uv_cached(tf, b0, b1, b2)
+        w0, w1, w2 = _cached_weights(ti, tf, cbary, px_fixed + SUBPIXEL_SCALE, py_fixed)
+        ux, vx_ = _uv_cached(tf, w0, w1, w2)
+        w0, w1, w2 = _cached_weights(ti, tf, cbary, px_fixed, py_fixed + SUBPIXEL_SCALE)
+        uy, vy_ = _uv_cached(tf, w0, w1, w2)
         dudx = ux - u
         dvdx = vx_ - v
         dudy = uy - u
@@ -186,29 +256,28 @@ def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
             b0 = 1.0 / 3.0
             b1 = 1.0 / 3.0
             b2 = 1.0 / 3.0
-        px = b0 * positions[i0, 0] + b1 * positions[i1, 0] + b2 * positions[i2, 0]
-        py = b0 * positions[i0, 1] + b1 * positions[i1, 1] + b2 * positions[i2, 1]
-        pz = b0 * positions[i0, 2] + b1 * positions[i1, 2] + b2 * positions[i2, 2]
+        px = _lerp3(tf, _TF_P, b0, b1, b2, 0)
+        py = _lerp3(tf, _TF_P, b0, b1, b2, 1)
+        pz = _lerp3(tf, _TF_P, b0, b1, b2, 2)
     nx = 0.0
     ny = 0.0
     nz = 0.0
     if mode != FLAT:
-        nx, ny, nz = normalize3(
-            b0 * normals[i0, 0] + b1 * normals[i1, 0] + b2 * normals[i2, 0],
-            b0 * normals[i0, 1] + b1 * normals[i1, 1] + b2 * normals[i2, 1],
-            b0 * normals[i0, 2] + b1 * normals[i1, 2] + b2 * normals[i2, 2])
+        nx, ny, nz = normalize3(_lerp3(tf, _TF_N, b0, b1, b2, 0),
+                                _lerp3(tf, _TF_N, b0, b1, b2, 1),
+                                _lerp3(tf, _TF_N, b0, b1, b2, 2))
     if mode == FLAT or nx * nx + ny * ny + nz * nz < NORMAL_EPS:
-        e1x = positions[i1, 0] - positions[i0, 0]
-        e1y = positions[i1, 1] - positions[i0, 1]
-        e1z = positions[i1, 2] - positions[i0, 2]
-        e2x = positions[i2, 0] - positions[i0, 0]
-        e2y = positions[i2, 1] - positions[i0, 1]
-        e2z = positions[i2, 2] - positions[i0, 2]
+        e1x = tf[_TF_P + 3] - tf[_TF_P]
+        e1y = tf[_TF_P + 4] - tf[_TF_P + 1]
+        e1z = tf[_TF_P + 5] - tf[_TF_P + 2]
+        e2x = tf[_TF_P + 6] - tf[_TF_P]
+        e2y = tf[_TF_P + 7] - tf[_TF_P + 1]
+        e2z = tf[_TF_P + 8] - tf[_TF_P + 2]
         nx, ny, nz = normalize3(e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z,
                                 e1x * e2y - e1y * e2x)
     if textured and mode == PHONG and has_frame_map(scene.frame_textures, mat):
         u, v, dux, duy, duz, dvx, dvy, dvz = triangle_uv_frame(
-            positions, uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz)
+            mesh.positions, mesh.uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz)
         nx, ny, nz = frame_normal(scene.frame_textures, mat, nx, ny, nz, dux, duy, duz,
                                   dvx, dvy, dvz, u, v, dudx, dvdx, dudy, dvdy)
     nx *= sgn
@@ -216,7 +285,6 @@ def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
     nz *= sgn
 
     # vertex colours (perspective-correct like uvs; flat: at the centroid) multiply kd
-    colored = mesh.colors.shape[0] > 0
     cr, cg, cb = vertex_color(mesh.colors, i0, i1, i2, b0, b1, b2)
     alr = float(kd[mat, 0]) * cr
     alg = float(kd[mat, 1]) * cg
@@ -235,25 +303,30 @@ def _shade_sample(t, sx, sy, view, settings, screen, scene, vis):
                 tex, mat, alr, alg, alb, ksr, ksg, ksb, float(mats.shininess[mat]),
                 cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy)
             ker, keg, keb = surface_emission(tex, mats.ke, mat, u, v, dudx, dvdx, dudy, dvdy)
-            r, g, b = shade_point_lit(mats, mat, alr, alg, alb, ksr, ksg, ksb, shin,
-                                      ker, keg, keb, scene.lights, vis, px, py, pz, nx, ny, nz,
-                                      vx, vy, vz)
-        elif colored:
-            r, g, b = shade_point_colors(mats, mat, alr, alg, alb, float(ks[mat, 0]),
-                                         float(ks[mat, 1]), float(ks[mat, 2]),
-                                         float(mats.ke[mat, 0]), float(mats.ke[mat, 1]),
-                                         float(mats.ke[mat, 2]), scene.lights, vis,
-                                         px, py, pz, nx, ny, nz, vx, vy, vz)
         else:
-            r, g, b = shade_point(mats, mat, scene.lights, vis, px, py, pz, nx, ny, nz,
-                                  vx, vy, vz)
-    return r, g, b, nx, ny, nz, mat, alr, alg, alb
+            ksr = float(ks[mat, 0])
+            ksg = float(ks[mat, 1])
+            ksb = float(ks[mat, 2])
+            shin = float(mats.shininess[mat])
+            ker = float(mats.ke[mat, 0])
+            keg = float(mats.ke[mat, 1])
+            keb = float(mats.ke[mat, 2])
+        # one call site: the untextured cases are shade_point(_colors) with these values
+        ka = mats.ka
+        r, g, b = shade_lit(float(ka[mat, 0]), float(ka[mat, 1]), float(ka[mat, 2]),
+                            alr, alg, alb, ksr, ksg, ksb, shin, ker, keg, keb, scene.lights,
+                            vis, px, py, pz, nx, ny, nz, vx, vy, vz)
+    return r, g, b, nx, ny, nz, alr, alg, alb
 
 
 @hot
-def _shade_row(y, view, settings, screen, vbuf, scene, out, vis):
-    """Resolve pixel row y: rgb, albedo (box mean), Z and N (front-most sample)."""
+def _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf):
+    """Resolve pixel row y: rgb, albedo (box mean), Z and N (front-most sample).
+
+    Flat shading without textures gives one colour per triangle: it is computed at the
+    triangle's first sample and reused (tf[_TF_FLAT:])."""
     n = settings.ssaa
+    flat = settings.mode == FLAT
     ids = vbuf.ids
     zbuf = vbuf.zbuf
     background = scene.background
@@ -280,8 +353,32 @@ def _shade_row(y, view, settings, screen, vbuf, scene, out, vis):
                     ag += background[1]
                     ab += background[2]
                     continue
-                r, g, b, nx, ny, nz, mat, sr, sg, sb = _shade_sample(
-                    t, sx, sy, view, settings, screen, scene, vis)
+                if t != ti[_TI_T]:
+                    _load_triangle(t, settings.mode, screen, scene, ti, tf)
+                if flat and ti[_TI_FLAT] != 0:
+                    r = tf[_TF_FLAT]
+                    g = tf[_TF_FLAT + 1]
+                    b = tf[_TF_FLAT + 2]
+                    nx = tf[_TF_FLAT + 3]
+                    ny = tf[_TF_FLAT + 4]
+                    nz = tf[_TF_FLAT + 5]
+                    sr = tf[_TF_FLAT + 6]
+                    sg = tf[_TF_FLAT + 7]
+                    sb = tf[_TF_FLAT + 8]
+                else:
+                    r, g, b, nx, ny, nz, sr, sg, sb = _shade_sample(
+                        sx, sy, view, settings, screen, scene, vis, ti, tf)
+                    if flat and ti[_TI_TEX] == 0:
+                        ti[_TI_FLAT] = 1
+                        tf[_TF_FLAT] = r
+                        tf[_TF_FLAT + 1] = g
+                        tf[_TF_FLAT + 2] = b
+                        tf[_TF_FLAT + 3] = nx
+                        tf[_TF_FLAT + 4] = ny
+                        tf[_TF_FLAT + 5] = nz
+                        tf[_TF_FLAT + 6] = sr
+                        tf[_TF_FLAT + 7] = sg
+                        tf[_TF_FLAT + 8] = sb
                 ar += r
                 ag += g
                 ab += b
@@ -302,5 +399,8 @@ def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out):
     """Resolve pixel rows y_first..y_last-1 into ``out`` (FilmBuffers), without the GIL
     (pipeline.py runs bands of rows on several threads)."""
     vis = np.ones((scene.lights.kind.shape[0], 3))
+    ti = np.empty(N_TI, np.int64)
+    tf = np.empty(N_TF)
+    ti[_TI_T] = -1
     for y in range(y_first, y_last):
-        _shade_row(y, view, settings, screen, vbuf, scene, out, vis)
+        _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf)
