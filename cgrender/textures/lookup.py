@@ -83,7 +83,7 @@ FILTER_CODES = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR,
 _TINY = 1e-12
 
 
-@hot_inline
+@hot
 def wrap_index(i, n, mode):
     """Texel index i of an axis of n texels under wrap ``mode`` (module docstring)."""
     if mode == WRAP_CLAMP:
@@ -96,7 +96,7 @@ def wrap_index(i, n, mode):
     return i % n
 
 
-@hot_inline
+@hot
 def wrap_pair(i, n, mode):
     """(wrap_index(i), wrap_index(i + 1)): the two texels of a bilinear axis, with one
     index reduction instead of two under repeat."""
@@ -111,12 +111,12 @@ def wrap_pair(i, n, mode):
 # sample_arrays) are inlined into their callers: a call that passes arrays costs Numba
 # reference counting of each of them (measured ~15 ns per array, ~300 ns per call with
 # the whole tuple), far more than a lookup itself.  For the same reason the helpers are
-# compiled without reference counting (@hot: they never allocate).  The texel fetch,
-# wrap and lerp helpers are inlined into the level lookups (a bilinear lookup was a
-# dozen calls, each returning its tuple through memory: most of the cost of a lookup);
-# the level lookups stay compiled once each.
+# compiled without reference counting (@hot: they never allocate).  The trilinear
+# blend and the isotropic probe are inlined into the one compiled lookup
+# (_sample_compiled); inlining the texel fetch into bilinear_level as well gained
+# nothing measurable and cost 6 s of first-run compile.
 
-@hot_inline
+@hot
 def _texel(texels, loff, lw, level, i, j):
     o = loff[level] + j * lw[level] + i
     return (float(texels[o, 0]), float(texels[o, 1]), float(texels[o, 2]))
@@ -132,7 +132,7 @@ def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
     return _texel(texels, loff, lw, level, i, j)
 
 
-@hot_inline
+@hot
 def lerp(x, a, b):
     return a + x * (b - a)
 

@@ -128,13 +128,15 @@ _TI_SGN = 11       # +1 front-facing, -1 back-facing
 _TI_TEX = 12       # 1 when the material reads a texture (and the mode is not Gouraud)
 _TI_FLAT = 13      # 1 when tf[_TF_FLAT:] holds this triangle's flat colour
 _TI_T = 14         # the screen triangle cached (-1: none)
-N_TI = 15
+_TI_CMAT = 15      # the material whose constants tf[_TF_M:] hold (-1: none)
+N_TI = 16
 _TF_Q = 0          # tf[0:3] 1 / w of the screen vertices
 _TF_P = 3          # tf[3:12] source vertex positions, vertex-major
 _TF_N = 12         # tf[12:21] source vertex normals
 _TF_UV = 21        # tf[21:27] source vertex uvs
-_TF_FLAT = 27      # tf[27:37] flat mode: r, g, b, nx, ny, nz, albedo (3) ... (see below)
-N_TF = 40
+_TF_FLAT = 27      # tf[27:36] flat mode: r, g, b, nx, ny, nz, albedo (3)
+_TF_M = 36         # tf[36:49] material constants: kd (3), ks (3), shininess, ke (3), ka (3)
+N_TF = 49
 
 
 @hot_inline
@@ -160,6 +162,15 @@ def _load_triangle(t, mode, screen, scene, ti, tf):
     ti[_TI_TEX] = 1 if (mode != GOURAUD and needs_uv(scene.textures, mat)) else 0
     ti[_TI_FLAT] = 0
     ti[_TI_T] = t
+    if mat != ti[_TI_CMAT]:   # neighbouring triangles mostly share their material
+        ti[_TI_CMAT] = mat
+        mats = scene.materials
+        for c in range(3):
+            tf[_TF_M + c] = mats.kd[mat, c]
+            tf[_TF_M + 3 + c] = mats.ks[mat, c]
+            tf[_TF_M + 7 + c] = mats.ke[mat, c]
+            tf[_TF_M + 10 + c] = mats.ka[mat, c]
+        tf[_TF_M + 6] = mats.shininess[mat]
     for k in range(3):
         v = indices[o, k]
         ti[_TI_V + k] = v
@@ -286,9 +297,9 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
 
     # vertex colours (perspective-correct like uvs; flat: at the centroid) multiply kd
     cr, cg, cb = vertex_color(mesh.colors, i0, i1, i2, b0, b1, b2)
-    alr = float(kd[mat, 0]) * cr
-    alg = float(kd[mat, 1]) * cg
-    alb = float(kd[mat, 2]) * cb
+    alr = tf[_TF_M] * cr
+    alg = tf[_TF_M + 1] * cg
+    alb = tf[_TF_M + 2] * cb
     if mode == GOURAUD:
         side = 0 if sgn > 0.0 else 1
         r = b0 * vcolors[side, i0, 0] + b1 * vcolors[side, i1, 0] + b2 * vcolors[side, i2, 0]
@@ -304,16 +315,15 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
                 cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy)
             ker, keg, keb = surface_emission(tex, mats.ke, mat, u, v, dudx, dvdx, dudy, dvdy)
         else:
-            ksr = float(ks[mat, 0])
-            ksg = float(ks[mat, 1])
-            ksb = float(ks[mat, 2])
-            shin = float(mats.shininess[mat])
-            ker = float(mats.ke[mat, 0])
-            keg = float(mats.ke[mat, 1])
-            keb = float(mats.ke[mat, 2])
+            ksr = tf[_TF_M + 3]
+            ksg = tf[_TF_M + 4]
+            ksb = tf[_TF_M + 5]
+            shin = tf[_TF_M + 6]
+            ker = tf[_TF_M + 7]
+            keg = tf[_TF_M + 8]
+            keb = tf[_TF_M + 9]
         # one call site: the untextured cases are shade_point(_colors) with these values
-        ka = mats.ka
-        r, g, b = shade_lit(float(ka[mat, 0]), float(ka[mat, 1]), float(ka[mat, 2]),
+        r, g, b = shade_lit(tf[_TF_M + 10], tf[_TF_M + 11], tf[_TF_M + 12],
                             alr, alg, alb, ksr, ksg, ksb, shin, ker, keg, keb, scene.lights,
                             vis, px, py, pz, nx, ny, nz, vx, vy, vz)
     return r, g, b, nx, ny, nz, alr, alg, alb
@@ -332,6 +342,9 @@ def _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf):
     background = scene.background
     width = out.rgb.shape[1]
     inv = 1.0 / (n * n)
+    # the front-most sample only matters to the Z and N outputs (8 MB less to read at
+    # 1080p when they are not asked for)
+    need_depth = out.z.shape[0] != 0 or out.n.shape[0] != 0
     for x in range(width):
         ar = 0.0
         ag = 0.0
@@ -385,7 +398,7 @@ def _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf):
                 alr += sr
                 alg += sg
                 alb += sb
-                d = zbuf[sy, sx]
+                d = zbuf[sy, sx] if need_depth else 0.0
                 if d < zmin:
                     zmin = d
                     bnx = nx
@@ -402,5 +415,6 @@ def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out):
     ti = np.empty(N_TI, np.int64)
     tf = np.empty(N_TF)
     ti[_TI_T] = -1
+    ti[_TI_CMAT] = -1
     for y in range(y_first, y_last):
         _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf)
