@@ -111,37 +111,40 @@ def wrap_pair(i, n, mode):
 # sample_arrays) are inlined into their callers: a call that passes arrays costs Numba
 # reference counting of each of them (measured ~15 ns per array, ~300 ns per call with
 # the whole tuple), far more than a lookup itself.  For the same reason the helpers are
-# compiled without reference counting (@hot: they never allocate).  The trilinear
-# blend and the isotropic probe are inlined into the one compiled lookup
-# (_sample_compiled); inlining the texel fetch into bilinear_level as well gained
-# nothing measurable and cost 6 s of first-run compile.
+# compiled without reference counting (@hot: they never allocate).  A call between
+# compiled functions copies every array argument as a 7-9 word struct: a bilinear
+# lookup that took the four atlas arrays cost 37 ns per call against 6 ns of work
+# (measured), so the compiled level lookups (_nearest, _bilinear) take the texel array
+# and the level's offset and size as scalars; the trilinear blend and the isotropic
+# probe are inlined into the one compiled lookup (_sample_compiled).
 
-@hot
-def _texel(texels, loff, lw, level, i, j):
-    o = loff[level] + j * lw[level] + i
+@hot_inline
+def _texel(texels, o):
     return (float(texels[o, 0]), float(texels[o, 1]), float(texels[o, 2]))
 
 
 @hot
-def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
-    """The texel of ``level`` whose cell contains (u, v)."""
-    w = lw[level]
-    h = lh[level]
+def _nearest(texels, base, w, h, wrap, u, v):
+    """:func:`nearest_level` in the level whose texels start at row ``base``, w x h."""
     i = wrap_index(int(math.floor(u * w)), w, wrap)
     j = wrap_index(int(math.floor((1.0 - v) * h)), h, wrap)
-    return _texel(texels, loff, lw, level, i, j)
+    return _texel(texels, base + j * w + i)
 
 
-@hot
+@hot_inline
+def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
+    """The texel of ``level`` whose cell contains (u, v)."""
+    return _nearest(texels, loff[level], lw[level], lh[level], wrap, u, v)
+
+
+@hot_inline
 def lerp(x, a, b):
     return a + x * (b - a)
 
 
 @hot
-def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
-    """Bilinear interpolation of the 4 texel centres of ``level`` around (u, v)."""
-    w = lw[level]
-    h = lh[level]
+def _bilinear(texels, base, w, h, wrap, u, v):
+    """:func:`bilinear_level` in the level whose texels start at row ``base``, w x h."""
     x = u * w - 0.5
     y = (1.0 - v) * h - 0.5
     xf = math.floor(x)
@@ -150,13 +153,21 @@ def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
     fy = y - yf
     i0, i1 = wrap_pair(int(xf), w, wrap)
     j0, j1 = wrap_pair(int(yf), h, wrap)
-    a0, a1, a2 = _texel(texels, loff, lw, level, i0, j0)
-    b0, b1, b2 = _texel(texels, loff, lw, level, i1, j0)
-    c0, c1, c2 = _texel(texels, loff, lw, level, i0, j1)
-    d0, d1, d2 = _texel(texels, loff, lw, level, i1, j1)
+    r0 = base + j0 * w
+    r1 = base + j1 * w
+    a0, a1, a2 = _texel(texels, r0 + i0)
+    b0, b1, b2 = _texel(texels, r0 + i1)
+    c0, c1, c2 = _texel(texels, r1 + i0)
+    d0, d1, d2 = _texel(texels, r1 + i1)
     return (lerp(fy, lerp(fx, a0, b0), lerp(fx, c0, d0)),
             lerp(fy, lerp(fx, a1, b1), lerp(fx, c1, d1)),
             lerp(fy, lerp(fx, a2, b2), lerp(fx, c2, d2)))
+
+
+@hot_inline
+def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
+    """Bilinear interpolation of the 4 texel centres of ``level`` around (u, v)."""
+    return _bilinear(texels, loff[level], lw[level], lh[level], wrap, u, v)
 
 
 @hot_inline
@@ -232,16 +243,21 @@ def sample_arrays(texels, loff, lw, lh, first_level, n_levels_, kind, wraps, par
                   u, v, dudx, dvdx, dudy, dvdy):
     """:func:`sample_filtered` on the Textures arrays passed one by one (the form the
     backends call: see the note above :func:`_texel`)."""
-    is_checker = kind[t] == TEX_CHECKER
-    first = first_level[t]
-    wrap = wraps[t]
+    return _sample_texture(texels, loff, lw, lh, params, t, first_level[t], n_levels_[t],
+                           kind[t] == TEX_CHECKER, wraps[t], filt,
+                           u, v, dudx, dvdx, dudy, dvdy)
+
+
+@jit_inline
+def _sample_texture(texels, loff, lw, lh, params, t, first, n_levels, is_checker, wrap, filt,
+                    u, v, dudx, dvdx, dudy, dvdy):
+    """:func:`sample_arrays` with texture t's entries of the per-texture tables given."""
     if filt == FILTER_NEAREST or filt == FILTER_BILINEAR:
         if is_checker:
             return checker(params, t, u, v, 0.0)
         if filt == FILTER_NEAREST:
             return nearest_level(texels, loff, lw, lh, first, wrap, u, v)
         return bilinear_level(texels, loff, lw, lh, first, wrap, u, v)
-    n_levels = n_levels_[t]
     if is_checker:
         sw = float(params[t, 0])
         sh = float(params[t, 1])
@@ -283,11 +299,11 @@ def sample_arrays(texels, loff, lw, lh, first_level, n_levels_, kind, wraps, par
 
 
 @hot
-def _sample_compiled(texels, loff, lw, lh, first_level, n_levels, kind, wraps, params, t,
-                     filt, u, v, dudx, dvdx, dudy, dvdy):
-    """:func:`sample_arrays`, compiled once: the body of :func:`sample`."""
-    return sample_arrays(texels, loff, lw, lh, first_level, n_levels, kind, wraps, params,
-                         t, filt, u, v, dudx, dvdx, dudy, dvdy)
+def _sample_compiled(texels, loff, lw, lh, params, t, first, n_levels, is_checker, wrap, filt,
+                     u, v, dudx, dvdx, dudy, dvdy):
+    """:func:`_sample_texture`, compiled once: the body of :func:`sample`."""
+    return _sample_texture(texels, loff, lw, lh, params, t, first, n_levels, is_checker,
+                           wrap, filt, u, v, dudx, dvdx, dudy, dvdy)
 
 
 @hot_inline
@@ -295,12 +311,14 @@ def sample(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with its own filter (the scene build has already applied a
     global ``texture_filter`` override to ``tex.filter``).
 
-    Inlined: it hands the compiled lookup only the 9 atlas arrays it reads, not the
-    whole Textures bundle (about 20 arrays, each passed as a 7-9 word struct: a call
-    that copied them cost about as much as the lookup itself)."""
+    Inlined: it hands the compiled lookup the 5 atlas arrays it reads and texture t's
+    table entries as scalars, not the whole Textures bundle (about 20 arrays, each
+    passed as a 7-9 word struct: a call that copied them cost about as much as the
+    lookup itself)."""
     return _sample_compiled(tex.texels, tex.level_offset, tex.level_width, tex.level_height,
-                            tex.first_level, tex.n_levels, tex.kind, tex.wrap, tex.params,
-                            t, tex.filter[t], u, v, dudx, dvdx, dudy, dvdy)
+                            tex.params, t, tex.first_level[t], tex.n_levels[t],
+                            tex.kind[t] == TEX_CHECKER, tex.wrap[t], tex.filter[t],
+                            u, v, dudx, dvdx, dudy, dvdy)
 
 
 @jit
