@@ -8,8 +8,11 @@ The scene fills the whole frame: a 1024 x 1024 random-colour texture (8-bit sRGB
 every lookup reads fresh texels), once on each of 8 x 8 planes of 16 x 16 (a 128 x 128
 floor) seen from 3 above, looking 33 degrees down, so the frame spans magnification at
 the bottom and strong minification (up to the top mip levels) at the top.  One point light, per-pixel
-Phong, no supersampling.  Prints per variant the median frame time, the fragment stage
-(where the lookups happen) and the difference to the untextured frame.
+Phong, no supersampling.  Prints per variant the median frame time (wall and process
+CPU), the fragment stage (where the lookups happen) and the difference to the untextured
+frame; then the two issue-16 figures from the CPU times, which a loaded machine disturbs
+less than wall times: trilinear's share of its frame and anisotropic's extra cost over
+the untextured frame as a ratio to trilinear's.
 """
 from __future__ import annotations
 
@@ -74,28 +77,35 @@ def main(argv=None) -> int:
     print(f"# {args.width}x{args.height}, {numba.get_num_threads()} threads, "
           f"{platform.processor() or platform.machine()}, numba {numba.__version__}, "
           "load average %.2f %.2f %.2f" % os.getloadavg())
-    print(f"{'variant':<12} {'frame ms':>9} {'fragment ms':>12} {'vs untextured':>14}")
+    print(f"{'variant':<12} {'frame ms':>9} {'cpu ms':>8} {'fragment ms':>12} {'vs untextured':>14}")
     base = None
+    cpu_of = {}
     for name, kd, filt in variants:
         path = os.path.join(tmp, f"{name}.yaml")
         with open(path, "w") as f:
             f.write(SCENE.format(w=args.width, h=args.height, kd=kd, objects=_objects()))
         arrays = build_arrays(cgrender.load_scene(path, texture_filter=filt))
-        frames, frags = [], []
+        frames, frags, cpus = [], [], []
         for k in range(args.warmup + args.repeats):
             stats: dict = {}
             t0 = time.perf_counter()
+            c0 = time.process_time()
             render_raster(arrays, shading="phong", stats=stats)
             dt = time.perf_counter() - t0
             if k >= args.warmup:
                 frames.append(dt)
+                cpus.append(time.process_time() - c0)
                 frags.append(stats["fragment"])
         ms = statistics.median(frames) * 1e3
+        cpu_of[name] = statistics.median(cpus) * 1e3
         fr = statistics.median(frags) * 1e3
         if base is None:
             base = ms
         extra = "" if name == "untextured" else f"{ms - base:+9.1f} ms ({100 * (ms - base) / ms:4.1f} %)"
-        print(f"{name:<12} {ms:9.1f} {fr:12.1f} {extra:>14}")
+        print(f"{name:<12} {ms:9.1f} {cpu_of[name]:8.1f} {fr:12.1f} {extra:>14}")
+    u, tri, an = cpu_of["untextured"], cpu_of["trilinear"], cpu_of["anisotropic"]
+    print(f"# cpu: trilinear share of its frame {100 * (tri - u) / tri:.1f} % (target <= 15 %), "
+          f"anisotropic / trilinear extra cost {(an - u) / (tri - u):.2f} (target <= 2)")
     print("# load average at the end: %.2f %.2f %.2f" % os.getloadavg())
     return 0
 

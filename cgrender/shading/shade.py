@@ -7,6 +7,11 @@ transmittance) scales light i's contribution (1 = unoccluded, 0 = in shadow, a c
 when the light shines through a transmissive occluder): the rasterizer passes ones, the
 ray tracer its shadow-ray results, so the two backends share one lighting model and
 cannot drift apart.
+
+The light loop itself is :func:`shade_lit`, which takes every material value (ka, kd,
+ks, exponent, ke) as a number: ``shade_point_lit`` calls it with ka from the material
+arrays, and the rasterizer's fragment stage inlines it, with the values it caches per
+material, so its per-sample loop makes no call at all.
 """
 from __future__ import annotations
 
