@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from ...accel import WIDE, Scratch, brute_closest_hit, empty_accel, new_scratch
+from ...accel import brute_closest_hit, empty_accel, new_scratch
 from ...accel.kdtree import kd_closest_hit
 from ...accel.refit import cached_accel
 from ...core import precompile
@@ -154,13 +154,11 @@ def trace_rows(y_first, y_last, view, settings, scene, out, counts):
 def _work_proxy(settings, scene) -> TraceWork:
     """A TraceWork of the types trace_rows makes (for core/precompile.py)."""
     lights = scene.lights
-    s = scene.accel.stack_size
     return TraceWork(Lights(lights.kind, lights.position.copy(), lights.direction,
                             lights.intensity, lights.u, lights.v),
                      np.ones((lights.kind.shape[0], 3)),
                      np.empty((2 * settings.max_depth + 4, 11)), np.zeros(N_COUNTS, np.int64),
-                     Scratch(np.empty(s, np.int32), np.empty(2 * s), np.empty(WIDE, np.float32)),
-                     new_shape_scratch(scene.shapes))
+                     new_scratch(scene.accel), new_shape_scratch(scene.shapes))
 
 
 def traceable_triangles(arrays: SceneArrays):
