@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.jit import jit
+from .normals import triangle_cross
 
 #: face_status codes, in the order the rules are applied
 KEEP, OUT_OF_RANGE, NON_FINITE, REPEATED, ZERO_AREA = 0, 1, 2, 3, 4
@@ -66,15 +67,7 @@ def face_status(positions, faces, area_rel):
         used[a] = True
         used[b] = True
         used[c] = True
-        e1x = positions[b, 0] - positions[a, 0]
-        e1y = positions[b, 1] - positions[a, 1]
-        e1z = positions[b, 2] - positions[a, 2]
-        e2x = positions[c, 0] - positions[a, 0]
-        e2y = positions[c, 1] - positions[a, 1]
-        e2z = positions[c, 2] - positions[a, 2]
-        cx = e1y * e2z - e1z * e2y
-        cy = e1z * e2x - e1x * e2z
-        cz = e1x * e2y - e1y * e2x
+        cx, cy, cz = triangle_cross(positions, a, b, c)
         area[i] = 0.5 * np.sqrt(cx * cx + cy * cy + cz * cz)
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.jit import jit
+from ..core.jit import jit, jit_inline
 
 #: The normal given to vertices with no non-degenerate adjacent face.
 FALLBACK_NORMAL = (0.0, 0.0, 1.0)
@@ -116,6 +116,21 @@ def vertex_normals(positions, faces) -> np.ndarray:
     return out
 
 
+@jit_inline
+def triangle_cross(positions, a, b, c):
+    """c = (p_b - p_a) x (p_c - p_a) of the triangle (a, b, c) of ``positions`` (n, 3), in
+    the positions' dtype: |c| is twice the area, c points along the counter-clockwise
+    normal.  Inlined into the per-face loops that need it (cleaning, vertex normals)."""
+    ax, ay, az = positions[a, 0], positions[a, 1], positions[a, 2]
+    e1x = positions[b, 0] - ax
+    e1y = positions[b, 1] - ay
+    e1z = positions[b, 2] - az
+    e2x = positions[c, 0] - ax
+    e2y = positions[c, 1] - ay
+    e2z = positions[c, 2] - az
+    return e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+
+
 @jit
 def _vertex_normal_sums(positions, faces):
     """(normals (n, 3) float64, good (n,) bool): n_v = sum c_f / |sum c_f| where the sum
@@ -129,16 +144,7 @@ def _vertex_normal_sums(positions, faces):
         a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
         if a < 0 or b < 0 or c < 0 or a >= n or b >= n or c >= n:
             continue
-        ax, ay, az = positions[a, 0], positions[a, 1], positions[a, 2]
-        e1x = positions[b, 0] - ax
-        e1y = positions[b, 1] - ay
-        e1z = positions[b, 2] - az
-        e2x = positions[c, 0] - ax
-        e2y = positions[c, 1] - ay
-        e2z = positions[c, 2] - az
-        cx = e1y * e2z - e1z * e2y
-        cy = e1z * e2x - e1x * e2z
-        cz = e1x * e2y - e1y * e2x
+        cx, cy, cz = triangle_cross(positions, a, b, c)
         cl = np.sqrt(cx * cx + cy * cy + cz * cz)
         # written out per corner: a loop over (a, b, c) ran 15 % slower
         out[a, 0] += cx
