@@ -68,7 +68,8 @@ arm's reach: their greedy per-joint or positional steps keep straightening it); 
 whose joint steps are coupled, reaches those targets, and so does the DLS fallback that
 CCD and FABRIK hand over to (above).  ``'dls'`` is the default.
 
-Kernels are ``@jit`` over plain arrays; :func:`solve` is the driver.
+Kernels are ``@jit`` over plain arrays, one per solver (a chain compiles only the solver
+it uses); :func:`solve` is the driver.
 """
 from __future__ import annotations
 
@@ -81,7 +82,6 @@ from ..core.jit import jit
 from . import quaternion as Q
 
 METHODS = ("ccd", "dls", "fabrik")
-_METHOD_CODE = {"ccd": 0, "dls": 1, "fabrik": 2}
 _DEFAULT_ITERATIONS = {"ccd": 500, "dls": 400, "fabrik": 300}
 _AXIS = {"x": 0, "y": 1, "z": 2}
 
@@ -563,11 +563,11 @@ def _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach,
 
 
 @jit
-def _solve_kernel(method, base_q, base_p, trans, local, axes, lim, limited, st, target, tol,
-                  max_iter, lam, any_limited, fallback):
+def _start(base_q, base_p, trans, local, axes, lim, limited, st, target, any_limited, wq, wp):
+    """Prepare a solve: the chain's reach, and the start pose in ``local`` (out of reach:
+    straightened toward the target; else unfolded if singular, :func:`_unfold`).  Returns
+    (reach, done): ``done`` when the straightened pose is the answer (no limits)."""
     n = local.shape[0]
-    wq = np.empty((n, 4))
-    wp = np.empty((n + 1, 3))
     _fk(base_q, base_p, trans, local, wq, wp)
     reach = 0.0
     for i in range(n):
@@ -581,36 +581,9 @@ def _solve_kernel(method, base_q, base_p, trans, local, axes, lim, limited, st, 
         for i in range(n):
             goal[i + 1] = goal[i] + d * (_norm3(trans[i + 1]) / dist)
         _apply_positions(base_q, base_p, trans, local, axes, lim, limited, st, goal, wq, wp)
-        if not any_limited:
-            return 0, _error(wp, target)
-    else:
-        _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach, wq, wp)
-    if method == 1:
-        return _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter,
-                    lam, reach, wq, wp)
-    start = local.copy()
-    if method == 0:
-        it, err = _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter,
-                       reach, wq, wp)
-    else:
-        it, err = _fabrik(base_q, base_p, trans, local, axes, lim, limited, st, target, tol,
-                          max_iter, wq, wp)
-    if fallback and err > tol:
-        # stalled short of the target (limits, a saddle): DLS, whose coupled steps slide
-        # along active limits where greedy steps cannot, from the solver's best pose and,
-        # if that is a limit-bound local minimum too, from the prepared start pose
-        for attempt in range(2):
-            trial = local.copy() if attempt == 0 else start.copy()
-            it2, err2 = _dls(base_q, base_p, trans, trial, axes, lim, limited, st, target, tol,
-                             max_iter, lam, reach, wq, wp)
-            it += it2
-            if err2 < err:
-                local[:] = trial
-                err = err2
-            if err <= tol:
-                break
-        _fk(base_q, base_p, trans, local, wq, wp)
-    return it, err
+        return reach, not any_limited
+    _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach, wq, wp)
+    return reach, False
 
 
 # --------------------------------------------------------------------------- driver
@@ -669,6 +642,42 @@ def _prepare(skeleton, pose, end_joint, chain_length, root_translation, translat
                         np.ascontiguousarray(lim), limited, st, reach)
 
 
+def _run(method, ch, local, target, tol, iters, lam, fallback) -> float:
+    """Solve in place in ``local`` with ``method``; returns the error.
+
+    Each solver is its own kernel, called from here, so a chain using one solver
+    compiles only that one (and DLS only when a CCD or FABRIK solve falls back to it):
+    one kernel calling all three cost the first solve the compile of all three."""
+    n = local.shape[0]
+    wq = np.empty((n, 4))
+    wp = np.empty((n + 1, 3))
+    chain = (ch.base_q, ch.base_p, ch.trans, local, ch.axes, ch.lim, ch.limited, ch.st, target)
+    reach, done = _start(*chain, bool(ch.limited.any() or ch.st[:, 0].any()), wq, wp)
+    if done:
+        return _error(wp, target)
+    if method == "dls":
+        return _dls(*chain, tol, iters, lam, reach, wq, wp)[1]
+    start = local.copy()
+    if method == "ccd":
+        err = _ccd(*chain, tol, iters, reach, wq, wp)[1]
+    else:
+        err = _fabrik(*chain, tol, iters, wq, wp)[1]
+    if fallback and err > tol:
+        # stalled short of the target (limits, a saddle): DLS, whose coupled steps slide
+        # along active limits where greedy steps cannot, from the solver's best pose and,
+        # if that is a limit-bound local minimum too, from the prepared start pose
+        for attempt in range(2):
+            trial = local.copy() if attempt == 0 else start.copy()
+            err2 = _dls(ch.base_q, ch.base_p, ch.trans, trial, ch.axes, ch.lim, ch.limited,
+                        ch.st, target, tol, iters, lam, reach, wq, wp)[1]
+            if err2 < err:
+                local[:] = trial
+                err = err2
+            if err <= tol:
+                break
+    return err
+
+
 def solve(skeleton, pose, end_joint, chain_length: int, target, *, method: str = "dls",
           root_translation=None, tolerance: float | None = None,
           max_iterations: int | None = None, damping: float | None = None,
@@ -696,7 +705,7 @@ def solve(skeleton, pose, end_joint, chain_length: int, target, *, method: str =
     Returns :class:`IKResult` ``(pose, reached, error)``; only the chain's joints change,
     the chain joints' quaternions are renormalised.
     """
-    if method not in _METHOD_CODE:
+    if method not in METHODS:
         raise ValueError(f"IK method must be one of {', '.join(METHODS)}, got {method!r}")
     target = np.asarray(target, dtype=np.float64).reshape(-1)
     if target.shape != (3,) or not np.all(np.isfinite(target)):
@@ -708,9 +717,7 @@ def solve(skeleton, pose, end_joint, chain_length: int, target, *, method: str =
     if not (tol >= 0 and iters >= 0 and lam > 0):
         raise ValueError("tolerance and max_iterations must be >= 0 and damping > 0")
     local = np.ascontiguousarray(Q.normalize(pose[ch.joints]))
-    _, err = _solve_kernel(_METHOD_CODE[method], ch.base_q, ch.base_p, ch.trans, local, ch.axes,
-                           ch.lim, ch.limited, ch.st, target, tol, iters, lam,
-                           bool(ch.limited.any() or ch.st[:, 0].any()), bool(fallback))
+    err = _run(method, ch, local, target, tol, iters, lam, bool(fallback))
     out = pose.copy()
     out[ch.joints] = local
     return IKResult(out, bool(err <= tol), float(err))
