@@ -21,12 +21,14 @@ The scenes are written to a temporary folder (a YAML file, a 16 x 16 PNG texture
 small point file) and read through the normal loader, so the kernels compiled are the
 very ones a user's render loads.
 
-A kernel is compiled once per argument *type*, and two scene features change types: a
-scene without image textures passes ``frame_textures=None``, and a traced scene without
-implicit surfaces or points passes ``shapes=None`` (so a plain scene compiles none of that
-code).  Each such combination is its own set of kernels, so the warm-up renders a variant
-of the scene for each (:data:`_VARIANTS`); ``tests/test_warmup.py`` checks that a warmed
-cache then compiles nothing for scenes of every kind.
+A kernel is compiled once per argument *type*, and one scene feature changes types: a
+traced scene without implicit surfaces or points passes ``shapes=None`` (so a plain
+scene compiles none of that code: with it the tracer's first-run compile of
+benchmarks/scenes/first_picture.yaml takes about 40 % longer).  Each
+case is its own set of trace kernels, so the warm-up renders a variant of the scene
+for each (:data:`_VARIANTS`); ``tests/test_warmup.py`` checks that a warmed cache then
+compiles nothing for scenes of every kind.  (Textures are always one type:
+textures/surface.frame_textures.)
 """
 from __future__ import annotations
 
@@ -59,19 +61,17 @@ materials:
 objects:
 """
 
-#: (tag, object): the tags mark the objects that change kernel argument types: "texture"
-#: for image-textured materials (frame_textures is a Textures bundle, not None) and
-#: "shape" for implicits and points traced as shapes (shapes is not None)
+#: (tag, object): "shape" marks the objects that change kernel argument types, implicits
+#: and points traced as shapes (shapes is not None)
 _OBJECTS = [
     ("", "{primitive: plane, size: [6, 6], material: board}"),
     ("", "{primitive: sphere, radius: 0.4, center: [-1.2, 0.4, 0], material: mirror}"),
     ("", "{primitive: sphere, radius: 0.4, center: [0, 0.4, 0], material: glass}"),
-    ("texture", "{primitive: sphere, radius: 0.3, center: [0, 1.2, 0], material: image, "
-                "segments: 12}"),
-    ("texture", "{primitive: box, size: [0.5, 0.5, 0.5], center: [1.2, 0.3, 0], "
-                "material: bumped}"),
-    ("texture", "{primitive: cylinder, radius: 0.2, height: 0.6, center: [1.2, 1.0, 0], "
-                "material: mapped}"),
+    ("", "{primitive: sphere, radius: 0.3, center: [0, 1.2, 0], material: image, "
+         "segments: 12}"),
+    ("", "{primitive: box, size: [0.5, 0.5, 0.5], center: [1.2, 0.3, 0], material: bumped}"),
+    ("", "{primitive: cylinder, radius: 0.2, height: 0.6, center: [1.2, 1.0, 0], "
+         "material: mapped}"),
     ("shape", "{implicit: {sphere: {radius: 0.3}}, resolution: 12, material: dots, "
               "transform: {translate: [-1.2, 1.2, 0]}}"),
     ("shape", "{points: pts.xyz, radius: 0.05, material: dots}"),
@@ -79,22 +79,18 @@ _OBJECTS = [
 
 #: scene variant -> the tags of the objects it leaves out: one variant per combination
 #: of argument types
-_VARIANTS = {"full": (), "untextured": ("texture",), "no-shapes": ("shape",),
-             "plain": ("texture", "shape")}
+_VARIANTS = {"full": (), "no-shapes": ("shape",)}
 
 #: backend -> [(scene variant, overrides)]: renders that reach every kernel of the
 #: backend with every combination of argument types it can be called with (the raster
 #: backend has no shapes: it meshes implicits and splats points)
 _RENDERS = {
     "raster": [("full", dict(shading="phong")), ("full", dict(shading="gouraud", ssaa=2)),
-               ("full", dict(shading="flat", visibility="painter", cull="back")),
-               ("untextured", dict(shading="phong"))],
+               ("full", dict(shading="flat", visibility="painter", cull="back"))],
     "trace": [("full", dict(accel="bvh", mode="whitted", spp=2)),
               ("full", dict(accel="bvh-median", mode="cast")),
               ("full", dict(accel="kdtree")), ("full", dict(accel="none")),
-              ("untextured", dict(accel="bvh", mode="whitted")),
-              ("no-shapes", dict(accel="bvh", mode="whitted")),
-              ("plain", dict(accel="bvh", mode="whitted"))],
+              ("no-shapes", dict(accel="bvh", mode="whitted"))],
 }
 
 
@@ -117,11 +113,11 @@ def _jobs(backend: str) -> list:
     return [(backend, variant, overrides) for variant, overrides in _RENDERS[backend]]
 
 
-#: ``backend="all"``: the renders of each of the two processes.  Every trace variant
-#: compiles its own trace kernels, so the trace side alone would take about three times
-#: the raster side; the process that does the raster renders also takes the two cheapest
-#: trace variants (no shapes code), which keeps the two processes about even on two cores.
-_SPLIT = (_jobs("raster") + _jobs("trace")[-2:], _jobs("trace")[:-2])
+#: ``backend="all"``: the renders of each of the two processes.  The trace variant with
+#: shapes, with every structure, takes about as long as the raster renders and the
+#: trace variant without shapes together, which keeps the two processes about even on
+#: two cores.
+_SPLIT = (_jobs("raster") + _jobs("trace")[-1:], _jobs("trace")[:-1])
 
 
 #: the module of the kernels a backend's helper process compiles (core/precompile.py)

@@ -1,8 +1,9 @@
 """The helper process that compiles half a backend on a cold cache (core/precompile.py).
 
 The drift tests catch a type proxy that no longer matches the kernel's real call: the
-types the driver hands the helper must be among the signatures a real render of the
-same scene compiles (else the helper compiles a kernel nobody loads)."""
+types the driver hands the helper must be those the same render then calls the kernel
+with (else the helper compiles a kernel nobody loads).  The render stops at that call,
+so the tests compile the earlier stages only, not the kernel the helper would."""
 from __future__ import annotations
 
 import numba
@@ -31,10 +32,19 @@ IMPLICIT = ("  - {implicit: {sphere: {radius: 0.3}}, resolution: 8, material: re
             "     transform: {translate: [0, 1.2, 0]}}")
 
 
+class _Stop(Exception):
+    """Raised in place of the helper's kernel: its real arguments are recorded, and the
+    kernel itself (the costly compile) need not run for the check."""
+
+
 @pytest.fixture
 def captured(monkeypatch):
-    """Pretend a helper is armed and record the jobs the drivers hand it."""
+    """Pretend a helper is armed and record the jobs the drivers hand it, and the types
+    of the real call of each job's kernel (the render stops there, :class:`_Stop`)."""
+    from cgrender.backends.raster import pipeline
+    from cgrender.backends.trace import render
     jobs = []
+    real = {}
     state = {"armed": True}
     monkeypatch.setattr(precompile, "armed", lambda: state["armed"])
 
@@ -45,7 +55,15 @@ def captured(monkeypatch):
         return True
 
     monkeypatch.setattr(precompile, "start", start)
-    return jobs
+    for module in (pipeline, render):
+        def recording(kernel, ranges, args, *rest, _run=module.run_ranges, **kw):
+            if any(kernel is j[0] for j in jobs if len(j) == 2):
+                a, b = ranges[0]
+                real[kernel] = tuple(numba.typeof(v) for v in (a, b, *args))
+                raise _Stop
+            return _run(kernel, ranges, args, *rest, **kw)
+        monkeypatch.setattr(module, "run_ranges", recording)
+    return jobs, real
 
 
 def _scene(tmp_path, material="red", extra="", **overrides):
@@ -54,21 +72,28 @@ def _scene(tmp_path, material="red", extra="", **overrides):
     return api.load_scene(path, **overrides)
 
 
-def _check(jobs):
-    """The helper's kernels: the proxy types are the real call's.  The driver's own
-    callees (precompile.start's ``own``): they compile for the types guessed; that they
-    are the very types the kernel's compile asks for was checked by hand on a cold
-    cache (one cache file per function), as a real call from compiled code loaded from
-    the cache leaves no signature behind to compare with."""
+def _render(captured, scene, **kw):
+    with pytest.raises(_Stop):
+        api.render(scene, **kw)
+    _check(*captured)
+
+
+def _check(jobs, real):
+    """The helper's kernels: the proxy types are those of the real call, exactly.  The
+    driver's own callees (precompile.start's ``own``): they compile for the types
+    guessed; that they are the very types the kernel's compile asks for was checked by
+    hand on a cold cache (one cache file per function), as a real call from compiled
+    code loaded from the cache leaves no signature behind to compare with."""
     assert any(len(j) == 2 for j in jobs), "the driver handed the helper nothing"
     for dispatcher, args, *own in jobs:
         sig = tuple(numba.typeof(a) for a in args)
         if own:
             dispatcher.compile(sig)
             continue
-        assert sig in dispatcher.signatures, (
-            f"{dispatcher.py_func.__name__}: proxy types {sig} are not among the "
-            f"signatures a real render compiled: {dispatcher.signatures}")
+        assert dispatcher in real, f"{dispatcher.py_func.__name__} was never called"
+        assert sig == real[dispatcher], (
+            f"{dispatcher.py_func.__name__}: proxy types {sig} are not those of the "
+            f"real call: {real[dispatcher]}")
 
 
 @pytest.mark.parametrize("material, extra, overrides, aovs", [
@@ -81,8 +106,7 @@ def _check(jobs):
 def test_raster_proxies_have_the_types_of_the_real_call(captured, tmp_path, material, extra,
                                                          overrides, aovs):
     (tmp_path / "pts.xyz").write_text("0 1.5 0\n0.2 1.6 0\n")
-    api.render(_scene(tmp_path, material, extra, **overrides), backend="raster", aovs=aovs)
-    _check(captured)
+    _render(captured, _scene(tmp_path, material, extra, **overrides), backend="raster", aovs=aovs)
 
 
 @pytest.mark.parametrize("material, extra, overrides, aovs", [
@@ -93,8 +117,7 @@ def test_raster_proxies_have_the_types_of_the_real_call(captured, tmp_path, mate
 ])
 def test_trace_proxies_have_the_types_of_the_real_call(captured, tmp_path, material, extra,
                                                         overrides, aovs):
-    api.render(_scene(tmp_path, material, extra, **overrides), backend="trace", aovs=aovs)
-    _check(captured)
+    _render(captured, _scene(tmp_path, material, extra, **overrides), backend="trace", aovs=aovs)
 
 
 def test_no_helper_under_pytest_unless_asked(monkeypatch):

@@ -79,7 +79,7 @@ for path in sys.argv[2:]:
 json.dump(sorted(set(compiled)), sys.stdout)
 """
 
-#: one scene of each argument-type combination: no image texture and no shapes, image
+#: one scene of each kind: no image texture and no shapes, image
 #: textures, implicits (traced as shapes), points
 _KINDS = [SCENE, ROOT / "scenes" / "textured_mesh.yaml", ROOT / "scenes" / "csg.yaml",
           ROOT / "scenes" / "point_cloud.yaml", ROOT / "scenes" / "whitted.yaml"]

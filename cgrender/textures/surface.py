@@ -240,13 +240,16 @@ def triangle_uv_frame(positions, uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz):
 
 
 def frame_textures(tex):
-    """``tex`` when some material has a bump or normal map, else None.
+    """The Textures a kernel passes to :func:`has_frame_map` and :func:`frame_normal`:
+    ``tex`` itself, whether or not a material has a bump or normal map.
 
-    Kernels pass it to :func:`has_frame_map` and :func:`frame_normal`, which are resolved
-    when the kernel compiles: with None they are constants and the bump and normal-map
-    code (a tenth of the rasterizer's first-run compile) is not compiled at all."""
-    if tex is None or not ((tex.mat_bump >= 0).any() or (tex.mat_normal >= 0).any()):
-        return None
+    It used to be None without such maps, which made the two calls constants and left the
+    bump and normal-map code out of the compile; but each kernel then compiled twice, once
+    per type (every warm-up, CI run and test suite paid both), while that code costs at
+    most about 1.5 s of a cold first render, within the noise of its 45 s raster or 60 s
+    trace compile (benchmarks/scenes/first_picture.yaml, CPU time, loaded machine).
+    The None case is still handled (a kernel called with None compiles without the
+    maps)."""
     return tex
 
 
