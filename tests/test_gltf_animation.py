@@ -267,3 +267,94 @@ def test_interleaved_and_sparse_accessors(tmp_path):
     # no clip: the mesh's default weight 0.5, the node's translation (not skinned)
     g = G.geometry(a)
     np.testing.assert_allclose(g.positions, pos + [[0, 0, 10], [0, 0, 11], [0, 0, 10], [0, 0, 9.5]])
+
+
+# ------------------------------------------------------------- materials of animated files
+
+def _with_clip(src, dst):
+    """``src`` (a GLB) with a clip 'Hop' translating its first mesh node by 0 at t = 0
+    and 0.3 in y at t = 1: at t = 0 the pose is the file's rest pose."""
+    import json
+
+    from cgrender.geometry.gltf import GltfFile
+    g = GltfFile(src)
+    w = G.Writer()
+    w.doc = json.loads(json.dumps(g.doc))
+    w.doc.pop("buffers", None)
+    w.blob = bytearray(g._bin)
+    node = next(i for i, n in enumerate(w.doc["nodes"]) if "mesh" in n)
+    t0 = list(w.doc["nodes"][node].get("translation", [0.0, 0.0, 0.0]))
+    inp = w.accessor(np.array([0.0, 1.0], np.float32), "SCALAR", minmax=True)
+    out = w.accessor(np.array([t0, [t0[0], t0[1] + 0.3, t0[2]]], np.float32), "VEC3")
+    w.doc["animations"] = [{"name": "Hop", "samplers": [{"input": inp, "output": out}],
+                            "channels": [{"sampler": 0,
+                                          "target": {"node": node, "path": "translation"}}]}]
+    return w.save(dst)
+
+
+def test_a_played_file_renders_with_its_own_materials_and_texture(tmp_path):
+    """Spot (a textured GLB) played at t = 0 of a clip is the file at rest: the render
+    must equal the static file's (the animated reader once dropped the file's materials,
+    texture and uvs set, rendering Spot white)."""
+    from cgrender.rendering import render
+    from cgrender.scene.loader import load_scene
+
+    root = __import__("pathlib").Path(__file__).resolve().parent.parent
+    _with_clip(root / "assets" / "spot.glb", tmp_path / "spot_anim.glb")
+    (tmp_path / "spot.glb").write_bytes((root / "assets" / "spot.glb").read_bytes())
+    text = """render: {width: 64, height: 64, background: [0.9, 0.92, 0.95], shading: phong}
+camera: {position: [2.2, 1.0, 2.4], look_at: [0, 0.1, 0], fov: 38}
+lights:
+  - {type: ambient, intensity: [0.12, 0.12, 0.14]}
+  - {type: point, position: [3, 4, 2], intensity: [26, 25, 23]}
+objects:
+  - {mesh: MESH, transform: {rotate: {axis: [0, 1, 0], degrees: 200}}}
+"""
+    films = []
+    for mesh in ("spot.glb", "spot_anim.glb, animation: {clip: Hop}"):
+        p = tmp_path / "scene.yaml"
+        p.write_text(text.replace("MESH", mesh))
+        films.append(render(load_scene(p), "raster").rgb)
+    static, played = films
+    np.testing.assert_array_equal(played, static)
+    # and the texture is there: Spot's black patches and brown snout next to white
+    fg = static[(static.sum(axis=2) < 2.5)]
+    assert fg.min() < 0.08 and np.ptp(fg[:, 0] - fg[:, 2]) > 0.1
+
+
+def test_played_geometry_carries_colours_material_rows_and_mirrored_winding(tmp_path):
+    """Geometry of a played file: COLOR_0 (normalised bytes -> linear floats), each
+    primitive's material row (-1 without one), ones for a primitive without colours, and
+    a node mirrored by its scale keeps its fronts counter-clockwise (winding reversed)."""
+    w = G.Writer()
+    tri = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+    pos = w.accessor(tri, "VEC3", minmax=True)
+    col = w.accessor(np.array([[255, 0, 0, 255], [0, 255, 0, 255], [0, 0, 51, 255]], np.uint8),
+                     "VEC4", component=5121)
+    w.doc["accessors"][col]["normalized"] = True
+    pos2 = w.accessor(tri + 2, "VEC3", minmax=True)
+    w.doc["materials"] = [{"name": "red", "pbrMetallicRoughness": {
+        "baseColorFactor": [0.8, 0.1, 0.1, 1], "metallicFactor": 0.0}}]
+    w.doc["meshes"] = [{"primitives": [
+        {"attributes": {"POSITION": pos, "COLOR_0": col}, "material": 0},
+        {"attributes": {"POSITION": pos2}}]}]
+    w.doc["nodes"] = [{"mesh": 0, "scale": [-1, 1, 1]}]
+    w.doc["scenes"] = [{"nodes": [0]}]
+    inp = w.accessor(np.array([0.0, 1.0], np.float32), "SCALAR", minmax=True)
+    out = w.accessor(np.array([[0, 0, 0], [0, 1, 0]], np.float32), "VEC3")
+    w.doc["animations"] = [{"samplers": [{"input": inp, "output": out}],
+                            "channels": [{"sampler": 0, "target": {"node": 0,
+                                                                   "path": "translation"}}]}]
+    a = G.load(w.save(tmp_path / "c.gltf"))
+    assert [m.name for m in a.materials] == ["red"]
+    g = G.geometry(a, a.clips[0], 0.5)
+    np.testing.assert_allclose(g.colors, [[1, 0, 0], [0, 1, 0], [0, 0, 0.2], [1, 1, 1],
+                                          [1, 1, 1], [1, 1, 1]], atol=1e-7)
+    np.testing.assert_array_equal(g.face_material, [0, -1])
+    np.testing.assert_allclose(g.positions[:3], [[0, 0.5, 0], [-1, 0.5, 0], [0, 1.5, 0]])
+    # mirrored: the stored winding is reversed, so the geometric normal still points +z
+    # (the side the file's front faced before the mirror, seen through it)
+    p = g.positions
+    f = g.faces[0]
+    nz = np.cross(p[f[1]] - p[f[0]], p[f[2]] - p[f[0]])[2]
+    assert nz > 0

@@ -70,7 +70,8 @@ def _mesh(path):
 
 
 def file_targets_geometry(base_path, shapes):
-    """Blend an OBJ / PLY / STL base with target files: (positions, faces, normals, uvs).
+    """Blend an OBJ / PLY / STL base with target files: a MeshData with the base's uvs,
+    colours and file materials (targets move vertices only).
 
     shapes : sequence of (name, target path, weight, location).  Raises MeshError naming
     the target file and the scene key when a target's topology differs from the base's.
@@ -102,13 +103,14 @@ def file_targets_geometry(base_path, shapes):
         n = np.asarray(base.normals, np.float64)
     else:
         n = vertex_normals(p, bf)
-    return p, bf, n, base.uvs
+    return base._replace(positions=p, normals=n, warnings=list(base.warnings))
 
 
 def object_geometry(obj):
-    """Object-space (positions, faces, normals, uvs|None) of a MeshObject with
-    ``animation`` and/or ``blend_shapes``."""
+    """Object-space MeshData of a MeshObject with ``animation`` and/or ``blend_shapes``:
+    posed positions and normals, with the file's uvs, vertex colours and materials."""
     if obj.path.suffix.lower() in (".gltf", ".glb"):
+        from ..geometry.mesh_io import MeshData
         from . import gltf_animation as G
 
         asset = G.load(obj.path, location=obj.location)
@@ -116,6 +118,7 @@ def object_geometry(obj):
         clip = asset.clip(pb.clip) if pb is not None else None
         time, wrap = (pb.time - pb.start, pb.wrap) if pb is not None else (0.0, "clamp")
         g = G.geometry(asset, clip, time, wrap, {b.name: b.weight for b in obj.blend_shapes})
-        return g.positions, g.faces, g.normals, g.uvs
+        return MeshData(g.positions, g.faces, g.normals, g.uvs, list(asset.warnings),
+                        g.colors, g.face_material, asset.materials)
     return file_targets_geometry(obj.path, [(b.name, b.target, b.weight, b.location)
                                             for b in obj.blend_shapes])

@@ -48,8 +48,16 @@ parentless node).  For every node with a mesh, each triangle primitive becomes::
 Weights ``w`` are the node's animated ``weights`` channel, else ``node.weights``, else
 ``mesh.weights``, else 0; overrides by target name (``mesh.extras.targetNames``, or the
 index as a string) replace them.  Results are in the glTF scene's space, which the scene
-object's ``transform`` then places in the world.  ``TEXCOORD_0`` is returned with
-``v -> 1 - v`` (glTF's origin is the top-left), as trimesh does for static files.
+object's ``transform`` then places in the world.  A node whose matrix mirrors
+(negative determinant) has its triangles' winding reversed, so fronts stay
+counter-clockwise.
+
+Materials, colours, uvs: as the static reader (:mod:`cgrender.geometry.gltf`) gives
+them, so a played file looks as it does at rest: each primitive keeps its ``material``
+(the same FileMaterial rows, in order of first use), ``COLOR_0`` (linear), and the
+``TEXCOORD_n`` set its base colour texture names with KHR_texture_transform applied and
+``v -> 1 - v`` (glTF's origin is the top-left).  Morph targets move positions and
+normals only.
 
 Not supported (MeshError): non-triangle primitive modes, animating a node that has a
 ``matrix``, KHR extensions that change these rules (e.g. ``KHR_animation_pointer``).
@@ -168,7 +176,8 @@ class Primitive(NamedTuple):
     """A triangle primitive: positions (V, 3), normals (V, 3) | None, uvs (V, 2) | None,
     faces (M, 3) int32, morph deltas d_positions (T, V, 3) and d_normals (T, V, 3) | None
     per target (None where a target has no NORMAL), joints (V, k) int32 | None, weights
-    (V, k) float64 | None (normalised)."""
+    (V, k) float64 | None (normalised), colors (V, 3) float64 linear | None (COLOR_0),
+    material: its row in Asset.materials (-1: none)."""
 
     positions: np.ndarray
     normals: np.ndarray | None
@@ -178,6 +187,8 @@ class Primitive(NamedTuple):
     d_normals: list
     joints: np.ndarray | None
     weights: np.ndarray | None
+    colors: np.ndarray | None = None
+    material: int = -1
 
 
 class Asset(NamedTuple):
@@ -189,7 +200,9 @@ class Asset(NamedTuple):
     node_mesh (N,) int64 (-1: none); node_skin (N,) int64 (-1: none); node_weights: list of
     N default morph weights (or None); meshes: list of (list of Primitive, default weights,
     target names); skins: list of (joint nodes (J,) int64, inverse bind (J, 4, 4));
-    clips: list of Clip; source: the path.
+    clips: list of Clip; source: the path; materials: the file materials
+    (geometry.file_material.FileMaterial, in order of first use, as the static reader
+    gives them); warnings: what reading them noted.
     """
 
     rest_t: np.ndarray
@@ -205,6 +218,8 @@ class Asset(NamedTuple):
     skins: list
     clips: list
     source: str
+    materials: tuple = ()
+    warnings: tuple = ()
 
     def clip(self, name: str | None) -> Clip | None:
         if name is None:
@@ -392,7 +407,13 @@ def _load(path: str, mtime: float) -> Asset:
         order.append(i)
         stack.extend(reversed(nodes[i].get("children", [])))
 
-    # ---- meshes
+    # ---- meshes, with their materials read as the static path reads them
+    # (geometry/gltf.py), so a clip plays a file with its own look
+    from ..geometry.gltf import GltfFile, primitive_material, primitive_uvs
+    gfile = None
+    materials: list = []
+    mat_row: dict = {}
+    notes: list = []
     meshes = []
     for mi, mesh in enumerate(doc.get("meshes", [])):
         prims = []
@@ -406,10 +427,14 @@ def _load(path: str, mtime: float) -> Asset:
             pos = acc(attr["POSITION"])
             v = len(pos)
             nrm = acc(attr["NORMAL"]) if "NORMAL" in attr else None
-            uv = None
-            if "TEXCOORD_0" in attr:
-                uv = acc(attr["TEXCOORD_0"]).copy()
-                uv[:, 1] = 1.0 - uv[:, 1]
+            row, tex = -1, None
+            if prim.get("material") is not None:
+                gfile = gfile or GltfFile(p)
+                row, tex = primitive_material(gfile, prim["material"], mat_row, materials,
+                                              notes)
+            uv = primitive_uvs(acc, attr, tex, notes)
+            col = (acc(attr["COLOR_0"])[:, :3].astype(np.float64) if "COLOR_0" in attr
+                   else None)
             faces = (acc(prim["indices"])[:, 0] if "indices" in prim
                      else np.arange(v, dtype=np.float64))
             if len(faces) % 3:
@@ -433,7 +458,8 @@ def _load(path: str, mtime: float) -> Asset:
                 tot = weights.sum(axis=1, keepdims=True)
                 weights = np.where(tot > 0, weights / np.where(tot > 0, tot, 1.0), 0.0)
                 weights[tot[:, 0] <= 0, 0] = 1.0          # unweighted vertex: first joint
-            prims.append(Primitive(pos, nrm, uv, faces.astype(np.int32), dp, dn, joints, weights))
+            prims.append(Primitive(pos, nrm, uv, faces.astype(np.int32), dp, dn, joints, weights,
+                                   col, row))
         ntargets = {len(pr.d_positions) for pr in prims}
         if len(ntargets) > 1:
             raise fail(f"mesh {mi}: its primitives have different numbers of morph targets")
@@ -523,7 +549,8 @@ def _load(path: str, mtime: float) -> Asset:
         clips.append(Clip(name, tuple(chans), duration))
 
     return Asset(rest_t, rest_r, rest_s, matrix, parents, np.asarray(order, dtype=np.int64),
-                 node_mesh, node_skin, node_weights, meshes, skins, clips, str(p))
+                 node_mesh, node_skin, node_weights, meshes, skins, clips, str(p),
+                 tuple(materials), tuple(dict.fromkeys(notes)))
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -588,7 +615,9 @@ class Geometry(NamedTuple):
     positions: np.ndarray       # (V, 3) float64
     faces: np.ndarray           # (M, 3) int32
     normals: np.ndarray         # (V, 3) float64
-    uvs: np.ndarray | None      # (V, 2) float64
+    uvs: np.ndarray | None      # (V, 2) float64; parts without uvs get (0, 0)
+    colors: np.ndarray | None = None        # (V, 3) linear COLOR_0; parts without get 1
+    face_material: np.ndarray | None = None  # (M,) int32 rows of Asset.materials, -1: none
 
 
 def geometry(asset: Asset, clip: Clip | None = None, time: float = 0.0, wrap: str = "clamp",
@@ -600,9 +629,8 @@ def geometry(asset: Asset, clip: Clip | None = None, time: float = 0.0, wrap: st
 
     ct = clip.clip_time(time, wrap) if clip is not None else 0.0
     state = evaluate(asset, clip, ct)
-    ps, fs, ns, uvs = [], [], [], []
+    ps, fs, ns, uvs, cols, fms = [], [], [], [], [], []
     base = 0
-    all_uv = True
     for node in asset.order:
         mi = asset.node_mesh[node]
         if mi < 0:
@@ -636,25 +664,41 @@ def geometry(asset: Asset, clip: Clip | None = None, time: float = 0.0, wrap: st
                 nrm = vertex_normals(pos, pr.faces)
             if mats is not None and pr.joints is not None:
                 pos, nrm = skinning.linear_blend(pos, nrm, pr.joints, pr.weights, mats)
-            else:
+            faces = pr.faces
+            if mats is None or pr.joints is None:
                 m = state.world[node]
                 pos = pos @ m[:3, :3].T + m[:3, 3]
                 cof = np.linalg.inv(m[:3, :3]).T
                 nrm = nrm @ cof.T
                 ln = np.linalg.norm(nrm, axis=1, keepdims=True)
                 nrm = nrm / np.where(ln > 0, ln, 1.0)
+                if np.linalg.det(m[:3, :3]) < 0.0:
+                    faces = faces[:, ::-1]      # a mirror flips the winding; keep fronts CCW
             ps.append(pos)
             ns.append(nrm)
-            fs.append(pr.faces.astype(np.int64) + base)
+            fs.append(faces.astype(np.int64) + base)
             base += len(pos)
-            all_uv = all_uv and pr.uvs is not None
             uvs.append(pr.uvs)
+            cols.append(pr.colors)
+            fms.append(np.full(len(faces), pr.material, np.int32))
     if not ps:
         raise MeshError(f"glTF {asset.source}: the default scene has no mesh")
+    # parts without uvs / colours, as geometry/mesh_io.py stacks a static file's parts
+    uv = None
+    if any(u is not None for u in uvs):
+        uv = np.concatenate([u if u is not None else np.zeros((len(q), 2))
+                             for u, q in zip(uvs, ps)])
+    col = None
+    if any(c is not None for c in cols):
+        col = np.concatenate([c if c is not None else np.ones((len(q), 3))
+                              for c, q in zip(cols, ps)])
+    fm = np.concatenate(fms)
     return Geometry(np.ascontiguousarray(np.concatenate(ps)),
                     np.ascontiguousarray(np.concatenate(fs), dtype=np.int32),
                     np.ascontiguousarray(np.concatenate(ns)),
-                    np.ascontiguousarray(np.concatenate(uvs)) if all_uv else None)
+                    None if uv is None else np.ascontiguousarray(uv),
+                    None if col is None else np.ascontiguousarray(col),
+                    None if (fm < 0).all() else fm)
 
 
 # --------------------------------------------------------------------------- writing

@@ -401,6 +401,41 @@ def _uv_transform(uv: np.ndarray, tex: FileTexture | None) -> np.ndarray:
 # ---------------------------------------------------------------------- geometry
 
 
+def primitive_material(g: GltfFile, mi, mat_row: dict, materials: list, warnings: list):
+    """(row, texture) of a primitive's ``material`` index ``mi``: ``row`` indexes
+    ``materials`` (the file materials in order of first use, appended to here; -1 for a
+    primitive without a material) and ``texture`` is the one whose texCoord set and
+    transform the primitive's uvs follow (the base colour texture, else the first map)."""
+    if mi is None:
+        return -1, None
+    if mi not in mat_row:
+        mat_row[mi] = len(materials)
+        fm = _material(g, mi, warnings)
+        materials.append(fm)
+        key = lambda t: (t.texcoord, t.uv_scale, t.uv_offset, t.uv_rotation)  # noqa: E731
+        ref = fm.kd_map or next(iter(fm.maps), None)
+        if ref is not None and any(key(t) != key(ref) for t in fm.maps):
+            warnings.append(f"material {fm.name!r}: its textures use different "
+                            "texCoord sets or transforms; all use the base colour "
+                            "texture's")
+    fm = materials[mat_row[mi]]
+    return mat_row[mi], fm.kd_map or next(iter(fm.maps), None)
+
+
+def primitive_uvs(read, attr: dict, tex: FileTexture | None, warnings: list):
+    """The primitive's uvs in cgrender's convention (v up), or None: the ``TEXCOORD_n``
+    set ``tex`` names (TEXCOORD_0 when absent, with a warning), its KHR_texture_transform
+    applied in glTF's uv space, then ``v -> 1 - v``."""
+    tc = f"TEXCOORD_{tex.texcoord if tex is not None else 0}"
+    if tc not in attr and "TEXCOORD_0" in attr:
+        warnings.append(f"{tc} not found: TEXCOORD_0 used")
+        tc = "TEXCOORD_0"
+    if tc not in attr:
+        return None
+    uv = _uv_transform(read(attr[tc])[:, :2], tex)
+    return np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)
+
+
 def read_gltf_parts(p: Path, warnings: list, location=None):
     """Parts for mesh_io (see the module docstring) and the file's materials."""
     g = GltfFile(p, location)
@@ -435,32 +470,11 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
                 idx = (g.accessor(prim["indices"]).reshape(-1) if "indices" in prim
                        else np.arange(len(pos), dtype=np.int64))
                 faces = _triangles(idx, mode)
-            mi = prim.get("material")
-            fm = None
-            tex = None
-            if mi is not None:
-                if mi not in mat_row:
-                    mat_row[mi] = len(materials)
-                    fm_new = _material(g, mi, warnings)
-                    materials.append(fm_new)
-                    key = lambda t: (t.texcoord, t.uv_scale, t.uv_offset, t.uv_rotation)  # noqa: E731
-                    ref = fm_new.kd_map or next(iter(fm_new.maps), None)
-                    if ref is not None and any(key(t) != key(ref) for t in fm_new.maps):
-                        warnings.append(f"material {fm_new.name!r}: its textures use different "
-                                        "texCoord sets or transforms; all use the base colour "
-                                        "texture's")
-                fm = np.full(len(faces), mat_row[mi], np.int32)
-                fmat = materials[mat_row[mi]]
-                tex = fmat.kd_map or next(iter(fmat.maps), None)
+            row, tex = primitive_material(g, prim.get("material"), mat_row, materials,
+                                          warnings)
+            fm = None if row < 0 else np.full(len(faces), row, np.int32)
             nrm = read(attr["NORMAL"])[:, :3] if "NORMAL" in attr else None
-            uv = None
-            tc = f"TEXCOORD_{tex.texcoord if tex is not None else 0}"
-            if tc not in attr and "TEXCOORD_0" in attr:
-                warnings.append(f"{tc} not found: TEXCOORD_0 used")
-                tc = "TEXCOORD_0"
-            if tc in attr:
-                uv = _uv_transform(read(attr[tc])[:, :2], tex)
-                uv = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)     # top-left -> v up
+            uv = primitive_uvs(read, attr, tex, warnings)
             col = None
             if "COLOR_0" in attr:
                 col = read(attr["COLOR_0"])[:, :3].astype(np.float64)

@@ -236,13 +236,15 @@ def object_geometry(obj, colors: list | None = None):
     """Object-space (positions, faces, normals|None, uvs|None) of one scene object;
     ``colors``, when given, receives the mesh file's linear vertex colours (or None)."""
     sub = getattr(obj, "subdivide", None)     # geometry/subdivision.py: welded, normals recomputed
-    if isinstance(obj, S.MeshObject) and (obj.animation is not None or obj.blend_shapes):
-        from ..animation import blend_shapes  # glTF clips, skins, morph targets
-        return blend_shapes.object_geometry(obj)
     if isinstance(obj, S.MeshObject):
-        data = (_load_mesh_file(obj.path, obj.location) if sub is None else
-                subdivide_mesh_file(obj.path, sub.scheme, sub.levels, tags=sub.tag_keys(),
-                                    location=sub.location))
+        if obj.animation is not None or obj.blend_shapes:
+            from ..animation import blend_shapes  # glTF clips, skins, morph targets
+            data = blend_shapes.object_geometry(obj)
+        elif sub is None:
+            data = _load_mesh_file(obj.path, obj.location)
+        else:
+            data = subdivide_mesh_file(obj.path, sub.scheme, sub.levels, tags=sub.tag_keys(),
+                                       location=sub.location)
         for w in data.warnings:
             warnings.warn(f"{obj.location or obj.path}: {w}", stacklevel=2)
         if colors is not None:
