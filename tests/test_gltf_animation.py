@@ -358,3 +358,27 @@ def test_played_geometry_carries_colours_material_rows_and_mirrored_winding(tmp_
     f = g.faces[0]
     nz = np.cross(p[f[1]] - p[f[0]], p[f[2]] - p[f[0]])[2]
     assert nz > 0
+
+
+def test_played_strips_and_fans_become_triangles_with_the_static_winding(tmp_path):
+    w = G.Writer()
+    quad = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], np.float32)
+    pos = w.accessor(quad, "VEC3", minmax=True)
+    fan = w.accessor(np.array([0, 1, 3, 2], np.uint16), "SCALAR", component=5123)
+    w.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": pos}, "mode": 5},
+                                       {"attributes": {"POSITION": pos}, "indices": fan,
+                                        "mode": 6}]}]
+    w.doc["nodes"] = [{"mesh": 0}]
+    w.doc["scenes"] = [{"nodes": [0]}]
+    inp = w.accessor(np.array([0.0, 1.0], np.float32), "SCALAR", minmax=True)
+    out = w.accessor(np.zeros((2, 3), np.float32), "VEC3")
+    w.doc["animations"] = [{"samplers": [{"input": inp, "output": out}],
+                            "channels": [{"sampler": 0, "target": {"node": 0,
+                                                                   "path": "translation"}}]}]
+    g = G.geometry(G.load(w.save(tmp_path / "s.gltf")), None, 0.0)
+    # strip: (0 1 2), then the odd triangle (1 2 3) as (1 3 2); fan: (0 1 3), (0 3 2);
+    # every triangle faces +z like the quad
+    np.testing.assert_array_equal(g.faces, [[0, 1, 2], [1, 3, 2], [4, 5, 7], [4, 7, 6]])
+    p = g.positions
+    for f in g.faces:
+        assert np.cross(p[f[1]] - p[f[0]], p[f[2]] - p[f[0]])[2] > 0

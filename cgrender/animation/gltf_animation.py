@@ -59,7 +59,8 @@ them, so a played file looks as it does at rest: each primitive keeps its ``mate
 ``v -> 1 - v`` (glTF's origin is the top-left).  Morph targets move positions and
 normals only.
 
-Not supported (MeshError): non-triangle primitive modes, animating a node that has a
+Primitives: triangle lists, strips and fans (as the static reader turns them into
+triangles).  Not supported (MeshError): points and lines, animating a node that has a
 ``matrix``, KHR extensions that change these rules (e.g. ``KHR_animation_pointer``).
 """
 from __future__ import annotations
@@ -409,7 +410,7 @@ def _load(path: str, mtime: float) -> Asset:
 
     # ---- meshes, with their materials read as the static path reads them
     # (geometry/gltf.py), so a clip plays a file with its own look
-    from ..geometry.gltf import GltfFile, primitive_material, primitive_uvs
+    from ..geometry.gltf import GltfFile, primitive_material, primitive_triangles, primitive_uvs
     gfile = None
     materials: list = []
     mat_row: dict = {}
@@ -418,9 +419,10 @@ def _load(path: str, mtime: float) -> Asset:
     for mi, mesh in enumerate(doc.get("meshes", [])):
         prims = []
         for k, prim in enumerate(mesh.get("primitives", [])):
-            if prim.get("mode", 4) != 4:
-                raise fail(f"mesh {mi} primitive {k} is not a triangle list "
-                           f"(mode {prim.get('mode')})")
+            mode = prim.get("mode", 4)
+            if mode not in (4, 5, 6):
+                raise fail(f"mesh {mi} primitive {k} is not made of triangles "
+                           f"(mode {mode}: points or lines)")
             attr = prim.get("attributes", {})
             if "POSITION" not in attr:
                 raise fail(f"mesh {mi} primitive {k} has no POSITION")
@@ -437,9 +439,9 @@ def _load(path: str, mtime: float) -> Asset:
                    else None)
             faces = (acc(prim["indices"])[:, 0] if "indices" in prim
                      else np.arange(v, dtype=np.float64))
-            if len(faces) % 3:
+            if mode == 4 and len(faces) % 3:
                 raise fail(f"mesh {mi} primitive {k} has {len(faces)} indices, not a multiple of 3")
-            faces = faces.astype(np.int64).reshape(-1, 3)
+            faces = primitive_triangles(faces.astype(np.int64), mode)     # lists, strips, fans
             if faces.size and (faces.min() < 0 or faces.max() >= v):
                 raise fail(f"mesh {mi} primitive {k} has indices outside 0..{v - 1}")
             targets = prim.get("targets", [])

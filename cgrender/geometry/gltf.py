@@ -469,7 +469,7 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
             if draco is None:
                 idx = (g.accessor(prim["indices"]).reshape(-1) if "indices" in prim
                        else np.arange(len(pos), dtype=np.int64))
-                faces = _triangles(idx, mode)
+                faces = primitive_triangles(idx, mode)
             row, tex = primitive_material(g, prim.get("material"), mat_row, materials,
                                           warnings)
             fm = None if row < 0 else np.full(len(faces), row, np.int32)
@@ -508,7 +508,10 @@ def _draco_decode(g: GltfFile, ext: dict, what: str):
     return out, faces
 
 
-def _triangles(idx: np.ndarray, mode: int) -> np.ndarray:
+def primitive_triangles(idx: np.ndarray, mode: int) -> np.ndarray:
+    """(m, 3) triangles of a primitive's indices: mode 4 a list (a trailing partial
+    triangle dropped), 5 a strip (triangle i is (i, i+1, i+2), odd ones as (i, i+2, i+1)
+    to keep the winding), 6 a fan around the first index."""
     if mode == 4:
         n = len(idx) - len(idx) % 3
         return idx[:n].reshape(-1, 3)
