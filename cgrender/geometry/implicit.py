@@ -1090,7 +1090,7 @@ def gradient(tree_or_program, points, h: float = 1e-5) -> np.ndarray:
 
 
 def polygonize(tree_or_program, lo, hi, resolution: int):
-    """Marching cubes (scikit-image) of the zero set inside the box [lo, hi].
+    """Marching cubes (geometry/marching_cubes.py) of the zero set inside the box [lo, hi].
 
     The box is sampled at ``resolution`` points per axis along its longest side (the
     others proportionally, at least 2), sample-at-corners; the box is padded by one
@@ -1098,7 +1098,7 @@ def polygonize(tree_or_program, lo, hi, resolution: int):
     (vertices (n, 3) float64, faces (m, 3) int32 CCW seen from outside, normals (n, 3)
     unit from the field gradient).
     """
-    from skimage import measure  # imported here: only the rasterizer path needs it
+    from .marching_cubes import marching_cubes
     prog = as_program(tree_or_program)
     lo = np.asarray(lo, np.float64)
     hi = np.asarray(hi, np.float64)
@@ -1131,11 +1131,7 @@ def polygonize(tree_or_program, lo, hi, resolution: int):
     if not (vol.min() < 0.0 < vol.max()):
         raise ImplicitError("the implicit surface does not cross its bounds (no surface "
                             "to polygonise: check 'bounds' and the field)")
-    verts, faces, _n, _v = measure.marching_cubes(vol, level=0.0, spacing=(step,) * 3,
-                                                  gradient_direction="ascent")
-    verts = verts + lo
-    # skimage's faces wind clockwise seen along its gradient direction; flip to CCW outward
-    faces = np.ascontiguousarray(faces[:, ::-1], np.int32)
+    verts, faces = marching_cubes(vol, 0.0, step, lo)      # CCW seen from outside (f > 0)
     g = gradient(prog, verts, 1e-3 * step)
     ln = np.linalg.norm(g, axis=1, keepdims=True)
     normals = np.where(ln > 0, g / np.maximum(ln, 1e-300), 0.0)

@@ -254,7 +254,7 @@ def object_geometry(obj, colors: list | None = None):
             if groups is not None:
                 return data.positions, data.faces, data.normals, data.uvs, (groups, mats)
     elif isinstance(obj, S.ImplicitObject):
-        from ..geometry.implicit import object_mesh  # marching cubes (skimage)
+        from ..geometry.implicit import object_mesh  # marching cubes
         return object_mesh(obj.tree, obj.bounds, obj.resolution)
     elif isinstance(obj, S.CurveObject):
         return _curve_geometry(obj)
