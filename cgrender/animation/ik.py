@@ -392,6 +392,33 @@ def _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
 
 
 @jit
+def _solve3(a, b):
+    """x with a x = b for a 3 x 3 matrix a (Gaussian elimination, partial pivoting;
+    ``a`` is overwritten).  DLS calls it with J J^T + lambda^2 I, symmetric positive
+    definite, so it never meets a zero pivot."""
+    x = b.copy()
+    for c in range(3):
+        p = c
+        for r in range(c + 1, 3):
+            if abs(a[r, c]) > abs(a[p, c]):
+                p = r
+        if p != c:
+            for k in range(3):
+                a[c, k], a[p, k] = a[p, k], a[c, k]
+            x[c], x[p] = x[p], x[c]
+        for r in range(c + 1, 3):
+            f = a[r, c] / a[c, c]
+            for k in range(c, 3):
+                a[r, k] -= f * a[c, k]
+            x[r] -= f * x[c]
+    for c in range(2, -1, -1):
+        for k in range(c + 1, 3):
+            x[c] -= a[c, k] * x[k]
+        x[c] /= a[c, c]
+    return x
+
+
+@jit
 def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter, lam, reach,
          wq, wp):
     n = local.shape[0]
@@ -435,11 +462,20 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
                     ax = np.zeros(3)
                     ax[k] = 1.0
                     jac[:, 3 * i + k] = _cross(ax, r)
-        a = jac @ jac.T
-        for k in range(3):
-            a[k, k] += lam * lam
-        y = np.linalg.solve(a, e)
-        d = jac.T @ y
+        # J J^T + lambda^2 I, solved and mapped back by hand: Numba's matrix products
+        # and np.linalg.solve need SciPy's BLAS and LAPACK, which nothing else needs
+        a = np.empty((3, 3))
+        for r in range(3):
+            for c in range(3):
+                acc_rc = 0.0
+                for k in range(m):
+                    acc_rc += jac[r, k] * jac[c, k]
+                a[r, c] = acc_rc
+            a[r, r] += lam * lam
+        y = _solve3(a, e)
+        d = np.zeros(m)
+        for k in range(m):
+            d[k] = jac[0, k] * y[0] + jac[1, k] * y[1] + jac[2, k] * y[2]
         for i in range(n):
             if limited[i]:
                 for k in range(3):
