@@ -50,6 +50,7 @@ from .bvh import (
     build_bvh,
     bvh_any_hit,
     bvh_closest_hit_cost,
+    bvh_closest_range,
     collapse_wide,
     leaf_blocks,
 )
@@ -311,8 +312,14 @@ def _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max, s
     Kept out of the prange body of intersect_rays: Numba's parallel lowering is slow on
     big loop bodies, and this way the traversal is compiled once, as a plain function.
     """
-    _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
-                  tri, tt, b1, b2, new_scratch(accel))
+    sc = new_scratch(accel)
+    if accel.kind == ACCEL_BVH:
+        bvh_closest_range(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges, origins,
+                          directions, t_min, t_max, start, end, tri, tt, b1, b2,
+                          sc.stack_n, sc.stack_t, sc.te, sc.tb)
+    else:
+        _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, start,
+                      end, tri, tt, b1, b2, sc)
 
 
 @parallel

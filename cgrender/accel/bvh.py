@@ -69,7 +69,7 @@ from numba import prange
 from numba.cpython.unsafe.numbers import trailing_zeros
 
 from ..core.constants import ACCEL_BOX_PAD_REL, BOX_T_REL
-from ..core.jit import hot, jit, jit_inline, parallel
+from ..core.jit import hot, hot_inline, jit, jit_inline, parallel
 from .intersect import inv_dir
 from .simd_slab import make_wide_slab
 from .simd_triangle import BLOCK_ROW
@@ -1199,6 +1199,35 @@ def bvh_closest_hit(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_min, 
 @hot
 def bvh_closest_hit_cost(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
                          stack_n, stack_t, te, tb):
+    """Closest hit on the wide BVH -> (tri, t, b1, b2, nodes, tests); tri = -1, t = inf on
+    a miss; ``nodes`` wide nodes visited (slab-tested), ``tests`` triangles tested (see
+    :func:`_closest_walk`)."""
+    return _closest_walk(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                         stack_n, stack_t, te, tb)
+
+
+@hot
+def bvh_closest_range(wide, wide_i, blocks, origins, directions, t_min, t_max, start, end,
+                      tri, tt, b1, b2, stack_n, stack_t, te, tb):
+    """Closest hits of rays ``start .. end`` (rows of ``origins``, ``directions``) into
+    ``tri``, ``tt``, ``b1``, ``b2``: :func:`bvh_closest_hit_cost` for each ray, with the
+    walk inlined into this loop.  A call per ray passes the eight arrays by value (about
+    60 machine words pushed, for 7-9 node visits), a tenth of a ray's time."""
+    for i in range(start, end):
+        k, t, u, v, _nodes, _tests = _closest_walk(
+            wide, wide_i, blocks,
+            np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
+            np.float64(directions[i, 0]), np.float64(directions[i, 1]),
+            np.float64(directions[i, 2]), t_min, t_max, stack_n, stack_t, te, tb)
+        tri[i] = k
+        tt[i] = t
+        b1[i] = u
+        b2[i] = v
+
+
+@hot_inline
+def _closest_walk(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                  stack_n, stack_t, te, tb):
     """Closest hit on the wide BVH -> (tri, t, b1, b2, nodes, tests); tri = -1, t = inf on
     a miss; ``nodes`` wide nodes visited (slab-tested), ``tests`` triangles tested.
 
