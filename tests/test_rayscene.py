@@ -1,9 +1,11 @@
 """cgrender.RayScene: the Python ray API, against analytic answers, a numpy brute force
 and trimesh's own ray tracer."""
+import numba
 import numpy as np
 import pytest
 
 import cgrender
+from cgrender.accel.ray_queue import CHUNK, take_chunk
 from cgrender.errors import CgrenderError
 from cgrender.geometry.primitives import icosphere
 from cgrender.rayscene import RayError
@@ -114,6 +116,39 @@ def test_occluded_agrees_with_intersect(kind):
     np.testing.assert_array_equal(rs.occluded(o, d, t_max), h.t < t_max)
     np.testing.assert_array_equal(rs.occluded(o, d), h.hit)      # default t_max = inf
     np.testing.assert_array_equal(rs.occluded(o, d, 0.0), False)
+
+
+@pytest.mark.parametrize("n", [1, CHUNK - 1, CHUNK, 5 * CHUNK + 7])
+def test_threads_take_every_chunk_once(n):
+    # the threads share one chunk counter (accel.ray_queue): every ray of every size of
+    # batch is traced, and exactly as one thread traces it
+    m = icosphere(2)
+    rs = cgrender.RayScene(m.positions, m.faces)
+    o, d = random_rays(n, seed=6)
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = rs.intersect(o, d)
+        one_occ = rs.occluded(o, d, 2.0)
+    finally:
+        numba.set_num_threads(threads)
+    for _ in range(3):
+        many = rs.intersect(o, d)
+        for a, b in zip(one, many):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(rs.occluded(o, d, 2.0), one_occ)
+    assert one.hit.any()
+
+
+def test_take_chunk_counts_up():
+    counter = np.zeros(1, np.int64)
+    assert [_take(counter) for _ in range(3)] == [0, 1, 2]
+    assert counter[0] == 3
+
+
+@numba.njit
+def _take(counter):
+    return take_chunk(counter)
 
 
 def test_empty_mesh_and_degenerate_rays_miss():

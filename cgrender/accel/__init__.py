@@ -38,10 +38,11 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
-from numba import prange
 
-from ..core.jit import hot, hot_inline, jit, parallel
+from ..core.jit import band, hot, hot_inline, jit
+from ..core.parallel import run_ranges
 from .bvh import (
     BVH_MAX_LEAF,
     BVH_SAH_BINS,
@@ -56,6 +57,7 @@ from .bvh import (
 )
 from .intersect import ray_triangle
 from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit, kd_closest_hit_cost
+from .ray_queue import CHUNK, take_chunk
 
 ACCEL_NONE = 0
 ACCEL_BVH = 1
@@ -68,10 +70,6 @@ ACCEL_KINDS = {
     "bvh-median": (ACCEL_BVH, "median"),
     "kdtree": (ACCEL_KDTREE, None),
 }
-
-# rays per work item of intersect_rays (one scratch allocation each)
-_CHUNK = 64
-
 
 class Accel(NamedTuple):
     """The arrays of every structure; the unused ones are empty (same type for every kind).
@@ -304,39 +302,47 @@ def _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, 
         b2[i] = v
 
 
-@jit
-def _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max, start, end,
-                 tri, tt, b1, b2):
-    """Closest hits of rays start..end into the output arrays (one thread).
-
-    Kept out of the prange body of intersect_rays: Numba's parallel lowering is slow on
-    big loop bodies, and this way the traversal is compiled once, as a plain function.
-    """
+@band
+def _closest_worker(_w0, _w1, accel, positions, indices, origins, directions, t_min, t_max,
+                    tri, tt, b1, b2, counter):
+    """One thread of :func:`intersect_rays_into`: chunks of CHUNK rays taken from the
+    shared ``counter`` (:mod:`.ray_queue`) until none is left, one scratch for all."""
     sc = new_scratch(accel)
-    if accel.kind == ACCEL_BVH:
-        bvh_closest_range(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges, origins,
-                          directions, t_min, t_max, start, end, tri, tt, b1, b2,
-                          sc.stack_n, sc.stack_t, sc.te, sc.tb)
-    else:
-        _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, start,
-                      end, tri, tt, b1, b2, sc)
+    r = origins.shape[0]
+    while True:
+        start = take_chunk(counter) * CHUNK
+        if start >= r:
+            break
+        end = min(r, start + CHUNK)
+        if accel.kind == ACCEL_BVH:
+            bvh_closest_range(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges, origins,
+                              directions, t_min, t_max, start, end, tri, tt, b1, b2,
+                              sc.stack_n, sc.stack_t, sc.te, sc.tb)
+        else:
+            _closest_loop(accel, positions, indices, origins, directions, t_min, t_max,
+                          start, end, tri, tt, b1, b2, sc)
 
 
-@parallel
+def _workers(r: int) -> list[tuple[int, int]]:
+    """One (w, w + 1) range per worker thread: numba.get_num_threads(), fewer for a batch
+    of fewer chunks (at least one)."""
+    n = max(1, min(numba.get_num_threads(), (r + CHUNK - 1) // CHUNK))
+    return [(w, w + 1) for w in range(n)]
+
+
 def intersect_rays_into(accel, positions, indices, origins, directions, t_min, t_max,
                         tri, tt, b1, b2):
     """Closest hits of a batch of rays into caller-owned (r,) arrays ``tri`` (any integer
     type), ``tt``, ``b1``, ``b2`` (may be strided views, e.g. the columns of an (r, 2)
-    array); prange over chunks of 64 rays.  Each ray is independent, so the result does
-    not depend on the thread count."""
+    array), on ``numba.get_num_threads()`` threads that take chunks of CHUNK rays as they
+    finish (:mod:`.ray_queue`).  Each ray is independent, so the result does not depend
+    on the thread count."""
     r = origins.shape[0]
-    n_chunks = (r + _CHUNK - 1) // _CHUNK
-    for c in prange(n_chunks):
-        _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max,
-                     c * _CHUNK, min(r, (c + 1) * _CHUNK), tri, tt, b1, b2)
+    args = (accel, positions, indices, origins, directions, float(t_min), float(t_max),
+            tri, tt, b1, b2, np.zeros(1, np.int64))
+    run_ranges(_closest_worker, _workers(r), args)
 
 
-@jit
 def intersect_rays(accel, positions, indices, origins, directions, t_min, t_max):
     """Closest hits of a batch of rays (see :func:`intersect_rays_into`).
 
@@ -377,23 +383,28 @@ def _occluded_loop(accel, positions, indices, origins, directions, t_min, t_max,
             np.float64(directions[i, 2]), t_min, np.float64(t_max[i]), sc)
 
 
-@jit
-def _occluded_chunk(accel, positions, indices, origins, directions, t_min, t_max, start, end,
-                    out):
-    _occluded_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
-                   out, new_scratch(accel))
+@band
+def _occluded_worker(_w0, _w1, accel, positions, indices, origins, directions, t_min, t_max,
+                     out, counter):
+    """One thread of :func:`occluded_rays` (see :func:`_closest_worker`)."""
+    sc = new_scratch(accel)
+    r = origins.shape[0]
+    while True:
+        start = take_chunk(counter) * CHUNK
+        if start >= r:
+            break
+        _occluded_loop(accel, positions, indices, origins, directions, t_min, t_max, start,
+                       min(r, start + CHUNK), out, sc)
 
 
-@parallel
 def occluded_rays(accel, positions, indices, origins, directions, t_min, t_max):
-    """Any hit of a batch of rays with ``t_min < t < t_max[i]`` -> (r,) bool (prange over
-    chunks of 64 rays; the result does not depend on the thread count)."""
+    """Any hit of a batch of rays with ``t_min < t < t_max[i]`` -> (r,) bool, on the
+    threads of :func:`intersect_rays_into` (the result does not depend on their number)."""
     r = origins.shape[0]
     out = np.empty(r, np.bool_)
-    n_chunks = (r + _CHUNK - 1) // _CHUNK
-    for c in prange(n_chunks):
-        _occluded_chunk(accel, positions, indices, origins, directions, t_min, t_max,
-                        c * _CHUNK, min(r, (c + 1) * _CHUNK), out)
+    run_ranges(_occluded_worker, _workers(r), (accel, positions, indices, origins, directions,
+                                               float(t_min), t_max, out,
+                                               np.zeros(1, np.int64)))
     return out
 
 

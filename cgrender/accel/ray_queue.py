@@ -1,0 +1,36 @@
+"""A batch of rays handed out to threads in chunks from one shared counter (dynamic
+scheduling).
+
+:func:`take_chunk` is an atomic fetch-and-add on a one-element int64 array: every
+worker thread calls it for the index of its next chunk of ``chunk`` rays, until the index
+passes the end of the batch.  A thread that is slower (another process took its core, or
+its rays cost more: the top half of the bunny's image is 0.7x the bottom half's) simply
+takes fewer chunks, where a static split into one range per thread waits for the slowest
+one.  Which thread traces a ray changes from run to run, never the ray's result.
+"""
+from __future__ import annotations
+
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+#: rays per chunk: 1M primary rays make 4096 chunks, one counter update each (tens of
+#: nanoseconds, against ~50 microseconds of tracing), and the last chunk is short
+CHUNK = 256
+
+
+@intrinsic
+def take_chunk(typingctx, counter):
+    """counter (>= 1,) int64 C-contiguous -> its old value, incremented by one atomically
+    (sequentially consistent ``atomicrmw add``)."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+    sig = types.int64(counter)
+
+    def codegen(context, builder, signature, args):
+        arr = context.make_array(signature.args[0])(context, builder, args[0])
+        ptr = cgutils.gep_inbounds(builder, arr.data, 0)
+        return builder.atomic_rmw("add", ptr, ir.Constant(ir.IntType(64), 1), "seq_cst")
+
+    return sig, codegen
