@@ -13,7 +13,8 @@ slices of the rays: embreex releases the GIL) and through trimesh's
 ``trimesh.ray.ray_pyembree.RayMeshIntersector.intersects_first``, and trimesh's pure numpy
 ``trimesh.ray.ray_triangle.RayMeshIntersector`` on a subsample (``--trimesh-rays``),
 scaled.  All tracers get the same rays.  Prints the hit agreement with Embree and the
-ratios ours / theirs.  See benchmarks/README.md.
+ratios ours / theirs, and per thread: the process CPU time of one cgrender thread and of
+one Embree thread on all the rays (steady on a loaded machine).  See benchmarks/README.md.
 """
 from __future__ import annotations
 
@@ -79,13 +80,34 @@ def camera_rays(positions, width, height, fov_deg=45.0, order="scanline"):
 def best_of(fn, repeats):
     """Median wall time of ``repeats`` calls (the machine is shared: a median is steadier
     than the minimum against other workers' bursts) and the last result."""
-    times = []
+    wall, _cpu, out = timed(fn, repeats)
+    return wall, out
+
+
+def timed(fn, repeats):
+    """(median wall time, median process CPU time, last result) of ``repeats`` calls.
+    On one thread the CPU time is what the call costs whatever else the machine runs."""
+    walls = []
+    cpus = []
     out = None
     for _ in range(repeats):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)), out
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return float(np.median(walls)), float(np.median(cpus)), out
+
+
+def one_thread(fn):
+    """fn() on one Numba thread."""
+    import numba
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return fn()
+    finally:
+        numba.set_num_threads(n)
 
 
 # --------------------------------------------------------------------------- tracers
@@ -102,7 +124,8 @@ def bench_ours(kind, positions, faces, o, d, repeats, build_repeats):
     tb, scene = best_of(lambda: RayScene(positions, faces, kind), build_repeats)
     scene.intersect(o[:64], d[:64])
     tt, hits = best_of(lambda: scene.intersect(o, d), repeats)
-    return tb, tt, (hits.triangle, hits.t)
+    _w1, c1, _ = one_thread(lambda: timed(lambda: scene.intersect(o, d), repeats))
+    return tb, tt, c1, (hits.triangle, hits.t)
 
 
 def bench_embree(positions, faces, o, d, repeats, build_repeats, threads):
@@ -118,7 +141,7 @@ def bench_embree(positions, faces, o, d, repeats, build_repeats, threads):
         return scene
 
     tb, scene = best_of(build, build_repeats)
-    t1, tri = best_of(lambda: scene.run(o32, d32), repeats)
+    t1, c1, tri = timed(lambda: scene.run(o32, d32), repeats)
     n = len(o32)
     cuts = np.linspace(0, n, threads + 1).astype(int)
     with ThreadPoolExecutor(threads) as ex:
@@ -128,7 +151,7 @@ def bench_embree(positions, faces, o, d, repeats, build_repeats, threads):
             return np.concatenate(list(parts))
         tn, tri_mt = best_of(run_mt, repeats)
     res = scene.run(o32, d32, output=1)
-    return tb, t1, tn, np.asarray(tri), np.asarray(res["tfar"])
+    return tb, t1, c1, tn, np.asarray(tri), np.asarray(res["tfar"])
 
 
 def bench_trimesh_embree(positions, faces, o, d, repeats):
@@ -196,11 +219,12 @@ def main(argv=None):
         print(f"\n== {label}: {len(faces):,} triangles, {r:,} rays")
         ours = {}
         for kind in kinds:
-            tb, tt, res = bench_ours(kind, positions, faces, o, d, args.repeats,
-                                     args.build_repeats)
-            ours[kind] = (tb, tt, res)
+            tb, tt, c1, res = bench_ours(kind, positions, faces, o, d, args.repeats,
+                                         args.build_repeats)
+            ours[kind] = (tb, tt, c1, res)
             print(f"cgrender {kind:11s} build {tb:7.3f} s   trace {tt:7.3f} s  "
-                  f"{r / tt / 1e6:6.2f} Mrays/s   hit {np.mean(res[0] >= 0):.3f}")
+                  f"{r / tt / 1e6:6.2f} Mrays/s   hit {np.mean(res[0] >= 0):.3f}   "
+                  f"1 thread {r / c1 / 1e6:6.2f} Mrays/s of CPU time")
         emb = None
         if not args.skip_embree:
             try:
@@ -209,24 +233,26 @@ def main(argv=None):
             except ImportError as e:
                 print(f"embree skipped: {e} (pip install embreex)")
         if emb is not None:
-            tb, t1, tn, etri, etfar = emb
+            tb, t1, ec1, tn, etri, etfar = emb
             print(f"embree      direct  build {tb:7.3f} s   trace {t1:7.3f} s  "
                   f"{r / t1 / 1e6:6.2f} Mrays/s (1 thread)   {r / tn / 1e6:6.2f} Mrays/s "
-                  f"({args.threads} threads)")
+                  f"({args.threads} threads)   1 thread {r / ec1 / 1e6:6.2f} Mrays/s of CPU "
+                  f"time")
             try:
                 tbt, ttt = bench_trimesh_embree(positions, faces, o, d, args.repeats)
                 print(f"embree   via trimesh build {tbt:7.3f} s   trace {ttt:7.3f} s  "
                       f"{r / ttt / 1e6:6.2f} Mrays/s (RayMeshIntersector.intersects_first)")
             except ImportError as e:
                 print(f"trimesh embree skipped: {e}")
-            for kind, (ob, ot, res) in ours.items():
+            for kind, (ob, ot, oc1, res) in ours.items():
                 same = np.mean(res[0] == etri)
                 both = (res[0] >= 0) & (etri >= 0)
                 dt = np.max(np.abs(res[1][both] - etfar[both]) / np.maximum(res[1][both], 1e-30)) \
                     if both.any() else 0.0
                 print(f"  {kind:11s} vs embree: same triangle {same:.4f}, max rel dt {dt:.1e}; "
                       f"build x{ob / tb:.2f}, throughput x{tn / ot:.2f} of {args.threads}-thread"
-                      f" embree (x{t1 / ot:.2f} of 1-thread)")
+                      f" embree (x{t1 / ot:.2f} of 1-thread); per thread (1 thread each, CPU "
+                      f"time) x{ec1 / oc1:.2f}")
         if not args.skip_trimesh:
             try:
                 tb, tt, sel, ttri = bench_trimesh_numpy(positions, faces, o, d,
@@ -238,7 +264,7 @@ def main(argv=None):
                 print(f"trimesh numpy        build {tb:7.3f} s   trace {tt:7.3f} s for "
                       f"{len(sel):,} rays  {rate / 1e6:6.3f} Mrays/s "
                       f"(~{r / rate:.0f} s for all {r:,})")
-                for kind, (_ob, ot, res) in ours.items():
+                for kind, (_ob, ot, _oc1, res) in ours.items():
                     same = np.mean(res[0][sel] == ttri)
                     print(f"  {kind:11s} vs trimesh numpy: same triangle {same:.4f}, "
                           f"throughput x{(r / ot) / rate:.0f}")

@@ -444,7 +444,7 @@ def info(scene, quiet, accel):
     return 0
 
 
-_ACCEL_ARRAY_LABELS = {"bvh_wide": "wide nodes", "bvh_edges": "leaf triangles",
+_ACCEL_ARRAY_LABELS = {"bvh_wide": "wide nodes", "bvh_tris": "leaf triangles",
                        "bvh_prims": "prims", "kd_node": "nodes", "kd_split": "splits",
                        "kd_prims": "prims", "kd_bounds": "bounds"}
 

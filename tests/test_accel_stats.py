@@ -230,7 +230,7 @@ def test_memory_is_the_arrays_nbytes():
     m = idx.shape[0]
     b = build_accel(pos, idx, "bvh")
     s = accel_stats(b, 0.0, "bvh")
-    assert s["memory_arrays"] == {"bvh_wide": b.bvh_wide.nbytes, "bvh_edges": b.bvh_edges.nbytes,
+    assert s["memory_arrays"] == {"bvh_wide": b.bvh_wide.nbytes, "bvh_tris": b.bvh_tris.nbytes,
                                   "bvh_prims": b.bvh_prims.nbytes}
     # 256-byte wide records, 160-byte rows of 4 leaf slots (each leaf from a new row), one
     # int32 per leaf slot

@@ -186,7 +186,7 @@ def test_refit_over_the_same_positions_reproduces_the_build():
         a = build_accel(p, f, kind)
         r = R.refit_bvh(a, p, f)
         assert np.array_equal(r.bvh_wide_i, a.bvh_wide_i)
-        assert np.array_equal(r.bvh_edges, a.bvh_edges)
+        assert np.array_equal(r.bvh_tris, a.bvh_tris)
 
 
 def test_refit_boxes_enclose_every_triangle():
@@ -254,7 +254,7 @@ def test_cached_accel_reuses_refits_and_builds(monkeypatch):
     moved = R.cached_accel(p2, f)
     assert {n: R.ACCEL_COUNTS[n] - c[n] for n in c} == {"build": 3, "refit": 2, "hit": 2}
     assert r.kind == a.kind and g.kind == a.kind and k.kind != a.kind
-    assert not np.array_equal(moved.bvh_edges, a.bvh_edges)
+    assert not np.array_equal(moved.bvh_tris, a.bvh_tris)
 
 
 def test_traced_frames_of_a_moving_mesh_equal_fresh_builds(scene_file):

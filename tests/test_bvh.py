@@ -109,10 +109,10 @@ def edge_vertex_rays(pos, idx, n, seed=2):
 @pytest.mark.parametrize("mesh", ["ico", "soup"])
 def test_binary_bvh_invariants(method, mesh):
     pos, idx = ico(3) if mesh == "ico" else soup(300)
-    nodes, nodes_i, tris, prims, depth = build_bvh(pos, idx, method, max_leaf=4)
+    nodes, nodes_i, prims, depth = build_bvh(pos, idx, method, max_leaf=4)
     m = len(idx)
     np.testing.assert_array_equal(np.sort(prims), np.arange(m))      # each triangle once
-    np.testing.assert_array_equal(tris, pos[idx[prims]].reshape(m, 9))
+    tris = pos[idx[prims]].reshape(m, 9)                             # leaf-ordered vertices
     lo, hi = nodes[:, :3], nodes[:, 3:6]
     leaf = nodes_i[:, 7] > 0
     assert nodes_i[leaf, 7].max() <= 4
@@ -157,7 +157,8 @@ def test_sah_is_not_worse_than_median():
 def test_wide_layout_covers_every_leaf():
     W = WIDE
     pos, idx = ico(3)
-    nodes, nodes_i, tris, prims, _ = build_bvh(pos, idx)
+    nodes, nodes_i, prims, _ = build_bvh(pos, idx)
+    tris = pos[idx[prims]].reshape(len(idx), 9)
     wide, wide_i, depth = collapse_wide(nodes, nodes_i)
     assert wide.ctypes.data % 64 == 0 and wide.shape[1] == 8 * W
     seen = np.zeros(len(idx), int)

@@ -88,7 +88,7 @@ def test_leaf_blocks_hold_each_leaf_from_a_new_row():
     pos = md.positions.astype(np.float32)
     idx = md.faces.astype(np.int32)
     a = build_accel(pos, idx, "bvh")
-    blocks, ids = a.bvh_edges, a.bvh_edges.view(np.int32)[:, 36:]
+    blocks, ids = a.bvh_tris, a.bvh_tris.view(np.int32)[:, 36:]
     wi = a.bvh_wide_i
     seen = []
     for k in range(wi.shape[0]):

@@ -13,7 +13,7 @@ structure (empty arrays for the unused ones), so its Numba type is the same what
 kind and one compiled kernel serves all three; :func:`closest_hit` and :func:`any_hit`
 dispatch on the tag.  ``positions`` (n, 3) float32 and ``indices`` (m, 3) int32 are the
 mesh the structure was built for (brute force and the KD-tree read triangles from them;
-the BVH keeps its own leaf-ordered copy of the vertices and edges).
+the BVH keeps its own leaf-ordered copy of the vertices).
 
 Hit rule (every structure)
 --------------------------
@@ -78,7 +78,7 @@ class Accel(NamedTuple):
     stack_size  : traversal stack entries needed (see :func:`new_scratch`)
     bvh_wide    : (N, 8 WIDE) float32, WIDE-wide BVH nodes (layout in :mod:`.bvh`)
     bvh_wide_i  : (N, 8 WIDE) int32, the same memory viewed as int32 (child / count lanes)
-    bvh_edges   : (rows, 40) float32, the leaves' triangles (vertices and indices), four
+    bvh_tris    : (rows, 40) float32, the leaves' triangles (vertices and indices), four
                   slots a row as structure of arrays, each leaf from a new row (see
                   :func:`.bvh.leaf_blocks`)
     bvh_prims   : (m,) int32, triangle index of each leaf slot
@@ -92,7 +92,7 @@ class Accel(NamedTuple):
     stack_size: int
     bvh_wide: np.ndarray
     bvh_wide_i: np.ndarray
-    bvh_edges: np.ndarray
+    bvh_tris: np.ndarray
     bvh_prims: np.ndarray
     kd_bounds: np.ndarray
     kd_split: np.ndarray
@@ -145,7 +145,7 @@ def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *
     kd = _empty_kd()
     stack = 4
     if tag == ACCEL_BVH:
-        nodes, nodes_i, tris, prims, _ = build_bvh(positions, indices, method, max_leaf=max_leaf,
+        nodes, nodes_i, prims, _ = build_bvh(positions, indices, method, max_leaf=max_leaf,
                                                    n_bins=n_bins, traversal_cost=traversal_cost)
         wide, wide_i, depth = collapse_wide(nodes, nodes_i)
         bvh = (wide, wide_i, leaf_blocks(wide_i, prims, positions, indices), prims)
@@ -216,7 +216,7 @@ def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min
     if accel.kind == ACCEL_BVH:
         # the counting traversal itself, counts dropped: one call per ray, as before
         tri, t, b1, b2, _nodes, _tests = bvh_closest_hit_cost(
-            accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges, accel.bvh_prims,
+            accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris, accel.bvh_prims,
             ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.stack_t, scratch.te,
             scratch.tb)
         return tri, t, b1, b2
@@ -232,7 +232,7 @@ def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_
                     scratch):
     """:func:`any_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
     if accel.kind == ACCEL_BVH:
-        return bvh_any_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges,
+        return bvh_any_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris,
                            ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.te,
                            scratch.tb)
     if accel.kind == ACCEL_KDTREE:
@@ -251,7 +251,7 @@ def closest_hit_cost(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t
     for brute force).  The hit is the very one :func:`closest_hit` returns (the same
     traversal code, with counters).  For the ``--aov cost`` heat map (backends/trace)."""
     if accel.kind == ACCEL_BVH:
-        return bvh_closest_hit_cost(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges,
+        return bvh_closest_hit_cost(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris,
                                     accel.bvh_prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
                                     scratch.stack_n, scratch.stack_t, scratch.te, scratch.tb)
     if accel.kind == ACCEL_KDTREE:
@@ -315,7 +315,7 @@ def _closest_worker(_w0, _w1, accel, positions, indices, origins, directions, t_
             break
         end = min(r, start + CHUNK)
         if accel.kind == ACCEL_BVH:
-            bvh_closest_range(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges, origins,
+            bvh_closest_range(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris, origins,
                               directions, t_min, t_max, start, end, tri, tt, b1, b2,
                               sc.stack_n, sc.stack_t, sc.te, sc.tb)
         else:

@@ -34,14 +34,12 @@ Binary layout (depth-first, 32-byte nodes: what :func:`build_bvh` returns)
     nodes[k, 0:3] = lo xyz, nodes[k, 3:6] = hi xyz     (float32, padded outwards)
     interior: nodes_i[k, 6] = index of the second child  (first child = k + 1)
               nodes_i[k, 7] = -1 - split axis            (< 0 marks an interior node)
-    leaf:     nodes_i[k, 6] = offset into prims / tris,  nodes_i[k, 7] = count (> 0)
+    leaf:     nodes_i[k, 6] = offset into prims,         nodes_i[k, 7] = count (> 0)
 
-``prims`` (m,) int32 lists the triangle indices in leaf order and ``tris`` (m, 9) float32
-holds the three vertices of ``prims[k]`` (P0, P1, P2), so leaves read contiguous memory
-instead of gathering through ``indices``.  The float32 vertices are the very values of
-``positions``, so :func:`~cgrender.accel.intersect.ray_triangle` gives bit-identical
-results to brute force.  Boxes are padded by ``ACCEL_BOX_PAD_REL`` of their largest
-extent plus one float32 ulp, which keeps the slab test conservative.
+``prims`` (m,) int32 lists the triangle indices in leaf order; the traversal's copy of
+their vertices is made after the collapse (:func:`leaf_blocks`).  Boxes are padded by
+``ACCEL_BOX_PAD_REL`` of their largest extent plus one float32 ulp, which keeps the slab
+test conservative.
 
 Traversal (on the 8-wide collapse, see below)
 ---------------------------------------------
@@ -758,9 +756,8 @@ def padded_box(lo0, lo1, lo2, hi0, hi1, hi2, pad_rel):
 
 
 @jit
-def _finish(node_box, node_a, node_b, positions, indices, prim, pad_rel, nodes, nodes_i, tris):
-    """Fill the 32-byte nodes (boxes padded outwards by :func:`padded_box`) and the
-    leaf-ordered vertex array."""
+def _finish(node_box, node_a, node_b, pad_rel, nodes, nodes_i):
+    """Fill the 32-byte nodes (boxes padded outwards by :func:`padded_box`)."""
     for k in range(node_box.shape[0]):
         (nodes[k, 0], nodes[k, 1], nodes[k, 2],
          nodes[k, 3], nodes[k, 4], nodes[k, 5]) = padded_box(
@@ -768,12 +765,6 @@ def _finish(node_box, node_a, node_b, positions, indices, prim, pad_rel, nodes, 
             node_box[k, 5], pad_rel)
         nodes_i[k, 6] = node_a[k]
         nodes_i[k, 7] = node_b[k]
-    for k in range(prim.shape[0]):
-        p = prim[k]
-        for v in range(3):
-            i = indices[p, v]
-            for c in range(3):
-                tris[k, 3 * v + c] = positions[i, c]
 
 
 def triangle_boxes(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
@@ -786,8 +777,7 @@ def triangle_boxes(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
 def build_bvh(positions: np.ndarray, indices: np.ndarray, method: str = "sah",
               max_leaf: int = BVH_MAX_LEAF, n_bins: int = BVH_SAH_BINS,
               traversal_cost: float = BVH_TRAVERSAL_COST):
-    """Build a BVH -> (nodes (N, 8) f4, nodes_i (N, 8) i4 view, tris (m, 9) f4, prims (m,) i4,
-    depth).
+    """Build a BVH -> (nodes (N, 8) f4, nodes_i (N, 8) i4 view, prims (m,) i4, depth).
 
     positions : (n, 3) float32;  indices : (m, 3) int32;  method : "sah" | "median".
     See the module docstring for the layout.  ``depth`` is the maximum node depth (the
@@ -798,8 +788,7 @@ def build_bvh(positions: np.ndarray, indices: np.ndarray, method: str = "sah",
     m = indices.shape[0]
     if m == 0:
         nodes = np.zeros((0, 8), np.float32)
-        return (nodes, nodes.view(np.int32), np.zeros((0, 9), np.float32),
-                np.zeros(0, np.int32), 0)
+        return nodes, nodes.view(np.int32), np.zeros(0, np.int32), 0
     if method not in ("sah", "median"):
         raise ValueError(f"unknown BVH method {method!r} (expected 'sah' or 'median')")
     if not 1 <= max_leaf <= LEAF_MAX or n_bins < 2:
@@ -825,10 +814,8 @@ def build_bvh(positions: np.ndarray, indices: np.ndarray, method: str = "sah",
     nn = node_box.shape[0]
     nodes = np.empty((nn, 8), np.float32)
     nodes_i = nodes.view(np.int32)
-    tris = np.empty((m, 9), np.float32)
-    _finish(node_box, node_a, node_b, positions, indices, prim, ACCEL_BOX_PAD_REL,
-            nodes, nodes_i, tris)
-    return nodes, nodes_i, tris, prim, int(depth)
+    _finish(node_box, node_a, node_b, ACCEL_BOX_PAD_REL, nodes, nodes_i)
+    return nodes, nodes_i, prim, int(depth)
 
 
 # =============================================================================== 8-wide layout
@@ -1146,6 +1133,19 @@ def fill_leaf_blocks(wide_i, prims, positions, indices, blocks, blocks_i):
 
 
 @jit_inline
+def _node_hits(wide, ref, nonneg, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32,
+               tmin32, tmax32, te):
+    """Lane mask of the children of node ``ref`` the ray enters within [tmin32, tmax32]
+    (their entry distances go to ``te``); ``nonneg`` (t_min >= 0) takes the node test
+    without the widening selects (see :mod:`.simd_slab`)."""
+    if nonneg:
+        return _wide_slab_nonneg(wide, ref, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
+                                 ix32, iy32, iz32, tmin32, tmax32, _LO_K, _HI_K, te)
+    return _wide_slab(wide, ref, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
+                      ix32, iy32, iz32, tmin32, tmax32, _LO_K, _HI_K, te)
+
+
+@jit_inline
 def _child_code(wide_i, ref, c):
     """What the traversal visits for lane c of node ref: the node index, or a leaf's block
     code (the traversal-code lane)."""
@@ -1260,12 +1260,8 @@ def _closest_walk(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
         if ref >= 0:
             # ---- interior node
             nodes += 1
-            if nonneg:
-                mask = _wide_slab_nonneg(wide, ref, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
-                                         ix32, iy32, iz32, tmin32, best32, _LO_K, _HI_K, te)
-            else:
-                mask = _wide_slab(wide, ref, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
-                                  ix32, iy32, iz32, tmin32, best32, _LO_K, _HI_K, te)
+            mask = _node_hits(wide, ref, nonneg, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
+                              ix32, iy32, iz32, tmin32, best32, te)
             if mask != 0:
                 c = trailing_zeros(mask)
                 mask &= mask - 1
@@ -1330,12 +1326,8 @@ def bvh_any_hit(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max, stac
     node = 0
     sp = 0
     while True:
-        if nonneg:
-            mask = _wide_slab_nonneg(wide, node, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
-                                     ix32, iy32, iz32, tmin32, tmax32, _LO_K, _HI_K, te)
-        else:
-            mask = _wide_slab(wide, node, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
-                              ix32, iy32, iz32, tmin32, tmax32, _LO_K, _HI_K, te)
+        mask = _node_hits(wide, node, nonneg, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,
+                          ix32, iy32, iz32, tmin32, tmax32, te)
         while mask != 0:
             c = trailing_zeros(mask)
             mask &= mask - 1

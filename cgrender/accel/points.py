@@ -46,7 +46,7 @@ def build_point_bvh(center: np.ndarray, radius: np.ndarray, max_leaf: int = 4) -
     pos[:, 1] = c + r
     pos[:, 2] = c
     idx = np.arange(3 * q, dtype=np.int32).reshape(q, 3)
-    nodes, nodes_i, _tris, prims, depth = build_bvh(pos.reshape(-1, 3), idx, "sah",
+    nodes, nodes_i, prims, depth = build_bvh(pos.reshape(-1, 3), idx, "sah",
                                                     max_leaf=max_leaf)
     return PointBVH(nodes, nodes_i, prims, int(depth) + 2)
 

@@ -175,9 +175,9 @@ def refit_bvh(accel, positions: np.ndarray, indices: np.ndarray):
     wide[...] = accel.bvh_wide
     wide_i = wide.view(np.int32)
     _refit_kernel(wide, wide_i, accel.bvh_prims, positions, indices, ACCEL_BOX_PAD_REL)
-    blocks = _aligned_empty(accel.bvh_edges.shape, np.float32)
+    blocks = _aligned_empty(accel.bvh_tris.shape, np.float32)
     fill_leaf_blocks(wide_i, accel.bvh_prims, positions, indices, blocks, blocks.view(np.int32))
-    return accel._replace(bvh_wide=wide, bvh_wide_i=wide_i, bvh_edges=blocks)
+    return accel._replace(bvh_wide=wide, bvh_wide_i=wide_i, bvh_tris=blocks)
 
 
 def _digest(a: np.ndarray) -> tuple:

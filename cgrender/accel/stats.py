@@ -83,7 +83,7 @@ from .kdtree import KD_ISECT_COST, KD_TRAVERSAL_COST
 BVH_ISECT_COST = 1.0
 
 #: the Accel fields each structure uses; bvh_wide_i is a view of bvh_wide, counted once
-_BVH_ARRAYS = ("bvh_wide", "bvh_edges", "bvh_prims")
+_BVH_ARRAYS = ("bvh_wide", "bvh_tris", "bvh_prims")
 _KD_ARRAYS = ("kd_node", "kd_split", "kd_prims", "kd_bounds")
 
 _KIND_TAGS = {"none": ACCEL_NONE, "bvh": ACCEL_BVH, "bvh-median": ACCEL_BVH,
