@@ -124,8 +124,8 @@ def bench_ours(kind, positions, faces, o, d, repeats, build_repeats):
     tb, scene = best_of(lambda: RayScene(positions, faces, kind), build_repeats)
     scene.intersect(o[:64], d[:64])
     tt, hits = best_of(lambda: scene.intersect(o, d), repeats)
-    _w1, c1, _ = one_thread(lambda: timed(lambda: scene.intersect(o, d), repeats))
-    return tb, tt, c1, (hits.triangle, hits.t)
+    w1, c1, _ = one_thread(lambda: timed(lambda: scene.intersect(o, d), repeats))
+    return tb, tt, (w1, c1), (hits.triangle, hits.t)
 
 
 def bench_embree(positions, faces, o, d, repeats, build_repeats, threads):
@@ -224,7 +224,8 @@ def main(argv=None):
             ours[kind] = (tb, tt, c1, res)
             print(f"cgrender {kind:11s} build {tb:7.3f} s   trace {tt:7.3f} s  "
                   f"{r / tt / 1e6:6.2f} Mrays/s   hit {np.mean(res[0] >= 0):.3f}   "
-                  f"1 thread {r / c1 / 1e6:6.2f} Mrays/s of CPU time")
+                  f"1 thread {r / c1[0] / 1e6:6.2f} Mrays/s ({r / c1[1] / 1e6:6.2f} of CPU "
+                  f"time)")
         emb = None
         if not args.skip_embree:
             try:
@@ -252,7 +253,8 @@ def main(argv=None):
                 print(f"  {kind:11s} vs embree: same triangle {same:.4f}, max rel dt {dt:.1e}; "
                       f"build x{ob / tb:.2f}, throughput x{tn / ot:.2f} of {args.threads}-thread"
                       f" embree (x{t1 / ot:.2f} of 1-thread); per thread (1 thread each, CPU "
-                      f"time) x{ec1 / oc1:.2f}")
+                      f"time) x{ec1 / oc1[1]:.2f}; 1 -> {args.threads} threads: ours "
+                      f"x{oc1[0] / ot:.2f}, embree x{t1 / tn:.2f}")
         if not args.skip_trimesh:
             try:
                 tb, tt, sel, ttri = bench_trimesh_numpy(positions, faces, o, d,

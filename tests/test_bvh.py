@@ -282,7 +282,7 @@ def test_ties_go_to_the_lowest_index(kind):
 
 def test_results_do_not_depend_on_thread_count():
     pos, idx = soup(500, seed=12)
-    o, d = random_rays(4000, seed=13)
+    o, d = random_rays(12000, seed=13)          # enough for two worker threads
     acc = build_accel(pos, idx, "bvh")
     n = numba.get_num_threads()
     try:

@@ -118,7 +118,7 @@ def test_occluded_agrees_with_intersect(kind):
     np.testing.assert_array_equal(rs.occluded(o, d, 0.0), False)
 
 
-@pytest.mark.parametrize("n", [1, CHUNK - 1, CHUNK, 5 * CHUNK + 7])
+@pytest.mark.parametrize("n", [1, CHUNK - 1, CHUNK, 40 * CHUNK + 7])
 def test_threads_take_every_chunk_once(n):
     # the threads share one chunk counter (accel.ray_queue): every ray of every size of
     # batch is traced, and exactly as one thread traces it

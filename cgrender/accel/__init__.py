@@ -323,10 +323,15 @@ def _closest_worker(_w0, _w1, accel, positions, indices, origins, directions, t_
                           start, end, tri, tt, b1, b2, sc)
 
 
+#: a batch gets one more worker thread per this many rays: starting a thread costs about
+#: what tracing 4096 rays does (0.1-1 ms), so smaller batches run on the calling thread
+_RAYS_PER_WORKER = 16 * CHUNK
+
+
 def _workers(r: int) -> list[tuple[int, int]]:
-    """One (w, w + 1) range per worker thread: numba.get_num_threads(), fewer for a batch
-    of fewer chunks (at least one)."""
-    n = max(1, min(numba.get_num_threads(), (r + CHUNK - 1) // CHUNK))
+    """One (w, w + 1) range per worker thread: numba.get_num_threads(), fewer for a small
+    batch (at least one)."""
+    n = max(1, min(numba.get_num_threads(), r // _RAYS_PER_WORKER))
     return [(w, w + 1) for w in range(n)]
 
 
