@@ -13,7 +13,7 @@ structure (empty arrays for the unused ones), so its Numba type is the same what
 kind and one compiled kernel serves all three; :func:`closest_hit` and :func:`any_hit`
 dispatch on the tag.  ``positions`` (n, 3) float32 and ``indices`` (m, 3) int32 are the
 mesh the structure was built for (brute force and the KD-tree read triangles from them;
-the BVH keeps its own leaf-ordered copy of the vertices and edges).
+the BVH keeps its own leaf-ordered copy of the vertices).
 
 Hit rule (every structure)
 --------------------------
@@ -38,10 +38,11 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
-from numba import prange
 
-from ..core.jit import hot, hot_inline, jit, parallel
+from ..core.jit import band, hot, hot_inline, jit
+from ..core.parallel import run_ranges
 from .bvh import (
     BVH_MAX_LEAF,
     BVH_SAH_BINS,
@@ -50,11 +51,13 @@ from .bvh import (
     build_bvh,
     bvh_any_hit,
     bvh_closest_hit_cost,
+    bvh_closest_range,
     collapse_wide,
     leaf_blocks,
 )
 from .intersect import ray_triangle
 from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit, kd_closest_hit_cost
+from .ray_queue import CHUNK, take_chunk
 
 ACCEL_NONE = 0
 ACCEL_BVH = 1
@@ -68,10 +71,6 @@ ACCEL_KINDS = {
     "kdtree": (ACCEL_KDTREE, None),
 }
 
-# rays per work item of intersect_rays (one scratch allocation each)
-_CHUNK = 64
-
-
 class Accel(NamedTuple):
     """The arrays of every structure; the unused ones are empty (same type for every kind).
 
@@ -79,7 +78,7 @@ class Accel(NamedTuple):
     stack_size  : traversal stack entries needed (see :func:`new_scratch`)
     bvh_wide    : (N, 8 WIDE) float32, WIDE-wide BVH nodes (layout in :mod:`.bvh`)
     bvh_wide_i  : (N, 8 WIDE) int32, the same memory viewed as int32 (child / count lanes)
-    bvh_edges   : (rows, 40) float32, the leaves' triangles (vertices and indices), four
+    bvh_tris    : (rows, 40) float32, the leaves' triangles (vertices and indices), four
                   slots a row as structure of arrays, each leaf from a new row (see
                   :func:`.bvh.leaf_blocks`)
     bvh_prims   : (m,) int32, triangle index of each leaf slot
@@ -93,7 +92,7 @@ class Accel(NamedTuple):
     stack_size: int
     bvh_wide: np.ndarray
     bvh_wide_i: np.ndarray
-    bvh_edges: np.ndarray
+    bvh_tris: np.ndarray
     bvh_prims: np.ndarray
     kd_bounds: np.ndarray
     kd_split: np.ndarray
@@ -146,7 +145,7 @@ def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *
     kd = _empty_kd()
     stack = 4
     if tag == ACCEL_BVH:
-        nodes, nodes_i, tris, prims, _ = build_bvh(positions, indices, method, max_leaf=max_leaf,
+        nodes, nodes_i, prims, _ = build_bvh(positions, indices, method, max_leaf=max_leaf,
                                                    n_bins=n_bins, traversal_cost=traversal_cost)
         wide, wide_i, depth = collapse_wide(nodes, nodes_i)
         bvh = (wide, wide_i, leaf_blocks(wide_i, prims, positions, indices), prims)
@@ -217,7 +216,7 @@ def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min
     if accel.kind == ACCEL_BVH:
         # the counting traversal itself, counts dropped: one call per ray, as before
         tri, t, b1, b2, _nodes, _tests = bvh_closest_hit_cost(
-            accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges, accel.bvh_prims,
+            accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris, accel.bvh_prims,
             ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.stack_t, scratch.te,
             scratch.tb)
         return tri, t, b1, b2
@@ -233,7 +232,7 @@ def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_
                     scratch):
     """:func:`any_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
     if accel.kind == ACCEL_BVH:
-        return bvh_any_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges,
+        return bvh_any_hit(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris,
                            ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.te,
                            scratch.tb)
     if accel.kind == ACCEL_KDTREE:
@@ -252,7 +251,7 @@ def closest_hit_cost(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t
     for brute force).  The hit is the very one :func:`closest_hit` returns (the same
     traversal code, with counters).  For the ``--aov cost`` heat map (backends/trace)."""
     if accel.kind == ACCEL_BVH:
-        return bvh_closest_hit_cost(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_edges,
+        return bvh_closest_hit_cost(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris,
                                     accel.bvh_prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
                                     scratch.stack_n, scratch.stack_t, scratch.te, scratch.tb)
     if accel.kind == ACCEL_KDTREE:
@@ -303,33 +302,52 @@ def _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, 
         b2[i] = v
 
 
-@jit
-def _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max, start, end,
-                 tri, tt, b1, b2):
-    """Closest hits of rays start..end into the output arrays (one thread).
+@band
+def _closest_worker(_w0, _w1, accel, positions, indices, origins, directions, t_min, t_max,
+                    tri, tt, b1, b2, counter):
+    """One thread of :func:`intersect_rays_into`: chunks of CHUNK rays taken from the
+    shared ``counter`` (:mod:`.ray_queue`) until none is left, one scratch for all."""
+    sc = new_scratch(accel)
+    r = origins.shape[0]
+    while True:
+        start = take_chunk(counter) * CHUNK
+        if start >= r:
+            break
+        end = min(r, start + CHUNK)
+        if accel.kind == ACCEL_BVH:
+            bvh_closest_range(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris, origins,
+                              directions, t_min, t_max, start, end, tri, tt, b1, b2,
+                              sc.stack_n, sc.stack_t, sc.te, sc.tb)
+        else:
+            _closest_loop(accel, positions, indices, origins, directions, t_min, t_max,
+                          start, end, tri, tt, b1, b2, sc)
 
-    Kept out of the prange body of intersect_rays: Numba's parallel lowering is slow on
-    big loop bodies, and this way the traversal is compiled once, as a plain function.
-    """
-    _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
-                  tri, tt, b1, b2, new_scratch(accel))
+
+#: a batch gets one more worker thread per this many rays: starting a thread costs about
+#: what tracing 4096 rays does (0.1-1 ms), so smaller batches run on the calling thread
+_RAYS_PER_WORKER = 16 * CHUNK
 
 
-@parallel
+def _workers(r: int) -> list[tuple[int, int]]:
+    """One (w, w + 1) range per worker thread: numba.get_num_threads(), fewer for a small
+    batch (at least one)."""
+    n = max(1, min(numba.get_num_threads(), r // _RAYS_PER_WORKER))
+    return [(w, w + 1) for w in range(n)]
+
+
 def intersect_rays_into(accel, positions, indices, origins, directions, t_min, t_max,
                         tri, tt, b1, b2):
     """Closest hits of a batch of rays into caller-owned (r,) arrays ``tri`` (any integer
     type), ``tt``, ``b1``, ``b2`` (may be strided views, e.g. the columns of an (r, 2)
-    array); prange over chunks of 64 rays.  Each ray is independent, so the result does
-    not depend on the thread count."""
+    array), on ``numba.get_num_threads()`` threads that take chunks of CHUNK rays as they
+    finish (:mod:`.ray_queue`).  Each ray is independent, so the result does not depend
+    on the thread count."""
     r = origins.shape[0]
-    n_chunks = (r + _CHUNK - 1) // _CHUNK
-    for c in prange(n_chunks):
-        _trace_chunk(accel, positions, indices, origins, directions, t_min, t_max,
-                     c * _CHUNK, min(r, (c + 1) * _CHUNK), tri, tt, b1, b2)
+    args = (accel, positions, indices, origins, directions, float(t_min), float(t_max),
+            tri, tt, b1, b2, np.zeros(1, np.int64))
+    run_ranges(_closest_worker, _workers(r), args)
 
 
-@jit
 def intersect_rays(accel, positions, indices, origins, directions, t_min, t_max):
     """Closest hits of a batch of rays (see :func:`intersect_rays_into`).
 
@@ -370,23 +388,28 @@ def _occluded_loop(accel, positions, indices, origins, directions, t_min, t_max,
             np.float64(directions[i, 2]), t_min, np.float64(t_max[i]), sc)
 
 
-@jit
-def _occluded_chunk(accel, positions, indices, origins, directions, t_min, t_max, start, end,
-                    out):
-    _occluded_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
-                   out, new_scratch(accel))
+@band
+def _occluded_worker(_w0, _w1, accel, positions, indices, origins, directions, t_min, t_max,
+                     out, counter):
+    """One thread of :func:`occluded_rays` (see :func:`_closest_worker`)."""
+    sc = new_scratch(accel)
+    r = origins.shape[0]
+    while True:
+        start = take_chunk(counter) * CHUNK
+        if start >= r:
+            break
+        _occluded_loop(accel, positions, indices, origins, directions, t_min, t_max, start,
+                       min(r, start + CHUNK), out, sc)
 
 
-@parallel
 def occluded_rays(accel, positions, indices, origins, directions, t_min, t_max):
-    """Any hit of a batch of rays with ``t_min < t < t_max[i]`` -> (r,) bool (prange over
-    chunks of 64 rays; the result does not depend on the thread count)."""
+    """Any hit of a batch of rays with ``t_min < t < t_max[i]`` -> (r,) bool, on the
+    threads of :func:`intersect_rays_into` (the result does not depend on their number)."""
     r = origins.shape[0]
     out = np.empty(r, np.bool_)
-    n_chunks = (r + _CHUNK - 1) // _CHUNK
-    for c in prange(n_chunks):
-        _occluded_chunk(accel, positions, indices, origins, directions, t_min, t_max,
-                        c * _CHUNK, min(r, (c + 1) * _CHUNK), out)
+    run_ranges(_occluded_worker, _workers(r), (accel, positions, indices, origins, directions,
+                                               float(t_min), t_max, out,
+                                               np.zeros(1, np.int64)))
     return out
 
 
