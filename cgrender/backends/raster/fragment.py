@@ -50,6 +50,7 @@ from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
 from ...shading.shade import shade_lit, shade_point_colors
+from ...textures.lookup import _sample_compiled
 from ...textures.surface import (
     frame_normal,
     has_frame_map,
@@ -220,6 +221,39 @@ def _uv_cached(tf, b0, b1, b2):
             b0 * tf[_TF_UV + 1] + b1 * tf[_TF_UV + 3] + b2 * tf[_TF_UV + 5])
 
 
+@hot
+def _uv_footprint(ti, tf, cbary, px_fixed, py_fixed, u, v):
+    """(du/dx, dv/dx, du/dy, dv/dy): the cached triangle's perspective-correct uv at the
+    next sample to the right and below, minus (u, v) at fixed-point sample P.
+
+    Compiled once and called, not inlined: only textured samples need it, and its two
+    inlined weight evaluations would add about 350 statements to every _shade_row
+    compile (Numba copies inlined IR); the call takes three small arrays."""
+    w0, w1, w2 = _cached_weights(ti, tf, cbary, px_fixed + SUBPIXEL_SCALE, py_fixed)
+    ux, vx = _uv_cached(tf, w0, w1, w2)
+    w0, w1, w2 = _cached_weights(ti, tf, cbary, px_fixed, py_fixed + SUBPIXEL_SCALE)
+    uy, vy = _uv_cached(tf, w0, w1, w2)
+    return ux - u, vx - v, uy - u, vy - v
+
+
+@hot
+def _textured_material(tex, mats, mat, cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy):
+    """(kd rgb times the vertex colour c, ks rgb, shininess, ke rgb) of material mat at
+    (u, v) with the given footprint (textures/surface.py: surface_colors, surface_pbr,
+    surface_emission).
+
+    Compiled once and called, not inlined: only textured samples reach it, and it makes
+    four texture lookups whose cost the call does not change, while inlined it added
+    about 500 statements to every _shade_row compile."""
+    kdr, kdg, kdb, ksr, ksg, ksb = surface_colors(tex, mat, mats.kd, mats.ks, u, v,
+                                                  dudx, dvdx, dudy, dvdy)
+    kdr, kdg, kdb, ksr, ksg, ksb, shin = surface_pbr(
+        tex, mat, kdr, kdg, kdb, ksr, ksg, ksb, float(mats.shininess[mat]),
+        cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy)
+    ker, keg, keb = surface_emission(tex, mats.ke, mat, u, v, dudx, dvdx, dudy, dvdy)
+    return kdr, kdg, kdb, ksr, ksg, ksb, shin, ker, keg, keb
+
+
 @hot_inline
 def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
     """Colour, shading normal, material and albedo (kd) at sample (sx, sy) of the
@@ -229,8 +263,6 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
     mesh = scene.mesh
     tex = scene.textures
     mats = scene.materials
-    kd = mats.kd
-    ks = mats.ks
     vcolors = scene.vcolors
     cbary = screen.cbary
     px_fixed = np.int64(sx) * SUBPIXEL_SCALE + HALF_SAMPLE
@@ -250,14 +282,7 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
     dvdy = 0.0
     if textured:
         u, v = _uv_cached(tf, b0, b1, b2)
-        w0, w1, w2 = _cached_weights(ti, tf, cbary, px_fixed + SUBPIXEL_SCALE, py_fixed)
-        ux, vx_ = _uv_cached(tf, w0, w1, w2)
-        w0, w1, w2 = _cached_weights(ti, tf, cbary, px_fixed, py_fixed + SUBPIXEL_SCALE)
-        uy, vy_ = _uv_cached(tf, w0, w1, w2)
-        dudx = ux - u
-        dvdx = vx_ - v
-        dudy = uy - u
-        dvdy = vy_ - v
+        dudx, dvdx, dudy, dvdy = _uv_footprint(ti, tf, cbary, px_fixed, py_fixed, u, v)
 
     px = 0.0
     py = 0.0
@@ -308,7 +333,7 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
     else:
         vx, vy, vz = _view_dir(view, px, py, pz)
         if textured:
-            alr, alg, alb, ksr, ksg, ksb = surface_colors(tex, mat, kd, ks, u, v,
+            alr, alg, alb, ksr, ksg, ksb = surface_colors(tex, mat, mats.kd, mats.ks, u, v,
                                                           dudx, dvdx, dudy, dvdy)
             alr, alg, alb, ksr, ksg, ksb, shin = surface_pbr(
                 tex, mat, alr, alg, alb, ksr, ksg, ksb, float(mats.shininess[mat]),
@@ -418,3 +443,25 @@ def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out):
     ti[_TI_CMAT] = -1
     for y in range(y_first, y_last):
         _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf)
+
+
+def late_callees(screen, scene):
+    """The compiled callees of :func:`shade_rows` with the argument types its compile
+    asks for, for core/precompile.py's ``own``: the driver compiles them while the
+    helper process is still copying and typing :func:`_shade_row` (about 5 s in), so the
+    helper loads them from the cache.  ``screen`` (a Screen, or its zero-size proxy)
+    and ``scene`` (RasterScene) as shade_rows gets them."""
+    tex = scene.textures
+    mesh = scene.mesh
+    i8 = np.int64(0)
+    f8 = 0.0
+    t = tex.mat_kd.dtype.type(0)    # texture numbers come from the material slots
+    return [
+        (_sample_compiled, (tex.texels, tex.level_offset, tex.level_width, tex.level_height,
+                            tex.params, t, tex.first_level.dtype.type(0),
+                            tex.n_levels.dtype.type(0), True, tex.wrap.dtype.type(0),
+                            tex.filter.dtype.type(0), *(f8,) * 6)),
+        (_uv_footprint, (np.empty(N_TI, np.int64), np.empty(N_TF), screen.cbary, i8, i8,
+                         f8, f8)),
+        (triangle_uv_frame, (mesh.positions, mesh.uvs, i8, i8, i8, *(f8,) * 6)),
+    ]

@@ -38,7 +38,7 @@ from ...scene.arrays import (
 from ...textures.surface import frame_textures
 from .contract import Cutout, RasterScene, RasterSettings, Screen, VisBuffer
 from .emitters import with_area_light_rectangles
-from .fragment import SHADING_CODES, shade_rows, vertex_colors
+from .fragment import SHADING_CODES, late_callees, shade_rows, vertex_colors
 from .rasterize import bin_triangles, raster_tiles, setup_triangles
 from .splat import resolve_splats, splat_points
 from .visibility import processing_order
@@ -146,9 +146,9 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     total = len(tile_ranges) + -(-height // SHADE_ROWS)
 
     if precompile.armed():      # cold cache: the fragment stage compiles on the other core
-        precompile.start([(shade_rows, _fragment_proxies(
-            mesh, mats, lights, textures, cam, SHADING_CODES[shading], n, ortho, aovs,
-            bool(arrays.points.radius.size)))])
+        proxies = _fragment_proxies(mesh, mats, lights, textures, cam, SHADING_CODES[shading],
+                                    n, ortho, aovs, bool(arrays.points.radius.size))
+        precompile.start([(shade_rows, proxies)], own=late_callees(proxies[4], proxies[6]))
 
     clip = vertex_stage(mesh.positions, np.ascontiguousarray(cam.proj @ cam.view))
     clock.lap("vertex")
