@@ -333,3 +333,27 @@ def test_cached_accel_takes_an_empty_mesh():
     f = np.zeros((0, 3), np.int32)
     a = R.cached_accel(p, f)
     assert R.cached_accel(p, f) is a and a.bvh_prims.shape == (0,)
+
+
+@pytest.mark.parametrize("transform", [
+    None, "{rotate: {axis: [1, 2, 3], degrees: 40}, scale: [1, 2.5, 0.5], translate: [0.3, 0, 0]}",
+    "{matrix: [[-1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}"])
+def test_file_normals_from_the_cleaning_pass_equal_world_space_normals(tmp_path, transform):
+    # the cleaning pass's object-space sums, moved by inv(L)^T, are the world-space
+    # area-weighted normals (the cross product of a face maps by det(L) L^-T)
+    from cgrender.geometry.normals import vertex_normals
+    ico = icosphere(2)
+    p = ico.positions * (1.0 + 0.2 * np.sin(4 * ico.positions[:, :1]))
+    path = tmp_path / "bumpy.obj"
+    path.write_text("".join(f"v {x:.17g} {y:.17g} {z:.17g}\n" for x, y, z in p)
+                    + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in ico.faces))
+    tf = "" if transform is None else f", transform: {transform}"
+    text = ("render: {width: 8, height: 8}\ncamera: {position: [0, 0, 4], look_at: [0, 0, 0]}\n"
+            "materials: {m: {kd: [0.5, 0.5, 0.5]}}\n"
+            f"objects:\n  - {{mesh: {path}, material: m{tf}}}\n")
+    (tmp_path / "s.yaml").write_text(text)
+    B.clear_caches()
+    arrays = B.build_arrays(cgrender.load_scene(str(tmp_path / "s.yaml")))
+    world = arrays.mesh.positions.astype(np.float64)
+    want = vertex_normals(world, arrays.mesh.indices)
+    np.testing.assert_allclose(arrays.mesh.normals, want, rtol=0, atol=2e-6)

@@ -71,3 +71,33 @@ def test_face_status_threshold_uses_the_used_vertices_only():
     f2 = np.array([[0, 1, 2], [3, 0, 1]])               # now it is used: d = 1e6
     status, _, _ = face_status(p, f2, 1e-12)
     assert status[0] == ZERO_AREA                       # 5e-7 < 1e-12 * 1e12
+
+
+def test_face_status_in_ranges_equals_one_pass():
+    # the passes run over ranges on the thread pool; the split changes nothing
+    rng = np.random.default_rng(7)
+    p = rng.normal(size=(300, 3))
+    p[[5, 77]] = np.nan
+    f = rng.integers(-3, 305, size=(2000, 3))
+    f[:40, 1] = f[:40, 0]
+    one = face_status(p, f, 1e-12, chunk=1 << 30)
+    for chunk in (1, 37, 512):
+        many = face_status(p, f, 1e-12, chunk=chunk)
+        for a, b in zip(one, many):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_face_status_adds_the_vertex_normal_sums_of_the_faces_it_keeps():
+    from cgrender.geometry.normals import normals_from_sums, sums_shape, vertex_normals
+    from cgrender.geometry.primitives import icosphere
+
+    m = icosphere(3)
+    p, f = m.positions, m.faces
+    for chunk in (None, 100):
+        sums = np.zeros(sums_shape(len(f), len(p), chunk))
+        status, _, f32 = face_status(p, f, 1e-12, chunk=chunk, sums=sums)
+        assert (status == KEEP).all()
+        got = normals_from_sums(sums, p, f32)
+        np.testing.assert_allclose(got, vertex_normals(p, f), rtol=0, atol=1e-14)
+    with pytest.raises(ValueError, match="shape"):
+        face_status(p, f, 1e-12, sums=np.zeros((1, len(p) - 1, 4)))

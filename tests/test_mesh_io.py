@@ -526,3 +526,20 @@ def test_ply_all_triangles_fast_path_matches_the_general_path(tmp_path):
     assert a.faces.dtype == np.int32 and a.faces.flags.c_contiguous
     assert a.faces.tolist() == [[0, 1, 2], [0, 2, 3], [1, 4, 2]]
     assert any("degenerate" in w for w in a.warnings)
+
+
+def test_area_normals_come_from_the_cleaning_pass(tmp_path):
+    # a file without normals gets the area-weighted vertex normals from the cleaning
+    # pass (normals stays None: they are not the file's); a face dropped for its area
+    # would have added to the sums, so then there are none
+    from cgrender.geometry.normals import vertex_normals
+    tris = [(0, 1, 2), (0, 2, 3), (1, 4, 2), (0, 0, 1), (0, 9, 1)]   # repeated, out of range
+    m = load_mesh(write(tmp_path, "a.ply", _binary_ply("<", tris), mode="wb"))
+    assert m.normals is None and m.area_normals is not None
+    np.testing.assert_array_equal(m.area_normals, vertex_normals(m.positions, m.faces))
+    obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 2 0 0\nf 1 2 3\nf 1 2 4\nf 1 2 5\n"
+    m2 = load_mesh(write(tmp_path, "b.obj", obj))               # 1 2 5 has zero area
+    assert m2.area_normals is None and len(m2.faces) == 2
+    with_vn = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\n"
+    m3 = load_mesh(write(tmp_path, "c.obj", with_vn))
+    assert m3.area_normals is None

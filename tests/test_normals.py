@@ -127,3 +127,18 @@ def test_vertex_normals_match_brute_force_sums():
         expected = s / np.linalg.norm(s) if np.linalg.norm(s) > 0 else np.array(FALLBACK_NORMAL)
         np.testing.assert_allclose(vn[v], expected, atol=1e-12)
     assert (vn[35:] == FALLBACK_NORMAL).all()       # unreferenced
+
+
+def test_vertex_normal_sums_in_ranges_agree_with_one_range():
+    # large meshes are summed in ranges on the thread pool: only the order of the
+    # additions changes, so the normals agree to rounding, and the split never depends
+    # on the number of threads
+    from cgrender.geometry.normals import _vertex_normal_sums, face_chunk
+    m = icosphere(4)
+    p = m.positions * (1.0 + 0.1 * np.sin(5 * m.positions[:, :1]))
+    one, good1 = _vertex_normal_sums(p, m.faces, 1 << 30)
+    many, good2 = _vertex_normal_sums(p, m.faces, 333)
+    assert good1.all() and good2.all()
+    np.testing.assert_allclose(many, one, rtol=0, atol=1e-14)
+    assert face_chunk(1000) == 1000 and face_chunk(1 << 20) == 1 << 18
+    assert face_chunk(600_000) == 300_000

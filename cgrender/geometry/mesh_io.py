@@ -66,6 +66,7 @@ import numpy as np
 from ..core.transform import transform_normals, transform_points
 from ..errors import Location, MeshError
 from .cleaning import KEEP, NON_FINITE, OUT_OF_RANGE, REPEATED, ZERO_AREA, face_status
+from .normals import normals_from_sums, sums_shape
 
 #: File extensions :func:`load_mesh` accepts (lower case, with the dot).
 SUPPORTED_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
@@ -88,6 +89,13 @@ class MeshData(NamedTuple):
                 (the scene object's own material), or None when the file has none
     materials : tuple of :class:`~cgrender.geometry.file_material.FileMaterial`, the
                 file's materials (OBJ ``usemtl`` + MTL, glTF ``materials``) in first-use order
+    area_normals : (n, 3) float64, the area-weighted vertex normals of positions and
+                faces (normals.vertex_normals, up to the order of its additions) when the
+                file has no normals and the cleaning pass could make them on the way, or
+                None.  Not the file's normals: ``normals`` stays None.  For an affine
+                model matrix with linear part L the world cross product of a face is
+                det(L) L^-T c, so these sums move to world space as normals do
+                (scene/build.py uses them so)
     """
 
     positions: np.ndarray
@@ -98,6 +106,7 @@ class MeshData(NamedTuple):
     colors: np.ndarray | None = None
     face_material: np.ndarray | None = None
     materials: tuple = ()
+    area_normals: np.ndarray | None = None
 
 
 def _one_line(text: str, limit: int = 300) -> str:
@@ -552,7 +561,10 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
     faces = faces.reshape(-1, 3)
     if faces.dtype.byteorder not in ("=", "|", "<" if np.little_endian else ">"):
         faces = faces.astype(faces.dtype.newbyteorder("="))   # big-endian PLY lists
-    status, finite_v, faces = face_status(positions, faces, DEGENERATE_AREA_REL)
+    # without file normals the same pass adds up the vertex-normal sums (kept below when
+    # the faces it drops added nothing to them)
+    sums = None if normals is not None else np.zeros(sums_shape(len(faces), n))
+    status, finite_v, faces = face_status(positions, faces, DEGENERATE_AREA_REL, sums=sums)
     counts = np.bincount(status, minlength=5)
 
     # 1. out-of-range indices (negative ones too: no Python-style wrap-around here)
@@ -595,6 +607,14 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
     if len(faces) == 0:
         raise fail(f"no valid faces left after cleaning (of {m_total}): " + "; ".join(warnings))
 
+    # the sums are those of the kept faces when no vertex went (no index moved) and no
+    # face was dropped for its area (a repeated corner's cross product is exactly 0);
+    # else the normals are computed from the cleaned mesh where they are needed
+    area_normals = None
+    if sums is not None and remap is None and not counts[ZERO_AREA]:
+        area_normals = normals_from_sums(sums, positions, faces)
+    del sums
+
     # 4. attributes
     if normals is not None:
         with np.errstate(over="ignore", invalid="ignore"):
@@ -627,6 +647,7 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
         colors=None if colors is None else np.ascontiguousarray(colors, dtype=np.float64),
         face_material=np.ascontiguousarray(face_mat, np.int32) if len(materials) else None,
         materials=tuple(materials),
+        area_normals=area_normals,
     )
 
 

@@ -19,13 +19,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.jit import jit, jit_inline
+from ..core.jit import band, jit_inline
+from ..core.parallel import run_ranges, split
 
 #: The normal given to vertices with no non-degenerate adjacent face.
 FALLBACK_NORMAL = (0.0, 0.0, 1.0)
 
 #: |sum of cross products| <= CANCEL_REL * sum of |cross products| counts as cancelled.
 CANCEL_REL = 1e-12
+
+#: a mesh of fewer faces than this is summed in one range (a thread pool would not pay);
+#: larger ones in 2 ranges, and in 4 from 4 * SPLIT_FACES faces (see :func:`face_chunk`)
+SPLIT_FACES = 1 << 18
+
+
+def face_chunk(m: int) -> int:
+    """Faces per range for a pass over m faces on the thread pool: one range below
+    SPLIT_FACES, 2 equal ranges up to 4 * SPLIT_FACES, then 4 (a function of m only, so
+    a result that depends on the split never depends on the number of threads)."""
+    ranges = 1 if m < SPLIT_FACES else 2 if m < 4 * SPLIT_FACES else 4
+    return max(-(-m // ranges), 1)
 
 
 def _cross_rows(positions, faces) -> tuple[np.ndarray, np.ndarray]:
@@ -78,9 +91,11 @@ def vertex_normals(positions, faces) -> np.ndarray:
     Fallbacks (see the module docstring): largest adjacent face's normal when the sum
     cancels, (0, 0, 1) when there is no non-degenerate adjacent face.
 
-    Cost: one pass of a compiled kernel over the faces (:func:`_vertex_normal_sums`),
-    about 15 ms for 1.3M faces here, against 0.21 s for the 12 ``np.bincount`` passes it
-    replaced; the numpy fallback search runs only when some vertex needs it.
+    Cost: one pass of a compiled kernel over the faces (:func:`_vertex_normal_sums`, in
+    ranges on the thread pool for a large mesh), against 0.21 s at 1.3M faces for the 12
+    ``np.bincount`` passes it replaced; the numpy fallback search runs only when some
+    vertex needs it.  A mesh file without normals gets them from its cleaning pass
+    instead (mesh_io.MeshData.area_normals).
     """
     n = len(positions)
     if len(faces) == 0:
@@ -91,9 +106,33 @@ def vertex_normals(positions, faces) -> np.ndarray:
     if f.dtype not in (np.int32, np.int64):
         f = f.astype(np.int64)
     f = np.ascontiguousarray(f.reshape(-1, 3))
-    out, good = _vertex_normal_sums(p, f)
+    return _fix_cancelled(*_vertex_normal_sums(p, f), p, f)
+
+
+def sums_shape(m: int, n: int, chunk: int | None = None) -> tuple[int, int, int]:
+    """Shape of the per-range vertex-normal sums of m faces over n vertices in ranges of
+    ``chunk`` faces (default :func:`face_chunk`): (ranges, n, 4)."""
+    chunk = face_chunk(m) if chunk is None else chunk
+    return (max(-(-m // max(chunk, 1)), 1), n, 4)
+
+
+def normals_from_sums(sums, positions, faces) -> np.ndarray:
+    """The unit vertex normals of :func:`vertex_normals` from per-range sums already
+    made (the cleaning pass makes them, geometry/cleaning.face_status): the ranges added
+    in order, normalised, and the cancelled vertices fixed from ``faces``."""
+    n = sums.shape[1]
+    out = np.empty((n, 3))
+    good = np.empty(n, np.bool_)
+    run_ranges(_normalise_range, split(n, face_chunk(n)), (sums, out, good))
+    return _fix_cancelled(out, good, positions, faces)
+
+
+def _fix_cancelled(out, good, positions, faces):
+    """out with the vertices that are not ``good`` given the normal of their largest
+    adjacent face, or FALLBACK_NORMAL (the module docstring's rule)."""
     if good.all():
         return out
+    n = len(positions)
     cT, fT = _cross_rows(positions, faces)
     clen = np.sqrt(cT[0] ** 2 + cT[1] ** 2 + cT[2] ** 2)
     bad = np.flatnonzero(~good)
@@ -131,39 +170,71 @@ def triangle_cross(positions, a, b, c):
     return e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
 
 
-@jit
-def _vertex_normal_sums(positions, faces):
+def _vertex_normal_sums(positions, faces, chunk: int | None = None):
     """(normals (n, 3) float64, good (n,) bool): n_v = sum c_f / |sum c_f| where the sum
     does not cancel (``|sum| > CANCEL_REL * sum |c_f|`` and ``|sum| > 0``, good), else
     FALLBACK_NORMAL (the caller fixes those).  Faces with an index outside [0, n) are
-    skipped (load_mesh never returns one)."""
+    skipped (load_mesh never returns one).
+
+    The faces are summed in ranges of ``chunk`` on the thread pool, each range into its
+    own (n, 4) rows (sum of c, sum of |c|), which are then added in range order: the
+    result depends on ``chunk`` (default :func:`face_chunk`: the order of the
+    additions), never on the threads."""
     n = positions.shape[0]
-    out = np.zeros((n, 3))              # sum of c, normalised in place at the end
-    total = np.zeros(n)                 # sum of |c|, the cancellation scale
-    for i in range(faces.shape[0]):
+    chunk = face_chunk(faces.shape[0]) if chunk is None else chunk
+    sums = np.zeros(sums_shape(faces.shape[0], n, chunk))
+    run_ranges(_sum_range, split(faces.shape[0], chunk), (positions, faces, sums, chunk))
+    out = np.empty((n, 3))
+    good = np.empty(n, np.bool_)
+    run_ranges(_normalise_range, split(n, face_chunk(n)), (sums, out, good))
+    return out, good
+
+
+@band
+def _sum_range(f0, f1, positions, faces, sums, chunk):
+    """sums[f0 // chunk, v] += (c_f, |c_f|) for the faces f of the range."""
+    n = positions.shape[0]
+    acc = sums[f0 // chunk]
+    for i in range(f0, f1):
         a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
         if a < 0 or b < 0 or c < 0 or a >= n or b >= n or c >= n:
             continue
         cx, cy, cz = triangle_cross(positions, a, b, c)
-        cl = np.sqrt(cx * cx + cy * cy + cz * cz)
-        # written out per corner: a loop over (a, b, c) ran 15 % slower
-        out[a, 0] += cx
-        out[a, 1] += cy
-        out[a, 2] += cz
-        total[a] += cl
-        out[b, 0] += cx
-        out[b, 1] += cy
-        out[b, 2] += cz
-        total[b] += cl
-        out[c, 0] += cx
-        out[c, 1] += cy
-        out[c, 2] += cz
-        total[c] += cl
-    good = np.empty(n, np.bool_)
-    for v in range(n):
-        sx, sy, sz = out[v, 0], out[v, 1], out[v, 2]
+        add_face(acc, a, b, c, cx, cy, cz, np.sqrt(cx * cx + cy * cy + cz * cz))
+
+
+@jit_inline
+def add_face(acc, a, b, c, cx, cy, cz, cl):
+    """acc[v] += (cx, cy, cz, cl) at the corners v = a, b, c of one face (acc (n, 4)):
+    the vertex-normal sums, inlined into the per-face loops that make them (here and in
+    the cleaning pass)."""
+    # written out per corner: a loop over (a, b, c) ran 15 % slower
+    acc[a, 0] += cx
+    acc[a, 1] += cy
+    acc[a, 2] += cz
+    acc[a, 3] += cl
+    acc[b, 0] += cx
+    acc[b, 1] += cy
+    acc[b, 2] += cz
+    acc[b, 3] += cl
+    acc[c, 0] += cx
+    acc[c, 1] += cy
+    acc[c, 2] += cz
+    acc[c, 3] += cl
+
+
+@band
+def _normalise_range(v0, v1, sums, out, good):
+    """The ranges' sums added in order, then normalised (or FALLBACK_NORMAL, not good)."""
+    for v in range(v0, v1):
+        sx, sy, sz, total = sums[0, v, 0], sums[0, v, 1], sums[0, v, 2], sums[0, v, 3]
+        for r in range(1, sums.shape[0]):
+            sx += sums[r, v, 0]
+            sy += sums[r, v, 1]
+            sz += sums[r, v, 2]
+            total += sums[r, v, 3]
         length = np.sqrt(sx * sx + sy * sy + sz * sz)
-        ok = length > CANCEL_REL * total[v] and length > 0.0
+        ok = length > CANCEL_REL * total and length > 0.0
         good[v] = ok
         if ok:
             out[v, 0] = sx / length
@@ -173,4 +244,3 @@ def _vertex_normal_sums(positions, faces):
             out[v, 0] = FALLBACK_NORMAL[0]
             out[v, 1] = FALLBACK_NORMAL[1]
             out[v, 2] = FALLBACK_NORMAL[2]
-    return out, good

@@ -232,9 +232,11 @@ def _pbr_row(m) -> tuple:
     return (*(float(c) for c in base), float(metallic), float(roughness), 1.0)
 
 
-def object_geometry(obj, colors: list | None = None):
+def object_geometry(obj, colors: list | None = None, area_normals: list | None = None):
     """Object-space (positions, faces, normals|None, uvs|None) of one scene object;
-    ``colors``, when given, receives the mesh file's linear vertex colours (or None)."""
+    ``colors``, when given, receives the mesh file's linear vertex colours (or None),
+    ``area_normals`` the vertex normals its cleaning pass computed when the file has none
+    (MeshData.area_normals, or None)."""
     sub = getattr(obj, "subdivide", None)     # geometry/subdivision.py: welded, normals recomputed
     if isinstance(obj, S.MeshObject) and (obj.animation is not None or obj.blend_shapes):
         from ..animation import blend_shapes  # glTF clips, skins, morph targets
@@ -247,6 +249,8 @@ def object_geometry(obj, colors: list | None = None):
             warnings.warn(f"{obj.location or obj.path}: {w}", stacklevel=2)
         if colors is not None:
             colors.append(data.colors)
+        if area_normals is not None:
+            area_normals.append(data.area_normals)
         if getattr(data, "materials", ()):      # file materials (scene/file_materials.py)
             mats, groups = face_materials(obj, data, resolve(obj, data))
             if groups is not None:
@@ -439,7 +443,8 @@ def _load_mesh_file(path, location):
         BUILD_COUNTS["file"] += 1
         data = load_mesh(path, location=location)
         data = data._replace(**{f: _frozen(getattr(data, f)) for f in (
-            "positions", "faces", "normals", "uvs", "colors", "face_material")})
+            "positions", "faces", "normals", "uvs", "colors", "face_material",
+            "area_normals")})
         if key is not None:
             _lru_put(_FILES, key, data)
     return data
@@ -512,8 +517,16 @@ def _world_part(obj, oi: int, camera, textures):
     material groups (groups, materials) or None, linear vertex colours (n, 3) f4 or
     None): build step 4 for one object."""
     file_colors: list = []
-    positions, faces, normals, uvs, *face_groups = object_geometry(obj, file_colors)
-    p, f, n = to_world(obj.transform, positions, faces, normals)
+    file_area: list = []
+    positions, faces, normals, uvs, *face_groups = object_geometry(obj, file_colors, file_area)
+    area = file_area[0] if file_area and normals is None else None
+    if area is not None and np.array_equal(obj.transform, _IDENTITY):
+        p, f, _ = to_world(obj.transform, positions, faces, None)
+        n = area
+    else:
+        # the cleaning pass's object-space sums move to world space as normals do (the
+        # cross product of a face under linear part L is det(L) L^-T c; mesh_io.MeshData)
+        p, f, n = to_world(obj.transform, positions, faces, normals if area is None else area)
     if n is None:
         n = vertex_normals(p, f)
     material = obj.material
