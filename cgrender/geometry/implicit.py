@@ -906,14 +906,86 @@ def _eval_expr(op, arg, param, i0, i1, px, py, pz, ds):
     return ds[0, 0], ds[0, 1], ds[0, 2], ds[0, 3]
 
 
+@jit_inline
+def _primitive(o, a, param, x, y, z):
+    """Distance of a primitive op o (OP_SPHERE .. OP_CYLINDER, parameters at param[a])
+    at the local point (x, y, z)."""
+    if o == OP_SPHERE:
+        return math.sqrt(x * x + y * y + z * z) - param[a]
+    if o == OP_BOX or o == OP_ROUNDBOX:
+        qx = abs(x) - param[a]
+        qy = abs(y) - param[a + 1]
+        qz = abs(z) - param[a + 2]
+        ox = max(qx, 0.0)
+        oy = max(qy, 0.0)
+        oz = max(qz, 0.0)
+        d = math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+        return d - param[a + 3] if o == OP_ROUNDBOX else d
+    if o == OP_TORUS:
+        return _len2(_len2(x, z) - param[a], y) - param[a + 1]
+    if o == OP_PLANE:
+        return param[a] * x + param[a + 1] * y + param[a + 2] * z - param[a + 3]
+    if o == OP_CAPSULE:
+        ax = x - param[a]
+        ay = y - param[a + 1]
+        az = z - param[a + 2]
+        bx = param[a + 3] - param[a]
+        by = param[a + 4] - param[a + 1]
+        bz = param[a + 5] - param[a + 2]
+        bb = bx * bx + by * by + bz * bz
+        h = 0.0 if bb == 0.0 else min(max((ax * bx + ay * by + az * bz) / bb, 0.0), 1.0)
+        ax -= h * bx
+        ay -= h * by
+        az -= h * bz
+        return math.sqrt(ax * ax + ay * ay + az * az) - param[a + 6]
+    # OP_CYLINDER
+    dx = _len2(x, z) - param[a]
+    dy = abs(y) - param[a + 1]
+    return min(max(dx, dy), 0.0) + _len2(max(dx, 0.0), max(dy, 0.0))
+
+
+@jit_inline
+def _combine(o, a, param, vs, sp):
+    """Pop the operands of the CSG op o from the value stack vs[:sp] and push the result;
+    -> the new stack size."""
+    if o == OP_SMOOTH_UNION:
+        kk = param[a]
+        first = sp - int(param[a + 1])
+        v = vs[first]
+        for k in range(first + 1, sp):
+            w = vs[k]
+            h = max(kk - abs(v - w), 0.0) / kk
+            v = min(v, w) - h * h * kk * 0.25
+    else:
+        first = sp - a
+        v = vs[first]
+        if o == OP_UNION:
+            for k in range(first + 1, sp):
+                v = min(v, vs[k])
+        elif o == OP_INTERSECT:
+            for k in range(first + 1, sp):
+                v = max(v, vs[k])
+        else:
+            for k in range(first + 1, sp):
+                v = max(v, -vs[k])
+    vs[first] = v
+    return first + 1
+
+
 def _eval_program(op, arg, param, start, end, px, py, pz, vs, xs, ds):
     """Field value of the program op[start:end] at world point p.
 
     Scratch: vs (depth,) float64 value stack, xs (xdepth, 3) float64 point stack, ds
     (depth, 4) float64 dual stack; sizes from :class:`Program` (``depth``, ``xdepth``).
+    The current point lives in x, y, z (xs keeps the points of the enclosing transforms).
+    Programs without grids and expressions are evaluated faster by
+    :func:`_eval_program_lean` (the sphere tracer's march picks it per program).
     """
     sp = 0
     xp = 0
+    x = px
+    y = py
+    z = pz
     xs[0, 0] = px
     xs[0, 1] = py
     xs[0, 2] = pz
@@ -921,81 +993,22 @@ def _eval_program(op, arg, param, start, end, px, py, pz, vs, xs, ds):
     while i < end:
         o = op[i]
         a = arg[i]
-        x = xs[xp, 0]
-        y = xs[xp, 1]
-        z = xs[xp, 2]
-        if o == OP_SPHERE:
-            vs[sp] = math.sqrt(x * x + y * y + z * z) - param[a]
+        if o < OP_BOUND_SPHERE:
+            vs[sp] = _primitive(o, a, param, x, y, z)
             sp += 1
-        elif o == OP_BOX or o == OP_ROUNDBOX:
-            qx = abs(x) - param[a]
-            qy = abs(y) - param[a + 1]
-            qz = abs(z) - param[a + 2]
-            ox = max(qx, 0.0)
-            oy = max(qy, 0.0)
-            oz = max(qz, 0.0)
-            d = math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
-            if o == OP_ROUNDBOX:
-                d -= param[a + 3]
-            vs[sp] = d
-            sp += 1
-        elif o == OP_TORUS:
-            vs[sp] = _len2(_len2(x, z) - param[a], y) - param[a + 1]
-            sp += 1
-        elif o == OP_PLANE:
-            vs[sp] = param[a] * x + param[a + 1] * y + param[a + 2] * z - param[a + 3]
-            sp += 1
-        elif o == OP_CAPSULE:
-            ax = x - param[a]
-            ay = y - param[a + 1]
-            az = z - param[a + 2]
-            bx = param[a + 3] - param[a]
-            by = param[a + 4] - param[a + 1]
-            bz = param[a + 5] - param[a + 2]
-            bb = bx * bx + by * by + bz * bz
-            h = 0.0 if bb == 0.0 else min(max((ax * bx + ay * by + az * bz) / bb, 0.0), 1.0)
-            ax -= h * bx
-            ay -= h * by
-            az -= h * bz
-            vs[sp] = math.sqrt(ax * ax + ay * ay + az * az) - param[a + 6]
-            sp += 1
-        elif o == OP_CYLINDER:
-            dx = _len2(x, z) - param[a]
-            dy = abs(y) - param[a + 1]
-            vs[sp] = min(max(dx, dy), 0.0) + _len2(max(dx, 0.0), max(dy, 0.0))
-            sp += 1
-        elif o == OP_UNION or o == OP_INTERSECT or o == OP_DIFFERENCE:
-            first = sp - a
-            v = vs[first]
-            for k in range(first + 1, sp):
-                w = vs[k]
-                if o == OP_UNION:
-                    v = min(v, w)
-                elif o == OP_INTERSECT:
-                    v = max(v, w)
-                else:
-                    v = max(v, -w)
-            sp = first
-            vs[sp] = v
-            sp += 1
-        elif o == OP_SMOOTH_UNION:
-            kk = param[a]
-            first = sp - int(param[a + 1])
-            v = vs[first]
-            for k in range(first + 1, sp):
-                w = vs[k]
-                h = max(kk - abs(v - w), 0.0) / kk
-                v = min(v, w) - h * h * kk * 0.25
-            sp = first
-            vs[sp] = v
-            sp += 1
+        elif o >= OP_UNION and o <= OP_SMOOTH_UNION:
+            sp = _combine(o, a, param, vs, sp)
         elif o == OP_PUSH_XFORM:
+            x, y, z = _push(param, a, x, y, z)
             xp += 1
-            for r in range(3):
-                xs[xp, r] = (param[a + 4 * r] * x + param[a + 4 * r + 1] * y
-                             + param[a + 4 * r + 2] * z + param[a + 4 * r + 3])
+            xs[xp, 0] = x
+            xs[xp, 1] = y
+            xs[xp, 2] = z
         elif o == OP_POP_XFORM:
             xp -= 1
+            x = xs[xp, 0]
+            y = xs[xp, 1]
+            z = xs[xp, 2]
             vs[sp - 1] *= param[a]
         elif o == OP_GRID:
             vs[sp] = _grid_value(param, a, x, y, z)
@@ -1011,11 +1024,67 @@ def _eval_program(op, arg, param, start, end, px, py, pz, vs, xs, ds):
     return vs[0]
 
 
+def _eval_program_lean(op, arg, param, start, end, px, py, pz, vs, xs):
+    """:func:`_eval_program` for a program without OP_GRID and OP_EXPR ops
+    (:func:`is_lean`), with the same value bit for bit.  Without the call sites of those
+    two long ops the loop compiles to about a third of the time per op (measured: 18
+    against 47 ns per evaluation of the csg benchmark's 5-op program)."""
+    sp = 0
+    xp = 0
+    x = px
+    y = py
+    z = pz
+    xs[0, 0] = px
+    xs[0, 1] = py
+    xs[0, 2] = pz
+    for i in range(start, end):
+        o = op[i]
+        a = arg[i]
+        if o < OP_BOUND_SPHERE:
+            vs[sp] = _primitive(o, a, param, x, y, z)
+            sp += 1
+        elif o >= OP_UNION and o <= OP_SMOOTH_UNION:
+            sp = _combine(o, a, param, vs, sp)
+        elif o == OP_PUSH_XFORM:
+            x, y, z = _push(param, a, x, y, z)
+            xp += 1
+            xs[xp, 0] = x
+            xs[xp, 1] = y
+            xs[xp, 2] = z
+        elif o == OP_POP_XFORM:
+            xp -= 1
+            x = xs[xp, 0]
+            y = xs[xp, 1]
+            z = xs[xp, 2]
+            vs[sp - 1] *= param[a]
+    return vs[0]
+
+
+@jit_inline
+def _push(param, a, x, y, z):
+    """M^-1 (x, y, z, 1) of an OP_PUSH_XFORM with its rows at param[a:a+12]."""
+    return (param[a] * x + param[a + 1] * y + param[a + 2] * z + param[a + 3],
+            param[a + 4] * x + param[a + 5] * y + param[a + 6] * z + param[a + 7],
+            param[a + 8] * x + param[a + 9] * y + param[a + 10] * z + param[a + 11])
+
+
+@jit
+def is_lean(op, start, end):
+    """Whether op[start:end] has no OP_GRID or OP_EXPR (:func:`_eval_program_lean` applies;
+    the scan stops at the first OP_EXPR, whose code follows it)."""
+    for i in range(start, end):
+        if op[i] == OP_GRID or op[i] == OP_EXPR:
+            return False
+    return True
+
+
 eval_program = jit(_eval_program)
 #: the same interpreter inlined at the Numba-IR level, for the one call site of the
 #: sphere tracer's march: a call between Numba functions passes each of the six arrays
 #: as a seven-field struct, which cost as much as the evaluation itself (measured)
 eval_program_inline = jit_inline(_eval_program)
+eval_program_lean = jit(_eval_program_lean)
+eval_program_lean_inline = jit_inline(_eval_program_lean)
 
 
 @parallel

@@ -58,7 +58,14 @@ from numba import prange
 
 from ...accel.intersect import inv_dir, slab_inv
 from ...core.jit import jit, jit_inline, parallel
-from ...geometry.implicit import OP_BOUND_SPHERE, eval_program, eval_program_inline
+from ...geometry.implicit import (
+    OP_BOUND_SPHERE,
+    eval_program,
+    eval_program_inline,
+    eval_program_lean,
+    eval_program_lean_inline,
+    is_lean,
+)
 
 IMPLICIT_HIT_REL = 1e-7
 IMPLICIT_NORMAL_REL = 1e-6
@@ -119,6 +126,7 @@ def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz
         if t0 > t1:
             return False, 0.0
         start += 1                      # the interpreter need not see the bound op
+    lean = is_lean(op, start, end)      # no grids or expressions: the lean interpreter
     scale = 1.0 / (lip * dlen)
     q = t0                  # the point to evaluate next
     phase = _START
@@ -138,8 +146,12 @@ def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz
     marches = 0
     brackets = 0
     while True:
-        fq = eval_program_inline(op, arg, param, start, end, ox + q * dx, oy + q * dy,
-                                 oz + q * dz, vs, xs, ds)
+        if lean:
+            fq = eval_program_lean_inline(op, arg, param, start, end, ox + q * dx,
+                                          oy + q * dy, oz + q * dz, vs, xs)
+        else:
+            fq = eval_program_inline(op, arg, param, start, end, ox + q * dx, oy + q * dy,
+                                     oz + q * dz, vs, xs, ds)
         if fq != fq:
             return False, 0.0
         if phase == _BRACKET:
@@ -231,12 +243,25 @@ def _accept(t, t_min, t_max):
 def field_normal(op, arg, param, start, end, px, py, pz, h, vs, xs, ds):
     """Unit central-difference gradient of the field at p (see the module docstring);
     (0, 0, 0) where the gradient vanishes."""
+    if is_lean(op, start, end):
+        gx = (eval_program_lean(op, arg, param, start, end, px + h, py, pz, vs, xs)
+              - eval_program_lean(op, arg, param, start, end, px - h, py, pz, vs, xs))
+        gy = (eval_program_lean(op, arg, param, start, end, px, py + h, pz, vs, xs)
+              - eval_program_lean(op, arg, param, start, end, px, py - h, pz, vs, xs))
+        gz = (eval_program_lean(op, arg, param, start, end, px, py, pz + h, vs, xs)
+              - eval_program_lean(op, arg, param, start, end, px, py, pz - h, vs, xs))
+        return _unit(gx, gy, gz)
     gx = (eval_program(op, arg, param, start, end, px + h, py, pz, vs, xs, ds)
           - eval_program(op, arg, param, start, end, px - h, py, pz, vs, xs, ds))
     gy = (eval_program(op, arg, param, start, end, px, py + h, pz, vs, xs, ds)
           - eval_program(op, arg, param, start, end, px, py - h, pz, vs, xs, ds))
     gz = (eval_program(op, arg, param, start, end, px, py, pz + h, vs, xs, ds)
           - eval_program(op, arg, param, start, end, px, py, pz - h, vs, xs, ds))
+    return _unit(gx, gy, gz)
+
+
+@jit_inline
+def _unit(gx, gy, gz):
     n = math.sqrt(gx * gx + gy * gy + gz * gz)
     if not n > 0.0:
         return 0.0, 0.0, 0.0
