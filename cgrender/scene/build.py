@@ -252,7 +252,7 @@ def object_geometry(obj, colors: list | None = None, area_normals: list | None =
         if colors is not None:
             colors.append(data.colors)
         if area_normals is not None:
-            area_normals.append(data.area_normals)
+            area_normals.append(getattr(data, "area_normals", None))
         if getattr(data, "materials", ()):      # file materials (scene/file_materials.py)
             mats, groups = face_materials(obj, data, resolve(obj, data))
             if groups is not None:
