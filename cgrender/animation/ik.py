@@ -392,6 +392,44 @@ def _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
 
 
 @jit
+def _damped_solve(jac, e, lam):
+    """y = (J J^T + lam^2 I)^-1 e for the (3, m) Jacobian J: the 3 x 3 matrix is
+    symmetric positive definite for lam > 0, so a Cholesky factorisation L L^T solves
+    it (written out: Numba's np.linalg and 2-d ``@`` call LAPACK / BLAS through SciPy,
+    which cgrender does not depend on)."""
+    a = np.zeros((3, 3))
+    for r in range(3):
+        for c in range(r + 1):
+            acc = 0.0
+            for j in range(jac.shape[1]):
+                acc += jac[r, j] * jac[c, j]
+            a[r, c] = acc
+        a[r, r] += lam * lam
+    y = np.zeros(3)
+    if not a[0, 0] > 0.0:               # no damping and no lever (a chain of zero length)
+        return y
+    l00 = math.sqrt(a[0, 0])
+    l10 = a[1, 0] / l00
+    l20 = a[2, 0] / l00
+    p11 = a[1, 1] - l10 * l10
+    if not p11 > 0.0:
+        return y
+    l11 = math.sqrt(p11)
+    l21 = (a[2, 1] - l20 * l10) / l11
+    p22 = a[2, 2] - l20 * l20 - l21 * l21
+    if not p22 > 0.0:
+        return y
+    l22 = math.sqrt(p22)
+    z0 = e[0] / l00                     # L z = e
+    z1 = (e[1] - l10 * z0) / l11
+    z2 = (e[2] - l20 * z0 - l21 * z1) / l22
+    y[2] = z2 / l22                     # L^T y = z
+    y[1] = (z1 - l21 * y[2]) / l11
+    y[0] = (z0 - l10 * y[1] - l20 * y[2]) / l00
+    return y
+
+
+@jit
 def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_iter, lam, reach,
          wq, wp):
     n = local.shape[0]
@@ -435,11 +473,10 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
                     ax = np.zeros(3)
                     ax[k] = 1.0
                     jac[:, 3 * i + k] = _cross(ax, r)
-        a = jac @ jac.T
-        for k in range(3):
-            a[k, k] += lam * lam
-        y = np.linalg.solve(a, e)
-        d = jac.T @ y
+        y = _damped_solve(jac, e, lam)
+        d = np.zeros(jac.shape[1])
+        for j in range(jac.shape[1]):
+            d[j] = jac[0, j] * y[0] + jac[1, j] * y[1] + jac[2, j] * y[2]
         for i in range(n):
             if limited[i]:
                 for k in range(3):
