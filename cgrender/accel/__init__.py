@@ -285,17 +285,27 @@ def any_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
 @hot
 def _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
                   tri, tt, b1, b2, sc):
-    """Closest hits of rays start..end into the output arrays, with the caller's scratch.
+    """Closest hits of rays start..end into the output arrays, with the caller's scratch,
+    for the KD-tree and brute force (the BVH has :func:`.bvh.bvh_closest_range`: this
+    loop does not compile a second copy of its walk).
 
     Compiled without reference counting: in a function that may allocate, Numba would
     incref and decref every array taken out of the Accel tuple on each ray, atomic
     updates on counters the threads share (140 ns per ray measured)."""
     for i in range(start, end):
-        k, t, u, v = closest_hit_scratch(
-            accel, positions, indices,
-            np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
-            np.float64(directions[i, 0]), np.float64(directions[i, 1]),
-            np.float64(directions[i, 2]), t_min, t_max, sc)
+        ox = np.float64(origins[i, 0])
+        oy = np.float64(origins[i, 1])
+        oz = np.float64(origins[i, 2])
+        dx = np.float64(directions[i, 0])
+        dy = np.float64(directions[i, 1])
+        dz = np.float64(directions[i, 2])
+        if accel.kind == ACCEL_KDTREE:
+            k, t, u, v = kd_closest_hit(accel.kd_bounds, accel.kd_split, accel.kd_node,
+                                        accel.kd_prims, positions, indices, ox, oy, oz,
+                                        dx, dy, dz, t_min, t_max, sc.stack_n, sc.stack_t)
+        else:
+            k, t, u, v = brute_closest_hit(positions, indices, ox, oy, oz, dx, dy, dz,
+                                           t_min, t_max)
         tri[i] = k
         tt[i] = t
         b1[i] = u
