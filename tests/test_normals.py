@@ -140,5 +140,6 @@ def test_vertex_normal_sums_in_ranges_agree_with_one_range():
     many, good2 = _vertex_normal_sums(p, m.faces, 333)
     assert good1.all() and good2.all()
     np.testing.assert_allclose(many, one, rtol=0, atol=1e-14)
-    assert face_chunk(1000) == 1000 and face_chunk(1 << 20) == 1 << 18
+    assert face_chunk(1000) == 1000 and face_chunk(1 << 20) == 1 << 19
+    assert face_chunk(1 << 22) == 1 << 20
     assert face_chunk(600_000) == 300_000

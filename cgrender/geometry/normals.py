@@ -29,15 +29,16 @@ FALLBACK_NORMAL = (0.0, 0.0, 1.0)
 CANCEL_REL = 1e-12
 
 #: a mesh of fewer faces than this is summed in one range (a thread pool would not pay);
-#: larger ones in 2 ranges, and in 4 from 4 * SPLIT_FACES faces (see :func:`face_chunk`)
+#: larger ones in 2 ranges, and in 4 from 16 * SPLIT_FACES faces (see :func:`face_chunk`)
 SPLIT_FACES = 1 << 18
 
 
 def face_chunk(m: int) -> int:
     """Faces per range for a pass over m faces on the thread pool: one range below
-    SPLIT_FACES, 2 equal ranges up to 4 * SPLIT_FACES, then 4 (a function of m only, so
-    a result that depends on the split never depends on the number of threads)."""
-    ranges = 1 if m < SPLIT_FACES else 2 if m < 4 * SPLIT_FACES else 4
+    SPLIT_FACES, 2 equal ranges up to 16 * SPLIT_FACES (4M), then 4 (a function of m
+    only, so a result that depends on the split never depends on the number of threads;
+    each range of the vertex-normal sums has its own (n, 4) buffer, so few ranges)."""
+    ranges = 1 if m < SPLIT_FACES else 2 if m < 16 * SPLIT_FACES else 4
     return max(-(-m // ranges), 1)
 
 
