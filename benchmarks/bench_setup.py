@@ -107,7 +107,7 @@ def timed_render(scene):
 
 def stage_times(mesh_path, repeats):
     """Median CPU ms of the cold set-up's stages: reading and cleaning the mesh file
-    (load_mesh), its vertex normals, and build_arrays as a whole (caches cleared)."""
+    (load_mesh, which also makes the vertex normals where it can) and vertex_normals."""
     from cgrender.geometry.mesh_io import load_mesh
     from cgrender.geometry.normals import vertex_normals
 
@@ -121,7 +121,10 @@ def stage_times(mesh_path, repeats):
 
     t_load, md = cpu(lambda: load_mesh(mesh_path))
     t_norm, _ = cpu(lambda: vertex_normals(md.positions, md.faces))
-    return {"load_mesh": t_load, "vertex_normals": t_norm}
+    # a file without normals gets them from its cleaning pass (MeshData.area_normals):
+    # then vertex_normals is not on the cold path, only timed for comparison
+    off = " (not on the path)" if getattr(md, "area_normals", None) is not None else ""
+    return {"load_mesh": t_load, "vertex_normals" + off: t_norm}
 
 
 def moved(scene, i: int):
