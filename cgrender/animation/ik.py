@@ -392,30 +392,41 @@ def _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
 
 
 @jit
-def _solve3(a, b):
-    """x with a x = b for a 3 x 3 matrix a (Gaussian elimination, partial pivoting;
-    ``a`` is overwritten).  DLS calls it with J J^T + lambda^2 I, symmetric positive
-    definite, so it never meets a zero pivot."""
-    x = b.copy()
-    for c in range(3):
-        p = c
-        for r in range(c + 1, 3):
-            if abs(a[r, c]) > abs(a[p, c]):
-                p = r
-        if p != c:
-            for k in range(3):
-                a[c, k], a[p, k] = a[p, k], a[c, k]
-            x[c], x[p] = x[p], x[c]
-        for r in range(c + 1, 3):
-            f = a[r, c] / a[c, c]
-            for k in range(c, 3):
-                a[r, k] -= f * a[c, k]
-            x[r] -= f * x[c]
-    for c in range(2, -1, -1):
-        for k in range(c + 1, 3):
-            x[c] -= a[c, k] * x[k]
-        x[c] /= a[c, c]
-    return x
+def _damped_solve(jac, e, lam):
+    """y = (J J^T + lam^2 I)^-1 e for the (3, m) Jacobian J: the 3 x 3 matrix is
+    symmetric positive definite for lam > 0, so a Cholesky factorisation L L^T solves
+    it (written out: Numba's np.linalg and 2-d ``@`` call LAPACK / BLAS through SciPy,
+    which cgrender does not depend on)."""
+    a = np.zeros((3, 3))
+    for r in range(3):
+        for c in range(r + 1):
+            acc = 0.0
+            for j in range(jac.shape[1]):
+                acc += jac[r, j] * jac[c, j]
+            a[r, c] = acc
+        a[r, r] += lam * lam
+    y = np.zeros(3)
+    if not a[0, 0] > 0.0:               # no damping and no lever (a chain of zero length)
+        return y
+    l00 = math.sqrt(a[0, 0])
+    l10 = a[1, 0] / l00
+    l20 = a[2, 0] / l00
+    p11 = a[1, 1] - l10 * l10
+    if not p11 > 0.0:
+        return y
+    l11 = math.sqrt(p11)
+    l21 = (a[2, 1] - l20 * l10) / l11
+    p22 = a[2, 2] - l20 * l20 - l21 * l21
+    if not p22 > 0.0:
+        return y
+    l22 = math.sqrt(p22)
+    z0 = e[0] / l00                     # L z = e
+    z1 = (e[1] - l10 * z0) / l11
+    z2 = (e[2] - l20 * z0 - l21 * z1) / l22
+    y[2] = z2 / l22                     # L^T y = z
+    y[1] = (z1 - l21 * y[2]) / l11
+    y[0] = (z0 - l10 * y[1] - l20 * y[2]) / l00
+    return y
 
 
 @jit
@@ -462,20 +473,10 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
                     ax = np.zeros(3)
                     ax[k] = 1.0
                     jac[:, 3 * i + k] = _cross(ax, r)
-        # J J^T + lambda^2 I, solved and mapped back by hand: Numba's matrix products
-        # and np.linalg.solve need SciPy's BLAS and LAPACK, which nothing else needs
-        a = np.empty((3, 3))
-        for r in range(3):
-            for c in range(3):
-                acc_rc = 0.0
-                for k in range(m):
-                    acc_rc += jac[r, k] * jac[c, k]
-                a[r, c] = acc_rc
-            a[r, r] += lam * lam
-        y = _solve3(a, e)
-        d = np.zeros(m)
-        for k in range(m):
-            d[k] = jac[0, k] * y[0] + jac[1, k] * y[1] + jac[2, k] * y[2]
+        y = _damped_solve(jac, e, lam)
+        d = np.zeros(jac.shape[1])
+        for j in range(jac.shape[1]):
+            d[j] = jac[0, j] * y[0] + jac[1, j] * y[1] + jac[2, j] * y[2]
         for i in range(n):
             if limited[i]:
                 for k in range(3):
