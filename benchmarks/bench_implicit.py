@@ -8,9 +8,10 @@ distance 4 shoots one ray per pixel of a size x size image over the shape's box 
 half the rays hit).  Timed, after a warm-up run (Numba compilation excluded):
 
 - sphere tracing of the compiled program (backends/trace/sphere_tracing.py,
-  intersect_program_rays, prange over chunks of 64 rays; tolerance 1e-7 x the shape size);
+  intersect_program_rays, chunks of 256 rays taken by the threads as they finish;
+  tolerance 1e-7 x the shape size);
 - the marching-cubes tessellation of the same field at ``--resolution`` through the
-  binned-SAH BVH (accel.intersect_rays, prange over chunks of 64 rays); the BVH build is
+  binned-SAH BVH (accel.intersect_rays, the same chunks of 256 rays); the BVH build is
   timed separately and not included in the per-ray figure.
 
 Sphere tracing runs twice: with the enhanced steps (the default) and with Hart's

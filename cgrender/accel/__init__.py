@@ -38,7 +38,6 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
 from ..core.jit import band, hot, hot_inline, jit
@@ -57,7 +56,7 @@ from .bvh import (
 )
 from .intersect import ray_triangle
 from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit, kd_closest_hit_cost
-from .ray_queue import CHUNK, take_chunk
+from .ray_queue import CHUNK, take_chunk, worker_ranges
 
 ACCEL_NONE = 0
 ACCEL_BVH = 1
@@ -333,18 +332,6 @@ def _closest_worker(_w0, _w1, accel, positions, indices, origins, directions, t_
                           start, end, tri, tt, b1, b2, sc)
 
 
-#: a batch gets one more worker thread per this many rays: starting a thread costs about
-#: what tracing 4096 rays does (0.1-1 ms), so smaller batches run on the calling thread
-_RAYS_PER_WORKER = 16 * CHUNK
-
-
-def _workers(r: int) -> list[tuple[int, int]]:
-    """One (w, w + 1) range per worker thread: numba.get_num_threads(), fewer for a small
-    batch (at least one)."""
-    n = max(1, min(numba.get_num_threads(), r // _RAYS_PER_WORKER))
-    return [(w, w + 1) for w in range(n)]
-
-
 def intersect_rays_into(accel, positions, indices, origins, directions, t_min, t_max,
                         tri, tt, b1, b2):
     """Closest hits of a batch of rays into caller-owned (r,) arrays ``tri`` (any integer
@@ -355,7 +342,7 @@ def intersect_rays_into(accel, positions, indices, origins, directions, t_min, t
     r = origins.shape[0]
     args = (accel, positions, indices, origins, directions, float(t_min), float(t_max),
             tri, tt, b1, b2, np.zeros(1, np.int64))
-    run_ranges(_closest_worker, _workers(r), args)
+    run_ranges(_closest_worker, worker_ranges(r), args)
 
 
 def intersect_rays(accel, positions, indices, origins, directions, t_min, t_max):
@@ -417,7 +404,7 @@ def occluded_rays(accel, positions, indices, origins, directions, t_min, t_max):
     threads of :func:`intersect_rays_into` (the result does not depend on their number)."""
     r = origins.shape[0]
     out = np.empty(r, np.bool_)
-    run_ranges(_occluded_worker, _workers(r), (accel, positions, indices, origins, directions,
+    run_ranges(_occluded_worker, worker_ranges(r), (accel, positions, indices, origins, directions,
                                                float(t_min), t_max, out,
                                                np.zeros(1, np.int64)))
     return out

@@ -10,6 +10,7 @@ one.  Which thread traces a ray changes from run to run, never the ray's result.
 """
 from __future__ import annotations
 
+import numba
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
@@ -34,3 +35,16 @@ def take_chunk(typingctx, counter):
         return builder.atomic_rmw("add", ptr, ir.Constant(ir.IntType(64), 1), "seq_cst")
 
     return sig, codegen
+
+
+#: a batch gets one more worker thread per this many rays: starting a thread costs about
+#: what tracing 4096 rays does (0.1-1 ms), so smaller batches run on the calling thread
+RAYS_PER_WORKER = 16 * CHUNK
+
+
+def worker_ranges(r: int) -> list[tuple[int, int]]:
+    """One (w, w + 1) range per worker thread for a batch of ``r`` rays (for
+    core.parallel.run_ranges): numba.get_num_threads(), fewer for a small batch (at
+    least one)."""
+    n = max(1, min(numba.get_num_threads(), r // RAYS_PER_WORKER))
+    return [(w, w + 1) for w in range(n)]

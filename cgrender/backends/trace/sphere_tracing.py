@@ -54,10 +54,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import prange
 
 from ...accel.intersect import inv_dir, slab_inv
-from ...core.jit import jit, jit_inline, parallel
+from ...accel.ray_queue import CHUNK, take_chunk, worker_ranges
+from ...core.jit import band, jit, jit_inline
+from ...core.parallel import run_ranges
 from ...geometry.implicit import (
     OP_BOUND_SPHERE,
     eval_program,
@@ -283,16 +284,31 @@ def _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions
         out[i] = t if hit else math.inf
 
 
-@parallel
+@band
+def _program_worker(_w0, _w1, op, arg, param, lip, lo, hi, depth, xdepth, origins,
+                    directions, t_min, t_max, tol, max_steps, relax, out, counter):
+    """One thread of :func:`intersect_program_rays`: chunks of CHUNK rays from the shared
+    ``counter`` (accel/ray_queue.py) until none is left."""
+    r = origins.shape[0]
+    while True:
+        start = take_chunk(counter) * CHUNK
+        if start >= r:
+            break
+        _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
+                     t_max, tol, max_steps, start, min(r, start + CHUNK), out, relax)
+
+
 def intersect_program_rays(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions,
                            t_min, t_max, tol, max_steps, relax):
-    """Sphere-trace a batch of rays against one program -> t (r,) float64, inf on a miss
-    (prange over chunks of 64 rays; each ray independent of the thread count).
+    """Sphere-trace a batch of rays against one program -> t (r,) float64, inf on a miss,
+    on ``numba.get_num_threads()`` threads taking chunks of rays as they finish, as
+    RayScene's mesh queries do (no ``prange`` to lower); each ray independent of the
+    thread count.
     relax: enhanced steps (see :func:`sphere_trace`)."""
     r = origins.shape[0]
     out = np.empty(r)
-    chunks = (r + 63) // 64
-    for c in prange(chunks):
-        _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
-                     t_max, tol, max_steps, c * 64, min(r, (c + 1) * 64), out, relax)
+    run_ranges(_program_worker, worker_ranges(r),
+               (op, arg, param, lip, lo, hi, depth, xdepth, origins, directions,
+                float(t_min), float(t_max), float(tol), int(max_steps), bool(relax), out,
+                np.zeros(1, np.int64)))
     return out
