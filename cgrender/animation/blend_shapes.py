@@ -103,7 +103,9 @@ def file_targets_geometry(base_path, shapes):
         n = np.asarray(base.normals, np.float64)
     else:
         n = vertex_normals(p, bf)
-    return base._replace(positions=p, normals=n, warnings=list(base.warnings))
+    # the cleaning pass's normal sums describe the unblended base: not these positions
+    return base._replace(positions=p, normals=n, warnings=list(base.warnings),
+                         area_normals=None)
 
 
 def object_geometry(obj):

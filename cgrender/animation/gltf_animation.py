@@ -626,6 +626,7 @@ def geometry(asset: Asset, clip: Clip | None = None, time: float = 0.0, wrap: st
              weights: dict | None = None) -> Geometry:
     """Every mesh node of the default scene, posed at scene ``time`` (module docstring),
     concatenated in node order.  ``weights``: target name -> weight overrides."""
+    from ..geometry.mesh_io import stack_parts
     from ..geometry.normals import vertex_normals
     from . import skinning
 
@@ -685,15 +686,10 @@ def geometry(asset: Asset, clip: Clip | None = None, time: float = 0.0, wrap: st
             fms.append(np.full(len(faces), pr.material, np.int32))
     if not ps:
         raise MeshError(f"glTF {asset.source}: the default scene has no mesh")
-    # parts without uvs / colours, as geometry/mesh_io.py stacks a static file's parts
-    uv = None
-    if any(u is not None for u in uvs):
-        uv = np.concatenate([u if u is not None else np.zeros((len(q), 2))
-                             for u, q in zip(uvs, ps)])
-    col = None
-    if any(c is not None for c in cols):
-        col = np.concatenate([c if c is not None else np.ones((len(q), 3))
-                              for c, q in zip(cols, ps)])
+    # parts without uvs / colours filled as a static file's parts are
+    sizes = [len(q) for q in ps]
+    uv = stack_parts(uvs, sizes, 2, 0.0)
+    col = stack_parts(cols, sizes, 3, 1.0)
     fm = np.concatenate(fms)
     return Geometry(np.ascontiguousarray(np.concatenate(ps)),
                     np.ascontiguousarray(np.concatenate(fs), dtype=np.int32),

@@ -271,6 +271,15 @@ def _extract(loaded):
     return parts
 
 
+def stack_parts(values, sizes, width: int, fill: float):
+    """The parts' per-vertex (sizes[i], width) arrays stacked, a part without one (None)
+    filled with ``fill`` (uvs 0, colours 1); None when no part has one."""
+    if all(v is None for v in values):
+        return None
+    return np.concatenate([v if v is not None else np.full((n, width), fill)
+                           for v, n in zip(values, sizes)])
+
+
 def _concatenate(meshes):
     """Apply each part's transform and stack the parts, offsetting face indices.
 
@@ -305,15 +314,11 @@ def _concatenate(meshes):
         normals = np.concatenate(nrm_list)
     elif any(n is not None for n in nrm_list):
         warnings.append("only some parts have vertex normals: file normals ignored")
-    if all(u is not None for u in uv_list):
-        uvs = np.concatenate(uv_list)
-    elif any(u is not None for u in uv_list):
-        uvs = np.concatenate([u if u is not None else np.zeros((len(p), 2))
-                              for u, p in zip(uv_list, pos_list)])
+    sizes = [len(p) for p in pos_list]
+    uvs = stack_parts(uv_list, sizes, 2, 0.0)
+    if uvs is not None and any(u is None for u in uv_list):
         warnings.append("only some parts have texture coordinates: the others get uv = (0, 0)")
-    if any(c is not None for c in col_list):
-        colors = np.concatenate([c if c is not None else np.ones((len(p), 3))
-                                 for c, p in zip(col_list, pos_list)])
+    colors = stack_parts(col_list, sizes, 3, 1.0)
     face_mat = np.concatenate(fm_list)
     return positions, faces, normals, uvs, colors, face_mat, warnings
 
