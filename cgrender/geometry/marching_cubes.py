@@ -32,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 _CORNERS = np.array([[c & 1, (c >> 1) & 1, (c >> 2) & 1] for c in range(8)], np.int64)
+_CORNER_LIST = _CORNERS.tolist()
 #: the 12 cell edges as (corner a, corner b), b = a + one axis bit; edge axis = that bit
 _EDGES = [(a, a | bit) for bit in (1, 2, 4) for a in range(8) if not a & bit]
 _EDGE_AXIS = np.array([(b - a).bit_length() - 1 for a, b in _EDGES], np.int64)
@@ -94,17 +95,24 @@ def _loops(case: int) -> list[list[int]]:
 
 def _oriented(loop: list[int], inside: list[int]) -> list[int]:
     """``loop`` or its reverse, whichever has its (Newell) normal along the edges'
-    inside-to-outside directions, with vertices at the edge midpoints."""
-    mid = np.array([(_CORNERS[a] + _CORNERS[b]) / 2.0 for a, b in (_EDGES[e] for e in loop)])
-    normal = np.zeros(3)
+    inside-to-outside directions, with vertices at the edge midpoints (plain Python:
+    this runs 256 times at import, where small numpy calls cost more than the maths)."""
+    corner = _CORNER_LIST
+    mid = [[(corner[a][k] + corner[b][k]) / 2.0 for k in range(3)]
+           for a, b in (_EDGES[e] for e in loop)]
+    nx = ny = nz = 0.0
     for i in range(len(mid)):
         p, q = mid[i], mid[(i + 1) % len(mid)]
-        normal += np.cross(p, q)
-    out = np.zeros(3)
+        nx += p[1] * q[2] - p[2] * q[1]
+        ny += p[2] * q[0] - p[0] * q[2]
+        nz += p[0] * q[1] - p[1] * q[0]
+    dot = 0.0
     for e in loop:
         a, b = _EDGES[e]
-        out += (_CORNERS[b] - _CORNERS[a]) * (1 if inside[a] else -1)
-    return loop if normal @ out > 0 else loop[::-1]
+        s = 1 if inside[a] else -1
+        dot += s * (nx * (corner[b][0] - corner[a][0]) + ny * (corner[b][1] - corner[a][1])
+                    + nz * (corner[b][2] - corner[a][2]))
+    return loop if dot > 0 else loop[::-1]
 
 
 def _table():
