@@ -257,6 +257,25 @@ def test_cached_accel_reuses_refits_and_builds(monkeypatch):
     assert not np.array_equal(moved.bvh_tris, a.bvh_tris)
 
 
+def test_content_hash_sees_every_bit_and_only_the_bytes():
+    # every single-bit flip of every length 0..40 (whole words, lanes and tail) changes it
+    for n in range(41):
+        x = (np.arange(n, dtype=np.uint8) * 37 + 11).astype(np.uint8)
+        h = R.content_hash(x)
+        assert R.content_hash(x.copy()) == h
+        for i in range(n):
+            for bit in range(8):
+                y = x.copy()
+                y[i] ^= np.uint8(1 << bit)
+                assert R.content_hash(y) != h, (n, i, bit)
+    # the bytes, not the layout: a strided view hashes like its contiguous copy
+    a = np.arange(60, dtype=np.float32).reshape(10, 6)
+    assert R.content_hash(a[:, ::2]) == R.content_hash(np.ascontiguousarray(a[:, ::2]))
+    # words swapped between lanes change it (lane order is part of the hash)
+    w = np.arange(8, dtype=np.uint64)
+    assert R.content_hash(w) != R.content_hash(w[[1, 0, 2, 3, 4, 5, 6, 7]])
+
+
 def test_traced_frames_of_a_moving_mesh_equal_fresh_builds(scene_file):
     """Two renders through the cache (reuse, then refit) equal renders with it cleared."""
     scene = cgrender.load_scene(scene_file)
