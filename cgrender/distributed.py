@@ -213,10 +213,14 @@ class InProcess:
 
     workers = 1
 
-    def map(self, fn, items, progress=None, scatter=None):
+    def map(self, fn, items, progress=None, scatter=None, sink=None):
         out = []
         for i, args in enumerate(items):
-            out.append(fn(*args))
+            r = fn(*args)
+            if sink is not None:
+                sink(i, r)
+                r = None
+            out.append(r)
             if progress is not None:
                 progress(i + 1, len(items))
         return out
@@ -236,11 +240,13 @@ class DaskRunner:
         """Send ``obj`` to every worker once; tasks take the returned future in its place."""
         return self.client.scatter(obj, broadcast=True, hash=False)
 
-    def map(self, fn, items, progress=None, scatter=None):
+    def map(self, fn, items, progress=None, scatter=None, sink=None):
         """Run ``fn(*args)`` for each args tuple on the cluster; results in input order.
 
         ``scatter``: an object many tasks share (a scene source); it is sent to every
-        worker once and replaces any argument that ``is`` it.
+        worker once and replaces any argument that ``is`` it.  ``sink(i, result)``: called
+        for each result as it arrives (in completion order), which then is not kept (the
+        list holds None): a frame's tiles are pasted while the workers trace the others.
         """
         from distributed import as_completed
 
@@ -257,8 +263,13 @@ class DaskRunner:
         done = 0
         try:
             for fut in as_completed(futures, loop=self.client.loop):
-                out[index[fut.key]] = fut.result()
+                i = index[fut.key]
+                r = fut.result()
                 fut.release()
+                if sink is not None:
+                    sink(i, r)
+                    r = None
+                out[i] = r
                 done += 1
                 if progress is not None:
                     progress(done, len(futures))
@@ -368,11 +379,12 @@ def render_frame(runner, scene, backend: str, aovs=(), overrides: dict | None = 
         return film
     width, height = scene.render.width, scene.render.height
     bands = tile_bands(height, tile_rows, runner.workers)
-    tiles = runner.map(render_task, [(source, backend, tuple(aovs), b) for b in bands],
-                       progress, scatter=share)
     film = Film(width, height, aovs)
-    for (y0, _), tile in zip(bands, tiles):
-        film.paste(tile, y0)
+    # each tile is pasted as it arrives: the copy (and the first touch of the frame's
+    # pages, 130 ms for a 4K frame) overlaps the workers' tracing instead of following
+    # it, and only the tiles in flight are held, not the whole frame twice
+    runner.map(render_task, [(source, backend, tuple(aovs), b) for b in bands], progress,
+               scatter=share, sink=lambda i, tile: film.paste(tile, bands[i][0]))
     return film
 
 
