@@ -1079,11 +1079,11 @@ def is_lean(op, start, end):
 
 
 eval_program = jit(_eval_program)
-#: the same interpreter inlined at the Numba-IR level, for the one call site of the
-#: sphere tracer's march: a call between Numba functions passes each of the six arrays
-#: as a seven-field struct, which cost as much as the evaluation itself (measured)
-eval_program_inline = jit_inline(_eval_program)
 eval_program_lean = jit(_eval_program_lean)
+#: the lean interpreter inlined at the Numba-IR level, for the one call site of the
+#: sphere tracer's march: a call between Numba functions passes each of the six arrays
+#: as a seven-field struct, which cost as much as the evaluation itself (measured); the
+#: general interpreter is called there (see sphere_tracing.sphere_trace)
 eval_program_lean_inline = jit_inline(_eval_program_lean)
 
 

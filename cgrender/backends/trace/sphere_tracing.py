@@ -62,7 +62,6 @@ from ...core.parallel import run_ranges
 from ...geometry.implicit import (
     OP_BOUND_SPHERE,
     eval_program,
-    eval_program_inline,
     eval_program_lean,
     eval_program_lean_inline,
     is_lean,
@@ -101,7 +100,11 @@ def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz
 
     Written as one loop around a single evaluation of the field (the ``phase`` says what
     the point is for), so that the interpreter can be inlined once rather than at six
-    call sites (compile time)."""
+    call sites (compile time).  Only the lean interpreter is inlined; a program with
+    grids or expressions calls the general one: with both inlined in the loop the lean
+    programs marched 1.3-1.8x slower (1-thread CPU time on the csg and torus benchmarks,
+    the general interpreter's code and registers weighing on every step), and the cold
+    compile took about 1.5x as long (grid and expression ops cost more than the call)."""
     hit, t0, t1 = slab_inv(ox, oy, oz, inv_dir(dx), inv_dir(dy), inv_dir(dz),
                            lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], t_min, t_max)
     if not hit:
@@ -151,8 +154,8 @@ def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz
             fq = eval_program_lean_inline(op, arg, param, start, end, ox + q * dx,
                                           oy + q * dy, oz + q * dz, vs, xs)
         else:
-            fq = eval_program_inline(op, arg, param, start, end, ox + q * dx, oy + q * dy,
-                                     oz + q * dz, vs, xs, ds)
+            fq = eval_program(op, arg, param, start, end, ox + q * dx, oy + q * dy,
+                              oz + q * dz, vs, xs, ds)
         if fq != fq:
             return False, 0.0
         if phase == _BRACKET:
