@@ -1,5 +1,6 @@
 """Regenerate the texture assets of scenes/texture_filtering.yaml, textured_mesh.yaml and
-bump_vs_displacement.yaml (run from the repository root: ``python assets/make_textures.py``).
+bump_vs_displacement.yaml (run from the repository root:
+``python assets/make_textures.py [--spot SOURCE.png]``).
 
 - checker_512.png: 512 x 512 sRGB checkerboard of 4 x 4-texel cells (128 x 128 cells),
   the high-frequency pattern that aliases on a grazing plane;
@@ -7,12 +8,14 @@ bump_vs_displacement.yaml (run from the repository root: ``python assets/make_te
   bumps on a 16 x 8 grid in (u, v), h = max(0, cos(2 pi 16 u) cos(2 pi 8 v));
 - tiles_normal.png: 256 x 256 tangent-space normal map (OpenGL convention, linear) of
   4 x 4 bevelled tiles, the exact normals of the height field described in _tiles();
-- spot_texture_256.png: the public-domain Spot texture (1024 x 1024, from
-  /work/shared/data/textures/spot_texture.png) area-averaged to 256 x 256 in linear
-  light (two mipmap reductions).
+- spot_texture_256.png: the public-domain Spot texture (Keenan Crane's 1024 x 1024
+  spot_texture.png, see LICENSES.md; pass its path with ``--spot``) area-averaged to
+  256 x 256 in linear light (two mipmap reductions).  Without ``--spot`` the committed
+  file is left as it is.
 """
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -22,7 +25,6 @@ from cgrender.film.image_io import read_texture, srgb_decode, write_png
 from cgrender.textures.mipmap import next_level
 
 HERE = Path(__file__).resolve().parent
-SPOT_SOURCE = Path("/work/shared/data/textures/spot_texture.png")
 
 
 def _centres(n):
@@ -72,17 +74,23 @@ def _tiles(n=256, tiles=4, bevel=0.12):
     return 0.5 * (nrm + 1.0)
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--spot", type=Path, default=None,
+                        help="Spot's 1024 x 1024 spot_texture.png, to regenerate "
+                             "spot_texture_256.png")
+    spot = parser.parse_args(argv).spot
     write_png(HERE / "checker_512.png", checker())
     write_data_png(HERE / "bumps_height.png", bumps())
     write_data_png(HERE / "tiles_normal.png", _tiles())
-    if SPOT_SOURCE.is_file():
-        img = read_texture(SPOT_SOURCE, "srgb").astype(np.float64)
+    if spot is not None:
+        if not spot.is_file():
+            print(f"{spot}: no such file", file=sys.stderr)
+            return 2
+        img = read_texture(spot, "srgb").astype(np.float64)
         while img.shape[0] > 256:
             img = next_level(img)
         write_png(HERE / "spot_texture_256.png", img)
-    else:
-        print(f"skipped spot_texture_256.png: {SPOT_SOURCE} not found", file=sys.stderr)
     return 0
 
 

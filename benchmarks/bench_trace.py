@@ -33,7 +33,8 @@ sys.path.insert(0, os.path.dirname(HERE))
 
 BUNNY = os.path.join(os.path.dirname(HERE), "..", "shared", "data", "meshes",
                      "stanford_bunny_full.obj")
-BUNNY_CANDIDATES = [BUNNY, "/work/shared/data/meshes/stanford_bunny_full.obj"]
+# CGRENDER_BUNNY names the mesh where the reference data is not beside the checkout
+BUNNY_CANDIDATES = [p for p in (os.environ.get("CGRENDER_BUNNY"), BUNNY) if p]
 NAMED_SIZES = {"100k": "6", "1m": "8"}
 
 
@@ -48,7 +49,7 @@ def load_mesh(name: str):
             if os.path.exists(p):
                 md = _load(p)
                 return "bunny", md.positions.astype(np.float32), md.faces.astype(np.int32)
-        raise SystemExit("stanford_bunny_full.obj not found in shared/data/meshes")
+        raise SystemExit("stanford_bunny_full.obj not found: set CGRENDER_BUNNY to its path")
     from cgrender.geometry.primitives import icosphere
     md = icosphere(int(name))
     return f"icosphere k={name}", md.positions.astype(np.float32), md.faces.astype(np.int32)
