@@ -263,7 +263,7 @@ def test_interleaved_and_sparse_accessors(tmp_path):
     pr = a.meshes[0][0][0]
     np.testing.assert_array_equal(pr.positions, pos)
     np.testing.assert_array_equal(pr.normals, nrm)
-    np.testing.assert_array_equal(pr.d_positions[0], [[0, 0, 0], [0, 0, 2], [0, 0, 0], [0, 0, -1]])
+    np.testing.assert_array_equal(pr.targets.positions[0], [[0, 0, 0], [0, 0, 2], [0, 0, 0], [0, 0, -1]])
     # no clip: the mesh's default weight 0.5, the node's translation (not skinned)
     g = G.geometry(a)
     np.testing.assert_allclose(g.positions, pos + [[0, 0, 10], [0, 0, 11], [0, 0, 10], [0, 0, 9.5]])

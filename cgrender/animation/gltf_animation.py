@@ -1,8 +1,9 @@
 """glTF 2.0 animation: node TRS channels, skins and morph-target weights, played at a time.
 
-A glTF file is read here with :mod:`json` and numpy (``.gltf`` with external or base64
-``data:`` buffers, ``.glb`` with its binary chunk); nothing else is needed, and the
-static-mesh path through trimesh (:mod:`cgrender.geometry.mesh_io`) is left alone.
+A glTF file is parsed as the static reader parses it (:class:`cgrender.geometry.gltf.
+GltfFile`: ``.gltf`` with external or base64 ``data:`` buffers, ``.glb`` with its binary
+chunk, the same bounds checks and required extensions, Draco-compressed primitives
+through the optional DracoPy).
 
 Samplers (glTF 2.0 spec, "Animation Samplers" and Appendix C "Interpolation")
 --------------------------------------------------------------------------------
@@ -40,6 +41,7 @@ parentless node).  For every node with a mesh, each triangle primitive becomes::
     p = POSITION + sum_i w_i dPOSITION_i                  (morph targets first)
     n = normalize(NORMAL + sum_i w_i dNORMAL_i)           (when every target with w_i != 0
                                                            has NORMAL; else recomputed)
+    uv = TEXCOORD + sum_i w_i dTEXCOORD_i                 (the uv set the material uses)
     skinned (node has "skin"):  p' = sum_j W_j (world(joint_j) @ IBM_j) p
                                 (JOINTS_n / WEIGHTS_n, normalised; the mesh node's own
                                 transform is ignored, as the spec requires)
@@ -56,8 +58,9 @@ Materials, colours, uvs: as the static reader (:mod:`cgrender.geometry.gltf`) gi
 them, so a played file looks as it does at rest: each primitive keeps its ``material``
 (the same FileMaterial rows, in order of first use), ``COLOR_0`` (linear), and the
 ``TEXCOORD_n`` set its base colour texture names with KHR_texture_transform applied and
-``v -> 1 - v`` (glTF's origin is the top-left).  Morph targets move positions and
-normals only.
+``v -> 1 - v`` (glTF's origin is the top-left).  Morph targets move positions, normals
+and that uv set (TEXCOORD deltas go through the same transform); COLOR_n deltas are
+ignored.
 
 Primitives: triangle lists, strips and fans (as the static reader turns them into
 triangles).  Not supported (MeshError): points and lines, animating a node that has a
@@ -175,8 +178,8 @@ class Clip(NamedTuple):
 
 class Primitive(NamedTuple):
     """A triangle primitive: positions (V, 3), normals (V, 3) | None, uvs (V, 2) | None,
-    faces (M, 3) int32, morph deltas d_positions (T, V, 3) and d_normals (T, V, 3) | None
-    per target (None where a target has no NORMAL), joints (V, k) int32 | None, weights
+    faces (M, 3) int32, morph targets (:class:`cgrender.geometry.gltf.Targets`: POSITION,
+    NORMAL and uv deltas), joints (V, k) int32 | None, weights
     (V, k) float64 | None (normalised), colors (V, 3) float64 linear | None (COLOR_0),
     material: its row in Asset.materials (-1: none)."""
 
@@ -184,8 +187,7 @@ class Primitive(NamedTuple):
     normals: np.ndarray | None
     uvs: np.ndarray | None
     faces: np.ndarray
-    d_positions: np.ndarray
-    d_normals: list
+    targets: object             # geometry.gltf.Targets
     joints: np.ndarray | None
     weights: np.ndarray | None
     colors: np.ndarray | None = None
@@ -234,105 +236,9 @@ class Asset(NamedTuple):
     def target_names(self) -> list:
         """Morph target names of the first mesh with targets (``[]`` if none)."""
         for prims, _, names in self.meshes:
-            if prims and len(prims[0].d_positions):
+            if prims and len(prims[0].targets.positions):
                 return list(names)
         return []
-
-
-def _read_document(p: Path, fail):
-    raw = p.read_bytes()
-    bin_chunk = None
-    try:
-        if raw[:4] == b"glTF":
-            _, version, length = struct.unpack_from("<III", raw, 0)
-            if version != 2:
-                raise fail(f"glTF version {version}, only 2 is supported")
-            off, doc = 12, None
-            while off + 8 <= min(length, len(raw)):
-                clen, ctype = struct.unpack_from("<II", raw, off)
-                chunk = raw[off + 8: off + 8 + clen]
-                if ctype == 0x4E4F534A:
-                    doc = json.loads(chunk.decode("utf-8"))
-                elif ctype == 0x004E4942 and bin_chunk is None:
-                    bin_chunk = chunk
-                off += 8 + clen
-            if doc is None:
-                raise fail("GLB has no JSON chunk")
-        else:
-            doc = json.loads(raw.decode("utf-8"))
-    except MeshError:
-        raise
-    except (ValueError, struct.error, UnicodeDecodeError) as exc:
-        raise fail(f"cannot parse ({type(exc).__name__}: {exc})") from None
-    if not isinstance(doc, dict):
-        raise fail("the JSON document is not an object")
-    buffers = []
-    for i, b in enumerate(doc.get("buffers", [])):
-        uri = b.get("uri")
-        if uri is None:
-            if bin_chunk is None:
-                raise fail(f"buffer {i} has no uri and there is no GLB binary chunk")
-            buffers.append(bin_chunk)
-        elif uri.startswith("data:"):
-            buffers.append(base64.b64decode(uri.split(",", 1)[1]))
-        else:
-            try:
-                buffers.append((p.parent / uri).read_bytes())
-            except OSError as exc:
-                raise fail(f"cannot read buffer {uri!r}: {exc.strerror}") from None
-    return doc, buffers
-
-
-def _accessor_reader(doc, buffers, fail):
-    accessors = doc.get("accessors", [])
-    views = doc.get("bufferViews", [])
-
-    def dense(view_index, byte_offset, dtype, width, count):
-        view = views[view_index]
-        data = buffers[view["buffer"]]
-        start = view.get("byteOffset", 0) + byte_offset
-        item = dtype.itemsize * width
-        stride = view.get("byteStride", item) or item
-        if start + (count - 1) * stride + item > len(data) and count:
-            raise fail(f"buffer view {view_index} is shorter than its accessor")
-        if stride == item:
-            return np.frombuffer(data, dtype, width * count, start).reshape(count, width)
-        rows = (np.frombuffer(data, np.uint8, (count - 1) * stride + item, start) if count
-                else np.zeros(0, np.uint8))
-        return np.lib.stride_tricks.as_strided(rows.view(np.uint8), (count, item), (stride, 1)) \
-            .copy().view(dtype).reshape(count, width)
-
-    @functools.lru_cache(maxsize=None)
-    def read(i):
-        try:
-            acc = accessors[i]
-            dtype = np.dtype(_COMPONENTS[acc["componentType"]]).newbyteorder("<")
-            width, count = _WIDTH[acc["type"]], int(acc["count"])
-            if "bufferView" in acc:
-                out = dense(acc["bufferView"], acc.get("byteOffset", 0), dtype, width,
-                            count).astype(np.float64)
-            else:
-                out = np.zeros((count, width))
-            if "sparse" in acc:
-                sp = acc["sparse"]
-                n = int(sp["count"])
-                it = np.dtype(_COMPONENTS[sp["indices"]["componentType"]]).newbyteorder("<")
-                si, sv = sp["indices"], sp["values"]
-                idx = dense(si["bufferView"], si.get("byteOffset", 0), it, 1, n)[:, 0]
-                val = dense(sv["bufferView"], sv.get("byteOffset", 0), dtype, width, n)
-                out = out.copy()
-                out[idx.astype(np.int64)] = val
-        except MeshError:
-            raise
-        except (KeyError, IndexError, ValueError, TypeError) as exc:
-            raise fail(f"bad accessor {i} ({type(exc).__name__}: {exc})") from None
-        if acc.get("normalized") and np.issubdtype(dtype, np.integer):
-            # the spec's decoding: unsigned c / max, signed max(c / max, -1)
-            out = np.maximum(out / np.iinfo(dtype).max, -1.0)
-        out.setflags(write=False)
-        return out
-
-    return read
 
 
 def _node_parents(nodes, fail):
@@ -370,8 +276,27 @@ def _load(path: str, mtime: float) -> Asset:
     def fail(reason: str) -> MeshError:
         return MeshError(f"glTF {p}: {' '.join(str(reason).split())}")
 
-    doc, buffers = _read_document(p, fail)
-    acc = _accessor_reader(doc, buffers, fail)
+    from ..geometry.gltf import (
+        GltfFile,
+        primitive_material,
+        primitive_reader,
+        primitive_targets,
+        primitive_triangles,
+        primitive_uv_set,
+        texcoords_to_uvs,
+    )
+    # the static reader's parser: the same framing, bounds checks and required extensions
+    gfile = GltfFile(p)
+    doc = gfile.doc
+
+    @functools.lru_cache(maxsize=None)
+    def acc(i):
+        try:
+            out = gfile.accessor(i).astype(np.float64)
+        except (TypeError, ValueError) as exc:
+            raise fail(f"bad accessor {i} ({type(exc).__name__}: {exc})") from None
+        out.setflags(write=False)
+        return out
     nodes = doc.get("nodes", [])
     n = len(nodes)
     parents = _node_parents(nodes, fail)
@@ -410,8 +335,6 @@ def _load(path: str, mtime: float) -> Asset:
 
     # ---- meshes, with their materials read as the static path reads them
     # (geometry/gltf.py), so a clip plays a file with its own look
-    from ..geometry.gltf import GltfFile, primitive_material, primitive_triangles, primitive_uvs
-    gfile = None
     materials: list = []
     mat_row: dict = {}
     notes: list = []
@@ -423,46 +346,48 @@ def _load(path: str, mtime: float) -> Asset:
             if mode not in (4, 5, 6):
                 raise fail(f"mesh {mi} primitive {k} is not made of triangles "
                            f"(mode {mode}: points or lines)")
-            attr = prim.get("attributes", {})
-            if "POSITION" not in attr:
-                raise fail(f"mesh {mi} primitive {k} has no POSITION")
-            pos = acc(attr["POSITION"])
+            what = f"mesh {mi} primitive {k}"
+            read, attr, dfaces = primitive_reader(gfile, prim, what)
+            if read is gfile.accessor:
+                read = acc
+            pos = read(attr["POSITION"])[:, :3]
             v = len(pos)
-            nrm = acc(attr["NORMAL"]) if "NORMAL" in attr else None
+            nrm = read(attr["NORMAL"])[:, :3] if "NORMAL" in attr else None
             row, tex = -1, None
             if prim.get("material") is not None:
-                gfile = gfile or GltfFile(p)
                 row, tex = primitive_material(gfile, prim["material"], mat_row, materials,
                                               notes)
-            uv = primitive_uvs(acc, attr, tex, notes)
-            col = (acc(attr["COLOR_0"])[:, :3].astype(np.float64) if "COLOR_0" in attr
+            uv_set = primitive_uv_set(attr, tex, notes)
+            tc = None if uv_set is None else read(attr[uv_set])
+            uv = None if tc is None else texcoords_to_uvs(tc, tex)
+            col = (read(attr["COLOR_0"])[:, :3].astype(np.float64) if "COLOR_0" in attr
                    else None)
-            faces = (acc(prim["indices"])[:, 0] if "indices" in prim
-                     else np.arange(v, dtype=np.float64))
-            if mode == 4 and len(faces) % 3:
-                raise fail(f"mesh {mi} primitive {k} has {len(faces)} indices, not a multiple of 3")
-            faces = primitive_triangles(faces.astype(np.int64), mode)     # lists, strips, fans
+            if dfaces is not None:
+                faces = dfaces
+            else:
+                faces = (acc(prim["indices"])[:, 0] if "indices" in prim
+                         else np.arange(v, dtype=np.float64))
+                if mode == 4 and len(faces) % 3:
+                    raise fail(f"{what} has {len(faces)} indices, not a multiple of 3")
+                faces = primitive_triangles(faces.astype(np.int64), mode)  # lists, strips, fans
             if faces.size and (faces.min() < 0 or faces.max() >= v):
-                raise fail(f"mesh {mi} primitive {k} has indices outside 0..{v - 1}")
-            targets = prim.get("targets", [])
-            dp = np.zeros((len(targets), v, 3))
-            dn = []
-            for ti, tg in enumerate(targets):
-                if "POSITION" in tg:
-                    dp[ti] = acc(tg["POSITION"])
-                dn.append(acc(tg["NORMAL"]) if "NORMAL" in tg else None)
+                raise fail(f"{what} has indices outside 0..{v - 1}")
+            targets = primitive_targets(acc, prim, v, uv_set, tc, tex,
+                                        lambda r: fail(f"{what}: {r}"))    # noqa: B023
             joints = weights = None
             sets = sorted(int(a.split("_")[1]) for a in attr if a.startswith("JOINTS_"))
+            if any(f"WEIGHTS_{s}" not in attr for s in sets):
+                raise fail(f"{what} has JOINTS_n without its WEIGHTS_n")
             if sets:
-                joints = np.concatenate([acc(attr[f"JOINTS_{s}"]) for s in sets],
+                joints = np.concatenate([read(attr[f"JOINTS_{s}"]) for s in sets],
                                         axis=1).astype(np.int32)
-                weights = np.concatenate([acc(attr[f"WEIGHTS_{s}"]) for s in sets], axis=1)
+                weights = np.concatenate([read(attr[f"WEIGHTS_{s}"]) for s in sets], axis=1)
                 tot = weights.sum(axis=1, keepdims=True)
                 weights = np.where(tot > 0, weights / np.where(tot > 0, tot, 1.0), 0.0)
                 weights[tot[:, 0] <= 0, 0] = 1.0          # unweighted vertex: first joint
-            prims.append(Primitive(pos, nrm, uv, faces.astype(np.int32), dp, dn, joints, weights,
-                                   col, row))
-        ntargets = {len(pr.d_positions) for pr in prims}
+            prims.append(Primitive(pos, nrm, uv, faces.astype(np.int32), targets, joints,
+                                   weights, col, row))
+        ntargets = {len(pr.targets.positions) for pr in prims}
         if len(ntargets) > 1:
             raise fail(f"mesh {mi}: its primitives have different numbers of morph targets")
         t = ntargets.pop() if ntargets else 0
@@ -603,16 +528,6 @@ def evaluate(asset: Asset, clip: Clip | None, clip_time: float) -> NodeState:
     return NodeState(world, weights)
 
 
-def morph(base, deltas, weights) -> np.ndarray:
-    """``base + sum_i weights[i] deltas[i]``: base (V, 3), deltas (T, V, 3), weights (T,)."""
-    base = np.asarray(base, dtype=np.float64)
-    w = np.asarray(weights, dtype=np.float64)
-    if len(w) == 0 or not np.any(w):
-        return base.copy()
-    nz = np.flatnonzero(w)
-    return base + np.tensordot(w[nz], np.asarray(deltas)[nz], axes=1)
-
-
 class Geometry(NamedTuple):
     positions: np.ndarray       # (V, 3) float64
     faces: np.ndarray           # (M, 3) int32
@@ -626,6 +541,7 @@ def geometry(asset: Asset, clip: Clip | None = None, time: float = 0.0, wrap: st
              weights: dict | None = None) -> Geometry:
     """Every mesh node of the default scene, posed at scene ``time`` (module docstring),
     concatenated in node order.  ``weights``: target name -> weight overrides."""
+    from ..geometry.gltf import morph_primitive
     from ..geometry.mesh_io import stack_parts
     from ..geometry.normals import vertex_normals
     from . import skinning
@@ -652,17 +568,7 @@ def geometry(asset: Asset, clip: Clip | None = None, time: float = 0.0, wrap: st
             joints, ibm = asset.skins[si]
             mats = state.world[joints] @ ibm
         for pr in prims:
-            tw = w[: len(pr.d_positions)]
-            pos = morph(pr.positions, pr.d_positions, tw)
-            nrm = None
-            if pr.normals is not None:
-                used = np.flatnonzero(tw)
-                if all(pr.d_normals[i] is not None for i in used):
-                    nrm = pr.normals + sum((tw[i] * pr.d_normals[i] for i in used),
-                                           np.zeros_like(pr.normals))
-                    ln = np.linalg.norm(nrm, axis=1, keepdims=True)
-                    nrm = nrm / np.where(ln > 0, ln, 1.0)
-                # else: a target moves vertices without saying how normals turn: recompute
+            pos, nrm, uv = morph_primitive(pr.positions, pr.normals, pr.uvs, pr.targets, w)
             if nrm is None:
                 nrm = vertex_normals(pos, pr.faces)
             if mats is not None and pr.joints is not None:
@@ -681,7 +587,7 @@ def geometry(asset: Asset, clip: Clip | None = None, time: float = 0.0, wrap: st
             ns.append(nrm)
             fs.append(faces.astype(np.int64) + base)
             base += len(pos)
-            uvs.append(pr.uvs)
+            uvs.append(uv)
             cols.append(pr.colors)
             fms.append(np.full(len(faces), pr.material, np.int32))
     if not ps:

@@ -9,7 +9,11 @@ node's world matrix (``matrix`` or T * R * S, column-major in the file).  Attrib
 names, with its KHR_texture_transform applied: ``uv' = T R S uv``), ``COLOR_0``
 (multiplies kd; normalised integers decoded).  glTF's texture origin is the top-left, so
 ``v`` is flipped to the OBJ convention (v up) after the transform.  Points and lines are
-skipped with a warning.
+skipped with a warning.  A mesh with morph targets shows its default weights (the
+node's ``weights``, else the mesh's), as Blender shows shape keys at their values:
+POSITION, NORMAL and the uv set's TEXCOORD deltas are added (:func:`morph_primitive`).
+A skinned mesh is read in its bind pose, placed by its node (playing a skin or a clip is
+:mod:`cgrender.animation.gltf_animation`'s).
 
 Materials (metallic-roughness core, mapped by
 :func:`cgrender.geometry.file_material.pbr_to_blinn_phong`)
@@ -43,7 +47,8 @@ lm/W factor: the convention of the Khronos sample viewer and three.js).
 Errors are MeshError naming the file: bad JSON or GLB framing, an accessor / bufferView /
 buffer index out of range or reading past its buffer, an unsupported required extension,
 and KHR_draco_mesh_compression when DracoPy (the optional ``draco`` extra) is not
-installed; with it, Draco primitives are decoded (positions, normals, uvs, colours).
+installed; with it, Draco primitives are decoded (every attribute; integer ones
+normalised as their accessors say).
 
 :class:`GltfWriter` writes small glTF / GLB files from numpy arrays (tools/ and tests).
 """
@@ -55,6 +60,7 @@ import math
 import struct
 from dataclasses import replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -422,18 +428,105 @@ def primitive_material(g: GltfFile, mi, mat_row: dict, materials: list, warnings
     return mat_row[mi], fm.kd_map or next(iter(fm.maps), None)
 
 
-def primitive_uvs(read, attr: dict, tex: FileTexture | None, warnings: list):
-    """The primitive's uvs in cgrender's convention (v up), or None: the ``TEXCOORD_n``
-    set ``tex`` names (TEXCOORD_0 when absent, with a warning), its KHR_texture_transform
-    applied in glTF's uv space, then ``v -> 1 - v``."""
+def primitive_uv_set(attr: dict, tex: FileTexture | None, warnings: list) -> str | None:
+    """The ``TEXCOORD_n`` attribute a primitive's uvs come from: the set ``tex`` names
+    (TEXCOORD_0 when that set is absent, with a warning), or None without uvs."""
     tc = f"TEXCOORD_{tex.texcoord if tex is not None else 0}"
     if tc not in attr and "TEXCOORD_0" in attr:
         warnings.append(f"{tc} not found: TEXCOORD_0 used")
         tc = "TEXCOORD_0"
-    if tc not in attr:
-        return None
-    uv = _uv_transform(read(attr[tc])[:, :2], tex)
+    return tc if tc in attr else None
+
+
+def texcoords_to_uvs(tc: np.ndarray, tex: FileTexture | None) -> np.ndarray:
+    """glTF texture coordinates (n, 2) in cgrender's convention (v up): ``tex``'s
+    KHR_texture_transform applied in glTF's uv space, then ``v -> 1 - v``."""
+    uv = _uv_transform(tc[:, :2], tex)
     return np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)
+
+
+def primitive_uvs(read, attr: dict, tex: FileTexture | None, warnings: list):
+    """The primitive's uvs in cgrender's convention (v up), or None: the
+    :func:`primitive_uv_set` attribute through :func:`texcoords_to_uvs`."""
+    tc = primitive_uv_set(attr, tex, warnings)
+    return None if tc is None else texcoords_to_uvs(read(attr[tc]), tex)
+
+
+class Targets(NamedTuple):
+    """A primitive's morph targets (glTF 2.0 "Morph Targets"), T of them over V vertices:
+    positions (T, V, 3) POSITION deltas (0 where a target has none); normals: T NORMAL
+    delta arrays (V, 3) or None; uvs: T uv deltas (V, 2) in cgrender's uv convention or
+    None (deltas of the TEXCOORD_n set the primitive's uvs come from, taken through the
+    same texture transform and v flip: an affine map, so a delta maps exactly)."""
+
+    positions: np.ndarray
+    normals: list
+    uvs: list
+
+
+def primitive_targets(read, prim: dict, n_vertices: int, uv_set: str | None,
+                      texcoords: np.ndarray | None, tex: FileTexture | None, fail) -> Targets:
+    """Read ``prim``'s ``targets`` with ``read`` (accessor -> (n, k) array; targets are
+    plain accessors even in a Draco primitive); ``texcoords``: the primitive's own
+    ``uv_set`` coordinates as in the file.  ``fail`` makes the MeshError for a target
+    whose accessor count is not ``n_vertices``."""
+    targets = prim.get("targets") or []
+    dp = np.zeros((len(targets), n_vertices, 3))
+    dn, du = [], []
+    def delta(ti, tg, name, width):
+        if name is None or name not in tg:
+            return None
+        d = read(tg[name])[:, :width]
+        if len(d) != n_vertices:
+            raise fail(f"morph target {ti}: {name} has {len(d)} values for {n_vertices} "
+                       "vertices")
+        return d
+
+    for ti, tg in enumerate(targets):
+        if not isinstance(tg, dict):
+            raise fail(f"morph target {ti} is not an object")
+        d = delta(ti, tg, "POSITION", 3)
+        if d is not None:
+            dp[ti] = d
+        dn.append(delta(ti, tg, "NORMAL", 3))
+        d = delta(ti, tg, uv_set, 2)
+        if d is not None:
+            tc = texcoords[:, :2]
+            d = texcoords_to_uvs(tc + d, tex) - texcoords_to_uvs(tc, tex)
+        du.append(d)
+    return Targets(dp, dn, du)
+
+
+def morph(base, deltas, weights) -> np.ndarray:
+    """``base + sum_i weights[i] deltas[i]``: base (V, k), deltas (T, V, k) (or a list
+    of T (V, k) arrays, None where a target has none), weights (T,)."""
+    base = np.asarray(base, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64)
+    out = base.copy()
+    for i in np.flatnonzero(w):
+        if deltas[i] is not None:
+            out += w[i] * np.asarray(deltas[i], dtype=np.float64)
+    return out
+
+
+def morph_primitive(positions, normals, uvs, targets: Targets, weights):
+    """(positions, normals, uvs) of a primitive at morph ``weights`` (T,):
+    ``p = POSITION + sum_i w_i dPOSITION_i``, uvs likewise, and
+    ``n = normalize(NORMAL + sum_i w_i dNORMAL_i)`` when every target with ``w_i != 0``
+    has NORMAL deltas, else None: a target that moves vertices without saying how the
+    normals turn leaves them to be recomputed from the morphed triangles."""
+    w = np.asarray(weights, dtype=np.float64)[: len(targets.positions)]
+    if not np.any(w):
+        return positions, normals, uvs
+    pos = morph(positions, targets.positions, w)
+    uv = None if uvs is None else morph(uvs, targets.uvs, w)
+    nrm = None
+    used = np.flatnonzero(w)
+    if normals is not None and all(targets.normals[i] is not None for i in used):
+        nrm = morph(normals, targets.normals, w)
+        ln = np.linalg.norm(nrm, axis=1, keepdims=True)
+        nrm = nrm / np.where(ln > 0, ln, 1.0)
+    return pos, nrm, uv
 
 
 def read_gltf_parts(p: Path, warnings: list, location=None):
@@ -449,24 +542,13 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
         mesh = g.item("meshes", node["mesh"], "mesh")
         for k, prim in enumerate(mesh.get("primitives", [])):
             mode = prim.get("mode", 4)
-            attr = prim.get("attributes", {})
-            if "POSITION" not in attr:
-                raise g.fail(f"meshes[{node['mesh']}].primitives[{k}] has no POSITION")
-            draco = (prim.get("extensions") or {}).get(DRACO)
-            read = g.accessor
-            if draco is not None:
-                decoded, faces = _draco_decode(g, draco, f"meshes[{node['mesh']}]"
-                                                         f".primitives[{k}]")
-                read = lambda a: decoded[a]                   # noqa: E731, B023
-                attr = {n: n for n in attr if n in decoded}
-                if "POSITION" not in attr:
-                    raise g.fail(f"meshes[{node['mesh']}].primitives[{k}]: the Draco "
-                                 "extension does not list POSITION among its attributes")
+            what = f"meshes[{node['mesh']}].primitives[{k}]"
+            read, attr, faces = primitive_reader(g, prim, what)
             pos = read(attr["POSITION"])[:, :3]
             if mode not in (4, 5, 6):
                 parts.append(("points" if mode == 0 else "other", len(pos)))
                 continue
-            if draco is None:
+            if faces is None:
                 idx = (g.accessor(prim["indices"]).reshape(-1) if "indices" in prim
                        else np.arange(len(pos), dtype=np.int64))
                 faces = primitive_triangles(idx, mode)
@@ -474,7 +556,16 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
                                           warnings)
             fm = None if row < 0 else np.full(len(faces), row, np.int32)
             nrm = read(attr["NORMAL"])[:, :3] if "NORMAL" in attr else None
-            uv = primitive_uvs(read, attr, tex, warnings)
+            uv_set = primitive_uv_set(attr, tex, warnings)
+            tc = None if uv_set is None else read(attr[uv_set])
+            uv = None if tc is None else texcoords_to_uvs(tc, tex)
+            # at rest a mesh shows its default morph weights (the node's, else the mesh's),
+            # as Blender shows shape keys at their values
+            w = node.get("weights", mesh.get("weights"))
+            if prim.get("targets") and w is not None and np.any(np.asarray(w, float)):
+                t = primitive_targets(g.accessor, prim, len(pos), uv_set, tc, tex,
+                                      lambda r: g.fail(f"{what}: {r}"))    # noqa: B023
+                pos, nrm, uv = morph_primitive(pos, nrm, uv, t, _weights(g, w, t, what))
             col = None
             if "COLOR_0" in attr:
                 col = read(attr["COLOR_0"])[:, :3].astype(np.float64)
@@ -482,10 +573,42 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
     return parts, tuple(materials)
 
 
-def _draco_decode(g: GltfFile, ext: dict, what: str):
+def _weights(g: GltfFile, w, targets: Targets, what: str) -> np.ndarray:
+    try:
+        w = np.asarray(w, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise g.fail(f"{what}: its morph weights are not numbers") from None
+    if len(w) != len(targets.positions):
+        raise g.fail(f"{what}: {len(w)} morph weights for {len(targets.positions)} targets")
+    return w
+
+
+def primitive_reader(g: GltfFile, prim: dict, what: str):
+    """(read, attributes, faces) of a primitive.  Plain: ``g.accessor``, the primitive's
+    ``attributes`` and None (its ``indices`` are read by the caller).  Draco-compressed
+    (KHR_draco_mesh_compression): a reader of the decoded attributes, the attribute names
+    the data holds (each mapped to itself) and the decoded triangles.  Morph targets stay
+    uncompressed accessors in the decoded vertex order, which encoders keep for meshes
+    with targets (sequential encoding)."""
+    attr = prim.get("attributes", {})
+    if "POSITION" not in attr:
+        raise g.fail(f"{what} has no POSITION")
+    draco = (prim.get("extensions") or {}).get(DRACO)
+    if draco is None:
+        return g.accessor, attr, None
+    decoded, faces = _draco_decode(g, draco, attr, what)
+    attr = {n: n for n in attr if n in decoded}
+    if "POSITION" not in attr:
+        raise g.fail(f"{what}: the Draco extension does not list POSITION among its "
+                     "attributes")
+    return decoded.__getitem__, attr, faces
+
+
+def _draco_decode(g: GltfFile, ext: dict, accessors: dict, what: str):
     """KHR_draco_mesh_compression through DracoPy (the ``draco`` extra): ({attribute
-    name: (n, k) float64}, faces (m, 3) int64).  Integer attributes are normalised when
-    the primitive's accessor says so."""
+    name: (n, k) float64}, faces (m, 3) int64).  Integer attributes are normalised as
+    the primitive's accessor says (``normalized``, by its componentType's maximum), and
+    integer colours always (the spec requires them normalised)."""
     import DracoPy
 
     d, s, n, _ = g.view_bytes(ext.get("bufferView", -1))
@@ -501,8 +624,11 @@ def _draco_decode(g: GltfFile, ext: dict, what: str):
             raise g.fail(f"{what}: Draco attribute {uid} ({name}) is not in the data")
         arr = np.asarray(a["data"])
         arr = arr.reshape(len(arr), -1)
-        if np.issubdtype(arr.dtype, np.integer) and name.startswith("COLOR"):
-            arr = arr.astype(np.float64) / np.iinfo(arr.dtype).max
+        if np.issubdtype(arr.dtype, np.integer):
+            acc = g.item("accessors", accessors[name], "accessor") if name in accessors else {}
+            kind = _COMPONENTS.get(acc.get("componentType"), arr.dtype.type)
+            if acc.get("normalized") or name.startswith("COLOR"):
+                arr = np.maximum(arr.astype(np.float64) / np.iinfo(kind).max, -1.0)
         out[name] = arr.astype(np.float64)
     faces = np.asarray(mesh.faces, np.int64).reshape(-1, 3)
     return out, faces
