@@ -186,3 +186,48 @@ def test_a_played_draco_file_without_dracopy_is_a_clear_error(tmp_path, monkeypa
     G._load.cache_clear()
     with pytest.raises(MeshError, match="not supported without DracoPy"):
         G.load(draco)
+
+
+# ---------------------------------------------------------------- malformed documents
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d["nodes"][0].update(translation=[0, "x", 0]),
+     "nodes[0].translation must be 3 numbers"),
+    (lambda d: d["nodes"][0].update(mesh=-1), "nodes[0].mesh must be an integer >= 0"),
+    (lambda d: d["meshes"][0]["primitives"][0]["attributes"].update(NORMAL=1.5),
+     "meshes[0].primitives[0].attributes.NORMAL must be an integer >= 0"),
+    (lambda d: d["accessors"][0].update(normalized="yes"),
+     "accessors[0].normalized must be true or false"),
+    (lambda d: d["meshes"][0].update(weights=[float("nan")]),
+     "meshes[0].weights must be a list of numbers"),
+    (lambda d: d.update(scenes={"nodes": [0]}), "scenes must be a list"),
+])
+def test_a_malformed_document_names_its_json_path(tmp_path, edit, message):
+    import json
+    p = _morph_uv_file(tmp_path, "a.gltf", [0.0])
+    doc = json.loads(p.read_text())
+    edit(doc)
+    p.write_text(json.dumps(doc))
+    for read in (load_mesh, G.load):
+        with pytest.raises(MeshError, match="malformed document: " + message.replace("[", r"\[")
+                           .replace("]", r"\]").replace(".", r"\.")):
+            read(p)
+        G._load.cache_clear()
+
+
+def test_an_attribute_of_the_wrong_width_or_count_is_an_error(tmp_path):
+    import json
+    p = _morph_uv_file(tmp_path, "a.gltf", [0.0])
+    doc = json.loads(p.read_text())
+    uv_acc = doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"]
+    doc["accessors"][uv_acc]["count"] = 3
+    p.write_text(json.dumps(doc))
+    for read in (load_mesh, G.load):
+        with pytest.raises(MeshError, match="TEXCOORD_0 has 3 values for 4 vertices"):
+            read(p)
+        G._load.cache_clear()
+    doc["accessors"][uv_acc].update(count=4, type="SCALAR")
+    p.write_text(json.dumps(doc))
+    with pytest.raises(MeshError, match="TEXCOORD_0 has 1 components, glTF gives it 2"):
+        load_mesh(p)

@@ -322,16 +322,7 @@ def _load(path: str, mtime: float) -> Asset:
         raise fail(f"bad node ({exc})") from None
 
     # ---- default scene, parents first
-    scenes = doc.get("scenes", [])
-    if scenes:
-        roots = scenes[int(doc.get("scene", 0))].get("nodes", [])
-    else:
-        roots = [i for i in range(n) if parents[i] < 0]
-    order, stack = [], list(reversed(roots))
-    while stack:
-        i = int(stack.pop())
-        order.append(i)
-        stack.extend(reversed(nodes[i].get("children", [])))
+    order = [i for i, _ in gfile.world_nodes()]
 
     # ---- meshes, with their materials read as the static path reads them
     # (geometry/gltf.py), so a clip plays a file with its own look
@@ -347,21 +338,19 @@ def _load(path: str, mtime: float) -> Asset:
                 raise fail(f"mesh {mi} primitive {k} is not made of triangles "
                            f"(mode {mode}: points or lines)")
             what = f"mesh {mi} primitive {k}"
-            read, attr, dfaces = primitive_reader(gfile, prim, what)
-            if read is gfile.accessor:
-                read = acc
-            pos = read(attr["POSITION"])[:, :3]
+            vertex, attr, dfaces = primitive_reader(gfile, prim, what)
+            pos = vertex("POSITION")
             v = len(pos)
-            nrm = read(attr["NORMAL"])[:, :3] if "NORMAL" in attr else None
+            nrm = vertex("NORMAL")
             row, tex = -1, None
             if prim.get("material") is not None:
                 row, tex = primitive_material(gfile, prim["material"], mat_row, materials,
                                               notes)
             uv_set = primitive_uv_set(attr, tex, notes)
-            tc = None if uv_set is None else read(attr[uv_set])
+            tc = vertex(uv_set)
             uv = None if tc is None else texcoords_to_uvs(tc, tex)
-            col = (read(attr["COLOR_0"])[:, :3].astype(np.float64) if "COLOR_0" in attr
-                   else None)
+            col = vertex("COLOR_0")
+            col = None if col is None else col[:, :3]
             if dfaces is not None:
                 faces = dfaces
             else:
@@ -379,9 +368,9 @@ def _load(path: str, mtime: float) -> Asset:
             if any(f"WEIGHTS_{s}" not in attr for s in sets):
                 raise fail(f"{what} has JOINTS_n without its WEIGHTS_n")
             if sets:
-                joints = np.concatenate([read(attr[f"JOINTS_{s}"]) for s in sets],
+                joints = np.concatenate([vertex(f"JOINTS_{s}") for s in sets],
                                         axis=1).astype(np.int32)
-                weights = np.concatenate([read(attr[f"WEIGHTS_{s}"]) for s in sets], axis=1)
+                weights = np.concatenate([vertex(f"WEIGHTS_{s}") for s in sets], axis=1)
                 tot = weights.sum(axis=1, keepdims=True)
                 weights = np.where(tot > 0, weights / np.where(tot > 0, tot, 1.0), 0.0)
                 weights[tot[:, 0] <= 0, 0] = 1.0          # unweighted vertex: first joint

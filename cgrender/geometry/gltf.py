@@ -66,6 +66,7 @@ import numpy as np
 
 from ..errors import MeshError
 from .file_material import FileMaterial, FileTexture, pbr_to_blinn_phong
+from .gltf_schema import check as check_document
 
 _COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16,
                5125: np.uint32, 5126: np.float32}
@@ -125,6 +126,9 @@ class GltfFile:
         version = str(asset.get("version", "2.0")) if isinstance(asset, dict) else "2.0"
         if not version.startswith("2"):
             raise self.fail(f"glTF version {version}; only 2.0 is supported")
+        wrong = check_document(doc)
+        if wrong:
+            raise self.fail(f"malformed document: {wrong}")
         required = doc.get("extensionsRequired", []) or []
         if (DRACO in required or self._uses_draco()) and not _draco_available():
             raise self.fail(DRACO_MESSAGE)
@@ -445,13 +449,6 @@ def texcoords_to_uvs(tc: np.ndarray, tex: FileTexture | None) -> np.ndarray:
     return np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)
 
 
-def primitive_uvs(read, attr: dict, tex: FileTexture | None, warnings: list):
-    """The primitive's uvs in cgrender's convention (v up), or None: the
-    :func:`primitive_uv_set` attribute through :func:`texcoords_to_uvs`."""
-    tc = primitive_uv_set(attr, tex, warnings)
-    return None if tc is None else texcoords_to_uvs(read(attr[tc]), tex)
-
-
 class Targets(NamedTuple):
     """A primitive's morph targets (glTF 2.0 "Morph Targets"), T of them over V vertices:
     positions (T, V, 3) POSITION deltas (0 where a target has none); normals: T NORMAL
@@ -476,7 +473,9 @@ def primitive_targets(read, prim: dict, n_vertices: int, uv_set: str | None,
     def delta(ti, tg, name, width):
         if name is None or name not in tg:
             return None
-        d = read(tg[name])[:, :width]
+        d = read(tg[name])
+        if d.shape[1] != width:
+            raise fail(f"morph target {ti}: {name} has {d.shape[1]} components, not {width}")
         if len(d) != n_vertices:
             raise fail(f"morph target {ti}: {name} has {len(d)} values for {n_vertices} "
                        "vertices")
@@ -543,8 +542,8 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
         for k, prim in enumerate(mesh.get("primitives", [])):
             mode = prim.get("mode", 4)
             what = f"meshes[{node['mesh']}].primitives[{k}]"
-            read, attr, faces = primitive_reader(g, prim, what)
-            pos = read(attr["POSITION"])[:, :3]
+            vertex, attr, faces = primitive_reader(g, prim, what)
+            pos = vertex("POSITION")
             if mode not in (4, 5, 6):
                 parts.append(("points" if mode == 0 else "other", len(pos)))
                 continue
@@ -555,9 +554,9 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
             row, tex = primitive_material(g, prim.get("material"), mat_row, materials,
                                           warnings)
             fm = None if row < 0 else np.full(len(faces), row, np.int32)
-            nrm = read(attr["NORMAL"])[:, :3] if "NORMAL" in attr else None
+            nrm = vertex("NORMAL")
             uv_set = primitive_uv_set(attr, tex, warnings)
-            tc = None if uv_set is None else read(attr[uv_set])
+            tc = vertex(uv_set)
             uv = None if tc is None else texcoords_to_uvs(tc, tex)
             # at rest a mesh shows its default morph weights (the node's, else the mesh's),
             # as Blender shows shape keys at their values
@@ -566,9 +565,9 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
                 t = primitive_targets(g.accessor, prim, len(pos), uv_set, tc, tex,
                                       lambda r: g.fail(f"{what}: {r}"))    # noqa: B023
                 pos, nrm, uv = morph_primitive(pos, nrm, uv, t, _weights(g, w, t, what))
-            col = None
-            if "COLOR_0" in attr:
-                col = read(attr["COLOR_0"])[:, :3].astype(np.float64)
+            col = vertex("COLOR_0")
+            if col is not None:
+                col = col[:, :3]
             parts.append(("mesh", (pos, faces, nrm, uv, world, col, fm)))
     return parts, tuple(materials)
 
@@ -583,25 +582,48 @@ def _weights(g: GltfFile, w, targets: Targets, what: str) -> np.ndarray:
     return w
 
 
+#: Each vertex attribute semantic's allowed widths (glTF 2.0 "Meshes", attribute table).
+ATTRIBUTE_WIDTHS = {"POSITION": (3,), "NORMAL": (3,), "TANGENT": (4,), "TEXCOORD": (2,),
+                    "COLOR": (3, 4), "JOINTS": (4,), "WEIGHTS": (4,)}
+
+
 def primitive_reader(g: GltfFile, prim: dict, what: str):
-    """(read, attributes, faces) of a primitive.  Plain: ``g.accessor``, the primitive's
-    ``attributes`` and None (its ``indices`` are read by the caller).  Draco-compressed
-    (KHR_draco_mesh_compression): a reader of the decoded attributes, the attribute names
-    the data holds (each mapped to itself) and the decoded triangles.  Morph targets stay
-    uncompressed accessors in the decoded vertex order, which encoders keep for meshes
-    with targets (sequential encoding)."""
+    """(vertex, attributes, faces) of a primitive.  ``vertex(name)`` is attribute ``name``
+    as (V, k) float64 (None when absent), checked: k one of ATTRIBUTE_WIDTHS for its
+    semantic and V equal to POSITION's count.  Plain primitives read ``g``'s accessors
+    and return faces None (the caller reads ``indices``).  Draco-compressed ones
+    (KHR_draco_mesh_compression) read the decoded data and return its triangles;
+    ``attributes`` then maps each name the data holds to itself.  Morph targets stay
+    plain accessors in the decoded vertex order, which encoders keep for meshes with
+    targets (sequential encoding)."""
     attr = prim.get("attributes", {})
     if "POSITION" not in attr:
         raise g.fail(f"{what} has no POSITION")
     draco = (prim.get("extensions") or {}).get(DRACO)
-    if draco is None:
-        return g.accessor, attr, None
-    decoded, faces = _draco_decode(g, draco, attr, what)
-    attr = {n: n for n in attr if n in decoded}
-    if "POSITION" not in attr:
-        raise g.fail(f"{what}: the Draco extension does not list POSITION among its "
-                     "attributes")
-    return decoded.__getitem__, attr, faces
+    read, faces = g.accessor, None
+    if draco is not None:
+        decoded, faces = _draco_decode(g, draco, attr, what)
+        attr = {n: n for n in attr if n in decoded}
+        if "POSITION" not in attr:
+            raise g.fail(f"{what}: the Draco extension does not list POSITION among its "
+                         "attributes")
+        read = decoded.__getitem__
+    count = []
+
+    def vertex(name):
+        if name is None or name not in attr:
+            return None
+        a = np.asarray(read(attr[name]), dtype=np.float64)
+        widths = ATTRIBUTE_WIDTHS.get(name.split("_")[0] if name[-1].isdigit() else name)
+        if widths is not None and a.shape[1] not in widths:
+            raise g.fail(f"{what}: {name} has {a.shape[1]} components, glTF gives it "
+                         f"{' or '.join(map(str, widths))}")
+        if count and len(a) != count[0]:
+            raise g.fail(f"{what}: {name} has {len(a)} values for {count[0]} vertices")
+        return a
+
+    count.append(len(vertex("POSITION")))
+    return vertex, attr, faces
 
 
 def _draco_decode(g: GltfFile, ext: dict, accessors: dict, what: str):
