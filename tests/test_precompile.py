@@ -59,7 +59,9 @@ def captured(monkeypatch):
         def recording(kernel, ranges, args, *rest, _run=module.run_ranges, **kw):
             if any(kernel is j[0] for j in jobs if len(j) == 2):
                 a, b = ranges[0]
-                real[kernel] = tuple(numba.typeof(v) for v in (a, b, *args))
+                scratch = kw.get("scratch")     # run_ranges appends a range's scratch
+                extra = () if scratch is None else (scratch(*args),)
+                real[kernel] = tuple(numba.typeof(v) for v in (a, b, *args, *extra))
                 raise _Stop
             return _run(kernel, ranges, args, *rest, **kw)
         monkeypatch.setattr(module, "run_ranges", recording)

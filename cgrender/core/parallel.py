@@ -19,12 +19,22 @@ def split(n: int, size: int, start: int = 0) -> list[tuple[int, int]]:
     return [(a, min(stop, a + size)) for a in range(start, stop, size)]
 
 
-def run_ranges(kernel, ranges, args, progress=None, done0: int = 0, total: int | None = None):
+def run_ranges(kernel, ranges, args, progress=None, done0: int = 0, total: int | None = None,
+               scratch=None):
     """``kernel(a, b, *args)`` for every (a, b) in ``ranges``, on up to
     ``numba.get_num_threads()`` threads; ``progress(done, total)`` after each range (in
     completion order).  A failing range or Ctrl-C cancels the ranges not yet started and
-    re-raises."""
+    re-raises.
+
+    ``scratch``: optional ``callable(*args)`` making one range's scratch, passed as the
+    kernel's last argument (``kernel(a, b, *args, scratch(*args))``), a new one per range:
+    a kernel compiled without reference counting (core/jit.py ``band_hot``) cannot
+    allocate its own, and taking it as an argument lets the range loop and the per-row
+    work be one compiled function instead of a caller and a callee, each optimised by
+    LLVM over the whole call tree (one such level is seconds of first-run compile)."""
     total = len(ranges) + done0 if total is None else total
+    if scratch is not None:
+        kernel = _with_scratch(kernel, scratch)
     threads = min(numba.get_num_threads(), len(ranges))
     if threads <= 1:
         for i, (a, b) in enumerate(ranges):
@@ -43,3 +53,9 @@ def run_ranges(kernel, ranges, args, progress=None, done0: int = 0, total: int |
             for f in futures:
                 f.cancel()
             raise
+
+
+def _with_scratch(kernel, scratch):
+    def run(a, b, *args):
+        return kernel(a, b, *args, scratch(*args))
+    return run

@@ -5,7 +5,8 @@
 - :class:`Screen`: the screen triangles made by triangle setup (rasterize.py);
 - :class:`VisBuffer`: the per-sample visibility buffer filled by the raster stage;
 - :class:`RasterScene`: what shading reads (mesh, materials, lights, textures);
-- ``FilmBuffers`` (film/film.py): the resolved outputs.
+- ``FilmBuffers`` (film/film.py): the resolved outputs;
+- :class:`FragmentScratch`: one band's scratch of the fragment stage.
 
 Adding a material or light field changes scene/arrays.py, the loader and the build,
 never a kernel signature.
@@ -79,3 +80,12 @@ class RasterScene(NamedTuple):
     frame_textures: Textures | None   # textures/surface.frame_textures(textures)
     vcolors: np.ndarray       # (2, n, 3) float32 Gouraud vertex colours (front, back side)
     background: np.ndarray    # (3,) float64 linear RGB
+
+
+class FragmentScratch(NamedTuple):
+    """One band's scratch of the fragment stage (fragment.shade_rows), made by the caller:
+    the kernel allocates nothing."""
+
+    vis: np.ndarray           # (l, 3) float64 ones: the rasterizer casts no shadows
+    ti: np.ndarray            # (fragment.N_TI,) int64 per-triangle cache, integer part
+    tf: np.ndarray            # (fragment.N_TF,) float64 per-triangle cache, float part

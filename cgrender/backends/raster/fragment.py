@@ -45,7 +45,7 @@ import numpy as np
 from numba import prange
 
 from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
-from ...core.jit import band, hot, hot_inline, parallel
+from ...core.jit import band_hot, hot, hot_inline, parallel
 from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
@@ -61,6 +61,7 @@ from ...textures.surface import (
     triangle_uv_frame,
     vertex_color,
 )
+from .contract import FragmentScratch
 from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, edge_function
 
 FLAT = 0
@@ -227,7 +228,7 @@ def _uv_footprint(ti, tf, cbary, px_fixed, py_fixed, u, v):
     next sample to the right and below, minus (u, v) at fixed-point sample P.
 
     Compiled once and called, not inlined: only textured samples need it, and its two
-    inlined weight evaluations would add about 350 statements to every _shade_row
+    inlined weight evaluations would add about 350 statements to every shade_rows
     compile (Numba copies inlined IR); the call takes three small arrays."""
     w0, w1, w2 = _cached_weights(ti, tf, cbary, px_fixed + SUBPIXEL_SCALE, py_fixed)
     ux, vx = _uv_cached(tf, w0, w1, w2)
@@ -244,7 +245,7 @@ def _textured_material(tex, mats, mat, cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy)
 
     Compiled once and called, not inlined: only textured samples reach it, and it makes
     four texture lookups whose cost the call does not change, while inlined it added
-    about 500 statements to every _shade_row compile."""
+    about 500 statements to every shade_rows compile."""
     kdr, kdg, kdb, ksr, ksg, ksb = surface_colors(tex, mat, mats.kd, mats.ks, u, v,
                                                   dudx, dvdx, dudy, dvdy)
     kdr, kdg, kdb, ksr, ksg, ksb, shin = surface_pbr(
@@ -354,12 +355,25 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
     return r, g, b, nx, ny, nz, alr, alg, alb
 
 
-@hot
-def _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf):
-    """Resolve pixel row y: rgb, albedo (box mean), Z and N (front-most sample).
+@band_hot
+def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out, scratch):
+    """Resolve pixel rows y_first..y_last-1 into ``out`` (FilmBuffers), without the GIL
+    (pipeline.py runs bands of rows on several threads): per pixel, rgb and albedo (box
+    mean), Z and N (front-most sample).  ``scratch`` (:func:`fragment_scratch`) is the
+    band's own: the per-triangle cache (ti, tf) and the lights' visibility (ones).
 
     Flat shading without textures gives one colour per triangle: it is computed at the
-    triangle's first sample and reused (tf[_TF_FLAT:])."""
+    triangle's first sample and reused (tf[_TF_FLAT:]).
+
+    One compiled function for the band and its rows, without reference counting
+    (``band_hot``): it allocates nothing (the caller passes the scratch), so no array of
+    the bundles is increfed around the per-sample work, and LLVM optimises the inlined
+    shading tree once, not again in a caller."""
+    vis = scratch.vis
+    ti = scratch.ti
+    tf = scratch.tf
+    ti[_TI_T] = -1
+    ti[_TI_CMAT] = -1
     n = settings.ssaa
     flat = settings.mode == FLAT
     ids = vbuf.ids
@@ -370,98 +384,93 @@ def _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf):
     # the front-most sample only matters to the Z and N outputs (8 MB less to read at
     # 1080p when they are not asked for)
     need_depth = out.z.shape[0] != 0 or out.n.shape[0] != 0
-    for x in range(width):
-        ar = 0.0
-        ag = 0.0
-        ab = 0.0
-        alr = 0.0
-        alg = 0.0
-        alb = 0.0
-        zmin = math.inf
-        bnx = 0.0
-        bny = 0.0
-        bnz = 0.0
-        for j in range(n):
-            sy = y * n + j
-            for i in range(n):
-                sx = x * n + i
-                t = ids[sy, sx]
-                if t < 0:
-                    ar += background[0]
-                    ag += background[1]
-                    ab += background[2]
-                    continue
-                if t != ti[_TI_T]:
-                    _load_triangle(t, settings.mode, screen, scene, ti, tf)
-                if flat and ti[_TI_FLAT] != 0:
-                    r = tf[_TF_FLAT]
-                    g = tf[_TF_FLAT + 1]
-                    b = tf[_TF_FLAT + 2]
-                    nx = tf[_TF_FLAT + 3]
-                    ny = tf[_TF_FLAT + 4]
-                    nz = tf[_TF_FLAT + 5]
-                    sr = tf[_TF_FLAT + 6]
-                    sg = tf[_TF_FLAT + 7]
-                    sb = tf[_TF_FLAT + 8]
-                else:
-                    r, g, b, nx, ny, nz, sr, sg, sb = _shade_sample(
-                        sx, sy, view, settings, screen, scene, vis, ti, tf)
-                    if flat and ti[_TI_TEX] == 0:
-                        ti[_TI_FLAT] = 1
-                        tf[_TF_FLAT] = r
-                        tf[_TF_FLAT + 1] = g
-                        tf[_TF_FLAT + 2] = b
-                        tf[_TF_FLAT + 3] = nx
-                        tf[_TF_FLAT + 4] = ny
-                        tf[_TF_FLAT + 5] = nz
-                        tf[_TF_FLAT + 6] = sr
-                        tf[_TF_FLAT + 7] = sg
-                        tf[_TF_FLAT + 8] = sb
-                ar += r
-                ag += g
-                ab += b
-                alr += sr
-                alg += sg
-                alb += sb
-                d = zbuf[sy, sx] if need_depth else 0.0
-                if d < zmin:
-                    zmin = d
-                    bnx = nx
-                    bny = ny
-                    bnz = nz
-        store_pixel(out, y, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz)
-
-
-@band
-def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out):
-    """Resolve pixel rows y_first..y_last-1 into ``out`` (FilmBuffers), without the GIL
-    (pipeline.py runs bands of rows on several threads)."""
-    vis = np.ones((scene.lights.kind.shape[0], 3))
-    ti = np.empty(N_TI, np.int64)
-    tf = np.empty(N_TF)
-    ti[_TI_T] = -1
-    ti[_TI_CMAT] = -1
     for y in range(y_first, y_last):
-        _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf)
+        for x in range(width):
+            ar = 0.0
+            ag = 0.0
+            ab = 0.0
+            alr = 0.0
+            alg = 0.0
+            alb = 0.0
+            zmin = math.inf
+            bnx = 0.0
+            bny = 0.0
+            bnz = 0.0
+            for j in range(n):
+                sy = y * n + j
+                for i in range(n):
+                    sx = x * n + i
+                    t = ids[sy, sx]
+                    if t < 0:
+                        ar += background[0]
+                        ag += background[1]
+                        ab += background[2]
+                        continue
+                    if t != ti[_TI_T]:
+                        _load_triangle(t, settings.mode, screen, scene, ti, tf)
+                    if flat and ti[_TI_FLAT] != 0:
+                        r = tf[_TF_FLAT]
+                        g = tf[_TF_FLAT + 1]
+                        b = tf[_TF_FLAT + 2]
+                        nx = tf[_TF_FLAT + 3]
+                        ny = tf[_TF_FLAT + 4]
+                        nz = tf[_TF_FLAT + 5]
+                        sr = tf[_TF_FLAT + 6]
+                        sg = tf[_TF_FLAT + 7]
+                        sb = tf[_TF_FLAT + 8]
+                    else:
+                        r, g, b, nx, ny, nz, sr, sg, sb = _shade_sample(
+                            sx, sy, view, settings, screen, scene, vis, ti, tf)
+                        if flat and ti[_TI_TEX] == 0:
+                            ti[_TI_FLAT] = 1
+                            tf[_TF_FLAT] = r
+                            tf[_TF_FLAT + 1] = g
+                            tf[_TF_FLAT + 2] = b
+                            tf[_TF_FLAT + 3] = nx
+                            tf[_TF_FLAT + 4] = ny
+                            tf[_TF_FLAT + 5] = nz
+                            tf[_TF_FLAT + 6] = sr
+                            tf[_TF_FLAT + 7] = sg
+                            tf[_TF_FLAT + 8] = sb
+                    ar += r
+                    ag += g
+                    ab += b
+                    alr += sr
+                    alg += sg
+                    alb += sb
+                    d = zbuf[sy, sx] if need_depth else 0.0
+                    if d < zmin:
+                        zmin = d
+                        bnx = nx
+                        bny = ny
+                        bnz = nz
+            store_pixel(out, y, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz)
+
+
+def fragment_scratch(view, settings, screen, vbuf, scene, out) -> FragmentScratch:
+    """A new scratch for one band of :func:`shade_rows` (its arguments but the rows and
+    the scratch)."""
+    return FragmentScratch(vis=np.ones((scene.lights.kind.shape[0], 3)),
+                           ti=np.empty(N_TI, np.int64), tf=np.empty(N_TF))
 
 
 def late_callees(screen, scene):
     """The compiled callees of :func:`shade_rows` with the argument types its compile
     asks for, for core/precompile.py's ``own``: the driver compiles them while the
-    helper process is still copying and typing :func:`_shade_row` (about 5 s in), so the
+    helper process is still copying and typing :func:`shade_rows` (about 5 s in), so the
     helper loads them from the cache.  ``screen`` (a Screen, or its zero-size proxy)
-    and ``scene`` (RasterScene) as shade_rows gets them."""
+    and ``scene`` (RasterScene) as shade_rows gets them.
+
+    Only the texture sample (with its filters): since shade_rows became one function
+    (no separate row kernel), the helper's share is about 2 s shorter, and giving it the
+    uv footprint and the uv frame back (_uv_footprint, triangle_uv_frame, about 1.5 s)
+    evens the two processes' CPU time again (measured on first_picture: the driver had
+    waited 0 s for a helper done well before it)."""
     tex = scene.textures
-    mesh = scene.mesh
-    i8 = np.int64(0)
-    f8 = 0.0
     t = tex.mat_kd.dtype.type(0)    # texture numbers come from the material slots
     return [
         (_sample_compiled, (tex.texels, tex.level_offset, tex.level_width, tex.level_height,
                             tex.params, t, tex.first_level.dtype.type(0),
                             tex.n_levels.dtype.type(0), True, tex.wrap.dtype.type(0),
-                            tex.filter.dtype.type(0), *(f8,) * 6)),
-        (_uv_footprint, (np.empty(N_TI, np.int64), np.empty(N_TF), screen.cbary, i8, i8,
-                         f8, f8)),
-        (triangle_uv_frame, (mesh.positions, mesh.uvs, i8, i8, i8, *(f8,) * 6)),
+                            tex.filter.dtype.type(0), *(0.0,) * 6)),
     ]

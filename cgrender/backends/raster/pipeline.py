@@ -38,7 +38,13 @@ from ...scene.arrays import (
 from ...textures.surface import frame_textures
 from .contract import Cutout, RasterScene, RasterSettings, Screen, VisBuffer
 from .emitters import with_area_light_rectangles
-from .fragment import SHADING_CODES, late_callees, shade_rows, vertex_colors
+from .fragment import (
+    SHADING_CODES,
+    fragment_scratch,
+    late_callees,
+    shade_rows,
+    vertex_colors,
+)
 from .rasterize import bin_triangles, raster_tiles, setup_triangles
 from .splat import resolve_splats, splat_points
 from .visibility import processing_order
@@ -105,7 +111,8 @@ def _fragment_proxies(mesh, mats, lights, textures, cam, mode, ssaa, ortho, aovs
                         vcolors=np.zeros((2, 0, 3), f4),
                         background=np.zeros(3, np.float64))
     settings = RasterSettings(ssaa=int(ssaa), mode=mode, ortho=bool(ortho))
-    return (0, 0, make_view(cam), settings, screen, VisBuffer(ids, zbuf), scene, out)
+    args = (make_view(cam), settings, screen, VisBuffer(ids, zbuf), scene, out)
+    return (0, 0, *args, fragment_scratch(*args))
 
 
 def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
@@ -211,7 +218,8 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     precompile.wait()
     run_ranges(shade_rows, split(height, SHADE_ROWS), (view, settings, screen,
                                                        VisBuffer(ids, zbuf), scene, out),
-               progress, done0=done, total=done + -(-height // SHADE_ROWS))
+               progress, done0=done, total=done + -(-height // SHADE_ROWS),
+               scratch=fragment_scratch)
     if pts.radius.size:
         resolve_splats(n, pid, zbuf, off_x, off_y, pts, mats, lights, view, background, out)
     clock.lap("fragment")

@@ -25,7 +25,7 @@ from ...accel.kdtree import kd_closest_hit
 from ...accel.refit import cached_accel
 from ...core import precompile
 from ...core.constants import SELF_INTERSECTION_REL
-from ...core.jit import band, hot
+from ...core.jit import band_hot
 from ...core.parallel import run_ranges, split
 from ...film.film import Film, film_buffers, store_pixel
 from ...scene.arrays import (
@@ -57,17 +57,27 @@ from .whitted import (
 ROW_BATCH = 16
 
 
-@hot
-def _trace_row(y, view, settings, scene, out, work):
-    """Row y of trace_rows into ``out`` (FilmBuffers) at row ``y - settings.row0``.
+@band_hot
+def trace_rows(y_first, y_last, view, settings, scene, out, counts, work):
+    """Trace rows y_first..y_last-1 on the calling thread, without the GIL (each row
+    independent: render_trace runs bands of rows on several threads).
+
+    Only samples settings.s_first..s_last-1 of each pixel are traced (s_last < 0: up to
+    spp), still weighted 1/spp, so passes over disjoint sample ranges sum to the full
+    render.  Row y is stored at index ``y - settings.row0`` of ``out`` (FilmBuffers) and
+    of ``counts`` ((rows, N_COUNTS) int64), so a band of rows (a tile) can be rendered
+    into buffers of its own height; pixel y keeps its seed and camera ray.  ``work``
+    (:func:`new_work`) is the band's own scratch.
 
     Before each camera sample, ``work.lights.position`` is set to the light positions
     the sample sees: the point lights' and, for area lights, the sample's point of the
     rectangle (rays.light_sample), used by its whole ray tree.
 
-    Compiled without reference counting (``hot``): in a loop body that may allocate,
-    Numba increfs and decrefs every array of the scene bundles (over a hundred) around
-    each per-sample call, atomic operations on counters both threads share.
+    One compiled function for the band and its rows, without reference counting
+    (``band_hot``): it allocates nothing (the caller passes the scratch), so Numba does
+    not incref and decref every array of the scene bundles (over a hundred) around each
+    per-sample call, atomic operations on counters both threads share, and LLVM
+    optimises the per-sample call tree once, not again in a caller.
     """
     kd = scene.materials.kd
     lights = scene.lights
@@ -86,73 +96,54 @@ def _trace_row(y, view, settings, scene, out, work):
     has_area = False
     for i in range(lkind.shape[0]):
         has_area = has_area or lkind[i] == LIGHT_AREA
-    for x in range(width):
-        ar = 0.0
-        ag = 0.0
-        ab = 0.0
-        alr = 0.0
-        alg = 0.0
-        alb = 0.0
-        zmin = math.inf
-        bnx = 0.0
-        bny = 0.0
-        bnz = 0.0
-        for s in range(s_first, s_last):
-            px, py = sample_position(x, y, s, spp, seed, width)
-            if has_area:
-                for i in range(lkind.shape[0]):
-                    if lkind[i] == LIGHT_AREA:
-                        a, b = light_sample(x, y, s, spp, seed, width, i)
-                        for c in range(3):
-                            lpos[i, c] = (lcen[i, c] + (a - 0.5) * np.float64(lu[i, c])
-                                          + (b - 0.5) * np.float64(lv[i, c]))
-            ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(view, px, py)
-            r, g, b, t, nx, ny, nz, m = trace_sample(ox, oy, oz, dx, dy, dz, t0, t1,
-                                                     settings, scene, work)
-            ar += r
-            ag += g
-            ab += b
-            if m >= 0:
-                alr += kd[m, 0]
-                alg += kd[m, 1]
-                alb += kd[m, 2]
-            if m != -1:     # a surface, or an area light (whitted.AOV_EMITTER): Z and N
-                z = t * (dx * forward[0] + dy * forward[1] + dz * forward[2])
-                if z < zmin:
-                    zmin = z
-                    bnx = nx
-                    bny = ny
-                    bnz = nz
-        store_pixel(out, y - settings.row0, x, inv, ar, ag, ab, alr, alg, alb, zmin,
-                    bnx, bny, bnz)
-
-
-@band
-def trace_rows(y_first, y_last, view, settings, scene, out, counts):
-    """Trace rows y_first..y_last-1 on the calling thread, without the GIL (each row
-    independent: render_trace runs bands of rows on several threads).
-
-    Only samples settings.s_first..s_last-1 of each pixel are traced (s_last < 0: up to
-    spp), still weighted 1/spp, so passes over disjoint sample ranges sum to the full
-    render.  Row y is stored at index ``y - settings.row0`` of ``out`` (FilmBuffers) and
-    of ``counts`` ((rows, N_COUNTS) int64), so a band of rows (a tile) can be rendered
-    into buffers of its own height; pixel y keeps its seed and camera ray.
-    """
-    lights = scene.lights
-    sample_lights = Lights(lights.kind, lights.position.copy(), lights.direction,
-                           lights.intensity, lights.u, lights.v)
-    work = TraceWork(sample_lights, np.ones((lights.kind.shape[0], 3)),
-                     np.empty((2 * settings.max_depth + 4, 11)), np.zeros(N_COUNTS, np.int64),
-                     new_scratch(scene.accel), new_shape_scratch(scene.shapes))
     for y in range(y_first, y_last):
         work.counts[:] = 0
-        _trace_row(y, view, settings, scene, out, work)
+        for x in range(width):
+            ar = 0.0
+            ag = 0.0
+            ab = 0.0
+            alr = 0.0
+            alg = 0.0
+            alb = 0.0
+            zmin = math.inf
+            bnx = 0.0
+            bny = 0.0
+            bnz = 0.0
+            for s in range(s_first, s_last):
+                px, py = sample_position(x, y, s, spp, seed, width)
+                if has_area:
+                    for i in range(lkind.shape[0]):
+                        if lkind[i] == LIGHT_AREA:
+                            a, b = light_sample(x, y, s, spp, seed, width, i)
+                            for c in range(3):
+                                lpos[i, c] = (lcen[i, c] + (a - 0.5) * np.float64(lu[i, c])
+                                              + (b - 0.5) * np.float64(lv[i, c]))
+                ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(view, px, py)
+                r, g, b, t, nx, ny, nz, m = trace_sample(ox, oy, oz, dx, dy, dz, t0, t1,
+                                                         settings, scene, work)
+                ar += r
+                ag += g
+                ab += b
+                if m >= 0:
+                    alr += kd[m, 0]
+                    alg += kd[m, 1]
+                    alb += kd[m, 2]
+                if m != -1:     # a surface, or an area light (whitted.AOV_EMITTER): Z and N
+                    z = t * (dx * forward[0] + dy * forward[1] + dz * forward[2])
+                    if z < zmin:
+                        zmin = z
+                        bnx = nx
+                        bny = ny
+                        bnz = nz
+            store_pixel(out, y - settings.row0, x, inv, ar, ag, ab, alr, alg, alb, zmin,
+                        bnx, bny, bnz)
         for k in range(N_COUNTS):
             counts[y - settings.row0, k] = work.counts[k]
 
 
-def _work_proxy(settings, scene) -> TraceWork:
-    """A TraceWork of the types trace_rows makes (for core/precompile.py)."""
+def new_work(view, settings, scene, out=None, counts=None) -> TraceWork:
+    """A new scratch for one band of :func:`trace_rows` (its arguments but the rows and
+    the scratch): the light positions start as the scene's (point lights keep them)."""
     lights = scene.lights
     return TraceWork(Lights(lights.kind, lights.position.copy(), lights.direction,
                             lights.intensity, lights.u, lights.v),
@@ -275,10 +266,10 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
         a = scene.accel
         ray = (0.0,) * 8
         stack_n, stack_t = np.empty(a.stack_size, np.int32), np.empty(2 * a.stack_size)
-        work = _work_proxy(settings, scene)
+        work = new_work(view, settings, scene)
         hit = (0, 0)            # (kind, index): int64, as whitted.intersect_scene returns
         precompile.start(
-            [(trace_rows, (0, 0, view, settings, scene, out, counts))],
+            [(trace_rows, (0, 0, view, settings, scene, out, counts, work))],
             own=[(brute_closest_hit, (traced.positions, traced.indices, *ray)),
                  (kd_closest_hit, (a.kd_bounds, a.kd_split, a.kd_node, a.kd_prims,
                                    traced.positions, traced.indices, *ray, stack_n, stack_t)),
@@ -296,7 +287,7 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     scene = scene._replace(accel=structure)
     args = (view, settings, scene, out, counts)
     precompile.wait()
-    run_ranges(trace_rows, bands, args, progress)
+    run_ranges(trace_rows, bands, args, progress, scratch=new_work)
     film.set_aovs(out.z, out.n, out.albedo)
     if "cost" in film.aovs:
         film.aovs["cost"][...] = trace_cost(view, settings, scene, band0, band)
