@@ -19,7 +19,8 @@ conservative steps only (``relax=False``), in the same run.
 
 Prints ns/ray and Mrays/s for each (median of ``--repeats``), the ratio of sphere tracing
 to mesh + BVH also as the median over ``--repeats`` interleaved pairs of runs (steadier
-on a loaded machine), the triangle count and how
+on a loaded machine) and as the ratio of their process CPU times (steady with
+``--threads 1``), the triangle count and how
 many rays agree on hit / miss, and the median |t_sdf - t_mesh| (the tessellation error).
 Report the machine state with the numbers (2 shared cores here).
 """
@@ -61,15 +62,20 @@ def rays(size, lo, hi):
     return np.ascontiguousarray(np.broadcast_to(eye, d.shape)), np.ascontiguousarray(d)
 
 
+CPU = {}     # fn -> process CPU times of its calls (steady on a loaded machine with --threads 1)
+
+
 def best_time(fn, repeats):
     """Median wall time of ``repeats`` calls (steadier than the minimum on a shared
-    machine) and the last result."""
+    machine) and the last result; the calls' process CPU times are kept in CPU[fn]."""
     times = []
     out = None
     for _ in range(repeats):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
+        CPU.setdefault(fn, []).append(time.process_time() - c0)
     return float(np.median(times)), out
 
 
@@ -78,9 +84,14 @@ def main():
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--resolution", type=int, default=128)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=None,
+                    help="Numba threads (default all); with 1, the CPU-time ratio printed "
+                         "beside the wall-time ones barely moves with other processes' load")
     args = ap.parse_args()
 
     import numba
+    if args.threads:
+        numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
 
     from cgrender.accel import build_accel, intersect_rays
     from cgrender.backends.trace.sphere_tracing import (
@@ -117,9 +128,11 @@ def main():
         t_mesh, (tri, tm, _b1, _b2) = best_time(run_mesh, args.repeats)
         # the ratio from interleaved pairs (sphere tracing, then the mesh, repeated): load
         # that drifts during the run moves both halves of a pair alike
+        CPU.clear()
         pairs = [best_time(run_sdf, 1)[0] / best_time(run_mesh, 1)[0]
                  for _ in range(args.repeats)]
         ratio = float(np.median(pairs))
+        cpu_ratio = float(np.median(CPU[run_sdf]) / np.median(CPU[run_mesh]))
         n = o.shape[0]
         hit_s = np.isfinite(ts)
         hit_m = tri >= 0
@@ -128,7 +141,8 @@ def main():
         both_s = hit_s & np.isfinite(th)
         print(f"{name:8s} {'sphere tracing':14s} {1e9 * t_sdf / n:9.1f} {n / t_sdf / 1e6:8.2f}  "
               f"{len(prog.op)} ops, {hit_s.mean():.0%} hit, x{t_sdf / t_mesh:.2f} of mesh + BVH "
-              f"(x{ratio:.2f}: median of {args.repeats} interleaved pairs)")
+              f"(x{ratio:.2f}: median of {args.repeats} interleaved pairs; x{cpu_ratio:.2f} of "
+              f"their CPU time)")
         print(f"{'':8s} {'  Hart steps':14s} {1e9 * t_hart / n:9.1f} {n / t_hart / 1e6:8.2f}  "
               f"conservative steps only (relax=False): x{t_hart / t_mesh:.2f} of mesh + BVH, "
               f"hit/miss agree {np.mean(hit_s == np.isfinite(th)):.2%}, max |dt| "

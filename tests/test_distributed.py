@@ -83,6 +83,14 @@ def test_tiles_assembled_in_the_film_are_bit_identical(scene_file, whole):
     assert np.isinf(film.aovs["Z"]).any() and np.isfinite(film.aovs["Z"]).any()
 
 
+def test_a_sink_takes_each_result_as_it_arrives_and_the_list_keeps_none():
+    got = []
+    out = D.InProcess().map(lambda a, b: a * b, [(1, 2), (3, 4), (5, 6)],
+                            sink=lambda i, r: got.append((i, r)))
+    assert got == [(0, 2), (1, 12), (2, 30)] and out == [None, None, None]
+    assert D.InProcess().map(lambda a: -a, [(1,), (2,)]) == [-1, -2]      # no sink: kept
+
+
 def test_paste_rejects_a_tile_that_does_not_fit():
     f = Film(4, 4, ("depth",))
     with pytest.raises(ValueError):
