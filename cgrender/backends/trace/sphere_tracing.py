@@ -87,8 +87,7 @@ _RETRY = 2      # the safe step after an enhanced one failed its check
 _BRACKET = 3    # a regula falsi point inside a bracket
 
 
-@jit
-def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz,
+def _sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz,
                  t_min, t_max, tol, max_steps, vs, xs, ds, relax):
     """Ray against one program -> (hit: bool, t).  lo, hi : (3,) world bounds;
     vs, xs, ds : the interpreter's scratch stacks (see implicit.eval_program).
@@ -236,6 +235,12 @@ def sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz
         phase = _MARCH
 
 
+sphere_trace = jit(_sphere_trace)
+#: the same march inlined at the Numba-IR level, for the ray loop of the batch query
+#: (_trace_chunk): a call passes the eight arrays as structs, about 60 words per ray
+_sphere_trace_inline = jit_inline(_sphere_trace)
+
+
 @jit_inline
 def _accept(t, t_min, t_max):
     if t > t_min and t < t_max:
@@ -280,10 +285,10 @@ def _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions
     ds = np.empty((depth, 4))
     n = op.shape[0]
     for i in range(start, end):
-        hit, t = sphere_trace(op, arg, param, 0, n, lip, lo, hi, origins[i, 0], origins[i, 1],
-                              origins[i, 2], directions[i, 0], directions[i, 1],
-                              directions[i, 2], t_min, t_max, tol, max_steps, vs, xs, ds,
-                              relax)
+        hit, t = _sphere_trace_inline(op, arg, param, 0, n, lip, lo, hi, origins[i, 0],
+                                      origins[i, 1], origins[i, 2], directions[i, 0],
+                                      directions[i, 1], directions[i, 2], t_min, t_max, tol,
+                                      max_steps, vs, xs, ds, relax)
         out[i] = t if hit else math.inf
 
 
