@@ -13,6 +13,14 @@ CPU), the fragment stage (where the lookups happen) and the difference to the un
 frame; then the two issue-16 figures from the CPU times, which a loaded machine disturbs
 less than wall times: trilinear's share of its frame and anisotropic's extra cost over
 the untextured frame as a ratio to trilinear's.
+
+``--lookups`` also times the lookup alone (``lookup._sample_compiled``, the one compiled
+call a textured fragment makes per texture), one thread, on every pixel's uv and uv
+footprint of the same frame (computed here by intersecting the pixel rays with the floor:
+1 uv unit = one 16 x 16 plane), in scanline order: ns per lookup per filter, the minimum
+of ``--repeats`` CPU times.  The difference between a frame's extra cost per pixel and
+this figure is what the fragment stage spends around the lookup (uv, footprint, the
+material's texture slots).
 """
 from __future__ import annotations
 
@@ -52,12 +60,77 @@ def _objects():
     return "\n".join(rows)
 
 
+def _floor_footprints(width, height):
+    """(k, 6) uv, du/dx, dv/dx, du/dy, dv/dy per pixel that sees the floor (the SCENE
+    camera: eye (0, 3, 4), look at (0, 0, -0.6), 60 degrees vertical fov)."""
+    eye = np.array([0.0, 3.0, 4.0])
+    fwd = np.array([0.0, 0.0, -0.6]) - eye
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    th = np.tan(np.radians(30.0))
+
+    def uv_at(px, py):
+        sx = (2.0 * (px + 0.5) / width - 1.0) * th * width / height
+        sy = (1.0 - 2.0 * (py + 0.5) / height) * th
+        d = fwd[None] + sx[:, None] * right[None] + sy[:, None] * up[None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -eye[1] / d[:, 1]
+        p = eye[None] + t[:, None] * d
+        ok = ((d[:, 1] < 0) & (np.abs(p[:, 0]) < 64) & (p[:, 2] > -120) & (p[:, 2] < 8)
+              & (t < 500))
+        return p[:, 0] / 16.0, -p[:, 2] / 16.0, ok
+
+    yy, xx = np.mgrid[0:height, 0:width]
+    xx = xx.ravel().astype(np.float64)
+    yy = yy.ravel().astype(np.float64)
+    u, v, ok = uv_at(xx, yy)
+    ux, vx, _ = uv_at(xx + 1.0, yy)
+    uy, vy, _ = uv_at(xx, yy + 1.0)
+    return np.ascontiguousarray(np.stack([u, v, ux - u, vx - v, uy - u, vy - v], 1)[ok])
+
+
+def _time_lookups(tex, width, height, repeats):
+    from numba import njit
+
+    from cgrender.textures.lookup import FILTER_CODES, _sample_compiled
+
+    @njit
+    def lookups(texels, levels, params, first, n_levels, filt, uv):
+        acc = 0.0
+        for k in range(uv.shape[0]):
+            r, g, b = _sample_compiled(texels, levels, params, 0, first, n_levels, False,
+                                       0, filt, uv[k, 0], uv[k, 1], uv[k, 2], uv[k, 3],
+                                       uv[k, 4], uv[k, 5])
+            acc += r + g + b
+        return acc
+
+    uv = _floor_footprints(width, height)
+    fp = np.maximum(np.hypot(uv[:, 2], uv[:, 3]), np.hypot(uv[:, 4], uv[:, 5])) * 1024
+    print(f"# lookups alone, 1 thread, {len(uv)} pixels; footprint in level-0 texels, "
+          "percentiles 10/50/90/99: " + " ".join(f"{x:.2f}" for x in
+                                                  np.percentile(fp, [10, 50, 90, 99])))
+    args = (tex.texels, tex.levels, tex.params, tex.first_level[0], tex.n_levels[0])
+    for name in ("nearest", "bilinear", "trilinear", "anisotropic"):
+        filt = FILTER_CODES[name]
+        lookups(*args, filt, uv)
+        ts = []
+        for _ in range(max(1, repeats)):
+            c0 = time.process_time()
+            lookups(*args, filt, uv)
+            ts.append(time.process_time() - c0)
+        print(f"{name:<12} {min(ts) / len(uv) * 1e9:6.1f} ns per lookup")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=int, default=1920)
     ap.add_argument("--height", type=int, default=1080)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--warmup", type=int, default=1)
+    ap.add_argument("--lookups", action="store_true",
+                    help="also time the lookup alone on the frame's footprints")
     args = ap.parse_args(argv)
 
     import numba
@@ -103,6 +176,8 @@ def main(argv=None) -> int:
             base = ms
         extra = "" if name == "untextured" else f"{ms - base:+9.1f} ms ({100 * (ms - base) / ms:4.1f} %)"
         print(f"{name:<12} {ms:9.1f} {cpu_of[name]:8.1f} {fr:12.1f} {extra:>14}")
+    if args.lookups:
+        _time_lookups(arrays.textures, args.width, args.height, args.repeats)
     u, tri, an = cpu_of["untextured"], cpu_of["trilinear"], cpu_of["anisotropic"]
     print(f"# cpu: trilinear share of its frame {100 * (tri - u) / tri:.1f} % (target <= 15 %), "
           f"anisotropic / trilinear extra cost {(an - u) / (tri - u):.2f} (target <= 2)")

@@ -193,6 +193,11 @@ class Textures(NamedTuple):
                                           # shading point (textures/surface.surface_pbr):
                                           # baseColorFactor (3), metallicFactor,
                                           # roughnessFactor, 1; all 0 = not such a material
+    levels: np.ndarray | None = None      # (L, 4) int64 per level: level_offset,
+                                          # level_width, level_height, 0 (the one level
+                                          # table the compiled lookup takes: each array a
+                                          # compiled call passes costs, lookup.py); None in
+                                          # hand-built arrays = made from the three
 
 
 def no_textures(n_materials: int) -> Textures:
@@ -207,7 +212,18 @@ def no_textures(n_materials: int) -> Textures:
                     mat_bump_strength=np.zeros(n_materials, np.float32),
                     mat_normal=none.copy(), mat_ke=none.copy(), mat_alpha=none.copy(),
                     mat_normal_scale=np.ones(n_materials, np.float32),
-                    mat_mr=none.copy(), mat_pbr=np.zeros((n_materials, 6), np.float32))
+                    mat_mr=none.copy(), mat_pbr=np.zeros((n_materials, 6), np.float32),
+                    levels=np.zeros((0, 4), np.int64))
+
+
+def level_table(level_offset, level_width, level_height) -> np.ndarray:
+    """Textures.levels: (L, 4) int64 rows (offset, width, height, 0)."""
+    n = len(level_offset)
+    out = np.zeros((n, 4), np.int64)
+    out[:, 0] = level_offset
+    out[:, 1] = level_width
+    out[:, 2] = level_height
+    return out
 
 
 def complete_materials(materials: Materials) -> Materials:
@@ -227,7 +243,8 @@ def complete_materials(materials: Materials) -> Materials:
 
 def complete_textures(textures: Textures | None, n_materials: int) -> Textures:
     """``textures`` (no_textures when None) with mat_ke / mat_alpha / mat_mr = -1,
-    mat_normal_scale = 1 and mat_pbr = 0 where a hand-built table left them None."""
+    mat_normal_scale = 1, mat_pbr = 0 and levels from the level arrays where a
+    hand-built table left them None."""
     if textures is None:
         return no_textures(n_materials)
     rep = {}
@@ -241,6 +258,9 @@ def complete_textures(textures: Textures | None, n_materials: int) -> Textures:
         rep["mat_mr"] = np.full(n_materials, -1, np.int32)
     if textures.mat_pbr is None:
         rep["mat_pbr"] = np.zeros((n_materials, 6), np.float32)
+    if textures.levels is None:
+        rep["levels"] = level_table(textures.level_offset, textures.level_width,
+                                    textures.level_height)
     return textures._replace(**rep) if rep else textures
 
 

@@ -70,10 +70,12 @@ class TextureAtlas:
         cat = lambda parts, dt, shape=(0,): (np.ascontiguousarray(np.concatenate(parts), dt)
                                              if parts else np.zeros(shape, dt))
         i32 = lambda x: np.ascontiguousarray(x, np.int32)
+        level_offset = cat(offsets, np.int64)
+        level_width = cat(widths, np.int32)
+        level_height = cat(heights, np.int32)
         return A.Textures(
             texels=cat(texels, np.float32, (0, 3)),
-            level_offset=cat(offsets, np.int64), level_width=cat(widths, np.int32),
-            level_height=cat(heights, np.int32),
+            level_offset=level_offset, level_width=level_width, level_height=level_height,
             first_level=np.array(first, np.int32), n_levels=np.array(count, np.int32),
             kind=np.array([r[0] for r in self.rows], np.int8),
             wrap=np.array([r[1] for r in self.rows], np.int8),
@@ -89,4 +91,5 @@ class TextureAtlas:
             mat_mr=i32(mat_mr if mat_mr is not None else np.full(len(mat_kd), -1)),
             mat_pbr=np.ascontiguousarray(
                 np.asarray(mat_pbr, np.float32).reshape(-1, 6) if mat_pbr is not None
-                else np.zeros((len(mat_kd), 6)), np.float32))
+                else np.zeros((len(mat_kd), 6)), np.float32),
+            levels=A.level_table(level_offset, level_width, level_height))

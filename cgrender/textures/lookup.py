@@ -35,8 +35,9 @@ Filters
 
       Lx = |(du/dx w0, dv/dx h0)|,  Ly = |(du/dy w0, dv/dy h0)|,  lod = log2(max(Lx, Ly))
 
-  clamped to [0, L - 1]; D = floor(lod); bilinear in levels D and D + 1, blended by
-  Lerp(lod - D, ...).  At an integer lod this is exactly bilinear in that level.
+  (computed as log2(max(Lx^2, Ly^2)) / 2) clamped to [0, L - 1]; D = floor(lod);
+  bilinear in levels D and D + 1, blended by Lerp(lod - D, ...).  At an integer lod this
+  is exactly bilinear in that level.
 - anisotropic: the footprint is an ellipse with axes (du/dx, dv/dx) and (du/dy, dv/dy);
   N = min(ceil(major / minor), MAX_ANISOTROPY) trilinear probes are spaced evenly along
   the major axis (at offsets ((k + 1/2) / N - 1/2) * major axis, k = 0 .. N - 1), each
@@ -83,7 +84,7 @@ FILTER_CODES = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR,
 _TINY = 1e-12
 
 
-@hot
+@hot_inline
 def wrap_index(i, n, mode):
     """Texel index i of an axis of n texels under wrap ``mode`` (module docstring)."""
     if mode == WRAP_CLAMP:
@@ -96,7 +97,7 @@ def wrap_index(i, n, mode):
     return i % n
 
 
-@hot
+@hot_inline
 def wrap_pair(i, n, mode):
     """(wrap_index(i), wrap_index(i + 1)): the two texels of a bilinear axis, with one
     index reduction instead of two under repeat."""
@@ -112,18 +113,21 @@ def wrap_pair(i, n, mode):
 # reference counting of each of them (measured ~15 ns per array, ~300 ns per call with
 # the whole tuple), far more than a lookup itself.  For the same reason the helpers are
 # compiled without reference counting (@hot: they never allocate).  A call between
-# compiled functions copies every array argument as a 7-9 word struct: a bilinear
-# lookup that took the four atlas arrays cost 37 ns per call against 6 ns of work
-# (measured), so the compiled level lookups (_nearest, _bilinear) take the texel array
-# and the level's offset and size as scalars; the trilinear blend and the isotropic
-# probe are inlined into the one compiled lookup (_sample_compiled).
+# compiled functions copies every array argument as a 7-9 word struct, so the backends
+# make exactly one call per lookup (_sample_compiled, 3 arrays) and everything below it
+# is inlined: the level lookups used to be compiled functions of their own (a bilinear
+# level one call, a trilinear lookup two or three), and a trilinear lookup of the
+# bench_textures frame's footprints took 71 ns with them against 36 ns inlined (1 thread,
+# the same float32 texels; 8-bit texels with a decode table measured the same 36 ns, so
+# the texel format is not where the time goes).  Level selection (one log2) runs once
+# per lookup, also for the N probes of an anisotropic lookup, which share their level.
 
 @hot_inline
 def _texel(texels, o):
     return (float(texels[o, 0]), float(texels[o, 1]), float(texels[o, 2]))
 
 
-@hot
+@hot_inline
 def _nearest(texels, base, w, h, wrap, u, v):
     """:func:`nearest_level` in the level whose texels start at row ``base``, w x h."""
     i = wrap_index(int(math.floor(u * w)), w, wrap)
@@ -142,7 +146,7 @@ def lerp(x, a, b):
     return a + x * (b - a)
 
 
-@hot
+@hot_inline
 def _bilinear(texels, base, w, h, wrap, u, v):
     """:func:`bilinear_level` in the level whose texels start at row ``base``, w x h."""
     x = u * w - 0.5
@@ -171,17 +175,37 @@ def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
 
 
 @hot_inline
+def level_of_detail(n_levels, lod):
+    """(D, f): the level floor(lod) and the blend fraction lod - D, for lod clamped to
+    [0, n_levels - 1] (NaN counts as 0); f = 0 at the top level."""
+    top = n_levels - 1
+    if not lod > 0.0:       # also NaN
+        return 0, 0.0
+    if lod >= top:
+        return top, 0.0
+    d = int(math.floor(lod))
+    return d, lod - d
+
+
+@hot_inline
+def _trilinear_at(texels, levels, level, f, wrap, u, v):
+    """Bilinear in ``level`` and, when f > 0, in ``level`` + 1, blended by f (``levels``:
+    Textures.levels)."""
+    a0, a1, a2 = _bilinear(texels, levels[level, 0], levels[level, 1], levels[level, 2],
+                           wrap, u, v)
+    if f == 0.0:
+        return a0, a1, a2
+    k = level + 1
+    b0, b1, b2 = _bilinear(texels, levels[k, 0], levels[k, 1], levels[k, 2], wrap, u, v)
+    return lerp(f, a0, b0), lerp(f, a1, b1), lerp(f, a2, b2)
+
+
+@hot_inline
 def trilinear(texels, loff, lw, lh, first, n_levels, wrap, u, v, lod):
     """Bilinear in levels floor(lod) and floor(lod) + 1 of a texture whose levels are
     first .. first + n_levels - 1, blended by the fraction (lod clamped to
     [0, n_levels - 1])."""
-    top = n_levels - 1
-    if not lod > 0.0:       # also NaN
-        lod = 0.0
-    if lod >= top:
-        return bilinear_level(texels, loff, lw, lh, first + top, wrap, u, v)
-    d = int(math.floor(lod))
-    f = lod - d
+    d, f = level_of_detail(n_levels, lod)
     a0, a1, a2 = bilinear_level(texels, loff, lw, lh, first + d, wrap, u, v)
     if f == 0.0:
         return a0, a1, a2
@@ -219,78 +243,99 @@ def checker(params, t, u, v, width):
     return (a * p[t, 2] + b * p[t, 5], a * p[t, 3] + b * p[t, 6], a * p[t, 4] + b * p[t, 7])
 
 
-@hot_inline
-def _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels, wrap, u, v,
-           width_texels):
-    """One isotropic filtered probe whose footprint is ``width_texels`` level-0 texels."""
-    if is_checker:
-        return checker(params, t, u, v, width_texels)
-    lod = math.log2(width_texels) if width_texels > _TINY else 0.0
-    return trilinear(texels, loff, lw, lh, first, n_levels, wrap, u, v, lod)
-
-
 @jit_inline
 def sample_filtered(tex, t, filt, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with filter ``filt`` (FILTER_*) and the given footprint:
     linear (r, g, b) as float64 (convenience form of :func:`sample_arrays`)."""
-    return sample_arrays(tex.texels, tex.level_offset, tex.level_width, tex.level_height,
-                         tex.first_level, tex.n_levels, tex.kind, tex.wrap, tex.params,
-                         t, filt, u, v, dudx, dvdx, dudy, dvdy)
+    return sample_arrays(tex.texels, tex.levels, tex.first_level, tex.n_levels, tex.kind,
+                         tex.wrap, tex.params, t, filt, u, v, dudx, dvdx, dudy, dvdy)
 
 
 @jit_inline
-def sample_arrays(texels, loff, lw, lh, first_level, n_levels_, kind, wraps, params, t, filt,
+def sample_arrays(texels, levels, first_level, n_levels_, kind, wraps, params, t, filt,
                   u, v, dudx, dvdx, dudy, dvdy):
-    """:func:`sample_filtered` on the Textures arrays passed one by one (the form the
-    backends call: see the note above :func:`_texel`)."""
-    return _sample_texture(texels, loff, lw, lh, params, t, first_level[t], n_levels_[t],
+    """:func:`sample_filtered` on the Textures arrays passed one by one (``levels``:
+    Textures.levels)."""
+    return _sample_texture(texels, levels, params, t, first_level[t], n_levels_[t],
                            kind[t] == TEX_CHECKER, wraps[t], filt,
                            u, v, dudx, dvdx, dudy, dvdy)
 
 
 @jit_inline
-def _sample_texture(texels, loff, lw, lh, params, t, first, n_levels, is_checker, wrap, filt,
+def _sample_texture(texels, levels, params, t, first, n_levels, is_checker, wrap, filt,
                     u, v, dudx, dvdx, dudy, dvdy):
-    """:func:`sample_arrays` with texture t's entries of the per-texture tables given."""
-    if filt == FILTER_NEAREST or filt == FILTER_BILINEAR:
+    """:func:`sample_arrays` with texture t's entries of the per-texture tables given.
+
+    Every filter but nearest is one loop of n probes (n = 1 but for anisotropic
+    minification) at one box width: bilinear is the probe at width 0 (lod 0), trilinear
+    the probe at the footprint's larger axis.  The level (one log2) is chosen once: the
+    N probes of an anisotropic lookup share it."""
+    if filt == FILTER_NEAREST:
         if is_checker:
             return checker(params, t, u, v, 0.0)
-        if filt == FILTER_NEAREST:
-            return nearest_level(texels, loff, lw, lh, first, wrap, u, v)
-        return bilinear_level(texels, loff, lw, lh, first, wrap, u, v)
+        return _nearest(texels, levels[first, 0], levels[first, 1], levels[first, 2], wrap,
+                        u, v)
+    n = 1
+    width = 0.0     # checker: the box width in cells
+    lod = 0.0       # image: the level of detail
+    mu = 0.0
+    mv = 0.0
+    if filt != FILTER_BILINEAR:
+        if is_checker:
+            sw = float(params[t, 0])
+            sh = float(params[t, 1])
+        else:
+            sw = float(levels[first, 1])
+            sh = float(levels[first, 2])
+        ax = dudx * sw
+        ay = dvdx * sh
+        bx = dudy * sw
+        by = dvdy * sh
+        la2 = ax * ax + ay * ay
+        lb2 = bx * bx + by * by
+        if filt == FILTER_TRILINEAR or max(la2, lb2) <= 1.0:
+            # isotropic, and anisotropic magnification (nothing to gain from probes):
+            # lod = log2(sqrt(w2)) = log2(w2) / 2, without the sqrt's latency ahead of
+            # the texel addresses (the same lod to the last bit or two)
+            w2 = max(la2, lb2)
+            if is_checker:
+                width = math.sqrt(w2)
+            elif w2 > _TINY * _TINY:
+                lod = 0.5 * math.log2(w2)
+        else:
+            la = math.sqrt(la2)
+            lb = math.sqrt(lb2)
+            if lb > la:   # make a the major axis
+                ax, ay = bx, by
+                la, lb = lb, la
+            ratio = la / max(lb, _TINY)
+            n = int(min(math.ceil(ratio - 1e-9), MAX_ANISOTROPY))
+            n = max(n, 1)
+            width = max(la / n, lb)
+            # the major axis in uv units
+            mu = ax / sw
+            mv = ay / sh
+            if width > _TINY:
+                lod = math.log2(width)
+    d = 0
+    f = 0.0
     if is_checker:
-        sw = float(params[t, 0])
-        sh = float(params[t, 1])
+        if n == 1:
+            return checker(params, t, u, v, width)
     else:
-        sw = float(lw[first])
-        sh = float(lh[first])
-    ax = dudx * sw
-    ay = dvdx * sh
-    bx = dudy * sw
-    by = dvdy * sh
-    la = math.sqrt(ax * ax + ay * ay)
-    lb = math.sqrt(bx * bx + by * by)
-    if filt == FILTER_TRILINEAR or max(la, lb) <= 1.0:
-        # isotropic, and anisotropic magnification (nothing to gain from probes)
-        return _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels, wrap,
-                      u, v, max(la, lb))
-    if lb > la:   # make a the major axis
-        ax, ay, bx, by = bx, by, ax, ay
-        la, lb = lb, la
-    ratio = la / max(lb, _TINY)
-    n = int(min(math.ceil(ratio - 1e-9), MAX_ANISOTROPY))
-    n = max(n, 1)
-    width = max(la / n, lb)
-    # the major axis in uv units
-    mu = ax / sw
-    mv = ay / sh
+        d, f = level_of_detail(n_levels, lod)
+        d += first
+        if n == 1:
+            return _trilinear_at(texels, levels, d, f, wrap, u, v)
     r = 0.0
     g = 0.0
     b = 0.0
     for k in range(n):
         s = (k + 0.5) / n - 0.5
-        pr, pg, pb = _probe(texels, loff, lw, lh, params, is_checker, t, first, n_levels,
-                            wrap, u + s * mu, v + s * mv, width)
+        if is_checker:
+            pr, pg, pb = checker(params, t, u + s * mu, v + s * mv, width)
+        else:
+            pr, pg, pb = _trilinear_at(texels, levels, d, f, wrap, u + s * mu, v + s * mv)
         r += pr
         g += pg
         b += pb
@@ -299,10 +344,13 @@ def _sample_texture(texels, loff, lw, lh, params, t, first, n_levels, is_checker
 
 
 @hot
-def _sample_compiled(texels, loff, lw, lh, params, t, first, n_levels, is_checker, wrap, filt,
+def _sample_compiled(texels, levels, params, t, first, n_levels, is_checker, wrap, filt,
                      u, v, dudx, dvdx, dudy, dvdy):
-    """:func:`_sample_texture`, compiled once: the body of :func:`sample`."""
-    return _sample_texture(texels, loff, lw, lh, params, t, first, n_levels, is_checker,
+    """:func:`_sample_texture`, compiled once: the body of :func:`sample`.  It takes 3
+    arrays (each array a compiled call passes is copied as a 7-9 word struct: with the
+    level offsets, widths and heights as 3 arrays the call cost about 15 ns more than the
+    lookup inlined, with one level table about 7)."""
+    return _sample_texture(texels, levels, params, t, first, n_levels, is_checker,
                            wrap, filt, u, v, dudx, dvdx, dudy, dvdy)
 
 
@@ -311,14 +359,13 @@ def sample(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with its own filter (the scene build has already applied a
     global ``texture_filter`` override to ``tex.filter``).
 
-    Inlined: it hands the compiled lookup the 5 atlas arrays it reads and texture t's
+    Inlined: it hands the compiled lookup the 3 atlas arrays it reads and texture t's
     table entries as scalars, not the whole Textures bundle (about 20 arrays, each
     passed as a 7-9 word struct: a call that copied them cost about as much as the
     lookup itself)."""
-    return _sample_compiled(tex.texels, tex.level_offset, tex.level_width, tex.level_height,
-                            tex.params, t, tex.first_level[t], tex.n_levels[t],
-                            tex.kind[t] == TEX_CHECKER, tex.wrap[t], tex.filter[t],
-                            u, v, dudx, dvdx, dudy, dvdy)
+    return _sample_compiled(tex.texels, tex.levels, tex.params, t, tex.first_level[t],
+                            tex.n_levels[t], tex.kind[t] == TEX_CHECKER, tex.wrap[t],
+                            tex.filter[t], u, v, dudx, dvdx, dudy, dvdy)
 
 
 @jit

@@ -56,6 +56,16 @@ def needs_uv(tex, m):
 
 
 @jit_inline
+def only_kd_texture(tex, m):
+    """True when material m's only texture lookup is kd (no ks, emission,
+    metallic-roughness texture nor per-point glTF mapping): then kd is the texture times
+    the vertex colour and everything else the material's constants (the backends' fast
+    path; bump and normal maps are handled apart)."""
+    return (tex.mat_kd[m] >= 0 and tex.mat_ks[m] < 0 and tex.mat_ke[m] < 0
+            and tex.mat_mr[m] < 0 and tex.mat_pbr[m, 5] == 0.0)
+
+
+@jit_inline
 def vertex_color(colors, i0, i1, i2, b0, b1, b2):
     """Linear vertex colour at barycentrics (b0, b1, b2) of the triangle (i0, i1, i2);
     white when the mesh has none (``colors`` with zero rows, arrays.NO_COLORS)."""

@@ -50,11 +50,12 @@ from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
 from ...shading.shade import shade_lit, shade_point_colors
-from ...textures.lookup import _sample_compiled
+from ...textures.lookup import _sample_compiled, sample
 from ...textures.surface import (
     frame_normal,
     has_frame_map,
     needs_uv,
+    only_kd_texture,
     surface_colors,
     surface_emission,
     surface_pbr,
@@ -126,7 +127,8 @@ _TI_V = 6          # ti[6:9] source vertex indices i0, i1, i2
 _TI_MAT = 9
 _TI_CSLOT = 10
 _TI_SGN = 11       # +1 front-facing, -1 back-facing
-_TI_TEX = 12       # 1 when the material reads a texture (and the mode is not Gouraud)
+_TI_TEX = 12       # 1 when the material reads a texture (and the mode is not Gouraud),
+                   # 2 when that is kd alone (surface.only_kd_texture)
 _TI_FLAT = 13      # 1 when tf[_TF_FLAT:] holds this triangle's flat colour
 _TI_T = 14         # the screen triangle cached (-1: none)
 _TI_CMAT = 15      # the material whose constants tf[_TF_M:] hold (-1: none)
@@ -137,7 +139,11 @@ _TF_N = 12         # tf[12:21] source vertex normals
 _TF_UV = 21        # tf[21:27] source vertex uvs
 _TF_FLAT = 27      # tf[27:36] flat mode: r, g, b, nx, ny, nz, albedo (3)
 _TF_M = 36         # tf[36:49] material constants: kd (3), ks (3), shininess, ke (3), ka (3)
-N_TF = 49
+_TF_SUV = 49       # textured triangles: tf[49:55] the uv each screen vertex stands for
+                   # (u'0, v'0, u'1, ...: the clip slot's map applied to the source uvs)
+_TF_DUV = 55       # tf[55:61] one sample's step of D = sum e_i q_i and of
+                   # sum e_i q_i u'_i, sum e_i q_i v'_i: x step (3), then y step (3)
+N_TF = 61
 
 
 @hot_inline
@@ -160,7 +166,10 @@ def _load_triangle(t, mode, screen, scene, ti, tf):
     ti[_TI_MAT] = mat
     ti[_TI_CSLOT] = screen.cslot[t]
     ti[_TI_SGN] = screen.face[t]
-    ti[_TI_TEX] = 1 if (mode != GOURAUD and needs_uv(scene.textures, mat)) else 0
+    tex = scene.textures
+    ti[_TI_TEX] = 0
+    if mode != GOURAUD and needs_uv(tex, mat):
+        ti[_TI_TEX] = 2 if only_kd_texture(tex, mat) else 1
     ti[_TI_FLAT] = 0
     ti[_TI_T] = t
     if mat != ti[_TI_CMAT]:   # neighbouring triangles mostly share their material
@@ -180,6 +189,44 @@ def _load_triangle(t, mode, screen, scene, ti, tf):
             tf[_TF_N + 3 * k + c] = normals[v, c]
         tf[_TF_UV + 2 * k] = uvs[v, 0]
         tf[_TF_UV + 2 * k + 1] = uvs[v, 1]
+    if ti[_TI_TEX] != 0:
+        _load_footprint(ti, tf, screen.cbary)
+
+
+@hot
+def _load_footprint(ti, tf, cbary):
+    """The cached triangle's per-vertex uvs u'_i and the sample steps of the
+    footprint's numerators and denominator (:func:`_uv_footprint`).  Compiled and
+    called (once per textured triangle run), so it adds nothing to _shade_row's compile."""
+    c = ti[_TI_CSLOT]
+    for i in range(3):
+        for a in range(2):
+            if c >= 0:
+                val = (cbary[c, i, 0] * tf[_TF_UV + a] + cbary[c, i, 1] * tf[_TF_UV + 2 + a]
+                       + cbary[c, i, 2] * tf[_TF_UV + 4 + a])
+            elif c == CSLOT_SWAPPED and i > 0:
+                val = tf[_TF_UV + 2 * (3 - i) + a]
+            else:
+                val = tf[_TF_UV + 2 * i + a]
+            tf[_TF_SUV + 2 * i + a] = val
+    for k in range(6):
+        tf[_TF_DUV + k] = 0.0
+    for i in range(3):
+        # E_ab(P) = (x_b - x_a)(p_y - y_a) - (y_b - y_a)(p_x - x_a) for the edge (a, b)
+        # opposite vertex i: its step per sample in x is -(y_b - y_a), in y x_b - x_a
+        ia = (i + 1) % 3
+        ib = (i + 2) % 3
+        q = tf[_TF_Q + i] * SUBPIXEL_SCALE
+        sx = -float(ti[_TI_X + 3 + ib] - ti[_TI_X + 3 + ia]) * q
+        sy = float(ti[_TI_X + ib] - ti[_TI_X + ia]) * q
+        su = tf[_TF_SUV + 2 * i]
+        sv = tf[_TF_SUV + 2 * i + 1]
+        tf[_TF_DUV] += sx
+        tf[_TF_DUV + 1] += sx * su
+        tf[_TF_DUV + 2] += sx * sv
+        tf[_TF_DUV + 3] += sy
+        tf[_TF_DUV + 4] += sy * su
+        tf[_TF_DUV + 5] += sy * sv
 
 
 @hot_inline
@@ -222,18 +269,38 @@ def _uv_cached(tf, b0, b1, b2):
 
 
 @hot
-def _uv_footprint(ti, tf, cbary, px_fixed, py_fixed, u, v):
+def _uv_footprint(ti, tf, px_fixed, py_fixed):
     """(du/dx, dv/dx, du/dy, dv/dy): the cached triangle's perspective-correct uv at the
-    next sample to the right and below, minus (u, v) at fixed-point sample P.
+    next sample to the right and below, minus the uv at fixed-point sample P.
 
-    Compiled once and called, not inlined: only textured samples need it, and its two
-    inlined weight evaluations would add about 350 statements to every _shade_row
-    compile (Numba copies inlined IR); the call takes three small arrays."""
-    w0, w1, w2 = _cached_weights(ti, tf, cbary, px_fixed + SUBPIXEL_SCALE, py_fixed)
-    ux, vx = _uv_cached(tf, w0, w1, w2)
-    w0, w1, w2 = _cached_weights(ti, tf, cbary, px_fixed, py_fixed + SUBPIXEL_SCALE)
-    uy, vy = _uv_cached(tf, w0, w1, w2)
-    return ux - u, vx - v, uy - u, vy - v
+    With w_i = E_i(P) q_i (the edge function opposite vertex i times its 1 / w) and u'_i
+    the uv vertex i stands for (the clip slot's map applied), u(P) = N_u / D with
+    N_u = sum w_i u'_i and D = sum w_i; both are affine in P, so one sample to the
+    right they grow by the per-triangle steps dN_u, dD (:func:`_load_footprint`) and
+
+        u(P + x) - u(P) = (dN_u D - N_u dD) / (D (D + dD))
+
+    (the same difference as evaluating the weights at the next sample, with 2 divisions
+    instead of 6 and no cancellation).  Compiled once and called, not inlined: only
+    textured samples need it (it would add to every _shade_row compile)."""
+    X0 = ti[_TI_X]
+    X1 = ti[_TI_X + 1]
+    X2 = ti[_TI_X + 2]
+    Y0 = ti[_TI_X + 3]
+    Y1 = ti[_TI_X + 4]
+    Y2 = ti[_TI_X + 5]
+    w0 = float(edge_function(X1, Y1, X2, Y2, px_fixed, py_fixed)) * tf[_TF_Q]
+    w1 = float(edge_function(X2, Y2, X0, Y0, px_fixed, py_fixed)) * tf[_TF_Q + 1]
+    w2 = float(edge_function(X0, Y0, X1, Y1, px_fixed, py_fixed)) * tf[_TF_Q + 2]
+    d = w0 + w1 + w2
+    nu = w0 * tf[_TF_SUV] + w1 * tf[_TF_SUV + 2] + w2 * tf[_TF_SUV + 4]
+    nv = w0 * tf[_TF_SUV + 1] + w1 * tf[_TF_SUV + 3] + w2 * tf[_TF_SUV + 5]
+    ddx = tf[_TF_DUV]
+    ddy = tf[_TF_DUV + 3]
+    ix = 1.0 / (d * (d + ddx))
+    iy = 1.0 / (d * (d + ddy))
+    return ((tf[_TF_DUV + 1] * d - nu * ddx) * ix, (tf[_TF_DUV + 2] * d - nv * ddx) * ix,
+            (tf[_TF_DUV + 4] * d - nu * ddy) * iy, (tf[_TF_DUV + 5] * d - nv * ddy) * iy)
 
 
 @hot
@@ -282,7 +349,7 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
     dvdy = 0.0
     if textured:
         u, v = _uv_cached(tf, b0, b1, b2)
-        dudx, dvdx, dudy, dvdy = _uv_footprint(ti, tf, cbary, px_fixed, py_fixed, u, v)
+        dudx, dvdx, dudy, dvdy = _uv_footprint(ti, tf, px_fixed, py_fixed)
 
     px = 0.0
     py = 0.0
@@ -332,7 +399,21 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
         b = b0 * vcolors[side, i0, 2] + b1 * vcolors[side, i1, 2] + b2 * vcolors[side, i2, 2]
     else:
         vx, vy, vz = _view_dir(view, px, py, pz)
-        if textured:
+        if textured and ti[_TI_TEX] == 2:
+            # kd alone: what surface_colors + surface_pbr + surface_emission give, with
+            # the constants from the cache
+            alr, alg, alb = sample(tex, tex.mat_kd[mat], u, v, dudx, dvdx, dudy, dvdy)
+            alr *= cr
+            alg *= cg
+            alb *= cb
+            ksr = tf[_TF_M + 3]
+            ksg = tf[_TF_M + 4]
+            ksb = tf[_TF_M + 5]
+            shin = tf[_TF_M + 6]
+            ker = tf[_TF_M + 7]
+            keg = tf[_TF_M + 8]
+            keb = tf[_TF_M + 9]
+        elif textured:
             alr, alg, alb, ksr, ksg, ksb = surface_colors(tex, mat, mats.kd, mats.ks, u, v,
                                                           dudx, dvdx, dudy, dvdy)
             alr, alg, alb, ksr, ksg, ksb, shin = surface_pbr(
@@ -457,11 +538,9 @@ def late_callees(screen, scene):
     f8 = 0.0
     t = tex.mat_kd.dtype.type(0)    # texture numbers come from the material slots
     return [
-        (_sample_compiled, (tex.texels, tex.level_offset, tex.level_width, tex.level_height,
-                            tex.params, t, tex.first_level.dtype.type(0),
-                            tex.n_levels.dtype.type(0), True, tex.wrap.dtype.type(0),
-                            tex.filter.dtype.type(0), *(f8,) * 6)),
-        (_uv_footprint, (np.empty(N_TI, np.int64), np.empty(N_TF), screen.cbary, i8, i8,
-                         f8, f8)),
+        (_sample_compiled, (tex.texels, tex.levels, tex.params, t,
+                            tex.first_level.dtype.type(0), tex.n_levels.dtype.type(0), True,
+                            tex.wrap.dtype.type(0), tex.filter.dtype.type(0), *(f8,) * 6)),
+        (_uv_footprint, (np.empty(N_TI, np.int64), np.empty(N_TF), i8, i8)),
         (triangle_uv_frame, (mesh.positions, mesh.uvs, i8, i8, i8, *(f8,) * 6)),
     ]
