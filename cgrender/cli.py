@@ -17,24 +17,45 @@ import click
 from .errors import EXIT_FAILURE, EXIT_USER_ERROR, CgrenderError
 
 
-def _import_numba_without_blas_probe() -> None:
-    """Import Numba's array support with SciPy's BLAS hidden from it, once per process.
+def _import_numba_lean() -> None:
+    """Import Numba for the command line, once per process, without two costs of a warm run.
 
-    Numba probes ``scipy.linalg.cython_blas`` when its array module loads, to decide how
-    ``np.dot`` compiles; importing SciPy's linalg costs about 0.3-0.6 s of every CLI run.
-    No cgrender kernel calls BLAS, so the command line hides ``scipy.linalg`` for the
-    length of that one import (Numba then uses its own inner-product loop) and unhides it
-    at once: a loader that needs SciPy later imports it normally.  The Python API never
-    does this, so a library user's own Numba code keeps BLAS.
+    * SciPy.  Numba imports SciPy when it loads (a version check) and probes
+      ``scipy.linalg.cython_blas`` when its array module loads, to decide how ``np.dot``
+      compiles; importing SciPy's linalg costs about 0.3-0.6 s of every CLI run.  No
+      cgrender kernel calls BLAS, so the command line hides SciPy for the length of that
+      one import (Numba then uses its own inner-product loop) and unhides it at once: a
+      loader that needs SciPy later imports it normally.
+    * The registry refresh.  Before it loads each cached kernel Numba refreshes its typing
+      and lowering registries, which installs a template for every NumPy function and
+      method it supports: about 20 % of a warm render's CPU time, spent at its first
+      kernel.  Only compiling reads those registries, and Numba's compiler refreshes them
+      itself (``numba.core.compiler.CompilerBase``), so the command line loads cached
+      kernels after initialising only what loaded machine code uses (Numba's runtime,
+      NRT); a cache miss compiles exactly as before.
+
+    The Python API does neither, so a library user's own Numba code keeps BLAS; nor does
+    a process that imported Numba before (``main`` called from Python).
     """
-    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+    if "numba" in sys.modules:
         return
-    sys.modules["scipy.linalg"] = None  # makes `import scipy.linalg...` raise ImportError
+    hide = "scipy" not in sys.modules
+    if hide:
+        sys.modules["scipy"] = None  # makes `import scipy...` raise ImportError
     try:
         import numba.np.arraymath  # noqa: F401
     finally:
-        if sys.modules.get("scipy.linalg", 0) is None:
-            del sys.modules["scipy.linalg"]
+        if hide and sys.modules.get("scipy", 0) is None:
+            del sys.modules["scipy"]
+    from numba.core.caching import Cache
+    from numba.core.runtime import nrt
+
+    def load_overload(self, sig, target_context):
+        nrt.rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    Cache.load_overload = load_overload
 
 
 def _guarded(fn):
@@ -180,7 +201,7 @@ class _Group(click.Group):
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
              **extra):
-        _import_numba_without_blas_probe()
+        _import_numba_lean()
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except click.UsageError as err:
