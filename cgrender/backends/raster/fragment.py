@@ -45,22 +45,24 @@ import numpy as np
 from numba import prange
 
 from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
-from ...core.jit import band, hot, hot_inline, parallel
+from ...core.jit import band_hot, hot, hot_inline, parallel
 from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
 from ...shading.shade import shade_lit, shade_point_colors
-from ...textures.lookup import _sample_compiled
+from ...textures.lookup import _sample_compiled, sample
 from ...textures.surface import (
     frame_normal,
     has_frame_map,
     needs_uv,
+    only_kd_texture,
     surface_colors,
     surface_emission,
     surface_pbr,
     triangle_uv_frame,
     vertex_color,
 )
+from .contract import FragmentScratch
 from .rasterize import CSLOT_SWAPPED, HALF_SAMPLE, edge_function
 
 FLAT = 0
@@ -126,7 +128,8 @@ _TI_V = 6          # ti[6:9] source vertex indices i0, i1, i2
 _TI_MAT = 9
 _TI_CSLOT = 10
 _TI_SGN = 11       # +1 front-facing, -1 back-facing
-_TI_TEX = 12       # 1 when the material reads a texture (and the mode is not Gouraud)
+_TI_TEX = 12       # 1 when the material reads a texture (and the mode is not Gouraud),
+                   # 2 when that is kd alone (surface.only_kd_texture)
 _TI_FLAT = 13      # 1 when tf[_TF_FLAT:] holds this triangle's flat colour
 _TI_T = 14         # the screen triangle cached (-1: none)
 _TI_CMAT = 15      # the material whose constants tf[_TF_M:] hold (-1: none)
@@ -137,7 +140,11 @@ _TF_N = 12         # tf[12:21] source vertex normals
 _TF_UV = 21        # tf[21:27] source vertex uvs
 _TF_FLAT = 27      # tf[27:36] flat mode: r, g, b, nx, ny, nz, albedo (3)
 _TF_M = 36         # tf[36:49] material constants: kd (3), ks (3), shininess, ke (3), ka (3)
-N_TF = 49
+_TF_SUV = 49       # textured triangles: tf[49:55] the uv each screen vertex stands for
+                   # (u'0, v'0, u'1, ...: the clip slot's map applied to the source uvs)
+_TF_DUV = 55       # tf[55:61] one sample's step of D = sum e_i q_i and of
+                   # sum e_i q_i u'_i, sum e_i q_i v'_i: x step (3), then y step (3)
+N_TF = 61
 
 
 @hot_inline
@@ -160,7 +167,10 @@ def _load_triangle(t, mode, screen, scene, ti, tf):
     ti[_TI_MAT] = mat
     ti[_TI_CSLOT] = screen.cslot[t]
     ti[_TI_SGN] = screen.face[t]
-    ti[_TI_TEX] = 1 if (mode != GOURAUD and needs_uv(scene.textures, mat)) else 0
+    tex = scene.textures
+    ti[_TI_TEX] = 0
+    if mode != GOURAUD and needs_uv(tex, mat):
+        ti[_TI_TEX] = 2 if only_kd_texture(tex, mat) else 1
     ti[_TI_FLAT] = 0
     ti[_TI_T] = t
     if mat != ti[_TI_CMAT]:   # neighbouring triangles mostly share their material
@@ -180,6 +190,44 @@ def _load_triangle(t, mode, screen, scene, ti, tf):
             tf[_TF_N + 3 * k + c] = normals[v, c]
         tf[_TF_UV + 2 * k] = uvs[v, 0]
         tf[_TF_UV + 2 * k + 1] = uvs[v, 1]
+    if ti[_TI_TEX] != 0:
+        _load_footprint(ti, tf, screen.cbary)
+
+
+@hot
+def _load_footprint(ti, tf, cbary):
+    """The cached triangle's per-vertex uvs u'_i and the sample steps of the
+    footprint's numerators and denominator (:func:`_uv_footprint`).  Compiled and
+    called (once per textured triangle run), so it adds nothing to shade_rows' compile."""
+    c = ti[_TI_CSLOT]
+    for i in range(3):
+        for a in range(2):
+            if c >= 0:
+                val = (cbary[c, i, 0] * tf[_TF_UV + a] + cbary[c, i, 1] * tf[_TF_UV + 2 + a]
+                       + cbary[c, i, 2] * tf[_TF_UV + 4 + a])
+            elif c == CSLOT_SWAPPED and i > 0:
+                val = tf[_TF_UV + 2 * (3 - i) + a]
+            else:
+                val = tf[_TF_UV + 2 * i + a]
+            tf[_TF_SUV + 2 * i + a] = val
+    for k in range(6):
+        tf[_TF_DUV + k] = 0.0
+    for i in range(3):
+        # E_ab(P) = (x_b - x_a)(p_y - y_a) - (y_b - y_a)(p_x - x_a) for the edge (a, b)
+        # opposite vertex i: its step per sample in x is -(y_b - y_a), in y x_b - x_a
+        ia = (i + 1) % 3
+        ib = (i + 2) % 3
+        q = tf[_TF_Q + i] * SUBPIXEL_SCALE
+        sx = -float(ti[_TI_X + 3 + ib] - ti[_TI_X + 3 + ia]) * q
+        sy = float(ti[_TI_X + ib] - ti[_TI_X + ia]) * q
+        su = tf[_TF_SUV + 2 * i]
+        sv = tf[_TF_SUV + 2 * i + 1]
+        tf[_TF_DUV] += sx
+        tf[_TF_DUV + 1] += sx * su
+        tf[_TF_DUV + 2] += sx * sv
+        tf[_TF_DUV + 3] += sy
+        tf[_TF_DUV + 4] += sy * su
+        tf[_TF_DUV + 5] += sy * sv
 
 
 @hot_inline
@@ -222,18 +270,38 @@ def _uv_cached(tf, b0, b1, b2):
 
 
 @hot
-def _uv_footprint(ti, tf, cbary, px_fixed, py_fixed, u, v):
+def _uv_footprint(ti, tf, px_fixed, py_fixed):
     """(du/dx, dv/dx, du/dy, dv/dy): the cached triangle's perspective-correct uv at the
-    next sample to the right and below, minus (u, v) at fixed-point sample P.
+    next sample to the right and below, minus the uv at fixed-point sample P.
 
-    Compiled once and called, not inlined: only textured samples need it, and its two
-    inlined weight evaluations would add about 350 statements to every _shade_row
-    compile (Numba copies inlined IR); the call takes three small arrays."""
-    w0, w1, w2 = _cached_weights(ti, tf, cbary, px_fixed + SUBPIXEL_SCALE, py_fixed)
-    ux, vx = _uv_cached(tf, w0, w1, w2)
-    w0, w1, w2 = _cached_weights(ti, tf, cbary, px_fixed, py_fixed + SUBPIXEL_SCALE)
-    uy, vy = _uv_cached(tf, w0, w1, w2)
-    return ux - u, vx - v, uy - u, vy - v
+    With w_i = E_i(P) q_i (the edge function opposite vertex i times its 1 / w) and u'_i
+    the uv vertex i stands for (the clip slot's map applied), u(P) = N_u / D with
+    N_u = sum w_i u'_i and D = sum w_i; both are affine in P, so one sample to the
+    right they grow by the per-triangle steps dN_u, dD (:func:`_load_footprint`) and
+
+        u(P + x) - u(P) = (dN_u D - N_u dD) / (D (D + dD))
+
+    (the same difference as evaluating the weights at the next sample, with 2 divisions
+    instead of 6 and no cancellation).  Compiled once and called, not inlined: only
+    textured samples need it (it would add to every shade_rows compile)."""
+    X0 = ti[_TI_X]
+    X1 = ti[_TI_X + 1]
+    X2 = ti[_TI_X + 2]
+    Y0 = ti[_TI_X + 3]
+    Y1 = ti[_TI_X + 4]
+    Y2 = ti[_TI_X + 5]
+    w0 = float(edge_function(X1, Y1, X2, Y2, px_fixed, py_fixed)) * tf[_TF_Q]
+    w1 = float(edge_function(X2, Y2, X0, Y0, px_fixed, py_fixed)) * tf[_TF_Q + 1]
+    w2 = float(edge_function(X0, Y0, X1, Y1, px_fixed, py_fixed)) * tf[_TF_Q + 2]
+    d = w0 + w1 + w2
+    nu = w0 * tf[_TF_SUV] + w1 * tf[_TF_SUV + 2] + w2 * tf[_TF_SUV + 4]
+    nv = w0 * tf[_TF_SUV + 1] + w1 * tf[_TF_SUV + 3] + w2 * tf[_TF_SUV + 5]
+    ddx = tf[_TF_DUV]
+    ddy = tf[_TF_DUV + 3]
+    ix = 1.0 / (d * (d + ddx))
+    iy = 1.0 / (d * (d + ddy))
+    return ((tf[_TF_DUV + 1] * d - nu * ddx) * ix, (tf[_TF_DUV + 2] * d - nv * ddx) * ix,
+            (tf[_TF_DUV + 4] * d - nu * ddy) * iy, (tf[_TF_DUV + 5] * d - nv * ddy) * iy)
 
 
 @hot
@@ -244,7 +312,7 @@ def _textured_material(tex, mats, mat, cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy)
 
     Compiled once and called, not inlined: only textured samples reach it, and it makes
     four texture lookups whose cost the call does not change, while inlined it added
-    about 500 statements to every _shade_row compile."""
+    about 500 statements to every shade_rows compile."""
     kdr, kdg, kdb, ksr, ksg, ksb = surface_colors(tex, mat, mats.kd, mats.ks, u, v,
                                                   dudx, dvdx, dudy, dvdy)
     kdr, kdg, kdb, ksr, ksg, ksb, shin = surface_pbr(
@@ -282,7 +350,7 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
     dvdy = 0.0
     if textured:
         u, v = _uv_cached(tf, b0, b1, b2)
-        dudx, dvdx, dudy, dvdy = _uv_footprint(ti, tf, cbary, px_fixed, py_fixed, u, v)
+        dudx, dvdx, dudy, dvdy = _uv_footprint(ti, tf, px_fixed, py_fixed)
 
     px = 0.0
     py = 0.0
@@ -332,7 +400,21 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
         b = b0 * vcolors[side, i0, 2] + b1 * vcolors[side, i1, 2] + b2 * vcolors[side, i2, 2]
     else:
         vx, vy, vz = _view_dir(view, px, py, pz)
-        if textured:
+        if textured and ti[_TI_TEX] == 2:
+            # kd alone: what surface_colors + surface_pbr + surface_emission give, with
+            # the constants from the cache
+            alr, alg, alb = sample(tex, tex.mat_kd[mat], u, v, dudx, dvdx, dudy, dvdy)
+            alr *= cr
+            alg *= cg
+            alb *= cb
+            ksr = tf[_TF_M + 3]
+            ksg = tf[_TF_M + 4]
+            ksb = tf[_TF_M + 5]
+            shin = tf[_TF_M + 6]
+            ker = tf[_TF_M + 7]
+            keg = tf[_TF_M + 8]
+            keb = tf[_TF_M + 9]
+        elif textured:
             alr, alg, alb, ksr, ksg, ksb = surface_colors(tex, mat, mats.kd, mats.ks, u, v,
                                                           dudx, dvdx, dudy, dvdy)
             alr, alg, alb, ksr, ksg, ksb, shin = surface_pbr(
@@ -354,12 +436,25 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
     return r, g, b, nx, ny, nz, alr, alg, alb
 
 
-@hot
-def _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf):
-    """Resolve pixel row y: rgb, albedo (box mean), Z and N (front-most sample).
+@band_hot
+def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out, scratch):
+    """Resolve pixel rows y_first..y_last-1 into ``out`` (FilmBuffers), without the GIL
+    (pipeline.py runs bands of rows on several threads): per pixel, rgb and albedo (box
+    mean), Z and N (front-most sample).  ``scratch`` (:func:`fragment_scratch`) is the
+    band's own: the per-triangle cache (ti, tf) and the lights' visibility (ones).
 
     Flat shading without textures gives one colour per triangle: it is computed at the
-    triangle's first sample and reused (tf[_TF_FLAT:])."""
+    triangle's first sample and reused (tf[_TF_FLAT:]).
+
+    One compiled function for the band and its rows, without reference counting
+    (``band_hot``): it allocates nothing (the caller passes the scratch), so no array of
+    the bundles is increfed around the per-sample work, and LLVM optimises the inlined
+    shading tree once, not again in a caller."""
+    vis = scratch.vis
+    ti = scratch.ti
+    tf = scratch.tf
+    ti[_TI_T] = -1
+    ti[_TI_CMAT] = -1
     n = settings.ssaa
     flat = settings.mode == FLAT
     ids = vbuf.ids
@@ -370,98 +465,92 @@ def _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf):
     # the front-most sample only matters to the Z and N outputs (8 MB less to read at
     # 1080p when they are not asked for)
     need_depth = out.z.shape[0] != 0 or out.n.shape[0] != 0
-    for x in range(width):
-        ar = 0.0
-        ag = 0.0
-        ab = 0.0
-        alr = 0.0
-        alg = 0.0
-        alb = 0.0
-        zmin = math.inf
-        bnx = 0.0
-        bny = 0.0
-        bnz = 0.0
-        for j in range(n):
-            sy = y * n + j
-            for i in range(n):
-                sx = x * n + i
-                t = ids[sy, sx]
-                if t < 0:
-                    ar += background[0]
-                    ag += background[1]
-                    ab += background[2]
-                    continue
-                if t != ti[_TI_T]:
-                    _load_triangle(t, settings.mode, screen, scene, ti, tf)
-                if flat and ti[_TI_FLAT] != 0:
-                    r = tf[_TF_FLAT]
-                    g = tf[_TF_FLAT + 1]
-                    b = tf[_TF_FLAT + 2]
-                    nx = tf[_TF_FLAT + 3]
-                    ny = tf[_TF_FLAT + 4]
-                    nz = tf[_TF_FLAT + 5]
-                    sr = tf[_TF_FLAT + 6]
-                    sg = tf[_TF_FLAT + 7]
-                    sb = tf[_TF_FLAT + 8]
-                else:
-                    r, g, b, nx, ny, nz, sr, sg, sb = _shade_sample(
-                        sx, sy, view, settings, screen, scene, vis, ti, tf)
-                    if flat and ti[_TI_TEX] == 0:
-                        ti[_TI_FLAT] = 1
-                        tf[_TF_FLAT] = r
-                        tf[_TF_FLAT + 1] = g
-                        tf[_TF_FLAT + 2] = b
-                        tf[_TF_FLAT + 3] = nx
-                        tf[_TF_FLAT + 4] = ny
-                        tf[_TF_FLAT + 5] = nz
-                        tf[_TF_FLAT + 6] = sr
-                        tf[_TF_FLAT + 7] = sg
-                        tf[_TF_FLAT + 8] = sb
-                ar += r
-                ag += g
-                ab += b
-                alr += sr
-                alg += sg
-                alb += sb
-                d = zbuf[sy, sx] if need_depth else 0.0
-                if d < zmin:
-                    zmin = d
-                    bnx = nx
-                    bny = ny
-                    bnz = nz
-        store_pixel(out, y, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz)
-
-
-@band
-def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out):
-    """Resolve pixel rows y_first..y_last-1 into ``out`` (FilmBuffers), without the GIL
-    (pipeline.py runs bands of rows on several threads)."""
-    vis = np.ones((scene.lights.kind.shape[0], 3))
-    ti = np.empty(N_TI, np.int64)
-    tf = np.empty(N_TF)
-    ti[_TI_T] = -1
-    ti[_TI_CMAT] = -1
     for y in range(y_first, y_last):
-        _shade_row(y, view, settings, screen, vbuf, scene, out, vis, ti, tf)
+        for x in range(width):
+            ar = 0.0
+            ag = 0.0
+            ab = 0.0
+            alr = 0.0
+            alg = 0.0
+            alb = 0.0
+            zmin = math.inf
+            bnx = 0.0
+            bny = 0.0
+            bnz = 0.0
+            for j in range(n):
+                sy = y * n + j
+                for i in range(n):
+                    sx = x * n + i
+                    t = ids[sy, sx]
+                    if t < 0:
+                        ar += background[0]
+                        ag += background[1]
+                        ab += background[2]
+                        continue
+                    if t != ti[_TI_T]:
+                        _load_triangle(t, settings.mode, screen, scene, ti, tf)
+                    if flat and ti[_TI_FLAT] != 0:
+                        r = tf[_TF_FLAT]
+                        g = tf[_TF_FLAT + 1]
+                        b = tf[_TF_FLAT + 2]
+                        nx = tf[_TF_FLAT + 3]
+                        ny = tf[_TF_FLAT + 4]
+                        nz = tf[_TF_FLAT + 5]
+                        sr = tf[_TF_FLAT + 6]
+                        sg = tf[_TF_FLAT + 7]
+                        sb = tf[_TF_FLAT + 8]
+                    else:
+                        r, g, b, nx, ny, nz, sr, sg, sb = _shade_sample(
+                            sx, sy, view, settings, screen, scene, vis, ti, tf)
+                        if flat and ti[_TI_TEX] == 0:
+                            ti[_TI_FLAT] = 1
+                            tf[_TF_FLAT] = r
+                            tf[_TF_FLAT + 1] = g
+                            tf[_TF_FLAT + 2] = b
+                            tf[_TF_FLAT + 3] = nx
+                            tf[_TF_FLAT + 4] = ny
+                            tf[_TF_FLAT + 5] = nz
+                            tf[_TF_FLAT + 6] = sr
+                            tf[_TF_FLAT + 7] = sg
+                            tf[_TF_FLAT + 8] = sb
+                    ar += r
+                    ag += g
+                    ab += b
+                    alr += sr
+                    alg += sg
+                    alb += sb
+                    d = zbuf[sy, sx] if need_depth else 0.0
+                    if d < zmin:
+                        zmin = d
+                        bnx = nx
+                        bny = ny
+                        bnz = nz
+            store_pixel(out, y, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz)
+
+
+def fragment_scratch(view, settings, screen, vbuf, scene, out) -> FragmentScratch:
+    """A new scratch for one band of :func:`shade_rows` (its arguments but the rows and
+    the scratch)."""
+    return FragmentScratch(vis=np.ones((scene.lights.kind.shape[0], 3)),
+                           ti=np.empty(N_TI, np.int64), tf=np.empty(N_TF))
 
 
 def late_callees(screen, scene):
     """The compiled callees of :func:`shade_rows` with the argument types its compile
     asks for, for core/precompile.py's ``own``: the driver compiles them while the
-    helper process is still copying and typing :func:`_shade_row` (about 5 s in), so the
+    helper process is still copying and typing :func:`shade_rows` (about 5 s in), so the
     helper loads them from the cache.  ``screen`` (a Screen, or its zero-size proxy)
-    and ``scene`` (RasterScene) as shade_rows gets them."""
+    and ``scene`` (RasterScene) as shade_rows gets them.
+
+    Only the texture sample (with its filters): since shade_rows became one function
+    (no separate row kernel), the helper's share is about 2 s shorter, and giving it the
+    uv footprint and the uv frame back (_uv_footprint, triangle_uv_frame, about 1.5 s)
+    evens the two processes' CPU time again (measured on first_picture: the driver had
+    waited 0 s for a helper done well before it)."""
     tex = scene.textures
-    mesh = scene.mesh
-    i8 = np.int64(0)
-    f8 = 0.0
     t = tex.mat_kd.dtype.type(0)    # texture numbers come from the material slots
     return [
-        (_sample_compiled, (tex.texels, tex.level_offset, tex.level_width, tex.level_height,
-                            tex.params, t, tex.first_level.dtype.type(0),
-                            tex.n_levels.dtype.type(0), True, tex.wrap.dtype.type(0),
-                            tex.filter.dtype.type(0), *(f8,) * 6)),
-        (_uv_footprint, (np.empty(N_TI, np.int64), np.empty(N_TF), screen.cbary, i8, i8,
-                         f8, f8)),
-        (triangle_uv_frame, (mesh.positions, mesh.uvs, i8, i8, i8, *(f8,) * 6)),
+        (_sample_compiled, (tex.texels, tex.levels, tex.params, t,
+                            tex.first_level.dtype.type(0), tex.n_levels.dtype.type(0), True,
+                            tex.wrap.dtype.type(0), tex.filter.dtype.type(0), *(0.0,) * 6)),
     ]
