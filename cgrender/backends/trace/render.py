@@ -2,10 +2,9 @@
 
 1. drop the triangles of spheres that are intersected analytically (arrays.Spheres);
 2. build the acceleration structure over the remaining triangles (accel/);
-3. bands of ROW_BATCH pixel rows are traced by whitted.trace_rows, a kernel that releases
-   the GIL, on a pool of ``numba.get_num_threads()`` Python threads taking the next band
-   as they finish (rays.py for camera rays and sampling, whitted.py for the integrators;
-   each band gets its own scratch, :func:`new_work`), and resolved
+3. bands of ROW_BATCH pixel rows are traced by a kernel that releases the GIL, on a pool
+   of ``numba.get_num_threads()`` Python threads taking the next band as they finish
+   (rays.py for camera rays and sampling, whitted.py for the integrators), and resolved
    into the film: colour and albedo box-filtered, Z and N from the front-most sample
    (the rasterizer's rule).  Z is camera-space depth, t (d . forward).
 
@@ -26,9 +25,11 @@ from ...accel.kdtree import kd_closest_hit
 from ...accel.refit import cached_accel
 from ...core import precompile
 from ...core.constants import SELF_INTERSECTION_REL
+from ...core.jit import band_hot
 from ...core.parallel import run_ranges, split
-from ...film.film import Film, film_buffers
+from ...film.film import Film, film_buffers, store_pixel
 from ...scene.arrays import (
+    LIGHT_AREA,
     PROJ_ORTHOGRAPHIC,
     Lights,
     Mesh,
@@ -40,6 +41,7 @@ from ...scene.arrays import (
 from ...textures.surface import frame_textures, traced_triangle_surface
 from .contract import TraceScene, TraceSettings, TraceWork
 from .cost import trace_cost
+from .rays import camera_ray, light_sample, sample_position
 from .shapes import make_shapes, new_shape_scratch
 from .whitted import (
     MODES,
@@ -48,10 +50,95 @@ from .whitted import (
     TERMINATION,
     area_light_hit,
     hit_material,
-    trace_rows,
+    surface,
+    trace_sample,
 )
 
 ROW_BATCH = 16
+
+
+@band_hot
+def trace_rows(y_first, y_last, view, settings, scene, out, counts, work):
+    """Trace rows y_first..y_last-1 on the calling thread, without the GIL (each row
+    independent: render_trace runs bands of rows on several threads).
+
+    Only samples settings.s_first..s_last-1 of each pixel are traced (s_last < 0: up to
+    spp), still weighted 1/spp, so passes over disjoint sample ranges sum to the full
+    render.  Row y is stored at index ``y - settings.row0`` of ``out`` (FilmBuffers) and
+    of ``counts`` ((rows, N_COUNTS) int64), so a band of rows (a tile) can be rendered
+    into buffers of its own height; pixel y keeps its seed and camera ray.  ``work``
+    (:func:`new_work`) is the band's own scratch.
+
+    Before each camera sample, ``work.lights.position`` is set to the light positions
+    the sample sees: the point lights' and, for area lights, the sample's point of the
+    rectangle (rays.light_sample), used by its whole ray tree.
+
+    One compiled function for the band and its rows, without reference counting
+    (``band_hot``): it allocates nothing (the caller passes the scratch), so Numba does
+    not incref and decref every array of the scene bundles (over a hundred) around each
+    per-sample call, atomic operations on counters both threads share, and LLVM
+    optimises the per-sample call tree once, not again in a caller.
+    """
+    kd = scene.materials.kd
+    lights = scene.lights
+    lkind = lights.kind
+    lcen = lights.position
+    lu = lights.u
+    lv = lights.v
+    lpos = work.lights.position
+    width = view.width
+    forward = view.forward
+    spp = settings.spp
+    seed = settings.seed
+    s_first = settings.s_first
+    s_last = spp if settings.s_last < 0 else settings.s_last
+    inv = 1.0 / spp
+    has_area = False
+    for i in range(lkind.shape[0]):
+        has_area = has_area or lkind[i] == LIGHT_AREA
+    for y in range(y_first, y_last):
+        work.counts[:] = 0
+        for x in range(width):
+            ar = 0.0
+            ag = 0.0
+            ab = 0.0
+            alr = 0.0
+            alg = 0.0
+            alb = 0.0
+            zmin = math.inf
+            bnx = 0.0
+            bny = 0.0
+            bnz = 0.0
+            for s in range(s_first, s_last):
+                px, py = sample_position(x, y, s, spp, seed, width)
+                if has_area:
+                    for i in range(lkind.shape[0]):
+                        if lkind[i] == LIGHT_AREA:
+                            a, b = light_sample(x, y, s, spp, seed, width, i)
+                            for c in range(3):
+                                lpos[i, c] = (lcen[i, c] + (a - 0.5) * np.float64(lu[i, c])
+                                              + (b - 0.5) * np.float64(lv[i, c]))
+                ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(view, px, py)
+                r, g, b, t, nx, ny, nz, m = trace_sample(ox, oy, oz, dx, dy, dz, t0, t1,
+                                                         settings, scene, work)
+                ar += r
+                ag += g
+                ab += b
+                if m >= 0:
+                    alr += kd[m, 0]
+                    alg += kd[m, 1]
+                    alb += kd[m, 2]
+                if m != -1:     # a surface, or an area light (whitted.AOV_EMITTER): Z and N
+                    z = t * (dx * forward[0] + dy * forward[1] + dz * forward[2])
+                    if z < zmin:
+                        zmin = z
+                        bnx = nx
+                        bny = ny
+                        bnz = nz
+            store_pixel(out, y - settings.row0, x, inv, ar, ag, ab, alr, alg, alb, zmin,
+                        bnx, bny, bnz)
+        for k in range(N_COUNTS):
+            counts[y - settings.row0, k] = work.counts[k]
 
 
 def new_work(view, settings, scene, out=None, counts=None) -> TraceWork:
@@ -149,7 +236,7 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     counts = np.zeros((band, N_COUNTS), np.int64)
     scale = scene_scale(arrays)
     # texture footprint: a ray cone one sample wide (pixel / sqrt(spp)) at distance 1
-    # (perspective) or at the eye (orthographic); see whitted.trace_rows
+    # (perspective) or at the eye (orthographic); see whitted.trace_sample
     view = make_view(cam)
     if view.projection == PROJ_ORTHOGRAPHIC:
         cone0, spread = 2.0 * view.half_height / height / math.sqrt(spp), 0.0
@@ -175,10 +262,7 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
         # the empty structure standing in for the real one (same type, accel/__init__.py)
         # this process first compiles callees the helper reaches late: the walks of the
         # other structures (after the BVH's in accel.closest_hit_scratch), the hit's
-        # material and texturing (after the whole scene intersection); it loads them.
-        # The split evens the two processes' CPU time on first_picture: with trace_rows
-        # one function (whitted.py) the helper's share fell, so it compiles the hit's
-        # surface itself again
+        # surface and material (after the whole scene intersection); it loads them
         a = scene.accel
         ray = (0.0,) * 8
         stack_n, stack_t = np.empty(a.stack_size, np.int32), np.empty(2 * a.stack_size)
@@ -190,6 +274,7 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
                  (kd_closest_hit, (a.kd_bounds, a.kd_split, a.kd_node, a.kd_prims,
                                    traced.positions, traced.indices, *ray, stack_n, stack_t)),
                  (area_light_hit, (scene.lights, *ray)),
+                 (surface, (scene, work, settings.flat, *hit, 0.0, 0.0, 0.0, *(0.0,) * 6)),
                  (hit_material, (scene, *hit)),
                  (traced_triangle_surface, (
                      scene.textures, scene.frame_textures, traced.uvs, traced.positions,

@@ -70,13 +70,10 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ...accel import closest_hit_scratch
 from ...accel.intersect import ray_sphere
-from ...core.jit import band_hot, hot
+from ...core.jit import hot
 from ...core.vec import normalize3
-from ...film.film import store_pixel
 from ...scene.arrays import LIGHT_AMBIENT, LIGHT_AREA, LIGHT_POINT
 from ...shading.fresnel import fresnel_dielectric, reflect, refract
 from ...shading.lights import light_incidence
@@ -89,7 +86,6 @@ from ...textures.surface import (
     triangle_uv,
     vertex_color,
 )
-from .rays import camera_ray, light_sample, sample_position
 from .shapes import (
     SHAPE_IMPLICIT,
     SHAPE_NONE,
@@ -112,8 +108,8 @@ TERMINATION = ("miss", "diffuse", "weight", "depth", "emitter")
 RAYS = 5                 # counts[RAYS]: rays intersected (camera, secondary and shadow)
 N_COUNTS = 6
 
-# the material trace_rows gives a camera ray that ends on an area light (rule EMITTER):
-# the depth and normal AOVs get the rectangle's, the albedo AOV 0 (it has no kd)
+# trace_sample's material for a camera ray that ends on an area light (rule EMITTER): the
+# depth and normal AOVs get the rectangle's, the albedo AOV 0 (it has no kd)
 AOV_EMITTER = -2
 
 HIT_NONE = 0
@@ -357,31 +353,16 @@ def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, 
     return sp + 1
 
 
-@band_hot
-def trace_rows(y_first, y_last, view, settings, scene, out, counts_out, work):
-    """Trace image rows y_first..y_last-1 on the calling thread, without the GIL (each
-    row independent: render.py runs bands of rows on several threads).
+@hot
+def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
+    """Radiance of one camera ray plus its primary-hit AOVs.
 
-    Per pixel, samples settings.s_first..s_last-1 (s_last < 0: up to spp) are traced,
-    still weighted 1/spp, so passes over disjoint sample ranges sum to the full render:
-    each sample's camera ray (rays.py) follows its ray tree (the integrator: module
-    docstring) and adds ``weight * local`` to the pixel; Z, N and albedo come from the
-    front-most camera-ray hit (Z = t (d . forward), camera-space depth; a camera ray
-    ending on an area light gives the rectangle's Z and N and albedo 0).  Row y is
-    stored at index ``y - settings.row0`` of ``out`` (FilmBuffers) and of
-    ``counts_out`` ((rows, N_COUNTS) int64: termination counts and rays intersected),
-    so a band of rows (a tile) can be rendered into buffers of its own height; pixel y
-    keeps its seed and camera ray.  ``work`` (TraceWork, render.new_work) is the band's
-    own scratch: before each camera sample ``work.lights.position`` is set to the light
-    positions the sample sees (area lights: the sample's point of the rectangle,
-    rays.light_sample), used by its whole ray tree.
-
-    One compiled function from the rows down to the ray tree, without reference
-    counting (``band_hot``: it allocates nothing, the caller passes the scratch): Numba
-    links each separately compiled callee into its caller and LLVM optimises the whole
-    linked tree again at every level, so a separate per-sample function (and a
-    separate row function) cost seconds of first-run compile each; and no array of the
-    scene bundles is increfed around the per-sample work.
+    Returns (r, g, b, depth_t, nx, ny, nz, material); depth_t = +inf and material = -1
+    on a miss, material = AOV_EMITTER (depth_t and n those of the rectangle, n facing
+    the eye) when the camera ray ends on an area light.  ``settings`` TraceSettings,
+    ``scene`` TraceScene, ``work`` TraceWork (contract.py): ``work.lights`` holds the
+    light positions of this camera sample, ``work.counts`` the termination counters and
+    the ray count (incremented).
     """
     mats = scene.materials
     kd = mats.kd
@@ -405,237 +386,178 @@ def trace_rows(y_first, y_last, view, settings, scene, out, counts_out, work):
     eps = settings.eps
     cone0 = settings.cone0
     spread = settings.spread
-    scene_lights = scene.lights
-    lcen = scene_lights.position
-    lu = scene_lights.u
-    lv = scene_lights.v
-    lpos = lights.position
-    width = view.width
-    forward = view.forward
-    spp = settings.spp
-    seed = settings.seed
-    s_first = settings.s_first
-    s_last = spp if settings.s_last < 0 else settings.s_last
-    inv = 1.0 / spp
-    has_area = False
-    for i in range(lkind.shape[0]):
-        has_area = has_area or lkind[i] == LIGHT_AREA
-    for y in range(y_first, y_last):
-        counts[:] = 0
-        for x in range(width):
-            sum_r = 0.0
-            sum_g = 0.0
-            sum_b = 0.0
-            alr = 0.0
-            alg = 0.0
-            alb = 0.0
-            zmin = math.inf
-            bnx = 0.0
-            bny = 0.0
-            bnz = 0.0
-            for s in range(s_first, s_last):
-                spx, spy = sample_position(x, y, s, spp, seed, width)
-                if has_area:
-                    for i in range(lkind.shape[0]):
-                        if lkind[i] == LIGHT_AREA:
-                            la, lb = light_sample(x, y, s, spp, seed, width, i)
-                            for c in range(3):
-                                lpos[i, c] = (lcen[i, c] + (la - 0.5) * np.float64(lu[i, c])
-                                              + (lb - 0.5) * np.float64(lv[i, c]))
-                ox, oy, oz, dx, dy, dz, t_min, t_max = camera_ray(view, spx, spy)
-                depth_dir = dx * forward[0] + dy * forward[1] + dz * forward[2]
-                # ---- the ray tree of this camera ray
-                r = 0.0
-                g = 0.0
-                b = 0.0
-                aov_t = math.inf
-                anx = 0.0
-                any_ = 0.0
-                anz = 0.0
-                amat = -1
-                # stack rows: o(3), d(3), weight(3), depth
-                sp = 0
-                stack[0, 0] = ox
-                stack[0, 1] = oy
-                stack[0, 2] = oz
-                stack[0, 3] = dx
-                stack[0, 4] = dy
-                stack[0, 5] = dz
-                stack[0, 6] = 1.0
-                stack[0, 7] = 1.0
-                stack[0, 8] = 1.0
-                stack[0, 9] = 0.0
-                stack[0, 10] = 0.0
-                sp = 1
-                while sp > 0:
-                    sp -= 1
-                    ox = stack[sp, 0]
-                    oy = stack[sp, 1]
-                    oz = stack[sp, 2]
-                    dx = stack[sp, 3]
-                    dy = stack[sp, 4]
-                    dz = stack[sp, 5]
-                    wr = stack[sp, 6]
-                    wg = stack[sp, 7]
-                    wb = stack[sp, 8]
-                    depth = int(stack[sp, 9])
-                    plen = stack[sp, 10]    # path length from the camera to this ray's origin
-                    lo = t_min if depth == 0 else eps
-                    hi = t_max if depth == 0 else math.inf
-                    kind, index, t, b1, b2 = intersect_scene(scene, work, ox, oy, oz, dx, dy, dz,
-                                                             lo, hi)
-                    counts[RAYS] += 1
-                    li, lt = area_light_hit(scene.lights, ox, oy, oz, dx, dy, dz, lo,
-                                             t if kind != HIT_NONE else hi)
-                    if li >= 0:   # rule EMITTER: the ray ends on the light with its radiance
-                        counts[EMITTER] += 1
-                        if depth == 0:  # the AOVs see the rectangle: its depth and emitting normal
-                            aov_t = lt
-                            anx = float(scene.lights.direction[li, 0])
-                            any_ = float(scene.lights.direction[li, 1])
-                            anz = float(scene.lights.direction[li, 2])
-                            amat = AOV_EMITTER
-                        er, eg, eb = area_light_radiance(scene.lights, li)
-                        r += wr * er
-                        g += wg * eg
-                        b += wb * eb
-                        continue
-                    if kind == HIT_NONE:
-                        counts[MISS] += 1
-                        r += wr * background[0]
-                        g += wg * background[1]
-                        b += wb * background[2]
-                        continue
-                    px, py, pz, gx, gy, gz, nx, ny, nz, m = surface(
-                        scene, work, settings.flat, kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz)
-                    # ---- textures (textures/surface.py): footprint of a ray cone cone0 +
-                    # spread * path length wide, grown along reflected and refracted paths as
-                    # if every surface were flat (no curvature term)
-                    kdr = float(kd[m, 0])
-                    kdg = float(kd[m, 1])
-                    kdb = float(kd[m, 2])
-                    ksr = float(ks[m, 0])
-                    ksg = float(ks[m, 1])
-                    ksb = float(ks[m, 2])
-                    ker = float(ke[m, 0])
-                    keg = float(ke[m, 1])
-                    keb = float(ke[m, 2])
-                    shin = float(mats.shininess[m])
-                    if kind == HIT_TRIANGLE:    # vertex colours multiply kd (white without any)
-                        cr, cg, cb = vertex_color(mesh.colors, mesh.indices[index, 0],
-                                                  mesh.indices[index, 1], mesh.indices[index, 2],
-                                                  1.0 - b1 - b2, b1, b2)
-                        if needs_uv(tex, m):
-                            (kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb, nx, ny, nz,
-                             shin) = traced_triangle_surface(
-                                tex, scene.frame_textures, mesh.uvs, mesh.positions, mesh.indices,
-                                index, b1, b2, m, kd, ks, ke, shin, cr, cg, cb, dx, dy, dz,
-                                gx, gy, gz, nx, ny, nz, cone0 + spread * (plen + t))
-                        else:
-                            kdr *= cr
-                            kdg *= cg
-                            kdb *= cb
-                    entering = dx * gx + dy * gy + dz * gz < 0.0
-                    if not entering:  # two-sided: face the side the ray came from
-                        gx, gy, gz = -gx, -gy, -gz
-                        nx, ny, nz = -nx, -ny, -nz
-                    if depth == 0:
-                        aov_t = t
-                        anx = nx
-                        any_ = ny
-                        anz = nz
-                        amat = m
-                    # ---- local Blinn-Phong with shadow rays
-                    sx = px + eps * gx
-                    sy = py + eps * gy
-                    sz = pz + eps * gz
-                    for i in range(lkind.shape[0]):
-                        vis[i, 0] = 1.0
-                        vis[i, 1] = 1.0
-                        vis[i, 2] = 1.0
-                        if not shadows or lkind[i] == LIGHT_AMBIENT:
-                            continue
-                        lx, ly, lz, dist, _er, _eg, _eb = light_incidence(lights, i, px, py, pz)
-                        if lx * gx + ly * gy + lz * gz <= 0.0:
-                            continue  # the light is behind the surface: Blinn-Phong gives 0 anyway
-                        if lkind[i] == LIGHT_POINT or lkind[i] == LIGHT_AREA:
-                            dist = dist - eps
-                        counts[RAYS] += 1
-                        tr, tg, tb = shadow_transmittance(scene, work, sx, sy, sz, lx, ly, lz,
-                                                          dist, eps)
-                        vis[i, 0] = tr
-                        vis[i, 1] = tg
-                        vis[i, 2] = tb
-                    lr, lg, lb = shade_point_lit(mats, m, kdr, kdg, kdb, ksr, ksg, ksb, shin,
-                                                 ker, keg, keb, lights, vis,
-                                                 px, py, pz, nx, ny, nz, -dx, -dy, -dz)
-                    r += wr * lr
-                    g += wg * lg
-                    b += wb * lb
-                    if mode == MODE_CAST:
-                        continue
-                    # ---- Whitted children
-                    krr = reflectance[m, 0]
-                    krg = reflectance[m, 1]
-                    krb = reflectance[m, 2]
-                    ktr = transmission[m, 0]
-                    ktg = transmission[m, 1]
-                    ktb = transmission[m, 2]
-                    has_t = ktr > 0.0 or ktg > 0.0 or ktb > 0.0
-                    if not has_t and krr <= 0.0 and krg <= 0.0 and krb <= 0.0:
-                        counts[DIFFUSE] += 1
-                        continue
-                    n1 = 1.0
-                    n2 = float(ior[m])
-                    if not entering:
-                        n1, n2 = n2, n1
-                    cos_i = -(dx * nx + dy * ny + dz * nz)
-                    fres = 0.0
-                    ok = False
-                    tx = 0.0
-                    ty = 0.0
-                    tz = 0.0
-                    if has_t:
-                        ok, tx, ty, tz = refract(dx, dy, dz, nx, ny, nz, n1 / n2)
-                        if ok and tx * gx + ty * gy + tz * gz >= 0.0:
-                            ok = False  # bent to the wrong side by the shading normal: treat as TIR
-                        fres = fresnel_dielectric(cos_i, n1, n2) if ok else 1.0
-                    # refracted child
-                    if ok:
-                        cr = wr * ktr * (1.0 - fres)
-                        cg = wg * ktg * (1.0 - fres)
-                        cb = wb * ktb * (1.0 - fres)
-                        tx, ty, tz = normalize3(tx, ty, tz)
-                        sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
-                                    px - eps * gx, py - eps * gy, pz - eps * gz, tx, ty, tz,
-                                    cr, cg, cb, plen + t)
-                    # mirror child
-                    cr = wr * (krr + ktr * fres)
-                    cg = wg * (krg + ktg * fres)
-                    cb = wb * (krb + ktb * fres)
-                    if cr > 0.0 or cg > 0.0 or cb > 0.0:
-                        rx, ry, rz = reflect(dx, dy, dz, nx, ny, nz)
-                        if rx * gx + ry * gy + rz * gz <= 0.0:
-                            # the shading normal sent it below the surface: mirror by n_g
-                            rx, ry, rz = reflect(dx, dy, dz, gx, gy, gz)
-                        rx, ry, rz = normalize3(rx, ry, rz)
-                        sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
-                                    sx, sy, sz, rx, ry, rz, cr, cg, cb, plen + t)
-                sum_r += r
-                sum_g += g
-                sum_b += b
-                if amat >= 0:
-                    alr += kd[amat, 0]
-                    alg += kd[amat, 1]
-                    alb += kd[amat, 2]
-                if amat != -1:  # a surface, or an area light (AOV_EMITTER): Z and N
-                    z = aov_t * depth_dir
-                    if z < zmin:
-                        zmin = z
-                        bnx = anx
-                        bny = any_
-                        bnz = anz
-            store_pixel(out, y - settings.row0, x, inv, sum_r, sum_g, sum_b, alr, alg, alb,
-                        zmin, bnx, bny, bnz)
-        for k in range(N_COUNTS):
-            counts_out[y - settings.row0, k] = counts[k]
+    r = 0.0
+    g = 0.0
+    b = 0.0
+    aov_t = math.inf
+    anx = 0.0
+    any_ = 0.0
+    anz = 0.0
+    amat = -1
+    # stack rows: o(3), d(3), weight(3), depth
+    sp = 0
+    stack[0, 0] = ox
+    stack[0, 1] = oy
+    stack[0, 2] = oz
+    stack[0, 3] = dx
+    stack[0, 4] = dy
+    stack[0, 5] = dz
+    stack[0, 6] = 1.0
+    stack[0, 7] = 1.0
+    stack[0, 8] = 1.0
+    stack[0, 9] = 0.0
+    stack[0, 10] = 0.0
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        ox = stack[sp, 0]
+        oy = stack[sp, 1]
+        oz = stack[sp, 2]
+        dx = stack[sp, 3]
+        dy = stack[sp, 4]
+        dz = stack[sp, 5]
+        wr = stack[sp, 6]
+        wg = stack[sp, 7]
+        wb = stack[sp, 8]
+        depth = int(stack[sp, 9])
+        plen = stack[sp, 10]    # path length from the camera to this ray's origin
+        lo = t_min if depth == 0 else eps
+        hi = t_max if depth == 0 else math.inf
+        kind, index, t, b1, b2 = intersect_scene(scene, work, ox, oy, oz, dx, dy, dz, lo, hi)
+        counts[RAYS] += 1
+        li, lt = area_light_hit(scene.lights, ox, oy, oz, dx, dy, dz, lo,
+                                 t if kind != HIT_NONE else hi)
+        if li >= 0:   # rule EMITTER: the ray ends on the light with its radiance
+            counts[EMITTER] += 1
+            if depth == 0:  # the AOVs see the rectangle: its depth and emitting normal
+                aov_t = lt
+                anx = float(scene.lights.direction[li, 0])
+                any_ = float(scene.lights.direction[li, 1])
+                anz = float(scene.lights.direction[li, 2])
+                amat = AOV_EMITTER
+            er, eg, eb = area_light_radiance(scene.lights, li)
+            r += wr * er
+            g += wg * eg
+            b += wb * eb
+            continue
+        if kind == HIT_NONE:
+            counts[MISS] += 1
+            r += wr * background[0]
+            g += wg * background[1]
+            b += wb * background[2]
+            continue
+        px, py, pz, gx, gy, gz, nx, ny, nz, m = surface(
+            scene, work, settings.flat, kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz)
+        # ---- textures (textures/surface.py): footprint of a ray cone cone0 + spread *
+        # path length wide, grown along reflected and refracted paths as if every surface
+        # were flat (no curvature term)
+        kdr = float(kd[m, 0])
+        kdg = float(kd[m, 1])
+        kdb = float(kd[m, 2])
+        ksr = float(ks[m, 0])
+        ksg = float(ks[m, 1])
+        ksb = float(ks[m, 2])
+        ker = float(ke[m, 0])
+        keg = float(ke[m, 1])
+        keb = float(ke[m, 2])
+        shin = float(mats.shininess[m])
+        if kind == HIT_TRIANGLE:    # vertex colours multiply kd (white without any)
+            cr, cg, cb = vertex_color(mesh.colors, mesh.indices[index, 0],
+                                      mesh.indices[index, 1], mesh.indices[index, 2],
+                                      1.0 - b1 - b2, b1, b2)
+            if needs_uv(tex, m):
+                (kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb, nx, ny, nz,
+                 shin) = traced_triangle_surface(
+                    tex, scene.frame_textures, mesh.uvs, mesh.positions, mesh.indices, index,
+                    b1, b2, m, kd, ks, ke, shin, cr, cg, cb, dx, dy, dz,
+                    gx, gy, gz, nx, ny, nz, cone0 + spread * (plen + t))
+            else:
+                kdr *= cr
+                kdg *= cg
+                kdb *= cb
+        entering = dx * gx + dy * gy + dz * gz < 0.0
+        if not entering:  # two-sided: face the side the ray came from
+            gx, gy, gz = -gx, -gy, -gz
+            nx, ny, nz = -nx, -ny, -nz
+        if depth == 0:
+            aov_t = t
+            anx = nx
+            any_ = ny
+            anz = nz
+            amat = m
+        # ---- local Blinn-Phong with shadow rays
+        sx = px + eps * gx
+        sy = py + eps * gy
+        sz = pz + eps * gz
+        for i in range(lkind.shape[0]):
+            vis[i, 0] = 1.0
+            vis[i, 1] = 1.0
+            vis[i, 2] = 1.0
+            if not shadows or lkind[i] == LIGHT_AMBIENT:
+                continue
+            lx, ly, lz, dist, _er, _eg, _eb = light_incidence(lights, i, px, py, pz)
+            if lx * gx + ly * gy + lz * gz <= 0.0:
+                continue  # the light is behind the surface: Blinn-Phong gives 0 anyway
+            if lkind[i] == LIGHT_POINT or lkind[i] == LIGHT_AREA:
+                dist = dist - eps
+            counts[RAYS] += 1
+            tr, tg, tb = shadow_transmittance(scene, work, sx, sy, sz, lx, ly, lz, dist, eps)
+            vis[i, 0] = tr
+            vis[i, 1] = tg
+            vis[i, 2] = tb
+        lr, lg, lb = shade_point_lit(mats, m, kdr, kdg, kdb, ksr, ksg, ksb, shin,
+                                     ker, keg, keb, lights, vis,
+                                     px, py, pz, nx, ny, nz, -dx, -dy, -dz)
+        r += wr * lr
+        g += wg * lg
+        b += wb * lb
+        if mode == MODE_CAST:
+            continue
+        # ---- Whitted children
+        krr = reflectance[m, 0]
+        krg = reflectance[m, 1]
+        krb = reflectance[m, 2]
+        ktr = transmission[m, 0]
+        ktg = transmission[m, 1]
+        ktb = transmission[m, 2]
+        has_t = ktr > 0.0 or ktg > 0.0 or ktb > 0.0
+        if not has_t and krr <= 0.0 and krg <= 0.0 and krb <= 0.0:
+            counts[DIFFUSE] += 1
+            continue
+        n1 = 1.0
+        n2 = float(ior[m])
+        if not entering:
+            n1, n2 = n2, n1
+        cos_i = -(dx * nx + dy * ny + dz * nz)
+        fres = 0.0
+        ok = False
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        if has_t:
+            ok, tx, ty, tz = refract(dx, dy, dz, nx, ny, nz, n1 / n2)
+            if ok and tx * gx + ty * gy + tz * gz >= 0.0:
+                ok = False  # bent to the wrong side by the shading normal: treat as TIR
+            fres = fresnel_dielectric(cos_i, n1, n2) if ok else 1.0
+        # refracted child
+        if ok:
+            cr = wr * ktr * (1.0 - fres)
+            cg = wg * ktg * (1.0 - fres)
+            cb = wb * ktb * (1.0 - fres)
+            tx, ty, tz = normalize3(tx, ty, tz)
+            sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
+                        px - eps * gx, py - eps * gy, pz - eps * gz, tx, ty, tz, cr, cg, cb,
+                        plen + t)
+        # mirror child
+        cr = wr * (krr + ktr * fres)
+        cg = wg * (krg + ktg * fres)
+        cb = wb * (krb + ktb * fres)
+        if cr > 0.0 or cg > 0.0 or cb > 0.0:
+            rx, ry, rz = reflect(dx, dy, dz, nx, ny, nz)
+            if rx * gx + ry * gy + rz * gz <= 0.0:
+                # the shading normal sent it below the surface: mirror by n_g
+                rx, ry, rz = reflect(dx, dy, dz, gx, gy, gz)
+            rx, ry, rz = normalize3(rx, ry, rz)
+            sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
+                        sx, sy, sz, rx, ry, rz, cr, cg, cb, plen + t)
+    return r, g, b, aov_t, anx, any_, anz, amat
