@@ -84,7 +84,7 @@ FILTER_CODES = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR,
 _TINY = 1e-12
 
 
-@hot_inline
+@hot
 def wrap_index(i, n, mode):
     """Texel index i of an axis of n texels under wrap ``mode`` (module docstring)."""
     if mode == WRAP_CLAMP:
@@ -97,7 +97,7 @@ def wrap_index(i, n, mode):
     return i % n
 
 
-@hot_inline
+@hot
 def wrap_pair(i, n, mode):
     """(wrap_index(i), wrap_index(i + 1)): the two texels of a bilinear axis, with one
     index reduction instead of two under repeat."""
@@ -121,6 +121,13 @@ def wrap_pair(i, n, mode):
 # the same float32 texels; 8-bit texels with a decode table measured the same 36 ns, so
 # the texel format is not where the time goes).  Level selection (one log2) runs once
 # per lookup, also for the N probes of an anisotropic lookup, which share their level.
+# Inlining has a compile price: Numba's inliner copies a callee's IR into every call
+# site, so the nested inlined helpers made _sample_compiled cost 15.8 s of a cold raster
+# compile (first_picture, no helper process).  The helpers that take only scalars
+# (wrap_index, wrap_pair, lerp, level_of_detail) are therefore ordinary compiled
+# functions, which LLVM inlines after linking at no IR-copy cost, and _trilinear_at walks
+# its one or two levels in a loop over one inlined _bilinear: 2.0 s, the same texels,
+# about 3 ns more per lookup (bilinear 35.5 -> 38.9, trilinear 47.0 -> 50.4 ns).
 
 @hot_inline
 def _texel(texels, o):
@@ -141,7 +148,7 @@ def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
     return _nearest(texels, loff[level], lw[level], lh[level], wrap, u, v)
 
 
-@hot_inline
+@hot
 def lerp(x, a, b):
     return a + x * (b - a)
 
@@ -174,7 +181,7 @@ def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
     return _bilinear(texels, loff[level], lw[level], lh[level], wrap, u, v)
 
 
-@hot_inline
+@hot
 def level_of_detail(n_levels, lod):
     """(D, f): the level floor(lod) and the blend fraction lod - D, for lod clamped to
     [0, n_levels - 1] (NaN counts as 0); f = 0 at the top level."""
@@ -191,13 +198,17 @@ def level_of_detail(n_levels, lod):
 def _trilinear_at(texels, levels, level, f, wrap, u, v):
     """Bilinear in ``level`` and, when f > 0, in ``level`` + 1, blended by f (``levels``:
     Textures.levels)."""
-    a0, a1, a2 = _bilinear(texels, levels[level, 0], levels[level, 1], levels[level, 2],
-                           wrap, u, v)
-    if f == 0.0:
-        return a0, a1, a2
-    k = level + 1
-    b0, b1, b2 = _bilinear(texels, levels[k, 0], levels[k, 1], levels[k, 2], wrap, u, v)
-    return lerp(f, a0, b0), lerp(f, a1, b1), lerp(f, a2, b2)
+    # a loop over the one or two levels, so that _bilinear is inlined once: Numba copies
+    # an inlined body's IR per call site, and the copies are compile time (below)
+    a0 = a1 = a2 = 0.0
+    for q in range(1 if f == 0.0 else 2):
+        k = level + q
+        b0, b1, b2 = _bilinear(texels, levels[k, 0], levels[k, 1], levels[k, 2], wrap, u, v)
+        if q == 0:
+            a0, a1, a2 = b0, b1, b2
+        else:
+            a0, a1, a2 = lerp(f, a0, b0), lerp(f, a1, b1), lerp(f, a2, b2)
+    return a0, a1, a2
 
 
 @hot_inline
@@ -325,7 +336,7 @@ def _sample_texture(texels, levels, params, t, first, n_levels, is_checker, wrap
     else:
         d, f = level_of_detail(n_levels, lod)
         d += first
-        if n == 1:
+        if n == 1:      # bilinear, trilinear, and anisotropic magnification: one probe
             return _trilinear_at(texels, levels, d, f, wrap, u, v)
     r = 0.0
     g = 0.0
