@@ -50,6 +50,13 @@ def _import_numba_lean() -> None:
     from numba.core.caching import Cache
     from numba.core.runtime import nrt
 
+    # the private methods this relies on (read in numba 0.68.1): where a Numba release has
+    # moved them, its own load_overload stays (a slower warm start, never a wrong one)
+    if not (hasattr(Cache, "_load_overload")
+            and hasattr(Cache, "_guard_against_spurious_io_errors")
+            and hasattr(getattr(nrt, "rtsys", None), "initialize")):
+        return
+
     def load_overload(self, sig, target_context):
         nrt.rtsys.initialize(target_context)
         with self._guard_against_spurious_io_errors():
