@@ -84,7 +84,7 @@ FILTER_CODES = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR,
 _TINY = 1e-12
 
 
-@hot
+@hot_inline
 def wrap_index(i, n, mode):
     """Texel index i of an axis of n texels under wrap ``mode`` (module docstring)."""
     if mode == WRAP_CLAMP:
@@ -97,7 +97,7 @@ def wrap_index(i, n, mode):
     return i % n
 
 
-@hot
+@hot_inline
 def wrap_pair(i, n, mode):
     """(wrap_index(i), wrap_index(i + 1)): the two texels of a bilinear axis, with one
     index reduction instead of two under repeat."""
@@ -122,12 +122,14 @@ def wrap_pair(i, n, mode):
 # the texel format is not where the time goes).  Level selection (one log2) runs once
 # per lookup, also for the N probes of an anisotropic lookup, which share their level.
 # Inlining has a compile price: Numba's inliner copies a callee's IR into every call
-# site, so the nested inlined helpers made _sample_compiled cost 15.8 s of a cold raster
-# compile (first_picture, no helper process).  The helpers that take only scalars
-# (wrap_index, wrap_pair, lerp, level_of_detail) are therefore ordinary compiled
-# functions, which LLVM inlines after linking at no IR-copy cost, and _trilinear_at walks
-# its one or two levels in a loop over one inlined _bilinear: 2.0 s, the same texels,
-# about 3 ns more per lookup (bilinear 35.5 -> 38.9, trilinear 47.0 -> 50.4 ns).
+# site, so with two sites of the trilinear lookup (each two bilinear ones) below it,
+# _sample_compiled cost 15.8 s of a cold raster compile (first_picture, no helper
+# process).  _trilinear_at therefore walks its one or two levels in a loop over one
+# inlined _bilinear (7.4 s; the same texels; lookups within 1-2 ns).  Making the
+# scalar-only helpers ordinary compiled functions instead (LLVM inlines them after
+# linking) brought it to 1.3-2.0 s, but the smaller _sample_compiled was then inlined by
+# LLVM into the fragment stage's band kernel, whose untextured frame got 45 % slower
+# (bench_raster k=6: 68 -> 100 ms): the lookup must stay one big out-of-line function.
 
 @hot_inline
 def _texel(texels, o):
@@ -148,7 +150,7 @@ def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
     return _nearest(texels, loff[level], lw[level], lh[level], wrap, u, v)
 
 
-@hot
+@hot_inline
 def lerp(x, a, b):
     return a + x * (b - a)
 
@@ -181,7 +183,7 @@ def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
     return _bilinear(texels, loff[level], lw[level], lh[level], wrap, u, v)
 
 
-@hot
+@hot_inline
 def level_of_detail(n_levels, lod):
     """(D, f): the level floor(lod) and the blend fraction lod - D, for lod clamped to
     [0, n_levels - 1] (NaN counts as 0); f = 0 at the top level."""
@@ -199,7 +201,7 @@ def _trilinear_at(texels, levels, level, f, wrap, u, v):
     """Bilinear in ``level`` and, when f > 0, in ``level`` + 1, blended by f (``levels``:
     Textures.levels)."""
     # a loop over the one or two levels, so that _bilinear is inlined once: Numba copies
-    # an inlined body's IR per call site, and the copies are compile time (below)
+    # an inlined body's IR per call site, and the copies are compile time (see above)
     a0 = a1 = a2 = 0.0
     for q in range(1 if f == 0.0 else 2):
         k = level + q
