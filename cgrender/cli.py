@@ -127,7 +127,7 @@ def _parse_aovs(value: str | None):
 
 #: first-run compile seconds per backend, measured on a 2-core machine (a hint only)
 COMPILE_SECONDS = {"raster": 25, "trace": 22}     # with the helper process (precompile.py)
-COMPILE_SECONDS_ALONE = {"raster": 37, "trace": 43}   # without it
+COMPILE_SECONDS_ALONE = {"raster": 35, "trace": 43}   # without it
 
 
 def _precompile_if_cold(backend: str) -> None:
