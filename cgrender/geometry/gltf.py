@@ -573,10 +573,8 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
 
 
 def _weights(g: GltfFile, w, targets: Targets, what: str) -> np.ndarray:
-    try:
-        w = np.asarray(w, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise g.fail(f"{what}: its morph weights are not numbers") from None
+    # gltf_schema has checked that ``w`` is a list of finite numbers
+    w = np.asarray(w, dtype=np.float64)
     if len(w) != len(targets.positions):
         raise g.fail(f"{what}: {len(w)} morph weights for {len(targets.positions)} targets")
     return w
