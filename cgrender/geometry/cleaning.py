@@ -3,11 +3,20 @@
 :func:`face_status` classifies every face by the first cleaning rule of
 :func:`cgrender.geometry.mesh_io.load_mesh` that drops it (the module docstring there
 states the rules); the loader then writes its warnings from the counts and removes the
-flagged faces with numpy.  A clean million-triangle file costs one pass that gathers
-each face's corners and two sequential ones instead of a dozen numpy temporaries of the
-mesh's size (0.27 s for 1.3M faces).  Each pass runs over ranges of faces (or vertices)
-on the thread pool of :mod:`cgrender.core.parallel`; the status of a face does not
-depend on the split (the only reduction, the bounding box, is a min / max).
+flagged faces with numpy.  A clean mesh costs one sequential pass over the vertices and
+one over the faces, which gathers each face's corners once (instead of a dozen numpy
+temporaries of the mesh's size: 0.27 s for 1.3M faces); only a mesh with near-degenerate
+faces pays a third, short one.  Each pass runs over ranges of faces (or vertices) on the
+thread pool of :mod:`cgrender.core.parallel`; the status of a face does not depend on
+the split (the only reductions, bounding boxes and counts, are min / max and sums of
+integers).
+
+Rule 3's threshold needs the bounding box of the vertices the surviving faces use,
+which is known only after the face pass.  The face pass therefore compares each area
+with an upper bound of the threshold, from the box of all finite vertices (a superset:
+the box, its diagonal and the threshold can only be larger), and marks the faces below
+it ZERO_AREA provisionally; when there are any, the exact box is made and those faces
+alone are compared again (:func:`_recheck_range`).
 """
 from __future__ import annotations
 
@@ -15,12 +24,15 @@ import numpy as np
 
 from ..core.jit import band
 from ..core.parallel import run_ranges, split
-from .normals import add_face, face_chunk, sums_shape, triangle_cross
+from ..core.prefetch import prefetch_row, prefetch_row_write
+from .normals import FACES_AHEAD, add_face, face_chunk, sums_shape, triangle_cross
 
 #: face_status codes, in the order the rules are applied
 KEEP, OUT_OF_RANGE, NON_FINITE, REPEATED, ZERO_AREA = 0, 1, 2, 3, 4
 
-def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None):
+
+def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None,
+                counts=None):
     """(status (m,) int8, finite (n,) bool, faces32 (m, 3) int32): why each face is
     dropped, which vertices have finite coordinates, and a contiguous copy of the faces
     (-1 in the rows of OUT_OF_RANGE faces, whose indices need not fit in int32).
@@ -32,7 +44,8 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None)
     ``normals.sums_shape(m, n, chunk)`` into which the same pass adds each face's cross
     product and its length at its corners, as normals.vertex_normals does (every face
     that passes rules 1 and 2: the caller must check that the faces rules 3 and 4 drop
-    added nothing, see mesh_io._clean).
+    added nothing, see mesh_io._clean); counts : None, or a (5,) int64 array that gets the
+    number of faces of each status code (``np.bincount(status, minlength=5)``).
 
     status = OUT_OF_RANGE if an index is outside [0, n); else NON_FINITE if a vertex has a
     NaN/inf coordinate; else REPEATED if two indices are equal; else ZERO_AREA if
@@ -49,7 +62,6 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None)
     status = np.empty(m, np.int8)
     finite = np.empty(n, np.bool_)
     out = np.empty((m, 3), np.int32)
-    area = np.empty(m)
     used = np.zeros(n, np.bool_)
     fchunk = face_chunk(m) if chunk is None else chunk
     vchunk = face_chunk(n) if chunk is None else chunk
@@ -59,43 +71,96 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None)
         sums = np.zeros((1, 0, 4))
     elif sums.shape != sums_shape(m, n, fchunk) or sums.dtype != np.float64:
         raise ValueError(f"sums must be float64 of shape {sums_shape(m, n, fchunk)}")
-    run_ranges(_finite_range, vranges, (positions, finite))
-    run_ranges(_corner_range, franges, (positions, faces, finite, status, out, area, used,
-                                        sums, fchunk))
-    boxes = np.empty((max(len(vranges), 1), 6))
+    boxes = _empty_boxes(len(vranges))
+    run_ranges(_finite_range, vranges, (positions, finite, boxes, vchunk))
+    # the finite vertices' box holds the used vertices' box: its threshold is an upper bound
+    # (inf when its diagonal overflows, where the exact one may still be finite)
+    upper = _threshold(boxes, area_rel, np.inf)
+    tally = np.zeros((max(len(franges), 1), 5), np.int64)     # status counts per range
+    run_ranges(_face_range, franges, (positions, faces, status, out, used, sums, fchunk,
+                                      upper, tally))
+    if tally[:, ZERO_AREA].sum():
+        boxes = _empty_boxes(len(vranges))
+        run_ranges(_box_range, vranges, (positions, used, boxes, vchunk))
+        threshold = _threshold(boxes, area_rel, 0.0)
+        if threshold < upper:
+            run_ranges(_recheck_range, franges, (positions, status, out, threshold, tally,
+                                                 fchunk))
+    if counts is not None:
+        counts[:] = tally.sum(axis=0)
+    return status, finite, out
+
+
+def _empty_boxes(k: int) -> np.ndarray:
+    """k rows of (lo xyz, hi xyz) that hold nothing yet: lo = +inf, hi = -inf."""
+    boxes = np.empty((max(k, 1), 6))
     boxes[:, :3] = np.inf
     boxes[:, 3:] = -np.inf
-    run_ranges(_box_range, vranges, (positions, used, boxes, vchunk))
+    return boxes
+
+
+def _threshold(boxes, area_rel: float, overflow: float) -> float:
+    """area_rel * d**2 of the union of the boxes (d = 0 for an empty one), or
+    ``overflow`` when d**2 is not finite."""
     lo = boxes[:, :3].min(axis=0)
     hi = boxes[:, 3:].max(axis=0)
     ok = hi >= lo
     with np.errstate(over="ignore", invalid="ignore"):     # huge coordinates: d**2 = inf
         diag2 = float(np.sum(np.where(ok, hi - lo, 0.0) ** 2))
-    threshold = area_rel * diag2 if np.isfinite(diag2) else 0.0
-    run_ranges(_degenerate_range, franges, (status, out, area, threshold))
-    return status, finite, out
+    return area_rel * diag2 if np.isfinite(diag2) else overflow
 
 
 @band
-def _finite_range(v0, v1, positions, finite):
+def _finite_range(v0, v1, positions, finite, boxes, chunk):
+    """finite[v] for the range, and boxes[v0 // chunk] = (lo, hi) of its finite vertices."""
+    r = v0 // chunk
     for v in range(v0, v1):
-        finite[v] = (np.isfinite(positions[v, 0]) and np.isfinite(positions[v, 1])
-                     and np.isfinite(positions[v, 2]))
+        x, y, z = positions[v, 0], positions[v, 1], positions[v, 2]
+        ok = np.isfinite(x) and np.isfinite(y) and np.isfinite(z)
+        finite[v] = ok
+        if ok:
+            if x < boxes[r, 0]:
+                boxes[r, 0] = x
+            if x > boxes[r, 3]:
+                boxes[r, 3] = x
+            if y < boxes[r, 1]:
+                boxes[r, 1] = y
+            if y > boxes[r, 4]:
+                boxes[r, 4] = y
+            if z < boxes[r, 2]:
+                boxes[r, 2] = z
+            if z > boxes[r, 5]:
+                boxes[r, 5] = z
 
 
 @band
-def _corner_range(f0, f1, positions, faces, finite, status, out, area, used, sums, chunk):
-    """Rules 1 and 2, the int32 copy, the area and which vertices the faces that pass
-    rules 1 and 2 use (for the box), gathering each corner once; with sums of n rows,
-    the vertex-normal sums of those faces (normals.add_face).  ``used`` is written
-    True by several ranges at once, which is harmless: every write stores the same byte."""
+def _face_range(f0, f1, positions, faces, status, out, used, sums, chunk, upper, tally):
+    """Rules 1-3 with the upper bound ``upper`` of rule 3's threshold (faces under it are
+    ZERO_AREA for now), the count of each status in tally[f0 // chunk], the int32 copy,
+    which vertices the faces that pass rules 1 and 2 use (for the exact box), and with
+    sums of n rows the vertex-normal sums of those faces (normals.add_face), gathering
+    each corner once.
+    A face is NON_FINITE when one of its 9 coordinates is, which is rule 2 (a vertex is
+    finite when its 3 are).  ``used`` is written True by several ranges at once, which is
+    harmless: every write stores the same byte.  The rows the face FACES_AHEAD further
+    on reads are prefetched (core/prefetch.py)."""
     n = positions.shape[0]
-    acc = sums[f0 // chunk]
+    r = f0 // chunk
+    acc = sums[r]
     normals = acc.shape[0] == n
+    n_out = n_nonfinite = n_repeated = n_small = 0
     for i in range(f0, f1):
+        j = i + FACES_AHEAD
+        if j < f1:
+            for k in range(3):
+                v = faces[j, k]
+                prefetch_row(positions, v)
+                if normals:
+                    prefetch_row_write(acc, v)
         a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
         if a < 0 or b < 0 or c < 0 or a >= n or b >= n or c >= n:
             status[i] = OUT_OF_RANGE
+            n_out += 1
             out[i, 0] = -1
             out[i, 1] = -1
             out[i, 2] = -1
@@ -103,18 +168,36 @@ def _corner_range(f0, f1, positions, faces, finite, status, out, area, used, sum
         out[i, 0] = a
         out[i, 1] = b
         out[i, 2] = c
-        if not (finite[a] and finite[b] and finite[c]):
+        cx, cy, cz = triangle_cross(positions, a, b, c)
+        if not (np.isfinite(positions[a, 0]) and np.isfinite(positions[a, 1])
+                and np.isfinite(positions[a, 2]) and np.isfinite(positions[b, 0])
+                and np.isfinite(positions[b, 1]) and np.isfinite(positions[b, 2])
+                and np.isfinite(positions[c, 0]) and np.isfinite(positions[c, 1])
+                and np.isfinite(positions[c, 2])):
             status[i] = NON_FINITE
+            n_nonfinite += 1
             continue
-        status[i] = KEEP
         used[a] = True
         used[b] = True
         used[c] = True
-        cx, cy, cz = triangle_cross(positions, a, b, c)
         cl = np.sqrt(cx * cx + cy * cy + cz * cz)
-        area[i] = 0.5 * cl
         if normals:
             add_face(acc, a, b, c, cx, cy, cz, cl)
+        if a == b or b == c or c == a:
+            status[i] = REPEATED
+            n_repeated += 1
+        else:
+            area = 0.5 * cl
+            if area < upper or area == 0.0:
+                status[i] = ZERO_AREA
+                n_small += 1
+            else:
+                status[i] = KEEP
+    tally[r, OUT_OF_RANGE] = n_out
+    tally[r, NON_FINITE] = n_nonfinite
+    tally[r, REPEATED] = n_repeated
+    tally[r, ZERO_AREA] = n_small
+    tally[r, KEEP] = (f1 - f0) - n_out - n_nonfinite - n_repeated - n_small
 
 
 @band
@@ -132,12 +215,17 @@ def _box_range(v0, v1, positions, used, boxes, chunk):
 
 
 @band
-def _degenerate_range(f0, f1, status, out, area, threshold):
+def _recheck_range(f0, f1, positions, status, out, threshold, tally, chunk):
+    """The provisional ZERO_AREA faces compared with the exact threshold: KEEP unless
+    ``area < threshold or area == 0`` (the area made again as _face_range made it); the
+    range's tally row follows."""
+    r = f0 // chunk
     for i in range(f0, f1):
-        if status[i] != KEEP:
+        if status[i] != ZERO_AREA:
             continue
-        a, b, c = out[i, 0], out[i, 1], out[i, 2]
-        if a == b or b == c or c == a:
-            status[i] = REPEATED
-        elif area[i] < threshold or area[i] == 0.0:
-            status[i] = ZERO_AREA
+        cx, cy, cz = triangle_cross(positions, out[i, 0], out[i, 1], out[i, 2])
+        area = 0.5 * np.sqrt(cx * cx + cy * cy + cz * cz)
+        if not (area < threshold or area == 0.0):
+            status[i] = KEEP
+            tally[r, ZERO_AREA] -= 1
+            tally[r, KEEP] += 1

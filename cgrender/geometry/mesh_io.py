@@ -288,8 +288,7 @@ def _concatenate(meshes):
     pos_list, face_list, nrm_list, uv_list, col_list, fm_list = [], [], [], [], [], []
     if len(meshes) == 1 and np.array_equal(meshes[0][4], np.eye(4)):
         pos, faces, nrm, uv, _, col, fm = meshes[0]     # one part in place: nothing to copy
-        return (pos, faces, nrm, uv, col,
-                np.full(len(faces), -1, np.int32) if fm is None else fm, warnings)
+        return pos, faces, nrm, uv, col, fm, warnings    # fm None: no file materials
     offset = 0
     for pos, faces, nrm, uv, m, col, fm in meshes:
         if not np.allclose(m, np.eye(4)):
@@ -553,7 +552,7 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
            materials=()) -> MeshData:
     n = len(positions)
     m_total = len(faces)
-    if face_mat is None:
+    if face_mat is None and len(materials):
         face_mat = np.full(m_total, -1, np.int32)
     if n >= 2**31:
         raise fail(f"too many vertices ({n}) for int32 indices")
@@ -569,8 +568,9 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
     # without file normals the same pass adds up the vertex-normal sums (kept below when
     # the faces it drops added nothing to them)
     sums = None if normals is not None else np.zeros(sums_shape(len(faces), n))
-    status, finite_v, faces = face_status(positions, faces, DEGENERATE_AREA_REL, sums=sums)
-    counts = np.bincount(status, minlength=5)
+    counts = np.zeros(5, np.int64)
+    status, finite_v, faces = face_status(positions, faces, DEGENERATE_AREA_REL, sums=sums,
+                                          counts=counts)
 
     # 1. out-of-range indices (negative ones too: no Python-style wrap-around here)
     if counts[OUT_OF_RANGE]:
@@ -605,7 +605,8 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
     if counts[KEEP] < len(faces):
         keep = status == KEEP
         faces = faces[keep]
-        face_mat = face_mat[keep]
+        if face_mat is not None:
+            face_mat = face_mat[keep]
     if remap is not None:
         faces = remap[faces]
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..core.jit import band, jit_inline
 from ..core.parallel import run_ranges, split
+from ..core.prefetch import prefetch_row, prefetch_row_write
 
 #: The normal given to vertices with no non-degenerate adjacent face.
 FALLBACK_NORMAL = (0.0, 0.0, 1.0)
@@ -31,6 +32,11 @@ CANCEL_REL = 1e-12
 #: a mesh of fewer faces than this is summed in one range (a thread pool would not pay);
 #: larger ones in 2 ranges, and in 4 from 16 * SPLIT_FACES faces (see :func:`face_chunk`)
 SPLIT_FACES = 1 << 18
+
+#: the per-face passes prefetch the vertex rows of the face this many faces ahead
+#: (core/prefetch.py): 16-32 ran fastest on the 1.3M-face icosphere, whose faces' corners
+#: are ~300k vertices apart
+FACES_AHEAD = 32
 
 
 def face_chunk(m: int) -> int:
@@ -197,6 +203,11 @@ def _sum_range(f0, f1, positions, faces, sums, chunk):
     n = positions.shape[0]
     acc = sums[f0 // chunk]
     for i in range(f0, f1):
+        j = i + FACES_AHEAD
+        if j < f1:
+            for k in range(3):
+                prefetch_row(positions, faces[j, k])
+                prefetch_row_write(acc, faces[j, k])
         a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
         if a < 0 or b < 0 or c < 0 or a >= n or b >= n or c >= n:
             continue

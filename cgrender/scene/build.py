@@ -513,17 +513,32 @@ def _world_points(m: np.ndarray, positions) -> np.ndarray:
 _IDENTITY = np.eye(4)
 
 
+def _world_points32(positions) -> np.ndarray:
+    """``_world_points(identity, positions)`` rounded to float32, without the float64
+    array between: np.add makes ``p + 0`` in float64 and rounds each sum to float32 in
+    small buffers, so the result is ``(p + 0).astype(float32)`` bit for bit (adding 0 in
+    float32 after the rounding would not be: a tiny negative p rounds to -0, + 0 gives +0)."""
+    p = np.asarray(positions, np.float64)
+    out = np.empty(p.shape, np.float32)
+    np.add(p, 0.0, out=out, casting="same_kind")
+    return out
+
+
 def _world_part(obj, oi: int, camera, textures):
     """One object's world-space mesh -> (positions (n, 3) f4, normals (n, 3) f4, uvs
-    (n, 2) f4, indices (m, 3) i4 local to the object, face groups (m,) or None, file
-    material groups (groups, materials) or None, linear vertex colours (n, 3) f4 or
-    None): build step 4 for one object."""
+    (n, 2) f4 or None (no texture coordinates: zeros), indices (m, 3) i4 local to the
+    object, face groups (m,) or None, file material groups (groups, materials) or None,
+    linear vertex colours (n, 3) f4 or None): build step 4 for one object."""
     file_colors: list = []
     file_area: list = []
     positions, faces, normals, uvs, *face_groups = object_geometry(obj, file_colors, file_area)
     area = file_area[0] if file_area and normals is None else None
-    if area is not None and np.array_equal(obj.transform, _IDENTITY):
-        p, f, _ = to_world(obj.transform, positions, faces, None)
+    material = obj.material
+    if (area is not None and np.array_equal(obj.transform, _IDENTITY)
+            and getattr(material, "displacement", None) is None):
+        # nothing moves and nothing needs float64 world positions: straight to float32
+        p = _world_points32(positions)
+        f = np.ascontiguousarray(faces, np.int32)
         n = area
     else:
         # the cleaning pass's object-space sums move to world space as normals do (the
@@ -531,7 +546,6 @@ def _world_part(obj, oi: int, camera, textures):
         p, f, n = to_world(obj.transform, positions, faces, normals if area is None else area)
     if n is None:
         n = vertex_normals(p, f)
-    material = obj.material
     file_groups = (face_groups[0] if face_groups and isinstance(face_groups[0], tuple)
                    else None)
     groups = face_groups[0] if face_groups and file_groups is None else None
@@ -554,13 +568,25 @@ def _world_part(obj, oi: int, camera, textures):
                                     material.displacement_tessellate)
     if f.shape[0] == 0:
         raise MeshError(f"object {obj.name or oi} has no triangles", location=obj.location)
-    uv32 = (np.zeros((p.shape[0], 2), np.float32) if uvs is None
-            else np.asarray(uvs, np.float32))
+    uv32 = None if uvs is None else np.asarray(uvs, np.float32)    # None: zeros (build_arrays)
     col = file_colors[0] if file_colors else None     # displacement re-tessellates: dropped
     col = np.asarray(col, np.float32) if col is not None and len(col) == p.shape[0] else None
     return (np.asarray(p, np.float32), np.asarray(n, np.float32), uv32,
             np.asarray(f, np.int32), None if groups is None else np.asarray(groups),
             file_groups, col)
+
+
+def _joined(parts, dtype, fresh: bool = False) -> np.ndarray:
+    """The parts concatenated as a new, writable, C-contiguous array of ``dtype``; a
+    single part that is ``fresh`` (made by this build, not a cached array) and already
+    so is returned as it is."""
+    if len(parts) == 1:
+        a = parts[0]
+        if (fresh and a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable
+                and a.flags.owndata):
+            return a
+        return np.array(a, dtype, order="C", copy=True)
+    return np.ascontiguousarray(np.concatenate(parts), dtype)
 
 
 def build_arrays(scene: S.Scene, width: int | None = None,
@@ -624,13 +650,19 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         parts_p, parts_n, parts_uv = [np.zeros((0, 3))], [np.zeros((0, 3))], [np.zeros((0, 2))]
         parts_f = [np.zeros((0, 3), np.int32)]
         parts_m, parts_o = [np.zeros(0, np.int32)], [np.zeros(0, np.int32)]
+    if all(uv is None for uv in parts_uv):      # no texture coordinates anywhere
+        uvs = np.zeros((sum(len(p) for p in parts_p), 2), np.float32)
+    else:
+        uvs = _joined([uv if uv is not None else np.zeros((len(p), 2), np.float32)
+                       for uv, p in zip(parts_uv, parts_p)], np.float32)
     mesh = A.Mesh(
-        positions=np.ascontiguousarray(np.concatenate(parts_p), np.float32),
-        normals=np.ascontiguousarray(np.concatenate(parts_n), np.float32),
-        uvs=np.ascontiguousarray(np.concatenate(parts_uv), np.float32),
-        indices=np.ascontiguousarray(np.concatenate(parts_f), np.int32),
-        material_id=np.concatenate(parts_m),
-        object_id=np.concatenate(parts_o),
+        positions=_joined(parts_p, np.float32),
+        normals=_joined(parts_n, np.float32),
+        uvs=uvs,
+        # the parts' arrays are the cached ones (read-only): copied; the id rows are made here
+        indices=_joined(parts_f, np.int32),
+        material_id=_joined(parts_m, np.int32, fresh=True),
+        object_id=_joined(parts_o, np.int32, fresh=True),
     )
     if any(c is not None for c in parts_c):     # else NO_COLORS: nothing to interpolate
         mesh = mesh._replace(colors=np.ascontiguousarray(np.concatenate(
