@@ -164,20 +164,27 @@ def load_render_raster():
 
 
 def cgrender_frame_ms(render_raster, sa, repeats: int, warmup: int = 1) -> dict:
-    """Median ms of render_raster(sa, shading='phong', cull='none') after warm-up calls."""
+    """Median ms of render_raster(sa, shading='phong', cull='none') after warm-up calls,
+    and the median ms of each of its stages (render_raster's ``stats``: vertex, setup,
+    bin, raster, fragment; "other" is the frame minus their sum)."""
     kwargs = dict(shading="phong", ssaa=1, visibility="zbuffer", cull="none", aovs=())
     t0 = time.perf_counter()
     film = render_raster(sa, **kwargs)
     first_ms = (time.perf_counter() - t0) * 1e3
     for _ in range(warmup - 1):
         film = render_raster(sa, **kwargs)
-    samples = []
+    samples, stages = [], []
     for _ in range(repeats):
+        stats: dict = {}
         t0 = time.perf_counter()
-        film = render_raster(sa, **kwargs)
+        film = render_raster(sa, stats=stats, **kwargs)
         samples.append((time.perf_counter() - t0) * 1e3)
+        stats["other"] = samples[-1] * 1e-3 - sum(stats.values())
+        stages.append(stats)
+    names = list(stages[0]) if stages else []
+    stage_ms = {k: 1e3 * statistics.median(s.get(k, 0.0) for s in stages) for k in names}
     return {"ms_per_frame": statistics.median(samples), "samples_ms": samples,
-            "first_call_ms": first_ms, "film": film}
+            "first_call_ms": first_ms, "film": film, "stage_ms": stage_ms}
 
 
 # --------------------------------------------------------------------------- cold start
@@ -317,6 +324,7 @@ def main(argv=None) -> int:
                 r = cgrender_frame_ms(render_raster, sa, args.repeats, args.warmup)
                 row["cg_ms"] = r["ms_per_frame"]
                 row["cg_first_ms"] = r["first_call_ms"]
+                row["cg_stages"] = r["stage_ms"]
                 if args.save:
                     import llvmpipe
                     os.makedirs(args.save, exist_ok=True)
@@ -353,6 +361,10 @@ def main(argv=None) -> int:
     print("  ".join(h.rjust(w) for h, w in zip(hdr, widths)))
     for t in table:
         print("  ".join(c.rjust(w) for c, w in zip(t, widths)))
+    for r in rows:
+        if r.get("cg_stages"):
+            print(f"  (k={r['k']}: cgrender stages, median ms: " + ", ".join(
+                f"{k} {v:.1f}" for k, v in r["cg_stages"].items()) + ")")
     for r in rows:
         if "cg_first_ms" in r:
             print(f"  (k={r['k']}: first cgrender call incl. JIT/cache load {r['cg_first_ms']:.0f} ms)")

@@ -376,3 +376,14 @@ def test_file_normals_from_the_cleaning_pass_equal_world_space_normals(tmp_path,
     world = arrays.mesh.positions.astype(np.float64)
     want = vertex_normals(world, arrays.mesh.indices)
     np.testing.assert_allclose(arrays.mesh.normals, want, rtol=0, atol=2e-6)
+
+
+def test_float32_world_points_round_as_the_float64_sum_does():
+    # p + 0 in float64, then rounded: -0 becomes +0 before the rounding, a tiny negative
+    # stays negative until it rounds to -0 (adding 0 after rounding would make it +0)
+    p = np.array([[-0.0, 0.0, -1e-50], [1.0 + 2**-30, -3.5, 1e39], [np.nan, -np.inf, 2e-45]])
+    with np.errstate(over="ignore"):                    # 1e39 is inf in float32
+        got = B._world_points32(p)
+        want = (p + 0.0).astype(np.float32)
+    assert got.dtype == np.float32 and got.flags.c_contiguous
+    np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))

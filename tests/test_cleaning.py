@@ -1,4 +1,5 @@
-"""geometry/cleaning.face_status against the cleaning rules written out in numpy."""
+"""geometry/cleaning.face_status against the cleaning rules written out in numpy (and
+core/prefetch.py, which its face pass uses)."""
 import numpy as np
 import pytest
 
@@ -101,3 +102,71 @@ def test_face_status_adds_the_vertex_normal_sums_of_the_faces_it_keeps():
         np.testing.assert_allclose(got, vertex_normals(p, f), rtol=0, atol=1e-14)
     with pytest.raises(ValueError, match="shape"):
         face_status(p, f, 1e-12, sums=np.zeros((1, len(p) - 1, 4)))
+
+
+def test_face_status_counts_are_the_bincount_of_its_status():
+    rng = np.random.default_rng(3)
+    p = rng.normal(size=(80, 3))
+    p[4] = np.nan
+    p[70:73] = [[0, 0, 0], [1, 0, 0], [2, 1e-13, 0]]    # a sliver
+    f = rng.integers(-1, 81, size=(500, 3))
+    f[:30, 2] = f[:30, 1]
+    f[30:34] = [70, 71, 72]
+    for chunk in (None, 1, 33):
+        counts = np.zeros(5, np.int64)
+        status, _, _ = face_status(p, f, 1e-12, chunk=chunk, counts=counts)
+        np.testing.assert_array_equal(counts, np.bincount(status, minlength=5))
+        assert (counts > 0).all()                        # every code seen
+
+
+def test_face_status_rechecks_faces_under_the_bound_with_the_used_box():
+    # the finite vertices' box (the bound the face pass uses) is much larger than the
+    # used vertices' box: a face under the bound but over the exact threshold is kept,
+    # one under both is dropped, whatever the split into ranges
+    p = np.array([[0, 0, 0], [1, 0, 0], [0, 1e-6, 0], [0, 1e-13, 0], [1e6, 1e6, 1e6]], float)
+    f = np.array([[0, 1, 2], [0, 1, 3]])
+    for chunk in (None, 1):
+        counts = np.zeros(5, np.int64)
+        status, _, _ = face_status(p, f, 1e-12, chunk=chunk, counts=counts)
+        assert status.tolist() == [KEEP, ZERO_AREA]
+        assert counts.tolist() == [1, 0, 0, 0, 1]
+    # coordinates whose box diagonal overflows: the bound is infinite, every face is
+    # checked again with the used box (d**2 = 101: threshold 1.01e-10 > 5e-13)
+    p2 = np.array([[0, 0, 0], [1, 0, 0], [0, 1e-12, 0], [0, 10, 0], [1e300, 0, 0]], float)
+    status, _, _ = face_status(p2, np.array([[0, 1, 2], [0, 1, 3]]), 1e-12)
+    assert status.tolist() == [ZERO_AREA, KEEP]
+    # the same when the used box itself overflows: the threshold is 0, only area 0 drops
+    p3 = p2.copy()
+    p3[3] = [-1e300, 0, 0]
+    status, _, _ = face_status(p3, np.array([[0, 1, 2], [0, 4, 3], [0, 1, 1]]), 1e-12)
+    assert status.tolist() == [KEEP, ZERO_AREA, REPEATED]
+
+
+def test_cleaning_sums_are_those_of_vertex_normals_bit_for_bit():
+    # the same additions in the same order (face_chunk ranges): the same bits
+    from cgrender.geometry.normals import normals_from_sums, sums_shape, vertex_normals
+    from cgrender.geometry.primitives import icosphere
+
+    m = icosphere(4)
+    p, f = m.positions * np.array([1.0, 0.7, 1.3]), m.faces
+    sums = np.zeros(sums_shape(len(f), len(p)))
+    face_status(p, f, 1e-12, sums=sums)
+    np.testing.assert_array_equal(normals_from_sums(sums, p, f), vertex_normals(p, f))
+
+
+def test_prefetch_changes_nothing_and_takes_any_index():
+    from cgrender.core.jit import jit
+    from cgrender.core.prefetch import prefetch_row, prefetch_row_write
+
+    @jit
+    def add_ahead(a, idx, out):
+        for i in range(idx.shape[0]):
+            prefetch_row(a, idx[i] + 1000)           # far outside the array: only a hint
+            prefetch_row_write(out, idx[i] - 7)
+            out[i] = a[idx[i], 0] + a[idx[i], 1]
+
+    a = np.arange(20.0).reshape(10, 2)
+    idx = np.array([3, 0, 9, 3], np.int64)
+    out = np.zeros(4)
+    add_ahead(a, idx, out)
+    np.testing.assert_array_equal(out, a[idx].sum(axis=1))

@@ -370,3 +370,24 @@ def test_phong_colour_uses_the_world_space_interpolated_position():
     want = 0.5 * 4.0 * np.maximum(ndl, 0.0) / r2
     assert want.max() > 5 * want.min() > 0
     np.testing.assert_allclose(film.rgb[..., 0], want, rtol=1e-3)
+
+
+def test_binning_lists_each_box_in_every_tile_it_touches():
+    # brute force: a triangle is in tile (tx, ty) exactly when its box overlaps it
+    rng = np.random.default_rng(5)
+    t = 300
+    x0 = rng.integers(0, 60, t)
+    y0 = rng.integers(0, 40, t)
+    bbox = np.stack([x0, y0, x0 + rng.integers(-2, 20, t), y0 + rng.integers(0, 20, t)],
+                    axis=1).astype(np.int32)
+    for tile in (4, 8, 16):
+        ntx, nty = -(-80 // tile), -(-60 // tile)
+        start, lst = bin_triangles(np.arange(t, dtype=np.int32), bbox, tile, ntx, nty, 3)
+        for k in range(ntx * nty):
+            tx, ty = k % ntx, k // ntx
+            want = np.flatnonzero((bbox[:, 0] <= bbox[:, 2]) & (bbox[:, 0] // tile <= tx)
+                                  & (bbox[:, 2] // tile >= tx) & (bbox[:, 1] // tile <= ty)
+                                  & (bbox[:, 3] // tile >= ty))
+            np.testing.assert_array_equal(lst[start[k]:start[k + 1]], want)
+    with pytest.raises(ValueError, match="power of two"):
+        bin_triangles(np.arange(t, dtype=np.int32), bbox, 12, 7, 5, 3)

@@ -32,6 +32,7 @@ import numpy as np
 from ...core.constants import SUBPIXEL_SCALE
 from ...core.jit import band, jit, jit_inline
 from ...core.parallel import run_ranges, split
+from ...core.prefetch import prefetch_row
 from ...textures.surface import is_cut, may_cut, triangle_uv
 from .clip import MAX_CLIP_VERTS, clip_polygon, outcodes
 from .zbuffer import depth_test, depth_write
@@ -40,6 +41,8 @@ HALF_SAMPLE = SUBPIXEL_SCALE // 2
 CSLOT_IDENTITY = -1
 CSLOT_SWAPPED = -2
 CSLOT_EMPTY = -3          # a dead slot (ScreenTriangles)
+#: the setup pass prefetches the vertex records of the triangle this many ahead
+TRIANGLES_AHEAD = 32
 
 
 @jit_inline
@@ -267,8 +270,14 @@ def setup_range(i0, i1, indices, vi, vf, eye, forward, ortho, cull_back, ws, hs,
                 fx, fy, q, dep, bbox, face, source, cslot, needs_clip):
     """Screen triangles i0..i1-1 into slots i0..i1-1 from the vertex records; a
     triangle that crosses a clip plane is left dead with ``needs_clip[i] = 1`` for
-    :func:`clip_pass`."""
+    :func:`clip_pass`.  The records of the triangle TRIANGLES_AHEAD further on are
+    prefetched (core/prefetch.py): a large mesh's triangles gather rows megabytes apart."""
     for i in range(i0, i1):
+        j = i + TRIANGLES_AHEAD
+        if j < i1:
+            prefetch_row(vi, indices[j, 0])
+            prefetch_row(vi, indices[j, 1])
+            prefetch_row(vi, indices[j, 2])
         a = indices[i, 0]
         b = indices[i, 1]
         c = indices[i, 2]
@@ -400,21 +409,26 @@ def setup_triangles(clip, positions, indices, eye, forward, ortho, cull_back, ws
 # --------------------------------------------------------------------------- binning
 
 @band
-def bin_count(c0, c1, per, order, bbox, tile, ntx, counts):
-    """counts[c, k]: entries of chunk c (order[c per : (c + 1) per]) in tile k."""
+def bin_count(c0, c1, per, order, bbox, shift, ntx, counts):
+    """counts[c, k]: entries of chunk c (order[c per : (c + 1) per]) in tile k (tiles of
+    ``1 << shift`` samples: a box's bounds are >= 0, so ``>> shift`` is the division)."""
     n = order.shape[0]
     for c in range(c0, c1):
         for j in range(c * per, min(n, (c + 1) * per)):
             t = order[j]
             if bbox[t, 0] > bbox[t, 2]:
                 continue
-            for ty in range(bbox[t, 1] // tile, bbox[t, 3] // tile + 1):
-                for tx in range(bbox[t, 0] // tile, bbox[t, 2] // tile + 1):
+            tx0 = bbox[t, 0] >> shift
+            tx1 = bbox[t, 2] >> shift
+            ty0 = bbox[t, 1] >> shift
+            ty1 = bbox[t, 3] >> shift
+            for ty in range(ty0, ty1 + 1):
+                for tx in range(tx0, tx1 + 1):
                     counts[c, ty * ntx + tx] += 1
 
 
 @band
-def bin_fill(c0, c1, per, order, bbox, tile, ntx, cursor, tile_list):
+def bin_fill(c0, c1, per, order, bbox, shift, ntx, cursor, tile_list):
     """Write chunk c's entries at cursor[c, k] onwards in tile k's list."""
     n = order.shape[0]
     for c in range(c0, c1):
@@ -422,8 +436,12 @@ def bin_fill(c0, c1, per, order, bbox, tile, ntx, cursor, tile_list):
             t = order[j]
             if bbox[t, 0] > bbox[t, 2]:
                 continue
-            for ty in range(bbox[t, 1] // tile, bbox[t, 3] // tile + 1):
-                for tx in range(bbox[t, 0] // tile, bbox[t, 2] // tile + 1):
+            tx0 = bbox[t, 0] >> shift
+            tx1 = bbox[t, 2] >> shift
+            ty0 = bbox[t, 1] >> shift
+            ty1 = bbox[t, 3] >> shift
+            for ty in range(ty0, ty1 + 1):
+                for tx in range(tx0, tx1 + 1):
                     k = ty * ntx + tx
                     tile_list[cursor[c, k]] = t
                     cursor[c, k] += 1
@@ -437,15 +455,20 @@ def bin_triangles(order, bbox, tile, ntx, nty, nchunks):
     box are left out.  Chunks of ``order`` are counted and filled on the thread pool,
     chunk c's entries placed after those of chunks < c, so the lists are the same for any
     number of threads.
-    Returns (tile_start (ntiles + 1,) int64, tile_list (total,) int32).
+    Returns (tile_start (ntiles + 1,) int64, tile_list (total,) int32).  ``tile`` is a
+    power of two (the passes shift instead of dividing: an integer division per box
+    bound cost more than the rest of a pass).
     """
+    shift = int(tile).bit_length() - 1
+    if tile < 1 or (1 << shift) != tile:
+        raise ValueError(f"the tile size must be a power of two, not {tile}")
     ntiles = ntx * nty
     n = order.shape[0]
     nchunks = max(1, min(nchunks, n))
     per = (n + nchunks - 1) // nchunks
     counts = np.zeros((nchunks, ntiles), np.int64)
     ranges = split(nchunks, 1)
-    run_ranges(bin_count, ranges, (per, order, bbox, tile, ntx, counts))
+    run_ranges(bin_count, ranges, (per, order, bbox, shift, ntx, counts))
     # tile-major prefix sum: tile k's list is chunk 0's entries, then chunk 1's, ...
     flat = counts.T.ravel()
     cursor_t = np.empty(flat.size + 1, np.int64)
@@ -454,7 +477,7 @@ def bin_triangles(order, bbox, tile, ntx, nty, nchunks):
     tile_start = cursor_t[::nchunks].copy()
     cursor = cursor_t[:-1].reshape(ntiles, nchunks).T.copy()   # advanced by bin_fill
     tile_list = np.empty(int(cursor_t[-1]), np.int32)
-    run_ranges(bin_fill, ranges, (per, order, bbox, tile, ntx, cursor, tile_list))
+    run_ranges(bin_fill, ranges, (per, order, bbox, shift, ntx, cursor, tile_list))
     return tile_start, tile_list
 
 
