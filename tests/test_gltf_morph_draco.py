@@ -231,3 +231,38 @@ def test_an_attribute_of_the_wrong_width_or_count_is_an_error(tmp_path):
     p.write_text(json.dumps(doc))
     with pytest.raises(MeshError, match="TEXCOORD_0 has 1 components, glTF gives it 2"):
         load_mesh(p)
+
+
+# ------------------------------------------------- faces, read the same by both readers
+
+
+def _quad_file(tmp_path, idx):
+    w = G.Writer()
+    w.doc["meshes"] = [{"primitives": [{
+        "attributes": {"POSITION": w.accessor(QUAD, "VEC3", minmax=True)},
+        "indices": w.accessor(np.asarray(idx, np.uint16), "SCALAR", component=5123)}]}]
+    w.doc["nodes"] = [{"mesh": 0}]
+    w.doc["scenes"] = [{"nodes": [0]}]
+    return w.save(tmp_path / "q.gltf")
+
+
+def test_a_partial_trailing_triangle_is_dropped_by_both_readers(tmp_path):
+    # 8 indices: two triangles and two left over, which the specification forbids
+    p = _quad_file(tmp_path, [0, 1, 2, 0, 2, 3, 1, 2])
+    m = load_mesh(p)
+    a = G.load(p)
+    g = G.geometry(a, None, 0.0)
+    assert g.faces.tolist() == [[0, 1, 2], [0, 2, 3]]
+    assert len(m.faces) == 2
+    for said in (m.warnings, a.warnings):
+        assert any("8 indices, not a multiple of 3: the last 2 are dropped" in w for w in said)
+
+
+def test_a_triangle_past_the_vertices_is_dropped_by_both_readers(tmp_path):
+    p = _quad_file(tmp_path, [0, 1, 2, 0, 2, 4])
+    m = load_mesh(p)
+    a = G.load(p)
+    assert G.geometry(a, None, 0.0).faces.tolist() == [[0, 1, 2]]
+    assert len(m.faces) == 1
+    for said in (m.warnings, a.warnings):
+        assert any("1 triangles with indices outside 0..3 are dropped" in w for w in said)

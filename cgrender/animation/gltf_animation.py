@@ -278,10 +278,10 @@ def _load(path: str, mtime: float) -> Asset:
 
     from ..geometry.gltf import (
         GltfFile,
+        primitive_faces,
         primitive_material,
         primitive_reader,
         primitive_targets,
-        primitive_triangles,
         primitive_uv_set,
         texcoords_to_uvs,
     )
@@ -351,16 +351,7 @@ def _load(path: str, mtime: float) -> Asset:
             uv = None if tc is None else texcoords_to_uvs(tc, tex)
             col = vertex("COLOR_0")
             col = None if col is None else col[:, :3]
-            if dfaces is not None:
-                faces = dfaces
-            else:
-                faces = (acc(prim["indices"])[:, 0] if "indices" in prim
-                         else np.arange(v, dtype=np.float64))
-                if mode == 4 and len(faces) % 3:
-                    raise fail(f"{what} has {len(faces)} indices, not a multiple of 3")
-                faces = primitive_triangles(faces.astype(np.int64), mode)  # lists, strips, fans
-            if faces.size and (faces.min() < 0 or faces.max() >= v):
-                raise fail(f"{what} has indices outside 0..{v - 1}")
+            faces = primitive_faces(gfile, prim, mode, v, dfaces, what, notes)
             targets = primitive_targets(acc, prim, v, uv_set, tc, tex,
                                         lambda r: fail(f"{what}: {r}"))    # noqa: B023
             joints = weights = None

@@ -547,10 +547,7 @@ def read_gltf_parts(p: Path, warnings: list, location=None):
             if mode not in (4, 5, 6):
                 parts.append(("points" if mode == 0 else "other", len(pos)))
                 continue
-            if faces is None:
-                idx = (g.accessor(prim["indices"]).reshape(-1) if "indices" in prim
-                       else np.arange(len(pos), dtype=np.int64))
-                faces = primitive_triangles(idx, mode)
+            faces = primitive_faces(g, prim, mode, len(pos), faces, what, warnings)
             row, tex = primitive_material(g, prim.get("material"), mat_row, materials,
                                           warnings)
             fm = None if row < 0 else np.full(len(faces), row, np.int32)
@@ -652,6 +649,30 @@ def _draco_decode(g: GltfFile, ext: dict, accessors: dict, what: str):
         out[name] = arr.astype(np.float64)
     faces = np.asarray(mesh.faces, np.int64).reshape(-1, 3)
     return out, faces
+
+
+def primitive_faces(g: GltfFile, prim: dict, mode: int, n_vertices: int, faces, what: str,
+                    warnings: list) -> np.ndarray:
+    """(m, 3) int64 triangles of a primitive (mode 4, 5 or 6) with ``n_vertices``
+    vertices: ``faces`` when :func:`primitive_reader` decoded them (Draco), else its
+    ``indices`` (or 0 .. V-1 without) through :func:`primitive_triangles`.  A list whose
+    count is not a multiple of 3 (invalid by the specification) loses its trailing
+    partial triangle, and a triangle with an index outside 0 .. V-1 is dropped (as the
+    OBJ and PLY readers' cleaning pass drops one), each with a note in ``warnings``.
+    Both readers (static and played) read faces through here."""
+    if faces is None:
+        idx = (np.asarray(g.accessor(prim["indices"])).reshape(-1) if "indices" in prim
+               else np.arange(n_vertices, dtype=np.int64))
+        if mode == 4 and len(idx) % 3:
+            warnings.append(f"{what} has {len(idx)} indices, not a multiple of 3: the last "
+                            f"{len(idx) % 3} are dropped")
+        faces = primitive_triangles(idx.astype(np.int64), mode)
+    bad = ((faces < 0) | (faces >= n_vertices)).any(axis=1)
+    if bad.any():
+        warnings.append(f"{what}: {int(bad.sum())} triangles with indices outside "
+                        f"0..{n_vertices - 1} are dropped")
+        faces = faces[~bad]
+    return faces
 
 
 def primitive_triangles(idx: np.ndarray, mode: int) -> np.ndarray:
