@@ -266,3 +266,19 @@ def test_a_triangle_past_the_vertices_is_dropped_by_both_readers(tmp_path):
     assert len(m.faces) == 1
     for said in (m.warnings, a.warnings):
         assert any("1 triangles with indices outside 0..3 are dropped" in w for w in said)
+
+
+@pytest.mark.parametrize("extras", [{"targetNames": 5}, {"targetNames": [1]}, "notes",
+                                    {"targetNames": ["a", "b"]}])
+def test_free_form_extras_never_break_the_target_names(tmp_path, extras):
+    # extras are application data: a target-name list that is not t strings is ignored
+    import json
+    p = _morph_uv_file(tmp_path, "a.gltf", [0.0])
+    doc = json.loads(p.read_text())
+    doc["meshes"][0]["extras"] = extras
+    p.write_text(json.dumps(doc))
+    assert G.load(p).target_names() == ["0"]
+    doc["meshes"][0]["extras"] = {"targetNames": ["Smile"]}
+    p.write_text(json.dumps(doc))
+    G._load.cache_clear()
+    assert G.load(p).target_names() == ["Smile"]

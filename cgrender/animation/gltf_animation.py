@@ -371,8 +371,11 @@ def _load(path: str, mtime: float) -> Asset:
         if len(ntargets) > 1:
             raise fail(f"mesh {mi}: its primitives have different numbers of morph targets")
         t = ntargets.pop() if ntargets else 0
-        names = list((mesh.get("extras") or {}).get("targetNames", []))
-        if len(names) != t:
+        # extras are free-form application data: names only from a list of t strings
+        extras = mesh.get("extras")
+        names = extras.get("targetNames") if isinstance(extras, dict) else None
+        if not (isinstance(names, list) and len(names) == t
+                and all(isinstance(x, str) for x in names)):
             names = [str(i) for i in range(t)]
         default = np.asarray(mesh.get("weights", np.zeros(t)), dtype=np.float64)
         if default.shape != (t,):
@@ -396,8 +399,9 @@ def _load(path: str, mtime: float) -> Asset:
         if node_mesh[i] >= len(meshes) or node_skin[i] >= len(skins):
             raise fail(f"node {i} refers to a mesh or skin that does not exist")
         if node_skin[i] >= 0:
-            kmax = max((int(pr.joints.max()) if pr.joints is not None and pr.joints.size else -1)
-                       for pr in meshes[node_mesh[i]][0]) if node_mesh[i] >= 0 else -1
+            kmax = max(((int(pr.joints.max()) if pr.joints is not None and pr.joints.size
+                         else -1) for pr in meshes[node_mesh[i]][0]),
+                       default=-1) if node_mesh[i] >= 0 else -1
             if kmax >= len(skins[node_skin[i]][0]):
                 raise fail(f"node {i}: JOINTS values reach {kmax}, its skin has "
                            f"{len(skins[node_skin[i]][0])} joints")
