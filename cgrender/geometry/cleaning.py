@@ -62,7 +62,6 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None,
     status = np.empty(m, np.int8)
     finite = np.empty(n, np.bool_)
     out = np.empty((m, 3), np.int32)
-    used = np.zeros(n, np.bool_)
     fchunk = face_chunk(m) if chunk is None else chunk
     vchunk = face_chunk(n) if chunk is None else chunk
     vranges = split(n, vchunk)
@@ -77,9 +76,11 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None,
     # (inf when its diagonal overflows, where the exact one may still be finite)
     upper = _threshold(boxes, area_rel, np.inf)
     tally = np.zeros((max(len(franges), 1), 5), np.int64)     # status counts per range
-    run_ranges(_face_range, franges, (positions, faces, status, out, used, sums, fchunk,
-                                      upper, tally))
+    run_ranges(_face_range, franges, (positions, faces, status, out, sums, fchunk, upper,
+                                      tally))
     if tally[:, ZERO_AREA].sum():
+        used = np.zeros(n, np.bool_)
+        run_ranges(_used_range, franges, (status, out, used))
         boxes = _empty_boxes(len(vranges))
         run_ranges(_box_range, vranges, (positions, used, boxes, vchunk))
         threshold = _threshold(boxes, area_rel, 0.0)
@@ -134,16 +135,14 @@ def _finite_range(v0, v1, positions, finite, boxes, chunk):
 
 
 @band
-def _face_range(f0, f1, positions, faces, status, out, used, sums, chunk, upper, tally):
+def _face_range(f0, f1, positions, faces, status, out, sums, chunk, upper, tally):
     """Rules 1-3 with the upper bound ``upper`` of rule 3's threshold (faces under it are
     ZERO_AREA for now), the count of each status in tally[f0 // chunk], the int32 copy,
-    which vertices the faces that pass rules 1 and 2 use (for the exact box), and with
-    sums of n rows the vertex-normal sums of those faces (normals.add_face), gathering
-    each corner once.
+    and with sums of n rows the vertex-normal sums of the faces that pass rules 1 and 2
+    (normals.add_face), gathering each corner once.
     A face is NON_FINITE when one of its 9 coordinates is, which is rule 2 (a vertex is
-    finite when its 3 are).  ``used`` is written True by several ranges at once, which is
-    harmless: every write stores the same byte.  The rows the face FACES_AHEAD further
-    on reads are prefetched (core/prefetch.py)."""
+    finite when its 3 are).  The rows the face FACES_AHEAD further on reads are
+    prefetched (core/prefetch.py)."""
     n = positions.shape[0]
     r = f0 // chunk
     acc = sums[r]
@@ -177,9 +176,6 @@ def _face_range(f0, f1, positions, faces, status, out, used, sums, chunk, upper,
             status[i] = NON_FINITE
             n_nonfinite += 1
             continue
-        used[a] = True
-        used[b] = True
-        used[c] = True
         cl = np.sqrt(cx * cx + cy * cy + cz * cz)
         if normals:
             add_face(acc, a, b, c, cx, cy, cz, cl)
@@ -198,6 +194,19 @@ def _face_range(f0, f1, positions, faces, status, out, used, sums, chunk, upper,
     tally[r, REPEATED] = n_repeated
     tally[r, ZERO_AREA] = n_small
     tally[r, KEEP] = (f1 - f0) - n_out - n_nonfinite - n_repeated - n_small
+
+
+@band
+def _used_range(f0, f1, status, out, used):
+    """used[v] = True for the corners v of the faces that passed rules 1 and 2 (only
+    needed for the exact box).  Written True by several ranges at once, which is
+    harmless: every write stores the same byte."""
+    for i in range(f0, f1):
+        s = status[i]
+        if s != OUT_OF_RANGE and s != NON_FINITE:
+            used[out[i, 0]] = True
+            used[out[i, 1]] = True
+            used[out[i, 2]] = True
 
 
 @band
