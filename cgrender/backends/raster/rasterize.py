@@ -422,6 +422,9 @@ def bin_count(c0, c1, per, order, bbox, shift, ntx, counts):
             tx1 = bbox[t, 2] >> shift
             ty0 = bbox[t, 1] >> shift
             ty1 = bbox[t, 3] >> shift
+            if tx0 == tx1 and ty0 == ty1:       # most boxes: one tile
+                counts[c, ty0 * ntx + tx0] += 1
+                continue
             for ty in range(ty0, ty1 + 1):
                 for tx in range(tx0, tx1 + 1):
                     counts[c, ty * ntx + tx] += 1
@@ -440,6 +443,11 @@ def bin_fill(c0, c1, per, order, bbox, shift, ntx, cursor, tile_list):
             tx1 = bbox[t, 2] >> shift
             ty0 = bbox[t, 1] >> shift
             ty1 = bbox[t, 3] >> shift
+            if tx0 == tx1 and ty0 == ty1:       # most boxes: one tile
+                k = ty0 * ntx + tx0
+                tile_list[cursor[c, k]] = t
+                cursor[c, k] += 1
+                continue
             for ty in range(ty0, ty1 + 1):
                 for tx in range(tx0, tx1 + 1):
                     k = ty * ntx + tx
