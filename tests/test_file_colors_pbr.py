@@ -74,6 +74,34 @@ def test_obj_vertex_colours_multiply_kd_interpolated_in_linear(tmp_path, backend
                                    err_msg=f"column {j}")
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_albedo_aov_is_the_textured_kd_times_the_vertex_colour(tmp_path, backend):
+    # a checker kd texture (2 x 2 cells over the quad, red / blue, nearest) on the
+    # vertex-coloured quad, head-on: the pixel is kd exactly (n.l = 1, ks = ka = 0), so
+    # the albedo AOV must equal the image, in both backends
+    fmt = lambda c: " ".join(f"{x:g}" for x in c)       # noqa: E731
+    (tmp_path / "t.obj").write_text(
+        f"v 0 0 0 {fmt(LEFT)}\nv 1 0 0 {fmt(RIGHT)}\nv 1 1 0 {fmt(RIGHT)}\n"
+        f"v 0 1 0 {fmt(LEFT)}\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+        "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
+    p = tmp_path / "s.yaml"
+    p.write_text(HEAD_ON.format(mesh="t.obj", extra=", material: m", shading="phong",
+                                light="[0, 0, -1]").replace(
+        "kd: [0.8, 0.6, 1.0]", "kd: {type: checker, scale: [2, 2], "
+        "colors: [[1, 0, 0], [0, 0, 1]], filter: nearest}"))
+    film = cgrender.render(cgrender.load_scene(p), backend=backend, aovs=("albedo",))
+    alb = film.aovs["albedo"]
+    for j in range(8):
+        x = column_x(j)
+        c = (1 - x) * srgb_decode(LEFT) + x * srgb_decode(RIGHT)
+        for i in range(8):
+            y = 1.0 - (i + 0.5) / 8.0        # image row i, top first
+            cell = [1.0, 0.0, 0.0] if (int(2 * x) + int(2 * y)) % 2 == 0 else [0.0, 0.0, 1.0]
+            np.testing.assert_allclose(alb[i, j], np.array(cell) * c, atol=2e-5,
+                                       err_msg=f"pixel {i}, {j}")
+    np.testing.assert_allclose(alb, film.rgb, atol=2e-5)
+
+
 @pytest.mark.parametrize("shading", ["flat", "gouraud"])
 def test_raster_flat_and_gouraud_use_the_colours(tmp_path, shading):
     film = render(tmp_path, colour_obj(tmp_path), "raster", extra=", material: m",

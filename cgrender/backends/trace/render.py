@@ -79,7 +79,6 @@ def trace_rows(y_first, y_last, view, settings, scene, out, counts, work):
     per-sample call, atomic operations on counters both threads share, and LLVM
     optimises the per-sample call tree once, not again in a caller.
     """
-    kd = scene.materials.kd
     lights = scene.lights
     lkind = lights.kind
     lcen = lights.position
@@ -119,15 +118,14 @@ def trace_rows(y_first, y_last, view, settings, scene, out, counts, work):
                                 lpos[i, c] = (lcen[i, c] + (a - 0.5) * np.float64(lu[i, c])
                                               + (b - 0.5) * np.float64(lv[i, c]))
                 ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(view, px, py)
-                r, g, b, t, nx, ny, nz, m = trace_sample(ox, oy, oz, dx, dy, dz, t0, t1,
-                                                         settings, scene, work)
+                r, g, b, t, nx, ny, nz, m, kr, kg, kb = trace_sample(
+                    ox, oy, oz, dx, dy, dz, t0, t1, settings, scene, work)
                 ar += r
                 ag += g
                 ab += b
-                if m >= 0:
-                    alr += kd[m, 0]
-                    alg += kd[m, 1]
-                    alb += kd[m, 2]
+                alr += kr
+                alg += kg
+                alb += kb
                 if m != -1:     # a surface, or an area light (whitted.AOV_EMITTER): Z and N
                     z = t * (dx * forward[0] + dy * forward[1] + dz * forward[2])
                     if z < zmin:

@@ -63,8 +63,8 @@ filter footprint is a ray cone: ``cone0 + spread * L`` wide, L the path length f
 camera (render.py: one sample, pixel / sqrt(spp), wide at unit distance, or a constant
 for orthographic cameras), projected onto the surface (stretched by 1 / cos theta along
 the ray).  Reflected and refracted rays keep growing the same cone over the total path
-length, as if every surface were flat (no curvature term); the albedo AOV stays the
-material constant.
+length, as if every surface were flat (no curvature term).  The albedo AOV is the
+primary hit's kd as shaded (textured, times the vertex colour), as the rasterizer's.
 """
 from __future__ import annotations
 
@@ -357,9 +357,11 @@ def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, 
 def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
     """Radiance of one camera ray plus its primary-hit AOVs.
 
-    Returns (r, g, b, depth_t, nx, ny, nz, material); depth_t = +inf and material = -1
-    on a miss, material = AOV_EMITTER (depth_t and n those of the rectangle, n facing
-    the eye) when the camera ray ends on an area light.  ``settings`` TraceSettings,
+    Returns (r, g, b, depth_t, nx, ny, nz, material, albedo r, g, b); depth_t = +inf
+    and material = -1 on a miss, material = AOV_EMITTER (depth_t and n those of the
+    rectangle, n facing the eye) when the camera ray ends on an area light.  The albedo
+    is the primary hit's kd as shaded: textured, times the vertex colour (the
+    rasterizer's albedo AOV); 0 on a miss or an area light.  ``settings`` TraceSettings,
     ``scene`` TraceScene, ``work`` TraceWork (contract.py): ``work.lights`` holds the
     light positions of this camera sample, ``work.counts`` the termination counters and
     the ray count (incremented).
@@ -394,6 +396,9 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
     any_ = 0.0
     anz = 0.0
     amat = -1
+    akr = 0.0
+    akg = 0.0
+    akb = 0.0
     # stack rows: o(3), d(3), weight(3), depth
     sp = 0
     stack[0, 0] = ox
@@ -485,6 +490,9 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
             any_ = ny
             anz = nz
             amat = m
+            akr = kdr
+            akg = kdg
+            akb = kdb
         # ---- local Blinn-Phong with shadow rays
         sx = px + eps * gx
         sy = py + eps * gy
@@ -560,4 +568,4 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
             rx, ry, rz = normalize3(rx, ry, rz)
             sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
                         sx, sy, sz, rx, ry, rz, cr, cg, cb, plen + t)
-    return r, g, b, aov_t, anx, any_, anz, amat
+    return r, g, b, aov_t, anx, any_, anz, amat, akr, akg, akb
