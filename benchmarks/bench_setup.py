@@ -22,7 +22,8 @@ set-ups are timed, medians of ``--repeats``:
 The target is set-up <= 0.25 x frame.  The machine is shared: the load
 average is printed with the numbers, and the set-up's CPU time beside its wall time
 (the frame runs on every core, the set-up on one, so load inflates them differently),
-followed by the CPU time of the cold set-up's two largest stages.
+followed by the CPU time of the cold set-up's two largest stages and of the stages of a
+cold build_arrays (see build_stages).
 """
 from __future__ import annotations
 
@@ -127,6 +128,61 @@ def stage_times(mesh_path, repeats):
     return {"load_mesh": t_load, "vertex_normals" + off: t_norm}
 
 
+#: (module, function) pairs whose CPU time inside one cold build_arrays is reported by
+#: build_stages, where the checkout has them: the PLY parse, the compiled cleaning pass
+#: (with the vertex-normal sums), normalising those sums, the world-space part
+_STAGES = (("cgrender.geometry.ply", "read_ply", "read_ply"),
+           ("cgrender.geometry.mesh_io", "_ply_vertices", "read + float64 positions"),
+           ("cgrender.geometry.mesh_io", "face_status", "cleaning pass"),
+           ("cgrender.geometry.mesh_io", "normals_from_sums", "normals_from_sums"),
+           ("cgrender.scene.build", "load_mesh", "load_mesh"),
+           ("cgrender.scene.build", "_world_part", "world part"),
+           ("cgrender.scene.build", "build_arrays", "build_arrays"))
+
+
+def build_stages(load, repeats):
+    """Median CPU ms of the stages of a cold build_arrays (_STAGES, nested: load_mesh
+    holds the read and the cleaning pass; build_arrays holds everything), found by
+    wrapping those functions for the duration; "rest" is build_arrays minus load_mesh
+    and the world part (the copies into the scene's arrays)."""
+    import importlib
+
+    from cgrender.scene import build
+
+    wrapped, spent = [], {}
+    for mod_name, fn_name, label in _STAGES:
+        mod = importlib.import_module(mod_name)
+        fn = getattr(mod, fn_name, None)
+        if fn is None:
+            continue
+
+        def timed(*a, _fn=fn, _label=label, **kw):
+            c0 = time.process_time()
+            try:
+                return _fn(*a, **kw)
+            finally:
+                spent[_label] = spent.get(_label, 0.0) + time.process_time() - c0
+        wrapped.append((mod, fn_name, fn))
+        setattr(mod, fn_name, timed)
+    rows = []
+    try:
+        for _ in range(repeats):
+            clear = getattr(build, "clear_caches", None)
+            if clear is not None:
+                clear()
+            scene = load()
+            spent.clear()
+            build.build_arrays(scene)
+            rows.append(dict(spent))
+    finally:
+        for mod, fn_name, fn in wrapped:
+            setattr(mod, fn_name, fn)
+    out = {k: 1e3 * statistics.median(r.get(k, 0.0) for r in rows) for k in rows[0]}
+    if "build_arrays" in out:
+        out["rest"] = out["build_arrays"] - out.get("load_mesh", 0.0) - out.get("world part", 0.0)
+    return out
+
+
 def moved(scene, i: int):
     """``scene`` with the camera turned about +y by a few degrees (i-th step)."""
     a = np.radians(5.0 * (i + 1))
@@ -176,6 +232,7 @@ def main(argv=None) -> int:
             rows["camera moved"].append(timed_render(moved(scene, i)))
             rows["time changed"].append(timed_render(load(0.5 + i)))
         stages = stage_times(mesh, args.repeats)
+        breakdown = build_stages(load, args.repeats)
         load_avg = os.getloadavg()
     print(f"set-up benchmark: displaced icosphere k={args.k}, {tris:,} triangles, "
           f"{args.width}x{args.height} raster, median of {args.repeats}; "
@@ -189,6 +246,8 @@ def main(argv=None) -> int:
         c = statistics.median(v[2] for v in vals)
         print(f"{name:14s} {1e3 * s:10.1f} {1e3 * f:9.1f} {s / f:14.2f}x {1e3 * c:14.1f}")
     print("cold stages, CPU ms: " + ", ".join(f"{k} {v:.1f}" for k, v in stages.items()))
+    print("cold build_arrays, CPU ms (nested): " + ", ".join(
+        f"{k} {v:.1f}" for k, v in breakdown.items()))
     print("target: set-up <= 0.25x frame")
     return 0
 
