@@ -534,11 +534,13 @@ def _world_part(obj, oi: int, camera, textures):
     positions, faces, normals, uvs, *face_groups = object_geometry(obj, file_colors, file_area)
     area = file_area[0] if file_area and normals is None else None
     material = obj.material
-    if (area is not None and np.array_equal(obj.transform, _IDENTITY)
-            and getattr(material, "displacement", None) is None):
-        # nothing moves and nothing needs float64 world positions: straight to float32
-        p = _world_points32(positions)
-        f = np.ascontiguousarray(faces, np.int32)
+    if area is not None and np.array_equal(obj.transform, _IDENTITY):
+        if getattr(material, "displacement", None) is None:
+            # nothing moves and nothing needs float64 world positions: straight to float32
+            p = _world_points32(positions)
+            f = np.ascontiguousarray(faces, np.int32)
+        else:
+            p, f, _ = to_world(obj.transform, positions, faces, None)
         n = area
     else:
         # the cleaning pass's object-space sums move to world space as normals do (the
