@@ -269,6 +269,19 @@ if not getattr(IndexDataCacheFile.save, "_cgrender_locked", False):
     IndexDataCacheFile.save = _locked_save
 
 
+def _shared_cache(cache) -> bool:
+    """A cache of this package's kernels that other processes can read too."""
+    return isinstance(getattr(getattr(cache, "_impl", None), "locator", None), _PackageLocator)
+
+
+# one compile per kernel variant across the processes sharing CACHE_DIR (the CLI and its
+# precompile helper, warmup's two backends, Dask or pytest-xdist workers); a private
+# cache has no other reader
+if not CACHE_PRIVATE:
+    from cgrender.core import compile_lock
+    compile_lock.install(_shared_cache)
+
+
 def _flavour(**options):
     def decorate(fn):
         return numba.njit(cache=True, **options)(fn)
