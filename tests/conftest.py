@@ -1,5 +1,8 @@
-"""Shared pytest configuration: the --update-refs flag for image-regression tests."""
+"""Shared pytest configuration: the --update-refs flag for image-regression tests, the
+kernel warm-up of a parallel run, and the missing-data rule."""
 from __future__ import annotations
+
+import os
 
 import pytest
 
@@ -32,3 +35,30 @@ def pytest_runtest_makereport(item, call):
             report.outcome = "failed"
             report.longrepr = (f"skipped for missing test data ({report.longrepr[2]}); "
                                "test data must be in the repository (tests/data/, assets/)")
+
+
+#: a parallel run of at least this many tests warms the kernel cache first (below); a
+#: run of a few files compiles only what those files use
+WARM_MIN_TESTS = 300
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _warm_kernels(request):
+    """On a cold kernel cache, a pytest-xdist run first splits the warm-up between its
+    first two workers (gw0 and gw1 render cgrender/warmup.py's two halves, _SPLIT).
+
+    Without it the workers' first tests each need both backends and compile the same big
+    kernels (shade_rows, raster_tile, trace_rows...) at the same time: 91 of the 327
+    variants of a cold run were compiled twice.  core/compile_lock.py turns the second
+    compile into a wait, which saves the CPU but leaves a core idle; the split keeps both
+    cores compiling different kernels.  Tests then load those kernels from the cache and
+    compile only the variants no render reaches."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    if int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")) < 2 or not worker[2:].isdigit() \
+            or len(request.session.items) < WARM_MIN_TESTS:
+        return
+    from cgrender import warmup
+    from cgrender.core import jit
+    share = int(worker[2:])
+    if share < len(warmup._SPLIT) and not (jit.is_warm("raster") and jit.is_warm("trace")):
+        warmup.run_renders(warmup._SPLIT[share])
