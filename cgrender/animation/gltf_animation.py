@@ -278,10 +278,10 @@ def _load(path: str, mtime: float) -> Asset:
 
     from ..geometry.gltf import (
         GltfFile,
+        primitive_faces,
         primitive_material,
         primitive_reader,
         primitive_targets,
-        primitive_triangles,
         primitive_uv_set,
         texcoords_to_uvs,
     )
@@ -351,16 +351,7 @@ def _load(path: str, mtime: float) -> Asset:
             uv = None if tc is None else texcoords_to_uvs(tc, tex)
             col = vertex("COLOR_0")
             col = None if col is None else col[:, :3]
-            if dfaces is not None:
-                faces = dfaces
-            else:
-                faces = (acc(prim["indices"])[:, 0] if "indices" in prim
-                         else np.arange(v, dtype=np.float64))
-                if mode == 4 and len(faces) % 3:
-                    raise fail(f"{what} has {len(faces)} indices, not a multiple of 3")
-                faces = primitive_triangles(faces.astype(np.int64), mode)  # lists, strips, fans
-            if faces.size and (faces.min() < 0 or faces.max() >= v):
-                raise fail(f"{what} has indices outside 0..{v - 1}")
+            faces = primitive_faces(gfile, prim, mode, v, dfaces, what, notes)
             targets = primitive_targets(acc, prim, v, uv_set, tc, tex,
                                         lambda r: fail(f"{what}: {r}"))    # noqa: B023
             joints = weights = None
@@ -380,8 +371,11 @@ def _load(path: str, mtime: float) -> Asset:
         if len(ntargets) > 1:
             raise fail(f"mesh {mi}: its primitives have different numbers of morph targets")
         t = ntargets.pop() if ntargets else 0
-        names = list((mesh.get("extras") or {}).get("targetNames", []))
-        if len(names) != t:
+        # extras are free-form application data: names only from a list of t strings
+        extras = mesh.get("extras")
+        names = extras.get("targetNames") if isinstance(extras, dict) else None
+        if not (isinstance(names, list) and len(names) == t
+                and all(isinstance(x, str) for x in names)):
             names = [str(i) for i in range(t)]
         default = np.asarray(mesh.get("weights", np.zeros(t)), dtype=np.float64)
         if default.shape != (t,):
@@ -405,8 +399,9 @@ def _load(path: str, mtime: float) -> Asset:
         if node_mesh[i] >= len(meshes) or node_skin[i] >= len(skins):
             raise fail(f"node {i} refers to a mesh or skin that does not exist")
         if node_skin[i] >= 0:
-            kmax = max((int(pr.joints.max()) if pr.joints is not None and pr.joints.size else -1)
-                       for pr in meshes[node_mesh[i]][0]) if node_mesh[i] >= 0 else -1
+            kmax = max(((int(pr.joints.max()) if pr.joints is not None and pr.joints.size
+                         else -1) for pr in meshes[node_mesh[i]][0]),
+                       default=-1) if node_mesh[i] >= 0 else -1
             if kmax >= len(skins[node_skin[i]][0]):
                 raise fail(f"node {i}: JOINTS values reach {kmax}, its skin has "
                            f"{len(skins[node_skin[i]][0])} joints")
