@@ -41,6 +41,10 @@ no root is usable the kernels are compiled in every run (said once).
 The locator is installed in front of Numba's own, for every ``cache=True`` function
 defined in a file of this package (whatever decorator made it); functions elsewhere
 keep Numba's usual locators.
+
+Processes sharing CACHE_DIR compile each kernel variant once: a cache miss takes a
+per-(function, signature) file lock, so the second process waits and loads what the
+first compiled (core/compile_lock.py); saves are locked too (:func:`_locked_save`).
 """
 from __future__ import annotations
 
