@@ -162,6 +162,29 @@ def test_empty_mesh_and_degenerate_rays_miss():
     assert rs.intersect(np.zeros((0, 3)), np.zeros((0, 3))).t.shape == (0,)
 
 
+@pytest.mark.parametrize("kind", KINDS)
+def test_non_finite_rays_miss(kind):
+    """NaN or infinite origins and directions miss, among finite rays that hit (an
+    all-NaN direction once sent the BVH walk round the root until its stack overflowed);
+    enough coherent rays that the BVH also traces some in packets."""
+    m = icosphere(2)
+    rs = cgrender.RayScene(m.positions, m.faces, kind)
+    n = 64
+    o = np.tile([0.0, 0.0, 5.0], (n, 1))
+    d = np.tile([0.01, 0.02, -1.0], (n, 1))
+    bad = {3: ("d", [np.nan] * 3), 9: ("o", [np.nan] * 3), 17: ("d", [np.inf, 0, -1]),
+           22: ("o", [np.inf, -np.inf, 5.0]), 40: ("d", [np.nan, 0.0, -1.0]),
+           41: ("d", [-np.inf] * 3), 63: ("o", [0.0, 0.0, np.nan])}
+    for i, (which, v) in bad.items():
+        (d if which == "d" else o)[i] = v
+    h = rs.intersect(o, d)
+    miss = np.zeros(n, bool)
+    miss[list(bad)] = True
+    np.testing.assert_array_equal(h.triangle < 0, miss)
+    assert np.all(np.isinf(h.t[miss]))
+    np.testing.assert_array_equal(rs.occluded(o, d), ~miss)
+
+
 @pytest.mark.parametrize("args, message", [
     (([[0, 0, 0]], [[0, 1, 2]]), "faces index vertices 0..0"),
     ((np.zeros((3, 2)), [[0, 1, 2]]), "vertices must have shape (n, 3)"),

@@ -50,12 +50,12 @@ from .bvh import (
     build_bvh,
     bvh_any_hit,
     bvh_closest_hit_cost,
-    bvh_closest_range,
     collapse_wide,
     leaf_blocks,
 )
 from .intersect import ray_triangle
 from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit, kd_closest_hit_cost
+from .packet import bvh_closest_packets, new_packet_scratch
 from .ray_queue import CHUNK, take_chunk, worker_ranges
 
 ACCEL_NONE = 0
@@ -285,8 +285,8 @@ def any_hit(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
 def _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, start, end,
                   tri, tt, b1, b2, sc):
     """Closest hits of rays start..end into the output arrays, with the caller's scratch,
-    for the KD-tree and brute force (the BVH has :func:`.bvh.bvh_closest_range`: this
-    loop does not compile a second copy of its walk).
+    for the KD-tree and brute force (the BVH has :func:`.packet.bvh_closest_packets`:
+    this loop does not compile another copy of its walk).
 
     Compiled without reference counting: in a function that may allocate, Numba would
     incref and decref every array taken out of the Accel tuple on each ray, atomic
@@ -315,8 +315,10 @@ def _closest_loop(accel, positions, indices, origins, directions, t_min, t_max, 
 def _closest_worker(_w0, _w1, accel, positions, indices, origins, directions, t_min, t_max,
                     tri, tt, b1, b2, counter):
     """One thread of :func:`intersect_rays_into`: chunks of CHUNK rays taken from the
-    shared ``counter`` (:mod:`.ray_queue`) until none is left, one scratch for all."""
+    shared ``counter`` (:mod:`.ray_queue`) until none is left, one scratch for all; the
+    BVH traces them in packets of four consecutive rays (:mod:`.packet`)."""
     sc = new_scratch(accel)
+    pk = new_packet_scratch(accel.stack_size)
     r = origins.shape[0]
     while True:
         start = take_chunk(counter) * CHUNK
@@ -324,9 +326,9 @@ def _closest_worker(_w0, _w1, accel, positions, indices, origins, directions, t_
             break
         end = min(r, start + CHUNK)
         if accel.kind == ACCEL_BVH:
-            bvh_closest_range(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris, origins,
-                              directions, t_min, t_max, start, end, tri, tt, b1, b2,
-                              sc.stack_n, sc.stack_t, sc.te, sc.tb)
+            bvh_closest_packets(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris, origins,
+                                directions, t_min, t_max, start, end, tri, tt, b1, b2,
+                                sc.stack_n, sc.stack_t, sc.te, sc.tb, pk)
         else:
             _closest_loop(accel, positions, indices, origins, directions, t_min, t_max,
                           start, end, tri, tt, b1, b2, sc)

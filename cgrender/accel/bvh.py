@@ -1076,6 +1076,16 @@ _HI_K = np.float32(1.0 + BOX_T_REL)
 
 
 @jit_inline
+def finite_ray(ox, oy, oz, dx, dy, dz):
+    """True iff origin and direction are finite.  A ray with a NaN or infinite component
+    is a miss (as in brute force, where its t is never finite); the walks must not test
+    it: with NaN in all three slab axes every lane "hits", the empty ones included, and
+    the walk would loop back to the root until its stack overflowed."""
+    return (math.isfinite(ox) and math.isfinite(oy) and math.isfinite(oz)
+            and math.isfinite(dx) and math.isfinite(dy) and math.isfinite(dz))
+
+
+@jit_inline
 def _ray_setup(ox, oy, oz, dx, dy, dz):
     """Per-ray inputs of the node test: near-plane offsets, then the near and far
     float32 origins and the float32 inverse direction of each axis (see _ray32)."""
@@ -1206,25 +1216,6 @@ def bvh_closest_hit_cost(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_
                          stack_n, stack_t, te, tb)
 
 
-@hot
-def bvh_closest_range(wide, wide_i, blocks, origins, directions, t_min, t_max, start, end,
-                      tri, tt, b1, b2, stack_n, stack_t, te, tb):
-    """Closest hits of rays ``start .. end`` (rows of ``origins``, ``directions``) into
-    ``tri``, ``tt``, ``b1``, ``b2``: :func:`bvh_closest_hit_cost` for each ray, with the
-    walk inlined into this loop.  A call per ray passes the eight arrays by value (about
-    60 machine words pushed, for 7-9 node visits), a tenth of a ray's time."""
-    for i in range(start, end):
-        k, t, u, v, _nodes, _tests = _closest_walk(
-            wide, wide_i, blocks,
-            np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
-            np.float64(directions[i, 0]), np.float64(directions[i, 1]),
-            np.float64(directions[i, 2]), t_min, t_max, stack_n, stack_t, te, tb)
-        tri[i] = k
-        tt[i] = t
-        b1[i] = u
-        b2[i] = v
-
-
 @hot_inline
 def _closest_walk(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
                   stack_n, stack_t, te, tb):
@@ -1247,7 +1238,7 @@ def _closest_walk(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
     bb2 = 0.0
     nodes = 0
     tests = 0
-    if wide.shape[0] == 0:
+    if wide.shape[0] == 0 or not finite_ray(ox, oy, oz, dx, dy, dz):
         return -1, math.inf, 0.0, 0.0, 0, 0
     nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32 = _ray_setup(
         ox, oy, oz, dx, dy, dz)
@@ -1316,7 +1307,7 @@ def _closest_walk(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
 def bvh_any_hit(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, te, tb):
     """True iff some triangle is hit with t_min < t < t_max; returns at the first one.
     Children are taken in lane order (no sorting: any hit ends the search)."""
-    if wide.shape[0] == 0:
+    if wide.shape[0] == 0 or not finite_ray(ox, oy, oz, dx, dy, dz):
         return False
     nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32 = _ray_setup(
         ox, oy, oz, dx, dy, dz)
