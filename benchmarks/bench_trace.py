@@ -1,6 +1,6 @@
 """Ray-casting benchmark: cgrender's BVH / KD-tree vs Embree (embreex) and trimesh's numpy tracer.
 
-    python benchmarks/bench_trace.py                       # icosphere k=6 (81,920) and k=8 (1.31M)
+    python benchmarks/bench_trace.py                       # icosphere k=6 (81,920), k=8 (1.31M), bunny
     python benchmarks/bench_trace.py --sizes bunny 8       # the full Stanford bunny (69k) and k=8
     python benchmarks/bench_trace.py --only 1m --kinds bvh --skip-trimesh
     python benchmarks/bench_trace.py --order tiled         # rays in 16x16 pixel tiles
@@ -41,7 +41,8 @@ NAMED_SIZES = {"100k": "6", "1m": "8"}
 # --------------------------------------------------------------------------- scene
 
 def load_mesh(name: str):
-    """'k' (icosphere subdivisions) or 'bunny' -> (label, positions (n,3) f4, faces (m,3) i4)."""
+    """'k' (icosphere subdivisions) or 'bunny' -> (label, positions (n,3) f4, faces (m,3) i4);
+    None when the bunny is not found (beside the checkout or at $CGRENDER_BUNNY)."""
     name = NAMED_SIZES.get(name, name)
     if name == "bunny":
         from cgrender.geometry.mesh_io import load_mesh as _load
@@ -49,7 +50,7 @@ def load_mesh(name: str):
             if os.path.exists(p):
                 md = _load(p)
                 return "bunny", md.positions.astype(np.float32), md.faces.astype(np.int32)
-        raise SystemExit("stanford_bunny_full.obj not found: set CGRENDER_BUNNY to its path")
+        return None
     from cgrender.geometry.primitives import icosphere
     md = icosphere(int(name))
     return f"icosphere k={name}", md.positions.astype(np.float32), md.faces.astype(np.int32)
@@ -187,8 +188,9 @@ def bench_trimesh_numpy(positions, faces, o, d, n_rays):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", nargs="+", default=["6", "8"],
-                    help="icosphere subdivisions, 100k, 1m or bunny (default: 6 8)")
+    ap.add_argument("--sizes", nargs="+", default=["6", "8", "bunny"],
+                    help="icosphere subdivisions, 100k, 1m or bunny (default: 6 8 bunny; the "
+                         "bunny is skipped with a note when its file is not found)")
     ap.add_argument("--only", choices=["100k", "1m", "bunny"])
     ap.add_argument("--kinds", default="bvh,bvh-median,kdtree")
     ap.add_argument("--width", type=int, default=1024)
@@ -214,7 +216,12 @@ def main(argv=None):
           f"{args.repeats} traces / {args.build_repeats} builds")
     kinds = [k for k in args.kinds.split(",") if k]
     for size in sizes:
-        label, positions, faces = load_mesh(size)
+        mesh = load_mesh(size)
+        if mesh is None:
+            print("\n== bunny skipped: stanford_bunny_full.obj is neither in ../shared/data/meshes "
+                  "beside the checkout nor at $CGRENDER_BUNNY")
+            continue
+        label, positions, faces = mesh
         o, d = camera_rays(positions, args.width, args.height, order=args.order)
         r = len(o)
         print(f"\n== {label}: {len(faces):,} triangles, {r:,} rays")

@@ -215,7 +215,7 @@ def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min
     if accel.kind == ACCEL_BVH:
         # the counting traversal itself, counts dropped: one call per ray, as before
         tri, t, b1, b2, _nodes, _tests = bvh_closest_hit_cost(
-            accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris, accel.bvh_prims,
+            accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris,
             ox, oy, oz, dx, dy, dz, t_min, t_max, scratch.stack_n, scratch.stack_t, scratch.te,
             scratch.tb)
         return tri, t, b1, b2
@@ -251,7 +251,7 @@ def closest_hit_cost(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t
     traversal code, with counters).  For the ``--aov cost`` heat map (backends/trace)."""
     if accel.kind == ACCEL_BVH:
         return bvh_closest_hit_cost(accel.bvh_wide, accel.bvh_wide_i, accel.bvh_tris,
-                                    accel.bvh_prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
+                                    ox, oy, oz, dx, dy, dz, t_min, t_max,
                                     scratch.stack_n, scratch.stack_t, scratch.te, scratch.tb)
     if accel.kind == ACCEL_KDTREE:
         return kd_closest_hit_cost(accel.kd_bounds, accel.kd_split, accel.kd_node,

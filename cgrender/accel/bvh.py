@@ -1196,18 +1196,17 @@ def _leaf_any(blocks, code, ox, oy, oz, dx, dy, dz, t_min, t_max, tb):
 
 
 @hot
-def bvh_closest_hit(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
+def bvh_closest_hit(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
                     stack_n, stack_t, te, tb):
     """Closest hit on the wide BVH -> (tri, t, b1, b2); tri = -1, t = inf on a miss
     (:func:`bvh_closest_hit_cost` without the counts)."""
     tri, t, b1, b2, _nodes, _tests = bvh_closest_hit_cost(
-        wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, te,
-        tb)
+        wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max, stack_n, stack_t, te, tb)
     return tri, t, b1, b2
 
 
 @hot
-def bvh_closest_hit_cost(wide, wide_i, blocks, prims, ox, oy, oz, dx, dy, dz, t_min, t_max,
+def bvh_closest_hit_cost(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
                          stack_n, stack_t, te, tb):
     """Closest hit on the wide BVH -> (tri, t, b1, b2, nodes, tests); tri = -1, t = inf on
     a miss; ``nodes`` wide nodes visited (slab-tested), ``tests`` triangles tested (see
