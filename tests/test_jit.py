@@ -111,6 +111,56 @@ def test_a_read_only_warm_cache_is_copied_and_used(monkeypatch, tmp_path, capsys
     assert len(err) == 1 and "read-only" in err[0]
 
 
+PROBE_OUTLINE = """
+from .jit import hot, outline
+
+
+@outline
+def outlined(x):
+    return 2.0 * x + 1.0
+
+
+@hot
+def plain(x):
+    return 2.0 * x + 1.0
+"""
+
+RUN_OUTLINE = """
+import numba
+from cgrender.core import probe_outline as P
+P.outlined(1.0)
+P.plain(1.0)
+
+
+@numba.njit
+def caller(a, b):
+    return P.outlined(a) + P.plain(b)
+
+
+ir = caller.inspect_llvm(caller.signatures[0]) if caller(1.0, 2.0) == 8.0 else ""
+calls = [ln for ln in ir.splitlines() if " call " in ln]
+print(*(sum(("@" + f.overloads[f.signatures[0]].fndesc.mangled_name + "(") in ln
+            for ln in calls) for f in (P.outlined, P.plain)),
+      P.outlined.stats.cache_hits.get(P.outlined.signatures[0], 0))
+"""
+
+
+def test_an_outline_function_stays_a_call_also_when_loaded_from_the_cache(package_copy,
+                                                                        tmp_path):
+    """@outline (LLVM ``noinline``): a caller keeps calling it, while an ordinary
+    compiled function of the same body is inlined by LLVM; the attribute survives
+    the cache (the second run loads the callee and links its cached module)."""
+    (package_copy / "cgrender" / "core" / "probe_outline.py").write_text(PROBE_OUTLINE)
+    env = dict(os.environ, PYTHONPATH=str(package_copy),
+               NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    for hits in (0, 1):
+        proc = subprocess.run([sys.executable, "-c", RUN_OUTLINE], env=env,
+                              capture_output=True, text=True, timeout=120,
+                              cwd=package_copy.parent)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stdout.split() == ["1", "0", str(hits)]
+
+
 def _relative_imports(path: Path) -> set[str]:
     """Package-relative paths of the modules ``path`` imports (relative imports only)."""
     rel = path.relative_to(PACKAGE)

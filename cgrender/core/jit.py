@@ -13,6 +13,8 @@ Flavours (each a decorator; all cached on disk)::
                 loops where a thread pool would not pay
     @jit_numpy_errors   ``error_model="numpy"``: division by zero gives inf / nan
                 instead of raising (evaluators of user expressions)
+    @outline    no reference counting, and never inlined into a caller, not even by
+                LLVM (``noinline``): a big callee on a rare path of a hot loop
 
     @jit_inline, @hot_inline   Numba-IR inlining (``inline='always'``), kept for the
                 small helpers of the per-ray and per-sample inner loops only (below)
@@ -275,6 +277,40 @@ def _flavour(**options):
     return decorate
 
 
+def _outline_pipeline():
+    """A Numba compiler whose functions carry LLVM's ``noinline`` attribute (for
+    :data:`outline`).  The attribute is set on the function's definition while it is
+    lowered, so it travels with the LLVM module every caller links in (also from the
+    cache: the linked module is stored as bitcode, attributes and all)."""
+    from numba.core import lowering
+    from numba.core.compiler import CompilerBase, DefaultPassBuilder
+    from numba.core.compiler_machinery import register_pass
+    from numba.core.typed_passes import NativeLowering
+
+    class OutlineLower(lowering.Lower):
+        def pre_lower(self):
+            super().pre_lower()
+            self.function.attributes.add("noinline")
+
+    @register_pass(mutates_CFG=True, analysis_only=False)
+    class OutlineLowering(NativeLowering):
+        _name = "cgrender_outline_lowering"
+
+        @property
+        def lowering_class(self):
+            return OutlineLower
+
+    class OutlineCompiler(CompilerBase):
+        def define_pipelines(self):
+            pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
+            pm.passes = [(OutlineLowering if p is NativeLowering else p, what)
+                         for p, what in pm.passes]
+            pm.finalize()
+            return [pm]
+
+    return OutlineCompiler
+
+
 jit = _flavour()
 hot = _flavour(_nrt=False)
 band = _flavour(nogil=True)
@@ -288,6 +324,13 @@ parallel = _flavour(parallel=True)
 jit_inline = _flavour(inline="always")
 hot_inline = _flavour(_nrt=False, inline="always")
 jit_numpy_errors = _flavour(error_model="numpy")
+# Never inlined, also not by LLVM (``noinline``): a big callee that a hot loop calls on
+# some of its paths only (the texture lookup of the fragment stage).  Inlined, LLVM
+# optimised the loop with the callee's body in it and an untextured raster frame took
+# 1.45x as long (measured); kept out of line, its helpers can be ordinary compiled
+# functions that LLVM inlines into it, which compiles several times faster than
+# Numba-IR inlining.
+outline = _flavour(_nrt=False, pipeline_class=_outline_pipeline())
 
 
 def warm_marker(name: str) -> Path | None:

@@ -67,7 +67,7 @@ import math
 
 import numpy as np
 
-from ..core.jit import hot, hot_inline, jit, jit_inline
+from ..core.jit import hot, hot_inline, jit, jit_inline, outline
 from ..scene.arrays import (
     FILTER_ANISOTROPIC,
     FILTER_BILINEAR,
@@ -84,7 +84,7 @@ FILTER_CODES = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR,
 _TINY = 1e-12
 
 
-@hot_inline
+@hot
 def wrap_index(i, n, mode):
     """Texel index i of an axis of n texels under wrap ``mode`` (module docstring)."""
     if mode == WRAP_CLAMP:
@@ -97,7 +97,7 @@ def wrap_index(i, n, mode):
     return i % n
 
 
-@hot_inline
+@hot
 def wrap_pair(i, n, mode):
     """(wrap_index(i), wrap_index(i + 1)): the two texels of a bilinear axis, with one
     index reduction instead of two under repeat."""
@@ -125,11 +125,14 @@ def wrap_pair(i, n, mode):
 # site, so with two sites of the trilinear lookup (each two bilinear ones) below it,
 # _sample_compiled cost 15.8 s of a cold raster compile (first_picture, no helper
 # process).  _trilinear_at therefore walks its one or two levels in a loop over one
-# inlined _bilinear (7.4 s; the same texels; lookups within 1-2 ns).  Making the
-# scalar-only helpers ordinary compiled functions instead (LLVM inlines them after
-# linking) brought it to 1.3-2.0 s, but the smaller _sample_compiled was then inlined by
-# LLVM into the fragment stage's band kernel, whose untextured frame got 45 % slower
-# (bench_raster k=6: 68 -> 100 ms): the lookup must stay one big out-of-line function.
+# inlined _bilinear (7.4 s; lookups within 1-2 ns), and the helpers that take scalars
+# only (wrap_index, wrap_pair, lerp, level_of_detail) are ordinary compiled functions,
+# which LLVM inlines after linking (3.3 s of CPU for the whole lookup, against 8.8 s
+# with them Numba-inlined; the same lookup speed).  The helpers that take the texel
+# array stay Numba-inlined: as compiled functions LLVM kept _bilinear out of line, and
+# bilinear lookups took 58 ns against 40.  _sample_compiled itself is never inlined
+# (core/jit.py's @outline): inlined by LLVM into the fragment stage's band kernel, it
+# made an untextured frame 45 % slower (bench_raster k=6: 68 -> 100 ms).
 
 @hot_inline
 def _texel(texels, o):
@@ -150,7 +153,7 @@ def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
     return _nearest(texels, loff[level], lw[level], lh[level], wrap, u, v)
 
 
-@hot_inline
+@hot
 def lerp(x, a, b):
     return a + x * (b - a)
 
@@ -183,7 +186,7 @@ def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
     return _bilinear(texels, loff[level], lw[level], lh[level], wrap, u, v)
 
 
-@hot_inline
+@hot
 def level_of_detail(n_levels, lod):
     """(D, f): the level floor(lod) and the blend fraction lod - D, for lod clamped to
     [0, n_levels - 1] (NaN counts as 0); f = 0 at the top level."""
@@ -269,15 +272,19 @@ def sample_arrays(texels, levels, first_level, n_levels_, kind, wraps, params, t
                   u, v, dudx, dvdx, dudy, dvdy):
     """:func:`sample_filtered` on the Textures arrays passed one by one (``levels``:
     Textures.levels)."""
-    return _sample_texture(texels, levels, params, t, first_level[t], n_levels_[t],
-                           kind[t] == TEX_CHECKER, wraps[t], filt,
-                           u, v, dudx, dvdx, dudy, dvdy)
+    return _sample_compiled(texels, levels, params, t, first_level[t], n_levels_[t],
+                            kind[t] == TEX_CHECKER, wraps[t], filt,
+                            u, v, dudx, dvdx, dudy, dvdy)
 
 
-@jit_inline
-def _sample_texture(texels, levels, params, t, first, n_levels, is_checker, wrap, filt,
-                    u, v, dudx, dvdx, dudy, dvdy):
-    """:func:`sample_arrays` with texture t's entries of the per-texture tables given.
+@outline
+def _sample_compiled(texels, levels, params, t, first, n_levels, is_checker, wrap, filt,
+                     u, v, dudx, dvdx, dudy, dvdy):
+    """:func:`sample_arrays` with texture t's entries of the per-texture tables given:
+    the one compiled call per lookup of both backends, never inlined (@outline: it
+    takes 3 arrays, each passed as a 7-9 word struct; with the level offsets, widths
+    and heights as 3 arrays the call cost about 15 ns more than the lookup inlined,
+    with one level table about 7).
 
     Every filter but nearest is one loop of n probes (n = 1 but for anisotropic
     minification) at one box width: bilinear is the probe at width 0 (lod 0), trilinear
@@ -354,17 +361,6 @@ def _sample_texture(texels, levels, params, t, first, n_levels, is_checker, wrap
         b += pb
     inv = 1.0 / n
     return r * inv, g * inv, b * inv
-
-
-@hot
-def _sample_compiled(texels, levels, params, t, first, n_levels, is_checker, wrap, filt,
-                     u, v, dudx, dvdx, dudy, dvdy):
-    """:func:`_sample_texture`, compiled once: the body of :func:`sample`.  It takes 3
-    arrays (each array a compiled call passes is copied as a 7-9 word struct: with the
-    level offsets, widths and heights as 3 arrays the call cost about 15 ns more than the
-    lookup inlined, with one level table about 7)."""
-    return _sample_texture(texels, levels, params, t, first, n_levels, is_checker,
-                           wrap, filt, u, v, dudx, dvdx, dudy, dvdy)
 
 
 @hot_inline
