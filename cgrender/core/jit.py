@@ -15,6 +15,8 @@ Flavours (each a decorator; all cached on disk)::
                 instead of raising (evaluators of user expressions)
     @outline    no reference counting, and never inlined into a caller, not even by
                 LLVM (``noinline``): a big callee on a rare path of a hot loop
+    @fused      no reference counting, and always inlined by LLVM (``alwaysinline``):
+                what @hot_inline does, without Numba copying and retyping the IR
 
     @jit_inline, @hot_inline   Numba-IR inlining (``inline='always'``), kept for the
                 small helpers of the per-ray and per-sample inner loops only (below)
@@ -277,38 +279,39 @@ def _flavour(**options):
     return decorate
 
 
-def _outline_pipeline():
-    """A Numba compiler whose functions carry LLVM's ``noinline`` attribute (for
-    :data:`outline`).  The attribute is set on the function's definition while it is
-    lowered, so it travels with the LLVM module every caller links in (also from the
-    cache: the linked module is stored as bitcode, attributes and all)."""
+def _llvm_attribute_pipeline(attribute: str):
+    """A Numba compiler whose functions carry the LLVM function attribute ``attribute``
+    (``noinline`` for :data:`outline`, ``alwaysinline`` for :data:`fused`).  It is set
+    on the function's definition while it is lowered, so it travels with the LLVM module
+    every caller links in (also from the cache: the linked module is stored as bitcode,
+    attributes and all)."""
     from numba.core import lowering
     from numba.core.compiler import CompilerBase, DefaultPassBuilder
     from numba.core.compiler_machinery import register_pass
     from numba.core.typed_passes import NativeLowering
 
-    class OutlineLower(lowering.Lower):
+    class AttributeLower(lowering.Lower):
         def pre_lower(self):
             super().pre_lower()
-            self.function.attributes.add("noinline")
+            self.function.attributes.add(attribute)
 
     @register_pass(mutates_CFG=True, analysis_only=False)
-    class OutlineLowering(NativeLowering):
-        _name = "cgrender_outline_lowering"
+    class AttributeLowering(NativeLowering):
+        _name = f"cgrender_{attribute}_lowering"
 
         @property
         def lowering_class(self):
-            return OutlineLower
+            return AttributeLower
 
-    class OutlineCompiler(CompilerBase):
+    class AttributeCompiler(CompilerBase):
         def define_pipelines(self):
             pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
-            pm.passes = [(OutlineLowering if p is NativeLowering else p, what)
+            pm.passes = [(AttributeLowering if p is NativeLowering else p, what)
                          for p, what in pm.passes]
             pm.finalize()
             return [pm]
 
-    return OutlineCompiler
+    return AttributeCompiler
 
 
 jit = _flavour()
@@ -330,7 +333,10 @@ jit_numpy_errors = _flavour(error_model="numpy")
 # 1.45x as long (measured); kept out of line, its helpers can be ordinary compiled
 # functions that LLVM inlines into it, which compiles several times faster than
 # Numba-IR inlining.
-outline = _flavour(_nrt=False, pipeline_class=_outline_pipeline())
+outline = _flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("noinline"))
+# Always inlined, by LLVM (``alwaysinline``) instead of Numba: compiled once per
+# signature like any function, then LLVM pastes its optimised body into each caller.
+fused = _flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("alwaysinline"))
 
 
 def warm_marker(name: str) -> Path | None:

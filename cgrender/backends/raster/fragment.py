@@ -45,7 +45,7 @@ import numpy as np
 from numba import prange
 
 from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
-from ...core.jit import band_hot, hot, hot_inline, parallel
+from ...core.jit import band_hot, fused, hot, hot_inline, outline, parallel
 from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
@@ -304,15 +304,18 @@ def _uv_footprint(ti, tf, px_fixed, py_fixed):
             (tf[_TF_DUV + 4] * d - nu * ddy) * iy, (tf[_TF_DUV + 5] * d - nv * ddy) * iy)
 
 
-@hot
+@outline
 def _textured_material(tex, mats, mat, cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy):
     """(kd rgb times the vertex colour c, ks rgb, shininess, ke rgb) of material mat at
     (u, v) with the given footprint (textures/surface.py: surface_colors, surface_pbr,
     surface_emission).
 
-    Compiled once and called, not inlined: only textured samples reach it, and it makes
-    four texture lookups whose cost the call does not change, while inlined it added
-    about 500 statements to every shade_rows compile."""
+    Compiled once and called, never inlined (@outline): only textured samples reach it,
+    and it makes up to four texture lookups whose cost the call hardly changes, while
+    inlined (by Numba) it added about 500 statements to the shade_rows compile (4 s of
+    its 15.9 s of CPU, first_picture; 1.8 s compiled on its own).  Kept out of line,
+    LLVM also optimises the untextured path of shade_rows without it (the
+    _sample_compiled lesson, textures/lookup.py)."""
     kdr, kdg, kdb, ksr, ksg, ksb = surface_colors(tex, mat, mats.kd, mats.ks, u, v,
                                                   dudx, dvdx, dudy, dvdy)
     kdr, kdg, kdb, ksr, ksg, ksb, shin = surface_pbr(
@@ -322,11 +325,15 @@ def _textured_material(tex, mats, mat, cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy)
     return kdr, kdg, kdb, ksr, ksg, ksb, shin, ker, keg, keb
 
 
-@hot_inline
+@fused
 def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
     """Colour, shading normal, material and albedo (kd) at sample (sx, sy) of the
     screen triangle cached in (ti, tf) (:func:`_load_triangle`); ``vis`` (l, 3) ones
-    (the rasterizer has no shadows)."""
+    (the rasterizer has no shadows).
+
+    Inlined by LLVM (@fused), not by Numba: compiled once on its own, it spares
+    shade_rows' compile Numba's deep copy of its IR (about 2 s of CPU; the untextured
+    frame is as fast)."""
     mode = settings.mode
     mesh = scene.mesh
     tex = scene.textures
@@ -415,12 +422,8 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
             keg = tf[_TF_M + 8]
             keb = tf[_TF_M + 9]
         elif textured:
-            alr, alg, alb, ksr, ksg, ksb = surface_colors(tex, mat, mats.kd, mats.ks, u, v,
-                                                          dudx, dvdx, dudy, dvdy)
-            alr, alg, alb, ksr, ksg, ksb, shin = surface_pbr(
-                tex, mat, alr, alg, alb, ksr, ksg, ksb, float(mats.shininess[mat]),
-                cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy)
-            ker, keg, keb = surface_emission(tex, mats.ke, mat, u, v, dudx, dvdx, dudy, dvdy)
+            alr, alg, alb, ksr, ksg, ksb, shin, ker, keg, keb = _textured_material(
+                tex, mats, mat, cr, cg, cb, u, v, dudx, dvdx, dudy, dvdy)
         else:
             ksr = tf[_TF_M + 3]
             ksg = tf[_TF_M + 4]
