@@ -50,7 +50,7 @@ from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
 from ...shading.shade import shade_lit, shade_point_colors
-from ...textures.lookup import _sample_compiled, sample
+from ...textures.lookup import sample
 from ...textures.surface import (
     frame_normal,
     has_frame_map,
@@ -545,15 +545,11 @@ def late_callees(screen, scene):
     helper loads them from the cache.  ``screen`` (a Screen, or its zero-size proxy)
     and ``scene`` (RasterScene) as shade_rows gets them.
 
-    Only the texture sample (with its filters): since shade_rows became one function
-    (no separate row kernel), the helper's share is about 2 s shorter, and giving it the
-    uv footprint and the uv frame back (_uv_footprint, triangle_uv_frame, about 1.5 s)
-    evens the two processes' CPU time again (measured on first_picture: the driver had
-    waited 0 s for a helper done well before it)."""
-    tex = scene.textures
-    t = tex.mat_kd.dtype.type(0)    # texture numbers come from the material slots
+    The textured material (with the texture lookup it calls, _sample_compiled): about
+    3 s of CPU of the helper's 20 s on first_picture, whose raster stages leave the
+    driver about 15 s, so the two finish together (the fused per-sample shading and the
+    outlined textured path made the helper's share the larger one again)."""
+    f8 = 0.0
     return [
-        (_sample_compiled, (tex.texels, tex.levels, tex.params, t,
-                            tex.first_level.dtype.type(0), tex.n_levels.dtype.type(0), True,
-                            tex.wrap.dtype.type(0), tex.filter.dtype.type(0), *(0.0,) * 6)),
+        (_textured_material, (scene.textures, scene.materials, np.int64(0), *(f8,) * 9)),
     ]
