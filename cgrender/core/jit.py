@@ -13,6 +13,10 @@ Flavours (each a decorator; all cached on disk)::
                 loops where a thread pool would not pay
     @jit_numpy_errors   ``error_model="numpy"``: division by zero gives inf / nan
                 instead of raising (evaluators of user expressions)
+    @outline    no reference counting, and never inlined into a caller, not even by
+                LLVM (``noinline``): a big callee on a rare path of a hot loop
+    @fused      no reference counting, and always inlined by LLVM (``alwaysinline``):
+                what @hot_inline does, without Numba copying and retyping the IR
 
     @jit_inline, @hot_inline   Numba-IR inlining (``inline='always'``), kept for the
                 small helpers of the per-ray and per-sample inner loops only (below)
@@ -292,6 +296,41 @@ def _flavour(**options):
     return decorate
 
 
+def _llvm_attribute_pipeline(attribute: str):
+    """A Numba compiler whose functions carry the LLVM function attribute ``attribute``
+    (``noinline`` for :data:`outline`, ``alwaysinline`` for :data:`fused`).  It is set
+    on the function's definition while it is lowered, so it travels with the LLVM module
+    every caller links in (also from the cache: the linked module is stored as bitcode,
+    attributes and all)."""
+    from numba.core import lowering
+    from numba.core.compiler import CompilerBase, DefaultPassBuilder
+    from numba.core.compiler_machinery import register_pass
+    from numba.core.typed_passes import NativeLowering
+
+    class AttributeLower(lowering.Lower):
+        def pre_lower(self):
+            super().pre_lower()
+            self.function.attributes.add(attribute)
+
+    @register_pass(mutates_CFG=True, analysis_only=False)
+    class AttributeLowering(NativeLowering):
+        _name = f"cgrender_{attribute}_lowering"
+
+        @property
+        def lowering_class(self):
+            return AttributeLower
+
+    class AttributeCompiler(CompilerBase):
+        def define_pipelines(self):
+            pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
+            pm.passes = [(AttributeLowering if p is NativeLowering else p, what)
+                         for p, what in pm.passes]
+            pm.finalize()
+            return [pm]
+
+    return AttributeCompiler
+
+
 jit = _flavour()
 hot = _flavour(_nrt=False)
 band = _flavour(nogil=True)
@@ -305,6 +344,16 @@ parallel = _flavour(parallel=True)
 jit_inline = _flavour(inline="always")
 hot_inline = _flavour(_nrt=False, inline="always")
 jit_numpy_errors = _flavour(error_model="numpy")
+# Never inlined, also not by LLVM (``noinline``): a big callee that a hot loop calls on
+# some of its paths only (the texture lookup of the fragment stage).  Inlined, LLVM
+# optimised the loop with the callee's body in it and an untextured raster frame took
+# 1.45x as long (measured); kept out of line, its helpers can be ordinary compiled
+# functions that LLVM inlines into it, which compiles several times faster than
+# Numba-IR inlining.
+outline = _flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("noinline"))
+# Always inlined, by LLVM (``alwaysinline``) instead of Numba: compiled once per
+# signature like any function, then LLVM pastes its optimised body into each caller.
+fused = _flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("alwaysinline"))
 
 
 def warm_marker(name: str) -> Path | None:
