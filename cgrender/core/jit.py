@@ -13,6 +13,10 @@ Flavours (each a decorator; all cached on disk)::
                 loops where a thread pool would not pay
     @jit_numpy_errors   ``error_model="numpy"``: division by zero gives inf / nan
                 instead of raising (evaluators of user expressions)
+    @outline    no reference counting, and never inlined into a caller, not even by
+                LLVM (``noinline``): a big callee on a rare path of a hot loop
+    @fused      no reference counting, and always inlined by LLVM (``alwaysinline``):
+                what @hot_inline does, without Numba copying and retyping the IR
 
     @jit_inline, @hot_inline   Numba-IR inlining (``inline='always'``), kept for the
                 small helpers of the per-ray and per-sample inner loops only (below)
@@ -41,6 +45,10 @@ no root is usable the kernels are compiled in every run (said once).
 The locator is installed in front of Numba's own, for every ``cache=True`` function
 defined in a file of this package (whatever decorator made it); functions elsewhere
 keep Numba's usual locators.
+
+Processes sharing CACHE_DIR compile each kernel variant once: a cache miss takes a
+per-(function, signature) file lock, so the second process waits and loads what the
+first compiled (core/compile_lock.py); saves are locked too (:func:`_locked_save`).
 """
 from __future__ import annotations
 
@@ -269,10 +277,58 @@ if not getattr(IndexDataCacheFile.save, "_cgrender_locked", False):
     IndexDataCacheFile.save = _locked_save
 
 
+def _shared_cache(cache) -> bool:
+    """A cache of this package's kernels that other processes can read too."""
+    return isinstance(getattr(getattr(cache, "_impl", None), "locator", None), _PackageLocator)
+
+
+# one compile per kernel variant across the processes sharing CACHE_DIR (the CLI and its
+# precompile helper, warmup's two backends, Dask or pytest-xdist workers); a private
+# cache has no other reader
+if not CACHE_PRIVATE:
+    from cgrender.core import compile_lock
+    compile_lock.install(_shared_cache)
+
+
 def _flavour(**options):
     def decorate(fn):
         return numba.njit(cache=True, **options)(fn)
     return decorate
+
+
+def _llvm_attribute_pipeline(attribute: str):
+    """A Numba compiler whose functions carry the LLVM function attribute ``attribute``
+    (``noinline`` for :data:`outline`, ``alwaysinline`` for :data:`fused`).  It is set
+    on the function's definition while it is lowered, so it travels with the LLVM module
+    every caller links in (also from the cache: the linked module is stored as bitcode,
+    attributes and all)."""
+    from numba.core import lowering
+    from numba.core.compiler import CompilerBase, DefaultPassBuilder
+    from numba.core.compiler_machinery import register_pass
+    from numba.core.typed_passes import NativeLowering
+
+    class AttributeLower(lowering.Lower):
+        def pre_lower(self):
+            super().pre_lower()
+            self.function.attributes.add(attribute)
+
+    @register_pass(mutates_CFG=True, analysis_only=False)
+    class AttributeLowering(NativeLowering):
+        _name = f"cgrender_{attribute}_lowering"
+
+        @property
+        def lowering_class(self):
+            return AttributeLower
+
+    class AttributeCompiler(CompilerBase):
+        def define_pipelines(self):
+            pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
+            pm.passes = [(AttributeLowering if p is NativeLowering else p, what)
+                         for p, what in pm.passes]
+            pm.finalize()
+            return [pm]
+
+    return AttributeCompiler
 
 
 jit = _flavour()
@@ -288,6 +344,16 @@ parallel = _flavour(parallel=True)
 jit_inline = _flavour(inline="always")
 hot_inline = _flavour(_nrt=False, inline="always")
 jit_numpy_errors = _flavour(error_model="numpy")
+# Never inlined, also not by LLVM (``noinline``): a big callee that a hot loop calls on
+# some of its paths only (the texture lookup of the fragment stage).  Inlined, LLVM
+# optimised the loop with the callee's body in it and an untextured raster frame took
+# 1.45x as long (measured); kept out of line, its helpers can be ordinary compiled
+# functions that LLVM inlines into it, which compiles several times faster than
+# Numba-IR inlining.
+outline = _flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("noinline"))
+# Always inlined, by LLVM (``alwaysinline``) instead of Numba: compiled once per
+# signature like any function, then LLVM pastes its optimised body into each caller.
+fused = _flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("alwaysinline"))
 
 
 def warm_marker(name: str) -> Path | None:
