@@ -61,4 +61,9 @@ def _warm_kernels(request):
     from cgrender.core import jit
     share = int(worker[2:])
     if share < len(warmup._SPLIT) and not (jit.is_warm("raster") and jit.is_warm("trace")):
-        warmup.run_renders(warmup._SPLIT[share])
+        try:
+            warmup.run_renders(warmup._SPLIT[share])
+        except Exception as err:  # tests/test_warmup.py fails for it; the rest compile alone
+            import warnings
+            warnings.warn(f"kernel warm-up failed, tests compile their own kernels: {err!r}",
+                          stacklevel=1)
