@@ -50,7 +50,9 @@ def shade(light_arrays, p, n, v, vis=None, m=0, **mat):
     vis = np.ones(kind.shape[0]) if vis is None else np.asarray(vis, np.float64)
     if vis.ndim == 1:
         vis = np.repeat(vis[:, None], 3, axis=1)
-    return np.array(shade_point(as_materials(ka, kd, ks, sh), m,
+    # the material index as the renderers pass it (int32), so the test loads their
+    # compiled variant instead of compiling an int64 one
+    return np.array(shade_point(as_materials(ka, kd, ks, sh), np.int32(m),
                                 as_lights(kind, pos, dirs, inten), vis, *p, *n, *v))
 
 
