@@ -6,8 +6,8 @@ renders tiny built-in scenes that reach every kernel of a backend, once per kind
 input that changes the kernels' types or code paths:
 
 - raster: flat, Gouraud and Phong shading, Z-buffer and painter's algorithm,
-  supersampling, image and checker textures, bump and normal maps, implicit surfaces
-  (marching cubes) and point splats;
+  supersampling, image and checker textures, bump and normal maps, displacement maps,
+  implicit surfaces (marching cubes) and point splats;
 - trace: cast and Whitted modes, every acceleration structure (bvh, bvh-median, kdtree,
   none), analytic spheres, area lights, textures, sphere-traced implicits and points.
 
@@ -58,6 +58,7 @@ materials:
   mirror: {kd: [0.1, 0.1, 0.1], reflectance: [0.6, 0.6, 0.6]}
   glass: {kd: [0, 0, 0], ks: [0.5, 0.5, 0.5], transmission: [0.9, 0.9, 0.9], ior: 1.5}
   dots: {kd: [0.8, 0.8, 0.2]}
+  displaced: {kd: [0.5, 0.5, 0.6], displacement: {texture: tex.png, scale: 0.05, tessellate: 1}}
 objects:
 """
 
@@ -72,6 +73,7 @@ _OBJECTS = [
     ("", "{primitive: box, size: [0.5, 0.5, 0.5], center: [1.2, 0.3, 0], material: bumped}"),
     ("", "{primitive: cylinder, radius: 0.2, height: 0.6, center: [1.2, 1.0, 0], "
          "material: mapped}"),
+    ("", "{primitive: plane, size: [1, 1], center: [-2, 0.01, 1], material: displaced}"),
     ("shape", "{implicit: {sphere: {radius: 0.3}}, resolution: 12, material: dots, "
               "transform: {translate: [-1.2, 1.2, 0]}}"),
     ("shape", "{points: pts.xyz, radius: 0.05, material: dots}"),

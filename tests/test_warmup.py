@@ -80,9 +80,10 @@ json.dump(sorted(set(compiled)), sys.stdout)
 """
 
 #: one scene of each kind: no image texture and no shapes, image
-#: textures, implicits (traced as shapes), points
+#: textures, implicits (traced as shapes), points, displacement maps
 _KINDS = [SCENE, ROOT / "scenes" / "textured_mesh.yaml", ROOT / "scenes" / "csg.yaml",
-          ROOT / "scenes" / "point_cloud.yaml", ROOT / "scenes" / "whitted.yaml"]
+          ROOT / "scenes" / "point_cloud.yaml", ROOT / "scenes" / "whitted.yaml",
+          ROOT / "scenes" / "bump_vs_displacement.yaml"]
 
 
 @pytest.mark.parametrize("backend", ["raster", "trace"])
