@@ -10,14 +10,14 @@ cannot drift apart.
 
 The light loop itself is :func:`shade_lit`, which takes every material value (ka, kd,
 ks, exponent, ke) as a number: ``shade_point_lit`` calls it with ka from the material
-arrays, and the rasterizer's fragment stage inlines it, with the values it caches per
-material, so its per-sample loop makes no call at all.
+arrays, and the rasterizer's fragment stage inlines it (LLVM does), with the values it
+caches per material, so its per-sample loop makes no call at all.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..core.jit import hot, hot_inline
+from ..core.jit import fused, hot
 from ..scene.arrays import LIGHT_AMBIENT
 from .blinn_phong import blinn_phong_light
 from .lights import light_incidence
@@ -68,12 +68,16 @@ def shade_point_lit(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, p, ker, keg, keb
                      px, py, pz, nx, ny, nz, vx, vy, vz)
 
 
-@hot_inline
+@fused
 def shade_lit(kar, kag, kab, kdr, kdg, kdb, ksr, ksg, ksb, p, ker, keg, keb, lights,
               visibility, px, py, pz, nx, ny, nz, vx, vy, vz):
     """L = ke + sum over lights of Blinn-Phong, every material value given (ka, kd, ks,
-    exponent p, ke): the loop :func:`shade_point_lit` runs.  Inlined, so the
-    rasterizer's per-sample loop calls it without passing the Materials bundle."""
+    exponent p, ke): the loop :func:`shade_point_lit` runs.  Inlined by LLVM (@fused),
+    so the rasterizer's per-sample loop calls it without passing the Materials bundle;
+    compiled once per signature instead of Numba copying its IR into each caller (1.5 s
+    of the tracer's compile, first_picture).  Two signatures in practice: the fragment
+    stage passes ka as float64 (its per-material cache), the tracer as the material's
+    float32 (kept, so that both images stay bit for bit what they were)."""
     r = ker
     g = keg
     b = keb
