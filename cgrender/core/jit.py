@@ -45,6 +45,10 @@ no root is usable the kernels are compiled in every run (said once).
 The locator is installed in front of Numba's own, for every ``cache=True`` function
 defined in a file of this package (whatever decorator made it); functions elsewhere
 keep Numba's usual locators.
+
+Processes sharing CACHE_DIR compile each kernel variant once: a cache miss takes a
+per-(function, signature) file lock, so the second process waits and loads what the
+first compiled (core/compile_lock.py); saves are locked too (:func:`_locked_save`).
 """
 from __future__ import annotations
 
@@ -271,6 +275,19 @@ def _locked_save(self, key, data, _save=IndexDataCacheFile.save):
 if not getattr(IndexDataCacheFile.save, "_cgrender_locked", False):
     _locked_save._cgrender_locked = True
     IndexDataCacheFile.save = _locked_save
+
+
+def _shared_cache(cache) -> bool:
+    """A cache of this package's kernels that other processes can read too."""
+    return isinstance(getattr(getattr(cache, "_impl", None), "locator", None), _PackageLocator)
+
+
+# one compile per kernel variant across the processes sharing CACHE_DIR (the CLI and its
+# precompile helper, warmup's two backends, Dask or pytest-xdist workers); a private
+# cache has no other reader
+if not CACHE_PRIVATE:
+    from cgrender.core import compile_lock
+    compile_lock.install(_shared_cache)
 
 
 def _flavour(**options):
