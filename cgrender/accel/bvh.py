@@ -1215,6 +1215,27 @@ def bvh_closest_hit_cost(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_
                          stack_n, stack_t, te, tb)
 
 
+@hot
+def bvh_closest_range(wide, wide_i, blocks, origins, directions, t_min, t_max, start, end,
+                      tri, tt, b1, b2, stack_n, stack_t, te, tb):
+    """Closest hits of rays ``start .. end`` (rows of ``origins``, ``directions``) into
+    ``tri``, ``tt``, ``b1``, ``b2``: :func:`bvh_closest_hit_cost` for each ray, with the
+    walk inlined into this loop.  A call per ray passes the eight arrays by value (about
+    60 machine words pushed, for 7-9 node visits), a tenth of a ray's time.  The packet
+    kernel (:mod:`.packet`) calls it for its runs of single rays: inlined there, the same
+    loop ran 9-13 % slower (the bigger function's register allocation)."""
+    for i in range(start, end):
+        k, t, u, v, _nodes, _tests = _closest_walk(
+            wide, wide_i, blocks,
+            np.float64(origins[i, 0]), np.float64(origins[i, 1]), np.float64(origins[i, 2]),
+            np.float64(directions[i, 0]), np.float64(directions[i, 1]),
+            np.float64(directions[i, 2]), t_min, t_max, stack_n, stack_t, te, tb)
+        tri[i] = k
+        tt[i] = t
+        b1[i] = u
+        b2[i] = v
+
+
 @hot_inline
 def _closest_walk(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
                   stack_n, stack_t, te, tb):

@@ -27,7 +27,9 @@ hit of :func:`.bvh._closest_walk` and of brute force.
 Incoherent rays (a packet whose rays part at the top of the tree) would pay four slab
 tests at nodes that one ray needs.  The kernel measures, per packet, the mean number of
 active rays per node visit; below ``_MIN_ACTIVE`` the next ``_SINGLE_RUN`` packets' rays
-are traced one at a time (:func:`.bvh._closest_walk`) before packets are tried again.
+are traced one at a time (:func:`.bvh.bvh_closest_range`) before packets are tried again,
+a run that doubles each time packets are tried in vain (``_SINGLE_RUN_FIRST`` packets
+up to ``_SINGLE_RUN_MOST``).
 Which way a ray is traced never changes its hit.
 """
 from __future__ import annotations
@@ -42,11 +44,11 @@ from ..core.jit import hot, hot_inline, jit, jit_inline
 from .bvh import (
     WIDE,
     _child_code,
-    _closest_walk,
     _leaf_closest,
     _node_hits,
     _ray_setup,
     _round_toward,
+    bvh_closest_range,
     finite_ray,
 )
 
@@ -54,8 +56,12 @@ from .bvh import (
 PACKET = 4
 #: a packet's mean active rays per node visit below which packets do not pay
 _MIN_ACTIVE = 2.0
-#: packets traced one ray at a time after one that fell below _MIN_ACTIVE
-_SINGLE_RUN = 16
+#: packets traced one ray at a time after one that fell below _MIN_ACTIVE: the first
+#: time, then twice as many after each packet tried in vain, up to the most; a packet
+#: that pays resets the run (a stray silhouette packet costs little, and a stretch of
+#: incoherent rays retries packets for one packet in 65)
+_SINGLE_RUN_FIRST = 4
+_SINGLE_RUN_MOST = 64
 
 
 class PacketScratch(NamedTuple):
@@ -66,7 +72,8 @@ class PacketScratch(NamedTuple):
     best (P,) i8, best_t (P,) f8, bb (P, 2) f8 the hits so far, best32 (P,) f4 best_t
     rounded up;  te (P, WIDE) f4 entry distances of the current node's children;
     st_code (S,) i4, st_mask (S,) i4, st_key (S,) f4, st_t (S, P) f4: the stack;
-    tb (16,) f8: the leaf test's lanes.
+    tb (16,) f8: the leaf test's lanes;  mode (2,) i8: the packets still to trace one ray
+    at a time and the next such run's length, carried from one range to the next.
     """
 
     ray_d: np.ndarray
@@ -82,6 +89,7 @@ class PacketScratch(NamedTuple):
     st_key: np.ndarray
     st_t: np.ndarray
     tb: np.ndarray
+    mode: np.ndarray
 
 
 @jit
@@ -94,7 +102,8 @@ def new_packet_scratch(stack_size):
                          np.empty((p, 2)), np.empty(p, np.float32),
                          np.empty((p, WIDE), np.float32), np.empty(stack_size, np.int32),
                          np.empty(stack_size, np.int32), np.empty(stack_size, np.float32),
-                         np.empty((stack_size, p), np.float32), np.empty(16))
+                         np.empty((stack_size, p), np.float32), np.empty(16),
+                         np.array([0, _SINGLE_RUN_FIRST], np.int64))
 
 
 @jit_inline
@@ -296,23 +305,18 @@ def bvh_closest_packets(wide, wide_i, blocks, origins, directions, t_min, t_max,
     tmin32 = _round_toward(t_min, False)
     nonneg = tmin32 >= 0.0
     top32 = _round_toward(t_max, True)
-    single = 0
+    single = pk.mode[0]
+    run = pk.mode[1]
     packed = 0
     i = start
     while i < end:
-        n = min(PACKET, end - i)
-        if n < PACKET or single > 0:
-            for j in range(i, i + n):
-                k, t, u, v, _nodes, _tests = _closest_walk(
-                    wide, wide_i, blocks,
-                    np.float64(origins[j, 0]), np.float64(origins[j, 1]),
-                    np.float64(origins[j, 2]), np.float64(directions[j, 0]),
-                    np.float64(directions[j, 1]), np.float64(directions[j, 2]),
-                    t_min, t_max, stack_n, stack_t, te, tb)
-                _put(tri, tt, b1, b2, j, k, t, u, v)
-            if single > 0:
-                single -= 1
-            i += n
+        if end - i < PACKET or single > 0:
+            # a run of single rays (or the remainder) in one call (see bvh_closest_range)
+            j = min(end, i + PACKET * single) if single > 0 else end
+            single = max(0, single - (j - i) // PACKET)
+            bvh_closest_range(wide, wide_i, blocks, origins, directions, t_min, t_max, i, j,
+                              tri, tt, b1, b2, stack_n, stack_t, te, tb)
+            i = j
             continue
         am = 0
         for r in range(PACKET):
@@ -322,7 +326,12 @@ def bvh_closest_packets(wide, wide_i, blocks, origins, directions, t_min, t_max,
         for r in range(PACKET):
             _put(tri, tt, b1, b2, i + r, pk.best[r], pk.best_t[r], pk.bb[r, 0], pk.bb[r, 1])
         if lanes < _MIN_ACTIVE * visits:
-            single = _SINGLE_RUN
+            single = run
+            run = min(2 * run, _SINGLE_RUN_MOST)
+        else:
+            run = _SINGLE_RUN_FIRST
         packed += PACKET
         i += PACKET
+    pk.mode[0] = single
+    pk.mode[1] = run
     return packed
