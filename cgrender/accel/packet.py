@@ -26,11 +26,13 @@ hit of :func:`.bvh._closest_walk` and of brute force.
 
 Incoherent rays (a packet whose rays part at the top of the tree) would pay four slab
 tests at nodes that one ray needs.  The kernel measures, per packet, the mean number of
-active rays per node visit; below ``_MIN_ACTIVE`` the next ``_SINGLE_RUN`` packets' rays
-are traced one at a time (:func:`.bvh.bvh_closest_range`) before packets are tried again,
-a run that doubles each time packets are tried in vain (``_SINGLE_RUN_FIRST`` packets
-up to ``_SINGLE_RUN_MOST``).
-Which way a ray is traced never changes its hit.
+active rays per node visit; below ``_MIN_ACTIVE`` the rays of the next few packets are
+traced one at a time (:func:`.bvh.bvh_closest_range`) before packets are tried again, a
+run that doubles each time packets are tried in vain (``_SINGLE_RUN_FIRST`` packets up
+to ``_SINGLE_RUN_MOST``).  Which way a ray is traced never changes its hit.
+
+The stack bound is the one-ray walk's: a packet pushes at most WIDE - 1 entries at each
+node of its current path, so ``Accel.stack_size`` entries suffice.
 """
 from __future__ import annotations
 
