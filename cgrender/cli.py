@@ -126,8 +126,8 @@ def _parse_aovs(value: str | None):
 
 
 #: first-run compile seconds per backend, measured on a 2-core machine (a hint only)
-COMPILE_SECONDS = {"raster": 25, "trace": 22}     # with the helper process (precompile.py)
-COMPILE_SECONDS_ALONE = {"raster": 35, "trace": 43}   # without it
+COMPILE_SECONDS = {"raster": 18, "trace": 24}     # with the helper process (precompile.py)
+COMPILE_SECONDS_ALONE = {"raster": 32, "trace": 45}   # without it
 
 
 def _precompile_if_cold(backend: str) -> None:
