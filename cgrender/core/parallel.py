@@ -25,6 +25,7 @@ import numba
 _pool: ThreadPoolExecutor | None = None
 _pool_lock = threading.Lock()
 _inside = threading.local()     # .active: this thread is running a range of the pool
+_END = object()                 # a runner's last event (run_ranges)
 
 
 def _reset_after_fork() -> None:
@@ -125,9 +126,6 @@ def run_ranges(kernel, ranges, args, progress=None, done0: int = 0, total: int |
             failure = ev
     if failure is not None:
         raise failure
-
-
-_END = object()
 
 
 def _with_scratch(kernel, scratch):

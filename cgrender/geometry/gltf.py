@@ -661,7 +661,7 @@ def primitive_faces(g: GltfFile, prim: dict, mode: int, n_vertices: int, faces, 
     OBJ and PLY readers' cleaning pass drops one), each with a note in ``warnings``.
     Both readers (static and played) read faces through here."""
     if faces is None:
-        idx = (np.asarray(g.accessor(prim["indices"])).reshape(-1) if "indices" in prim
+        idx = (g.accessor(prim["indices"]).reshape(-1) if "indices" in prim
                else np.arange(n_vertices, dtype=np.int64))
         if mode == 4 and len(idx) % 3:
             warnings.append(f"{what} has {len(idx)} indices, not a multiple of 3: the last "
