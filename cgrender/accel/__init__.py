@@ -40,7 +40,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.jit import band, hot, hot_inline, jit
+from ..core.jit import band, fused, hot, jit
 from ..core.parallel import run_ranges
 from .bvh import (
     BVH_MAX_LEAF,
@@ -208,7 +208,7 @@ def brute_any_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
     return False
 
 
-@hot_inline
+@fused
 def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
                         scratch):
     """:func:`closest_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
@@ -226,7 +226,7 @@ def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min
     return brute_closest_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
 
 
-@hot_inline
+@fused
 def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
                     scratch):
     """:func:`any_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""

@@ -67,7 +67,7 @@ from numba import prange
 from numba.cpython.unsafe.numbers import trailing_zeros
 
 from ..core.constants import ACCEL_BOX_PAD_REL, BOX_T_REL
-from ..core.jit import hot, hot_inline, jit, jit_inline, parallel
+from ..core.jit import fused, hot, jit, parallel
 from .intersect import inv_dir
 from .simd_slab import make_wide_slab
 from .simd_triangle import BLOCK_ROW
@@ -734,7 +734,7 @@ def _build_parallel(box, prim, method, n_bins, max_leaf, c_trav, levels):
     return out_box, out_a, out_b, depth.max()
 
 
-@jit_inline
+@fused
 def padded_box(lo0, lo1, lo2, hi0, hi1, hi2, pad_rel):
     """A node's exact float32 box padded outwards, as every BVH box is stored: each side
     moves out by pad_rel * (largest extent, 0 for an empty box), computed in float64, then
@@ -854,13 +854,13 @@ _W_COUNT = 7 * WIDE
 _W_RECORD = 8 * WIDE
 
 
-@jit_inline
+@fused
 def leaf_code(offset, count):
     """Traversal code of a leaf: -1 - (16 offset + count - 1) (count 1..16)."""
     return -1 - (offset * LEAF_MAX + count - 1)
 
 
-@jit_inline
+@fused
 def leaf_range(code):
     """Inverse of leaf_code -> (offset, count)."""
     v = -1 - code
@@ -1022,7 +1022,7 @@ _F32_TINY = np.float32(2.0 ** -149)     # 1 ulp of a subnormal float32
 _F32_MAX = np.float32(np.finfo(np.float32).max)
 
 
-@jit_inline
+@fused
 def _round_toward(x, up):
     """float64 x -> a float32 on the side of x given by ``up`` (>= x if up, else <= x),
     one or two float32 ulps from x (x itself when representable).
@@ -1049,7 +1049,7 @@ def _round_toward(x, up):
     return f
 
 
-@jit_inline
+@fused
 def _ray32(o, i):
     """float64 origin and inverse direction of one axis -> (near origin, far origin,
     inverse direction) in float32 for the slab test of :mod:`.simd_slab`.
@@ -1063,7 +1063,7 @@ def _ray32(o, i):
     return _round_toward(o, i >= 0.0), _round_toward(o, i < 0.0), np.float32(i)
 
 
-@jit_inline
+@fused
 def _near_offsets(ix, iy, iz):
     """Record offsets of the near planes: lo when inv >= 0 (d = 0 gives +inf, see
     inv_dir), else hi."""
@@ -1075,7 +1075,7 @@ _LO_K = np.float32(1.0 - BOX_T_REL)    # the slab interval's widening factors
 _HI_K = np.float32(1.0 + BOX_T_REL)
 
 
-@jit_inline
+@fused
 def finite_ray(ox, oy, oz, dx, dy, dz):
     """True iff origin and direction are finite.  A ray with a NaN or infinite component
     is a miss (as in brute force, where its t is never finite); the walks must not test
@@ -1085,7 +1085,7 @@ def finite_ray(ox, oy, oz, dx, dy, dz):
             and math.isfinite(dx) and math.isfinite(dy) and math.isfinite(dz))
 
 
-@jit_inline
+@fused
 def _ray_setup(ox, oy, oz, dx, dy, dz):
     """Per-ray inputs of the node test: near-plane offsets, then the near and far
     float32 origins and the float32 inverse direction of each axis (see _ray32)."""
@@ -1142,7 +1142,7 @@ def fill_leaf_blocks(wide_i, prims, positions, indices, blocks, blocks_i):
                         blocks[b, 4 * (3 * v + a) + c] = positions[i, a]
 
 
-@jit_inline
+@fused
 def _node_hits(wide, ref, nonneg, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32,
                tmin32, tmax32, te):
     """Lane mask of the children of node ``ref`` the ray enters within [tmin32, tmax32]
@@ -1155,14 +1155,14 @@ def _node_hits(wide, ref, nonneg, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32
                       ix32, iy32, iz32, tmin32, tmax32, _LO_K, _HI_K, te)
 
 
-@jit_inline
+@fused
 def _child_code(wide_i, ref, c):
     """What the traversal visits for lane c of node ref: the node index, or a leaf's block
     code (the traversal-code lane)."""
     return wide_i[ref, _W_COUNT + c]
 
 
-@jit_inline
+@fused
 def _leaf_closest(blocks, code, ox, oy, oz, dx, dy, dz, t_min, t_max, tb,
                   best, best_t, bb1, bb2):
     """Closest of the triangles of the leaf with block code ``code`` and the best hit so
@@ -1185,7 +1185,7 @@ def _leaf_closest(blocks, code, ox, oy, oz, dx, dy, dz, t_min, t_max, tb,
     return best, best_t, bb1, bb2, changed
 
 
-@jit_inline
+@fused
 def _leaf_any(blocks, code, ox, oy, oz, dx, dy, dz, t_min, t_max, tb):
     """True iff a triangle of the leaf with block code ``code`` is hit."""
     row, cnt = leaf_range(code)
@@ -1236,7 +1236,7 @@ def bvh_closest_range(wide, wide_i, blocks, origins, directions, t_min, t_max, s
         b2[i] = v
 
 
-@hot_inline
+@fused
 def _closest_walk(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
                   stack_n, stack_t, te, tb):
     """Closest hit on the wide BVH -> (tri, t, b1, b2, nodes, tests); tri = -1, t = inf on

@@ -20,11 +20,11 @@ import math
 import numpy as np
 
 from ..core.constants import TRI_BARY_EPS
-from ..core.jit import jit, jit_inline
+from ..core.jit import fused, jit
 
 # --------------------------------------------------------------------------- triangle
 
-@jit_inline
+@fused
 def ray_triangle(ox, oy, oz, dx, dy, dz,
                  p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z, t_min, t_max):
     """Möller–Trumbore ray-triangle test -> (hit: bool, t, b1, b2), all float64.
@@ -53,7 +53,7 @@ def ray_triangle(ox, oy, oz, dx, dy, dz,
                               t_min, t_max)
 
 
-@jit_inline
+@fused
 def ray_triangle_edges(ox, oy, oz, dx, dy, dz, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z,
                        t_min, t_max):
     """:func:`ray_triangle` given P0 and the edges E1 = P1 - P0, E2 = P2 - P0 (float64).
@@ -91,7 +91,7 @@ def ray_triangle_edges(ox, oy, oz, dx, dy, dz, ax, ay, az, e1x, e1y, e1z, e2x, e
 
 # --------------------------------------------------------------------------- boxes
 
-@jit_inline
+@fused
 def inv_dir(d):
     """1 / d for the slab test, with both signed zeros mapped to +inf.
 
@@ -103,7 +103,7 @@ def inv_dir(d):
     return 1.0 / d
 
 
-@jit_inline
+@fused
 def slab_inv(ox, oy, oz, ix, iy, iz, lox, loy, loz, hix, hiy, hiz, t_min, t_max):
     """Slab test with a precomputed inverse direction -> (hit: bool, t_enter, t_exit).
 

@@ -64,7 +64,7 @@ import math
 import numpy as np
 
 from ..core.constants import ACCEL_BOX_PAD_REL, KD_T_EPS_REL
-from ..core.jit import hot, hot_inline, jit
+from ..core.jit import fused, hot, jit
 from .bvh import triangle_boxes
 from .intersect import inv_dir, ray_triangle, slab_inv
 
@@ -346,7 +346,7 @@ def build_kdtree(positions: np.ndarray, indices: np.ndarray, max_depth: int | No
 
 # =============================================================================== traversal
 
-@hot_inline
+@fused
 def _kd_leaf(kprims, positions, indices, off, cnt, ox, oy, oz, dx, dy, dz, t_min, t_max,
              best, best_t, bb1, bb2, first):
     """Test a leaf's triangles; a hit is a candidate wherever along the ray it lies.

@@ -42,7 +42,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.cpython.unsafe.numbers import trailing_zeros
 
-from ..core.jit import hot, hot_inline, jit, jit_inline
+from ..core.jit import fused, hot, jit
 from .bvh import (
     WIDE,
     _child_code,
@@ -108,7 +108,7 @@ def new_packet_scratch(stack_size):
                          np.array([0, _SINGLE_RUN_FIRST], np.int64))
 
 
-@jit_inline
+@fused
 def _load_ray(pk, r, origins, directions, i, t_max, top32):
     """Ray i of the batch into packet slot r, with no hit yet -> its bit of the packet's
     first active mask (0 for a non-finite ray: a miss, see :func:`.bvh.finite_ray`)."""
@@ -149,7 +149,7 @@ def _load_ray(pk, r, origins, directions, i, t_max, top32):
     return (1 << r) if finite_ray(ox, oy, oz, dx, dy, dz) else 0
 
 
-@jit_inline
+@fused
 def _slab(wide, ref, nonneg, pk, r, tmin32):
     """Lane mask of the children of node ref that packet ray r enters (entries to te[r])."""
     n = pk.ray_n
@@ -159,7 +159,7 @@ def _slab(wide, ref, nonneg, pk, r, tmin32):
                       pk.best32[r], pk.te[r])
 
 
-@jit_inline
+@fused
 def _child(te, c, m0, m1, m2, m3):
     """Ray mask of child lane c, its order key (the least entry distance of its rays) and
     each ray's entry distance (inf for rays not entering it)."""
@@ -173,7 +173,7 @@ def _child(te, c, m0, m1, m2, m3):
     return cm, min(min(t0, t1), min(t2, t3)), t0, t1, t2, t3
 
 
-@jit_inline
+@fused
 def _put(tri, tt, b1, b2, i, best, best_t, bb1, bb2):
     if best < 0:
         tri[i] = -1
@@ -187,7 +187,7 @@ def _put(tri, tt, b1, b2, i, best, best_t, bb1, bb2):
         b2[i] = bb2
 
 
-@hot_inline
+@fused
 def _packet_walk(wide, wide_i, blocks, t_min, t_max, nonneg, tmin32, pk, am):
     """Walk the tree with the rays ``am`` (a mask) of the packet in ``pk`` (hits into
     pk.best ...) -> (node visits, sum over visits of the active rays)."""
