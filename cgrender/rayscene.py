@@ -115,10 +115,14 @@ class RayScene:
         m = o.shape[0]
         tri = np.empty(m, np.int64)
         t = np.empty(m, np.float64)
-        bary = np.empty((m, 2), np.float64)
+        # (b1, b2) as two contiguous rows, returned transposed (an (m, 2) view, no copy):
+        # the kernel always gets contiguous arrays, where the columns of an (m, 2) array
+        # are strided, except for one ray (numpy calls a 1-element view contiguous),
+        # which compiled a second variant of the whole ray kernel
+        bary = np.empty((2, m), np.float64)
         intersect_rays_into(self.accel, self.vertices, self.faces, o, d, lo, hi,
-                            tri, t, bary[:, 0], bary[:, 1])
-        return Hits(t, tri, bary)
+                            tri, t, bary[0], bary[1])
+        return Hits(t, tri, bary.T)
 
     def occluded(self, origins, directions, t_max=np.inf, t_min: float = 0.0) -> np.ndarray:
         """(m,) bool: some triangle is hit with ``t_min < t < t_max`` (shadow rays; stops

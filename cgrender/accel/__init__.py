@@ -351,10 +351,11 @@ def intersect_rays(accel, positions, indices, origins, directions, t_min, t_max)
     """Closest hits of a batch of rays (see :func:`intersect_rays_into`).
 
     origins, directions : (r, 3) float32 or float64 (used as float64)
-    returns tri (r,) int32 (-1: miss), t (r,) float64 (inf: miss), b1 (r,) f8, b2 (r,) f8.
+    returns tri (r,) int64 (-1: miss), t (r,) float64 (inf: miss), b1 (r,) f8, b2 (r,) f8
+    (the types RayScene.intersect passes: one compiled variant of the ray kernel serves both).
     """
     r = origins.shape[0]
-    tri = np.empty(r, np.int32)
+    tri = np.empty(r, np.int64)
     tt = np.empty(r, np.float64)
     b1 = np.empty(r, np.float64)
     b2 = np.empty(r, np.float64)

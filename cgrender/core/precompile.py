@@ -182,20 +182,32 @@ def _helper_main() -> None:
 
 
 def _log_compiles(path: str) -> None:
-    """Append ``seconds name`` of every function this process compiles to ``path``."""
+    """Append ``seconds name`` of every function this process compiles to ``path``:
+    compile CPU seconds of the function itself (its callees' compiles excluded, the way
+    a per-function compile table counts them), then a last line ``seconds (process)``
+    with the CPU time of the whole helper, imports included."""
     import atexit
 
     from numba.core import event
-    starts = []
+    stack = []      # [start CPU s, callees' CPU s] of the compiles in progress
     lines = []
 
     class _Listener(event.Listener):
         def on_start(self, ev):
-            starts.append(time.perf_counter())
+            stack.append([time.thread_time(), 0.0])
 
         def on_end(self, ev):
+            t0, callees = stack.pop()
+            dt = time.thread_time() - t0
+            if stack:
+                stack[-1][1] += dt
             f = ev.data["dispatcher"].py_func
-            lines.append(f"{time.perf_counter() - starts.pop():.2f} {f.__qualname__}\n")
+            lines.append(f"{dt - callees:.2f} {f.__qualname__}\n")
+
+    def _write():
+        lines.append(f"{time.process_time():.2f} (process)\n")
+        with open(path, "a") as out:
+            out.writelines(lines)
 
     event.register("numba:compile", _Listener())
-    atexit.register(lambda: open(path, "a").writelines(lines))
+    atexit.register(_write)
