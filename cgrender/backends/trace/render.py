@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from ...accel import brute_closest_hit, empty_accel, new_scratch
+from ...accel import empty_accel, new_scratch
 from ...accel.kdtree import kd_closest_hit
 from ...accel.refit import cached_accel
 from ...core import precompile
@@ -48,9 +48,6 @@ from .whitted import (
     N_COUNTS,
     RAYS,
     TERMINATION,
-    area_light_hit,
-    hit_material,
-    surface,
     trace_sample,
 )
 
@@ -258,22 +255,19 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     bands = split(band, max(1, min(ROW_BATCH, (ROW_BATCH * 64) // max(int(spp), 1))), band0)
     if precompile.armed():      # cold cache: trace_rows compiles on the other core, with
         # the empty structure standing in for the real one (same type, accel/__init__.py)
-        # this process first compiles callees the helper reaches late: the walks of the
-        # other structures (after the BVH's in accel.closest_hit_scratch), the hit's
-        # surface and material (after the whole scene intersection); it loads them
+        # this process first compiles callees the helper reaches late: the KD-tree's walk
+        # (after the BVH's in accel.closest_hit_scratch) and the textured surface (after
+        # the whole scene intersection); it loads them.  The BVH build's compile then
+        # keeps this process as busy as the helper (the hit's surface and material and the
+        # brute-force walk, once compiled here too, left the helper idle at the end)
         a = scene.accel
         ray = (0.0,) * 8
         stack_n, stack_t = np.empty(a.stack_size, np.int32), np.empty(2 * a.stack_size)
         work = new_work(view, settings, scene)
-        hit = (0, 0)            # (kind, index): int64, as whitted.intersect_scene returns
         precompile.start(
             [(trace_rows, (0, 0, view, settings, scene, out, counts, work))],
-            own=[(brute_closest_hit, (traced.positions, traced.indices, *ray)),
-                 (kd_closest_hit, (a.kd_bounds, a.kd_split, a.kd_node, a.kd_prims,
+            own=[(kd_closest_hit, (a.kd_bounds, a.kd_split, a.kd_node, a.kd_prims,
                                    traced.positions, traced.indices, *ray, stack_n, stack_t)),
-                 (area_light_hit, (scene.lights, *ray)),
-                 (surface, (scene, work, settings.flat, *hit, 0.0, 0.0, 0.0, *(0.0,) * 6)),
-                 (hit_material, (scene, *hit)),
                  (traced_triangle_surface, (
                      scene.textures, scene.frame_textures, traced.uvs, traced.positions,
                      traced.indices, 0, 0.0, 0.0, traced.material_id.dtype.type(0),
