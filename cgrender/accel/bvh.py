@@ -1020,6 +1020,13 @@ _wide_slab_nonneg = make_wide_slab(WIDE, _W_HI, nonneg=True)     # t_min >= 0: n
 _F32_STEP = np.float32(2.0 ** -23)      # >= 1 ulp of a normal float32, relative
 _F32_TINY = np.float32(2.0 ** -149)     # 1 ulp of a subnormal float32
 _F32_MAX = np.float32(np.finfo(np.float32).max)
+# the ``up`` arguments of _round_toward: numpy bools, which Numba types as bool, not as
+# literals (Python's True and False are Literal[bool] types, and a call with a literal
+# compiles a specialisation of its own: three compiles of _round_toward instead of one;
+# likewise the walks start from np.int64(-1) and np.int64(0), not -1 and 0).  LLVM still
+# folds the constant once it inlines the call.
+_UP = np.bool_(True)
+_DOWN = np.bool_(False)
 
 
 @fused
@@ -1252,7 +1259,7 @@ def _closest_walk(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
     entry equal to it is still visited, so ties are found.  Ties (equal t) go to the
     lower triangle index.
     """
-    best = -1
+    best = np.int64(-1)     # typed, not a literal (see _UP)
     best_t = t_max
     bb1 = 0.0
     bb2 = 0.0
@@ -1262,10 +1269,10 @@ def _closest_walk(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
         return -1, math.inf, 0.0, 0.0, 0, 0
     nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32 = _ray_setup(
         ox, oy, oz, dx, dy, dz)
-    tmin32 = _round_toward(t_min, False)
+    tmin32 = _round_toward(t_min, _DOWN)
     nonneg = tmin32 >= 0.0                     # the cheaper node test (see .simd_slab)
-    best32 = _round_toward(best_t, True)       # best_t rounded up, for the box test
-    ref = 0
+    best32 = _round_toward(best_t, _UP)       # best_t rounded up, for the box test
+    ref = np.int64(0)
     sp = 0
     while True:
         if ref >= 0:
@@ -1307,7 +1314,7 @@ def _closest_walk(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max,
             best, best_t, bb1, bb2, changed = _leaf_closest(
                 blocks, ref, ox, oy, oz, dx, dy, dz, t_min, t_max, tb, best, best_t, bb1, bb2)
             if changed:
-                best32 = _round_toward(best_t, True)
+                best32 = _round_toward(best_t, _UP)
         # ---- pop the nearest pending entry that is not beyond the best hit
         found = False
         while sp > 0:
@@ -1331,10 +1338,10 @@ def bvh_any_hit(wide, wide_i, blocks, ox, oy, oz, dx, dy, dz, t_min, t_max, stac
         return False
     nx, ny, nz, onx, ony, onz, ofx, ofy, ofz, ix32, iy32, iz32 = _ray_setup(
         ox, oy, oz, dx, dy, dz)
-    tmin32 = _round_toward(t_min, False)
+    tmin32 = _round_toward(t_min, _DOWN)
     nonneg = tmin32 >= 0.0
-    tmax32 = _round_toward(t_max, True)
-    node = 0
+    tmax32 = _round_toward(t_max, _UP)
+    node = np.int64(0)
     sp = 0
     while True:
         mask = _node_hits(wide, node, nonneg, nx, ny, nz, onx, ony, onz, ofx, ofy, ofz,

@@ -381,7 +381,7 @@ def _kd_walk(bounds, split, node, kprims, positions, indices,
     :func:`kd_any_hit` (``first`` True: return at the first hit) -> (tri, t, b1, b2,
     nodes, tests): ``nodes`` nodes visited (interior and leaf), ``tests`` triangle tests
     (a triangle referenced by several leaves counts once per leaf)."""
-    best = -1
+    best = np.int64(-1)
     best_t = t_max
     bb1 = 0.0
     bb2 = 0.0

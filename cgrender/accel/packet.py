@@ -44,6 +44,8 @@ from numba.cpython.unsafe.numbers import trailing_zeros
 
 from ..core.jit import fused, hot, jit
 from .bvh import (
+    _DOWN,
+    _UP,
     WIDE,
     _child_code,
     _leaf_closest,
@@ -203,7 +205,7 @@ def _packet_walk(wide, wide_i, blocks, t_min, t_max, nonneg, tmin32, pk, am):
     best32 = pk.best32
     visits = 0
     lanes = 0
-    ref = 0
+    ref = np.int64(0)
     sp = 0
     if am == 0:
         return 0, 0
@@ -269,7 +271,7 @@ def _packet_walk(wide, wide_i, blocks, t_min, t_max, nonneg, tmin32, pk, am):
                         best_t[r] = t
                         bb[r, 0] = u1
                         bb[r, 1] = u2
-                        best32[r] = _round_toward(t, True)
+                        best32[r] = _round_toward(t, _UP)
         # ---- pop the nearest pending entry some ray of which is not beyond its best hit
         found = False
         while sp > 0:
@@ -304,9 +306,9 @@ def bvh_closest_packets(wide, wide_i, blocks, origins, directions, t_min, t_max,
         for i in range(start, end):
             _put(tri, tt, b1, b2, i, -1, math.inf, 0.0, 0.0)
         return 0
-    tmin32 = _round_toward(t_min, False)
+    tmin32 = _round_toward(t_min, _DOWN)
     nonneg = tmin32 >= 0.0
-    top32 = _round_toward(t_max, True)
+    top32 = _round_toward(t_max, _UP)
     single = pk.mode[0]
     run = pk.mode[1]
     packed = 0

@@ -64,8 +64,8 @@ def sample_position(x, y, s, spp, seed, width):
     cols = int(math.ceil(math.sqrt(spp)))
     rows = (spp + cols - 1) // cols
     pixel = y * width + x
-    u = random01(seed, pixel, s, 0)
-    v = random01(seed, pixel, s, 1)
+    u = random01(seed, pixel, s, np.int64(0))
+    v = random01(seed, pixel, s, np.int64(1))
     return x + (s % cols + u) / cols, y + (s // cols + v) / rows
 
 
