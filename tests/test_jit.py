@@ -81,6 +81,24 @@ def test_editing_an_orchestration_module_keeps_the_cache(package_copy, tmp_path)
     assert run(package_copy, cache)[:2] == (2, 1)
 
 
+def test_a_fresh_clone_elsewhere_loads_the_cache_another_clone_wrote(package_copy,
+                                                                    tmp_path):
+    """The README's CI recipe restores NUMBA_CACHE_DIR into a fresh clone: other
+    paths, new mtimes.  The kernels must load, not compile again (Numba stamps a
+    source by its contents; the cache folder is keyed on relative paths)."""
+    cache = tmp_path / "cache"
+    assert run(package_copy, cache)[:2] == (2, 0)
+    clone = tmp_path / "clone"
+    shutil.copytree(package_copy, clone)
+    later = os.stat(clone / "cgrender" / "core" / "probe_kernel.py").st_mtime + 3600
+    for path in (clone / "cgrender").rglob("*.py"):
+        os.utime(path, (later, later))
+    assert run(clone, cache)[:2] == (2, 1)
+    # and a touched file with the same contents in the first tree changes nothing either
+    os.utime(package_copy / "cgrender" / "core" / "probe_kernel.py", (later, later))
+    assert run(package_copy, cache)[:2] == (2, 1)
+
+
 def test_a_cache_path_that_is_a_file_is_said_once_and_the_default_is_used(package_copy,
                                                                            tmp_path):
     bad = tmp_path / "not_a_folder"
