@@ -30,7 +30,7 @@ Hot loops
 :func:`closest_hit` and :func:`any_hit` allocate their traversal stack on every call.
 Kernels that trace many rays should allocate a :class:`Scratch` once per chunk of rays
 (:func:`new_scratch`) and call :func:`closest_hit_scratch` / :func:`any_hit_scratch`,
-which Numba inlines into the caller (no per-ray allocation and no per-call reference
+which LLVM inlines into the caller (@fused) (no per-ray allocation and no per-call reference
 counting of the arrays, which on 2 threads contends on shared cache lines).
 """
 from __future__ import annotations

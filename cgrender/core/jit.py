@@ -338,16 +338,19 @@ hot = _flavour(_nrt=False)
 # wrappers that let Python (and C) call it (``no_cpython_wrapper``, ``no_cfunc_wrapper``).
 # For a function taking the scene bundles, the Python wrapper unboxes every array of
 # them: it was most of the compile of the tracer's small per-hit callees (measured).
-# Calling one from Python crashes (no entry point): give it a Python-callable twin.
+# Calling one from Python would crash (it has no entry point): only for functions that
+# no Python code, tests included, calls.
 inner = _flavour(_nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 band = _flavour(nogil=True)
 band_hot = _flavour(nogil=True, _nrt=False)
 parallel = _flavour(parallel=True)
-# Numba-IR inlining, only for the small helpers of the two per-ray / per-sample inner
-# loops (accel/ traversal; the raster stage's edge functions and the fragment stage's
-# per-sample shading): LLVM does not inline across Numba functions there on its own, and
-# without it RayScene throughput fell to 0.41 of Embree's from 0.72 and a raster frame
-# took 2-2.5x as long (measured).  Everything else compiles faster without it.
+# Numba-IR inlining, only for the small helpers of the per-sample inner loops (the
+# raster stage's edge functions and the fragment stage's per-sample shading): LLVM does
+# not inline across Numba functions there on its own, and without it RayScene throughput
+# fell to 0.41 of Embree's from 0.72 and a raster frame took 2-2.5x as long (measured).
+# accel/'s traversal helpers are @fused instead (LLVM inlines them: the same throughput,
+# without Numba copying the walk's IR into each caller).  Everything else compiles
+# faster without it.
 jit_inline = _flavour(inline="always")
 hot_inline = _flavour(_nrt=False, inline="always")
 jit_numpy_errors = _flavour(error_model="numpy")
