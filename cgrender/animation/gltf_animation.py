@@ -68,18 +68,16 @@ triangles).  Not supported (MeshError): points and lines, animating a node that 
 """
 from __future__ import annotations
 
-import base64
 import functools
-import json
 import math
 import os
-import struct
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import Location, MeshError
+from ..geometry.gltf import GltfWriter
 
 INTERPOLATIONS = ("LINEAR", "STEP", "CUBICSPLINE")
 WRAP_MODES = ("clamp", "loop")
@@ -592,52 +590,18 @@ def geometry(asset: Asset, clip: Clip | None = None, time: float = 0.0, wrap: st
 # --------------------------------------------------------------------------- writing
 
 
-class Writer:
-    """A minimal glTF writer (tests, benchmarks and generated assets): collect arrays
-    into one buffer with :meth:`accessor`, fill ``doc`` (nodes, meshes, skins,
+class Writer(GltfWriter):
+    """geometry/gltf.GltfWriter with accessors named by their glTF type and component
+    code (tests, benchmarks and generated assets): fill ``doc`` (nodes, meshes, skins,
     animations, ...), then :meth:`save` as ``.gltf`` (base64 buffer) or ``.glb``."""
-
-    def __init__(self):
-        self.doc = {"asset": {"version": "2.0", "generator": "cgrender"}, "accessors": [],
-                    "bufferViews": []}
-        self.blob = bytearray()
 
     def accessor(self, array, kind: str, component: int = 5126, minmax: bool = False) -> int:
         """Append ``array`` (count, width) as accessor type ``kind`` ('SCALAR', 'VEC3',
         'MAT4' (column-major: pass matrices transposed) ...); returns its index."""
-        dtype = np.dtype(_COMPONENTS[component]).newbyteorder("<")
+        dtype = np.dtype(_COMPONENTS[component])
         a = np.ascontiguousarray(np.asarray(array).reshape(-1, _WIDTH[kind]), dtype=dtype)
-        while len(self.blob) % 4:
-            self.blob.append(0)
-        self.doc["bufferViews"].append({"buffer": 0, "byteOffset": len(self.blob),
-                                        "byteLength": a.nbytes})
-        self.blob += a.tobytes()
-        acc = {"bufferView": len(self.doc["bufferViews"]) - 1, "componentType": component,
-               "count": int(a.shape[0]), "type": kind}
-        if minmax:
-            acc["min"] = a.min(axis=0).tolist()
-            acc["max"] = a.max(axis=0).tolist()
-        self.doc["accessors"].append(acc)
-        return len(self.doc["accessors"]) - 1
-
-    def save(self, path) -> Path:
-        p = Path(path)
-        doc = dict(self.doc)
-        if p.suffix.lower() == ".glb":
-            doc["buffers"] = [{"byteLength": len(self.blob)}]
-            js = json.dumps(doc).encode("utf-8")
-            js += b" " * (-len(js) % 4)
-            blob = bytes(self.blob) + b"\0" * (-len(self.blob) % 4)
-            out = struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(js) + 8 + len(blob))
-            out += struct.pack("<II", len(js), 0x4E4F534A) + js
-            out += struct.pack("<II", len(blob), 0x004E4942) + blob
-            p.write_bytes(out)
-        else:
-            data = base64.b64encode(bytes(self.blob)).decode("ascii")
-            doc["buffers"] = [{"byteLength": len(self.blob),
-                               "uri": "data:application/octet-stream;base64," + data}]
-            p.write_text(json.dumps(doc))
-        return p
+        bounds = (a.min(axis=0).tolist(), a.max(axis=0).tolist()) if minmax else None
+        return self.typed_accessor(a, kind, component, bounds=bounds)
 
 
 def describe(path) -> list[tuple[str, float, int]]:

@@ -794,6 +794,9 @@ class GltfWriter:
         return len(self.doc["bufferViews"]) - 1
 
     def accessor(self, array, normalized: bool = False) -> int:
+        """Append ``array`` as an accessor whose type follows its shape and dtype (float64
+        stored as float32, other integers as uint32; a 1-d unsigned array is an index
+        buffer); float accessors carry min/max.  Returns its index."""
         a = np.ascontiguousarray(array)
         if a.dtype == np.float64:
             a = a.astype(np.float32)
@@ -801,15 +804,27 @@ class GltfWriter:
             a = a.astype(np.uint32)
         width = 1 if a.ndim == 1 else a.shape[1]
         index = a.ndim == 1 and a.dtype.kind == "u"
-        acc = {"bufferView": self._view(a.astype(a.dtype.newbyteorder("<")).tobytes(),
-                                        34963 if index else 34962),
-               "componentType": self._CODES[a.dtype], "count": int(a.shape[0]),
-               "type": self._TYPES[width]}
+        bounds = None
+        if a.dtype == np.float32 and not index and len(a):
+            bounds = (np.atleast_1d(a.min(axis=0)).astype(float).tolist(),
+                      np.atleast_1d(a.max(axis=0)).astype(float).tolist())
+        return self.typed_accessor(a, self._TYPES[width], self._CODES[a.dtype],
+                                   normalized=normalized, bounds=bounds,
+                                   target=34963 if index else 34962)
+
+    def typed_accessor(self, a, kind: str, component: int, *, normalized: bool = False,
+                       bounds=None, target: int | None = None) -> int:
+        """Append the array ``a`` as an accessor of glTF type ``kind`` ('SCALAR', 'VEC3',
+        'MAT4', ...) and component type code ``component`` (its rows are the elements;
+        stored little-endian), with ``bounds`` = (min list, max list) if given and the
+        bufferView ``target`` if given.  Returns its index."""
+        a = np.ascontiguousarray(a)
+        acc = {"bufferView": self._view(a.astype(a.dtype.newbyteorder("<")).tobytes(), target),
+               "componentType": int(component), "count": int(a.shape[0]), "type": kind}
         if normalized:
             acc["normalized"] = True
-        if a.dtype == np.float32 and not index and len(a):
-            acc["min"] = np.atleast_1d(a.min(axis=0)).astype(float).tolist()
-            acc["max"] = np.atleast_1d(a.max(axis=0)).astype(float).tolist()
+        if bounds is not None:
+            acc["min"], acc["max"] = list(bounds[0]), list(bounds[1])
         self.doc["accessors"].append(acc)
         return len(self.doc["accessors"]) - 1
 
@@ -819,9 +834,14 @@ class GltfWriter:
                                                   "mimeType": mime})
         return len(self.doc["images"]) - 1
 
-    def save(self, path) -> None:
+    def save(self, path) -> Path:
+        """Write ``.glb`` (binary chunk) or ``.gltf`` (base64 buffer); returns the path."""
         path = Path(path)
-        self.doc["buffers"][0]["byteLength"] = len(self.blob)
+        # the caller may have replaced doc wholesale: the one buffer is this writer's blob
+        buffers = self.doc.setdefault("buffers", [])
+        if not buffers:
+            buffers.append({})
+        buffers[0]["byteLength"] = len(self.blob)
         if path.suffix.lower() == ".glb":
             self.doc["buffers"][0].pop("uri", None)
             js = json.dumps(self.doc).encode("utf-8")
@@ -836,3 +856,4 @@ class GltfWriter:
             self.doc["buffers"][0]["uri"] = ("data:application/octet-stream;base64,"
                                              + base64.b64encode(bytes(self.blob)).decode())
             path.write_text(json.dumps(self.doc, indent=1))
+        return path
