@@ -339,3 +339,29 @@ def test_scene_implicit_errors_are_located(tmp_path, body, where, words):
         load_scene(_scene(tmp_path, body))
     msg = str(e.value)
     assert where in msg and words in msg, msg
+
+
+def test_lanes_interpreter_is_the_single_point_one_bit_for_bit():
+    """eval_program_lanes (the batch sphere tracer's LANES points per pass) gives each
+    point the value of the one-point interpreter: every primitive, CSG op and transform."""
+    rot = np.array([[0.6, -0.8, 0, 0.3], [0.8, 0.6, 0, -0.2], [0, 0, 2.0, 0.1],
+                    [0, 0, 0, 1.0]])
+    tree = I.Union((
+        I.Transformed(I.SmoothUnion((I.Torus(1.0, 0.3), I.Cylinder(0.4, 2.0),
+                                     I.Capsule((0, 0, 0), (1.5, 0.5, 0), 0.2)), 0.3), rot),
+        I.Difference((I.RoundBox((1.0, 0.6, 0.8), 0.1), I.Sphere(0.5))),
+        I.Intersection((I.Box((1.6, 1.6, 1.6)), I.Plane((0.0, 1.0, 1.0), 0.2)))))
+    prog = I.compile_tree(tree)
+    assert {I.OP_PUSH_XFORM, I.OP_SMOOTH_UNION, I.OP_UNION, I.OP_DIFFERENCE,
+            I.OP_INTERSECT, I.OP_PLANE, I.OP_CAPSULE}.issubset(set(prog.op.tolist()))
+    p = np.random.default_rng(9).uniform(-2, 2, (I.LANES * 7, 3))
+    want = I.evaluate(prog, p)
+    vs, xs = np.empty((prog.depth, I.LANES)), np.empty((prog.xdepth, 3, I.LANES))
+    out = np.empty(I.LANES)
+    got = []
+    for g in p.reshape(-1, I.LANES, 3):
+        x, y, z = (np.ascontiguousarray(g[:, c]) for c in range(3))
+        I.eval_program_lanes(prog.op, prog.arg, prog.param, 0, len(prog.op), x, y, z, vs,
+                             xs, out)
+        got.extend(out)
+    np.testing.assert_array_equal(np.array(got), want)

@@ -315,3 +315,37 @@ def test_bounding_sphere_clip_keeps_the_hits(name):
             hits += 1
             assert abs(res[0][1] - res[1][1]) < 1e-6
     assert hits > 15
+
+
+@pytest.mark.parametrize("name", ["csg", "union", "smooth", "torus"])
+@pytest.mark.parametrize("relax", [True, False])
+def test_batch_of_lanes_gives_each_ray_the_single_ray_march_bit_for_bit(name, relax):
+    """intersect_program_rays marches LANES rays side by side and refills a lane when its
+    ray ends; each ray's t must be the one sphere_trace finds alone, bit for bit: rays
+    from outside, from inside the solid (the march starts on the far side of a surface),
+    limited by t_min / t_max, and batches shorter than the lanes."""
+    from cgrender.backends.trace.sphere_tracing import intersect_program_rays
+    from cgrender.geometry.implicit import LANES
+
+    tree = _bound_trees()[name] if name != "torus" else _torus_tree()
+    prog = I.compile_tree(tree)
+    o, d = _rays(300, np.zeros(3), 1.2)
+    inner = RNG.uniform(-0.6, 0.6, (60, 3))
+    o = np.ascontiguousarray(np.concatenate([o, inner]))
+    d = np.ascontiguousarray(np.concatenate([d, -d[:60]]))
+    vs, xs, ds = np.empty(prog.depth), np.empty((prog.xdepth, 3)), np.empty((prog.depth, 4))
+    n = np.int32(len(prog.op))
+    for t_min, t_max in ((0.0, math.inf), (0.5, 3.2)):
+        want = []
+        for (ox, oy, oz), (dx, dy, dz) in zip(o, d):
+            hit, t = sphere_trace(prog.op, prog.arg, prog.param, np.int32(0), n,
+                                  prog.lipschitz, prog.lo, prog.hi, ox, oy, oz, dx, dy, dz,
+                                  t_min, t_max, 1e-9, 4096, vs, xs, ds, relax)
+            want.append(t if hit else math.inf)
+        want = np.array(want)
+        assert 0.05 < np.isfinite(want).mean() < 0.95
+        for k in (len(o), LANES - 3, 1):
+            got = intersect_program_rays(prog.op, prog.arg, prog.param, prog.lipschitz,
+                                         prog.lo, prog.hi, prog.depth, prog.xdepth, o[:k],
+                                         d[:k], t_min, t_max, 1e-9, 4096, relax)
+            np.testing.assert_array_equal(got, want[:k])

@@ -79,7 +79,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 from numba import prange
 
-from ..core.jit import jit, jit_inline, parallel
+from ..core.jit import fused, jit, jit_inline, parallel
 from ..errors import CgrenderError
 
 # ----------------------------------------------------------------------------- opcodes
@@ -907,19 +907,29 @@ def _eval_expr(op, arg, param, i0, i1, px, py, pz, ds):
 
 
 @jit_inline
+def _sd_sphere(x, y, z, r):
+    return math.sqrt(x * x + y * y + z * z) - r
+
+
+@jit_inline
+def _sd_box(x, y, z, bx, by, bz):
+    qx = abs(x) - bx
+    qy = abs(y) - by
+    qz = abs(z) - bz
+    ox = max(qx, 0.0)
+    oy = max(qy, 0.0)
+    oz = max(qz, 0.0)
+    return math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+
+
+@jit_inline
 def _primitive(o, a, param, x, y, z):
     """Distance of a primitive op o (OP_SPHERE .. OP_CYLINDER, parameters at param[a])
     at the local point (x, y, z)."""
     if o == OP_SPHERE:
-        return math.sqrt(x * x + y * y + z * z) - param[a]
+        return _sd_sphere(x, y, z, param[a])
     if o == OP_BOX or o == OP_ROUNDBOX:
-        qx = abs(x) - param[a]
-        qy = abs(y) - param[a + 1]
-        qz = abs(z) - param[a + 2]
-        ox = max(qx, 0.0)
-        oy = max(qy, 0.0)
-        oz = max(qz, 0.0)
-        d = math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+        d = _sd_box(x, y, z, param[a], param[a + 1], param[a + 2])
         return d - param[a + 3] if o == OP_ROUNDBOX else d
     if o == OP_TORUS:
         return _len2(_len2(x, z) - param[a], y) - param[a + 1]
@@ -1058,6 +1068,78 @@ def _eval_program_lean(op, arg, param, start, end, px, py, pz, vs, xs):
             z = xs[xp, 2]
             vs[sp - 1] *= param[a]
     return vs[0]
+
+
+#: rays marched side by side by the batch sphere tracer (one interpreter pass evaluates
+#: the program at LANES points): the op dispatch is paid once for the lanes, and their
+#: independent arithmetic overlaps (ILP) where one ray's steps wait on each other
+LANES = 8
+
+
+@fused
+def eval_program_lanes(op, arg, param, start, end, px, py, pz, vs, xs, out):
+    """:func:`_eval_program_lean` at LANES points at once: out[k] = f(px[k], py[k], pz[k]),
+    each the same value bit for bit (the same operations per lane).
+
+    Scratch: vs (depth, LANES) value stack, xs (xdepth, 3, LANES) point stack (the
+    current point of each lane is xs[xp, :, k]); px, py, pz, out (LANES,)."""
+    sp = 0
+    xp = 0
+    for k in range(LANES):
+        xs[0, 0, k] = px[k]
+        xs[0, 1, k] = py[k]
+        xs[0, 2, k] = pz[k]
+    for i in range(start, end):
+        o = op[i]
+        a = arg[i]
+        if o < OP_BOUND_SPHERE:
+            for k in range(LANES):
+                vs[sp, k] = _primitive(o, a, param, xs[xp, 0, k], xs[xp, 1, k], xs[xp, 2, k])
+            sp += 1
+        elif o >= OP_UNION and o <= OP_SMOOTH_UNION:
+            first = _combine_lanes(o, a, param, vs, sp)
+            sp = first + 1
+        elif o == OP_PUSH_XFORM:
+            for k in range(LANES):
+                x, y, z = _push(param, a, xs[xp, 0, k], xs[xp, 1, k], xs[xp, 2, k])
+                xs[xp + 1, 0, k] = x
+                xs[xp + 1, 1, k] = y
+                xs[xp + 1, 2, k] = z
+            xp += 1
+        elif o == OP_POP_XFORM:
+            xp -= 1
+            for k in range(LANES):
+                vs[sp - 1, k] *= param[a]
+    for k in range(LANES):
+        out[k] = vs[0, k]
+
+
+@jit_inline
+def _combine_lanes(o, a, param, vs, sp):
+    """:func:`_combine` on each lane's column of vs (depth, LANES); -> the result's slot."""
+    if o == OP_SMOOTH_UNION:
+        kk = param[a]
+        first = sp - int(param[a + 1])
+        for lane in range(LANES):
+            v = vs[first, lane]
+            for k in range(first + 1, sp):
+                w = vs[k, lane]
+                h = max(kk - abs(v - w), 0.0) / kk
+                v = min(v, w) - h * h * kk * 0.25
+            vs[first, lane] = v
+        return first
+    first = sp - a
+    for k in range(first + 1, sp):
+        if o == OP_UNION:
+            for lane in range(LANES):
+                vs[first, lane] = min(vs[first, lane], vs[k, lane])
+        elif o == OP_INTERSECT:
+            for lane in range(LANES):
+                vs[first, lane] = max(vs[first, lane], vs[k, lane])
+        else:
+            for lane in range(LANES):
+                vs[first, lane] = max(vs[first, lane], -vs[k, lane])
+    return first
 
 
 @jit_inline

@@ -57,11 +57,13 @@ import numpy as np
 
 from ...accel.intersect import inv_dir, slab_inv
 from ...accel.ray_queue import CHUNK, take_chunk, worker_ranges
-from ...core.jit import band, jit, jit_inline
+from ...core.jit import band, fused, jit, jit_inline
 from ...core.parallel import run_ranges
 from ...geometry.implicit import (
+    LANES,
     OP_BOUND_SPHERE,
     eval_program,
+    eval_program_lanes,
     eval_program_lean,
     eval_program_lean_inline,
     is_lean,
@@ -277,13 +279,255 @@ def _unit(gx, gy, gz):
     return gx / n, gy / n, gz / n
 
 
+# ---------------------------------------------------------------- rays side by side
+# The batch query marches LANES rays at once: one interpreter pass evaluates the field at
+# each lane's next point (implicit.eval_program_lanes), then each lane's march takes its
+# step as _sphere_trace does, and a lane whose ray is done takes the chunk's next ray.
+# Each lane's state is a row of ``st`` (LANES, _NS), the variables of _sphere_trace's
+# loop under these column names; every ray gets the same t bit for bit as _sphere_trace.
+_T, _F, _S, _G, _R, _STEP, _JUMP, _FAILED = 0, 1, 2, 3, 4, 5, 6, 7
+_A, _B, _FA, _FB, _SIDE, _MARCHES, _BRACKETS, _PHASE = 8, 9, 10, 11, 12, 13, 14, 15
+_Q, _T1, _DLEN, _SCALE = 16, 17, 18, 19
+_NS = 20
+_EVAL, _HIT, _MISS = 0, 1, 2      # what a lane does next (_advance)
+
+
+@fused
+def _begin(st, k, op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz, t_min,
+           t_max):
+    """Clip a new ray of lane k as _sphere_trace does (box, then the program's bounding
+    sphere) and set the lane's state to evaluate its start point -> False on a miss."""
+    hit, t0, t1 = slab_inv(ox, oy, oz, inv_dir(dx), inv_dir(dy), inv_dir(dz),
+                           lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], t_min, t_max)
+    if not hit:
+        return False
+    dlen = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if dlen == 0.0:
+        return False
+    if end > start and op[start] == OP_BOUND_SPHERE:
+        a = arg[start]
+        cx = ox - param[a]
+        cy = oy - param[a + 1]
+        cz = oz - param[a + 2]
+        rr = param[a + 3]
+        dd = dlen * dlen
+        b = (cx * dx + cy * dy + cz * dz) / dd
+        disc = b * b - (cx * cx + cy * cy + cz * cz - rr * rr) / dd
+        if not disc >= 0.0:
+            return False
+        sq = math.sqrt(disc)
+        t0 = max(t0, -b - sq)
+        t1 = min(t1, -b + sq)
+        if t0 > t1:
+            return False
+    st[k, _Q] = t0
+    st[k, _PHASE] = _START
+    st[k, _T] = t0
+    st[k, _T1] = t1
+    st[k, _DLEN] = dlen
+    st[k, _SCALE] = 1.0 / (lip * dlen)
+    st[k, _F] = 0.0
+    st[k, _S] = 1.0
+    st[k, _G] = 2.0
+    st[k, _FAILED] = 0.0
+    st[k, _R] = 0.0
+    st[k, _STEP] = 0.0
+    st[k, _JUMP] = 0.0
+    st[k, _SIDE] = 0.0
+    st[k, _MARCHES] = 0.0
+    st[k, _BRACKETS] = 0.0
+    return True
+
+
+@fused
+def _advance(st, k, fq, t_min, t_max, tol, max_steps, relax):
+    """One turn of _sphere_trace's loop for lane k, given the field fq at its point
+    st[k, _Q] -> _EVAL (evaluate at the new st[k, _Q]), _HIT (at t = st[k, _Q]) or
+    _MISS.  The same rules, in the same order, as _sphere_trace."""
+    if fq != fq:
+        return _MISS
+    phase = st[k, _PHASE]
+    q = st[k, _Q]
+    s = st[k, _S]
+    if phase == _BRACKET:
+        brackets = st[k, _BRACKETS] + 1.0
+        st[k, _BRACKETS] = brackets
+        if abs(fq) < tol:
+            return _accept_lane(st, k, q, t_min, t_max)
+        if s * fq < 0.0:
+            st[k, _B] = q
+            st[k, _FB] = fq
+            if st[k, _SIDE] == -1.0:
+                st[k, _FA] *= 0.5
+            st[k, _SIDE] = -1.0
+        else:
+            st[k, _A] = q
+            st[k, _FA] = fq
+            if st[k, _SIDE] == 1.0:
+                st[k, _FB] *= 0.5
+            st[k, _SIDE] = 1.0
+        a = st[k, _A]
+        b = st[k, _B]
+        if (b - a) * st[k, _DLEN] < tol or brackets >= _BISECT:
+            return _accept_lane(st, k, 0.5 * (a + b), t_min, t_max)
+        fa = st[k, _FA]
+        fb = st[k, _FB]
+        q = b - fb * (b - a) / (fb - fa)
+        if not (q > a and q < b):
+            q = 0.5 * (a + b)
+        st[k, _Q] = q
+        return _EVAL
+    if phase == _START:
+        t = q
+        f = fq
+        s = 1.0 if f >= 0.0 else -1.0
+        st[k, _S] = s
+        g = 2.0
+    else:
+        marches = st[k, _MARCHES] + 1.0
+        st[k, _MARCHES] = marches
+        rn = abs(fq) * st[k, _SCALE]
+        step = st[k, _STEP]
+        r = st[k, _R]
+        t = st[k, _T]
+        f = st[k, _F]
+        if phase == _MARCH and step > r and step > r + rn and st[k, _JUMP] == 0.0:
+            st[k, _FAILED] = 1.0
+            st[k, _STEP] = r
+            st[k, _Q] = t + r
+            st[k, _PHASE] = _RETRY
+            return _EVAL
+        if s * fq < 0.0:
+            st[k, _A] = t
+            st[k, _FA] = f
+            st[k, _B] = q
+            st[k, _FB] = fq
+            st[k, _SIDE] = 0.0
+            st[k, _PHASE] = _BRACKET
+            q = q - fq * (q - t) / (fq - f)
+            if not (q > t and q < st[k, _B]):
+                q = 0.5 * (t + st[k, _B])
+            if (st[k, _B] - t) * st[k, _DLEN] < tol or st[k, _BRACKETS] >= _BISECT:
+                return _accept_lane(st, k, 0.5 * (t + st[k, _B]), t_min, t_max)
+            st[k, _Q] = q
+            return _EVAL
+        if q >= st[k, _T1] or marches >= max_steps:
+            return _MISS
+        g = (r - rn) / step
+        t = q
+        f = fq
+    st[k, _T] = t
+    st[k, _F] = f
+    st[k, _G] = g
+    # ---- the next point
+    if abs(f) < tol:
+        if t > t_min and t < t_max:
+            st[k, _Q] = t
+            return _HIT
+        st[k, _Q] = t + 2.0 * tol / st[k, _DLEN]
+        st[k, _PHASE] = _START
+        return _EVAL
+    t1 = st[k, _T1]
+    r = abs(f) * st[k, _SCALE]
+    step = r
+    jump = False
+    if relax and g <= 1.0:
+        if g >= _SECANT_G and abs(f) < _SECANT_TOL * tol:
+            jump = True
+            step = min(_SECANT_OVER * r / g, t1 - t)
+        elif st[k, _FAILED] == 0.0:
+            step = max(r, min(_RELAX * r / (1.0 + max(g, 0.0)), t1 - t))
+    if step <= r and t + r > t1:
+        return _MISS
+    st[k, _R] = r
+    st[k, _STEP] = step
+    st[k, _JUMP] = 1.0 if jump else 0.0
+    st[k, _Q] = t + step
+    st[k, _PHASE] = _MARCH
+    return _EVAL
+
+
+@jit_inline
+def _accept_lane(st, k, t, t_min, t_max):
+    if t > t_min and t < t_max:
+        st[k, _Q] = t
+        return _HIT
+    return _MISS
+
+
+@jit_inline
+def _next_ray(st, k, lane_ray, nxt, stop, op, arg, param, n, lip, lo, hi, origins,
+              directions, t_min, t_max, out):
+    """Give lane k the next ray of nxt..stop-1 that enters the program's bounds (rays
+    that do not are misses, written to out) -> the index after it; lane_ray[k] = -1
+    when none is left."""
+    while nxt < stop:
+        i = nxt
+        nxt += 1
+        if _begin(st, k, op, arg, param, 0, n, lip, lo, hi, origins[i, 0], origins[i, 1],
+                  origins[i, 2], directions[i, 0], directions[i, 1], directions[i, 2],
+                  t_min, t_max):
+            lane_ray[k] = i
+            return nxt
+        out[i] = math.inf
+    lane_ray[k] = -1
+    return nxt
+
+
+@jit_inline
+def _trace_lanes(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
+                 t_max, tol, max_steps, start, end, out, relax):
+    """Rays start..end-1 of a lean program, LANES at a time (see above)."""
+    n = op.shape[0]
+    pstart = 1 if n > 0 and op[0] == OP_BOUND_SPHERE else 0
+    vs = np.empty((depth, LANES))
+    xs = np.empty((xdepth, 3, LANES))
+    st = np.zeros((LANES, _NS))
+    px = np.zeros(LANES)
+    py = np.zeros(LANES)
+    pz = np.zeros(LANES)
+    fq = np.empty(LANES)
+    lane_ray = np.empty(LANES, np.int64)
+    nxt = start
+    for k in range(LANES):
+        nxt = _next_ray(st, k, lane_ray, nxt, end, op, arg, param, n, lip, lo, hi, origins,
+                        directions, t_min, t_max, out)
+    while True:
+        live = 0
+        for k in range(LANES):
+            i = lane_ray[k]
+            if i >= 0:
+                live += 1
+                q = st[k, _Q]
+                px[k] = origins[i, 0] + q * directions[i, 0]
+                py[k] = origins[i, 1] + q * directions[i, 1]
+                pz[k] = origins[i, 2] + q * directions[i, 2]
+        if live == 0:
+            break
+        eval_program_lanes(op, arg, param, pstart, n, px, py, pz, vs, xs, fq)
+        for k in range(LANES):
+            i = lane_ray[k]
+            if i < 0:
+                continue
+            code = _advance(st, k, fq[k], t_min, t_max, tol, max_steps, relax)
+            if code == _EVAL:
+                continue
+            out[i] = st[k, _Q] if code == _HIT else math.inf
+            nxt = _next_ray(st, k, lane_ray, nxt, end, op, arg, param, n, lip, lo, hi,
+                            origins, directions, t_min, t_max, out)
+
+
 @jit
 def _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
                  t_max, tol, max_steps, start, end, out, relax):
+    n = op.shape[0]
+    if is_lean(op, 0, n):
+        _trace_lanes(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
+                     t_max, tol, max_steps, start, end, out, relax)
+        return
     vs = np.empty(depth)
     xs = np.empty((xdepth, 3))
     ds = np.empty((depth, 4))
-    n = op.shape[0]
     for i in range(start, end):
         hit, t = _sphere_trace_inline(op, arg, param, 0, n, lip, lo, hi, origins[i, 0],
                                       origins[i, 1], origins[i, 2], directions[i, 0],
