@@ -36,6 +36,20 @@ worker a machine like this one (its cores used by that worker's Numba threads)::
                scene cache lookup, result serialisation, one BVH build per tile);
     n        = tasks (tiles or frames).
 
+Per-task breakdown (``--4k`` prints it for every cluster): each worker logs its render
+tasks (:func:`cgrender.distributed.task_log`: scene lookup, render set-up with the cached
+BVH, tracing kernels, the task's wall and process CPU time, the film's bytes); the bench
+adds what lies outside the tasks: per task ``(W * T_frame - sum of task times) / n``
+(sending the film, scheduling, the client receiving it, idle workers at the end of the
+frame), the client's paste of a tile and a (de)serialisation round trip of one tile.
+
+Scaling pairs (``--pairs N``): the LocalClusters of 1 and of 2 workers are both kept up
+and frames alternate between them (1 worker, then 2 workers, N times), so load that
+drifts during the run moves both halves of a pair alike; the median ratio of the pairs
+and their spread are printed with the load average of each pair, beside the CPU-bound
+speed-up ``sum of the 1-worker task times / the busiest worker's task times at 2``
+(what the 2 workers would reach with a core each and an idle client).
+
 With n fixed, tasks run out before workers do: beyond W = n the speed-up is flat, so the
 estimate also gives n = W tasks of the same total work (the ``--tiles`` a user would pick
 for that cluster), where each task is n/W times smaller and ``o`` still applies.  On this
@@ -125,6 +139,100 @@ def task_overhead(client, n=200):
     return (time.perf_counter() - t0) / n
 
 
+def frame_breakdown(runner, scene, tiles, workers, frames=1):
+    """Render ``frames`` tiled frames on ``runner`` and return the per-task breakdown
+    (medians over tasks, seconds) from the workers' task logs (see the docstring)."""
+    import statistics as st
+
+    from cgrender import distributed as D
+
+    rows = -(-scene.render.height // tiles)
+    runner.client.run(D.task_log, True)
+    c0 = time.process_time()
+    walls = []
+    for _ in range(frames):
+        t0 = time.perf_counter()
+        D.render_frame(runner, scene, "trace", (), tile_rows=rows)
+        walls.append(time.perf_counter() - t0)
+    client_cpu = (time.process_time() - c0) / frames
+    logs = runner.client.run(D.task_log, True)
+    tasks = [t for log in logs.values() for t in log]
+    n = len(tasks) / frames
+    busy = {w: sum(t.total for t in log) / frames for w, log in logs.items()}
+    wall = st.median(walls)
+    return dict(
+        wall=wall, walls=walls, n=n, client_cpu=client_cpu,
+        scene=st.median(t.scene for t in tasks), setup=st.median(t.setup for t in tasks),
+        kernel=st.median(t.kernel for t in tasks), total=st.median(t.total for t in tasks),
+        cpu=st.median(t.cpu for t in tasks), mb=st.median(t.nbytes for t in tasks) / 2**20,
+        built=sum(t.built for t in tasks), threads=sorted({t.threads for t in tasks}), busy=busy, busy_sum=sum(busy.values()),
+        outside=(workers * wall - sum(busy.values())) / n)
+
+
+def print_breakdown(label, b):
+    print(f"  {label}: frame {b['wall']:.3f} s (frames {', '.join(f'{w:.2f}' for w in b['walls'])}"
+          f"), {b['n']:.0f} tasks; per task (median): scene lookup {1e3 * b['scene']:.2f} ms, "
+          f"set-up {1e3 * b['setup']:.1f} ms, kernels {1e3 * b['kernel']:.0f} ms, task "
+          f"{1e3 * b['total']:.0f} ms (process CPU {1e3 * b['cpu']:.0f} ms), film "
+          f"{b['mb']:.1f} MiB; outside the tasks {1e3 * b['outside']:.1f} ms per task; "
+          f"workers busy {', '.join(f'{v:.2f}' for v in b['busy'].values())} s; client CPU "
+          f"{b['client_cpu']:.2f} s per frame; scenes built {b['built']}; Numba threads per "
+          f"task {b['threads']}")
+
+
+def tile_round_trip(scene, tiles):
+    """Client-side seconds per tile: Dask's (de)serialisation of a film tile and its paste
+    into the frame (the serialisation runs on the worker, the rest on the client)."""
+    from distributed.protocol import deserialize, serialize
+
+    from cgrender import api
+    from cgrender.film.film import Film
+
+    rows = -(-scene.render.height // tiles)
+    tile = api.render(scene, backend="trace", rows=(0, rows))
+    film = Film(scene.render.width, scene.render.height)
+    t0 = time.perf_counter()
+    for _ in range(5):
+        deserialize(*serialize(tile))
+    ser = (time.perf_counter() - t0) / 5
+    t0 = time.perf_counter()
+    for y in range(0, scene.render.height - rows + 1, rows):
+        film.paste(tile, y)
+    paste = (time.perf_counter() - t0) / len(range(0, scene.render.height - rows + 1, rows))
+    return ser, paste
+
+
+def scaling_pairs(scene, tiles, pairs, threads):
+    """Alternate frames between live clusters of 1 and 2 workers (see the docstring)."""
+    import statistics as st
+
+    from cgrender import distributed as D
+
+    rows = -(-scene.render.height // tiles)
+    with D.executor(workers=1, threads=threads) as one, \
+            D.executor(workers=2, threads=threads) as two:
+        one.client.wait_for_workers(1)
+        two.client.wait_for_workers(2)
+        for r in (one, two):                                    # warm-up: kernels, scene
+            D.render_frame(r, scene, "trace", (), tile_rows=rows)
+        ratios, loads, cpu_bound = [], [], []
+        for _ in range(pairs):
+            load = os.getloadavg()[0]
+            b1 = frame_breakdown(one, scene, tiles, 1)
+            b2 = frame_breakdown(two, scene, tiles, 2)
+            ratios.append(b1["wall"] / b2["wall"])
+            cpu_bound.append(b1["busy_sum"] / max(b2["busy"].values()))
+            loads.append((load, os.getloadavg()[0]))
+            print(f"  pair: 1 worker {b1['wall']:.2f} s, 2 workers {b2['wall']:.2f} s -> "
+                  f"x{ratios[-1]:.2f} (CPU-bound x{cpu_bound[-1]:.2f}; tasks "
+                  f"{1e3 * b1['total']:.0f} / {1e3 * b2['total']:.0f} ms); load "
+                  f"{load:.2f} -> {loads[-1][1]:.2f}")
+    print(f"2 workers against 1 worker, {pairs} interleaved pairs: median x{st.median(ratios):.2f} "
+          f"(min {min(ratios):.2f}, max {max(ratios):.2f}); CPU-bound median "
+          f"x{st.median(cpu_bound):.2f}; load average {min(l[0] for l in loads):.2f}.."
+          f"{max(l[1] for l in loads):.2f}")
+
+
 def model(t_in, o_w, o_sched, n, workers):
     """S(W) of the docstring's model."""
     t = t_in / min(workers, n) + o_w * math.ceil(n / workers) + o_sched * n
@@ -148,6 +256,9 @@ def main(argv=None):
                          "of equal machines)")
     ap.add_argument("--4k", dest="uhd", action="store_true",
                     help="the trace at 3840x2160, 1 spp (the Dask target: >= 1.8x at 2 workers)")
+    ap.add_argument("--pairs", type=int, default=0,
+                    help="only the scaling pairs: N frames alternating between live "
+                         "clusters of 1 and 2 workers (see the docstring)")
     args = ap.parse_args(argv)
 
     import distributed  # noqa: F401  (fail early without the dask extra)
@@ -169,8 +280,23 @@ def main(argv=None):
           f"{args.tiles} tiles;  animate: wheel.yaml {args.frames} frames "
           f"{args.frame_size[0]}x{args.frame_size[1]} raster")
 
+    if args.pairs:
+        api.render(scene, backend="trace", rows=(0, 16))                # compile here
+        scaling_pairs(scene, args.tiles, args.pairs, args.threads_per_worker)
+        return
     results = {}
     api.render(scene, backend="trace")                                  # JIT warm-up
+    ser, paste = tile_round_trip(scene, args.tiles)
+    print(f"per tile on the client: (de)serialise {1e3 * ser:.1f} ms, paste {1e3 * paste:.1f} ms")
+    if args.threads_per_worker:
+        import numba
+
+        n0 = numba.get_num_threads()
+        numba.set_num_threads(args.threads_per_worker)
+        results[("trace", "in1")] = bench_trace(D.InProcess(), scene, args.tiles, args.repeats)
+        numba.set_num_threads(n0)
+        print(f"  in-process tiles on {args.threads_per_worker} Numba thread(s): best "
+              f"{results[('trace', 'in1')][0]:.3f} s, median {results[('trace', 'in1')][1]:.3f} s")
     t_whole = best_of(lambda: api.render(scene, backend="trace"), args.repeats)[0]
     results[("trace", 0)] = bench_trace(D.InProcess(), scene, args.tiles, args.repeats)
     if not args.skip_animate:
@@ -184,6 +310,7 @@ def main(argv=None):
             start = time.perf_counter() - t0
             overhead[w] = task_overhead(runner.client)
             results[("trace", w)] = bench_trace(runner, scene, args.tiles, args.repeats)
+            print_breakdown(f"{w} worker(s)", frame_breakdown(runner, scene, args.tiles, w))
             builds = runner.client.run(D.worker_counts)
             print(f"  {w} worker(s) after {args.repeats + 1} tiled frames of "
                   f"{args.tiles} tiles: " + "; ".join(

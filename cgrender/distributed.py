@@ -55,8 +55,9 @@ import dataclasses
 import logging
 import os
 import threading
+import time
 import uuid
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,6 +73,8 @@ _RENDER_LOCK = threading.Lock()
 _SCENES: OrderedDict = OrderedDict()     # worker-side cache: key -> (scene IR, arrays)
 _CACHE_LOCK = threading.Lock()
 _BUILDS = [0]                            # scenes this process has loaded and built
+_LOG_SIZE = 4096
+_TASK_LOG: deque = deque(maxlen=_LOG_SIZE)  # TaskTimes of this process's render tasks
 
 
 class DistributedError(CgrenderError):
@@ -171,23 +174,74 @@ def _built(source: SceneSource):
 
 # ---------------------------------------------------------------- task functions (run on workers)
 
-def _task_threads() -> None:
-    """Limit this task's Numba threads to the worker's share of the cores."""
+def _task_threads() -> int:
+    """Limit this task's Numba threads to the worker's share of the cores (the setting is
+    per thread: it holds for the task's thread) -> the task's Numba threads."""
+    import numba
+
     n = os.environ.get("CGRENDER_NUMBA_THREADS")
     if n:
-        import numba
-
         numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+    return numba.get_num_threads()
 
 
 def render_task(source: SceneSource, backend: str, aovs=(), rows=None):
-    """Render ``source`` (or the band ``rows`` of it) and return the Film."""
+    """Render ``source`` (or the band ``rows`` of it) and return the Film; the task's
+    times go to this process's :func:`task_log`."""
     from . import api
 
+    t0, c0 = time.perf_counter(), time.process_time()
+    builds = _BUILDS[0]
     scene, arrays = _built(source)
+    t1 = time.perf_counter()
+    stats: dict = {}
     with _RENDER_LOCK:
-        _task_threads()
-        return api.render(scene, backend=backend, aovs=tuple(aovs), arrays=arrays, rows=rows)
+        t2 = time.perf_counter()
+        threads = _task_threads()
+        film = api.render(scene, backend=backend, aovs=tuple(aovs), arrays=arrays, rows=rows,
+                          stats=stats)
+    t3 = time.perf_counter()
+    _TASK_LOG.append(TaskTimes(
+        rows=rows, scene=t1 - t0, built=_BUILDS[0] != builds, wait=t2 - t1,
+        setup=stats.get("build", 0.0), kernel=stats.get("trace", 0.0), total=t3 - t0,
+        cpu=time.process_time() - c0, threads=threads,
+        nbytes=film.rgb.nbytes + sum(a.nbytes for a in film.aovs.values())))
+    return film
+
+
+@dataclass(frozen=True)
+class TaskTimes:
+    """Where one :func:`render_task` spent its time on the worker (seconds): ``scene``
+    getting the built scene (a cache lookup; loading and building it when ``built``),
+    ``wait`` for the render lock, ``setup`` of the render before its kernels (the
+    tracer's scene bundle and its cached BVH: ``stats["build"]``), ``kernel`` the
+    tracing kernels (``stats["trace"]``), ``total`` the whole task on the worker, ``cpu``
+    the worker process's CPU time meanwhile (its other threads, such as the one sending
+    the previous result, included); ``threads`` the Numba threads it ran on; ``nbytes``
+    of the film it returns.  What a task costs
+    beyond ``total`` (serialising and sending the film, scheduling, the client's
+    receiving and pasting) is measured by benchmarks/bench_distributed.py."""
+
+    rows: object
+    scene: float
+    built: bool
+    wait: float
+    setup: float
+    kernel: float
+    total: float
+    cpu: float
+    threads: int
+    nbytes: int
+
+
+def task_log(clear: bool = False) -> list:
+    """This process's :class:`TaskTimes`, oldest first (the last :data:`_LOG_SIZE`
+    tasks); ``clear``: empty the log after reading it.  Run on every worker with
+    ``client.run(task_log)``."""
+    out = list(_TASK_LOG)
+    if clear:
+        _TASK_LOG.clear()
+    return out
 
 
 def worker_counts() -> dict:

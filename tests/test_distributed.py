@@ -156,6 +156,29 @@ def test_a_worker_builds_the_scene_and_its_bvh_once_for_all_its_tiles(cluster, t
     assert tasks == 10                                      # one structure per tile asked for
 
 
+def test_the_task_log_times_each_tile_and_marks_the_one_build(cluster, tmp_path):
+    """Each worker logs its render tasks (benchmarks/bench_distributed.py prints the
+    breakdown): one entry per tile with its rows, the film's bytes, the Numba threads of
+    the task (cores // 2 = 1 here), and the scene loaded and built by the first tile of
+    each worker only; the parts fit inside the task's time."""
+    _, client = cluster
+    path = tmp_path / "scene.yaml"
+    path.write_text(SCENE.replace("seed: 11", "seed: 13"))   # a scene no worker has seen
+    client.run(D.task_log, True)
+    D.render_frame(D.DaskRunner(client), cgrender.load_scene(path), "trace", ("depth",),
+                   tile_rows=8)                             # 5 tiles of 48 x 8 (the last 8)
+    logs = client.run(D.task_log, True)
+    tasks = [t for log in logs.values() for t in log]
+    assert sorted(t.rows for t in tasks) == [(y, y + 8) for y in range(0, 40, 8)]
+    for log in logs.values():
+        assert not log or [t.built for t in log] == [True] + [False] * (len(log) - 1)
+    for t in tasks:
+        assert t.nbytes == 48 * 8 * (3 + 1) * 4                # rgb + depth, float32
+        assert t.threads == max(1, (os.cpu_count() or 1) // 2)
+        assert 0.0 < t.kernel and t.scene + t.wait + t.setup + t.kernel <= t.total
+    assert client.run(D.task_log) == {w: [] for w in logs}    # cleared
+
+
 def test_the_path_key_covers_the_files_the_scene_reads(tmp_path):
     (tmp_path / "t.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     path = tmp_path / "scene.yaml"
