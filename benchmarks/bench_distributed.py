@@ -47,8 +47,9 @@ Scaling pairs (``--pairs N``): the LocalClusters of 1 and of 2 workers are both 
 and frames alternate between them (1 worker, then 2 workers, N times), so load that
 drifts during the run moves both halves of a pair alike; the median ratio of the pairs
 and their spread are printed with the load average of each pair, beside the CPU-bound
-speed-up ``sum of the 1-worker task times / the busiest worker's task times at 2``
-(what the 2 workers would reach with a core each and an idle client).
+speed-up (what the 2 workers would reach with a core each and an idle client) from the
+process CPU times of the tasks: the sum over the 1 worker's tasks / the larger of the 2
+workers' sums (under load the wall times say more about the other processes).
 
 With n fixed, tasks run out before workers do: beyond W = n the speed-up is flat, so the
 estimate also gives n = W tasks of the same total work (the ``--tiles`` a user would pick
@@ -159,6 +160,7 @@ def frame_breakdown(runner, scene, tiles, workers, frames=1):
     tasks = [t for log in logs.values() for t in log]
     n = len(tasks) / frames
     busy = {w: sum(t.total for t in log) / frames for w, log in logs.items()}
+    busy_cpu = {w: sum(t.cpu for t in log) / frames for w, log in logs.items()}
     wall = st.median(walls)
     return dict(
         wall=wall, walls=walls, n=n, client_cpu=client_cpu,
@@ -166,6 +168,7 @@ def frame_breakdown(runner, scene, tiles, workers, frames=1):
         kernel=st.median(t.kernel for t in tasks), total=st.median(t.total for t in tasks),
         cpu=st.median(t.cpu for t in tasks), mb=st.median(t.nbytes for t in tasks) / 2**20,
         built=sum(t.built for t in tasks), threads=sorted({t.threads for t in tasks}), busy=busy, busy_sum=sum(busy.values()),
+        busy_cpu=busy_cpu,
         outside=(workers * wall - sum(busy.values())) / n)
 
 
@@ -221,7 +224,7 @@ def scaling_pairs(scene, tiles, pairs, threads):
             b1 = frame_breakdown(one, scene, tiles, 1)
             b2 = frame_breakdown(two, scene, tiles, 2)
             ratios.append(b1["wall"] / b2["wall"])
-            cpu_bound.append(b1["busy_sum"] / max(b2["busy"].values()))
+            cpu_bound.append(sum(b1["busy_cpu"].values()) / max(b2["busy_cpu"].values()))
             loads.append((load, os.getloadavg()[0]))
             print(f"  pair: 1 worker {b1['wall']:.2f} s, 2 workers {b2['wall']:.2f} s -> "
                   f"x{ratios[-1]:.2f} (CPU-bound x{cpu_bound[-1]:.2f}; tasks "
