@@ -20,6 +20,16 @@ Flavours (each a decorator; all cached on disk)::
 
     @jit_inline, @hot_inline   Numba-IR inlining (``inline='always'``), kept for the
                 small helpers of the per-ray and per-sample inner loops only (below)
+    @callee, @hot_callee   :data:`jit` and :data:`hot` for functions that only kernels
+                call: compiled without the Python wrapper (as @outline and @fused)
+
+No flavour builds Numba's C-callable wrapper (``no_cfunc_wrapper``): nothing calls a
+kernel through a C function pointer.  Functions that only other kernels call (@callee,
+@hot_callee, @outline, @fused) are also compiled without the Python wrapper, which
+unboxes every argument (each array of each bundle) from Python objects: both wrappers
+are lowered, optimised and turned into machine code in every first-run compile, for
+about a tenth of a cold raster render's CPU (measured).  Called from Python anyway (a
+test, a session), such a function runs an uncached twin compiled with the wrapper.
 
 Elsewhere nothing inlines at the Numba-IR level: Numba deep-copies the callee's IR into
 every caller, which cost most of the first-run compile time; LLVM inlines small callees
@@ -66,6 +76,7 @@ from numba.core.caching import (
     _CacheLocator,
     _SourceFileBackedLocatorMixin,
 )
+from numba.core.registry import CPUDispatcher
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 
@@ -291,8 +302,40 @@ if not CACHE_PRIVATE:
 
 
 def _flavour(**options):
+    options = {"no_cfunc_wrapper": True, **options}
+
     def decorate(fn):
         return numba.njit(cache=True, **options)(fn)
+    return decorate
+
+
+class _CalleeDispatcher(CPUDispatcher):
+    """A dispatcher compiled without the Python wrapper (``no_cpython_wrapper``), for
+    calls from other kernels only (module docstring).  Its machine code has no entry
+    point Python could call, so a call from Python goes to a twin: the same function
+    compiled with the wrapper, not cached (two variants of one function in one cache
+    index could not be told apart), made at the first such call."""
+
+    _twin = None
+
+    def __call__(self, *args, **kwargs):
+        if self._twin is None:
+            self._twin = numba.njit(**self._twin_options)(self.py_func)
+        return self._twin(*args, **kwargs)
+
+
+def _callee_flavour(**options):
+    pipeline = options.pop("pipeline_class", None)
+    extra = {} if pipeline is None else {"pipeline_class": pipeline}
+
+    def decorate(fn):
+        disp = _CalleeDispatcher(
+            py_func=fn, locals={}, targetoptions={"nopython": True, "no_cfunc_wrapper": True,
+                                                  "no_cpython_wrapper": True, **options},
+            **extra)
+        disp.enable_caching()
+        disp._twin_options = {**options, **extra}
+        return disp
     return decorate
 
 
@@ -344,16 +387,19 @@ parallel = _flavour(parallel=True)
 jit_inline = _flavour(inline="always")
 hot_inline = _flavour(_nrt=False, inline="always")
 jit_numpy_errors = _flavour(error_model="numpy")
+# for functions only other kernels call (module docstring)
+callee = _callee_flavour()
+hot_callee = _callee_flavour(_nrt=False)
 # Never inlined, also not by LLVM (``noinline``): a big callee that a hot loop calls on
 # some of its paths only (the texture lookup of the fragment stage).  Inlined, LLVM
 # optimised the loop with the callee's body in it and an untextured raster frame took
 # 1.45x as long (measured); kept out of line, its helpers can be ordinary compiled
 # functions that LLVM inlines into it, which compiles several times faster than
 # Numba-IR inlining.
-outline = _flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("noinline"))
+outline = _callee_flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("noinline"))
 # Always inlined, by LLVM (``alwaysinline``) instead of Numba: compiled once per
 # signature like any function, then LLVM pastes its optimised body into each caller.
-fused = _flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("alwaysinline"))
+fused = _callee_flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("alwaysinline"))
 
 
 def warm_marker(name: str) -> Path | None:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.jit import fused, hot
+from ..core.jit import fused, hot, hot_callee
 from ..scene.arrays import LIGHT_AMBIENT
 from .blinn_phong import blinn_phong_light
 from .lights import light_incidence
@@ -42,7 +42,7 @@ def shade_point(materials, m, lights, visibility, px, py, pz, nx, ny, nz, vx, vy
                               lights, visibility, px, py, pz, nx, ny, nz, vx, vy, vz)
 
 
-@hot
+@hot_callee
 def shade_point_colors(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb, lights,
                        visibility, px, py, pz, nx, ny, nz, vx, vy, vz):
     """:func:`shade_point` with material m's kd, ks and emission ke given as values
@@ -56,7 +56,7 @@ def shade_point_colors(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb
                            visibility, px, py, pz, nx, ny, nz, vx, vy, vz)
 
 
-@hot
+@hot_callee
 def shade_point_lit(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, p, ker, keg, keb, lights,
                     visibility, px, py, pz, nx, ny, nz, vx, vy, vz):
     """:func:`shade_point_colors` with the Blinn-Phong exponent p given too (glTF

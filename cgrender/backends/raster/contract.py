@@ -42,7 +42,7 @@ class Screen(NamedTuple):
 
 
 class Cutout(NamedTuple):
-    """What the raster stage reads to drop cut-away samples (rasterize.raster_tile):
+    """What the raster stage reads to drop cut-away samples (rasterize.raster_tiles):
     the source triangles' uvs and materials and the screen triangles' source mapping."""
 
     uvs: np.ndarray           # (n, 2) float32 mesh uvs

@@ -26,7 +26,7 @@ the vertices in Gouraud mode.  The albedo output is kd times the colour (and tex
 
 Emission: every fragment adds its material's ke (times its ke texture in flat and phong
 modes) to Blinn-Phong (shading/shade.py), so emissive surfaces show as emitters.
-Cut-outs are dropped earlier, in the raster stage (rasterize.raster_tile).
+Cut-outs are dropped earlier, in the raster stage (rasterize.raster_tiles).
 
 Two-sided lighting as OpenGL's gl_FrontFacing: on a back-facing triangle the normal is
 negated (and Gouraud uses the back-side vertex colours), so a surface seen from behind

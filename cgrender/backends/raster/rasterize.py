@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from ...core.constants import SUBPIXEL_SCALE
-from ...core.jit import band, jit, jit_inline
+from ...core.jit import band, callee, fused, jit, jit_inline
 from ...core.parallel import run_ranges, split
 from ...core.prefetch import prefetch_row
 from ...textures.surface import is_cut, may_cut, triangle_uv
@@ -85,10 +85,14 @@ def _project(v, ws, hs):
     return snap((v[0] * inv_w + 1.0) * 0.5 * ws), snap((1.0 - v[1] * inv_w) * 0.5 * hs)
 
 
-@jit_inline
+@fused
 def _store(slot, Xa, Ya, Xb, Yb, Xc, Yc, qa, qb, qc, da, db, dc, ws, hs, facing, src,
            fx, fy, q, dep, bbox, face, source):
     """Write screen triangle ``slot`` from fixed-point vertices, 1/w and depths.
+
+    One signature for both callers (int64 coordinates, slot and src; float32 1/w and
+    depths, as stored), inlined by LLVM (@fused): compiled once instead of Numba
+    copying its IR into the setup and clip passes.
 
     Returns 0 when the vertices kept their order, 1 when b and c were swapped to make the
     area positive.  A triangle that covers no sample centre (degenerate after snapping,
@@ -138,9 +142,11 @@ def _emit(va, vb, vc, ws, hs, depth_a, depth_b, facing, src, slot, fx, fy, q, de
     Xa, Ya = _project(va, ws, hs)
     Xb, Yb = _project(vb, ws, hs)
     Xc, Yc = _project(vc, ws, hs)
-    return _store(slot, Xa, Ya, Xb, Yb, Xc, Yc, 1.0 / va[3], 1.0 / vb[3], 1.0 / vc[3],
-                  depth_a * va[2] + depth_b * va[3], depth_a * vb[2] + depth_b * vb[3],
-                  depth_a * vc[2] + depth_b * vc[3], ws, hs, facing, src,
+    f4 = np.float32     # as stored (and as setup_range passes them): one _store
+    return _store(np.int64(slot), Xa, Ya, Xb, Yb, Xc, Yc,
+                  f4(1.0 / va[3]), f4(1.0 / vb[3]), f4(1.0 / vc[3]),
+                  f4(depth_a * va[2] + depth_b * va[3]), f4(depth_a * vb[2] + depth_b * vb[3]),
+                  f4(depth_a * vc[2] + depth_b * vc[3]), ws, hs, facing, np.int64(src),
                   fx, fy, q, dep, bbox, face, source)
 
 
@@ -194,7 +200,7 @@ def _clip_vertex(clip, v):
     return clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3]
 
 
-@jit
+@callee
 def _clip_triangle(va, vb, vc, mask, guard):
     """Clip one triangle against the planes in ``mask``: (vertices, weights, count)."""
     cv = np.empty((MAX_CLIP_VERTS, 4))
@@ -491,7 +497,7 @@ def bin_triangles(order, bbox, tile, ntx, nty, nchunks):
 
 # --------------------------------------------------------------------------- traversal
 
-@jit
+@callee
 def _cut_sample(cutout, textures, t, f12, f20, f01, q0, q1, q2):
     """True when the sample with edge values (f12, f20, f01) of screen triangle t lies on
     a cut-away point of its source triangle (perspective-correct uv, as fragment.py)."""
@@ -516,10 +522,12 @@ def _cut_sample(cutout, textures, t, f12, f20, f01, q0, q1, q2):
     return is_cut(textures, cutout.alpha, cutout.alpha_cutoff, cutout.material_id[o], u, v)
 
 
-@jit
-def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids, overdraw,
-                painter, cutout, textures):
-    """Traverse every triangle binned to tile k, writing depth and triangle id per sample.
+@band
+def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox,
+                 zbuf, ids, overdraw, painter, cutout, textures):
+    """Traverse every triangle binned to tiles first..last-1, writing depth and triangle
+    id per sample (pipeline.py runs ranges of tiles on the thread pool: tiles are
+    disjoint, so there are no races).
 
     Z-buffer (zbuffer.py): a sample is written when its depth is strictly less than the
     stored one, so among equal depths the earlier triangle (lower slot) wins.  Painter:
@@ -534,71 +542,62 @@ def raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf,
     at its sample: each sample a triangle covers, before the cut-out and depth tests.
     """
     count = overdraw.shape[0] != 0
-    tx0 = (k % ntx) * tile
-    ty0 = (k // ntx) * tile
-    tx1 = tx0 + tile - 1
-    ty1 = ty0 + tile - 1
-    for e in range(tile_start[k], tile_start[k + 1]):
-        t = tile_list[e]
-        x0 = max(bbox[t, 0], tx0)
-        x1 = min(bbox[t, 2], tx1)
-        y0 = max(bbox[t, 1], ty0)
-        y1 = min(bbox[t, 3], ty1)
-        X0 = np.int64(fx[t, 0])
-        X1 = np.int64(fx[t, 1])
-        X2 = np.int64(fx[t, 2])
-        Y0 = np.int64(fy[t, 0])
-        Y1 = np.int64(fy[t, 1])
-        Y2 = np.int64(fy[t, 2])
-        # bias -1 turns "E > 0" into "E + bias >= 0" for edges that are not top-left
-        b12 = 0 if is_top_left(X1, Y1, X2, Y2) else -1
-        b20 = 0 if is_top_left(X2, Y2, X0, Y0) else -1
-        b01 = 0 if is_top_left(X0, Y0, X1, Y1) else -1
-        w0 = q[t, 0] * dep[t, 0]
-        w1 = q[t, 1] * dep[t, 1]
-        w2 = q[t, 2] * dep[t, 2]
-        q0 = q[t, 0]
-        q1 = q[t, 1]
-        q2 = q[t, 2]
-        cuts = may_cut(cutout.alpha_cutoff, cutout.material_id[cutout.source[t]])
-        step12 = -(Y2 - Y1) * SUBPIXEL_SCALE
-        step20 = -(Y0 - Y2) * SUBPIXEL_SCALE
-        step01 = -(Y1 - Y0) * SUBPIXEL_SCALE
-        px0 = np.int64(x0) * SUBPIXEL_SCALE + HALF_SAMPLE
-        for sy in range(y0, y1 + 1):
-            py = np.int64(sy) * SUBPIXEL_SCALE + HALF_SAMPLE
-            e12 = edge_function(X1, Y1, X2, Y2, px0, py)
-            e20 = edge_function(X2, Y2, X0, Y0, px0, py)
-            e01 = edge_function(X0, Y0, X1, Y1, px0, py)
-            for sx in range(x0, x1 + 1):
-                if (e12 + b12) >= 0 and (e20 + b20) >= 0 and (e01 + b01) >= 0:
-                    if count:
-                        overdraw[sy, sx] += 1
-                    f12 = float(e12)
-                    f20 = float(e20)
-                    f01 = float(e01)
-                    # round to the buffer's float32 before the test: comparing the
-                    # float64 depth with a stored, rounded-up copy of an equal depth
-                    # would let the later triangle win the tie
-                    d = np.float32((f12 * w0 + f20 * w1 + f01 * w2)
-                                   / (f12 * q0 + f20 * q1 + f01 * q2))
-                    if (depth_test(zbuf, sy, sx, d, painter)
-                            and not (cuts and _cut_sample(cutout, textures, t, f12, f20, f01,
-                                                          q0, q1, q2))):
-                        depth_write(zbuf, ids, sy, sx, d, t)
-                e12 += step12
-                e20 += step20
-                e01 += step01
-
-
-@band
-def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox,
-                 zbuf, ids, overdraw, painter, cutout, textures):
-    """raster_tile over tiles first..last-1 (pipeline.py runs ranges of tiles on the
-    thread pool: tiles are disjoint, so there are no races)."""
     for k in range(first, last):
-        raster_tile(k, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox, zbuf, ids,
-                    overdraw, painter, cutout, textures)
+        tx0 = (k % ntx) * tile
+        ty0 = (k // ntx) * tile
+        tx1 = tx0 + tile - 1
+        ty1 = ty0 + tile - 1
+        for e in range(tile_start[k], tile_start[k + 1]):
+            t = tile_list[e]
+            x0 = max(bbox[t, 0], tx0)
+            x1 = min(bbox[t, 2], tx1)
+            y0 = max(bbox[t, 1], ty0)
+            y1 = min(bbox[t, 3], ty1)
+            X0 = np.int64(fx[t, 0])
+            X1 = np.int64(fx[t, 1])
+            X2 = np.int64(fx[t, 2])
+            Y0 = np.int64(fy[t, 0])
+            Y1 = np.int64(fy[t, 1])
+            Y2 = np.int64(fy[t, 2])
+            # bias -1 turns "E > 0" into "E + bias >= 0" for edges that are not top-left
+            b12 = 0 if is_top_left(X1, Y1, X2, Y2) else -1
+            b20 = 0 if is_top_left(X2, Y2, X0, Y0) else -1
+            b01 = 0 if is_top_left(X0, Y0, X1, Y1) else -1
+            w0 = q[t, 0] * dep[t, 0]
+            w1 = q[t, 1] * dep[t, 1]
+            w2 = q[t, 2] * dep[t, 2]
+            q0 = q[t, 0]
+            q1 = q[t, 1]
+            q2 = q[t, 2]
+            cuts = may_cut(cutout.alpha_cutoff, cutout.material_id[cutout.source[t]])
+            step12 = -(Y2 - Y1) * SUBPIXEL_SCALE
+            step20 = -(Y0 - Y2) * SUBPIXEL_SCALE
+            step01 = -(Y1 - Y0) * SUBPIXEL_SCALE
+            px0 = np.int64(x0) * SUBPIXEL_SCALE + HALF_SAMPLE
+            for sy in range(y0, y1 + 1):
+                py = np.int64(sy) * SUBPIXEL_SCALE + HALF_SAMPLE
+                e12 = edge_function(X1, Y1, X2, Y2, px0, py)
+                e20 = edge_function(X2, Y2, X0, Y0, px0, py)
+                e01 = edge_function(X0, Y0, X1, Y1, px0, py)
+                for sx in range(x0, x1 + 1):
+                    if (e12 + b12) >= 0 and (e20 + b20) >= 0 and (e01 + b01) >= 0:
+                        if count:
+                            overdraw[sy, sx] += 1
+                        f12 = float(e12)
+                        f20 = float(e20)
+                        f01 = float(e01)
+                        # round to the buffer's float32 before the test: comparing the
+                        # float64 depth with a stored, rounded-up copy of an equal depth
+                        # would let the later triangle win the tie
+                        d = np.float32((f12 * w0 + f20 * w1 + f01 * w2)
+                                       / (f12 * q0 + f20 * q1 + f01 * q2))
+                        if (depth_test(zbuf, sy, sx, d, painter)
+                                and not (cuts and _cut_sample(cutout, textures, t, f12, f20, f01,
+                                                              q0, q1, q2))):
+                            depth_write(zbuf, ids, sy, sx, d, t)
+                    e12 += step12
+                    e20 += step20
+                    e01 += step01
 
 
 @jit_inline

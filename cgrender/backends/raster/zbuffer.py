@@ -9,7 +9,7 @@ before the test, so a tie with a stored (rounded) depth is a tie, not a win for 
 later one.  Correct for any arrangement of triangles, including cyclic overlaps and
 interpenetration (visibility.py compares it with the painter's algorithm).
 
-The raster stage (rasterize.raster_tile) calls :func:`depth_test` and :func:`depth_write`
+The raster stage (rasterize.raster_tiles) calls :func:`depth_test` and :func:`depth_write`
 inside its per-sample loop; both are inlined there, where they compile to a compare and
 two stores.  The two buffers together are the visibility buffer (contract.VisBuffer)
 the fragment stage shades from.
