@@ -74,6 +74,9 @@ _OBJECTS = [
     ("", "{primitive: cylinder, radius: 0.2, height: 0.6, center: [1.2, 1.0, 0], "
          "material: mapped}"),
     ("", "{primitive: plane, size: [1, 1], center: [-2, 0.01, 1], material: displaced}"),
+    # reaches behind the camera: the rasterizer's near-plane clipping (compiled only
+    # for scenes that need it)
+    ("", "{primitive: plane, size: [30, 30], center: [0, -0.2, 0], material: dots}"),
     ("shape", "{implicit: {sphere: {radius: 0.3}}, resolution: 12, material: dots, "
               "transform: {translate: [-1.2, 1.2, 0]}}"),
     ("shape", "{points: pts.xyz, radius: 0.05, material: dots}"),

@@ -545,11 +545,14 @@ def late_callees(screen, scene):
     helper loads them from the cache.  ``screen`` (a Screen, or its zero-size proxy)
     and ``scene`` (RasterScene) as shade_rows gets them.
 
-    The textured material (with the texture lookup it calls, _sample_compiled): about
-    3 s of CPU of the helper's 20 s on first_picture, whose raster stages leave the
-    driver about 15 s, so the two finish together (the fused per-sample shading and the
-    outlined textured path made the helper's share the larger one again)."""
+    The textured material (with the texture lookup it calls, _sample_compiled) and the
+    light loop (shade_lit, which _shade_sample reaches last): about 5 s of CPU of the
+    helper's 18 s on first_picture, whose raster stages leave the driver about 7 s
+    (no clipping there: rasterize.setup_triangles compiles the clipper only when a
+    triangle needs it), so the two finish about together."""
     f8 = 0.0
+    vis = np.ones((scene.lights.kind.shape[0], 3))
     return [
         (_textured_material, (scene.textures, scene.materials, np.int64(0), *(f8,) * 9)),
+        (shade_lit, ((f8,) * 13 + (scene.lights, vis) + (f8,) * 9)),
     ]

@@ -21,11 +21,10 @@ import time
 
 import numba
 import numpy as np
-from numba import prange
 
 from ...core import precompile
 from ...core.constants import GUARD_BAND_SAMPLES
-from ...core.jit import jit, parallel
+from ...core.jit import band, jit
 from ...core.parallel import run_ranges, split
 from ...film.film import Film, box_resolve, film_buffers
 from ...scene.arrays import (
@@ -55,17 +54,27 @@ RASTER_TILES = 8   # tiles per range of the raster stage (taken dynamically by t
 SHADE_ROWS = 16    # pixel rows per band of the fragment stage
 
 
-@parallel
-def vertex_stage(positions, m):
-    """clip = M @ [p, 1] for every vertex: (n, 3) float32 -> (n, 4) float64."""
-    n = positions.shape[0]
-    out = np.empty((n, 4))
-    for i in prange(n):
+@band
+def _vertex_range(v0, v1, positions, m, out):
+    """out[v] = M @ [p_v, 1] for vertices v0..v1-1."""
+    for i in range(v0, v1):
         x = positions[i, 0]
         y = positions[i, 1]
         z = positions[i, 2]
         for r in range(4):
             out[i, r] = m[r, 0] * x + m[r, 1] * y + m[r, 2] * z + m[r, 3]
+
+
+VERTEX_RANGE = 1 << 16     # vertices per range of the vertex stage
+
+
+def vertex_stage(positions, m):
+    """clip = M @ [p, 1] for every vertex: (n, 3) float32 -> (n, 4) float64, over
+    ranges on the thread pool (a ``prange`` kernel's parallel lowering cost about
+    0.5 s of a first run's compile)."""
+    out = np.empty((positions.shape[0], 4))
+    run_ranges(_vertex_range, split(positions.shape[0], VERTEX_RANGE),
+               (positions, np.ascontiguousarray(m, dtype=np.float64), out))
     return out
 
 

@@ -403,9 +403,13 @@ def setup_triangles(clip, positions, indices, eye, forward, ortho, cull_back, ws
                     fx, fy, q, dep, bbox, face, source, cslot, needs_clip))
         todo = np.flatnonzero(needs_clip).astype(np.int32)
         cbary = np.empty(((MAX_CLIP_VERTS - 2) * todo.size, 3, 3), np.float32)
-        t, rows = clip_pass(todo, m, clip, positions, indices, eye, forward, ortho,
-                            cull_back, ws, hs, guard, depth_a, depth_b,
-                            fx, fy, q, dep, bbox, face, source, cslot, cbary)
+        # nothing to clip (most scenes): what clip_pass would return, without compiling
+        # it (with its clipper, about 4 s of a first run's CPU)
+        t, rows = m, 0
+        if todo.size:
+            t, rows = clip_pass(todo, m, clip, positions, indices, eye, forward, ortho,
+                                cull_back, ws, hs, guard, depth_a, depth_b,
+                                fx, fy, q, dep, bbox, face, source, cslot, cbary)
         if t >= 0:
             return (fx[:t], fy[:t], q[:t], dep[:t], bbox[:t], face[:t], source[:t],
                     cslot[:t], cbary[:rows])
