@@ -216,3 +216,23 @@ def test_orchestration_modules_hold_no_kernels_and_no_kernel_module_imports_them
         seen.add(name)
         todo.extend(_relative_imports(PACKAGE / name) - {"__init__.py"})
     assert not seen & jit.ORCHESTRATION, seen & jit.ORCHESTRATION
+
+
+def test_a_callee_called_from_python_runs_an_uncached_twin():
+    """@callee kernels have no Python wrapper (core/jit.py): a Python call goes to a
+    twin compiled with one, which computes the same thing (mask 0 clips nothing: the
+    triangle comes back as given, with the identity weights)."""
+    import numpy as np
+
+    from cgrender.backends.raster import rasterize as R
+    va, vb, vc = (0.0, 0.0, 0.5, 1.0), (1.0, 0.0, 0.5, 2.0), (0.0, 1.0, -0.5, 1.5)
+    cv, cb, n = R._clip_triangle(va, vb, vc, 0, 1.0)
+    assert n == 3
+    assert np.array_equal(cv[:3], np.array([va, vb, vc]))
+    assert np.array_equal(cb[:3], np.eye(3))
+    twin = R._clip_triangle._twin
+    assert twin is not None and twin is not R._clip_triangle
+    # not cached: a cache index cannot tell the twin's variant from the callee's
+    from numba.core.caching import NullCache
+    assert isinstance(twin._cache, NullCache)
+    assert not isinstance(R._clip_triangle._cache, NullCache)
