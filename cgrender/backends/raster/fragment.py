@@ -45,7 +45,7 @@ import numpy as np
 from numba import prange
 
 from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
-from ...core.jit import band_hot, fused, hot, hot_inline, outline, parallel
+from ...core.jit import band_hot, fused, hot_callee, hot_inline, outline, parallel
 from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
@@ -194,7 +194,7 @@ def _load_triangle(t, mode, screen, scene, ti, tf):
         _load_footprint(ti, tf, screen.cbary)
 
 
-@hot
+@hot_callee
 def _load_footprint(ti, tf, cbary):
     """The cached triangle's per-vertex uvs u'_i and the sample steps of the
     footprint's numerators and denominator (:func:`_uv_footprint`).  Compiled and
@@ -269,7 +269,7 @@ def _uv_cached(tf, b0, b1, b2):
             b0 * tf[_TF_UV + 1] + b1 * tf[_TF_UV + 3] + b2 * tf[_TF_UV + 5])
 
 
-@hot
+@hot_callee
 def _uv_footprint(ti, tf, px_fixed, py_fixed):
     """(du/dx, dv/dx, du/dy, dv/dy): the cached triangle's perspective-correct uv at the
     next sample to the right and below, minus the uv at fixed-point sample P.
