@@ -26,7 +26,7 @@ the vertices in Gouraud mode.  The albedo output is kd times the colour (and tex
 
 Emission: every fragment adds its material's ke (times its ke texture in flat and phong
 modes) to Blinn-Phong (shading/shade.py), so emissive surfaces show as emitters.
-Cut-outs are dropped earlier, in the raster stage (rasterize.raster_tile).
+Cut-outs are dropped earlier, in the raster stage (rasterize.raster_tiles).
 
 Two-sided lighting as OpenGL's gl_FrontFacing: on a back-facing triangle the normal is
 negated (and Gouraud uses the back-side vertex colours), so a surface seen from behind
@@ -45,7 +45,7 @@ import numpy as np
 from numba import prange
 
 from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
-from ...core.jit import band_hot, fused, hot, hot_inline, outline, parallel
+from ...core.jit import band_hot, fused, hot_callee, hot_inline, outline, parallel
 from ...core.vec import normalize3
 from ...film.film import store_pixel
 from ...scene.arrays import PROJ_ORTHOGRAPHIC
@@ -194,7 +194,7 @@ def _load_triangle(t, mode, screen, scene, ti, tf):
         _load_footprint(ti, tf, screen.cbary)
 
 
-@hot
+@hot_callee
 def _load_footprint(ti, tf, cbary):
     """The cached triangle's per-vertex uvs u'_i and the sample steps of the
     footprint's numerators and denominator (:func:`_uv_footprint`).  Compiled and
@@ -269,7 +269,7 @@ def _uv_cached(tf, b0, b1, b2):
             b0 * tf[_TF_UV + 1] + b1 * tf[_TF_UV + 3] + b2 * tf[_TF_UV + 5])
 
 
-@hot
+@hot_callee
 def _uv_footprint(ti, tf, px_fixed, py_fixed):
     """(du/dx, dv/dx, du/dy, dv/dy): the cached triangle's perspective-correct uv at the
     next sample to the right and below, minus the uv at fixed-point sample P.
@@ -545,11 +545,14 @@ def late_callees(screen, scene):
     helper loads them from the cache.  ``screen`` (a Screen, or its zero-size proxy)
     and ``scene`` (RasterScene) as shade_rows gets them.
 
-    The textured material (with the texture lookup it calls, _sample_compiled): about
-    3 s of CPU of the helper's 20 s on first_picture, whose raster stages leave the
-    driver about 15 s, so the two finish together (the fused per-sample shading and the
-    outlined textured path made the helper's share the larger one again)."""
+    The textured material (with the texture lookup it calls, _sample_compiled) and the
+    light loop (shade_lit, which _shade_sample reaches last): about 5 s of CPU of the
+    helper's 18 s on first_picture, whose raster stages leave the driver about 7 s
+    (no clipping there: rasterize.setup_triangles compiles the clipper only when a
+    triangle needs it), so the two finish about together."""
     f8 = 0.0
+    vis = np.ones((scene.lights.kind.shape[0], 3))
     return [
         (_textured_material, (scene.textures, scene.materials, np.int64(0), *(f8,) * 9)),
+        (shade_lit, ((f8,) * 13 + (scene.lights, vis) + (f8,) * 9)),
     ]
