@@ -6,7 +6,6 @@ Flavours (each a decorator; all cached on disk)::
     @hot        no reference counting (``_nrt=False``): loops over the scene bundles that
                 never allocate; without it Numba increfs and decrefs every array of a
                 bundle around each inner call, atomically, on counters the threads share
-    @inner      @hot without the wrappers that let Python call it: a callee of kernels only
     @band       releases the GIL (``nogil=True``): kernels over a band of rows or a range
                 of items, run on a pool of Python threads by core/parallel.py instead of
                 ``prange``, whose parallel lowering costs seconds of first-run compile
@@ -377,13 +376,6 @@ def _llvm_attribute_pipeline(attribute: str):
 
 jit = _flavour()
 hot = _flavour(_nrt=False)
-# @hot for a callee that only other kernels call, never Python: compiled without the
-# wrappers that let Python (and C) call it (``no_cpython_wrapper``, ``no_cfunc_wrapper``).
-# For a function taking the scene bundles, the Python wrapper unboxes every array of
-# them: it was most of the compile of the tracer's small per-hit callees (measured).
-# Calling one from Python would crash (it has no entry point): only for functions that
-# no Python code, tests included, calls.
-inner = _flavour(_nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 band = _flavour(nogil=True)
 band_hot = _flavour(nogil=True, _nrt=False)
 parallel = _flavour(parallel=True)

@@ -72,7 +72,7 @@ import math
 
 from ...accel import closest_hit_scratch
 from ...accel.intersect import ray_sphere
-from ...core.jit import inner
+from ...core.jit import hot_callee
 from ...core.vec import normalize3
 from ...scene.arrays import LIGHT_AMBIENT, LIGHT_AREA, LIGHT_POINT
 from ...shading.fresnel import fresnel_dielectric, reflect, refract
@@ -122,7 +122,7 @@ MAX_SHADOW_LAYERS = 32   # transmissive surfaces a shadow ray passes before givi
 MAX_CUT_LAYERS = 64      # cut-away points a ray passes before it counts as a miss
 
 
-@inner
+@hot_callee
 def area_light_hit(lights, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """Nearest area light whose emitting side the ray meets in (t_min, t_max):
     (light index or -1, t).  ``lights`` must hold the rectangle centres (the scene's
@@ -171,7 +171,7 @@ def area_light_hit(lights, ox, oy, oz, dx, dy, dz, t_min, t_max):
     return best, bt
 
 
-@inner
+@hot_callee
 def area_light_radiance(lights, i):
     """Radiance of area light i seen from its emitting side: I / |u x v|."""
     ux = lights.u[i, 0]
@@ -190,7 +190,7 @@ def area_light_radiance(lights, i):
             lights.intensity[i, 2] / area)
 
 
-@inner
+@hot_callee
 def intersect_scene(scene, work, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """Nearest hit in (t_min, t_max) of the scene's triangles (through its acceleration
     structure), analytic spheres and shapes (implicits, points: shapes.py):
@@ -246,7 +246,7 @@ def intersect_scene(scene, work, ox, oy, oz, dx, dy, dz, t_min, t_max):
     return kind, index, best, b1, b2
 
 
-@inner
+@hot_callee
 def hit_material(scene, kind, index):
     """Material index of hit (kind, index)."""
     if kind == HIT_SPHERE:
@@ -257,7 +257,7 @@ def hit_material(scene, kind, index):
                           index)
 
 
-@inner
+@hot_callee
 def surface(scene, work, flat, kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz):
     """Hit point, geometric and shading normals (unit, not yet flipped), material."""
     px = ox + t * dx
@@ -303,7 +303,7 @@ def surface(scene, work, flat, kind, index, t, b1, b2, ox, oy, oz, dx, dy, dz):
     return px, py, pz, gx, gy, gz, nx, ny, nz, m
 
 
-@inner
+@hot_callee
 def shadow_transmittance(scene, work, ox, oy, oz, lx, ly, lz, dist, eps):
     """RGB transmittance from p (already offset) towards a light at distance ``dist``:
     1 when nothing is in between, 0 behind an opaque surface, the product of the
@@ -328,7 +328,7 @@ def shadow_transmittance(scene, work, ox, oy, oz, lx, ly, lz, dist, eps):
     return 0.0, 0.0, 0.0
 
 
-@inner
+@hot_callee
 def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, dz,
            wr, wg, wb, plen):
     """Push a child ray unless a termination rule stops it (counted); returns the new
@@ -353,7 +353,7 @@ def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, 
     return sp + 1
 
 
-@inner
+@hot_callee
 def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
     """Radiance of one camera ray plus its primary-hit AOVs.
 
