@@ -3,13 +3,16 @@ trilinear and anisotropic kd textures vs the same scene untextured.
 
     python benchmarks/bench_textures.py                     # 1920x1080, 5 timed frames each
     python benchmarks/bench_textures.py --repeats 3 --width 1280 --height 720
+    python benchmarks/bench_textures.py --threads 1 --lookups   # also the lookups alone
 
 The scene fills the whole frame: a 1024 x 1024 random-colour texture (8-bit sRGB, so
 every lookup reads fresh texels), once on each of 8 x 8 planes of 16 x 16 (a 128 x 128
 floor) seen from 3 above, looking 33 degrees down, so the frame spans magnification at
 the bottom and strong minification (up to the top mip levels) at the top.  One point light, per-pixel
-Phong, no supersampling.  Prints per variant the median frame time (wall and process
-CPU), the fragment stage (where the lookups happen) and the difference to the untextured
+Phong, no supersampling.  The variants are rendered round robin (each repeat renders
+every variant once, after ``--warmup`` frames each), so a change in the machine's load
+during the run falls on all of them alike.  Prints per variant the median frame time
+(wall and process CPU), the fragment stage (where the lookups happen) and the difference to the untextured
 frame; then the two issue-16 figures from the CPU times, which a loaded machine disturbs
 less than wall times: trilinear's share of its frame and anisotropic's extra cost over
 the untextured frame as a ratio to trilinear's.
@@ -17,7 +20,7 @@ the untextured frame as a ratio to trilinear's.
 ``--lookups`` also times the lookup alone (``lookup._sample_compiled``, the one compiled
 call a textured fragment makes per texture), one thread, on every pixel's uv and uv
 footprint of the same frame (computed here by intersecting the pixel rays with the floor:
-1 uv unit = one 16 x 16 plane), in scanline order: ns per lookup per filter, the minimum
+1 uv unit = one 16 x 16 plane), in scanline order: ns per lookup per filter, the median
 of ``--repeats`` CPU times.  The difference between a frame's extra cost per pixel and
 this figure is what the fragment stage spends around the lookup (uv, footprint, the
 material's texture slots).
@@ -97,11 +100,11 @@ def _time_lookups(tex, width, height, repeats):
     from cgrender.textures.lookup import FILTER_CODES, _sample_compiled
 
     @njit
-    def lookups(texels, levels, params, first, n_levels, filt, uv):
+    def lookups(levels, first, n_levels, filt, uv):
         acc = 0.0
         for k in range(uv.shape[0]):
-            r, g, b = _sample_compiled(texels, levels, params, 0, first, n_levels, False,
-                                       0, filt, uv[k, 0], uv[k, 1], uv[k, 2], uv[k, 3],
+            r, g, b = _sample_compiled(levels, 0, first, n_levels, False, 0, filt,
+                                       uv[k, 0], uv[k, 1], uv[k, 2], uv[k, 3],
                                        uv[k, 4], uv[k, 5])
             acc += r + g + b
         return acc
@@ -111,7 +114,7 @@ def _time_lookups(tex, width, height, repeats):
     print(f"# lookups alone, 1 thread, {len(uv)} pixels; footprint in level-0 texels, "
           "percentiles 10/50/90/99: " + " ".join(f"{x:.2f}" for x in
                                                   np.percentile(fp, [10, 50, 90, 99])))
-    args = (tex.texels, tex.levels, tex.params, tex.first_level[0], tex.n_levels[0])
+    args = (tex.levels, tex.first_level[0], tex.n_levels[0])
     for name in ("nearest", "bilinear", "trilinear", "anisotropic"):
         filt = FILTER_CODES[name]
         lookups(*args, filt, uv)
@@ -120,7 +123,7 @@ def _time_lookups(tex, width, height, repeats):
             c0 = time.process_time()
             lookups(*args, filt, uv)
             ts.append(time.process_time() - c0)
-        print(f"{name:<12} {min(ts) / len(uv) * 1e9:6.1f} ns per lookup")
+        print(f"{name:<12} {statistics.median(ts) / len(uv) * 1e9:6.1f} ns per lookup")
 
 
 def main(argv=None) -> int:
@@ -129,12 +132,17 @@ def main(argv=None) -> int:
     ap.add_argument("--height", type=int, default=1080)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--warmup", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=0,
+                    help="threads of the frame (default: numba's, all cores); 1 makes the "
+                         "CPU times less sensitive to other processes on a shared machine")
     ap.add_argument("--lookups", action="store_true",
                     help="also time the lookup alone on the frame's footprints")
     args = ap.parse_args(argv)
 
     import numba
 
+    if args.threads:
+        numba.set_num_threads(args.threads)
     import cgrender
     from cgrender.backends.raster.pipeline import render_raster
     from cgrender.film import image_io
@@ -151,27 +159,35 @@ def main(argv=None) -> int:
           f"{platform.processor() or platform.machine()}, numba {numba.__version__}, "
           "load average %.2f %.2f %.2f" % os.getloadavg())
     print(f"{'variant':<12} {'frame ms':>9} {'cpu ms':>8} {'fragment ms':>12} {'vs untextured':>14}")
-    base = None
-    cpu_of = {}
+    built = []
     for name, kd, filt in variants:
         path = os.path.join(tmp, f"{name}.yaml")
         with open(path, "w") as f:
             f.write(SCENE.format(w=args.width, h=args.height, kd=kd, objects=_objects()))
         arrays = build_arrays(cgrender.load_scene(path, texture_filter=filt))
-        frames, frags, cpus = [], [], []
-        for k in range(args.warmup + args.repeats):
+        for _ in range(args.warmup):
+            render_raster(arrays, shading="phong", stats={})
+        built.append((name, arrays))
+    # round robin: each repeat renders every variant once, so a change of the machine's
+    # load during the run falls on all variants alike (not on whichever ran last)
+    frames = {name: [] for name, _ in built}
+    frags = {name: [] for name, _ in built}
+    cpus = {name: [] for name, _ in built}
+    for _ in range(args.repeats):
+        for name, arrays in built:
             stats: dict = {}
             t0 = time.perf_counter()
             c0 = time.process_time()
             render_raster(arrays, shading="phong", stats=stats)
-            dt = time.perf_counter() - t0
-            if k >= args.warmup:
-                frames.append(dt)
-                cpus.append(time.process_time() - c0)
-                frags.append(stats["fragment"])
-        ms = statistics.median(frames) * 1e3
-        cpu_of[name] = statistics.median(cpus) * 1e3
-        fr = statistics.median(frags) * 1e3
+            frames[name].append(time.perf_counter() - t0)
+            cpus[name].append(time.process_time() - c0)
+            frags[name].append(stats["fragment"])
+    base = None
+    cpu_of = {}
+    for name, _ in built:
+        ms = statistics.median(frames[name]) * 1e3
+        cpu_of[name] = statistics.median(cpus[name]) * 1e3
+        fr = statistics.median(frags[name]) * 1e3
         if base is None:
             base = ms
         extra = "" if name == "untextured" else f"{ms - base:+9.1f} ms ({100 * (ms - base) / ms:4.1f} %)"

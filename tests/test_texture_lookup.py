@@ -150,3 +150,82 @@ def test_srgb_decode_round_trip(tmp_path):
     np.testing.assert_allclose(image_io.read_texture(path, "linear"), img / 255.0, atol=1e-7)
     assert image_io.read_texture(path, "srgb")[0, 128, 0] == pytest.approx(
         ((128 / 255 + 0.055) / 1.055) ** 2.4, rel=1e-6)
+
+
+def _random_footprints(rng, k, scale):
+    """k random (u, v, du/dx, dv/dx, du/dy, dv/dy): uvs beyond [0, 1] (wrap modes) and
+    footprints of 1/100 to 100 texels of a texture ``scale`` texels wide."""
+    uv = rng.uniform(-1.5, 2.5, (k, 2))
+    d = rng.normal(size=(k, 4)) * (10.0 ** rng.uniform(-2, 2, (k, 1))) / scale
+    return np.concatenate([uv, d], axis=1)
+
+
+@pytest.mark.parametrize("wrap", ["repeat", "clamp", "mirror"])
+def test_compiled_lookup_matches_the_reference_forms(wrap):
+    """The compiled lookup (the one the backends call: one table of words, the level
+    from the footprint's exponent bits) against the reference forms of the module
+    docstring on random uvs and footprints, power-of-two and odd sizes: nearest and
+    bilinear the same to the last bit, trilinear and anisotropic at lod = log2 of the
+    footprint (to float64 rounding: the level can differ where log2 rounds onto an
+    integer, and the levels agree there)."""
+    rng = np.random.default_rng(11)
+    for shape in ((16, 16, 3), (5, 12, 3)):
+        img = rng.random(shape)
+        tex = atlas_of(img, wrap=wrap, filt="trilinear")
+        first, nl, w_ = tex.first_level[0], tex.n_levels[0], tex.wrap[0]
+        sw, sh = float(tex.level_width[first]), float(tex.level_height[first])
+        for u, v, ax, ay, bx, by in _random_footprints(rng, 300, max(shape[:2])):
+            d = (ax, ay, bx, by)
+            want = L.nearest_level(tex.texels, tex.level_offset, tex.level_width,
+                                   tex.level_height, first, w_, u, v)
+            assert tuple(_s(tex, A.FILTER_NEAREST, u, v, d)) == want
+            assert tuple(_s(tex, A.FILTER_BILINEAR, u, v, d)) == tuple(_bilinear(tex, first, u, v, w_))
+            w2 = max((ax * sw) ** 2 + (ay * sh) ** 2, (bx * sw) ** 2 + (by * sh) ** 2)
+            lod = 0.5 * np.log2(w2)
+            np.testing.assert_allclose(_s(tex, A.FILTER_TRILINEAR, u, v, d),
+                                       _trilinear(tex, 0, u, v, lod), rtol=0, atol=1e-12)
+            # anisotropic: N probes along the major axis at lod log2(max(major / N, minor))
+            a, b = np.array([ax * sw, ay * sh]), np.array([bx * sw, by * sh])
+            la, lb = np.hypot(*a), np.hypot(*b)
+            if lb > la:
+                a, la, lb = b, lb, la
+            got = _s(tex, A.FILTER_ANISOTROPIC, u, v, d)
+            if max(la, lb) <= 1.0:
+                want = _trilinear(tex, 0, u, v, lod)
+            else:
+                n = max(1, int(min(np.ceil(la / max(lb, 1e-12) - 1e-9), L.MAX_ANISOTROPY)))
+                lod_p = np.log2(max(la / n, lb))
+                ss = [(k + 0.5) / n - 0.5 for k in range(n)]
+                want = np.mean([_trilinear(tex, 0, u + s * a[0] / sw, v + s * a[1] / sh, lod_p)
+                                for s in ss], axis=0)
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+def test_level_table_words():
+    """Textures.levels holds the level rows, the checker parameters and the texels as
+    int32 words (arrays.level_table): the float32 values of Textures.texels and
+    Textures.params, bit for bit."""
+    rng = np.random.default_rng(2)
+    c0, c1 = [0.9, 0.8, 0.7], [0.1, 0.2, 0.05]
+    tex = atlas_of(rng.random((4, 8, 3)), rng.random((3, 3, 3)),
+                   checkers=[((4.0, 2.0), (c0, c1))])
+    words = tex.levels
+    assert words.dtype == np.int32 and words.ndim == 1
+    p = words[0]
+    n = len(tex.level_offset)
+    assert p == 4 + 4 * n
+    rows = words[4:p].reshape(n, 4)
+    np.testing.assert_array_equal(rows[:, 1], tex.level_width)
+    np.testing.assert_array_equal(rows[:, 2], tex.level_height)
+    for lv in range(n):
+        o, w, h = rows[lv, :3]
+        got = words[o:o + 3 * w * h].view(np.float32).reshape(-1, 3)
+        off = tex.level_offset[lv]
+        np.testing.assert_array_equal(got, tex.texels[off:off + w * h])
+    np.testing.assert_array_equal(words[p:p + 8 * len(tex.params)].view(np.float32),
+                                  tex.params.reshape(-1))
+    # hand-built Textures (levels None) get the same table
+    rebuilt = A.complete_textures(tex._replace(levels=None), 1)
+    np.testing.assert_array_equal(rebuilt.levels, words)
+    # and the checker reads its parameters from it
+    np.testing.assert_allclose(_s(tex, A.FILTER_NEAREST, 0.3, 0.1, t=2), c1)

@@ -193,11 +193,11 @@ class Textures(NamedTuple):
                                           # shading point (textures/surface.surface_pbr):
                                           # baseColorFactor (3), metallicFactor,
                                           # roughnessFactor, 1; all 0 = not such a material
-    levels: np.ndarray | None = None      # (L, 4) int64 per level: level_offset,
-                                          # level_width, level_height, 0 (the one level
-                                          # table the compiled lookup takes: each array a
-                                          # compiled call passes costs, lookup.py); None in
-                                          # hand-built arrays = made from the three
+    levels: np.ndarray | None = None      # (W,) int32 the one array the compiled lookup
+                                          # takes (each array a compiled call passes
+                                          # costs, lookup.py): the level table, checker
+                                          # params and texels as words (level_table);
+                                          # None in hand-built arrays = made from them
 
 
 def no_textures(n_materials: int) -> Textures:
@@ -213,16 +213,33 @@ def no_textures(n_materials: int) -> Textures:
                     mat_normal=none.copy(), mat_ke=none.copy(), mat_alpha=none.copy(),
                     mat_normal_scale=np.ones(n_materials, np.float32),
                     mat_mr=none.copy(), mat_pbr=np.zeros((n_materials, 6), np.float32),
-                    levels=np.zeros((0, 4), np.int64))
+                    levels=level_table(np.zeros(0, np.int64), (), ()))
 
 
-def level_table(level_offset, level_width, level_height) -> np.ndarray:
-    """Textures.levels: (L, 4) int64 rows (offset, width, height, 0)."""
+def level_table(level_offset, level_width, level_height, texels=None, params=None
+                ) -> np.ndarray:
+    """Textures.levels: the one (W,) int32 array the compiled lookup reads
+    (textures/lookup.py), made of words: word 0 = P; level l's row at 4 + 4 l = (its
+    first texel's word, width, height, 0); texture t's 8 checker parameters at P + 8 t
+    and then the texels, 3 words each, as float32 bits (the values of ``texels`` and
+    ``params``)."""
     n = len(level_offset)
-    out = np.zeros((n, 4), np.int64)
-    out[:, 0] = level_offset
-    out[:, 1] = level_width
-    out[:, 2] = level_height
+    texels = np.zeros((0, 3), np.float32) if texels is None else texels
+    params = np.zeros((0, 8), np.float32) if params is None else params
+    p = 4 + 4 * n
+    t0 = p + 8 * len(params)
+    size = t0 + 3 * len(texels)
+    if size >= 2 ** 31:
+        raise ValueError(f"textures too large for the lookup table: {size} words "
+                         "(at most 2^31 - 1)")
+    out = np.zeros(size, np.int32)
+    out[0] = p
+    rows = out[4:p].reshape(n, 4)
+    rows[:, 0] = t0 + 3 * np.asarray(level_offset, np.int64)
+    rows[:, 1] = level_width
+    rows[:, 2] = level_height
+    out[p:t0] = np.ascontiguousarray(params, np.float32).reshape(-1).view(np.int32)
+    out[t0:] = np.ascontiguousarray(texels, np.float32).reshape(-1).view(np.int32)
     return out
 
 
@@ -260,7 +277,7 @@ def complete_textures(textures: Textures | None, n_materials: int) -> Textures:
         rep["mat_pbr"] = np.zeros((n_materials, 6), np.float32)
     if textures.levels is None:
         rep["levels"] = level_table(textures.level_offset, textures.level_width,
-                                    textures.level_height)
+                                    textures.level_height, textures.texels, textures.params)
     return textures._replace(**rep) if rep else textures
 
 

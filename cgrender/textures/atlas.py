@@ -73,14 +73,16 @@ class TextureAtlas:
         level_offset = cat(offsets, np.int64)
         level_width = cat(widths, np.int32)
         level_height = cat(heights, np.int32)
+        texels = cat(texels, np.float32, (0, 3))
+        params = np.array([r[3] for r in self.rows], np.float32).reshape(-1, 8)
         return A.Textures(
-            texels=cat(texels, np.float32, (0, 3)),
+            texels=texels,
             level_offset=level_offset, level_width=level_width, level_height=level_height,
             first_level=np.array(first, np.int32), n_levels=np.array(count, np.int32),
             kind=np.array([r[0] for r in self.rows], np.int8),
             wrap=np.array([r[1] for r in self.rows], np.int8),
             filter=np.array([r[2] for r in self.rows], np.int8),
-            params=np.array([r[3] for r in self.rows], np.float32).reshape(-1, 8),
+            params=params,
             mat_kd=i32(mat_kd), mat_ks=i32(mat_ks), mat_bump=i32(mat_bump),
             mat_bump_strength=np.ascontiguousarray(bump_strength, np.float32),
             mat_normal=i32(mat_normal),
@@ -92,4 +94,4 @@ class TextureAtlas:
             mat_pbr=np.ascontiguousarray(
                 np.asarray(mat_pbr, np.float32).reshape(-1, 6) if mat_pbr is not None
                 else np.zeros((len(mat_kd), 6)), np.float32),
-            levels=A.level_table(level_offset, level_width, level_height))
+            levels=A.level_table(level_offset, level_width, level_height, texels, params))

@@ -37,7 +37,8 @@ Filters
 
   (computed as log2(max(Lx^2, Ly^2)) / 2) clamped to [0, L - 1]; D = floor(lod);
   bilinear in levels D and D + 1, blended by Lerp(lod - D, ...).  At an integer lod this
-  is exactly bilinear in that level.
+  is exactly bilinear in that level.  (The compiled lookup takes D from the exponent
+  bits of max(Lx^2, Ly^2), which is floor(lod) exactly: see _sample_compiled.)
 - anisotropic: the footprint is an ellipse with axes (du/dx, dv/dx) and (du/dy, dv/dy);
   N = min(ceil(major / minor), MAX_ANISOTROPY) trilinear probes are spaced evenly along
   the major axis (at offsets ((k + 1/2) / N - 1/2) * major axis, k = 0 .. N - 1), each
@@ -66,8 +67,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 
-from ..core.jit import hot, hot_inline, jit, jit_inline, outline
+from ..core.jit import fused, hot, hot_inline, jit, jit_inline, outline
 from ..scene.arrays import (
     FILTER_ANISOTROPIC,
     FILTER_BILINEAR,
@@ -84,7 +88,7 @@ FILTER_CODES = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR,
 _TINY = 1e-12
 
 
-@hot
+@fused
 def wrap_index(i, n, mode):
     """Texel index i of an axis of n texels under wrap ``mode`` (module docstring)."""
     if mode == WRAP_CLAMP:
@@ -97,7 +101,7 @@ def wrap_index(i, n, mode):
     return i % n
 
 
-@hot
+@fused
 def wrap_pair(i, n, mode):
     """(wrap_index(i), wrap_index(i + 1)): the two texels of a bilinear axis, with one
     index reduction instead of two under repeat."""
@@ -107,32 +111,34 @@ def wrap_pair(i, n, mode):
     return a, (a + 1 if a + 1 < n else 0)
 
 
-# The kernels below take the atlas arrays one by one (texels, level_offset, level_width,
-# level_height), not the Textures tuple, and the entry points (sample, sample_filtered,
-# sample_arrays) are inlined into their callers: a call that passes arrays costs Numba
-# reference counting of each of them (measured ~15 ns per array, ~300 ns per call with
-# the whole tuple), far more than a lookup itself.  For the same reason the helpers are
-# compiled without reference counting (@hot: they never allocate).  A call between
-# compiled functions copies every array argument as a 7-9 word struct, so the backends
-# make exactly one call per lookup (_sample_compiled, 3 arrays) and everything below it
-# is inlined: the level lookups used to be compiled functions of their own (a bilinear
-# level one call, a trilinear lookup two or three), and a trilinear lookup of the
-# bench_textures frame's footprints took 71 ns with them against 36 ns inlined (1 thread,
-# the same float32 texels; 8-bit texels with a decode table measured the same 36 ns, so
-# the texel format is not where the time goes).  Level selection (one log2) runs once
-# per lookup, also for the N probes of an anisotropic lookup, which share their level.
-# Inlining has a compile price: Numba's inliner copies a callee's IR into every call
-# site, so with two sites of the trilinear lookup (each two bilinear ones) below it,
-# _sample_compiled cost 15.8 s of a cold raster compile (first_picture, no helper
-# process).  _trilinear_at therefore walks its one or two levels in a loop over one
-# inlined _bilinear (7.4 s; lookups within 1-2 ns), and the helpers that take scalars
-# only (wrap_index, wrap_pair, lerp, level_of_detail) are ordinary compiled functions,
-# which LLVM inlines after linking (3.3 s of CPU for the whole lookup, against 8.8 s
-# with them Numba-inlined; the same lookup speed).  The helpers that take the texel
-# array stay Numba-inlined: as compiled functions LLVM kept _bilinear out of line, and
-# bilinear lookups took 58 ns against 40.  _sample_compiled itself is never inlined
-# (core/jit.py's @outline): inlined by LLVM into the fragment stage's band kernel, it
-# made an untextured frame 45 % slower (bench_raster k=6: 68 -> 100 ms).
+# Two forms of the filters.  The reference forms (nearest_level, bilinear_level,
+# trilinear) read the Textures arrays one by one (texels, level_offset, level_width,
+# level_height) and follow the module docstring line by line; the tests check the
+# compiled lookup against them.  The compiled lookup (_sample_compiled, below) is the
+# one call per lookup the backends make: it takes one array, Textures.levels, which
+# holds the level table, the checkers' parameters and the texels as int32 words
+# (scene/arrays.level_table), because a call between compiled functions copies every
+# array argument as a 7-9 word struct (bench_textures --lookups, 1 thread: a call with
+# no work cost 14 ns with the former 3 arrays, 5 ns with none).  The entry points
+# (sample, sample_filtered, sample_arrays) are inlined into their callers, so they pass
+# that array and texture t's table entries as scalars, never the Textures bundle (each
+# array costs Numba reference counting, ~15 ns, and the struct copy).
+#
+# Everything below _sample_compiled is @fused (LLVM alwaysinline): one copy of the code
+# per call site with no Numba-IR copying (Numba's inliner deep-copies a callee's IR per
+# call site, which cost seconds of cold compile), and no call: as ordinary compiled
+# functions LLVM kept wrap_pair and _bilinear out of line (a call per texel axis).
+# Words are read through _w, an unsigned index, so the texel addresses carry no
+# negative-index wraparound select, and the level is taken from the exponent bits of
+# the footprint (_exponent), so the texel addresses do not wait for the log2, which
+# only the blend fraction needs.  The three measured on the bench_textures frame's
+# footprints (1 thread, the same results to the last bit): trilinear 57 -> 34 ns,
+# bilinear 44 -> 23, nearest 29 -> 12, anisotropic 127 -> 96.  The texel format is not
+# where the time goes: confined to 1024 texels (all in L1), the lookups took the same
+# time, and 8-bit texels with a decode table measured the same as float32 in an
+# earlier session.  _sample_compiled itself is never inlined (core/jit.py's @outline):
+# inlined by LLVM into the fragment stage's band kernel, it made an untextured frame
+# 45 % slower (bench_raster k=6: 68 -> 100 ms).
 
 @hot_inline
 def _texel(texels, o):
@@ -153,7 +159,7 @@ def nearest_level(texels, loff, lw, lh, level, wrap, u, v):
     return _nearest(texels, loff[level], lw[level], lh[level], wrap, u, v)
 
 
-@hot
+@fused
 def lerp(x, a, b):
     return a + x * (b - a)
 
@@ -186,7 +192,7 @@ def bilinear_level(texels, loff, lw, lh, level, wrap, u, v):
     return _bilinear(texels, loff[level], lw[level], lh[level], wrap, u, v)
 
 
-@hot
+@fused
 def level_of_detail(n_levels, lod):
     """(D, f): the level floor(lod) and the blend fraction lod - D, for lod clamped to
     [0, n_levels - 1] (NaN counts as 0); f = 0 at the top level."""
@@ -197,23 +203,6 @@ def level_of_detail(n_levels, lod):
         return top, 0.0
     d = int(math.floor(lod))
     return d, lod - d
-
-
-@hot_inline
-def _trilinear_at(texels, levels, level, f, wrap, u, v):
-    """Bilinear in ``level`` and, when f > 0, in ``level`` + 1, blended by f (``levels``:
-    Textures.levels)."""
-    # a loop over the one or two levels, so that _bilinear is inlined once: Numba copies
-    # an inlined body's IR per call site, and the copies are compile time (see above)
-    a0 = a1 = a2 = 0.0
-    for q in range(1 if f == 0.0 else 2):
-        k = level + q
-        b0, b1, b2 = _bilinear(texels, levels[k, 0], levels[k, 1], levels[k, 2], wrap, u, v)
-        if q == 0:
-            a0, a1, a2 = b0, b1, b2
-        else:
-            a0, a1, a2 = lerp(f, a0, b0), lerp(f, a1, b1), lerp(f, a2, b2)
-    return a0, a1, a2
 
 
 @hot_inline
@@ -272,41 +261,145 @@ def sample_arrays(texels, levels, first_level, n_levels_, kind, wraps, params, t
                   u, v, dudx, dvdx, dudy, dvdy):
     """:func:`sample_filtered` on the Textures arrays passed one by one (``levels``:
     Textures.levels)."""
-    return _sample_compiled(texels, levels, params, t, first_level[t], n_levels_[t],
+    return _sample_compiled(levels, t, first_level[t], n_levels_[t],
                             kind[t] == TEX_CHECKER, wraps[t], filt,
                             u, v, dudx, dvdx, dudy, dvdy)
 
 
+# ------------------------------------------------------------------ the compiled lookup
+# Words of Textures.levels (arrays.lookup_table): word 0 = P, the first word of the
+# checkers' parameters; level l's row at 4 + 4 l = (first texel word, width, height, 0);
+# texture t's 8 checker parameters at P + 8 t (float32 bits); texels 3 words each
+# (float32 bits: the same values as Textures.texels).
+
+@intrinsic
+def _f32(typingctx, word):
+    """The float32 whose bits are the int32 ``word`` (a load of a float32 texel)."""
+    if word != types.int32:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.FloatType())
+    return types.float32(types.int32), codegen
+
+
+@intrinsic
+def _bits(typingctx, x):
+    """The int64 bit pattern of the float64 x."""
+    if x != types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+    return types.int64(types.float64), codegen
+
+
+@fused
+def _w(table, o):
+    """Word o of the table (o >= 0: as an unsigned index, so Numba adds no
+    negative-index wraparound to the texel addresses)."""
+    return table[np.uint64(o)]
+
+
+@fused
+def _exponent(x):
+    """floor(log2(x)) for a normal float64 x > 0, from its exponent bits (exact)."""
+    return ((_bits(x) >> 52) & 0x7FF) - 1023
+
+
+@fused
+def _word_texel(table, o):
+    return (float(_f32(_w(table, o))), float(_f32(_w(table, o + 1))), float(_f32(_w(table, o + 2))))
+
+
+@fused
+def _word_nearest(table, row, wrap, u, v):
+    """:func:`nearest_level` in the level whose row of the table starts at word ``row``."""
+    base = _w(table, row)
+    w = _w(table, row + 1)
+    h = _w(table, row + 2)
+    i = wrap_index(int(math.floor(u * w)), w, wrap)
+    j = wrap_index(int(math.floor((1.0 - v) * h)), h, wrap)
+    return _word_texel(table, base + 3 * (j * w + i))
+
+
+@fused
+def _word_bilinear(table, base, w, h, fw, fh, wrap, u, v):
+    """:func:`bilinear_level` in the level of w x h texels (fw, fh: the same as floats)
+    whose texels start at word ``base`` of the table: the same operations, so the same
+    value to the last bit."""
+    x = u * fw - 0.5
+    y = (1.0 - v) * fh - 0.5
+    xf = math.floor(x)
+    yf = math.floor(y)
+    fx = x - xf
+    fy = y - yf
+    i0, i1 = wrap_pair(int(xf), w, wrap)
+    j0, j1 = wrap_pair(int(yf), h, wrap)
+    r0 = base + 3 * (j0 * w)
+    r1 = base + 3 * (j1 * w)
+    a0, a1, a2 = _word_texel(table, r0 + 3 * i0)
+    b0, b1, b2 = _word_texel(table, r0 + 3 * i1)
+    c0, c1, c2 = _word_texel(table, r1 + 3 * i0)
+    d0, d1, d2 = _word_texel(table, r1 + 3 * i1)
+    return (lerp(fy, lerp(fx, a0, b0), lerp(fx, c0, d0)),
+            lerp(fy, lerp(fx, a1, b1), lerp(fx, c1, d1)),
+            lerp(fy, lerp(fx, a2, b2), lerp(fx, c2, d2)))
+
+
+@fused
+def _word_checker(table, t, u, v, width):
+    """:func:`checker` with texture t's parameters read from the table."""
+    p = _w(table, 0) + 8 * t
+    val = (box_square(u * float(_f32(_w(table, p))), width)
+           * box_square(v * float(_f32(_w(table, p + 1))), width))
+    a = 0.5 * (1.0 + val)
+    b = 0.5 * (1.0 - val)
+    return (a * float(_f32(_w(table, p + 2))) + b * float(_f32(_w(table, p + 5))),
+            a * float(_f32(_w(table, p + 3))) + b * float(_f32(_w(table, p + 6))),
+            a * float(_f32(_w(table, p + 4))) + b * float(_f32(_w(table, p + 7))))
+
+
 @outline
-def _sample_compiled(texels, levels, params, t, first, n_levels, is_checker, wrap, filt,
+def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
                      u, v, dudx, dvdx, dudy, dvdy):
     """:func:`sample_arrays` with texture t's entries of the per-texture tables given:
-    the one compiled call per lookup of both backends, never inlined (@outline: it
-    takes 3 arrays, each passed as a 7-9 word struct; with the level offsets, widths
-    and heights as 3 arrays the call cost about 15 ns more than the lookup inlined,
-    with one level table about 7).
+    the one compiled call per lookup of both backends, never inlined (@outline).  It
+    takes one array, Textures.levels (the words above): each array a compiled call
+    passes is a 7-9 word struct, about 3 ns of call per array (bench_textures
+    --lookups: 14 ns for a call with the former 3 arrays and no work, 5 with none).
 
     Every filter but nearest is one loop of n probes (n = 1 but for anisotropic
     minification) at one box width: bilinear is the probe at width 0 (lod 0), trilinear
-    the probe at the footprint's larger axis.  The level (one log2) is chosen once: the
-    N probes of an anisotropic lookup share it."""
+    the probe at the footprint's larger axis.  The level is chosen once: the N probes
+    of an anisotropic lookup share it, and the level rows are read once for them.
+
+    Level selection: lod = log2(L) (L the footprint length in level-0 texels, from
+    log2(L^2) / 2 for trilinear), D = floor(lod) clamped to [0, top], f = lod - D.  D
+    is taken from the exponent bits of L (or L^2), which is floor(lod) exactly, so the
+    texel addresses do not wait for the log2; f still comes from math.log2, as before.
+    Where log2 rounds up to an integer that L lies just below, D is one less than
+    floor(log2(L)) and f = 1: the blend then gives level D + 1 (to the last bit of
+    float64) instead of level D + 1 with f = 0 (the levels agree at integer lods)."""
     if filt == FILTER_NEAREST:
         if is_checker:
-            return checker(params, t, u, v, 0.0)
-        return _nearest(texels, levels[first, 0], levels[first, 1], levels[first, 2], wrap,
-                        u, v)
+            return _word_checker(table, t, u, v, 0.0)
+        return _word_nearest(table, 4 + 4 * first, wrap, u, v)
     n = 1
     width = 0.0     # checker: the box width in cells
-    lod = 0.0       # image: the level of detail
+    d = 0           # image: the level floor(lod) and the blend fraction f
+    f = 0.0
     mu = 0.0
     mv = 0.0
+    top = n_levels - 1
     if filt != FILTER_BILINEAR:
         if is_checker:
-            sw = float(params[t, 0])
-            sh = float(params[t, 1])
+            p = _w(table, 0) + 8 * t
+            sw = float(_f32(_w(table, p)))
+            sh = float(_f32(_w(table, p + 1)))
         else:
-            sw = float(levels[first, 1])
-            sh = float(levels[first, 2])
+            sw = float(_w(table, 4 + 4 * first + 1))
+            sh = float(_w(table, 4 + 4 * first + 2))
         ax = dudx * sw
         ay = dvdx * sh
         bx = dudy * sw
@@ -315,13 +408,16 @@ def _sample_compiled(texels, levels, params, t, first, n_levels, is_checker, wra
         lb2 = bx * bx + by * by
         if filt == FILTER_TRILINEAR or max(la2, lb2) <= 1.0:
             # isotropic, and anisotropic magnification (nothing to gain from probes):
-            # lod = log2(sqrt(w2)) = log2(w2) / 2, without the sqrt's latency ahead of
-            # the texel addresses (the same lod to the last bit or two)
+            # lod = log2(sqrt(w2)) = log2(w2) / 2, D = floor(floor(log2(w2)) / 2)
             w2 = max(la2, lb2)
             if is_checker:
                 width = math.sqrt(w2)
-            elif w2 > _TINY * _TINY:
-                lod = 0.5 * math.log2(w2)
+            elif w2 > 1.0:      # lod > 0 (not NaN)
+                d = _exponent(w2) >> 1
+                if d >= top:
+                    d = top
+                else:
+                    f = 0.5 * math.log2(w2) - d
         else:
             la = math.sqrt(la2)
             lb = math.sqrt(lb2)
@@ -335,27 +431,61 @@ def _sample_compiled(texels, levels, params, t, first, n_levels, is_checker, wra
             # the major axis in uv units
             mu = ax / sw
             mv = ay / sh
-            if width > _TINY:
-                lod = math.log2(width)
-    d = 0
-    f = 0.0
+            if not is_checker and width > 1.0:
+                d = _exponent(width)
+                if d >= top:
+                    d = top
+                else:
+                    f = math.log2(width) - d
     if is_checker:
         if n == 1:
-            return checker(params, t, u, v, width)
-    else:
-        d, f = level_of_detail(n_levels, lod)
-        d += first
-        if n == 1:      # bilinear, trilinear, and anisotropic magnification: one probe
-            return _trilinear_at(texels, levels, d, f, wrap, u, v)
+            return _word_checker(table, t, u, v, width)
+        r = 0.0
+        g = 0.0
+        b = 0.0
+        for k in range(n):
+            s = (k + 0.5) / n - 0.5
+            pr, pg, pb = _word_checker(table, t, u + s * mu, v + s * mv, width)
+            r += pr
+            g += pg
+            b += pb
+        inv = 1.0 / n
+        return r * inv, g * inv, b * inv
+    # the one or two levels' rows, read once for all probes
+    row = 4 + 4 * (first + d)
+    base0 = _w(table, row)
+    w0 = _w(table, row + 1)
+    h0 = _w(table, row + 2)
+    fw0 = float(w0)
+    fh0 = float(h0)
+    two = f != 0.0
+    base1 = base0
+    w1 = w0
+    h1 = h0
+    if two:
+        base1 = _w(table, row + 4)
+        w1 = _w(table, row + 5)
+        h1 = _w(table, row + 6)
+    fw1 = float(w1)
+    fh1 = float(h1)
     r = 0.0
     g = 0.0
     b = 0.0
     for k in range(n):
-        s = (k + 0.5) / n - 0.5
-        if is_checker:
-            pr, pg, pb = checker(params, t, u + s * mu, v + s * mv, width)
-        else:
-            pr, pg, pb = _trilinear_at(texels, levels, d, f, wrap, u + s * mu, v + s * mv)
+        pu = u
+        pv = v
+        if n > 1:
+            s = (k + 0.5) / n - 0.5
+            pu = u + s * mu
+            pv = v + s * mv
+        pr, pg, pb = _word_bilinear(table, base0, w0, h0, fw0, fh0, wrap, pu, pv)
+        if two:
+            qr, qg, qb = _word_bilinear(table, base1, w1, h1, fw1, fh1, wrap, pu, pv)
+            pr = lerp(f, pr, qr)
+            pg = lerp(f, pg, qg)
+            pb = lerp(f, pb, qb)
+        if n == 1:
+            return pr, pg, pb
         r += pr
         g += pg
         b += pb
@@ -372,9 +502,9 @@ def sample(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     table entries as scalars, not the whole Textures bundle (about 20 arrays, each
     passed as a 7-9 word struct: a call that copied them cost about as much as the
     lookup itself)."""
-    return _sample_compiled(tex.texels, tex.levels, tex.params, t, tex.first_level[t],
-                            tex.n_levels[t], tex.kind[t] == TEX_CHECKER, tex.wrap[t],
-                            tex.filter[t], u, v, dudx, dvdx, dudy, dvdy)
+    return _sample_compiled(tex.levels, t, tex.first_level[t], tex.n_levels[t],
+                            tex.kind[t] == TEX_CHECKER, tex.wrap[t], tex.filter[t],
+                            u, v, dudx, dvdx, dudy, dvdy)
 
 
 @jit
