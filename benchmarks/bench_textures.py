@@ -17,6 +17,12 @@ frame; then the two issue-16 figures from the CPU times, which a loaded machine 
 less than wall times: trilinear's share of its frame and anisotropic's extra cost over
 the untextured frame as a ratio to trilinear's.
 
+The share counts everything a textured fragment does more than an untextured one: the
+fragment stage's uv, uv footprint and lookup call as well as the lookup.  The last
+variant, ``checker-pt``, a procedural checkerboard point-sampled (a lookup of two
+floors and no texel), shows the first part alone: its extra cost is printed as a share
+of the trilinear frame too.
+
 ``--lookups`` also times the lookup alone (``lookup._sample_compiled``, the one compiled
 call a textured fragment makes per texture), one thread, on every pixel's uv and uv
 footprint of the same frame (computed here by intersecting the pixel rays with the floor:
@@ -154,7 +160,9 @@ def main(argv=None) -> int:
                        image_io.srgb_decode(rng.integers(0, 256, (1024, 1024, 3)) / 255.0))
     variants = [("untextured", "[0.6, 0.6, 0.6]", None)] + [
         (f, "{texture: noise.png}", f) for f in ("nearest", "bilinear", "trilinear",
-                                                 "anisotropic")]
+                                                 "anisotropic")] + [
+        ("checker-pt", "{type: checker, scale: [64, 64], colors: [[0.9, 0.9, 0.9], "
+         "[0.1, 0.1, 0.1]]}", "nearest")]
     print(f"# {args.width}x{args.height}, {numba.get_num_threads()} threads, "
           f"{platform.processor() or platform.machine()}, numba {numba.__version__}, "
           "load average %.2f %.2f %.2f" % os.getloadavg())
@@ -193,10 +201,14 @@ def main(argv=None) -> int:
         extra = "" if name == "untextured" else f"{ms - base:+9.1f} ms ({100 * (ms - base) / ms:4.1f} %)"
         print(f"{name:<12} {ms:9.1f} {cpu_of[name]:8.1f} {fr:12.1f} {extra:>14}")
     if args.lookups:
-        _time_lookups(arrays.textures, args.width, args.height, args.repeats)
+        _time_lookups(dict(built)["trilinear"].textures, args.width, args.height,
+                      args.repeats)
     u, tri, an = cpu_of["untextured"], cpu_of["trilinear"], cpu_of["anisotropic"]
     print(f"# cpu: trilinear share of its frame {100 * (tri - u) / tri:.1f} % (target <= 15 %), "
           f"anisotropic / trilinear extra cost {(an - u) / (tri - u):.2f} (target <= 2)")
+    pt = cpu_of["checker-pt"]
+    print(f"# cpu: the textured path around the lookup (checker-pt's extra cost) is "
+          f"{100 * (pt - u) / tri:.1f} % of the trilinear frame")
     print("# load average at the end: %.2f %.2f %.2f" % os.getloadavg())
     return 0
 
