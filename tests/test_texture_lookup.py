@@ -172,7 +172,7 @@ def test_compiled_lookup_matches_the_reference_forms(wrap):
     for shape in ((16, 16, 3), (5, 12, 3)):
         img = rng.random(shape)
         tex = atlas_of(img, wrap=wrap, filt="trilinear")
-        first, nl, w_ = tex.first_level[0], tex.n_levels[0], tex.wrap[0]
+        first, w_ = tex.first_level[0], tex.wrap[0]
         sw, sh = float(tex.level_width[first]), float(tex.level_height[first])
         for u, v, ax, ay, bx, by in _random_footprints(rng, 300, max(shape[:2])):
             d = (ax, ay, bx, by)
@@ -224,6 +224,11 @@ def test_level_table_words():
         np.testing.assert_array_equal(got, tex.texels[off:off + w * h])
     np.testing.assert_array_equal(words[p:p + 8 * len(tex.params)].view(np.float32),
                                   tex.params.reshape(-1))
+    # texels are a view of the table's texel words (held once), also in a copy
+    assert np.shares_memory(tex.texels, words)
+    copy = A.copy_textures(tex)
+    assert np.shares_memory(copy.texels, copy.levels) and not np.shares_memory(copy.levels, words)
+    np.testing.assert_array_equal(copy.texels, tex.texels)
     # hand-built Textures (levels None) get the same table
     rebuilt = A.complete_textures(tex._replace(levels=None), 1)
     np.testing.assert_array_equal(rebuilt.levels, words)

@@ -243,6 +243,25 @@ def level_table(level_offset, level_width, level_height, texels=None, params=Non
     return out
 
 
+def table_texels(levels: np.ndarray, n_textures: int) -> np.ndarray:
+    """The (T, 3) float32 texels of a :func:`level_table` of ``n_textures`` textures, as
+    a view of its words (Textures.texels is this view: one copy of the texels)."""
+    t0 = int(levels[0]) + 8 * n_textures
+    return levels[t0:].view(np.float32).reshape(-1, 3)
+
+
+def copy_textures(textures: Textures) -> Textures:
+    """A copy of every array of ``textures``; texels stay a view of the copied levels
+    when they were one (:func:`table_texels`)."""
+    tied = (textures.levels is not None and textures.texels.size > 0
+            and np.shares_memory(textures.texels, textures.levels))
+    out = Textures(*(x.copy() if isinstance(x, np.ndarray) and not (tied and k == "texels")
+                     else x for k, x in zip(Textures._fields, textures)))
+    if tied:
+        out = out._replace(texels=table_texels(out.levels, len(out.params)))
+    return out
+
+
 def complete_materials(materials: Materials) -> Materials:
     """``materials`` with the optional issue-13 fields filled with their neutral values
     where a hand-built table left them None: ke = 0 (no emission), alpha = 1,

@@ -219,7 +219,7 @@ def _finish_textures(builder: "_TextureBuilder", texture_filter, materials) -> A
             return hit
         hit = A.Textures(*(_frozen(x) if isinstance(x, np.ndarray) else x for x in hit))
         _lru_put(_TEXTURES, key, hit)
-    return A.Textures(*(x.copy() if isinstance(x, np.ndarray) else x for x in hit))
+    return A.copy_textures(hit)
 
 
 def _pbr_row(m) -> tuple:

@@ -3,7 +3,10 @@
 Build-time only (plain Python and numpy).  Each distinct image texture (same file, same
 colorspace, same wrap and filter) gets one mipmap pyramid (mipmap.build_pyramid), built
 once however many materials use it; procedural checkers own no texels, only a row of
-``params``.
+``params``.  The compiled lookup reads all of it from one array, ``levels``
+(scene/arrays.level_table: the level rows, the checker parameters and the texels as
+int32 words, the same float32 values as ``texels`` and ``params``); ``texels`` is a
+view of its texel words, so the texels are held once.
 """
 from __future__ import annotations
 
@@ -73,10 +76,11 @@ class TextureAtlas:
         level_offset = cat(offsets, np.int64)
         level_width = cat(widths, np.int32)
         level_height = cat(heights, np.int32)
-        texels = cat(texels, np.float32, (0, 3))
         params = np.array([r[3] for r in self.rows], np.float32).reshape(-1, 8)
+        words = A.level_table(level_offset, level_width, level_height,
+                              cat(texels, np.float32, (0, 3)), params)
         return A.Textures(
-            texels=texels,
+            texels=A.table_texels(words, len(params)),
             level_offset=level_offset, level_width=level_width, level_height=level_height,
             first_level=np.array(first, np.int32), n_levels=np.array(count, np.int32),
             kind=np.array([r[0] for r in self.rows], np.int8),
@@ -94,4 +98,4 @@ class TextureAtlas:
             mat_pbr=np.ascontiguousarray(
                 np.asarray(mat_pbr, np.float32).reshape(-1, 6) if mat_pbr is not None
                 else np.zeros((len(mat_kd), 6)), np.float32),
-            levels=A.level_table(level_offset, level_width, level_height, texels, params))
+            levels=words)

@@ -128,9 +128,9 @@ def wrap_pair(i, n, mode):
 # per call site with no Numba-IR copying (Numba's inliner deep-copies a callee's IR per
 # call site, which cost seconds of cold compile), and no call: as ordinary compiled
 # functions LLVM kept wrap_pair and _bilinear out of line (a call per texel axis).
-# Words are read through _w, an unsigned index, so the texel addresses carry no
-# negative-index wraparound select, and the level is taken from the exponent bits of
-# the footprint (_exponent), so the texel addresses do not wait for the log2, which
+# Words are read by an unsigned index, so the texel addresses carry no negative-index
+# wraparound select, and the level is taken from the exponent bits of
+# the footprint, so the texel addresses do not wait for the log2, which
 # only the blend fraction needs.  The three measured on the bench_textures frame's
 # footprints (1 thread, the same results to the last bit): trilinear 57 -> 34 ns,
 # bilinear 44 -> 23, nearest 29 -> 12, anisotropic 127 -> 96.  The texel format is not
@@ -267,10 +267,13 @@ def sample_arrays(texels, levels, first_level, n_levels_, kind, wraps, params, t
 
 
 # ------------------------------------------------------------------ the compiled lookup
-# Words of Textures.levels (arrays.lookup_table): word 0 = P, the first word of the
-# checkers' parameters; level l's row at 4 + 4 l = (first texel word, width, height, 0);
-# texture t's 8 checker parameters at P + 8 t (float32 bits); texels 3 words each
-# (float32 bits: the same values as Textures.texels).
+# Words of Textures.levels (arrays.level_table), read as table[np.uint64(o)]: an
+# unsigned index, so Numba adds no negative-index wraparound select to the texel
+# addresses (written out, not a helper: each compiled helper costs ~0.1-0.2 s of cold
+# compile).  Word 0 = P, the first word of the checkers' parameters; level l's row at
+# 4 + 4 l = (first texel word, width, height, 0); texture t's 8 checker parameters at
+# P + 8 t (float32 bits); texels 3 words each (float32 bits: Textures.texels is a view
+# of them).
 
 @intrinsic
 def _f32(typingctx, word):
@@ -285,7 +288,8 @@ def _f32(typingctx, word):
 
 @intrinsic
 def _bits(typingctx, x):
-    """The int64 bit pattern of the float64 x."""
+    """The int64 bit pattern of the float64 x: for a normal x > 0, bits 52..62 hold
+    floor(log2(x)) + 1023."""
     if x != types.float64:
         return None
 
@@ -295,29 +299,17 @@ def _bits(typingctx, x):
 
 
 @fused
-def _w(table, o):
-    """Word o of the table (o >= 0: as an unsigned index, so Numba adds no
-    negative-index wraparound to the texel addresses)."""
-    return table[np.uint64(o)]
-
-
-@fused
-def _exponent(x):
-    """floor(log2(x)) for a normal float64 x > 0, from its exponent bits (exact)."""
-    return ((_bits(x) >> 52) & 0x7FF) - 1023
-
-
-@fused
 def _word_texel(table, o):
-    return (float(_f32(_w(table, o))), float(_f32(_w(table, o + 1))), float(_f32(_w(table, o + 2))))
+    return (float(_f32(table[np.uint64(o)])), float(_f32(table[np.uint64(o + 1)])),
+            float(_f32(table[np.uint64(o + 2)])))
 
 
 @fused
 def _word_nearest(table, row, wrap, u, v):
     """:func:`nearest_level` in the level whose row of the table starts at word ``row``."""
-    base = _w(table, row)
-    w = _w(table, row + 1)
-    h = _w(table, row + 2)
+    base = table[np.uint64(row)]
+    w = table[np.uint64(row + 1)]
+    h = table[np.uint64(row + 2)]
     i = wrap_index(int(math.floor(u * w)), w, wrap)
     j = wrap_index(int(math.floor((1.0 - v) * h)), h, wrap)
     return _word_texel(table, base + 3 * (j * w + i))
@@ -350,14 +342,14 @@ def _word_bilinear(table, base, w, h, fw, fh, wrap, u, v):
 @fused
 def _word_checker(table, t, u, v, width):
     """:func:`checker` with texture t's parameters read from the table."""
-    p = _w(table, 0) + 8 * t
-    val = (box_square(u * float(_f32(_w(table, p))), width)
-           * box_square(v * float(_f32(_w(table, p + 1))), width))
+    p = table[np.uint64(0)] + 8 * t
+    val = (box_square(u * float(_f32(table[np.uint64(p)])), width)
+           * box_square(v * float(_f32(table[np.uint64(p + 1)])), width))
     a = 0.5 * (1.0 + val)
     b = 0.5 * (1.0 - val)
-    return (a * float(_f32(_w(table, p + 2))) + b * float(_f32(_w(table, p + 5))),
-            a * float(_f32(_w(table, p + 3))) + b * float(_f32(_w(table, p + 6))),
-            a * float(_f32(_w(table, p + 4))) + b * float(_f32(_w(table, p + 7))))
+    return (a * float(_f32(table[np.uint64(p + 2)])) + b * float(_f32(table[np.uint64(p + 5)])),
+            a * float(_f32(table[np.uint64(p + 3)])) + b * float(_f32(table[np.uint64(p + 6)])),
+            a * float(_f32(table[np.uint64(p + 4)])) + b * float(_f32(table[np.uint64(p + 7)])))
 
 
 @outline
@@ -394,12 +386,12 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
     top = n_levels - 1
     if filt != FILTER_BILINEAR:
         if is_checker:
-            p = _w(table, 0) + 8 * t
-            sw = float(_f32(_w(table, p)))
-            sh = float(_f32(_w(table, p + 1)))
+            p = table[np.uint64(0)] + 8 * t
+            sw = float(_f32(table[np.uint64(p)]))
+            sh = float(_f32(table[np.uint64(p + 1)]))
         else:
-            sw = float(_w(table, 4 + 4 * first + 1))
-            sh = float(_w(table, 4 + 4 * first + 2))
+            sw = float(table[np.uint64(4 + 4 * first + 1)])
+            sh = float(table[np.uint64(4 + 4 * first + 2)])
         ax = dudx * sw
         ay = dvdx * sh
         bx = dudy * sw
@@ -408,12 +400,13 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
         lb2 = bx * bx + by * by
         if filt == FILTER_TRILINEAR or max(la2, lb2) <= 1.0:
             # isotropic, and anisotropic magnification (nothing to gain from probes):
-            # lod = log2(sqrt(w2)) = log2(w2) / 2, D = floor(floor(log2(w2)) / 2)
+            # lod = log2(sqrt(w2)) = log2(w2) / 2, D = floor(floor(log2(w2)) / 2), with
+            # floor(log2(x)) the unbiased exponent of x (x > 1: a normal number)
             w2 = max(la2, lb2)
             if is_checker:
                 width = math.sqrt(w2)
             elif w2 > 1.0:      # lod > 0 (not NaN)
-                d = _exponent(w2) >> 1
+                d = (((_bits(w2) >> 52) & 0x7FF) - 1023) >> 1
                 if d >= top:
                     d = top
                 else:
@@ -432,7 +425,7 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
             mu = ax / sw
             mv = ay / sh
             if not is_checker and width > 1.0:
-                d = _exponent(width)
+                d = ((_bits(width) >> 52) & 0x7FF) - 1023
                 if d >= top:
                     d = top
                 else:
@@ -453,9 +446,9 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
         return r * inv, g * inv, b * inv
     # the one or two levels' rows, read once for all probes
     row = 4 + 4 * (first + d)
-    base0 = _w(table, row)
-    w0 = _w(table, row + 1)
-    h0 = _w(table, row + 2)
+    base0 = table[np.uint64(row)]
+    w0 = table[np.uint64(row + 1)]
+    h0 = table[np.uint64(row + 2)]
     fw0 = float(w0)
     fh0 = float(h0)
     two = f != 0.0
@@ -463,9 +456,9 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
     w1 = w0
     h1 = h0
     if two:
-        base1 = _w(table, row + 4)
-        w1 = _w(table, row + 5)
-        h1 = _w(table, row + 6)
+        base1 = table[np.uint64(row + 4)]
+        w1 = table[np.uint64(row + 5)]
+        h1 = table[np.uint64(row + 6)]
     fw1 = float(w1)
     fh1 = float(h1)
     r = 0.0
