@@ -30,7 +30,7 @@ Hot loops
 :func:`closest_hit` and :func:`any_hit` allocate their traversal stack on every call.
 Kernels that trace many rays should allocate a :class:`Scratch` once per chunk of rays
 (:func:`new_scratch`) and call :func:`closest_hit_scratch` / :func:`any_hit_scratch`,
-which Numba inlines into the caller (no per-ray allocation and no per-call reference
+which LLVM inlines into the caller (@fused) (no per-ray allocation and no per-call reference
 counting of the arrays, which on 2 threads contends on shared cache lines).
 """
 from __future__ import annotations
@@ -40,7 +40,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.jit import band, hot, hot_inline, jit
+from ..core.jit import band, fused, hot, jit
 from ..core.parallel import run_ranges
 from .bvh import (
     BVH_MAX_LEAF,
@@ -208,7 +208,7 @@ def brute_any_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max):
     return False
 
 
-@hot_inline
+@fused
 def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
                         scratch):
     """:func:`closest_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
@@ -226,7 +226,7 @@ def closest_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min
     return brute_closest_hit(positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max)
 
 
-@hot_inline
+@fused
 def any_hit_scratch(accel, positions, indices, ox, oy, oz, dx, dy, dz, t_min, t_max,
                     scratch):
     """:func:`any_hit` with caller-provided :class:`Scratch` (inlined into the caller)."""
@@ -351,10 +351,11 @@ def intersect_rays(accel, positions, indices, origins, directions, t_min, t_max)
     """Closest hits of a batch of rays (see :func:`intersect_rays_into`).
 
     origins, directions : (r, 3) float32 or float64 (used as float64)
-    returns tri (r,) int32 (-1: miss), t (r,) float64 (inf: miss), b1 (r,) f8, b2 (r,) f8.
+    returns tri (r,) int64 (-1: miss), t (r,) float64 (inf: miss), b1 (r,) f8, b2 (r,) f8
+    (the types RayScene.intersect passes: one compiled variant of the ray kernel serves both).
     """
     r = origins.shape[0]
-    tri = np.empty(r, np.int32)
+    tri = np.empty(r, np.int64)
     tt = np.empty(r, np.float64)
     b1 = np.empty(r, np.float64)
     b2 = np.empty(r, np.float64)
