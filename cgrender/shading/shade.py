@@ -63,7 +63,8 @@ def shade_point_lit(materials, m, kdr, kdg, kdb, ksr, ksg, ksb, p, ker, keg, keb
     materials whose roughness is textured, textures/surface.surface_pbr); only ka comes
     from the material arrays."""
     ka = materials.ka
-    return shade_lit(float(ka[m, 0]), float(ka[m, 1]), float(ka[m, 2]), kdr, kdg, kdb,
+    f8 = np.float64     # as the fragment stage passes it: shade_lit compiles once
+    return shade_lit(f8(ka[m, 0]), f8(ka[m, 1]), f8(ka[m, 2]), kdr, kdg, kdb,
                      ksr, ksg, ksb, p, ker, keg, keb, lights, visibility,
                      px, py, pz, nx, ny, nz, vx, vy, vz)
 
@@ -75,9 +76,9 @@ def shade_lit(kar, kag, kab, kdr, kdg, kdb, ksr, ksg, ksb, p, ker, keg, keb, lig
     exponent p, ke): the loop :func:`shade_point_lit` runs.  Inlined by LLVM (@fused),
     so the rasterizer's per-sample loop calls it without passing the Materials bundle;
     compiled once per signature instead of Numba copying its IR into each caller (1.5 s
-    of the tracer's compile, first_picture).  Two signatures in practice: the fragment
-    stage passes ka as float64 (its per-material cache), the tracer as the material's
-    float32 (kept, so that both images stay bit for bit what they were)."""
+    of the tracer's compile, first_picture).  One signature: both backends pass every
+    value as float64 (the fragment stage from its per-material cache, the tracer through
+    :func:`shade_point_lit`), so a trace after a raster compiles it no more."""
     r = ker
     g = keg
     b = keb
