@@ -126,8 +126,8 @@ def _parse_aovs(value: str | None):
 
 
 #: first-run compile seconds per backend, measured on a 2-core machine (a hint only)
-COMPILE_SECONDS = {"raster": 18, "trace": 24}     # with the helper process (precompile.py)
-COMPILE_SECONDS_ALONE = {"raster": 32, "trace": 45}   # without it
+COMPILE_SECONDS = {"raster": 13, "trace": 19}     # with the helper process (precompile.py)
+COMPILE_SECONDS_ALONE = {"raster": 24, "trace": 40}   # without it
 
 
 def _precompile_if_cold(backend: str) -> None:
