@@ -252,15 +252,15 @@ def checker(params, t, u, v, width):
 def sample_filtered(tex, t, filt, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with filter ``filt`` (FILTER_*) and the given footprint:
     linear (r, g, b) as float64 (convenience form of :func:`sample_arrays`)."""
-    return sample_arrays(tex.texels, tex.levels, tex.first_level, tex.n_levels, tex.kind,
-                         tex.wrap, tex.params, t, filt, u, v, dudx, dvdx, dudy, dvdy)
+    return sample_arrays(tex.levels, tex.first_level, tex.n_levels, tex.kind, tex.wrap,
+                         t, filt, u, v, dudx, dvdx, dudy, dvdy)
 
 
 @jit_inline
-def sample_arrays(texels, levels, first_level, n_levels_, kind, wraps, params, t, filt,
+def sample_arrays(levels, first_level, n_levels_, kind, wraps, t, filt,
                   u, v, dudx, dvdx, dudy, dvdy):
-    """:func:`sample_filtered` on the Textures arrays passed one by one (``levels``:
-    Textures.levels)."""
+    """:func:`sample_filtered` on the Textures arrays it reads, passed one by one
+    (``levels``: Textures.levels, which holds the texels and checker parameters too)."""
     return _sample_compiled(levels, t, first_level[t], n_levels_[t],
                             kind[t] == TEX_CHECKER, wraps[t], filt,
                             u, v, dudx, dvdx, dudy, dvdy)
