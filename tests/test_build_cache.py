@@ -276,6 +276,20 @@ def test_content_hash_sees_every_bit_and_only_the_bytes():
     assert R.content_hash(w) != R.content_hash(w[[1, 0, 2, 3, 4, 5, 6, 7]])
 
 
+def test_content_hash_of_big_arrays_takes_the_kernel_and_sees_every_word():
+    # from HASH_KERNEL_MIN bytes on, the lane kernel: a flip in each lane and in the tail
+    n = R.HASH_KERNEL_MIN + 8 * 3 + 5
+    x = (np.arange(n, dtype=np.int64) * 131 % 251).astype(np.uint8)
+    h = R.content_hash(x)
+    assert len(h[4]) == 5 and R.content_hash(x.copy()) == h      # 5 tail bytes kept
+    small = R.content_hash(x[:R.HASH_KERNEL_MIN - 1])
+    assert small[4] == b"" and small != R.content_hash(x[:R.HASH_KERNEL_MIN - 2])
+    for i in (0, 9, 18, 27, n // 2, n - 6, n - 1):
+        y = x.copy()
+        y[i] ^= np.uint8(4)
+        assert R.content_hash(y) != h, i
+
+
 def test_traced_frames_of_a_moving_mesh_equal_fresh_builds(scene_file):
     """Two renders through the cache (reuse, then refit) equal renders with it cleared."""
     scene = cgrender.load_scene(scene_file)

@@ -233,12 +233,25 @@ def _lane_hashes(words):
     return out
 
 
+#: arrays of fewer bytes are hashed by hashlib's BLAKE2b (about 1 ms per MiB), not by
+#: :func:`_lane_hashes`, whose first-run compile (about 0.7 s) pays only for big meshes
+HASH_KERNEL_MIN = 1 << 20
+
+
 def content_hash(a: np.ndarray) -> tuple:
     """A 256-bit hash of the bytes of ``a`` (any dtype, shape, size) -> 4 ints plus the
     bytes left after the last whole 8-byte word; one pass at memory speed (the key of
     :func:`cached_accel`: about 3 ms for the positions and indices of 1.3M triangles,
-    where zlib's crc32 + adler32 took 16 ms, paid on every render and every tile)."""
+    where zlib's crc32 + adler32 took 16 ms, paid on every render and every tile).
+
+    Below HASH_KERNEL_MIN bytes the 4 ints are BLAKE2b's 256-bit digest of all the bytes
+    (no bytes left over); an array's size alone picks the way, so equal arrays always
+    hash alike."""
     m = np.ascontiguousarray(a).reshape(-1).view(np.uint8)    # any size, empty too
+    if m.shape[0] < HASH_KERNEL_MIN:
+        import hashlib
+        d = hashlib.blake2b(m, digest_size=32).digest()
+        return (*(int.from_bytes(d[i:i + 8], "little") for i in range(0, 32, 8)), b"")
     n8 = m.shape[0] // 8
     words = m[:8 * n8].view(np.uint64) if n8 else np.zeros(0, np.uint64)
     return (*(int(h) for h in _lane_hashes(words)), bytes(m[8 * n8:]))
@@ -280,13 +293,17 @@ def cached_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh"):
     if base is not None:
         accel = refit_bvh(base[0], positions, indices)
         built_ratio = base[1]
+        if built_ratio is None:     # measured at the first refit, not at every build
+            built_ratio = wide_area_ratio(base[0].bvh_wide, base[0].bvh_wide_i)
         outcome = "refit"
         if wide_area_ratio(accel.bvh_wide, accel.bvh_wide_i) > REBUILD_RATIO * built_ratio:
             accel = None                    # the old topology fits this pose badly
     if accel is None:
         accel = build_accel(positions, indices, kind)
-        built_ratio = (wide_area_ratio(accel.bvh_wide, accel.bvh_wide_i)
-                       if accel.kind == ACCEL_BVH else 1.0)
+        # the tree's quality as built, against which its refits are judged: measured
+        # when the first refit needs it (a render that never refits does not compile
+        # wide_area_ratio, about 0.7 s on a fresh cache)
+        built_ratio = None if accel.kind == ACCEL_BVH else 1.0
         outcome = "build"
     with _LOCK:
         ACCEL_COUNTS[outcome] += 1
