@@ -82,8 +82,10 @@ BVH_SAH_BINS = 16
 #: 0.70x at max_leaf 4, C_trav 1; 0.76x at 8, 3; k=6 0.71 -> 0.75, bunny 0.69 -> 0.71)
 BVH_TRAVERSAL_COST = 3.0
 
-METHOD_SAH = 0
-METHOD_MEDIAN = 1
+# The build kernels take the method as ``median``: None for "sah", True for "median".
+# Numba prunes ``if median is not None`` when the argument's type is None, so an SAH
+# build (the default) compiles a variant of the builder without the median split (Numba
+# prunes on None only: a median build's variant keeps the SAH code, never run).
 
 # how many levels the serial top of the build splits before the subtrees go parallel
 _PARALLEL_LEVELS = 3
@@ -519,11 +521,11 @@ def _median_split(box, prim, s, e, bounds, max_leaf, child):
 
 
 @jit
-def _split(box, prim, s, e, bounds, method, n_bins, max_leaf, c_trav, scr, child):
+def _split(box, prim, s, e, bounds, median, n_bins, max_leaf, c_trav, scr, child):
     n = e - s
     if n <= 1:
         return 0, 0
-    if method == METHOD_MEDIAN:
+    if median is not None:      # pruned at compile time (the type of median)
         return _median_split(box, prim, s, e, bounds, max_leaf, child)
     if n <= _SMALL:
         return _small_split(box, prim, s, e, bounds, max_leaf, c_trav, scr, child)
@@ -532,7 +534,7 @@ def _split(box, prim, s, e, bounds, method, n_bins, max_leaf, c_trav, scr, child
 
 @jit
 def _build_range(box, prim, start, end, bounds0, first_node, node_box, node_a, node_b,
-                 method, n_bins, max_leaf, c_trav, depth0):
+                 median, n_bins, max_leaf, c_trav, depth0):
     """Build the subtree over rows start..end into nodes first_node, first_node + 1, ...
 
     Returns (number of nodes written, maximum depth).  Depth-first pre-order: a node's
@@ -569,7 +571,7 @@ def _build_range(box, prim, start, end, bounds0, first_node, node_box, node_a, n
                 node_a[parent] = k
             for c in range(6):
                 node_box[k, c] = bounds[c]
-            mid, axis = _split(box, prim, s, e, bounds, method, n_bins, max_leaf, c_trav,
+            mid, axis = _split(box, prim, s, e, bounds, median, n_bins, max_leaf, c_trav,
                                scr, child)
             if mid == 0:
                 node_a[k] = s
@@ -607,7 +609,7 @@ def _grow2(a, cap):
 
 
 @jit
-def _split_top(box, prim, method, n_bins, max_leaf, c_trav, levels):
+def _split_top(box, prim, median, n_bins, max_leaf, c_trav, levels):
     """Split all rows for ``levels`` levels -> the top nodes in depth-first order.
 
     Returns (bounds (t, 12), a, b, kind, depth) where kind 0 is an interior node (a = top
@@ -656,7 +658,7 @@ def _split_top(box, prim, method, n_bins, max_leaf, c_trav, levels):
                 ta[k] = s
                 tc[k] = e
                 break
-            mid, axis = _split(box, prim, s, e, bounds, method, n_bins, max_leaf, c_trav,
+            mid, axis = _split(box, prim, s, e, bounds, median, n_bins, max_leaf, c_trav,
                                scr, child)
             if mid == 0:
                 tk[k] = 1
@@ -680,14 +682,14 @@ def _split_top(box, prim, method, n_bins, max_leaf, c_trav, levels):
 
 
 @parallel
-def _build_parallel(box, prim, method, n_bins, max_leaf, c_trav, levels):
+def _build_parallel(box, prim, median, n_bins, max_leaf, c_trav, levels):
     """The whole build, the subtrees below the top ``levels`` built in parallel.
 
     Each pending subtree of n rows gets a reserved slice of 2 n - 1 nodes in depth-first
     order; the unused tails are squeezed out afterwards and child links remapped, so the
     result is exactly the serial layout whatever the thread count.
     """
-    tbnd, ta, tc, tk, td = _split_top(box, prim, method, n_bins, max_leaf, c_trav, levels)
+    tbnd, ta, tc, tk, td = _split_top(box, prim, median, n_bins, max_leaf, c_trav, levels)
     t = tk.shape[0]
     first = np.zeros(t, np.int64)
     pos = 0
@@ -704,7 +706,7 @@ def _build_parallel(box, prim, method, n_bins, max_leaf, c_trav, levels):
     for q in prange(pend.shape[0]):
         k = pend[q]
         u, dmax = _build_range(box, prim, ta[k], tc[k], tbnd[k], first[k], node_box,
-                               node_a, node_b, method, n_bins, max_leaf, c_trav, td[k])
+                               node_a, node_b, median, n_bins, max_leaf, c_trav, td[k])
         used[k] = u
         depth[k] = dmax
     for k in range(t):
@@ -795,10 +797,10 @@ def build_bvh(positions: np.ndarray, indices: np.ndarray, method: str = "sah",
         raise ValueError(f"max_leaf must be in 1..{LEAF_MAX} and n_bins >= 2")
     if m >= 2 ** 27:
         raise ValueError("the BVH holds at most 2**27 triangles")
-    meth = METHOD_SAH if method == "sah" else METHOD_MEDIAN
+    median = None if method == "sah" else True     # (the note above _half_area)
     box = triangle_boxes(positions, indices)
     prim = np.arange(m, dtype=np.int32)
-    args = (meth, int(n_bins), int(max_leaf), float(traversal_cost))
+    args = (median, int(n_bins), int(max_leaf), float(traversal_cost))
     if m >= _PARALLEL_MIN:
         node_box, node_a, node_b, depth = _build_parallel(box, prim, *args, _PARALLEL_LEVELS)
     else:

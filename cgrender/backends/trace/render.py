@@ -270,7 +270,7 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
                                    traced.positions, traced.indices, *ray, stack_n, stack_t)),
                  (traced_triangle_surface, (
                      scene.textures, scene.frame_textures, traced.uvs, traced.positions,
-                     traced.indices, 0, 0.0, 0.0, traced.material_id.dtype.type(0),
+                     traced.indices, 0, 0.0, 0.0, np.int64(0),
                      scene.materials.kd, scene.materials.ks, scene.materials.ke,
                      scene.materials.shininess.dtype.type(0), *(0.0,) * 13))])
     # the same mesh again reuses its structure, a moved skin refits it (accel/refit.py)

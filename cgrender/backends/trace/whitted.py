@@ -70,6 +70,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ...accel import closest_hit_scratch
 from ...accel.intersect import ray_sphere
 from ...core.jit import hot_callee
@@ -212,7 +214,8 @@ def intersect_scene(scene, work, ox, oy, oz, dx, dy, dz, t_min, t_max):
         m = mesh.material_id[tri]
         if not may_cut(mats.alpha_cutoff, m):
             break
-        u, v = triangle_uv(mesh.uvs, mesh.indices, tri, 1.0 - b1 - b2, b1, b2)
+        # tri as int32, as the rasterizer's cut-out test passes it: one compiled variant
+        u, v = triangle_uv(mesh.uvs, mesh.indices, np.int32(tri), 1.0 - b1 - b2, b1, b2)
         if not is_cut(tex, mats.alpha, mats.alpha_cutoff, m, u, v):
             break
         lo = t      # cut away: continue the ray past this point
@@ -471,10 +474,12 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
                                       mesh.indices[index, 1], mesh.indices[index, 2],
                                       1.0 - b1 - b2, b1, b2)
             if needs_uv(tex, m):
+                # m as int64, the fragment stage's material type: the texture callees
+                # both backends share (surface_normal, frame_normal) compile once
                 (kdr, kdg, kdb, ksr, ksg, ksb, ker, keg, keb, nx, ny, nz,
                  shin) = traced_triangle_surface(
                     tex, scene.frame_textures, mesh.uvs, mesh.positions, mesh.indices, index,
-                    b1, b2, m, kd, ks, ke, shin, cr, cg, cb, dx, dy, dz,
+                    b1, b2, np.int64(m), kd, ks, ke, shin, cr, cg, cb, dx, dy, dz,
                     gx, gy, gz, nx, ny, nz, cone0 + spread * (plen + t))
             else:
                 kdr *= cr
