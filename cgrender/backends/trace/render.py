@@ -21,7 +21,6 @@ import time
 import numpy as np
 
 from ...accel import empty_accel, new_scratch
-from ...accel.kdtree import kd_closest_hit
 from ...accel.refit import cached_accel
 from ...core import precompile
 from ...core.constants import SELF_INTERSECTION_REL
@@ -48,6 +47,7 @@ from .whitted import (
     N_COUNTS,
     RAYS,
     TERMINATION,
+    surface,
     trace_sample,
 )
 
@@ -255,19 +255,16 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     bands = split(band, max(1, min(ROW_BATCH, (ROW_BATCH * 64) // max(int(spp), 1))), band0)
     if precompile.armed():      # cold cache: trace_rows compiles on the other core, with
         # the empty structure standing in for the real one (same type, accel/__init__.py)
-        # this process first compiles callees the helper reaches late: the KD-tree's walk
-        # (after the BVH's in accel.closest_hit_scratch) and the textured surface (after
-        # the whole scene intersection); it loads them.  The BVH build's compile then
-        # keeps this process as busy as the helper (the hit's surface and material and the
-        # brute-force walk, once compiled here too, left the helper idle at the end)
-        a = scene.accel
-        ray = (0.0,) * 8
-        stack_n, stack_t = np.empty(a.stack_size, np.int32), np.empty(2 * a.stack_size)
+        # this process first compiles callees the helper reaches late, the hit's surface
+        # and the textured surface (after the whole scene intersection), which the helper
+        # then loads; the BVH build's compile keeps this process about as busy as the
+        # helper.  (The KD-tree's walk, compiled here too, made this process the slower
+        # one once the build compiled less; the hit's material and the brute-force walk
+        # left the helper idle at the end.)
         work = new_work(view, settings, scene)
         precompile.start(
             [(trace_rows, (0, 0, view, settings, scene, out, counts, work))],
-            own=[(kd_closest_hit, (a.kd_bounds, a.kd_split, a.kd_node, a.kd_prims,
-                                   traced.positions, traced.indices, *ray, stack_n, stack_t)),
+            own=[(surface, (scene, work, settings.flat, 0, 0, *(0.0,) * 9)),
                  (traced_triangle_surface, (
                      scene.textures, scene.frame_textures, traced.uvs, traced.positions,
                      traced.indices, 0, 0.0, 0.0, np.int64(0),
