@@ -167,7 +167,20 @@ def run_renders(jobs, helper: bool = False) -> dict:
                     api.render(scene, backend=backend, aovs=("depth", "normal", "albedo"))
                 finally:
                     precompile.disarm()
+            if any(backend == "trace" for backend, _, _ in jobs):
+                _warm_accel_cache_kernels()
     return {"seconds": time.perf_counter() - t0, "kernels": compiled}
+
+
+def _warm_accel_cache_kernels() -> None:
+    """The kernels of the tracer's structure cache (accel/refit.py) that the tiny warm-up
+    scenes do not reach: the hash kernel of big meshes (small ones are hashed by
+    hashlib) and the tree-quality measure of a refit (animation frames)."""
+    from .accel import build_accel
+    from .accel.refit import HASH_KERNEL_MIN, content_hash, wide_area_ratio
+    content_hash(np.zeros(HASH_KERNEL_MIN, np.uint8))
+    a = build_accel(np.eye(3, dtype=np.float32), np.arange(3, dtype=np.int32).reshape(1, 3))
+    wide_area_ratio(a.bvh_wide, a.bvh_wide_i)
 
 
 def warmup_in_process(backend: str, helper: bool = False) -> dict:
