@@ -1083,9 +1083,14 @@ def eval_program_lanes(op, arg, param, start, end, px, py, pz, vs, xs, out):
 
     Scratch: vs (depth, LANES) value stack, xs (xdepth, 3, LANES) point stack (the
     current point of each lane is xs[xp, :, k]); px, py, pz, out (LANES,)."""
+    # the lane loops run to vs.shape[1] (= LANES), not the constant: with a trip count
+    # LLVM does not know, it vectorises them (and checks at run time that the arrays do
+    # not overlap), where it unrolled the constant 8 iterations into scalar code: half
+    # the time per point on the csg benchmark
+    nl = vs.shape[1]
     sp = 0
     xp = 0
-    for k in range(LANES):
+    for k in range(nl):
         xs[0, 0, k] = px[k]
         xs[0, 1, k] = py[k]
         xs[0, 2, k] = pz[k]
@@ -1093,14 +1098,13 @@ def eval_program_lanes(op, arg, param, start, end, px, py, pz, vs, xs, out):
         o = op[i]
         a = arg[i]
         if o < OP_BOUND_SPHERE:
-            for k in range(LANES):
-                vs[sp, k] = _primitive(o, a, param, xs[xp, 0, k], xs[xp, 1, k], xs[xp, 2, k])
+            _primitive_lanes(o, a, param, xs, xp, vs, sp)
             sp += 1
         elif o >= OP_UNION and o <= OP_SMOOTH_UNION:
             first = _combine_lanes(o, a, param, vs, sp)
             sp = first + 1
         elif o == OP_PUSH_XFORM:
-            for k in range(LANES):
+            for k in range(nl):
                 x, y, z = _push(param, a, xs[xp, 0, k], xs[xp, 1, k], xs[xp, 2, k])
                 xs[xp + 1, 0, k] = x
                 xs[xp + 1, 1, k] = y
@@ -1108,19 +1112,51 @@ def eval_program_lanes(op, arg, param, start, end, px, py, pz, vs, xs, out):
             xp += 1
         elif o == OP_POP_XFORM:
             xp -= 1
-            for k in range(LANES):
+            for k in range(nl):
                 vs[sp - 1, k] *= param[a]
-    for k in range(LANES):
+    for k in range(nl):
         out[k] = vs[0, k]
+
+
+@jit_inline
+def _primitive_lanes(o, a, param, xs, xp, vs, sp):
+    """vs[sp, k] = :func:`_primitive` at each lane's point xs[xp, :, k].  The op is
+    dispatched once, outside the loop over the lanes, so that each loop is straight-line
+    arithmetic on the lanes' columns (which LLVM vectorises); each lane's value is the
+    scalar helper's, bit for bit."""
+    nl = vs.shape[1]
+    if o == OP_SPHERE:
+        r = param[a]
+        for k in range(nl):
+            vs[sp, k] = _sd_sphere(xs[xp, 0, k], xs[xp, 1, k], xs[xp, 2, k], r)
+    elif o == OP_BOX:
+        bx = param[a]
+        by = param[a + 1]
+        bz = param[a + 2]
+        for k in range(nl):
+            vs[sp, k] = _sd_box(xs[xp, 0, k], xs[xp, 1, k], xs[xp, 2, k], bx, by, bz)
+    elif o == OP_TORUS:
+        big = param[a]
+        small = param[a + 1]
+        for k in range(nl):
+            x = xs[xp, 0, k]
+            y = xs[xp, 1, k]
+            z = xs[xp, 2, k]
+            u = math.sqrt(x * x + z * z) - big          # _len2 written out (a call would
+            vs[sp, k] = math.sqrt(u * u + y * y) - small  # keep the loop scalar)
+    else:
+        for k in range(LANES):
+            vs[sp, k] = _primitive(o, a, param, xs[xp, 0, k], xs[xp, 1, k], xs[xp, 2, k])
 
 
 @jit_inline
 def _combine_lanes(o, a, param, vs, sp):
     """:func:`_combine` on each lane's column of vs (depth, LANES); -> the result's slot."""
+    nl = vs.shape[1]
     if o == OP_SMOOTH_UNION:
         kk = param[a]
         first = sp - int(param[a + 1])
-        for lane in range(LANES):
+        for lane in range(nl):
             v = vs[first, lane]
             for k in range(first + 1, sp):
                 w = vs[k, lane]
@@ -1131,13 +1167,13 @@ def _combine_lanes(o, a, param, vs, sp):
     first = sp - a
     for k in range(first + 1, sp):
         if o == OP_UNION:
-            for lane in range(LANES):
+            for lane in range(nl):
                 vs[first, lane] = min(vs[first, lane], vs[k, lane])
         elif o == OP_INTERSECT:
-            for lane in range(LANES):
+            for lane in range(nl):
                 vs[first, lane] = max(vs[first, lane], vs[k, lane])
         else:
-            for lane in range(LANES):
+            for lane in range(nl):
                 vs[first, lane] = max(vs[first, lane], -vs[k, lane])
     return first
 

@@ -61,12 +61,13 @@ from either side.)
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from ...accel.intersect import inv_dir, slab_inv
 from ...accel.ray_queue import CHUNK, take_chunk, worker_ranges
-from ...core.jit import band, fused, jit, jit_inline
+from ...core.jit import band, fused, hot_callee, jit, jit_inline
 from ...core.parallel import run_ranges
 from ...geometry.implicit import (
     LANES,
@@ -483,20 +484,41 @@ def _next_ray(st, k, lane_ray, nxt, stop, op, arg, param, n, lip, lo, hi, origin
     return nxt
 
 
-@jit_inline
-def _trace_lanes(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
-                 t_max, tol, max_steps, start, end, out, relax):
-    """Rays start..end-1 of a lean program, LANES at a time (see above)."""
+class _Lanes(NamedTuple):
+    """Scratch of :func:`_trace_lanes` (allocated once per chunk by _trace_chunk): vs
+    (depth, LANES) and xs (xdepth, 3, LANES) the interpreter's stacks, st (LANES, _NS)
+    the lanes' march states, px, py, pz, fq (LANES,) the points and their field values,
+    lane_ray (LANES,) int64 each lane's ray (-1: none)."""
+
+    vs: np.ndarray
+    xs: np.ndarray
+    st: np.ndarray
+    px: np.ndarray
+    py: np.ndarray
+    pz: np.ndarray
+    fq: np.ndarray
+    lane_ray: np.ndarray
+
+
+@hot_callee
+def _trace_lanes(op, arg, param, lip, lo, hi, origins, directions, t_min, t_max, tol,
+                 max_steps, start, end, out, relax, scratch):
+    """Rays start..end-1 of a lean program, LANES at a time (see above).
+
+    Compiled without reference counting (``hot_callee``): it allocates nothing, and in a
+    function that counts references every array handed to the inlined helpers was
+    incref'd and decref'd (atomic operations) at each step of each lane, a fifth of the
+    march's time (measured with perf on the csg benchmark)."""
     n = op.shape[0]
     pstart = 1 if n > 0 and op[0] == OP_BOUND_SPHERE else 0
-    vs = np.empty((depth, LANES))
-    xs = np.empty((xdepth, 3, LANES))
-    st = np.zeros((LANES, _NS))
-    px = np.zeros(LANES)
-    py = np.zeros(LANES)
-    pz = np.zeros(LANES)
-    fq = np.empty(LANES)
-    lane_ray = np.empty(LANES, np.int64)
+    vs = scratch.vs
+    xs = scratch.xs
+    st = scratch.st
+    px = scratch.px
+    py = scratch.py
+    pz = scratch.pz
+    fq = scratch.fq
+    lane_ray = scratch.lane_ray
     nxt = start
     for k in range(LANES):
         nxt = _next_ray(st, k, lane_ray, nxt, end, op, arg, param, n, lip, lo, hi, origins,
@@ -531,8 +553,11 @@ def _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions
                  t_max, tol, max_steps, start, end, out, relax):
     n = op.shape[0]
     if is_lean(op, 0, n):
-        _trace_lanes(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
-                     t_max, tol, max_steps, start, end, out, relax)
+        scratch = _Lanes(np.empty((depth, LANES)), np.empty((xdepth, 3, LANES)),
+                         np.zeros((LANES, _NS)), np.zeros(LANES), np.zeros(LANES),
+                         np.zeros(LANES), np.empty(LANES), np.empty(LANES, np.int64))
+        _trace_lanes(op, arg, param, lip, lo, hi, origins, directions, t_min, t_max, tol,
+                     max_steps, np.int64(start), np.int64(end), out, relax, scratch)
         return
     vs = np.empty(depth)
     xs = np.empty((xdepth, 3))
