@@ -77,6 +77,12 @@ def _noop(i):
     return i
 
 
+def tile_rows(scene, tiles):
+    """The --tile-rows of ``tiles`` equal bands; None for tiles == 0: the default bands
+    of cgrender.distributed.tile_bands (what ``--workers N`` renders with)."""
+    return -(-scene.render.height // tiles) if tiles else None
+
+
 def best_of(fn, repeats):
     times = []
     for _ in range(repeats):
@@ -89,7 +95,7 @@ def best_of(fn, repeats):
 def bench_trace(runner, scene, tiles, repeats):
     from cgrender import distributed as D
 
-    rows = -(-scene.render.height // tiles)
+    rows = tile_rows(scene, tiles)
     D.render_frame(runner, scene, "trace", (), tile_rows=rows)          # warm-up
     return best_of(lambda: D.render_frame(runner, scene, "trace", (), tile_rows=rows), repeats)
 
@@ -147,7 +153,7 @@ def frame_breakdown(runner, scene, tiles, workers, frames=1):
 
     from cgrender import distributed as D
 
-    rows = -(-scene.render.height // tiles)
+    rows = tile_rows(scene, tiles)
     runner.client.run(D.task_log, True)
     c0 = time.process_time()
     walls = []
@@ -191,7 +197,7 @@ def tile_round_trip(scene, tiles):
     from cgrender import api
     from cgrender.film.film import Film
 
-    rows = -(-scene.render.height // tiles)
+    rows = tile_rows(scene, tiles) or -(-scene.render.height // 16)
     tile = api.render(scene, backend="trace", rows=(0, rows))
     film = Film(scene.render.width, scene.render.height)
     t0 = time.perf_counter()
@@ -211,7 +217,7 @@ def scaling_pairs(scene, tiles, pairs, threads):
 
     from cgrender import distributed as D
 
-    rows = -(-scene.render.height // tiles)
+    rows = tile_rows(scene, tiles)
     with D.executor(workers=1, threads=threads) as one, \
             D.executor(workers=2, threads=threads) as two:
         one.client.wait_for_workers(1)
@@ -227,8 +233,12 @@ def scaling_pairs(scene, tiles, pairs, threads):
             cpu_bound.append(sum(b1["busy_cpu"].values()) / max(b2["busy_cpu"].values()))
             loads.append((load, os.getloadavg()[0]))
             print(f"  pair: 1 worker {b1['wall']:.2f} s, 2 workers {b2['wall']:.2f} s -> "
-                  f"x{ratios[-1]:.2f} (CPU-bound x{cpu_bound[-1]:.2f}; tasks "
-                  f"{1e3 * b1['total']:.0f} / {1e3 * b2['total']:.0f} ms); load "
+                  f"x{ratios[-1]:.2f} (CPU-bound x{cpu_bound[-1]:.2f}; {b1['n']:.0f} / "
+                  f"{b2['n']:.0f} tasks of {1e3 * b1['total']:.0f} / {1e3 * b2['total']:.0f} ms, "
+                  f"outside them {1e3 * b1['outside']:.1f} / {1e3 * b2['outside']:.1f} ms per "
+                  f"task; workers busy {b1['busy_sum']:.2f} / "
+                  f"{', '.join(f'{v:.2f}' for v in b2['busy'].values())} s; client CPU "
+                  f"{b1['client_cpu']:.2f} / {b2['client_cpu']:.2f} s); load "
                   f"{load:.2f} -> {loads[-1][1]:.2f}")
     print(f"2 workers against 1 worker, {pairs} interleaved pairs: median x{st.median(ratios):.2f} "
           f"(min {min(ratios):.2f}, max {max(ratios):.2f}); CPU-bound median "
@@ -247,7 +257,9 @@ def main(argv=None):
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
     ap.add_argument("--spp", type=int, default=4)
-    ap.add_argument("--tiles", type=int, default=16)
+    ap.add_argument("--tiles", type=int, default=16,
+                    help="equal row bands per frame; 0: the default bands of "
+                         "distributed.tile_bands (shrinking, about 2 log2(rows) per worker)")
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--frame-size", type=int, nargs=2, default=(160, 120))
     ap.add_argument("--repeats", type=int, default=3)
@@ -320,7 +332,7 @@ def main(argv=None):
                       f"scenes built {c['scenes']}, BVH built {c['accel_build']} / reused "
                       f"{c['accel_hit']}" for c in builds.values()))
             src = D.scene_source(scene)
-            rows = -(-scene.render.height // args.tiles)
+            rows = tile_rows(scene, args.tiles) or 16
             small = [(src, "trace", (), (y, y + 1)) for y in range(0, rows * 20, rows)
                      if y + 1 <= scene.render.height][:20]
             overhead[("trace", w)] = round_trip_overhead(runner, D.render_task, small)

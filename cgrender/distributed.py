@@ -10,6 +10,17 @@ Tasks
   :class:`~cgrender.film.film.Film`.  Every pixel's samples are seeded by ``(seed, x, y)``
   and rows are traced independently, so the assembled film is bit-identical to a
   whole-frame render in one process.
+  Where a worker runs on the client's machine (always for ``workers=N``), it does not
+  send its tile back: the client keeps the frame in a file under :data:`SHARED_DIR`
+  (``/dev/shm``, memory) that it maps, and the worker writes the tile's rows into that
+  file (``os.pwrite``, one copy) and returns a :class:`TileWritten` receipt of a few
+  bytes.  No film is pickled, sent, received or pasted: at 4K that was about 0.5 s of
+  client CPU per frame, taken from the workers on this 2-core machine.  A worker that
+  cannot open the file (another machine) returns its film, which the client pastes into
+  the same frame.  The file is unlinked when the frame is done (the client's mapping, the
+  returned film's buffers, stays valid); a client that dies mid-frame leaves a file
+  ``cgrender-frame-*`` there.  Bands are sized by :func:`tile_bands`: large first,
+  smaller towards the end of the frame, so that the workers finish together.
 * ``raster``: the frame is one task (the rasterizer works on the whole frame).
 * ``regress``: one task per scene of the suite (:mod:`cgrender.regress`).
 
@@ -53,6 +64,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import mmap
 import os
 import threading
 import time
@@ -67,6 +79,9 @@ import numpy as np
 from .errors import CgrenderError
 
 SHIP_MODES = ("path", "data")
+#: where the client keeps a tiled frame that workers on its machine write into (Linux:
+#: tmpfs, memory); without it tiles travel back to the client as films
+SHARED_DIR = "/dev/shm"
 SHIP_LIMIT_BYTES = 512 * 2**20
 _CACHE_SIZE = 2
 _RENDER_LOCK = threading.Lock()
@@ -185,9 +200,11 @@ def _task_threads() -> int:
     return numba.get_num_threads()
 
 
-def render_task(source: SceneSource, backend: str, aovs=(), rows=None):
-    """Render ``source`` (or the band ``rows`` of it) and return the Film; the task's
-    times go to this process's :func:`task_log`."""
+def render_task(source: SceneSource, backend: str, aovs=(), rows=None, target=None):
+    """Render ``source`` (or the band ``rows`` of it) and return the Film, or, given a
+    ``target`` (:class:`FrameTarget`) this process can open, write the band into it and
+    return a :class:`TileWritten`; the task's times go to this process's
+    :func:`task_log`."""
     from . import api
 
     t0, c0 = time.perf_counter(), time.process_time()
@@ -200,13 +217,113 @@ def render_task(source: SceneSource, backend: str, aovs=(), rows=None):
         threads = _task_threads()
         film = api.render(scene, backend=backend, aovs=tuple(aovs), arrays=arrays, rows=rows,
                           stats=stats)
+    nbytes = film.rgb.nbytes + sum(a.nbytes for a in film.aovs.values())
+    result = film
+    if target is not None and rows is not None and target.write(film, rows[0]):
+        result = TileWritten(tuple(rows), nbytes)
     t3 = time.perf_counter()
     _TASK_LOG.append(TaskTimes(
         rows=rows, scene=t1 - t0, built=_BUILDS[0] != builds, wait=t2 - t1,
         setup=stats.get("build", 0.0), kernel=stats.get("trace", 0.0), total=t3 - t0,
-        cpu=time.process_time() - c0, threads=threads,
-        nbytes=film.rgb.nbytes + sum(a.nbytes for a in film.aovs.values())))
-    return film
+        cpu=time.process_time() - c0, threads=threads, nbytes=nbytes,
+        shared=result is not film))
+    return result
+
+
+@dataclass(frozen=True)
+class TileWritten:
+    """What :func:`render_task` returns for a band it wrote into the client's frame file
+    (:class:`FrameTarget`): its rows and the bytes written."""
+
+    rows: tuple
+    nbytes: int
+
+
+@dataclass(frozen=True)
+class FrameTarget:
+    """A frame file (:class:`SharedFrame`) as tasks see it: ``path``, the frame's
+    ``width`` and its buffers ``blocks``, ``(key, channels, byte offset)`` for "rgb" and
+    each AOV key, each (height, width, channels) float32 row-major from its offset."""
+
+    path: str
+    width: int
+    blocks: tuple
+
+    def write(self, film, y0: int) -> bool:
+        """Write ``film`` (a band of full rows) at row ``y0`` of each buffer -> False if
+        the file is not there (this worker is on another machine: send the film)."""
+        try:
+            fd = os.open(self.path, os.O_WRONLY)
+        except FileNotFoundError:
+            return False
+        try:
+            if film.width != self.width:
+                raise DistributedError(f"a tile {film.width} wide for a frame {self.width} wide")
+            for key, channels, offset in self.blocks:
+                buf = np.ascontiguousarray(film.rgb if key == "rgb" else film.aovs[key],
+                                           np.float32)
+                view = memoryview(buf).cast("B")
+                pos = offset + y0 * self.width * channels * 4
+                done = 0
+                while done < len(view):                 # pwrite may write less than asked
+                    done += os.pwrite(fd, view[done:], pos + done)
+        finally:
+            os.close(fd)
+        return True
+
+
+class SharedFrame:
+    """A tiled frame that workers on this machine write into (module docstring): a file
+    of :data:`SHARED_DIR` mapped here, ``film`` the Film whose buffers are views of the
+    mapping, ``target`` what the tasks get.  :meth:`create` returns None where there is
+    no such directory or not room for the frame (tiles then travel as films)."""
+
+    def __init__(self, path: str, film, target: FrameTarget):
+        self.path = path
+        self.film = film
+        self.target = target
+
+    @classmethod
+    def create(cls, width: int, height: int, aovs=()):
+        from .film.film import Film
+
+        film = Film(width, height, aovs)        # np.zeros / np.full: replaced below
+        buffers = [("rgb", film.rgb)] + list(film.aovs.items())
+        blocks, size = [], 0
+        for key, buf in buffers:
+            channels = buf.shape[2] if buf.ndim == 3 else 1
+            blocks.append((key, channels, size))
+            size += buf.nbytes
+        try:
+            fs = os.statvfs(SHARED_DIR)
+        except OSError:
+            return None
+        if fs.f_bavail * fs.f_frsize < 2 * size:             # leave the rest room too
+            return None
+        path = os.path.join(SHARED_DIR, f"cgrender-frame-{os.getpid()}-{uuid.uuid4().hex}")
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o600)
+        try:
+            os.ftruncate(fd, size)
+            mapping = mmap.mmap(fd, size)       # MAP_SHARED: sees the workers' writes
+        except OSError:
+            os.close(fd)
+            os.unlink(path)
+            return None
+        os.close(fd)
+        for (key, buf), (_, _, offset) in zip(buffers, blocks):
+            view = np.frombuffer(mapping, np.float32, buf.size, offset).reshape(buf.shape)
+            if key == "rgb":
+                film.rgb = view
+            else:
+                film.aovs[key] = view
+        return cls(path, film, FrameTarget(path, int(width), tuple(blocks)))
+
+    def unlink(self) -> None:
+        """Remove the file (the mapping, and so the film, stays valid)."""
+        try:
+            os.unlink(self.path)
+        except FileNotFoundError:
+            pass
 
 
 @dataclass(frozen=True)
@@ -220,7 +337,8 @@ class TaskTimes:
     the previous result, included); ``threads`` the Numba threads it ran on; ``nbytes``
     of the film it returns.  What a task costs
     beyond ``total`` (serialising and sending the film, scheduling, the client's
-    receiving and pasting) is measured by benchmarks/bench_distributed.py."""
+    receiving and pasting) is measured by benchmarks/bench_distributed.py; ``shared``:
+    the band was written into the client's frame file instead (:class:`FrameTarget`)."""
 
     rows: object
     scene: float
@@ -232,6 +350,7 @@ class TaskTimes:
     cpu: float
     threads: int
     nbytes: int
+    shared: bool = False
 
 
 def task_log(clear: bool = False) -> list:
@@ -345,6 +464,24 @@ def _import_distributed():
     return distributed
 
 
+#: Dask settings of the LocalCluster of ``workers=N`` (kept while it runs, so that a
+#: worker the nanny restarts gets them too).  One task per worker at a time: with
+#: Dask's default 1.1 a worker of one thread was sent a second band while it traced the
+#: first, and at the end of a frame that band waited there while the other worker
+#: idled.  The rest are the diagnostics a render does not need, whose timers woke every
+#: process many times a second (the statistical profiler every 10 ms, the event-loop
+#: tick every 20 ms, the memory monitor every 100 ms, the system monitor every 500 ms):
+#: an idle 2-worker cluster took 0.08 of a core (client, scheduler and nannies 0.03,
+#: each worker 0.025), 0.01 with these (measured).
+LOCAL_DASK_CONFIG = {
+    "distributed.scheduler.worker-saturation": 1.0,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+
+
 def local_cluster_kwargs(workers: int, threads: int | None = None) -> dict:
     """The LocalCluster settings of ``workers=N`` (see the module docstring); ``threads``
     replaces the ``cores // N`` Numba threads of each task (benchmarks)."""
@@ -362,7 +499,8 @@ def executor(workers: int | None = None, scheduler: str | None = None,
              threads: int | None = None):
     """Yield the runner for the options given: InProcess without either, a DaskRunner on
     a new LocalCluster of ``workers`` processes (``threads``: Numba threads per task,
-    default cores // workers), or on the cluster at ``scheduler``."""
+    default cores // workers; Dask configured with :data:`LOCAL_DASK_CONFIG` in this
+    process meanwhile), or on the cluster at ``scheduler`` (its own settings)."""
     if workers is None and scheduler is None:
         yield InProcess()
         return
@@ -386,34 +524,51 @@ def executor(workers: int | None = None, scheduler: str | None = None,
         finally:
             client.close()
         return
-    cluster = distributed.LocalCluster(**local_cluster_kwargs(int(workers), threads))
-    try:
-        client = distributed.Client(cluster, set_as_default=False)
+    import dask
+
+    with dask.config.set(LOCAL_DASK_CONFIG):
+        cluster = distributed.LocalCluster(**local_cluster_kwargs(int(workers), threads))
         try:
-            yield DaskRunner(client)
+            client = distributed.Client(cluster, set_as_default=False)
+            try:
+                yield DaskRunner(client)
+            finally:
+                client.close()
         finally:
-            client.close()
-    finally:
-        cluster.close()
+            cluster.close()
 
 
 # ---------------------------------------------------------------- frames and tiles
 
 def tile_bands(height: int, tile_rows: int | None, workers: int) -> list[tuple[int, int]]:
-    """Bands of rows ``[(y0, y1), ...]`` covering ``0..height``.
+    """Bands of rows ``[(y0, y1), ...]`` covering ``0..height``, top to bottom.
 
     ``tile_rows`` given: bands of that many rows (the last may be shorter).  Otherwise
-    about four bands per worker (so a slow or lost worker delays little), rounded up to a
-    multiple of the tracer's 16-row batch.
+    shrinking bands (factoring, as in guided self-scheduling): rounds of ``workers``
+    bands, each of ``ceil(rows left / (2 workers))`` rows rounded up to a multiple of the
+    tracer's 16-row batch, so the first bands carry most of the frame (few tasks) and the
+    last ones are 16 rows (the workers, taking bands as they finish, end within about one
+    small band of each other; with equal bands the last worker ran on alone for up to a
+    band's time, a third of a second at 4K with 16 bands).
     """
     from .backends.trace.render import ROW_BATCH
 
-    if tile_rows is None:
-        per = -(-height // (4 * max(1, workers)))
-        tile_rows = max(ROW_BATCH, -(-per // ROW_BATCH) * ROW_BATCH)
-    if tile_rows < 1:
-        raise DistributedError(f"--tile-rows must be >= 1, got {tile_rows}")
-    return [(y0, min(height, y0 + tile_rows)) for y0 in range(0, height, tile_rows)]
+    if tile_rows is not None:
+        if tile_rows < 1:
+            raise DistributedError(f"--tile-rows must be >= 1, got {tile_rows}")
+        return [(y0, min(height, y0 + tile_rows)) for y0 in range(0, height, tile_rows)]
+    w = max(1, int(workers))
+    bands: list[tuple[int, int]] = []
+    y = 0
+    while y < height:
+        size = -(-(height - y) // (2 * w))
+        size = max(ROW_BATCH, -(-size // ROW_BATCH) * ROW_BATCH)
+        for _ in range(w):
+            if y >= height:
+                break
+            bands.append((y, min(height, y + size)))
+            y += size
+    return bands
 
 
 def render_frame(runner, scene, backend: str, aovs=(), overrides: dict | None = None,
@@ -433,12 +588,26 @@ def render_frame(runner, scene, backend: str, aovs=(), overrides: dict | None = 
         return film
     width, height = scene.render.width, scene.render.height
     bands = tile_bands(height, tile_rows, runner.workers)
-    film = Film(width, height, aovs)
-    # each tile is pasted as it arrives: the copy (and the first touch of the frame's
-    # pages, 130 ms for a 4K frame) overlaps the workers' tracing instead of following
-    # it, and only the tiles in flight are held, not the whole frame twice
-    runner.map(render_task, [(source, backend, tuple(aovs), b) for b in bands], progress,
-               scatter=share, sink=lambda i, tile: film.paste(tile, bands[i][0]))
+    shared = SharedFrame.create(width, height, aovs) if isinstance(runner, DaskRunner) else None
+    film = Film(width, height, aovs) if shared is None else shared.film
+    target = None if shared is None else shared.target
+
+    def sink(i, tile):
+        # a film (no shared frame, or a worker on another machine) is pasted as it
+        # arrives: the copy overlaps the workers' tracing, and only the tiles in flight
+        # are held, not the whole frame twice
+        if isinstance(tile, TileWritten):
+            if tile.rows != tuple(bands[i]):
+                raise DistributedError(f"tile {i} wrote rows {tile.rows}, not {bands[i]}")
+        else:
+            film.paste(tile, bands[i][0])
+
+    try:
+        runner.map(render_task, [(source, backend, tuple(aovs), b, target) for b in bands],
+                   progress, scatter=share, sink=sink)
+    finally:
+        if shared is not None:
+            shared.unlink()
     return film
 
 

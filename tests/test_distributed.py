@@ -2,6 +2,7 @@
 LocalCluster (2 worker processes on 127.0.0.1), a worker killed mid-run."""
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import sys
@@ -65,8 +66,19 @@ def assert_same_film(a: Film, b: Film):
 # ---------------------------------------------------------------- no cluster needed
 
 def test_tile_bands_cover_the_image_in_row_batches():
-    bands = D.tile_bands(100, None, 2)                      # ~4 per worker, multiples of 16
-    assert bands == [(0, 16), (16, 32), (32, 48), (48, 64), (64, 80), (80, 96), (96, 100)]
+    # rounds of 2 bands of ceil(rows left / 4) rows, rounded up to 16: 480 rows
+    # -> 120 -> 128, then 224 left -> 56 -> 64, 96 -> 24 -> 32, 32 -> 8 -> 16
+    bands = D.tile_bands(480, None, 2)
+    assert [b - a for a, b in bands] == [128, 128, 64, 64, 32, 32, 16, 16]
+    assert bands[0][0] == 0 and all(b[1] == c[0] for b, c in zip(bands, bands[1:]))
+    assert bands[-1][1] == 480
+    assert D.tile_bands(100, None, 2) == [(0, 32), (32, 64), (64, 80), (80, 96), (96, 100)]
+    for h, w in ((2160, 1), (2160, 2), (2160, 8), (1, 3), (17, 2)):
+        bands = D.tile_bands(h, None, w)
+        assert [y for b in bands for y in range(*b)] == list(range(h))   # each row once
+        assert all(y0 % 16 == 0 for y0, _ in bands)        # whole row batches
+        sizes = [b - a for a, b in bands]
+        assert sizes == sorted(sizes, reverse=True)          # shrinking
     assert D.tile_bands(10, 3, 8) == [(0, 3), (3, 6), (6, 9), (9, 10)]
     with pytest.raises(D.DistributedError):
         D.tile_bands(10, 0, 1)
@@ -135,6 +147,60 @@ def test_tiles_on_two_workers_equal_the_in_process_render(cluster, scene_file, w
                           progress=lambda done, total: seen.append((done, total)))
     assert_same_film(film, whole)
     assert seen == [(k, 5) for k in range(1, 6)]           # progress over completed tiles
+
+
+def test_tiles_are_written_into_the_shared_frame_and_nothing_is_left_behind(cluster,
+                                                                           scene_file, whole):
+    """Workers on this machine write their bands into the client's frame file (every
+    task logs shared=True), the film is right, and the file is gone afterwards."""
+    _, client = cluster
+    client.run(D.task_log, True)
+    before = set(os.listdir(D.SHARED_DIR))
+    film = D.render_frame(D.DaskRunner(client), cgrender.load_scene(scene_file), "trace",
+                          AOVS, tile_rows=8)
+    assert_same_film(film, whole)
+    tasks = [t for log in client.run(D.task_log, True).values() for t in log]
+    assert len(tasks) == 5 and all(t.shared for t in tasks)
+    assert set(os.listdir(D.SHARED_DIR)) == before
+
+
+def test_a_frame_target_writes_rows_of_each_buffer_or_says_it_cannot():
+    shared = D.SharedFrame.create(6, 5, ("depth", "normal"))
+    try:
+        tile = Film(6, 2, ("depth", "normal"))
+        tile.rgb[...] = np.arange(36, dtype=np.float32).reshape(2, 6, 3)
+        tile.aovs["Z"][...] = 7.0
+        tile.aovs["N"][...] = -1.0
+        assert shared.target.write(tile, 3)
+        film = shared.film
+        assert np.array_equal(film.rgb[3:5], tile.rgb) and not film.rgb[:3].any()
+        assert (film.aovs["Z"][3:5] == 7.0).all() and not film.aovs["Z"][:3].any()
+        assert (film.aovs["N"][3:5] == -1.0).all() and not film.aovs["N"][:3].any()
+    finally:
+        shared.unlink()
+    assert not os.path.exists(shared.path)
+    assert film.rgb[4, 5, 2] == 35.0                        # the mapping outlives the file
+    assert not shared.target.write(tile, 0)                 # another machine: no file
+
+
+def test_a_worker_that_cannot_reach_the_frame_file_sends_its_film(cluster, scene_file,
+                                                                  whole, monkeypatch):
+    """As a worker on another machine does: its bands travel back and are pasted."""
+    _, client = cluster
+    real = D.SharedFrame.create
+
+    def elsewhere(*args):
+        shared = real(*args)
+        return D.SharedFrame(shared.path, shared.film, dataclasses.replace(
+            shared.target, path=shared.path + "-not-here"))
+
+    monkeypatch.setattr(D.SharedFrame, "create", staticmethod(elsewhere))
+    client.run(D.task_log, True)
+    film = D.render_frame(D.DaskRunner(client), cgrender.load_scene(scene_file), "trace",
+                          AOVS, tile_rows=16)
+    assert_same_film(film, whole)
+    tasks = [t for log in client.run(D.task_log, True).values() for t in log]
+    assert len(tasks) == 3 and not any(t.shared for t in tasks)
 
 
 @pytest.mark.parametrize("ship", D.SHIP_MODES)
