@@ -105,7 +105,8 @@ def _read_binary(data, pos, count, props, order, name):
                         # a list's values stay a (count, k) view into the file's bytes
                         res[pname] = rec[pname] if item is None else (
                             rec[pname],
-                            np.arange(count + 1, dtype=np.int64) * lengths[pname])
+                            np.arange(0, (count + 1) * lengths[pname], lengths[pname],
+                                      dtype=np.int64))
                     return res, pos + dt.itemsize * count
     # general: row by row
     cols: dict = {p[0]: [] for p in props}
