@@ -49,7 +49,10 @@ drifts during the run moves both halves of a pair alike; the median ratio of the
 and their spread are printed with the load average of each pair, beside the CPU-bound
 speed-up (what the 2 workers would reach with a core each and an idle client) from the
 process CPU times of the tasks: the sum over the 1 worker's tasks / the larger of the 2
-workers' sums (under load the wall times say more about the other processes).
+workers' sums (under load the wall times say more about the other processes), and the
+ratio of the frames' times on cores of their own, estimated from whole-process CPU
+times: ``max(largest worker process CPU, (sum of the worker processes' CPU + the
+client's) / W)`` for each cluster (the client's CPU includes the scheduler's).
 
 With n fixed, tasks run out before workers do: beyond W = n the speed-up is flat, so the
 estimate also gives n = W tasks of the same total work (the ``--tiles`` a user would pick
@@ -155,6 +158,7 @@ def frame_breakdown(runner, scene, tiles, workers, frames=1):
 
     rows = tile_rows(scene, tiles)
     runner.client.run(D.task_log, True)
+    w0 = runner.client.run(time.process_time)
     c0 = time.process_time()
     walls = []
     for _ in range(frames):
@@ -162,6 +166,8 @@ def frame_breakdown(runner, scene, tiles, workers, frames=1):
         D.render_frame(runner, scene, "trace", (), tile_rows=rows)
         walls.append(time.perf_counter() - t0)
     client_cpu = (time.process_time() - c0) / frames
+    w1 = runner.client.run(time.process_time)
+    proc_cpu = {w: (w1[w] - w0[w]) / frames for w in w0}
     logs = runner.client.run(D.task_log, True)
     tasks = [t for log in logs.values() for t in log]
     n = len(tasks) / frames
@@ -174,7 +180,11 @@ def frame_breakdown(runner, scene, tiles, workers, frames=1):
         kernel=st.median(t.kernel for t in tasks), total=st.median(t.total for t in tasks),
         cpu=st.median(t.cpu for t in tasks), mb=st.median(t.nbytes for t in tasks) / 2**20,
         built=sum(t.built for t in tasks), threads=sorted({t.threads for t in tasks}), busy=busy, busy_sum=sum(busy.values()),
-        busy_cpu=busy_cpu,
+        busy_cpu=busy_cpu, proc_cpu=proc_cpu,
+        # the frame on ``workers`` cores of its own: no worker process (task threads and
+        # Dask's alike) finishes before its CPU time, and the client's (scheduler
+        # included) shares the cores with them
+        two_core=max(max(proc_cpu.values()), (sum(proc_cpu.values()) + client_cpu) / workers),
         outside=(workers * wall - sum(busy.values())) / n)
 
 
@@ -224,16 +234,18 @@ def scaling_pairs(scene, tiles, pairs, threads):
         two.client.wait_for_workers(2)
         for r in (one, two):                                    # warm-up: kernels, scene
             D.render_frame(r, scene, "trace", (), tile_rows=rows)
-        ratios, loads, cpu_bound = [], [], []
+        ratios, loads, cpu_bound, cores = [], [], [], []
         for _ in range(pairs):
             load = os.getloadavg()[0]
             b1 = frame_breakdown(one, scene, tiles, 1)
             b2 = frame_breakdown(two, scene, tiles, 2)
             ratios.append(b1["wall"] / b2["wall"])
             cpu_bound.append(sum(b1["busy_cpu"].values()) / max(b2["busy_cpu"].values()))
+            cores.append(b1["two_core"] / b2["two_core"])
             loads.append((load, os.getloadavg()[0]))
             print(f"  pair: 1 worker {b1['wall']:.2f} s, 2 workers {b2['wall']:.2f} s -> "
-                  f"x{ratios[-1]:.2f} (CPU-bound x{cpu_bound[-1]:.2f}; {b1['n']:.0f} / "
+                  f"x{ratios[-1]:.2f} (CPU-bound x{cpu_bound[-1]:.2f}, on cores of their own "
+                  f"x{cores[-1]:.2f}; {b1['n']:.0f} / "
                   f"{b2['n']:.0f} tasks of {1e3 * b1['total']:.0f} / {1e3 * b2['total']:.0f} ms, "
                   f"outside them {1e3 * b1['outside']:.1f} / {1e3 * b2['outside']:.1f} ms per "
                   f"task; workers busy {b1['busy_sum']:.2f} / "
@@ -242,7 +254,9 @@ def scaling_pairs(scene, tiles, pairs, threads):
                   f"{load:.2f} -> {loads[-1][1]:.2f}")
     print(f"2 workers against 1 worker, {pairs} interleaved pairs: median x{st.median(ratios):.2f} "
           f"(min {min(ratios):.2f}, max {max(ratios):.2f}); CPU-bound median "
-          f"x{st.median(cpu_bound):.2f}; load average {min(l[0] for l in loads):.2f}.."
+          f"x{st.median(cpu_bound):.2f}; on cores of their own (process CPU times, client "
+          f"included) median x{st.median(cores):.2f}; load average "
+          f"{min(l[0] for l in loads):.2f}.."
           f"{max(l[1] for l in loads):.2f}")
 
 

@@ -79,7 +79,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 from numba import prange
 
-from ..core.jit import fused, jit, jit_inline, parallel
+from ..core.jit import fused, hot, jit, jit_inline, parallel
 from ..errors import CgrenderError
 
 # ----------------------------------------------------------------------------- opcodes
@@ -1196,8 +1196,11 @@ def is_lean(op, start, end):
     return True
 
 
-eval_program = jit(_eval_program)
-eval_program_lean = jit(_eval_program_lean)
+# without reference counting (``hot``): they allocate nothing, and a function that counts
+# references increfs and decrefs (atomically) each array argument at every call, once per
+# step of a march
+eval_program = hot(_eval_program)
+eval_program_lean = hot(_eval_program_lean)
 #: the lean interpreter inlined at the Numba-IR level, for the one call site of the
 #: sphere tracer's march: a call between Numba functions passes each of the six arrays
 #: as a seven-field struct, which cost as much as the evaluation itself (measured); the

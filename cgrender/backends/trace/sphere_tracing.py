@@ -46,9 +46,13 @@ without grids or expressions is marched LANES (8) rays at a time.  One pass of
 implicit.eval_program_lanes evaluates the field at every lane's next point, then each
 lane takes its step by the rules above (_advance, in the same order as the single-ray
 march), and a lane whose ray has ended takes the next ray of the chunk.  The op dispatch
-is paid once for the lanes and their independent arithmetic overlaps, where one ray's
-steps wait on each other: 0.75x the CPU time per ray on the csg benchmark, 0.6x on the
-torus.  Each ray's t is the single-ray march's, bit for bit.
+is paid once for the lanes, each primitive's loop over the lanes is vectorised (AVX2:
+four lanes per instruction), and the lanes' independent arithmetic overlaps, where one
+ray's steps wait on each other: 0.6-0.7x the CPU time per ray of the single-ray march
+(:func:`sphere_trace`) on the csg benchmark, 0.5-0.6x on the torus and the sphere
+(measured one thread, loaded machine).  The lanes loop runs without reference counting
+(it allocates nothing; counting cost a fifth of its time).  Each ray's t is the
+single-ray march's, bit for bit.
 
 Normals: the normalised central-difference gradient::
 
@@ -67,7 +71,7 @@ import numpy as np
 
 from ...accel.intersect import inv_dir, slab_inv
 from ...accel.ray_queue import CHUNK, take_chunk, worker_ranges
-from ...core.jit import band, fused, hot_callee, jit, jit_inline
+from ...core.jit import band, fused, hot, hot_callee, jit, jit_inline
 from ...core.parallel import run_ranges
 from ...geometry.implicit import (
     LANES,
@@ -247,7 +251,9 @@ def _sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, d
         phase = _MARCH
 
 
-sphere_trace = jit(_sphere_trace)
+#: the renderer's per-ray march; ``hot`` (no reference counting: it allocates nothing)
+#: took 0.87-0.93x the time per ray of the counting build on the benchmark shapes
+sphere_trace = hot(_sphere_trace)
 #: the same march inlined at the Numba-IR level, for the ray loop of the batch query
 #: (_trace_chunk): a call passes the eight arrays as structs, about 60 words per ray
 _sphere_trace_inline = jit_inline(_sphere_trace)
@@ -260,7 +266,7 @@ def _accept(t, t_min, t_max):
     return False, 0.0
 
 
-@jit
+@hot
 def field_normal(op, arg, param, start, end, px, py, pz, h, vs, xs, ds):
     """Unit central-difference gradient of the field at p (see the module docstring);
     (0, 0, 0) where the gradient vanishes."""
