@@ -31,7 +31,8 @@ How the scene reaches a worker (``ship``)
   file and its meshes must be at the same path on every worker (a shared filesystem —
   always true for the local cluster).  Task messages stay a few hundred bytes.
 * ``"data"``: the client builds the scene arrays once and scatters them (with the scene
-  IR) to every worker; no files are needed on the workers.  The payload is limited to
+  IR) to every worker; no files are needed on the workers.  The texels travel once:
+  Textures.texels, a view of Textures.levels, is left out and made again on the worker.  The payload is limited to
   :data:`SHIP_LIMIT_BYTES` (512 MiB); beyond that ship by path.
 
 Either way a worker keeps the last :data:`_CACHE_SIZE` built scenes, so all tiles of a
@@ -156,12 +157,35 @@ def scene_source(scene, overrides: dict | None = None, ship: str = "path") -> Sc
     from .scene.build import build_arrays
 
     arrays = build_arrays(scene)
-    size = _nbytes(tuple(arrays))
+    size = _nbytes(tuple(_untie(arrays)))
     if size > SHIP_LIMIT_BYTES:
         raise DistributedError(
             f"the scene's arrays are {size / 2**20:.0f} MiB, over the {SHIP_LIMIT_BYTES // 2**20} "
             "MiB limit for shipping scene data; ship by path (a shared filesystem) instead")
-    return SceneSource(key="data:" + uuid.uuid4().hex, scene=scene, arrays=arrays)
+    return SceneSource(key="data:" + uuid.uuid4().hex, scene=scene, arrays=_untie(arrays))
+
+
+def _untie(arrays):
+    """``arrays`` to ship: Textures.texels, when it is a view of Textures.levels
+    (scene.arrays.table_texels), is left out (None), since pickling the view would send
+    every texel twice (a view pickles as a copy of its data); :func:`_tie` makes the
+    view again on the worker."""
+    tex = arrays.textures
+    if (tex is not None and tex.levels is not None and tex.texels.size > 0
+            and np.shares_memory(tex.texels, tex.levels)):
+        return arrays._replace(textures=tex._replace(texels=None))
+    return arrays
+
+
+def _tie(arrays):
+    """The inverse of :func:`_untie`."""
+    tex = arrays.textures
+    if tex is not None and tex.texels is None:
+        from .scene.arrays import table_texels
+
+        return arrays._replace(textures=tex._replace(
+            texels=table_texels(tex.levels, len(tex.params))))
+    return arrays
 
 
 def _built(source: SceneSource):
@@ -171,7 +195,7 @@ def _built(source: SceneSource):
             _SCENES.move_to_end(source.key)
             return _SCENES[source.key]
     if source.path is None:
-        built = (source.scene, source.arrays)
+        built = (source.scene, _tie(source.arrays))
     else:
         from .scene.build import build_arrays
         from .scene.loader import load_scene

@@ -331,3 +331,43 @@ def test_animate_frames_on_the_cluster_equal_in_process(cluster, tmp_path):
     frames = [(tmp_path / f"a_{k:02d}.png", tmp_path / f"b_{k:02d}.png") for k in range(4)]
     assert all(a.read_bytes() == b.read_bytes() for a, b in frames)
     assert frames[0][0].read_bytes() != frames[3][0].read_bytes()     # the wheel turns
+
+
+TEXTURED = """
+render: {{width: 32, height: 24, spp: 1}}
+camera: {{position: [0, 0, 3], look_at: [0, 0, 0], fov: 45}}
+lights:
+  - {{type: point, position: [2, 4, 3], intensity: [20, 20, 20]}}
+materials:
+  tex: {{kd: {{texture: {png}, filter: bilinear}}}}
+objects:
+  - {{primitive: sphere, radius: 0.8, material: tex}}
+"""
+
+
+def test_shipped_arrays_carry_the_texels_once(tmp_path):
+    """Textures.texels is a view of Textures.levels: a scene shipped as data leaves the
+    view out (it would pickle as a second copy) and the worker's arrays make it again."""
+    import pickle
+
+    from cgrender.film.image_io import write_png
+
+    png = tmp_path / "t.png"
+    rng = np.random.default_rng(1)
+    write_png(png, rng.uniform(0, 1, (64, 64, 3)))
+    path = tmp_path / "scene.yaml"
+    path.write_text(TEXTURED.format(png=png))
+    scene = cgrender.load_scene(path)
+    src = D.scene_source(scene, ship="data")
+    tex = src.arrays.textures
+    assert tex.texels is None and tex.levels.nbytes > 64 * 64 * 3 * 4   # the mip chain
+    assert len(pickle.dumps(src.arrays.textures)) < 1.2 * tex.levels.nbytes
+    shipped = pickle.loads(pickle.dumps(src))
+    _, arrays = D._built(shipped)
+    from cgrender.scene.build import build_arrays
+
+    full = build_arrays(scene).textures
+    assert np.array_equal(arrays.textures.texels, full.texels)
+    assert np.shares_memory(arrays.textures.texels, arrays.textures.levels)
+    assert np.array_equal(api.render(scene, backend="trace", arrays=arrays).rgb,
+                          api.render(scene, backend="trace").rgb)
