@@ -46,9 +46,13 @@ without grids or expressions is marched LANES (8) rays at a time.  One pass of
 implicit.eval_program_lanes evaluates the field at every lane's next point, then each
 lane takes its step by the rules above (_advance, in the same order as the single-ray
 march), and a lane whose ray has ended takes the next ray of the chunk.  The op dispatch
-is paid once for the lanes and their independent arithmetic overlaps, where one ray's
-steps wait on each other: 0.75x the CPU time per ray on the csg benchmark, 0.6x on the
-torus.  Each ray's t is the single-ray march's, bit for bit.
+is paid once for the lanes, each primitive's loop over the lanes is vectorised (AVX2:
+four lanes per instruction), and the lanes' independent arithmetic overlaps, where one
+ray's steps wait on each other: 0.6-0.7x the CPU time per ray of the single-ray march
+(:func:`sphere_trace`) on the csg benchmark, 0.5-0.6x on the torus and the sphere
+(measured one thread, loaded machine).  The lanes loop runs without reference counting
+(it allocates nothing; counting cost a fifth of its time).  Each ray's t is the
+single-ray march's, bit for bit.
 
 Normals: the normalised central-difference gradient::
 
@@ -61,12 +65,13 @@ from either side.)
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from ...accel.intersect import inv_dir, slab_inv
 from ...accel.ray_queue import CHUNK, take_chunk, worker_ranges
-from ...core.jit import band, fused, jit, jit_inline
+from ...core.jit import band, fused, hot, hot_callee, jit, jit_inline
 from ...core.parallel import run_ranges
 from ...geometry.implicit import (
     LANES,
@@ -246,7 +251,9 @@ def _sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, d
         phase = _MARCH
 
 
-sphere_trace = jit(_sphere_trace)
+#: the renderer's per-ray march; ``hot`` (no reference counting: it allocates nothing)
+#: took 0.87-0.93x the time per ray of the counting build on the benchmark shapes
+sphere_trace = hot(_sphere_trace)
 #: the same march inlined at the Numba-IR level, for the ray loop of the batch query
 #: (_trace_chunk): a call passes the eight arrays as structs, about 60 words per ray
 _sphere_trace_inline = jit_inline(_sphere_trace)
@@ -259,7 +266,7 @@ def _accept(t, t_min, t_max):
     return False, 0.0
 
 
-@jit
+@hot
 def field_normal(op, arg, param, start, end, px, py, pz, h, vs, xs, ds):
     """Unit central-difference gradient of the field at p (see the module docstring);
     (0, 0, 0) where the gradient vanishes."""
@@ -483,20 +490,41 @@ def _next_ray(st, k, lane_ray, nxt, stop, op, arg, param, n, lip, lo, hi, origin
     return nxt
 
 
-@jit_inline
-def _trace_lanes(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
-                 t_max, tol, max_steps, start, end, out, relax):
-    """Rays start..end-1 of a lean program, LANES at a time (see above)."""
+class _Lanes(NamedTuple):
+    """Scratch of :func:`_trace_lanes` (allocated once per chunk by _trace_chunk): vs
+    (depth, LANES) and xs (xdepth, 3, LANES) the interpreter's stacks, st (LANES, _NS)
+    the lanes' march states, px, py, pz, fq (LANES,) the points and their field values,
+    lane_ray (LANES,) int64 each lane's ray (-1: none)."""
+
+    vs: np.ndarray
+    xs: np.ndarray
+    st: np.ndarray
+    px: np.ndarray
+    py: np.ndarray
+    pz: np.ndarray
+    fq: np.ndarray
+    lane_ray: np.ndarray
+
+
+@hot_callee
+def _trace_lanes(op, arg, param, lip, lo, hi, origins, directions, t_min, t_max, tol,
+                 max_steps, start, end, out, relax, scratch):
+    """Rays start..end-1 of a lean program, LANES at a time (see above).
+
+    Compiled without reference counting (``hot_callee``): it allocates nothing, and in a
+    function that counts references every array handed to the inlined helpers was
+    incref'd and decref'd (atomic operations) at each step of each lane, a fifth of the
+    march's time (measured with perf on the csg benchmark)."""
     n = op.shape[0]
     pstart = 1 if n > 0 and op[0] == OP_BOUND_SPHERE else 0
-    vs = np.empty((depth, LANES))
-    xs = np.empty((xdepth, 3, LANES))
-    st = np.zeros((LANES, _NS))
-    px = np.zeros(LANES)
-    py = np.zeros(LANES)
-    pz = np.zeros(LANES)
-    fq = np.empty(LANES)
-    lane_ray = np.empty(LANES, np.int64)
+    vs = scratch.vs
+    xs = scratch.xs
+    st = scratch.st
+    px = scratch.px
+    py = scratch.py
+    pz = scratch.pz
+    fq = scratch.fq
+    lane_ray = scratch.lane_ray
     nxt = start
     for k in range(LANES):
         nxt = _next_ray(st, k, lane_ray, nxt, end, op, arg, param, n, lip, lo, hi, origins,
@@ -531,8 +559,11 @@ def _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions
                  t_max, tol, max_steps, start, end, out, relax):
     n = op.shape[0]
     if is_lean(op, 0, n):
-        _trace_lanes(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions, t_min,
-                     t_max, tol, max_steps, start, end, out, relax)
+        scratch = _Lanes(np.empty((depth, LANES)), np.empty((xdepth, 3, LANES)),
+                         np.zeros((LANES, _NS)), np.zeros(LANES), np.zeros(LANES),
+                         np.zeros(LANES), np.empty(LANES), np.empty(LANES, np.int64))
+        _trace_lanes(op, arg, param, lip, lo, hi, origins, directions, t_min, t_max, tol,
+                     max_steps, np.int64(start), np.int64(end), out, relax, scratch)
         return
     vs = np.empty(depth)
     xs = np.empty((xdepth, 3))
