@@ -32,7 +32,8 @@ How the scene reaches a worker (``ship``)
   always true for the local cluster).  Task messages stay a few hundred bytes.
 * ``"data"``: the client builds the scene arrays once and scatters them (with the scene
   IR) to every worker; no files are needed on the workers.  The texels travel once:
-  Textures.texels, a view of Textures.levels, is left out and made again on the worker.  The payload is limited to
+  Textures.texels, a view of Textures.levels, is left out and made again on the worker.
+  The payload is limited to
   :data:`SHIP_LIMIT_BYTES` (512 MiB); beyond that ship by path.
 
 Either way a worker keeps the last :data:`_CACHE_SIZE` built scenes, so all tiles of a
