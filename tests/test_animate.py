@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -225,10 +223,8 @@ def test_unreachable_frames_reported_on_stderr(tmp_path):
     p = tmp_path / "arm.yaml"
     p.write_text(ARM.format(solver="dls",
                             target="{keys: [[0, [1, 1, 0]], [0.4, [4, 1, 0]], [0.8, [1, 1, 0]]]}"))
-    proc = subprocess.run([sys.executable, "-m", "cgrender.cli", "animate", str(p), "--frames",
-                           "0:8", "-o", str(tmp_path / "a_%d.png"), "-q"],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    proc = _run("animate", p, "--frames", "0:8", "-o", tmp_path / "a_%d.png", "-q")
+    assert proc.exit_code == 0, proc.stderr
     # the shoulder is at (0, 0.2, 0), reach 2: target distance > 2 for t in (~0.17, ~0.63)
     dist = [np.linalg.norm(np.array(cgrender.load_scene(p, time=k / 10).objects[0].ik[0].target)
                            - [0, 0.2, 0]) for k in range(9)]

@@ -3,8 +3,6 @@
 or recomputed, topology errors, glTF clip / morph-target keys in the loader, --time and
 --frame on the command line."""
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -161,8 +159,12 @@ def test_scene_key_errors(tmp_path, obj, fragment):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "cgrender.cli", *args], capture_output=True, text=True,
-                          cwd=ROOT, env={**__import__("os").environ, "PYTHONPATH": str(ROOT)})
+    """The command line's ``main`` in this process -> click's Result (exit_code, stdout,
+    stderr)."""
+    from click.testing import CliRunner
+
+    from cgrender.cli import main
+    return CliRunner().invoke(main, list(args), catch_exceptions=False)
 
 
 def test_cli_time_and_frame(tmp_path):
@@ -171,13 +173,13 @@ def test_cli_time_and_frame(tmp_path):
     from cgrender.film.image_io import read_image
 
     a, b, c = tmp_path / "a.png", tmp_path / "b.png", tmp_path / "c.png"
-    assert _cli("raster", str(path), "--frame", "6", "-o", str(a), "-q").returncode == 0
-    assert _cli("raster", str(path), "--time", "1.5", "-o", str(b), "-q").returncode == 0
-    assert _cli("raster", str(path), "-o", str(c), "-q").returncode == 0
+    assert _cli("raster", str(path), "--frame", "6", "-o", str(a), "-q").exit_code == 0
+    assert _cli("raster", str(path), "--time", "1.5", "-o", str(b), "-q").exit_code == 0
+    assert _cli("raster", str(path), "-o", str(c), "-q").exit_code == 0
     ia, ib, ic = (read_image(p).rgb for p in (a, b, c))
     np.testing.assert_array_equal(ia, ib)           # frame 6 at 4 fps = 1.5 s
     assert np.abs(ia - ic).max() > 0.01             # the quad's corner moved
     r = _cli("trace", str(path), "--time", "1", "--frame", "2", "-o", str(a))
-    assert r.returncode == 2 and "--time or --frame, not both" in r.stderr
+    assert r.exit_code == 2 and "--time or --frame, not both" in r.stderr
     info = _cli("info", str(path))
     assert "clip Lift  2 s  (playing, clamp)" in info.stdout, info.stdout

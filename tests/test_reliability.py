@@ -1,13 +1,18 @@
 """Reliability: every user mistake found by a probe of the CLI and API is a fast, clear
 exit 2.
 
-Each reproducer runs through the real command line (a subprocess with a timeout) and
-must end with exit status 2, exactly one stderr line ``cgrender: error: ...`` of bounded
-length, within a time limit, leaving no temporary file behind.  Plus the seeded scene
-fuzz (loader only) and the stale-temporary sweep.
+Each reproducer runs through the command line and must end with exit status 2, exactly
+one stderr line ``cgrender: error: ...`` of bounded length, within a time limit, leaving
+no temporary file behind.  Most run the CLI's ``main`` in this process (click's
+CliRunner: the same code from argument parsing to exit status, without a 0.8 s process
+start each); the ones a regression could hang or blow up (a read of /dev/zero, the
+memory bombs) and the ones about the process itself (the stale temporaries of a dead
+pid, usage errors of ``python -m cgrender.cli``) run a real subprocess with a timeout.
+Plus the seeded scene fuzz (loader only) and the stale-temporary sweep.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import struct
@@ -36,24 +41,36 @@ objects:
 SPHERE = "  - {primitive: sphere, radius: 0.5, material: red}\n"
 
 
-def cli(*args, cwd, timeout=120, env=None):
-    """Run ``python -m cgrender.cli ARGS`` -> (exit status, stdout, stderr, seconds)."""
-    e = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    e.update(env or {})
+def cli(*args, cwd, timeout=120, env=None, process=False):
+    """Run the command line ``cgrender ARGS`` in folder ``cwd`` -> (exit status, stdout,
+    stderr, seconds): its ``main`` in this process, or with ``process`` as
+    ``python -m cgrender.cli ARGS`` in a subprocess (killed after ``timeout`` s)."""
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-m", "cgrender.cli", *map(str, args)], cwd=cwd,
-                       capture_output=True, text=True, timeout=timeout, env=e)
-    return r.returncode, r.stdout, r.stderr, time.perf_counter() - t0
+    if process:
+        e = dict(os.environ,
+                 PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        e.update(env or {})
+        r = subprocess.run([sys.executable, "-m", "cgrender.cli", *map(str, args)], cwd=cwd,
+                           capture_output=True, text=True, timeout=timeout, env=e)
+        return r.returncode, r.stdout, r.stderr, time.perf_counter() - t0
+    from click.testing import CliRunner
+
+    from cgrender.cli import main
+    with contextlib.chdir(cwd):
+        r = CliRunner().invoke(main, [str(a) for a in args], env=env)
+    if r.exception is not None and not isinstance(r.exception, SystemExit):
+        raise r.exception               # an internal error: show its traceback
+    return r.exit_code, r.stdout, r.stderr, time.perf_counter() - t0
 
 
 def leftovers(folder: Path) -> list[str]:
     return [p.name for p in folder.rglob("*") if p.name.endswith((".tmp", ".tmp.mp4"))]
 
 
-def user_error(folder, *args, contains=(), seconds=30.0, env=None):
+def user_error(folder, *args, contains=(), seconds=30.0, env=None, process=False):
     """Assert the command fails as a user error: status 2, one bounded line, in time,
-    nothing left behind; return the line."""
-    code, _out, err, dt = cli(*args, cwd=folder, env=env)
+    nothing left behind; return the line (``process``: see :func:`cli`)."""
+    code, _out, err, dt = cli(*args, cwd=folder, env=env, process=process)
     lines = err.strip().splitlines()
     assert code == 2, (code, err[-2000:])
     assert len(lines) == 1 and lines[0].startswith("cgrender: error: "), err[-2000:]
@@ -142,7 +159,9 @@ def _alias_bomb(depth):
 def test_an_alias_bomb_in_an_implicit_tree_is_refused_fast(tmp_path):
     p = scene(tmp_path, _alias_bomb(9))
     assert p.stat().st_size < 1000
-    user_error(tmp_path, "info", p, contains=("YAML aliases expanded", "at most"), seconds=20)
+    # a subprocess: expanded, the bomb would take the test worker's memory
+    user_error(tmp_path, "info", p, contains=("YAML aliases expanded", "at most"), seconds=20,
+               process=True)
 
 
 # ----------------------------------------------------------------- textures
@@ -161,7 +180,9 @@ def _grey_png(path: Path, w: int, h: int) -> None:
 def test_a_texture_over_the_pixel_limit_is_named_with_the_limit(tmp_path):
     _grey_png(tmp_path / "huge.png", 20000, 20000)
     obj = "  - {primitive: plane, material: {kd: {texture: huge.png}}}\n"
-    user_error(tmp_path, "info", scene(tmp_path, obj), contains=("huge.png", "at most 268435456"))
+    # a subprocess: decoded, the texture would take 4.8 GB of the test worker's memory
+    user_error(tmp_path, "info", scene(tmp_path, obj), contains=("huge.png", "at most 268435456"),
+               process=True)
 
 
 def test_a_texture_that_cannot_fit_in_memory_is_refused(tmp_path):
@@ -239,8 +260,10 @@ def test_bad_outputs_of_other_commands(tmp_path, case):
 
 
 def test_usage_errors_are_one_line(tmp_path):
-    user_error(tmp_path, "raster", "--no-such-option", contains=("No such option",))
-    user_error(tmp_path, "raster", contains=("Missing argument",))
+    # the console entry point itself: python -m cgrender.cli's exit status and stderr
+    user_error(tmp_path, "raster", "--no-such-option", contains=("No such option",),
+               process=True)
+    user_error(tmp_path, "raster", contains=("Missing argument",), process=True)
 
 
 # ----------------------------------------------------------------- memory
@@ -251,8 +274,10 @@ def test_usage_errors_are_one_line(tmp_path):
     (("trace", "--width", "32768", "--height", "32768"), ("GiB", "fits")),
 ])
 def test_renders_that_cannot_fit_in_memory_are_refused_up_front(tmp_path, args, words):
+    # a subprocess: started, the render would take the test worker's memory
     line = user_error(tmp_path, args[0], scene(tmp_path), *args[1:], "-o", "out.png",
-                      contains=words, seconds=30, env={"CGRENDER_MEMORY_LIMIT": "16G"})
+                      contains=words, seconds=30, env={"CGRENDER_MEMORY_LIMIT": "16G"},
+                      process=True)
     assert "16 GiB is available" in line
 
 
@@ -295,7 +320,8 @@ def test_stale_temporaries_of_dead_writers_are_swept(tmp_path):
     foreign = tmp_path / ".out.png.abcdefgh.png.tmp"                 # not our naming
     for p in (stale, live, foreign):
         p.write_bytes(b"partial")
-    code, _o, err, _ = cli("raster", scene(tmp_path), "-o", target, cwd=tmp_path)
+    # a subprocess: the CLI's own pid differs from this (live) one's
+    code, _o, err, _ = cli("raster", scene(tmp_path), "-o", target, cwd=tmp_path, process=True)
     assert code == 0, err
     assert target.is_file()
     assert not stale.exists() and live.exists() and foreign.exists()
@@ -357,7 +383,8 @@ def test_trace_progress_moves_per_row_with_many_samples_and_keeps_the_image(tmp_
     (".", "is a directory"),
 ])
 def test_scene_arguments_that_are_not_scene_files(tmp_path, bad, words):
-    user_error(tmp_path, "info", bad, contains=(words,))
+    # /dev/zero in a subprocess with a timeout: read by mistake, it never ends
+    user_error(tmp_path, "info", bad, contains=(words,), process=bad == "/dev/zero")
 
 
 # ----------------------------------------------------------------- check_output in-process
