@@ -37,6 +37,22 @@ def pytest_runtest_makereport(item, call):
                                "test data must be in the repository (tests/data/, assets/)")
 
 
+#: test file -> xdist group: with ``--dist loadgroup`` (pyproject.toml addopts) a group's
+#: tests run on one worker, so its module fixtures are set up once, not once per worker.
+#: test_distributed: one LocalCluster (two worker processes that import cgrender and
+#: load its kernels) instead of one per worker.  Every other test is handed to whichever
+#: worker is free, as with the default ``--dist load``.
+XDIST_GROUPS = {"test_distributed.py": "dask-cluster"}
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        group = XDIST_GROUPS.get(item.path.name)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
+
+
 #: a parallel run of at least this many tests warms the kernel cache first (below); a
 #: run of a few files compiles only what those files use
 WARM_MIN_TESTS = 300
