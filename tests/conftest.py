@@ -1,5 +1,5 @@
 """Shared pytest configuration: the --update-refs flag for image-regression tests, the
-kernel warm-up of a parallel run, and the missing-data rule."""
+kernel warm-up of a parallel run, its xdist groups, and the missing-data rule."""
 from __future__ import annotations
 
 import os
