@@ -1,5 +1,5 @@
 """Shared pytest configuration: the --update-refs flag for image-regression tests, the
-kernel warm-up of a parallel run, and the missing-data rule."""
+kernel warm-up of a parallel run, its xdist groups, and the missing-data rule."""
 from __future__ import annotations
 
 import os
@@ -35,6 +35,22 @@ def pytest_runtest_makereport(item, call):
             report.outcome = "failed"
             report.longrepr = (f"skipped for missing test data ({report.longrepr[2]}); "
                                "test data must be in the repository (tests/data/, assets/)")
+
+
+#: test file -> xdist group: with ``--dist loadgroup`` (pyproject.toml addopts) a group's
+#: tests run on one worker, so its module fixtures are set up once, not once per worker.
+#: test_distributed: one LocalCluster (two worker processes that import cgrender and
+#: load its kernels) instead of one per worker.  Every other test is handed to whichever
+#: worker is free, as with the default ``--dist load``.
+XDIST_GROUPS = {"test_distributed.py": "dask-cluster"}
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        group = XDIST_GROUPS.get(item.path.name)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
 
 
 #: a parallel run of at least this many tests warms the kernel cache first (below); a
