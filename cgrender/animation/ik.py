@@ -369,7 +369,7 @@ def _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
     _fk(base_q, base_p, trans, local, wq, wp)
     err = _error(wp, target)
     best = local.copy()
-    stall = 0
+    stall = np.int64(0)      # typed: a literal 0 compiles _track once more
     it = 0
     while it < max_iter and err > tol:
         it += 1
@@ -382,7 +382,7 @@ def _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
         if stall >= 2 and unfolds < _MAX_UNFOLDS and err > tol:
             unfolds += 1
             if _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach, wq, wp):
-                stall = 0
+                stall = np.int64(0)
                 continue
         if stall >= _STALL:
             break
@@ -442,7 +442,7 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
     err = _error(wp, target)
     best = local.copy()
     it = 0
-    stall = 0
+    stall = np.int64(0)
     while it < max_iter and err > tol:
         it += 1
         e = target - wp[n]
@@ -498,7 +498,7 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
         if stall >= 2 and unfolds < _MAX_UNFOLDS and err > tol:
             unfolds += 1
             if _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach, wq, wp):
-                stall = 0
+                stall = np.int64(0)
                 continue
         if stall >= _STALL:
             break
@@ -516,7 +516,7 @@ def _fabrik(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, m
     _fk(base_q, base_p, trans, local, wq, wp)
     err = _error(wp, target)
     best = local.copy()
-    stall = 0
+    stall = np.int64(0)
     it = 0
     pts = np.empty((n + 1, 3))
     while it < max_iter and err > tol:
