@@ -92,4 +92,5 @@ class FragmentScratch(NamedTuple):
     ti: np.ndarray            # (fragment.N_TI,) int64 per-triangle cache, integer part
     tf: np.ndarray            # (fragment.N_TF,) float64 per-triangle cache, float part
     lanes: np.ndarray         # (fragment.N_LANE * fragment.SPAN,) float64 a span's lanes
-    lights: np.ndarray        # (l, fragment.N_LP) float64 the lights, packed for the spans
+    lights: np.ndarray        # (l, fragment.N_LP) float64 the lights, packed for the batches
+    todo: np.ndarray          # (W,) uint8 the row's pixels the batches left to the per-sample path

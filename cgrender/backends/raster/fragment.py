@@ -496,19 +496,20 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
 
 # --------------------------------------------------------------------------- batches
 # At one sample per pixel, the Phong pixels of a row are shaded in batches of up to
-# SPAN pixels, one pixel a lane, stage by stage, instead of pixel after pixel.  The
-# pixels of a batch can belong to any triangles of one material: per pixel, the
-# per-triangle cache gives its weights, position, interpolated normal and kd (with the
-# texture lookup, :func:`_gather_lane`); then over all lanes at once the normals are
-# normalised, the view directions found and each light added (:func:`_shade_batch`).
-# A pixel's shading is a chain of about a dozen dependent divisions and square roots:
-# pixel after pixel the CPU waits for each, while the batch's loops over lanes have no
-# branches and no calls, so LLVM vectorises them (4 lanes per AVX2 instruction).  Each
-# lane computes exactly what _shade_sample computes for its sample, in the same order
-# (branches become selects of the same values; the footprint reuses the weights' edge
-# functions, which _uv_footprint recomputes), so the image is bit-identical
-# (tests/test_raster_batches.py checks it against the per-sample path on every light
-# kind, clipped and textured triangles).
+# SPAN pixels, one pixel a lane, stage by stage, instead of pixel after pixel
+# (:func:`_batch_row`).  The pixels of a batch can belong to any triangles of one
+# material: run by run of one triangle, the per-triangle cache gives each lane its
+# position, interpolated normal and kd (with the texture lookup, :func:`_gather_run`);
+# then over all lanes at once the normals are normalised, the view directions found
+# and each light added (:func:`_shade_batch`).  A pixel's shading is a chain of about a
+# dozen dependent divisions and square roots: pixel after pixel the CPU waits for each,
+# while the batch's loops over lanes have no branches and no calls, so LLVM vectorises
+# them (4 lanes per AVX2 instruction).  Each lane computes exactly what _shade_sample
+# computes for its sample, in the same order (branches become selects of the same
+# values), so the image is bit-identical (tests/test_raster_batches.py checks it against
+# the per-sample path on every light kind, clipped, swapped and textured triangles).
+# Other pixels (Gouraud, flat, supersampling, vertex colours, textures other than kd
+# alone, bump and normal maps) take the per-sample path.
 SPAN = 64
 # rows of the lanes (scratch.lanes[row * SPAN + k] is lane k's value)
 _L_P = 0           # position (3)
@@ -539,75 +540,18 @@ def _pack_lights(lights, lp):
             lp[i, 7 + c] = lights.intensity[i, c]
 
 
-@hot_inline
-def _gather_lane(k, x, y, ti, tf, lanes, levels):
-    """Lane k of the batch: pixel (x, y) of the screen triangle cached in (ti, tf)
-    (ti[_TI_SPAN] = 1): what _shade_sample computes per sample before the normal is
-    normalised, with the same operations."""
-    L = SPAN
-    px_fixed = np.int64(x) * SUBPIXEL_SCALE + HALF_SAMPLE
-    py_fixed = np.int64(y) * SUBPIXEL_SCALE + HALF_SAMPLE
-    X0 = ti[_TI_X]
-    X1 = ti[_TI_X + 1]
-    X2 = ti[_TI_X + 2]
-    Y0 = ti[_TI_X + 3]
-    Y1 = ti[_TI_X + 4]
-    Y2 = ti[_TI_X + 5]
-    # _cached_weights
-    w0 = float(edge_function(X1, Y1, X2, Y2, px_fixed, py_fixed)) * tf[_TF_Q]
-    w1 = float(edge_function(X2, Y2, X0, Y0, px_fixed, py_fixed)) * tf[_TF_Q + 1]
-    w2 = float(edge_function(X0, Y0, X1, Y1, px_fixed, py_fixed)) * tf[_TF_Q + 2]
-    d = w0 + w1 + w2
-    b0 = w0 / d
-    b1 = w1 / d
-    b2 = w2 / d
-    c = ti[_TI_CSLOT]
-    if c == CSLOT_SWAPPED:
-        b1, b2 = b2, b1
-    elif c >= 0:
-        m0, m1, m2 = b0, b1, b2
-        b0 = m0 * tf[_TF_CB] + m1 * tf[_TF_CB + 3] + m2 * tf[_TF_CB + 6]
-        b1 = m0 * tf[_TF_CB + 1] + m1 * tf[_TF_CB + 4] + m2 * tf[_TF_CB + 7]
-        b2 = m0 * tf[_TF_CB + 2] + m1 * tf[_TF_CB + 5] + m2 * tf[_TF_CB + 8]
-    if ti[_TI_TEX] != 0:
-        # _uv_cached and _uv_footprint (on the same edge functions), the kd lookup
-        u, v = _uv_cached(tf, b0, b1, b2)
-        nu = w0 * tf[_TF_SUV] + w1 * tf[_TF_SUV + 2] + w2 * tf[_TF_SUV + 4]
-        nv = w0 * tf[_TF_SUV + 1] + w1 * tf[_TF_SUV + 3] + w2 * tf[_TF_SUV + 5]
-        ddx = tf[_TF_DUV]
-        ddy = tf[_TF_DUV + 3]
-        ix = 1.0 / (d * (d + ddx))
-        iy = 1.0 / (d * (d + ddy))
-        r, g, b = _sample_compiled(
-            levels, np.int32(ti[_TI_K]), np.int32(ti[_TI_K + 1]), np.int32(ti[_TI_K + 2]),
-            ti[_TI_K + 3] != 0, np.int8(ti[_TI_K + 4]), np.int8(ti[_TI_K + 5]), u, v,
-            (tf[_TF_DUV + 1] * d - nu * ddx) * ix, (tf[_TF_DUV + 2] * d - nv * ddx) * ix,
-            (tf[_TF_DUV + 4] * d - nu * ddy) * iy, (tf[_TF_DUV + 5] * d - nv * ddy) * iy)
-    else:
-        r = tf[_TF_M]
-        g = tf[_TF_M + 1]
-        b = tf[_TF_M + 2]
-    lanes[_L_KD * L + k] = r
-    lanes[(_L_KD + 1) * L + k] = g
-    lanes[(_L_KD + 2) * L + k] = b
-    for a in range(3):
-        lanes[(_L_P + a) * L + k] = _lerp3(tf, _TF_P, b0, b1, b2, a)
-        lanes[(_L_N + a) * L + k] = _lerp3(tf, _TF_N, b0, b1, b2, a)
-        lanes[(_L_FN + a) * L + k] = tf[_TF_FN + a]
-    lanes[_L_SGN * L + k] = float(ti[_TI_SGN])
-    lanes[_L_XPOS * L + k] = x
-
-
-RUN_MIN = 3        # runs of at least this many pixels of one triangle: _gather_run
 
 
 @outline_lanes
 def _gather_run(x0, n, y, ti, tf, lanes, levels):
     """Lanes 0..n-1 of ``lanes`` (the batch's lanes from the first free one on): pixels
-    x0..x0+n-1 of row y, all of the screen
-    triangle cached in (ti, tf): what :func:`_gather_lane` computes for each, over the
-    lanes at once (vectorised: the edge functions step by integer-valued floats, exact
-    below 2^53, so e + k step is float(edge_function) to the last bit)."""
+    x0..x0+n-1 of row y, all of the screen triangle cached in (ti, tf) (ti[_TI_SPAN] =
+    1).  Per lane what _shade_sample computes per sample before the normal is
+    normalised, with the same operations: position, interpolated normal, face normal and
+    facing sign, column, kd (with the texture lookup).  The loop over the lanes
+    vectorises: the edge functions step by integer-valued floats, exact below 2^53, so
+    e + k step is float(edge_function) to the last bit; the uv footprint reuses the
+    weights' edge functions, which _uv_footprint recomputes."""
     L = SPAN
     X0 = ti[_TI_X]
     X1 = ti[_TI_X + 1]
@@ -744,7 +688,7 @@ def _gather_run(x0, n, y, ti, tf, lanes, levels):
 @outline_lanes
 def _shade_batch(n, tf, lanes, lp):
     """Radiance (rows _L_RGB) and shading normal (rows _L_N) of lanes 0..n-1 of a batch
-    gathered by :func:`_gather_lane`, all of the material whose constants tf[_TF_M:]
+    gathered by :func:`_gather_run`, all of the material whose constants tf[_TF_M:]
     hold; ``lp`` the packed lights (:func:`_pack_lights`).
 
     Compiled once and called once per batch (@outline_lanes: IEEE divisions and
@@ -896,10 +840,12 @@ def _batch_lights(n, tf, lanes, lp):
             lanes[(_L_RGB + 2) * L + k] += db
 
 
-@hot_inline
+@outline
 def _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out):
     """Shade the nb lanes gathered (:func:`_shade_batch`) and store their pixels of
-    row y as shade_rows stores a pixel of one sample."""
+    row y as shade_rows stores a pixel of one sample.  Compiled once and called once
+    per batch (@outline): inlined at shade_rows' two call sites, it added seconds to
+    that compile."""
     _shade_batch(np.int64(nb), tf, lanes, lp)
     L = SPAN
     for k in range(nb):
@@ -921,6 +867,62 @@ def _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out):
                     0.0 + lanes[(_L_KD + 2) * L + k], zmin, bnx, bny, bnz)
 
 
+@outline
+def _batch_row(y, screen, scene, vbuf, out, scratch):
+    """Row y's background pixels and the pixels of triangles shaded in batches
+    (ti[_TI_SPAN] = 1), gathered run by run in batches of one material
+    (:func:`_gather_run`), shaded and stored (:func:`_flush_batch`); scratch.todo[x] = 1
+    for the pixels left to shade_rows' per-sample path, 0 for those done.
+
+    Compiled once and called once per row (@outline), apart from shade_rows: in it, the
+    batches doubled its compile."""
+    ti = scratch.ti
+    tf = scratch.tf
+    lanes = scratch.lanes
+    lp = scratch.lights
+    todo = scratch.todo
+    ids = vbuf.ids
+    zbuf = vbuf.zbuf
+    background = scene.background
+    levels = scene.textures.levels
+    material_id = scene.mesh.material_id
+    source = screen.source
+    width = out.rgb.shape[1]
+    need_depth = out.z.shape[0] != 0 or out.n.shape[0] != 0
+    nb = 0          # lanes gathered, all of material ti[_TI_CMAT]
+    x = -1
+    while x + 1 < width or nb > 0:
+        if nb > 0 and (nb == SPAN or x + 1 == width):
+            _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out)
+            nb = 0
+            continue
+        x += 1
+        todo[x] = 0
+        t = ids[y, x]
+        if t < 0:   # as shade_rows stores a background sample
+            store_pixel(out, y, x, 1.0, 0.0 + background[0], 0.0 + background[1],
+                        0.0 + background[2], 0.0, 0.0, 0.0, math.inf, 0.0, 0.0, 0.0)
+            continue
+        if t != ti[_TI_T]:
+            if nb > 0 and material_id[source[t]] != ti[_TI_CMAT]:
+                # the batch's material constants are about to be replaced
+                _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out)
+                nb = 0
+            _load_triangle(t, PHONG, screen, scene, ti, tf)
+        if ti[_TI_SPAN] == 0:
+            todo[x] = 1
+            continue
+        # the run of pixels of this triangle that fits the batch
+        r = 1
+        while r < SPAN - nb and x + r < width and ids[y, x + r] == t:
+            todo[x + r] = 0
+            r += 1
+        # (a view from lane nb on: indices from 0 let the loop vectorise)
+        _gather_run(np.int64(x), np.int64(r), np.int64(y), ti, tf, lanes[nb:], levels)
+        nb += r
+        x += r - 1
+
+
 @band_hot
 def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out, scratch):
     """Resolve pixel rows y_first..y_last-1 into ``out`` (FilmBuffers), without the GIL
@@ -938,7 +940,6 @@ def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out, scratc
     vis = scratch.vis
     ti = scratch.ti
     tf = scratch.tf
-    lanes = scratch.lanes
     ti[_TI_T] = -1
     ti[_TI_CMAT] = -1
     n = settings.ssaa
@@ -951,53 +952,21 @@ def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out, scratc
     # the front-most sample only matters to the Z and N outputs (8 MB less to read at
     # 1080p when they are not asked for)
     need_depth = out.z.shape[0] != 0 or out.n.shape[0] != 0
-    # batches (_shade_batch): Phong at one sample per pixel
+    # batches (_batch_row): Phong at one sample per pixel
     batches = n == 1 and settings.mode == PHONG and settings.batches
-    lp = scratch.lights
-    _pack_lights(scene.lights, lp)
-    levels = scene.textures.levels
-    tf[_TF_ORTHO] = 1.0 if view.projection == PROJ_ORTHOGRAPHIC else 0.0
-    for c in range(3):
-        tf[_TF_EYE + c] = view.eye[c]
-        tf[_TF_FWD + c] = view.forward[c]
-    material_id = scene.mesh.material_id
-    source = screen.source
+    if batches:
+        _pack_lights(scene.lights, scratch.lights)
+        tf[_TF_ORTHO] = 1.0 if view.projection == PROJ_ORTHOGRAPHIC else 0.0
+        for c in range(3):
+            tf[_TF_EYE + c] = view.eye[c]
+            tf[_TF_FWD + c] = view.forward[c]
+    todo = scratch.todo
     for y in range(y_first, y_last):
-        nb = 0          # lanes gathered, all of material ti[_TI_CMAT]
-        x = -1
-        while x + 1 < width or nb > 0:
-            if nb > 0 and (nb == SPAN or x + 1 == width):
-                _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out)
-                nb = 0
+        if batches:
+            _batch_row(np.int64(y), screen, scene, vbuf, out, scratch)
+        for x in range(width):
+            if batches and todo[x] == 0:
                 continue
-            x += 1
-            if batches:
-                t = ids[y, x]
-                if t < 0:   # as below for a background sample
-                    store_pixel(out, y, x, inv, 0.0 + background[0], 0.0 + background[1],
-                                0.0 + background[2], 0.0, 0.0, 0.0, math.inf, 0.0, 0.0, 0.0)
-                    continue
-                if t != ti[_TI_T]:
-                    if nb > 0 and material_id[source[t]] != ti[_TI_CMAT]:
-                        # the batch's material constants are about to be replaced
-                        _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out)
-                        nb = 0
-                    _load_triangle(t, settings.mode, screen, scene, ti, tf)
-                if ti[_TI_SPAN] != 0:
-                    # the run of pixels of this triangle that fits the batch
-                    r = 1
-                    while r < SPAN - nb and x + r < width and ids[y, x + r] == t:
-                        r += 1
-                    if r >= RUN_MIN:
-                        # (a view from lane nb on: indices from 0 let the loop vectorise)
-                        _gather_run(np.int64(x), np.int64(r), np.int64(y), ti, tf,
-                                    lanes[nb:], levels)
-                    else:
-                        for j in range(r):
-                            _gather_lane(nb + j, x + j, y, ti, tf, lanes, levels)
-                    nb += r
-                    x += r - 1
-                    continue
             ar = 0.0
             ag = 0.0
             ab = 0.0
@@ -1065,15 +1034,18 @@ def fragment_scratch(view, settings, screen, vbuf, scene, out) -> FragmentScratc
     n_lights = scene.lights.kind.shape[0]
     return FragmentScratch(vis=np.ones((n_lights, 3)), ti=np.empty(N_TI, np.int64),
                            tf=np.empty(N_TF), lanes=np.empty(N_LANE * SPAN),
-                           lights=np.empty((n_lights, N_LP)))
+                           lights=np.empty((n_lights, N_LP)),
+                           todo=np.empty(out.rgb.shape[1], np.uint8))
 
 
-def late_callees(screen, scene):
+def late_callees(screen, scene, vbuf, out):
     """The compiled callees of :func:`shade_rows` with the argument types its compile
     asks for, for core/precompile.py's ``own``: the driver compiles them while the
     helper process is still copying and typing :func:`shade_rows` (about 5 s in), so the
-    helper loads them from the cache.  ``screen`` (a Screen, or its zero-size proxy)
-    and ``scene`` (RasterScene) as shade_rows gets them.
+    helper loads them from the cache.  ``screen`` (a Screen, or its zero-size proxy),
+    ``scene`` (RasterScene), ``vbuf`` (VisBuffer) and ``out`` (FilmBuffers) as
+    shade_rows gets them.  The batches' callees come first (every Phong picture at one
+    sample per pixel runs them).
 
     The textured material (with the texture lookup it calls, _sample_compiled) and the
     light loop (shade_lit, which _shade_sample reaches last): about 5 s of CPU of the
@@ -1082,12 +1054,18 @@ def late_callees(screen, scene):
     triangle needs it), so the two finish about together."""
     f8 = 0.0
     vis = np.ones((scene.lights.kind.shape[0], 3))
+    i8 = np.int64(0)
+    ti = np.zeros(N_TI, np.int64)
+    tf = np.zeros(N_TF)
+    lanes = np.zeros(N_LANE * SPAN)
+    lp = np.zeros((scene.lights.kind.shape[0], N_LP))
+    levels = scene.textures.levels
+    scratch = FragmentScratch(vis=vis, ti=ti, tf=tf, lanes=lanes, lights=lp,
+                              todo=np.zeros(0, np.uint8))
     return [
-        (_textured_material, (scene.textures, scene.materials, np.int64(0), *(f8,) * 9)),
+        (_batch_row, (i8, screen, scene, vbuf, out, scratch)),
+        (_flush_batch, (i8, i8, tf, lanes, lp, vbuf.zbuf, np.bool_(True), out)),
+        (_gather_run, (i8, i8, i8, ti, tf, lanes, levels)),
+        (_textured_material, (scene.textures, scene.materials, i8, *(f8,) * 9)),
         (shade_lit, ((f8,) * 13 + (scene.lights, vis) + (f8,) * 9)),
-        (_shade_batch, (np.int64(0), np.zeros(N_TF), np.zeros(N_LANE * SPAN),
-                        np.zeros((scene.lights.kind.shape[0], N_LP)))),
-        (_gather_run, (np.int64(0), np.int64(0), np.int64(0),
-                       np.zeros(N_TI, np.int64), np.zeros(N_TF), np.zeros(N_LANE * SPAN),
-                       scene.textures.levels)),
     ]

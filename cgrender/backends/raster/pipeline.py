@@ -167,7 +167,8 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     if precompile.armed():      # cold cache: the fragment stage compiles on the other core
         proxies = _fragment_proxies(mesh, mats, lights, textures, cam, SHADING_CODES[shading],
                                     n, ortho, aovs, bool(arrays.points.radius.size), batches)
-        precompile.start([(shade_rows, proxies)], own=late_callees(proxies[4], proxies[6]))
+        precompile.start([(shade_rows, proxies)], own=late_callees(proxies[4], proxies[6],
+                                                                  proxies[5], proxies[7]))
 
     clip = vertex_stage(mesh.positions, np.ascontiguousarray(cam.proj @ cam.view))
     clock.lap("vertex")
