@@ -1044,8 +1044,10 @@ def late_callees(screen, scene, vbuf, out):
     helper process is still copying and typing :func:`shade_rows` (about 5 s in), so the
     helper loads them from the cache.  ``screen`` (a Screen, or its zero-size proxy),
     ``scene`` (RasterScene), ``vbuf`` (VisBuffer) and ``out`` (FilmBuffers) as
-    shade_rows gets them.  The batches' callees come first (every Phong picture at one
-    sample per pixel runs them).
+    shade_rows gets them.  In the reverse of the order the helper reaches them
+    (it types shade_rows' call of _batch_row first, which calls _flush_batch, then
+    _gather_run, and the per-sample path's callees last), so the two processes meet in
+    the middle instead of one waiting for the other's compile.
 
     The textured material (with the texture lookup it calls, _sample_compiled) and the
     light loop (shade_lit, which _shade_sample reaches last): about 5 s of CPU of the
@@ -1060,12 +1062,9 @@ def late_callees(screen, scene, vbuf, out):
     lanes = np.zeros(N_LANE * SPAN)
     lp = np.zeros((scene.lights.kind.shape[0], N_LP))
     levels = scene.textures.levels
-    scratch = FragmentScratch(vis=vis, ti=ti, tf=tf, lanes=lanes, lights=lp,
-                              todo=np.zeros(0, np.uint8))
     return [
-        (_batch_row, (i8, screen, scene, vbuf, out, scratch)),
-        (_flush_batch, (i8, i8, tf, lanes, lp, vbuf.zbuf, np.bool_(True), out)),
-        (_gather_run, (i8, i8, i8, ti, tf, lanes, levels)),
         (_textured_material, (scene.textures, scene.materials, i8, *(f8,) * 9)),
         (shade_lit, ((f8,) * 13 + (scene.lights, vis) + (f8,) * 9)),
+        (_gather_run, (i8, i8, i8, ti, tf, lanes, levels)),
+        (_flush_batch, (i8, i8, tf, lanes, lp, vbuf.zbuf, np.bool_(True), out)),
     ]
