@@ -32,6 +32,11 @@ Two-sided lighting as OpenGL's gl_FrontFacing: on a back-facing triangle the nor
 negated (and Gouraud uses the back-side vertex colours), so a surface seen from behind
 is lit on the side the viewer sees, and the N AOV faces the viewer.
 
+Batches: at one sample per pixel, Phong pixels (without vertex colours, untextured or
+with a kd texture alone) are shaded in batches of up to 64 pixels of a row, stage by
+stage over lanes that LLVM vectorises, to the same values as the per-sample path (see
+the comment at SPAN).
+
 Film rule: colour and albedo are the box-filtered mean of the N x N samples; Z and N are
 taken from the front-most sample of the pixel (averaged depths or normals would lie on
 no surface).  Background samples contribute the background colour, Z = +inf, N = 0,
