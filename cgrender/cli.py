@@ -324,6 +324,9 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
         heat_aov = "cost" if backend == "trace" else "overdraw"
         if heat_aov not in aovs:
             aovs = aovs + (heat_aov,)
+    # a film that cannot fit is refused before anything starts: no compile notice, no
+    # precompile helper (render() checks again with the scene's triangles)
+    api.check_render_memory(sc, backend)
     progress = _Progress(quiet, backend, backend if workers is None and scheduler is None
                          else None)
     if workers is None and scheduler is None:
@@ -339,7 +342,6 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
         else:
             from . import distributed
 
-            api.check_render_memory(sc, backend)     # the film is assembled here
             with distributed.executor(workers, scheduler) as runner:
                 progress.label = f"{backend} tiles" if backend == "trace" else backend
                 film = distributed.render_frame(runner, sc, backend, aovs, overrides, ship,

@@ -18,7 +18,7 @@ helper compiles the last stage while this process compiles the earlier ones); th
 kernels the helper compiled are then loaded here, not listed as compiled.
 
 The scenes are written to a temporary folder (a YAML file, a 16 x 16 PNG texture, a
-small point file) and read through the normal loader, so the kernels compiled are the
+small point file, a tetrahedron as OBJ and as binary PLY) and read through the normal loader, so the kernels compiled are the
 very ones a user's render loads.
 
 A kernel is compiled once per argument *type*, and one scene feature changes types: a
@@ -77,6 +77,10 @@ _OBJECTS = [
     # reaches behind the camera: the rasterizer's near-plane clipping (compiled only
     # for scenes that need it)
     ("", "{primitive: plane, size: [30, 30], center: [0, -0.2, 0], material: dots}"),
+    # mesh files: the loader's cleaning pass compiles once per face-array type, and the
+    # OBJ reader (int64 rows) and a binary PLY (int32 rows read in place) differ
+    ("", "{mesh: tetra.obj, material: dots, transform: {scale: 0.3, translate: [1.9, 0, 0.5]}}"),
+    ("", "{mesh: tetra.ply, material: dots, transform: {scale: 0.3, translate: [-1.9, 0, 0.5]}}"),
     ("shape", "{implicit: {sphere: {radius: 0.3}}, resolution: 12, material: dots, "
               "transform: {translate: [-1.2, 1.2, 0]}}"),
     ("shape", "{points: pts.xyz, radius: 0.05, material: dots}"),
@@ -108,6 +112,19 @@ def _write_inputs(folder: Path) -> Path:
     p = rng.normal(size=(32, 3))
     p = p / np.linalg.norm(p, axis=1, keepdims=True) * 0.3 + [0.0, 1.8, 0.0]
     np.savetxt(folder / "pts.xyz", p, fmt="%.5f")
+    corners = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], np.float32)
+    faces = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    (folder / "tetra.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+                                      + "".join(f"f {a + 1} {b + 1} {c + 1}\n"
+                                                for a, b, c in faces))
+    rows = np.empty(len(faces), dtype=[("n", "u1"), ("v", "<i4", 3)])
+    rows["n"] = 3
+    rows["v"] = faces
+    head = ("ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\n"
+            "property float y\nproperty float z\nelement face 4\n"
+            "property list uchar int vertex_indices\nend_header\n")
+    (folder / "tetra.ply").write_bytes(head.encode() + corners.astype("<f4").tobytes()
+                                       + rows.tobytes())
     for variant, dropped in _VARIANTS.items():
         objects = "".join(f"  - {obj}\n" for tag, obj in _OBJECTS if tag not in dropped)
         (folder / f"warmup-{variant}.yaml").write_text(_SCENE + objects)

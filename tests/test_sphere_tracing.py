@@ -18,14 +18,14 @@ RNG = np.random.default_rng(3)
 
 
 def _trace_all(prog, o, d, tol=1e-9, max_steps=4096):
-    # program ranges as int32, as the renderer passes them: the field evaluators inside
+    # program ranges as int64, as the renderer passes them: the field evaluators inside
     # the march are then the variants a render compiles, not a second, test-only set
     vs = np.empty(prog.depth)
     xs = np.empty((prog.xdepth, 3))
     ds = np.empty((prog.depth, 4))
     lo = np.where(np.isfinite(prog.lo), prog.lo, -1e3)
     hi = np.where(np.isfinite(prog.hi), prog.hi, 1e3)
-    start, n = np.int32(0), np.int32(len(prog.op))
+    start, n = np.int64(0), np.int64(len(prog.op))
     out = []
     for (ox, oy, oz), (dx, dy, dz) in zip(o, d):
         out.append(sphere_trace(prog.op, prog.arg, prog.param, start, n, prog.lipschitz, lo, hi,
@@ -93,7 +93,7 @@ def test_field_normals_are_the_sphere_normals():
     u = RNG.normal(size=(200, 3))
     p = u / np.linalg.norm(u, axis=1, keepdims=True)
     vs, xs, ds = np.empty(prog.depth), np.empty((prog.xdepth, 3)), np.empty((prog.depth, 4))
-    start, end = np.int32(0), np.int32(len(prog.op))   # the renderer's types (_trace_all)
+    start, end = np.int64(0), np.int64(len(prog.op))   # the renderer's types (_trace_all)
     for q in p:
         n = field_normal(prog.op, prog.arg, prog.param, start, end, *q, 1e-6, vs, xs, ds)
         np.testing.assert_allclose(n, q, atol=1e-8)
@@ -304,10 +304,10 @@ def test_bounding_sphere_clip_keeps_the_hits(name):
     prog = I.compile_tree(_bound_trees()[name])
     o, d = _rays(400, np.zeros(3), 1.5)
     vs, xs, ds = np.empty(prog.depth), np.empty((prog.xdepth, 3)), np.empty((prog.depth, 4))
-    n = np.int32(len(prog.op))          # int32 ranges: the variant of _trace_all
+    n = np.int64(len(prog.op))          # int64 ranges: the variant of _trace_all
     hits = 0
     for (ox, oy, oz), (dx, dy, dz) in zip(o, d):
-        res = [sphere_trace(prog.op, prog.arg, prog.param, np.int32(s), n, prog.lipschitz,
+        res = [sphere_trace(prog.op, prog.arg, prog.param, np.int64(s), n, prog.lipschitz,
                             prog.lo, prog.hi, ox, oy, oz, dx, dy, dz, 0.0, math.inf, 1e-9,
                             4096, vs, xs, ds, True) for s in (0, 1)]
         assert res[0][0] == res[1][0]
@@ -334,11 +334,11 @@ def test_batch_of_lanes_gives_each_ray_the_single_ray_march_bit_for_bit(name, re
     o = np.ascontiguousarray(np.concatenate([o, inner]))
     d = np.ascontiguousarray(np.concatenate([d, -d[:60]]))
     vs, xs, ds = np.empty(prog.depth), np.empty((prog.xdepth, 3)), np.empty((prog.depth, 4))
-    n = np.int32(len(prog.op))
+    n = np.int64(len(prog.op))
     for t_min, t_max in ((0.0, math.inf), (0.5, 3.2)):
         want = []
         for (ox, oy, oz), (dx, dy, dz) in zip(o, d):
-            hit, t = sphere_trace(prog.op, prog.arg, prog.param, np.int32(0), n,
+            hit, t = sphere_trace(prog.op, prog.arg, prog.param, np.int64(0), n,
                                   prog.lipschitz, prog.lo, prog.hi, ox, oy, oz, dx, dy, dz,
                                   t_min, t_max, 1e-9, 4096, vs, xs, ds, relax)
             want.append(t if hit else math.inf)

@@ -1216,15 +1216,17 @@ def eval_points(op, arg, param, depth, xdepth, points, out):
         vs = np.empty(depth)
         xs = np.empty((xdepth, 3))
         ds = np.empty((depth, 4))
-        out[i] = eval_program(op, arg, param, 0, op.shape[0], points[i, 0], points[i, 1],
-                              points[i, 2], vs, xs, ds)
+        # typed start, not a literal 0: each literal type compiles the interpreter again
+        out[i] = eval_program(op, arg, param, np.int64(0), np.int64(op.shape[0]),
+                              points[i, 0], points[i, 1], points[i, 2], vs, xs, ds)
 
 
 @parallel
 def gradient_points(op, arg, param, depth, xdepth, points, h, out):
     """Central-difference gradient (f(p + h e) - f(p - h e)) / 2h, not normalised."""
     n = points.shape[0]
-    m = op.shape[0]
+    m = np.int64(op.shape[0])
+    z = np.int64(0)         # typed, not a literal (see eval_points)
     for i in prange(n):
         vs = np.empty(depth)
         xs = np.empty((xdepth, 3))
@@ -1236,8 +1238,8 @@ def gradient_points(op, arg, param, depth, xdepth, points, h, out):
             ex = h if c == 0 else 0.0
             ey = h if c == 1 else 0.0
             ez = h if c == 2 else 0.0
-            fp = eval_program(op, arg, param, 0, m, px + ex, py + ey, pz + ez, vs, xs, ds)
-            fm = eval_program(op, arg, param, 0, m, px - ex, py - ey, pz - ez, vs, xs, ds)
+            fp = eval_program(op, arg, param, z, m, px + ex, py + ey, pz + ez, vs, xs, ds)
+            fm = eval_program(op, arg, param, z, m, px - ex, py - ey, pz - ez, vs, xs, ds)
             out[i, c] = (fp - fm) / (2.0 * h)
 
 

@@ -109,10 +109,13 @@ def _shapes_closest_hit(shapes, sc, ox, oy, oz, dx, dy, dz, t_min, t_max):
     best = t_max
     x = shapes
     for k in range(x.im_start.shape[0]):
-        hit, t = sphere_trace(x.im_op, x.im_arg, x.im_param, x.im_start[k], x.im_end[k],
-                              x.im_lipschitz[k], x.im_lo[k], x.im_hi[k], ox, oy, oz, dx, dy, dz,
-                              t_min, best, shapes.tol, shapes.max_steps, sc.vs, sc.xs, sc.ds,
-                              True)
+        # int64 ranges and a typed bool, not the table's int32 and the literal True: each
+        # type of an argument compiles the march and the interpreters again (Python
+        # callers pass int64 and bool, the march's own ``start += 1`` is int64)
+        hit, t = sphere_trace(x.im_op, x.im_arg, x.im_param, np.int64(x.im_start[k]),
+                              np.int64(x.im_end[k]), x.im_lipschitz[k], x.im_lo[k],
+                              x.im_hi[k], ox, oy, oz, dx, dy, dz, t_min, best, shapes.tol,
+                              shapes.max_steps, sc.vs, sc.xs, sc.ds, np.bool_(True))
         if hit and t < best:
             kind = SHAPE_IMPLICIT
             index = k
@@ -140,8 +143,9 @@ def _shape_surface(shapes, sc, kind, index, px, py, pz):
     """Geometric and shading normals (unit, not flipped) and material at hit point p."""
     if kind == SHAPE_IMPLICIT:
         x = shapes
-        gx, gy, gz = field_normal(x.im_op, x.im_arg, x.im_param, x.im_start[index],
-                                  x.im_end[index], px, py, pz, x.h, sc.vs, sc.xs, sc.ds)
+        gx, gy, gz = field_normal(x.im_op, x.im_arg, x.im_param, np.int64(x.im_start[index]),
+                                  np.int64(x.im_end[index]), px, py, pz, x.h, sc.vs, sc.xs,
+                                  sc.ds)
         if gx == 0.0 and gy == 0.0 and gz == 0.0:
             gz = 1.0
         return gx, gy, gz, gx, gy, gz, x.im_material[index]
