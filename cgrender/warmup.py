@@ -18,8 +18,8 @@ helper compiles the last stage while this process compiles the earlier ones); th
 kernels the helper compiled are then loaded here, not listed as compiled.
 
 The scenes are written to a temporary folder (a YAML file, a 16 x 16 PNG texture, a
-small point file, a tetrahedron as OBJ and as binary PLY) and read through the normal loader, so the kernels compiled are the
-very ones a user's render loads.
+small point file, a tetrahedron as OBJ and as binary PLY) and read through the normal
+loader, so the kernels compiled are the very ones a user's render loads.
 
 A kernel is compiled once per argument *type*, and one scene feature changes types: a
 traced scene without implicit surfaces or points passes ``shapes=None`` (so a plain
