@@ -24,8 +24,6 @@ class RasterSettings(NamedTuple):
     ssaa: int                 # N: N x N samples per pixel
     mode: int                 # fragment.FLAT | GOURAUD | PHONG
     ortho: bool               # the View is orthographic
-    batches: bool = True      # Phong at 1 sample per pixel in batches of lanes (fragment.py);
-                              # False: every sample with the per-sample path (for tests)
 
 
 class Screen(NamedTuple):
@@ -91,6 +89,3 @@ class FragmentScratch(NamedTuple):
     vis: np.ndarray           # (l, 3) float64 ones: the rasterizer casts no shadows
     ti: np.ndarray            # (fragment.N_TI,) int64 per-triangle cache, integer part
     tf: np.ndarray            # (fragment.N_TF,) float64 per-triangle cache, float part
-    lanes: np.ndarray         # (fragment.N_LANE * fragment.SPAN,) float64 a span's lanes
-    lights: np.ndarray        # (l, fragment.N_LP) float64 the lights, packed for the batches
-    todo: np.ndarray          # (W,) uint8 the row's pixels the batches left to the per-sample path

@@ -103,7 +103,7 @@ class _StageClock:
 
 
 def _fragment_proxies(mesh, mats, lights, textures, cam, mode, ssaa, ortho, aovs,
-                      points, batches=True):
+                      points):
     """The arguments of ``shade_rows`` as render_raster calls it below, with zero-size
     stand-ins of the same types for what the earlier stages make (the screen triangles,
     the visibility buffer, Gouraud's vertex colours), for core/precompile.py."""
@@ -119,23 +119,20 @@ def _fragment_proxies(mesh, mats, lights, textures, cam, mode, ssaa, ortho, aovs
                         frame_textures=frame_textures(textures),
                         vcolors=np.zeros((2, 0, 3), f4),
                         background=np.zeros(3, np.float64))
-    settings = RasterSettings(ssaa=int(ssaa), mode=mode, ortho=bool(ortho),
-                              batches=bool(batches))
+    settings = RasterSettings(ssaa=int(ssaa), mode=mode, ortho=bool(ortho))
     args = (make_view(cam), settings, screen, VisBuffer(ids, zbuf), scene, out)
     return (0, 0, *args, fragment_scratch(*args))
 
 
 def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
                   visibility: str = "zbuffer", cull: str = "none", aovs=(),
-                  progress=None, stats: dict | None = None, batches: bool = True) -> Film:
+                  progress=None, stats: dict | None = None) -> Film:
     """Rasterize ``arrays`` into a new :class:`Film`.
 
     shading: flat | gouraud | phong; ssaa: N for N x N samples per pixel;
     visibility: zbuffer | painter; cull: none | back; aovs: subset of
     ("depth", "normal", "albedo", "overdraw"); progress: optional callable(done, total)
-    in work units; stats: optional dict that receives the wall time of each stage in seconds;
-    batches: False shades every sample with the fragment stage's per-sample path instead
-    of batches of lanes (the same image to the last bit: for tests).
+    in work units; stats: optional dict that receives the wall time of each stage in seconds.
     """
     clock = _StageClock(stats)
     mesh, mats, lights, cam = arrays.mesh, arrays.materials, arrays.lights, arrays.camera
@@ -166,9 +163,8 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
 
     if precompile.armed():      # cold cache: the fragment stage compiles on the other core
         proxies = _fragment_proxies(mesh, mats, lights, textures, cam, SHADING_CODES[shading],
-                                    n, ortho, aovs, bool(arrays.points.radius.size), batches)
-        precompile.start([(shade_rows, proxies)], own=late_callees(proxies[4], proxies[6],
-                                                                  proxies[5], proxies[7]))
+                                    n, ortho, aovs, bool(arrays.points.radius.size))
+        precompile.start([(shade_rows, proxies)], own=late_callees(proxies[4], proxies[6]))
 
     clip = vertex_stage(mesh.positions, np.ascontiguousarray(cam.proj @ cam.view))
     clock.lap("vertex")
@@ -225,7 +221,7 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
                         vcolors=vcolors, background=background)
     screen = Screen(fx=fx, fy=fy, q=q, dep=dep, bbox=bbox, face=face, source=source,
                     cslot=cslot, cbary=cbary)
-    settings = RasterSettings(ssaa=n, mode=mode, ortho=bool(ortho), batches=bool(batches))
+    settings = RasterSettings(ssaa=n, mode=mode, ortho=bool(ortho))
     # bands of a few rows, taken dynamically: rows differ a lot in cost (background vs.
     # dense geometry)
     precompile.wait()
