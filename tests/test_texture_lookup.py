@@ -110,6 +110,14 @@ def test_anisotropic_probes_the_major_axis_at_the_minor_axis_level():
     got = _s(tex, A.FILTER_ANISOTROPIC, u0, v0, (8.0 / 32, 0.0, 0.0, 2.0 / 32))
     probes = [_trilinear(tex, 0, u0 + ((k + 0.5) / 4 - 0.5) * 8 / 32, v0, 1.0) for k in range(4)]
     np.testing.assert_allclose(got, np.mean(probes, axis=0), atol=1e-12)
+    # 8 by 3.2 texels: 3 probes at lod log2(3.2) = 1.68, bilinear in the nearest level, 2
+    got = _s(tex, A.FILTER_ANISOTROPIC, u0, v0, (8.0 / 32, 0.0, 0.0, 3.2 / 32))
+    probes = [_trilinear(tex, 0, u0 + ((k + 0.5) / 3 - 0.5) * 8 / 32, v0, 2.0) for k in range(3)]
+    np.testing.assert_allclose(got, np.mean(probes, axis=0), atol=1e-12)
+    # 8 by 2.6 texels: 4 probes at lod log2(2.6) = 1.38: level 1
+    got = _s(tex, A.FILTER_ANISOTROPIC, u0, v0, (8.0 / 32, 0.0, 0.0, 2.6 / 32))
+    probes = [_trilinear(tex, 0, u0 + ((k + 0.5) / 4 - 0.5) * 8 / 32, v0, 1.0) for k in range(4)]
+    np.testing.assert_allclose(got, np.mean(probes, axis=0), atol=1e-12)
 
 
 def _brute_checker_box(u, v, su, sv, w, c0, c1, n=400):
@@ -184,7 +192,8 @@ def test_compiled_lookup_matches_the_reference_forms(wrap):
             lod = 0.5 * np.log2(w2)
             np.testing.assert_allclose(_s(tex, A.FILTER_TRILINEAR, u, v, d),
                                        _trilinear(tex, 0, u, v, lod), rtol=0, atol=1e-12)
-            # anisotropic: N probes along the major axis at lod log2(max(major / N, minor))
+            # anisotropic: N probes along the major axis at lod log2(max(major / N, minor)),
+            # rounded to the nearest level for N >= 2
             a, b = np.array([ax * sw, ay * sh]), np.array([bx * sw, by * sh])
             la, lb = np.hypot(*a), np.hypot(*b)
             if lb > la:
@@ -195,6 +204,8 @@ def test_compiled_lookup_matches_the_reference_forms(wrap):
             else:
                 n = max(1, int(min(np.ceil(la / max(lb, 1e-12) - 1e-9), L.MAX_ANISOTROPY)))
                 lod_p = np.log2(max(la / n, lb))
+                if n >= 2:      # bilinear probes in the nearest level
+                    lod_p = np.floor(lod_p + 0.5)
                 ss = [(k + 0.5) / n - 0.5 for k in range(n)]
                 want = np.mean([_trilinear(tex, 0, u + s * a[0] / sw, v + s * a[1] / sh, lod_p)
                                 for s in ss], axis=0)

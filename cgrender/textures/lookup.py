@@ -40,12 +40,18 @@ Filters
   is exactly bilinear in that level.  (The compiled lookup takes D from the exponent
   bits of max(Lx^2, Ly^2), which is floor(lod) exactly: see _sample_compiled.)
 - anisotropic: the footprint is an ellipse with axes (du/dx, dv/dx) and (du/dy, dv/dy);
-  N = min(ceil(major / minor), MAX_ANISOTROPY) trilinear probes are spaced evenly along
-  the major axis (at offsets ((k + 1/2) / N - 1/2) * major axis, k = 0 .. N - 1), each
-  at lod = log2(max(major / N, minor)), and averaged.  This follows the probe scheme of
+  N = min(ceil(major / minor), MAX_ANISOTROPY) probes are spaced evenly along the major
+  axis (at offsets ((k + 1/2) / N - 1/2) * major axis, k = 0 .. N - 1), each at
+  lod = log2(max(major / N, minor)), and averaged.  This follows the probe scheme of
   hardware anisotropic filtering (EXT_texture_filter_anisotropic): at grazing angles the
   minor axis, not the major one, sets the blur, so the image stays sharp and the N
-  probes still cover the whole footprint (no moire).
+  probes still cover the whole footprint (no moire).  With N = 1 the probe is trilinear
+  (the same as the trilinear filter); with N >= 2 each probe is bilinear in the level
+  nearest to lod, floor(lod + 1/2) clamped to [0, L - 1] (GL's LINEAR_MIPMAP_NEAREST
+  per probe): one level instead of two halves the cost of the probes, which made
+  anisotropic filtering 2.6x trilinear's cost in a 1080p frame; the probes' level then
+  steps where lod crosses a half-integer, by a blur of at most sqrt(2) either way, which
+  the averaging along the major axis keeps from showing as a band.
 
 Procedural checkerboard (kind TEX_CHECKER, params su, sv, colour 0, colour 1)
 ------------------------------------------------------------------------------
@@ -428,8 +434,10 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
                 d = ((_bits(width) >> 52) & 0x7FF) - 1023
                 if d >= top:
                     d = top
-                else:
+                elif n == 1:
                     f = math.log2(width) - d
+                elif math.log2(width) - d >= 0.5:
+                    d += 1      # N >= 2 probes: bilinear in the nearest level
     if is_checker:
         if n == 1:
             return _word_checker(table, t, u, v, width)
