@@ -12,6 +12,7 @@ import os
 
 import numpy as np
 import pytest
+from texture_helpers import TEXTURED_SPHERE
 
 import cgrender
 from cgrender.accel import build_accel, intersect_rays
@@ -307,16 +308,6 @@ def test_traced_frames_of_a_moving_mesh_equal_fresh_builds(scene_file):
     assert np.array_equal(films[0].rgb, films[1].rgb)
 
 
-TEXTURED = """
-render: {{width: 32, height: 24}}
-camera: {{position: [0, 0, 3], look_at: [0, 0, 0], fov: 45}}
-lights:
-  - {{type: point, position: [2, 4, 3], intensity: [20, 20, 20]}}
-materials:
-  tex: {{kd: {{texture: {png}, filter: bilinear}}}}
-objects:
-  - {{primitive: sphere, radius: 0.8, material: tex}}
-"""
 
 
 def test_texture_files_and_atlases_are_reused_until_the_file_changes(tmp_path):
@@ -325,7 +316,7 @@ def test_texture_files_and_atlases_are_reused_until_the_file_changes(tmp_path):
     png = tmp_path / "t.png"
     write_png(png, np.full((8, 8, 3), 0.25))
     path = tmp_path / "scene.yaml"
-    path.write_text(TEXTURED.format(png=png))
+    path.write_text(TEXTURED_SPHERE.format(png=png))
     B.clear_caches()
     a = B.build_arrays(cgrender.load_scene(path))
     c0 = counts()

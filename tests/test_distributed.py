@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from texture_helpers import TEXTURED_SPHERE
 
 import cgrender
 from cgrender import api
@@ -333,16 +334,6 @@ def test_animate_frames_on_the_cluster_equal_in_process(cluster, tmp_path):
     assert frames[0][0].read_bytes() != frames[3][0].read_bytes()     # the wheel turns
 
 
-TEXTURED = """
-render: {{width: 32, height: 24, spp: 1}}
-camera: {{position: [0, 0, 3], look_at: [0, 0, 0], fov: 45}}
-lights:
-  - {{type: point, position: [2, 4, 3], intensity: [20, 20, 20]}}
-materials:
-  tex: {{kd: {{texture: {png}, filter: bilinear}}}}
-objects:
-  - {{primitive: sphere, radius: 0.8, material: tex}}
-"""
 
 
 def test_shipped_arrays_carry_the_texels_once(tmp_path):
@@ -356,7 +347,7 @@ def test_shipped_arrays_carry_the_texels_once(tmp_path):
     rng = np.random.default_rng(1)
     write_png(png, rng.uniform(0, 1, (64, 64, 3)))
     path = tmp_path / "scene.yaml"
-    path.write_text(TEXTURED.format(png=png))
+    path.write_text(TEXTURED_SPHERE.format(png=png))
     scene = cgrender.load_scene(path)
     src = D.scene_source(scene, ship="data")
     tex = src.arrays.textures

@@ -19,3 +19,17 @@ def atlas_of(*images, wrap="repeat", filt="bilinear", checkers=(), slots=None):
     s.update(slots or {})
     return a.finish(s["mat_kd"], s["mat_ks"], s["mat_bump"], s["bump_strength"],
                     s["mat_normal"])
+
+
+#: a bilinear-textured sphere, 32 x 24 (``.format(png=path)``), for the tests of what a
+#: textured scene's build caches and ships
+TEXTURED_SPHERE = """
+render: {{width: 32, height: 24, spp: 1}}
+camera: {{position: [0, 0, 3], look_at: [0, 0, 0], fov: 45}}
+lights:
+  - {{type: point, position: [2, 4, 3], intensity: [20, 20, 20]}}
+materials:
+  tex: {{kd: {{texture: {png}, filter: bilinear}}}}
+objects:
+  - {{primitive: sphere, radius: 0.8, material: tex}}
+"""
