@@ -322,7 +322,7 @@ def bvh_closest_packets(wide, wide_i, blocks, origins, directions, t_min, t_max,
                               tri, tt, b1, b2, stack_n, stack_t, te, tb)
             i = j
             continue
-        am = 0
+        am = np.int64(0)        # typed, not a literal: see bvh._UP
         for r in range(PACKET):
             am |= _load_ray(pk, r, origins, directions, i + r, t_max, top32)
         visits, lanes = _packet_walk(wide, wide_i, blocks, t_min, t_max, nonneg, tmin32, pk,
