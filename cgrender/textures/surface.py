@@ -27,6 +27,7 @@ builds one from a ray cone (:func:`cone_footprint`).
 """
 from __future__ import annotations
 
+import numpy as np
 from numba import types
 from numba.extending import overload
 
@@ -306,9 +307,10 @@ def traced_triangle_surface(tex, ftex, uvs, positions, indices, index, b1, b2, m
     is ``width`` wide there: (kd rgb, ks rgb, ke rgb, perturbed shading normal,
     shininess).  g, n: geometric and shading normals (unit, not yet flipped to the
     viewer); ``ftex``: frame_textures(tex)."""
-    i0 = indices[index, 0]
-    i1 = indices[index, 1]
-    i2 = indices[index, 2]
+    # int64 corners, as the fragment stage passes them: one variant of triangle_uv_frame
+    i0 = np.int64(indices[index, 0])
+    i1 = np.int64(indices[index, 1])
+    i2 = np.int64(indices[index, 2])
     u, v, dux, duy, duz, dvx, dvy, dvz = triangle_uv_frame(
         positions, uvs, i0, i1, i2, 1.0 - b1 - b2, b1, b2, nx, ny, nz)
     dudx, dvdx, dudy, dvdy = cone_footprint(dx, dy, dz, gx, gy, gz, width,
