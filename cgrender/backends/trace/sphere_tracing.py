@@ -103,6 +103,39 @@ _RETRY = 2      # the safe step after an enhanced one failed its check
 _BRACKET = 3    # a regula falsi point inside a bracket
 
 
+@jit_inline
+def _clip_ray(op, arg, param, start, end, lo, hi, ox, oy, oz, dx, dy, dz, t_min, t_max):
+    """The ray's march interval -> (hit, t0, t1, |d|): [t_min, t_max] clipped to the box
+    lo..hi (slab test), then, when the program starts with OP_BOUND_SPHERE, to that
+    sphere |o + t d - c| <= r as well; hit is False when nothing is left or d = 0.
+    Inlined into the single-ray march and the lanes' start (_begin), which must clip
+    alike for the batch to give the same t bit for bit."""
+    hit, t0, t1 = slab_inv(ox, oy, oz, inv_dir(dx), inv_dir(dy), inv_dir(dz),
+                           lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], t_min, t_max)
+    if not hit:
+        return False, 0.0, 0.0, 0.0
+    dlen = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if dlen == 0.0:
+        return False, 0.0, 0.0, 0.0
+    if end > start and op[start] == OP_BOUND_SPHERE:
+        a = arg[start]
+        cx = ox - param[a]
+        cy = oy - param[a + 1]
+        cz = oz - param[a + 2]
+        rr = param[a + 3]
+        dd = dlen * dlen
+        b = (cx * dx + cy * dy + cz * dz) / dd
+        disc = b * b - (cx * cx + cy * cy + cz * cz - rr * rr) / dd
+        if not disc >= 0.0:
+            return False, 0.0, 0.0, 0.0
+        sq = math.sqrt(disc)
+        t0 = max(t0, -b - sq)
+        t1 = min(t1, -b + sq)
+        if t0 > t1:
+            return False, 0.0, 0.0, 0.0
+    return True, t0, t1, dlen
+
+
 def _sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, dz,
                  t_min, t_max, tol, max_steps, vs, xs, ds, relax):
     """Ray against one program -> (hit: bool, t).  lo, hi : (3,) world bounds;
@@ -120,30 +153,11 @@ def _sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, d
     programs marched 1.3-1.8x slower (1-thread CPU time on the csg and torus benchmarks,
     the general interpreter's code and registers weighing on every step), and the cold
     compile took about 1.5x as long (grid and expression ops cost more than the call)."""
-    hit, t0, t1 = slab_inv(ox, oy, oz, inv_dir(dx), inv_dir(dy), inv_dir(dz),
-                           lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], t_min, t_max)
+    hit, t0, t1, dlen = _clip_ray(op, arg, param, start, end, lo, hi, ox, oy, oz, dx, dy,
+                                  dz, t_min, t_max)
     if not hit:
         return False, 0.0
-    dlen = math.sqrt(dx * dx + dy * dy + dz * dz)
-    if dlen == 0.0:
-        return False, 0.0
     if end > start and op[start] == OP_BOUND_SPHERE:
-        # clip [t0, t1] to the program's bounding sphere |o + t d - c| <= r as well
-        a = arg[start]
-        cx = ox - param[a]
-        cy = oy - param[a + 1]
-        cz = oz - param[a + 2]
-        rr = param[a + 3]
-        dd = dlen * dlen
-        b = (cx * dx + cy * dy + cz * dz) / dd
-        disc = b * b - (cx * cx + cy * cy + cz * cz - rr * rr) / dd
-        if not disc >= 0.0:
-            return False, 0.0
-        sq = math.sqrt(disc)
-        t0 = max(t0, -b - sq)
-        t1 = min(t1, -b + sq)
-        if t0 > t1:
-            return False, 0.0
         start += 1                      # the interpreter need not see the bound op
     lean = is_lean(op, start, end)      # no grids or expressions: the lean interpreter
     scale = 1.0 / (lip * dlen)
@@ -313,29 +327,10 @@ def _begin(st, k, op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, d
            t_max):
     """Clip a new ray of lane k as _sphere_trace does (box, then the program's bounding
     sphere) and set the lane's state to evaluate its start point -> False on a miss."""
-    hit, t0, t1 = slab_inv(ox, oy, oz, inv_dir(dx), inv_dir(dy), inv_dir(dz),
-                           lo[0], lo[1], lo[2], hi[0], hi[1], hi[2], t_min, t_max)
+    hit, t0, t1, dlen = _clip_ray(op, arg, param, start, end, lo, hi, ox, oy, oz, dx, dy,
+                                  dz, t_min, t_max)
     if not hit:
         return False
-    dlen = math.sqrt(dx * dx + dy * dy + dz * dz)
-    if dlen == 0.0:
-        return False
-    if end > start and op[start] == OP_BOUND_SPHERE:
-        a = arg[start]
-        cx = ox - param[a]
-        cy = oy - param[a + 1]
-        cz = oz - param[a + 2]
-        rr = param[a + 3]
-        dd = dlen * dlen
-        b = (cx * dx + cy * dy + cz * dz) / dd
-        disc = b * b - (cx * cx + cy * cy + cz * cz - rr * rr) / dd
-        if not disc >= 0.0:
-            return False
-        sq = math.sqrt(disc)
-        t0 = max(t0, -b - sq)
-        t1 = min(t1, -b + sq)
-        if t0 > t1:
-            return False
     st[k, _Q] = t0
     st[k, _PHASE] = _START
     st[k, _T] = t0
