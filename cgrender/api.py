@@ -171,7 +171,7 @@ def accel_info(scene: Scene, kind: str | None = None, arrays=None) -> dict:
 
     import numpy as np
 
-    from .accel import build_accel
+    from .accel import SMALL_BVH_MAX, build_accel
     from .accel.stats import accel_stats
     from .backends.trace.render import traceable_triangles
     from .errors import CgrenderError
@@ -184,7 +184,8 @@ def accel_info(scene: Scene, kind: str | None = None, arrays=None) -> dict:
         arrays = build_arrays(scene)
     indices, _ = traceable_triangles(arrays)
     positions = arrays.mesh.positions
-    build_accel(np.eye(3, dtype=np.float32), np.array([[0, 1, 2]], np.int32), kind)
+    build_accel(np.eye(3, dtype=np.float32), np.array([[0, 1, 2]], np.int32), kind,
+                compiled=indices.shape[0] > SMALL_BVH_MAX)     # the build that follows
     t0 = time.perf_counter()
     accel = build_accel(positions, indices, kind)
     seconds = time.perf_counter() - t0

@@ -192,11 +192,13 @@ def run_renders(jobs, helper: bool = False) -> dict:
 def _warm_accel_cache_kernels() -> None:
     """The kernels of the tracer's structure cache (accel/refit.py) that the tiny warm-up
     scenes do not reach: the hash kernel of big meshes (small ones are hashed by
-    hashlib) and the tree-quality measure of a refit (animation frames)."""
+    hashlib), the compiled BVH build (the scenes' meshes are small enough for the NumPy
+    one, accel/small_bvh.py) and the tree-quality measure of a refit (animation frames)."""
     from .accel import build_accel
     from .accel.refit import HASH_KERNEL_MIN, content_hash, wide_area_ratio
     content_hash(np.zeros(HASH_KERNEL_MIN, np.uint8))
-    a = build_accel(np.eye(3, dtype=np.float32), np.arange(3, dtype=np.int32).reshape(1, 3))
+    a = build_accel(np.eye(3, dtype=np.float32), np.arange(3, dtype=np.int32).reshape(1, 3),
+                    compiled=True)
     wide_area_ratio(a.bvh_wide, a.bvh_wide_i)
 
 

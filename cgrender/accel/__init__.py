@@ -57,6 +57,7 @@ from .intersect import ray_triangle
 from .kdtree import build_kdtree, kd_any_hit, kd_closest_hit, kd_closest_hit_cost
 from .packet import bvh_closest_packets, new_packet_scratch
 from .ray_queue import CHUNK, take_chunk, worker_ranges
+from .small_bvh import SMALL_BVH_MAX, build_small_bvh
 
 ACCEL_NONE = 0
 ACCEL_BVH = 1
@@ -127,13 +128,19 @@ def empty_accel() -> Accel:
 
 def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *,
                 max_leaf: int = BVH_MAX_LEAF, n_bins: int = BVH_SAH_BINS,
-                traversal_cost: float = BVH_TRAVERSAL_COST) -> Accel:
+                traversal_cost: float = BVH_TRAVERSAL_COST,
+                compiled: bool | None = None) -> Accel:
     """Build the acceleration structure ``kind`` over a triangle mesh.
 
     positions : (n, 3) float32 (converted if not);  indices : (m, 3) int32
     kind      : "none" (brute force), "bvh" (binned SAH), "bvh-median" (median split),
                 "kdtree" (binned-SAH KD-tree)
     max_leaf, n_bins, traversal_cost : BVH build parameters (see :mod:`.bvh`)
+    compiled  : kind "bvh" only: True builds with the compiled kernels (:mod:`.bvh`),
+                False in NumPy (:mod:`.small_bvh`, which compiles nothing: a cold
+                cache's first small scene skips 9-11 s of compile), None (default) in
+                NumPy for meshes of at most SMALL_BVH_MAX triangles.  Every build returns
+                the same hits (the hit rule above); the trees may differ.
     """
     if kind not in ACCEL_KINDS:
         raise ValueError(f"unknown accel kind {kind!r}; expected one of {sorted(ACCEL_KINDS)}")
@@ -143,7 +150,15 @@ def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *
     bvh = _empty_bvh()
     kd = _empty_kd()
     stack = 4
-    if tag == ACCEL_BVH:
+    m = indices.shape[0]
+    small = m > 0 and method == "sah" and (not compiled if compiled is not None
+                                           else m <= SMALL_BVH_MAX)
+    if tag == ACCEL_BVH and small:
+        wide, wide_i, blocks, prims, depth = build_small_bvh(positions, indices, max_leaf,
+                                                             traversal_cost)
+        bvh = (wide, wide_i, blocks, prims)
+        stack = (WIDE - 1) * depth + 4
+    elif tag == ACCEL_BVH:
         nodes, nodes_i, prims, _ = build_bvh(positions, indices, method, max_leaf=max_leaf,
                                                    n_bins=n_bins, traversal_cost=traversal_cost)
         wide, wide_i, depth = collapse_wide(nodes, nodes_i)
@@ -415,7 +430,8 @@ def occluded_rays(accel, positions, indices, origins, directions, t_min, t_max):
 
 __all__ = [
     "ACCEL_NONE", "ACCEL_BVH", "ACCEL_KDTREE", "ACCEL_KINDS", "Accel", "Scratch",
-    "build_accel", "empty_accel", "new_scratch", "closest_hit", "any_hit", "closest_hit_scratch",
+    "build_accel", "SMALL_BVH_MAX", "empty_accel", "new_scratch", "closest_hit", "any_hit",
+    "closest_hit_scratch",
     "any_hit_scratch", "intersect_rays", "intersect_rays_into", "any_hit_rays", "occluded_rays",
     "brute_closest_hit", "closest_hit_cost",
 ]
