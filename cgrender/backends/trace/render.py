@@ -20,7 +20,8 @@ import time
 
 import numpy as np
 
-from ...accel import empty_accel, new_scratch
+from ...accel import brute_closest_hit, empty_accel, new_scratch
+from ...accel.kdtree import kd_closest_hit
 from ...accel.refit import cached_accel
 from ...core import precompile
 from ...core.constants import SELF_INTERSECTION_REL
@@ -254,17 +255,23 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
     # the band size does not change the image
     bands = split(band, max(1, min(ROW_BATCH, (ROW_BATCH * 64) // max(int(spp), 1))), band0)
     if precompile.armed():      # cold cache: trace_rows compiles on the other core, with
-        # the empty structure standing in for the real one (same type, accel/__init__.py)
-        # this process first compiles callees the helper reaches late, the hit's surface
-        # and the textured surface (after the whole scene intersection), which the helper
-        # then loads; the BVH build's compile keeps this process about as busy as the
-        # helper.  (The KD-tree's walk, compiled here too, made this process the slower
-        # one once the build compiled less; the hit's material and the brute-force walk
-        # left the helper idle at the end.)
+        # the empty structure standing in for the real one (same type, accel/__init__.py);
+        # this process meanwhile compiles callees the helper would reach later, which it
+        # then loads: the KD-tree's and brute force's walks (the helper compiles the BVH
+        # walk first), then the hit's surface and the textured surface (after the whole
+        # scene intersection).  A small mesh's BVH build compiles nothing
+        # (accel/small_bvh.py), so without the walks this process would wait half the
+        # time.  (The hit's material and the shadow ray reached earlier left the helper
+        # idle, waiting for this process.)
         work = new_work(view, settings, scene)
+        acc, sc = scene.accel, work.scratch
         precompile.start(
             [(trace_rows, (0, 0, view, settings, scene, out, counts, work))],
-            own=[(surface, (scene, work, settings.flat, 0, 0, *(0.0,) * 9)),
+            own=[(kd_closest_hit, (acc.kd_bounds, acc.kd_split, acc.kd_node, acc.kd_prims,
+                                   traced.positions, traced.indices, *(0.0,) * 8,
+                                   sc.stack_n, sc.stack_t)),
+                 (brute_closest_hit, (traced.positions, traced.indices, *(0.0,) * 8)),
+                 (surface, (scene, work, settings.flat, 0, 0, *(0.0,) * 9)),
                  (traced_triangle_surface, (
                      scene.textures, scene.frame_textures, traced.uvs, traced.positions,
                      traced.indices, 0, 0.0, 0.0, np.int64(0),
