@@ -25,6 +25,14 @@ vertices to the same float64 test, and prune only on strict inequalities, so the
 the very same ``(tri, t, b1, b2)`` for every ray, ties included, whatever the thread
 count.  On a miss ``tri = -1``, ``t = inf``, ``b1 = b2 = 0``.
 
+Small meshes
+------------
+A BVH over at most ``SMALL_BVH_MAX`` (256) triangles is built in NumPy
+(:mod:`.small_bvh`, about 35 us per triangle) instead of by the compiled build, which
+costs 9-11 s of Numba compile on a cold cache; the layout and the traversal are the
+same, and so are the hits (the rule above).  ``build_accel(..., compiled=True)`` forces
+the compiled build (``cgrender warmup`` compiles it that way).
+
 Hot loops
 ---------
 :func:`closest_hit` and :func:`any_hit` allocate their traversal stack on every call.
