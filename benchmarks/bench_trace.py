@@ -117,11 +117,13 @@ def one_thread(fn):
 def bench_ours(kind, positions, faces, o, d, repeats, build_repeats):
     """Through the public API, cgrender.RayScene (build, then intersect)."""
     from cgrender import RayScene
+    from cgrender.accel import SMALL_BVH_MAX
     RayScene(positions[:3], faces[:1] * 0, kind).intersect(o[:64], d[:64])  # compile / cache
-    if len(faces) >= 200_000:
-        # meshes this big take the parallel builder, whose kernels the tiny mesh above
-        # does not load: an untimed build first, or the first timed one includes loading
-        # (or compiling) them
+    if len(faces) > SMALL_BVH_MAX:
+        # the tiny mesh above builds in NumPy (accel/small_bvh.py) and meshes of 200k
+        # triangles or more take the parallel builder: the kernels of this mesh's build
+        # are not loaded yet, so an untimed build first, or the first timed one includes
+        # loading (or compiling) them
         RayScene(positions, faces, kind)
     tb, scene = best_of(lambda: RayScene(positions, faces, kind), build_repeats)
     scene.intersect(o[:64], d[:64])
