@@ -466,9 +466,9 @@ def _packed_columns(cols):
 
 def _ply_vertices(p: Path):
     """(elements, positions, normals|None, uvs|None, colors|None) of a PLY file."""
-    from .ply import read_ply
+    from .ply import read_ply_file
 
-    els = read_ply(p.read_bytes())
+    els = read_ply_file(p)
     v = els.get("vertex")
     if v is None or not all(c in v for c in "xyz"):
         raise ValueError("has no vertex element with x, y and z properties")

@@ -15,6 +15,8 @@ adds the file name).
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 _TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2",
@@ -23,14 +25,22 @@ _TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2
           "float64": "f8"}
 
 
-def _header(data: bytes):
-    end = data.find(b"end_header")
-    if not data.startswith(b"ply") or end < 0:
+def _header(data):
+    # the header is searched in growing leading slices: ``data`` may be a file's bytes or
+    # a numpy view of them (read_ply_file), which has no find
+    head, end, size = b"", -1, 1 << 16
+    while end < 0:
+        head = bytes(data[:size])
+        end = head.find(b"end_header")
+        if size >= len(data):
+            break
+        size *= 16
+    if not head.startswith(b"ply") or end < 0:
         raise ValueError("not a PLY file (no 'ply' magic or no 'end_header')")
-    nl = data.find(b"\n", end)
+    nl = head.find(b"\n", end)
     body_start = len(data) if nl < 0 else nl + 1
     fmt, elements = None, []
-    for raw in data[:end].decode("ascii", errors="replace").splitlines()[1:]:
+    for raw in head[:end].decode("ascii", errors="replace").splitlines()[1:]:
         parts = raw.split()
         if not parts or parts[0] in ("comment", "obj_info"):
             continue
@@ -59,11 +69,31 @@ def _header(data: bytes):
     return fmt, elements, body_start
 
 
-def read_ply(data: bytes) -> dict[str, dict]:
-    """All elements of a PLY file (see the module docstring)."""
+def read_ply_file(path) -> dict[str, dict]:
+    """:func:`read_ply` of the file at ``path``, read into a numpy byte buffer.
+
+    The binary elements are views into that buffer, as they are into the bytes given to
+    read_ply.  ``readinto`` a numpy array (which numpy backs with huge pages) instead of
+    ``Path.read_bytes``: the 25 MB of a 1.3M-triangle mesh took 13-17 ms of CPU as a new
+    bytes object (a page fault per 4 KiB) against 6-8 ms so.  Not a memory map, which
+    would cost nothing up front, but turns a file truncated while it is read (an exporter
+    rewriting it in place) into a SIGBUS instead of a parse error."""
+    with open(path, "rb", buffering=0) as fh:
+        size = os.fstat(fh.fileno()).st_size
+        buf = np.empty(size, np.uint8)
+        got = fh.readinto(buf) if size else 0
+    # read-only, as bytes are: the views typed as before (one compiled variant), and
+    # nothing downstream can write into the file's records
+    buf.flags.writeable = False
+    return read_ply(buf[:got])
+
+
+def read_ply(data) -> dict[str, dict]:
+    """All elements of a PLY file (see the module docstring); ``data`` is its bytes, or
+    a 1-d uint8 array of them."""
     fmt, elements, start = _header(data)
     if fmt == "ascii":
-        return _read_ascii(data[start:], elements)
+        return _read_ascii(bytes(data[start:]), elements)
     order = "<" if fmt == "binary_little_endian" else ">"
     out: dict[str, dict] = {}
     pos = start

@@ -479,14 +479,39 @@ def _part_key(obj):
         return None
 
 
+def _converted_file(obj) -> bool:
+    """True when ``obj``'s world mesh is its cached mesh file's arrays converted to float32
+    and nothing else: a file mesh without normals of its own (the cleaning pass's area
+    normals serve), own materials, animation, subdivision or displacement, placed by the
+    identity.  Such a part is not kept in the world-mesh cache: making it again from the
+    file cache costs two float64 -> float32 conversions, the same as copying a cached one
+    into the new arrays would, and a cold build then hands its fresh arrays to the caller
+    instead of freezing them and copying them once more (~16 MB at 1.3M triangles)."""
+    if (type(obj) is not S.MeshObject or obj.animation is not None or obj.blend_shapes
+            or getattr(obj, "subdivide", None) is not None
+            or getattr(obj.material, "displacement", None) is not None
+            or not np.array_equal(obj.transform, _IDENTITY) or _file_key(obj.path) is None):
+        return False
+    data = _load_mesh_file(obj.path, obj.location)
+    return data.normals is None and data.area_normals is not None and not data.materials
+
+
 def _cached_part(obj, oi: int, camera, textures):
-    """:func:`_world_part` of ``obj`` through the world-mesh cache."""
+    """(:func:`_world_part` of ``obj`` through the world-mesh cache, fresh): ``fresh`` when
+    the part's positions and normals were made by this call for this build alone (then
+    build_arrays may keep them instead of copying them)."""
+    if _converted_file(obj):
+        return _world_part(obj, oi, camera, textures), True
+    return _cached_world_part(obj, oi, camera, textures), False
+
+
+def _cached_world_part(obj, oi: int, camera, textures):
     key = _part_key(obj)
     hit = None if key is None else _lru_get(_PARTS, key)
     if hit is not None:
         part, said = hit
         for w in said:              # the file's warnings, as a fresh build gives them
-            warnings.warn(w.message, w.category, stacklevel=3)
+            warnings.warn(w.message, w.category, stacklevel=4)
         return part
     BUILD_COUNTS["part"] += 1
     if key is None:
@@ -495,7 +520,7 @@ def _cached_part(obj, oi: int, camera, textures):
         warnings.simplefilter("always")
         part = _world_part(obj, oi, camera, textures)
     for w in said:
-        warnings.warn(w.message, w.category, stacklevel=3)
+        warnings.warn(w.message, w.category, stacklevel=4)
     part = tuple(_frozen(x) if isinstance(x, np.ndarray) else x for x in part)
     _lru_put(_PARTS, key, (part, tuple(said)))
     return part
@@ -604,6 +629,7 @@ def build_arrays(scene: S.Scene, width: int | None = None,
     textures = _TextureBuilder(getattr(scene.render, "texture_filter", None))
     parts_p, parts_n, parts_uv, parts_f, parts_m, parts_o = [], [], [], [], [], []
     parts_c = []        # per part: (n, 3) linear vertex colours or None (= white)
+    parts_fresh = []    # per part: positions and normals made for this build alone
     offset = 0
     sphere_rows = []
     implicit_rows, point_parts = [], []
@@ -618,7 +644,8 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         if isinstance(obj, S.ImplicitObject):     # traced as the field, rasterised as its mesh
             implicit_rows.append((world_program(obj.tree, obj.transform, obj.bounds),
                                   mat_index[key], oi))
-        part = _cached_part(obj, oi, camera, textures)
+        part, fresh = _cached_part(obj, oi, camera, textures)
+        parts_fresh.append(fresh)
         p, n, uvs, f, face_groups, file_groups, col = part
         parts_p.append(p)
         parts_n.append(n)
@@ -658,8 +685,8 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         uvs = _joined([uv if uv is not None else np.zeros((len(p), 2), np.float32)
                        for uv, p in zip(parts_uv, parts_p)], np.float32)
     mesh = A.Mesh(
-        positions=_joined(parts_p, np.float32),
-        normals=_joined(parts_n, np.float32),
+        positions=_joined(parts_p, np.float32, fresh=all(parts_fresh)),
+        normals=_joined(parts_n, np.float32, fresh=all(parts_fresh)),
         uvs=uvs,
         # the parts' arrays are the cached ones (read-only): copied; the id rows are made here
         indices=_joined(parts_f, np.int32),
