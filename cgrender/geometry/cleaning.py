@@ -168,7 +168,11 @@ def _face_range(f0, f1, positions, faces, status, out, sums, chunk, upper, tally
         out[i, 1] = b
         out[i, 2] = c
         cx, cy, cz = triangle_cross(positions, a, b, c)
-        if not (np.isfinite(positions[a, 0]) and np.isfinite(positions[a, 1])
+        cl = np.sqrt(cx * cx + cy * cy + cz * cz)
+        # a NaN/inf coordinate makes |c| NaN/inf (sums and products of a non-finite
+        # value never give a finite one), so a finite |c| needs no check of the 9
+        if not np.isfinite(cl) and not (
+                np.isfinite(positions[a, 0]) and np.isfinite(positions[a, 1])
                 and np.isfinite(positions[a, 2]) and np.isfinite(positions[b, 0])
                 and np.isfinite(positions[b, 1]) and np.isfinite(positions[b, 2])
                 and np.isfinite(positions[c, 0]) and np.isfinite(positions[c, 1])
@@ -176,7 +180,6 @@ def _face_range(f0, f1, positions, faces, status, out, sums, chunk, upper, tally
             status[i] = NON_FINITE
             n_nonfinite += 1
             continue
-        cl = np.sqrt(cx * cx + cy * cy + cz * cz)
         if normals:
             add_face(acc, a, b, c, cx, cy, cz, cl)
         if a == b or b == c or c == a:

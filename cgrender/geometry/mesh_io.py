@@ -506,6 +506,7 @@ def _read_ply_parts(p: Path, warnings: list[str]):
         faces = vals if vals.dtype in (np.int32, np.int64) else vals.astype(np.int64)
         return [("mesh", (pos, faces, normals, uvs, np.eye(4), colors, None))]
     vals = vals.reshape(-1).astype(np.int64)
+    offsets = np.asarray(offsets, np.int64)        # a range for a constant-length list
     sizes = np.diff(offsets)
     keep = np.flatnonzero(sizes >= 3)
     if len(keep) < len(sizes):

@@ -2,8 +2,9 @@
 
 :func:`read_ply` returns every element as a dict of arrays: scalar properties as (count,)
 arrays, list properties as (values, offsets) pairs (element i owns values[offsets[i] :
-offsets[i + 1]] of the flattened values; values is 1-D, or a (count, k) view into the
-file's bytes when a binary element's lists all have k entries).
+offsets[i + 1]] of the flattened values; values is 1-D with int64 offsets, or a (count,
+k) view into the file's bytes with offsets ``range(0, (count + 1) * k, k)`` when a binary
+element's lists all have k entries).
 :func:`cgrender.geometry.mesh_io.load_mesh` and
 :func:`~cgrender.geometry.mesh_io.load_ply_points` build on it.
 
@@ -133,10 +134,10 @@ def _read_binary(data, pos, count, props, order, name):
                     res = {}
                     for pname, _t, item in props:
                         # a list's values stay a (count, k) view into the file's bytes
+                        # ... and its offsets a range (an int64 arange would be 10 MB
+                        # of new memory at a million triangles, which nothing reads)
                         res[pname] = rec[pname] if item is None else (
-                            rec[pname],
-                            np.arange(0, (count + 1) * lengths[pname], lengths[pname],
-                                      dtype=np.int64))
+                            rec[pname], range(0, (count + 1) * lengths[pname], lengths[pname]))
                     return res, pos + dt.itemsize * count
     # general: row by row
     cols: dict = {p[0]: [] for p in props}
