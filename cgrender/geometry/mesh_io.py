@@ -63,10 +63,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..core.parallel import run_ranges, split
 from ..core.transform import transform_normals, transform_points
 from ..errors import Location, MeshError
 from .cleaning import KEEP, NON_FINITE, OUT_OF_RANGE, REPEATED, ZERO_AREA, face_status
-from .normals import normals_from_sums, sums_shape
+from .normals import face_chunk, normals_from_sums, sums_shape
 
 #: File extensions :func:`load_mesh` accepts (lower case, with the dot).
 SUPPORTED_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
@@ -461,7 +462,18 @@ def _packed_columns(cols):
     block = np.lib.stride_tricks.as_strided(c0, shape=(len(c0), len(a)),
                                             strides=(c0.strides[0], c0.itemsize),
                                             writeable=False)
-    return block.astype(np.float64)
+    out = np.empty(block.shape, np.float64)
+    in_row_ranges(len(out), lambda a, b: np.copyto(out[a:b], block[a:b]))
+    return out
+
+
+def in_row_ranges(n: int, fn) -> None:
+    """``fn(a, b)`` for consecutive row ranges covering 0 .. n, on the thread pool of
+    core/parallel.py (normals.face_chunk ranges: one, run here, below SPLIT_FACES rows).
+    For numpy copies, casts and ufuncs of large arrays, which release the GIL: each is
+    per-row work, so its result does not depend on the split, and two threads share
+    both the arithmetic and the page faults of the new array's memory."""
+    run_ranges(lambda a, b: fn(a, b), split(n, face_chunk(n)), ())
 
 
 def _ply_vertices(p: Path):

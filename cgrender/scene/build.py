@@ -53,7 +53,7 @@ from ..film.image_io import read_texture, read_texture_channels
 from ..geometry.bezier import curve_mesh
 from ..geometry.bezier_surface import read_patches, tessellate_patches
 from ..geometry.displacement import displace, displace_adaptive
-from ..geometry.mesh_io import load_mesh
+from ..geometry.mesh_io import in_row_ranges, load_mesh
 from ..geometry.normals import vertex_normals
 from ..geometry.primitives import triangle_mesh_from_params
 from ..geometry.subdivision import subdivide_mesh_file, subdivide_primitive
@@ -545,7 +545,25 @@ def _world_points32(positions) -> np.ndarray:
     float32 after the rounding would not be: a tiny negative p rounds to -0, + 0 gives +0)."""
     p = np.asarray(positions, np.float64)
     out = np.empty(p.shape, np.float32)
-    np.add(p, 0.0, out=out, casting="same_kind")
+    in_row_ranges(len(p), lambda a, b: np.add(p[a:b], 0.0, out=out[a:b], casting="same_kind"))
+    return out
+
+
+def _filled(m: int, value: int) -> np.ndarray:
+    """``np.full(m, value, np.int32)``, filled in row ranges on the thread pool."""
+    out = np.empty(m, np.int32)
+    in_row_ranges(m, lambda a, b: out[a:b].fill(value))
+    return out
+
+
+def _as_float32(a) -> np.ndarray:
+    """``np.asarray(a, np.float32)`` (a new array unless ``a`` is float32 already),
+    converted in row ranges on the thread pool (mesh_io.in_row_ranges)."""
+    a = np.asarray(a)
+    if a.dtype == np.float32:
+        return a
+    out = np.empty(a.shape, np.float32)
+    in_row_ranges(len(a), lambda i, j: np.copyto(out[i:j], a[i:j], casting="same_kind"))
     return out
 
 
@@ -598,7 +616,7 @@ def _world_part(obj, oi: int, camera, textures):
     uv32 = None if uvs is None else np.asarray(uvs, np.float32)    # None: zeros (build_arrays)
     col = file_colors[0] if file_colors else None     # displacement re-tessellates: dropped
     col = np.asarray(col, np.float32) if col is not None and len(col) == p.shape[0] else None
-    return (np.asarray(p, np.float32), np.asarray(n, np.float32), uv32,
+    return (np.asarray(p, np.float32), _as_float32(n), uv32,
             np.asarray(f, np.int32), None if groups is None else np.asarray(groups),
             file_groups, col)
 
@@ -612,7 +630,9 @@ def _joined(parts, dtype, fresh: bool = False) -> np.ndarray:
         if (fresh and a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable
                 and a.flags.owndata):
             return a
-        return np.array(a, dtype, order="C", copy=True)
+        out = np.empty(a.shape, dtype)
+        in_row_ranges(len(a), lambda i, j: np.copyto(out[i:j], a[i:j], casting="unsafe"))
+        return out
     return np.ascontiguousarray(np.concatenate(parts), dtype)
 
 
@@ -663,8 +683,8 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         elif face_groups is not None and len(face_groups) == f.shape[0]:  # several materials
             parts_m.append(_group_material_ids(obj, face_groups, mat_index, mat_list))
         else:
-            parts_m.append(np.full(f.shape[0], mat_index[key], np.int32))
-        parts_o.append(np.full(f.shape[0], oi, np.int32))
+            parts_m.append(_filled(f.shape[0], mat_index[key]))
+        parts_o.append(_filled(f.shape[0], oi))
         offset += p.shape[0]
         analytic = None if getattr(obj.material, "textures", ()) else analytic_sphere(obj)
         if analytic is not None:
