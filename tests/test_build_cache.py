@@ -392,3 +392,33 @@ def test_float32_world_points_round_as_the_float64_sum_does():
         want = (p + 0.0).astype(np.float32)
     assert got.dtype == np.float32 and got.flags.c_contiguous
     np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
+def test_an_identity_placed_file_mesh_is_made_for_each_build_and_is_the_callers(tmp_path):
+    # a file mesh without normals placed by the identity is converted from the file cache
+    # for every build (no world mesh is cached), its fresh arrays handed to the caller:
+    # they equal a cold build's and changing them changes no later build
+    (tmp_path / "tetra.obj").write_text(TETRA)
+    path = tmp_path / "scene.yaml"
+    path.write_text(SCENE.format(mesh=tmp_path / "tetra.obj", mat="blue")
+                    .replace(", transform: {translate: [0.6, 0.2, 0]}", ""))
+    B.clear_caches()
+    scene = cgrender.load_scene(path)
+    assert np.array_equal(scene.objects[1].transform, np.eye(4))
+    a = B.build_arrays(scene)
+    c0 = counts()
+    b = B.build_arrays(cgrender.load_scene(path, time=1.0))
+    assert counts() == c0                   # the file came from its cache, nothing was built
+    assert same_mesh(a, b)
+    keep = [x.copy() for x in a.mesh]
+    for x in a.mesh:
+        assert x.flags.writeable and x.flags.c_contiguous
+        x[...] = 0
+    c = B.build_arrays(scene)
+    assert all(np.array_equal(x, y) for x, y in zip(c.mesh, keep))
+    assert not any(np.shares_memory(x, y) for x, y in zip(b.mesh, c.mesh))
+    n_sphere = int(np.sum(c.mesh.object_id == 0))
+    v0 = c.mesh.indices[n_sphere:].min()
+    data = B._load_mesh_file(scene.objects[1].path, None)
+    np.testing.assert_array_equal(c.mesh.positions[v0:], data.positions.astype(np.float32))
+    np.testing.assert_array_equal(c.mesh.normals[v0:], data.area_normals.astype(np.float32))

@@ -170,3 +170,20 @@ def test_prefetch_changes_nothing_and_takes_any_index():
     out = np.zeros(4)
     add_ahead(a, idx, out)
     np.testing.assert_array_equal(out, a[idx].sum(axis=1))
+
+
+def test_a_cross_product_that_overflows_is_not_a_non_finite_face():
+    # the face pass checks the 9 coordinates only when |c| is not finite: finite
+    # coordinates whose cross product overflows (|c| = inf) must still pass rule 2, and
+    # a NaN or inf coordinate anywhere in a face must fail it
+    big = 1e200
+    p = np.array([[0, 0, 0], [big, 0, 0], [0, big, 0], [np.inf, 0, 0], [0, np.nan, 0],
+                  [1, 0, 0], [0, 1, 0], [0, 0, 0]], float)
+    f = np.array([[0, 1, 2],            # |c| = 1e400: inf, finite coordinates
+                  [0, 5, 3], [3, 5, 6], [5, 6, 3],      # inf at each corner
+                  [4, 5, 6], [5, 4, 6], [5, 6, 4],      # NaN at each corner
+                  [7, 5, 6]])
+    # (the used box's d**2 overflows too, so rule 3's threshold is 0: see the test above)
+    status, finite, _ = face_status(p, f, 1e-12)
+    np.testing.assert_array_equal(finite, np.isfinite(p).all(axis=1))
+    assert status.tolist() == [KEEP] + [NON_FINITE] * 6 + [KEEP]

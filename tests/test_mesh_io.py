@@ -543,3 +543,33 @@ def test_area_normals_come_from_the_cleaning_pass(tmp_path):
     with_vn = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\n"
     m3 = load_mesh(write(tmp_path, "c.obj", with_vn))
     assert m3.area_normals is None
+
+
+@pytest.mark.parametrize("order", ["<", ">"])
+def test_read_ply_file_equals_read_ply_of_the_bytes(tmp_path, order):
+    # read_ply_file reads into a read-only numpy buffer: the same elements as read_ply of
+    # the file's bytes, views that cannot be written, and a constant-length list's offsets
+    # a range equal to the int64 offsets of the general path
+    from cgrender.geometry.ply import read_ply, read_ply_file
+    p = write(tmp_path, "t.ply", _binary_ply(order, [(0, 1, 2), (0, 2, 3), (1, 4, 2)]),
+              mode="wb")
+    a, b = read_ply_file(p), read_ply(p.read_bytes())
+    assert a.keys() == b.keys() == {"vertex", "face", "edge"}
+    for name in a:
+        assert a[name].keys() == b[name].keys()
+        for prop, x in a[name].items():
+            y = b[name][prop]
+            if isinstance(x, tuple):
+                np.testing.assert_array_equal(x[0], y[0])
+                assert isinstance(x[1], range) and list(x[1]) == [0, 3, 6, 9]
+                x = x[0]
+            else:
+                np.testing.assert_array_equal(x, y)
+            assert not x.flags.writeable
+    mixed = write(tmp_path, "m.ply", _binary_ply(order, [(0, 1, 2, 3), (1, 4, 2)]), mode="wb")
+    vals, offsets = read_ply_file(mixed)["face"]["vertex_indices"]
+    assert offsets.dtype == np.int64 and offsets.tolist() == [0, 4, 7]
+    assert vals.tolist() == [0, 1, 2, 3, 1, 4, 2]
+    empty = write(tmp_path, "e.ply", b"", mode="wb")
+    with pytest.raises(ValueError, match="not a PLY file"):
+        read_ply_file(empty)
