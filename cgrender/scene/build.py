@@ -344,7 +344,10 @@ def analytic_sphere(obj):
 # * not cached: objects posed at the scene time (skins, skeletons, glTF clips, blend
 #   shapes), curves, patches, implicit surfaces, point clouds, displaced objects
 #   (adaptive displacement depends on the camera) and files with their own materials
-#   (their material rows depend on the scene's overrides) -- the file itself still is.
+#   (their material rows depend on the scene's overrides) -- the file itself still is;
+# * nor a file mesh placed by the identity whose normals are the cleaning pass's: its
+#   world mesh is the cached file's arrays converted to float32, made again for each
+#   build and handed to the caller as they are (_converted_file).
 #
 # Cached arrays are read-only (``writeable = False``) so nothing can change them behind
 # the key; build_arrays concatenates them into new, writable Mesh arrays, so the arrays a
