@@ -59,6 +59,10 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None,
     """
     n = positions.shape[0]
     m = faces.shape[0]
+    # one type for every caller: the OBJ reader's int64 rows, a binary PLY's read-only
+    # int32 records (strided), int32 arrays each compiled _face_range anew (0.8-3 s of
+    # compile per variant, four in a test run); the int64 copy keeps every index as it is
+    faces = np.require(faces, np.int64, ("C", "A", "W"))
     status = np.empty(m, np.int8)
     finite = np.empty(n, np.bool_)
     out = np.empty((m, 3), np.int32)

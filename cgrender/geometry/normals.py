@@ -109,10 +109,7 @@ def vertex_normals(positions, faces) -> np.ndarray:
         return np.full((n, 3), FALLBACK_NORMAL)
 
     p = np.ascontiguousarray(positions, dtype=np.float64)
-    f = np.asarray(faces)
-    if f.dtype not in (np.int32, np.int64):
-        f = f.astype(np.int64)
-    f = np.ascontiguousarray(f.reshape(-1, 3))
+    f = np.asarray(faces).reshape(-1, 3)
     return _fix_cancelled(*_vertex_normal_sums(p, f), p, f)
 
 
@@ -188,6 +185,8 @@ def _vertex_normal_sums(positions, faces, chunk: int | None = None):
     result depends on ``chunk`` (default :func:`face_chunk`: the order of the
     additions), never on the threads."""
     n = positions.shape[0]
+    # one type for every caller (int32 and int64 faces each compiled _sum_range anew)
+    faces = np.require(faces, np.int64, ("C", "A", "W"))
     chunk = face_chunk(faces.shape[0]) if chunk is None else chunk
     sums = np.zeros(sums_shape(faces.shape[0], n, chunk))
     run_ranges(_sum_range, split(faces.shape[0], chunk), (positions, faces, sums, chunk))
