@@ -241,7 +241,8 @@ def box_resolve_parallel(samples, n):
     out = np.empty((h, w, nc), np.float32)
     inv = 1.0 / (n * n)
     for y in prange(h):
-        _box_row(samples, n, y, w, nc, inv, out)
+        # int64 as in box_resolve (a prange index is uint64): one _box_row variant for both
+        _box_row(samples, n, np.int64(y), w, nc, inv, out)
     return out
 
 
@@ -287,7 +288,8 @@ def resolve_front_parallel(z_samples, n_samples, n):
     z_out = np.empty((h, w), np.float32)
     a_out = np.zeros((h, w, nc), np.float32)
     for y in prange(h):
-        _front_row(z_samples, n_samples, n, y, w, nc, z_out, a_out)
+        # int64 as in resolve_front (a prange index is uint64): one _front_row variant
+        _front_row(z_samples, n_samples, n, np.int64(y), w, nc, z_out, a_out)
     return z_out, a_out
 
 
