@@ -42,7 +42,11 @@ def pytest_runtest_makereport(item, call):
 #: test_distributed: one LocalCluster (two worker processes that import cgrender and
 #: load its kernels) instead of one per worker.  Every other test is handed to whichever
 #: worker is free, as with the default ``--dist load``.
-XDIST_GROUPS = {"test_distributed.py": "dask-cluster"}
+#: The files after it compile test-only kernels (a helper of the test file, an uncached twin)
+#: that their parametrized cases share: on one worker they compile once, not once per worker.
+XDIST_GROUPS = {"test_distributed.py": "dask-cluster",
+                "test_rasterize.py": "rasterize",              # raster_helpers.coverage_count
+                "test_raster_footprint.py": "footprint"}       # the footprint callees' twins
 
 
 @pytest.hookimpl(tryfirst=True)

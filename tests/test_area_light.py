@@ -88,9 +88,11 @@ def test_bad_area_lights_are_scene_errors(tmp_path, light, message):
 
 def test_emitter_is_one_sided_lambertian():
     kind = np.array([LIGHT_AREA], np.int8)
-    pos = np.array([[0.0, 2.0, 0.0]])
-    normal = np.array([[0.0, -1.0, 0.0]])
-    inten = np.array([[4.0, 4.0, 4.0]])
+    # float32, as the scene's Lights bundle (scene/arrays.py) holds them: the variant the
+    # renderers compile
+    pos = np.array([[0.0, 2.0, 0.0]], np.float32)
+    normal = np.array([[0.0, -1.0, 0.0]], np.float32)
+    inten = np.array([[4.0, 4.0, 4.0]], np.float32)
     # straight below: E = I / r^2
     lx, ly, lz, dist, er, _, _ = light_incidence(Lights(kind, pos, normal, inten, pos * 0, pos * 0), 0, 0.0, 0.0, 0.0)
     assert (lx, ly, lz, dist) == (0.0, 1.0, 0.0, 2.0) and er == pytest.approx(1.0)

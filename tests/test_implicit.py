@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import textwrap
 
+import numba
 import numpy as np
 import pytest
 
@@ -361,7 +362,15 @@ def test_lanes_interpreter_is_the_single_point_one_bit_for_bit():
     got = []
     for g in p.reshape(-1, I.LANES, 3):
         x, y, z = (np.ascontiguousarray(g[:, c]) for c in range(3))
-        I.eval_program_lanes(prog.op, prog.arg, prog.param, 0, len(prog.op), x, y, z, vs,
-                             xs, out)
+        _lanes(prog.op, prog.arg, prog.param, np.int64(0), np.int64(len(prog.op)), x, y, z,
+               vs, xs, out)
         got.extend(out)
     np.testing.assert_array_equal(np.array(got), want)
+
+
+@numba.njit
+def _lanes(op, arg, param, start, end, x, y, z, vs, xs, out):
+    # eval_program_lanes as the batch sphere tracer calls it (from a kernel, argument types
+    # and all): the variant the tracer compiled comes from the cache, where a call from
+    # Python would compile an uncached twin of it (core/jit.py, 2.7 s)
+    I.eval_program_lanes(op, arg, param, start, end, x, y, z, vs, xs, out)

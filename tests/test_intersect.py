@@ -27,6 +27,12 @@ def slab(o, d, lo, hi, t_min=0.0, t_max=INF):
     return slab_inv(*map(float, o), *inv, *map(float, lo), *map(float, hi), t_min, t_max)
 
 
+def sphere(*args):
+    # every argument a float, as the tracer passes them: int arguments (0, 5, -1) would
+    # each compile ray_sphere for another signature
+    return ray_sphere(*map(float, args))
+
+
 def ref_box(o, d, lo, hi, t_min=0.0, t_max=INF):
     return ray_aabb(*map(float, o), *map(float, d), *map(float, lo), *map(float, hi), t_min, t_max)
 
@@ -172,29 +178,29 @@ def test_slab_random_agrees_with_reference():
 # --------------------------------------------------------------------------- sphere
 
 def test_sphere_from_outside_inside_and_tangent():
-    assert ray_sphere(0, 0, 5, 0, 0, -1, 0, 0, 0, 2.0, 0.0, INF) == (True, 3.0)
-    assert ray_sphere(0, 0, 5, 0, 0, -2, 0, 0, 0, 2.0, 0.0, INF) == (True, 1.5)
-    assert ray_sphere(0, 0, 0, 0, 0, -1, 0, 0, 0, 2.0, 0.0, INF) == (True, 2.0)   # inside
-    hit, t = ray_sphere(2, 0, 5, 0, 0, -1, 0, 0, 0, 2.0, 0.0, INF)                 # tangent
+    assert sphere(0, 0, 5, 0, 0, -1, 0, 0, 0, 2.0, 0.0, INF) == (True, 3.0)
+    assert sphere(0, 0, 5, 0, 0, -2, 0, 0, 0, 2.0, 0.0, INF) == (True, 1.5)
+    assert sphere(0, 0, 0, 0, 0, -1, 0, 0, 0, 2.0, 0.0, INF) == (True, 2.0)   # inside
+    hit, t = sphere(2, 0, 5, 0, 0, -1, 0, 0, 0, 2.0, 0.0, INF)                 # tangent
     assert hit and t == pytest.approx(5.0)
-    assert ray_sphere(0, 0, 5, 0, 0, 1, 0, 0, 0, 2.0, 0.0, INF)[0] is False        # behind
-    assert ray_sphere(3, 0, 5, 0, 0, -1, 0, 0, 0, 2.0, 0.0, INF)[0] is False       # beside
-    assert ray_sphere(0, 0, 5, 0, 0, -1, 0, 0, 0, 2.0, 0.0, 2.0)[0] is False       # t_max
-    assert ray_sphere(0, 0, 5, 0, 0, -1, 0, 0, 0, 2.0, 3.5, INF) == (True, 7.0)    # far root
+    assert sphere(0, 0, 5, 0, 0, 1, 0, 0, 0, 2.0, 0.0, INF)[0] is False        # behind
+    assert sphere(3, 0, 5, 0, 0, -1, 0, 0, 0, 2.0, 0.0, INF)[0] is False       # beside
+    assert sphere(0, 0, 5, 0, 0, -1, 0, 0, 0, 2.0, 0.0, 2.0)[0] is False       # t_max
+    assert sphere(0, 0, 5, 0, 0, -1, 0, 0, 0, 2.0, 3.5, INF) == (True, 7.0)    # far root
 
 
 def test_sphere_stable_far_from_the_origin():
     # a unit sphere seen from 1e7 away: the naive (-b - sqrt(b^2 - ac)) / a loses ~7
     # digits to cancellation; the stable form keeps t exact to rounding
-    hit, t = ray_sphere(0, 0, 1e7, 0, 0, -1, 0, 0, 0, 1.0, 0.0, INF)
+    hit, t = sphere(0, 0, 1e7, 0, 0, -1, 0, 0, 0, 1.0, 0.0, INF)
     assert hit and t == pytest.approx(1e7 - 1.0, rel=1e-15)
-    hit, t = ray_sphere(0.6, 0, 1e7, 0, 0, -1, 0, 0, 0, 1.0, 0.0, INF)
+    hit, t = sphere(0.6, 0, 1e7, 0, 0, -1, 0, 0, 0, 1.0, 0.0, INF)
     assert hit and t == pytest.approx(1e7 - 0.8, rel=1e-15)
     # a tiny sphere far off-axis from the ray origin, direction not unit
     c = np.array([3e3, -2e3, 1e3])
     o = np.zeros(3)
     d = (c - o) * 7.0
-    hit, t = ray_sphere(*o, *d, *c, 1e-3, 0.0, INF)
+    hit, t = sphere(*o, *d, *c, 1e-3, 0.0, INF)
     dist = float(np.linalg.norm(c - o))
     assert hit and t * float(np.linalg.norm(d)) == pytest.approx(dist - 1e-3, rel=1e-12)
 

@@ -19,8 +19,10 @@ def _s(tex, filt, u, v, d=(0.0, 0.0, 0.0, 0.0), t=0):
 
 
 def _bilinear(tex, level, u, v, wrap=A.WRAP_REPEAT):
+    # level and wrap typed as the atlas holds them (int32, int8), however the caller gives
+    # them: one compiled variant for every call
     return np.array(L.bilinear_level(tex.texels, tex.level_offset, tex.level_width,
-                                     tex.level_height, level, wrap, u, v))
+                                     tex.level_height, np.int32(level), np.int8(wrap), u, v))
 
 
 def _trilinear(tex, t, u, v, lod):
