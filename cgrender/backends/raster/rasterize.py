@@ -212,7 +212,8 @@ def _clip_triangle(va, vb, vc, mask, guard):
     cb[0, 0] = 1.0
     cb[1, 1] = 1.0
     cb[2, 2] = 1.0
-    n = clip_polygon(cv, cb, 3, mask, guard,
+    # a typed 3: a literal compiles clip_polygon for Literal[int](3) besides int64
+    n = clip_polygon(cv, cb, np.int64(3), mask, guard,
                      np.empty((MAX_CLIP_VERTS, 4)), np.empty((MAX_CLIP_VERTS, 3)))
     return cv, cb, n
 
