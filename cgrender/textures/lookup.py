@@ -267,8 +267,10 @@ def sample_arrays(levels, first_level, n_levels_, kind, wraps, t, filt,
                   u, v, dudx, dvdx, dudy, dvdy):
     """:func:`sample_filtered` on the Textures arrays it reads, passed one by one
     (``levels``: Textures.levels, which holds the texels and checker parameters too)."""
-    return _sample_compiled(levels, t, first_level[t], n_levels_[t],
-                            kind[t] == TEX_CHECKER, wraps[t], filt,
+    # t and filt as int64 at both call sites, whatever the caller's types (the rasterizer's
+    # int32 / int8, the tracer's int64): one compiled variant for both backends
+    return _sample_compiled(levels, np.int64(t), first_level[t], n_levels_[t],
+                            kind[t] == TEX_CHECKER, wraps[t], np.int64(filt),
                             u, v, dudx, dvdx, dudy, dvdy)
 
 
@@ -503,9 +505,9 @@ def sample(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     table entries as scalars, not the whole Textures bundle (about 20 arrays, each
     passed as a 7-9 word struct: a call that copied them cost about as much as the
     lookup itself)."""
-    return _sample_compiled(tex.levels, t, tex.first_level[t], tex.n_levels[t],
-                            tex.kind[t] == TEX_CHECKER, tex.wrap[t], tex.filter[t],
-                            u, v, dudx, dvdx, dudy, dvdy)
+    return _sample_compiled(tex.levels, np.int64(t), tex.first_level[t], tex.n_levels[t],
+                            tex.kind[t] == TEX_CHECKER, tex.wrap[t], np.int64(tex.filter[t]),
+                            u, v, dudx, dvdx, dudy, dvdy)    # int64 t, filt: as sample_arrays
 
 
 @jit
