@@ -59,10 +59,12 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None,
     """
     n = positions.shape[0]
     m = faces.shape[0]
-    # one type for every caller: the OBJ reader's int64 rows, a binary PLY's read-only
-    # int32 records (strided), int32 arrays each compiled _face_range anew (0.8-3 s of
-    # compile per variant, four in a test run); the int64 copy keeps every index as it is
-    faces = np.require(faces, np.int64, ("C", "A", "W"))
+    # two types, not one per caller (0.8-3 s of compile each): a binary PLY's read-only
+    # int32 records view passes as it is, since copying 1.3M faces would cost the set-up
+    # about 10 ms; every other face array (the OBJ reader's int64 rows, int32 arrays) is
+    # copied to contiguous int64, which keeps every index as it is
+    if not _ply_records(faces):
+        faces = np.require(faces, np.int64, ("C", "A", "W"))
     status = np.empty(m, np.int8)
     finite = np.empty(n, np.bool_)
     out = np.empty((m, 3), np.int32)
@@ -94,6 +96,13 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None,
     if counts is not None:
         counts[:] = tally.sum(axis=0)
     return status, finite, out
+
+
+def _ply_records(faces) -> bool:
+    """Whether ``faces`` is typed as a binary PLY reader's face view: int32, read-only and
+    strided (array(int32, 2d, A, readonly) to Numba)."""
+    return (faces.dtype == np.int32 and not faces.flags.writeable
+            and not faces.flags.c_contiguous)
 
 
 def _empty_boxes(k: int) -> np.ndarray:
