@@ -109,7 +109,7 @@ def _time_lookups(tex, width, height, repeats):
     def lookups(levels, first, n_levels, filt, uv):
         acc = 0.0
         for k in range(uv.shape[0]):
-            r, g, b = _sample_compiled(levels, 0, first, n_levels, False, 0, filt,
+            r, g, b = _sample_compiled(levels.ctypes.data, 0, first, n_levels, False, 0, filt,
                                        uv[k, 0], uv[k, 1], uv[k, 2], uv[k, 3],
                                        uv[k, 4], uv[k, 5])
             acc += r + g + b

@@ -121,14 +121,20 @@ def wrap_pair(i, n, mode):
 # trilinear) read the Textures arrays one by one (texels, level_offset, level_width,
 # level_height) and follow the module docstring line by line; the tests check the
 # compiled lookup against them.  The compiled lookup (_sample_compiled, below) is the
-# one call per lookup the backends make: it takes one array, Textures.levels, which
-# holds the level table, the checkers' parameters and the texels as int32 words
-# (scene/arrays.level_table), because a call between compiled functions copies every
-# array argument as a 7-9 word struct (bench_textures --lookups, 1 thread: a call with
-# no work cost 14 ns with the former 3 arrays, 5 ns with none).  The entry points
-# (sample, sample_filtered, sample_arrays) are inlined into their callers, so they pass
-# that array and texture t's table entries as scalars, never the Textures bundle (each
-# array costs Numba reference counting, ~15 ns, and the struct copy).
+# one call per lookup the backends make: it takes the address of one array,
+# Textures.levels, which holds the level table, the checkers' parameters and the texels
+# as int32 words (scene/arrays.level_table), because a call between compiled functions
+# copies every array argument as a 7-9 word struct (bench_textures --lookups, 1 thread:
+# a call with no work cost 14 ns with the former 3 arrays, 5 ns with none), and the
+# one array left still cost about 2.5 ns per lookup (nearest 11.6 -> 9.1 ns, trilinear
+# 30.7 -> 27.9) and more in the fragment stage, where the call's arguments compete
+# with the shading values kept live across it (trilinear bench frame, 1 thread CPU:
+# about 10 ms of 250).  The address is ``levels.ctypes.data`` (an integer), read word
+# by word by :func:`_word`; the caller holds the array, so it outlives the call.  The
+# entry points (sample, sample_filtered, sample_arrays) are inlined into their callers,
+# so they pass that address and texture t's table entries as scalars, never the
+# Textures bundle (each array costs Numba reference counting, ~15 ns, and the struct
+# copy).
 #
 # Everything below _sample_compiled is @fused (LLVM alwaysinline): one copy of the code
 # per call site with no Numba-IR copying (Numba's inliner deep-copies a callee's IR per
@@ -267,19 +273,19 @@ def sample_arrays(levels, first_level, n_levels_, kind, wraps, t, filt,
                   u, v, dudx, dvdx, dudy, dvdy):
     """:func:`sample_filtered` on the Textures arrays it reads, passed one by one
     (``levels``: Textures.levels, which holds the texels and checker parameters too)."""
-    return _sample_compiled(levels, t, first_level[t], n_levels_[t],
+    return _sample_compiled(levels.ctypes.data, t, first_level[t], n_levels_[t],
                             kind[t] == TEX_CHECKER, wraps[t], filt,
                             u, v, dudx, dvdx, dudy, dvdy)
 
 
 # ------------------------------------------------------------------ the compiled lookup
-# Words of Textures.levels (arrays.level_table), read as table[np.uint64(o)]: an
-# unsigned index, so Numba adds no negative-index wraparound select to the texel
-# addresses (written out, not a helper: each compiled helper costs ~0.1-0.2 s of cold
-# compile).  Word 0 = P, the first word of the checkers' parameters; level l's row at
-# 4 + 4 l = (first texel word, width, height, 0); texture t's 8 checker parameters at
-# P + 8 t (float32 bits); texels 3 words each (float32 bits: Textures.texels is a view
-# of them).
+# Words of Textures.levels (arrays.level_table), read as _word(table, o) from its
+# address ``table``, by an unsigned index, so no negative-index wraparound select
+# goes into the texel addresses (written out, not a helper: each compiled helper
+# costs ~0.1-0.2 s of cold compile).  Word 0 = P, the first word of the checkers'
+# parameters; level l's row at 4 + 4 l = (first texel word, width, height, 0);
+# texture t's 8 checker parameters at P + 8 t (float32 bits); texels 3 words each
+# (float32 bits: Textures.texels is a view of them).
 
 @intrinsic
 def _f32(typingctx, word):
@@ -304,18 +310,32 @@ def _bits(typingctx, x):
     return types.int64(types.float64), codegen
 
 
+@intrinsic
+def _word(typingctx, addr, o):
+    """The int32 word o of the table at address ``addr`` (Textures.levels.ctypes.data)."""
+    if not isinstance(addr, types.Integer) or not isinstance(o, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        a, k = args
+        ptr = builder.inttoptr(a, ir.IntType(32).as_pointer())
+        k = context.cast(builder, k, signature.args[1], types.uint64)
+        return builder.load(builder.gep(ptr, [k]))
+    return types.int32(addr, o), codegen
+
+
 @fused
 def _word_texel(table, o):
-    return (float(_f32(table[np.uint64(o)])), float(_f32(table[np.uint64(o + 1)])),
-            float(_f32(table[np.uint64(o + 2)])))
+    return (float(_f32(_word(table, o))), float(_f32(_word(table, o + 1))),
+            float(_f32(_word(table, o + 2))))
 
 
 @fused
 def _word_nearest(table, row, wrap, u, v):
     """:func:`nearest_level` in the level whose row of the table starts at word ``row``."""
-    base = table[np.uint64(row)]
-    w = table[np.uint64(row + 1)]
-    h = table[np.uint64(row + 2)]
+    base = _word(table, row)
+    w = _word(table, row + 1)
+    h = _word(table, row + 2)
     i = wrap_index(int(math.floor(u * w)), w, wrap)
     j = wrap_index(int(math.floor((1.0 - v) * h)), h, wrap)
     return _word_texel(table, base + 3 * (j * w + i))
@@ -348,14 +368,14 @@ def _word_bilinear(table, base, w, h, fw, fh, wrap, u, v):
 @fused
 def _word_checker(table, t, u, v, width):
     """:func:`checker` with texture t's parameters read from the table."""
-    p = table[np.uint64(0)] + 8 * t
-    val = (box_square(u * float(_f32(table[np.uint64(p)])), width)
-           * box_square(v * float(_f32(table[np.uint64(p + 1)])), width))
+    p = _word(table, 0) + 8 * t
+    val = (box_square(u * float(_f32(_word(table, p))), width)
+           * box_square(v * float(_f32(_word(table, p + 1))), width))
     a = 0.5 * (1.0 + val)
     b = 0.5 * (1.0 - val)
-    return (a * float(_f32(table[np.uint64(p + 2)])) + b * float(_f32(table[np.uint64(p + 5)])),
-            a * float(_f32(table[np.uint64(p + 3)])) + b * float(_f32(table[np.uint64(p + 6)])),
-            a * float(_f32(table[np.uint64(p + 4)])) + b * float(_f32(table[np.uint64(p + 7)])))
+    return (a * float(_f32(_word(table, p + 2))) + b * float(_f32(_word(table, p + 5))),
+            a * float(_f32(_word(table, p + 3))) + b * float(_f32(_word(table, p + 6))),
+            a * float(_f32(_word(table, p + 4))) + b * float(_f32(_word(table, p + 7))))
 
 
 @outline
@@ -363,9 +383,10 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
                      u, v, dudx, dvdx, dudy, dvdy):
     """:func:`sample_arrays` with texture t's entries of the per-texture tables given:
     the one compiled call per lookup of both backends, never inlined (@outline).  It
-    takes one array, Textures.levels (the words above): each array a compiled call
-    passes is a 7-9 word struct, about 3 ns of call per array (bench_textures
-    --lookups: 14 ns for a call with the former 3 arrays and no work, 5 with none).
+    takes no array: ``table`` is the address of Textures.levels (the words above,
+    ``levels.ctypes.data``), because each array a compiled call passes is a 7-9 word
+    struct, about 3 ns of call per array (bench_textures --lookups: 14 ns for a call
+    with the former 3 arrays and no work, 5 with none).
 
     Every filter but nearest is one loop of n probes (n = 1 but for anisotropic
     minification) at one box width: bilinear is the probe at width 0 (lod 0), trilinear
@@ -392,12 +413,12 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
     top = n_levels - 1
     if filt != FILTER_BILINEAR:
         if is_checker:
-            p = table[np.uint64(0)] + 8 * t
-            sw = float(_f32(table[np.uint64(p)]))
-            sh = float(_f32(table[np.uint64(p + 1)]))
+            p = _word(table, 0) + 8 * t
+            sw = float(_f32(_word(table, p)))
+            sh = float(_f32(_word(table, p + 1)))
         else:
-            sw = float(table[np.uint64(4 + 4 * first + 1)])
-            sh = float(table[np.uint64(4 + 4 * first + 2)])
+            sw = float(_word(table, 4 + 4 * first + 1))
+            sh = float(_word(table, 4 + 4 * first + 2))
         ax = dudx * sw
         ay = dvdx * sh
         bx = dudy * sw
@@ -454,9 +475,9 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
         return r * inv, g * inv, b * inv
     # the one or two levels' rows, read once for all probes
     row = 4 + 4 * (first + d)
-    base0 = table[np.uint64(row)]
-    w0 = table[np.uint64(row + 1)]
-    h0 = table[np.uint64(row + 2)]
+    base0 = _word(table, row)
+    w0 = _word(table, row + 1)
+    h0 = _word(table, row + 2)
     fw0 = float(w0)
     fh0 = float(h0)
     two = f != 0.0
@@ -464,9 +485,9 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
     w1 = w0
     h1 = h0
     if two:
-        base1 = table[np.uint64(row + 4)]
-        w1 = table[np.uint64(row + 5)]
-        h1 = table[np.uint64(row + 6)]
+        base1 = _word(table, row + 4)
+        w1 = _word(table, row + 5)
+        h1 = _word(table, row + 6)
     fw1 = float(w1)
     fh1 = float(h1)
     r = 0.0
@@ -499,11 +520,11 @@ def sample(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with its own filter (the scene build has already applied a
     global ``texture_filter`` override to ``tex.filter``).
 
-    Inlined: it hands the compiled lookup the 3 atlas arrays it reads and texture t's
-    table entries as scalars, not the whole Textures bundle (about 20 arrays, each
+    Inlined: it hands the compiled lookup the address of Textures.levels and texture
+    t's table entries as scalars, not the whole Textures bundle (about 20 arrays, each
     passed as a 7-9 word struct: a call that copied them cost about as much as the
     lookup itself)."""
-    return _sample_compiled(tex.levels, t, tex.first_level[t], tex.n_levels[t],
+    return _sample_compiled(tex.levels.ctypes.data, t, tex.first_level[t], tex.n_levels[t],
                             tex.kind[t] == TEX_CHECKER, tex.wrap[t], tex.filter[t],
                             u, v, dudx, dvdx, dudy, dvdy)
 
