@@ -269,7 +269,7 @@ def _uv_cached(tf, b0, b1, b2):
             b0 * tf[_TF_UV + 1] + b1 * tf[_TF_UV + 3] + b2 * tf[_TF_UV + 5])
 
 
-@hot_callee
+@fused
 def _uv_footprint(ti, tf, px_fixed, py_fixed):
     """(du/dx, dv/dx, du/dy, dv/dy): the cached triangle's perspective-correct uv at the
     next sample to the right and below, minus the uv at fixed-point sample P.
@@ -282,8 +282,9 @@ def _uv_footprint(ti, tf, px_fixed, py_fixed):
         u(P + x) - u(P) = (dN_u D - N_u dD) / (D (D + dD))
 
     (the same difference as evaluating the weights at the next sample, with 2 divisions
-    instead of 6 and no cancellation).  Compiled once and called, not inlined: only
-    textured samples need it (it would add to every shade_rows compile)."""
+    instead of 6 and no cancellation).  Inlined by LLVM (@fused: compiled once on its
+    own, so no Numba-IR copy in shade_rows' compile): as a call, passing the two cache
+    arrays, it cost about 15 ns per textured sample (bench_textures, 1 thread)."""
     X0 = ti[_TI_X]
     X1 = ti[_TI_X + 1]
     X2 = ti[_TI_X + 2]
@@ -355,9 +356,17 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
     dvdx = 0.0
     dudy = 0.0
     dvdy = 0.0
+    tkr = 0.0
+    tkg = 0.0
+    tkb = 0.0
     if textured:
         u, v = _uv_cached(tf, b0, b1, b2)
         dudx, dvdx, dudy, dvdy = _uv_footprint(ti, tf, px_fixed, py_fixed)
+        if ti[_TI_TEX] == 2 and mode != GOURAUD:
+            # the kd-alone lookup (used below) made here, where few values are live
+            # across its call: after the normal and the view direction it cost about
+            # 8 ns more per sample (spills; bench_textures trilinear, 1 thread)
+            tkr, tkg, tkb = sample(tex, tex.mat_kd[mat], u, v, dudx, dvdx, dudy, dvdy)
 
     px = 0.0
     py = 0.0
@@ -410,10 +419,9 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
         if textured and ti[_TI_TEX] == 2:
             # kd alone: what surface_colors + surface_pbr + surface_emission give, with
             # the constants from the cache
-            alr, alg, alb = sample(tex, tex.mat_kd[mat], u, v, dudx, dvdx, dudy, dvdy)
-            alr *= cr
-            alg *= cg
-            alb *= cb
+            alr = tkr * cr
+            alg = tkg * cg
+            alb = tkb * cb
             ksr = tf[_TF_M + 3]
             ksg = tf[_TF_M + 4]
             ksb = tf[_TF_M + 5]
