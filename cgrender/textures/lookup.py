@@ -324,6 +324,59 @@ def _word(typingctx, addr, o):
     return types.int32(addr, o), codegen
 
 
+@intrinsic
+def _quad(typingctx, addr, oa, ob, oc, od, fx, fy):
+    """Lerp(fy, Lerp(fx, a, b), Lerp(fx, c, d)) per channel of the texels a, b, c, d
+    whose words start at oa, ob, oc, od of the table at address ``addr``: (r, g, b)
+    float64, each channel the same operations as the scalar form (float32 texels
+    widened to float64, then the lerps, neither contracted nor reordered), so the same
+    value to the last bit.
+
+    Each texel is one 4-lane load of its words o - 1 .. o + 2 (the word before a texel
+    is always in the table: the header comes first), widened to 4 float64 lanes: the
+    bilinear is 4 loads and 9 vector operations instead of 12 loads, 12 conversions and
+    27 scalar operations; lane 0 (the previous word) is dropped."""
+    if not all(isinstance(a, types.Integer) for a in (addr, oa, ob, oc, od)):
+        return None
+    if fx != types.float64 or fy != types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        f4 = ir.VectorType(ir.FloatType(), 4)
+        d4 = ir.VectorType(ir.DoubleType(), 4)
+        base = builder.inttoptr(args[0], ir.FloatType().as_pointer())
+        i64 = ir.IntType(64)
+
+        def texel(k):
+            o = context.cast(builder, args[k], signature.args[k], types.int64)
+            p = builder.gep(base, [builder.sub(o, ir.Constant(i64, 1))])
+            return builder.load(builder.bitcast(p, f4.as_pointer()), align=4)
+
+        def splat(x):
+            zero = ir.Constant(ir.VectorType(ir.IntType(32), 4), [0, 0, 0, 0])
+            one = builder.insert_element(ir.Constant(d4, ir.Undefined), x,
+                                         ir.Constant(ir.IntType(32), 0))
+            return builder.shuffle_vector(one, ir.Constant(d4, ir.Undefined), zero)
+
+        def lerp4(x, a, b):
+            return builder.fadd(a, builder.fmul(x, builder.fsub(b, a)))
+
+        def lerp_texels(x, a, b):
+            # b - a in float32, widened: what LLVM makes of the scalar form's
+            # float(b) - float(a) (a difference of widened float32s is narrowed)
+            return builder.fadd(builder.fpext(a, d4),
+                                builder.fmul(x, builder.fpext(builder.fsub(b, a), d4)))
+
+        a, b, c, d = texel(1), texel(2), texel(3), texel(4)
+        sx = splat(args[5])
+        q = lerp4(splat(args[6]), lerp_texels(sx, a, b), lerp_texels(sx, c, d))
+        out = context.make_tuple(
+            builder, signature.return_type,
+            [builder.extract_element(q, ir.Constant(ir.IntType(32), k)) for k in (1, 2, 3)])
+        return out
+    return types.UniTuple(types.float64, 3)(addr, oa, ob, oc, od, fx, fy), codegen
+
+
 @fused
 def _word_texel(table, o):
     return (float(_f32(_word(table, o))), float(_f32(_word(table, o + 1))),
@@ -356,13 +409,7 @@ def _word_bilinear(table, base, w, h, fw, fh, wrap, u, v):
     j0, j1 = wrap_pair(int(yf), h, wrap)
     r0 = base + 3 * (j0 * w)
     r1 = base + 3 * (j1 * w)
-    a0, a1, a2 = _word_texel(table, r0 + 3 * i0)
-    b0, b1, b2 = _word_texel(table, r0 + 3 * i1)
-    c0, c1, c2 = _word_texel(table, r1 + 3 * i0)
-    d0, d1, d2 = _word_texel(table, r1 + 3 * i1)
-    return (lerp(fy, lerp(fx, a0, b0), lerp(fx, c0, d0)),
-            lerp(fy, lerp(fx, a1, b1), lerp(fx, c1, d1)),
-            lerp(fy, lerp(fx, a2, b2), lerp(fx, c2, d2)))
+    return _quad(table, r0 + 3 * i0, r0 + 3 * i1, r1 + 3 * i0, r1 + 3 * i1, fx, fy)
 
 
 @fused
