@@ -148,7 +148,12 @@ def wrap_pair(i, n, mode):
 # bilinear 44 -> 23, nearest 29 -> 12, anisotropic 127 -> 96.  The texel format is not
 # where the time goes: confined to 1024 texels (all in L1), the lookups took the same
 # time, and 8-bit texels with a decode table measured the same as float32 in an
-# earlier session.  _sample_compiled itself is never inlined (core/jit.py's @outline):
+# earlier session; again in session 12 over lanes (sample_lanes), a 32 x 32 texture
+# with the same footprints in texels took what the 1024 x 1024 one did (trilinear
+# 21.4 / 21.9 ns, anisotropic 49.6 / 50.4): the lookup is bound by its chain of
+# dependent operations (uv -> floor -> wrapped index -> load -> lerps), not by memory,
+# so what would pay is several lookups in flight at once (SIMD lanes), not a smaller
+# or tiled texel layout.  _sample_compiled itself is never inlined (core/jit.py's @outline):
 # inlined by LLVM into the fragment stage's band kernel, it made an untextured frame
 # 45 % slower (bench_raster k=6: 68 -> 100 ms).
 
