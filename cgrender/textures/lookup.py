@@ -121,14 +121,20 @@ def wrap_pair(i, n, mode):
 # trilinear) read the Textures arrays one by one (texels, level_offset, level_width,
 # level_height) and follow the module docstring line by line; the tests check the
 # compiled lookup against them.  The compiled lookup (_sample_compiled, below) is the
-# one call per lookup the backends make: it takes one array, Textures.levels, which
-# holds the level table, the checkers' parameters and the texels as int32 words
-# (scene/arrays.level_table), because a call between compiled functions copies every
-# array argument as a 7-9 word struct (bench_textures --lookups, 1 thread: a call with
-# no work cost 14 ns with the former 3 arrays, 5 ns with none).  The entry points
-# (sample, sample_filtered, sample_arrays) are inlined into their callers, so they pass
-# that array and texture t's table entries as scalars, never the Textures bundle (each
-# array costs Numba reference counting, ~15 ns, and the struct copy).
+# one call per lookup the backends make: it takes the address of one array,
+# Textures.levels, which holds the level table, the checkers' parameters and the texels
+# as int32 words (scene/arrays.level_table), because a call between compiled functions
+# copies every array argument as a 7-9 word struct (bench_textures --lookups, 1 thread:
+# a call with no work cost 14 ns with the former 3 arrays, 5 ns with none), and the
+# one array left still cost about 2.5 ns per lookup (nearest 11.6 -> 9.1 ns, trilinear
+# 30.7 -> 27.9) and more in the fragment stage, where the call's arguments compete
+# with the shading values kept live across it (trilinear bench frame, 1 thread CPU:
+# about 10 ms of 250).  The address is ``levels.ctypes.data`` (an integer), read word
+# by word by :func:`_word`; the caller holds the array, so it outlives the call.  The
+# entry points (sample, sample_filtered, sample_arrays) are inlined into their callers,
+# so they pass that address and texture t's table entries as scalars, never the
+# Textures bundle (each array costs Numba reference counting, ~15 ns, and the struct
+# copy).
 #
 # Everything below _sample_compiled is @fused (LLVM alwaysinline): one copy of the code
 # per call site with no Numba-IR copying (Numba's inliner deep-copies a callee's IR per
@@ -142,7 +148,12 @@ def wrap_pair(i, n, mode):
 # bilinear 44 -> 23, nearest 29 -> 12, anisotropic 127 -> 96.  The texel format is not
 # where the time goes: confined to 1024 texels (all in L1), the lookups took the same
 # time, and 8-bit texels with a decode table measured the same as float32 in an
-# earlier session.  _sample_compiled itself is never inlined (core/jit.py's @outline):
+# earlier session; again in session 12 over lanes (sample_lanes), a 32 x 32 texture
+# with the same footprints in texels took what the 1024 x 1024 one did (trilinear
+# 21.4 / 21.9 ns, anisotropic 49.6 / 50.4): the lookup is bound by its chain of
+# dependent operations (uv -> floor -> wrapped index -> load -> lerps), not by memory,
+# so what would pay is several lookups in flight at once (SIMD lanes), not a smaller
+# or tiled texel layout.  _sample_compiled itself is never inlined (core/jit.py's @outline):
 # inlined by LLVM into the fragment stage's band kernel, it made an untextured frame
 # 45 % slower (bench_raster k=6: 68 -> 100 ms).
 
@@ -269,19 +280,19 @@ def sample_arrays(levels, first_level, n_levels_, kind, wraps, t, filt,
     (``levels``: Textures.levels, which holds the texels and checker parameters too)."""
     # t and filt as int64 at both call sites, whatever the caller's types (the rasterizer's
     # int32 / int8, the tracer's int64): one compiled variant for both backends
-    return _sample_compiled(levels, np.int64(t), first_level[t], n_levels_[t],
+    return _sample_compiled(levels.ctypes.data, np.int64(t), first_level[t], n_levels_[t],
                             kind[t] == TEX_CHECKER, wraps[t], np.int64(filt),
                             u, v, dudx, dvdx, dudy, dvdy)
 
 
 # ------------------------------------------------------------------ the compiled lookup
-# Words of Textures.levels (arrays.level_table), read as table[np.uint64(o)]: an
-# unsigned index, so Numba adds no negative-index wraparound select to the texel
-# addresses (written out, not a helper: each compiled helper costs ~0.1-0.2 s of cold
-# compile).  Word 0 = P, the first word of the checkers' parameters; level l's row at
-# 4 + 4 l = (first texel word, width, height, 0); texture t's 8 checker parameters at
-# P + 8 t (float32 bits); texels 3 words each (float32 bits: Textures.texels is a view
-# of them).
+# Words of Textures.levels (arrays.level_table), read as _word(table, o) from its
+# address ``table``, by an unsigned index, so no negative-index wraparound select
+# goes into the texel addresses (written out, not a helper: each compiled helper
+# costs ~0.1-0.2 s of cold compile).  Word 0 = P, the first word of the checkers'
+# parameters; level l's row at 4 + 4 l = (first texel word, width, height, 0);
+# texture t's 8 checker parameters at P + 8 t (float32 bits); texels 3 words each
+# (float32 bits: Textures.texels is a view of them).
 
 @intrinsic
 def _f32(typingctx, word):
@@ -306,18 +317,85 @@ def _bits(typingctx, x):
     return types.int64(types.float64), codegen
 
 
+@intrinsic
+def _word(typingctx, addr, o):
+    """The int32 word o of the table at address ``addr`` (Textures.levels.ctypes.data)."""
+    if not isinstance(addr, types.Integer) or not isinstance(o, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        a, k = args
+        ptr = builder.inttoptr(a, ir.IntType(32).as_pointer())
+        k = context.cast(builder, k, signature.args[1], types.uint64)
+        return builder.load(builder.gep(ptr, [k]))
+    return types.int32(addr, o), codegen
+
+
+@intrinsic
+def _quad(typingctx, addr, oa, ob, oc, od, fx, fy):
+    """Lerp(fy, Lerp(fx, a, b), Lerp(fx, c, d)) per channel of the texels a, b, c, d
+    whose words start at oa, ob, oc, od of the table at address ``addr``: (r, g, b)
+    float64, each channel the same operations as the scalar form (float32 texels
+    widened to float64, then the lerps, neither contracted nor reordered), so the same
+    value to the last bit.
+
+    Each texel is one 4-lane load of its words o - 1 .. o + 2 (the word before a texel
+    is always in the table: the header comes first), widened to 4 float64 lanes: the
+    bilinear is 4 loads and 9 vector operations instead of 12 loads, 12 conversions and
+    27 scalar operations; lane 0 (the previous word) is dropped."""
+    if not all(isinstance(a, types.Integer) for a in (addr, oa, ob, oc, od)):
+        return None
+    if fx != types.float64 or fy != types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        f4 = ir.VectorType(ir.FloatType(), 4)
+        d4 = ir.VectorType(ir.DoubleType(), 4)
+        base = builder.inttoptr(args[0], ir.FloatType().as_pointer())
+        i64 = ir.IntType(64)
+
+        def texel(k):
+            o = context.cast(builder, args[k], signature.args[k], types.int64)
+            p = builder.gep(base, [builder.sub(o, ir.Constant(i64, 1))])
+            return builder.load(builder.bitcast(p, f4.as_pointer()), align=4)
+
+        def splat(x):
+            zero = ir.Constant(ir.VectorType(ir.IntType(32), 4), [0, 0, 0, 0])
+            one = builder.insert_element(ir.Constant(d4, ir.Undefined), x,
+                                         ir.Constant(ir.IntType(32), 0))
+            return builder.shuffle_vector(one, ir.Constant(d4, ir.Undefined), zero)
+
+        def lerp4(x, a, b):
+            return builder.fadd(a, builder.fmul(x, builder.fsub(b, a)))
+
+        def lerp_texels(x, a, b):
+            # b - a in float32, widened: what LLVM makes of the scalar form's
+            # float(b) - float(a) (a difference of widened float32s is narrowed)
+            return builder.fadd(builder.fpext(a, d4),
+                                builder.fmul(x, builder.fpext(builder.fsub(b, a), d4)))
+
+        a, b, c, d = texel(1), texel(2), texel(3), texel(4)
+        sx = splat(args[5])
+        q = lerp4(splat(args[6]), lerp_texels(sx, a, b), lerp_texels(sx, c, d))
+        out = context.make_tuple(
+            builder, signature.return_type,
+            [builder.extract_element(q, ir.Constant(ir.IntType(32), k)) for k in (1, 2, 3)])
+        return out
+    return types.UniTuple(types.float64, 3)(addr, oa, ob, oc, od, fx, fy), codegen
+
+
 @fused
 def _word_texel(table, o):
-    return (float(_f32(table[np.uint64(o)])), float(_f32(table[np.uint64(o + 1)])),
-            float(_f32(table[np.uint64(o + 2)])))
+    return (float(_f32(_word(table, o))), float(_f32(_word(table, o + 1))),
+            float(_f32(_word(table, o + 2))))
 
 
 @fused
 def _word_nearest(table, row, wrap, u, v):
     """:func:`nearest_level` in the level whose row of the table starts at word ``row``."""
-    base = table[np.uint64(row)]
-    w = table[np.uint64(row + 1)]
-    h = table[np.uint64(row + 2)]
+    base = _word(table, row)
+    w = _word(table, row + 1)
+    h = _word(table, row + 2)
     i = wrap_index(int(math.floor(u * w)), w, wrap)
     j = wrap_index(int(math.floor((1.0 - v) * h)), h, wrap)
     return _word_texel(table, base + 3 * (j * w + i))
@@ -338,36 +416,56 @@ def _word_bilinear(table, base, w, h, fw, fh, wrap, u, v):
     j0, j1 = wrap_pair(int(yf), h, wrap)
     r0 = base + 3 * (j0 * w)
     r1 = base + 3 * (j1 * w)
-    a0, a1, a2 = _word_texel(table, r0 + 3 * i0)
-    b0, b1, b2 = _word_texel(table, r0 + 3 * i1)
-    c0, c1, c2 = _word_texel(table, r1 + 3 * i0)
-    d0, d1, d2 = _word_texel(table, r1 + 3 * i1)
-    return (lerp(fy, lerp(fx, a0, b0), lerp(fx, c0, d0)),
-            lerp(fy, lerp(fx, a1, b1), lerp(fx, c1, d1)),
-            lerp(fy, lerp(fx, a2, b2), lerp(fx, c2, d2)))
+    return _quad(table, r0 + 3 * i0, r0 + 3 * i1, r1 + 3 * i0, r1 + 3 * i1, fx, fy)
 
 
 @fused
 def _word_checker(table, t, u, v, width):
     """:func:`checker` with texture t's parameters read from the table."""
-    p = table[np.uint64(0)] + 8 * t
-    val = (box_square(u * float(_f32(table[np.uint64(p)])), width)
-           * box_square(v * float(_f32(table[np.uint64(p + 1)])), width))
+    p = _word(table, 0) + 8 * t
+    val = (box_square(u * float(_f32(_word(table, p))), width)
+           * box_square(v * float(_f32(_word(table, p + 1))), width))
     a = 0.5 * (1.0 + val)
     b = 0.5 * (1.0 - val)
-    return (a * float(_f32(table[np.uint64(p + 2)])) + b * float(_f32(table[np.uint64(p + 5)])),
-            a * float(_f32(table[np.uint64(p + 3)])) + b * float(_f32(table[np.uint64(p + 6)])),
-            a * float(_f32(table[np.uint64(p + 4)])) + b * float(_f32(table[np.uint64(p + 7)])))
+    return (a * float(_f32(_word(table, p + 2))) + b * float(_f32(_word(table, p + 5))),
+            a * float(_f32(_word(table, p + 3))) + b * float(_f32(_word(table, p + 6))),
+            a * float(_f32(_word(table, p + 4))) + b * float(_f32(_word(table, p + 7))))
 
 
 @outline
 def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
                      u, v, dudx, dvdx, dudy, dvdy):
+    """:func:`_sample_body` as one compiled call per lookup, never inlined (@outline):
+    the lookup of both backends."""
+    return _sample_body(table, t, first, n_levels, is_checker, wrap, filt,
+                        u, v, dudx, dvdx, dudy, dvdy)
+
+
+@outline
+def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, fp, out):
+    """Lookups over lanes: out[k] (r, g, b) = :func:`_sample_compiled` at row k of fp
+    (k, 6) = (u, v, du/dx, dv/dx, du/dy, dv/dy), the same values to the last bit, for
+    a batched caller (a fragment stage that gathers its textured samples first).  One
+    call for all rows, the lookup inlined into the loop: bench_textures --lookups, 1
+    thread, trilinear 22 ns per lookup against 27 for a call per lookup (bilinear 13
+    against 18).  Not called by the default paths, so it costs their compile nothing."""
+    for k in range(fp.shape[0]):
+        r, g, b = _sample_body(table, t, first, n_levels, is_checker, wrap, filt,
+                               fp[k, 0], fp[k, 1], fp[k, 2], fp[k, 3], fp[k, 4], fp[k, 5])
+        out[k, 0] = r
+        out[k, 1] = g
+        out[k, 2] = b
+
+
+@fused
+def _sample_body(table, t, first, n_levels, is_checker, wrap, filt,
+                 u, v, dudx, dvdx, dudy, dvdy):
     """:func:`sample_arrays` with texture t's entries of the per-texture tables given:
     the one compiled call per lookup of both backends, never inlined (@outline).  It
-    takes one array, Textures.levels (the words above): each array a compiled call
-    passes is a 7-9 word struct, about 3 ns of call per array (bench_textures
-    --lookups: 14 ns for a call with the former 3 arrays and no work, 5 with none).
+    takes no array: ``table`` is the address of Textures.levels (the words above,
+    ``levels.ctypes.data``), because each array a compiled call passes is a 7-9 word
+    struct, about 3 ns of call per array (bench_textures --lookups: 14 ns for a call
+    with the former 3 arrays and no work, 5 with none).
 
     Every filter but nearest is one loop of n probes (n = 1 but for anisotropic
     minification) at one box width: bilinear is the probe at width 0 (lod 0), trilinear
@@ -394,12 +492,12 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
     top = n_levels - 1
     if filt != FILTER_BILINEAR:
         if is_checker:
-            p = table[np.uint64(0)] + 8 * t
-            sw = float(_f32(table[np.uint64(p)]))
-            sh = float(_f32(table[np.uint64(p + 1)]))
+            p = _word(table, 0) + 8 * t
+            sw = float(_f32(_word(table, p)))
+            sh = float(_f32(_word(table, p + 1)))
         else:
-            sw = float(table[np.uint64(4 + 4 * first + 1)])
-            sh = float(table[np.uint64(4 + 4 * first + 2)])
+            sw = float(_word(table, 4 + 4 * first + 1))
+            sh = float(_word(table, 4 + 4 * first + 2))
         ax = dudx * sw
         ay = dvdx * sh
         bx = dudy * sw
@@ -456,9 +554,9 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
         return r * inv, g * inv, b * inv
     # the one or two levels' rows, read once for all probes
     row = 4 + 4 * (first + d)
-    base0 = table[np.uint64(row)]
-    w0 = table[np.uint64(row + 1)]
-    h0 = table[np.uint64(row + 2)]
+    base0 = _word(table, row)
+    w0 = _word(table, row + 1)
+    h0 = _word(table, row + 2)
     fw0 = float(w0)
     fh0 = float(h0)
     two = f != 0.0
@@ -466,9 +564,9 @@ def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
     w1 = w0
     h1 = h0
     if two:
-        base1 = table[np.uint64(row + 4)]
-        w1 = table[np.uint64(row + 5)]
-        h1 = table[np.uint64(row + 6)]
+        base1 = _word(table, row + 4)
+        w1 = _word(table, row + 5)
+        h1 = _word(table, row + 6)
     fw1 = float(w1)
     fh1 = float(h1)
     r = 0.0
@@ -501,13 +599,14 @@ def sample(tex, t, u, v, dudx, dvdx, dudy, dvdy):
     """Texture t at (u, v) with its own filter (the scene build has already applied a
     global ``texture_filter`` override to ``tex.filter``).
 
-    Inlined: it hands the compiled lookup the 3 atlas arrays it reads and texture t's
-    table entries as scalars, not the whole Textures bundle (about 20 arrays, each
+    Inlined: it hands the compiled lookup the address of Textures.levels and texture
+    t's table entries as scalars, not the whole Textures bundle (about 20 arrays, each
     passed as a 7-9 word struct: a call that copied them cost about as much as the
     lookup itself)."""
-    return _sample_compiled(tex.levels, np.int64(t), tex.first_level[t], tex.n_levels[t],
-                            tex.kind[t] == TEX_CHECKER, tex.wrap[t], np.int64(tex.filter[t]),
-                            u, v, dudx, dvdx, dudy, dvdy)    # int64 t, filt: as sample_arrays
+    # int64 t and filt, as sample_arrays passes them
+    return _sample_compiled(tex.levels.ctypes.data, np.int64(t), tex.first_level[t],
+                            tex.n_levels[t], tex.kind[t] == TEX_CHECKER, tex.wrap[t],
+                            np.int64(tex.filter[t]), u, v, dudx, dvdx, dudy, dvdy)
 
 
 @jit
