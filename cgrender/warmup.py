@@ -94,7 +94,10 @@ _VARIANTS = {"full": (), "no-shapes": ("shape",)}
 #: backend with every combination of argument types it can be called with (the raster
 #: backend has no shapes: it meshes implicits and splats points)
 _RENDERS = {
+    # (the 320 x 240 Phong render: the fragment stage's batched kernel, which renders
+    # from raster.pipeline.BATCH_MIN_PIXELS pixels on)
     "raster": [("full", dict(shading="phong")), ("full", dict(shading="gouraud", ssaa=2)),
+               ("full", dict(shading="phong", width=320, height=240)),
                ("full", dict(shading="flat", visibility="painter", cull="back"))],
     "trace": [("full", dict(accel="bvh", mode="whitted", spp=2)),
               ("full", dict(accel="bvh-median", mode="cast")),

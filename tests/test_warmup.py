@@ -73,9 +73,12 @@ class Listener(event.Listener):
             compiled.append(f.__module__ + "." + f.__qualname__)
 event.register("numba:compile", Listener())
 backend = sys.argv[1]
+# (raster: also an image big enough for the fragment stage's batched kernel)
+sizes = [(12, 8)] + ([(320, 240)] if backend == "raster" else [])
 for path in sys.argv[2:]:
-    scene = cgrender.load_scene(path, width=12, height=8, spp=1)
-    cgrender.render(scene, backend=backend)
+    for w, h in sizes:
+        scene = cgrender.load_scene(path, width=w, height=h, spp=1)
+        cgrender.render(scene, backend=backend)
 json.dump(sorted(set(compiled)), sys.stdout)
 """
 

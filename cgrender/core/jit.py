@@ -339,12 +339,13 @@ def _callee_flavour(**options):
     return decorate
 
 
-def _llvm_attribute_pipeline(attribute: str):
+def _llvm_attribute_pipeline(attribute: str, noalias: bool = False):
     """A Numba compiler whose functions carry the LLVM function attribute ``attribute``
     (``noinline`` for :data:`outline`, ``alwaysinline`` for :data:`fused`).  It is set
     on the function's definition while it is lowered, so it travels with the LLVM module
     every caller links in (also from the cache: the linked module is stored as bitcode,
-    attributes and all)."""
+    attributes and all).  ``noalias``: every pointer argument is marked ``noalias`` too
+    (Numba's ``noalias`` flag), a promise that no two array arguments share memory."""
     from numba.core import lowering
     from numba.core.compiler import CompilerBase, DefaultPassBuilder
     from numba.core.compiler_machinery import register_pass
@@ -365,6 +366,8 @@ def _llvm_attribute_pipeline(attribute: str):
 
     class AttributeCompiler(CompilerBase):
         def define_pipelines(self):
+            if noalias:
+                self.state.flags.noalias = True
             pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
             pm.passes = [(AttributeLowering if p is NativeLowering else p, what)
                          for p, what in pm.passes]
@@ -399,6 +402,13 @@ hot_callee = _callee_flavour(_nrt=False)
 # functions that LLVM inlines into it, which compiles several times faster than
 # Numba-IR inlining.
 outline = _callee_flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("noinline"))
+# :data:`outline` for loops over lanes of independent pixels (the fragment stage's
+# spans), made so that LLVM vectorises them: IEEE division (error_model="numpy": x / 0
+# gives inf or nan, without a ZeroDivisionError test and branch after each division)
+# and ``noalias`` array arguments (the caller must never pass one array twice), so
+# loads of one array are not redone after each store to another.
+outline_lanes = _callee_flavour(_nrt=False, error_model="numpy",
+                                pipeline_class=_llvm_attribute_pipeline("noinline", True))
 # Always inlined, by LLVM (``alwaysinline``) instead of Numba: compiled once per
 # signature like any function, then LLVM pastes its optimised body into each caller.
 fused = _callee_flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("alwaysinline"))

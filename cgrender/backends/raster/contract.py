@@ -89,3 +89,7 @@ class FragmentScratch(NamedTuple):
     vis: np.ndarray           # (l, 3) float64 ones: the rasterizer casts no shadows
     ti: np.ndarray            # (fragment.N_TI,) int64 per-triangle cache, integer part
     tf: np.ndarray            # (fragment.N_TF,) float64 per-triangle cache, float part
+    # the batches only (fragment.shade_rows_batched):
+    lanes: np.ndarray         # (fragment.N_LANE * fragment.SPAN,) float64 a batch's lanes
+    lights: np.ndarray        # (l, fragment.N_LP) float64 the lights, packed for the batches
+    todo: np.ndarray          # (W,) uint8 the row's pixels the batches left to the per-sample path

@@ -32,6 +32,11 @@ Two-sided lighting as OpenGL's gl_FrontFacing: on a back-facing triangle the nor
 negated (and Gouraud uses the back-side vertex colours), so a surface seen from behind
 is lit on the side the viewer sees, and the N AOV faces the viewer.
 
+Batches: at one sample per pixel, Phong pixels (without vertex colours, untextured or
+with a kd texture alone) are shaded in batches of up to 64 pixels of a row, stage by
+stage over lanes that LLVM vectorises, to the same values as the per-sample path (see
+the comment at SPAN).
+
 Film rule: colour and albedo are the box-filtered mean of the N x N samples; Z and N are
 taken from the front-most sample of the pixel (averaged depths or normals would lie on
 no surface).  Background samples contribute the background colour, Z = +inf, N = 0,
@@ -44,13 +49,29 @@ import math
 import numpy as np
 from numba import prange
 
-from ...core.constants import NORMAL_EPS, SUBPIXEL_SCALE
-from ...core.jit import band_hot, fused, hot_callee, hot_inline, outline, parallel
+from ...core.constants import HALF_VECTOR_EPS, NORMAL_EPS, SUBPIXEL_SCALE
+from ...core.jit import (
+    band_hot,
+    fused,
+    hot_callee,
+    hot_inline,
+    outline,
+    outline_lanes,
+    parallel,
+)
 from ...core.vec import normalize3
 from ...film.film import store_pixel
-from ...scene.arrays import PROJ_ORTHOGRAPHIC
+from ...scene.arrays import (
+    LIGHT_AMBIENT,
+    LIGHT_AREA,
+    LIGHT_DIRECTIONAL,
+    LIGHT_POINT,
+    PROJ_ORTHOGRAPHIC,
+    TEX_CHECKER,
+)
+from ...shading.blinn_phong import MAX_INT_EXPONENT
 from ...shading.shade import shade_lit, shade_point_colors
-from ...textures.lookup import sample
+from ...textures.lookup import _sample_compiled, sample
 from ...textures.surface import (
     frame_normal,
     has_frame_map,
@@ -133,7 +154,10 @@ _TI_TEX = 12       # 1 when the material reads a texture (and the mode is not Go
 _TI_FLAT = 13      # 1 when tf[_TF_FLAT:] holds this triangle's flat colour
 _TI_T = 14         # the screen triangle cached (-1: none)
 _TI_CMAT = 15      # the material whose constants tf[_TF_M:] hold (-1: none)
-N_TI = 16
+_TI_SPAN = 16      # 1 when the triangle's pixels are shaded in batches (_shade_batch)
+_TI_K = 17         # batches with a kd texture: ti[17:23] its index, first level, levels,
+                   # checker (0 / 1), wrap and filter (the lookup's per-texture arguments)
+N_TI = 23
 _TF_Q = 0          # tf[0:3] 1 / w of the screen vertices
 _TF_P = 3          # tf[3:12] source vertex positions, vertex-major
 _TF_N = 12         # tf[12:21] source vertex normals
@@ -144,7 +168,12 @@ _TF_SUV = 49       # textured triangles: tf[49:55] the uv each screen vertex sta
                    # (u'0, v'0, u'1, ...: the clip slot's map applied to the source uvs)
 _TF_DUV = 55       # tf[55:61] one sample's step of D = sum e_i q_i and of
                    # sum e_i q_i u'_i, sum e_i q_i v'_i: x step (3), then y step (3)
-N_TF = 61
+_TF_CB = 61        # tf[61:70] clipped triangles: the clip slot's cbary rows (3 x 3)
+_TF_EYE = 70       # tf[70:73] the eye, tf[73:76] the view's forward axis, tf[76] 1 for
+_TF_FWD = 73       # an orthographic view (set per band)
+_TF_ORTHO = 76
+_TF_FN = 77        # tf[77:80] batches: the unit face normal (p1 - p0) x (p2 - p0)
+N_TF = 80
 
 
 @hot_inline
@@ -439,6 +468,478 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
     return r, g, b, nx, ny, nz, alr, alg, alb
 
 
+@hot_inline
+def _load_batch_extras(screen, scene, ti, tf):
+    """What the batches need of the screen triangle that :func:`_load_triangle` just
+    cached (Phong): ti[_TI_SPAN] = 1 when its pixels are shaded in batches, the clip
+    slot's cbary rows, the unit face normal and the kd texture's table entries.  Only
+    :func:`_batch_row` calls it, so the per-sample kernel compiles none of it."""
+    mesh = scene.mesh
+    tex = scene.textures
+    mat = ti[_TI_MAT]
+    c = ti[_TI_CSLOT]
+    if c >= 0:
+        for i in range(3):
+            for j in range(3):
+                tf[_TF_CB + 3 * i + j] = screen.cbary[c, i, j]
+    # Phong without vertex colours, untextured or with a kd texture alone (no
+    # bump or normal map)
+    ti[_TI_SPAN] = 0
+    if mesh.colors.shape[0] == 0:
+        if ti[_TI_TEX] == 0:
+            ti[_TI_SPAN] = 1
+        elif ti[_TI_TEX] == 2 and not has_frame_map(scene.frame_textures, mat):
+            ti[_TI_SPAN] = 1
+        if ti[_TI_SPAN] != 0:
+            # as _shade_sample's fallback normal
+            e1x = tf[_TF_P + 3] - tf[_TF_P]
+            e1y = tf[_TF_P + 4] - tf[_TF_P + 1]
+            e1z = tf[_TF_P + 5] - tf[_TF_P + 2]
+            e2x = tf[_TF_P + 6] - tf[_TF_P]
+            e2y = tf[_TF_P + 7] - tf[_TF_P + 1]
+            e2z = tf[_TF_P + 8] - tf[_TF_P + 2]
+            tf[_TF_FN], tf[_TF_FN + 1], tf[_TF_FN + 2] = normalize3(
+                e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x)
+        if ti[_TI_TEX] == 2 and ti[_TI_SPAN] != 0:
+            k = tex.mat_kd[mat]
+            ti[_TI_K] = k
+            ti[_TI_K + 1] = tex.first_level[k]
+            ti[_TI_K + 2] = tex.n_levels[k]
+            ti[_TI_K + 3] = 1 if tex.kind[k] == TEX_CHECKER else 0
+            ti[_TI_K + 4] = tex.wrap[k]
+            ti[_TI_K + 5] = tex.filter[k]
+
+
+# --------------------------------------------------------------------------- batches
+# At one sample per pixel, the Phong pixels of a row are shaded in batches of up to
+# SPAN pixels, one pixel a lane, stage by stage, instead of pixel after pixel
+# (:func:`_batch_row`).  The pixels of a batch can belong to any triangles of one
+# material: run by run of one triangle, the per-triangle cache gives each lane its
+# position, interpolated normal and kd (with the texture lookup, :func:`_gather_run`);
+# then over all lanes at once the normals are normalised, the view directions found
+# and each light added (:func:`_shade_batch`).  A pixel's shading is a chain of about a
+# dozen dependent divisions and square roots: pixel after pixel the CPU waits for each,
+# while the batch's loops over lanes have no branches and no calls, so LLVM vectorises
+# them (4 lanes per AVX2 instruction).  Each lane computes exactly what _shade_sample
+# computes for its sample, in the same order (branches become selects of the same
+# values), so the image is bit-identical (tests/test_raster_batches.py checks it against
+# the per-sample path on every light kind, clipped, swapped and textured triangles).
+# Other pixels (Gouraud, flat, supersampling, vertex colours, textures other than kd
+# alone, bump and normal maps) take the per-sample path.
+SPAN = 64
+# rows of the lanes (scratch.lanes[row * SPAN + k] is lane k's value)
+_L_P = 0           # position (3)
+_L_N = 3           # interpolated normal (3), then the shading normal facing the viewer
+_L_V = 6           # unit direction to the eye (3)
+_L_KD = 9          # kd (3): the albedo
+_L_RGB = 12        # radiance (3)
+_L_FN = 15         # the triangle's face normal (3) and facing sign
+_L_SGN = 18
+_L_XPOS = 19       # the pixel's column
+_L_X = 21          # one light: n.h (the base of the specular power), then its power
+_L_S = 22
+_L_E = 23          # its irradiance (3) and diffuse term (3); 0 where n.l <= 0
+_L_D = 26
+_L_OK = 29         # 1 where the light adds a specular term, else 0
+N_LANE = 30
+N_LP = 10          # a packed light: kind, position (3), direction (3), intensity (3)
+
+
+@hot_inline
+def _pack_lights(lights, lp):
+    """lp[i] = (kind, position, direction, intensity) of light i, as float64."""
+    for i in range(lights.kind.shape[0]):
+        lp[i, 0] = lights.kind[i]
+        for c in range(3):
+            lp[i, 1 + c] = lights.position[i, c]
+            lp[i, 4 + c] = lights.direction[i, c]
+            lp[i, 7 + c] = lights.intensity[i, c]
+
+
+
+
+@outline_lanes
+def _gather_run(x0, n, y, ti, tf, lanes, levels):
+    """Lanes 0..n-1 of ``lanes`` (the batch's lanes from the first free one on): pixels
+    x0..x0+n-1 of row y, all of the screen triangle cached in (ti, tf) (ti[_TI_SPAN] =
+    1).  Per lane what _shade_sample computes per sample before the normal is
+    normalised, with the same operations: position, interpolated normal, face normal and
+    facing sign, column, kd (with the texture lookup).  The loop over the lanes
+    vectorises: the edge functions step by integer-valued floats, exact below 2^53, so
+    e + k step is float(edge_function) to the last bit; the uv footprint reuses the
+    weights' edge functions, which _uv_footprint recomputes."""
+    L = SPAN
+    X0 = ti[_TI_X]
+    X1 = ti[_TI_X + 1]
+    X2 = ti[_TI_X + 2]
+    Y0 = ti[_TI_X + 3]
+    Y1 = ti[_TI_X + 4]
+    Y2 = ti[_TI_X + 5]
+    q0 = tf[_TF_Q]
+    q1 = tf[_TF_Q + 1]
+    q2 = tf[_TF_Q + 2]
+    c = ti[_TI_CSLOT]
+    textured = ti[_TI_TEX] != 0
+    px_fixed = np.int64(x0) * SUBPIXEL_SCALE + HALF_SAMPLE
+    py_fixed = np.int64(y) * SUBPIXEL_SCALE + HALF_SAMPLE
+    e0 = float(edge_function(X1, Y1, X2, Y2, px_fixed, py_fixed))
+    e1 = float(edge_function(X2, Y2, X0, Y0, px_fixed, py_fixed))
+    e2 = float(edge_function(X0, Y0, X1, Y1, px_fixed, py_fixed))
+    s0 = float(-(Y2 - Y1) * SUBPIXEL_SCALE)
+    s1 = float(-(Y0 - Y2) * SUBPIXEL_SCALE)
+    s2 = float(-(Y1 - Y0) * SUBPIXEL_SCALE)
+    c00 = tf[_TF_CB]
+    c01 = tf[_TF_CB + 1]
+    c02 = tf[_TF_CB + 2]
+    c10 = tf[_TF_CB + 3]
+    c11 = tf[_TF_CB + 4]
+    c12 = tf[_TF_CB + 5]
+    c20 = tf[_TF_CB + 6]
+    c21 = tf[_TF_CB + 7]
+    c22 = tf[_TF_CB + 8]
+    p0x = tf[_TF_P]
+    p0y = tf[_TF_P + 1]
+    p0z = tf[_TF_P + 2]
+    p1x = tf[_TF_P + 3]
+    p1y = tf[_TF_P + 4]
+    p1z = tf[_TF_P + 5]
+    p2x = tf[_TF_P + 6]
+    p2y = tf[_TF_P + 7]
+    p2z = tf[_TF_P + 8]
+    n0x = tf[_TF_N]
+    n0y = tf[_TF_N + 1]
+    n0z = tf[_TF_N + 2]
+    n1x = tf[_TF_N + 3]
+    n1y = tf[_TF_N + 4]
+    n1z = tf[_TF_N + 5]
+    n2x = tf[_TF_N + 6]
+    n2y = tf[_TF_N + 7]
+    n2z = tf[_TF_N + 8]
+    fnx = tf[_TF_FN]
+    fny = tf[_TF_FN + 1]
+    fnz = tf[_TF_FN + 2]
+    sgn = float(ti[_TI_SGN])
+    uv0 = tf[_TF_UV]
+    uv1 = tf[_TF_UV + 1]
+    uv2 = tf[_TF_UV + 2]
+    uv3 = tf[_TF_UV + 3]
+    uv4 = tf[_TF_UV + 4]
+    uv5 = tf[_TF_UV + 5]
+    su0 = tf[_TF_SUV]
+    su1 = tf[_TF_SUV + 1]
+    su2 = tf[_TF_SUV + 2]
+    su3 = tf[_TF_SUV + 3]
+    su4 = tf[_TF_SUV + 4]
+    su5 = tf[_TF_SUV + 5]
+    ddx = tf[_TF_DUV]
+    ddy = tf[_TF_DUV + 3]
+    dux = tf[_TF_DUV + 1]
+    dvx = tf[_TF_DUV + 2]
+    duy = tf[_TF_DUV + 4]
+    dvy = tf[_TF_DUV + 5]
+    for k in range(n):
+        jf = float(k)
+        w0 = (e0 + jf * s0) * q0
+        w1 = (e1 + jf * s1) * q1
+        w2 = (e2 + jf * s2) * q2
+        d = w0 + w1 + w2
+        b0 = w0 / d
+        b1 = w1 / d
+        b2 = w2 / d
+        if c == CSLOT_SWAPPED:
+            b1, b2 = b2, b1
+        elif c >= 0:
+            m0, m1, m2 = b0, b1, b2
+            b0 = m0 * c00 + m1 * c10 + m2 * c20
+            b1 = m0 * c01 + m1 * c11 + m2 * c21
+            b2 = m0 * c02 + m1 * c12 + m2 * c22
+        lanes[_L_P * L + k] = b0 * p0x + b1 * p1x + b2 * p2x
+        lanes[(_L_P + 1) * L + k] = b0 * p0y + b1 * p1y + b2 * p2y
+        lanes[(_L_P + 2) * L + k] = b0 * p0z + b1 * p1z + b2 * p2z
+        lanes[_L_N * L + k] = b0 * n0x + b1 * n1x + b2 * n2x
+        lanes[(_L_N + 1) * L + k] = b0 * n0y + b1 * n1y + b2 * n2y
+        lanes[(_L_N + 2) * L + k] = b0 * n0z + b1 * n1z + b2 * n2z
+        lanes[_L_FN * L + k] = fnx
+        lanes[(_L_FN + 1) * L + k] = fny
+        lanes[(_L_FN + 2) * L + k] = fnz
+        lanes[_L_SGN * L + k] = sgn
+        lanes[_L_XPOS * L + k] = x0 + k
+        if textured:
+            # _uv_cached and _uv_footprint, into rows the lights use later
+            nu = w0 * su0 + w1 * su2 + w2 * su4
+            nv = w0 * su1 + w1 * su3 + w2 * su5
+            ix = 1.0 / (d * (d + ddx))
+            iy = 1.0 / (d * (d + ddy))
+            lanes[_L_X * L + k] = b0 * uv0 + b1 * uv2 + b2 * uv4
+            lanes[_L_S * L + k] = b0 * uv1 + b1 * uv3 + b2 * uv5
+            lanes[_L_E * L + k] = (dux * d - nu * ddx) * ix
+            lanes[(_L_E + 1) * L + k] = (dvx * d - nv * ddx) * ix
+            lanes[(_L_E + 2) * L + k] = (duy * d - nu * ddy) * iy
+            lanes[_L_D * L + k] = (dvy * d - nv * ddy) * iy
+    if textured:
+        t = np.int32(ti[_TI_K])
+        first = np.int32(ti[_TI_K + 1])
+        nlev = np.int32(ti[_TI_K + 2])
+        checker = ti[_TI_K + 3] != 0
+        wrap = np.int8(ti[_TI_K + 4])
+        filt = np.int8(ti[_TI_K + 5])
+        for k in range(n):
+            r, g, b = _sample_compiled(levels, t, first, nlev, checker, wrap, filt,
+                                       lanes[_L_X * L + k], lanes[_L_S * L + k],
+                                       lanes[_L_E * L + k], lanes[(_L_E + 1) * L + k],
+                                       lanes[(_L_E + 2) * L + k], lanes[_L_D * L + k])
+            lanes[_L_KD * L + k] = r
+            lanes[(_L_KD + 1) * L + k] = g
+            lanes[(_L_KD + 2) * L + k] = b
+    else:
+        kdr = tf[_TF_M]
+        kdg = tf[_TF_M + 1]
+        kdb = tf[_TF_M + 2]
+        for k in range(n):
+            lanes[_L_KD * L + k] = kdr
+            lanes[(_L_KD + 1) * L + k] = kdg
+            lanes[(_L_KD + 2) * L + k] = kdb
+
+
+@outline_lanes
+def _shade_batch(n, tf, lanes, lp):
+    """Radiance (rows _L_RGB) and shading normal (rows _L_N) of lanes 0..n-1 of a batch
+    gathered by :func:`_gather_run`, all of the material whose constants tf[_TF_M:]
+    hold; ``lp`` the packed lights (:func:`_pack_lights`).
+
+    Compiled once and called once per batch (@outline_lanes: IEEE divisions and
+    no-alias arrays, so its loops vectorise)."""
+    L = SPAN
+    ortho = tf[_TF_ORTHO] != 0.0
+    eyex = tf[_TF_EYE]
+    eyey = tf[_TF_EYE + 1]
+    eyez = tf[_TF_EYE + 2]
+    ovx = -tf[_TF_FWD]
+    ovy = -tf[_TF_FWD + 1]
+    ovz = -tf[_TF_FWD + 2]
+    for k in range(n):
+        nx, ny, nz = normalize3(lanes[_L_N * L + k], lanes[(_L_N + 1) * L + k],
+                                lanes[(_L_N + 2) * L + k])
+        if nx * nx + ny * ny + nz * nz < NORMAL_EPS:
+            nx = lanes[_L_FN * L + k]
+            ny = lanes[(_L_FN + 1) * L + k]
+            nz = lanes[(_L_FN + 2) * L + k]
+        sgn = lanes[_L_SGN * L + k]
+        lanes[_L_N * L + k] = nx * sgn
+        lanes[(_L_N + 1) * L + k] = ny * sgn
+        lanes[(_L_N + 2) * L + k] = nz * sgn
+        vx = ovx
+        vy = ovy
+        vz = ovz
+        if not ortho:
+            vx, vy, vz = normalize3(eyex - lanes[_L_P * L + k],
+                                    eyey - lanes[(_L_P + 1) * L + k],
+                                    eyez - lanes[(_L_P + 2) * L + k])
+        lanes[_L_V * L + k] = vx
+        lanes[(_L_V + 1) * L + k] = vy
+        lanes[(_L_V + 2) * L + k] = vz
+    _batch_lights(n, tf, lanes, lp)
+
+
+@hot_inline
+def _batch_lights(n, tf, lanes, lp):
+    """shade_lit over the batch's lanes (visibility one), one light after another:
+    per lane the same terms (shading/lights.light_incidence, blinn_phong.blinn_phong_light)
+    added in the same order; a term the scalar code skips is added as 0."""
+    L = SPAN
+    ksr = tf[_TF_M + 3]
+    ksg = tf[_TF_M + 4]
+    ksb = tf[_TF_M + 5]
+    shin = tf[_TF_M + 6]
+    has_ks = not (ksr == 0.0 and ksg == 0.0 and ksb == 0.0)
+    ker = tf[_TF_M + 7]
+    keg = tf[_TF_M + 8]
+    keb = tf[_TF_M + 9]
+    for k in range(n):
+        lanes[_L_RGB * L + k] = ker
+        lanes[(_L_RGB + 1) * L + k] = keg
+        lanes[(_L_RGB + 2) * L + k] = keb
+    squarings = 0.0 <= shin <= MAX_INT_EXPONENT and shin == math.floor(shin)
+    for i in range(lp.shape[0]):
+        kind = int(lp[i, 0])
+        ir = lp[i, 7]
+        ig = lp[i, 8]
+        ib = lp[i, 9]
+        if kind == LIGHT_AMBIENT:
+            ar = tf[_TF_M + 10] * ir
+            ag = tf[_TF_M + 11] * ig
+            ab = tf[_TF_M + 12] * ib
+            for k in range(n):
+                lanes[_L_RGB * L + k] += ar
+                lanes[(_L_RGB + 1) * L + k] += ag
+                lanes[(_L_RGB + 2) * L + k] += ab
+            continue
+        if kind != LIGHT_POINT and kind != LIGHT_AREA and kind != LIGHT_DIRECTIONAL:
+            continue        # light_incidence gives no light
+        directional = kind == LIGHT_DIRECTIONAL
+        area = kind == LIGHT_AREA
+        lpx = lp[i, 1]
+        lpy = lp[i, 2]
+        lpz = lp[i, 3]
+        ldx = lp[i, 4]
+        ldy = lp[i, 5]
+        ldz = lp[i, 6]
+        for k in range(n):
+            nx = lanes[_L_N * L + k]
+            ny = lanes[(_L_N + 1) * L + k]
+            nz = lanes[(_L_N + 2) * L + k]
+            lx = -ldx
+            ly = -ldy
+            lz = -ldz
+            er = ir
+            eg = ig
+            eb = ib
+            lit = True
+            if not directional:
+                dx = lpx - lanes[_L_P * L + k]
+                dy = lpy - lanes[(_L_P + 1) * L + k]
+                dz = lpz - lanes[(_L_P + 2) * L + k]
+                r2 = dx * dx + dy * dy + dz * dz
+                lit = r2 > 0.0
+                inv_r = 1.0 / math.sqrt(r2)
+                lx = dx * inv_r
+                ly = dy * inv_r
+                lz = dz * inv_r
+                f = inv_r * inv_r
+                if area:
+                    f *= max(0.0, -(lx * ldx + ly * ldy + lz * ldz))
+                er = ir * f
+                eg = ig * f
+                eb = ib * f
+            ndl = nx * lx + ny * ly + nz * lz
+            lit = lit and ndl > 0.0
+            hx = lanes[_L_V * L + k] + lx
+            hy = lanes[(_L_V + 1) * L + k] + ly
+            hz = lanes[(_L_V + 2) * L + k] + lz
+            hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+            ndh = (nx * hx + ny * hy + nz * hz) / hn
+            spec = lit and has_ks and hn >= HALF_VECTOR_EPS and ndh > 0.0
+            lanes[_L_X * L + k] = ndh if spec else 0.5
+            lanes[_L_S * L + k] = 1.0
+            lanes[_L_OK * L + k] = 1.0 if spec else 0.0
+            lanes[_L_E * L + k] = er
+            lanes[(_L_E + 1) * L + k] = eg
+            lanes[(_L_E + 2) * L + k] = eb
+            lanes[_L_D * L + k] = lanes[_L_KD * L + k] * er * ndl if lit else 0.0
+            lanes[(_L_D + 1) * L + k] = lanes[(_L_KD + 1) * L + k] * eg * ndl if lit else 0.0
+            lanes[(_L_D + 2) * L + k] = lanes[(_L_KD + 2) * L + k] * eb * ndl if lit else 0.0
+        # blinn_phong.specular_power over the lanes: the same squarings in each
+        if has_ks:
+            if squarings:
+                e = int(shin)
+                while e != 0:
+                    if e & 1:
+                        for k in range(n):
+                            lanes[_L_S * L + k] *= lanes[_L_X * L + k]
+                    for k in range(n):
+                        lanes[_L_X * L + k] *= lanes[_L_X * L + k]
+                    e >>= 1
+            else:
+                for k in range(n):
+                    lanes[_L_S * L + k] = lanes[_L_X * L + k] ** shin
+        for k in range(n):
+            s = lanes[_L_S * L + k]
+            dr = lanes[_L_D * L + k]
+            dg = lanes[(_L_D + 1) * L + k]
+            db = lanes[(_L_D + 2) * L + k]
+            if lanes[_L_OK * L + k] != 0.0:
+                dr = dr + ksr * lanes[_L_E * L + k] * s
+                dg = dg + ksg * lanes[(_L_E + 1) * L + k] * s
+                db = db + ksb * lanes[(_L_E + 2) * L + k] * s
+            lanes[_L_RGB * L + k] += dr
+            lanes[(_L_RGB + 1) * L + k] += dg
+            lanes[(_L_RGB + 2) * L + k] += db
+
+
+@outline
+def _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out):
+    """Shade the nb lanes gathered (:func:`_shade_batch`) and store their pixels of
+    row y as shade_rows stores a pixel of one sample.  Compiled once and called once
+    per batch (@outline): inlined at shade_rows' two call sites, it added seconds to
+    that compile."""
+    _shade_batch(np.int64(nb), tf, lanes, lp)
+    L = SPAN
+    for k in range(nb):
+        x = int(lanes[_L_XPOS * L + k])
+        d = zbuf[y, x] if need_depth else 0.0
+        zmin = math.inf
+        bnx = 0.0
+        bny = 0.0
+        bnz = 0.0
+        if d < zmin:
+            zmin = d
+            bnx = lanes[_L_N * L + k]
+            bny = lanes[(_L_N + 1) * L + k]
+            bnz = lanes[(_L_N + 2) * L + k]
+        # the sums of one sample (0.0 + value) times 1 / samples = 1.0
+        store_pixel(out, y, x, 1.0, 0.0 + lanes[_L_RGB * L + k],
+                    0.0 + lanes[(_L_RGB + 1) * L + k], 0.0 + lanes[(_L_RGB + 2) * L + k],
+                    0.0 + lanes[_L_KD * L + k], 0.0 + lanes[(_L_KD + 1) * L + k],
+                    0.0 + lanes[(_L_KD + 2) * L + k], zmin, bnx, bny, bnz)
+
+
+@outline
+def _batch_row(y, screen, scene, vbuf, out, scratch):
+    """Row y's background pixels and the pixels of triangles shaded in batches
+    (ti[_TI_SPAN] = 1), gathered run by run in batches of one material
+    (:func:`_gather_run`), shaded and stored (:func:`_flush_batch`); scratch.todo[x] = 1
+    for the pixels left to shade_rows' per-sample path, 0 for those done.
+
+    Compiled once and called once per row (@outline), apart from shade_rows: in it, the
+    batches doubled its compile."""
+    ti = scratch.ti
+    tf = scratch.tf
+    lanes = scratch.lanes
+    lp = scratch.lights
+    todo = scratch.todo
+    ids = vbuf.ids
+    zbuf = vbuf.zbuf
+    background = scene.background
+    levels = scene.textures.levels
+    material_id = scene.mesh.material_id
+    source = screen.source
+    width = out.rgb.shape[1]
+    need_depth = out.z.shape[0] != 0 or out.n.shape[0] != 0
+    nb = 0          # lanes gathered, all of material ti[_TI_CMAT]
+    x = -1
+    while x + 1 < width or nb > 0:
+        if nb > 0 and (nb == SPAN or x + 1 == width):
+            _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out)
+            nb = 0
+            continue
+        x += 1
+        todo[x] = 0
+        t = ids[y, x]
+        if t < 0:   # as shade_rows stores a background sample
+            store_pixel(out, y, x, 1.0, 0.0 + background[0], 0.0 + background[1],
+                        0.0 + background[2], 0.0, 0.0, 0.0, math.inf, 0.0, 0.0, 0.0)
+            continue
+        if t != ti[_TI_T]:
+            if nb > 0 and material_id[source[t]] != ti[_TI_CMAT]:
+                # the batch's material constants are about to be replaced
+                _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out)
+                nb = 0
+            _load_triangle(t, PHONG, screen, scene, ti, tf)
+            _load_batch_extras(screen, scene, ti, tf)
+        if ti[_TI_SPAN] == 0:
+            todo[x] = 1
+            continue
+        # the run of pixels of this triangle that fits the batch
+        r = 1
+        while r < SPAN - nb and x + r < width and ids[y, x + r] == t:
+            todo[x + r] = 0
+            r += 1
+        # (a view from lane nb on: indices from 0 let the loop vectorise)
+        _gather_run(np.int64(x), np.int64(r), np.int64(y), ti, tf, lanes[nb:], levels)
+        nb += r
+        x += r - 1
+
+
 @band_hot
 def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out, scratch):
     """Resolve pixel rows y_first..y_last-1 into ``out`` (FilmBuffers), without the GIL
@@ -531,19 +1032,78 @@ def shade_rows(y_first, y_last, view, settings, screen, vbuf, scene, out, scratc
             store_pixel(out, y, x, inv, ar, ag, ab, alr, alg, alb, zmin, bnx, bny, bnz)
 
 
+@band_hot
+def shade_rows_batched(y_first, y_last, view, settings, screen, vbuf, scene, out, scratch):
+    """:func:`shade_rows` for Phong at one sample per pixel, with the batches: per row,
+    :func:`_batch_row` shades the background and the pixels of triangles shaded in
+    batches, then this loop shades the pixels it left (scratch.todo) one by one as
+    shade_rows does.  The same image as shade_rows to the last bit
+    (tests/test_raster_batches.py).
+
+    A separate kernel that pipeline.render_raster chooses for big images (a runtime
+    switch inside shade_rows would compile the batches into every render's kernel: the
+    cold first picture took 9 s longer); ``cgrender warmup`` compiles both."""
+    vis = scratch.vis
+    ti = scratch.ti
+    tf = scratch.tf
+    ti[_TI_T] = -1
+    ti[_TI_CMAT] = -1
+    zbuf = vbuf.zbuf
+    ids = vbuf.ids
+    width = out.rgb.shape[1]
+    need_depth = out.z.shape[0] != 0 or out.n.shape[0] != 0
+    _pack_lights(scene.lights, scratch.lights)
+    tf[_TF_ORTHO] = 1.0 if view.projection == PROJ_ORTHOGRAPHIC else 0.0
+    for c in range(3):
+        tf[_TF_EYE + c] = view.eye[c]
+        tf[_TF_FWD + c] = view.forward[c]
+    todo = scratch.todo
+    for y in range(y_first, y_last):
+        _batch_row(np.int64(y), screen, scene, vbuf, out, scratch)
+        for x in range(width):
+            if todo[x] == 0:
+                continue
+            t = ids[y, x]      # never the background: _batch_row stored those
+            if t != ti[_TI_T]:
+                _load_triangle(t, PHONG, screen, scene, ti, tf)
+                _load_batch_extras(screen, scene, ti, tf)
+            r, g, b, nx, ny, nz, sr, sg, sb = _shade_sample(
+                x, y, view, settings, screen, scene, vis, ti, tf)
+            # shade_rows' sums of one sample (0.0 + value), its front-most sample test
+            zmin = math.inf
+            bnx = 0.0
+            bny = 0.0
+            bnz = 0.0
+            d = zbuf[y, x] if need_depth else 0.0
+            if d < zmin:
+                zmin = d
+                bnx = nx
+                bny = ny
+                bnz = nz
+            store_pixel(out, y, x, 1.0, 0.0 + r, 0.0 + g, 0.0 + b, 0.0 + sr, 0.0 + sg,
+                        0.0 + sb, zmin, bnx, bny, bnz)
+
+
 def fragment_scratch(view, settings, screen, vbuf, scene, out) -> FragmentScratch:
     """A new scratch for one band of :func:`shade_rows` (its arguments but the rows and
     the scratch)."""
-    return FragmentScratch(vis=np.ones((scene.lights.kind.shape[0], 3)),
-                           ti=np.empty(N_TI, np.int64), tf=np.empty(N_TF))
+    n_lights = scene.lights.kind.shape[0]
+    return FragmentScratch(vis=np.ones((n_lights, 3)), ti=np.empty(N_TI, np.int64),
+                           tf=np.empty(N_TF), lanes=np.empty(N_LANE * SPAN),
+                           lights=np.empty((n_lights, N_LP)),
+                           todo=np.empty(out.rgb.shape[1], np.uint8))
 
 
-def late_callees(screen, scene):
+def late_callees(screen, scene, vbuf, out, batched=False):
     """The compiled callees of :func:`shade_rows` with the argument types its compile
     asks for, for core/precompile.py's ``own``: the driver compiles them while the
     helper process is still copying and typing :func:`shade_rows` (about 5 s in), so the
-    helper loads them from the cache.  ``screen`` (a Screen, or its zero-size proxy)
-    and ``scene`` (RasterScene) as shade_rows gets them.
+    helper loads them from the cache.  ``screen`` (a Screen, or its zero-size proxy),
+    ``scene`` (RasterScene), ``vbuf`` (VisBuffer) and ``out`` (FilmBuffers) as
+    shade_rows gets them.  In the reverse of the order the helper reaches them
+    (it types shade_rows' call of _batch_row first, which calls _flush_batch, then
+    _gather_run, and the per-sample path's callees last), so the two processes meet in
+    the middle instead of one waiting for the other's compile.
 
     The textured material (with the texture lookup it calls, _sample_compiled) and the
     light loop (shade_lit, which _shade_sample reaches last): about 5 s of CPU of the
@@ -552,7 +1112,17 @@ def late_callees(screen, scene):
     triangle needs it), so the two finish about together."""
     f8 = 0.0
     vis = np.ones((scene.lights.kind.shape[0], 3))
-    return [
-        (_textured_material, (scene.textures, scene.materials, np.int64(0), *(f8,) * 9)),
+    i8 = np.int64(0)
+    ti = np.zeros(N_TI, np.int64)
+    tf = np.zeros(N_TF)
+    lanes = np.zeros(N_LANE * SPAN)
+    lp = np.zeros((scene.lights.kind.shape[0], N_LP))
+    levels = scene.textures.levels
+    jobs = [
+        (_textured_material, (scene.textures, scene.materials, i8, *(f8,) * 9)),
         (shade_lit, ((f8,) * 13 + (scene.lights, vis) + (f8,) * 9)),
     ]
+    if batched:
+        jobs += [(_gather_run, (i8, i8, i8, ti, tf, lanes, levels)),
+                 (_flush_batch, (i8, i8, tf, lanes, lp, vbuf.zbuf, np.bool_(True), out))]
+    return jobs

@@ -42,6 +42,7 @@ from .fragment import (
     fragment_scratch,
     late_callees,
     shade_rows,
+    shade_rows_batched,
     vertex_colors,
 )
 from .rasterize import bin_triangles, raster_tiles, setup_triangles
@@ -52,6 +53,10 @@ from .zbuffer import clear_buffers
 TILE = 64          # tile edge in samples
 RASTER_TILES = 8   # tiles per range of the raster stage (taken dynamically by the threads)
 SHADE_ROWS = 16    # pixel rows per band of the fragment stage
+# Phong at one sample per pixel is shaded in batches (fragment.shade_rows_batched) from
+# this many pixels on: a separate kernel, about N s more of first-run compile, which a
+# small render (the first picture, 160 x 120) does not pay
+BATCH_MIN_PIXELS = 320 * 240
 
 
 @band
@@ -124,15 +129,31 @@ def _fragment_proxies(mesh, mats, lights, textures, cam, mode, ssaa, ortho, aovs
     return (0, 0, *args, fragment_scratch(*args))
 
 
+def fragment_kernel(width: int, height: int, ssaa: int, shading: str, batches=None):
+    """The fragment stage's kernel for a width x height image: fragment.shade_rows_batched
+    for Phong at one sample per pixel when ``batches`` is True, or None and the image has
+    at least BATCH_MIN_PIXELS pixels (where the batches pay for their compile), else
+    fragment.shade_rows."""
+    if batches is None:
+        batches = width * height >= BATCH_MIN_PIXELS
+    if batches and int(ssaa) == 1 and shading == "phong":
+        return shade_rows_batched
+    return shade_rows
+
+
 def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
                   visibility: str = "zbuffer", cull: str = "none", aovs=(),
-                  progress=None, stats: dict | None = None) -> Film:
+                  progress=None, stats: dict | None = None,
+                  batches: bool | None = None) -> Film:
     """Rasterize ``arrays`` into a new :class:`Film`.
 
     shading: flat | gouraud | phong; ssaa: N for N x N samples per pixel;
     visibility: zbuffer | painter; cull: none | back; aovs: subset of
     ("depth", "normal", "albedo", "overdraw"); progress: optional callable(done, total)
-    in work units; stats: optional dict that receives the wall time of each stage in seconds.
+    in work units; stats: optional dict that receives the wall time of each stage in seconds;
+    batches: whether Phong at one sample per pixel is shaded in batches of lanes
+    (fragment.shade_rows_batched) or pixel by pixel (fragment.shade_rows), the same image
+    to the last bit; None (default) batches images of at least BATCH_MIN_PIXELS pixels.
     """
     clock = _StageClock(stats)
     mesh, mats, lights, cam = arrays.mesh, arrays.materials, arrays.lights, arrays.camera
@@ -161,10 +182,15 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     tile_ranges = split(ntx * nty, RASTER_TILES)
     total = len(tile_ranges) + -(-height // SHADE_ROWS)
 
+    kernel = fragment_kernel(width, height, n, shading, batches)
+    batched = kernel is shade_rows_batched
+
     if precompile.armed():      # cold cache: the fragment stage compiles on the other core
         proxies = _fragment_proxies(mesh, mats, lights, textures, cam, SHADING_CODES[shading],
                                     n, ortho, aovs, bool(arrays.points.radius.size))
-        precompile.start([(shade_rows, proxies)], own=late_callees(proxies[4], proxies[6]))
+        precompile.start([(kernel, proxies)],
+                         own=late_callees(proxies[4], proxies[6], proxies[5], proxies[7],
+                                          batched))
 
     clip = vertex_stage(mesh.positions, np.ascontiguousarray(cam.proj @ cam.view))
     clock.lap("vertex")
@@ -225,8 +251,8 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     # bands of a few rows, taken dynamically: rows differ a lot in cost (background vs.
     # dense geometry)
     precompile.wait()
-    run_ranges(shade_rows, split(height, SHADE_ROWS), (view, settings, screen,
-                                                       VisBuffer(ids, zbuf), scene, out),
+    run_ranges(kernel, split(height, SHADE_ROWS), (view, settings, screen,
+                                                   VisBuffer(ids, zbuf), scene, out),
                progress, done0=done, total=done + -(-height // SHADE_ROWS),
                scratch=fragment_scratch)
     if pts.radius.size:
