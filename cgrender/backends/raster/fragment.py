@@ -157,7 +157,8 @@ _TI_CMAT = 15      # the material whose constants tf[_TF_M:] hold (-1: none)
 _TI_SPAN = 16      # 1 when the triangle's pixels are shaded in batches (_shade_batch)
 _TI_K = 17         # batches with a kd texture: ti[17:23] its index, first level, levels,
                    # checker (0 / 1), wrap and filter (the lookup's per-texture arguments)
-N_TI = 23
+_TI_B = 23         # shade_rows_batched: the batch whose lanes use this slot
+N_TI = 24
 _TF_Q = 0          # tf[0:3] 1 / w of the screen vertices
 _TF_P = 3          # tf[3:12] source vertex positions, vertex-major
 _TF_N = 12         # tf[12:21] source vertex normals
@@ -514,16 +515,17 @@ def _load_batch_extras(screen, scene, ti, tf):
 # At one sample per pixel, the Phong pixels of a row are shaded in batches of up to
 # SPAN pixels, one pixel a lane, stage by stage, instead of pixel after pixel
 # (:func:`_batch_row`).  The pixels of a batch can belong to any triangles of one
-# material: run by run of one triangle, the per-triangle cache gives each lane its
-# position, interpolated normal and kd (with the texture lookup, :func:`_gather_run`);
-# then over all lanes at once the normals are normalised, the view directions found
-# and each light added (:func:`_shade_batch`).  A pixel's shading is a chain of about a
-# dozen dependent divisions and square roots: pixel after pixel the CPU waits for each,
-# while the batch's loops over lanes have no branches and no calls, so LLVM vectorises
-# them (4 lanes per AVX2 instruction).  Each lane computes exactly what _shade_sample
-# computes for its sample, in the same order (branches become selects of the same
-# values), so the image is bit-identical (tests/test_raster_batches.py checks it against
-# the per-sample path on every light kind, clipped, swapped and textured triangles).
+# material: a lane records its column and the slot of its triangle's cache (N_SLOTS);
+# batch by batch, the caches give each lane its position, interpolated normal and kd
+# (with the texture lookup, :func:`_gather_batch`), then over all lanes at once the
+# normals are normalised, the view directions found and each light added
+# (:func:`_shade_batch`).  A pixel's shading is a chain of about a dozen dependent
+# divisions and square roots: pixel after pixel the CPU waits for each, while the
+# batch's loops over lanes have no branches and no calls, so LLVM vectorises them (4
+# lanes per AVX2 instruction).  Each lane computes exactly what _shade_sample computes
+# for its sample, in the same order (branches become selects of the same values), so
+# the image is bit-identical (tests/test_raster_batches.py checks it against the
+# per-sample path on every light kind, clipped, swapped and textured triangles).
 # Other pixels (Gouraud, flat, supersampling, vertex colours, textures other than kd
 # alone, bump and normal maps) take the per-sample path.
 SPAN = 64
@@ -541,7 +543,8 @@ _L_S = 22
 _L_E = 23          # its irradiance (3) and diffuse term (3); 0 where n.l <= 0
 _L_D = 26
 _L_OK = 29         # 1 where the light adds a specular term, else 0
-N_LANE = 30
+_L_SLOT = 30       # the slot of the lane's triangle (shade_rows_batched's caches)
+N_LANE = 31
 N_LP = 10          # a packed light: kind, position (3), direction (3), intensity (3)
 
 
@@ -559,131 +562,83 @@ def _pack_lights(lights, lp):
 
 
 @outline_lanes
-def _gather_run(x0, n, y, ti, tf, lanes, levels):
-    """Lanes 0..n-1 of ``lanes`` (the batch's lanes from the first free one on): pixels
-    x0..x0+n-1 of row y, all of the screen triangle cached in (ti, tf) (ti[_TI_SPAN] =
-    1).  Per lane what _shade_sample computes per sample before the normal is
-    normalised, with the same operations: position, interpolated normal, face normal and
-    facing sign, column, kd (with the texture lookup).  The loop over the lanes
-    vectorises: the edge functions step by integer-valued floats, exact below 2^53, so
-    e + k step is float(edge_function) to the last bit; the uv footprint reuses the
-    weights' edge functions, which _uv_footprint recomputes."""
+def _gather_batch(nb, y, slots_i, slots_f, lanes, levels):
+    """Lanes 0..nb-1 of a batch of row y, each a pixel (column lanes[_L_XPOS]) of the
+    screen triangle cached in slot lanes[_L_SLOT] (ti[_TI_SPAN] = 1), all of one
+    material: per lane what _shade_sample computes per sample before the normal is
+    normalised, with the same operations: position, interpolated normal, face normal
+    and facing sign, kd (with the texture lookup).  One call per batch: a row crosses
+    a triangle in runs of a few pixels (3.4 on the k=6 benchmark sphere), too short
+    for a call and a loop of their own (a call per run took a fifth of the fragment
+    stage)."""
     L = SPAN
-    X0 = ti[_TI_X]
-    X1 = ti[_TI_X + 1]
-    X2 = ti[_TI_X + 2]
-    Y0 = ti[_TI_X + 3]
-    Y1 = ti[_TI_X + 4]
-    Y2 = ti[_TI_X + 5]
-    q0 = tf[_TF_Q]
-    q1 = tf[_TF_Q + 1]
-    q2 = tf[_TF_Q + 2]
-    c = ti[_TI_CSLOT]
-    textured = ti[_TI_TEX] != 0
-    px_fixed = np.int64(x0) * SUBPIXEL_SCALE + HALF_SAMPLE
     py_fixed = np.int64(y) * SUBPIXEL_SCALE + HALF_SAMPLE
-    e0 = float(edge_function(X1, Y1, X2, Y2, px_fixed, py_fixed))
-    e1 = float(edge_function(X2, Y2, X0, Y0, px_fixed, py_fixed))
-    e2 = float(edge_function(X0, Y0, X1, Y1, px_fixed, py_fixed))
-    s0 = float(-(Y2 - Y1) * SUBPIXEL_SCALE)
-    s1 = float(-(Y0 - Y2) * SUBPIXEL_SCALE)
-    s2 = float(-(Y1 - Y0) * SUBPIXEL_SCALE)
-    c00 = tf[_TF_CB]
-    c01 = tf[_TF_CB + 1]
-    c02 = tf[_TF_CB + 2]
-    c10 = tf[_TF_CB + 3]
-    c11 = tf[_TF_CB + 4]
-    c12 = tf[_TF_CB + 5]
-    c20 = tf[_TF_CB + 6]
-    c21 = tf[_TF_CB + 7]
-    c22 = tf[_TF_CB + 8]
-    p0x = tf[_TF_P]
-    p0y = tf[_TF_P + 1]
-    p0z = tf[_TF_P + 2]
-    p1x = tf[_TF_P + 3]
-    p1y = tf[_TF_P + 4]
-    p1z = tf[_TF_P + 5]
-    p2x = tf[_TF_P + 6]
-    p2y = tf[_TF_P + 7]
-    p2z = tf[_TF_P + 8]
-    n0x = tf[_TF_N]
-    n0y = tf[_TF_N + 1]
-    n0z = tf[_TF_N + 2]
-    n1x = tf[_TF_N + 3]
-    n1y = tf[_TF_N + 4]
-    n1z = tf[_TF_N + 5]
-    n2x = tf[_TF_N + 6]
-    n2y = tf[_TF_N + 7]
-    n2z = tf[_TF_N + 8]
-    fnx = tf[_TF_FN]
-    fny = tf[_TF_FN + 1]
-    fnz = tf[_TF_FN + 2]
-    sgn = float(ti[_TI_SGN])
-    uv0 = tf[_TF_UV]
-    uv1 = tf[_TF_UV + 1]
-    uv2 = tf[_TF_UV + 2]
-    uv3 = tf[_TF_UV + 3]
-    uv4 = tf[_TF_UV + 4]
-    uv5 = tf[_TF_UV + 5]
-    su0 = tf[_TF_SUV]
-    su1 = tf[_TF_SUV + 1]
-    su2 = tf[_TF_SUV + 2]
-    su3 = tf[_TF_SUV + 3]
-    su4 = tf[_TF_SUV + 4]
-    su5 = tf[_TF_SUV + 5]
-    ddx = tf[_TF_DUV]
-    ddy = tf[_TF_DUV + 3]
-    dux = tf[_TF_DUV + 1]
-    dvx = tf[_TF_DUV + 2]
-    duy = tf[_TF_DUV + 4]
-    dvy = tf[_TF_DUV + 5]
-    for k in range(n):
-        jf = float(k)
-        w0 = (e0 + jf * s0) * q0
-        w1 = (e1 + jf * s1) * q1
-        w2 = (e2 + jf * s2) * q2
+    s0 = int(lanes[_L_SLOT * L])
+    textured = slots_i[s0, _TI_TEX] != 0
+    for k in range(nb):
+        s = int(lanes[_L_SLOT * L + k])
+        x = int(lanes[_L_XPOS * L + k])
+        X0 = slots_i[s, _TI_X]
+        X1 = slots_i[s, _TI_X + 1]
+        X2 = slots_i[s, _TI_X + 2]
+        Y0 = slots_i[s, _TI_X + 3]
+        Y1 = slots_i[s, _TI_X + 4]
+        Y2 = slots_i[s, _TI_X + 5]
+        px_fixed = np.int64(x) * SUBPIXEL_SCALE + HALF_SAMPLE
+        w0 = float(edge_function(X1, Y1, X2, Y2, px_fixed, py_fixed)) * slots_f[s, _TF_Q]
+        w1 = float(edge_function(X2, Y2, X0, Y0, px_fixed, py_fixed)) * slots_f[s, _TF_Q + 1]
+        w2 = float(edge_function(X0, Y0, X1, Y1, px_fixed, py_fixed)) * slots_f[s, _TF_Q + 2]
         d = w0 + w1 + w2
         b0 = w0 / d
         b1 = w1 / d
         b2 = w2 / d
+        c = slots_i[s, _TI_CSLOT]
         if c == CSLOT_SWAPPED:
             b1, b2 = b2, b1
         elif c >= 0:
             m0, m1, m2 = b0, b1, b2
-            b0 = m0 * c00 + m1 * c10 + m2 * c20
-            b1 = m0 * c01 + m1 * c11 + m2 * c21
-            b2 = m0 * c02 + m1 * c12 + m2 * c22
-        lanes[_L_P * L + k] = b0 * p0x + b1 * p1x + b2 * p2x
-        lanes[(_L_P + 1) * L + k] = b0 * p0y + b1 * p1y + b2 * p2y
-        lanes[(_L_P + 2) * L + k] = b0 * p0z + b1 * p1z + b2 * p2z
-        lanes[_L_N * L + k] = b0 * n0x + b1 * n1x + b2 * n2x
-        lanes[(_L_N + 1) * L + k] = b0 * n0y + b1 * n1y + b2 * n2y
-        lanes[(_L_N + 2) * L + k] = b0 * n0z + b1 * n1z + b2 * n2z
-        lanes[_L_FN * L + k] = fnx
-        lanes[(_L_FN + 1) * L + k] = fny
-        lanes[(_L_FN + 2) * L + k] = fnz
-        lanes[_L_SGN * L + k] = sgn
-        lanes[_L_XPOS * L + k] = x0 + k
+            b0 = (m0 * slots_f[s, _TF_CB] + m1 * slots_f[s, _TF_CB + 3]
+                  + m2 * slots_f[s, _TF_CB + 6])
+            b1 = (m0 * slots_f[s, _TF_CB + 1] + m1 * slots_f[s, _TF_CB + 4]
+                  + m2 * slots_f[s, _TF_CB + 7])
+            b2 = (m0 * slots_f[s, _TF_CB + 2] + m1 * slots_f[s, _TF_CB + 5]
+                  + m2 * slots_f[s, _TF_CB + 8])
+        for a in range(3):
+            lanes[(_L_P + a) * L + k] = (b0 * slots_f[s, _TF_P + a]
+                                         + b1 * slots_f[s, _TF_P + 3 + a]
+                                         + b2 * slots_f[s, _TF_P + 6 + a])
+            lanes[(_L_N + a) * L + k] = (b0 * slots_f[s, _TF_N + a]
+                                         + b1 * slots_f[s, _TF_N + 3 + a]
+                                         + b2 * slots_f[s, _TF_N + 6 + a])
+            lanes[(_L_FN + a) * L + k] = slots_f[s, _TF_FN + a]
+        lanes[_L_SGN * L + k] = float(slots_i[s, _TI_SGN])
         if textured:
             # _uv_cached and _uv_footprint, into rows the lights use later
-            nu = w0 * su0 + w1 * su2 + w2 * su4
-            nv = w0 * su1 + w1 * su3 + w2 * su5
+            nu = (w0 * slots_f[s, _TF_SUV] + w1 * slots_f[s, _TF_SUV + 2]
+                  + w2 * slots_f[s, _TF_SUV + 4])
+            nv = (w0 * slots_f[s, _TF_SUV + 1] + w1 * slots_f[s, _TF_SUV + 3]
+                  + w2 * slots_f[s, _TF_SUV + 5])
+            ddx = slots_f[s, _TF_DUV]
+            ddy = slots_f[s, _TF_DUV + 3]
             ix = 1.0 / (d * (d + ddx))
             iy = 1.0 / (d * (d + ddy))
-            lanes[_L_X * L + k] = b0 * uv0 + b1 * uv2 + b2 * uv4
-            lanes[_L_S * L + k] = b0 * uv1 + b1 * uv3 + b2 * uv5
-            lanes[_L_E * L + k] = (dux * d - nu * ddx) * ix
-            lanes[(_L_E + 1) * L + k] = (dvx * d - nv * ddx) * ix
-            lanes[(_L_E + 2) * L + k] = (duy * d - nu * ddy) * iy
-            lanes[_L_D * L + k] = (dvy * d - nv * ddy) * iy
+            lanes[_L_X * L + k] = (b0 * slots_f[s, _TF_UV] + b1 * slots_f[s, _TF_UV + 2]
+                                   + b2 * slots_f[s, _TF_UV + 4])
+            lanes[_L_S * L + k] = (b0 * slots_f[s, _TF_UV + 1] + b1 * slots_f[s, _TF_UV + 3]
+                                   + b2 * slots_f[s, _TF_UV + 5])
+            lanes[_L_E * L + k] = (slots_f[s, _TF_DUV + 1] * d - nu * ddx) * ix
+            lanes[(_L_E + 1) * L + k] = (slots_f[s, _TF_DUV + 2] * d - nv * ddx) * ix
+            lanes[(_L_E + 2) * L + k] = (slots_f[s, _TF_DUV + 4] * d - nu * ddy) * iy
+            lanes[_L_D * L + k] = (slots_f[s, _TF_DUV + 5] * d - nv * ddy) * iy
     if textured:
-        t = np.int32(ti[_TI_K])
-        first = np.int32(ti[_TI_K + 1])
-        nlev = np.int32(ti[_TI_K + 2])
-        checker = ti[_TI_K + 3] != 0
-        wrap = np.int8(ti[_TI_K + 4])
-        filt = np.int8(ti[_TI_K + 5])
-        for k in range(n):
+        # one material, so one kd texture for all lanes
+        t = np.int32(slots_i[s0, _TI_K])
+        first = np.int32(slots_i[s0, _TI_K + 1])
+        nlev = np.int32(slots_i[s0, _TI_K + 2])
+        checker = slots_i[s0, _TI_K + 3] != 0
+        wrap = np.int8(slots_i[s0, _TI_K + 4])
+        filt = np.int8(slots_i[s0, _TI_K + 5])
+        for k in range(nb):
             r, g, b = _sample_compiled(levels, t, first, nlev, checker, wrap, filt,
                                        lanes[_L_X * L + k], lanes[_L_S * L + k],
                                        lanes[_L_E * L + k], lanes[(_L_E + 1) * L + k],
@@ -692,10 +647,10 @@ def _gather_run(x0, n, y, ti, tf, lanes, levels):
             lanes[(_L_KD + 1) * L + k] = g
             lanes[(_L_KD + 2) * L + k] = b
     else:
-        kdr = tf[_TF_M]
-        kdg = tf[_TF_M + 1]
-        kdb = tf[_TF_M + 2]
-        for k in range(n):
+        kdr = slots_f[s0, _TF_M]
+        kdg = slots_f[s0, _TF_M + 1]
+        kdb = slots_f[s0, _TF_M + 2]
+        for k in range(nb):
             lanes[_L_KD * L + k] = kdr
             lanes[(_L_KD + 1) * L + k] = kdg
             lanes[(_L_KD + 2) * L + k] = kdb
@@ -704,7 +659,7 @@ def _gather_run(x0, n, y, ti, tf, lanes, levels):
 @outline_lanes
 def _shade_batch(n, tf, lanes, lp):
     """Radiance (rows _L_RGB) and shading normal (rows _L_N) of lanes 0..n-1 of a batch
-    gathered by :func:`_gather_run`, all of the material whose constants tf[_TF_M:]
+    gathered by :func:`_gather_batch`, all of the material whose constants tf[_TF_M:]
     hold; ``lp`` the packed lights (:func:`_pack_lights`).
 
     Compiled once and called once per batch (@outline_lanes: IEEE divisions and
@@ -857,11 +812,12 @@ def _batch_lights(n, tf, lanes, lp):
 
 
 @outline
-def _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out):
-    """Shade the nb lanes gathered (:func:`_shade_batch`) and store their pixels of
+def _flush_batch(nb, y, slots_i, slots_f, tf, lanes, lp, levels, zbuf, need_depth, out):
+    """Gather the nb lanes recorded (:func:`_gather_batch`), shade them
+    (:func:`_shade_batch`, ``tf`` a slot of their material) and store their pixels of
     row y as shade_rows stores a pixel of one sample.  Compiled once and called once
-    per batch (@outline): inlined at shade_rows' two call sites, it added seconds to
-    that compile."""
+    per batch (@outline)."""
+    _gather_batch(np.int64(nb), np.int64(y), slots_i, slots_f, lanes, levels)
     _shade_batch(np.int64(nb), tf, lanes, lp)
     L = SPAN
     for k in range(nb):
@@ -887,13 +843,13 @@ def _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out):
 def _batch_row(y, screen, scene, vbuf, out, scratch):
     """Row y's background pixels and the pixels of triangles shaded in batches
     (ti[_TI_SPAN] = 1), gathered run by run in batches of one material
-    (:func:`_gather_run`), shaded and stored (:func:`_flush_batch`); scratch.todo[x] = 1
+    (:func:`_gather_batch`), shaded and stored (:func:`_flush_batch`); scratch.todo[x] = 1
     for the pixels left to shade_rows' per-sample path, 0 for those done.
 
     Compiled once and called once per row (@outline), apart from shade_rows: in it, the
     batches doubled its compile."""
-    ti = scratch.ti
-    tf = scratch.tf
+    slots_i = scratch.slots_i
+    slots_f = scratch.slots_f
     lanes = scratch.lanes
     lp = scratch.lights
     todo = scratch.todo
@@ -905,12 +861,19 @@ def _batch_row(y, screen, scene, vbuf, out, scratch):
     source = screen.source
     width = out.rgb.shape[1]
     need_depth = out.z.shape[0] != 0 or out.n.shape[0] != 0
-    nb = 0          # lanes gathered, all of material ti[_TI_CMAT]
+    nb = 0          # lanes recorded, all of the material of slot cs
+    # the batch's number, unique in the band: a slot that lanes of the batch use is not
+    # loaded with another triangle before the batch is gathered
+    bid = np.int64(y) * (width + 2)
+    cs = 0          # the slot of triangle ct, the last one gathered or left to shade_rows
+    ct = -1
     x = -1
     while x + 1 < width or nb > 0:
         if nb > 0 and (nb == SPAN or x + 1 == width):
-            _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out)
+            _flush_batch(nb, y, slots_i, slots_f, slots_f[cs], lanes, lp, levels, zbuf,
+                         need_depth, out)
             nb = 0
+            bid += 1
             continue
         x += 1
         todo[x] = 0
@@ -919,25 +882,59 @@ def _batch_row(y, screen, scene, vbuf, out, scratch):
             store_pixel(out, y, x, 1.0, 0.0 + background[0], 0.0 + background[1],
                         0.0 + background[2], 0.0, 0.0, 0.0, math.inf, 0.0, 0.0, 0.0)
             continue
-        if t != ti[_TI_T]:
-            if nb > 0 and material_id[source[t]] != ti[_TI_CMAT]:
-                # the batch's material constants are about to be replaced
-                _flush_batch(nb, y, tf, lanes, lp, zbuf, need_depth, out)
+        if t != ct:
+            s = t & (N_SLOTS - 1)
+            if nb > 0 and (material_id[source[t]] != slots_i[cs, _TI_MAT]
+                           or (slots_i[s, _TI_T] != t and slots_i[s, _TI_B] == bid)):
+                # the batch's material constants are those of slot cs; or t is to
+                # replace a triangle that lanes of the batch use
+                _flush_batch(nb, y, slots_i, slots_f, slots_f[cs], lanes, lp, levels, zbuf,
+                             need_depth, out)
                 nb = 0
-            _load_triangle(t, PHONG, screen, scene, ti, tf)
-            _load_batch_extras(screen, scene, ti, tf)
-        if ti[_TI_SPAN] == 0:
+                bid += 1
+            cs = _slot(t, screen, scene, scratch)
+            ct = t
+        if slots_i[cs, _TI_SPAN] == 0:
             todo[x] = 1
             continue
-        # the run of pixels of this triangle that fits the batch
-        r = 1
-        while r < SPAN - nb and x + r < width and ids[y, x + r] == t:
-            todo[x + r] = 0
-            r += 1
-        # (a view from lane nb on: indices from 0 let the loop vectorise)
-        _gather_run(np.int64(x), np.int64(r), np.int64(y), ti, tf, lanes[nb:], levels)
-        nb += r
-        x += r - 1
+        # the run of pixels of this triangle that fits the batch: its lanes, gathered
+        # when the batch is flushed
+        fs = float(cs)
+        slots_i[cs, _TI_B] = bid
+        lanes[_L_SLOT * SPAN + nb] = fs
+        lanes[_L_XPOS * SPAN + nb] = x
+        nb += 1
+        while nb < SPAN and x + 1 < width and ids[y, x + 1] == t:
+            x += 1
+            todo[x] = 0
+            lanes[_L_SLOT * SPAN + nb] = fs
+            lanes[_L_XPOS * SPAN + nb] = x
+            nb += 1
+
+
+# The batched kernel keeps the per-triangle caches of up to N_SLOTS triangles of its
+# band (scratch.slots_i, slots_f; triangle t in slot t mod N_SLOTS): a row crosses a
+# triangle in runs of a few pixels (3.4 on the k=6 benchmark sphere), and the rows
+# below cross the same triangles again, so a triangle is loaded about once per band
+# instead of once per run.  A slot holds what _load_triangle and _load_batch_extras
+# give, the triangle's material constants and the band's view constants.
+N_SLOTS = 512
+
+
+@hot_inline
+def _slot(t, screen, scene, scratch):
+    """The slot of triangle t, loaded into it unless it holds t already."""
+    s = t & (N_SLOTS - 1)
+    ti = scratch.slots_i[s]
+    if ti[_TI_T] != t:
+        tf = scratch.slots_f[s]
+        ti[_TI_CMAT] = -1       # the slot's own material constants
+        _load_triangle(t, PHONG, screen, scene, ti, tf)
+        _load_batch_extras(screen, scene, ti, tf)
+        band = scratch.tf
+        for c in range(_TF_EYE, _TF_ORTHO + 1):
+            tf[c] = band[c]
+    return s
 
 
 @band_hot
@@ -1044,10 +1041,7 @@ def shade_rows_batched(y_first, y_last, view, settings, screen, vbuf, scene, out
     switch inside shade_rows would compile the batches into every render's kernel: the
     cold first picture took 9 s longer); ``cgrender warmup`` compiles both."""
     vis = scratch.vis
-    ti = scratch.ti
     tf = scratch.tf
-    ti[_TI_T] = -1
-    ti[_TI_CMAT] = -1
     zbuf = vbuf.zbuf
     ids = vbuf.ids
     width = out.rgb.shape[1]
@@ -1057,6 +1051,11 @@ def shade_rows_batched(y_first, y_last, view, settings, screen, vbuf, scene, out
     for c in range(3):
         tf[_TF_EYE + c] = view.eye[c]
         tf[_TF_FWD + c] = view.forward[c]
+    slots_i = scratch.slots_i
+    slots_f = scratch.slots_f
+    for s in range(N_SLOTS):
+        slots_i[s, _TI_T] = -1
+        slots_i[s, _TI_B] = -1
     todo = scratch.todo
     for y in range(y_first, y_last):
         _batch_row(np.int64(y), screen, scene, vbuf, out, scratch)
@@ -1064,11 +1063,9 @@ def shade_rows_batched(y_first, y_last, view, settings, screen, vbuf, scene, out
             if todo[x] == 0:
                 continue
             t = ids[y, x]      # never the background: _batch_row stored those
-            if t != ti[_TI_T]:
-                _load_triangle(t, PHONG, screen, scene, ti, tf)
-                _load_batch_extras(screen, scene, ti, tf)
+            s = _slot(t, screen, scene, scratch)
             r, g, b, nx, ny, nz, sr, sg, sb = _shade_sample(
-                x, y, view, settings, screen, scene, vis, ti, tf)
+                x, y, view, settings, screen, scene, vis, slots_i[s], slots_f[s])
             # shade_rows' sums of one sample (0.0 + value), its front-most sample test
             zmin = math.inf
             bnx = 0.0
@@ -1086,12 +1083,23 @@ def shade_rows_batched(y_first, y_last, view, settings, screen, vbuf, scene, out
 
 def fragment_scratch(view, settings, screen, vbuf, scene, out) -> FragmentScratch:
     """A new scratch for one band of :func:`shade_rows` (its arguments but the rows and
-    the scratch)."""
-    n_lights = scene.lights.kind.shape[0]
+    the scratch); the batches' arrays are empty."""
+    return _scratch(scene.lights.kind.shape[0], 0, 0)
+
+
+def batch_scratch(view, settings, screen, vbuf, scene, out) -> FragmentScratch:
+    """A new scratch for one band of :func:`shade_rows_batched`."""
+    return _scratch(scene.lights.kind.shape[0], out.rgb.shape[1], N_SLOTS)
+
+
+def _scratch(n_lights, width, slots):
+    b = 1 if width else 0
     return FragmentScratch(vis=np.ones((n_lights, 3)), ti=np.empty(N_TI, np.int64),
-                           tf=np.empty(N_TF), lanes=np.empty(N_LANE * SPAN),
-                           lights=np.empty((n_lights, N_LP)),
-                           todo=np.empty(out.rgb.shape[1], np.uint8))
+                           tf=np.empty(N_TF), lanes=np.empty(N_LANE * SPAN * b),
+                           lights=np.empty((n_lights * b, N_LP)),
+                           todo=np.empty(width, np.uint8),
+                           slots_i=np.empty((slots, N_TI), np.int64),
+                           slots_f=np.empty((slots, N_TF)))
 
 
 def late_callees(screen, scene, vbuf, out, batched=False):
@@ -1102,7 +1110,7 @@ def late_callees(screen, scene, vbuf, out, batched=False):
     ``scene`` (RasterScene), ``vbuf`` (VisBuffer) and ``out`` (FilmBuffers) as
     shade_rows gets them.  In the reverse of the order the helper reaches them
     (it types shade_rows' call of _batch_row first, which calls _flush_batch, then
-    _gather_run, and the per-sample path's callees last), so the two processes meet in
+    _gather_batch, and the per-sample path's callees last), so the two processes meet in
     the middle instead of one waiting for the other's compile.
 
     The textured material (with the texture lookup it calls, _sample_compiled) and the
@@ -1113,16 +1121,18 @@ def late_callees(screen, scene, vbuf, out, batched=False):
     f8 = 0.0
     vis = np.ones((scene.lights.kind.shape[0], 3))
     i8 = np.int64(0)
-    ti = np.zeros(N_TI, np.int64)
     tf = np.zeros(N_TF)
     lanes = np.zeros(N_LANE * SPAN)
     lp = np.zeros((scene.lights.kind.shape[0], N_LP))
+    si = np.zeros((1, N_TI), np.int64)
+    sf = np.zeros((1, N_TF))
     levels = scene.textures.levels
     jobs = [
         (_textured_material, (scene.textures, scene.materials, i8, *(f8,) * 9)),
         (shade_lit, ((f8,) * 13 + (scene.lights, vis) + (f8,) * 9)),
     ]
     if batched:
-        jobs += [(_gather_run, (i8, i8, i8, ti, tf, lanes, levels)),
-                 (_flush_batch, (i8, i8, tf, lanes, lp, vbuf.zbuf, np.bool_(True), out))]
+        jobs += [(_gather_batch, (i8, i8, si, sf, lanes, levels)),
+                 (_flush_batch, (i8, i8, si, sf, tf, lanes, lp, levels, vbuf.zbuf,
+                                 np.bool_(True), out))]
     return jobs

@@ -39,6 +39,7 @@ from .contract import Cutout, RasterScene, RasterSettings, Screen, VisBuffer
 from .emitters import with_area_light_rectangles
 from .fragment import (
     SHADING_CODES,
+    batch_scratch,
     fragment_scratch,
     late_callees,
     shade_rows,
@@ -254,7 +255,7 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     run_ranges(kernel, split(height, SHADE_ROWS), (view, settings, screen,
                                                    VisBuffer(ids, zbuf), scene, out),
                progress, done0=done, total=done + -(-height // SHADE_ROWS),
-               scratch=fragment_scratch)
+               scratch=batch_scratch if batched else fragment_scratch)
     if pts.radius.size:
         resolve_splats(n, pid, zbuf, off_x, off_y, pts, mats, lights, view, background, out)
     clock.lap("fragment")
