@@ -92,6 +92,6 @@ class FragmentScratch(NamedTuple):
     # the batches only (fragment.shade_rows_batched):
     lanes: np.ndarray         # (fragment.N_LANE * fragment.SPAN,) float64 a batch's lanes
     lights: np.ndarray        # (l, fragment.N_LP) float64 the lights, packed for the batches
-    todo: np.ndarray          # (W,) uint8 the row's pixels the batches left to the per-sample path
+    todo: np.ndarray          # (W,) int64 the columns the batches left to the per-sample path
     slots_i: np.ndarray       # (fragment.N_SLOTS, N_TI) int64 per-triangle caches of the band
     slots_f: np.ndarray       # (fragment.N_SLOTS, N_TF) float64

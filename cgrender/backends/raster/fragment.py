@@ -842,9 +842,9 @@ def _flush_batch(nb, y, slots_i, slots_f, tf, lanes, lp, levels, zbuf, need_dept
 @outline
 def _batch_row(y, screen, scene, vbuf, out, scratch):
     """Row y's background pixels and the pixels of triangles shaded in batches
-    (ti[_TI_SPAN] = 1), gathered run by run in batches of one material
-    (:func:`_gather_batch`), shaded and stored (:func:`_flush_batch`); scratch.todo[x] = 1
-    for the pixels left to shade_rows' per-sample path, 0 for those done.
+    (ti[_TI_SPAN] = 1), recorded run by run in batches of one material, gathered
+    (:func:`_gather_batch`), shaded and stored (:func:`_flush_batch`).  Returns m, the
+    number of pixels left to the per-sample path: their columns are scratch.todo[:m].
 
     Compiled once and called once per row (@outline), apart from shade_rows: in it, the
     batches doubled its compile."""
@@ -861,26 +861,24 @@ def _batch_row(y, screen, scene, vbuf, out, scratch):
     source = screen.source
     width = out.rgb.shape[1]
     need_depth = out.z.shape[0] != 0 or out.n.shape[0] != 0
+    # as shade_rows stores a background sample: sums of one sample (0.0 + value)
+    bgr = 0.0 + background[0]
+    bgg = 0.0 + background[1]
+    bgb = 0.0 + background[2]
     nb = 0          # lanes recorded, all of the material of slot cs
+    m = 0           # pixels left to the per-sample path
     # the batch's number, unique in the band: a slot that lanes of the batch use is not
     # loaded with another triangle before the batch is gathered
     bid = np.int64(y) * (width + 2)
-    cs = 0          # the slot of triangle ct, the last one gathered or left to shade_rows
+    cs = 0          # the slot of triangle ct, the last one recorded or left over
     ct = -1
-    x = -1
-    while x + 1 < width or nb > 0:
-        if nb > 0 and (nb == SPAN or x + 1 == width):
-            _flush_batch(nb, y, slots_i, slots_f, slots_f[cs], lanes, lp, levels, zbuf,
-                         need_depth, out)
-            nb = 0
-            bid += 1
-            continue
-        x += 1
-        todo[x] = 0
+    x = 0
+    while x < width:
         t = ids[y, x]
-        if t < 0:   # as shade_rows stores a background sample
-            store_pixel(out, y, x, 1.0, 0.0 + background[0], 0.0 + background[1],
-                        0.0 + background[2], 0.0, 0.0, 0.0, math.inf, 0.0, 0.0, 0.0)
+        if t < 0:
+            store_pixel(out, y, x, 1.0, bgr, bgg, bgb, 0.0, 0.0, 0.0, math.inf, 0.0, 0.0,
+                        0.0)
+            x += 1
             continue
         if t != ct:
             s = t & (N_SLOTS - 1)
@@ -895,21 +893,31 @@ def _batch_row(y, screen, scene, vbuf, out, scratch):
             cs = _slot(t, screen, scene, scratch)
             ct = t
         if slots_i[cs, _TI_SPAN] == 0:
-            todo[x] = 1
+            todo[m] = x
+            m += 1
+            x += 1
             continue
-        # the run of pixels of this triangle that fits the batch: its lanes, gathered
-        # when the batch is flushed
+        # the run of pixels of this triangle: its lanes, gathered when the batch is
+        # flushed
         fs = float(cs)
         slots_i[cs, _TI_B] = bid
-        lanes[_L_SLOT * SPAN + nb] = fs
-        lanes[_L_XPOS * SPAN + nb] = x
-        nb += 1
-        while nb < SPAN and x + 1 < width and ids[y, x + 1] == t:
-            x += 1
-            todo[x] = 0
+        while True:
+            if nb == SPAN:
+                _flush_batch(nb, y, slots_i, slots_f, slots_f[cs], lanes, lp, levels, zbuf,
+                             need_depth, out)
+                nb = 0
+                bid += 1
+                slots_i[cs, _TI_B] = bid
             lanes[_L_SLOT * SPAN + nb] = fs
             lanes[_L_XPOS * SPAN + nb] = x
             nb += 1
+            x += 1
+            if x == width or ids[y, x] != t:
+                break
+    if nb > 0:
+        _flush_batch(nb, y, slots_i, slots_f, slots_f[cs], lanes, lp, levels, zbuf,
+                     need_depth, out)
+    return m
 
 
 # The batched kernel keeps the per-triangle caches of up to N_SLOTS triangles of its
@@ -1044,7 +1052,6 @@ def shade_rows_batched(y_first, y_last, view, settings, screen, vbuf, scene, out
     tf = scratch.tf
     zbuf = vbuf.zbuf
     ids = vbuf.ids
-    width = out.rgb.shape[1]
     need_depth = out.z.shape[0] != 0 or out.n.shape[0] != 0
     _pack_lights(scene.lights, scratch.lights)
     tf[_TF_ORTHO] = 1.0 if view.projection == PROJ_ORTHOGRAPHIC else 0.0
@@ -1058,10 +1065,9 @@ def shade_rows_batched(y_first, y_last, view, settings, screen, vbuf, scene, out
         slots_i[s, _TI_B] = -1
     todo = scratch.todo
     for y in range(y_first, y_last):
-        _batch_row(np.int64(y), screen, scene, vbuf, out, scratch)
-        for x in range(width):
-            if todo[x] == 0:
-                continue
+        m = _batch_row(np.int64(y), screen, scene, vbuf, out, scratch)
+        for j in range(m):
+            x = todo[j]
             t = ids[y, x]      # never the background: _batch_row stored those
             s = _slot(t, screen, scene, scratch)
             r, g, b, nx, ny, nz, sr, sg, sb = _shade_sample(
@@ -1097,7 +1103,7 @@ def _scratch(n_lights, width, slots):
     return FragmentScratch(vis=np.ones((n_lights, 3)), ti=np.empty(N_TI, np.int64),
                            tf=np.empty(N_TF), lanes=np.empty(N_LANE * SPAN * b),
                            lights=np.empty((n_lights * b, N_LP)),
-                           todo=np.empty(width, np.uint8),
+                           todo=np.empty(width, np.int64),
                            slots_i=np.empty((slots, N_TI), np.int64),
                            slots_f=np.empty((slots, N_TF)))
 
