@@ -45,6 +45,7 @@ albedo = 0.
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 from numba import prange
@@ -1093,9 +1094,20 @@ def fragment_scratch(view, settings, screen, vbuf, scene, out) -> FragmentScratc
     return _scratch(scene.lights.kind.shape[0], 0, 0)
 
 
+_reused = threading.local()
+
+
 def batch_scratch(view, settings, screen, vbuf, scene, out) -> FragmentScratch:
-    """A new scratch for one band of :func:`shade_rows_batched`."""
-    return _scratch(scene.lights.kind.shape[0], out.rgb.shape[1], N_SLOTS)
+    """A scratch for one band of :func:`shade_rows_batched`: the calling thread's last
+    one when it fits (the kernel sets every slot empty and the band's constants at its
+    start), as a new one per band (1 MB of slots) cost a frame tens of thousands of
+    page faults."""
+    key = (scene.lights.kind.shape[0], out.rgb.shape[1])
+    kept = getattr(_reused, "scratch", None)
+    if kept is None or kept[0] != key:
+        kept = (key, _scratch(key[0], key[1], N_SLOTS))
+        _reused.scratch = kept
+    return kept[1]
 
 
 def _scratch(n_lights, width, slots):

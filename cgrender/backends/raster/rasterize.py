@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from ...core.constants import SUBPIXEL_SCALE
-from ...core.jit import band, callee, fused, jit, jit_inline
+from ...core.jit import band, band_hot, callee, fused, jit, jit_inline
 from ...core.parallel import run_ranges, split
 from ...core.prefetch import prefetch_row
 from ...textures.surface import is_cut, may_cut, triangle_uv
@@ -526,7 +526,7 @@ def _cut_sample(cutout, textures, t, f12, f20, f01, q0, q1, q2):
     return is_cut(textures, cutout.alpha, cutout.alpha_cutoff, cutout.material_id[o], u, v)
 
 
-@band
+@band_hot
 def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox,
                  zbuf, ids, overdraw, painter, cutout, textures):
     """Traverse every triangle binned to tiles first..last-1, writing depth and triangle
@@ -544,8 +544,14 @@ def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, 
 
     Overdraw: when ``overdraw`` is a sample buffer (not empty), every fragment adds one
     at its sample: each sample a triangle covers, before the cut-out and depth tests.
+
+    Without reference counting (``band_hot``: it allocates nothing): with it, every
+    triangle's reads of the Cutout bundle's arrays were atomic increments and decrements.
     """
     count = overdraw.shape[0] != 0
+    alpha_cutoff = cutout.alpha_cutoff
+    material_id = cutout.material_id
+    source = cutout.source
     for k in range(first, last):
         tx0 = (k % ntx) * tile
         ty0 = (k // ntx) * tile
@@ -573,7 +579,7 @@ def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, 
             q0 = q[t, 0]
             q1 = q[t, 1]
             q2 = q[t, 2]
-            cuts = may_cut(cutout.alpha_cutoff, cutout.material_id[cutout.source[t]])
+            cuts = may_cut(alpha_cutoff, material_id[source[t]])
             step12 = -(Y2 - Y1) * SUBPIXEL_SCALE
             step20 = -(Y0 - Y2) * SUBPIXEL_SCALE
             step01 = -(Y1 - Y0) * SUBPIXEL_SCALE
