@@ -35,7 +35,9 @@ is lit on the side the viewer sees, and the N AOV faces the viewer.
 Batches: at one sample per pixel, Phong pixels (without vertex colours, untextured or
 with a kd texture alone) are shaded in batches of up to 64 pixels of a row, stage by
 stage over lanes that LLVM vectorises, to the same values as the per-sample path (see
-the comment at SPAN).
+the comment at SPAN).  That is a kernel of its own, :func:`shade_rows_batched`, which
+pipeline.render_raster chooses for images of BATCH_MIN_PIXELS pixels or more, so that a
+small render compiles only :func:`shade_rows`.
 
 Film rule: colour and albedo are the box-filtered mean of the N x N samples; Z and N are
 taken from the front-most sample of the pixel (averaged depths or normals would lie on
@@ -924,8 +926,9 @@ def _batch_row(y, screen, scene, vbuf, out, scratch):
 # The batched kernel keeps the per-triangle caches of up to N_SLOTS triangles of its
 # band (scratch.slots_i, slots_f; triangle t in slot t mod N_SLOTS): a row crosses a
 # triangle in runs of a few pixels (3.4 on the k=6 benchmark sphere), and the rows
-# below cross the same triangles again, so a triangle is loaded about once per band
-# instead of once per run.  A slot holds what _load_triangle and _load_batch_extras
+# below cross the same triangles again: on that sphere 85k loads a frame instead of
+# 172k, one per run (1024 slots: 58k, but twice the memory, beyond a 512 KB L2; 36k
+# would be one per triangle and band).  A slot holds what _load_triangle and _load_batch_extras
 # give, the triangle's material constants and the band's view constants.
 N_SLOTS = 512
 
