@@ -643,14 +643,16 @@ def _gather_batch(nb, y, slots_i, slots_f, lanes, levels):
             lanes[_L_D * L + k] = (slots_f[s, _TF_DUV + 5] * d - nv * ddy) * iy
     if textured:
         # one material, so one kd texture for all lanes
-        t = np.int32(slots_i[s0, _TI_K])
+        # the types textures.lookup.sample passes: one compiled lookup for every caller
+        t = np.int64(slots_i[s0, _TI_K])
         first = np.int32(slots_i[s0, _TI_K + 1])
         nlev = np.int32(slots_i[s0, _TI_K + 2])
         checker = slots_i[s0, _TI_K + 3] != 0
         wrap = np.int8(slots_i[s0, _TI_K + 4])
-        filt = np.int8(slots_i[s0, _TI_K + 5])
+        filt = np.int64(slots_i[s0, _TI_K + 5])
+        table = levels.ctypes.data
         for k in range(nb):
-            r, g, b = _sample_compiled(levels, t, first, nlev, checker, wrap, filt,
+            r, g, b = _sample_compiled(table, t, first, nlev, checker, wrap, filt,
                                        lanes[_L_X * L + k], lanes[_L_S * L + k],
                                        lanes[_L_E * L + k], lanes[(_L_E + 1) * L + k],
                                        lanes[(_L_E + 2) * L + k], lanes[_L_D * L + k])
