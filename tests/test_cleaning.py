@@ -187,3 +187,26 @@ def test_a_cross_product_that_overflows_is_not_a_non_finite_face():
     status, finite, _ = face_status(p, f, 1e-12)
     np.testing.assert_array_equal(finite, np.isfinite(p).all(axis=1))
     assert status.tolist() == [KEEP] + [NON_FINITE] * 6 + [KEEP]
+
+
+def test_every_face_source_reaches_the_face_pass_as_one_type():
+    # a binary PLY's strided records pass as they are (no copy); int64 rows (OBJ), int32
+    # arrays and a single face are copied into the same type, an index outside [0, n)
+    # (even one beyond int32) as -1, so the statuses are those of the faces given
+    import numba
+
+    from cgrender.geometry.cleaning import kernel_faces
+    f = np.array([[0, 1, 2], [2, 1, 3], [0, 2**33, 1], [-1, 0, 1]])
+    rec = np.zeros(len(f), [("n", "u1"), ("v", "<i4", (3,))])
+    rec["v"] = np.clip(f, -1, 3)
+    view = np.frombuffer(rec.tobytes(), rec.dtype)["v"]
+    kinds = [kernel_faces(view, 4), kernel_faces(f, 4), kernel_faces(f.astype(np.int32), 4),
+             kernel_faces(f[:1], 4)]
+    assert np.shares_memory(kinds[0], view)
+    assert len({numba.typeof(k) for k in kinds}) == 1
+    assert kinds[1][:4].tolist() == [[0, 1, 2], [2, 1, 3], [0, -1, 1], [-1, 0, 1]]
+    assert kinds[3].shape == (2, 3) and kinds[3][0].tolist() == [0, 1, 2]
+    p = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], float)
+    status, _, out = face_status(p, f, 1e-12)
+    assert status.tolist() == [KEEP, KEEP, OUT_OF_RANGE, OUT_OF_RANGE]
+    assert out.tolist() == [[0, 1, 2], [2, 1, 3], [-1, -1, -1], [-1, -1, -1]]

@@ -37,7 +37,7 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None,
     dropped, which vertices have finite coordinates, and a contiguous copy of the faces
     (-1 in the rows of OUT_OF_RANGE faces, whose indices need not fit in int32).
 
-    positions : (n, 3) float64; faces : (m, 3) int32 or int64, any strides (a view into
+    positions : (n, 3) float64; faces : (m, 3) of any integer type and strides (a view into
     a PLY file's records, say); area_rel : float, the relative area threshold
     (mesh_io.DEGENERATE_AREA_REL); chunk : faces / vertices per range of each pass
     (default: normals.face_chunk of each count); sums : None, or zeros of shape
@@ -59,10 +59,9 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None,
     """
     n = positions.shape[0]
     m = faces.shape[0]
-    # one type for every caller: the OBJ reader's int64 rows, a binary PLY's read-only
-    # int32 records (strided), int32 arrays each compiled _face_range anew (0.8-3 s of
-    # compile per variant, four in a test run); the int64 copy keeps every index as it is
-    faces = np.require(faces, np.int64, ("C", "A", "W"))
+    # one type for every caller (each compiled _face_range anew: 0.8-3 s of compile per
+    # variant, four in a test run), the one a binary PLY's records already have
+    faces = kernel_faces(faces, n)
     status = np.empty(m, np.int8)
     finite = np.empty(n, np.bool_)
     out = np.empty((m, 3), np.int32)
@@ -94,6 +93,41 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None,
     if counts is not None:
         counts[:] = tally.sum(axis=0)
     return status, finite, out
+
+
+def kernel_faces(faces, n: int) -> np.ndarray:
+    """``faces`` as the one type the face pass is compiled for: a read-only int32 array of
+    layout 'A' (strided), (max(m, 2), 3), whose first m rows are the m faces.
+
+    A binary PLY's triangles (a strided int32 view into the file's records, as read by
+    geometry/ply.py) and any other strided native int32 rows pass as they are.  Anything
+    else is copied into the first 3 columns of an int32 (max(m, 2), 4) buffer (2 rows at
+    least: a (1, 3) view would count as contiguous), with every index outside [0, n) as
+    -1, which is outside too: OUT_OF_RANGE is unchanged, and the indices kept fit int32
+    (the loader refuses n >= 2**31).  Copying the PLY records into int64 rows instead,
+    for one type, cost 20-60 ms of CPU at 1.3M triangles (31 MB of new memory)."""
+    f = np.asarray(faces)
+    if f.ndim != 2:
+        f = f.reshape(-1, 3)
+    m = f.shape[0]
+    if (f.dtype == np.int32 and m >= 2 and not f.flags.c_contiguous
+            and not f.flags.f_contiguous):
+        if f.flags.writeable:
+            f = f.view()
+            f.flags.writeable = False
+        return f
+    buf = np.empty((max(m, 2), 4), np.int32)
+    out = buf[:, :3]
+    out[m:] = -1                            # padding rows: never read
+    if m:
+        if f.dtype == np.int32:
+            out[:m] = f
+        else:
+            if not np.issubdtype(f.dtype, np.integer):
+                f = f.astype(np.int64)
+            out[:m] = np.where((f >= 0) & (f < n), f, -1)
+    out.flags.writeable = False
+    return out
 
 
 def _empty_boxes(k: int) -> np.ndarray:
