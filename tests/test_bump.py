@@ -70,15 +70,16 @@ def test_zero_strength_and_flat_height_leave_the_normal():
 def test_normal_map_follows_the_opengl_convention():
     n = (0.0, 0.0, 1.0)
     dpdu, dpdv = (2.0, 0.0, 0.0), (0.0, 3.0, 0.0)     # T = +x, B = +y
-    flat = B.normal_map_normal(*n, *dpdu, *dpdv, 0.5, 0.5, 1.0, 1.0)
+    one = np.float32(1.0)           # the scale, float32 as the material arrays hold it
+    flat = B.normal_map_normal(*n, *dpdu, *dpdv, 0.5, 0.5, 1.0, one)
     np.testing.assert_allclose(flat, n, atol=1e-12)
-    np.testing.assert_allclose(B.normal_map_normal(*n, *dpdu, *dpdv, 1.0, 0.5, 0.5, 1.0), [1, 0, 0],
+    np.testing.assert_allclose(B.normal_map_normal(*n, *dpdu, *dpdv, 1.0, 0.5, 0.5, one), [1, 0, 0],
                                atol=1e-12)
     # green is +v ("up" in the image)
-    np.testing.assert_allclose(B.normal_map_normal(*n, *dpdu, *dpdv, 0.5, 1.0, 0.5, 1.0), [0, 1, 0],
+    np.testing.assert_allclose(B.normal_map_normal(*n, *dpdu, *dpdv, 0.5, 1.0, 0.5, one), [0, 1, 0],
                                atol=1e-12)
     # mirrored uvs (dp/dv = -y): green still follows +v
-    np.testing.assert_allclose(B.normal_map_normal(*n, *dpdu, 0.0, -3.0, 0.0, 0.5, 1.0, 0.5, 1.0),
+    np.testing.assert_allclose(B.normal_map_normal(*n, *dpdu, 0.0, -3.0, 0.0, 0.5, 1.0, 0.5, one),
                                [0, -1, 0], atol=1e-12)
     # through the atlas: a constant map tilting 45 degrees towards +u
     s = 0.5 + 0.5 / math.sqrt(2.0)

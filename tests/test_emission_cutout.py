@@ -153,7 +153,8 @@ def test_normal_map_scale_multiplies_tangent_xy():
     texel = (0.75, 0.5, 1.0)                       # tangent-space (0.5, 0, 1)
     for scale, want in [(1.0, (0.5, 0.0, 1.0)), (2.0, (1.0, 0.0, 1.0)), (0.0, (0, 0, 1.0))]:
         want = np.array(want) / np.linalg.norm(want)
-        np.testing.assert_allclose(B.normal_map_normal(*n, *dpdu, *dpdv, *texel, scale),
+        # the scale float32, as the material arrays hold it (1, 2, 0 are exact)
+        np.testing.assert_allclose(B.normal_map_normal(*n, *dpdu, *dpdv, *texel, np.float32(scale)),
                                    want, atol=1e-12)
     a = TextureAtlas()
     a.add_image(("t", 0), np.tile(np.array(texel), (4, 4, 1)), "repeat", "nearest")
