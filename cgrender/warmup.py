@@ -94,7 +94,10 @@ _VARIANTS = {"full": (), "no-shapes": ("shape",)}
 #: backend with every combination of argument types it can be called with (the raster
 #: backend has no shapes: it meshes implicits and splats points)
 _RENDERS = {
+    # (the 320 x 240 Phong render: the fragment stage's batched kernel, which renders
+    # from raster.pipeline.BATCH_MIN_PIXELS pixels on)
     "raster": [("full", dict(shading="phong")), ("full", dict(shading="gouraud", ssaa=2)),
+               ("full", dict(shading="phong", width=320, height=240)),
                ("full", dict(shading="flat", visibility="painter", cull="back"))],
     "trace": [("full", dict(accel="bvh", mode="whitted", spp=2)),
               ("full", dict(accel="bvh-median", mode="cast")),
@@ -192,11 +195,13 @@ def run_renders(jobs, helper: bool = False) -> dict:
 def _warm_accel_cache_kernels() -> None:
     """The kernels of the tracer's structure cache (accel/refit.py) that the tiny warm-up
     scenes do not reach: the hash kernel of big meshes (small ones are hashed by
-    hashlib) and the tree-quality measure of a refit (animation frames)."""
+    hashlib), the compiled BVH build (the scenes' meshes are small enough for the NumPy
+    one, accel/small_bvh.py) and the tree-quality measure of a refit (animation frames)."""
     from .accel import build_accel
     from .accel.refit import HASH_KERNEL_MIN, content_hash, wide_area_ratio
     content_hash(np.zeros(HASH_KERNEL_MIN, np.uint8))
-    a = build_accel(np.eye(3, dtype=np.float32), np.arange(3, dtype=np.int32).reshape(1, 3))
+    a = build_accel(np.eye(3, dtype=np.float32), np.arange(3, dtype=np.int32).reshape(1, 3),
+                    compiled=True)
     wide_area_ratio(a.bvh_wide, a.bvh_wide_i)
 
 

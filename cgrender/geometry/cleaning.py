@@ -59,10 +59,12 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None,
     """
     n = positions.shape[0]
     m = faces.shape[0]
-    # one type for every caller: the OBJ reader's int64 rows, a binary PLY's read-only
-    # int32 records (strided), int32 arrays each compiled _face_range anew (0.8-3 s of
-    # compile per variant, four in a test run); the int64 copy keeps every index as it is
-    faces = np.require(faces, np.int64, ("C", "A", "W"))
+    # two types, not one per caller (0.8-3 s of compile each): a binary PLY's read-only
+    # int32 records view passes as it is, since copying 1.3M faces would cost the set-up
+    # about 10 ms; every other face array (the OBJ reader's int64 rows, int32 arrays) is
+    # copied to contiguous int64, which keeps every index as it is
+    if not _ply_records(faces):
+        faces = np.require(faces, np.int64, ("C", "A", "W"))
     status = np.empty(m, np.int8)
     finite = np.empty(n, np.bool_)
     out = np.empty((m, 3), np.int32)
@@ -94,6 +96,13 @@ def face_status(positions, faces, area_rel, chunk: int | None = None, sums=None,
     if counts is not None:
         counts[:] = tally.sum(axis=0)
     return status, finite, out
+
+
+def _ply_records(faces) -> bool:
+    """Whether ``faces`` is typed as a binary PLY reader's face view: int32, read-only and
+    strided (array(int32, 2d, A, readonly) to Numba)."""
+    return (faces.dtype == np.int32 and not faces.flags.writeable
+            and not faces.flags.c_contiguous)
 
 
 def _empty_boxes(k: int) -> np.ndarray:
@@ -172,7 +181,11 @@ def _face_range(f0, f1, positions, faces, status, out, sums, chunk, upper, tally
         out[i, 1] = b
         out[i, 2] = c
         cx, cy, cz = triangle_cross(positions, a, b, c)
-        if not (np.isfinite(positions[a, 0]) and np.isfinite(positions[a, 1])
+        cl = np.sqrt(cx * cx + cy * cy + cz * cz)
+        # a NaN/inf coordinate makes |c| NaN/inf (sums and products of a non-finite
+        # value never give a finite one), so a finite |c| needs no check of the 9
+        if not np.isfinite(cl) and not (
+                np.isfinite(positions[a, 0]) and np.isfinite(positions[a, 1])
                 and np.isfinite(positions[a, 2]) and np.isfinite(positions[b, 0])
                 and np.isfinite(positions[b, 1]) and np.isfinite(positions[b, 2])
                 and np.isfinite(positions[c, 0]) and np.isfinite(positions[c, 1])
@@ -180,7 +193,6 @@ def _face_range(f0, f1, positions, faces, status, out, sums, chunk, upper, tally
             status[i] = NON_FINITE
             n_nonfinite += 1
             continue
-        cl = np.sqrt(cx * cx + cy * cy + cz * cz)
         if normals:
             add_face(acc, a, b, c, cx, cy, cz, cl)
         if a == b or b == c or c == a:

@@ -53,7 +53,7 @@ from ..film.image_io import read_texture, read_texture_channels
 from ..geometry.bezier import curve_mesh
 from ..geometry.bezier_surface import read_patches, tessellate_patches
 from ..geometry.displacement import displace, displace_adaptive
-from ..geometry.mesh_io import load_mesh
+from ..geometry.mesh_io import in_row_ranges, load_mesh
 from ..geometry.normals import vertex_normals
 from ..geometry.primitives import triangle_mesh_from_params
 from ..geometry.subdivision import subdivide_mesh_file, subdivide_primitive
@@ -344,7 +344,10 @@ def analytic_sphere(obj):
 # * not cached: objects posed at the scene time (skins, skeletons, glTF clips, blend
 #   shapes), curves, patches, implicit surfaces, point clouds, displaced objects
 #   (adaptive displacement depends on the camera) and files with their own materials
-#   (their material rows depend on the scene's overrides) -- the file itself still is.
+#   (their material rows depend on the scene's overrides) -- the file itself still is;
+# * nor a file mesh placed by the identity whose normals are the cleaning pass's: its
+#   world mesh is the cached file's arrays converted to float32, made again for each
+#   build and handed to the caller as they are (_converted_file).
 #
 # Cached arrays are read-only (``writeable = False``) so nothing can change them behind
 # the key; build_arrays concatenates them into new, writable Mesh arrays, so the arrays a
@@ -479,14 +482,39 @@ def _part_key(obj):
         return None
 
 
+def _converted_file(obj) -> bool:
+    """True when ``obj``'s world mesh is its cached mesh file's arrays converted to float32
+    and nothing else: a file mesh without normals of its own (the cleaning pass's area
+    normals serve), own materials, animation, subdivision or displacement, placed by the
+    identity.  Such a part is not kept in the world-mesh cache: making it again from the
+    file cache costs two float64 -> float32 conversions, the same as copying a cached one
+    into the new arrays would, and a cold build then hands its fresh arrays to the caller
+    instead of freezing them and copying them once more (~16 MB at 1.3M triangles)."""
+    if (type(obj) is not S.MeshObject or obj.animation is not None or obj.blend_shapes
+            or getattr(obj, "subdivide", None) is not None
+            or getattr(obj.material, "displacement", None) is not None
+            or not np.array_equal(obj.transform, _IDENTITY) or _file_key(obj.path) is None):
+        return False
+    data = _load_mesh_file(obj.path, obj.location)
+    return data.normals is None and data.area_normals is not None and not data.materials
+
+
 def _cached_part(obj, oi: int, camera, textures):
-    """:func:`_world_part` of ``obj`` through the world-mesh cache."""
+    """(:func:`_world_part` of ``obj`` through the world-mesh cache, fresh): ``fresh`` when
+    the part's positions and normals were made by this call for this build alone (then
+    build_arrays may keep them instead of copying them)."""
+    if _converted_file(obj):
+        return _world_part(obj, oi, camera, textures), True
+    return _cached_world_part(obj, oi, camera, textures), False
+
+
+def _cached_world_part(obj, oi: int, camera, textures):
     key = _part_key(obj)
     hit = None if key is None else _lru_get(_PARTS, key)
     if hit is not None:
         part, said = hit
         for w in said:              # the file's warnings, as a fresh build gives them
-            warnings.warn(w.message, w.category, stacklevel=3)
+            warnings.warn(w.message, w.category, stacklevel=4)
         return part
     BUILD_COUNTS["part"] += 1
     if key is None:
@@ -495,7 +523,7 @@ def _cached_part(obj, oi: int, camera, textures):
         warnings.simplefilter("always")
         part = _world_part(obj, oi, camera, textures)
     for w in said:
-        warnings.warn(w.message, w.category, stacklevel=3)
+        warnings.warn(w.message, w.category, stacklevel=4)
     part = tuple(_frozen(x) if isinstance(x, np.ndarray) else x for x in part)
     _lru_put(_PARTS, key, (part, tuple(said)))
     return part
@@ -520,7 +548,25 @@ def _world_points32(positions) -> np.ndarray:
     float32 after the rounding would not be: a tiny negative p rounds to -0, + 0 gives +0)."""
     p = np.asarray(positions, np.float64)
     out = np.empty(p.shape, np.float32)
-    np.add(p, 0.0, out=out, casting="same_kind")
+    in_row_ranges(len(p), lambda a, b: np.add(p[a:b], 0.0, out=out[a:b], casting="same_kind"))
+    return out
+
+
+def _filled(m: int, value: int) -> np.ndarray:
+    """``np.full(m, value, np.int32)``, filled in row ranges on the thread pool."""
+    out = np.empty(m, np.int32)
+    in_row_ranges(m, lambda a, b: out[a:b].fill(value))
+    return out
+
+
+def _as_float32(a) -> np.ndarray:
+    """``np.asarray(a, np.float32)`` (a new array unless ``a`` is float32 already),
+    converted in row ranges on the thread pool (mesh_io.in_row_ranges)."""
+    a = np.asarray(a)
+    if a.dtype == np.float32:
+        return a
+    out = np.empty(a.shape, np.float32)
+    in_row_ranges(len(a), lambda i, j: np.copyto(out[i:j], a[i:j], casting="same_kind"))
     return out
 
 
@@ -573,7 +619,7 @@ def _world_part(obj, oi: int, camera, textures):
     uv32 = None if uvs is None else np.asarray(uvs, np.float32)    # None: zeros (build_arrays)
     col = file_colors[0] if file_colors else None     # displacement re-tessellates: dropped
     col = np.asarray(col, np.float32) if col is not None and len(col) == p.shape[0] else None
-    return (np.asarray(p, np.float32), np.asarray(n, np.float32), uv32,
+    return (np.asarray(p, np.float32), _as_float32(n), uv32,
             np.asarray(f, np.int32), None if groups is None else np.asarray(groups),
             file_groups, col)
 
@@ -587,7 +633,9 @@ def _joined(parts, dtype, fresh: bool = False) -> np.ndarray:
         if (fresh and a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable
                 and a.flags.owndata):
             return a
-        return np.array(a, dtype, order="C", copy=True)
+        out = np.empty(a.shape, dtype)
+        in_row_ranges(len(a), lambda i, j: np.copyto(out[i:j], a[i:j], casting="unsafe"))
+        return out
     return np.ascontiguousarray(np.concatenate(parts), dtype)
 
 
@@ -604,6 +652,7 @@ def build_arrays(scene: S.Scene, width: int | None = None,
     textures = _TextureBuilder(getattr(scene.render, "texture_filter", None))
     parts_p, parts_n, parts_uv, parts_f, parts_m, parts_o = [], [], [], [], [], []
     parts_c = []        # per part: (n, 3) linear vertex colours or None (= white)
+    parts_fresh = []    # per part: positions and normals made for this build alone
     offset = 0
     sphere_rows = []
     implicit_rows, point_parts = [], []
@@ -618,7 +667,8 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         if isinstance(obj, S.ImplicitObject):     # traced as the field, rasterised as its mesh
             implicit_rows.append((world_program(obj.tree, obj.transform, obj.bounds),
                                   mat_index[key], oi))
-        part = _cached_part(obj, oi, camera, textures)
+        part, fresh = _cached_part(obj, oi, camera, textures)
+        parts_fresh.append(fresh)
         p, n, uvs, f, face_groups, file_groups, col = part
         parts_p.append(p)
         parts_n.append(n)
@@ -636,8 +686,8 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         elif face_groups is not None and len(face_groups) == f.shape[0]:  # several materials
             parts_m.append(_group_material_ids(obj, face_groups, mat_index, mat_list))
         else:
-            parts_m.append(np.full(f.shape[0], mat_index[key], np.int32))
-        parts_o.append(np.full(f.shape[0], oi, np.int32))
+            parts_m.append(_filled(f.shape[0], mat_index[key]))
+        parts_o.append(_filled(f.shape[0], oi))
         offset += p.shape[0]
         analytic = None if getattr(obj.material, "textures", ()) else analytic_sphere(obj)
         if analytic is not None:
@@ -658,8 +708,8 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         uvs = _joined([uv if uv is not None else np.zeros((len(p), 2), np.float32)
                        for uv, p in zip(parts_uv, parts_p)], np.float32)
     mesh = A.Mesh(
-        positions=_joined(parts_p, np.float32),
-        normals=_joined(parts_n, np.float32),
+        positions=_joined(parts_p, np.float32, fresh=all(parts_fresh)),
+        normals=_joined(parts_n, np.float32, fresh=all(parts_fresh)),
         uvs=uvs,
         # the parts' arrays are the cached ones (read-only): copied; the id rows are made here
         indices=_joined(parts_f, np.int32),
