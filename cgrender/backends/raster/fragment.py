@@ -649,8 +649,9 @@ def _gather_batch(nb, y, slots_i, slots_f, lanes, levels):
         checker = slots_i[s0, _TI_K + 3] != 0
         wrap = np.int8(slots_i[s0, _TI_K + 4])
         filt = np.int8(slots_i[s0, _TI_K + 5])
+        table = levels.ctypes.data     # the lookup takes the table's address (lookup.py)
         for k in range(nb):
-            r, g, b = _sample_compiled(levels, t, first, nlev, checker, wrap, filt,
+            r, g, b = _sample_compiled(table, t, first, nlev, checker, wrap, filt,
                                        lanes[_L_X * L + k], lanes[_L_S * L + k],
                                        lanes[_L_E * L + k], lanes[(_L_E + 1) * L + k],
                                        lanes[(_L_E + 2) * L + k], lanes[_L_D * L + k])
