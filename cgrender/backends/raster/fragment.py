@@ -297,6 +297,20 @@ def _lerp3(tf, base, b0, b1, b2, c):
 
 
 @hot_inline
+def _face_normal(tf):
+    """The unit normal of the triangle's source-space corners p0, p1, p2 in tf:
+    normalize((p1 - p0) x (p2 - p0)), the flat and fallback normal of both fragment kernels
+    (one formula, so the batched kernel matches the per-sample one bit for bit)."""
+    e1x = tf[_TF_P + 3] - tf[_TF_P]
+    e1y = tf[_TF_P + 4] - tf[_TF_P + 1]
+    e1z = tf[_TF_P + 5] - tf[_TF_P + 2]
+    e2x = tf[_TF_P + 6] - tf[_TF_P]
+    e2y = tf[_TF_P + 7] - tf[_TF_P + 1]
+    e2z = tf[_TF_P + 8] - tf[_TF_P + 2]
+    return normalize3(e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x)
+
+
+@hot_inline
 def _uv_cached(tf, b0, b1, b2):
     return (b0 * tf[_TF_UV] + b1 * tf[_TF_UV + 2] + b2 * tf[_TF_UV + 4],
             b0 * tf[_TF_UV + 1] + b1 * tf[_TF_UV + 3] + b2 * tf[_TF_UV + 5])
@@ -420,14 +434,7 @@ def _shade_sample(sx, sy, view, settings, screen, scene, vis, ti, tf):
                                 _lerp3(tf, _TF_N, b0, b1, b2, 1),
                                 _lerp3(tf, _TF_N, b0, b1, b2, 2))
     if mode == FLAT or nx * nx + ny * ny + nz * nz < NORMAL_EPS:
-        e1x = tf[_TF_P + 3] - tf[_TF_P]
-        e1y = tf[_TF_P + 4] - tf[_TF_P + 1]
-        e1z = tf[_TF_P + 5] - tf[_TF_P + 2]
-        e2x = tf[_TF_P + 6] - tf[_TF_P]
-        e2y = tf[_TF_P + 7] - tf[_TF_P + 1]
-        e2z = tf[_TF_P + 8] - tf[_TF_P + 2]
-        nx, ny, nz = normalize3(e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z,
-                                e1x * e2y - e1y * e2x)
+        nx, ny, nz = _face_normal(tf)
     if textured and mode == PHONG and has_frame_map(scene.frame_textures, mat):
         u, v, dux, duy, duz, dvx, dvy, dvz = triangle_uv_frame(
             mesh.positions, mesh.uvs, i0, i1, i2, b0, b1, b2, nx, ny, nz)
@@ -503,15 +510,8 @@ def _load_batch_extras(screen, scene, ti, tf):
         elif ti[_TI_TEX] == 2 and not has_frame_map(scene.frame_textures, mat):
             ti[_TI_SPAN] = 1
         if ti[_TI_SPAN] != 0:
-            # as _shade_sample's fallback normal
-            e1x = tf[_TF_P + 3] - tf[_TF_P]
-            e1y = tf[_TF_P + 4] - tf[_TF_P + 1]
-            e1z = tf[_TF_P + 5] - tf[_TF_P + 2]
-            e2x = tf[_TF_P + 6] - tf[_TF_P]
-            e2y = tf[_TF_P + 7] - tf[_TF_P + 1]
-            e2z = tf[_TF_P + 8] - tf[_TF_P + 2]
-            tf[_TF_FN], tf[_TF_FN + 1], tf[_TF_FN + 2] = normalize3(
-                e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x)
+            # _shade_sample's fallback normal
+            tf[_TF_FN], tf[_TF_FN + 1], tf[_TF_FN + 2] = _face_normal(tf)
         if ti[_TI_TEX] == 2 and ti[_TI_SPAN] != 0:
             k = tex.mat_kd[mat]
             ti[_TI_K] = k
