@@ -154,30 +154,40 @@ def test_sah_is_not_worse_than_median():
     assert cost(*build_bvh(pos, idx, "sah")[:2]) < cost(*build_bvh(pos, idx, "median")[:2])
 
 
-def test_wide_layout_covers_every_leaf():
+def wide_lanes(wide, wide_i):
+    """Every lane of an 8-wide node array, decoded: (k, code, blk, lo, hi, off, n), where
+    a leaf lane (code < 0) holds triangles off .. off + n - 1 of the build's order (off and
+    n are 0 for other lanes)."""
     W = WIDE
-    pos, idx = ico(3)
-    nodes, nodes_i, prims, _ = build_bvh(pos, idx)
-    tris = pos[idx[prims]].reshape(len(idx), 9)
-    wide, wide_i, depth = collapse_wide(nodes, nodes_i)
-    assert wide.ctypes.data % 64 == 0 and wide.shape[1] == 8 * W
-    seen = np.zeros(len(idx), int)
     for k in range(len(wide)):
         for c in range(W):
             code, blk = wide_i[k, 6 * W + c], wide_i[k, 7 * W + c]
             lo = wide[k, [c, W + c, 2 * W + c]]
             hi = wide[k, [3 * W + c, 4 * W + c, 5 * W + c]]
+            off = n = 0
             if code < 0:
                 v = -1 - code
                 off, n = v >> 4, (v & 15) + 1
-                assert blk < 0 and (-1 - blk) & 15 == n - 1 and n <= LEAF_MAX   # block code
-                seen[off:off + n] += 1
-                pts = tris[off:off + n].reshape(-1, 3)
-                assert np.all(pts >= lo) and np.all(pts <= hi)
-            elif code > 0:
-                assert code > k and blk == code                      # depth-first
-            else:
-                assert np.all(lo == np.inf) and np.all(hi == -np.inf)   # empty lane
+            yield k, code, blk, lo, hi, off, n
+
+
+def test_wide_layout_covers_every_leaf():
+    pos, idx = ico(3)
+    nodes, nodes_i, prims, _ = build_bvh(pos, idx)
+    tris = pos[idx[prims]].reshape(len(idx), 9)
+    wide, wide_i, depth = collapse_wide(nodes, nodes_i)
+    assert wide.ctypes.data % 64 == 0 and wide.shape[1] == 8 * WIDE
+    seen = np.zeros(len(idx), int)
+    for k, code, blk, lo, hi, off, n in wide_lanes(wide, wide_i):
+        if code < 0:
+            assert blk < 0 and (-1 - blk) & 15 == n - 1 and n <= LEAF_MAX   # block code
+            seen[off:off + n] += 1
+            pts = tris[off:off + n].reshape(-1, 3)
+            assert np.all(pts >= lo) and np.all(pts <= hi)
+        elif code > 0:
+            assert code > k and blk == code                      # depth-first
+        else:
+            assert np.all(lo == np.inf) and np.all(hi == -np.inf)   # empty lane
     np.testing.assert_array_equal(seen, 1)
 
 

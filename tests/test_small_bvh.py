@@ -8,7 +8,7 @@ unchanged positions must give the built arrays back bit for bit.
 """
 import numpy as np
 import pytest
-from test_bvh import edge_vertex_rays, ico, random_rays, soup
+from test_bvh import edge_vertex_rays, ico, random_rays, soup, wide_lanes
 
 from cgrender.accel import SMALL_BVH_MAX, any_hit_rays, build_accel, intersect_rays
 from cgrender.accel.bvh import LEAF_MAX, WIDE
@@ -67,29 +67,23 @@ def test_layout_covers_every_triangle_once():
     np.testing.assert_array_equal(np.sort(prims), np.arange(len(idx)))
     seen = np.zeros(len(idx), int)
     rows = 0
-    for k in range(len(wide)):
-        for c in range(W):
-            code, blk = wide_i[k, 6 * W + c], wide_i[k, 7 * W + c]
-            lo = wide[k, [c, W + c, 2 * W + c]]
-            hi = wide[k, [3 * W + c, 4 * W + c, 5 * W + c]]
-            if code < 0:
-                v = -1 - code
-                off, n = v >> 4, (v & 15) + 1
-                row = (-1 - blk) >> 4
-                assert (-1 - blk) & 15 == n - 1 and n <= LEAF_MAX
-                seen[off:off + n] += 1
-                pts = pos[idx[prims[off:off + n]]].reshape(-1, 3)
-                assert np.all(pts >= lo) and np.all(pts <= hi)
-                for j in range(n):      # the block rows hold the leaf's triangles
-                    b, lane = row + j // 4, j % 4
-                    assert tris.view(np.int32)[b, 36 + lane] == prims[off + j]
-                    np.testing.assert_array_equal(tris[b, lane:36:4],
-                                                  pos[idx[prims[off + j]]].reshape(9))
-                rows = max(rows, row + (n + 3) // 4)
-            elif code > 0:
-                assert code > k and blk == code
-            else:
-                assert np.all(lo == np.inf) and np.all(hi == -np.inf) and blk == 0
+    for k, code, blk, lo, hi, off, n in wide_lanes(wide, wide_i):
+        if code < 0:
+            row = (-1 - blk) >> 4
+            assert (-1 - blk) & 15 == n - 1 and n <= LEAF_MAX
+            seen[off:off + n] += 1
+            pts = pos[idx[prims[off:off + n]]].reshape(-1, 3)
+            assert np.all(pts >= lo) and np.all(pts <= hi)
+            for j in range(n):      # the block rows hold the leaf's triangles
+                b, lane = row + j // 4, j % 4
+                assert tris.view(np.int32)[b, 36 + lane] == prims[off + j]
+                np.testing.assert_array_equal(tris[b, lane:36:4],
+                                              pos[idx[prims[off + j]]].reshape(9))
+            rows = max(rows, row + (n + 3) // 4)
+        elif code > 0:
+            assert code > k and blk == code
+        else:
+            assert np.all(lo == np.inf) and np.all(hi == -np.inf) and blk == 0
     np.testing.assert_array_equal(seen, 1)
     assert rows == len(tris)
 
