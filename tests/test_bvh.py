@@ -47,6 +47,18 @@ def soup(n=400, seed=0, scale=0.3):
     return pos, np.arange(3 * n, dtype=np.int32).reshape(n, 3)
 
 
+def tied_soup():
+    """soup(60, seed=11) with one more triangle, (5, 5, 3) (6, 5, 3) (5, 6, 3) at z = 3,
+    listed three times, as triangles 1, 2 and 4: rays through it tie three ways."""
+    base = np.array([[5, 5, 3], [6, 5, 3], [5, 6, 3]], np.float32)
+    pos, idx = soup(60, seed=11)
+    pos = np.concatenate([pos, base])
+    n0 = len(pos) - 3
+    dup = np.array([n0, n0 + 1, n0 + 2], np.int32)
+    idx = np.concatenate([idx[:1], [dup, dup], idx[1:2], [dup], idx[2:]]).astype(np.int32)
+    return pos, idx
+
+
 def random_rays(n, seed=1, inside=0.5, spread=1.0):
     """Origins inside the [-1, 1] box (fraction ``inside``) or on a sphere of radius 4
     around it, random directions (not unit)."""

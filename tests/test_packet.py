@@ -3,7 +3,7 @@ the very hits of brute force, ties and edges included, and incoherent stretches 
 back to one ray at a time (same hits again)."""
 import numpy as np
 import pytest
-from test_bvh import assert_same_hits, ico, random_rays, soup
+from test_bvh import assert_same_hits, ico, random_rays, soup, tied_soup
 
 from cgrender.accel import build_accel, intersect_rays, new_scratch
 from cgrender.accel.packet import PACKET, bvh_closest_packets, new_packet_scratch
@@ -122,12 +122,7 @@ def test_packets_with_t_range_and_negative_t_min():
 
 def test_ties_within_a_packet_go_to_the_lowest_index():
     # the same triangle three times (indices 1, 2, 4): four parallel rays through it
-    base = np.array([[5, 5, 3], [6, 5, 3], [5, 6, 3]], np.float32)
-    pos, idx = soup(60, seed=11)
-    pos = np.concatenate([pos, base])
-    n0 = len(pos) - 3
-    dup = np.array([n0, n0 + 1, n0 + 2], np.int32)
-    idx = np.concatenate([idx[:1], [dup, dup], idx[1:2], [dup], idx[2:]]).astype(np.int32)
+    pos, idx = tied_soup()
     acc = build_accel(pos, idx, "bvh")
     o = np.array([[5.2, 5.3, 10.0], [5.25, 5.25, 10.0], [5.1, 5.1, 10.0], [5.3, 5.2, 10.0]])
     d = np.tile([0.0, 0.0, -1.0], (4, 1))

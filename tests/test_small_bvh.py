@@ -8,7 +8,7 @@ unchanged positions must give the built arrays back bit for bit.
 """
 import numpy as np
 import pytest
-from test_bvh import edge_vertex_rays, ico, random_rays, soup, wide_lanes
+from test_bvh import edge_vertex_rays, ico, random_rays, soup, tied_soup, wide_lanes
 
 from cgrender.accel import SMALL_BVH_MAX, any_hit_rays, build_accel, intersect_rays
 from cgrender.accel.bvh import LEAF_MAX, WIDE
@@ -37,12 +37,7 @@ def test_same_hits_as_the_compiled_build(m):
 
 
 def test_ties_go_to_the_lowest_index():
-    base = np.array([[5, 5, 3], [6, 5, 3], [5, 6, 3]], np.float32)
-    pos, idx = soup(60, seed=11)
-    pos = np.concatenate([pos, base])
-    n0 = len(pos) - 3
-    dup = np.array([n0, n0 + 1, n0 + 2], np.int32)
-    idx = np.concatenate([idx[:1], [dup, dup], idx[1:2], [dup], idx[2:]]).astype(np.int32)
+    pos, idx = tied_soup()
     acc = build_accel(pos, idx, compiled=False)
     o = np.array([[5.2, 5.3, 10.0], [5.25, 5.25, -10.0]])
     d = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])
