@@ -878,7 +878,9 @@ def _batch_row(y, screen, scene, vbuf, out, scratch):
     bgr = 0.0 + background[0]
     bgg = 0.0 + background[1]
     bgb = 0.0 + background[2]
-    nb = 0          # lanes recorded, all of the material of slot cs
+    # lanes recorded, all of the material of slot cs; a typed zero, as after each flush:
+    # a literal 0 reaching a _flush_batch call compiled a Literal[int](0) variant of it
+    nb = np.int64(0)
     m = 0           # pixels left to the per-sample path
     # the batch's number, unique in the band: a slot that lanes of the batch use is not
     # loaded with another triangle before the batch is gathered
@@ -901,7 +903,7 @@ def _batch_row(y, screen, scene, vbuf, out, scratch):
                 # replace a triangle that lanes of the batch use
                 _flush_batch(nb, y, slots_i, slots_f, slots_f[cs], lanes, lp, levels, zbuf,
                              need_depth, out)
-                nb = 0
+                nb = np.int64(0)
                 bid += 1
             cs = _slot(t, screen, scene, scratch)
             ct = t
@@ -918,7 +920,7 @@ def _batch_row(y, screen, scene, vbuf, out, scratch):
             if nb == SPAN:
                 _flush_batch(nb, y, slots_i, slots_f, slots_f[cs], lanes, lp, levels, zbuf,
                              need_depth, out)
-                nb = 0
+                nb = np.int64(0)
                 bid += 1
                 slots_i[cs, _TI_B] = bid
             lanes[_L_SLOT * SPAN + nb] = fs
