@@ -29,8 +29,7 @@ footprint of the same frame (computed here by intersecting the pixel rays with t
 1 uv unit = one 16 x 16 plane), in scanline order: ns per lookup per filter, the median
 of ``--repeats`` CPU times.  The difference between a frame's extra cost per pixel and
 this figure is what the fragment stage spends around the lookup (uv, footprint, the
-material's texture slots).  The second figure is ``lookup.sample_lanes``: the same
-lookups in one call, a loop over them (what a batched fragment stage could call).
+material's texture slots).
 """
 from __future__ import annotations
 
@@ -104,7 +103,7 @@ def _floor_footprints(width, height):
 def _time_lookups(tex, width, height, repeats):
     from numba import njit
 
-    from cgrender.textures.lookup import FILTER_CODES, _sample_compiled, sample_lanes
+    from cgrender.textures.lookup import FILTER_CODES, _sample_compiled
 
     @njit
     def lookups(levels, first, n_levels, filt, uv):
@@ -115,11 +114,6 @@ def _time_lookups(tex, width, height, repeats):
                                        uv[k, 4], uv[k, 5])
             acc += r + g + b
         return acc
-
-    @njit
-    def lanes(levels, first, n_levels, filt, uv, out):
-        sample_lanes(levels.ctypes.data, 0, first, n_levels, False, np.int8(0), filt, uv,
-                     out)
 
     uv = _floor_footprints(width, height)
     fp = np.maximum(np.hypot(uv[:, 2], uv[:, 3]), np.hypot(uv[:, 4], uv[:, 5])) * 1024
@@ -135,15 +129,7 @@ def _time_lookups(tex, width, height, repeats):
             c0 = time.process_time()
             lookups(*args, filt, uv)
             ts.append(time.process_time() - c0)
-        out = np.empty((len(uv), 3))
-        lanes(*args, filt, uv, out)
-        tl = []
-        for _ in range(max(1, repeats)):
-            c0 = time.process_time()
-            lanes(*args, filt, uv, out)
-            tl.append(time.process_time() - c0)
-        print(f"{name:<12} {statistics.median(ts) / len(uv) * 1e9:6.1f} ns per lookup, "
-              f"{statistics.median(tl) / len(uv) * 1e9:6.1f} over lanes (sample_lanes)")
+        print(f"{name:<12} {statistics.median(ts) / len(uv) * 1e9:6.1f} ns per lookup")
 
 
 def main(argv=None) -> int:

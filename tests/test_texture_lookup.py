@@ -214,25 +214,6 @@ def test_compiled_lookup_matches_the_reference_forms(wrap):
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("wrap", ["repeat", "clamp", "mirror"])
-def test_lookups_over_lanes_match_one_lookup_per_call(wrap):
-    """lookup.sample_lanes (one call, a loop over rows) gives what one compiled lookup
-    per row gives, to the last bit, for every filter, an image (odd size: the general
-    wrap) and a checkerboard."""
-    rng = np.random.default_rng(5)
-    img = atlas_of(rng.random((6, 10, 3)), wrap=wrap, filt="trilinear")
-    board = atlas_of(checkers=[((4.0, 2.0), [(0.9, 0.8, 0.7), (0.1, 0.2, 0.3)])])
-    fp = _random_footprints(rng, 200, 10)
-    for tex in (img, board):
-        for filt in L.FILTER_CODES.values():
-            out = np.full((len(fp), 3), np.nan)
-            L.sample_lanes(tex.levels.ctypes.data, np.int64(0), tex.first_level[0],
-                           tex.n_levels[0], np.bool_(tex.kind[0] == A.TEX_CHECKER),
-                           tex.wrap[0], np.int8(filt), fp, out)
-            want = [_s(tex, filt, *row[:2], tuple(row[2:])) for row in fp]
-            np.testing.assert_array_equal(out, want)
-
-
 def test_level_table_words():
     """Textures.levels holds the level rows, the checker parameters and the texels as
     int32 words (arrays.level_table): the float32 values of Textures.texels and

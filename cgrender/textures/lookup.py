@@ -148,7 +148,7 @@ def wrap_pair(i, n, mode):
 # bilinear 44 -> 23, nearest 29 -> 12, anisotropic 127 -> 96.  The texel format is not
 # where the time goes: confined to 1024 texels (all in L1), the lookups took the same
 # time, and 8-bit texels with a decode table measured the same as float32 in an
-# earlier session; again in session 12 over lanes (sample_lanes), a 32 x 32 texture
+# earlier session; again in session 12, in a loop over the lookups, a 32 x 32 texture
 # with the same footprints in texels took what the 1024 x 1024 one did (trilinear
 # 21.4 / 21.9 ns, anisotropic 49.6 / 50.4): the lookup is bound by its chain of
 # dependent operations (uv -> floor -> wrapped index -> load -> lerps), not by memory,
@@ -435,31 +435,6 @@ def _word_checker(table, t, u, v, width):
 @outline
 def _sample_compiled(table, t, first, n_levels, is_checker, wrap, filt,
                      u, v, dudx, dvdx, dudy, dvdy):
-    """:func:`_sample_body` as one compiled call per lookup, never inlined (@outline):
-    the lookup of both backends."""
-    return _sample_body(table, t, first, n_levels, is_checker, wrap, filt,
-                        u, v, dudx, dvdx, dudy, dvdy)
-
-
-@outline
-def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, fp, out):
-    """Lookups over lanes: out[k] (r, g, b) = :func:`_sample_compiled` at row k of fp
-    (k, 6) = (u, v, du/dx, dv/dx, du/dy, dv/dy), the same values to the last bit, for
-    a batched caller (a fragment stage that gathers its textured samples first).  One
-    call for all rows, the lookup inlined into the loop: bench_textures --lookups, 1
-    thread, trilinear 22 ns per lookup against 27 for a call per lookup (bilinear 13
-    against 18).  Not called by the default paths, so it costs their compile nothing."""
-    for k in range(fp.shape[0]):
-        r, g, b = _sample_body(table, t, first, n_levels, is_checker, wrap, filt,
-                               fp[k, 0], fp[k, 1], fp[k, 2], fp[k, 3], fp[k, 4], fp[k, 5])
-        out[k, 0] = r
-        out[k, 1] = g
-        out[k, 2] = b
-
-
-@fused
-def _sample_body(table, t, first, n_levels, is_checker, wrap, filt,
-                 u, v, dudx, dvdx, dudy, dvdy):
     """:func:`sample_arrays` with texture t's entries of the per-texture tables given:
     the one compiled call per lookup of both backends, never inlined (@outline).  It
     takes no array: ``table`` is the address of Textures.levels (the words above,
