@@ -570,8 +570,6 @@ def _pack_lights(lights, lp):
             lp[i, 7 + c] = lights.intensity[i, c]
 
 
-
-
 @outline_lanes
 def _gather_batch(nb, y, slots_i, slots_f, lanes, levels):
     """Lanes 0..nb-1 of a batch of row y, each a pixel (column lanes[_L_XPOS]) of the
@@ -824,6 +822,25 @@ def _batch_lights(n, tf, lanes, lp):
             lanes[(_L_RGB + 2) * L + k] += db
 
 
+@hot_inline
+def _store_one_sample(out, y, x, d, r, g, b, sr, sg, sb, nx, ny, nz):
+    """Store pixel (x, y) of one sample as shade_rows stores it: the sums of one sample
+    (0.0 + value) times 1 / samples = 1.0, and its front-most sample test (depth d, or 0
+    when no Z or N AOV is kept) against +inf for Z and N.  Both of shade_rows_batched's
+    paths (a batch's lanes, the pixels left to _shade_sample) store through it."""
+    zmin = math.inf
+    bnx = 0.0
+    bny = 0.0
+    bnz = 0.0
+    if d < zmin:
+        zmin = d
+        bnx = nx
+        bny = ny
+        bnz = nz
+    store_pixel(out, y, x, 1.0, 0.0 + r, 0.0 + g, 0.0 + b, 0.0 + sr, 0.0 + sg, 0.0 + sb,
+                zmin, bnx, bny, bnz)
+
+
 @outline
 def _flush_batch(nb, y, slots_i, slots_f, tf, lanes, lp, levels, zbuf, need_depth, out):
     """Gather the nb lanes recorded (:func:`_gather_batch`), shade them
@@ -835,21 +852,12 @@ def _flush_batch(nb, y, slots_i, slots_f, tf, lanes, lp, levels, zbuf, need_dept
     L = SPAN
     for k in range(nb):
         x = int(lanes[_L_XPOS * L + k])
-        d = zbuf[y, x] if need_depth else 0.0
-        zmin = math.inf
-        bnx = 0.0
-        bny = 0.0
-        bnz = 0.0
-        if d < zmin:
-            zmin = d
-            bnx = lanes[_L_N * L + k]
-            bny = lanes[(_L_N + 1) * L + k]
-            bnz = lanes[(_L_N + 2) * L + k]
-        # the sums of one sample (0.0 + value) times 1 / samples = 1.0
-        store_pixel(out, y, x, 1.0, 0.0 + lanes[_L_RGB * L + k],
-                    0.0 + lanes[(_L_RGB + 1) * L + k], 0.0 + lanes[(_L_RGB + 2) * L + k],
-                    0.0 + lanes[_L_KD * L + k], 0.0 + lanes[(_L_KD + 1) * L + k],
-                    0.0 + lanes[(_L_KD + 2) * L + k], zmin, bnx, bny, bnz)
+        _store_one_sample(out, y, x, zbuf[y, x] if need_depth else 0.0,
+                          lanes[_L_RGB * L + k], lanes[(_L_RGB + 1) * L + k],
+                          lanes[(_L_RGB + 2) * L + k], lanes[_L_KD * L + k],
+                          lanes[(_L_KD + 1) * L + k], lanes[(_L_KD + 2) * L + k],
+                          lanes[_L_N * L + k], lanes[(_L_N + 1) * L + k],
+                          lanes[(_L_N + 2) * L + k])
 
 
 @outline
@@ -1088,19 +1096,8 @@ def shade_rows_batched(y_first, y_last, view, settings, screen, vbuf, scene, out
             s = _slot(t, screen, scene, scratch)
             r, g, b, nx, ny, nz, sr, sg, sb = _shade_sample(
                 x, y, view, settings, screen, scene, vis, slots_i[s], slots_f[s])
-            # shade_rows' sums of one sample (0.0 + value), its front-most sample test
-            zmin = math.inf
-            bnx = 0.0
-            bny = 0.0
-            bnz = 0.0
-            d = zbuf[y, x] if need_depth else 0.0
-            if d < zmin:
-                zmin = d
-                bnx = nx
-                bny = ny
-                bnz = nz
-            store_pixel(out, y, x, 1.0, 0.0 + r, 0.0 + g, 0.0 + b, 0.0 + sr, 0.0 + sg,
-                        0.0 + sb, zmin, bnx, bny, bnz)
+            _store_one_sample(out, y, x, zbuf[y, x] if need_depth else 0.0,
+                              r, g, b, sr, sg, sb, nx, ny, nz)
 
 
 def fragment_scratch(view, settings, screen, vbuf, scene, out) -> FragmentScratch:
