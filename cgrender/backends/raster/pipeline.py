@@ -55,8 +55,9 @@ TILE = 64          # tile edge in samples
 RASTER_TILES = 8   # tiles per range of the raster stage (taken dynamically by the threads)
 SHADE_ROWS = 16    # pixel rows per band of the fragment stage
 # Phong at one sample per pixel is shaded in batches (fragment.shade_rows_batched) from
-# this many pixels on: a separate kernel, about N s more of first-run compile, which a
-# small render (the first picture, 160 x 120) does not pay
+# this many pixels on: a separate kernel, about 20 s of CPU more of first-run compile
+# (a cold test run's compile profile, session 12), which a small render (the first
+# picture, 160 x 120) does not pay
 BATCH_MIN_PIXELS = 320 * 240
 
 
