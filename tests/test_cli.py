@@ -134,3 +134,54 @@ def test_trace_command_and_its_options(scene, tmp_path):
     r = run("trace", scene, "--max-depth", -1, "-o", tmp_path / "x.png")
     assert r.exit_code == 2 and "--max-depth: expected an integer in [0, 64]" in r.output
     assert not (tmp_path / "x.png").exists()
+
+
+
+LEAN = """
+import sys
+from cgrender.cli import _import_numba_lean
+_import_numba_lean()
+import numpy as np
+import kernel_mod
+x = getattr(kernel_mod, sys.argv[1])(np.arange(4.0))
+print('numba.np.arraymath' in sys.modules, 'scipy' in sys.modules, x)
+"""
+
+KERNELS = """
+import numba
+import numpy as np
+
+@numba.njit(cache=True)
+def loop(a):
+    s = 0.0
+    for v in a:
+        s += v * v
+    return s
+
+@numba.njit(cache=True)
+def argmax(a):
+    return np.sum(a * a) + np.argmax(a)
+"""
+
+
+def test_lean_numba_import_loads_cached_kernels_without_numpy_implementations(tmp_path):
+    """The command line's Numba import (cli._import_numba_lean): a cache hit of a plain
+    kernel imports neither Numba's NumPy implementations (arraymath) nor SciPy; a compile,
+    or a hit whose environment names arraymath (np.argmax raises), imports arraymath with
+    SciPy hidden; every run gives the same result."""
+    import os
+
+    (tmp_path / "kernel_mod.py").write_text(KERNELS)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=os.pathsep.join([str(tmp_path), str(ROOT)]))
+    out = {}
+    for kernel in ("loop", "argmax"):
+        for run_ in ("miss", "hit"):
+            r = subprocess.run([sys.executable, "-c", LEAN, kernel], capture_output=True,
+                               text=True, env=env, cwd=tmp_path)
+            assert r.returncode == 0, r.stderr
+            out[kernel, run_] = r.stdout.split()
+    assert out["loop", "miss"] == ["True", "False", "14.0"]
+    assert out["loop", "hit"] == ["False", "False", "14.0"]
+    assert out["argmax", "miss"] == ["True", "False", "17.0"]
+    assert out["argmax", "hit"] == ["True", "False", "17.0"]
