@@ -18,7 +18,7 @@ from .errors import EXIT_FAILURE, EXIT_USER_ERROR, CgrenderError
 
 
 def _import_numba_lean() -> None:
-    """Import Numba for the command line, once per process, without three costs of a warm run.
+    """Import Numba for the command line, once per process, without four costs of a warm run.
 
     * SciPy.  Numba imports SciPy when it loads (a version check) and probes
       ``scipy.linalg.cython_blas`` when its array module (``numba.np.arraymath``) loads, to
@@ -33,6 +33,9 @@ def _import_numba_lean() -> None:
       itself (``numba.core.compiler.CompilerBase``), so the command line loads cached
       kernels after initialising only what loaded machine code uses (Numba's runtime,
       NRT); a cache miss compiles exactly as before.
+    * The runtime's own compile.  Initialising Numba's runtime compiles a small LLVM
+      module (about 40-60 ms) in every process; ``core/nrt_cache.py`` keeps its machine
+      code in the kernel cache instead.
     * The implementation modules.  That refresh is also what imports Numba's NumPy
       implementations (``arraymath``, ``linalg``, ``random`` ...: about 0.05-0.1 s), which
       loading machine code seldom needs.  So a warm run imports them only where a cached
@@ -64,6 +67,9 @@ def _import_numba_lean() -> None:
             return self._load_overload(sig, target_context)
 
     Cache.load_overload = load_overload
+    from .core import nrt_cache
+
+    nrt_cache.install()
 
 
 class _scipy_hidden:
