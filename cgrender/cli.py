@@ -14,99 +14,8 @@ from functools import wraps
 
 import click
 
+from .core import numba_lean
 from .errors import EXIT_FAILURE, EXIT_USER_ERROR, CgrenderError
-
-
-def _import_numba_lean() -> None:
-    """Import Numba for the command line, once per process, without four costs of a warm run.
-
-    * SciPy.  Numba imports SciPy when it loads (a version check) and probes
-      ``scipy.linalg.cython_blas`` when its array module (``numba.np.arraymath``) loads, to
-      decide how ``np.dot`` compiles; importing SciPy's linalg costs about 0.3-0.6 s of
-      every CLI run.  No cgrender kernel calls BLAS, so the command line hides SciPy for
-      the length of those imports (Numba then uses its own inner-product loop) and unhides
-      it at once: a loader that needs SciPy later imports it normally.
-    * The registry refresh.  Before it loads each cached kernel Numba refreshes its typing
-      and lowering registries, which installs a template for every NumPy function and
-      method it supports: about 20 % of a warm render's CPU time, spent at its first
-      kernel.  Only compiling reads those registries, and Numba's compiler refreshes them
-      itself (``numba.core.compiler.CompilerBase``), so the command line loads cached
-      kernels after initialising only what loaded machine code uses (Numba's runtime,
-      NRT); a cache miss compiles exactly as before.
-    * The runtime's own compile.  Initialising Numba's runtime compiles a small LLVM
-      module (about 40-60 ms) in every process; ``core/nrt_cache.py`` keeps its machine
-      code in the kernel cache instead.
-    * The implementation modules.  That refresh is also what imports Numba's NumPy
-      implementations (``arraymath``, ``linalg``, ``random`` ...: about 0.05-0.1 s), which
-      loading machine code seldom needs.  So a warm run imports them only where a cached
-      kernel's environment names one (e.g. an ``np.argmax`` that can raise); an import
-      hook hides SciPy whenever ``arraymath`` is imported, by a compile or by a load.
-
-    The Python API does none of this, so a library user's own Numba code keeps BLAS; nor
-    does a process that imported Numba before (``main`` called from Python).
-    """
-    if "numba" in sys.modules:
-        return
-    with _scipy_hidden():
-        import numba  # noqa: F401
-    if "numba.np.arraymath" not in sys.modules:
-        sys.meta_path.insert(0, _ArraymathWithoutScipy())
-    from numba.core.caching import Cache
-    from numba.core.runtime import nrt
-
-    # the private methods this relies on (read in numba 0.68.1): where a Numba release has
-    # moved them, its own load_overload stays (a slower warm start, never a wrong one)
-    if not (hasattr(Cache, "_load_overload")
-            and hasattr(Cache, "_guard_against_spurious_io_errors")
-            and hasattr(getattr(nrt, "rtsys", None), "initialize")):
-        return
-
-    def load_overload(self, sig, target_context):
-        nrt.rtsys.initialize(target_context)
-        with self._guard_against_spurious_io_errors():
-            return self._load_overload(sig, target_context)
-
-    Cache.load_overload = load_overload
-    from .core import nrt_cache
-
-    nrt_cache.install()
-
-
-class _scipy_hidden:
-    """``with _scipy_hidden():`` makes ``import scipy...`` raise ImportError inside the
-    block, unless SciPy is imported already."""
-
-    def __enter__(self):
-        self.hide = "scipy" not in sys.modules
-        if self.hide:
-            sys.modules["scipy"] = None
-
-    def __exit__(self, *exc):
-        if self.hide and sys.modules.get("scipy", 0) is None:
-            del sys.modules["scipy"]
-
-
-class _ArraymathWithoutScipy:
-    """An import hook that runs ``numba.np.arraymath``'s import, whoever asks for it (the
-    first compile's registry refresh, or a cached kernel whose environment names that
-    module), with SciPy hidden; it removes itself once it has."""
-
-    def find_spec(self, name, path, target=None):
-        if name != "numba.np.arraymath":
-            return None
-        sys.meta_path.remove(self)
-        from importlib.machinery import PathFinder
-
-        spec = PathFinder.find_spec(name, path, target)
-        if spec is not None and spec.loader is not None:
-            exec_module = spec.loader.exec_module
-
-            def exec_hidden(module):
-                with _scipy_hidden():
-                    exec_module(module)
-
-            spec.loader.exec_module = exec_hidden
-        return spec
 
 
 def _guarded(fn):
@@ -252,7 +161,7 @@ class _Group(click.Group):
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
              **extra):
-        _import_numba_lean()
+        numba_lean.import_numba()       # before anything imports Numba (its docstring)
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except click.UsageError as err:

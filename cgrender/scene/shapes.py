@@ -14,19 +14,24 @@ colour, so both backends shade them with no special case.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.transform import transform_normals, transform_points
 from ..errors import MeshError
-from ..geometry import implicit as imp
 from ..geometry.pointcloud import read_points, sample_mesh_file
 from . import arrays as A
 from . import schema as S
 
+if TYPE_CHECKING:
+    from ..geometry.implicit import Program
 
-def world_program(tree, transform: np.ndarray, box=None) -> imp.Program:
+
+def world_program(tree, transform: np.ndarray, box=None) -> Program:
     """The world-space program of an implicit object (box: its object-space bounds)."""
+    from ..geometry import implicit as imp  # here: a scene without implicits never needs it
+
     m = np.asarray(transform, np.float64)
     world = tree if np.array_equal(m, np.eye(4)) else imp.Transformed(tree, m)
     prog = imp.compile_tree(world)
@@ -56,6 +61,8 @@ def implicits_table(rows) -> A.Implicits:
     """rows: [(Program, material row, object index)] -> scene.arrays.Implicits."""
     if not rows:
         return A.no_implicits()
+    from ..geometry import implicit as imp
+
     progs = [r[0] for r in rows]
     op, arg, param, start, end = imp.concat_programs(progs)
     return A.Implicits(op=op, arg=arg, param=param, start=start, end=end,
