@@ -109,3 +109,108 @@ def test_lean_numba_import_loads_cached_kernels_without_numpy_implementations(tm
     assert out["loop", "hit"] == ["False", "False", "14.0"]
     assert out["argmax", "miss"] == ["True", "False", "17.0"]
     assert out["argmax", "hit"] == ["True", "False", "17.0"]
+
+
+LINK = """
+import sys
+from cgrender.core import numba_lean
+numba_lean.import_numba()
+import numba
+from llvmlite import binding as ll
+seen = []
+elf = numba_lean.elf_defined_symbols
+numba_lean.elf_defined_symbols = lambda obj: seen.append(elf(obj)) or seen[-1]
+import kernel_mod
+print(kernel_mod.callee(2.0))
+lib = next(iter(kernel_mod.callee.overloads.values())).library
+lazy = '_cgrender_bitcode' in lib.__dict__
+bitcode = lib.__dict__.get('_cgrender_bitcode')
+
+@numba.njit
+def caller(x):               # compiled here: links the loaded callee's library
+    return kernel_mod.callee(x) + 1.0
+
+print(caller(2.0), lazy, '_cgrender_bitcode' in lib.__dict__)
+if bitcode is not None:
+    mod = ll.parse_bitcode(bitcode)
+    names = {g.name for gs in (mod.functions, mod.global_variables) for g in gs
+             if not g.is_declaration}
+    print(names == seen[-1], len(names) > 0)
+"""
+
+CALLEE = """
+import numba
+
+@numba.njit(cache=True)
+def callee(x):
+    return x * x + 0.5
+"""
+
+
+def test_cached_kernels_load_without_bitcode_and_still_link(tmp_path):
+    """A cache hit keeps its bitcode unparsed; a later compile that calls it parses it
+    and links; the ELF symbol table names exactly the bitcode's defined symbols."""
+    (tmp_path / "kernel_mod.py").write_text(CALLEE)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=os.pathsep.join([str(tmp_path), str(ROOT)]))
+    out = []
+    for _ in range(2):          # a miss (compiled here), then a hit (loaded)
+        r = subprocess.run([sys.executable, "-c", LINK], capture_output=True, text=True,
+                           env=env, cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+        out.append(r.stdout.split())
+    assert out[0] == ["4.5", "5.5", "False", "False"]
+    assert out[1] == ["4.5", "5.5", "True", "False", "True", "True"]
+
+
+def test_elf_symbols_of_other_bytes_are_none():
+    from cgrender.core.numba_lean import elf_defined_symbols
+
+    assert elf_defined_symbols(b"") is None
+    assert elf_defined_symbols(b"\x7fELF\x02\x01" + b"\0" * 10) is None     # truncated
+    assert elf_defined_symbols(b"\xcf\xfa\xed\xfe" + b"\0" * 60) is None    # Mach-O
+
+
+TYPEOF = """
+import sys
+from cgrender.core.numba_lean import import_numba
+import_numba()
+import numpy as np
+import numba
+from numba.core.typing.typeof import typeof_impl
+arrays = [np.zeros(3), np.zeros((2, 3), np.float32), np.zeros((2, 3), order="F"),
+          np.zeros((4, 4), np.int32)[:, ::2], np.zeros(()), np.zeros(5, np.uint8)[::-1],
+          np.zeros(3, np.dtype([("a", "<f8"), ("b", "<i4")])), np.zeros(2, "M8[s]")]
+ro = np.zeros(3)
+ro.flags.writeable = False
+arrays.append(ro)
+ours = [str(numba.typeof(a)) for a in arrays]
+plain = 'numpy.ma' not in sys.modules
+try:
+    numba.typeof(np.ma.masked_array([1.0, 2.0]))
+    masked = "typed"
+except numba.core.errors.NumbaTypeError:
+    masked = "refused"
+print(plain, masked)
+print(repr(ours))
+"""
+
+
+def test_plain_arrays_are_typed_as_numba_types_them_without_numpy_ma(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, "-c", TYPEOF], capture_output=True, text=True,
+                       env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    first, second = r.stdout.splitlines()
+    assert first == "True refused"
+    import numba
+    import numpy as np
+
+    arrays = [np.zeros(3), np.zeros((2, 3), np.float32), np.zeros((2, 3), order="F"),
+              np.zeros((4, 4), np.int32)[:, ::2], np.zeros(()), np.zeros(5, np.uint8)[::-1],
+              np.zeros(3, np.dtype([("a", "<f8"), ("b", "<i4")])), np.zeros(2, "M8[s]")]
+    ro = np.zeros(3)
+    ro.flags.writeable = False
+    arrays.append(ro)
+    assert eval(second) == [str(numba.typeof(a)) for a in arrays]     # this process: Numba's own

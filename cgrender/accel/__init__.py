@@ -181,12 +181,21 @@ def build_accel(positions: np.ndarray, indices: np.ndarray, kind: str = "bvh", *
 
 # =============================================================================== kernels
 
-@jit
-def new_scratch(accel):
-    """Traversal scratch for one thread (allocate once per chunk of rays)."""
+def _scratch(accel) -> Scratch:
     s = accel.stack_size
     return Scratch(np.empty(s, np.int32), np.empty(2 * s, np.float64), np.empty(WIDE, np.float32),
                    np.empty(16, np.float64))
+
+
+#: Traversal scratch for one thread (allocate once per chunk of rays), in a kernel
+new_scratch = jit(_scratch)
+
+
+def scratch(accel) -> Scratch:
+    """:func:`new_scratch` for Python callers: the same arrays made by NumPy, so a warm
+    render does not load a kernel (whose boxed return imports about ten Numba modules,
+    ~60 ms) to make four arrays."""
+    return _scratch(accel)
 
 
 @hot
@@ -438,8 +447,8 @@ def occluded_rays(accel, positions, indices, origins, directions, t_min, t_max):
 
 __all__ = [
     "ACCEL_NONE", "ACCEL_BVH", "ACCEL_KDTREE", "ACCEL_KINDS", "Accel", "Scratch",
-    "build_accel", "SMALL_BVH_MAX", "empty_accel", "new_scratch", "closest_hit", "any_hit",
-    "closest_hit_scratch",
+    "build_accel", "SMALL_BVH_MAX", "empty_accel", "new_scratch", "scratch", "closest_hit",
+    "any_hit", "closest_hit_scratch",
     "any_hit_scratch", "intersect_rays", "intersect_rays_into", "any_hit_rays", "occluded_rays",
     "brute_closest_hit", "closest_hit_cost",
 ]

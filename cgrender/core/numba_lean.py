@@ -32,6 +32,19 @@ without these costs, none of which loading machine code needs:
     digest does not match, is ignored and the module compiled as before: a damaged cache
     costs time, never a crash.  Writes go to a temporary file renamed into place.
 
+* **The linking bitcode.**  A cached kernel holds its machine code and its LLVM bitcode;
+  Numba parses the bitcode at every load (about a third of a big kernel's load time),
+  but uses it only to list the symbols the library defines and to link the library into
+  a later compile.  Loads here take that list from the machine code's ELF symbol table
+  (the same names: every defined symbol, local or global) and parse the bitcode only
+  when a compile links the library.  Objects other than little-endian ELF64 load the
+  usual way.
+
+* **NumPy's masked arrays.**  Numba's ``typeof`` of an array first asks whether it is a
+  ``numpy.ma.MaskedArray``, and NumPy imports ``numpy.ma`` on that first look (about
+  20 ms).  An argument whose type is exactly ``np.ndarray`` cannot be one, so its type
+  is worked out the same way without the look; any other array goes to Numba's own.
+
 The Python API does none of this, so a library user's own Numba code keeps BLAS; nor does
 a process that imported Numba before (``main`` called from Python).  Each patch checks
 for the private Numba functions it relies on (read in numba 0.68.1); where a release has
@@ -42,9 +55,12 @@ from __future__ import annotations
 import hashlib
 import os
 import pickle
+import struct
 import sys
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 
 def import_numba() -> None:
@@ -70,6 +86,8 @@ def import_numba() -> None:
 
     Cache.load_overload = load_overload
     _install_nrt_cache()
+    _install_lazy_linking()
+    _install_plain_ndarray_typeof()
 
 
 class _scipy_hidden:
@@ -192,4 +210,119 @@ def _install_nrt_cache() -> bool:
 
     compile_nrt_functions._cgrender_cached = True
     nrtdynmod.compile_nrt_functions = compile_nrt_functions
+    return True
+
+
+# ------------------------------------------------------------------- linking bitcode
+
+_SYMBOL = np.dtype([("name", "<u4"), ("info", "u1"), ("other", "u1"), ("shndx", "<u2"),
+                    ("value", "<u8"), ("size", "<u8")])
+_SHT_SYMTAB = 2
+_STT_SECTION, _STT_FILE = 3, 4
+
+
+def elf_defined_symbols(obj: bytes) -> set[str] | None:
+    """The names of the symbols a little-endian ELF64 object defines: symbol-table entries
+    with a section (``st_shndx`` != SHN_UNDEF) and a name, section and file symbols left
+    out.  None when ``obj`` is not such an object, or does not parse."""
+    try:
+        if obj[:4] != b"\x7fELF" or obj[4] != 2 or obj[5] != 1:
+            return None
+        shoff, = struct.unpack_from("<Q", obj, 40)
+        shentsize, shnum = struct.unpack_from("<HH", obj, 58)
+        # (name, type, flags, addr, offset, size, link, info, addralign, entsize)
+        sections = [struct.unpack_from("<IIQQQQIIQQ", obj, shoff + i * shentsize)
+                    for i in range(shnum)]
+        names: set[str] = set()
+        for sec in sections:
+            if sec[1] != _SHT_SYMTAB:
+                continue
+            strtab = sections[sec[6]]
+            strings = obj[strtab[4]:strtab[4] + strtab[5]]
+            syms = np.frombuffer(obj, _SYMBOL, count=sec[5] // _SYMBOL.itemsize,
+                                 offset=sec[4])
+            kind = syms["info"] & 0xF
+            keep = ((syms["shndx"] != 0) & (syms["name"] != 0)
+                    & (kind != _STT_SECTION) & (kind != _STT_FILE))
+            for start in syms["name"][keep].tolist():
+                names.add(strings[start:strings.index(b"\0", start)].decode())
+        return names
+    except (struct.error, IndexError, ValueError, UnicodeDecodeError):
+        return None
+
+
+def _install_lazy_linking() -> bool:
+    """Load cached kernels without parsing their bitcode (module docstring); False (Numba
+    untouched) where this Numba release lacks the functions it relies on."""
+    try:
+        from llvmlite import binding as ll
+        from numba.core.codegen import CPUCodeLibrary
+    except ImportError:
+        return False
+    unserialize = CPUCodeLibrary.__dict__.get("_unserialize")
+    linking = CPUCodeLibrary.__dict__.get("_get_module_for_linking")
+    if not isinstance(unserialize, classmethod) or linking is None:
+        return False
+    if getattr(linking, "_cgrender_lazy", False):
+        return True
+    for attr in ("enable_object_caching", "_set_compiled_object", "_finalize_final_module"):
+        if not hasattr(CPUCodeLibrary, attr):
+            return False
+
+    def _unserialize(cls, codegen, state):
+        name, kind, data = state
+        symbols = elf_defined_symbols(data[0]) if kind == "object" else None
+        engine = getattr(codegen, "_engine", None)
+        if symbols is None or not isinstance(getattr(engine, "_defined_symbols", None), set):
+            return unserialize.__func__(cls, codegen, state)
+        self = codegen.create_library(name)
+        assert isinstance(self, cls)
+        self.enable_object_caching()
+        self._set_compiled_object(data[0])
+        self._cgrender_bitcode = data[1]
+        self._finalize_final_module()
+        engine._defined_symbols |= symbols
+        return self
+
+    def _get_module_for_linking(self):
+        bitcode = self.__dict__.pop("_cgrender_bitcode", None)
+        if bitcode is not None:
+            self._shared_module = ll.parse_bitcode(bitcode)
+        return linking(self)
+
+    _get_module_for_linking._cgrender_lazy = True
+    CPUCodeLibrary._unserialize = classmethod(_unserialize)
+    CPUCodeLibrary._get_module_for_linking = _get_module_for_linking
+    return True
+
+
+# ------------------------------------------------------------------- masked arrays
+
+def _install_plain_ndarray_typeof() -> bool:
+    """Type exact ``np.ndarray`` values without looking up ``np.ma`` (module docstring);
+    False (Numba untouched) where this Numba release lacks what it relies on."""
+    try:
+        from numba.core import errors, types
+        from numba.core.typing.typeof import typeof_impl
+        from numba.np import numpy_support
+    except ImportError:
+        return False
+    numba_own = typeof_impl.registry.get(np.ndarray)
+    if numba_own is None or getattr(numba_own, "_cgrender_plain", False):
+        return numba_own is not None
+    if not (hasattr(numpy_support, "from_dtype") and hasattr(numpy_support, "map_layout")):
+        return False
+
+    def typeof_ndarray(val, c):
+        if type(val) is not np.ndarray:
+            return numba_own(val, c)
+        try:
+            dtype = numpy_support.from_dtype(val.dtype)
+        except errors.NumbaNotImplementedError:
+            return numba_own(val, c)        # Numba's own error message
+        return types.Array(dtype, val.ndim, numpy_support.map_layout(val),
+                           readonly=not val.flags.writeable)
+
+    typeof_ndarray._cgrender_plain = True
+    typeof_impl.register(np.ndarray)(typeof_ndarray)
     return True

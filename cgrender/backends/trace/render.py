@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from ...accel import brute_closest_hit, empty_accel, new_scratch
+from ...accel import brute_closest_hit, empty_accel, scratch
 from ...accel.kdtree import kd_closest_hit
 from ...accel.refit import cached_accel
 from ...core import precompile
@@ -145,7 +145,7 @@ def new_work(view, settings, scene, out=None, counts=None) -> TraceWork:
                             lights.intensity, lights.u, lights.v),
                      np.ones((lights.kind.shape[0], 3)),
                      np.empty((2 * settings.max_depth + 4, 11)), np.zeros(N_COUNTS, np.int64),
-                     new_scratch(scene.accel), new_shape_scratch(scene.shapes))
+                     scratch(scene.accel), new_shape_scratch(scene.shapes))
 
 
 def traceable_triangles(arrays: SceneArrays):
