@@ -143,8 +143,8 @@ def quantize(linear_rgb, bit_depth: int = 8) -> np.ndarray:
     if bit_depth == 8 and src.dtype == np.float32 and src.size >= _LUT_MIN_SIZE:
         # the film's float32: 255 code thresholds, the same codes bit for bit
         code = np.empty(src.shape, np.uint8)
-        _quantize8_lut(np.ascontiguousarray(src).reshape(-1), *_code8_tables(),
-                       code.reshape(-1))
+        x = np.ascontiguousarray(src).reshape(-1)
+        _quantize8_lut(x, x.view(np.int32), *_code8_tables(), code.reshape(-1))
         return code
     return _quantize_reference(src, bit_depth)
 
@@ -208,14 +208,15 @@ def _code8_tables():
 
 
 @jit
-def _quantize8_lut(x, t, base, out):
-    """out[i] = 8-bit code of x[i] for x (n,) float32 (see :func:`_code8_tables`): one
-    bucket lookup and one comparison per value; NaN -> 0."""
-    one = np.float32(1.0).view(np.int32)
-    bits = x.view(np.int32)
+def _quantize8_lut(x, bits, t, base, out):
+    """out[i] = 8-bit code of x[i] for x (n,) float32 and bits = x.view(np.int32) (see
+    :func:`_code8_tables`): one bucket lookup and one comparison per value; NaN -> 0.
+
+    The caller takes the view: Numba's array and scalar views keep their code's Python
+    environment in modules a warm render would otherwise import to load this kernel."""
     for i in range(x.shape[0]):
         v = x[i]
-        b = min(max(bits[i], 0), one)       # negatives -> 0, above 1 and +inf -> 1
+        b = min(max(bits[i], 0), _ONE_BITS)     # negatives -> 0, above 1 and +inf -> 1
         c = base[b >> _LUT_SHIFT]
         code = c + (1 if v >= t[c] else 0)
         out[i] = code if v == v else 0
