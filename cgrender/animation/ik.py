@@ -146,6 +146,40 @@ def _norm3(v):
 
 
 @jit
+def _sub3(a, b):
+    """a - b of two 3-vectors (a new array).  The kernels spell vector arithmetic out in
+    scalars: each NumPy array expression (``a - b``, ``v * s``, ``q[1:] = v``) compiled
+    its own broadcasting loop, with shape checks, into every kernel that wrote one."""
+    out = np.empty(3)
+    for k in range(3):
+        out[k] = a[k] - b[k]
+    return out
+
+
+@jit
+def _set_row(dst, i, v):
+    """dst[i] = v, element by element (as _sub3)."""
+    for k in range(dst.shape[1]):
+        dst[i, k] = v[k]
+
+
+@jit
+def _copy_rows(dst, src):
+    """dst[:] = src for two arrays of the same (n, m) shape."""
+    for i in range(dst.shape[0]):
+        _set_row(dst, i, src[i])
+
+
+@jit
+def _div3(a, s):
+    """a / s of a 3-vector and a scalar (a new array)."""
+    out = np.empty(3)
+    for k in range(3):
+        out[k] = a[k] / s
+    return out
+
+
+@jit
 def _cross(a, b):
     out = np.empty(3)
     out[0] = a[1] * b[2] - a[2] * b[1]
@@ -162,8 +196,8 @@ def _from_two(a, b):
     na, nb = _norm3(a), _norm3(b)
     if na < 1e-300 or nb < 1e-300:
         return q
-    ua = a / na
-    ub = b / nb
+    ua = _div3(a, na)
+    ub = _div3(b, nb)
     d = ua[0] * ub[0] + ua[1] * ub[1] + ua[2] * ub[2]
     if d < -1.0 + 1e-12:
         h = np.zeros(3)
@@ -172,13 +206,15 @@ def _from_two(a, b):
         else:
             h[1] = 1.0
         p = _cross(ua, h)
-        p = p / _norm3(p)
+        p = _div3(p, _norm3(p))
         q[0] = 0.0
-        q[1:] = p
+        for k in range(3):
+            q[1 + k] = p[k]
         return q
     c = _cross(ua, ub)
     q[0] = 1.0 + d
-    q[1:] = c
+    for k in range(3):
+        q[1 + k] = c[k]
     return _qnorm(q)
 
 
@@ -253,10 +289,13 @@ def swing_twist_clamp(q, st):
     else:
         sg = 1.0 if w >= 0.0 else -1.0
         tw[0] = sg * w / tn
-        tw[1:] = (sg * p / tn) * ax
+        c = sg * p / tn
+        for k in range(3):
+            tw[1 + k] = c * ax[k]
     sw = _qmul(q, _qconj(tw))
     if sw[0] < 0.0:
-        sw = -sw
+        for k in range(4):
+            sw[k] = -sw[k]
     tau = 2.0 * math.atan2(tw[1] * ax[0] + tw[2] * ax[1] + tw[3] * ax[2], tw[0])
     sigma = 2.0 * math.acos(min(1.0, sw[0]))
     changed = False
@@ -264,14 +303,17 @@ def swing_twist_clamp(q, st):
     if t2 != tau:
         changed = True
         tw[0] = math.cos(0.5 * t2)
-        tw[1:] = math.sin(0.5 * t2) * ax
+        c = math.sin(0.5 * t2)
+        for k in range(3):
+            tw[1 + k] = c * ax[k]
     if sigma > st[1]:
         vn = _norm3(sw[1:])
         if vn > 1e-300:
             changed = True
-            u = sw[1:] / vn
             sw[0] = math.cos(0.5 * st[1])
-            sw[1:] = math.sin(0.5 * st[1]) * u
+            c = math.sin(0.5 * st[1])
+            for k in range(3):
+                sw[1 + k] = c * (sw[1 + k] / vn)
     if not changed:
         return q
     return _qnorm(_qmul(sw, tw))
@@ -302,11 +344,16 @@ def _fk(base_q, base_p, trans, local, wq, wp):
     pq = base_q
     pp = base_p
     for i in range(n):
-        wp[i] = pp + _qrot(pq, trans[i])
+        r = _qrot(pq, trans[i])
+        for k in range(3):
+            wp[i, k] = pp[k] + r[k]
         pq = _qmul(pq, local[i])
-        wq[i] = pq
+        for k in range(4):
+            wq[i, k] = pq[k]
         pp = wp[i]
-    wp[n] = pp + _qrot(pq, trans[n])
+    r = _qrot(pq, trans[n])
+    for k in range(3):
+        wp[n, k] = pp[k] + r[k]
 
 
 @jit
@@ -317,13 +364,13 @@ def _parent_q(base_q, wq, i):
 @jit
 def _turn(local, i, pq, delta):
     """Apply a world-frame rotation delta at joint i: local_i <- pq* delta pq local_i."""
-    local[i] = _qnorm(_qmul(_qmul(_qmul(_qconj(pq), delta), pq), local[i]))
+    _set_row(local, i, _qnorm(_qmul(_qmul(_qmul(_qconj(pq), delta), pq), local[i])))
 
 
 @jit
 def _error(wp, target):
     n = wp.shape[0] - 1
-    return _norm3(target - wp[n])
+    return _norm3(_sub3(target, wp[n]))
 
 
 @jit
@@ -335,9 +382,9 @@ def _apply_positions(base_q, base_p, trans, local, axes, lim, limited, st, goal,
     for i in range(n):
         pq = _parent_q(base_q, wq, i)
         bone = _qrot(_qmul(pq, local[i]), trans[i + 1])
-        want = goal[i + 1] - wp[i]
+        want = _sub3(goal[i + 1], wp[i])
         _turn(local, i, pq, _from_two(bone, want))
-        local[i] = _clamp(local[i], axes[i], lim[i], limited[i], st[i])
+        _set_row(local, i, _clamp(local[i], axes[i], lim[i], limited[i], st[i]))
         _fk(base_q, base_p, trans, local, wq, wp)
 
 
@@ -353,10 +400,10 @@ _MAX_UNFOLDS = 4
 def _track(err, new, local, best, stall):
     """Keep the best pose seen: returns (best error, stall count)."""
     if new < err * (1.0 - 1e-12):
-        best[:] = local
+        _copy_rows(best, local)
         return new, 0
     if new < err:
-        best[:] = local
+        _copy_rows(best, local)
         return new, stall + 1
     return err, stall + 1
 
@@ -375,8 +422,8 @@ def _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
         it += 1
         for i in range(n - 1, -1, -1):
             pq = _parent_q(base_q, wq, i)
-            _turn(local, i, pq, _from_two(wp[n] - wp[i], target - wp[i]))
-            local[i] = _clamp(local[i], axes[i], lim[i], limited[i], st[i])
+            _turn(local, i, pq, _from_two(_sub3(wp[n], wp[i]), _sub3(target, wp[i])))
+            _set_row(local, i, _clamp(local[i], axes[i], lim[i], limited[i], st[i]))
             _fk(base_q, base_p, trans, local, wq, wp)
         err, stall = _track(err, _error(wp, target), local, best, stall)
         if stall >= 2 and unfolds < _MAX_UNFOLDS and err > tol:
@@ -386,7 +433,7 @@ def _ccd(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
                 continue
         if stall >= _STALL:
             break
-    local[:] = best
+    _copy_rows(local, best)
     _fk(base_q, base_p, trans, local, wq, wp)
     return it, _error(wp, target)
 
@@ -445,16 +492,18 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
     stall = np.int64(0)
     while it < max_iter and err > tol:
         it += 1
-        e = target - wp[n]
+        e = _sub3(target, wp[n])
         en = _norm3(e)
         if en > max_step:
-            e = e * (max_step / en)
+            c = max_step / en
+            for k in range(3):
+                e[k] = e[k] * c
         # columns: axis x (effector - joint)
         for i in range(n):
             pq = _parent_q(base_q, wq, i)
-            r = wp[n] - wp[i]
+            r = _sub3(wp[n], wp[i])
             if limited[i]:
-                ang[i] = _to_euler(local[i], axes[i])
+                _set_row(ang, i, _to_euler(local[i], axes[i]))
                 acc = pq
                 for k in range(3):
                     ax = np.zeros(3)
@@ -464,15 +513,18 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
                     # locked axes and axes pressed against a limit contribute nothing
                     g = col[0] * e[0] + col[1] * e[1] + col[2] * e[2]
                     lo, hi = lim[i, k, 0], lim[i, k, 1]
-                    if lo == hi or (ang[i, k] <= lo and g < 0.0) or (ang[i, k] >= hi and g > 0.0):
-                        col[:] = 0.0
-                    jac[:, 3 * i + k] = col
+                    keep = not (lo == hi or (ang[i, k] <= lo and g < 0.0)
+                                or (ang[i, k] >= hi and g > 0.0))
+                    for c in range(3):
+                        jac[c, 3 * i + k] = col[c] if keep else 0.0
                     acc = _qmul(acc, _axis_quat(axes[i][k], ang[i, k]))
             else:
                 for k in range(3):
                     ax = np.zeros(3)
                     ax[k] = 1.0
-                    jac[:, 3 * i + k] = _cross(ax, r)
+                    col = _cross(ax, r)
+                    for c in range(3):
+                        jac[c, 3 * i + k] = col[c]
         y = _damped_solve(jac, e, lam)
         d = np.zeros(jac.shape[1])
         for j in range(jac.shape[1]):
@@ -481,7 +533,7 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
             if limited[i]:
                 for k in range(3):
                     ang[i, k] = min(max(ang[i, k] + d[3 * i + k], lim[i, k, 0]), lim[i, k, 1])
-                local[i] = swing_twist_clamp(_from_euler(ang[i], axes[i]), st[i])
+                _set_row(local, i, swing_twist_clamp(_from_euler(ang[i], axes[i]), st[i]))
             else:
                 w = d[3 * i: 3 * i + 3]
                 th = _norm3(w)
@@ -489,9 +541,11 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
                     pq = _parent_q(base_q, wq, i)
                     dq = np.empty(4)
                     dq[0] = math.cos(0.5 * th)
-                    dq[1:] = math.sin(0.5 * th) * w / th
+                    c = math.sin(0.5 * th)
+                    for k in range(3):
+                        dq[1 + k] = c * w[k] / th
                     _turn(local, i, pq, dq)
-                    local[i] = swing_twist_clamp(local[i], st[i])
+                    _set_row(local, i, swing_twist_clamp(local[i], st[i]))
         # the Jacobian used the old world frames for all joints: update them together
         _fk(base_q, base_p, trans, local, wq, wp)
         err, stall = _track(err, _error(wp, target), local, best, stall)
@@ -502,7 +556,7 @@ def _dls(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, max_
                 continue
         if stall >= _STALL:
             break
-    local[:] = best
+    _copy_rows(local, best)
     _fk(base_q, base_p, trans, local, wq, wp)
     return it, _error(wp, target)
 
@@ -521,27 +575,31 @@ def _fabrik(base_q, base_p, trans, local, axes, lim, limited, st, target, tol, m
     pts = np.empty((n + 1, 3))
     while it < max_iter and err > tol:
         it += 1
-        pts[:] = wp
+        _copy_rows(pts, wp)
         root = wp[0].copy()
         # backward: effector to target, each joint pulled toward its child
-        pts[n] = target
+        _set_row(pts, n, target)
         for i in range(n - 1, -1, -1):
-            d = pts[i] - pts[i + 1]
+            d = _sub3(pts[i], pts[i + 1])
             dn = _norm3(d)
             if dn > 1e-300:
-                pts[i] = pts[i + 1] + d * (length[i] / dn)
+                c = length[i] / dn
+                for k in range(3):
+                    pts[i, k] = pts[i + 1, k] + d[k] * c
         # forward: root back in place, each child pulled toward its parent
         pts[0] = root
         for i in range(n):
-            d = pts[i + 1] - pts[i]
+            d = _sub3(pts[i + 1], pts[i])
             dn = _norm3(d)
             if dn > 1e-300:
-                pts[i + 1] = pts[i] + d * (length[i] / dn)
+                c = length[i] / dn
+                for k in range(3):
+                    pts[i + 1, k] = pts[i, k] + d[k] * c
         _apply_positions(base_q, base_p, trans, local, axes, lim, limited, st, pts, wq, wp)
         err, stall = _track(err, _error(wp, target), local, best, stall)
         if stall >= _STALL:
             break
-    local[:] = best
+    _copy_rows(local, best)
     _fk(base_q, base_p, trans, local, wq, wp)
     return it, _error(wp, target)
 
@@ -559,12 +617,12 @@ def _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach,
     deterministic nudge into a bent pose."""
     n = local.shape[0]
     _fk(base_q, base_p, trans, local, wq, wp)
-    e = target - wp[n]
+    e = _sub3(target, wp[n])
     en = _norm3(e)
     if en <= 1e-12 * reach:
         return False
     for i in range(n):
-        if _norm3(_cross(wp[n] - wp[i], e)) > 1e-9 * reach * en:
+        if _norm3(_cross(_sub3(wp[n], wp[i]), e)) > 1e-9 * reach * en:
             return False
     h = np.zeros(3)
     if abs(e[0]) < 0.9 * en:
@@ -572,7 +630,7 @@ def _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach,
     else:
         h[1] = 1.0
     ax = _cross(e, h)
-    ax = ax / _norm3(ax)
+    ax = _div3(ax, _norm3(ax))
     changed = False
     for i in range(min(1, n - 1), n):
         _fk(base_q, base_p, trans, local, wq, wp)
@@ -582,10 +640,12 @@ def _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach,
             sign = 1.0 if s == 0 else -1.0
             dq = np.empty(4)
             dq[0] = math.cos(0.5 * _UNFOLD_ANGLE)
-            dq[1:] = sign * math.sin(0.5 * _UNFOLD_ANGLE) * ax
-            local[i] = old
+            c = sign * math.sin(0.5 * _UNFOLD_ANGLE)
+            for k in range(3):
+                dq[1 + k] = c * ax[k]
+            _set_row(local, i, old)
             _turn(local, i, _parent_q(base_q, wq, i), dq)
-            local[i] = _clamp(local[i], axes[i], lim[i], limited[i], st[i])
+            _set_row(local, i, _clamp(local[i], axes[i], lim[i], limited[i], st[i]))
             c = abs(old[0] * local[i, 0] + old[1] * local[i, 1] + old[2] * local[i, 2]
                     + old[3] * local[i, 3])
             if c < math.cos(0.25 * _UNFOLD_ANGLE):       # turned by more than half the nudge
@@ -594,7 +654,7 @@ def _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach,
         if moved:
             changed = True
         else:
-            local[i] = old
+            _set_row(local, i, old)
     _fk(base_q, base_p, trans, local, wq, wp)
     return changed
 
@@ -609,14 +669,16 @@ def _start(base_q, base_p, trans, local, axes, lim, limited, st, target, any_lim
     reach = 0.0
     for i in range(n):
         reach += _norm3(trans[i + 1])
-    d = target - wp[0]
+    d = _sub3(target, wp[0])
     dist = _norm3(d)
     if dist >= reach and dist > 0.0:
         # out of reach: straight line from the chain root toward the target
         goal = np.empty((n + 1, 3))
-        goal[0] = wp[0]
+        _set_row(goal, np.int64(0), wp[0])     # typed: a literal 0 compiles another variant
         for i in range(n):
-            goal[i + 1] = goal[i] + d * (_norm3(trans[i + 1]) / dist)
+            c = _norm3(trans[i + 1]) / dist
+            for k in range(3):
+                goal[i + 1, k] = goal[i, k] + d[k] * c
         _apply_positions(base_q, base_p, trans, local, axes, lim, limited, st, goal, wq, wp)
         return reach, not any_limited
     _unfold(base_q, base_p, trans, local, axes, lim, limited, st, target, reach, wq, wp)
