@@ -317,18 +317,28 @@ def test_bounding_sphere_clip_keeps_the_hits(name):
     assert hits > 15
 
 
-@pytest.mark.parametrize("name", ["csg", "union", "smooth", "torus"])
+def _grid_tree():
+    """A sampled SDF (not lean: the batch query marches it one ray at a time)."""
+    ax = np.linspace(-1, 1, 21)
+    g = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1)
+    return I.Grid(np.linalg.norm(g, axis=-1) - 0.6, (-1, -1, -1), (1, 1, 1))
+
+
+@pytest.mark.parametrize("name", ["csg", "union", "smooth", "torus", "grid"])
 @pytest.mark.parametrize("relax", [True, False])
 def test_batch_of_lanes_gives_each_ray_the_single_ray_march_bit_for_bit(name, relax):
     """intersect_program_rays marches LANES rays side by side and refills a lane when its
     ray ends; each ray's t must be the one sphere_trace finds alone, bit for bit: rays
     from outside, from inside the solid (the march starts on the far side of a surface),
-    limited by t_min / t_max, and batches shorter than the lanes."""
+    limited by t_min / t_max, and batches shorter than the lanes.  A program with a grid
+    takes the batch's per-ray loop, which must give the same t's too."""
     from cgrender.backends.trace.sphere_tracing import intersect_program_rays
     from cgrender.geometry.implicit import LANES
 
-    tree = _bound_trees()[name] if name != "torus" else _torus_tree()
+    trees = {"torus": _torus_tree, "grid": _grid_tree}
+    tree = trees[name]() if name in trees else _bound_trees()[name]
     prog = I.compile_tree(tree)
+    assert (I.OP_GRID in prog.op) == (name == "grid")     # the per-ray loop, or lanes
     o, d = _rays(300, np.zeros(3), 1.2)
     inner = RNG.uniform(-0.6, 0.6, (60, 3))
     o = np.ascontiguousarray(np.concatenate([o, inner]))

@@ -266,11 +266,12 @@ def _sphere_trace(op, arg, param, start, end, lip, lo, hi, ox, oy, oz, dx, dy, d
 
 
 #: the renderer's per-ray march; ``hot`` (no reference counting: it allocates nothing)
-#: took 0.87-0.93x the time per ray of the counting build on the benchmark shapes
+#: took 0.87-0.93x the time per ray of the counting build on the benchmark shapes.
+#: The batch query's ray loop for programs with grids or expressions (_trace_chunk)
+#: calls this same compiled march, with the renderer's argument types, rather than a
+#: copy inlined in Numba IR: the copy cost 10 s of compile (most of _trace_chunk's
+#: 11.3 s in a cold test run) for a call that passes about 60 words per ray.
 sphere_trace = hot(_sphere_trace)
-#: the same march inlined at the Numba-IR level, for the ray loop of the batch query
-#: (_trace_chunk): a call passes the eight arrays as structs, about 60 words per ray
-_sphere_trace_inline = jit_inline(_sphere_trace)
 
 
 @jit_inline
@@ -563,11 +564,13 @@ def _trace_chunk(op, arg, param, lip, lo, hi, depth, xdepth, origins, directions
     vs = np.empty(depth)
     xs = np.empty((xdepth, 3))
     ds = np.empty((depth, 4))
+    # typed int64 bounds: the renderer's variant of sphere_trace (a literal 0 compiles another)
+    pstart = np.int64(0)
+    pend = np.int64(n)
     for i in range(start, end):
-        hit, t = _sphere_trace_inline(op, arg, param, 0, n, lip, lo, hi, origins[i, 0],
-                                      origins[i, 1], origins[i, 2], directions[i, 0],
-                                      directions[i, 1], directions[i, 2], t_min, t_max, tol,
-                                      max_steps, vs, xs, ds, relax)
+        hit, t = sphere_trace(op, arg, param, pstart, pend, lip, lo, hi, origins[i, 0],
+                              origins[i, 1], origins[i, 2], directions[i, 0], directions[i, 1],
+                              directions[i, 2], t_min, t_max, tol, max_steps, vs, xs, ds, relax)
         out[i] = t if hit else math.inf
 
 
