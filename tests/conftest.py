@@ -37,24 +37,37 @@ def pytest_runtest_makereport(item, call):
                                "test data must be in the repository (tests/data/, assets/)")
 
 
-#: test file -> xdist group: with ``--dist loadgroup`` (pyproject.toml addopts) a group's
-#: tests run on one worker, so its module fixtures are set up once, not once per worker.
-#: test_distributed: one LocalCluster (two worker processes that import cgrender and
-#: load its kernels) instead of one per worker.  Every other test is handed to whichever
-#: worker is free, as with the default ``--dist load``.
-#: The files after it compile test-only kernels (a helper of the test file, an uncached twin)
-#: that their parametrized cases share: on one worker they compile once, not once per worker.
-XDIST_GROUPS = {"test_distributed.py": "dask-cluster",
-                "test_rasterize.py": "rasterize",              # raster_helpers.coverage_count
-                "test_raster_footprint.py": "footprint"}       # the footprint callees' twins
+#: A parallel run (pytest-xdist, ``--dist loadgroup --no-loadscope-reorder`` in
+#: pyproject.toml's addopts) hands out whole test files: every test is in the xdist group
+#: of its file, so a worker runs all of a file's tests.  Handed out one test at a time,
+#: both workers ran neighbouring tests of one file together, and the second waited on
+#: core/compile_lock.py while the first compiled the kernels both needed (about 40 s of
+#: one core idle in a cold run of session 12: test_sphere_tracing 16 s, test_ik 8 s,
+#: test_bvh 6 s, ...).  Whole files also set a module fixture up once (test_distributed's
+#: LocalCluster, two worker processes).
+#:
+#: The files are handed out longest first (then in collection order), so that the last
+#: ones are short and both workers finish together: seconds of one worker for the file,
+#: cold cache, quiet 2-core machine (ctime profile of the suite).  A file not listed
+#: counts as short.
+XDIST_SECONDS = {"test_animate.py": 20, "test_distributed.py": 24, "test_jit.py": 22,
+                 "test_reliability.py": 20, "test_bvh.py": 10, "test_build_cache.py": 10,
+                 "test_accel_stats.py": 10, "test_trace_cost.py": 8, "test_scenes.py": 8,
+                 "test_implicit.py": 8, "test_texture_lookup.py": 7, "test_sphere_tracing.py": 7,
+                 "test_rayscene.py": 7, "test_ik.py": 6, "test_scene_loader.py": 6,
+                 "test_film.py": 6, "test_compile_lock.py": 5, "test_precompile.py": 4,
+                 "test_mocap.py": 4, "test_warmup.py": 9}
 
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return                  # a run without workers keeps the collection order
     for item in items:
-        group = XDIST_GROUPS.get(item.path.name)
-        if group is not None:
-            item.add_marker(pytest.mark.xdist_group(group))
+        item.add_marker(pytest.mark.xdist_group(item.path.name))
+
+    # stable: a file's tests keep their order
+    items.sort(key=lambda item: -XDIST_SECONDS.get(item.path.name, 0))
 
 
 #: a parallel run of at least this many tests warms the kernel cache first (below); a
