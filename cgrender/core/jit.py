@@ -325,56 +325,140 @@ class _CalleeDispatcher(CPUDispatcher):
 
 
 def _callee_flavour(**options):
-    pipeline = options.pop("pipeline_class", None)
-    extra = {} if pipeline is None else {"pipeline_class": pipeline}
+    attribute = options.pop("attribute", None)
+    noalias = options.pop("noalias", False)
+    pipeline = _callee_pipeline(attribute, noalias)
 
     def decorate(fn):
         disp = _CalleeDispatcher(
             py_func=fn, locals={}, targetoptions={"nopython": True, "no_cfunc_wrapper": True,
                                                   "no_cpython_wrapper": True, **options},
-            **extra)
+            pipeline_class=pipeline)
         disp.enable_caching()
+        # the twin keeps the LLVM attribute (same machine code), not the link-only library
+        extra = {} if attribute is None else {
+            "pipeline_class": _callee_pipeline(attribute, noalias, link_only=False)}
         disp._twin_options = {**options, **extra}
         return disp
     return decorate
 
 
-def _llvm_attribute_pipeline(attribute: str, noalias: bool = False):
-    """A Numba compiler whose functions carry the LLVM function attribute ``attribute``
-    (``noinline`` for :data:`outline`, ``alwaysinline`` for :data:`fused`).  It is set
-    on the function's definition while it is lowered, so it travels with the LLVM module
-    every caller links in (also from the cache: the linked module is stored as bitcode,
-    attributes and all).  ``noalias``: every pointer argument is marked ``noalias`` too
-    (Numba's ``noalias`` flag), a promise that no two array arguments share memory."""
+# ------------------------------------------------------------------ link-only libraries
+# A callee's own machine code is never run: it has no Python wrapper, and every caller
+# links the callee's optimised LLVM module into its own and compiles the whole again
+# (Numba's ``add_linking_library``).  Numba still turns each callee's module, with all of
+# its own callees linked in, into machine code, and caches that: a deep call tree pays
+# codegen for every subtree once per level.  A callee's library is therefore link-only:
+# it is optimised as usual (callers link exactly the module they linked before), but
+# never handed to the JIT engine, and the cache stores its linkable bitcode only.
+
+_LINK_ONLY = "cgrender-link-only"
+
+
+def _link_only_library_class():
+    import llvmlite.binding as ll
+    from llvmlite import ir as llvmir
+    from numba.core.codegen import JITCodeLibrary
+
+    class LinkOnlyLibrary(JITCodeLibrary):
+        """A JITCodeLibrary that is linked into callers only (comment above)."""
+
+        def _finalize_final_module(self):
+            self._finalize_dynamic_globals()
+            self._verify_declare_only_symbols()
+            self._add_environments(self._final_module)
+            self._finalized = True
+
+        def _add_environments(self, module):
+            # Numba stores the address of each function's Environment in a global of its
+            # module after compiling or loading it (``codegen.set_env``); only those
+            # globals (no code) go to the engine, so that store has its target
+            names = [gv.name for gv in module.global_variables
+                     if gv.name.startswith("_ZN08NumbaEnv") and not gv.is_declaration]
+            if not names:
+                return
+            env = self._codegen._create_empty_module(self.name + ".env")
+            for name in names:
+                gv = llvmir.GlobalVariable(env, llvmir.IntType(8).as_pointer(), name=name)
+                gv.linkage = "common"
+                gv.initializer = llvmir.Constant(gv.type.pointee, None)
+            mod = ll.parse_assembly(str(env))
+            self._codegen._add_module(mod)
+            self._codegen._engine.finalize_object()
+            self._env_module = mod      # keeps it alive with the library
+
+        def get_pointer_to_function(self, name):
+            self._ensure_finalized()
+            return 0        # no entry point: called from other kernels only
+
+        def serialize_using_object_code(self):
+            self._ensure_finalized()
+            return (self.name, _LINK_ONLY, self._get_module_for_linking().as_bitcode())
+
+    unserialize = JITCodeLibrary._unserialize.__func__
+
+    def _unserialize(cls, codegen, state):
+        name, kind, data = state
+        if kind != _LINK_ONLY:
+            return unserialize(cls, codegen, state)
+        self = LinkOnlyLibrary(codegen, name)
+        self._shared_module = self._final_module = ll.parse_bitcode(data)
+        self._finalize_final_module()
+        return self
+
+    JITCodeLibrary._unserialize = classmethod(_unserialize)
+    return LinkOnlyLibrary
+
+
+_LinkOnlyLibrary = _link_only_library_class()
+
+
+def _callee_pipeline(attribute: str | None = None, noalias: bool = False,
+                     link_only: bool = True):
+    """A Numba compiler for callees: a :data:`_LinkOnlyLibrary` (``link_only``), the LLVM
+    function attribute ``attribute`` (``noinline`` for :data:`outline`, ``alwaysinline``
+    for :data:`fused`) set on the function's definition while it is lowered, so it travels
+    with the LLVM module every caller links in (also from the cache: the linked module is
+    stored as bitcode, attributes and all).  ``noalias``: every pointer argument is marked
+    ``noalias`` too (Numba's ``noalias`` flag), a promise that no two array arguments share
+    memory."""
     from numba.core import lowering
     from numba.core.compiler import CompilerBase, DefaultPassBuilder
     from numba.core.compiler_machinery import register_pass
     from numba.core.typed_passes import NativeLowering
 
-    class AttributeLower(lowering.Lower):
+    class CalleeLower(lowering.Lower):
         def pre_lower(self):
             super().pre_lower()
-            self.function.attributes.add(attribute)
+            if attribute is not None:
+                self.function.attributes.add(attribute)
 
     @register_pass(mutates_CFG=True, analysis_only=False)
-    class AttributeLowering(NativeLowering):
-        _name = f"cgrender_{attribute}_lowering"
+    class CalleeLowering(NativeLowering):
+        _name = f"cgrender_{attribute}_{'link' if link_only else 'jit'}_lowering"
 
         @property
         def lowering_class(self):
-            return AttributeLower
+            return CalleeLower
 
-    class AttributeCompiler(CompilerBase):
+        def run_pass(self, state):
+            if state.library is None and link_only:
+                state.library = _LinkOnlyLibrary(state.targetctx.codegen(),
+                                                 state.func_id.func_qualname)
+                state.library.enable_object_caching()
+            return super().run_pass(state)
+
+    class CalleeCompiler(CompilerBase):
         def define_pipelines(self):
             if noalias:
                 self.state.flags.noalias = True
             pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
-            pm.passes = [(AttributeLowering if p is NativeLowering else p, what)
+            pm.passes = [(CalleeLowering if p is NativeLowering else p, what)
                          for p, what in pm.passes]
             pm.finalize()
             return [pm]
 
-    return AttributeCompiler
+    return CalleeCompiler
 
 
 jit = _flavour()
@@ -401,17 +485,17 @@ hot_callee = _callee_flavour(_nrt=False)
 # 1.45x as long (measured); kept out of line, its helpers can be ordinary compiled
 # functions that LLVM inlines into it, which compiles several times faster than
 # Numba-IR inlining.
-outline = _callee_flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("noinline"))
+outline = _callee_flavour(_nrt=False, attribute="noinline")
 # :data:`outline` for loops over lanes of independent pixels (the fragment stage's
 # spans), made so that LLVM vectorises them: IEEE division (error_model="numpy": x / 0
 # gives inf or nan, without a ZeroDivisionError test and branch after each division)
 # and ``noalias`` array arguments (the caller must never pass one array twice), so
 # loads of one array are not redone after each store to another.
-outline_lanes = _callee_flavour(_nrt=False, error_model="numpy",
-                                pipeline_class=_llvm_attribute_pipeline("noinline", True))
+outline_lanes = _callee_flavour(_nrt=False, error_model="numpy", attribute="noinline",
+                                noalias=True)
 # Always inlined, by LLVM (``alwaysinline``) instead of Numba: compiled once per
 # signature like any function, then LLVM pastes its optimised body into each caller.
-fused = _callee_flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("alwaysinline"))
+fused = _callee_flavour(_nrt=False, attribute="alwaysinline")
 
 
 def warm_marker(name: str) -> Path | None:
