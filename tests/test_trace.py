@@ -255,3 +255,42 @@ def test_same_image_for_any_thread_count(tmp_path):
     finally:
         numba.set_num_threads(old)
     np.testing.assert_array_equal(a, b)
+
+
+def test_features_a_scene_does_not_use_are_not_compiled_and_change_nothing(tmp_path,
+                                                                          monkeypatch):
+    """A scene with no area light and no reflecting or transmitting material traces with
+    TraceScene.area_lights and optics None (their code is left out of the kernel); the
+    kernel with both given (what other scenes compile) renders the very same colours,
+    AOVs, and termination and ray counts."""
+    from cgrender.backends.trace import render as R
+    from cgrender.backends.trace.whitted import MODES
+    from cgrender.scene.build import build_arrays
+    scene = load(tmp_path, LOCAL.format(w=32, h=24, cam="perspective", camopt="fov: 45"),
+                 mode="whitted", shadows=True)
+    arrays = build_arrays(scene)
+    mats = arrays.materials
+    assert R.area_lights_or_none(arrays.lights) is None
+    assert R.optics_or_none(mats, MODES["whitted"]) is None
+    first = (np.arange(mats.kd.shape[0]) == 0)[:, None]     # one material of them
+    mirror = mats._replace(reflectance=np.where(first, 0.1, mats.reflectance))
+    assert R.optics_or_none(mirror, MODES["whitted"]).reflectance is mirror.reflectance
+    assert R.optics_or_none(mirror, MODES["cast"]) is None
+    glass = mats._replace(transmission=np.where(first, 0.5, mats.transmission))
+    assert R.optics_or_none(glass, MODES["whitted"]).transmission is glass.transmission
+
+    def run():
+        stats = {}
+        film = render_trace(arrays, mode="whitted", shadows=True, aovs=("depth", "normal"),
+                            stats=stats)
+        return film, stats
+    pruned, s0 = run()
+    monkeypatch.setattr(R, "area_lights_or_none", lambda lights: lights)
+    monkeypatch.setattr(R, "optics_or_none", lambda m, mode: R.Optics(m.reflectance,
+                                                                       m.transmission, m.ior))
+    full, s1 = run()
+    np.testing.assert_array_equal(pruned.rgb, full.rgb)
+    for k in pruned.aovs:
+        np.testing.assert_array_equal(pruned.aovs[k], full.aovs[k])
+    assert s0["termination"] == s1["termination"] and s0["rays"] == s1["rays"]
+    assert s0["termination"]["diffuse"] > 0

@@ -38,6 +38,14 @@ class TraceSettings(NamedTuple):
     spread: float             # ... growing by this much per unit of path length
 
 
+class Optics(NamedTuple):
+    """The material fields of Whitted's child rays (scene/arrays.py's Materials)."""
+
+    reflectance: np.ndarray   # (n, 3) mirror reflectance kr
+    transmission: np.ndarray  # (n, 3) transmission kt
+    ior: np.ndarray           # (n,) index of refraction
+
+
 class TraceScene(NamedTuple):
     accel: Accel              # over mesh.indices (accel/)
     mesh: Mesh                # the traced triangles (analytic spheres and implicits dropped)
@@ -48,6 +56,11 @@ class TraceScene(NamedTuple):
     frame_textures: Textures | None   # textures/surface.frame_textures(textures)
     shapes: Shapes | None     # implicit surfaces and points (shapes.py); None: neither
     background: np.ndarray    # (3,) float64 linear RGB
+    # Features a scene may not use, None when it does not: their code is then not
+    # compiled (a None-typed argument prunes the callee's body; runtime tests do not)
+    area_lights: Lights | None   # ``lights`` when one is an area light, else None
+    optics: Optics | None     # when a Whitted render may spawn a child ray (a material
+    #                           reflects or transmits), else None
 
 
 class TraceWork(NamedTuple):

@@ -30,8 +30,8 @@ import math
 
 import numpy as np
 
-from ...core.jit import jit
-from ...scene.arrays import PROJ_ORTHOGRAPHIC
+from ...core.jit import fused, jit
+from ...scene.arrays import LIGHT_AREA, PROJ_ORTHOGRAPHIC
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -110,6 +110,26 @@ def light_sample(x, y, s, spp, seed, width, light):
     j = permute(s, spp, key)
     return ((j % cols + random01(seed, pixel, s, dim + 1)) / cols,
             (j // cols + random01(seed, pixel, s, dim + 2)) / rows)
+
+
+@fused
+def place_area_lights(area_lights, lpos, x, y, s, spp, seed, width):
+    """Set ``lpos[i]`` (a sample's light positions) to the point of each area light i that
+    sample s of pixel (x, y) sees: centre + (a - 1/2) u + (b - 1/2) v, (a, b) from
+    :func:`light_sample`.  ``area_lights``: the scene's Lights, or None when none is an
+    area light (the positions stay the point lights', and this compiles to nothing)."""
+    if area_lights is None:
+        return
+    kind = area_lights.kind
+    centre = area_lights.position
+    u = area_lights.u
+    v = area_lights.v
+    for i in range(kind.shape[0]):
+        if kind[i] == LIGHT_AREA:
+            a, b = light_sample(x, y, s, spp, seed, width, i)
+            for c in range(3):
+                lpos[i, c] = (centre[i, c] + (a - 0.5) * np.float64(u[i, c])
+                              + (b - 0.5) * np.float64(v[i, c]))
 
 
 @jit

@@ -39,9 +39,9 @@ from ...scene.arrays import (
     make_view,
 )
 from ...textures.surface import frame_textures, traced_triangle_surface
-from .contract import TraceScene, TraceSettings, TraceWork
+from .contract import Optics, TraceScene, TraceSettings, TraceWork
 from .cost import trace_cost
-from .rays import camera_ray, light_sample, sample_position
+from .rays import camera_ray, place_area_lights, sample_position
 from .shapes import make_shapes, new_shape_scratch
 from .whitted import (
     MODES,
@@ -77,11 +77,6 @@ def trace_rows(y_first, y_last, view, settings, scene, out, counts, work):
     per-sample call, atomic operations on counters both threads share, and LLVM
     optimises the per-sample call tree once, not again in a caller.
     """
-    lights = scene.lights
-    lkind = lights.kind
-    lcen = lights.position
-    lu = lights.u
-    lv = lights.v
     lpos = work.lights.position
     width = view.width
     forward = view.forward
@@ -90,9 +85,6 @@ def trace_rows(y_first, y_last, view, settings, scene, out, counts, work):
     s_first = settings.s_first
     s_last = spp if settings.s_last < 0 else settings.s_last
     inv = 1.0 / spp
-    has_area = False
-    for i in range(lkind.shape[0]):
-        has_area = has_area or lkind[i] == LIGHT_AREA
     for y in range(y_first, y_last):
         work.counts[:] = 0
         for x in range(width):
@@ -108,13 +100,7 @@ def trace_rows(y_first, y_last, view, settings, scene, out, counts, work):
             bnz = 0.0
             for s in range(s_first, s_last):
                 px, py = sample_position(x, y, s, spp, seed, width)
-                if has_area:
-                    for i in range(lkind.shape[0]):
-                        if lkind[i] == LIGHT_AREA:
-                            a, b = light_sample(x, y, s, spp, seed, width, i)
-                            for c in range(3):
-                                lpos[i, c] = (lcen[i, c] + (a - 0.5) * np.float64(lu[i, c])
-                                              + (b - 0.5) * np.float64(lv[i, c]))
+                place_area_lights(scene.area_lights, lpos, x, y, s, spp, seed, width)
                 ox, oy, oz, dx, dy, dz, t0, t1 = camera_ray(view, px, py)
                 r, g, b, t, nx, ny, nz, m, kr, kg, kb = trace_sample(
                     ox, oy, oz, dx, dy, dz, t0, t1, settings, scene, work)
@@ -135,6 +121,22 @@ def trace_rows(y_first, y_last, view, settings, scene, out, counts, work):
                         bnx, bny, bnz)
         for k in range(N_COUNTS):
             counts[y - settings.row0, k] = work.counts[k]
+
+
+def area_lights_or_none(lights: Lights) -> Lights | None:
+    """TraceScene.area_lights: ``lights`` when one of them is an area light, else None."""
+    return lights if bool(np.any(lights.kind == LIGHT_AREA)) else None
+
+
+def optics_or_none(materials, mode: int) -> Optics | None:
+    """TraceScene.optics: the materials' Optics when a hit may spawn a Whitted child ray,
+    else None.  whitted_children spawns none on a material with no transmission > 0 and
+    no reflectance > 0 (NaN counts as neither, as there), nor in ray casting."""
+    if mode != MODES["whitted"]:
+        return None
+    if not (np.any(materials.transmission > 0.0) or not np.all(materials.reflectance <= 0.0)):
+        return None
+    return Optics(materials.reflectance, materials.transmission, materials.ior)
 
 
 def new_work(view, settings, scene, out=None, counts=None) -> TraceWork:
@@ -244,12 +246,15 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
                              spp=int(spp), seed=int(seed), s_first=s_first, s_last=s_last,
                              row0=band0, cone0=float(cone0), spread=float(spread))
     textures = complete_textures(arrays.textures, arrays.materials.kd.shape[0])
+    materials = complete_materials(arrays.materials)
     scene = TraceScene(
         accel=empty_accel(), mesh=traced, spheres=arrays.spheres,
-        materials=complete_materials(arrays.materials), lights=arrays.lights,
+        materials=materials, lights=arrays.lights,
         textures=textures, frame_textures=frame_textures(textures),
         shapes=make_shapes(arrays.implicits, arrays.points, scale),
-        background=np.ascontiguousarray(arrays.background, np.float64))
+        background=np.ascontiguousarray(arrays.background, np.float64),
+        area_lights=area_lights_or_none(arrays.lights),
+        optics=optics_or_none(materials, settings.mode))
     # fewer rows per band when each row is costly (many samples), so the progress bar and
     # its ETA move on a small image with a huge --spp; pixels are seeded by position, so
     # the band size does not change the image

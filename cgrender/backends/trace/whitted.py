@@ -74,7 +74,7 @@ import numpy as np
 
 from ...accel import closest_hit_scratch
 from ...accel.intersect import ray_sphere
-from ...core.jit import hot_callee
+from ...core.jit import fused, hot_callee
 from ...core.vec import normalize3
 from ...scene.arrays import LIGHT_AMBIENT, LIGHT_AREA, LIGHT_POINT
 from ...shading.fresnel import fresnel_dielectric, reflect, refract
@@ -128,7 +128,10 @@ MAX_CUT_LAYERS = 64      # cut-away points a ray passes before it counts as a mi
 def area_light_hit(lights, ox, oy, oz, dx, dy, dz, t_min, t_max):
     """Nearest area light whose emitting side the ray meets in (t_min, t_max):
     (light index or -1, t).  ``lights`` must hold the rectangle centres (the scene's
-    Lights, not a sample's).  Rectangle: centre + s u + r v, |s|, |r| <= 1/2."""
+    Lights, not a sample's), or be None (no area light).  Rectangle: centre + s u + r v,
+    |s|, |r| <= 1/2."""
+    if lights is None:
+        return -1, t_max
     best = -1
     bt = t_max
     kind = lights.kind
@@ -175,7 +178,10 @@ def area_light_hit(lights, ox, oy, oz, dx, dy, dz, t_min, t_max):
 
 @hot_callee
 def area_light_radiance(lights, i):
-    """Radiance of area light i seen from its emitting side: I / |u x v|."""
+    """Radiance of area light i seen from its emitting side: I / |u x v| (0 when
+    ``lights`` is None)."""
+    if lights is None:
+        return 0.0, 0.0, 0.0
     ux = lights.u[i, 0]
     uy = lights.u[i, 1]
     uz = lights.u[i, 2]
@@ -356,6 +362,74 @@ def _spawn(stack, sp, counts, depth, max_depth, min_weight, ox, oy, oz, dx, dy, 
     return sp + 1
 
 
+@fused
+def whitted_children(optics, stack, sp, counts, settings, m, entering, depth, plen,
+                     px, py, pz, sx, sy, sz, gx, gy, gz, nx, ny, nz, dx, dy, dz, wr, wg, wb):
+    """Push the Whitted children of a hit on material m (module docstring) onto ``stack``
+    (``sp`` entries) and return the new size: the refracted ray from p - eps n_g and the
+    mirror ray from s = p + eps n_g, ``plen`` the path length from the camera to their
+    origin (the texture ray cone); rule DIFFUSE is counted when the material neither
+    reflects nor transmits.  ``optics``: the scene's Optics (contract.py), or None when
+    no material reflects or transmits: every hit is then DIFFUSE, and none of the code
+    below is compiled."""
+    if optics is None:
+        counts[DIFFUSE] += 1
+        return sp
+    reflectance = optics.reflectance
+    transmission = optics.transmission
+    ior = optics.ior
+    eps = settings.eps
+    max_depth = settings.max_depth
+    min_weight = settings.min_weight
+    krr = reflectance[m, 0]
+    krg = reflectance[m, 1]
+    krb = reflectance[m, 2]
+    ktr = transmission[m, 0]
+    ktg = transmission[m, 1]
+    ktb = transmission[m, 2]
+    has_t = ktr > 0.0 or ktg > 0.0 or ktb > 0.0
+    if not has_t and krr <= 0.0 and krg <= 0.0 and krb <= 0.0:
+        counts[DIFFUSE] += 1
+        return sp
+    n1 = 1.0
+    n2 = float(ior[m])
+    if not entering:
+        n1, n2 = n2, n1
+    cos_i = -(dx * nx + dy * ny + dz * nz)
+    fres = 0.0
+    ok = False
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    if has_t:
+        ok, tx, ty, tz = refract(dx, dy, dz, nx, ny, nz, n1 / n2)
+        if ok and tx * gx + ty * gy + tz * gz >= 0.0:
+            ok = False  # bent to the wrong side by the shading normal: treat as TIR
+        fres = fresnel_dielectric(cos_i, n1, n2) if ok else 1.0
+    # refracted child
+    if ok:
+        cr = wr * ktr * (1.0 - fres)
+        cg = wg * ktg * (1.0 - fres)
+        cb = wb * ktb * (1.0 - fres)
+        tx, ty, tz = normalize3(tx, ty, tz)
+        sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
+                    px - eps * gx, py - eps * gy, pz - eps * gz, tx, ty, tz, cr, cg, cb,
+                    plen)
+    # mirror child
+    cr = wr * (krr + ktr * fres)
+    cg = wg * (krg + ktg * fres)
+    cb = wb * (krb + ktb * fres)
+    if cr > 0.0 or cg > 0.0 or cb > 0.0:
+        rx, ry, rz = reflect(dx, dy, dz, nx, ny, nz)
+        if rx * gx + ry * gy + rz * gz <= 0.0:
+            # the shading normal sent it below the surface: mirror by n_g
+            rx, ry, rz = reflect(dx, dy, dz, gx, gy, gz)
+        rx, ry, rz = normalize3(rx, ry, rz)
+        sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
+                    sx, sy, sz, rx, ry, rz, cr, cg, cb, plen)
+    return sp
+
+
 @hot_callee
 def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
     """Radiance of one camera ray plus its primary-hit AOVs.
@@ -373,9 +447,6 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
     kd = mats.kd
     ks = mats.ks
     ke = mats.ke
-    reflectance = mats.reflectance
-    transmission = mats.transmission
-    ior = mats.ior
     lights = work.lights
     lkind = lights.kind
     vis = work.vis
@@ -385,8 +456,6 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
     mesh = scene.mesh
     background = scene.background
     mode = settings.mode
-    max_depth = settings.max_depth
-    min_weight = settings.min_weight
     shadows = settings.shadows
     eps = settings.eps
     cone0 = settings.cone0
@@ -433,7 +502,7 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
         hi = t_max if depth == 0 else math.inf
         kind, index, t, b1, b2 = intersect_scene(scene, work, ox, oy, oz, dx, dy, dz, lo, hi)
         counts[RAYS] += 1
-        li, lt = area_light_hit(scene.lights, ox, oy, oz, dx, dy, dz, lo,
+        li, lt = area_light_hit(scene.area_lights, ox, oy, oz, dx, dy, dz, lo,
                                  t if kind != HIT_NONE else hi)
         if li >= 0:   # rule EMITTER: the ray ends on the light with its radiance
             counts[EMITTER] += 1
@@ -443,7 +512,7 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
                 any_ = float(scene.lights.direction[li, 1])
                 anz = float(scene.lights.direction[li, 2])
                 amat = AOV_EMITTER
-            er, eg, eb = area_light_radiance(scene.lights, li)
+            er, eg, eb = area_light_radiance(scene.area_lights, li)
             r += wr * er
             g += wg * eg
             b += wb * eb
@@ -526,51 +595,7 @@ def trace_sample(ox, oy, oz, dx, dy, dz, t_min, t_max, settings, scene, work):
         b += wb * lb
         if mode == MODE_CAST:
             continue
-        # ---- Whitted children
-        krr = reflectance[m, 0]
-        krg = reflectance[m, 1]
-        krb = reflectance[m, 2]
-        ktr = transmission[m, 0]
-        ktg = transmission[m, 1]
-        ktb = transmission[m, 2]
-        has_t = ktr > 0.0 or ktg > 0.0 or ktb > 0.0
-        if not has_t and krr <= 0.0 and krg <= 0.0 and krb <= 0.0:
-            counts[DIFFUSE] += 1
-            continue
-        n1 = 1.0
-        n2 = float(ior[m])
-        if not entering:
-            n1, n2 = n2, n1
-        cos_i = -(dx * nx + dy * ny + dz * nz)
-        fres = 0.0
-        ok = False
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        if has_t:
-            ok, tx, ty, tz = refract(dx, dy, dz, nx, ny, nz, n1 / n2)
-            if ok and tx * gx + ty * gy + tz * gz >= 0.0:
-                ok = False  # bent to the wrong side by the shading normal: treat as TIR
-            fres = fresnel_dielectric(cos_i, n1, n2) if ok else 1.0
-        # refracted child
-        if ok:
-            cr = wr * ktr * (1.0 - fres)
-            cg = wg * ktg * (1.0 - fres)
-            cb = wb * ktb * (1.0 - fres)
-            tx, ty, tz = normalize3(tx, ty, tz)
-            sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
-                        px - eps * gx, py - eps * gy, pz - eps * gz, tx, ty, tz, cr, cg, cb,
-                        plen + t)
-        # mirror child
-        cr = wr * (krr + ktr * fres)
-        cg = wg * (krg + ktg * fres)
-        cb = wb * (krb + ktb * fres)
-        if cr > 0.0 or cg > 0.0 or cb > 0.0:
-            rx, ry, rz = reflect(dx, dy, dz, nx, ny, nz)
-            if rx * gx + ry * gy + rz * gz <= 0.0:
-                # the shading normal sent it below the surface: mirror by n_g
-                rx, ry, rz = reflect(dx, dy, dz, gx, gy, gz)
-            rx, ry, rz = normalize3(rx, ry, rz)
-            sp = _spawn(stack, sp, counts, depth, max_depth, min_weight,
-                        sx, sy, sz, rx, ry, rz, cr, cg, cb, plen + t)
+        sp = whitted_children(scene.optics, stack, sp, counts, settings, m, entering, depth,
+                              plen + t, px, py, pz, sx, sy, sz, gx, gy, gz, nx, ny, nz,
+                              dx, dy, dz, wr, wg, wb)
     return r, g, b, aov_t, anx, any_, anz, amat, akr, akg, akb
