@@ -179,6 +179,56 @@ def test_an_outline_function_stays_a_call_also_when_loaded_from_the_cache(packag
         assert proc.stdout.split() == ["1", "0", str(hits)]
 
 
+PROBE_FLAVOURS = """
+from .jit import band_hot, hot_callee
+
+
+@hot_callee
+def twice(x):
+    return 2.0 * x
+
+
+@band_hot
+def kernel(a, out):
+    for i in range(a.shape[0]):
+        out[i] = twice(a[i]) + 1.0
+"""
+
+RUN_FLAVOURS = """
+import numpy as np
+from cgrender.core import probe_flavours as P
+out = np.zeros(3)
+P.kernel(np.arange(3.0), out)
+hits = sum(P.kernel.stats.cache_hits.values())
+if not hits:    # compiled here (not loaded): what its library and its callee's hold
+    cres = P.kernel.overloads[P.kernel.signatures[0]]
+    wrapper = cres.library._final_module.get_function(cres.fndesc.llvm_cpython_wrapper_name)
+    callee = P.twice.overloads[P.twice.signatures[0]]
+    print(type(callee.library).__name__,
+          callee.library.get_pointer_to_function(callee.fndesc.llvm_func_name),
+          b"optnone" in b" ".join(wrapper.attributes).split())
+print(out.tolist(), hits)
+"""
+
+
+def test_callees_are_linked_only_and_band_wrappers_are_unoptimised(package_copy, tmp_path):
+    """A callee's library has no machine code of its own (core/jit.py: its callers link
+    its module), and a band kernel's Python wrapper is marked ``optnone``; the kernel
+    computes the same, compiled and then loaded from the cache, the callee linked in."""
+    (package_copy / "cgrender" / "core" / "probe_flavours.py").write_text(PROBE_FLAVOURS)
+    env = dict(os.environ, PYTHONPATH=str(package_copy),
+               NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    outs = []
+    for _ in range(2):
+        proc = subprocess.run([sys.executable, "-c", RUN_FLAVOURS], env=env,
+                              capture_output=True, text=True, timeout=120,
+                              cwd=package_copy.parent)
+        assert proc.returncode == 0, proc.stderr
+        outs.append(proc.stdout.splitlines())
+    assert outs[0] == ["LinkOnlyLibrary 0 True", "[1.0, 3.0, 5.0] 0"]
+    assert outs[1] == ["[1.0, 3.0, 5.0] 1"]
+
+
 def _relative_imports(path: Path) -> set[str]:
     """Package-relative paths of the modules ``path`` imports (relative imports only)."""
     rel = path.relative_to(PACKAGE)

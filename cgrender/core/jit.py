@@ -8,7 +8,8 @@ Flavours (each a decorator; all cached on disk)::
                 bundle around each inner call, atomically, on counters the threads share
     @band       releases the GIL (``nogil=True``): kernels over a band of rows or a range
                 of items, run on a pool of Python threads by core/parallel.py instead of
-                ``prange``, whose parallel lowering costs seconds of first-run compile
+                ``prange``, whose parallel lowering costs seconds of first-run compile;
+                their Python wrapper is not optimised (:func:`_pipeline`)
     @parallel   ``prange`` kernels (``parallel=True``): kept only for short, simple
                 loops where a thread pool would not pay
     @jit_numpy_errors   ``error_model="numpy"``: division by zero gives inf / nan
@@ -30,6 +31,8 @@ unboxes every argument (each array of each bundle) from Python objects: both wra
 are lowered, optimised and turned into machine code in every first-run compile, for
 about a tenth of a cold raster render's CPU (measured).  Called from Python anyway (a
 test, a session), such a function runs an uncached twin compiled with the wrapper.
+Their code is compiled into link-only libraries (``_LinkOnlyLibrary``): optimised LLVM
+modules that callers link in, never turned into machine code of their own.
 
 Elsewhere nothing inlines at the Numba-IR level: Numba deep-copies the callee's IR into
 every caller, which cost most of the first-run compile time; LLVM inlines small callees
@@ -327,7 +330,7 @@ class _CalleeDispatcher(CPUDispatcher):
 def _callee_flavour(**options):
     attribute = options.pop("attribute", None)
     noalias = options.pop("noalias", False)
-    pipeline = _callee_pipeline(attribute, noalias)
+    pipeline = _pipeline(attribute, noalias, link_only=True)
 
     def decorate(fn):
         disp = _CalleeDispatcher(
@@ -337,7 +340,7 @@ def _callee_flavour(**options):
         disp.enable_caching()
         # the twin keeps the LLVM attribute (same machine code), not the link-only library
         extra = {} if attribute is None else {
-            "pipeline_class": _callee_pipeline(attribute, noalias, link_only=False)}
+            "pipeline_class": _pipeline(attribute, noalias)}
         disp._twin_options = {**options, **extra}
         return disp
     return decorate
@@ -413,33 +416,57 @@ def _link_only_library_class():
 _LinkOnlyLibrary = _link_only_library_class()
 
 
-def _callee_pipeline(attribute: str | None = None, noalias: bool = False,
-                     link_only: bool = True):
-    """A Numba compiler for callees: a :data:`_LinkOnlyLibrary` (``link_only``), the LLVM
-    function attribute ``attribute`` (``noinline`` for :data:`outline`, ``alwaysinline``
-    for :data:`fused`) set on the function's definition while it is lowered, so it travels
-    with the LLVM module every caller links in (also from the cache: the linked module is
-    stored as bitcode, attributes and all).  ``noalias``: every pointer argument is marked
-    ``noalias`` too (Numba's ``noalias`` flag), a promise that no two array arguments share
-    memory."""
+def _pipeline(attribute: str | None = None, noalias: bool = False, link_only: bool = False,
+              cold_wrapper: bool = False):
+    """A Numba compiler that differs from the default one in its lowering only.
+
+    ``link_only``: the function's library is a :data:`_LinkOnlyLibrary` (callees).
+    ``attribute``: the LLVM function attribute (``noinline`` for :data:`outline`,
+    ``alwaysinline`` for :data:`fused`) set on the function's definition while it is
+    lowered, so it travels with the LLVM module every caller links in (also from the
+    cache: the linked module is stored as bitcode, attributes and all).  ``noalias``:
+    every pointer argument is marked ``noalias`` too (Numba's ``noalias`` flag), a
+    promise that no two array arguments share memory.  ``cold_wrapper``: the Python
+    wrapper is left unoptimised (LLVM ``optnone``), for kernels Python calls a few times
+    per render (:data:`band`): it unboxes every array of every bundle argument, and
+    optimising that code cost more than a second of a cold trace render (the tracer's
+    row kernel takes about a hundred arrays), to save microseconds per call."""
+    from llvmlite import ir as llvmir
     from numba.core import lowering
+    from numba.core.callwrapper import PyCallWrapper
     from numba.core.compiler import CompilerBase, DefaultPassBuilder
     from numba.core.compiler_machinery import register_pass
     from numba.core.typed_passes import NativeLowering
 
-    class CalleeLower(lowering.Lower):
+    class FlavourLower(lowering.Lower):
         def pre_lower(self):
             super().pre_lower()
             if attribute is not None:
                 self.function.attributes.add(attribute)
 
+        def create_cpython_wrapper(self, release_gil=False):
+            if not cold_wrapper or self.genlower:
+                return super().create_cpython_wrapper(release_gil)
+            # numba's CPUContext.create_cpython_wrapper, the wrapper marked optnone
+            ctx, fndesc = self.context, self.fndesc
+            module = ctx.create_module("wrapper")
+            fnty = ctx.call_conv.get_function_type(fndesc.restype, fndesc.argtypes)
+            callee = llvmir.Function(module, fnty, fndesc.llvm_func_name)
+            PyCallWrapper(ctx, module, callee, fndesc, self.env, call_helper=self.call_helper,
+                          release_gil=release_gil).build()
+            wrapper = module.get_global(fndesc.llvm_cpython_wrapper_name)
+            wrapper.attributes.add("noinline")      # optnone requires it
+            wrapper.attributes.add("optnone")
+            self.library.add_ir_module(module)
+
     @register_pass(mutates_CFG=True, analysis_only=False)
-    class CalleeLowering(NativeLowering):
-        _name = f"cgrender_{attribute}_{'link' if link_only else 'jit'}_lowering"
+    class FlavourLowering(NativeLowering):
+        _name = (f"cgrender_{attribute}_{'link' if link_only else 'jit'}"
+                 f"{'_cold' if cold_wrapper else ''}_lowering")
 
         @property
         def lowering_class(self):
-            return CalleeLower
+            return FlavourLower
 
         def run_pass(self, state):
             if state.library is None and link_only:
@@ -448,23 +475,24 @@ def _callee_pipeline(attribute: str | None = None, noalias: bool = False,
                 state.library.enable_object_caching()
             return super().run_pass(state)
 
-    class CalleeCompiler(CompilerBase):
+    class FlavourCompiler(CompilerBase):
         def define_pipelines(self):
             if noalias:
                 self.state.flags.noalias = True
             pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
-            pm.passes = [(CalleeLowering if p is NativeLowering else p, what)
+            pm.passes = [(FlavourLowering if p is NativeLowering else p, what)
                          for p, what in pm.passes]
             pm.finalize()
             return [pm]
 
-    return CalleeCompiler
+    return FlavourCompiler
 
 
 jit = _flavour()
 hot = _flavour(_nrt=False)
-band = _flavour(nogil=True)
-band_hot = _flavour(nogil=True, _nrt=False)
+# the Python wrapper unoptimised (``cold_wrapper``): called a few times per render
+band = _flavour(nogil=True, pipeline_class=_pipeline(cold_wrapper=True))
+band_hot = _flavour(nogil=True, _nrt=False, pipeline_class=_pipeline(cold_wrapper=True))
 parallel = _flavour(parallel=True)
 # Numba-IR inlining, only for the small helpers of the per-sample inner loops (the
 # raster stage's edge functions and the fragment stage's per-sample shading): LLVM does
