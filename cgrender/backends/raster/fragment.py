@@ -860,6 +860,32 @@ def _flush_batch(nb, y, slots_i, slots_f, tf, lanes, lp, levels, zbuf, need_dept
                           lanes[(_L_N + 2) * L + k])
 
 
+@hot_inline
+def _fill_background(out, y, x0, x1, r, g, b):
+    """Pixels x0..x1-1 of row y as store_pixel stores a background pixel of one sample
+    (colour r, g, b times 1 / samples = 1.0, albedo 0, Z +inf, N 0), the outputs' checks
+    made once per run instead of per pixel."""
+    rgb = out.rgb
+    fr = np.float32(r)
+    fg = np.float32(g)
+    fb = np.float32(b)
+    for x in range(x0, x1):
+        rgb[y, x, 0] = fr
+        rgb[y, x, 1] = fg
+        rgb[y, x, 2] = fb
+    if out.albedo.shape[0] != 0:
+        for x in range(x0, x1):
+            for c in range(3):
+                out.albedo[y, x, c] = 0.0
+    if out.z.shape[0] != 0:
+        for x in range(x0, x1):
+            out.z[y, x] = math.inf
+    if out.n.shape[0] != 0:
+        for x in range(x0, x1):
+            for c in range(3):
+                out.n[y, x, c] = 0.0
+
+
 @outline
 def _batch_row(y, screen, scene, vbuf, out, scratch):
     """Row y's background pixels and the pixels of triangles shaded in batches
@@ -899,9 +925,12 @@ def _batch_row(y, screen, scene, vbuf, out, scratch):
     while x < width:
         t = ids[y, x]
         if t < 0:
-            store_pixel(out, y, x, 1.0, bgr, bgg, bgb, 0.0, 0.0, 0.0, math.inf, 0.0, 0.0,
-                        0.0)
-            x += 1
+            # the run of background pixels from x, filled in one loop
+            x1 = x + 1
+            while x1 < width and ids[y, x1] < 0:
+                x1 += 1
+            _fill_background(out, y, x, x1, bgr, bgg, bgb)
+            x = x1
             continue
         if t != ct:
             s = t & (N_SLOTS - 1)

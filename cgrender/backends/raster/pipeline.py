@@ -49,7 +49,7 @@ from .fragment import (
 from .rasterize import bin_triangles, raster_tiles, setup_triangles
 from .splat import resolve_splats, splat_points
 from .visibility import processing_order
-from .zbuffer import clear_buffers
+from .zbuffer import clear_buffers, frame_buffers
 
 TILE = 64          # tile edge in samples
 RASTER_TILES = 8   # tiles per range of the raster stage (taken dynamically by the threads)
@@ -205,7 +205,7 @@ def render_raster(arrays: SceneArrays, *, shading: str = "phong", ssaa: int = 1,
     tile_start, tile_list = bin_triangles(order, bbox, TILE, ntx, nty, nchunks)
     clock.lap("bin")
 
-    zbuf, ids = clear_buffers(hs, ws)
+    zbuf, ids = frame_buffers(hs, ws)     # cleared tile by tile by raster_tiles
     painter = visibility == "painter"
     cutout = Cutout(uvs=mesh.uvs, indices=mesh.indices, material_id=mesh.material_id,
                     source=source, cslot=cslot, cbary=cbary, alpha=mats.alpha,

@@ -35,7 +35,7 @@ from ...core.parallel import run_ranges, split
 from ...core.prefetch import prefetch_row
 from ...textures.surface import is_cut, may_cut, triangle_uv
 from .clip import MAX_CLIP_VERTS, clip_polygon, outcodes
-from .zbuffer import depth_test, depth_write
+from .zbuffer import clear_tile, depth_test, depth_write
 
 HALF_SAMPLE = SUBPIXEL_SCALE // 2
 CSLOT_IDENTITY = -1
@@ -530,9 +530,9 @@ def _cut_sample(cutout, textures, t, f12, f20, f01, q0, q1, q2):
 @band_hot
 def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox,
                  zbuf, ids, overdraw, painter, cutout, textures):
-    """Traverse every triangle binned to tiles first..last-1, writing depth and triangle
-    id per sample (pipeline.py runs ranges of tiles on the thread pool: tiles are
-    disjoint, so there are no races).
+    """Clear tiles first..last-1 of ``zbuf`` and ``ids`` (depth +inf, id -1) and traverse
+    every triangle binned to them, writing depth and triangle id per sample (pipeline.py
+    runs ranges of tiles on the thread pool: tiles are disjoint, so there are no races).
 
     Z-buffer (zbuffer.py): a sample is written when its depth is strictly less than the
     stored one, so among equal depths the earlier triangle (lower slot) wins.  Painter:
@@ -558,6 +558,7 @@ def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, 
         ty0 = (k // ntx) * tile
         tx1 = tx0 + tile - 1
         ty1 = ty0 + tile - 1
+        clear_tile(zbuf, ids, ty0, ty1, tx0, tx1)
         for e in range(tile_start[k], tile_start[k + 1]):
             t = tile_list[e]
             x0 = max(bbox[t, 0], tx0)

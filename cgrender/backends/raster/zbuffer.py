@@ -16,14 +16,49 @@ the fragment stage shades from.
 """
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from ...core.jit import jit_inline
+
+#: frame_buffers keeps a thread's last pair of buffers up to this many samples (128 MB)
+KEEP_SAMPLES = 1 << 24
 
 
 def clear_buffers(hs: int, ws: int):
     """(zbuf, ids) of hs x ws samples: depth +inf, triangle id -1 (background)."""
     return np.full((hs, ws), np.inf, np.float32), np.full((hs, ws), -1, np.int32)
+
+
+_kept = threading.local()
+
+
+def frame_buffers(hs: int, ws: int):
+    """(zbuf, ids) of hs x ws samples, not cleared: rasterize.raster_tiles clears each
+    tile before it draws into it (on the thread pool, while the tile is in cache).
+    The calling thread's last pair when it has this shape and at most KEEP_SAMPLES
+    samples: two new 1080p buffers cost a frame about 10 ms of page faults and
+    filling on one thread (np.full), more than the tiles' clears on all threads."""
+    kept = getattr(_kept, "buffers", None)
+    if kept is not None and kept[0].shape == (hs, ws):
+        return kept
+    kept = np.empty((hs, ws), np.float32), np.empty((hs, ws), np.int32)
+    _kept.buffers = kept if hs * ws <= KEEP_SAMPLES else None
+    return kept
+
+
+@jit_inline
+def clear_tile(zbuf, ids, y0, y1, x0, x1):
+    """Depth +inf and triangle id -1 (background) at samples y0..y1, x0..x1 (inclusive,
+    clamped to the buffers)."""
+    y1 = min(y1, zbuf.shape[0] - 1)
+    x1 = min(x1, zbuf.shape[1] - 1)
+    inf = np.float32(np.inf)
+    for sy in range(y0, y1 + 1):
+        for sx in range(x0, x1 + 1):
+            zbuf[sy, sx] = inf
+            ids[sy, sx] = -1
 
 
 @jit_inline
