@@ -35,7 +35,7 @@ from ...core.parallel import run_ranges, split
 from ...core.prefetch import prefetch_row
 from ...textures.surface import is_cut, may_cut, triangle_uv
 from .clip import MAX_CLIP_VERTS, clip_polygon, outcodes
-from .zbuffer import clear_tile, depth_test, depth_write
+from .zbuffer import clear_tile, depth_select, depth_test, depth_write
 
 HALF_SAMPLE = SUBPIXEL_SCALE // 2
 CSLOT_IDENTITY = -1
@@ -591,8 +591,11 @@ def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, 
                 e12 = edge_function(X1, Y1, X2, Y2, px0, py)
                 e20 = edge_function(X2, Y2, X0, Y0, px0, py)
                 e01 = edge_function(X0, Y0, X1, Y1, px0, py)
+                inside = False
                 for sx in range(x0, x1 + 1):
-                    if (e12 + b12) >= 0 and (e20 + b20) >= 0 and (e01 + b01) >= 0:
+                    # all three >= 0: no sign bit in their bitwise or (one branch)
+                    if ((e12 + b12) | (e20 + b20) | (e01 + b01)) >= 0:
+                        inside = True
                         if count:
                             overdraw[sy, sx] += 1
                         f12 = float(e12)
@@ -603,10 +606,18 @@ def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, 
                         # would let the later triangle win the tie
                         d = np.float32((f12 * w0 + f20 * w1 + f01 * w2)
                                        / (f12 * q0 + f20 * q1 + f01 * q2))
-                        if (depth_test(zbuf, sy, sx, d, painter)
-                                and not (cuts and _cut_sample(cutout, textures, t, f12, f20, f01,
-                                                              q0, q1, q2))):
-                            depth_write(zbuf, ids, sy, sx, d, t)
+                        if cuts:
+                            if (depth_test(zbuf, sy, sx, d, painter)
+                                    and not _cut_sample(cutout, textures, t, f12, f20, f01,
+                                                        q0, q1, q2)):
+                                depth_write(zbuf, ids, sy, sx, d, t)
+                        else:
+                            # the test as a select, stored either way: whether a
+                            # fragment is in front is a coin toss where back faces
+                            # are drawn, a mispredicted branch per fragment
+                            depth_select(zbuf, ids, sy, sx, d, t, painter)
+                    elif inside:
+                        break       # a triangle's samples in a row are one span
                     e12 += step12
                     e20 += step20
                     e01 += step01

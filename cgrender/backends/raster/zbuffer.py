@@ -56,9 +56,10 @@ def clear_tile(zbuf, ids, y0, y1, x0, x1):
     x1 = min(x1, zbuf.shape[1] - 1)
     inf = np.float32(np.inf)
     for sy in range(y0, y1 + 1):
-        for sx in range(x0, x1 + 1):
-            zbuf[sy, sx] = inf
-            ids[sy, sx] = -1
+        # slices: an indexed loop stored sample by sample (each index checked for
+        # wraparound), slices are filled with vector stores
+        zbuf[sy, x0:x1 + 1] = inf
+        ids[sy, x0:x1 + 1] = -1
 
 
 @jit_inline
@@ -73,3 +74,15 @@ def depth_write(zbuf, ids, sy, sx, d, t):
     """Store depth d and screen triangle t at sample (sx, sy)."""
     zbuf[sy, sx] = d
     ids[sy, sx] = t
+
+
+@jit_inline
+def depth_select(zbuf, ids, sy, sx, d, t, painter):
+    """:func:`depth_test`, then :func:`depth_write` when it passes, as selects: both
+    samples are stored either way (the old values when the fragment is behind)."""
+    z = zbuf[sy, sx]
+    front = painter or d < z
+    zbuf[sy, sx] = d if front else z
+    # the id as a blend by a mask: as a select, LLVM made it a branch again
+    m = -np.int32(front)
+    ids[sy, sx] = (np.int32(t) & m) | (ids[sy, sx] & ~m)
