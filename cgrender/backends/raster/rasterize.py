@@ -586,11 +586,21 @@ def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, 
             step20 = -(Y0 - Y2) * SUBPIXEL_SCALE
             step01 = -(Y1 - Y0) * SUBPIXEL_SCALE
             px0 = np.int64(x0) * SUBPIXEL_SCALE + HALF_SAMPLE
+            py0 = np.int64(y0) * SUBPIXEL_SCALE + HALF_SAMPLE
+            # the edge values at (x0, sy), stepped down a sample per row (exact integers)
+            r12 = edge_function(X1, Y1, X2, Y2, px0, py0)
+            r20 = edge_function(X2, Y2, X0, Y0, px0, py0)
+            r01 = edge_function(X0, Y0, X1, Y1, px0, py0)
+            down12 = (X2 - X1) * SUBPIXEL_SCALE
+            down20 = (X0 - X2) * SUBPIXEL_SCALE
+            down01 = (X1 - X0) * SUBPIXEL_SCALE
             for sy in range(y0, y1 + 1):
-                py = np.int64(sy) * SUBPIXEL_SCALE + HALF_SAMPLE
-                e12 = edge_function(X1, Y1, X2, Y2, px0, py)
-                e20 = edge_function(X2, Y2, X0, Y0, px0, py)
-                e01 = edge_function(X0, Y0, X1, Y1, px0, py)
+                e12 = r12
+                e20 = r20
+                e01 = r01
+                r12 += down12
+                r20 += down20
+                r01 += down01
                 inside = False
                 for sx in range(x0, x1 + 1):
                     # all three >= 0: no sign bit in their bitwise or (one branch)
