@@ -134,13 +134,15 @@ def setup_sample_space(vx, vy, faces, ws=WS, hs=HS):
                            H.guard_for(ws, hs), 0.0, 1.0)
 
 
-def raster(order, st, painter, ws=WS, hs=HS, tile=TILE):
+def raster(order, st, painter, ws=WS, hs=HS, tile=TILE, zbuf=None, ids=None):
+    """raster_tiles over every tile, into new buffers or the given ones."""
     fx, fy, q, dep, bbox = st[:5]
     ntx = (ws + tile - 1) // tile
     nty = (hs + tile - 1) // tile
     start, lst = bin_triangles(np.asarray(order, np.int32), bbox, tile, ntx, nty, 3)
-    zbuf = np.full((hs, ws), np.inf, np.float32)
-    ids = np.full((hs, ws), -1, np.int32)
+    if zbuf is None:
+        zbuf = np.full((hs, ws), np.inf, np.float32)
+        ids = np.full((hs, ws), -1, np.int32)
     raster_tiles(0, ntx * nty, tile, ntx, start, lst, fx, fy, q, dep, bbox, zbuf, ids,
                  np.zeros((0, 0), np.int32), painter, no_cutout(1, fx.shape[0]), no_textures(1))
     return zbuf, ids
@@ -204,6 +206,43 @@ def test_whole_mesh_through_tiles_covers_every_sample_once(tiled, painter):
         # each sample is owned by one triangle, so whichever wrote last is that one
         np.testing.assert_array_equal(ids, owner)
         np.testing.assert_allclose(zbuf, 1.0, rtol=1e-6)   # depth = w = 1 everywhere
+
+
+@pytest.mark.parametrize("painter", [True, False])
+def test_tiles_are_cleared_before_they_are_drawn(tiled, painter):
+    # buffers left over from another frame (pipeline.frame_buffers): raster_tiles clears
+    # each tile itself, edge tiles (the grid is no multiple of the tile) included
+    vx, vy, faces, st = tiled
+    half = np.arange(st[0].shape[0] // 2)
+    want_z, want_ids = raster(half, st, painter=painter)
+    assert np.any(want_ids == -1)                 # some background left to clear
+    rng = np.random.default_rng(5)
+    zbuf = rng.uniform(-1.0, 0.5, (HS, WS)).astype(np.float32)    # in front of all
+    ids = rng.integers(0, 99, (HS, WS)).astype(np.int32)
+    raster(half, st, painter, zbuf=zbuf, ids=ids)
+    np.testing.assert_array_equal(ids, want_ids)
+    np.testing.assert_array_equal(zbuf, want_z)
+
+
+def test_nearer_fragment_wins_in_either_drawing_order():
+    # two squares over the same samples at depths 2 and 3 (w = depth): the depth test
+    # keeps the nearer one whichever is drawn first, and its depth
+    vx = np.array([0.0, 9.0, 9.0, 0.0] * 2)
+    vy = np.array([0.0, 0.0, 9.0, 9.0] * 2)
+    w = np.array([2.0] * 4 + [3.0] * 4)
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]], np.int32)
+    clip = np.zeros((8, 4))
+    clip[:, 0] = (2.0 * vx / 9 - 1.0) * w
+    clip[:, 1] = (1.0 - 2.0 * vy / 9) * w
+    clip[:, 3] = w
+    pos = np.zeros((8, 3), np.float32)
+    st = setup_triangles(clip, pos, faces, np.array([0.0, 0.0, 1.0]),
+                         np.array([0.0, 0.0, -1.0]), False, False, 9, 9,
+                         H.guard_for(9, 9), 0.0, 1.0)
+    for order in ([0, 1, 2, 3], [2, 3, 0, 1]):
+        zbuf, ids = raster(order, st, False, 9, 9, 4)
+        assert np.all((ids == 0) | (ids == 1))
+        np.testing.assert_allclose(zbuf, 2.0, rtol=1e-6)
 
 
 def test_shared_edge_through_sample_centres_goes_to_one_side():

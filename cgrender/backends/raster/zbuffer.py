@@ -38,8 +38,9 @@ def frame_buffers(hs: int, ws: int):
     """(zbuf, ids) of hs x ws samples, not cleared: rasterize.raster_tiles clears each
     tile before it draws into it (on the thread pool, while the tile is in cache).
     The calling thread's last pair when it has this shape and at most KEEP_SAMPLES
-    samples: two new 1080p buffers cost a frame about 10 ms of page faults and
-    filling on one thread (np.full), more than the tiles' clears on all threads."""
+    samples.  Filling two new 1080p buffers (np.full) took 3.7 ms of CPU on one
+    thread before the raster stage could start (10 ms of wall time on the loaded
+    machine); the tiles' clears run on every thread, on lines the tile then uses."""
     kept = getattr(_kept, "buffers", None)
     if kept is not None and kept[0].shape == (hs, ws):
         return kept
