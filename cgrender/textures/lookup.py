@@ -76,8 +76,9 @@ import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
-from ..core.jit import fused, hot, hot_inline, jit, jit_inline, outline
+from ..core.jit import fused, hot, hot_inline, jit, jit_inline, outline, outline_lanes
 from ..scene.arrays import (
     FILTER_ANISOTROPIC,
     FILTER_BILINEAR,
@@ -86,6 +87,7 @@ from ..scene.arrays import (
     TEX_CHECKER,
     WRAP_CLAMP,
     WRAP_MIRROR,
+    WRAP_REPEAT,
 )
 
 MAX_ANISOTROPY = 16
@@ -315,6 +317,17 @@ def _bits(typingctx, x):
     def codegen(context, builder, signature, args):
         return builder.bitcast(args[0], ir.IntType(64))
     return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _from_bits(typingctx, b):
+    """The float64 whose bit pattern is the int64 b (the inverse of :func:`_bits`)."""
+    if b != types.int64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+    return types.float64(types.int64), codegen
 
 
 @intrinsic
@@ -595,3 +608,462 @@ def sample_points(tex, t, filt, uvs):
         out[k, 1] = g
         out[k, 2] = b
     return out
+
+
+# ------------------------------------------------------------------ lookups over lanes
+# sample_lanes: the lookup of a batch of lanes (the fragment stage's batches), in
+# stages over all lanes instead of lane after lane, with the same operations per lane.
+LANES = 64      # the most lanes one sample_lanes call takes (the length of its rows)
+_BIG = 9.223372036854775808e18      # 2^63
+
+
+def _stack_row(llvm_type, numba_type):
+    @intrinsic
+    def row(typingctx):
+        array_type = types.Array(numba_type, 1, "C")
+
+        def codegen(context, builder, signature, args):
+            with builder.goto_entry_block():
+                p = builder.alloca(ir.ArrayType(llvm_type, LANES))
+                p.align = 32
+            data = builder.bitcast(p, llvm_type.as_pointer())
+            ary = context.make_array(array_type)(context, builder)
+            itemsize = context.get_constant(types.intp, context.get_abi_sizeof(llvm_type))
+            populate_array(ary, data=data, shape=[context.get_constant(types.intp, LANES)],
+                           strides=[itemsize], itemsize=itemsize, meminfo=None)
+            return ary._getvalue()
+        return array_type(), codegen
+    return row
+
+
+# a row of LANES float64s / int32s on the caller's stack, uninitialised: each call site
+# is an alloca of its own in the function's entry block (so LLVM sees that no two rows
+# overlap, and vectorises the loops over them)
+_row_f64 = _stack_row(ir.DoubleType(), types.float64)
+_row_i32 = _stack_row(ir.IntType(32), types.int32)
+
+
+def _rounding(name):
+    @intrinsic
+    def rounding(typingctx, x):
+        if x != types.float64:
+            return None
+
+        def codegen(context, builder, signature, args):
+            fn = builder.module.declare_intrinsic(name, [ir.DoubleType()])
+            return builder.call(fn, args)
+        return types.float64(types.float64), codegen
+    return rounding
+
+
+# floor(x) and ceil(x) as float64s (llvm.floor, llvm.ceil; Numba's math.floor and
+# math.ceil give int64s)
+_floor = _rounding("llvm.floor")
+_ceil = _rounding("llvm.ceil")
+
+
+@fused
+def _as_int(f):
+    """float(int(f)) for an integral float64 f as x86 converts it: INT64_MIN where it
+    does not fit (NaN, infinities, |f| >= 2^63), without the int64 round trip, which
+    AVX2 cannot vectorise."""
+    return f if (f >= -_BIG and f < _BIG) else -_BIG
+
+
+@fused
+def _int_floor(x):
+    """float(math.floor(x)) as the scalar lookup computes it (math.floor is an int64)."""
+    return _as_int(_floor(x))
+
+
+@fused
+def _wrap_pair_f(xf, fn, inv, wrap):
+    """:func:`wrap_pair` of an integral float64 xf (:func:`_int_floor`) on an axis of fn
+    texels, fn a power of two and inv = 1 / fn: the same indices, as float64, from
+    arithmetic that is exact there (the int64 forms would not vectorise: AVX2 has no
+    int64 multiply or conversion)."""
+    if wrap == WRAP_CLAMP:
+        a = min(max(xf, 0.0), fn - 1.0)
+        b = min(max(xf + 1.0, 0.0), fn - 1.0)
+    elif wrap == WRAP_MIRROR:
+        n2 = fn + fn
+        k = xf - n2 * _floor(xf * (0.5 * inv))
+        k1 = k + 1.0
+        k1 = k1 if k1 < n2 else 0.0
+        a = k if k < fn else n2 - 1.0 - k
+        b = k1 if k1 < fn else n2 - 1.0 - k1
+    else:
+        a = xf - fn * _floor(xf * inv)
+        b = a + 1.0
+        b = b if b < fn else 0.0
+    return a, b
+
+
+@fused
+def _quad_pass(n, ur, vr, base, fw, fh, iw, ih, wrap, o0, o1, o2, o3, fxr, fyr):
+    """Per lane k < n, :func:`_word_bilinear`'s texel words (o0..o3: texels (i0, j0),
+    (i1, j0), (i0, j1), (i1, j1)) and fractions (fxr, fyr) at (ur[k], vr[k]) in the
+    level of fw[k] x fh[k] texels (powers of two; iw, ih their inverses) whose texels
+    start at word base[k]."""
+    for k in range(n):
+        w = fw[k]
+        h = fh[k]
+        x = ur[k] * w - 0.5
+        y = (1.0 - vr[k]) * h - 0.5
+        xf = _int_floor(x)
+        yf = _int_floor(y)
+        fxr[k] = x - xf
+        fyr[k] = y - yf
+        i0, i1 = _wrap_pair_f(xf, w, iw[k], wrap)
+        j0, j1 = _wrap_pair_f(yf, h, ih[k], wrap)
+        r0 = base[k] + 3.0 * (j0 * w)
+        r1 = base[k] + 3.0 * (j1 * w)
+        o0[k] = np.int32(r0 + 3.0 * i0)
+        o1[k] = np.int32(r0 + 3.0 * i1)
+        o2[k] = np.int32(r1 + 3.0 * i0)
+        o3[k] = np.int32(r1 + 3.0 * i1)
+
+
+@fused
+def _quads(n, ur, vr, lv, wrap, o0, o1, o2, o3, fxr, fyr):
+    """:func:`_quad_pass` in the levels of rows lv = (first words, widths, heights and
+    their inverses), with the wrap mode a constant in each loop (a branch on it in the
+    loop would keep LLVM from vectorising it)."""
+    base, fw, fh, iw, ih = lv
+    if wrap == WRAP_CLAMP:
+        _quad_pass(n, ur, vr, base, fw, fh, iw, ih, np.int8(WRAP_CLAMP), o0, o1, o2, o3,
+                   fxr, fyr)
+    elif wrap == WRAP_MIRROR:
+        _quad_pass(n, ur, vr, base, fw, fh, iw, ih, np.int8(WRAP_MIRROR), o0, o1, o2, o3,
+                   fxr, fyr)
+    else:
+        _quad_pass(n, ur, vr, base, fw, fh, iw, ih, np.int8(WRAP_REPEAT), o0, o1, o2, o3,
+                   fxr, fyr)
+
+
+@fused
+def _nearest_pass(n, ur, vr, base, fw, fh, wrap, o0):
+    """Per lane, :func:`_word_nearest`'s texel word (level 0 of fw x fh texels, powers
+    of two, texels from word base)."""
+    for k in range(n):
+        i, _ = _wrap_pair_f(_int_floor(ur[k] * fw), fw, 1.0 / fw, wrap)
+        j, _ = _wrap_pair_f(_int_floor((1.0 - vr[k]) * fh), fh, 1.0 / fh, wrap)
+        o0[k] = np.int32(base + 3.0 * (j * fw + i))
+
+
+@fused
+def _power_of_two(n):
+    return n & (n - 1) == 0
+
+
+@outline_lanes
+def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, stride,
+                 src, dst):
+    """:func:`_sample_compiled` over lanes: for k < n (at most LANES),
+    ``lanes[(dst + c) * stride + k]`` = channel c of the lookup at u, v, du/dx, dv/dx,
+    du/dy, dv/dy = ``lanes[(src + 0..5) * stride + k]``, the same value to the last
+    bit.  Rows src .. src + 5 and dst .. dst + 2 must not overlap.
+
+    One call for the lanes, in stages over all of them, so that several lookups are in
+    flight at once and the arithmetic vectorises: the level and blend fraction of every
+    lane (math.log2 in a loop of its own: it is a libm call), the texel words and
+    fractions of its one or two levels (:func:`_quad_pass`: exact float64 arithmetic
+    that LLVM vectorises), then the texels read and blended lane by lane
+    (:func:`_quad`).  Image textures whose level 0 is a power of two on both axes (so
+    every level is); checkers, other sizes and anisotropic filtering call
+    _sample_compiled lane by lane."""
+    row0 = 4 + 4 * first
+    w0 = _word(table, row0 + 1)
+    h0 = _word(table, row0 + 2)
+    if (is_checker or n > LANES
+            or not (_power_of_two(w0) and _power_of_two(h0))):
+        for k in range(n):
+            r, g, b = _sample_compiled(
+                table, t, first, n_levels, is_checker, wrap, filt,
+                lanes[src * stride + k], lanes[(src + 1) * stride + k],
+                lanes[(src + 2) * stride + k], lanes[(src + 3) * stride + k],
+                lanes[(src + 4) * stride + k], lanes[(src + 5) * stride + k])
+            lanes[dst * stride + k] = r
+            lanes[(dst + 1) * stride + k] = g
+            lanes[(dst + 2) * stride + k] = b
+        return
+    ur = lanes[src * stride:src * stride + n]
+    vr = lanes[(src + 1) * stride:(src + 1) * stride + n]
+    out_r = lanes[dst * stride:dst * stride + n]
+    out_g = lanes[(dst + 1) * stride:(dst + 1) * stride + n]
+    out_b = lanes[(dst + 2) * stride:(dst + 2) * stride + n]
+    sw = float(w0)
+    sh = float(h0)
+    base0 = float(_word(table, row0))
+    o0 = _row_i32()
+    if filt == FILTER_NEAREST:
+        if wrap == WRAP_CLAMP:
+            _nearest_pass(n, ur, vr, base0, sw, sh, np.int8(WRAP_CLAMP), o0)
+        elif wrap == WRAP_MIRROR:
+            _nearest_pass(n, ur, vr, base0, sw, sh, np.int8(WRAP_MIRROR), o0)
+        else:
+            _nearest_pass(n, ur, vr, base0, sw, sh, np.int8(WRAP_REPEAT), o0)
+        for k in range(n):
+            r, g, b = _word_texel(table, o0[k])
+            out_r[k] = r
+            out_g[k] = g
+            out_b[k] = b
+        return
+    o1 = _row_i32()
+    o2 = _row_i32()
+    o3 = _row_i32()
+    fxr = _row_f64()
+    fyr = _row_f64()
+    la = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
+    if filt == FILTER_BILINEAR:
+        iw0 = 1.0 / sw
+        ih0 = 1.0 / sh
+        for k in range(n):
+            la[0][k] = base0
+            la[1][k] = sw
+            la[2][k] = sh
+            la[3][k] = iw0
+            la[4][k] = ih0
+        _quads(n, ur, vr, la, wrap, o0, o1, o2, o3, fxr, fyr)
+        for k in range(n):
+            r, g, b = _quad(table, o0[k], o1[k], o2[k], o3[k], fxr[k], fyr[k])
+            out_r[k] = r
+            out_g[k] = g
+            out_b[k] = b
+        return
+    if filt == FILTER_TRILINEAR:
+        _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src, la,
+                         o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b)
+    else:
+        _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src,
+                           o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b)
+
+
+@fused
+def _two_levels(table, n, o0, o1, o2, o3, fxr, fyr, p0, p1, p2, p3, gxr, gyr, fr,
+                out_r, out_g, out_b):
+    """Per lane k < n, the bilinear of texels o0..o3 at fractions fxr, fyr, blended by
+    fr with the bilinear of texels p0..p3 (fractions gxr, gyr) where fr != 0:
+    _sample_compiled's one probe of one or two levels."""
+    for k in range(n):
+        pr, pg, pb = _quad(table, o0[k], o1[k], o2[k], o3[k], fxr[k], fyr[k])
+        f = fr[k]
+        if f != 0.0:
+            qr, qg, qb = _quad(table, p0[k], p1[k], p2[k], p3[k], gxr[k], gyr[k])
+            pr = lerp(f, pr, qr)
+            pg = lerp(f, pg, qg)
+            pb = lerp(f, pb, qb)
+        out_r[k] = pr
+        out_g[k] = pg
+        out_b[k] = pb
+
+
+@fused
+def _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src, la,
+                     o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b):
+    """sample_lanes' trilinear filtering: _sample_compiled's isotropic branch, the level
+    d = floor(lod) from the exponent bits of w2 (the footprint length squared), the
+    blend fraction f from math.log2 (la: the level rows of level d, filled here)."""
+    ur = lanes[src * stride:src * stride + n]
+    vr = lanes[(src + 1) * stride:(src + 1) * stride + n]
+    ax_r = lanes[(src + 2) * stride:(src + 2) * stride + n]
+    ay_r = lanes[(src + 3) * stride:(src + 3) * stride + n]
+    bx_r = lanes[(src + 4) * stride:(src + 4) * stride + n]
+    by_r = lanes[(src + 5) * stride:(src + 5) * stride + n]
+    top = n_levels - 1
+    w2r = _row_f64()
+    dr = _row_f64()
+    lb = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
+    for k in range(n):
+        ax = ax_r[k] * sw
+        ay = ay_r[k] * sh
+        bx = bx_r[k] * sw
+        by = by_r[k] * sh
+        w2 = max(ax * ax + ay * ay, bx * bx + by * by)
+        big = w2 > 1.0
+        d = min((((_bits(w2) >> 52) & 0x7FF) - 1023) >> 1, top)
+        d = d if big else 0
+        need = big and d < top
+        w2r[k] = w2
+        dr[k] = float(d) if need else -1.0     # -1: no blend
+        _level_rows(table, row0, sw, sh, d, la, k)
+        _level_rows(table, row0, sw, sh, d + 1 if need else d, lb, k)
+    # the blend fraction, lane by lane (a libm call)
+    fr = _row_f64()
+    for k in range(n):
+        d = dr[k]
+        fr[k] = 0.5 * math.log2(w2r[k]) - d if d >= 0.0 else 0.0
+    _quads(n, ur, vr, la, wrap, o0, o1, o2, o3, fxr, fyr)
+    p0 = _row_i32()
+    p1 = _row_i32()
+    p2 = _row_i32()
+    p3 = _row_i32()
+    gxr = _row_f64()
+    gyr = _row_f64()
+    _quads(n, ur, vr, lb, wrap, p0, p1, p2, p3, gxr, gyr)
+    _two_levels(table, n, o0, o1, o2, o3, fxr, fyr, p0, p1, p2, p3, gxr, gyr, fr,
+                out_r, out_g, out_b)
+
+
+@fused
+def _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src,
+                       o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b):
+    """sample_lanes' anisotropic filtering: _sample_compiled's probes.  Per lane, the
+    number of probes N, their level and blend fraction (vectorised, then math.log2
+    lane by lane); lanes of one probe (N = 1) are then filtered as trilinear lanes are
+    (compacted into rows of their own), and the N >= 2 probes of the other lanes, one
+    level each, in chunks of LANES probes, summed per lane in probe order and scaled by
+    1 / N."""
+    ur = lanes[src * stride:src * stride + n]
+    vr = lanes[(src + 1) * stride:(src + 1) * stride + n]
+    ax_r = lanes[(src + 2) * stride:(src + 2) * stride + n]
+    ay_r = lanes[(src + 3) * stride:(src + 3) * stride + n]
+    bx_r = lanes[(src + 4) * stride:(src + 4) * stride + n]
+    by_r = lanes[(src + 5) * stride:(src + 5) * stride + n]
+    top = n_levels - 1
+    isw = 1.0 / sw
+    ish = 1.0 / sh
+    nr = _row_f64()     # N
+    wr = _row_f64()     # the log2 argument: w2 (isotropic) or the probe width
+    dr = _row_f64()     # the level from the exponent bits, -1 - d where no log2 is due
+    mur = _row_f64()    # the major axis in uv units
+    mvr = _row_f64()
+    for k in range(n):
+        ax = ax_r[k] * sw
+        ay = ay_r[k] * sh
+        bx = bx_r[k] * sw
+        by = by_r[k] * sh
+        la2 = ax * ax + ay * ay
+        lb2 = bx * bx + by * by
+        iso = max(la2, lb2) <= 1.0
+        la = math.sqrt(la2)
+        lb = math.sqrt(lb2)
+        swap = lb > la
+        mx = bx if swap else ax
+        my = by if swap else ay
+        l1 = lb if swap else la
+        l2 = la if swap else lb
+        ratio = l1 / max(l2, _TINY)
+        c = min(_as_int(_ceil(ratio - 1e-9)), float(MAX_ANISOTROPY))
+        nf = max(c, 1.0)
+        width = max(l1 / nf, l2)
+        d = min(((_bits(width) >> 52) & 0x7FF) - 1023, top)
+        big = width > 1.0
+        # isotropic (magnification): level 0, one probe
+        nr[k] = 1.0 if iso else nf
+        wr[k] = width
+        dr[k] = -1.0 if (iso or not big) else (float(d) if d < top else -1.0 - d)
+        mur[k] = mx * isw
+        mvr[k] = my * ish
+    # per lane: the level (N >= 2: bilinear in the nearest one) and the blend fraction
+    # (N = 1), then the lane's probes: N = 1 lanes into the rows t*, the others' probes
+    # into the rows p*, filtered and summed each time LANES of them are recorded
+    fr = _row_f64()
+    tu = _row_f64()
+    tv = _row_f64()
+    ti = _row_i32()
+    la = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
+    lb = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
+    pu = _row_f64()
+    pv = _row_f64()
+    pi = _row_i32()
+    pl = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
+    acc_r = _row_f64()
+    acc_g = _row_f64()
+    acc_b = _row_f64()
+    nt = 0
+    npr = 0
+    for k in range(n):
+        d = dr[k]
+        nk = nr[k]
+        f = 0.0
+        if d >= 0.0:
+            g = math.log2(wr[k]) - d
+            if nk == 1.0:
+                f = g
+            elif g >= 0.5:
+                d += 1.0
+        elif d < -1.0:
+            d = -1.0 - d     # the top level
+        else:
+            d = 0.0
+        di = int(d)
+        if nk == 1.0:
+            tu[nt] = ur[k]
+            tv[nt] = vr[k]
+            ti[nt] = k
+            fr[nt] = f
+            _level_rows(table, row0, sw, sh, di, la, nt)
+            _level_rows(table, row0, sw, sh, di + 1 if f != 0.0 else di, lb, nt)
+            nt += 1
+            continue
+        acc_r[k] = 0.0
+        acc_g[k] = 0.0
+        acc_b[k] = 0.0
+        nki = int(nk)
+        for j in range(nki):
+            s = (j + 0.5) / nki - 0.5
+            pu[npr] = ur[k] + s * mur[k]
+            pv[npr] = vr[k] + s * mvr[k]
+            pi[npr] = k
+            _level_rows(table, row0, sw, sh, di, pl, npr)
+            npr += 1
+            if npr == LANES:
+                _probes(table, npr, pu, pv, pl, pi, wrap, o0, o1, o2, o3, fxr, fyr,
+                        acc_r, acc_g, acc_b)
+                npr = 0
+    if npr > 0:
+        _probes(table, npr, pu, pv, pl, pi, wrap, o0, o1, o2, o3, fxr, fyr, acc_r, acc_g,
+                acc_b)
+    for k in range(n):
+        nk = nr[k]
+        if nk != 1.0:
+            inv = 1.0 / int(nk)
+            out_r[k] = acc_r[k] * inv
+            out_g[k] = acc_g[k] * inv
+            out_b[k] = acc_b[k] * inv
+    if nt > 0:
+        _quads(nt, tu, tv, la, wrap, o0, o1, o2, o3, fxr, fyr)
+        p0 = _row_i32()
+        p1 = _row_i32()
+        p2 = _row_i32()
+        p3 = _row_i32()
+        gxr = _row_f64()
+        gyr = _row_f64()
+        _quads(nt, tu, tv, lb, wrap, p0, p1, p2, p3, gxr, gyr)
+        _two_levels(table, nt, o0, o1, o2, o3, fxr, fyr, p0, p1, p2, p3, gxr, gyr, fr,
+                    acc_r, acc_g, acc_b)     # rows free again: a scratch for the results
+        for j in range(nt):
+            k = ti[j]
+            out_r[k] = acc_r[j]
+            out_g[k] = acc_g[j]
+            out_b[k] = acc_b[j]
+
+
+@fused
+def _probes(table, m, pu, pv, pl, pi, wrap, o0, o1, o2, o3, fxr, fyr, acc_r, acc_g,
+            acc_b):
+    """The m probes recorded (uv pu, pv in the level of rows pl, for lane pi): their
+    bilinears added to their lanes' sums, in order."""
+    _quads(m, pu, pv, pl, wrap, o0, o1, o2, o3, fxr, fyr)
+    for j in range(m):
+        r, g, b = _quad(table, o0[j], o1[j], o2[j], o3[j], fxr[j], fyr[j])
+        k = pi[j]
+        acc_r[k] += r
+        acc_g[k] += g
+        acc_b[k] += b
+
+
+@fused
+def _level_rows(table, row0, sw, sh, d, lv, k):
+    """Lane k of the level rows lv (first word, width, height, 1 / width, 1 / height)
+    for level d of the texture whose level 0 (sw x sh texels, powers of two) has its
+    row at word row0: level d is max(1, sw 2^-d) x max(1, sh 2^-d) (mipmap.level_sizes)."""
+    scale = _from_bits((1023 - d) << 52)        # 2^-d
+    w = max(sw * scale, 1.0)
+    h = max(sh * scale, 1.0)
+    lv[0][k] = float(_word(table, row0 + 4 * d))
+    lv[1][k] = w
+    lv[2][k] = h
+    lv[3][k] = _from_bits(0x7FE0000000000000 - _bits(w))     # 1 / w, exact
+    lv[4][k] = _from_bits(0x7FE0000000000000 - _bits(h))

@@ -74,7 +74,7 @@ from ...scene.arrays import (
 )
 from ...shading.blinn_phong import MAX_INT_EXPONENT
 from ...shading.shade import shade_lit, shade_point_colors
-from ...textures.lookup import _sample_compiled, sample
+from ...textures.lookup import sample, sample_lanes
 from ...textures.surface import (
     frame_normal,
     has_frame_map,
@@ -648,15 +648,10 @@ def _gather_batch(nb, y, slots_i, slots_f, lanes, levels):
         checker = slots_i[s0, _TI_K + 3] != 0
         wrap = np.int8(slots_i[s0, _TI_K + 4])
         filt = np.int64(slots_i[s0, _TI_K + 5])
-        table = levels.ctypes.data
-        for k in range(nb):
-            r, g, b = _sample_compiled(table, t, first, nlev, checker, wrap, filt,
-                                       lanes[_L_X * L + k], lanes[_L_S * L + k],
-                                       lanes[_L_E * L + k], lanes[(_L_E + 1) * L + k],
-                                       lanes[(_L_E + 2) * L + k], lanes[_L_D * L + k])
-            lanes[_L_KD * L + k] = r
-            lanes[(_L_KD + 1) * L + k] = g
-            lanes[(_L_KD + 2) * L + k] = b
+        # all lanes in one call (textures/lookup.sample_lanes): uv and footprint in rows
+        # _L_X .. _L_D, kd into rows _L_KD
+        sample_lanes(levels.ctypes.data, t, first, nlev, checker, wrap, filt, np.int64(nb),
+                     lanes, np.int64(L), np.int64(_L_X), np.int64(_L_KD))
     else:
         kdr = slots_f[s0, _TF_M]
         kdg = slots_f[s0, _TF_M + 1]
