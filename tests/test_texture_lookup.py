@@ -247,3 +247,50 @@ def test_level_table_words():
     np.testing.assert_array_equal(rebuilt.levels, words)
     # and the checker reads its parameters from it
     np.testing.assert_allclose(_s(tex, A.FILTER_NEAREST, 0.3, 0.1, t=2), c1)
+
+
+def _lanes_lookup(tex, filt, fp, stride=64):
+    """lookup.sample_lanes on the rows of fp (k <= 64, 6) laid out as the fragment
+    stage's lanes: (u, v, footprint) in rows 2..7, the result read from rows 9..11."""
+    lanes = np.full(13 * stride, 7.0)
+    for c in range(6):
+        lanes[(2 + c) * stride:(2 + c) * stride + len(fp)] = fp[:, c]
+    L.sample_lanes(tex.levels.ctypes.data, np.int64(0), tex.first_level[0],
+                   tex.n_levels[0], tex.kind[0] == A.TEX_CHECKER, tex.wrap[0],
+                   np.int64(filt), np.int64(len(fp)), lanes, np.int64(stride), np.int64(2),
+                   np.int64(9))
+    return lanes[9 * stride:12 * stride].reshape(3, stride)[:, :len(fp)].T
+
+
+@pytest.mark.parametrize("wrap", ["repeat", "clamp", "mirror"])
+def test_lanes_lookup_matches_the_compiled_lookup_bit_for_bit(wrap):
+    """sample_lanes, the batched fragment stage's lookup (levels, texel words and
+    fractions computed in float64 over all lanes at once), gives _sample_compiled's
+    value to the last bit under every filter: on power-of-two textures (the staged
+    path), an odd-sized one and a checker (lane by lane), at random uvs and footprints,
+    strongly anisotropic ones (up to 16 probes, more than 64 probes a batch), and
+    uvs the staged path leaves to the lane-by-lane one (NaN, infinite, huge)."""
+    rng = np.random.default_rng(5)
+    odd = [
+        [np.nan, 0.5, 0.01, 0.0, 0.0, 0.01], [np.inf, 0.5, 0.0, 0.0, 0.0, 0.0],
+        [1e30, -1e30, 1.0, 1.0, 1.0, 1.0], [0.5, 0.5, np.nan, 0.0, 0.0, 0.0],
+        [1e17, -1e17, 1e-3, 5e-3, 0.0, 1e-3], [-3.2, 7.7, 0.0, 0.0, 0.0, 0.0]]
+    for img, check in ((rng.random((16, 32, 3)), False), (rng.random((64, 64, 3)), False),
+                       (rng.random((5, 12, 3)), False), (None, True)):
+        if check:
+            tex = atlas_of(checkers=[((4.0, 2.0), ([0.9, 0.8, 0.7], [0.1, 0.2, 0.05]))],
+                           wrap=wrap)
+            size = 8
+        else:
+            tex = atlas_of(img, wrap=wrap)
+            size = max(img.shape[:2])
+        fp = _random_footprints(rng, 64 * 4, size)
+        thin = fp[64:128]
+        thin[:, 4:6] = thin[:, 2:4] * rng.uniform(0.02, 0.5, (64, 1))[:, ::-1] * [1, -1]
+        batches = [fp[k:k + 64] for k in range(0, len(fp), 64)] + [fp[:5], np.array(odd)]
+        for filt in (A.FILTER_NEAREST, A.FILTER_BILINEAR, A.FILTER_TRILINEAR,
+                     A.FILTER_ANISOTROPIC):
+            for rows in batches:
+                got = _lanes_lookup(tex, filt, rows)
+                want = np.array([_s(tex, filt, r[0], r[1], tuple(r[2:])) for r in rows])
+                np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))

@@ -615,6 +615,7 @@ def sample_points(tex, t, filt, uvs):
 # stages over all lanes instead of lane after lane, with the same operations per lane.
 LANES = 64      # the most lanes one sample_lanes call takes (the length of its rows)
 _BIG = 9.223372036854775808e18      # 2^63
+_UV_RANGE = 2.0 ** 50
 
 
 def _stack_row(llvm_type, numba_type):
@@ -671,14 +672,8 @@ def _as_int(f):
 
 
 @fused
-def _int_floor(x):
-    """float(math.floor(x)) as the scalar lookup computes it (math.floor is an int64)."""
-    return _as_int(_floor(x))
-
-
-@fused
 def _wrap_pair_f(xf, fn, inv, wrap):
-    """:func:`wrap_pair` of an integral float64 xf (:func:`_int_floor`) on an axis of fn
+    """:func:`wrap_pair` of an integral float64 xf (|xf| < 2^53) on an axis of fn
     texels, fn a power of two and inv = 1 / fn: the same indices, as float64, from
     arithmetic that is exact there (the int64 forms would not vectorise: AVX2 has no
     int64 multiply or conversion)."""
@@ -710,8 +705,8 @@ def _quad_pass(n, ur, vr, base, fw, fh, iw, ih, wrap, o0, o1, o2, o3, fxr, fyr):
         h = fh[k]
         x = ur[k] * w - 0.5
         y = (1.0 - vr[k]) * h - 0.5
-        xf = _int_floor(x)
-        yf = _int_floor(y)
+        xf = _floor(x)
+        yf = _floor(y)
         fxr[k] = x - xf
         fyr[k] = y - yf
         i0, i1 = _wrap_pair_f(xf, w, iw[k], wrap)
@@ -724,12 +719,12 @@ def _quad_pass(n, ur, vr, base, fw, fh, iw, ih, wrap, o0, o1, o2, o3, fxr, fyr):
         o3[k] = np.int32(r1 + 3.0 * i1)
 
 
-@fused
-def _quads(n, ur, vr, lv, wrap, o0, o1, o2, o3, fxr, fyr):
-    """:func:`_quad_pass` in the levels of rows lv = (first words, widths, heights and
-    their inverses), with the wrap mode a constant in each loop (a branch on it in the
-    loop would keep LLVM from vectorising it)."""
-    base, fw, fh, iw, ih = lv
+@outline_lanes
+def _quad_rows(n, ur, vr, base, fw, fh, iw, ih, wrap, o0, o1, o2, o3, fxr, fyr):
+    """:func:`_quad_pass` with the wrap mode a constant in each loop (a branch on it in
+    the loop would keep LLVM from vectorising it).  Compiled once and called (once per
+    pass over a batch's lanes): inlined, its five call sites made sample_lanes' machine
+    code several times longer."""
     if wrap == WRAP_CLAMP:
         _quad_pass(n, ur, vr, base, fw, fh, iw, ih, np.int8(WRAP_CLAMP), o0, o1, o2, o3,
                    fxr, fyr)
@@ -742,12 +737,20 @@ def _quads(n, ur, vr, lv, wrap, o0, o1, o2, o3, fxr, fyr):
 
 
 @fused
+def _quads(n, ur, vr, lv, wrap, o0, o1, o2, o3, fxr, fyr):
+    """:func:`_quad_rows` in the levels of rows lv = (first words, widths, heights and
+    their inverses)."""
+    _quad_rows(np.int64(n), ur, vr, lv[0], lv[1], lv[2], lv[3], lv[4], wrap, o0, o1, o2,
+               o3, fxr, fyr)
+
+
+@fused
 def _nearest_pass(n, ur, vr, base, fw, fh, wrap, o0):
     """Per lane, :func:`_word_nearest`'s texel word (level 0 of fw x fh texels, powers
     of two, texels from word base)."""
     for k in range(n):
-        i, _ = _wrap_pair_f(_int_floor(ur[k] * fw), fw, 1.0 / fw, wrap)
-        j, _ = _wrap_pair_f(_int_floor((1.0 - vr[k]) * fh), fh, 1.0 / fh, wrap)
+        i, _ = _wrap_pair_f(_floor(ur[k] * fw), fw, 1.0 / fw, wrap)
+        j, _ = _wrap_pair_f(_floor((1.0 - vr[k]) * fh), fh, 1.0 / fh, wrap)
         o0[k] = np.int32(base + 3.0 * (j * fw + i))
 
 
@@ -775,8 +778,20 @@ def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, st
     row0 = 4 + 4 * first
     w0 = _word(table, row0 + 1)
     h0 = _word(table, row0 + 2)
-    if (is_checker or n > LANES
-            or not (_power_of_two(w0) and _power_of_two(h0))):
+    sw = float(w0)
+    sh = float(h0)
+    one_by_one = is_checker or n > LANES or not (_power_of_two(w0) and _power_of_two(h0))
+    if not one_by_one:
+        ur = lanes[src * stride:src * stride + n]
+        vr = lanes[(src + 1) * stride:(src + 1) * stride + n]
+        # uvs that keep every texel position below 2^50 in magnitude (so the floor of
+        # x = u w - 1/2 is what int64 floors give) and finite: else lane by lane
+        lim = _UV_RANGE / max(sw, sh)
+        bad = 0
+        for k in range(n):
+            bad += 0 if (abs(ur[k]) <= lim) & (abs(vr[k]) <= lim) else 1
+        one_by_one = bad > 0
+    if one_by_one:
         for k in range(n):
             r, g, b = _sample_compiled(
                 table, t, first, n_levels, is_checker, wrap, filt,
@@ -787,13 +802,9 @@ def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, st
             lanes[(dst + 1) * stride + k] = g
             lanes[(dst + 2) * stride + k] = b
         return
-    ur = lanes[src * stride:src * stride + n]
-    vr = lanes[(src + 1) * stride:(src + 1) * stride + n]
     out_r = lanes[dst * stride:dst * stride + n]
     out_g = lanes[(dst + 1) * stride:(dst + 1) * stride + n]
     out_b = lanes[(dst + 2) * stride:(dst + 2) * stride + n]
-    sw = float(w0)
-    sh = float(h0)
     base0 = float(_word(table, row0))
     o0 = _row_i32()
     if filt == FILTER_NEAREST:
@@ -890,9 +901,14 @@ def _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src,
         _level_rows(table, row0, sw, sh, d + 1 if need else d, lb, k)
     # the blend fraction, lane by lane (a libm call)
     fr = _row_f64()
+    blends = 0
     for k in range(n):
         d = dr[k]
-        fr[k] = 0.5 * math.log2(w2r[k]) - d if d >= 0.0 else 0.0
+        f = 0.0
+        if d >= 0.0:
+            f = 0.5 * math.log2(w2r[k]) - d
+            blends += 1
+        fr[k] = f
     _quads(n, ur, vr, la, wrap, o0, o1, o2, o3, fxr, fyr)
     p0 = _row_i32()
     p1 = _row_i32()
@@ -900,7 +916,8 @@ def _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src,
     p3 = _row_i32()
     gxr = _row_f64()
     gyr = _row_f64()
-    _quads(n, ur, vr, lb, wrap, p0, p1, p2, p3, gxr, gyr)
+    if blends > 0:      # else no lane reads rows p*, g* (all magnified: fr = 0)
+        _quads(n, ur, vr, lb, wrap, p0, p1, p2, p3, gxr, gyr)
     _two_levels(table, n, o0, o1, o2, o3, fxr, fyr, p0, p1, p2, p3, gxr, gyr, fr,
                 out_r, out_g, out_b)
 
