@@ -422,3 +422,43 @@ def test_an_identity_placed_file_mesh_is_made_for_each_build_and_is_the_callers(
     data = B._load_mesh_file(scene.objects[1].path, None)
     np.testing.assert_array_equal(c.mesh.positions[v0:], data.positions.astype(np.float32))
     np.testing.assert_array_equal(c.mesh.normals[v0:], data.area_normals.astype(np.float32))
+
+
+def test_a_cold_binary_ply_build_hands_the_caller_the_loaders_spares(tmp_path, monkeypatch):
+    # an identity-placed binary PLY of triangles: the cold build takes the float32 copies
+    # load_mesh made on the way (its faces the cleaning pass's copy, the file cache
+    # keeping the file's records); a cold and a warm build agree bit for bit, and the
+    # arrays of neither share memory with the cache or with each other
+    ico = icosphere(3)
+    pos = (ico.positions * (1.0 + 0.1 * ico.positions[:, :1])).astype("<f4")
+    pos[0, 0] = -0.0
+    rec = np.zeros(len(ico.faces), [("n", "u1"), ("v", "<i4", (3,))])
+    rec["n"], rec["v"] = 3, ico.faces
+    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(pos)}\n"
+            "property float x\nproperty float y\nproperty float z\n"
+            f"element face {len(rec)}\nproperty list uchar int vertex_indices\nend_header\n")
+    (tmp_path / "ico.ply").write_bytes(head.encode() + pos.tobytes() + rec.tobytes())
+    path = tmp_path / "scene.yaml"
+    path.write_text(SCENE.format(mesh=tmp_path / "ico.ply", mat="blue")
+                    .replace(", transform: {translate: [0.6, 0.2, 0]}", ""))
+    B.clear_caches()
+    scene = cgrender.load_scene(path)
+    made = []
+    convert = B._world_points32
+    monkeypatch.setattr(B, "_world_points32", lambda p: made.append(1) or convert(p))
+    a = B.build_arrays(scene)
+    assert made == []                       # the cold build took the spare positions
+    c0 = counts()
+    b = B.build_arrays(cgrender.load_scene(path, time=1.0))
+    assert counts() == c0 and made == [1]
+    for x, y in zip(a.mesh, b.mesh):
+        assert x.dtype == y.dtype and x.flags.writeable and x.flags.c_contiguous
+        np.testing.assert_array_equal(x.view(np.uint8), y.view(np.uint8))
+        assert not np.shares_memory(x, y)
+    data = B._load_mesh_file(scene.objects[1].path, None)
+    assert not data.faces.flags.writeable
+    cached = [x for x in data if isinstance(x, np.ndarray)]
+    assert not any(np.shares_memory(x, y) for x in a.mesh for y in cached)
+    v0 = int(a.mesh.indices[a.mesh.object_id == 1].min())
+    np.testing.assert_array_equal(a.mesh.indices[a.mesh.object_id == 1] - v0, data.faces)
+    np.testing.assert_array_equal(a.mesh.positions[v0:], pos + np.float32(0))

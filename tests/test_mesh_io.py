@@ -546,6 +546,57 @@ def test_area_normals_come_from_the_cleaning_pass(tmp_path):
 
 
 @pytest.mark.parametrize("order", ["<", ">"])
+@pytest.mark.parametrize("colors", [True, False])
+def test_load_mesh_spares_equal_what_the_build_makes_of_the_mesh(tmp_path, order, colors):
+    # with a spare dict a binary PLY of triangles gives float32 copies made on the way:
+    # each equal bit for bit to the conversion of the MeshData it came with (positions
+    # + 0, so -0 is +0), sharing no memory with it; the MeshData equals a plain load's
+    # but for its faces, the file's read-only records
+    from cgrender.scene.build import _world_points32
+    tris = [(0, 1, 2), (0, 2, 3), (1, 4, 2)]
+    data = bytearray(_binary_ply(order, tris, colors=colors))
+    at = data.index(b"end_header\n") + len(b"end_header\n")
+    data[at:at + 4] = np.array([-0.0], order + "f4").tobytes()      # x of vertex 0: -0
+    path = write(tmp_path, "s.ply", bytes(data), mode="wb")
+    plain = load_mesh(path)
+    spare: dict = {}
+    m = load_mesh(path, spare=spare)
+    for a, b in zip(plain, m):
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b)
+    assert np.signbit(m.positions[0, 0])
+    want = {"positions32": _world_points32(m.positions),
+            "normals32": m.area_normals.astype(np.float32), "faces": plain.faces}
+    expect = ["faces", "normals32", "positions32"] if order == "<" else ["normals32",
+                                                                         "positions32"]
+    assert sorted(spare) == expect          # big-endian records are swapped: a copy
+    for k, v in spare.items():
+        assert v.dtype == want[k].dtype and v.flags.c_contiguous and v.flags.writeable
+        np.testing.assert_array_equal(v.view(np.uint32), want[k].view(np.uint32))
+        assert not any(np.shares_memory(v, x) for x in m if isinstance(x, np.ndarray))
+    assert not np.signbit(spare["positions32"][0, 0])
+    if "faces" in spare:
+        assert not m.faces.flags.writeable and not m.faces.flags.c_contiguous
+
+
+def test_load_mesh_spares_leave_out_what_the_cleaning_changed(tmp_path):
+    # a dropped face: the MeshData's faces are the cleaned copy, no spare faces (a
+    # repeated corner adds 0 to the sums: the normals stay); a removed (NaN) vertex: no
+    # spare positions, no area normals, and the faces renumbered: none of them
+    spare: dict = {}
+    tris = [(0, 1, 2), (0, 2, 3), (0, 0, 1)]
+    m = load_mesh(write(tmp_path, "a.ply", _binary_ply("<", tris), mode="wb"), spare=spare)
+    assert sorted(spare) == ["normals32", "positions32"] and m.faces.flags.c_contiguous
+    data = bytearray(_binary_ply("<", [(0, 1, 2), (0, 2, 3)], colors=False))
+    at = data.index(b"end_header\n") + len(b"end_header\n") + 4 * 3 * 4
+    data[at:at + 4] = np.array([np.nan], "<f4").tobytes()           # vertex 4: unused
+    spare = {}
+    m = load_mesh(write(tmp_path, "b.ply", bytes(data), mode="wb"), spare=spare)
+    assert len(m.positions) == 4 and m.area_normals is None
+    assert spare == {} and m.faces.flags.c_contiguous
+
+
+@pytest.mark.parametrize("order", ["<", ">"])
 def test_read_ply_file_equals_read_ply_of_the_bytes(tmp_path, order):
     # read_ply_file reads into a read-only numpy buffer: the same elements as read_ply of
     # the file's bytes, views that cannot be written, and a constant-length list's offsets

@@ -115,7 +115,8 @@ def _one_line(text: str, limit: int = 300) -> str:
     return line if len(line) <= limit else line[: limit - 3] + "..."
 
 
-def load_mesh(path, *, location: Location | None = None) -> MeshData:
+def load_mesh(path, *, location: Location | None = None,
+              spare: dict | None = None) -> MeshData:
     """Read a triangle mesh file; see the module docstring for what is kept and dropped.
 
     Parameters
@@ -124,6 +125,16 @@ def load_mesh(path, *, location: Location | None = None) -> MeshData:
         OBJ, PLY, STL, OFF, glTF or GLB file (chosen by extension, case-insensitive).
     location : Location, optional
         Where the scene refers to the file; attached to any :class:`MeshError` raised.
+    spare : dict, optional
+        For a caller that keeps the MeshData (scene/build.py's file cache) and also
+        needs float32 copies of it for the kernels: the loader adds the ones it can make
+        on the way, new arrays that share no memory with the MeshData, each equal to
+        what the caller would make from it: ``"positions32"`` (n, 3) float32,
+        ``positions + 0`` rounded (+0 for -0: scene/build._world_points32);
+        ``"normals32"`` (n, 3) float32, area_normals rounded; ``"faces"`` (m, 3) int32
+        C-contiguous, equal to faces.  With ``"faces"`` given, MeshData.faces is a
+        read-only view into the file's records (a binary PLY of triangles that the
+        cleaning left whole), not a contiguous array.
 
     Returns
     -------
@@ -164,7 +175,7 @@ def load_mesh(path, *, location: Location | None = None) -> MeshData:
             from .gltf import read_gltf_parts
             parts, materials = read_gltf_parts(p, warnings, location)
         elif ext == ".ply":
-            parts = _read_ply_parts(p, warnings)
+            parts = _read_ply_parts(p, warnings, spare)
         else:
             parts = _read_parts(p, ext, warnings)
     except MeshError:
@@ -185,7 +196,11 @@ def load_mesh(path, *, location: Location | None = None) -> MeshData:
 
     positions, faces, normals, uvs, colors, face_mat, w = _concatenate([q[1] for q in meshes])
     warnings += w
-    return _clean(positions, faces, normals, uvs, warnings, fail, colors, face_mat, materials)
+    if spare is not None and (len(meshes) != 1 or not np.array_equal(meshes[0][1][4],
+                                                                      np.eye(4))):
+        spare.clear()                       # positions concatenated or moved
+    return _clean(positions, faces, normals, uvs, warnings, fail, colors, face_mat, materials,
+                  spare)
 
 
 # --------------------------------------------------------------------------- reading
@@ -447,24 +462,48 @@ def _srgb_to_linear(c):
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
-def _packed_columns(cols):
+def _packed_columns(cols, also32: bool = False):
     """The (n, k) float64 array of k same-typed column views that sit side by side in one
     record (PLY ``x y z`` read with one structured frombuffer), converted in one pass;
-    None when they do not (then each column is converted on its own: 5x slower)."""
+    None when they do not (then each column is converted on its own: 5x slower).
+
+    also32: return (float64 array, float32 array) instead, the second ``float64 + 0``
+    rounded to float32 (what scene/build._world_points32 makes of the first), made in
+    the same pass over the file's records (None, None when they are not packed)."""
     a = [np.asarray(c) for c in cols]
     c0 = a[0]
     if c0.ndim != 1 or any(c.ndim != 1 or c.dtype != c0.dtype or c.shape != c0.shape
                            or c.strides != c0.strides for c in a):
-        return None
+        return (None, None) if also32 else None
     ptr = [c.__array_interface__["data"][0] for c in a]
     if any(ptr[i] != ptr[0] + i * c0.itemsize for i in range(len(a))) or not len(c0):
-        return None
+        return (None, None) if also32 else None
     block = np.lib.stride_tricks.as_strided(c0, shape=(len(c0), len(a)),
                                             strides=(c0.strides[0], c0.itemsize),
                                             writeable=False)
     out = np.empty(block.shape, np.float64)
-    in_row_ranges(len(out), lambda a, b: np.copyto(out[a:b], block[a:b]))
-    return out
+    if not also32:
+        in_row_ranges(len(out), lambda a, b: np.copyto(out[a:b], block[a:b]))
+        return out
+    out32 = np.empty(block.shape, np.float32)
+    native32 = block.dtype == np.float32
+    zero = np.float32(0.0) if native32 else 0.0
+
+    def convert(a, b):
+        # in blocks that stay in the cache between the two writes
+        for i in range(a, b, _ROWS_IN_CACHE):
+            j = min(b, i + _ROWS_IN_CACHE)
+            np.copyto(out[i:j], block[i:j])
+            # float32(x) + 0 in float32 is float32(float64(x) + 0) for float32 x (both
+            # exact but for -0 -> +0); other types go through the float64 copy
+            np.add(block[i:j] if native32 else out[i:j], zero, out=out32[i:j],
+                   casting="same_kind")
+    in_row_ranges(len(out), convert)
+    return out, out32
+
+
+#: rows of a vertex block converted at a time when two arrays are written from it
+_ROWS_IN_CACHE = 8192
 
 
 def in_row_ranges(n: int, fn) -> None:
@@ -476,8 +515,9 @@ def in_row_ranges(n: int, fn) -> None:
     run_ranges(lambda a, b: fn(a, b), split(n, face_chunk(n)), ())
 
 
-def _ply_vertices(p: Path):
-    """(elements, positions, normals|None, uvs|None, colors|None) of a PLY file."""
+def _ply_vertices(p: Path, spare: dict | None = None):
+    """(elements, positions, normals|None, uvs|None, colors|None) of a PLY file; with
+    ``spare``, also spare["positions32"] when the coordinates are packed (load_mesh)."""
     from .ply import read_ply_file
 
     els = read_ply_file(p)
@@ -485,7 +525,12 @@ def _ply_vertices(p: Path):
     if v is None or not all(c in v for c in "xyz"):
         raise ValueError("has no vertex element with x, y and z properties")
     col = lambda names: np.stack([np.asarray(v[c], np.float64) for c in names], axis=1)  # noqa: E731
-    pos = _packed_columns([v[c] for c in "xyz"])
+    if spare is None:
+        pos = _packed_columns([v[c] for c in "xyz"])
+    else:
+        pos, pos32 = _packed_columns([v[c] for c in "xyz"], also32=True)
+        if pos32 is not None:
+            spare["positions32"] = pos32
     pos = col("xyz") if pos is None else pos
     normals = col(("nx", "ny", "nz")) if all(c in v for c in ("nx", "ny", "nz")) else None
     uvs = next((col(n) for n in _PLY_UV_NAMES if all(c in v for c in n)), None)
@@ -499,12 +544,12 @@ def _ply_vertices(p: Path):
     return els, pos, normals, uvs, colors
 
 
-def _read_ply_parts(p: Path, warnings: list[str]):
+def _read_ply_parts(p: Path, warnings: list[str], spare: dict | None = None):
     """PLY through geometry/ply.py: polygons fan-triangulated, vertex normals, uvs
     (``s t`` / ``u v`` / ``texture_u texture_v``) and colours (``red green blue``; 8-bit
     values are sRGB, decoded to linear); a face list ``texcoord`` (per-corner uvs, as
     MeshLab writes them) splits vertices per distinct (vertex, uv)."""
-    els, pos, normals, uvs, colors = _ply_vertices(p)
+    els, pos, normals, uvs, colors = _ply_vertices(p, spare)
     f = els.get("face", {})
     lst = f.get("vertex_indices", f.get("vertex_index"))
     if not isinstance(lst, tuple) or len(lst[1]) <= 1:
@@ -532,6 +577,8 @@ def _read_ply_parts(p: Path, warnings: list[str]):
     faces = vals[corners]
     if isinstance(tc, tuple) and np.array_equal(tc[1], 2 * offsets):
         # wedge uvs: one vertex per distinct (vertex, uv) pair of the corners used
+        if spare is not None:
+            spare.clear()                   # the vertices are made again
         wedge = tc[0].astype(np.float64).reshape(-1, 2)
         flat = corners.ravel()
         vi = vals[flat]
@@ -562,7 +609,7 @@ def _uv_map(m):
 
 
 def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat=None,
-           materials=()) -> MeshData:
+           materials=(), spare: dict | None = None) -> MeshData:
     n = len(positions)
     m_total = len(faces)
     if face_mat is None and len(materials):
@@ -578,6 +625,11 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
     faces = faces.reshape(-1, 3)
     if faces.dtype.byteorder not in ("=", "|", "<" if np.little_endian else ">"):
         faces = faces.astype(faces.dtype.newbyteorder("="))   # big-endian PLY lists
+    # a binary PLY's triangles, read-only int32 rows of the file's records: when the
+    # cleaning keeps them all they can stay the MeshData's faces, and the pass's
+    # contiguous copy goes to the caller's spare (load_mesh)
+    records = (faces if spare is not None and faces.dtype == np.int32
+               and not faces.flags.writeable and not faces.flags.c_contiguous else None)
     # without file normals the same pass adds up the vertex-normal sums (kept below when
     # the faces it drops added nothing to them)
     sums = None if normals is not None else np.zeros(sums_shape(len(faces), n))
@@ -622,6 +674,12 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
             face_mat = face_mat[keep]
     if remap is not None:
         faces = remap[faces]
+    if spare is not None:
+        if remap is not None:
+            spare.pop("positions32", None)
+        if records is not None and counts[KEEP] == m_total and remap is None:
+            spare["faces"] = faces          # the pass's copy: the caller's
+            faces = records
 
     if len(faces) == 0:
         raise fail(f"no valid faces left after cleaning (of {m_total}): " + "; ".join(warnings))
@@ -631,7 +689,10 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
     # else the normals are computed from the cleaned mesh where they are needed
     area_normals = None
     if sums is not None and remap is None and not counts[ZERO_AREA]:
-        area_normals = normals_from_sums(sums, positions, faces)
+        out32 = None if spare is None else np.empty((n, 3), np.float32)
+        area_normals = normals_from_sums(sums, positions, faces, out32)
+        if out32 is not None:
+            spare["normals32"] = out32
     del sums
 
     # 4. attributes
@@ -659,7 +720,7 @@ def _clean(positions, faces, normals, uvs, warnings, fail, colors=None, face_mat
 
     return MeshData(
         positions=np.ascontiguousarray(positions, dtype=np.float64),
-        faces=np.ascontiguousarray(faces, dtype=np.int32),
+        faces=faces if faces is records else np.ascontiguousarray(faces, dtype=np.int32),
         normals=None if normals is None else np.ascontiguousarray(normals, dtype=np.float64),
         uvs=None if uvs is None else np.ascontiguousarray(uvs, dtype=np.float64),
         warnings=warnings,

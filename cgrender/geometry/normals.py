@@ -120,15 +120,31 @@ def sums_shape(m: int, n: int, chunk: int | None = None) -> tuple[int, int, int]
     return (max(-(-m // max(chunk, 1)), 1), n, 4)
 
 
-def normals_from_sums(sums, positions, faces) -> np.ndarray:
+def normals_from_sums(sums, positions, faces, out32=None) -> np.ndarray:
     """The unit vertex normals of :func:`vertex_normals` from per-range sums already
     made (the cleaning pass makes them, geometry/cleaning.face_status): the ranges added
-    in order, normalised, and the cancelled vertices fixed from ``faces``."""
+    in order, normalised, and the cancelled vertices fixed from ``faces``.
+
+    out32: None, or an (n, 3) float32 C-contiguous array that gets the same normals
+    rounded to float32 (``result.astype(np.float32)`` bit for bit) in the same pass, for
+    a caller that needs both (scene/build.py: the float32 copy goes to the kernels)."""
     n = sums.shape[1]
     out = np.empty((n, 3))
     good = np.empty(n, np.bool_)
-    run_ranges(_normalise_range, split(n, face_chunk(n)), (sums, out, good))
-    return _fix_cancelled(out, good, positions, faces)
+    if out32 is not None and (out32.shape != (n, 3) or out32.dtype != np.float32
+                              or not out32.flags.c_contiguous):
+        raise ValueError(f"out32 must be C-contiguous float32 of shape {(n, 3)}")
+    run_ranges(_normalise_range, split(n, face_chunk(n)),
+               (sums, out, good, _NO_OUT32 if out32 is None else out32))
+    out = _fix_cancelled(out, good, positions, faces)
+    if out32 is not None and not good.all():
+        bad = ~good
+        out32[bad] = out[bad]
+    return out
+
+
+#: the float32 output _normalise_range writes nothing to (0 rows: the same type as a real one)
+_NO_OUT32 = np.zeros((0, 3), np.float32)
 
 
 def _fix_cancelled(out, good, positions, faces):
@@ -192,7 +208,7 @@ def _vertex_normal_sums(positions, faces, chunk: int | None = None):
     run_ranges(_sum_range, split(faces.shape[0], chunk), (positions, faces, sums, chunk))
     out = np.empty((n, 3))
     good = np.empty(n, np.bool_)
-    run_ranges(_normalise_range, split(n, face_chunk(n)), (sums, out, good))
+    run_ranges(_normalise_range, split(n, face_chunk(n)), (sums, out, good, _NO_OUT32))
     return out, good
 
 
@@ -235,8 +251,10 @@ def add_face(acc, a, b, c, cx, cy, cz, cl):
 
 
 @band
-def _normalise_range(v0, v1, sums, out, good):
-    """The ranges' sums added in order, then normalised (or FALLBACK_NORMAL, not good)."""
+def _normalise_range(v0, v1, sums, out, good, out32):
+    """The ranges' sums added in order, then normalised (or FALLBACK_NORMAL, not good),
+    into out and, when it has rows, rounded to float32 into out32."""
+    also32 = out32.shape[0] == out.shape[0]
     for v in range(v0, v1):
         sx, sy, sz, total = sums[0, v, 0], sums[0, v, 1], sums[0, v, 2], sums[0, v, 3]
         for r in range(1, sums.shape[0]):
@@ -248,10 +266,13 @@ def _normalise_range(v0, v1, sums, out, good):
         ok = length > CANCEL_REL * total and length > 0.0
         good[v] = ok
         if ok:
-            out[v, 0] = sx / length
-            out[v, 1] = sy / length
-            out[v, 2] = sz / length
+            nx, ny, nz = sx / length, sy / length, sz / length
         else:
-            out[v, 0] = FALLBACK_NORMAL[0]
-            out[v, 1] = FALLBACK_NORMAL[1]
-            out[v, 2] = FALLBACK_NORMAL[2]
+            nx, ny, nz = FALLBACK_NORMAL
+        out[v, 0] = nx
+        out[v, 1] = ny
+        out[v, 2] = nz
+        if also32:
+            out32[v, 0] = nx
+            out32[v, 1] = ny
+            out32[v, 2] = nz

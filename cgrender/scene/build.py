@@ -440,13 +440,15 @@ def _value_key(v):
     return v
 
 
-def _load_mesh_file(path, location):
-    """geometry.mesh_io.load_mesh through the file cache (arrays read-only)."""
+def _load_mesh_file(path, location, spare: dict | None = None):
+    """geometry.mesh_io.load_mesh through the file cache (arrays read-only).  On a miss,
+    ``spare`` (a dict) gets load_mesh's float32 spares (new arrays, not cached: the
+    caller's), on a hit nothing."""
     key = _file_key(path)
     data = None if key is None else _lru_get(_FILES, key)
     if data is None:
         BUILD_COUNTS["file"] += 1
-        data = load_mesh(path, location=location)
+        data = load_mesh(path, location=location, spare=spare)
         data = data._replace(**{f: _frozen(getattr(data, f)) for f in (
             "positions", "faces", "normals", "uvs", "colors", "face_material",
             "area_normals")})
@@ -482,20 +484,21 @@ def _part_key(obj):
         return None
 
 
-def _converted_file(obj) -> bool:
+def _converted_file(obj, spare: dict | None = None) -> bool:
     """True when ``obj``'s world mesh is its cached mesh file's arrays converted to float32
     and nothing else: a file mesh without normals of its own (the cleaning pass's area
     normals serve), own materials, animation, subdivision or displacement, placed by the
     identity.  Such a part is not kept in the world-mesh cache: making it again from the
     file cache costs two float64 -> float32 conversions, the same as copying a cached one
     into the new arrays would, and a cold build then hands its fresh arrays to the caller
-    instead of freezing them and copying them once more (~16 MB at 1.3M triangles)."""
+    instead of freezing them and copying them once more (~16 MB at 1.3M triangles).
+    ``spare``: given to _load_mesh_file, which fills it when it reads the file."""
     if (type(obj) is not S.MeshObject or obj.animation is not None or obj.blend_shapes
             or getattr(obj, "subdivide", None) is not None
             or getattr(obj.material, "displacement", None) is not None
             or not np.array_equal(obj.transform, _IDENTITY) or _file_key(obj.path) is None):
         return False
-    data = _load_mesh_file(obj.path, obj.location)
+    data = _load_mesh_file(obj.path, obj.location, spare)
     return data.normals is None and data.area_normals is not None and not data.materials
 
 
@@ -503,8 +506,9 @@ def _cached_part(obj, oi: int, camera, textures):
     """(:func:`_world_part` of ``obj`` through the world-mesh cache, fresh): ``fresh`` when
     the part's positions and normals were made by this call for this build alone (then
     build_arrays may keep them instead of copying them)."""
-    if _converted_file(obj):
-        return _world_part(obj, oi, camera, textures), True
+    spare: dict = {}
+    if _converted_file(obj, spare):
+        return _world_part(obj, oi, camera, textures, spare), True
     return _cached_world_part(obj, oi, camera, textures), False
 
 
@@ -553,7 +557,11 @@ def _world_points32(positions) -> np.ndarray:
 
 
 def _filled(m: int, value: int) -> np.ndarray:
-    """``np.full(m, value, np.int32)``, filled in row ranges on the thread pool."""
+    """``np.full(m, value, np.int32)``, filled in row ranges on the thread pool; zeros
+    as ``np.zeros``, whose new pages the system gives already zeroed (a read of them
+    maps the shared zero page; nothing is written here)."""
+    if value == 0:
+        return np.zeros(m, np.int32)
     out = np.empty(m, np.int32)
     in_row_ranges(m, lambda a, b: out[a:b].fill(value))
     return out
@@ -570,24 +578,33 @@ def _as_float32(a) -> np.ndarray:
     return out
 
 
-def _world_part(obj, oi: int, camera, textures):
+def _world_part(obj, oi: int, camera, textures, spare: dict | None = None):
     """One object's world-space mesh -> (positions (n, 3) f4, normals (n, 3) f4, uvs
     (n, 2) f4 or None (no texture coordinates: zeros), indices (m, 3) i4 local to the
     object, face groups (m,) or None, file material groups (groups, materials) or None,
-    linear vertex colours (n, 3) f4 or None): build step 4 for one object."""
+    linear vertex colours (n, 3) f4 or None): build step 4 for one object.
+
+    ``spare``: the float32 arrays load_mesh made on the way when it read the object's
+    file for this build (_converted_file), taken instead of converting the cached ones
+    again where the part is exactly them (placed by the identity, not displaced)."""
     file_colors: list = []
     file_area: list = []
     positions, faces, normals, uvs, *face_groups = object_geometry(obj, file_colors, file_area)
     area = file_area[0] if file_area and normals is None else None
     material = obj.material
     if area is not None and np.array_equal(obj.transform, _IDENTITY):
+        spare = spare or {}
         if getattr(material, "displacement", None) is None:
             # nothing moves and nothing needs float64 world positions: straight to float32
-            p = _world_points32(positions)
-            f = np.ascontiguousarray(faces, np.int32)
+            p = spare.get("positions32")
+            p = _world_points32(positions) if p is None else p
+            f = spare.get("faces")
+            # (a PLY's faces may be cached as the file's records: then this is a copy)
+            f = np.ascontiguousarray(faces, np.int32) if f is None else f
+            n = spare.get("normals32", area)
         else:
             p, f, _ = to_world(obj.transform, positions, faces, None)
-        n = area
+            n = area
     else:
         # the cleaning pass's object-space sums move to world space as normals do (the
         # cross product of a face under linear part L is det(L) L^-T c; mesh_io.MeshData)
@@ -711,8 +728,9 @@ def build_arrays(scene: S.Scene, width: int | None = None,
         positions=_joined(parts_p, np.float32, fresh=all(parts_fresh)),
         normals=_joined(parts_n, np.float32, fresh=all(parts_fresh)),
         uvs=uvs,
-        # the parts' arrays are the cached ones (read-only): copied; the id rows are made here
-        indices=_joined(parts_f, np.int32),
+        # the parts' arrays are the cached ones (read-only): copied, but for the faces a
+        # file part made for this build alone (_cached_part); the id rows are made here
+        indices=_joined(parts_f, np.int32, fresh=all(parts_fresh)),
         material_id=_joined(parts_m, np.int32, fresh=True),
         object_id=_joined(parts_o, np.int32, fresh=True),
     )
