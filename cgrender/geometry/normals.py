@@ -21,7 +21,7 @@ import numpy as np
 
 from ..core.jit import band, jit_inline
 from ..core.parallel import run_ranges, split
-from ..core.prefetch import prefetch_row, prefetch_row_write
+from ..core.prefetch import prefetch_row_write, prefetch_whole_row
 
 #: The normal given to vertices with no non-degenerate adjacent face.
 FALLBACK_NORMAL = (0.0, 0.0, 1.0)
@@ -221,7 +221,7 @@ def _sum_range(f0, f1, positions, faces, sums, chunk):
         j = i + FACES_AHEAD
         if j < f1:
             for k in range(3):
-                prefetch_row(positions, faces[j, k])
+                prefetch_whole_row(positions, faces[j, k])
                 prefetch_row_write(acc, faces[j, k])
         a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
         if a < 0 or b < 0 or c < 0 or a >= n or b >= n or c >= n:
