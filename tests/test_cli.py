@@ -134,3 +134,5 @@ def test_trace_command_and_its_options(scene, tmp_path):
     r = run("trace", scene, "--max-depth", -1, "-o", tmp_path / "x.png")
     assert r.exit_code == 2 and "--max-depth: expected an integer in [0, 64]" in r.output
     assert not (tmp_path / "x.png").exists()
+
+
