@@ -23,7 +23,8 @@ The target is set-up <= 0.25 x frame.  The machine is shared: the load
 average is printed with the numbers, and the set-up's CPU time beside its wall time
 (the frame runs on every core, the set-up on one, so load inflates them differently),
 followed by the CPU time of the cold set-up's two largest stages and of the stages of a
-cold build_arrays (see build_stages).
+cold build_arrays (see build_stages), and an estimate of the cold set-up's wall time on
+idle cores (critical_path).
 """
 from __future__ import annotations
 
@@ -183,6 +184,59 @@ def build_stages(load, repeats):
     return out
 
 
+def critical_path(load, repeats):
+    """(median set-up CPU ms, median estimated set-up ms on idle cores) of cold renders:
+    the estimate is the set-up's CPU time minus, for each call of the thread pool
+    (core/parallel.run_ranges, wrapped in the modules that use it), the CPU time of all
+    its ranges but the longest, i.e. the wall time if each pool thread had a core of its
+    own and the main thread waited for them.  On a loaded machine the wall time says
+    more about the other processes than about the set-up; this says what it would be
+    without them (it leaves out what two threads cost each other in memory traffic)."""
+    import importlib
+    import threading
+
+    from cgrender.core import parallel
+    from cgrender.scene import build
+
+    inner, spans = parallel.run_ranges, []
+
+    def run_ranges(kernel, ranges, args, *a, **kw):
+        times, lock = [], threading.Lock()
+
+        def timed(x, y, *rest):
+            c0 = time.thread_time()
+            try:
+                return kernel(x, y, *rest)
+            finally:
+                with lock:
+                    times.append(time.thread_time() - c0)
+        try:
+            return inner(timed, ranges, args, *a, **kw)
+        finally:
+            spans.append(times)
+
+    mods = [importlib.import_module(m) for m in (
+        "cgrender.geometry.cleaning", "cgrender.geometry.normals", "cgrender.geometry.mesh_io",
+        "cgrender.scene.build")]
+    mods = [m for m in mods if getattr(m, "run_ranges", None) is inner]
+    for m in mods:
+        m.run_ranges = run_ranges
+    rows = []
+    try:
+        for _ in range(repeats):
+            clear = getattr(build, "clear_caches", None)
+            if clear is not None:
+                clear()
+            scene = load()
+            spans.clear()
+            _, _, cpu = timed_render(scene)
+            rows.append((cpu, cpu - sum(sum(t) - max(t) for t in spans if t)))
+    finally:
+        for m in mods:
+            m.run_ranges = inner
+    return tuple(1e3 * statistics.median(r[i] for r in rows) for i in (0, 1))
+
+
 def moved(scene, i: int):
     """``scene`` with the camera turned about +y by a few degrees (i-th step)."""
     a = np.radians(5.0 * (i + 1))
@@ -232,6 +286,7 @@ def main(argv=None) -> int:
             rows["camera moved"].append(timed_render(moved(scene, i)))
             rows["time changed"].append(timed_render(load(0.5 + i)))
         stages = stage_times(mesh, args.repeats)
+        crit = critical_path(load, args.repeats)
         breakdown = build_stages(load, args.repeats)
         load_avg = os.getloadavg()
     print(f"set-up benchmark: displaced icosphere k={args.k}, {tris:,} triangles, "
@@ -248,6 +303,8 @@ def main(argv=None) -> int:
     print("cold stages, CPU ms: " + ", ".join(f"{k} {v:.1f}" for k, v in stages.items()))
     print("cold build_arrays, CPU ms (nested): " + ", ".join(
         f"{k} {v:.1f}" for k, v in breakdown.items()))
+    print(f"cold set-up on idle cores (estimate, see critical_path): {crit[1]:.1f} ms of "
+          f"{crit[0]:.1f} ms CPU")
     print("target: set-up <= 0.25x frame")
     return 0
 

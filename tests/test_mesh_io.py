@@ -624,3 +624,21 @@ def test_read_ply_file_equals_read_ply_of_the_bytes(tmp_path, order):
     empty = write(tmp_path, "e.ply", b"", mode="wb")
     with pytest.raises(ValueError, match="not a PLY file"):
         read_ply_file(empty)
+
+
+def test_the_list_length_check_of_a_large_element_sees_every_row():
+    # the compiled check over two ranges: a wrong length in either range, at its ends
+    # too, makes it False (then the reader takes the row-by-row path); a length that
+    # no uint8 can hold is never equal
+    from cgrender.geometry.ply import _COMPILED_CHECK_ROWS, _all_equal
+    m = _COMPILED_CHECK_ROWS + 7
+    rec = np.zeros(m, [("n", "u1"), ("v", "<i4", (3,))])
+    rec["n"] = 3
+    view = np.frombuffer(rec.tobytes(), rec.dtype)["n"]
+    assert _all_equal(view, 3) and not _all_equal(view, 4) and not _all_equal(view, 259)
+    half = -(-m // 2)
+    for at in (0, half - 1, half, m - 1):
+        bad = rec.copy()
+        bad["n"][at] = 4
+        assert not _all_equal(np.frombuffer(bad.tobytes(), bad.dtype)["n"], 3), at
+    assert _all_equal(view[:10], 3) and not _all_equal(np.array([3, 3, 2], np.uint8), 3)

@@ -10,7 +10,8 @@ element's lists all have k entries).
 
 Speed: binary elements whose properties are all scalars, or whose lists all have the
 same length (triangle meshes), are read with one structured ``np.frombuffer``; other
-binary lists fall back to a loop over the element's rows.  ASCII bodies are converted in
+binary lists fall back to a loop over the element's rows (the constant length is checked
+by a small compiled pass, :func:`_all_equal`).  ASCII bodies are converted in
 one ``np.array(tokens, float)``.  Errors are ValueError with a one-line reason (mesh_io
 adds the file name).
 """
@@ -19,6 +20,9 @@ from __future__ import annotations
 import os
 
 import numpy as np
+
+from ..core.jit import band
+from ..core.parallel import run_ranges, split
 
 _TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2",
           "int16": "i2", "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4",
@@ -130,7 +134,7 @@ def _read_binary(data, pos, count, props, order, name):
             dt = np.dtype(fields)
             if pos + dt.itemsize * count <= len(data):
                 rec = np.frombuffer(data, dt, count, pos)
-                if all((rec[n + "#n"] == k).all() for n, k in lengths.items()):
+                if all(_all_equal(rec[n + "#n"], k) for n, k in lengths.items()):
                     res = {}
                     for pname, _t, item in props:
                         # a list's values stay a (count, k) view into the file's bytes
@@ -232,3 +236,34 @@ def _is_number(t: bytes) -> bool:
         return True
     except ValueError:
         return False
+
+
+#: list lengths checked by the compiled pass from this many rows (numpy below it)
+_COMPILED_CHECK_ROWS = 1 << 16
+
+
+def _all_equal(lengths, k: int) -> bool:
+    """Every entry of ``lengths`` (a binary element's list-length column, a strided view
+    into the file's records) is k.  8-bit lengths of a large element (a triangle mesh's
+    ``uchar`` counts) in a compiled pass over two ranges on the thread pool: numpy's
+    ``(lengths == k).all()`` took 2.6 ms of the main thread at 1.3M faces, with a bool
+    temporary of that length."""
+    if lengths.dtype != np.uint8 or len(lengths) < _COMPILED_CHECK_ROWS:
+        return bool((lengths == k).all())
+    if not 0 <= k <= 255:
+        return False
+    chunk = -(-len(lengths) // 2)
+    ranges = split(len(lengths), chunk)
+    differ = np.zeros(len(ranges), np.uint8)
+    run_ranges(_differs_range, ranges, (lengths, np.uint8(k), differ, chunk))
+    return not differ.any()
+
+
+@band
+def _differs_range(i0, i1, lengths, k, differ, chunk):
+    """differ[i0 // chunk] = nonzero when some lengths[i] of the range is not k (no
+    branch in the loop: one OR of XORs)."""
+    d = np.uint8(0)
+    for i in range(i0, i1):
+        d |= lengths[i] ^ k
+    differ[i0 // chunk] = d

@@ -598,9 +598,9 @@ def _world_part(obj, oi: int, camera, textures, spare: dict | None = None):
             # nothing moves and nothing needs float64 world positions: straight to float32
             p = spare.get("positions32")
             p = _world_points32(positions) if p is None else p
-            f = spare.get("faces")
-            # (a PLY's faces may be cached as the file's records: then this is a copy)
-            f = np.ascontiguousarray(faces, np.int32) if f is None else f
+            # the cached faces (read-only, maybe the file's records) are copied by
+            # _joined, in row ranges on the thread pool
+            f = spare.get("faces", faces)
             n = spare.get("normals32", area)
         else:
             p, f, _ = to_world(obj.transform, positions, faces, None)
