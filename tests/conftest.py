@@ -47,16 +47,17 @@ def pytest_runtest_makereport(item, call):
 #: LocalCluster, two worker processes).
 #:
 #: The files are handed out longest first (then in collection order), so that the last
-#: ones are short and both workers finish together: seconds of one worker for the file,
-#: cold cache, quiet 2-core machine (ctime profile of the suite).  A file not listed
-#: counts as short.
-XDIST_SECONDS = {"test_animate.py": 20, "test_distributed.py": 24, "test_jit.py": 22,
-                 "test_reliability.py": 20, "test_bvh.py": 10, "test_build_cache.py": 10,
-                 "test_accel_stats.py": 10, "test_trace_cost.py": 8, "test_scenes.py": 8,
-                 "test_implicit.py": 8, "test_texture_lookup.py": 7, "test_sphere_tracing.py": 7,
-                 "test_rayscene.py": 7, "test_ik.py": 6, "test_scene_loader.py": 6,
-                 "test_film.py": 6, "test_compile_lock.py": 5, "test_precompile.py": 4,
-                 "test_mocap.py": 4, "test_warmup.py": 9}
+#: ones are short and both workers finish together: CPU seconds of the file's tests and
+#: their subprocesses, cold cache (ctime profile of the suite, session 13; the warm-up is
+#: not counted), except test_distributed: its wall on a quiet machine, most of its work
+#: being in the cluster's processes.  A file not listed counts as short.
+XDIST_SECONDS = {"test_distributed.py": 24, "test_reliability.py": 16, "test_animate.py": 12,
+                 "test_jit.py": 10, "test_scenes.py": 9, "test_sphere_tracing.py": 8,
+                 "test_bvh.py": 7, "test_implicit.py": 7, "test_build_cache.py": 7,
+                 "test_warmup.py": 7, "test_accel_stats.py": 6, "test_rayscene.py": 6,
+                 "test_trace_cost.py": 5, "test_film.py": 5, "test_scene_loader.py": 5,
+                 "test_compile_lock.py": 4, "test_texture_lookup.py": 4, "test_mocap.py": 2,
+                 "test_precompile.py": 2}
 
 
 @pytest.hookimpl(tryfirst=True)
