@@ -123,11 +123,10 @@ def _cpu_tag() -> str:
 
 
 def _version() -> str:
-    try:
-        from importlib.metadata import version
-        return version("cgrender")
-    except Exception:   # not installed (a checkout on sys.path)
-        return "dev"
+    # the package's own string, not importlib.metadata's (a scan of every installed
+    # distribution, ~10 ms of each warm run); the sources are hashed apart anyway
+    from .. import __version__
+    return __version__
 
 
 SOURCE_HASH = _source_hash()

@@ -40,6 +40,11 @@ without these costs, none of which loading machine code needs:
   when a compile links the library.  Objects other than little-endian ELF64 load the
   usual way.
 
+* **Extension entry points.**  The first call of each process scans every installed
+  distribution for Numba extensions (``numba.core.entrypoints.init_all``, about 10-30 ms
+  with the metadata parsing it imports), so that their types are known before anything
+  compiles.  Loading machine code needs none, so the scan waits for the first compile:
+  Numba's own registry refresh runs it there.
 * **NumPy's masked arrays.**  Numba's ``typeof`` of an array first asks whether it is a
   ``numpy.ma.MaskedArray``, and NumPy imports ``numpy.ma`` on that first look (about
   20 ms).  An argument whose type is exactly ``np.ndarray`` cannot be one, so its type
@@ -88,6 +93,7 @@ def import_numba() -> None:
     _install_nrt_cache()
     _install_lazy_linking()
     _install_plain_ndarray_typeof()
+    _defer_entry_points()
 
 
 class _scipy_hidden:
@@ -325,4 +331,30 @@ def _install_plain_ndarray_typeof() -> bool:
 
     typeof_ndarray._cgrender_plain = True
     typeof_impl.register(np.ndarray)(typeof_ndarray)
+    return True
+
+
+# ------------------------------------------------------------------- entry points
+
+def _defer_entry_points() -> bool:
+    """Leave the extension scan to the first compile (module docstring); False (Numba
+    untouched) where this Numba release runs it elsewhere."""
+    try:
+        from numba.core.cpu import CPUContext
+        from numba.core.dispatcher import _DispatcherBase
+    except ImportError:
+        return False
+    hook = _DispatcherBase.__dict__.get("_compilation_chain_init_hook")
+    if hook is None or getattr(hook, "_cgrender_deferred", False):
+        return hook is not None
+    # the compile path must run the scan itself (numba 0.68.1 does, in cpu.py)
+    refresh = getattr(CPUContext.load_additional_registries, "__code__", None)
+    if refresh is None or "init_all" not in refresh.co_names:
+        return False
+
+    def deferred(self):
+        pass
+
+    deferred._cgrender_deferred = True
+    _DispatcherBase._compilation_chain_init_hook = deferred
     return True
