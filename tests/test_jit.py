@@ -242,7 +242,8 @@ def _relative_imports(path: Path) -> set[str]:
             target = base.joinpath(*parts)
             names = [target / a.name for a in node.names] + [target]
             for t in names:
-                for cand in (t.with_suffix(".py"), t / "__init__.py"):
+                # a name-less target is the package itself (``from .. import x``)
+                for cand in ([t.with_suffix(".py")] if t.name else []) + [t / "__init__.py"]:
                     if (PACKAGE / cand).exists():
                         out.add(cand.as_posix())
     return out

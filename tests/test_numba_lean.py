@@ -70,9 +70,11 @@ import_numba()
 import numpy as np
 import kernel_mod
 from numba.core import entrypoints
-x = getattr(kernel_mod, sys.argv[1])(np.arange(4.0))
+kernel = getattr(kernel_mod, sys.argv[1])
+unmade = kernel._cache._real is None        # the cache object waits for the first call
+x = kernel(np.arange(4.0))
 print('numba.np.arraymath' in sys.modules, 'scipy' in sys.modules, x,
-      entrypoints._already_initialized)
+      entrypoints._already_initialized, unmade, sum(kernel.stats.cache_hits.values()))
 """
 
 KERNELS = """
@@ -96,8 +98,8 @@ def test_lean_numba_import_loads_cached_kernels_without_numpy_implementations(tm
     """The command line's Numba import (core/numba_lean.py): a cache hit of a plain
     kernel imports neither Numba's NumPy implementations (arraymath) nor SciPy; a compile,
     or a hit whose environment names arraymath (np.argmax raises), imports arraymath with
-    SciPy hidden; only a compile scans the extension entry points; every run gives the
-    same result."""
+    SciPy hidden; only a compile scans the extension entry points; a dispatcher's cache
+    object is made at its first call and still hits; every run gives the same result."""
     (tmp_path / "kernel_mod.py").write_text(KERNELS)
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
                PYTHONPATH=os.pathsep.join([str(tmp_path), str(ROOT)]))
@@ -109,10 +111,10 @@ def test_lean_numba_import_loads_cached_kernels_without_numpy_implementations(tm
             assert r.returncode == 0, r.stderr
             out[kernel, run_] = r.stdout.split()
     # the extension entry points are scanned by a compile only
-    assert out["loop", "miss"] == ["True", "False", "14.0", "True"]
-    assert out["loop", "hit"] == ["False", "False", "14.0", "False"]
-    assert out["argmax", "miss"] == ["True", "False", "17.0", "True"]
-    assert out["argmax", "hit"] == ["True", "False", "17.0", "False"]
+    assert out["loop", "miss"] == ["True", "False", "14.0", "True", "True", "0"]
+    assert out["loop", "hit"] == ["False", "False", "14.0", "False", "True", "1"]
+    assert out["argmax", "miss"] == ["True", "False", "17.0", "True", "True", "0"]
+    assert out["argmax", "hit"] == ["True", "False", "17.0", "False", "True", "1"]
 
 
 LINK = """

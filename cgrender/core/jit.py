@@ -89,7 +89,7 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent
 #: tests/test_jit.py checks the rule on the import graph.
 ORCHESTRATION = frozenset({
     "__init__.py", "cli.py", "api.py", "rendering.py", "animate.py", "regress.py", "report.py",
-    "warmup.py",
+    "warmup.py", "core/numba_lean.py",
     "distributed.py", "rayscene.py", "scene/loader.py", "scene/schema.py", "scene/suite.py",
     "scene/build.py", "film/compare.py", "scene/located.py", "scene/params.py",
     *(f"scene/sections/{m}.py" for m in (

@@ -45,6 +45,10 @@ without these costs, none of which loading machine code needs:
   with the metadata parsing it imports), so that their types are known before anything
   compiles.  Loading machine code needs none, so the scan waits for the first compile:
   Numba's own registry refresh runs it there.
+* **Cache objects of kernels that never run.**  Each ``cache=True`` dispatcher makes its
+  cache object (locator, source stamp, index file names) when it is decorated, for the
+  hundreds of kernels a module defines, though a render calls a few.  Here the cache
+  object is made at the dispatcher's first compile or load instead.
 * **NumPy's masked arrays.**  Numba's ``typeof`` of an array first asks whether it is a
   ``numpy.ma.MaskedArray``, and NumPy imports ``numpy.ma`` on that first look (about
   20 ms).  An argument whose type is exactly ``np.ndarray`` cannot be one, so its type
@@ -94,6 +98,7 @@ def import_numba() -> None:
     _install_lazy_linking()
     _install_plain_ndarray_typeof()
     _defer_entry_points()
+    _install_lazy_cache_objects()
 
 
 class _scipy_hidden:
@@ -357,4 +362,49 @@ def _defer_entry_points() -> bool:
 
     deferred._cgrender_deferred = True
     _DispatcherBase._compilation_chain_init_hook = deferred
+    return True
+
+
+# ------------------------------------------------------------------- cache objects
+
+class _LazyFunctionCache:
+    """Stands for a dispatcher's ``FunctionCache`` until something reads it: then makes
+    the real one and answers every attribute from it."""
+
+    __slots__ = ("_py_func", "_made", "_real")
+
+    def __init__(self, py_func, make):
+        self._py_func = py_func
+        self._made = make
+        self._real = None
+
+    def _get(self):
+        real = self._real
+        if real is None:
+            real = self._real = self._made(self._py_func)
+        return real
+
+    def __getattr__(self, name):
+        return getattr(self._get(), name)
+
+
+def _install_lazy_cache_objects() -> bool:
+    """Make dispatchers' cache objects on first use (module docstring); False (Numba
+    untouched) where this Numba release lacks what it relies on."""
+    try:
+        from numba.core import dispatcher
+    except ImportError:
+        return False
+    enable = dispatcher.Dispatcher.__dict__.get("enable_caching")
+    function_cache = getattr(dispatcher, "FunctionCache", None)
+    if enable is None or function_cache is None:
+        return False
+    if getattr(enable, "_cgrender_lazy", False):
+        return True
+
+    def enable_caching(self):
+        self._cache = _LazyFunctionCache(self.py_func, dispatcher.FunctionCache)
+
+    enable_caching._cgrender_lazy = True
+    dispatcher.Dispatcher.enable_caching = enable_caching
     return True
