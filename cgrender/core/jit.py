@@ -89,7 +89,7 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent
 #: tests/test_jit.py checks the rule on the import graph.
 ORCHESTRATION = frozenset({
     "__init__.py", "cli.py", "api.py", "rendering.py", "animate.py", "regress.py", "report.py",
-    "warmup.py",
+    "warmup.py", "core/numba_lean.py",
     "distributed.py", "rayscene.py", "scene/loader.py", "scene/schema.py", "scene/suite.py",
     "scene/build.py", "film/compare.py", "scene/located.py", "scene/params.py",
     *(f"scene/sections/{m}.py" for m in (
@@ -123,11 +123,10 @@ def _cpu_tag() -> str:
 
 
 def _version() -> str:
-    try:
-        from importlib.metadata import version
-        return version("cgrender")
-    except Exception:   # not installed (a checkout on sys.path)
-        return "dev"
+    # the package's own string, not importlib.metadata's (a scan of every installed
+    # distribution, ~10 ms of each warm run); the sources are hashed apart anyway
+    from .. import __version__
+    return __version__
 
 
 SOURCE_HASH = _source_hash()
