@@ -347,7 +347,11 @@ def analytic_sphere(obj):
 #   (their material rows depend on the scene's overrides) -- the file itself still is;
 # * nor a file mesh placed by the identity whose normals are the cleaning pass's: its
 #   world mesh is the cached file's arrays converted to float32, made again for each
-#   build and handed to the caller as they are (_converted_file).
+#   build and handed to the caller as they are (_converted_file); the build that reads
+#   the file takes the float32 copies load_mesh made on the way instead (its ``spare``:
+#   positions, normals and, for a binary PLY of triangles the cleaning kept whole, the
+#   cleaning pass's contiguous faces, the file cache then keeping the file's read-only
+#   records as the faces; its byte count leaves out the rest of the file's buffer).
 #
 # Cached arrays are read-only (``writeable = False``) so nothing can change them behind
 # the key; build_arrays concatenates them into new, writable Mesh arrays, so the arrays a
