@@ -210,3 +210,18 @@ def test_every_face_source_reaches_the_face_pass_as_one_type():
     status, _, out = face_status(p, f, 1e-12)
     assert status.tolist() == [KEEP, KEEP, OUT_OF_RANGE, OUT_OF_RANGE]
     assert out.tolist() == [[0, 1, 2], [2, 1, 3], [-1, -1, -1], [-1, -1, -1]]
+
+
+def test_contiguous_faces_copies_any_face_array():
+    # a PLY's strided read-only records (the compiled copy) and plain arrays (numpy)
+    # give the same new C-contiguous int32 rows, sharing no memory with the source
+    from cgrender.geometry.cleaning import contiguous_faces
+    f = np.random.default_rng(1).integers(0, 1000, size=(4099, 3))
+    rec = np.zeros(len(f), [("n", "u1"), ("v", "<i4", (3,))])
+    rec["v"] = f
+    view = np.frombuffer(rec.tobytes(), rec.dtype)["v"]
+    for src in (view, f, f.astype(np.int32), view[:1]):
+        out = contiguous_faces(src)
+        assert out.dtype == np.int32 and out.flags.c_contiguous and out.flags.writeable
+        assert not np.shares_memory(out, src)
+        np.testing.assert_array_equal(out, src)

@@ -130,6 +130,30 @@ def kernel_faces(faces, n: int) -> np.ndarray:
     return out
 
 
+def contiguous_faces(faces) -> np.ndarray:
+    """A new C-contiguous int32 copy of the (m, 3) int32 ``faces``.  A strided read-only
+    view (a binary PLY's records, kernel_faces' type, as scene/build.py's file cache may
+    keep them) is copied by a compiled pass over ranges on the thread pool: numpy's copy
+    of 13-byte strided rows took 8.6 ms of CPU at 1.3M faces, a contiguous one 1.5 ms."""
+    f = np.asarray(faces)
+    m = f.shape[0]
+    if (f.ndim != 2 or f.dtype != np.int32 or f.flags.writeable or m < 2
+            or f.flags.c_contiguous or f.flags.f_contiguous):
+        return np.array(f, np.int32, order="C")
+    out = np.empty((m, 3), np.int32)
+    run_ranges(_copy_range, split(m, face_chunk(m)), (f, out))
+    return out
+
+
+@band
+def _copy_range(f0, f1, faces, out):
+    """out[i] = faces[i] for the faces of the range."""
+    for i in range(f0, f1):
+        out[i, 0] = faces[i, 0]
+        out[i, 1] = faces[i, 1]
+        out[i, 2] = faces[i, 2]
+
+
 def _empty_boxes(k: int) -> np.ndarray:
     """k rows of (lo xyz, hi xyz) that hold nothing yet: lo = +inf, hi = -inf."""
     boxes = np.empty((max(k, 1), 6))

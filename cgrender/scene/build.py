@@ -52,6 +52,7 @@ from ..errors import MeshError
 from ..film.image_io import read_texture, read_texture_channels
 from ..geometry.bezier import curve_mesh
 from ..geometry.bezier_surface import read_patches, tessellate_patches
+from ..geometry.cleaning import contiguous_faces
 from ..geometry.displacement import displace, displace_adaptive
 from ..geometry.mesh_io import in_row_ranges, load_mesh
 from ..geometry.normals import vertex_normals
@@ -602,9 +603,11 @@ def _world_part(obj, oi: int, camera, textures, spare: dict | None = None):
             # nothing moves and nothing needs float64 world positions: straight to float32
             p = spare.get("positions32")
             p = _world_points32(positions) if p is None else p
-            # the cached faces (read-only, maybe the file's records) are copied by
-            # _joined, in row ranges on the thread pool
-            f = spare.get("faces", faces)
+            f = spare.get("faces")
+            if f is None:
+                # the cached faces are copied: by _joined, in row ranges, when they are
+                # contiguous; a PLY's records (strided) in a compiled pass
+                f = faces if faces.flags.c_contiguous else contiguous_faces(faces)
             n = spare.get("normals32", area)
         else:
             p, f, _ = to_world(obj.transform, positions, faces, None)
