@@ -35,7 +35,7 @@ from ...core.parallel import run_ranges, split
 from ...core.prefetch import prefetch_row
 from ...textures.surface import is_cut, may_cut, triangle_uv
 from .clip import MAX_CLIP_VERTS, clip_polygon, outcodes
-from .zbuffer import depth_test, depth_write
+from .zbuffer import clear_tile, depth_select, depth_test, depth_write
 
 HALF_SAMPLE = SUBPIXEL_SCALE // 2
 CSLOT_IDENTITY = -1
@@ -530,9 +530,9 @@ def _cut_sample(cutout, textures, t, f12, f20, f01, q0, q1, q2):
 @band_hot
 def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, bbox,
                  zbuf, ids, overdraw, painter, cutout, textures):
-    """Traverse every triangle binned to tiles first..last-1, writing depth and triangle
-    id per sample (pipeline.py runs ranges of tiles on the thread pool: tiles are
-    disjoint, so there are no races).
+    """Clear tiles first..last-1 of ``zbuf`` and ``ids`` (depth +inf, id -1) and traverse
+    every triangle binned to them, writing depth and triangle id per sample (pipeline.py
+    runs ranges of tiles on the thread pool: tiles are disjoint, so there are no races).
 
     Z-buffer (zbuffer.py): a sample is written when its depth is strictly less than the
     stored one, so among equal depths the earlier triangle (lower slot) wins.  Painter:
@@ -558,6 +558,7 @@ def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, 
         ty0 = (k // ntx) * tile
         tx1 = tx0 + tile - 1
         ty1 = ty0 + tile - 1
+        clear_tile(zbuf, ids, ty0, ty1, tx0, tx1)
         for e in range(tile_start[k], tile_start[k + 1]):
             t = tile_list[e]
             x0 = max(bbox[t, 0], tx0)
@@ -585,13 +586,26 @@ def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, 
             step20 = -(Y0 - Y2) * SUBPIXEL_SCALE
             step01 = -(Y1 - Y0) * SUBPIXEL_SCALE
             px0 = np.int64(x0) * SUBPIXEL_SCALE + HALF_SAMPLE
+            py0 = np.int64(y0) * SUBPIXEL_SCALE + HALF_SAMPLE
+            # the edge values at (x0, sy), stepped down a sample per row (exact integers)
+            r12 = edge_function(X1, Y1, X2, Y2, px0, py0)
+            r20 = edge_function(X2, Y2, X0, Y0, px0, py0)
+            r01 = edge_function(X0, Y0, X1, Y1, px0, py0)
+            down12 = (X2 - X1) * SUBPIXEL_SCALE
+            down20 = (X0 - X2) * SUBPIXEL_SCALE
+            down01 = (X1 - X0) * SUBPIXEL_SCALE
             for sy in range(y0, y1 + 1):
-                py = np.int64(sy) * SUBPIXEL_SCALE + HALF_SAMPLE
-                e12 = edge_function(X1, Y1, X2, Y2, px0, py)
-                e20 = edge_function(X2, Y2, X0, Y0, px0, py)
-                e01 = edge_function(X0, Y0, X1, Y1, px0, py)
+                e12 = r12
+                e20 = r20
+                e01 = r01
+                r12 += down12
+                r20 += down20
+                r01 += down01
+                inside = False
                 for sx in range(x0, x1 + 1):
-                    if (e12 + b12) >= 0 and (e20 + b20) >= 0 and (e01 + b01) >= 0:
+                    # all three >= 0: no sign bit in their bitwise or (one branch)
+                    if ((e12 + b12) | (e20 + b20) | (e01 + b01)) >= 0:
+                        inside = True
                         if count:
                             overdraw[sy, sx] += 1
                         f12 = float(e12)
@@ -602,10 +616,18 @@ def raster_tiles(first, last, tile, ntx, tile_start, tile_list, fx, fy, q, dep, 
                         # would let the later triangle win the tie
                         d = np.float32((f12 * w0 + f20 * w1 + f01 * w2)
                                        / (f12 * q0 + f20 * q1 + f01 * q2))
-                        if (depth_test(zbuf, sy, sx, d, painter)
-                                and not (cuts and _cut_sample(cutout, textures, t, f12, f20, f01,
-                                                              q0, q1, q2))):
-                            depth_write(zbuf, ids, sy, sx, d, t)
+                        if cuts:
+                            if (depth_test(zbuf, sy, sx, d, painter)
+                                    and not _cut_sample(cutout, textures, t, f12, f20, f01,
+                                                        q0, q1, q2)):
+                                depth_write(zbuf, ids, sy, sx, d, t)
+                        else:
+                            # the test as a select, stored either way: whether a
+                            # fragment is in front is a coin toss where back faces
+                            # are drawn, a mispredicted branch per fragment
+                            depth_select(zbuf, ids, sy, sx, d, t, painter)
+                    elif inside:
+                        break       # a triangle's samples in a row are one span
                     e12 += step12
                     e20 += step20
                     e01 += step01
