@@ -52,6 +52,7 @@ from ..errors import MeshError
 from ..film.image_io import read_texture, read_texture_channels
 from ..geometry.bezier import curve_mesh
 from ..geometry.bezier_surface import read_patches, tessellate_patches
+from ..geometry.cleaning import contiguous_faces
 from ..geometry.displacement import displace, displace_adaptive
 from ..geometry.mesh_io import in_row_ranges, load_mesh
 from ..geometry.normals import vertex_normals
@@ -347,7 +348,11 @@ def analytic_sphere(obj):
 #   (their material rows depend on the scene's overrides) -- the file itself still is;
 # * nor a file mesh placed by the identity whose normals are the cleaning pass's: its
 #   world mesh is the cached file's arrays converted to float32, made again for each
-#   build and handed to the caller as they are (_converted_file).
+#   build and handed to the caller as they are (_converted_file); the build that reads
+#   the file takes the float32 copies load_mesh made on the way instead (its ``spare``:
+#   positions, normals and, for a binary PLY of triangles the cleaning kept whole, the
+#   cleaning pass's contiguous faces, the file cache then keeping the file's read-only
+#   records as the faces; its byte count leaves out the rest of the file's buffer).
 #
 # Cached arrays are read-only (``writeable = False``) so nothing can change them behind
 # the key; build_arrays concatenates them into new, writable Mesh arrays, so the arrays a
@@ -598,9 +603,11 @@ def _world_part(obj, oi: int, camera, textures, spare: dict | None = None):
             # nothing moves and nothing needs float64 world positions: straight to float32
             p = spare.get("positions32")
             p = _world_points32(positions) if p is None else p
-            # the cached faces (read-only, maybe the file's records) are copied by
-            # _joined, in row ranges on the thread pool
-            f = spare.get("faces", faces)
+            f = spare.get("faces")
+            if f is None:
+                # the cached faces are copied: by _joined, in row ranges, when they are
+                # contiguous; a PLY's records (strided) in a compiled pass
+                f = faces if faces.flags.c_contiguous else contiguous_faces(faces)
             n = spare.get("normals32", area)
         else:
             p, f, _ = to_world(obj.transform, positions, faces, None)
