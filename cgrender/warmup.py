@@ -21,13 +21,15 @@ The scenes are written to a temporary folder (a YAML file, a 16 x 16 PNG texture
 small point file, a tetrahedron as OBJ and as binary PLY) and read through the normal
 loader, so the kernels compiled are the very ones a user's render loads.
 
-A kernel is compiled once per argument *type*, and one scene feature changes types: a
+A kernel is compiled once per argument *type*, and two scene features change types: a
 traced scene without implicit surfaces or points passes ``shapes=None`` (so a plain
 scene compiles none of that code: with it the tracer's first-run compile of
-benchmarks/scenes/first_picture.yaml takes about 40 % longer).  Each
-case is its own set of trace kernels, so the warm-up renders a variant of the scene
-for each (:data:`_VARIANTS`); ``tests/test_warmup.py`` checks that a warmed cache then
-compiles nothing for scenes of every kind.  (Textures are always one type:
+benchmarks/scenes/first_picture.yaml takes about 40 % longer), and one with no area
+light and no reflected or refracted ray passes None for the tracer's extras
+(backends/trace/render.scene_extras).  Each case is its own set of trace kernels, so
+the warm-up renders a variant of the scene for each (:data:`_VARIANTS`);
+``tests/test_warmup.py`` checks that a warmed cache then compiles nothing for scenes of
+every kind.  (Textures are always one type:
 textures/surface.frame_textures.)
 """
 from __future__ import annotations
@@ -49,8 +51,7 @@ lights:
   - {type: ambient, intensity: [0.1, 0.1, 0.1]}
   - {type: point, position: [2, 4, 3], intensity: [20, 20, 20]}
   - {type: directional, direction: [0.3, -1, -0.4], intensity: [0.3, 0.3, 0.3]}
-  - {type: area, position: [-1, 3, 1], u: [0.5, 0, 0], v: [0, 0, 0.5], intensity: [5, 5, 5]}
-materials:
+{area}materials:
   board: {kd: {type: checker, scale: [4, 4]}}
   image: {kd: {texture: tex.png, filter: trilinear}, ks: {texture: tex.png, filter: anisotropic}}
   bumped: {kd: [0.6, 0.3, 0.2], bump: {texture: tex.png, strength: 0.05}}
@@ -86,9 +87,14 @@ _OBJECTS = [
     ("shape", "{points: pts.xyz, radius: 0.05, material: dots}"),
 ]
 
-#: scene variant -> the tags of the objects it leaves out: one variant per combination
-#: of argument types
-_VARIANTS = {"full": (), "no-shapes": ("shape",)}
+#: the area light, which variants tagged "area" leave out
+_AREA = ("  - {type: area, position: [-1, 3, 1], u: [0.5, 0, 0], v: [0, 0, 0.5], "
+         "intensity: [5, 5, 5]}\n")
+
+#: scene variant -> the tags of the objects (and "area": the area light) it leaves out:
+#: one variant per combination of argument types
+_VARIANTS = {"full": (), "no-shapes": ("shape",), "no-area": ("area",),
+             "plain": ("shape", "area")}
 
 #: backend -> [(scene variant, overrides)]: renders that reach every kernel of the
 #: backend with every combination of argument types it can be called with (the raster
@@ -102,7 +108,11 @@ _RENDERS = {
     "trace": [("full", dict(accel="bvh", mode="whitted", spp=2)),
               ("full", dict(accel="bvh-median", mode="cast")),
               ("full", dict(accel="kdtree")), ("full", dict(accel="none")),
-              ("no-shapes", dict(accel="bvh", mode="whitted"))],
+              ("no-shapes", dict(accel="bvh", mode="whitted")),
+              # no area light and no child ray (ray casting): the tracer's extras are
+              # None (backends/trace/render.scene_extras), with and without shapes
+              ("no-area", dict(accel="bvh", mode="cast")),
+              ("plain", dict(accel="bvh", mode="cast"))],
 }
 
 
@@ -130,7 +140,9 @@ def _write_inputs(folder: Path) -> Path:
                                        + rows.tobytes())
     for variant, dropped in _VARIANTS.items():
         objects = "".join(f"  - {obj}\n" for tag, obj in _OBJECTS if tag not in dropped)
-        (folder / f"warmup-{variant}.yaml").write_text(_SCENE + objects)
+        area = "" if "area" in dropped else _AREA
+        (folder / f"warmup-{variant}.yaml").write_text(_SCENE.replace("{area}", area)
+                                                       + objects)
     return folder
 
 
@@ -138,11 +150,12 @@ def _jobs(backend: str) -> list:
     return [(backend, variant, overrides) for variant, overrides in _RENDERS[backend]]
 
 
-#: ``backend="all"``: the renders of each of the two processes.  The trace variant with
-#: shapes, with every structure, takes about as long as the raster renders and the
-#: trace variant without shapes together, which keeps the two processes about even on
-#: two cores.
-_SPLIT = (_jobs("raster") + _jobs("trace")[-1:], _jobs("trace")[:-1])
+#: ``backend="all"``: the renders of each of the two processes.  The trace variants with
+#: shapes, with every structure, take about as long as the raster renders and the trace
+#: variants without shapes together, which keeps the two processes about even on two
+#: cores.
+_SPLIT = (_jobs("raster") + [j for j in _jobs("trace") if j[1] in ("no-shapes", "plain")],
+          [j for j in _jobs("trace") if j[1] in ("full", "no-area")])
 
 
 #: the module of the kernels a backend's helper process compiles (core/precompile.py)

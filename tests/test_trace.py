@@ -11,6 +11,7 @@ import pytest
 import cgrender
 from cgrender.backends.trace.rays import camera_ray, random01, sample_position
 from cgrender.backends.trace.render import render_trace
+from cgrender.scene.arrays import LIGHT_AREA
 
 LOCAL = """
 render: {{width: {w}, height: {h}, background: [0.1, 0.2, 0.3], ssaa: 1, spp: 1, mode: cast,
@@ -269,15 +270,20 @@ def test_features_a_scene_does_not_use_are_not_compiled_and_change_nothing(tmp_p
     scene = load(tmp_path, LOCAL.format(w=32, h=24, cam="perspective", camopt="fov: 45"),
                  mode="whitted", shadows=True)
     arrays = build_arrays(scene)
-    mats = arrays.materials
-    assert R.area_lights_or_none(arrays.lights) is None
-    assert R.optics_or_none(mats, MODES["whitted"]) is None
+    lights, mats = arrays.lights, arrays.materials
+    whitted, cast = MODES["whitted"], MODES["cast"]
+    assert R.scene_extras(lights, mats, whitted) == (None, None)
     first = (np.arange(mats.kd.shape[0]) == 0)[:, None]     # one material of them
     mirror = mats._replace(reflectance=np.where(first, 0.1, mats.reflectance))
-    assert R.optics_or_none(mirror, MODES["whitted"]).reflectance is mirror.reflectance
-    assert R.optics_or_none(mirror, MODES["cast"]) is None
     glass = mats._replace(transmission=np.where(first, 0.5, mats.transmission))
-    assert R.optics_or_none(glass, MODES["whitted"]).transmission is glass.transmission
+    for m in (mirror, glass):
+        area, optics = R.scene_extras(lights, m, whitted)
+        assert area is lights and optics.reflectance is m.reflectance
+        assert optics.transmission is m.transmission and optics.ior is m.ior
+        assert R.scene_extras(lights, m, cast) == (None, None)  # casting spawns no child
+    with_area = lights._replace(kind=np.where(np.arange(lights.kind.shape[0]) == 1,
+                                              LIGHT_AREA, lights.kind).astype(lights.kind.dtype))
+    assert R.scene_extras(with_area, mats, cast)[0] is with_area
 
     def run():
         stats = {}
@@ -285,9 +291,8 @@ def test_features_a_scene_does_not_use_are_not_compiled_and_change_nothing(tmp_p
                             stats=stats)
         return film, stats
     pruned, s0 = run()
-    monkeypatch.setattr(R, "area_lights_or_none", lambda lights: lights)
-    monkeypatch.setattr(R, "optics_or_none", lambda m, mode: R.Optics(m.reflectance,
-                                                                       m.transmission, m.ior))
+    monkeypatch.setattr(R, "scene_extras", lambda lights, m, mode: (
+        lights, R.Optics(m.reflectance, m.transmission, m.ior)))
     full, s1 = run()
     np.testing.assert_array_equal(pruned.rgb, full.rgb)
     for k in pruned.aovs:

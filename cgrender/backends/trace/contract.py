@@ -56,11 +56,11 @@ class TraceScene(NamedTuple):
     frame_textures: Textures | None   # textures/surface.frame_textures(textures)
     shapes: Shapes | None     # implicit surfaces and points (shapes.py); None: neither
     background: np.ndarray    # (3,) float64 linear RGB
-    # Features a scene may not use, None when it does not: their code is then not
-    # compiled (a None-typed argument prunes the callee's body; runtime tests do not)
-    area_lights: Lights | None   # ``lights`` when one is an area light, else None
-    optics: Optics | None     # when a Whitted render may spawn a child ray (a material
-    #                           reflects or transmits), else None
+    # Features a scene may not use, both None when it uses neither (render.scene_extras):
+    # their code is then not compiled (a None-typed argument prunes a callee's body;
+    # runtime tests do not)
+    area_lights: Lights | None   # ``lights``, for the area-light code
+    optics: Optics | None     # the materials' fields of Whitted's child rays
 
 
 class TraceWork(NamedTuple):

@@ -123,20 +123,19 @@ def trace_rows(y_first, y_last, view, settings, scene, out, counts, work):
             counts[y - settings.row0, k] = work.counts[k]
 
 
-def area_lights_or_none(lights: Lights) -> Lights | None:
-    """TraceScene.area_lights: ``lights`` when one of them is an area light, else None."""
-    return lights if bool(np.any(lights.kind == LIGHT_AREA)) else None
+def scene_extras(lights: Lights, materials, mode: int):
+    """TraceScene's (area_lights, optics): both given when the scene has an area light or
+    a Whitted hit may spawn a child ray, else both None (one switch, not two, so that
+    the kernels compile for two kinds of scene, not four; cgrender warmup renders both).
 
-
-def optics_or_none(materials, mode: int) -> Optics | None:
-    """TraceScene.optics: the materials' Optics when a hit may spawn a Whitted child ray,
-    else None.  whitted_children spawns none on a material with no transmission > 0 and
-    no reflectance > 0 (NaN counts as neither, as there), nor in ray casting."""
-    if mode != MODES["whitted"]:
-        return None
-    if not (np.any(materials.transmission > 0.0) or not np.all(materials.reflectance <= 0.0)):
-        return None
-    return Optics(materials.reflectance, materials.transmission, materials.ior)
+    whitted_children spawns no child on a material with no transmission > 0 and no
+    reflectance > 0 (NaN counts as neither, as there), nor in ray casting."""
+    area = bool(np.any(lights.kind == LIGHT_AREA))
+    spawns = mode == MODES["whitted"] and bool(
+        np.any(materials.transmission > 0.0) or not np.all(materials.reflectance <= 0.0))
+    if not (area or spawns):
+        return None, None
+    return lights, Optics(materials.reflectance, materials.transmission, materials.ior)
 
 
 def new_work(view, settings, scene, out=None, counts=None) -> TraceWork:
@@ -247,14 +246,14 @@ def render_trace(arrays: SceneArrays, *, spp: int = 1, mode: str = "whitted",
                              row0=band0, cone0=float(cone0), spread=float(spread))
     textures = complete_textures(arrays.textures, arrays.materials.kd.shape[0])
     materials = complete_materials(arrays.materials)
+    area_lights, optics = scene_extras(arrays.lights, materials, settings.mode)
     scene = TraceScene(
         accel=empty_accel(), mesh=traced, spheres=arrays.spheres,
         materials=materials, lights=arrays.lights,
         textures=textures, frame_textures=frame_textures(textures),
         shapes=make_shapes(arrays.implicits, arrays.points, scale),
         background=np.ascontiguousarray(arrays.background, np.float64),
-        area_lights=area_lights_or_none(arrays.lights),
-        optics=optics_or_none(materials, settings.mode))
+        area_lights=area_lights, optics=optics)
     # fewer rows per band when each row is costly (many samples), so the progress bar and
     # its ETA move on a small image with a huge --spp; pixels are seeded by position, so
     # the band size does not change the image
