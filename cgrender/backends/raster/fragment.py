@@ -74,7 +74,7 @@ from ...scene.arrays import (
 )
 from ...shading.blinn_phong import MAX_INT_EXPONENT
 from ...shading.shade import shade_lit, shade_point_colors
-from ...textures.lookup import _sample_compiled, sample
+from ...textures.lookup import sample, sample_lanes
 from ...textures.surface import (
     frame_normal,
     has_frame_map,
@@ -648,15 +648,10 @@ def _gather_batch(nb, y, slots_i, slots_f, lanes, levels):
         checker = slots_i[s0, _TI_K + 3] != 0
         wrap = np.int8(slots_i[s0, _TI_K + 4])
         filt = np.int64(slots_i[s0, _TI_K + 5])
-        table = levels.ctypes.data
-        for k in range(nb):
-            r, g, b = _sample_compiled(table, t, first, nlev, checker, wrap, filt,
-                                       lanes[_L_X * L + k], lanes[_L_S * L + k],
-                                       lanes[_L_E * L + k], lanes[(_L_E + 1) * L + k],
-                                       lanes[(_L_E + 2) * L + k], lanes[_L_D * L + k])
-            lanes[_L_KD * L + k] = r
-            lanes[(_L_KD + 1) * L + k] = g
-            lanes[(_L_KD + 2) * L + k] = b
+        # all lanes in one call (textures/lookup.sample_lanes): uv and footprint in rows
+        # _L_X .. _L_D, kd into rows _L_KD
+        sample_lanes(levels.ctypes.data, t, first, nlev, checker, wrap, filt, np.int64(nb),
+                     lanes, np.int64(L), np.int64(_L_X), np.int64(_L_KD))
     else:
         kdr = slots_f[s0, _TF_M]
         kdg = slots_f[s0, _TF_M + 1]
@@ -860,6 +855,32 @@ def _flush_batch(nb, y, slots_i, slots_f, tf, lanes, lp, levels, zbuf, need_dept
                           lanes[(_L_N + 2) * L + k])
 
 
+@hot_inline
+def _fill_background(out, y, x0, x1, r, g, b):
+    """Pixels x0..x1-1 of row y as store_pixel stores a background pixel of one sample
+    (colour r, g, b times 1 / samples = 1.0, albedo 0, Z +inf, N 0), the outputs' checks
+    made once per run instead of per pixel."""
+    rgb = out.rgb
+    fr = np.float32(r)
+    fg = np.float32(g)
+    fb = np.float32(b)
+    for x in range(x0, x1):
+        rgb[y, x, 0] = fr
+        rgb[y, x, 1] = fg
+        rgb[y, x, 2] = fb
+    if out.albedo.shape[0] != 0:
+        for x in range(x0, x1):
+            for c in range(3):
+                out.albedo[y, x, c] = 0.0
+    if out.z.shape[0] != 0:
+        for x in range(x0, x1):
+            out.z[y, x] = math.inf
+    if out.n.shape[0] != 0:
+        for x in range(x0, x1):
+            for c in range(3):
+                out.n[y, x, c] = 0.0
+
+
 @outline
 def _batch_row(y, screen, scene, vbuf, out, scratch):
     """Row y's background pixels and the pixels of triangles shaded in batches
@@ -899,9 +920,12 @@ def _batch_row(y, screen, scene, vbuf, out, scratch):
     while x < width:
         t = ids[y, x]
         if t < 0:
-            store_pixel(out, y, x, 1.0, bgr, bgg, bgb, 0.0, 0.0, 0.0, math.inf, 0.0, 0.0,
-                        0.0)
-            x += 1
+            # the run of background pixels from x, filled in one loop
+            x1 = x + 1
+            while x1 < width and ids[y, x1] < 0:
+                x1 += 1
+            _fill_background(out, y, x, x1, bgr, bgg, bgb)
+            x = x1
             continue
         if t != ct:
             s = t & (N_SLOTS - 1)
