@@ -820,13 +820,13 @@ def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, st
             out_g[k] = g
             out_b[k] = b
         return
-    o1 = _row_i32()
-    o2 = _row_i32()
-    o3 = _row_i32()
-    fxr = _row_f64()
-    fyr = _row_f64()
-    la = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
     if filt == FILTER_BILINEAR:
+        o1 = _row_i32()
+        o2 = _row_i32()
+        o3 = _row_i32()
+        fxr = _row_f64()
+        fyr = _row_f64()
+        la = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
         iw0 = 1.0 / sw
         ih0 = 1.0 / sh
         for k in range(n):
@@ -842,12 +842,17 @@ def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, st
             out_g[k] = g
             out_b[k] = b
         return
+    # the footprint rows
+    axr = lanes[(src + 2) * stride:(src + 2) * stride + n]
+    ayr = lanes[(src + 3) * stride:(src + 3) * stride + n]
+    bxr = lanes[(src + 4) * stride:(src + 4) * stride + n]
+    byr = lanes[(src + 5) * stride:(src + 5) * stride + n]
     if filt == FILTER_TRILINEAR:
-        _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src, la,
-                         o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b)
+        _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, axr, ayr, bxr,
+                         byr, out_r, out_g, out_b)
     else:
-        _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src,
-                           o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b)
+        _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, axr, ayr, bxr,
+                           byr, out_r, out_g, out_b)
 
 
 @fused
@@ -869,19 +874,22 @@ def _two_levels(table, n, o0, o1, o2, o3, fxr, fyr, p0, p1, p2, p3, gxr, gyr, fr
         out_b[k] = pb
 
 
-@fused
-def _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src, la,
-                     o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b):
-    """sample_lanes' trilinear filtering: _sample_compiled's isotropic branch, the level
-    d = floor(lod) from the exponent bits of w2 (the footprint length squared), the
-    blend fraction f from math.log2 (la: the level rows of level d, filled here)."""
-    ur = lanes[src * stride:src * stride + n]
-    vr = lanes[(src + 1) * stride:(src + 1) * stride + n]
-    ax_r = lanes[(src + 2) * stride:(src + 2) * stride + n]
-    ay_r = lanes[(src + 3) * stride:(src + 3) * stride + n]
-    bx_r = lanes[(src + 4) * stride:(src + 4) * stride + n]
-    by_r = lanes[(src + 5) * stride:(src + 5) * stride + n]
+@outline_lanes
+def _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, ax_r, ay_r, bx_r,
+                     by_r, out_r, out_g, out_b):
+    """sample_lanes' trilinear filtering of lanes 0..n-1 (uv ur, vr, footprint ax_r ..
+    by_r): _sample_compiled's isotropic branch, the level d = floor(lod) from the
+    exponent bits of w2 (the footprint length squared), the blend fraction f from
+    math.log2.  Compiled once and called (as _anisotropic_lanes), so that sample_lanes'
+    compile does not optimise its code a second time."""
     top = n_levels - 1
+    o0 = _row_i32()
+    o1 = _row_i32()
+    o2 = _row_i32()
+    o3 = _row_i32()
+    fxr = _row_f64()
+    fyr = _row_f64()
+    la = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
     w2r = _row_f64()
     dr = _row_f64()
     lb = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
@@ -922,22 +930,22 @@ def _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src,
                 out_r, out_g, out_b)
 
 
-@fused
-def _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src,
-                       o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b):
+@outline_lanes
+def _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, ax_r, ay_r, bx_r,
+                       by_r, out_r, out_g, out_b):
     """sample_lanes' anisotropic filtering: _sample_compiled's probes.  Per lane, the
     number of probes N, their level and blend fraction (vectorised, then math.log2
     lane by lane); lanes of one probe (N = 1) are then filtered as trilinear lanes are
     (compacted into rows of their own), and the N >= 2 probes of the other lanes, one
     level each, in chunks of LANES probes, summed per lane in probe order and scaled by
     1 / N."""
-    ur = lanes[src * stride:src * stride + n]
-    vr = lanes[(src + 1) * stride:(src + 1) * stride + n]
-    ax_r = lanes[(src + 2) * stride:(src + 2) * stride + n]
-    ay_r = lanes[(src + 3) * stride:(src + 3) * stride + n]
-    bx_r = lanes[(src + 4) * stride:(src + 4) * stride + n]
-    by_r = lanes[(src + 5) * stride:(src + 5) * stride + n]
     top = n_levels - 1
+    o0 = _row_i32()
+    o1 = _row_i32()
+    o2 = _row_i32()
+    o3 = _row_i32()
+    fxr = _row_f64()
+    fyr = _row_f64()
     isw = 1.0 / sw
     ish = 1.0 / sh
     nr = _row_f64()     # N

@@ -555,6 +555,9 @@ _L_E = 23          # its irradiance (3) and diffuse term (3); 0 where n.l <= 0
 _L_D = 26
 _L_OK = 29         # 1 where the light adds a specular term, else 0
 _L_SLOT = 30       # the slot of the lane's triangle (shade_rows_batched's caches)
+_L_TB = _L_V       # textured batches, while gathered: the lane's weights b (3), the
+_L_TW = _L_RGB     # unnormalised ones w (3) and their sum (rows the lights use later)
+_L_TD = 20
 N_LANE = 31
 N_LP = 10          # a packed light: kind, position (3), direction (3), intensity (3)
 
@@ -622,24 +625,67 @@ def _gather_batch(nb, y, slots_i, slots_f, lanes, levels):
             lanes[(_L_FN + a) * L + k] = slots_f[s, _TF_FN + a]
         lanes[_L_SGN * L + k] = float(slots_i[s, _TI_SGN])
         if textured:
-            # _uv_cached and _uv_footprint, into rows the lights use later
-            nu = (w0 * slots_f[s, _TF_SUV] + w1 * slots_f[s, _TF_SUV + 2]
-                  + w2 * slots_f[s, _TF_SUV + 4])
-            nv = (w0 * slots_f[s, _TF_SUV + 1] + w1 * slots_f[s, _TF_SUV + 3]
-                  + w2 * slots_f[s, _TF_SUV + 5])
-            ddx = slots_f[s, _TF_DUV]
-            ddy = slots_f[s, _TF_DUV + 3]
-            ix = 1.0 / (d * (d + ddx))
-            iy = 1.0 / (d * (d + ddy))
-            lanes[_L_X * L + k] = (b0 * slots_f[s, _TF_UV] + b1 * slots_f[s, _TF_UV + 2]
-                                   + b2 * slots_f[s, _TF_UV + 4])
-            lanes[_L_S * L + k] = (b0 * slots_f[s, _TF_UV + 1] + b1 * slots_f[s, _TF_UV + 3]
-                                   + b2 * slots_f[s, _TF_UV + 5])
-            lanes[_L_E * L + k] = (slots_f[s, _TF_DUV + 1] * d - nu * ddx) * ix
-            lanes[(_L_E + 1) * L + k] = (slots_f[s, _TF_DUV + 2] * d - nv * ddx) * ix
-            lanes[(_L_E + 2) * L + k] = (slots_f[s, _TF_DUV + 4] * d - nu * ddy) * iy
-            lanes[_L_D * L + k] = (slots_f[s, _TF_DUV + 5] * d - nv * ddy) * iy
+            # the weights, for the uvs and footprints below
+            lanes[_L_TB * L + k] = b0
+            lanes[(_L_TB + 1) * L + k] = b1
+            lanes[(_L_TB + 2) * L + k] = b2
+            lanes[_L_TW * L + k] = w0
+            lanes[(_L_TW + 1) * L + k] = w1
+            lanes[(_L_TW + 2) * L + k] = w2
+            lanes[_L_TD * L + k] = d
     if textured:
+        # _uv_cached and _uv_footprint, into rows the lights use later: run by run of
+        # lanes of one triangle, with its constants loaded once, so the loop over a
+        # run's lanes vectorises (lane by lane, its loads of the triangle's constants
+        # made it about a third of a textured sample's extra cost)
+        # (unsigned lane indices: no negative-index wraparound select, which kept
+        # the loop from vectorising)
+        U = np.uint64(L)
+        nbu = np.uint64(nb)
+        k = np.uint64(0)
+        while k < nbu:
+            fs = lanes[np.uint64(_L_SLOT) * U + k]
+            e = k + np.uint64(1)
+            while e < nbu and lanes[np.uint64(_L_SLOT) * U + e] == fs:
+                e += np.uint64(1)
+            s = int(fs)
+            su0 = slots_f[s, _TF_SUV]
+            sv0 = slots_f[s, _TF_SUV + 1]
+            su1 = slots_f[s, _TF_SUV + 2]
+            sv1 = slots_f[s, _TF_SUV + 3]
+            su2 = slots_f[s, _TF_SUV + 4]
+            sv2 = slots_f[s, _TF_SUV + 5]
+            u0 = slots_f[s, _TF_UV]
+            v0 = slots_f[s, _TF_UV + 1]
+            u1 = slots_f[s, _TF_UV + 2]
+            v1 = slots_f[s, _TF_UV + 3]
+            u2 = slots_f[s, _TF_UV + 4]
+            v2 = slots_f[s, _TF_UV + 5]
+            ddx = slots_f[s, _TF_DUV]
+            dux = slots_f[s, _TF_DUV + 1]
+            dvx = slots_f[s, _TF_DUV + 2]
+            ddy = slots_f[s, _TF_DUV + 3]
+            duy = slots_f[s, _TF_DUV + 4]
+            dvy = slots_f[s, _TF_DUV + 5]
+            for j in range(k, e):
+                b0 = lanes[np.uint64(_L_TB) * U + j]
+                b1 = lanes[np.uint64(_L_TB + 1) * U + j]
+                b2 = lanes[np.uint64(_L_TB + 2) * U + j]
+                w0 = lanes[np.uint64(_L_TW) * U + j]
+                w1 = lanes[np.uint64(_L_TW + 1) * U + j]
+                w2 = lanes[np.uint64(_L_TW + 2) * U + j]
+                d = lanes[np.uint64(_L_TD) * U + j]
+                nu = w0 * su0 + w1 * su1 + w2 * su2
+                nv = w0 * sv0 + w1 * sv1 + w2 * sv2
+                ix = 1.0 / (d * (d + ddx))
+                iy = 1.0 / (d * (d + ddy))
+                lanes[np.uint64(_L_X) * U + j] = b0 * u0 + b1 * u1 + b2 * u2
+                lanes[np.uint64(_L_S) * U + j] = b0 * v0 + b1 * v1 + b2 * v2
+                lanes[np.uint64(_L_E) * U + j] = (dux * d - nu * ddx) * ix
+                lanes[np.uint64(_L_E + 1) * U + j] = (dvx * d - nv * ddx) * ix
+                lanes[np.uint64(_L_E + 2) * U + j] = (duy * d - nu * ddy) * iy
+                lanes[np.uint64(_L_D) * U + j] = (dvy * d - nv * ddy) * iy
+            k = e
         # one material, so one kd texture for all lanes
         # the types textures.lookup.sample passes: one compiled lookup for every caller
         t = np.int64(slots_i[s0, _TI_K])
