@@ -8,7 +8,8 @@ Flavours (each a decorator; all cached on disk)::
                 bundle around each inner call, atomically, on counters the threads share
     @band       releases the GIL (``nogil=True``): kernels over a band of rows or a range
                 of items, run on a pool of Python threads by core/parallel.py instead of
-                ``prange``, whose parallel lowering costs seconds of first-run compile
+                ``prange``, whose parallel lowering costs seconds of first-run compile;
+                their Python wrapper is not optimised (:func:`_pipeline`)
     @parallel   ``prange`` kernels (``parallel=True``): kept only for short, simple
                 loops where a thread pool would not pay
     @jit_numpy_errors   ``error_model="numpy"``: division by zero gives inf / nan
@@ -30,6 +31,8 @@ unboxes every argument (each array of each bundle) from Python objects: both wra
 are lowered, optimised and turned into machine code in every first-run compile, for
 about a tenth of a cold raster render's CPU (measured).  Called from Python anyway (a
 test, a session), such a function runs an uncached twin compiled with the wrapper.
+Their code is compiled into link-only libraries (``_LinkOnlyLibrary``): optimised LLVM
+modules that callers link in, never turned into machine code of their own.
 
 Elsewhere nothing inlines at the Numba-IR level: Numba deep-copies the callee's IR into
 every caller, which cost most of the first-run compile time; LLVM inlines small callees
@@ -325,62 +328,171 @@ class _CalleeDispatcher(CPUDispatcher):
 
 
 def _callee_flavour(**options):
-    pipeline = options.pop("pipeline_class", None)
-    extra = {} if pipeline is None else {"pipeline_class": pipeline}
+    attribute = options.pop("attribute", None)
+    noalias = options.pop("noalias", False)
+    pipeline = _pipeline(attribute, noalias, link_only=True)
 
     def decorate(fn):
         disp = _CalleeDispatcher(
             py_func=fn, locals={}, targetoptions={"nopython": True, "no_cfunc_wrapper": True,
                                                   "no_cpython_wrapper": True, **options},
-            **extra)
+            pipeline_class=pipeline)
         disp.enable_caching()
+        # the twin keeps the LLVM attribute (same machine code), not the link-only library
+        extra = {} if attribute is None else {
+            "pipeline_class": _pipeline(attribute, noalias)}
         disp._twin_options = {**options, **extra}
         return disp
     return decorate
 
 
-def _llvm_attribute_pipeline(attribute: str, noalias: bool = False):
-    """A Numba compiler whose functions carry the LLVM function attribute ``attribute``
-    (``noinline`` for :data:`outline`, ``alwaysinline`` for :data:`fused`).  It is set
-    on the function's definition while it is lowered, so it travels with the LLVM module
-    every caller links in (also from the cache: the linked module is stored as bitcode,
-    attributes and all).  ``noalias``: every pointer argument is marked ``noalias`` too
-    (Numba's ``noalias`` flag), a promise that no two array arguments share memory."""
+# ------------------------------------------------------------------ link-only libraries
+# A callee's own machine code is never run: it has no Python wrapper, and every caller
+# links the callee's optimised LLVM module into its own and compiles the whole again
+# (Numba's ``add_linking_library``).  Numba still turns each callee's module, with all of
+# its own callees linked in, into machine code, and caches that: a deep call tree pays
+# codegen for every subtree once per level.  A callee's library is therefore link-only:
+# it is optimised as usual (callers link exactly the module they linked before), but
+# never handed to the JIT engine, and the cache stores its linkable bitcode only.
+
+_LINK_ONLY = "cgrender-link-only"
+
+
+def _link_only_library_class():
+    import llvmlite.binding as ll
+    from llvmlite import ir as llvmir
+    from numba.core.codegen import JITCodeLibrary
+
+    class LinkOnlyLibrary(JITCodeLibrary):
+        """A JITCodeLibrary that is linked into callers only (comment above)."""
+
+        def _finalize_final_module(self):
+            self._finalize_dynamic_globals()
+            self._verify_declare_only_symbols()
+            self._add_environments(self._final_module)
+            self._finalized = True
+
+        def _add_environments(self, module):
+            # Numba stores the address of each function's Environment in a global of its
+            # module after compiling or loading it (``codegen.set_env``); only those
+            # globals (no code) go to the engine, so that store has its target
+            names = [gv.name for gv in module.global_variables
+                     if gv.name.startswith("_ZN08NumbaEnv") and not gv.is_declaration]
+            if not names:
+                return
+            env = self._codegen._create_empty_module(self.name + ".env")
+            for name in names:
+                gv = llvmir.GlobalVariable(env, llvmir.IntType(8).as_pointer(), name=name)
+                gv.linkage = "common"
+                gv.initializer = llvmir.Constant(gv.type.pointee, None)
+            mod = ll.parse_assembly(str(env))
+            self._codegen._add_module(mod)
+            self._codegen._engine.finalize_object()
+            self._env_module = mod      # keeps it alive with the library
+
+        def get_pointer_to_function(self, name):
+            self._ensure_finalized()
+            return 0        # no entry point: called from other kernels only
+
+        def serialize_using_object_code(self):
+            self._ensure_finalized()
+            return (self.name, _LINK_ONLY, self._get_module_for_linking().as_bitcode())
+
+    unserialize = JITCodeLibrary._unserialize.__func__
+
+    def _unserialize(cls, codegen, state):
+        name, kind, data = state
+        if kind != _LINK_ONLY:
+            return unserialize(cls, codegen, state)
+        self = LinkOnlyLibrary(codegen, name)
+        self._shared_module = self._final_module = ll.parse_bitcode(data)
+        self._finalize_final_module()
+        return self
+
+    JITCodeLibrary._unserialize = classmethod(_unserialize)
+    return LinkOnlyLibrary
+
+
+_LinkOnlyLibrary = _link_only_library_class()
+
+
+def _pipeline(attribute: str | None = None, noalias: bool = False, link_only: bool = False,
+              cold_wrapper: bool = False):
+    """A Numba compiler that differs from the default one in its lowering only.
+
+    ``link_only``: the function's library is a :data:`_LinkOnlyLibrary` (callees).
+    ``attribute``: the LLVM function attribute (``noinline`` for :data:`outline`,
+    ``alwaysinline`` for :data:`fused`) set on the function's definition while it is
+    lowered, so it travels with the LLVM module every caller links in (also from the
+    cache: the linked module is stored as bitcode, attributes and all).  ``noalias``:
+    every pointer argument is marked ``noalias`` too (Numba's ``noalias`` flag), a
+    promise that no two array arguments share memory.  ``cold_wrapper``: the Python
+    wrapper is left unoptimised (LLVM ``optnone``), for kernels Python calls a few times
+    per render (:data:`band`): it unboxes every array of every bundle argument, and
+    optimising that code cost more than a second of a cold trace render (the tracer's
+    row kernel takes about a hundred arrays), to save microseconds per call."""
+    from llvmlite import ir as llvmir
     from numba.core import lowering
+    from numba.core.callwrapper import PyCallWrapper
     from numba.core.compiler import CompilerBase, DefaultPassBuilder
     from numba.core.compiler_machinery import register_pass
     from numba.core.typed_passes import NativeLowering
 
-    class AttributeLower(lowering.Lower):
+    class FlavourLower(lowering.Lower):
         def pre_lower(self):
             super().pre_lower()
-            self.function.attributes.add(attribute)
+            if attribute is not None:
+                self.function.attributes.add(attribute)
+
+        def create_cpython_wrapper(self, release_gil=False):
+            if not cold_wrapper or self.genlower:
+                return super().create_cpython_wrapper(release_gil)
+            # numba's CPUContext.create_cpython_wrapper, the wrapper marked optnone
+            ctx, fndesc = self.context, self.fndesc
+            module = ctx.create_module("wrapper")
+            fnty = ctx.call_conv.get_function_type(fndesc.restype, fndesc.argtypes)
+            callee = llvmir.Function(module, fnty, fndesc.llvm_func_name)
+            PyCallWrapper(ctx, module, callee, fndesc, self.env, call_helper=self.call_helper,
+                          release_gil=release_gil).build()
+            wrapper = module.get_global(fndesc.llvm_cpython_wrapper_name)
+            wrapper.attributes.add("noinline")      # optnone requires it
+            wrapper.attributes.add("optnone")
+            self.library.add_ir_module(module)
 
     @register_pass(mutates_CFG=True, analysis_only=False)
-    class AttributeLowering(NativeLowering):
-        _name = f"cgrender_{attribute}_lowering"
+    class FlavourLowering(NativeLowering):
+        _name = (f"cgrender_{attribute}_{'link' if link_only else 'jit'}"
+                 f"{'_cold' if cold_wrapper else ''}_lowering")
 
         @property
         def lowering_class(self):
-            return AttributeLower
+            return FlavourLower
 
-    class AttributeCompiler(CompilerBase):
+        def run_pass(self, state):
+            if state.library is None and link_only:
+                state.library = _LinkOnlyLibrary(state.targetctx.codegen(),
+                                                 state.func_id.func_qualname)
+                state.library.enable_object_caching()
+            return super().run_pass(state)
+
+    class FlavourCompiler(CompilerBase):
         def define_pipelines(self):
             if noalias:
                 self.state.flags.noalias = True
             pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
-            pm.passes = [(AttributeLowering if p is NativeLowering else p, what)
+            pm.passes = [(FlavourLowering if p is NativeLowering else p, what)
                          for p, what in pm.passes]
             pm.finalize()
             return [pm]
 
-    return AttributeCompiler
+    return FlavourCompiler
 
 
 jit = _flavour()
 hot = _flavour(_nrt=False)
-band = _flavour(nogil=True)
-band_hot = _flavour(nogil=True, _nrt=False)
+# the Python wrapper unoptimised (``cold_wrapper``): called a few times per render
+band = _flavour(nogil=True, pipeline_class=_pipeline(cold_wrapper=True))
+band_hot = _flavour(nogil=True, _nrt=False, pipeline_class=_pipeline(cold_wrapper=True))
 parallel = _flavour(parallel=True)
 # Numba-IR inlining, only for the small helpers of the per-sample inner loops (the
 # raster stage's edge functions and the fragment stage's per-sample shading): LLVM does
@@ -401,17 +513,17 @@ hot_callee = _callee_flavour(_nrt=False)
 # 1.45x as long (measured); kept out of line, its helpers can be ordinary compiled
 # functions that LLVM inlines into it, which compiles several times faster than
 # Numba-IR inlining.
-outline = _callee_flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("noinline"))
+outline = _callee_flavour(_nrt=False, attribute="noinline")
 # :data:`outline` for loops over lanes of independent pixels (the fragment stage's
 # spans), made so that LLVM vectorises them: IEEE division (error_model="numpy": x / 0
 # gives inf or nan, without a ZeroDivisionError test and branch after each division)
 # and ``noalias`` array arguments (the caller must never pass one array twice), so
 # loads of one array are not redone after each store to another.
-outline_lanes = _callee_flavour(_nrt=False, error_model="numpy",
-                                pipeline_class=_llvm_attribute_pipeline("noinline", True))
+outline_lanes = _callee_flavour(_nrt=False, error_model="numpy", attribute="noinline",
+                                noalias=True)
 # Always inlined, by LLVM (``alwaysinline``) instead of Numba: compiled once per
 # signature like any function, then LLVM pastes its optimised body into each caller.
-fused = _callee_flavour(_nrt=False, pipeline_class=_llvm_attribute_pipeline("alwaysinline"))
+fused = _callee_flavour(_nrt=False, attribute="alwaysinline")
 
 
 def warm_marker(name: str) -> Path | None:
