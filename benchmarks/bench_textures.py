@@ -23,11 +23,12 @@ variant, ``checker-pt``, a procedural checkerboard point-sampled (a lookup of tw
 floors and no texel), shows the first part alone: its extra cost is printed as a share
 of the trilinear frame too.
 
-``--lookups`` also times the lookup alone (``lookup._sample_compiled``, the one compiled
-call a textured fragment makes per texture), one thread, on every pixel's uv and uv
+``--lookups`` also times the lookup alone, one thread, on every pixel's uv and uv
 footprint of the same frame (computed here by intersecting the pixel rays with the floor:
 1 uv unit = one 16 x 16 plane), in scanline order: ns per lookup per filter, the median
-of ``--repeats`` CPU times.  The difference between a frame's extra cost per pixel and
+of ``--repeats`` CPU times, two ways: ``lookup._sample_compiled`` called per pixel (the
+per-sample fragment kernel's lookup) and ``lookup.sample_lanes`` called per 64 pixels
+(the batched kernel's, which this frame uses), both with the uvs copied in.  The difference between a frame's extra cost per pixel and
 this figure is what the fragment stage spends around the lookup (uv, footprint, the
 material's texture slots).
 """
@@ -103,16 +104,34 @@ def _floor_footprints(width, height):
 def _time_lookups(tex, width, height, repeats):
     from numba import njit
 
-    from cgrender.textures.lookup import FILTER_CODES, _sample_compiled
+    from cgrender.textures.lookup import FILTER_CODES, _sample_compiled, sample_lanes
 
     @njit
-    def lookups(levels, first, n_levels, filt, uv):
+    def lookups(levels, first, n_levels, filt, uv, lanes, batched):
+        # per 64 pixels: copy their uvs and footprints into rows 0..5 of the lanes, look
+        # them up into rows 6..8 (per pixel, or in one sample_lanes call)
         acc = 0.0
-        for k in range(uv.shape[0]):
-            r, g, b = _sample_compiled(levels.ctypes.data, 0, first, n_levels, False, 0, filt,
-                                       uv[k, 0], uv[k, 1], uv[k, 2], uv[k, 3],
-                                       uv[k, 4], uv[k, 5])
-            acc += r + g + b
+        table = levels.ctypes.data
+        for k0 in range(0, uv.shape[0], 64):
+            m = min(64, uv.shape[0] - k0)
+            for c in range(6):
+                for k in range(m):
+                    lanes[c * 64 + k] = uv[k0 + k, c]
+            if batched:
+                sample_lanes(table, np.int64(0), first, n_levels, False, np.int8(0),
+                             np.int64(filt), np.int64(m), lanes, np.int64(64), np.int64(0),
+                             np.int64(6))
+            else:
+                for k in range(m):
+                    r, g, b = _sample_compiled(table, np.int64(0), first, n_levels, False,
+                                               np.int8(0), np.int64(filt), lanes[k],
+                                               lanes[64 + k], lanes[128 + k], lanes[192 + k],
+                                               lanes[256 + k], lanes[320 + k])
+                    lanes[384 + k] = r
+                    lanes[448 + k] = g
+                    lanes[512 + k] = b
+            for k in range(m):
+                acc += lanes[384 + k] + lanes[448 + k] + lanes[512 + k]
         return acc
 
     uv = _floor_footprints(width, height)
@@ -121,15 +140,20 @@ def _time_lookups(tex, width, height, repeats):
           "percentiles 10/50/90/99: " + " ".join(f"{x:.2f}" for x in
                                                   np.percentile(fp, [10, 50, 90, 99])))
     args = (tex.levels, tex.first_level[0], tex.n_levels[0])
+    lanes = np.zeros(9 * 64)
+    print(f"{'':<12} {'per pixel':>10} {'per 64':>10}  ns per lookup")
     for name in ("nearest", "bilinear", "trilinear", "anisotropic"):
         filt = FILTER_CODES[name]
-        lookups(*args, filt, uv)
-        ts = []
-        for _ in range(max(1, repeats)):
-            c0 = time.process_time()
-            lookups(*args, filt, uv)
-            ts.append(time.process_time() - c0)
-        print(f"{name:<12} {statistics.median(ts) / len(uv) * 1e9:6.1f} ns per lookup")
+        ns = []
+        for batched in (False, True):
+            lookups(*args, filt, uv, lanes, batched)
+            ts = []
+            for _ in range(max(1, repeats)):
+                c0 = time.process_time()
+                lookups(*args, filt, uv, lanes, batched)
+                ts.append(time.process_time() - c0)
+            ns.append(statistics.median(ts) / len(uv) * 1e9)
+        print(f"{name:<12} {ns[0]:10.1f} {ns[1]:10.1f}")
 
 
 def main(argv=None) -> int:

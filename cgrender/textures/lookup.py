@@ -616,6 +616,12 @@ def sample_points(tex, t, filt, uvs):
 LANES = 64      # the most lanes one sample_lanes call takes (the length of its rows)
 _BIG = 9.223372036854775808e18      # 2^63
 _UV_RANGE = 2.0 ** 50
+# _PROBE_S[n, k] = (k + 1/2) / n - 1/2, probe k's offset along the major axis of n probes
+# (_sample_compiled's formula, the same float64 operations): a table instead of a
+# division per probe
+_PROBE_S = np.array([[(k + 0.5) / n - 0.5 if k < n else 0.0
+                      for k in range(MAX_ANISOTROPY)] for n in range(1, MAX_ANISOTROPY + 1)])
+_PROBE_S = np.concatenate([np.zeros((1, MAX_ANISOTROPY)), _PROBE_S])
 
 
 def _stack_row(llvm_type, numba_type):
@@ -772,9 +778,19 @@ def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, st
     lane (math.log2 in a loop of its own: it is a libm call), the texel words and
     fractions of its one or two levels (:func:`_quad_pass`: exact float64 arithmetic
     that LLVM vectorises), then the texels read and blended lane by lane
-    (:func:`_quad`).  Image textures whose level 0 is a power of two on both axes (so
-    every level is); checkers, other sizes and anisotropic filtering call
-    _sample_compiled lane by lane."""
+    (:func:`_quad`); anisotropic probes are gathered into rows of their own first
+    (:func:`_anisotropic_lanes`).  Image textures whose level 0 is a power of two on
+    both axes (so every level is), at uvs whose texel positions stay below 2^50 in
+    magnitude; checkers, other sizes and other uvs (NaN, infinite, huge) call
+    _sample_compiled lane by lane.
+
+    The stack rows (:func:`_row_f64`) hold the stages' values: a call with no array
+    but ``lanes`` keeps the call cheap, and rows that LLVM sees as separate allocas
+    need no alias checks.  bench_textures --lookups, 1 thread, against one
+    _sample_compiled call per lane, both with their uvs copied into the lanes:
+    see the numbers in the commit that made it; about 2x for nearest and bilinear,
+    1.3-1.5x for trilinear, 1.2x for anisotropic (whose N >= 2 probes are single
+    bilinears already)."""
     row0 = 4 + 4 * first
     w0 = _word(table, row0 + 1)
     h0 = _word(table, row0 + 2)
@@ -981,23 +997,26 @@ def _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, ax_r, ay_
         mur[k] = mx * isw
         mvr[k] = my * ish
     # per lane: the level (N >= 2: bilinear in the nearest one) and the blend fraction
-    # (N = 1), then the lane's probes: N = 1 lanes into the rows t*, the others' probes
-    # into the rows p*, filtered and summed each time LANES of them are recorded
+    # (N = 1); N = 1 lanes are compacted into the rows t*, the others into the rows q*
     fr = _row_f64()
     tu = _row_f64()
     tv = _row_f64()
     ti = _row_i32()
     la = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
     lb = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
-    pu = _row_f64()
-    pv = _row_f64()
-    pi = _row_i32()
-    pl = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
+    qu = _row_f64()
+    qv = _row_f64()
+    qmu = _row_f64()
+    qmv = _row_f64()
+    qi = _row_i32()
+    qn = _row_i32()
+    ql = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
     acc_r = _row_f64()
     acc_g = _row_f64()
     acc_b = _row_f64()
     nt = 0
-    npr = 0
+    nq = 0
+    most = 0
     for k in range(n):
         d = dr[k]
         nk = nr[k]
@@ -1021,32 +1040,44 @@ def _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, ax_r, ay_
             _level_rows(table, row0, sw, sh, di, la, nt)
             _level_rows(table, row0, sw, sh, di + 1 if f != 0.0 else di, lb, nt)
             nt += 1
-            continue
-        acc_r[k] = 0.0
-        acc_g[k] = 0.0
-        acc_b[k] = 0.0
-        nki = int(nk)
-        for j in range(nki):
-            s = (j + 0.5) / nki - 0.5
-            pu[npr] = ur[k] + s * mur[k]
-            pv[npr] = vr[k] + s * mvr[k]
-            pi[npr] = k
-            _level_rows(table, row0, sw, sh, di, pl, npr)
-            npr += 1
-            if npr == LANES:
-                _probes(table, npr, pu, pv, pl, pi, wrap, o0, o1, o2, o3, fxr, fyr,
-                        acc_r, acc_g, acc_b)
-                npr = 0
-    if npr > 0:
-        _probes(table, npr, pu, pv, pl, pi, wrap, o0, o1, o2, o3, fxr, fyr, acc_r, acc_g,
-                acc_b)
-    for k in range(n):
-        nk = nr[k]
-        if nk != 1.0:
-            inv = 1.0 / int(nk)
-            out_r[k] = acc_r[k] * inv
-            out_g[k] = acc_g[k] * inv
-            out_b[k] = acc_b[k] * inv
+        else:
+            nki = int(nk)
+            qu[nq] = ur[k]
+            qv[nq] = vr[k]
+            qmu[nq] = mur[k]
+            qmv[nq] = mvr[k]
+            qi[nq] = k
+            qn[nq] = nki
+            _level_rows(table, row0, sw, sh, di, ql, nq)
+            most = max(most, nki)
+            nq += 1
+    if nq > 0:
+        # the N >= 2 lanes' probes, probe j of every lane at once (j < N: lanes next to
+        # each other have much the same N), each lane's sum in probe order
+        pu = _row_f64()
+        pv = _row_f64()
+        for q in range(nq):
+            acc_r[q] = 0.0
+            acc_g[q] = 0.0
+            acc_b[q] = 0.0
+        for j in range(most):
+            for q in range(nq):
+                s = _PROBE_S[qn[q], j]      # 0 where j >= N: a probe at uv, not added
+                pu[q] = qu[q] + s * qmu[q]
+                pv[q] = qv[q] + s * qmv[q]
+            _quads(nq, pu, pv, ql, wrap, o0, o1, o2, o3, fxr, fyr)
+            for q in range(nq):
+                r, g, b = _quad(table, o0[q], o1[q], o2[q], o3[q], fxr[q], fyr[q])
+                if j < qn[q]:
+                    acc_r[q] += r
+                    acc_g[q] += g
+                    acc_b[q] += b
+        for q in range(nq):
+            k = qi[q]
+            inv = 1.0 / qn[q]
+            out_r[k] = acc_r[q] * inv
+            out_g[k] = acc_g[q] * inv
+            out_b[k] = acc_b[q] * inv
     if nt > 0:
         _quads(nt, tu, tv, la, wrap, o0, o1, o2, o3, fxr, fyr)
         p0 = _row_i32()
@@ -1066,29 +1097,19 @@ def _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, ax_r, ay_
 
 
 @fused
-def _probes(table, m, pu, pv, pl, pi, wrap, o0, o1, o2, o3, fxr, fyr, acc_r, acc_g,
-            acc_b):
-    """The m probes recorded (uv pu, pv in the level of rows pl, for lane pi): their
-    bilinears added to their lanes' sums, in order."""
-    _quads(m, pu, pv, pl, wrap, o0, o1, o2, o3, fxr, fyr)
-    for j in range(m):
-        r, g, b = _quad(table, o0[j], o1[j], o2[j], o3[j], fxr[j], fyr[j])
-        k = pi[j]
-        acc_r[k] += r
-        acc_g[k] += g
-        acc_b[k] += b
+def _level_of(table, row0, sw, sh, d):
+    """(first word, width, height, 1 / width, 1 / height) of level d of the texture
+    whose level 0 (sw x sh texels, powers of two) has its row at word row0: level d is
+    max(1, sw 2^-d) x max(1, sh 2^-d) (mipmap.level_sizes)."""
+    scale = _from_bits((1023 - d) << 52)        # 2^-d
+    w = max(sw * scale, 1.0)
+    h = max(sh * scale, 1.0)
+    return (float(_word(table, row0 + 4 * d)), w, h,
+            _from_bits(0x7FE0000000000000 - _bits(w)),       # 1 / w, exact
+            _from_bits(0x7FE0000000000000 - _bits(h)))
 
 
 @fused
 def _level_rows(table, row0, sw, sh, d, lv, k):
-    """Lane k of the level rows lv (first word, width, height, 1 / width, 1 / height)
-    for level d of the texture whose level 0 (sw x sh texels, powers of two) has its
-    row at word row0: level d is max(1, sw 2^-d) x max(1, sh 2^-d) (mipmap.level_sizes)."""
-    scale = _from_bits((1023 - d) << 52)        # 2^-d
-    w = max(sw * scale, 1.0)
-    h = max(sh * scale, 1.0)
-    lv[0][k] = float(_word(table, row0 + 4 * d))
-    lv[1][k] = w
-    lv[2][k] = h
-    lv[3][k] = _from_bits(0x7FE0000000000000 - _bits(w))     # 1 / w, exact
-    lv[4][k] = _from_bits(0x7FE0000000000000 - _bits(h))
+    """Lane k of the level rows lv: :func:`_level_of` level d."""
+    lv[0][k], lv[1][k], lv[2][k], lv[3][k], lv[4][k] = _level_of(table, row0, sw, sh, d)
