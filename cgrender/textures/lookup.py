@@ -155,7 +155,8 @@ def wrap_pair(i, n, mode):
 # 21.4 / 21.9 ns, anisotropic 49.6 / 50.4): the lookup is bound by its chain of
 # dependent operations (uv -> floor -> wrapped index -> load -> lerps), not by memory,
 # so what would pay is several lookups in flight at once (SIMD lanes), not a smaller
-# or tiled texel layout.  _sample_compiled itself is never inlined (core/jit.py's @outline):
+# or tiled texel layout: :func:`sample_lanes` (below) is that form, for the batched
+# fragment kernel.  _sample_compiled itself is never inlined (core/jit.py's @outline):
 # inlined by LLVM into the fragment stage's band kernel, it made an untextured frame
 # 45 % slower (bench_raster k=6: 68 -> 100 ms).
 
@@ -786,11 +787,13 @@ def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, st
 
     The stack rows (:func:`_row_f64`) hold the stages' values: a call with no array
     but ``lanes`` keeps the call cheap, and rows that LLVM sees as separate allocas
-    need no alias checks.  bench_textures --lookups, 1 thread, against one
-    _sample_compiled call per lane, both with their uvs copied into the lanes:
-    see the numbers in the commit that made it; about 2x for nearest and bilinear,
-    1.3-1.5x for trilinear, 1.2x for anisotropic (whose N >= 2 probes are single
-    bilinears already)."""
+    need no alias checks.  Measured on bench_textures' frame footprints (every 8th row,
+    1 thread, process CPU on a loaded machine), ns per lookup including about 9 ns of
+    copying the uvs in and the colours out, one _sample_compiled call per lane ->
+    sample_lanes: nearest 21 -> 11.5, bilinear 29 -> 17.5, trilinear 39 -> 28.5,
+    anisotropic 66 -> 50; in the 1080p bench frame (1 thread CPU) trilinear's extra
+    cost over the untextured frame went from about 72 to 45 ms, anisotropic's from 130
+    to 89 ms."""
     row0 = 4 + 4 * first
     w0 = _word(table, row0 + 1)
     h0 = _word(table, row0 + 2)
