@@ -824,6 +824,15 @@ def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, st
     out_r = lanes[dst * stride:dst * stride + n]
     out_g = lanes[(dst + 1) * stride:(dst + 1) * stride + n]
     out_b = lanes[(dst + 2) * stride:(dst + 2) * stride + n]
+    # the uvs as stack rows, the type of every row the passes take (views of lanes
+    # and stack rows are two array types: each pass compiled twice)
+    su = _row_f64()
+    sv = _row_f64()
+    for k in range(n):
+        su[k] = ur[k]
+        sv[k] = vr[k]
+    ur = su
+    vr = sv
     base0 = float(_word(table, row0))
     o0 = _row_i32()
     if filt == FILTER_NEAREST:
@@ -945,8 +954,15 @@ def _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, ax_r, ay_r,
     gyr = _row_f64()
     if blends > 0:      # else no lane reads rows p*, g* (all magnified: fr = 0)
         _quads(n, ur, vr, lb, wrap, p0, p1, p2, p3, gxr, gyr)
+    res_r = _row_f64()
+    res_g = _row_f64()
+    res_b = _row_f64()
     _two_levels(table, n, o0, o1, o2, o3, fxr, fyr, p0, p1, p2, p3, gxr, gyr, fr,
-                out_r, out_g, out_b)
+                res_r, res_g, res_b)
+    for k in range(n):
+        out_r[k] = res_r[k]
+        out_g[k] = res_g[k]
+        out_b[k] = res_b[k]
 
 
 @outline_lanes
