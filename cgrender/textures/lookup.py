@@ -155,7 +155,8 @@ def wrap_pair(i, n, mode):
 # 21.4 / 21.9 ns, anisotropic 49.6 / 50.4): the lookup is bound by its chain of
 # dependent operations (uv -> floor -> wrapped index -> load -> lerps), not by memory,
 # so what would pay is several lookups in flight at once (SIMD lanes), not a smaller
-# or tiled texel layout.  _sample_compiled itself is never inlined (core/jit.py's @outline):
+# or tiled texel layout: :func:`sample_lanes` (below) is that form, for the batched
+# fragment kernel.  _sample_compiled itself is never inlined (core/jit.py's @outline):
 # inlined by LLVM into the fragment stage's band kernel, it made an untextured frame
 # 45 % slower (bench_raster k=6: 68 -> 100 ms).
 
@@ -616,6 +617,12 @@ def sample_points(tex, t, filt, uvs):
 LANES = 64      # the most lanes one sample_lanes call takes (the length of its rows)
 _BIG = 9.223372036854775808e18      # 2^63
 _UV_RANGE = 2.0 ** 50
+# _PROBE_S[n, k] = (k + 1/2) / n - 1/2, probe k's offset along the major axis of n probes
+# (_sample_compiled's formula, the same float64 operations): a table instead of a
+# division per probe
+_PROBE_S = np.array([[(k + 0.5) / n - 0.5 if k < n else 0.0
+                      for k in range(MAX_ANISOTROPY)] for n in range(1, MAX_ANISOTROPY + 1)])
+_PROBE_S = np.concatenate([np.zeros((1, MAX_ANISOTROPY)), _PROBE_S])
 
 
 def _stack_row(llvm_type, numba_type):
@@ -772,9 +779,21 @@ def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, st
     lane (math.log2 in a loop of its own: it is a libm call), the texel words and
     fractions of its one or two levels (:func:`_quad_pass`: exact float64 arithmetic
     that LLVM vectorises), then the texels read and blended lane by lane
-    (:func:`_quad`).  Image textures whose level 0 is a power of two on both axes (so
-    every level is); checkers, other sizes and anisotropic filtering call
-    _sample_compiled lane by lane."""
+    (:func:`_quad`); anisotropic probes are gathered into rows of their own first
+    (:func:`_anisotropic_lanes`).  Image textures whose level 0 is a power of two on
+    both axes (so every level is), at uvs whose texel positions stay below 2^50 in
+    magnitude; checkers, other sizes and other uvs (NaN, infinite, huge) call
+    _sample_compiled lane by lane.
+
+    The stack rows (:func:`_row_f64`) hold the stages' values: a call with no array
+    but ``lanes`` keeps the call cheap, and rows that LLVM sees as separate allocas
+    need no alias checks.  Measured on bench_textures' frame footprints (every 8th row,
+    1 thread, process CPU on a loaded machine), ns per lookup including about 9 ns of
+    copying the uvs in and the colours out, one _sample_compiled call per lane ->
+    sample_lanes: nearest 21 -> 11.5, bilinear 29 -> 17.5, trilinear 39 -> 28.5,
+    anisotropic 66 -> 50; in the 1080p bench frame (1 thread CPU) trilinear's extra
+    cost over the untextured frame went from about 72 to 45 ms, anisotropic's from 130
+    to 89 ms."""
     row0 = 4 + 4 * first
     w0 = _word(table, row0 + 1)
     h0 = _word(table, row0 + 2)
@@ -805,6 +824,15 @@ def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, st
     out_r = lanes[dst * stride:dst * stride + n]
     out_g = lanes[(dst + 1) * stride:(dst + 1) * stride + n]
     out_b = lanes[(dst + 2) * stride:(dst + 2) * stride + n]
+    # the uvs as stack rows, the type of every row the passes take (views of lanes
+    # and stack rows are two array types: each pass compiled twice)
+    su = _row_f64()
+    sv = _row_f64()
+    for k in range(n):
+        su[k] = ur[k]
+        sv[k] = vr[k]
+    ur = su
+    vr = sv
     base0 = float(_word(table, row0))
     o0 = _row_i32()
     if filt == FILTER_NEAREST:
@@ -820,13 +848,13 @@ def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, st
             out_g[k] = g
             out_b[k] = b
         return
-    o1 = _row_i32()
-    o2 = _row_i32()
-    o3 = _row_i32()
-    fxr = _row_f64()
-    fyr = _row_f64()
-    la = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
     if filt == FILTER_BILINEAR:
+        o1 = _row_i32()
+        o2 = _row_i32()
+        o3 = _row_i32()
+        fxr = _row_f64()
+        fyr = _row_f64()
+        la = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
         iw0 = 1.0 / sw
         ih0 = 1.0 / sh
         for k in range(n):
@@ -842,12 +870,17 @@ def sample_lanes(table, t, first, n_levels, is_checker, wrap, filt, n, lanes, st
             out_g[k] = g
             out_b[k] = b
         return
+    # the footprint rows
+    axr = lanes[(src + 2) * stride:(src + 2) * stride + n]
+    ayr = lanes[(src + 3) * stride:(src + 3) * stride + n]
+    bxr = lanes[(src + 4) * stride:(src + 4) * stride + n]
+    byr = lanes[(src + 5) * stride:(src + 5) * stride + n]
     if filt == FILTER_TRILINEAR:
-        _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src, la,
-                         o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b)
+        _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, axr, ayr, bxr,
+                         byr, out_r, out_g, out_b)
     else:
-        _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src,
-                           o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b)
+        _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, axr, ayr, bxr,
+                           byr, out_r, out_g, out_b)
 
 
 @fused
@@ -869,19 +902,22 @@ def _two_levels(table, n, o0, o1, o2, o3, fxr, fyr, p0, p1, p2, p3, gxr, gyr, fr
         out_b[k] = pb
 
 
-@fused
-def _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src, la,
-                     o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b):
-    """sample_lanes' trilinear filtering: _sample_compiled's isotropic branch, the level
-    d = floor(lod) from the exponent bits of w2 (the footprint length squared), the
-    blend fraction f from math.log2 (la: the level rows of level d, filled here)."""
-    ur = lanes[src * stride:src * stride + n]
-    vr = lanes[(src + 1) * stride:(src + 1) * stride + n]
-    ax_r = lanes[(src + 2) * stride:(src + 2) * stride + n]
-    ay_r = lanes[(src + 3) * stride:(src + 3) * stride + n]
-    bx_r = lanes[(src + 4) * stride:(src + 4) * stride + n]
-    by_r = lanes[(src + 5) * stride:(src + 5) * stride + n]
+@outline_lanes
+def _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, ax_r, ay_r, bx_r,
+                     by_r, out_r, out_g, out_b):
+    """sample_lanes' trilinear filtering of lanes 0..n-1 (uv ur, vr, footprint ax_r ..
+    by_r): _sample_compiled's isotropic branch, the level d = floor(lod) from the
+    exponent bits of w2 (the footprint length squared), the blend fraction f from
+    math.log2.  Compiled once and called (as _anisotropic_lanes), so that sample_lanes'
+    compile does not optimise its code a second time."""
     top = n_levels - 1
+    o0 = _row_i32()
+    o1 = _row_i32()
+    o2 = _row_i32()
+    o3 = _row_i32()
+    fxr = _row_f64()
+    fyr = _row_f64()
+    la = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
     w2r = _row_f64()
     dr = _row_f64()
     lb = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
@@ -918,26 +954,33 @@ def _trilinear_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src,
     gyr = _row_f64()
     if blends > 0:      # else no lane reads rows p*, g* (all magnified: fr = 0)
         _quads(n, ur, vr, lb, wrap, p0, p1, p2, p3, gxr, gyr)
+    res_r = _row_f64()
+    res_g = _row_f64()
+    res_b = _row_f64()
     _two_levels(table, n, o0, o1, o2, o3, fxr, fyr, p0, p1, p2, p3, gxr, gyr, fr,
-                out_r, out_g, out_b)
+                res_r, res_g, res_b)
+    for k in range(n):
+        out_r[k] = res_r[k]
+        out_g[k] = res_g[k]
+        out_b[k] = res_b[k]
 
 
-@fused
-def _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, src,
-                       o0, o1, o2, o3, fxr, fyr, out_r, out_g, out_b):
+@outline_lanes
+def _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, ur, vr, ax_r, ay_r, bx_r,
+                       by_r, out_r, out_g, out_b):
     """sample_lanes' anisotropic filtering: _sample_compiled's probes.  Per lane, the
     number of probes N, their level and blend fraction (vectorised, then math.log2
     lane by lane); lanes of one probe (N = 1) are then filtered as trilinear lanes are
     (compacted into rows of their own), and the N >= 2 probes of the other lanes, one
     level each, in chunks of LANES probes, summed per lane in probe order and scaled by
     1 / N."""
-    ur = lanes[src * stride:src * stride + n]
-    vr = lanes[(src + 1) * stride:(src + 1) * stride + n]
-    ax_r = lanes[(src + 2) * stride:(src + 2) * stride + n]
-    ay_r = lanes[(src + 3) * stride:(src + 3) * stride + n]
-    bx_r = lanes[(src + 4) * stride:(src + 4) * stride + n]
-    by_r = lanes[(src + 5) * stride:(src + 5) * stride + n]
     top = n_levels - 1
+    o0 = _row_i32()
+    o1 = _row_i32()
+    o2 = _row_i32()
+    o3 = _row_i32()
+    fxr = _row_f64()
+    fyr = _row_f64()
     isw = 1.0 / sw
     ish = 1.0 / sh
     nr = _row_f64()     # N
@@ -973,23 +1016,26 @@ def _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, sr
         mur[k] = mx * isw
         mvr[k] = my * ish
     # per lane: the level (N >= 2: bilinear in the nearest one) and the blend fraction
-    # (N = 1), then the lane's probes: N = 1 lanes into the rows t*, the others' probes
-    # into the rows p*, filtered and summed each time LANES of them are recorded
+    # (N = 1); N = 1 lanes are compacted into the rows t*, the others into the rows q*
     fr = _row_f64()
     tu = _row_f64()
     tv = _row_f64()
     ti = _row_i32()
     la = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
     lb = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
-    pu = _row_f64()
-    pv = _row_f64()
-    pi = _row_i32()
-    pl = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
+    qu = _row_f64()
+    qv = _row_f64()
+    qmu = _row_f64()
+    qmv = _row_f64()
+    qi = _row_i32()
+    qn = _row_i32()
+    ql = (_row_f64(), _row_f64(), _row_f64(), _row_f64(), _row_f64())
     acc_r = _row_f64()
     acc_g = _row_f64()
     acc_b = _row_f64()
     nt = 0
-    npr = 0
+    nq = 0
+    most = 0
     for k in range(n):
         d = dr[k]
         nk = nr[k]
@@ -1013,32 +1059,44 @@ def _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, sr
             _level_rows(table, row0, sw, sh, di, la, nt)
             _level_rows(table, row0, sw, sh, di + 1 if f != 0.0 else di, lb, nt)
             nt += 1
-            continue
-        acc_r[k] = 0.0
-        acc_g[k] = 0.0
-        acc_b[k] = 0.0
-        nki = int(nk)
-        for j in range(nki):
-            s = (j + 0.5) / nki - 0.5
-            pu[npr] = ur[k] + s * mur[k]
-            pv[npr] = vr[k] + s * mvr[k]
-            pi[npr] = k
-            _level_rows(table, row0, sw, sh, di, pl, npr)
-            npr += 1
-            if npr == LANES:
-                _probes(table, npr, pu, pv, pl, pi, wrap, o0, o1, o2, o3, fxr, fyr,
-                        acc_r, acc_g, acc_b)
-                npr = 0
-    if npr > 0:
-        _probes(table, npr, pu, pv, pl, pi, wrap, o0, o1, o2, o3, fxr, fyr, acc_r, acc_g,
-                acc_b)
-    for k in range(n):
-        nk = nr[k]
-        if nk != 1.0:
-            inv = 1.0 / int(nk)
-            out_r[k] = acc_r[k] * inv
-            out_g[k] = acc_g[k] * inv
-            out_b[k] = acc_b[k] * inv
+        else:
+            nki = int(nk)
+            qu[nq] = ur[k]
+            qv[nq] = vr[k]
+            qmu[nq] = mur[k]
+            qmv[nq] = mvr[k]
+            qi[nq] = k
+            qn[nq] = nki
+            _level_rows(table, row0, sw, sh, di, ql, nq)
+            most = max(most, nki)
+            nq += 1
+    if nq > 0:
+        # the N >= 2 lanes' probes, probe j of every lane at once (j < N: lanes next to
+        # each other have much the same N), each lane's sum in probe order
+        pu = _row_f64()
+        pv = _row_f64()
+        for q in range(nq):
+            acc_r[q] = 0.0
+            acc_g[q] = 0.0
+            acc_b[q] = 0.0
+        for j in range(most):
+            for q in range(nq):
+                s = _PROBE_S[qn[q], j]      # 0 where j >= N: a probe at uv, not added
+                pu[q] = qu[q] + s * qmu[q]
+                pv[q] = qv[q] + s * qmv[q]
+            _quads(nq, pu, pv, ql, wrap, o0, o1, o2, o3, fxr, fyr)
+            for q in range(nq):
+                r, g, b = _quad(table, o0[q], o1[q], o2[q], o3[q], fxr[q], fyr[q])
+                if j < qn[q]:
+                    acc_r[q] += r
+                    acc_g[q] += g
+                    acc_b[q] += b
+        for q in range(nq):
+            k = qi[q]
+            inv = 1.0 / qn[q]
+            out_r[k] = acc_r[q] * inv
+            out_g[k] = acc_g[q] * inv
+            out_b[k] = acc_b[q] * inv
     if nt > 0:
         _quads(nt, tu, tv, la, wrap, o0, o1, o2, o3, fxr, fyr)
         p0 = _row_i32()
@@ -1058,29 +1116,19 @@ def _anisotropic_lanes(table, row0, n_levels, sw, sh, wrap, n, lanes, stride, sr
 
 
 @fused
-def _probes(table, m, pu, pv, pl, pi, wrap, o0, o1, o2, o3, fxr, fyr, acc_r, acc_g,
-            acc_b):
-    """The m probes recorded (uv pu, pv in the level of rows pl, for lane pi): their
-    bilinears added to their lanes' sums, in order."""
-    _quads(m, pu, pv, pl, wrap, o0, o1, o2, o3, fxr, fyr)
-    for j in range(m):
-        r, g, b = _quad(table, o0[j], o1[j], o2[j], o3[j], fxr[j], fyr[j])
-        k = pi[j]
-        acc_r[k] += r
-        acc_g[k] += g
-        acc_b[k] += b
+def _level_of(table, row0, sw, sh, d):
+    """(first word, width, height, 1 / width, 1 / height) of level d of the texture
+    whose level 0 (sw x sh texels, powers of two) has its row at word row0: level d is
+    max(1, sw 2^-d) x max(1, sh 2^-d) (mipmap.level_sizes)."""
+    scale = _from_bits((1023 - d) << 52)        # 2^-d
+    w = max(sw * scale, 1.0)
+    h = max(sh * scale, 1.0)
+    return (float(_word(table, row0 + 4 * d)), w, h,
+            _from_bits(0x7FE0000000000000 - _bits(w)),       # 1 / w, exact
+            _from_bits(0x7FE0000000000000 - _bits(h)))
 
 
 @fused
 def _level_rows(table, row0, sw, sh, d, lv, k):
-    """Lane k of the level rows lv (first word, width, height, 1 / width, 1 / height)
-    for level d of the texture whose level 0 (sw x sh texels, powers of two) has its
-    row at word row0: level d is max(1, sw 2^-d) x max(1, sh 2^-d) (mipmap.level_sizes)."""
-    scale = _from_bits((1023 - d) << 52)        # 2^-d
-    w = max(sw * scale, 1.0)
-    h = max(sh * scale, 1.0)
-    lv[0][k] = float(_word(table, row0 + 4 * d))
-    lv[1][k] = w
-    lv[2][k] = h
-    lv[3][k] = _from_bits(0x7FE0000000000000 - _bits(w))     # 1 / w, exact
-    lv[4][k] = _from_bits(0x7FE0000000000000 - _bits(h))
+    """Lane k of the level rows lv: :func:`_level_of` level d."""
+    lv[0][k], lv[1][k], lv[2][k], lv[3][k], lv[4][k] = _level_of(table, row0, sw, sh, d)
