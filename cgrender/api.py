@@ -14,6 +14,7 @@ from pathlib import Path
 from .rendering import (  # noqa: F401  (the API's names; render_memory for tests)
     BACKENDS,
     check_render_memory,
+    kernel_set,
     kernels_cached,
     render,
     render_memory,

@@ -79,15 +79,17 @@ def _parse_aovs(value: str | None):
 
 
 #: first-run compile seconds per backend, measured on a 2-core machine (a hint only)
-COMPILE_SECONDS = {"raster": 13, "trace": 19}     # with the helper process (precompile.py)
-COMPILE_SECONDS_ALONE = {"raster": 24, "trace": 40}   # without it
+#: first-run compile seconds of each kernel set (rendering.kernel_set) on 2 cores, with the
+#: helper process (precompile.py) and without it
+COMPILE_SECONDS = {"raster": 13, "raster-batched": 25, "trace": 19}
+COMPILE_SECONDS_ALONE = {"raster": 24, "raster-batched": 40, "trace": 40}
 
 
-def _precompile_if_cold(backend: str) -> None:
+def _precompile_if_cold(backend: str, scene=None) -> None:
     """On a cold kernel cache, start the helper process that compiles the backend's last
     stage on another core while this one compiles and runs the first (core/precompile.py)."""
     from . import api
-    if not api.kernels_cached(backend):
+    if not api.kernels_cached(backend, scene):
         from .core import precompile
         from .warmup import HELPER_MODULES
         precompile.arm((HELPER_MODULES[backend],))
@@ -96,11 +98,12 @@ def _precompile_if_cold(backend: str) -> None:
 class _Progress:
     """click's progress bar on stderr, fed by the backend's (done, total) callbacks.
 
-    ``backend``: when that backend's kernels are not in the cache yet (first run on this
-    machine), one line says so before the work starts, and on a terminal a counter of
-    the seconds spent compiling runs until the first progress callback."""
+    ``backend``: when that backend's kernels (for ``scene``: rendering.kernel_set) are not
+    in the cache yet (first run on this machine), one line says so before the work starts,
+    and on a terminal a counter of the seconds spent compiling runs until the first
+    progress callback."""
 
-    def __init__(self, quiet: bool, label: str, backend: str | None = None):
+    def __init__(self, quiet: bool, label: str, backend: str | None = None, scene=None):
         self.quiet = quiet
         self.label = label
         self.bar = None
@@ -108,16 +111,18 @@ class _Progress:
         self._stop = None
         if backend is not None and not quiet:
             from . import api
-            if not api.kernels_cached(backend):
-                self._cold(backend)
+            if not api.kernels_cached(backend, scene):
+                self._cold(api.kernel_set(scene, backend))
 
-    def _cold(self, backend):
+    def _cold(self, kernels):
         import threading
         import time
 
         from .core import precompile
-        seconds = (COMPILE_SECONDS if precompile.enabled() else COMPILE_SECONDS_ALONE)[backend]
-        click.echo(f"cgrender: compiling {backend} kernels for this CPU (first run only, "
+        seconds = (COMPILE_SECONDS if precompile.enabled() else COMPILE_SECONDS_ALONE)[kernels]
+        what = ("raster kernels for frames this large" if kernels == "raster-batched"
+                else f"{kernels} kernels")
+        click.echo(f"cgrender: compiling {what} for this CPU (first run only, "
                    f"about {seconds} s on 2 cores; `cgrender warmup` does "
                    "it ahead of time)...", err=True)
         if not sys.stderr.isatty():
@@ -281,9 +286,9 @@ def _render_command(backend, scene, output, aov, bit_depth, quiet, workers=None,
     # precompile helper (render() checks again with the scene's triangles)
     api.check_render_memory(sc, backend)
     progress = _Progress(quiet, backend, backend if workers is None and scheduler is None
-                         else None)
+                         else None, sc)
     if workers is None and scheduler is None:
-        _precompile_if_cold(backend)
+        _precompile_if_cold(backend, sc)
     try:
         if workers is None and scheduler is None and heatmap is None:
             written = api.render_to_file(sc, backend=backend, aovs=aovs,

@@ -13,7 +13,8 @@ from .film.film import Film
 from .scene.build import build_arrays
 from .scene.schema import Scene
 
-__all__ = ["BACKENDS", "render", "render_memory", "check_render_memory", "kernels_cached"]
+__all__ = ["BACKENDS", "render", "render_memory", "check_render_memory", "kernel_set",
+           "kernels_cached"]
 
 BACKENDS = ("raster", "trace")
 
@@ -114,14 +115,29 @@ def render(scene: Scene, backend: str = "raster", aovs=(), progress=None,
     settings = scene.render
     # the kernels load on first use, so `cgrender info` never pays for them
     film = _render_arrays(arrays, settings, backend, aovs, progress, stats, rows, samples)
-    jit.mark_warm(backend)
+    jit.mark_warm(kernel_set(scene, backend))
     return film
 
 
-def kernels_cached(backend: str) -> bool:
-    """Whether a render with ``backend`` has run (or ``cgrender warmup`` has) with this
-    build of the package on this CPU, so its kernels load from the cache."""
-    return jit.is_warm(backend)
+def kernel_set(scene: Scene | None, backend: str) -> str:
+    """The name of the kernels a render of ``scene`` compiles: the backend's, or for a
+    raster render shaded in batches (backends/raster/pipeline.fragment_kernel: Phong at
+    one sample per pixel, at least BATCH_MIN_PIXELS pixels) "raster-batched", whose
+    fragment kernel is another one.  ``scene`` None: the backend's."""
+    if scene is None or backend != "raster":
+        return backend
+    from .backends.raster.pipeline import fragment_kernel, shade_rows_batched
+
+    r = scene.render
+    kernel = fragment_kernel(r.width, r.height, r.ssaa, r.shading)
+    return "raster-batched" if kernel is shade_rows_batched else backend
+
+
+def kernels_cached(backend: str, scene: Scene | None = None) -> bool:
+    """Whether a render with ``backend`` (of ``scene``: :func:`kernel_set`) has run, or
+    ``cgrender warmup`` has, with this build of the package on this CPU, so its kernels
+    load from the cache."""
+    return jit.is_warm(kernel_set(scene, backend))
 
 
 def _render_arrays(arrays, settings, backend, aovs, progress, stats, rows, samples):

@@ -24,14 +24,14 @@ def test_warmup_renders_every_backend_and_marks_the_cache_warm(monkeypatch, tmp_
     monkeypatch.setattr(jit, "mark_warm", marks.append)
     lines = []
     results = warmup("raster", report=lines.append)
-    assert set(marks) == {"raster"} and list(results) == ["raster"]
+    assert set(marks) == {"raster", "raster-batched"} and list(results) == ["raster"]
     assert len(lines) == 1 and lines[0].startswith("raster: ")
     # the compiled set is what this process had not compiled yet: names are module paths
     assert all(k.startswith("cgrender.") for k in results["raster"]["kernels"])
 
 
 def test_a_cold_cache_says_so_once_before_rendering(monkeypatch, tmp_path):
-    monkeypatch.setattr(api, "kernels_cached", lambda backend: False)
+    monkeypatch.setattr(api, "kernels_cached", lambda backend, scene=None: False)
     r = CliRunner().invoke(main, ["raster", str(SCENE), "-o", str(tmp_path / "a.png"),
                                   "--width", "16", "--height", "12"])
     assert r.exit_code == 0, r.output
@@ -41,14 +41,35 @@ def test_a_cold_cache_says_so_once_before_rendering(monkeypatch, tmp_path):
 
 
 def test_a_warm_cache_and_quiet_are_silent(monkeypatch, tmp_path):
-    monkeypatch.setattr(api, "kernels_cached", lambda backend: True)
+    monkeypatch.setattr(api, "kernels_cached", lambda backend, scene=None: True)
     r = CliRunner().invoke(main, ["raster", str(SCENE), "-o", str(tmp_path / "a.png"),
                                   "--width", "16", "--height", "12"])
     assert r.exit_code == 0 and "compiling" not in r.output
-    monkeypatch.setattr(api, "kernels_cached", lambda backend: False)
+    monkeypatch.setattr(api, "kernels_cached", lambda backend, scene=None: False)
     r = CliRunner().invoke(main, ["raster", str(SCENE), "-o", str(tmp_path / "b.png"),
                                   "--width", "16", "--height", "12", "--quiet"])
     assert r.exit_code == 0 and r.output == ""
+
+
+def test_a_large_phong_frame_has_its_own_kernel_set(monkeypatch, tmp_path):
+    """A raster frame shaded in batches compiles another fragment kernel: a small render
+    leaves it cold, and the first-run notice says so for the large frame."""
+    monkeypatch.setattr(jit, "warm_marker", lambda name: tmp_path / f"warm-{name}")
+    small = api.load_scene(SCENE, width=8, height=6)
+    large = api.load_scene(SCENE, width=320, height=240)
+    assert api.kernel_set(small, "raster") == "raster"
+    assert api.kernel_set(large, "raster") == "raster-batched"
+    assert api.kernel_set(api.load_scene(SCENE, width=320, height=240, ssaa=2),
+                          "raster") == "raster"
+    assert api.kernel_set(large, "trace") == "trace"
+    api.render(small, backend="raster")
+    assert api.kernels_cached("raster", small) and not api.kernels_cached("raster", large)
+    r = CliRunner().invoke(main, ["raster", str(SCENE), "-o", str(tmp_path / "a.png"),
+                                  "--width", "320", "--height", "240"])
+    assert r.exit_code == 0, r.output
+    notes = [ln for ln in r.output.splitlines() if "compiling raster kernels" in ln]
+    assert len(notes) == 1 and "frames this large" in notes[0]
+    assert api.kernels_cached("raster", large)
 
 
 def test_a_render_marks_its_backend_warm(monkeypatch, tmp_path):
