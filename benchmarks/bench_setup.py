@@ -79,6 +79,16 @@ def write_mesh(path: str, k: int) -> int:
     return len(md.faces)
 
 
+def cold_scene(load):
+    """A freshly loaded scene with scene.build's caches emptied: its next build is cold
+    (every cached mesh forgotten)."""
+    from cgrender.scene import build
+    clear = getattr(build, "clear_caches", None)
+    if clear is not None:
+        clear()
+    return load()
+
+
 def timed_render(scene):
     """(set-up s, frame s, set-up CPU s) of one cgrender.render(scene) (see the module
     docstring); the CPU time is this process's, which other processes on a shared
@@ -168,10 +178,7 @@ def build_stages(load, repeats):
     rows = []
     try:
         for _ in range(repeats):
-            clear = getattr(build, "clear_caches", None)
-            if clear is not None:
-                clear()
-            scene = load()
+            scene = cold_scene(load)
             spent.clear()
             build.build_arrays(scene)
             rows.append(dict(spent))
@@ -196,7 +203,6 @@ def critical_path(load, repeats):
     import threading
 
     from cgrender.core import parallel
-    from cgrender.scene import build
 
     inner, spans = parallel.run_ranges, []
 
@@ -224,10 +230,7 @@ def critical_path(load, repeats):
     rows = []
     try:
         for _ in range(repeats):
-            clear = getattr(build, "clear_caches", None)
-            if clear is not None:
-                clear()
-            scene = load()
+            scene = cold_scene(load)
             spans.clear()
             _, _, cpu = timed_render(scene)
             rows.append((cpu, cpu - sum(sum(t) - max(t) for t in spans if t)))
@@ -266,22 +269,15 @@ def main(argv=None) -> int:
         load = lambda t=0.0: cgrender.load_scene(path, time=t)      # noqa: E731
         timed_render(load())                              # warm-up: kernels, first read
         if args.profile:
-            from cgrender.scene import build
-            clear = getattr(build, "clear_caches", None)
-            if clear is not None:
-                clear()
+            scene = cold_scene(load)
             pr = cProfile.Profile()
             pr.enable()
-            build_arrays(load())
+            build_arrays(scene)
             pr.disable()
             pstats.Stats(pr).sort_stats("cumulative").print_stats(30)
         rows = {"cold": [], "camera moved": [], "time changed": []}
         for i in range(args.repeats):
-            from cgrender.scene import build
-            clear = getattr(build, "clear_caches", None)
-            if clear is not None:
-                clear()                                   # forget every cached mesh
-            scene = load()
+            scene = cold_scene(load)
             rows["cold"].append(timed_render(scene))
             rows["camera moved"].append(timed_render(moved(scene, i)))
             rows["time changed"].append(timed_render(load(0.5 + i)))

@@ -177,19 +177,23 @@ def test_elf_symbols_of_other_bytes_are_none():
     assert elf_defined_symbols(b"\xcf\xfa\xed\xfe" + b"\0" * 60) is None    # Mach-O
 
 
-TYPEOF = """
-import sys
-from cgrender.core.numba_lean import import_numba
-import_numba()
+ARRAYS = """
 import numpy as np
-import numba
-from numba.core.typing.typeof import typeof_impl
 arrays = [np.zeros(3), np.zeros((2, 3), np.float32), np.zeros((2, 3), order="F"),
           np.zeros((4, 4), np.int32)[:, ::2], np.zeros(()), np.zeros(5, np.uint8)[::-1],
           np.zeros(3, np.dtype([("a", "<f8"), ("b", "<i4")])), np.zeros(2, "M8[s]")]
 ro = np.zeros(3)
 ro.flags.writeable = False
 arrays.append(ro)
+"""
+
+TYPEOF = """
+import sys
+from cgrender.core.numba_lean import import_numba
+import_numba()
+import numpy as np
+import numba
+""" + ARRAYS + """
 ours = [str(numba.typeof(a)) for a in arrays]
 plain = 'numpy.ma' not in sys.modules
 try:
@@ -211,12 +215,8 @@ def test_plain_arrays_are_typed_as_numba_types_them_without_numpy_ma(tmp_path):
     first, second = r.stdout.splitlines()
     assert first == "True refused"
     import numba
-    import numpy as np
 
-    arrays = [np.zeros(3), np.zeros((2, 3), np.float32), np.zeros((2, 3), order="F"),
-              np.zeros((4, 4), np.int32)[:, ::2], np.zeros(()), np.zeros(5, np.uint8)[::-1],
-              np.zeros(3, np.dtype([("a", "<f8"), ("b", "<i4")])), np.zeros(2, "M8[s]")]
-    ro = np.zeros(3)
-    ro.flags.writeable = False
-    arrays.append(ro)
-    assert eval(second) == [str(numba.typeof(a)) for a in arrays]     # this process: Numba's own
+    here = {}
+    exec(ARRAYS, here)
+    # this process's typeof is Numba's own
+    assert eval(second) == [str(numba.typeof(a)) for a in here["arrays"]]

@@ -31,7 +31,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from ..core.jit import hot, jit_inline
+from ..core.jit import hot, hot_callee, jit_inline
 from ..core.vec import cross3, normalize3
 from ..geometry.file_material import MAX_SHININESS, MIN_ROUGHNESS
 from .bump import (
@@ -299,7 +299,7 @@ def _ov_frame_normal(ftex, m, nx, ny, nz, dux, duy, duz, dvx, dvy, dvz, u, v,
     return mapped
 
 
-@hot
+@hot_callee
 def traced_triangle_surface(tex, ftex, uvs, positions, indices, index, b1, b2, m, kd, ks, ke,
                             p, cr, cg, cb, dx, dy, dz, gx, gy, gz, nx, ny, nz, width):
     """The tracer's textured attributes at a hit on triangle ``index`` (barycentrics
