@@ -81,7 +81,7 @@ def _parse_aovs(value: str | None):
 #: first-run compile seconds per backend, measured on a 2-core machine (a hint only)
 #: first-run compile seconds of each kernel set (rendering.kernel_set) on 2 cores, with the
 #: helper process (precompile.py) and without it
-COMPILE_SECONDS = {"raster": 13, "raster-batched": 25, "trace": 19}
+COMPILE_SECONDS = {"raster": 11, "raster-batched": 25, "trace": 10}
 COMPILE_SECONDS_ALONE = {"raster": 24, "raster-batched": 40, "trace": 40}
 
 
