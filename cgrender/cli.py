@@ -85,7 +85,7 @@ COMPILE_SECONDS = {"raster": 11, "raster-batched": 25, "trace": 10}
 COMPILE_SECONDS_ALONE = {"raster": 24, "raster-batched": 40, "trace": 40}
 
 
-def _precompile_if_cold(backend: str, scene=None) -> None:
+def _precompile_if_cold(backend: str, scene) -> None:
     """On a cold kernel cache, start the helper process that compiles the backend's last
     stage on another core while this one compiles and runs the first (core/precompile.py)."""
     from . import api

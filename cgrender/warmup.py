@@ -159,10 +159,6 @@ _SPLIT = (_jobs("raster") + [j for j in _jobs("trace") if j[1] in ("no-shapes", 
 
 
 #: the module of the kernels a backend's helper process compiles (core/precompile.py)
-#: the kernel sets (rendering.kernel_set) a backend's warm-up renders compile: the raster's
-#: include a frame large enough to be shaded in batches
-_KERNEL_SETS = {"raster": ("raster", "raster-batched"), "trace": ("trace",)}
-
 HELPER_MODULES = {"raster": "cgrender.backends.raster.fragment",
                   "trace": "cgrender.backends.trace.render"}
 
@@ -227,8 +223,7 @@ def warmup_in_process(backend: str, helper: bool = False) -> dict:
     :func:`run_renders`' {"seconds", "kernels"}."""
     from .core import jit
     result = run_renders(_jobs(backend), helper)
-    for kernels in _KERNEL_SETS[backend]:
-        jit.mark_warm(kernels)
+    jit.mark_warm(backend)      # each render marked its kernel set (rendering.kernel_set)
     return result
 
 
@@ -264,8 +259,7 @@ def warmup(backend: str = "all", report=print) -> dict:
                 raise RuntimeError(f"warm-up of the {label} kernels failed:\n{err.strip()}")
             results[label] = json.loads(out)
         for b in BACKENDS:
-            for kernels in _KERNEL_SETS[b]:
-                jit.mark_warm(kernels)
+            jit.mark_warm(b)
     for label, r in results.items():
         top = sorted(r["kernels"].items(), key=lambda kv: -kv[1])
         report(f"{label}: {len(top)} kernels compiled in {r['seconds']:.1f} s"

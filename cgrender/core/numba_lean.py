@@ -190,24 +190,22 @@ def _write(path: Path, state) -> None:
         pass                    # a read-only cache: compile again next time
 
 
-def _install_nrt_cache() -> bool:
-    """Route Numba's NRT compile through the kernel cache (module docstring); False
-    (Numba untouched) where this Numba release lacks the functions it relies on."""
+def _install_nrt_cache() -> None:
+    """Route Numba's NRT compile through the kernel cache (module docstring); Numba stays
+    untouched where this Numba release lacks the functions it relies on."""
     try:
         from numba.core.runtime import nrtdynmod
     except ImportError:
-        return False
+        return
     if not (hasattr(nrtdynmod, "create_nrt_module")
             and hasattr(nrtdynmod, "compile_nrt_functions")):
-        return False
-    if getattr(nrtdynmod.compile_nrt_functions, "_cgrender_cached", False):
-        return True
+        return
 
     def compile_nrt_functions(ctx):
         path = nrt_file()
         codegen = ctx.codegen()
         if path is not None:
-            state = _read(path) if path.exists() else None
+            state = _read(path)
             if state is not None and hasattr(codegen, "unserialize_library"):
                 return codegen.unserialize_library(state)
         ir_mod, library = nrtdynmod.create_nrt_module(ctx)
@@ -219,9 +217,7 @@ def _install_nrt_cache() -> bool:
             _write(path, library.serialize_using_object_code())
         return library
 
-    compile_nrt_functions._cgrender_cached = True
     nrtdynmod.compile_nrt_functions = compile_nrt_functions
-    return True
 
 
 # ------------------------------------------------------------------- linking bitcode
@@ -262,23 +258,21 @@ def elf_defined_symbols(obj: bytes) -> set[str] | None:
         return None
 
 
-def _install_lazy_linking() -> bool:
-    """Load cached kernels without parsing their bitcode (module docstring); False (Numba
-    untouched) where this Numba release lacks the functions it relies on."""
+def _install_lazy_linking() -> None:
+    """Load cached kernels without parsing their bitcode (module docstring); Numba stays
+    untouched where this Numba release lacks the functions it relies on."""
     try:
         from llvmlite import binding as ll
         from numba.core.codegen import CPUCodeLibrary
     except ImportError:
-        return False
+        return
     unserialize = CPUCodeLibrary.__dict__.get("_unserialize")
     linking = CPUCodeLibrary.__dict__.get("_get_module_for_linking")
     if not isinstance(unserialize, classmethod) or linking is None:
-        return False
-    if getattr(linking, "_cgrender_lazy", False):
-        return True
+        return
     for attr in ("enable_object_caching", "_set_compiled_object", "_finalize_final_module"):
         if not hasattr(CPUCodeLibrary, attr):
-            return False
+            return
 
     def _unserialize(cls, codegen, state):
         name, kind, data = state
@@ -301,28 +295,25 @@ def _install_lazy_linking() -> bool:
             self._shared_module = ll.parse_bitcode(bitcode)
         return linking(self)
 
-    _get_module_for_linking._cgrender_lazy = True
     CPUCodeLibrary._unserialize = classmethod(_unserialize)
     CPUCodeLibrary._get_module_for_linking = _get_module_for_linking
-    return True
 
 
 # ------------------------------------------------------------------- masked arrays
 
-def _install_plain_ndarray_typeof() -> bool:
+def _install_plain_ndarray_typeof() -> None:
     """Type exact ``np.ndarray`` values without looking up ``np.ma`` (module docstring);
-    False (Numba untouched) where this Numba release lacks what it relies on."""
+    Numba stays untouched where this Numba release lacks what it relies on."""
     try:
         from numba.core import errors, types
         from numba.core.typing.typeof import typeof_impl
         from numba.np import numpy_support
     except ImportError:
-        return False
+        return
     numba_own = typeof_impl.registry.get(np.ndarray)
-    if numba_own is None or getattr(numba_own, "_cgrender_plain", False):
-        return numba_own is not None
-    if not (hasattr(numpy_support, "from_dtype") and hasattr(numpy_support, "map_layout")):
-        return False
+    if numba_own is None or not (hasattr(numpy_support, "from_dtype")
+                                 and hasattr(numpy_support, "map_layout")):
+        return
 
     def typeof_ndarray(val, c):
         if type(val) is not np.ndarray:
@@ -334,35 +325,30 @@ def _install_plain_ndarray_typeof() -> bool:
         return types.Array(dtype, val.ndim, numpy_support.map_layout(val),
                            readonly=not val.flags.writeable)
 
-    typeof_ndarray._cgrender_plain = True
     typeof_impl.register(np.ndarray)(typeof_ndarray)
-    return True
 
 
 # ------------------------------------------------------------------- entry points
 
-def _defer_entry_points() -> bool:
-    """Leave the extension scan to the first compile (module docstring); False (Numba
-    untouched) where this Numba release runs it elsewhere."""
+def _defer_entry_points() -> None:
+    """Leave the extension scan to the first compile (module docstring); Numba stays
+    untouched where this Numba release runs it elsewhere."""
     try:
         from numba.core.cpu import CPUContext
         from numba.core.dispatcher import _DispatcherBase
     except ImportError:
-        return False
-    hook = _DispatcherBase.__dict__.get("_compilation_chain_init_hook")
-    if hook is None or getattr(hook, "_cgrender_deferred", False):
-        return hook is not None
+        return
+    if "_compilation_chain_init_hook" not in _DispatcherBase.__dict__:
+        return
     # the compile path must run the scan itself (numba 0.68.1 does, in cpu.py)
     refresh = getattr(CPUContext.load_additional_registries, "__code__", None)
     if refresh is None or "init_all" not in refresh.co_names:
-        return False
+        return
 
     def deferred(self):
         pass
 
-    deferred._cgrender_deferred = True
     _DispatcherBase._compilation_chain_init_hook = deferred
-    return True
 
 
 # ------------------------------------------------------------------- cache objects
@@ -388,23 +374,18 @@ class _LazyFunctionCache:
         return getattr(self._get(), name)
 
 
-def _install_lazy_cache_objects() -> bool:
-    """Make dispatchers' cache objects on first use (module docstring); False (Numba
-    untouched) where this Numba release lacks what it relies on."""
+def _install_lazy_cache_objects() -> None:
+    """Make dispatchers' cache objects on first use (module docstring); Numba stays
+    untouched where this Numba release lacks what it relies on."""
     try:
         from numba.core import dispatcher
     except ImportError:
-        return False
-    enable = dispatcher.Dispatcher.__dict__.get("enable_caching")
-    function_cache = getattr(dispatcher, "FunctionCache", None)
-    if enable is None or function_cache is None:
-        return False
-    if getattr(enable, "_cgrender_lazy", False):
-        return True
+        return
+    if ("enable_caching" not in dispatcher.Dispatcher.__dict__
+            or not hasattr(dispatcher, "FunctionCache")):
+        return
 
     def enable_caching(self):
         self._cache = _LazyFunctionCache(self.py_func, dispatcher.FunctionCache)
 
-    enable_caching._cgrender_lazy = True
     dispatcher.Dispatcher.enable_caching = enable_caching
-    return True
